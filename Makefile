@@ -1,0 +1,31 @@
+# `make run` and `make test` each create (or refresh, when pyproject.toml changes) the
+# virtualenv .venv in the repo. torch==2.13.0 is installed first: it is the CPU wheel on
+# our machines; a plain `torch` requirement would pull a CUDA build of several GB.
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+PIP    := $(PY) -m pip --disable-pip-version-check --quiet
+
+.PHONY: run test bench venv clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PIP) install --upgrade pip
+	$(PIP) install torch==2.13.0
+	$(PIP) install -e '.[dev]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+run: venv
+	$(PY) -m rllib_moeguide.quickstart
+
+test: venv
+	bash ci/pytest.sh $(PY)
+
+bench: venv
+	$(PY) bench/similarity.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache build *.egg-info

@@ -1,0 +1,1 @@
+"""MoE-GUIDE for Ray RLlib."""

@@ -1,0 +1,23 @@
+"""State-only demonstrations: file I/O, checks, thinning, and generation by rollouts."""
+
+from rllib_moeguide.demos.generate import Rollouts, rollout
+from rllib_moeguide.demos.io import (
+    DEMO_EXTENSIONS,
+    DemoFormatError,
+    Demonstrations,
+    gap_from_paper_name,
+    load_demos,
+)
+from rllib_moeguide.demos.oscillator import SWIMMER_OSCILLATOR, OpenLoopOscillator
+
+__all__ = [
+    "Demonstrations",
+    "DemoFormatError",
+    "load_demos",
+    "gap_from_paper_name",
+    "DEMO_EXTENSIONS",
+    "rollout",
+    "Rollouts",
+    "OpenLoopOscillator",
+    "SWIMMER_OSCILLATOR",
+]

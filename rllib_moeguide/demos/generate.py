@@ -1,0 +1,81 @@
+"""Roll out an expert in a Gymnasium env and record its states as demonstrations."""
+
+from __future__ import annotations
+
+import time
+from typing import Callable, Optional
+
+import numpy as np
+
+from rllib_moeguide.demos.io import Demonstrations
+
+__all__ = ["rollout", "Rollouts"]
+
+
+class Rollouts:
+    """Recorded episodes: the demonstrations plus what produced them."""
+
+    def __init__(self, demos: Demonstrations, returns: np.ndarray, env_id: str, seconds: float) -> None:
+        self.demos = demos
+        self.returns = returns
+        self.env_id = env_id
+        self.seconds = seconds
+
+    def __repr__(self) -> str:
+        return (
+            f"Rollouts({self.env_id}: {self.demos.num_episodes} episode(s), {len(self.demos)} states, "
+            f"return {self.returns.mean():.1f} +- {self.returns.std():.1f})"
+        )
+
+
+def rollout(
+    env_id: str,
+    controller,
+    *,
+    episodes: int = 1,
+    seed: int = 0,
+    max_steps: Optional[int] = None,
+    progress: Optional[Callable[[int, float], None]] = None,
+) -> Rollouts:
+    """Run ``controller`` for ``episodes`` episodes and record every observation.
+
+    Args:
+        env_id: A registered Gymnasium env id (e.g. ``"Swimmer-v5"``).
+        controller: An object with ``reset(env)`` and ``act() -> action`` (e.g.
+            :class:`~rllib_moeguide.demos.oscillator.OpenLoopOscillator`).
+        episodes: Number of episodes; episode ``i`` is reset with seed ``seed + i``.
+        seed: Seed of the first episode.
+        max_steps: Cut episodes at this many steps (``None``: the env's own limit).
+        progress: Called as ``progress(episode_index, episode_return)`` after each episode.
+
+    Returns:
+        :class:`Rollouts` whose demonstrations hold the observations ``s_0 ... s_{T-1}``
+        at which the controller acted (the final observation is not recorded: the
+        expert never acted there, and for terminated episodes it is a failure state).
+    """
+    import gymnasium as gym
+
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+    env = gym.make(env_id)
+    start = time.perf_counter()
+    recorded, returns = [], []
+    try:
+        for i in range(episodes):
+            obs, _ = env.reset(seed=seed + i)
+            controller.reset(env)
+            states, total, steps, done = [], 0.0, 0, False
+            while not done and (max_steps is None or steps < max_steps):
+                states.append(np.asarray(obs, dtype=np.float32))
+                obs, reward, terminated, truncated, _ = env.step(controller.act())
+                total += float(reward)
+                steps += 1
+                done = terminated or truncated
+            recorded.append(np.stack(states))
+            returns.append(total)
+            if progress is not None:
+                progress(i, total)
+    finally:
+        env.close()
+    demos = Demonstrations.from_episodes(recorded, source=f"{env_id} rollouts (seed {seed})")
+    return Rollouts(demos, np.array(returns), env_id, time.perf_counter() - start)

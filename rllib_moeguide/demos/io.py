@@ -1,0 +1,397 @@
+"""Reading, checking, thinning and writing state-only demonstrations.
+
+File formats (chosen by extension):
+
+``.npz``
+    One 2-D float array ``(T_i, obs_dim)`` per episode. Episodes are taken in natural
+    key order (``episode_2`` before ``episode_10``); ``np.savez(f, *episodes)`` (keys
+    ``arr_0``, ``arr_1``, ...) and ``np.savez(f, episode_0=..., episode_1=...)`` both work.
+``.csv`` / ``.parquet``
+    One row per state, columns ``episode``, ``step``, ``obs_0`` ... ``obs_{d-1}``.
+    Rows are ordered by ``(episode, step)``; step numbers may have holes (a demonstration
+    recorded every 5th step is fine). An empty CSV field is a missing feature (NaN).
+
+NaN anywhere in a state means "feature not observed"; inf is an error.
+
+Thinning (the paper's demonstration sparsity):
+
+``gap = g`` keeps states ``0, g, 2g, ...`` of every episode, i.e. it skips ``G = g - 1``
+states between two kept ones. The paper's main runs record "states every five steps"
+(``gap=5``); its ablation names ``l10_g4`` (Fig. 6 / Table 7: 10 episodes, G = 4) and
+``l10_s5`` (Table 13: 10 episodes, every 5th state) are the same setting:
+``load_demos(path, num_demos=10, gap=5)``. Likewise ``l1_g9 = l1_s10 -> gap=10``,
+``l10_g14 = l10_s15 -> gap=15``, ``l1_g19 = l1_s20 -> gap=20``, ``l10_g24 = l10_s25 -> gap=25``.
+``gap`` applies to the rows stored in the file, so a file that was already recorded
+every 5th step and loaded with ``gap=2`` holds every 10th step.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import re
+import zipfile
+from dataclasses import dataclass, field
+from typing import Iterable, Optional, Sequence, Union
+
+import numpy as np
+
+__all__ = ["Demonstrations", "DemoFormatError", "load_demos", "DEMO_EXTENSIONS", "gap_from_paper_name"]
+
+DEMO_EXTENSIONS = (".npz", ".csv", ".parquet")
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+class DemoFormatError(ValueError):
+    """A demonstration file (or array) cannot be used; the message names file and problem."""
+
+
+def _natural_key(key: str) -> list:
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", key)]
+
+
+@dataclass(frozen=True)
+class Demonstrations:
+    """State-only demonstrations: all states in one array, plus episode boundaries.
+
+    Attributes:
+        states: ``(num_states, obs_dim)`` float32; NaN marks a missing feature.
+        episode_lengths: ``(num_episodes,)`` int64, number of states of each episode.
+        source: Where the states came from (file path or description), for messages.
+    """
+
+    states: np.ndarray
+    episode_lengths: np.ndarray
+    source: str = "<array>"
+    _starts: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        states = np.asarray(self.states, dtype=np.float32)
+        lengths = np.asarray(self.episode_lengths, dtype=np.int64)
+        if states.ndim != 2:
+            raise DemoFormatError(f"{self.source}: states must be 2-D (num_states, obs_dim), got shape {states.shape}")
+        if lengths.ndim != 1 or (lengths < 0).any() or lengths.sum() != len(states):
+            raise DemoFormatError(
+                f"{self.source}: episode_lengths {lengths.tolist()[:10]} must be >= 0 and sum to the "
+                f"number of states ({len(states)})"
+            )
+        object.__setattr__(self, "states", states)
+        object.__setattr__(self, "episode_lengths", lengths)
+        object.__setattr__(self, "_starts", np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64))
+
+    # ---------------------------------------------------------------- construction
+    @classmethod
+    def from_episodes(cls, episodes: Sequence[np.ndarray], source: str = "<array>") -> "Demonstrations":
+        """Build from a list of ``(T_i, obs_dim)`` arrays, checking them like a file."""
+        return cls(*_stack_episodes([(f"episode {i}", ep) for i, ep in enumerate(episodes)], source), source=source)
+
+    # ---------------------------------------------------------------- views
+    @property
+    def obs_dim(self) -> int:
+        return int(self.states.shape[1])
+
+    @property
+    def num_episodes(self) -> int:
+        return int(len(self.episode_lengths))
+
+    @property
+    def episode_starts(self) -> np.ndarray:
+        """Index of each episode's first state in :attr:`states`, ``(num_episodes,)``."""
+        return self._starts
+
+    def __len__(self) -> int:
+        return int(len(self.states))
+
+    def episode(self, i: int) -> np.ndarray:
+        """States of episode ``i``, ``(T_i, obs_dim)`` (a view)."""
+        if not -self.num_episodes <= i < self.num_episodes:
+            raise IndexError(f"episode {i} out of range for {self.num_episodes} episode(s)")
+        i %= self.num_episodes
+        start = self._starts[i]
+        return self.states[start : start + self.episode_lengths[i]]
+
+    def episodes(self) -> list[np.ndarray]:
+        return [self.episode(i) for i in range(self.num_episodes)]
+
+    @property
+    def missing_fraction(self) -> np.ndarray:
+        """Share of NaN (unobserved) entries per feature, ``(obs_dim,)``."""
+        if len(self) == 0:
+            return np.zeros(self.obs_dim)
+        return np.isnan(self.states).mean(axis=0)
+
+    def summary(self) -> str:
+        missing = self.missing_fraction
+        text = (
+            f"{self.source}: {len(self)} states x {self.obs_dim} features in {self.num_episodes} episode(s) "
+            f"(lengths {int(self.episode_lengths.min())}..{int(self.episode_lengths.max())})"
+        )
+        if missing.any():
+            text += f", {int((missing > 0).sum())} feature(s) partly missing ({missing.mean():.1%} of entries)"
+        return text
+
+    # ---------------------------------------------------------------- transforms
+    def thin(self, gap: int = 1, num_demos: Optional[int] = None, drop_features: Optional[Iterable[int]] = None) -> "Demonstrations":
+        """Keep the first ``num_demos`` episodes, every ``gap``-th state, minus ``drop_features``.
+
+        See the module docstring for how ``gap`` relates to the paper's ``G``.
+        """
+        if isinstance(gap, bool) or not isinstance(gap, (int, np.integer)) or gap < 1:
+            raise ValueError(f"gap must be an integer >= 1 (1 keeps every state), got {gap!r}")
+        episodes = self.episodes()
+        if num_demos is not None:
+            if isinstance(num_demos, bool) or not isinstance(num_demos, (int, np.integer)) or num_demos < 1:
+                raise ValueError(f"num_demos must be an integer >= 1 or None, got {num_demos!r}")
+            if num_demos > len(episodes):
+                raise ValueError(f"num_demos={num_demos} but {self.source} holds only {len(episodes)} episode(s)")
+            episodes = episodes[:num_demos]
+        episodes = [ep[::gap] for ep in episodes]
+        if drop_features is not None:
+            drop = _feature_indices(drop_features, self.obs_dim, self.source)
+            keep = np.setdiff1d(np.arange(self.obs_dim), drop)
+            if keep.size == 0:
+                raise ValueError(f"drop_features={list(drop_features)} would drop all {self.obs_dim} features of {self.source}")
+            episodes = [ep[:, keep] for ep in episodes]
+        width = self.obs_dim if drop_features is None else int(keep.size)
+        lengths = np.array([len(ep) for ep in episodes], dtype=np.int64)
+        states = np.concatenate(episodes) if episodes else np.zeros((0, width), np.float32)
+        return Demonstrations(states, lengths, source=self.source)
+
+    # ---------------------------------------------------------------- output
+    def save(self, path: PathLike) -> None:
+        """Write to ``.npz``, ``.csv`` or ``.parquet`` (by extension), readable by :func:`load_demos`."""
+        path = os.fspath(path)
+        ext = _extension(path)
+        parent = os.path.dirname(path)
+        if parent:
+            os.makedirs(parent, exist_ok=True)
+        if ext == ".npz":
+            np.savez_compressed(path, **{f"episode_{i}": ep for i, ep in enumerate(self.episodes())})
+            return
+        frame = self.to_frame()
+        if ext == ".csv":
+            frame.to_csv(path, index=False)
+        else:
+            frame.to_parquet(path, index=False)
+
+    def to_frame(self):
+        """A pandas DataFrame with columns ``episode``, ``step``, ``obs_0`` ... (row index in episode as step)."""
+        import pandas as pd
+
+        episode = np.repeat(np.arange(self.num_episodes), self.episode_lengths)
+        step = np.arange(len(self)) - np.repeat(self._starts, self.episode_lengths)
+        frame = pd.DataFrame(self.states, columns=[f"obs_{j}" for j in range(self.obs_dim)])
+        frame.insert(0, "step", step)
+        frame.insert(0, "episode", episode)
+        return frame
+
+
+# ==================================================================== loading
+def load_demos(
+    path: Union[PathLike, Demonstrations],
+    *,
+    gap: int = 1,
+    num_demos: Optional[int] = None,
+    drop_features: Optional[Iterable[int]] = None,
+) -> Demonstrations:
+    """Load demonstrations, check them, and thin them.
+
+    Args:
+        path: A ``.npz``, ``.csv`` or ``.parquet`` file (see module docstring), or a
+            :class:`Demonstrations` to thin.
+        gap: Keep every ``gap``-th state of each episode (1: all). The paper's main
+            experiments use 5 (G = 4 skipped states).
+        num_demos: Keep the first ``num_demos`` episodes (``None``: all). Paper: ``l``.
+        drop_features: Feature indices to remove (e.g. a position the agent does not
+            observe); negative indices count from the end.
+
+    Returns:
+        The thinned :class:`Demonstrations` (at least one state).
+
+    Raises:
+        FileNotFoundError: the file does not exist.
+        DemoFormatError: unknown extension, empty/corrupt/truncated file, non-numeric
+            values, inconsistent widths, inf values, a feature that is NaN in every state.
+        ValueError: bad ``gap`` / ``num_demos`` / ``drop_features``.
+    """
+    demos = path if isinstance(path, Demonstrations) else _read(os.fspath(path))
+    demos = demos.thin(gap=gap, num_demos=num_demos, drop_features=drop_features)
+    if len(demos) == 0:
+        raise DemoFormatError(f"{demos.source}: no states left after gap={gap}, num_demos={num_demos}")
+    all_nan = np.flatnonzero(np.isnan(demos.states).all(axis=0))
+    if all_nan.size:
+        raise DemoFormatError(
+            f"{demos.source}: feature(s) {all_nan.tolist()} are NaN (unobserved) in every state"
+            " (after thinning); drop them with drop_features=..."
+        )
+    return demos
+
+
+def _extension(path: str) -> str:
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in DEMO_EXTENSIONS:
+        raise DemoFormatError(f"{path}: unknown demonstration file extension {ext or '(none)'!r}; allowed: {list(DEMO_EXTENSIONS)}")
+    return ext
+
+
+def _read(path: str) -> Demonstrations:
+    ext = _extension(path)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"demonstration file {path!r} does not exist")
+    if os.path.getsize(path) == 0:
+        raise DemoFormatError(f"{path}: file is empty")
+    reader = {".npz": _read_npz, ".csv": _read_csv, ".parquet": _read_parquet}[ext]
+    states, lengths = reader(path)
+    return Demonstrations(states, lengths, source=path)
+
+
+def _read_npz(path: str) -> tuple[np.ndarray, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            keys = sorted(archive.files, key=_natural_key)
+            if not keys:
+                raise DemoFormatError(f"{path}: the .npz archive holds no arrays (expected one per episode)")
+            named = [(f"array {key!r}", archive[key]) for key in keys]
+    except DemoFormatError:
+        raise
+    except ValueError as err:  # object arrays refused by allow_pickle=False
+        raise DemoFormatError(f"{path}: cannot read arrays ({err}); episodes must be numeric arrays") from None
+    except (zipfile.BadZipFile, EOFError, OSError, KeyError) as err:
+        raise DemoFormatError(f"{path}: corrupt or truncated .npz file ({type(err).__name__}: {err})") from None
+    return _stack_episodes(named, path)
+
+
+def _stack_episodes(named: Sequence[tuple[str, np.ndarray]], source: str) -> tuple[np.ndarray, np.ndarray]:
+    if len(named) == 0:
+        raise DemoFormatError(f"{source}: no episodes")
+    arrays = []
+    width = None
+    for name, array in named:
+        array = np.asarray(array)
+        if array.dtype.kind not in "biuf":
+            raise DemoFormatError(f"{source}: {name} has non-numeric dtype {array.dtype}; states must be numbers")
+        if array.ndim != 2:
+            raise DemoFormatError(f"{source}: {name} has shape {array.shape}; each episode must be 2-D (steps, obs_dim)")
+        if width is None:
+            width = array.shape[1]
+        elif array.shape[1] != width:
+            raise DemoFormatError(
+                f"{source}: inconsistent widths across episodes: {named[0][0]} has {width} features, {name} has {array.shape[1]}"
+            )
+        arrays.append(array.astype(np.float32))
+    states = np.concatenate(arrays)
+    _check_values(states, source)
+    if len(states) == 0:
+        raise DemoFormatError(f"{source}: all episodes are empty")
+    return states, np.array([len(a) for a in arrays], dtype=np.int64)
+
+
+def _check_values(states: np.ndarray, source: str) -> None:
+    if np.isinf(states).any():
+        row, col = (int(v[0]) for v in np.nonzero(np.isinf(states)))
+        raise DemoFormatError(f"{source}: inf value at state {row}, feature {col}; use NaN for a missing feature")
+
+
+def _read_csv(path: str) -> tuple[np.ndarray, np.ndarray]:
+    import pandas as pd
+
+    # pandas pads a short (truncated) last row with NaN, which would pass as "missing
+    # features": check every row's field count first.
+    try:
+        with open(path, newline="") as handle:
+            rows = csv.reader(handle)
+            header = next(rows, None)
+            if header is None:
+                raise DemoFormatError(f"{path}: file is empty")
+            for line, row in enumerate(rows, start=2):
+                if len(row) != len(header) and row:
+                    raise DemoFormatError(
+                        f"{path}: line {line} has {len(row)} field(s) but the header has {len(header)} "
+                        "(truncated or malformed file)"
+                    )
+    except UnicodeDecodeError:
+        raise DemoFormatError(f"{path}: not a text CSV file") from None
+    except csv.Error as err:
+        raise DemoFormatError(f"{path}: malformed CSV ({err})") from None
+    try:
+        frame = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError) as err:
+        raise DemoFormatError(f"{path}: malformed CSV ({err})") from None
+    return _frame_to_arrays(frame, path)
+
+
+def _read_parquet(path: str) -> tuple[np.ndarray, np.ndarray]:
+    import pandas as pd
+
+    try:
+        frame = pd.read_parquet(path)
+    except Exception as err:  # pyarrow raises ArrowInvalid / OSError for damaged files
+        raise DemoFormatError(f"{path}: corrupt or truncated parquet file ({type(err).__name__}: {err})") from None
+    return _frame_to_arrays(frame, path)
+
+
+def _frame_to_arrays(frame, path: str) -> tuple[np.ndarray, np.ndarray]:
+    import pandas as pd
+
+    columns = [str(c) for c in frame.columns]
+    for required in ("episode", "step"):
+        if required not in columns:
+            raise DemoFormatError(f"{path}: missing column {required!r}; expected columns episode, step, obs_0, obs_1, ...")
+    obs_columns = [c for c in columns if c not in ("episode", "step")]
+    expected = [f"obs_{j}" for j in range(len(obs_columns))]
+    if sorted(obs_columns, key=_natural_key) != expected:
+        unexpected = [c for c in obs_columns if c not in expected]
+        detail = f"unexpected column(s) {unexpected}" if unexpected else f"columns {obs_columns}"
+        raise DemoFormatError(f"{path}: {detail}; state columns must be obs_0 ... obs_{{d-1}} with no holes")
+    if not obs_columns:
+        raise DemoFormatError(f"{path}: no state columns obs_0, obs_1, ...")
+    if len(frame) == 0:
+        raise DemoFormatError(f"{path}: no rows")
+    for column in ["episode", "step", *expected]:
+        if not pd.api.types.is_numeric_dtype(frame[column]):
+            bad = frame[column][pd.to_numeric(frame[column], errors="coerce").isna() & frame[column].notna()]
+            example = f" (e.g. {bad.iloc[0]!r} in row {bad.index[0]})" if len(bad) else ""
+            raise DemoFormatError(f"{path}: column {column!r} is not numeric{example}")
+    for column in ("episode", "step"):
+        if frame[column].isna().any():
+            raise DemoFormatError(f"{path}: column {column!r} has empty values")
+    duplicated = frame.duplicated(["episode", "step"])
+    if duplicated.any():
+        episode, step = (frame.loc[duplicated, column].iloc[0] for column in ("episode", "step"))
+        raise DemoFormatError(f"{path}: duplicate (episode, step) = ({episode}, {step})")
+    frame = frame.sort_values(["episode", "step"], kind="stable")
+    states = frame[expected].to_numpy(dtype=np.float32)
+    _check_values(states, path)
+    _, lengths = np.unique(frame["episode"].to_numpy(), return_counts=True)
+    return states, lengths.astype(np.int64)
+
+
+def _feature_indices(drop_features: Iterable[int], obs_dim: int, source: str) -> np.ndarray:
+    try:
+        indices = [int(i) for i in drop_features]
+    except (TypeError, ValueError):
+        raise ValueError(f"drop_features must be a list of feature indices, got {drop_features!r}") from None
+    for i in indices:
+        if not -obs_dim <= i < obs_dim:
+            raise ValueError(f"drop_features: index {i} out of range for {obs_dim} features of {source}")
+    normalised = sorted({i % obs_dim for i in indices})
+    if len(normalised) != len(indices):
+        raise ValueError(f"drop_features={indices} names a feature twice")
+    return np.array(normalised, dtype=np.int64)
+
+
+def gap_from_paper_name(name: str) -> tuple[int, int]:
+    """``(num_demos, gap)`` for the paper's setting names ``l10_g4`` (G skipped) or ``l10_s5`` (every s-th).
+
+    >>> gap_from_paper_name("l10_g4"), gap_from_paper_name("l10_s5"), gap_from_paper_name("l1_g19")
+    ((10, 5), (10, 5), (1, 20))
+    """
+    match = re.fullmatch(r"l(\d+)_([gs])(\d+)", name)
+    if match is None:
+        raise ValueError(f"setting name {name!r} must look like 'l10_g4' (G skipped states) or 'l10_s5' (every 5th state)")
+    num_demos, kind, value = int(match[1]), match[2], int(match[3])
+    gap = value + 1 if kind == "g" else value
+    if num_demos < 1 or gap < 1:
+        raise ValueError(f"setting name {name!r}: l and the gap must be >= 1")
+    return num_demos, gap

@@ -1,0 +1,304 @@
+"""The similarity-model interface: fit on demonstration states, score states by loss.
+
+A similarity model learns the demonstrations' states and returns, for any state, a
+loss ``L(s)`` that is small for expert-like states and large elsewhere: the paper's
+per-state reconstruction error, the mean squared error over features between the
+(standardised) state and its reconstruction. :class:`~rllib_moeguide.rewards.RewardMapping`
+turns that loss into the intrinsic reward.
+
+Missing features. Demonstration states may hold NaN where a feature was not observed.
+Training imputes such entries with the feature's mean (0 after standardisation) at the
+input and leaves them out of the loss, so the model is never asked to reproduce a value
+nobody saw. Scoring full observations (the agent's, during RL) is unaffected; scoring
+states with NaN (e.g. held-out demonstration states) uses the same masking and averages
+the error over the observed features only.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+import warnings
+from typing import Any, ClassVar, Optional, Union
+
+import numpy as np
+import torch
+from torch import nn
+
+from rllib_moeguide.similarity.normalizer import Normalizer
+
+__all__ = ["SimilarityModel", "FILE_FORMAT"]
+
+FILE_FORMAT = "rllib_moeguide.similarity/1"
+
+# loss() evaluates at most this many states at once, to bound memory on large inputs.
+_SCORE_CHUNK = 65_536
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+def _positive_int(name: str, value: Any, minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+class SimilarityModel(nn.Module):
+    """Base class: input normalisation, NaN masking, full-batch Adam fit, scoring, save/load.
+
+    Subclasses build their networks in ``__init__`` and implement
+    :meth:`reset_parameters`, :meth:`reconstruct` and :meth:`hparams`; a model with a
+    training objective other than the reconstruction error (the VAE) also overrides
+    :meth:`training_loss`.
+
+    Args:
+        obs_dim: Number of features ``d`` of a state.
+        normalize: Standardise inputs with per-feature mean and std fitted on the
+            demonstrations (stored with the model). Thresholds ``l_min``/``l_max`` are
+            then in units of standardised squared error.
+    """
+
+    _registry: ClassVar[dict[str, type["SimilarityModel"]]] = {}
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        SimilarityModel._registry[cls.__name__] = cls
+
+    def __init__(self, obs_dim: int, *, normalize: bool = True) -> None:
+        super().__init__()
+        self.obs_dim = _positive_int("obs_dim", obs_dim)
+        if not isinstance(normalize, bool):
+            raise ValueError(f"normalize must be True or False, got {normalize!r}")
+        self.normalizer = Normalizer(self.obs_dim, enabled=normalize)
+        self.fitted = False
+        #: Training loss after each epoch of the last :meth:`fit`, ``(epochs,)``.
+        self.history: Optional[np.ndarray] = None
+        #: What the last :meth:`fit` was run with (epochs, lr, seed, states, seconds).
+        self.fit_info: dict[str, Any] = {}
+
+    # ------------------------------------------------------------------ subclass API
+    def hparams(self) -> dict[str, Any]:
+        """Constructor keyword arguments that rebuild this model (saved in its file)."""
+        raise NotImplementedError
+
+    def reset_parameters(self, generator: Optional[torch.Generator] = None) -> None:
+        """Re-initialise all weights from ``generator`` (``fit`` calls this with its seed)."""
+        raise NotImplementedError
+
+    def reconstruct(self, x: torch.Tensor) -> torch.Tensor:
+        """Reconstruction of standardised states: ``(batch, obs_dim) -> (batch, obs_dim)``."""
+        raise NotImplementedError
+
+    def training_loss(
+        self, x: torch.Tensor, mask: Optional[torch.Tensor], generator: torch.Generator
+    ) -> torch.Tensor:
+        """Scalar objective on standardised states ``x`` (batch, obs_dim).
+
+        ``mask`` (same shape, float 0/1) marks observed entries, ``None`` if all are.
+        Default: mean squared reconstruction error over the observed entries.
+        """
+        return _masked_mse(self.reconstruct(x), x, mask)
+
+    # ------------------------------------------------------------------ fitting
+    def fit(
+        self,
+        states: np.ndarray,
+        *,
+        epochs: int = 3000,
+        lr: float = 1e-3,
+        seed: int = 0,
+        log_every: Optional[int] = None,
+    ) -> "SimilarityModel":
+        """Fit on demonstration states with full-batch Adam (the paper: lr 1e-3, 3000 epochs).
+
+        Weights are re-initialised from ``seed`` first, so a fit is reproducible and a
+        second ``fit`` starts afresh.
+
+        Args:
+            states: ``(num_states, obs_dim)`` demonstration states; NaN marks a missing
+                feature. Rows with no observed feature are dropped (with a warning).
+            epochs: Number of full-batch Adam steps.
+            lr: Adam learning rate.
+            seed: Seed of the weight initialisation (and of the VAE's sampling noise).
+            log_every: Print the training loss every this many epochs (``None``: quiet).
+
+        Returns:
+            ``self``, fitted.
+
+        Raises:
+            ValueError: wrong shape or width, inf values, a feature that is NaN in every
+                state, fewer than 2 usable states, bad ``epochs``/``lr``/``seed``.
+        """
+        epochs = _positive_int("epochs", epochs)
+        if isinstance(lr, bool) or not isinstance(lr, (int, float)) or not (math.isfinite(lr) and lr > 0):
+            raise ValueError(f"lr must be a finite number > 0, got {lr!r}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+            raise ValueError(f"seed must be an integer, got {seed!r}")
+        if log_every is not None:
+            log_every = _positive_int("log_every", log_every)
+        x = self._check_states(states, "fit()")
+        observed = ~np.isnan(x)
+        empty_rows = ~observed.any(axis=1)
+        if empty_rows.any():
+            warnings.warn(
+                f"fit(): dropping {int(empty_rows.sum())} of {len(x)} state(s) with no observed feature",
+                stacklevel=2,
+            )
+            x, observed = x[~empty_rows], observed[~empty_rows]
+        unobserved = np.flatnonzero(~observed.any(axis=0))
+        if unobserved.size:
+            raise ValueError(
+                f"fit(): feature(s) {unobserved.tolist()} are NaN in every state; a similarity model "
+                "cannot learn a feature nobody observed (drop it, e.g. load_demos(..., drop_features=...))"
+            )
+        if len(x) < 2:
+            raise ValueError(f"fit() needs at least 2 states with observed features, got {len(x)}")
+
+        start = time.perf_counter()
+        self.normalizer.fit(x)
+        xt = self.normalizer(torch.from_numpy(x))
+        mask = None
+        if not observed.all():
+            mask_t = torch.from_numpy(observed)
+            xt = torch.where(mask_t, xt, torch.zeros(()))
+            mask = mask_t.to(xt.dtype)
+
+        generator = torch.Generator().manual_seed(int(seed))
+        self.reset_parameters(generator)
+        self.train()
+        optimizer = torch.optim.Adam(self.parameters(), lr=lr, foreach=True)
+        history = torch.empty(epochs)
+        for epoch in range(epochs):
+            optimizer.zero_grad(set_to_none=True)
+            objective = self.training_loss(xt, mask, generator)
+            objective.backward()
+            optimizer.step()
+            history[epoch] = objective.detach()
+            if log_every and ((epoch + 1) % log_every == 0 or epoch + 1 == epochs):
+                print(f"[{type(self).__name__}] epoch {epoch + 1}/{epochs}  loss {history[epoch].item():.6g}", flush=True)
+        self.eval()
+        self.fitted = True
+        self.history = history.numpy()
+        self.fit_info = {
+            "epochs": epochs,
+            "lr": float(lr),
+            "seed": int(seed),
+            "num_states": int(len(x)),
+            "missing_fraction": float(1.0 - observed.mean()),
+            "final_loss": float(self.history[-1]),
+            "seconds": time.perf_counter() - start,
+        }
+        return self
+
+    # ------------------------------------------------------------------ scoring
+    def loss(self, states: np.ndarray) -> np.ndarray:
+        """Per-state loss ``L(s)``: mean squared reconstruction error over features.
+
+        Args:
+            states: ``(batch, obs_dim)``. NaN entries are treated as unobserved (the error
+                is averaged over the observed features of each state).
+
+        Returns:
+            ``(batch,)`` float32 losses.
+        """
+        if not self.fitted:
+            raise RuntimeError(f"{type(self).__name__}.loss() called before fit() (or load())")
+        x = self._check_states(states, "loss()")
+        nan = np.isnan(x)
+        has_nan = bool(nan.any())
+        if has_nan and (~nan).sum(axis=1).min() == 0:
+            rows = np.flatnonzero(nan.all(axis=1))
+            raise ValueError(f"loss(): state(s) {rows[:10].tolist()} have no observed feature")
+        out = np.empty(len(x), dtype=np.float32)
+        with torch.inference_mode():
+            for lo in range(0, len(x), _SCORE_CHUNK):
+                xt = self.normalizer(torch.from_numpy(x[lo : lo + _SCORE_CHUNK]))
+                if has_nan:
+                    mask = torch.from_numpy(~nan[lo : lo + _SCORE_CHUNK])
+                    xt = torch.where(mask, xt, torch.zeros(()))
+                    err = (self.reconstruct(xt) - xt).square_().mul_(mask)
+                    per_state = err.sum(dim=1) / mask.sum(dim=1)
+                else:
+                    per_state = (self.reconstruct(xt) - xt).square_().mean(dim=1)
+                out[lo : lo + len(per_state)] = per_state.numpy()
+        return out
+
+    def _check_states(self, states: np.ndarray, where: str) -> np.ndarray:
+        try:
+            x = np.asarray(states, dtype=np.float32)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"{where}: states must be numeric, got {type(states).__name__} ({err})") from None
+        if x.ndim != 2:
+            raise ValueError(
+                f"{where}: states must have shape (batch, obs_dim={self.obs_dim}), got shape {x.shape}"
+                + (" (use states[None] for a single state)" if x.ndim == 1 else "")
+            )
+        if x.shape[1] != self.obs_dim:
+            raise ValueError(f"{where}: states have {x.shape[1]} features, the model was built for obs_dim={self.obs_dim}")
+        if np.isinf(x).any():
+            rows, cols = np.nonzero(np.isinf(x))
+            raise ValueError(f"{where}: states contain inf (e.g. state {rows[0]}, feature {cols[0]}); only finite values or NaN (missing) are allowed")
+        return np.ascontiguousarray(x)
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path: PathLike) -> None:
+        """Write weights, normaliser, hyperparameters and fit info to ``path`` (torch file)."""
+        if not self.fitted:
+            raise RuntimeError(f"{type(self).__name__}.save() called before fit(): nothing to save")
+        payload = {
+            "format": FILE_FORMAT,
+            "class": type(self).__name__,
+            "hparams": self.hparams(),
+            "state_dict": self.state_dict(),
+            "history": None if self.history is None else torch.from_numpy(self.history),
+            "fit_info": dict(self.fit_info),
+        }
+        parent = os.path.dirname(os.fspath(path))
+        if parent:
+            os.makedirs(parent, exist_ok=True)
+        tmp = f"{os.fspath(path)}.tmp{os.getpid()}"
+        torch.save(payload, tmp)
+        os.replace(tmp, path)  # atomic: a reader never sees a half-written model
+
+    @classmethod
+    def load(cls, path: PathLike) -> "SimilarityModel":
+        """Rebuild a model written by :meth:`save`; its losses are bit-identical.
+
+        ``SimilarityModel.load`` returns whichever class the file holds; a subclass's
+        ``load`` (e.g. ``Autoencoder.load``) also checks that the file holds that class.
+        """
+        path = os.fspath(path)
+        if not os.path.isfile(path):
+            raise FileNotFoundError(f"similarity model file {path!r} does not exist")
+        try:
+            payload = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as err:  # torch raises many types for truncated/foreign files
+            raise ValueError(f"{path!r} is not a readable similarity model file ({type(err).__name__}: {err})") from None
+        if not isinstance(payload, dict) or payload.get("format") != FILE_FORMAT:
+            found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+            raise ValueError(f"{path!r} is not a similarity model file of format {FILE_FORMAT!r} (found {found!r})")
+        name = payload["class"]
+        model_cls = SimilarityModel._registry.get(name)
+        if model_cls is None:
+            raise ValueError(f"{path!r} holds an unknown model class {name!r}; known: {sorted(SimilarityModel._registry)}")
+        if not issubclass(model_cls, cls):
+            raise ValueError(f"{path!r} holds a {name}, not a {cls.__name__}")
+        model = model_cls(**payload["hparams"])
+        model.load_state_dict(payload["state_dict"])
+        model.eval()
+        model.fitted = True
+        history = payload.get("history")
+        model.history = None if history is None else history.numpy()
+        model.fit_info = dict(payload.get("fit_info") or {})
+        return model
+
+    def extra_repr(self) -> str:
+        return ", ".join(f"{k}={v!r}" for k, v in self.hparams().items())
+
+
+def _masked_mse(xhat: torch.Tensor, x: torch.Tensor, mask: Optional[torch.Tensor]) -> torch.Tensor:
+    err = (xhat - x).square()
+    if mask is None:
+        return err.mean()
+    return (err * mask).sum() / mask.sum()
