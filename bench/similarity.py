@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
+import textwrap
 import time
 
 import numpy as np
@@ -65,6 +67,35 @@ def _one(model, mapping, x) -> float:
     return time.perf_counter() - start
 
 
+ALLOCATOR_PROBE = textwrap.dedent(
+    """
+    import resource, sys, time
+    sys.path.insert(0, %r)
+    from similarity import states
+    from rllib_moeguide.similarity import MixtureOfAutoencoders
+    x = states(2000, 17)
+    MixtureOfAutoencoders(17, num_experts=4, bottleneck=7).fit(x, epochs=50)
+    faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    start = time.perf_counter()
+    MixtureOfAutoencoders(17, num_experts=4, bottleneck=7).fit(x, epochs=500)
+    seconds = time.perf_counter() - start
+    print(seconds / 500 * 1e3, (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults) / 500)
+    """
+) % os.path.dirname(os.path.abspath(__file__))
+
+
+def allocator_effect() -> list[tuple[str, float, float]]:
+    """ms/epoch and minor page faults/epoch with and without keep_freed_memory (fresh processes)."""
+    rows = []
+    for label, value in (("glibc defaults (RLLIB_MOEGUIDE_MALLOPT=0)", "0"), ("keep_freed_memory (default)", "1")):
+        env = dict(os.environ, RLLIB_MOEGUIDE_MALLOPT=value)
+        out = subprocess.run([sys.executable, "-c", ALLOCATOR_PROBE], env=env, capture_output=True, text=True, check=True).stdout
+        ms, faults = (float(v) for v in out.split())
+        rows.append((label, ms, faults))
+        print(f"  {label:<45} {ms:6.2f} ms/epoch  {faults:8.0f} page faults/epoch", flush=True)
+    return rows
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeats", type=int, default=3, help="fits per configuration (best is reported)")
@@ -95,6 +126,9 @@ def main() -> int:
         score_rows.append((batch, us))
         print(f"  batch {batch:>5}: {us:8.3f} us/state", flush=True)
 
+    print("allocator: MoE 4 experts, 500 epochs, fresh process each", flush=True)
+    alloc_rows = allocator_effect()
+
     goal_fit = fit_rows[0][1]
     body = [
         "Goals: 3000-epoch fit on 2,000 x 17 states with 4 experts <= 10 s; loss+reward <= 2 us/state at batch >= 256.",
@@ -109,6 +143,13 @@ def main() -> int:
         "| loss + reward, batch | us / state |",
         "|---:|---:|",
         *[f"| {batch} | {us:.3f} |" for batch, us in score_rows],
+        "",
+        "| allocator (MoE 4 experts, 2000 x 17) | ms / epoch | minor page faults / epoch |",
+        "|---|---:|---:|",
+        *[f"| {label} | {ms:.2f} | {faults:.0f} |" for label, ms, faults in alloc_rows],
+        "",
+        "Timings on these VMs drift by up to +-30 % between runs minutes apart (shared cores, DAMON page",
+        "reclaim); compare rows of one run, not across runs.",
     ]
     if not args.no_write:
         write_section("similarity", "\n".join(body))

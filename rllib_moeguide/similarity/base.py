@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from rllib_moeguide.similarity.memory import keep_freed_memory
 from rllib_moeguide.similarity.normalizer import Normalizer
 
 __all__ = ["SimilarityModel", "FILE_FORMAT"]
@@ -155,6 +156,7 @@ class SimilarityModel(nn.Module):
         if len(x) < 2:
             raise ValueError(f"fit() needs at least 2 states with observed features, got {len(x)}")
 
+        keep_freed_memory()
         start = time.perf_counter()
         self.normalizer.fit(x)
         xt = self.normalizer(torch.from_numpy(x))

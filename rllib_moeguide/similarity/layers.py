@@ -16,10 +16,12 @@ from torch import nn
 
 __all__ = ["BatchedLinear", "BatchedMLP", "ACTIVATIONS", "init_linear"]
 
+# In-place forms: each acts on the fresh output of a matmul, which autograd does not
+# need again, so no activation tensor is allocated (a measurable share of a CPU epoch).
 ACTIVATIONS: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {
-    "relu": torch.relu,
-    "tanh": torch.tanh,
-    "elu": nn.functional.elu,
+    "relu": torch.relu_,
+    "tanh": torch.tanh_,
+    "elu": lambda x: nn.functional.elu(x, inplace=True),
 }
 
 
@@ -52,7 +54,8 @@ class BatchedLinear(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if x.dim() == 2:
-            return torch.matmul(x, self.weight) + self.bias
+            # A broadcast view, not a copy; baddbmm fuses the bias into the GEMM.
+            x = x.expand(self.weight.shape[0], *x.shape)
         return torch.baddbmm(self.bias, x, self.weight)
 
 
