@@ -16,6 +16,7 @@ the error over the observed features only.
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import time
@@ -246,6 +247,17 @@ class SimilarityModel(nn.Module):
     # ------------------------------------------------------------------ persistence
     def save(self, path: PathLike) -> None:
         """Write weights, normaliser, hyperparameters and fit info to ``path`` (torch file)."""
+        data = self.to_bytes()
+        parent = os.path.dirname(os.fspath(path))
+        if parent:
+            os.makedirs(parent, exist_ok=True)
+        tmp = f"{os.fspath(path)}.tmp{os.getpid()}"
+        with open(tmp, "wb") as handle:
+            handle.write(data)
+        os.replace(tmp, path)  # atomic: a reader never sees a half-written model
+
+    def to_bytes(self) -> bytes:
+        """The content of a :meth:`save` file, e.g. to embed the model in a checkpoint."""
         if not self.fitted:
             raise RuntimeError(f"{type(self).__name__}.save() called before fit(): nothing to save")
         payload = {
@@ -256,12 +268,9 @@ class SimilarityModel(nn.Module):
             "history": None if self.history is None else torch.from_numpy(self.history),
             "fit_info": dict(self.fit_info),
         }
-        parent = os.path.dirname(os.fspath(path))
-        if parent:
-            os.makedirs(parent, exist_ok=True)
-        tmp = f"{os.fspath(path)}.tmp{os.getpid()}"
-        torch.save(payload, tmp)
-        os.replace(tmp, path)  # atomic: a reader never sees a half-written model
+        buffer = io.BytesIO()
+        torch.save(payload, buffer)
+        return buffer.getvalue()
 
     @classmethod
     def load(cls, path: PathLike) -> "SimilarityModel":
@@ -273,19 +282,25 @@ class SimilarityModel(nn.Module):
         path = os.fspath(path)
         if not os.path.isfile(path):
             raise FileNotFoundError(f"similarity model file {path!r} does not exist")
+        with open(path, "rb") as handle:
+            return cls.from_bytes(handle.read(), source=repr(path))
+
+    @classmethod
+    def from_bytes(cls, data: bytes, source: str = "similarity model bytes") -> "SimilarityModel":
+        """Inverse of :meth:`to_bytes` (``source`` names the origin in error messages)."""
         try:
-            payload = torch.load(path, map_location="cpu", weights_only=True)
+            payload = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
         except Exception as err:  # torch raises many types for truncated/foreign files
-            raise ValueError(f"{path!r} is not a readable similarity model file ({type(err).__name__}: {err})") from None
+            raise ValueError(f"{source} is not a readable similarity model file ({type(err).__name__}: {err})") from None
         if not isinstance(payload, dict) or payload.get("format") != FILE_FORMAT:
             found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
-            raise ValueError(f"{path!r} is not a similarity model file of format {FILE_FORMAT!r} (found {found!r})")
+            raise ValueError(f"{source} is not a similarity model file of format {FILE_FORMAT!r} (found {found!r})")
         name = payload["class"]
         model_cls = SimilarityModel._registry.get(name)
         if model_cls is None:
-            raise ValueError(f"{path!r} holds an unknown model class {name!r}; known: {sorted(SimilarityModel._registry)}")
+            raise ValueError(f"{source} holds an unknown model class {name!r}; known: {sorted(SimilarityModel._registry)}")
         if not issubclass(model_cls, cls):
-            raise ValueError(f"{path!r} holds a {name}, not a {cls.__name__}")
+            raise ValueError(f"{source} holds a {name}, not a {cls.__name__}")
         model = model_cls(**payload["hparams"])
         model.load_state_dict(payload["state_dict"])
         model.eval()
