@@ -1,0 +1,419 @@
+"""MoE-GUIDE on RLlib's SAC (new API stack): ``MoEGuideConfig(SACConfig)`` and ``MoEGuide(SAC)``.
+
+::
+
+    from rllib_moeguide import MoEGuideConfig
+
+    config = (
+        MoEGuideConfig()
+        .environment("Hopper-v5")
+        .moe_guide(method="moe_guide", demos="hopper.npz", gap=5, num_experts=2, bottleneck=4,
+                   l_min=0.03, l_max=0.05, steepness=100, scale=2, beta0=1.0, decay=0.999999)
+    )
+    algo = config.build_algo()
+    algo.train()
+
+What it adds to SAC (see :mod:`rllib_moeguide.replay` for the reward composition):
+
+* the similarity model is fitted once, on the driver, when the algorithm is built (from
+  ``demos``; or loaded from ``model``), and travels in every checkpoint -- a restore
+  needs neither the demo file nor a refit;
+* a replay buffer that computes R_sim once per transition as it enters, and applies
+  ``beta_t = beta0 * decay**t`` (t = global env steps) when batches are sampled;
+* the paper's SAC hyperparameters and networks as defaults (gamma 0.99, lr 3e-4 for
+  actor, critic and alpha, tau 0.005, batch 256, 2 x 256 ReLU actor and critics with the
+  critic on concat(obs, action), automatic entropy, n-step 1);
+* metrics under ``moe_guide/`` in every result (extrinsic returns stay untouched in
+  ``env_runners/episode_return_mean``).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import time
+from typing import Any, Optional, Sequence, Union
+
+import numpy as np
+
+from ray.rllib.algorithms.algorithm import Algorithm
+from ray.rllib.algorithms.algorithm_config import AlgorithmConfig, NotProvided
+from ray.rllib.algorithms.sac.sac import SAC, SACConfig
+from ray.rllib.core import DEFAULT_MODULE_ID
+from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+from ray.rllib.utils.annotations import override
+from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME
+
+from rllib_moeguide.demos.io import DEMO_EXTENSIONS, load_demos
+from rllib_moeguide.intrinsic import ICM, RND, SimilarityReward
+from rllib_moeguide.replay import METHODS, GuidanceMixin, guided_buffer_class
+from rllib_moeguide.rewards import MAPPING_KINDS, BetaSchedule, RewardMapping
+from rllib_moeguide.similarity import Autoencoder, MixtureOfAutoencoders, SimilarityModel, VariationalAutoencoder
+
+logger = logging.getLogger(__name__)
+
+__all__ = ["MoEGuideConfig", "MoEGuide", "SIMILARITY_MODELS", "SAC_NETWORKS"]
+
+# Metric keys (under the "moe_guide" group of every training result).
+MOE_GUIDE = "moe_guide"
+BETA = "beta"
+NUM_R_SIM_COMPUTED_LIFETIME = "num_r_sim_computed_lifetime"
+SAMPLED_R_INT_MEAN = "sampled_intrinsic_mean"
+SAMPLED_BONUS_MEAN = "sampled_bonus_mean"
+ADDED_R_SIM_MEAN = "added_r_sim_mean"
+EPISODE_R_SIM_RETURN_MEAN = "episode_intrinsic_return_mean"
+ENV_STEPS = "env_steps"
+
+SIMILARITY_MODELS = ("moe", "ae", "vae")
+SAC_NETWORKS = ("paper", "rllib")
+_USES_SIMILARITY = ("moe_guide", "ir")
+# beta0 when not given: R_sim is in [0, scale], so 1 is the paper's weight; RND/ICM rewards are
+# std-normalised (~1 per step) and the paper sizes their bonus at ~1 % of the extrinsic reward.
+_DEFAULT_BETA0 = {"moe_guide": 1.0, "ir": 1.0, "er": 1.0, "er_rnd": 0.01, "er_icm": 0.01}
+
+
+class MoEGuideConfig(SACConfig):
+    """SAC config plus the ``.moe_guide(...)`` section. Defaults follow the paper (Table 7)."""
+
+    def __init__(self, algo_class: Optional[type] = None) -> None:
+        super().__init__(algo_class=algo_class or MoEGuide)
+        # The paper's SAC (Table 7): RLlib's defaults except the actor lr (RLlib: 3e-5).
+        self.gamma = 0.99
+        self.actor_lr = 3e-4
+        self.critic_lr = 3e-4
+        self.alpha_lr = 3e-4
+        self.tau = 5e-3
+        self.target_network_update_freq = 0
+        self.train_batch_size_per_learner = 256
+        self.n_step = 1
+        self.target_entropy = "auto"
+
+        # .moe_guide(): what to add to the extrinsic reward.
+        self.method = "moe_guide"
+        # Similarity model: fitted on `demos` (or loaded from `similarity_model_path`).
+        self.demos: Optional[str] = None
+        self.gap = 1
+        self.num_demos: Optional[int] = None
+        self.drop_features: Optional[list] = None
+        self.similarity_model_path: Optional[str] = None
+        self.similarity_model = "moe"
+        self.num_experts = 2
+        self.bottleneck = 4
+        self.hidden: list = [64]
+        self.normalize_states = True
+        self.similarity_epochs = 3000
+        self.similarity_lr = 1e-3
+        self.similarity_seed = 0
+        # Mapping g(L).
+        self.l_min: Optional[float] = None
+        self.l_max: Optional[float] = None
+        self.steepness = 100.0
+        self.scale = 1.0
+        self.mapping = "exponential"
+        # Schedule beta_t (beta0 None: 1.0, or 0.01 for er_rnd / er_icm).
+        self.beta0: Optional[float] = None
+        self.decay = 0.999999
+        # RND / ICM baselines.
+        self.intrinsic_feature_dim = 128
+        self.intrinsic_hidden = 256
+        self.intrinsic_lr = 3e-4
+        # Networks: "paper" (classic 2x256 ReLU, concat critic) or RLlib's defaults.
+        self.sac_networks = "paper"
+        # Set by MoEGuide when it checkpoints: the fitted model, so a restore needs no demos.
+        self._similarity_state: Optional[dict] = None
+
+    @override(SACConfig)
+    def training(self, **kwargs) -> "MoEGuideConfig":
+        super().training(**kwargs)
+        return self
+
+    def moe_guide(
+        self,
+        *,
+        method: Optional[str] = NotProvided,
+        demos: Optional[str] = NotProvided,
+        gap: Optional[int] = NotProvided,
+        num_demos: Optional[int] = NotProvided,
+        drop_features: Optional[Sequence[int]] = NotProvided,
+        similarity_model_path: Optional[str] = NotProvided,
+        similarity_model: Optional[str] = NotProvided,
+        num_experts: Optional[int] = NotProvided,
+        bottleneck: Optional[int] = NotProvided,
+        hidden: Optional[Sequence[int]] = NotProvided,
+        normalize_states: Optional[bool] = NotProvided,
+        similarity_epochs: Optional[int] = NotProvided,
+        similarity_lr: Optional[float] = NotProvided,
+        similarity_seed: Optional[int] = NotProvided,
+        l_min: Optional[float] = NotProvided,
+        l_max: Optional[float] = NotProvided,
+        steepness: Optional[float] = NotProvided,
+        scale: Optional[float] = NotProvided,
+        mapping: Optional[str] = NotProvided,
+        beta0: Optional[float] = NotProvided,
+        decay: Optional[float] = NotProvided,
+        intrinsic_feature_dim: Optional[int] = NotProvided,
+        intrinsic_hidden: Optional[int] = NotProvided,
+        intrinsic_lr: Optional[float] = NotProvided,
+        sac_networks: Optional[str] = NotProvided,
+    ) -> "MoEGuideConfig":
+        """MoE-GUIDE settings. Names follow the paper; unset arguments keep their value.
+
+        Args:
+            method: ``"moe_guide"`` (r_env + beta_t R_sim), ``"er"`` (plain SAC),
+                ``"ir"`` (beta0 R_sim only), ``"er_rnd"`` / ``"er_icm"`` (r_env + beta_t x
+                RND / ICM bonus). One key, so a Tune grid can sweep methods.
+            demos: Demonstration file (.npz/.csv/.parquet, see ``load_demos``) to fit the
+                similarity model on. Needed by moe_guide/ir unless ``similarity_model_path``.
+            gap: Keep every gap-th demonstration state (paper: 5 = G 4 skipped).
+            num_demos: Use the first num_demos episodes (paper: l); None = all.
+            drop_features: Feature indices to remove from the demonstrations.
+            similarity_model_path: A saved ``SimilarityModel`` to load instead of fitting.
+            similarity_model: ``"moe"`` (mixture of autoencoders), ``"ae"``, ``"vae"``.
+            num_experts: Autoencoder experts of the mixture (paper: 1-4).
+            bottleneck: Code width of each expert (paper: 3-10).
+            hidden: Hidden layer widths of each encoder (decoder mirrored).
+            normalize_states: Standardise states with the demonstrations' mean/std.
+            similarity_epochs: Full-batch Adam epochs (paper: 3000).
+            similarity_lr: Adam learning rate of the fit (paper: 1e-3).
+            similarity_seed: Seed of the fit.
+            l_min: Loss at or below which R_sim = scale (required for moe_guide/ir).
+            l_max: Loss at or above which R_sim = 0; > l_min (required for moe_guide/ir).
+            steepness: s in f(x) = exp(-s x) (paper: 20-200).
+            scale: kappa, R_sim of an expert-like state (paper: 0.01-5).
+            mapping: ``"exponential"`` (paper) or ``"linear"``.
+            beta0: Weight of the intrinsic reward at t = 0 (default 1.0; 0.01 for
+                er_rnd/er_icm, about 1 % of MuJoCo's extrinsic reward per step).
+            decay: lambda in (0, 1]: beta_t = beta0 * decay**t per env step (paper:
+                0.999995-0.999999). Not applied by method ``"ir"``.
+            intrinsic_feature_dim: RND/ICM feature width (paper: 128).
+            intrinsic_hidden: RND/ICM hidden width (paper: 256).
+            intrinsic_lr: RND/ICM Adam learning rate (paper: 3e-4).
+            sac_networks: ``"paper"`` (2x256 ReLU, critic on concat(obs, action)) or
+                ``"rllib"`` (RLlib 2.61's default multi-stream critic).
+
+        Returns:
+            This config.
+        """
+        for key, value in list(locals().items()):
+            if key != "self" and value is not NotProvided:
+                setattr(self, key, list(value) if key in ("hidden", "drop_features") and value is not None else value)
+        return self
+
+    # ------------------------------------------------------------------ validation
+    @override(SACConfig)
+    def validate(self) -> None:
+        super().validate()
+        self.validate_moe_guide()
+
+    def validate_moe_guide(self) -> None:
+        """Check the ``.moe_guide(...)`` settings (no RLlib state needed; cheap, no file reads)."""
+
+        def fail(key: str, value: Any, allowed: str) -> None:
+            raise ValueError(f"MoEGuideConfig.moe_guide({key}={value!r}): {allowed}")
+
+        if self.method not in METHODS:
+            fail("method", self.method, f"must be one of {list(METHODS)}")
+        n_step = self.n_step
+        if n_step != 1:
+            fail("n_step (training)", n_step, "MoE-GUIDE supports n_step=1 only (R_sim is a per-step column the buffer would not discount)")
+        rb_type = self.replay_buffer_config.get("type")
+        try:
+            guided_buffer_class(rb_type)
+        except ValueError as err:
+            raise ValueError(f"MoEGuideConfig.training: {err}") from None
+        if self.is_multi_agent:
+            raise ValueError("MoEGuideConfig: multi-agent setups are not supported (single-agent SAC only)")
+        if self.sac_networks not in SAC_NETWORKS:
+            fail("sac_networks", self.sac_networks, f"must be one of {list(SAC_NETWORKS)}")
+        if self.similarity_model not in SIMILARITY_MODELS:
+            fail("similarity_model", self.similarity_model, f"must be one of {list(SIMILARITY_MODELS)}")
+        for key, minimum in (("gap", 1), ("num_experts", 1), ("bottleneck", 1), ("similarity_epochs", 1),
+                             ("intrinsic_feature_dim", 1), ("intrinsic_hidden", 1)):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+                fail(key, value, f"must be an integer >= {minimum}")
+        if self.num_demos is not None and (isinstance(self.num_demos, bool) or not isinstance(self.num_demos, (int, np.integer)) or self.num_demos < 1):
+            fail("num_demos", self.num_demos, "must be an integer >= 1 or None (all episodes)")
+        if not isinstance(self.hidden, (list, tuple)) or not all(isinstance(h, (int, np.integer)) and not isinstance(h, bool) and h >= 1 for h in self.hidden):
+            fail("hidden", self.hidden, "must be a list of layer widths >= 1")
+        if not isinstance(self.normalize_states, bool):
+            fail("normalize_states", self.normalize_states, "must be True or False")
+        for key in ("similarity_lr", "intrinsic_lr"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+                fail(key, value, "must be a finite number > 0")
+        if self.mapping not in MAPPING_KINDS:
+            fail("mapping", self.mapping, f"must be one of {list(MAPPING_KINDS)}")
+        try:
+            BetaSchedule(self.resolved_beta0(), self.decay)
+        except ValueError as err:
+            raise ValueError(f"MoEGuideConfig.moe_guide(): {err}") from None
+        needs_model = self.method in _USES_SIMILARITY
+        if needs_model or self.l_min is not None or self.l_max is not None:
+            if self.l_min is None or self.l_max is None:
+                if needs_model:
+                    fail("l_min/l_max", (self.l_min, self.l_max), f"method {self.method!r} needs both thresholds (paper Table 8 lists them per env)")
+            else:
+                try:
+                    RewardMapping(self.l_min, self.l_max, self.steepness, self.scale, self.mapping)
+                except ValueError as err:
+                    raise ValueError(f"MoEGuideConfig.moe_guide(): {err}") from None
+        if needs_model and self._similarity_state is None:
+            if (self.demos is None) == (self.similarity_model_path is None):
+                fail("demos/similarity_model_path", (self.demos, self.similarity_model_path),
+                     f"method {self.method!r} needs exactly one of them (a demonstration file to fit on, or a saved model)")
+            if self.demos is not None:
+                path = os.fspath(self.demos)
+                if os.path.splitext(path)[1].lower() not in DEMO_EXTENSIONS:
+                    fail("demos", self.demos, f"the file extension must be one of {list(DEMO_EXTENSIONS)}")
+                if not os.path.isfile(path):
+                    fail("demos", self.demos, "file does not exist")
+            elif not os.path.isfile(os.fspath(self.similarity_model_path)):
+                fail("similarity_model_path", self.similarity_model_path, "file does not exist")
+
+    def resolved_beta0(self) -> float:
+        return _DEFAULT_BETA0[self.method] if self.beta0 is None else self.beta0
+
+    # ------------------------------------------------------------------ networks
+    @override(SACConfig)
+    def get_default_rl_module_spec(self) -> RLModuleSpec:
+        spec = super().get_default_rl_module_spec()
+        if self.sac_networks == "paper":
+            from rllib_moeguide.catalog import PaperSACCatalog
+
+            spec.catalog_class = PaperSACCatalog
+        return spec
+
+    @property
+    @override(SACConfig)
+    def _model_config_auto_includes(self) -> dict:
+        # Lowest precedence: a user's rl_module(model_config=...) overrides these.
+        paper = {"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "head_fcnet_hiddens": []}
+        return paper | super()._model_config_auto_includes
+
+    # ------------------------------------------------------------------ building the pieces
+    def build_similarity_reward(self) -> Optional[SimilarityReward]:
+        """Fit (or load) the similarity model and compose it with the mapping; ``None`` if unused."""
+        if self._similarity_state is not None:
+            return SimilarityReward.from_state(self._similarity_state)
+        if self.method not in _USES_SIMILARITY and (self.demos is None and self.similarity_model_path is None or self.l_min is None):
+            return None
+        mapping = RewardMapping(self.l_min, self.l_max, self.steepness, self.scale, self.mapping)
+        if self.similarity_model_path is not None:
+            model = SimilarityModel.load(self.similarity_model_path)
+            logger.info("MoE-GUIDE: loaded similarity model %s from %s", type(model).__name__, self.similarity_model_path)
+            return SimilarityReward(model, mapping)
+        demos = load_demos(self.demos, gap=self.gap, num_demos=self.num_demos, drop_features=self.drop_features)
+        model = self.make_similarity_model(demos.obs_dim)
+        start = time.perf_counter()
+        print(f"MoE-GUIDE: fitting {type(model).__name__} on {demos.summary()} ({self.similarity_epochs} epochs) ...", flush=True)
+        model.fit(demos.states, epochs=self.similarity_epochs, lr=self.similarity_lr, seed=self.similarity_seed)
+        print(f"MoE-GUIDE: fitted in {time.perf_counter() - start:.1f} s, final loss {model.fit_info['final_loss']:.6g}", flush=True)
+        return SimilarityReward(model, mapping)
+
+    def make_similarity_model(self, obs_dim: int) -> SimilarityModel:
+        common = dict(bottleneck=self.bottleneck, hidden=tuple(self.hidden), normalize=self.normalize_states)
+        if self.similarity_model == "moe":
+            return MixtureOfAutoencoders(obs_dim, num_experts=self.num_experts, **common)
+        if self.similarity_model == "ae":
+            return Autoencoder(obs_dim, **common)
+        return VariationalAutoencoder(obs_dim, **common)
+
+
+class MoEGuide(SAC):
+    """SAC with MoE-GUIDE's intrinsic reward (or the ER / IR / RND / ICM variants)."""
+
+    @classmethod
+    @override(SAC)
+    def get_default_config(cls) -> MoEGuideConfig:
+        return MoEGuideConfig()
+
+    @override(Algorithm)
+    def _create_local_replay_buffer_if_necessary(self, config: AlgorithmConfig):
+        # SACConfig.validate() only accepts RLlib's type strings, so the buffer is
+        # swapped here, built from the same replay_buffer_config.
+        buffer_config = dict(config.replay_buffer_config)
+        buffer_class = guided_buffer_class(buffer_config.pop("type"))
+        buffer_config["metrics_num_episodes_for_smoothing"] = config.metrics_num_episodes_for_smoothing
+        buffer = buffer_class(**buffer_config)
+        # Fitted here, on the driver, before any EnvRunner exists.
+        self.similarity = config.build_similarity_reward()
+        buffer.configure_guidance(method=config.method, schedule=BetaSchedule(config.resolved_beta0(), config.decay), similarity=self.similarity)
+        return buffer
+
+    @override(SAC)
+    def setup(self, config: AlgorithmConfig) -> None:
+        super().setup(config)
+        obs_space, act_space = self.env_runner_group.get_spaces()[DEFAULT_MODULE_ID]
+        obs_shape = getattr(obs_space, "shape", None)
+        if self.similarity is not None and obs_shape != (self.similarity.obs_dim,):
+            raise ValueError(
+                f"MoE-GUIDE: the similarity model has {self.similarity.obs_dim} features but the env's observations "
+                f"have shape {obs_shape}; demonstrations must hold the env's observations (drop_features removes extra columns)"
+            )
+        if self.config.method in ("er_rnd", "er_icm"):
+            if obs_shape is None or len(obs_shape) != 1 or len(getattr(act_space, "shape", ()) or ()) != 1:
+                raise ValueError(f"MoE-GUIDE: {self.config.method} needs flat Box observation and action spaces, got {obs_space}, {act_space}")
+            module_class = RND if self.config.method == "er_rnd" else ICM
+            self.local_replay_buffer.online = module_class(
+                obs_shape[0], act_space.shape[0], feature_dim=self.config.intrinsic_feature_dim,
+                hidden=self.config.intrinsic_hidden, lr=self.config.intrinsic_lr, seed=self.config.seed or 0,
+            )
+
+    @property
+    def guidance(self) -> GuidanceMixin:
+        return self.local_replay_buffer
+
+    @override(SAC)
+    def training_step(self) -> None:
+        super().training_step()
+        self._log_guidance_metrics()
+
+    def _log_guidance_metrics(self) -> None:
+        buffer = self.guidance
+        stats = buffer.pop_iteration_stats()
+        log = self.metrics.log_value
+        log((MOE_GUIDE, BETA), buffer.current_beta(), reduce="item")
+        log((MOE_GUIDE, ENV_STEPS), buffer.env_steps, reduce="item")
+        log((MOE_GUIDE, NUM_R_SIM_COMPUTED_LIFETIME), buffer.num_r_sim_computed, reduce="item")
+        if stats["sampled"]:
+            log((MOE_GUIDE, SAMPLED_R_INT_MEAN), stats["sampled_r_int_sum"] / stats["sampled"], window=1)
+            log((MOE_GUIDE, SAMPLED_BONUS_MEAN), stats["sampled_bonus_sum"] / stats["sampled"], window=1)
+        if stats["added"]:
+            log((MOE_GUIDE, ADDED_R_SIM_MEAN), stats["added_r_sim_sum"] / stats["added"], window=1)
+        for value in stats["episode_r_sim_returns"]:
+            log((MOE_GUIDE, EPISODE_R_SIM_RETURN_MEAN), value, window=self.config.metrics_num_episodes_for_smoothing)
+
+    # ------------------------------------------------------------------ checkpoints
+    @override(Algorithm)
+    def get_state(self, *args, **kwargs) -> dict:
+        state = super().get_state(*args, **kwargs)
+        state[MOE_GUIDE] = {
+            "guidance": self.guidance.get_guidance_state(),
+            "similarity": None if self.similarity is None else self.similarity.get_state(),
+        }
+        return state
+
+    @override(Algorithm)
+    def set_state(self, state: dict) -> None:
+        super().set_state(state)
+        if MOE_GUIDE not in state:
+            return
+        saved = state[MOE_GUIDE]
+        if saved.get("similarity") is not None:
+            self.similarity = SimilarityReward.from_state(saved["similarity"])
+            self.guidance.similarity = self.similarity
+        self.guidance.set_guidance_state(saved["guidance"])
+        # beta continues from the restored step count, even if the buffer is empty.
+        lifetime = self.metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0)
+        self.guidance.env_steps = max(self.guidance.env_steps, int(lifetime))
+
+    @override(Algorithm)
+    def get_ctor_args_and_kwargs(self):
+        # Embed the fitted model in the checkpointed config: Algorithm.from_checkpoint()
+        # rebuilds the algorithm from it without the demo file and without refitting.
+        config_state = self.config.get_state()
+        if self.similarity is not None:
+            config_state["_similarity_state"] = self.similarity.get_state()
+        return (config_state,), {}

@@ -1,0 +1,221 @@
+"""Replay buffers that add MoE-GUIDE's intrinsic reward to SAC's training batches.
+
+R_sim is computed **once per transition, when the transition enters the buffer**
+(batched over all incoming episode chunks), and stored with it as the per-timestep
+episode column ``r_sim`` (``extra_model_outputs``), so it travels with the episode
+through concatenation, eviction and buffer checkpoints. It is never recomputed.
+
+Which state: R_sim of transition ``(s_t, a_t, r_t, s_{t+1})`` is taken on ``s_{t+1}``,
+the state the action led to. A reward on ``s_t`` would be the same for every action
+taken in ``s_t`` and reach the critic only through bootstrapping one step later; on
+``s_{t+1}`` it credits the action that reached the expert-like state directly (the
+usual convention for state-based exploration bonuses such as RND). The first state of
+an episode is never rewarded, which is harmless: no action led there.
+
+The weight ``beta_t`` is applied at **sample time**, with ``t`` = the global number of
+env steps at that moment, so old transitions follow the schedule too::
+
+    method "moe_guide":  r = r_env + beta0 * decay**t * R_sim(s_{t+1})
+    method "ir":         r = beta0 * R_sim(s_{t+1})       (intrinsic only, no decay)
+    method "er":         r = r_env                          (R_sim only logged, if a model is set)
+    methods "er_rnd" / "er_icm": r = r_env + beta0 * decay**t * r_int, with r_int from an
+        online RND / ICM module, computed on the sampled batch (it changes as the module
+        trains on those batches) -- not stored.
+
+Only ``n_step = 1`` is supported (the paper's setting): with n-step returns the buffer
+discounts rewards internally, and a stored per-step column is not discounted with
+them; ``MoEGuideConfig.validate()`` rejects ``n_step > 1``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import numpy as np
+
+from ray.rllib.env.utils.infinite_lookback_buffer import InfiniteLookbackBuffer
+from ray.rllib.utils.replay_buffers.episode_replay_buffer import EpisodeReplayBuffer
+from ray.rllib.utils.replay_buffers.prioritized_episode_buffer import PrioritizedEpisodeReplayBuffer
+
+from rllib_moeguide.intrinsic import OnlineIntrinsicReward, SimilarityReward
+from rllib_moeguide.rewards import BetaSchedule
+
+__all__ = [
+    "R_SIM",
+    "METHODS",
+    "GuidanceMixin",
+    "MoEGuideEpisodeReplayBuffer",
+    "MoEGuidePrioritizedEpisodeReplayBuffer",
+    "guided_buffer_class",
+]
+
+#: Episode column (``extra_model_outputs`` key) holding R_sim of each transition.
+R_SIM = "r_sim"
+#: The reward compositions a buffer can apply (see module docstring).
+METHODS = ("er", "moe_guide", "ir", "er_rnd", "er_icm")
+# Columns the episode buffers themselves add to sampled episodes.
+_BUFFER_COLUMNS = ("weights", "n_step")
+
+
+class GuidanceMixin:
+    """The intrinsic-reward logic shared by the uniform and prioritized buffers.
+
+    Call :meth:`configure_guidance` once after construction. State that must survive a
+    restore (env-step counter, lifetime counts) is read and written through
+    :meth:`get_guidance_state` / :meth:`set_guidance_state` by the algorithm; it is not
+    part of the buffer's own (optional) checkpoint state.
+    """
+
+    def configure_guidance(
+        self,
+        *,
+        method: str,
+        schedule: BetaSchedule,
+        similarity: Optional[SimilarityReward] = None,
+        online: Optional[OnlineIntrinsicReward] = None,
+    ) -> None:
+        if method not in METHODS:
+            raise ValueError(f"method must be one of {list(METHODS)}, got {method!r}")
+        if method in ("moe_guide", "ir") and similarity is None:
+            raise ValueError(f"method {method!r} needs a similarity model")
+        if method in ("er_rnd", "er_icm") and online is None:
+            raise ValueError(f"method {method!r} needs an online intrinsic module")
+        self.method = method
+        self.schedule = schedule
+        self.similarity = similarity
+        self.online = online
+        #: Global env steps added so far (= the ``t`` of beta_t).
+        self.env_steps = 0
+        #: R_sim evaluations ever made, one per added transition.
+        self.num_r_sim_computed = 0
+        self._episode_r_sim: dict[str, float] = {}
+        self.reset_iteration_stats()
+
+    # ------------------------------------------------------------------ adding
+    def add(self, episodes) -> None:
+        episodes = episodes if isinstance(episodes, list) else [episodes]
+        steps = sum(len(eps) for eps in episodes)
+        if self.similarity is not None and steps:
+            self._attach_r_sim([eps for eps in episodes if len(eps)])
+        self.env_steps += steps
+        super().add(episodes)
+
+    def _attach_r_sim(self, episodes: list) -> None:
+        # One similarity-model call for all incoming transitions.
+        next_obs = [np.asarray(eps.get_observations(slice(1, len(eps) + 1)), dtype=np.float32) for eps in episodes]
+        r_sim = self.similarity(np.concatenate(next_obs))
+        self.num_r_sim_computed += len(r_sim)
+        self._iter["added_r_sim_sum"] += float(r_sim.sum())
+        self._iter["added"] += len(r_sim)
+        start = 0
+        for eps in episodes:
+            values = r_sim[start : start + len(eps)]
+            start += len(eps)
+            # Same lookback as the episode's other per-step columns, so that chunks
+            # concatenate (concat_episode extends every extra_model_outputs key).
+            lookback = next(iter(eps.extra_model_outputs.values())).lookback if eps.extra_model_outputs else 0
+            data = np.concatenate([np.zeros(lookback, np.float32), values])
+            eps.extra_model_outputs[R_SIM] = InfiniteLookbackBuffer(data=data if eps.is_numpy else list(data), lookback=lookback)
+            total = self._episode_r_sim.pop(eps.id_, 0.0) + float(values.sum())
+            if eps.is_done:
+                self._iter["episode_r_sim_returns"].append(total)
+            else:
+                self._episode_r_sim[eps.id_] = total
+
+    # ------------------------------------------------------------------ sampling
+    def sample(self, *args, **kwargs):
+        wants_extras = bool(kwargs.get("include_extra_model_outputs", False))
+        if self.similarity is not None:
+            kwargs["include_extra_model_outputs"] = True
+        sampled = super().sample(*args, **kwargs)
+        if not sampled:
+            return sampled
+        beta = self.current_beta()
+        if self.method in ("moe_guide", "ir", "er") and self.similarity is not None:
+            r_sim = np.array([eps.get_extra_model_outputs(R_SIM, 0) for eps in sampled], dtype=np.float64)
+            self._record_sample(r_sim, beta if self.method != "er" else 0.0)
+            if self.method != "er":
+                self._shape_rewards(sampled, r_sim, beta, keep_env=self.method == "moe_guide")
+        elif self.online is not None:
+            obs = np.stack([eps.get_observations(0) for eps in sampled])
+            next_obs = np.stack([eps.get_observations(-1) for eps in sampled])
+            actions = np.stack([eps.get_actions(0) for eps in sampled])
+            r_int = self.online.reward_and_update(obs, actions, next_obs).astype(np.float64)
+            self._record_sample(r_int, beta)
+            self._shape_rewards(sampled, r_int, beta, keep_env=True)
+        if not wants_extras:
+            for eps in sampled:
+                for key in [k for k in eps.extra_model_outputs if k not in _BUFFER_COLUMNS]:
+                    del eps.extra_model_outputs[key]
+        return sampled
+
+    def current_beta(self) -> float:
+        """beta at the current global env step (``ir``: beta0, it does not decay)."""
+        if self.method == "ir":
+            return self.schedule.beta0
+        return self.schedule(self.env_steps)
+
+    @staticmethod
+    def _shape_rewards(sampled: list, intrinsic: np.ndarray, beta: float, *, keep_env: bool) -> None:
+        for eps, r_int in zip(sampled, intrinsic):
+            r_env = eps.get_rewards(0) if keep_env else 0.0
+            eps.set_rewards(new_data=float(r_env + beta * r_int), at_indices=0)
+
+    def _record_sample(self, intrinsic: np.ndarray, beta: float) -> None:
+        self._iter["sampled"] += len(intrinsic)
+        self._iter["sampled_r_int_sum"] += float(intrinsic.sum())
+        self._iter["sampled_bonus_sum"] += float(beta * intrinsic.sum())
+
+    # ------------------------------------------------------------------ metrics and state
+    def reset_iteration_stats(self) -> None:
+        self._iter: dict[str, Any] = {
+            "added": 0,
+            "added_r_sim_sum": 0.0,
+            "sampled": 0,
+            "sampled_r_int_sum": 0.0,
+            "sampled_bonus_sum": 0.0,
+            "episode_r_sim_returns": [],
+        }
+
+    def pop_iteration_stats(self) -> dict[str, Any]:
+        """What happened since the last call: sums and counts, then reset."""
+        stats = self._iter
+        self.reset_iteration_stats()
+        return stats
+
+    def get_guidance_state(self) -> dict[str, Any]:
+        state = {"env_steps": self.env_steps, "num_r_sim_computed": self.num_r_sim_computed}
+        if self.online is not None:
+            state["online"] = self.online.get_state()
+        return state
+
+    def set_guidance_state(self, state: dict[str, Any]) -> None:
+        self.env_steps = int(state["env_steps"])
+        self.num_r_sim_computed = int(state["num_r_sim_computed"])
+        if self.online is not None and "online" in state:
+            self.online.set_state(state["online"])
+
+
+class MoEGuideEpisodeReplayBuffer(GuidanceMixin, EpisodeReplayBuffer):
+    """RLlib's uniform :class:`EpisodeReplayBuffer` with MoE-GUIDE's intrinsic reward."""
+
+
+class MoEGuidePrioritizedEpisodeReplayBuffer(GuidanceMixin, PrioritizedEpisodeReplayBuffer):
+    """RLlib's :class:`PrioritizedEpisodeReplayBuffer` (SAC's default) with MoE-GUIDE's intrinsic reward."""
+
+
+_BY_RLLIB_TYPE = {
+    "EpisodeReplayBuffer": MoEGuideEpisodeReplayBuffer,
+    "PrioritizedEpisodeReplayBuffer": MoEGuidePrioritizedEpisodeReplayBuffer,
+}
+
+
+def guided_buffer_class(rllib_type: str) -> type:
+    """Our subclass for RLlib's buffer type string (the only form ``SACConfig.validate`` accepts)."""
+    try:
+        return _BY_RLLIB_TYPE[rllib_type]
+    except KeyError:
+        raise ValueError(
+            f"replay_buffer_config['type'] = {rllib_type!r} is not supported by MoE-GUIDE; "
+            f"allowed: {sorted(_BY_RLLIB_TYPE)} (single-agent episode buffers)"
+        ) from None
