@@ -74,12 +74,11 @@ class GuidanceMixin:
         similarity: Optional[SimilarityReward] = None,
         online: Optional[OnlineIntrinsicReward] = None,
     ) -> None:
+        """Set what the buffer adds to rewards. ``online`` (RND/ICM) may be attached later, as ``buffer.online``."""
         if method not in METHODS:
             raise ValueError(f"method must be one of {list(METHODS)}, got {method!r}")
         if method in ("moe_guide", "ir") and similarity is None:
             raise ValueError(f"method {method!r} needs a similarity model")
-        if method in ("er_rnd", "er_icm") and online is None:
-            raise ValueError(f"method {method!r} needs an online intrinsic module")
         self.method = method
         self.schedule = schedule
         self.similarity = similarity
@@ -136,7 +135,9 @@ class GuidanceMixin:
             self._record_sample(r_sim, beta if self.method != "er" else 0.0)
             if self.method != "er":
                 self._shape_rewards(sampled, r_sim, beta, keep_env=self.method == "moe_guide")
-        elif self.online is not None:
+        elif self.method in ("er_rnd", "er_icm"):
+            if self.online is None:
+                raise RuntimeError(f"method {self.method!r}: no RND/ICM module attached to the buffer (set buffer.online)")
             obs = np.stack([eps.get_observations(0) for eps in sampled])
             next_obs = np.stack([eps.get_observations(-1) for eps in sampled])
             actions = np.stack([eps.get_actions(0) for eps in sampled])

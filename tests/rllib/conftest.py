@@ -1,0 +1,56 @@
+"""Real RLlib on a tiny budget: one Ray instance for the whole session, Pendulum-v1, no remote workers."""
+
+import numpy as np
+import pytest
+
+
+@pytest.fixture(scope="session")
+def ray_session():
+    import ray
+
+    if not ray.is_initialized():
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+@pytest.fixture(scope="session")
+def pendulum_demos(tmp_path_factory):
+    """Three 100-step Pendulum episodes of a seeded random policy, as a .npz demo file."""
+    import gymnasium as gym
+
+    from rllib_moeguide.demos import Demonstrations
+
+    env = gym.make("Pendulum-v1")
+    rng = np.random.default_rng(0)
+    episodes = []
+    for i in range(3):
+        obs, _ = env.reset(seed=i)
+        states = [obs]
+        for _ in range(100):
+            obs, *_ = env.step(rng.uniform(-2, 2, size=1).astype(np.float32))
+            states.append(obs)
+        episodes.append(np.array(states, np.float32))
+    path = tmp_path_factory.mktemp("demos") / "pendulum.npz"
+    Demonstrations.from_episodes(episodes).save(path)
+    return str(path)
+
+
+def tiny_config(demos=None, **moe_guide):
+    """MoEGuideConfig on Pendulum-v1 that trains in about a second per iteration."""
+    from rllib_moeguide import MoEGuideConfig
+
+    settings = dict(num_experts=2, bottleneck=2, hidden=[16], similarity_epochs=100, l_min=0.01, l_max=0.5, steepness=5.0, decay=0.999)
+    settings.update(moe_guide)
+    if demos is not None:
+        settings.setdefault("demos", demos)
+    return (
+        MoEGuideConfig()
+        .environment("Pendulum-v1")
+        .env_runners(num_env_runners=0)
+        .training(num_steps_sampled_before_learning_starts=64, train_batch_size_per_learner=32)
+        .rl_module(model_config={"fcnet_hiddens": [32, 32], "fcnet_activation": "relu", "head_fcnet_hiddens": []})
+        .reporting(min_sample_timesteps_per_iteration=100, min_time_s_per_iteration=0)
+        .debugging(seed=0)
+        .moe_guide(**settings)
+    )

@@ -1,0 +1,256 @@
+"""MoEGuideConfig / MoEGuide on real RLlib (tiny Pendulum runs, no remote workers)."""
+
+import os
+import shutil
+
+import numpy as np
+import pytest
+
+from ray.rllib.algorithms.sac import SACConfig
+from rllib_moeguide import MoEGuide, MoEGuideConfig
+from rllib_moeguide.replay import METHODS, R_SIM, MoEGuideEpisodeReplayBuffer, MoEGuidePrioritizedEpisodeReplayBuffer
+
+from .conftest import tiny_config
+
+pytestmark = pytest.mark.rllib
+
+
+class TestConfig:
+    def test_is_a_sac_config_with_the_papers_defaults(self):
+        config = MoEGuideConfig()
+        assert isinstance(config, SACConfig) and config.algo_class is MoEGuide
+        assert (config.gamma, config.actor_lr, config.critic_lr, config.alpha_lr, config.tau) == (0.99, 3e-4, 3e-4, 3e-4, 5e-3)
+        assert (config.train_batch_size_per_learner, config.n_step, config.target_entropy) == (256, 1, "auto")
+        model = config.model_config
+        assert (model["fcnet_hiddens"], model["fcnet_activation"]) == ([256, 256], "relu")
+        assert config.method == "moe_guide" and config.decay == 0.999999
+
+    def test_builder_returns_self_and_sets_values(self):
+        config = MoEGuideConfig()
+        assert config.moe_guide(method="er", num_experts=3, hidden=(8, 4)) is config
+        assert (config.method, config.num_experts, config.hidden) == ("er", 3, [8, 4])
+        assert config.training(tau=0.01) is config and config.tau == 0.01
+
+    def test_user_model_config_overrides_paper_networks(self):
+        config = MoEGuideConfig().rl_module(model_config={"fcnet_hiddens": [64]})
+        assert config.model_config["fcnet_hiddens"] == [64]
+
+    def test_default_beta0_depends_on_method(self):
+        assert MoEGuideConfig().moe_guide(method="moe_guide").resolved_beta0() == 1.0
+        assert MoEGuideConfig().moe_guide(method="er_rnd").resolved_beta0() == 0.01
+        assert MoEGuideConfig().moe_guide(method="er_icm", beta0=0.2).resolved_beta0() == 0.2
+
+    @pytest.mark.parametrize(
+        "settings, message",
+        [
+            (dict(method="curious"), r"method='curious'\): must be one of \['er', 'moe_guide', 'ir', 'er_rnd', 'er_icm'\]"),
+            (dict(l_min=None), r"needs both thresholds"),
+            (dict(l_min=0.5, l_max=0.1), r"l_min \(0.5\) must be < l_max \(0.1\)"),
+            (dict(steepness=0), r"steepness \(0.0\) must be > 0"),
+            (dict(scale=-1), r"scale \(-1.0\) must be >= 0"),
+            (dict(decay=1.5), r"decay \(1.5\) must be in \(0, 1\]"),
+            (dict(beta0=-1), r"beta0 \(-1.0\) must be >= 0"),
+            (dict(num_experts=0), r"num_experts=0\): must be an integer >= 1"),
+            (dict(bottleneck=2.5), r"bottleneck=2.5\): must be an integer >= 1"),
+            (dict(gap=0), r"gap=0\): must be an integer >= 1"),
+            (dict(num_demos=0), r"num_demos=0\): must be an integer >= 1 or None"),
+            (dict(hidden=[0]), r"hidden=\[0\]\): must be a list of layer widths"),
+            (dict(similarity_model="gmm"), r"similarity_model='gmm'\): must be one of \['moe', 'ae', 'vae'\]"),
+            (dict(mapping="cubic"), r"mapping='cubic'\): must be one of"),
+            (dict(sac_networks="big"), r"sac_networks='big'\): must be one of \['paper', 'rllib'\]"),
+            (dict(similarity_lr=0), r"similarity_lr=0\): must be a finite number > 0"),
+            (dict(demos="missing.npz"), r"demos='missing.npz'\): file does not exist"),
+            (dict(demos="demo.json"), r"demos='demo.json'\): the file extension must be one of"),
+            (dict(demos=None), r"needs exactly one of them"),
+            (dict(similarity_model_path="nope.pt", demos=None), r"similarity_model_path='nope.pt'\): file does not exist"),
+        ],
+    )
+    def test_bad_values_fail_in_validate(self, pendulum_demos, settings, message):
+        settings = {"demos": pendulum_demos, **settings}
+        config = tiny_config(**settings)
+        with pytest.raises(ValueError, match=message):
+            config.validate()
+
+    def test_n_step_and_buffer_type_are_checked(self, pendulum_demos):
+        with pytest.raises(ValueError, match="supports n_step=1 only"):
+            tiny_config(pendulum_demos).training(n_step=3).validate()
+        with pytest.raises(ValueError, match="is not supported by MoE-GUIDE"):
+            tiny_config(pendulum_demos).training(replay_buffer_config={"type": "MultiAgentEpisodeReplayBuffer"}).validate()
+
+    def test_bad_values_raise_before_anything_is_built(self, ray_session, pendulum_demos, monkeypatch):
+        built = []
+        monkeypatch.setattr(MoEGuideConfig, "build_similarity_reward", lambda self: built.append(1))
+        with pytest.raises(ValueError, match="l_min"):
+            tiny_config(pendulum_demos, l_min=0.9, l_max=0.1).build_algo()
+        assert built == []
+
+    def test_er_needs_no_demos(self):
+        tiny_config(None, method="er", l_min=None, l_max=None).validate()
+
+
+@pytest.fixture(scope="module")
+def trained(ray_session, pendulum_demos):
+    algo = tiny_config(pendulum_demos).build_algo()
+    calls = []
+    original = algo.similarity.__call__
+    algo.similarity.__class__ = type("CountingSimilarityReward", (type(algo.similarity),), {
+        "__call__": lambda self, states: (calls.append(len(states)), original(states))[1],
+    })
+    results = [algo.train() for _ in range(2)]
+    yield algo, results, calls
+    algo.stop()
+
+
+class TestGuidance:
+    def test_r_sim_is_computed_exactly_once_per_transition(self, trained):
+        algo, results, calls = trained
+        lifetime = results[-1]["env_runners"]["num_env_steps_sampled_lifetime"]
+        assert lifetime >= 200
+        assert sum(calls) == lifetime  # every transition scored once, never again
+        assert results[-1]["moe_guide"]["num_r_sim_computed_lifetime"] == lifetime
+        # ... and it is stored with each transition in the buffer.
+        buffer = algo.local_replay_buffer
+        assert isinstance(buffer, MoEGuidePrioritizedEpisodeReplayBuffer)
+        stored = sum(len(eps.get_extra_model_outputs(R_SIM)) for eps in buffer.episodes)
+        assert stored == buffer.get_num_timesteps() == lifetime
+
+    def test_beta_follows_the_schedule_per_env_step(self, trained):
+        _, results, _ = trained
+        for result in results:
+            t = result["env_runners"]["num_env_steps_sampled_lifetime"]
+            assert result["moe_guide"]["env_steps"] == t
+            assert result["moe_guide"]["beta"] == pytest.approx(1.0 * 0.999**t, rel=1e-12)
+
+    def test_metrics_are_reported(self, trained):
+        _, results, _ = trained
+        metrics = results[-1]["moe_guide"]
+        for key in ("sampled_intrinsic_mean", "sampled_bonus_mean", "added_r_sim_mean", "episode_intrinsic_return_mean"):
+            assert np.isfinite(metrics[key]), key
+        assert 0 <= metrics["sampled_intrinsic_mean"] <= 1.0
+        assert metrics["sampled_bonus_mean"] == pytest.approx(metrics["sampled_intrinsic_mean"] * metrics["beta"], rel=0.05)
+        # Pendulum episodes are 200 steps: the intrinsic return is a sum of 200 rewards in [0, 1].
+        assert 0 < metrics["episode_intrinsic_return_mean"] <= 200
+        # The extrinsic return is the env's own (Pendulum's rewards are <= 0; R_sim >= 0 would lift them).
+        assert results[-1]["env_runners"]["episode_return_mean"] < 0
+
+    def test_sampled_rewards_are_env_reward_plus_beta_r_sim(self, trained):
+        algo, _, _ = trained
+        buffer = algo.local_replay_buffer
+        sampled = buffer.sample(num_items=64, n_step=1, gamma=0.99, beta=0.4)
+        beta = buffer.current_beta()
+        for eps, tree_idx in zip(sampled, buffer._last_sampled_indices):
+            episode_idx, ts = buffer._indices[buffer._tree_idx_to_sample_idx[tree_idx]][:2]
+            stored = buffer.episodes[episode_idx - buffer._num_episodes_evicted]
+            expected = float(stored.get_rewards(ts)) + beta * float(stored.get_extra_model_outputs(R_SIM, ts))
+            assert eps.get_rewards(0) == pytest.approx(expected, rel=1e-12, abs=1e-12)
+            assert set(eps.extra_model_outputs) == {"weights", "n_step"}  # no R_sim column in the train batch
+
+    def test_r_sim_is_taken_on_the_next_state(self, trained):
+        algo, _, _ = trained
+        stored = algo.local_replay_buffer.episodes[0]
+        next_obs = np.asarray(stored.get_observations(slice(1, 11)), np.float32)
+        # (float32 GEMMs round differently for other batch sizes: equal up to float precision)
+        np.testing.assert_allclose(stored.get_extra_model_outputs(R_SIM)[:10], algo.similarity(next_obs), rtol=1e-5, atol=1e-7)
+
+    def test_paper_critic_is_the_classic_concat_mlp(self, trained):
+        algo, _, _ = trained
+        module = algo.learner_group._learner.module["default_policy"]
+        assert type(module.qf_encoder).__name__ == "ConcatObsActionEncoder"
+        # Pendulum: obs 3 + action 1 -> 32 -> 32 -> 1 (tiny_config's widths).
+        assert sum(p.numel() for p in module.qf_encoder.parameters()) + sum(p.numel() for p in module.qf.parameters()) == (4 * 32 + 32) + (32 * 32 + 32) + (32 + 1)
+
+
+class TestMethods:
+    @pytest.mark.parametrize("method", METHODS)
+    def test_every_method_trains(self, ray_session, pendulum_demos, method):
+        # RND / ICM need no demonstrations (with them, R_sim would also be logged).
+        needs_demos = method in ("moe_guide", "ir", "er")
+        extra = {} if needs_demos else dict(l_min=None, l_max=None)
+        algo = tiny_config(pendulum_demos if needs_demos else None, method=method, **extra).build_algo()
+        try:
+            results = [algo.train() for _ in range(2)]
+        finally:
+            algo.stop()
+        assert results[-1]["env_runners"]["num_env_steps_sampled_lifetime"] >= 200
+        assert "default_policy" in results[-1]["learners"]
+        metrics = results[-1]["moe_guide"]
+        if method == "er":
+            assert metrics["sampled_bonus_mean"] == 0.0  # R_sim is logged, but not added
+        if method == "ir":
+            assert metrics["beta"] == 1.0  # no decay for intrinsic-only
+        if method in ("er_rnd", "er_icm"):
+            assert metrics["num_r_sim_computed_lifetime"] == 0
+            assert metrics["sampled_intrinsic_mean"] > 0
+
+    def test_er_trains_on_the_environments_rewards(self, ray_session):
+        algo = tiny_config(None, method="er", l_min=None, l_max=None).build_algo()
+        try:
+            algo.train()
+            buffer = algo.local_replay_buffer
+            assert algo.similarity is None
+            sampled = buffer.sample(num_items=32, n_step=1, gamma=0.99, beta=0.4)
+            for eps, tree_idx in zip(sampled, buffer._last_sampled_indices):
+                episode_idx, ts = buffer._indices[buffer._tree_idx_to_sample_idx[tree_idx]][:2]
+                assert eps.get_rewards(0) == buffer.episodes[episode_idx - buffer._num_episodes_evicted].get_rewards(ts)
+        finally:
+            algo.stop()
+
+    def test_uniform_buffer_is_supported(self, ray_session, pendulum_demos):
+        algo = tiny_config(pendulum_demos).training(replay_buffer_config={"type": "EpisodeReplayBuffer"}).build_algo()
+        try:
+            result = algo.train()
+            assert isinstance(algo.local_replay_buffer, MoEGuideEpisodeReplayBuffer)
+            assert result["moe_guide"]["num_r_sim_computed_lifetime"] == result["env_runners"]["num_env_steps_sampled_lifetime"]
+        finally:
+            algo.stop()
+
+    def test_wrong_demo_width_is_reported(self, ray_session, tmp_path):
+        from rllib_moeguide.demos import Demonstrations
+
+        Demonstrations.from_episodes([np.random.default_rng(0).normal(size=(50, 5))]).save(tmp_path / "wide.npz")
+        with pytest.raises(ValueError, match=r"similarity model has 5 features but the env's observations have shape \(3,\)"):
+            tiny_config(str(tmp_path / "wide.npz")).build_algo()
+
+
+class TestCheckpoints:
+    def test_restore_continues_beta_and_keeps_r_sim_without_demos(self, ray_session, pendulum_demos, tmp_path):
+        from ray.rllib.algorithms.algorithm import Algorithm
+
+        demos = tmp_path / "copy.npz"
+        shutil.copy(pendulum_demos, demos)
+        algo = tiny_config(str(demos)).build_algo()
+        probe = np.array([[0.5, 0.5, 0.1], [-1.0, 0.0, 3.0]], np.float32)
+        try:
+            for _ in range(2):
+                algo.train()
+            beta, steps, r_sim = algo.guidance.current_beta(), algo.guidance.env_steps, algo.similarity(probe)
+            checkpoint = algo.save_to_path(str(tmp_path / "ckpt"))
+        finally:
+            algo.stop()
+        os.remove(demos)  # a restore needs neither the demo file ...
+        restored = Algorithm.from_checkpoint(checkpoint)
+        try:
+            assert isinstance(restored, MoEGuide)
+            assert restored.guidance.env_steps == steps
+            assert restored.guidance.current_beta() == beta  # not beta0 again
+            np.testing.assert_array_equal(restored.similarity(probe), r_sim)  # ... nor a refit
+            result = restored.train()
+            assert result["moe_guide"]["beta"] == pytest.approx(0.999 ** result["env_runners"]["num_env_steps_sampled_lifetime"])
+            assert result["moe_guide"]["beta"] < beta
+        finally:
+            restored.stop()
+
+    def test_restore_into_a_running_algorithm(self, ray_session, pendulum_demos, tmp_path):
+        first = tiny_config(pendulum_demos, similarity_seed=1).build_algo()
+        second = tiny_config(pendulum_demos, similarity_seed=2).build_algo()
+        probe = np.array([[0.1, 0.9, -2.0]], np.float32)
+        try:
+            first.train()
+            checkpoint = first.save_to_path(str(tmp_path / "ckpt"))
+            second.restore_from_path(checkpoint)
+            assert second.guidance.env_steps == first.guidance.env_steps
+            np.testing.assert_array_equal(second.similarity(probe), first.similarity(probe))
+            assert second.local_replay_buffer.similarity is second.similarity
+        finally:
+            first.stop()
+            second.stop()
