@@ -29,6 +29,7 @@ What it adds to SAC (see :mod:`rllib_moeguide.replay` for the reward composition
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import math
 import os
@@ -46,14 +47,16 @@ from ray.rllib.utils.annotations import override
 from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME
 
 from rllib_moeguide.demos.io import DEMO_EXTENSIONS, load_demos
+from rllib_moeguide.envs import SPARSE_ENVS, ExpertStateReset, make_sparse
 from rllib_moeguide.intrinsic import ICM, RND, SimilarityReward
-from rllib_moeguide.replay import METHODS, GuidanceMixin, guided_buffer_class
+from rllib_moeguide.replay import METHODS as REWARD_METHODS
+from rllib_moeguide.replay import GuidanceMixin, guided_buffer_class
 from rllib_moeguide.rewards import MAPPING_KINDS, BetaSchedule, RewardMapping
 from rllib_moeguide.similarity import Autoencoder, MixtureOfAutoencoders, SimilarityModel, VariationalAutoencoder
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["MoEGuideConfig", "MoEGuide", "SIMILARITY_MODELS", "SAC_NETWORKS"]
+__all__ = ["MoEGuideConfig", "MoEGuide", "METHODS", "SIMILARITY_MODELS", "SAC_NETWORKS", "PretrainEnvCreator"]
 
 # Metric keys (under the "moe_guide" group of every training result).
 MOE_GUIDE = "moe_guide"
@@ -64,13 +67,61 @@ SAMPLED_BONUS_MEAN = "sampled_bonus_mean"
 ADDED_R_SIM_MEAN = "added_r_sim_mean"
 EPISODE_R_SIM_RETURN_MEAN = "episode_intrinsic_return_mean"
 ENV_STEPS = "env_steps"
+PRETRAINING = "pretraining"
 
 SIMILARITY_MODELS = ("moe", "ae", "vae")
 SAC_NETWORKS = ("paper", "rllib")
-_USES_SIMILARITY = ("moe_guide", "ir")
+#: The paper's methods. ``*_pretrain`` reset episodes to demonstration states for the first
+#: ``pretrain_steps`` env steps, then reward like ``er`` / ``ir``; ``moe_guide`` (and the
+#: others) pretrain too when ``pretrain_steps > 0``.
+_PRETRAIN_METHODS = {"er_pretrain": "er", "ir_pretrain": "ir"}
+METHODS = REWARD_METHODS + tuple(_PRETRAIN_METHODS)
+_USES_SIMILARITY = ("moe_guide", "ir", "ir_pretrain")
 # beta0 when not given: R_sim is in [0, scale], so 1 is the paper's weight; RND/ICM rewards are
 # std-normalised (~1 per step) and the paper sizes their bonus at ~1 % of the extrinsic reward.
-_DEFAULT_BETA0 = {"moe_guide": 1.0, "ir": 1.0, "er": 1.0, "er_rnd": 0.01, "er_icm": 0.01}
+_DEFAULT_BETA0 = {"moe_guide": 1.0, "ir": 1.0, "er": 1.0, "er_rnd": 0.01, "er_icm": 0.01, "er_pretrain": 1.0, "ir_pretrain": 1.0}
+
+
+def _register_sparse_envs_with_tune() -> None:
+    # Remote EnvRunners (and Tune trials) look env names up in Ray's registry, which
+    # travels to every worker, so the sparse envs work by name everywhere.
+    from ray.tune.registry import register_env
+
+    for env_id in SPARSE_ENVS:
+        register_env(env_id, lambda env_config, _id=env_id: make_sparse(_id, **dict(env_config)))
+
+
+_register_sparse_envs_with_tune()
+
+
+class PretrainEnvCreator:
+    """Env creator that wraps ``env`` in :class:`ExpertStateReset` (picklable, for remote EnvRunners).
+
+    Args:
+        env: The env name the user configured (a Gymnasium id or a name in Ray's registry).
+        states: ``(num_states, obs_dim)`` demonstration observations to reset to.
+        pretrain_steps: Length of the phase per env copy.
+        seed: Base seed of the state choice (offset by worker and vector index).
+    """
+
+    def __init__(self, env: str, states: np.ndarray, pretrain_steps: int, seed: int) -> None:
+        self.env, self.states, self.pretrain_steps, self.seed = env, states, int(pretrain_steps), int(seed)
+
+    def __call__(self, env_ctx):
+        import gymnasium as gym
+        from ray.tune.registry import ENV_CREATOR, _global_registry
+
+        env_config = {k: v for k, v in dict(env_ctx).items() if k != "num_envs"}
+        if _global_registry.contains(ENV_CREATOR, self.env):
+            base = _global_registry.get(ENV_CREATOR, self.env)(env_ctx)
+        else:
+            base = gym.make(self.env, **env_config)
+        offset = 1000 * getattr(env_ctx, "worker_index", 0) + getattr(env_ctx, "vector_index", 0)
+        return ExpertStateReset(base, self.states, self.pretrain_steps, seed=self.seed + offset)
+
+    def __repr__(self) -> str:
+        return f"PretrainEnvCreator({self.env!r}, {len(self.states)} states, pretrain_steps={self.pretrain_steps})"
+
 
 
 class MoEGuideConfig(SACConfig):
@@ -118,10 +169,14 @@ class MoEGuideConfig(SACConfig):
         self.intrinsic_feature_dim = 128
         self.intrinsic_hidden = 256
         self.intrinsic_lr = 3e-4
+        # Pretraining: episodes start from demonstration states for this many env steps.
+        self.pretrain_steps = 0
         # Networks: "paper" (classic 2x256 ReLU, concat critic) or RLlib's defaults.
         self.sac_networks = "paper"
         # Set by MoEGuide when it checkpoints: the fitted model, so a restore needs no demos.
         self._similarity_state: Optional[dict] = None
+        # Set by MoEGuide when it wraps the env for pretraining: the user's env name.
+        self._pretrain_base_env: Optional[str] = None
 
     @override(SACConfig)
     def training(self, **kwargs) -> "MoEGuideConfig":
@@ -155,6 +210,7 @@ class MoEGuideConfig(SACConfig):
         intrinsic_feature_dim: Optional[int] = NotProvided,
         intrinsic_hidden: Optional[int] = NotProvided,
         intrinsic_lr: Optional[float] = NotProvided,
+        pretrain_steps: Optional[int] = NotProvided,
         sac_networks: Optional[str] = NotProvided,
     ) -> "MoEGuideConfig":
         """MoE-GUIDE settings. Names follow the paper; unset arguments keep their value.
@@ -162,7 +218,9 @@ class MoEGuideConfig(SACConfig):
         Args:
             method: ``"moe_guide"`` (r_env + beta_t R_sim), ``"er"`` (plain SAC),
                 ``"ir"`` (beta0 R_sim only), ``"er_rnd"`` / ``"er_icm"`` (r_env + beta_t x
-                RND / ICM bonus). One key, so a Tune grid can sweep methods.
+                RND / ICM bonus), ``"er_pretrain"`` / ``"ir_pretrain"`` (er / ir after a
+                pretraining phase, ``pretrain_steps`` > 0). One key, so a Tune grid can
+                sweep methods.
             demos: Demonstration file (.npz/.csv/.parquet, see ``load_demos``) to fit the
                 similarity model on. Needed by moe_guide/ir unless ``similarity_model_path``.
             gap: Keep every gap-th demonstration state (paper: 5 = G 4 skipped).
@@ -189,6 +247,9 @@ class MoEGuideConfig(SACConfig):
             intrinsic_feature_dim: RND/ICM feature width (paper: 128).
             intrinsic_hidden: RND/ICM hidden width (paper: 256).
             intrinsic_lr: RND/ICM Adam learning rate (paper: 3e-4).
+            pretrain_steps: Env steps (over all env copies) during which episodes start
+                from random demonstration states (joint angles and velocities written
+                into the simulator, body at the initial x). Needs ``demos``; 0 = off.
             sac_networks: ``"paper"`` (2x256 ReLU, critic on concat(obs, action)) or
                 ``"rllib"`` (RLlib 2.61's default multi-stream critic).
 
@@ -243,6 +304,15 @@ class MoEGuideConfig(SACConfig):
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
                 fail(key, value, "must be a finite number > 0")
+        if isinstance(self.pretrain_steps, bool) or not isinstance(self.pretrain_steps, (int, np.integer)) or self.pretrain_steps < 0:
+            fail("pretrain_steps", self.pretrain_steps, "must be an integer >= 0")
+        if self.method in _PRETRAIN_METHODS and self.pretrain_steps == 0:
+            fail("pretrain_steps", self.pretrain_steps, f"method {self.method!r} pretrains: set pretrain_steps > 0")
+        if self.pretrain_steps > 0:
+            if self.demos is None:
+                fail("demos", self.demos, "pretraining (pretrain_steps > 0) resets episodes to demonstration states: give the demo file")
+            if not isinstance(self.env, str):
+                fail("pretrain_steps", self.pretrain_steps, f"pretraining needs the env given by name (a Gymnasium id or registered name), got {self.env!r}")
         if self.mapping not in MAPPING_KINDS:
             fail("mapping", self.mapping, f"must be one of {list(MAPPING_KINDS)}")
         try:
@@ -259,21 +329,27 @@ class MoEGuideConfig(SACConfig):
                     RewardMapping(self.l_min, self.l_max, self.steepness, self.scale, self.mapping)
                 except ValueError as err:
                     raise ValueError(f"MoEGuideConfig.moe_guide(): {err}") from None
-        if needs_model and self._similarity_state is None:
-            if (self.demos is None) == (self.similarity_model_path is None):
-                fail("demos/similarity_model_path", (self.demos, self.similarity_model_path),
-                     f"method {self.method!r} needs exactly one of them (a demonstration file to fit on, or a saved model)")
+        if needs_model and self._similarity_state is None and self.demos is None and self.similarity_model_path is None:
+            fail("demos/similarity_model_path", (self.demos, self.similarity_model_path),
+                 f"method {self.method!r} needs one of them (a demonstration file to fit on, or a saved model; "
+                 "with both, the saved model is used and the demonstrations only for pretraining)")
+        if (needs_model and self._similarity_state is None) or self.pretrain_steps > 0:
             if self.demos is not None:
                 path = os.fspath(self.demos)
                 if os.path.splitext(path)[1].lower() not in DEMO_EXTENSIONS:
                     fail("demos", self.demos, f"the file extension must be one of {list(DEMO_EXTENSIONS)}")
                 if not os.path.isfile(path):
                     fail("demos", self.demos, "file does not exist")
-            elif not os.path.isfile(os.fspath(self.similarity_model_path)):
+            elif self.similarity_model_path is not None and not os.path.isfile(os.fspath(self.similarity_model_path)):
                 fail("similarity_model_path", self.similarity_model_path, "file does not exist")
 
     def resolved_beta0(self) -> float:
         return _DEFAULT_BETA0[self.method] if self.beta0 is None else self.beta0
+
+    @property
+    def reward_method(self) -> str:
+        """How rewards are composed (``er_pretrain`` -> ``er``, ``ir_pretrain`` -> ``ir``)."""
+        return _PRETRAIN_METHODS.get(self.method, self.method)
 
     # ------------------------------------------------------------------ networks
     @override(SACConfig)
@@ -324,6 +400,37 @@ class MoEGuideConfig(SACConfig):
 class MoEGuide(SAC):
     """SAC with MoE-GUIDE's intrinsic reward (or the ER / IR / RND / ICM variants)."""
 
+    def __init__(self, config: Optional[AlgorithmConfig] = None, *args, **kwargs) -> None:
+        super().__init__(self._with_pretraining_env(config), *args, **kwargs)
+
+    @staticmethod
+    def _with_pretraining_env(config):
+        """A copy of ``config`` whose env starts episodes from demonstration states, if asked.
+
+        RLlib takes env names or classes only, so the wrapped env is registered in Ray's
+        registry (which reaches remote EnvRunners) under a name derived from the base env
+        and the content of the states; the base name stays in ``_pretrain_base_env`` so a
+        restored config registers it again.
+        """
+        if not isinstance(config, MoEGuideConfig) or config.pretrain_steps <= 0:
+            return config
+        config = config.copy(copy_frozen=False)
+        base_env = config._pretrain_base_env or config.env
+        config._pretrain_base_env = None  # validate the user's view of the config
+        saved_env, config.env = config.env, base_env
+        config.validate_moe_guide()
+        demos = load_demos(config.demos, gap=config.gap, num_demos=config.num_demos, drop_features=config.drop_features)
+        copies = max(1, config.num_env_runners) * config.num_envs_per_env_runner
+        creator = PretrainEnvCreator(base_env, demos.states, -(-config.pretrain_steps // copies), seed=config.seed or 0)
+        digest = hashlib.sha1(demos.states.tobytes() + str((base_env, creator.pretrain_steps, creator.seed)).encode()).hexdigest()[:12]
+        name = f"rllib_moeguide-pretrain:{base_env}:{digest}"
+        from ray.tune.registry import register_env
+
+        register_env(name, creator)
+        config.env, config._pretrain_base_env = name, base_env
+        del saved_env
+        return config
+
     @classmethod
     @override(SAC)
     def get_default_config(cls) -> MoEGuideConfig:
@@ -339,7 +446,7 @@ class MoEGuide(SAC):
         buffer = buffer_class(**buffer_config)
         # Fitted here, on the driver, before any EnvRunner exists.
         self.similarity = config.build_similarity_reward()
-        buffer.configure_guidance(method=config.method, schedule=BetaSchedule(config.resolved_beta0(), config.decay), similarity=self.similarity)
+        buffer.configure_guidance(method=config.reward_method, schedule=BetaSchedule(config.resolved_beta0(), config.decay), similarity=self.similarity)
         return buffer
 
     @override(SAC)
@@ -352,10 +459,10 @@ class MoEGuide(SAC):
                 f"MoE-GUIDE: the similarity model has {self.similarity.obs_dim} features but the env's observations "
                 f"have shape {obs_shape}; demonstrations must hold the env's observations (drop_features removes extra columns)"
             )
-        if self.config.method in ("er_rnd", "er_icm"):
+        if self.config.reward_method in ("er_rnd", "er_icm"):
             if obs_shape is None or len(obs_shape) != 1 or len(getattr(act_space, "shape", ()) or ()) != 1:
                 raise ValueError(f"MoE-GUIDE: {self.config.method} needs flat Box observation and action spaces, got {obs_space}, {act_space}")
-            module_class = RND if self.config.method == "er_rnd" else ICM
+            module_class = RND if self.config.reward_method == "er_rnd" else ICM
             self.local_replay_buffer.online = module_class(
                 obs_shape[0], act_space.shape[0], feature_dim=self.config.intrinsic_feature_dim,
                 hidden=self.config.intrinsic_hidden, lr=self.config.intrinsic_lr, seed=self.config.seed or 0,
@@ -377,6 +484,7 @@ class MoEGuide(SAC):
         log((MOE_GUIDE, BETA), buffer.current_beta(), reduce="item")
         log((MOE_GUIDE, ENV_STEPS), buffer.env_steps, reduce="item")
         log((MOE_GUIDE, NUM_R_SIM_COMPUTED_LIFETIME), buffer.num_r_sim_computed, reduce="item")
+        log((MOE_GUIDE, PRETRAINING), float(buffer.env_steps < self.config.pretrain_steps), reduce="item")
         if stats["sampled"]:
             log((MOE_GUIDE, SAMPLED_R_INT_MEAN), stats["sampled_r_int_sum"] / stats["sampled"], window=1)
             log((MOE_GUIDE, SAMPLED_BONUS_MEAN), stats["sampled_bonus_sum"] / stats["sampled"], window=1)

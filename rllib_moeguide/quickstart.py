@@ -37,7 +37,7 @@ class _RandomController:
     def reset(self, env) -> None:
         self._space = env.action_space
 
-    def act(self) -> np.ndarray:
+    def act(self, obs=None) -> np.ndarray:
         return self._rng.uniform(self._space.low, self._space.high).astype(np.float32)
 
 

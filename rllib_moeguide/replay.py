@@ -123,15 +123,19 @@ class GuidanceMixin:
 
     # ------------------------------------------------------------------ sampling
     def sample(self, *args, **kwargs):
+        # The prioritized buffer records which stored transitions it drew, so R_sim is read
+        # straight from the stored episodes; the uniform one does not, so R_sim has to come
+        # along as an extra column of every sampled episode (slower, same result).
+        direct = isinstance(self, PrioritizedEpisodeReplayBuffer)
         wants_extras = bool(kwargs.get("include_extra_model_outputs", False))
-        if self.similarity is not None:
+        if self.similarity is not None and not direct:
             kwargs["include_extra_model_outputs"] = True
         sampled = super().sample(*args, **kwargs)
         if not sampled:
             return sampled
         beta = self.current_beta()
         if self.method in ("moe_guide", "ir", "er") and self.similarity is not None:
-            r_sim = np.array([eps.get_extra_model_outputs(R_SIM, 0) for eps in sampled], dtype=np.float64)
+            r_sim = self._stored_r_sim() if direct else np.array([eps.get_extra_model_outputs(R_SIM, 0) for eps in sampled], dtype=np.float64)
             self._record_sample(r_sim, beta if self.method != "er" else 0.0)
             if self.method != "er":
                 self._shape_rewards(sampled, r_sim, beta, keep_env=self.method == "moe_guide")
@@ -144,11 +148,20 @@ class GuidanceMixin:
             r_int = self.online.reward_and_update(obs, actions, next_obs).astype(np.float64)
             self._record_sample(r_int, beta)
             self._shape_rewards(sampled, r_int, beta, keep_env=True)
-        if not wants_extras:
+        if not wants_extras and kwargs.get("include_extra_model_outputs"):
             for eps in sampled:
                 for key in [k for k in eps.extra_model_outputs if k not in _BUFFER_COLUMNS]:
                     del eps.extra_model_outputs[key]
         return sampled
+
+    def _stored_r_sim(self) -> np.ndarray:
+        """R_sim of the transitions the prioritized buffer just drew, in sample order."""
+        values = np.empty(len(self._last_sampled_indices), dtype=np.float64)
+        for i, tree_idx in enumerate(self._last_sampled_indices):
+            episode_idx, ts = self._indices[self._tree_idx_to_sample_idx[tree_idx]][:2]
+            column = self.episodes[episode_idx - self._num_episodes_evicted].extra_model_outputs[R_SIM]
+            values[i] = column.data[column.lookback + ts]
+        return values
 
     def current_beta(self) -> float:
         """beta at the current global env step (``ir``: beta0, it does not decay)."""

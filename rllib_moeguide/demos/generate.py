@@ -41,8 +41,9 @@ def rollout(
 
     Args:
         env_id: A registered Gymnasium env id (e.g. ``"Swimmer-v5"``).
-        controller: An object with ``reset(env)`` and ``act() -> action`` (e.g.
-            :class:`~rllib_moeguide.demos.oscillator.OpenLoopOscillator`).
+        controller: An object with ``reset(env)`` and ``act(obs) -> action`` (e.g.
+            :class:`~rllib_moeguide.demos.oscillator.OpenLoopOscillator`, or
+            :class:`~rllib_moeguide.demos.policy.CheckpointPolicy`).
         episodes: Number of episodes; episode ``i`` is reset with seed ``seed + i``.
         seed: Seed of the first episode.
         max_steps: Cut episodes at this many steps (``None``: the env's own limit).
@@ -67,7 +68,7 @@ def rollout(
             states, total, steps, done = [], 0.0, 0, False
             while not done and (max_steps is None or steps < max_steps):
                 states.append(np.asarray(obs, dtype=np.float32))
-                obs, reward, terminated, truncated, _ = env.step(controller.act())
+                obs, reward, terminated, truncated, _ = env.step(controller.act(obs))
                 total += float(reward)
                 steps += 1
                 done = terminated or truncated

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Optional, Sequence
 
 import numpy as np
 
@@ -62,8 +62,8 @@ class OpenLoopOscillator:
             raise ValueError(f"phase has {self._phi.size} value(s); the env has {n} actuated joints")
         self.theta = 0.0
 
-    def act(self) -> np.ndarray:
-        """The action for the current simulator state; advances the phase by one env step."""
+    def act(self, obs: Optional[np.ndarray] = None) -> np.ndarray:
+        """The action for the current simulator state (``obs`` is ignored: open loop); advances the phase."""
         q = self._data.qpos[self._qpos]
         qdot = self._data.qvel[self._qvel]
         q_des = self._a * np.sin(self.theta + self._phi) + self._b

@@ -8,7 +8,8 @@ import pytest
 
 from ray.rllib.algorithms.sac import SACConfig
 from rllib_moeguide import MoEGuide, MoEGuideConfig
-from rllib_moeguide.replay import METHODS, R_SIM, MoEGuideEpisodeReplayBuffer, MoEGuidePrioritizedEpisodeReplayBuffer
+from rllib_moeguide.replay import METHODS as REWARD_METHODS
+from rllib_moeguide.replay import R_SIM, MoEGuideEpisodeReplayBuffer, MoEGuidePrioritizedEpisodeReplayBuffer
 
 from .conftest import tiny_config
 
@@ -43,7 +44,7 @@ class TestConfig:
     @pytest.mark.parametrize(
         "settings, message",
         [
-            (dict(method="curious"), r"method='curious'\): must be one of \['er', 'moe_guide', 'ir', 'er_rnd', 'er_icm'\]"),
+            (dict(method="curious"), r"method='curious'\): must be one of \['er', 'moe_guide', 'ir', 'er_rnd', 'er_icm', 'er_pretrain', 'ir_pretrain'\]"),
             (dict(l_min=None), r"needs both thresholds"),
             (dict(l_min=0.5, l_max=0.1), r"l_min \(0.5\) must be < l_max \(0.1\)"),
             (dict(steepness=0), r"steepness \(0.0\) must be > 0"),
@@ -61,7 +62,7 @@ class TestConfig:
             (dict(similarity_lr=0), r"similarity_lr=0\): must be a finite number > 0"),
             (dict(demos="missing.npz"), r"demos='missing.npz'\): file does not exist"),
             (dict(demos="demo.json"), r"demos='demo.json'\): the file extension must be one of"),
-            (dict(demos=None), r"needs exactly one of them"),
+            (dict(demos=None), r"needs one of them"),
             (dict(similarity_model_path="nope.pt", demos=None), r"similarity_model_path='nope.pt'\): file does not exist"),
         ],
     )
@@ -161,7 +162,7 @@ class TestGuidance:
 
 
 class TestMethods:
-    @pytest.mark.parametrize("method", METHODS)
+    @pytest.mark.parametrize("method", REWARD_METHODS)  # the *_pretrain ones: TestEnvironments
     def test_every_method_trains(self, ray_session, pendulum_demos, method):
         # RND / ICM need no demonstrations (with them, R_sim would also be logged).
         needs_demos = method in ("moe_guide", "ir", "er")
@@ -254,3 +255,74 @@ class TestCheckpoints:
         finally:
             first.stop()
             second.stop()
+
+
+def hopper_demos(path, steps=300):
+    import gymnasium as gym
+
+    from rllib_moeguide.demos import Demonstrations
+
+    env = gym.make("Hopper-v5")
+    obs, _ = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    states = []
+    for _ in range(steps):
+        states.append(obs)
+        obs, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, 3).astype(np.float32))
+        if terminated or truncated:
+            obs, _ = env.reset()
+    Demonstrations.from_episodes([np.array(states, np.float32)]).save(path)
+    return str(path)
+
+
+def find_wrapper(env, cls):
+    while env is not None and not isinstance(env, cls):
+        env = getattr(env, "env", None)
+    return env
+
+
+class TestEnvironments:
+    @pytest.mark.parametrize("method", ["er_pretrain", "ir_pretrain", "moe_guide"])
+    def test_pretraining_resets_to_demo_states_then_stops(self, ray_session, tmp_path, method):
+        from rllib_moeguide.envs import ExpertStateReset
+
+        demos = hopper_demos(tmp_path / "hopper.npz")
+        thresholds = dict(l_min=None, l_max=None) if method == "er_pretrain" else {}
+        config = tiny_config(demos, method=method, pretrain_steps=60, **thresholds).environment("Hopper-v5")
+        algo = config.build_algo()
+        try:
+            first = algo.train()
+            wrapper = find_wrapper(algo.env_runner.env.unwrapped.envs[0], ExpertStateReset)
+            assert wrapper is not None and wrapper.pretrain_steps == 60
+            assert wrapper.expert_resets >= 1
+            resets_during_phase = wrapper.expert_resets
+            assert first["moe_guide"]["pretraining"] == 0.0  # 100+ steps > 60
+            second = algo.train()
+            assert wrapper.expert_resets == resets_during_phase  # the env's own resets afterwards
+            if method == "ir_pretrain":
+                assert second["moe_guide"]["beta"] == 1.0 and second["moe_guide"]["sampled_bonus_mean"] > 0
+            if method == "er_pretrain":
+                assert second["moe_guide"].get("sampled_bonus_mean", 0.0) == 0.0  # no bonus, no R_sim model
+        finally:
+            algo.stop()
+
+    def test_pretrain_methods_need_steps_and_demos(self, pendulum_demos):
+        with pytest.raises(ValueError, match=r"pretrain_steps=0\): method 'er_pretrain' pretrains"):
+            tiny_config(pendulum_demos, method="er_pretrain", l_min=None, l_max=None).validate()
+        with pytest.raises(ValueError, match=r"moe_guide\(demos=None\): pretraining"):
+            tiny_config(None, method="er", pretrain_steps=10, l_min=None, l_max=None).validate()
+        with pytest.raises(ValueError, match=r"pretrain_steps=-1\): must be an integer >= 0"):
+            tiny_config(pendulum_demos, pretrain_steps=-1).validate()
+
+    def test_sparse_env_by_name(self, ray_session):
+        config = tiny_config(None, method="er", l_min=None, l_max=None).environment("rllib_moeguide/SparseHalfCheetah-v5")
+        algo = config.build_algo()
+        try:
+            result = algo.train()
+            assert result["env_runners"]["num_env_steps_sampled_lifetime"] >= 100
+            env = algo.env_runner.env.unwrapped.envs[0]
+            from rllib_moeguide.envs import SparseCheckpointReward
+
+            assert find_wrapper(env, SparseCheckpointReward) is not None
+        finally:
+            algo.stop()

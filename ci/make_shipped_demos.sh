@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# Regenerates the demonstrations shipped in rllib_moeguide/demos/data (open-loop oscillator experts).
+#   bash ci/make_shipped_demos.sh [SEARCH_SECONDS]
+# 1) searches oscillator parameters for Hopper, Walker2d, HalfCheetah, Ant (SEARCH_SECONDS each, default 150);
+# 2) records the paper's demo counts: Swimmer 1, Hopper 4, Walker2d 10, HalfCheetah 10, Ant 10 episodes (seed 0).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+py=${PYTHON:-.venv/bin/python}
+budget=${1:-150}
+data=rllib_moeguide/demos/data
+mkdir -p "$data/oscillators"
+for env in Hopper Walker2d HalfCheetah Ant; do
+    stem=$(echo "$env" | tr '[:upper:]' '[:lower:]')
+    "$py" -m rllib_moeguide.demos search --env "$env-v5" --budget "$budget" --seed 0 --out "$data/oscillators/$stem.json"
+done
+declare -A episodes=([Swimmer]=1 [Hopper]=4 [Walker2d]=10 [HalfCheetah]=10 [Ant]=10)
+for env in Swimmer Hopper Walker2d HalfCheetah Ant; do
+    stem=$(echo "$env" | tr '[:upper:]' '[:lower:]')
+    "$py" -m rllib_moeguide.demos generate --env "$env-v5" --source open-loop --episodes "${episodes[$env]}" --seed 0 \
+        --out "$data/${stem}_open_loop.npz" --force
+done

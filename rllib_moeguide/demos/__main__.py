@@ -1,0 +1,166 @@
+"""``python -m rllib_moeguide.demos``: generate demonstrations, search oscillator experts, inspect files.
+
+Examples::
+
+    python -m rllib_moeguide.demos generate --env Swimmer-v5 --source open-loop --episodes 1 --out swimmer.npz
+    python -m rllib_moeguide.demos generate --env Hopper-v5 --source open-loop:hopper_params.json --episodes 4 --out hopper.npz
+    python -m rllib_moeguide.demos generate --env Hopper-v5 --source policy:/path/to/checkpoint --episodes 4 --out hopper.npz
+    python -m rllib_moeguide.demos search --env Hopper-v5 --budget 180 --out hopper_params.json
+    python -m rllib_moeguide.demos info swimmer.npz
+
+Every generated file gets a provenance JSON beside it (``<out>.json``): source, seed,
+mean +- std return, steps trained (policies), command line and date.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import sys
+from datetime import datetime, timezone
+from typing import Optional, Sequence
+
+import numpy as np
+
+from rllib_moeguide.demos.generate import rollout
+from rllib_moeguide.demos.io import DEMO_EXTENSIONS, load_demos
+from rllib_moeguide.demos.oscillator import SWIMMER_OSCILLATOR, OpenLoopOscillator
+from rllib_moeguide.demos.shipped import shipped_oscillator_params
+
+SOURCES_HELP = (
+    "open-loop (the shipped oscillator parameters for the env), open-loop:PARAMS.json (parameters from `search`), "
+    "or policy:CHECKPOINT (an RLlib checkpoint of this plugin's SAC; add --stochastic to sample actions)"
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.demos", description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    gen = sub.add_parser("generate", help="roll out an expert and write its states", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    gen.add_argument("--env", required=True, help="Gymnasium env id, e.g. Hopper-v5")
+    gen.add_argument("--source", required=True, help=SOURCES_HELP)
+    gen.add_argument("--episodes", type=int, required=True, help="number of episodes to record")
+    gen.add_argument("--out", required=True, help=f"output file ({', '.join(DEMO_EXTENSIONS)})")
+    gen.add_argument("--seed", type=int, default=0, help="seed of the first episode (episode i uses seed+i)")
+    gen.add_argument("--stochastic", action="store_true", help="policy source: sample actions instead of the mean")
+    gen.add_argument("--force", action="store_true", help="overwrite an existing output file")
+
+    search = sub.add_parser("search", help="black-box search of open-loop oscillator parameters", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    search.add_argument("--env", required=True, help="Gymnasium MuJoCo env id")
+    search.add_argument("--budget", type=float, default=180.0, help="seconds of search")
+    search.add_argument("--episode-steps", type=int, default=500, help="steps per evaluation episode")
+    search.add_argument("--seed", type=int, default=0, help="search seed")
+    search.add_argument("--out", required=True, help="JSON file for the best parameters")
+
+    info = sub.add_parser("info", help="summarise a demonstration file")
+    info.add_argument("path", help="demonstration file")
+    return parser
+
+
+def _error(message: str) -> int:
+    print(f"error: {message}", file=sys.stderr)
+    return 2
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.command == "generate":
+            return _generate(args, argv)
+        if args.command == "search":
+            return _search(args)
+        demos = load_demos(args.path)
+        print(demos.summary())
+        return 0
+    except (ValueError, FileNotFoundError) as err:
+        return _error(str(err))
+
+
+def _controller(args):
+    """(controller, provenance fields) for --source; validates before any rollout."""
+    source = args.source
+    if source == "open-loop" or source.startswith("open-loop:"):
+        if source == "open-loop":
+            params = SWIMMER_OSCILLATOR if args.env.startswith("Swimmer") else shipped_oscillator_params(args.env)
+            origin = "paper's Swimmer settings" if args.env.startswith("Swimmer") else "shipped search result"
+        else:
+            path = source.split(":", 1)[1]
+            if not os.path.isfile(path):
+                raise FileNotFoundError(f"--source {source!r}: parameter file {path!r} does not exist")
+            with open(path) as handle:
+                params = json.load(handle).get("params")
+            if not isinstance(params, dict):
+                raise ValueError(f"--source {source!r}: {path} has no 'params' object (write it with `search`)")
+            origin = path
+        return OpenLoopOscillator(**params), {"source": "open-loop", "oscillator": dict(params), "parameters_from": origin}
+    if source.startswith("policy:"):
+        from rllib_moeguide.demos.policy import CheckpointPolicy
+
+        policy = CheckpointPolicy(source.split(":", 1)[1], deterministic=not args.stochastic)
+        return policy, {"source": "policy", "checkpoint": policy.path, "deterministic": not args.stochastic, "steps_trained": policy.steps_trained}
+    raise ValueError(f"--source {source!r} is not one of: {SOURCES_HELP}")
+
+
+def _generate(args, argv) -> int:
+    if args.episodes < 1:
+        return _error(f"--episodes must be >= 1, got {args.episodes}")
+    if os.path.splitext(args.out)[1].lower() not in DEMO_EXTENSIONS:
+        return _error(f"--out {args.out!r}: the extension must be one of {list(DEMO_EXTENSIONS)}")
+    if os.path.exists(args.out) and not args.force:
+        return _error(f"--out {args.out!r} exists (use --force to overwrite)")
+    controller, provenance = _controller(args)
+    print(f"recording {args.episodes} episode(s) of {args.env} from {args.source} ...", flush=True)
+    result = rollout(
+        args.env, controller, episodes=args.episodes, seed=args.seed,
+        progress=lambda i, ret: print(f"  episode {i + 1}/{args.episodes}: return {ret:.1f}", flush=True),
+    )
+    result.demos.save(args.out)
+    provenance.update(
+        env=args.env,
+        episodes=args.episodes,
+        seed=args.seed,
+        states=len(result.demos),
+        obs_dim=result.demos.obs_dim,
+        return_mean=float(np.mean(result.returns)),
+        return_std=float(np.std(result.returns)),
+        returns=[round(float(r), 2) for r in result.returns],
+        command="python -m rllib_moeguide.demos " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:])),
+        date=datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    )
+    with open(args.out + ".json", "w") as handle:
+        json.dump(provenance, handle, indent=2)
+    print(f"wrote {args.out} ({len(result.demos)} states) and {args.out}.json: return {provenance['return_mean']:.1f} +- {provenance['return_std']:.1f}")
+    return 0
+
+
+def _search(args) -> int:
+    from rllib_moeguide.demos.search import search_oscillator
+
+    if args.budget <= 0:
+        return _error(f"--budget must be > 0 seconds, got {args.budget}")
+    print(f"searching oscillator parameters for {args.env} for {args.budget:.0f} s ...", flush=True)
+    result = search_oscillator(
+        args.env, budget_seconds=args.budget, episode_steps=args.episode_steps, seed=args.seed,
+        progress=lambda g, best, mean: print(f"  generation {g:3d}: best {best:9.1f}  mean {mean:9.1f}", flush=True),
+    )
+    payload = {
+        "env": args.env,
+        "params": result.params,
+        "best_return": result.best_return,
+        "episode_steps": args.episode_steps,
+        "evaluations": result.evaluations,
+        "seconds": round(result.seconds, 1),
+        "seed": args.seed,
+        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+    }
+    with open(args.out, "w") as handle:
+        json.dump(payload, handle, indent=2)
+    print(f"best return {result.best_return:.1f} over {args.episode_steps} steps after {result.evaluations} evaluations; wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,59 @@
+"""Roll out a trained policy from an RLlib checkpoint of this plugin's SAC (demo source ``policy:``)."""
+
+from __future__ import annotations
+
+import os
+import pickle
+from typing import Optional
+
+import numpy as np
+
+__all__ = ["CheckpointPolicy"]
+
+_MODULE_SUBDIR = os.path.join("learner_group", "learner", "rl_module", "default_policy")
+
+
+class CheckpointPolicy:
+    """The actor of a SAC checkpoint (``algo.save_to_path``), as a demonstration controller.
+
+    Args:
+        path: The algorithm checkpoint directory.
+        deterministic: Act with the mean action (tanh-squashed) instead of sampling.
+    """
+
+    def __init__(self, path: str, deterministic: bool = True) -> None:
+        from ray.rllib.core.rl_module.rl_module import RLModule
+
+        module_path = os.path.join(path, _MODULE_SUBDIR)
+        if not os.path.isdir(module_path):
+            raise FileNotFoundError(f"policy checkpoint {path!r}: no RLModule at {module_path!r} (expected an algorithm checkpoint of this plugin's SAC)")
+        self.path = os.path.abspath(path)
+        self.module = RLModule.from_checkpoint(module_path)
+        self.module.eval()
+        self.deterministic = bool(deterministic)
+        self.dist_cls = self.module.get_inference_action_dist_cls()
+        self.steps_trained = _steps_trained(path)
+
+    def reset(self, env) -> None:
+        self._low, self._high = env.action_space.low, env.action_space.high
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        import torch
+
+        with torch.no_grad():
+            out = self.module.forward_inference({"obs": torch.as_tensor(np.asarray(obs, np.float32)[None])})
+            dist = self.dist_cls.from_logits(out["action_dist_inputs"])
+            action = (dist.to_deterministic() if self.deterministic else dist).sample()[0].numpy()
+        # SAC acts in [-1, 1] (RLlib normalises actions); map to the env's bounds.
+        action = np.clip(action, -1.0, 1.0)
+        return (self._low + (action + 1.0) * 0.5 * (self._high - self._low)).astype(np.float32)
+
+
+def _steps_trained(path: str) -> Optional[int]:
+    """Env steps sampled by the checkpointed algorithm, if its state file says so."""
+    try:
+        with open(os.path.join(path, "state.pkl"), "rb") as handle:
+            state = pickle.load(handle)
+        return int(state["moe_guide"]["guidance"]["env_steps"])
+    except Exception:  # other algorithms, other formats: unknown is an honest answer
+        return None

@@ -1,0 +1,105 @@
+"""Cheap black-box search for open-loop oscillator experts (cross-entropy method).
+
+Raffin et al. (2023) tune their open-loop baseline per environment; we only need
+*useful imperfect* experts, found in a few CPU minutes. The search optimises, per
+actuated joint, amplitude ``a``, phase ``phi`` and offset ``b``, plus the shared
+frequency, with a diagonal-Gaussian cross-entropy method: each generation samples
+``population`` parameter vectors, evaluates each by the return of one (shortened)
+episode, and refits the Gaussian to the best ``elite`` fraction. PD gains stay at the
+paper's kp 10, kd 0.5.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import numpy as np
+
+from rllib_moeguide.demos.oscillator import OpenLoopOscillator
+
+__all__ = ["search_oscillator", "SearchResult"]
+
+
+@dataclass
+class SearchResult:
+    params: dict
+    best_return: float
+    evaluations: int
+    seconds: float
+    history: list
+
+
+def _decode(x: np.ndarray, n: int) -> dict:
+    amplitude = np.abs(x[:n])
+    phase = np.mod(x[n : 2 * n], 2 * math.pi)
+    offset = x[2 * n : 3 * n]
+    frequency = float(np.clip(abs(x[3 * n]), 0.1, 5.0))
+    return dict(amplitude=amplitude.round(4).tolist(), phase=phase.round(4).tolist(), offset=offset.round(4).tolist(), frequency=round(frequency, 4), kp=10.0, kd=0.5)
+
+
+def evaluate(env, params: dict, *, seed: int, max_steps: int) -> float:
+    """Return of one episode of the oscillator ``params`` (cut at ``max_steps``)."""
+    controller = OpenLoopOscillator(**params)
+    obs, _ = env.reset(seed=seed)
+    controller.reset(env)
+    total = 0.0
+    for _ in range(max_steps):
+        obs, reward, terminated, truncated, _ = env.step(controller.act(obs))
+        total += float(reward)
+        if terminated or truncated:
+            break
+    return total
+
+
+def search_oscillator(
+    env_id: str,
+    *,
+    budget_seconds: float = 120.0,
+    population: int = 24,
+    elite_fraction: float = 0.25,
+    episode_steps: int = 500,
+    seed: int = 0,
+    progress: Optional[Callable[[int, float, float], None]] = None,
+) -> SearchResult:
+    """Search oscillator parameters for ``env_id`` within ``budget_seconds`` of CPU time.
+
+    Args:
+        env_id: Gymnasium MuJoCo env id.
+        budget_seconds: Stop after the generation that crosses this wall time.
+        population: Candidates per generation.
+        elite_fraction: Share of candidates the Gaussian is refitted to.
+        episode_steps: Steps per evaluation episode (shorter than the env's 1000 for speed;
+            the final parameters are judged on full episodes by ``demos generate``).
+        seed: Seed of the search and of the evaluation episodes.
+        progress: Called as ``progress(generation, best_so_far, generation_mean)``.
+    """
+    import gymnasium as gym
+
+    env = gym.make(env_id)
+    n = int(env.unwrapped.model.nu)
+    rng = np.random.default_rng(seed)
+    mean = np.concatenate([np.full(n, 0.5), rng.uniform(0, 2 * math.pi, n), np.zeros(n), [1.0]])
+    std = np.concatenate([np.full(n, 0.3), np.full(n, 1.5), np.full(n, 0.2), [0.5]])
+    n_elite = max(2, int(round(population * elite_fraction)))
+    best_params, best_return, evaluations, history = None, -math.inf, 0, []
+    start = time.perf_counter()
+    generation = 0
+    while time.perf_counter() - start < budget_seconds:
+        candidates = mean + std * rng.normal(size=(population, len(mean)))
+        returns = np.array([evaluate(env, _decode(c, n), seed=seed + generation, max_steps=episode_steps) for c in candidates])
+        evaluations += population
+        order = np.argsort(returns)[::-1]
+        if returns[order[0]] > best_return:
+            best_return, best_params = float(returns[order[0]]), _decode(candidates[order[0]], n)
+        elite = candidates[order[:n_elite]]
+        mean = elite.mean(axis=0)
+        std = np.maximum(elite.std(axis=0), 0.02)
+        history.append((generation, float(returns.max()), float(returns.mean())))
+        if progress is not None:
+            progress(generation, best_return, float(returns.mean()))
+        generation += 1
+    env.close()
+    return SearchResult(best_params, best_return, evaluations, time.perf_counter() - start, history)

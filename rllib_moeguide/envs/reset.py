@@ -1,0 +1,116 @@
+"""Pretraining by resetting the simulator to expert states (the paper's "+pretraining" methods).
+
+During the first ``pretrain_steps`` env steps, every episode starts from a random
+demonstration state instead of the env's own initial state: the joint angles and
+velocities of the demonstration observation are written into MuJoCo's ``qpos`` /
+``qvel``. Positions that are not in the observation (the x, and for Ant and Swimmer
+also y, of the root) come from the env's initial state, so the body respawns at the
+start with the expert's posture and motion ("the agent is respawned at the initial
+starting point but initialized with the expert's joint angles and velocities").
+After the phase, resets are the env's own.
+
+The observation -> (qpos, qvel) layout is found, not assumed: for Gymnasium's MuJoCo
+locomotion envs an observation starts with ``qpos[k:]`` followed by ``qvel`` (Ant adds
+contact forces after them), where ``k`` is the number of excluded root positions. The
+wrapper finds ``k`` on the first reset and raises a clear error for envs whose
+observations do not have that layout (it cannot reset those). Features after ``qvel``
+(Ant's contact forces) are not state: the simulator recomputes them for the new state.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import gymnasium as gym
+import numpy as np
+
+__all__ = ["ExpertStateReset", "observation_layout"]
+
+
+def observation_layout(env: gym.Env, obs: np.ndarray) -> int:
+    """Number ``k`` of leading ``qpos`` entries missing from ``obs`` (obs = qpos[k:], qvel, ...).
+
+    Raises:
+        ValueError: the env is not a MuJoCo env or its observation has another layout.
+    """
+    sim = env.unwrapped
+    if not (hasattr(sim, "data") and hasattr(sim, "set_state") and hasattr(sim, "init_qpos")):
+        raise ValueError(f"ExpertStateReset needs a Gymnasium MuJoCo env with set_state(), got {type(sim).__name__}")
+    qpos, qvel = np.asarray(sim.data.qpos), np.asarray(sim.data.qvel)
+    obs = np.asarray(obs, dtype=np.float64).ravel()
+    for k in range(0, min(4, len(qpos)) + 1):
+        n = len(qpos) - k
+        if len(obs) >= n + len(qvel) and np.allclose(obs[:n], qpos[k:], atol=1e-6) and np.allclose(obs[n : n + len(qvel)], qvel, atol=1e-6):
+            return k
+    raise ValueError(
+        f"cannot reset {sim.spec.id if sim.spec else type(sim).__name__} to demonstration states: its observations "
+        f"(dim {len(obs)}) do not start with qpos[k:] (nq={len(qpos)}) followed by qvel (nv={len(qvel)})"
+    )
+
+
+class ExpertStateReset(gym.Wrapper):
+    """Start episodes from demonstration states during the first ``pretrain_steps`` steps.
+
+    Args:
+        env: A Gymnasium MuJoCo env (observations ``qpos[k:], qvel, ...``).
+        states: ``(num_states, obs_dim)`` demonstration observations of this env; rows with
+            NaN in the joint part are skipped (they cannot be written into the simulator).
+        pretrain_steps: Length of the phase, in env steps of this env copy (0: never).
+        seed: Seed of the choice of demonstration states.
+    """
+
+    def __init__(self, env: gym.Env, states: np.ndarray, pretrain_steps: int, *, seed: Optional[int] = None) -> None:
+        super().__init__(env)
+        states = np.asarray(states, dtype=np.float64)
+        if states.ndim != 2 or states.shape[0] == 0:
+            raise ValueError(f"states must be a non-empty (num_states, obs_dim) array, got shape {states.shape}")
+        obs_shape = env.observation_space.shape
+        if obs_shape != (states.shape[1],):
+            raise ValueError(f"demonstration states have {states.shape[1]} features, the env's observations have shape {obs_shape}")
+        if isinstance(pretrain_steps, bool) or not isinstance(pretrain_steps, (int, np.integer)) or pretrain_steps < 0:
+            raise ValueError(f"pretrain_steps must be an integer >= 0, got {pretrain_steps!r}")
+        self.states = states
+        self.pretrain_steps = int(pretrain_steps)
+        self.steps = 0
+        self.expert_resets = 0
+        self._rng = np.random.default_rng(seed)
+        self._k: Optional[int] = None
+        self._usable: Optional[np.ndarray] = None
+
+    @property
+    def pretraining(self) -> bool:
+        return self.steps < self.pretrain_steps
+
+    def reset(self, **kwargs) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        if self._k is None:
+            self._k = observation_layout(self.env, obs)
+            sim = self.env.unwrapped
+            width = len(sim.data.qpos) - self._k + len(sim.data.qvel)
+            self._usable = np.flatnonzero(~np.isnan(self.states[:, :width]).any(axis=1))
+            if self._usable.size == 0:
+                raise ValueError("no demonstration state has all joint angles and velocities observed (NaN)")
+        info["expert_reset"] = False
+        if self.pretraining:
+            obs = self._set_expert_state(self.states[self._rng.choice(self._usable)])
+            info["expert_reset"] = True
+            self.expert_resets += 1
+        return obs, info
+
+    def _set_expert_state(self, state: np.ndarray) -> np.ndarray:
+        sim = self.env.unwrapped
+        nq, nv = len(sim.data.qpos), len(sim.data.qvel)
+        qpos = np.array(sim.data.qpos, dtype=np.float64)  # the respawn: excluded roots as reset
+        qpos[self._k :] = state[: nq - self._k]
+        qvel = state[nq - self._k : nq - self._k + nv]
+        sim.set_state(qpos, qvel)
+        # Recompute contact forces for the new state (Ant observes them after qpos/qvel):
+        # they are derived by the simulator, so they may differ slightly from the demo's.
+        import mujoco
+
+        mujoco.mj_rnePostConstraint(sim.model, sim.data)
+        return sim._get_obs().astype(self.observation_space.dtype)
+
+    def step(self, action):
+        self.steps += 1
+        return self.env.step(action)
