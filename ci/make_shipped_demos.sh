@@ -7,9 +7,10 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 py=${PYTHON:-.venv/bin/python}
 budget=${1:-150}
+envs=${ENVS:-"Hopper Walker2d HalfCheetah Ant"}
 data=rllib_moeguide/demos/data
 mkdir -p "$data/oscillators"
-for env in Hopper Walker2d HalfCheetah Ant; do
+for env in $envs; do
     stem=$(echo "$env" | tr '[:upper:]' '[:lower:]')
     "$py" -m rllib_moeguide.demos search --env "$env-v5" --budget "$budget" --seed 0 --out "$data/oscillators/$stem.json"
 done

@@ -46,7 +46,8 @@ from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME
 
-from rllib_moeguide.demos.io import DEMO_EXTENSIONS, load_demos
+from rllib_moeguide.demos.io import DEMO_EXTENSIONS, MINARI_PREFIX, SHIPPED_PREFIX, load_demos
+from rllib_moeguide.demos.shipped import shipped_demo_path
 from rllib_moeguide.envs import SPARSE_ENVS, ExpertStateReset, make_sparse
 from rllib_moeguide.intrinsic import ICM, RND, SimilarityReward
 from rllib_moeguide.replay import METHODS as REWARD_METHODS
@@ -221,8 +222,9 @@ class MoEGuideConfig(SACConfig):
                 RND / ICM bonus), ``"er_pretrain"`` / ``"ir_pretrain"`` (er / ir after a
                 pretraining phase, ``pretrain_steps`` > 0). One key, so a Tune grid can
                 sweep methods.
-            demos: Demonstration file (.npz/.csv/.parquet, see ``load_demos``) to fit the
-                similarity model on. Needed by moe_guide/ir unless ``similarity_model_path``.
+            demos: Demonstrations to fit the similarity model on: a .npz/.csv/.parquet file,
+                ``"shipped:<env id>"`` (the package's own) or ``"minari:<dataset id>"`` (local),
+                see ``load_demos``. Needed by moe_guide/ir unless ``similarity_model_path``.
             gap: Keep every gap-th demonstration state (paper: 5 = G 4 skipped).
             num_demos: Use the first num_demos episodes (paper: l); None = all.
             drop_features: Feature indices to remove from the demonstrations.
@@ -334,7 +336,14 @@ class MoEGuideConfig(SACConfig):
                  f"method {self.method!r} needs one of them (a demonstration file to fit on, or a saved model; "
                  "with both, the saved model is used and the demonstrations only for pretraining)")
         if (needs_model and self._similarity_state is None) or self.pretrain_steps > 0:
-            if self.demos is not None:
+            if isinstance(self.demos, str) and self.demos.startswith(SHIPPED_PREFIX):
+                try:
+                    shipped_demo_path(self.demos[len(SHIPPED_PREFIX) :])
+                except ValueError as err:
+                    fail("demos", self.demos, str(err))
+            elif isinstance(self.demos, str) and self.demos.startswith(MINARI_PREFIX):
+                pass  # opened (locally, never downloaded) when the model is fitted
+            elif self.demos is not None:
                 path = os.fspath(self.demos)
                 if os.path.splitext(path)[1].lower() not in DEMO_EXTENSIONS:
                     fail("demos", self.demos, f"the file extension must be one of {list(DEMO_EXTENSIONS)}")

@@ -51,7 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
     search = sub.add_parser("search", help="black-box search of open-loop oscillator parameters", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     search.add_argument("--env", required=True, help="Gymnasium MuJoCo env id")
     search.add_argument("--budget", type=float, default=180.0, help="seconds of search")
-    search.add_argument("--episode-steps", type=int, default=500, help="steps per evaluation episode")
+    search.add_argument("--episode-steps", type=int, default=1000, help="steps per evaluation episode")
+    search.add_argument("--episodes-per-candidate", type=int, default=2, help="episodes averaged per candidate")
     search.add_argument("--seed", type=int, default=0, help="search seed")
     search.add_argument("--out", required=True, help="JSON file for the best parameters")
 
@@ -143,7 +144,8 @@ def _search(args) -> int:
         return _error(f"--budget must be > 0 seconds, got {args.budget}")
     print(f"searching oscillator parameters for {args.env} for {args.budget:.0f} s ...", flush=True)
     result = search_oscillator(
-        args.env, budget_seconds=args.budget, episode_steps=args.episode_steps, seed=args.seed,
+        args.env, budget_seconds=args.budget, episode_steps=args.episode_steps,
+        episodes_per_candidate=args.episodes_per_candidate, seed=args.seed,
         progress=lambda g, best, mean: print(f"  generation {g:3d}: best {best:9.1f}  mean {mean:9.1f}", flush=True),
     )
     payload = {
@@ -151,6 +153,7 @@ def _search(args) -> int:
         "params": result.params,
         "best_return": result.best_return,
         "episode_steps": args.episode_steps,
+        "episodes_per_candidate": args.episodes_per_candidate,
         "evaluations": result.evaluations,
         "seconds": round(result.seconds, 1),
         "seed": args.seed,

@@ -39,6 +39,8 @@ import numpy as np
 __all__ = ["Demonstrations", "DemoFormatError", "load_demos", "DEMO_EXTENSIONS", "gap_from_paper_name"]
 
 DEMO_EXTENSIONS = (".npz", ".csv", ".parquet")
+MINARI_PREFIX = "minari:"
+SHIPPED_PREFIX = "shipped:"
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -198,8 +200,10 @@ def load_demos(
     """Load demonstrations, check them, and thin them.
 
     Args:
-        path: A ``.npz``, ``.csv`` or ``.parquet`` file (see module docstring), or a
-            :class:`Demonstrations` to thin.
+        path: A ``.npz``, ``.csv`` or ``.parquet`` file (see module docstring), a local
+            Minari dataset as ``"minari:<dataset_id>"`` (needs the ``minari`` extra; never
+            downloads), the package's own demonstrations as ``"shipped:<env id>"``
+            (e.g. ``"shipped:Hopper-v5"``), or a :class:`Demonstrations` to thin.
         gap: Keep every ``gap``-th state of each episode (1: all). The paper's main
             experiments use 5 (G = 4 skipped states).
         num_demos: Keep the first ``num_demos`` episodes (``None``: all). Paper: ``l``.
@@ -215,7 +219,16 @@ def load_demos(
             values, inconsistent widths, inf values, a feature that is NaN in every state.
         ValueError: bad ``gap`` / ``num_demos`` / ``drop_features``.
     """
-    demos = path if isinstance(path, Demonstrations) else _read(os.fspath(path))
+    if isinstance(path, Demonstrations):
+        demos = path
+    elif isinstance(path, str) and path.startswith(MINARI_PREFIX):
+        demos = _read_minari(path[len(MINARI_PREFIX) :])
+    elif isinstance(path, str) and path.startswith(SHIPPED_PREFIX):
+        from rllib_moeguide.demos.shipped import shipped_demo_path
+
+        demos = _read(shipped_demo_path(path[len(SHIPPED_PREFIX) :]))
+    else:
+        demos = _read(os.fspath(path))
     demos = demos.thin(gap=gap, num_demos=num_demos, drop_features=drop_features)
     if len(demos) == 0:
         raise DemoFormatError(f"{demos.source}: no states left after gap={gap}, num_demos={num_demos}")
@@ -226,6 +239,25 @@ def load_demos(
             " (after thinning); drop them with drop_features=..."
         )
     return demos
+
+
+def _read_minari(dataset_id: str) -> Demonstrations:
+    """Observations of every episode of a local Minari dataset (all T+1 of them)."""
+    source = f"{MINARI_PREFIX}{dataset_id}"
+    try:
+        import minari
+    except ImportError:
+        raise DemoFormatError(f"{source}: the minari package is not installed (pip install 'rllib-moeguide[minari]')") from None
+    try:
+        dataset = minari.load_dataset(dataset_id, download=False)
+    except Exception as err:  # minari raises FileNotFoundError / ValueError / its own errors
+        raise DemoFormatError(f"{source}: cannot open the local Minari dataset ({type(err).__name__}: {err}); nothing is downloaded") from None
+    named = []
+    for episode in dataset.iterate_episodes():
+        if not isinstance(episode.observations, np.ndarray):
+            raise DemoFormatError(f"{source}: episode {episode.id} has {type(episode.observations).__name__} observations; only flat Box observations are supported")
+        named.append((f"episode {episode.id}", episode.observations))
+    return Demonstrations(*_stack_episodes(named, source), source=source)
 
 
 def _extension(path: str) -> str:

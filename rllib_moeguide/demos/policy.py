@@ -52,7 +52,7 @@ class CheckpointPolicy:
 def _steps_trained(path: str) -> Optional[int]:
     """Env steps sampled by the checkpointed algorithm, if its state file says so."""
     try:
-        with open(os.path.join(path, "state.pkl"), "rb") as handle:
+        with open(os.path.join(path, "algorithm_state.pkl"), "rb") as handle:
             state = pickle.load(handle)
         return int(state["moe_guide"]["guidance"]["env_steps"])
     except Exception:  # other algorithms, other formats: unknown is an honest answer

@@ -4,9 +4,10 @@ Raffin et al. (2023) tune their open-loop baseline per environment; we only need
 *useful imperfect* experts, found in a few CPU minutes. The search optimises, per
 actuated joint, amplitude ``a``, phase ``phi`` and offset ``b``, plus the shared
 frequency, with a diagonal-Gaussian cross-entropy method: each generation samples
-``population`` parameter vectors, evaluates each by the return of one (shortened)
-episode, and refits the Gaussian to the best ``elite`` fraction. PD gains stay at the
-paper's kp 10, kd 0.5.
+``population`` parameter vectors, scores each by its mean return over
+``episodes_per_candidate`` episodes (different initial-state noise, so that a lucky
+episode does not win), and refits the Gaussian to the best ``elite`` fraction. PD gains
+stay at the paper's kp 10, kd 0.5.
 """
 
 from __future__ import annotations
@@ -60,7 +61,8 @@ def search_oscillator(
     budget_seconds: float = 120.0,
     population: int = 24,
     elite_fraction: float = 0.25,
-    episode_steps: int = 500,
+    episode_steps: int = 1000,
+    episodes_per_candidate: int = 2,
     seed: int = 0,
     progress: Optional[Callable[[int, float, float], None]] = None,
 ) -> SearchResult:
@@ -71,8 +73,8 @@ def search_oscillator(
         budget_seconds: Stop after the generation that crosses this wall time.
         population: Candidates per generation.
         elite_fraction: Share of candidates the Gaussian is refitted to.
-        episode_steps: Steps per evaluation episode (shorter than the env's 1000 for speed;
-            the final parameters are judged on full episodes by ``demos generate``).
+        episode_steps: Steps per evaluation episode (the env's own limit is 1000).
+        episodes_per_candidate: Episodes averaged per candidate.
         seed: Seed of the search and of the evaluation episodes.
         progress: Called as ``progress(generation, best_so_far, generation_mean)``.
     """
@@ -82,15 +84,18 @@ def search_oscillator(
     n = int(env.unwrapped.model.nu)
     rng = np.random.default_rng(seed)
     mean = np.concatenate([np.full(n, 0.5), rng.uniform(0, 2 * math.pi, n), np.zeros(n), [1.0]])
-    std = np.concatenate([np.full(n, 0.3), np.full(n, 1.5), np.full(n, 0.2), [0.5]])
+    std = np.concatenate([np.full(n, 0.3), np.full(n, 1.5), np.full(n, 0.5), [0.5]])
     n_elite = max(2, int(round(population * elite_fraction)))
     best_params, best_return, evaluations, history = None, -math.inf, 0, []
     start = time.perf_counter()
     generation = 0
     while time.perf_counter() - start < budget_seconds:
         candidates = mean + std * rng.normal(size=(population, len(mean)))
-        returns = np.array([evaluate(env, _decode(c, n), seed=seed + generation, max_steps=episode_steps) for c in candidates])
-        evaluations += population
+        returns = np.array([
+            np.mean([evaluate(env, _decode(c, n), seed=seed + 1000 * generation + e, max_steps=episode_steps) for e in range(episodes_per_candidate)])
+            for c in candidates
+        ])
+        evaluations += population * episodes_per_candidate
         order = np.argsort(returns)[::-1]
         if returns[order[0]] > best_return:
             best_return, best_params = float(returns[order[0]]), _decode(candidates[order[0]], n)

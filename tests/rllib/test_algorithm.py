@@ -326,3 +326,43 @@ class TestEnvironments:
             assert find_wrapper(env, SparseCheckpointReward) is not None
         finally:
             algo.stop()
+
+
+class TestPolicyDemos:
+    def test_policy_source_rolls_out_a_checkpointed_actor(self, ray_session, pendulum_demos, tmp_path):
+        import json
+        import subprocess
+        import sys
+
+        from rllib_moeguide.demos import load_demos, rollout
+        from rllib_moeguide.demos.policy import CheckpointPolicy
+
+        algo = tiny_config(pendulum_demos).build_algo()
+        try:
+            algo.train()
+            checkpoint = algo.save_to_path(str(tmp_path / "ckpt"))
+            steps = algo.guidance.env_steps
+        finally:
+            algo.stop()
+        policy = CheckpointPolicy(checkpoint)
+        assert policy.steps_trained == steps
+        a = rollout("Pendulum-v1", policy, episodes=1, seed=0, max_steps=50)
+        b = rollout("Pendulum-v1", CheckpointPolicy(checkpoint), episodes=1, seed=0, max_steps=50)
+        np.testing.assert_array_equal(a.demos.states, b.demos.states)  # deterministic actor
+        out = tmp_path / "pendulum.npz"
+        proc = subprocess.run(
+            [sys.executable, "-m", "rllib_moeguide.demos", "generate", "--env", "Pendulum-v1", "--source", f"policy:{checkpoint}",
+             "--episodes", "1", "--out", str(out)], capture_output=True, text=True, timeout=300,
+        )
+        assert proc.returncode == 0, proc.stderr
+        assert load_demos(out).episode_lengths.tolist() == [200]
+        provenance = json.loads(out.with_name("pendulum.npz.json").read_text())
+        assert provenance["source"] == "policy" and provenance["steps_trained"] == steps and provenance["deterministic"]
+
+
+def test_shipped_demos_by_name_are_validated():
+    from rllib_moeguide import MoEGuideConfig
+
+    MoEGuideConfig().environment("Hopper-v5").moe_guide(demos="shipped:Hopper-v5", l_min=0.03, l_max=0.05).validate_moe_guide()
+    with pytest.raises(ValueError, match=r"demos='shipped:Humanoid-v5'\): no shipped demonstrations"):
+        MoEGuideConfig().moe_guide(demos="shipped:Humanoid-v5", l_min=0.03, l_max=0.05).validate_moe_guide()

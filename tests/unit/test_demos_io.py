@@ -192,3 +192,41 @@ class TestBadFiles:
     def test_inconsistent_episode_lengths_in_constructor(self):
         with pytest.raises(DemoFormatError, match="must be >= 0 and sum to the number of states"):
             Demonstrations(np.zeros((5, 2)), np.array([2, 2]))
+
+
+class TestMinari:
+    @pytest.fixture
+    def local_dataset(self, tmp_path, monkeypatch):
+        """A real local Minari dataset (HDF5), written with Minari's own storage API."""
+        import gymnasium as gym
+        minari = pytest.importorskip("minari")
+        from minari.data_collector.episode_buffer import EpisodeBuffer
+        from minari.dataset.minari_storage import MinariStorage
+
+        monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+        env = gym.make("Pendulum-v1")
+        root = tmp_path / "test" / "pendulum-v0" / "data"
+        root.mkdir(parents=True)
+        storage = MinariStorage.new(str(root), observation_space=env.observation_space, action_space=env.action_space, env_spec=env.spec)
+        rng = np.random.default_rng(0)
+        episodes = [rng.normal(size=(t + 1, 3)).astype(np.float32) for t in (20, 10)]
+        storage.update_episodes([
+            EpisodeBuffer(id=i, observations=obs, actions=rng.normal(size=(len(obs) - 1, 1)).astype(np.float32),
+                          rewards=[0.0] * (len(obs) - 1), terminations=[False] * (len(obs) - 1),
+                          truncations=[False] * (len(obs) - 2) + [True], infos={})
+            for i, obs in enumerate(episodes)
+        ])
+        storage.update_metadata({"dataset_id": "test/pendulum-v0", "minari_version": minari.__version__, "algorithm_name": "random"})
+        return episodes
+
+    def test_loads_a_local_dataset(self, local_dataset):
+        demos = load_demos("minari:test/pendulum-v0", gap=2)
+        assert demos.episode_lengths.tolist() == [11, 6]
+        np.testing.assert_array_equal(demos.episode(1), local_dataset[1][::2])
+        assert demos.source == "minari:test/pendulum-v0"
+
+    def test_missing_dataset_is_not_downloaded(self, tmp_path, monkeypatch):
+        pytest.importorskip("minari")
+        monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+        with pytest.raises(DemoFormatError, match="cannot open the local Minari dataset .* nothing is downloaded"):
+            load_demos("minari:mujoco/hopper/expert-v0")

@@ -1,0 +1,65 @@
+"""`python -m rllib_moeguide.demos` in a subprocess: generate (with provenance), info, search, errors."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rllib_moeguide.demos import load_demos
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "rllib_moeguide.demos", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_generate_open_loop_writes_demos_and_provenance(tmp_path):
+    out = tmp_path / "swimmer.csv"
+    proc = run("generate", "--env", "Swimmer-v5", "--source", "open-loop", "--episodes", "2", "--seed", "3", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert "episode 2/2" in proc.stdout
+    demos = load_demos(out)
+    assert demos.episode_lengths.tolist() == [1000, 1000] and demos.obs_dim == 8
+    provenance = json.loads((tmp_path / "swimmer.csv.json").read_text())
+    assert provenance["source"] == "open-loop" and provenance["seed"] == 3 and provenance["episodes"] == 2
+    assert provenance["return_mean"] > 300 and len(provenance["returns"]) == 2
+    assert "generate --env Swimmer-v5" in provenance["command"] and provenance["date"]
+
+
+def test_generate_refuses_to_overwrite_and_bad_arguments(tmp_path):
+    out = tmp_path / "d.npz"
+    out.write_bytes(b"keep me")
+    proc = run("generate", "--env", "Swimmer-v5", "--source", "open-loop", "--episodes", "1", "--out", str(out))
+    assert proc.returncode == 2 and "exists (use --force" in proc.stderr
+    assert out.read_bytes() == b"keep me"
+    proc = run("generate", "--env", "Swimmer-v5", "--source", "teleop", "--episodes", "1", "--out", str(tmp_path / "x.npz"))
+    assert proc.returncode == 2 and "--source 'teleop' is not one of" in proc.stderr
+    proc = run("generate", "--env", "Swimmer-v5", "--source", "open-loop", "--episodes", "0", "--out", str(tmp_path / "x.npz"))
+    assert proc.returncode == 2 and "--episodes must be >= 1" in proc.stderr
+    proc = run("generate", "--env", "Swimmer-v5", "--source", "open-loop", "--episodes", "1", "--out", str(tmp_path / "x.txt"))
+    assert proc.returncode == 2 and "the extension must be one of" in proc.stderr
+    proc = run("generate", "--env", "Hopper-v5", "--source", "open-loop:nope.json", "--episodes", "1", "--out", str(tmp_path / "x.npz"))
+    assert proc.returncode == 2 and "parameter file 'nope.json' does not exist" in proc.stderr
+    proc = run("generate", "--env", "Hopper-v5", "--source", "policy:/no/such/checkpoint", "--episodes", "1", "--out", str(tmp_path / "x.npz"))
+    assert proc.returncode == 2 and "no RLModule at" in proc.stderr
+
+
+def test_search_then_generate_from_its_parameters(tmp_path):
+    params = tmp_path / "hopper.json"
+    proc = run("search", "--env", "Hopper-v5", "--budget", "3", "--episode-steps", "100", "--out", str(params))
+    assert proc.returncode == 0, proc.stderr
+    found = json.loads(params.read_text())
+    assert len(found["params"]["phase"]) == 3 and found["evaluations"] >= 24
+    out = tmp_path / "hopper.npz"
+    proc = run("generate", "--env", "Hopper-v5", "--source", f"open-loop:{params}", "--episodes", "1", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert load_demos(out).obs_dim == 11
+
+
+def test_info_and_its_errors(tmp_path):
+    np.savez(tmp_path / "d.npz", np.zeros((5, 3)))
+    proc = run("info", str(tmp_path / "d.npz"))
+    assert proc.returncode == 0 and "5 states x 3 features in 1 episode(s)" in proc.stdout
+    proc = run("info", str(tmp_path / "missing.npz"))
+    assert proc.returncode == 2 and "does not exist" in proc.stderr

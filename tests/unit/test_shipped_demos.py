@@ -1,0 +1,48 @@
+"""The demonstrations shipped in the package load, have the documented shapes and provenance."""
+
+import json
+import os
+
+import pytest
+
+from rllib_moeguide.demos import load_demos
+from rllib_moeguide.demos.shipped import shipped_demo_path, shipped_demos, shipped_oscillator_params
+
+# env -> (obs_dim, episodes): the paper's demonstration counts.
+EXPECTED = {"Swimmer-v5": (8, 1), "Hopper-v5": (11, 4), "Walker2d-v5": (17, 10), "HalfCheetah-v5": (17, 10), "Ant-v5": (105, 10)}
+
+
+@pytest.mark.parametrize("env_id", sorted(EXPECTED))
+def test_shipped_demo_loads_with_documented_shape_and_provenance(env_id):
+    path = shipped_demo_path(env_id)
+    obs_dim, episodes = EXPECTED[env_id]
+    demos = load_demos(path)
+    assert demos.obs_dim == obs_dim and demos.num_episodes == episodes
+    assert os.path.getsize(path) < 1_000_000  # "shipped small"
+    with open(path + ".json") as handle:
+        provenance = json.load(handle)
+    assert provenance["env"] == env_id and provenance["episodes"] == episodes and provenance["seed"] == 0
+    assert provenance["states"] == len(demos)
+    assert "generate" in provenance["command"] and "return_mean" in provenance
+
+
+def test_sparse_ids_map_to_their_dense_demos():
+    assert shipped_demo_path("rllib_moeguide/SparseAnt-v5") == shipped_demo_path("Ant-v5")
+    assert set(shipped_demos()) == {"swimmer", "hopper", "walker2d", "halfcheetah", "ant"}
+
+
+def test_unknown_env_is_a_clear_error():
+    with pytest.raises(ValueError, match="no shipped demonstrations for 'Humanoid-v5'; available"):
+        shipped_demo_path("Humanoid-v5")
+    with pytest.raises(ValueError, match="no shipped oscillator parameters for 'Humanoid-v5'"):
+        shipped_oscillator_params("Humanoid-v5")
+
+
+def test_swimmer_demo_is_near_the_papers_expert():
+    with open(shipped_demo_path("Swimmer-v5") + ".json") as handle:
+        assert json.load(handle)["return_mean"] > 330  # paper's expert: 359.5
+
+
+def test_shipped_prefix_in_load_demos():
+    demos = load_demos("shipped:Hopper-v5", gap=5)
+    assert demos.obs_dim == 11 and demos.num_episodes == 4
