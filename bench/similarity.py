@@ -105,11 +105,11 @@ def main() -> int:
     x = states(2000, 17)
     fit_rows = []
     configs = [
-        ("MoE 4 experts, bottleneck 7, hidden (64,) [default widths]", lambda: MixtureOfAutoencoders(17, num_experts=4, bottleneck=7)),
-        ("MoE 4 experts, bottleneck 7, hidden (32,)", lambda: MixtureOfAutoencoders(17, num_experts=4, bottleneck=7, hidden=(32,), gate_hidden=(32,))),
-        ("MoE 2 experts, bottleneck 7, hidden (64,)", lambda: MixtureOfAutoencoders(17, num_experts=2, bottleneck=7)),
-        ("Autoencoder, bottleneck 7, hidden (64,)", lambda: MixtureOfAutoencoders(17, num_experts=1, bottleneck=7)),
-        ("VAE, bottleneck 7, hidden (64,)", lambda: VariationalAutoencoder(17, bottleneck=7)),
+        ("MoE 4 experts, bottleneck 7, hidden (32,) [defaults]", lambda: MixtureOfAutoencoders(17, num_experts=4, bottleneck=7)),
+        ("MoE 4 experts, bottleneck 7, hidden (64,)", lambda: MixtureOfAutoencoders(17, num_experts=4, bottleneck=7, hidden=(64,), gate_hidden=(64,))),
+        ("MoE 2 experts, bottleneck 7, hidden (32,)", lambda: MixtureOfAutoencoders(17, num_experts=2, bottleneck=7)),
+        ("Autoencoder, bottleneck 7, hidden (32,)", lambda: MixtureOfAutoencoders(17, num_experts=1, bottleneck=7)),
+        ("VAE, bottleneck 7, hidden (32,)", lambda: VariationalAutoencoder(17, bottleneck=7)),
     ]
     print("fit: 3000 full-batch Adam epochs on 2000 x 17 states", flush=True)
     for name, make in configs:
@@ -120,7 +120,7 @@ def main() -> int:
     mapping = RewardMapping(l_min=0.1, l_max=0.9, steepness=100, scale=1.0)
     model = MixtureOfAutoencoders(17, num_experts=4, bottleneck=7).fit(x, epochs=200)
     score_rows = []
-    print("loss + reward per state (MoE 4 experts, hidden (64,))", flush=True)
+    print("loss + reward per state (MoE 4 experts, default widths)", flush=True)
     for batch in (1, 256, 4096):
         us = time_score(model, mapping, states(batch, 17, seed=1))
         score_rows.append((batch, us))

@@ -152,7 +152,7 @@ class MoEGuideConfig(SACConfig):
         self.similarity_model = "moe"
         self.num_experts = 2
         self.bottleneck = 4
-        self.hidden: list = [64]
+        self.hidden: list = [32]
         self.normalize_states = True
         self.similarity_epochs = 3000
         self.similarity_lr = 1e-3

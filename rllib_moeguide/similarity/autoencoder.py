@@ -27,7 +27,7 @@ class Autoencoder(MixtureOfAutoencoders):
         self,
         obs_dim: int,
         bottleneck: int = 4,
-        hidden: Sequence[int] = (64,),
+        hidden: Sequence[int] = (32,),
         activation: str = "relu",
         normalize: bool = True,
     ) -> None:

@@ -67,8 +67,8 @@ class MixtureOfAutoencoders(SimilarityModel):
         obs_dim: int,
         num_experts: int = 2,
         bottleneck: int = 4,
-        hidden: Sequence[int] = (64,),
-        gate_hidden: Sequence[int] = (64,),
+        hidden: Sequence[int] = (32,),
+        gate_hidden: Sequence[int] = (32,),
         activation: str = "relu",
         normalize: bool = True,
     ) -> None:

@@ -43,7 +43,7 @@ class VariationalAutoencoder(SimilarityModel):
         self,
         obs_dim: int,
         bottleneck: int = 4,
-        hidden: Sequence[int] = (64,),
+        hidden: Sequence[int] = (32,),
         kl_weight: float = 1.0,
         activation: str = "relu",
         normalize: bool = True,

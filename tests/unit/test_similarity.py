@@ -23,7 +23,7 @@ def curve():
 
 @pytest.fixture(scope="module")
 def fitted(curve):
-    return {name: make().fit(curve["train"], epochs=600, seed=0) for name, make in MODELS.items()}
+    return {name: make().fit(curve["train"], epochs=1500, seed=0) for name, make in MODELS.items()}
 
 
 class TestSeparation:
@@ -45,7 +45,7 @@ class TestSeparation:
     @pytest.mark.parametrize("name, factor", [("moe", 0.05), ("ae", 0.05), ("vae", 0.5)])
     def test_training_loss_decreases(self, fitted, name, factor):
         history = fitted[name].history
-        assert history.shape == (600,)
+        assert history.shape == (1500,)
         assert history[-1] < factor * history[0]
 
     def test_more_experts_fit_a_multimodal_set_better(self):
