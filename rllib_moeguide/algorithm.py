@@ -125,6 +125,15 @@ class PretrainEnvCreator:
 
 
 
+def fit_similarity_model(model: SimilarityModel, demos, *, epochs: int, lr: float, seed: int) -> SimilarityModel:
+    """Fit ``model`` on ``demos`` with progress lines (the fit is the one expensive step of setup)."""
+    start = time.perf_counter()
+    print(f"MoE-GUIDE: fitting {type(model).__name__} on {demos.summary()} ({epochs} epochs) ...", flush=True)
+    model.fit(demos.states, epochs=epochs, lr=lr, seed=seed)
+    print(f"MoE-GUIDE: fitted in {time.perf_counter() - start:.1f} s, final loss {model.fit_info['final_loss']:.6g}", flush=True)
+    return model
+
+
 class MoEGuideConfig(SACConfig):
     """SAC config plus the ``.moe_guide(...)`` section. Defaults follow the paper (Table 7)."""
 
@@ -172,6 +181,8 @@ class MoEGuideConfig(SACConfig):
         self.intrinsic_lr = 3e-4
         # Pretraining: episodes start from demonstration states for this many env steps.
         self.pretrain_steps = 0
+        # Directory of fitted similarity models keyed by content hash (None: no cache).
+        self.similarity_cache_dir: Optional[str] = None
         # Networks: "paper" (classic 2x256 ReLU, concat critic) or RLlib's defaults.
         self.sac_networks = "paper"
         # Set by MoEGuide when it checkpoints: the fitted model, so a restore needs no demos.
@@ -212,6 +223,7 @@ class MoEGuideConfig(SACConfig):
         intrinsic_hidden: Optional[int] = NotProvided,
         intrinsic_lr: Optional[float] = NotProvided,
         pretrain_steps: Optional[int] = NotProvided,
+        similarity_cache_dir: Optional[str] = NotProvided,
         sac_networks: Optional[str] = NotProvided,
     ) -> "MoEGuideConfig":
         """MoE-GUIDE settings. Names follow the paper; unset arguments keep their value.
@@ -252,6 +264,9 @@ class MoEGuideConfig(SACConfig):
             pretrain_steps: Env steps (over all env copies) during which episodes start
                 from random demonstration states (joint angles and velocities written
                 into the simulator, body at the initial x). Needs ``demos``; 0 = off.
+            similarity_cache_dir: Cache fitted similarity models here, keyed by a hash of
+                the demonstrations' content and every fit setting: trials that differ only
+                in seed, decay, method, ... share one fit (safe under concurrency).
             sac_networks: ``"paper"`` (2x256 ReLU, critic on concat(obs, action)) or
                 ``"rllib"`` (RLlib 2.61's default multi-stream critic).
 
@@ -390,12 +405,16 @@ class MoEGuideConfig(SACConfig):
             logger.info("MoE-GUIDE: loaded similarity model %s from %s", type(model).__name__, self.similarity_model_path)
             return SimilarityReward(model, mapping)
         demos = load_demos(self.demos, gap=self.gap, num_demos=self.num_demos, drop_features=self.drop_features)
-        model = self.make_similarity_model(demos.obs_dim)
-        start = time.perf_counter()
-        print(f"MoE-GUIDE: fitting {type(model).__name__} on {demos.summary()} ({self.similarity_epochs} epochs) ...", flush=True)
-        model.fit(demos.states, epochs=self.similarity_epochs, lr=self.similarity_lr, seed=self.similarity_seed)
-        print(f"MoE-GUIDE: fitted in {time.perf_counter() - start:.1f} s, final loss {model.fit_info['final_loss']:.6g}", flush=True)
+        if self.similarity_cache_dir is not None:
+            from rllib_moeguide.model_cache import cached_fit
+
+            model = cached_fit(self.similarity_cache_dir, demos, self.make_similarity_model, self.similarity_fit_settings())
+        else:
+            model = fit_similarity_model(self.make_similarity_model(demos.obs_dim), demos, **self.similarity_fit_settings())
         return SimilarityReward(model, mapping)
+
+    def similarity_fit_settings(self) -> dict:
+        return {"epochs": self.similarity_epochs, "lr": self.similarity_lr, "seed": self.similarity_seed}
 
     def make_similarity_model(self, obs_dim: int) -> SimilarityModel:
         common = dict(bottleneck=self.bottleneck, hidden=tuple(self.hidden), normalize=self.normalize_states)
