@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 run: venv
-	$(PY) -m rllib_moeguide.quickstart
+	$(PY) -m rllib_moeguide.tune --config tune_configs/quickstart.yaml --output results
 
 test: venv
 	bash ci/pytest.sh $(PY)

@@ -12,7 +12,10 @@ data=rllib_moeguide/demos/data
 mkdir -p "$data/oscillators"
 for env in $envs; do
     stem=$(echo "$env" | tr '[:upper:]' '[:lower:]')
-    "$py" -m rllib_moeguide.demos search --env "$env-v5" --budget "$budget" --seed 0 --out "$data/oscillators/$stem.json"
+    objective=return
+    [ "$env" = Ant ] && objective=forward  # Ant's control cost makes falling at once return-optimal
+    "$py" -m rllib_moeguide.demos search --env "$env-v5" --budget "$budget" --objective "$objective" --seed 0 \
+        --out "$data/oscillators/$stem.json"
 done
 declare -A episodes=([Swimmer]=1 [Hopper]=4 [Walker2d]=10 [HalfCheetah]=10 [Ant]=10)
 for env in Swimmer Hopper Walker2d HalfCheetah Ant; do

@@ -3,6 +3,8 @@
 ``DIR`` is a Tune experiment directory written by ``python -m rllib_moeguide.tune``
 (``OUTPUT/NAME``). Written to ``DIR/report/``:
 
+Curves are read from each trial's ``result.json``.
+
 * ``curves.csv`` -- every trial's learning curve (env steps, extrinsic return, intrinsic
   return per episode, beta), long format, one row per training iteration;
 * ``final_extrinsic.csv`` / ``.md`` -- the paper's tables: final mean return of each
@@ -58,19 +60,15 @@ def collect_curves(experiment_dir: str):
 
     frames = []
     for trial_dir in _trial_dirs(experiment_dir):
-        progress = os.path.join(trial_dir, "progress.csv")
-        if not os.path.isfile(progress) or os.path.getsize(progress) == 0:
-            continue  # started but no result yet (partial sweep)
         with open(os.path.join(trial_dir, "params.json")) as handle:
             params = json.load(handle)
         trial = params.get("trial")
         if not isinstance(trial, dict):
             continue  # not a sweep trial
-        try:
-            frame = pd.read_csv(progress)
-        except pd.errors.EmptyDataError:
-            continue
-        frame = frame[[c for c in COLUMNS if c in frame.columns]].rename(columns=COLUMNS)
+        rows = _read_results(os.path.join(trial_dir, "result.json"))
+        if not rows:
+            continue  # started but no result yet (partial sweep)
+        frame = pd.DataFrame(rows)
         sections = trial["sections"]
         setting = ", ".join(f"{k.split('.')[-1]}={v}" for k, v in trial.get("setting", {}).items() if k not in ("debugging.seed", "environment.env"))
         frame.insert(0, "seed", sections.get("debugging", {}).get("seed"))
@@ -82,6 +80,33 @@ def collect_curves(experiment_dir: str):
     if not frames:
         return pd.DataFrame(columns=["trial", "env", "method", "setting", "seed", *COLUMNS.values()])
     return pd.concat(frames, ignore_index=True)
+
+
+def _read_results(path: str) -> list[dict]:
+    """The curve columns of Tune's ``result.json`` (one JSON object per line).
+
+    Not ``progress.csv``: Tune fixes its columns at the first result, and the first
+    iterations of an RL run often have no finished episode, hence no return column.
+    """
+    if not os.path.isfile(path):
+        return []
+    rows = []
+    with open(path) as handle:
+        for line in handle:
+            if not line.strip():
+                continue
+            try:
+                result = json.loads(line)
+            except json.JSONDecodeError:
+                break  # a trial killed mid-write leaves a partial last line
+            row = {}
+            for key, column in COLUMNS.items():
+                value = result
+                for part in key.split("/"):
+                    value = value.get(part) if isinstance(value, dict) else None
+                row[column] = value
+            rows.append(row)
+    return rows
 
 
 def _row_name(method: str, setting: str) -> str:

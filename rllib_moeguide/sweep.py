@@ -200,13 +200,15 @@ def _expand(path: str, raw: dict) -> Iterable[dict[str, Any]]:
         if seeds is not None:
             sections.setdefault("debugging", {})["seed"] = {"grid_search": list(seeds)}
         leaves = list(_grid_leaves(sections))
-        label = variant.get("label") or sections.get("moe_guide", {}).get("method", "moe_guide")
         for values in itertools.product(*[choices for _, choices in leaves]):
             trial = copy.deepcopy(sections)
             setting = {}
             for (keys, _), value in zip(leaves, values):
                 _set(trial, keys, value)
                 setting[".".join(keys)] = value
+            label = variant.get("label") or str(trial.get("moe_guide", {}).get("method", "moe_guide"))
+            if "label" not in variant:
+                setting.pop("moe_guide.method", None)  # already the label
             yield {"label": label, "variant": i, "setting": setting, "sections": trial}
 
 

@@ -5,7 +5,7 @@
 # paper's final numbers. For those: tune_configs/perfect.yaml (1M steps) with --budget on a cluster.
 name: quickstart
 description: Swimmer-v5, ER-only vs MoE-GUIDE, 2 seeds, paper SAC networks
-stop_env_steps: 2500
+stop_env_steps: 2000
 seeds: [0, 1]
 checkpoint_every: 5
 max_failures: 1

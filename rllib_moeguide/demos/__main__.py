@@ -53,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
     search.add_argument("--budget", type=float, default=180.0, help="seconds of search")
     search.add_argument("--episode-steps", type=int, default=1000, help="steps per evaluation episode")
     search.add_argument("--episodes-per-candidate", type=int, default=2, help="episodes averaged per candidate")
+    search.add_argument("--objective", choices=["return", "forward"], default="return",
+                        help="return: the env's return; forward: x progress of episodes that do not terminate early (Ant)")
     search.add_argument("--seed", type=int, default=0, help="search seed")
     search.add_argument("--out", required=True, help="JSON file for the best parameters")
 
@@ -145,7 +147,7 @@ def _search(args) -> int:
     print(f"searching oscillator parameters for {args.env} for {args.budget:.0f} s ...", flush=True)
     result = search_oscillator(
         args.env, budget_seconds=args.budget, episode_steps=args.episode_steps,
-        episodes_per_candidate=args.episodes_per_candidate, seed=args.seed,
+        episodes_per_candidate=args.episodes_per_candidate, objective=args.objective, seed=args.seed,
         progress=lambda g, best, mean: print(f"  generation {g:3d}: best {best:9.1f}  mean {mean:9.1f}", flush=True),
     )
     payload = {
@@ -154,6 +156,7 @@ def _search(args) -> int:
         "best_return": result.best_return,
         "episode_steps": args.episode_steps,
         "episodes_per_candidate": args.episodes_per_candidate,
+        "objective": args.objective,
         "evaluations": result.evaluations,
         "seconds": round(result.seconds, 1),
         "seed": args.seed,

@@ -7,7 +7,7 @@ frequency, with a diagonal-Gaussian cross-entropy method: each generation sample
 ``population`` parameter vectors, scores each by its mean return over
 ``episodes_per_candidate`` episodes (different initial-state noise, so that a lucky
 episode does not win), and refits the Gaussian to the best ``elite`` fraction. PD gains
-stay at the paper's kp 10, kd 0.5.
+stay at the paper's kd 0.5; kp is searched too (log scale, starting at the paper's 10).
 """
 
 from __future__ import annotations
@@ -33,25 +33,37 @@ class SearchResult:
     history: list
 
 
+OBJECTIVES = ("return", "forward")
+
+
 def _decode(x: np.ndarray, n: int) -> dict:
     amplitude = np.abs(x[:n])
     phase = np.mod(x[n : 2 * n], 2 * math.pi)
     offset = x[2 * n : 3 * n]
     frequency = float(np.clip(abs(x[3 * n]), 0.1, 5.0))
-    return dict(amplitude=amplitude.round(4).tolist(), phase=phase.round(4).tolist(), offset=offset.round(4).tolist(), frequency=round(frequency, 4), kp=10.0, kd=0.5)
+    kp = float(np.clip(np.exp(x[3 * n + 1]), 0.1, 50.0))
+    return dict(amplitude=amplitude.round(4).tolist(), phase=phase.round(4).tolist(), offset=offset.round(4).tolist(), frequency=round(frequency, 4), kp=round(kp, 4), kd=0.5)
 
 
-def evaluate(env, params: dict, *, seed: int, max_steps: int) -> float:
-    """Return of one episode of the oscillator ``params`` (cut at ``max_steps``)."""
+def evaluate(env, params: dict, *, seed: int, max_steps: int, objective: str = "return") -> float:
+    """Score of one episode of the oscillator ``params`` (cut at ``max_steps``).
+
+    ``"return"``: the env's return. ``"forward"``: the torso's forward (x) progress, 0 if the
+    episode terminates early -- for envs whose control costs make "fall at once" the
+    return-optimal open-loop behaviour (Ant).
+    """
     controller = OpenLoopOscillator(**params)
     obs, _ = env.reset(seed=seed)
     controller.reset(env)
-    total = 0.0
+    x_start = float(env.unwrapped.data.qpos[0])
+    total, terminated = 0.0, False
     for _ in range(max_steps):
         obs, reward, terminated, truncated, _ = env.step(controller.act(obs))
         total += float(reward)
         if terminated or truncated:
             break
+    if objective == "forward":
+        return 0.0 if terminated else float(env.unwrapped.data.qpos[0]) - x_start
     return total
 
 
@@ -63,6 +75,7 @@ def search_oscillator(
     elite_fraction: float = 0.25,
     episode_steps: int = 1000,
     episodes_per_candidate: int = 2,
+    objective: str = "return",
     seed: int = 0,
     progress: Optional[Callable[[int, float, float], None]] = None,
 ) -> SearchResult:
@@ -75,16 +88,20 @@ def search_oscillator(
         elite_fraction: Share of candidates the Gaussian is refitted to.
         episode_steps: Steps per evaluation episode (the env's own limit is 1000).
         episodes_per_candidate: Episodes averaged per candidate.
+        objective: ``"return"`` or ``"forward"`` (see :func:`evaluate`).
         seed: Seed of the search and of the evaluation episodes.
         progress: Called as ``progress(generation, best_so_far, generation_mean)``.
     """
     import gymnasium as gym
 
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective must be one of {list(OBJECTIVES)}, got {objective!r}")
     env = gym.make(env_id)
     n = int(env.unwrapped.model.nu)
     rng = np.random.default_rng(seed)
-    mean = np.concatenate([np.full(n, 0.5), rng.uniform(0, 2 * math.pi, n), np.zeros(n), [1.0]])
-    std = np.concatenate([np.full(n, 0.3), np.full(n, 1.5), np.full(n, 0.5), [0.5]])
+    # amplitude, phase, offset per joint; frequency; log kp (starts at the paper's kp 10).
+    mean = np.concatenate([np.full(n, 0.5), rng.uniform(0, 2 * math.pi, n), np.zeros(n), [1.0], [math.log(10.0)]])
+    std = np.concatenate([np.full(n, 0.3), np.full(n, 1.5), np.full(n, 0.5), [0.5], [0.7]])
     n_elite = max(2, int(round(population * elite_fraction)))
     best_params, best_return, evaluations, history = None, -math.inf, 0, []
     start = time.perf_counter()
@@ -92,7 +109,8 @@ def search_oscillator(
     while time.perf_counter() - start < budget_seconds:
         candidates = mean + std * rng.normal(size=(population, len(mean)))
         returns = np.array([
-            np.mean([evaluate(env, _decode(c, n), seed=seed + 1000 * generation + e, max_steps=episode_steps) for e in range(episodes_per_candidate)])
+            np.mean([evaluate(env, _decode(c, n), seed=seed + 1000 * generation + e, max_steps=episode_steps, objective=objective)
+                     for e in range(episodes_per_candidate)])
             for c in candidates
         ])
         evaluations += population * episodes_per_candidate

@@ -1,0 +1,134 @@
+"""`python -m rllib_moeguide.tune` and `python -m rllib_moeguide.report`: schema errors, dry-run counts, a real smoke sweep."""
+
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from rllib_moeguide.sweep import SweepError, load_sweep
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+CONFIGS = os.path.join(ROOT, "tune_configs")
+RECORDED = os.path.join(ROOT, "tests", "data", "recorded_sweep")
+
+
+def run(module, *args, timeout=600):
+    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+
+
+def write(tmp_path, text):
+    path = tmp_path / "sweep.yaml"
+    path.write_text(textwrap.dedent(text))
+    return str(path)
+
+
+MINIMAL = """
+name: t
+stop_env_steps: 100
+base:
+  environment: {env: Pendulum-v1}
+  moe_guide: {method: er}
+"""
+
+
+class TestSchema:
+    @pytest.mark.parametrize(
+        "text, message",
+        [
+            (MINIMAL + "colour: blue\n", r"unknown top-level key 'colour'; allowed"),
+            (MINIMAL.replace("stop_env_steps: 100", "stop_env_steps: many"), r"stop_env_steps must be a int, got 'many'"),
+            (MINIMAL.replace("stop_env_steps: 100", "stop_env_steps: 0"), r"stop_env_steps must be >= 1, got 0"),
+            (MINIMAL.replace("name: t\n", ""), r"missing required key 'name'"),
+            (MINIMAL + "seeds: [1, two]\n", r"seeds must be a non-empty list of integers"),
+            (MINIMAL.replace("  moe_guide: {method: er}", "  curiosity: {beta: 1}"), r"base: unknown section 'curiosity'; allowed"),
+            (MINIMAL.replace("{method: er}", "{method: er, num_expert: 3}"), r"base.moe_guide: unknown key 'num_expert'; allowed: \[.*'num_experts'"),
+            (MINIMAL.replace("{method: er}", "{method: {grid_search: []}}"), r"base.moe_guide.method: grid_search must be the only key and a non-empty list"),
+            (MINIMAL.replace("{method: er}", "{method: {grid_search: [er, best]}}"), r"trial 'best': MoEGuideConfig.moe_guide\(method='best'\): must be one of"),
+            (MINIMAL.replace("{method: er}", "{method: moe_guide, l_min: 0.5, l_max: 0.1, demos: x.npz}"), r"l_min \(0.5\) must be < l_max \(0.1\)"),
+            (MINIMAL + "variants: [{label: 3}]\n", r"variants\[0\].label must be a string"),
+            ("just a string\n", r"the top level must be a mapping"),
+            ("name: [unclosed\n", r"not valid YAML"),
+        ],
+    )
+    def test_errors_name_the_key_and_what_is_allowed(self, tmp_path, text, message):
+        with pytest.raises(SweepError, match=message):
+            load_sweep(write(tmp_path, text))
+
+    def test_missing_file(self):
+        with pytest.raises(SweepError, match="does not exist"):
+            load_sweep("nope.yaml")
+
+    def test_grid_expansion_over_variants_and_seeds(self, tmp_path):
+        path = write(tmp_path, MINIMAL + textwrap.dedent("""
+            seeds: [0, 1, 2]
+            variants:
+              - label: A
+                moe_guide: {method: er, decay: {grid_search: [0.9, 0.99]}}
+              - label: B
+                training: {tau: {grid_search: [0.005, 0.01]}}
+                moe_guide: {method: er_rnd}
+        """))
+        spec = load_sweep(path)
+        assert len(spec.trials) == 2 * 2 * 3
+        assert {t["label"] for t in spec.trials} == {"A", "B"}
+        assert {t["sections"]["training"]["tau"] for t in spec.trials if t["label"] == "B"} == {0.005, 0.01}
+        assert spec.scaled_stop(0.05) == 5
+
+    def test_cli_rejects_bad_files_before_ray_starts(self, tmp_path):
+        proc = run("rllib_moeguide.tune", "--config", write(tmp_path, MINIMAL + "colour: blue\n"))
+        assert proc.returncode == 2 and "unknown top-level key 'colour'" in proc.stderr
+        assert "Started a local Ray instance" not in proc.stderr + proc.stdout
+        proc = run("rllib_moeguide.tune", "--config", write(tmp_path, MINIMAL), "--budget", "0")
+        assert proc.returncode == 2 and "--budget must be in (0, 1000]" in proc.stderr
+
+
+SHIPPED = {"smoke.yaml": 2, "quickstart.yaml": 4, "perfect.yaml": 100}
+
+
+@pytest.mark.parametrize("name, trials", sorted(SHIPPED.items()))
+def test_dry_run_counts_for_shipped_configs(name, trials):
+    proc = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, name), "--dry-run", "--budget", "0.5")
+    assert proc.returncode == 0, proc.stderr
+    assert f": {trials} trial(s)," in proc.stdout
+    assert sum(line.strip().startswith("[") for line in proc.stdout.splitlines()) == trials
+
+
+def test_every_shipped_config_is_listed_in_this_test():
+    assert sorted(f for f in os.listdir(CONFIGS) if f.endswith(".yaml")) == sorted(SHIPPED)
+
+
+def test_report_from_a_recorded_run(tmp_path):
+    experiment = tmp_path / "smoke"
+    shutil.copytree(RECORDED, experiment)
+    proc = run("rllib_moeguide.report", str(experiment))
+    assert proc.returncode == 0, proc.stderr
+    report = experiment / "report"
+    table = (report / "final_extrinsic.md").read_text()
+    assert "| ER-only |" in table and "| MoE-GUIDE |" in table and "Swimmer-v5" in table
+    assert (report / "learning_curves.png").stat().st_size > 5000
+    import pandas as pd
+
+    curves = pd.read_csv(report / "curves.csv")
+    assert set(curves["method"]) == {"ER-only", "MoE-GUIDE"} and curves["env_steps"].max() == 400
+    stats = pd.read_csv(report / "final_extrinsic.csv")
+    assert len(stats) == 2 and (stats["count"] == 1).all()
+
+
+def test_report_on_a_missing_dir():
+    proc = run("rllib_moeguide.report", "/no/such/sweep")
+    assert proc.returncode == 2 and "does not exist" in proc.stderr
+
+
+@pytest.mark.rllib
+def test_smoke_sweep_end_to_end(tmp_path):
+    proc = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", str(tmp_path), timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "2 TERMINATED" in proc.stdout or proc.stdout.count("TERMINATED") >= 2
+    report = tmp_path / "smoke" / "report"
+    assert (report / "final_extrinsic.md").is_file() and (report / "learning_curves.png").is_file()
+    # Both trials (ER-only and MoE-GUIDE share the fit settings) used one cached model.
+    cached = [f for f in os.listdir(tmp_path / "model_cache") if f.endswith(".pt")]
+    assert len(cached) == 1
