@@ -109,7 +109,7 @@ def main() -> int:
 
     medians = {name: statistics.median(r) for name, r in rates.items()}
     ratio = medians["MoE-GUIDE SAC"] / medians["plain RLlib SAC"]
-    print(f"median steps/s: " + ", ".join(f"{n} {v:.2f}" for n, v in medians.items()) + f"; ratio {ratio:.3f} (goal >= {GOAL})")
+    print("median steps/s: " + ", ".join(f"{n} {v:.2f}" for n, v in medians.items()) + f"; ratio {ratio:.3f} (goal >= {GOAL})")
     body = [
         f"Hopper-v5, batch 256, 2 x 256 ReLU (classic critic in both), one update per env step, "
         f"{args.rounds} alternating iterations of {args.steps} env steps each after one warm-up iteration.",

@@ -34,7 +34,7 @@ import logging
 import math
 import os
 import time
-from typing import Any, Optional, Sequence, Union
+from typing import Any, Optional, Sequence
 
 import numpy as np
 
@@ -445,7 +445,7 @@ class MoEGuide(SAC):
         config = config.copy(copy_frozen=False)
         base_env = config._pretrain_base_env or config.env
         config._pretrain_base_env = None  # validate the user's view of the config
-        saved_env, config.env = config.env, base_env
+        config.env = base_env
         config.validate_moe_guide()
         demos = load_demos(config.demos, gap=config.gap, num_demos=config.num_demos, drop_features=config.drop_features)
         copies = max(1, config.num_env_runners) * config.num_envs_per_env_runner
@@ -456,7 +456,6 @@ class MoEGuide(SAC):
 
         register_env(name, creator)
         config.env, config._pretrain_base_env = name, base_env
-        del saved_env
         return config
 
     @classmethod

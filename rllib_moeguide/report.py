@@ -115,8 +115,6 @@ def _row_name(method: str, setting: str) -> str:
 
 def final_table(curves, value: str = "extrinsic_return"):
     """(numeric table, display table): mean and std over seeds of each trial's last value."""
-    import pandas as pd
-
     if value not in curves.columns or curves[value].dropna().empty:
         return None, None
     last = curves.dropna(subset=[value]).sort_values("iteration").groupby("trial").tail(1)

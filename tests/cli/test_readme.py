@@ -1,0 +1,34 @@
+"""The README's first lines and its Python examples stay true."""
+
+import os
+import re
+import subprocess
+import sys
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+README = open(os.path.join(ROOT, "README.md")).read()
+BLOCKS = re.findall(r"```python\n(.*?)```", README, re.S)
+
+
+def test_readme_starts_with_the_two_commands():
+    first = README.split("```")[1].strip().splitlines()
+    assert first[0] == "bash"
+    assert [line.split("#")[0].strip() for line in first[1:]] == ["make run", "make test"]
+
+
+def test_pure_example_runs(tmp_path):
+    block = next(b for b in BLOCKS if "MixtureOfAutoencoders" in b and "ray" not in b)
+    code = block.replace(".fit(demos.states)", ".fit(demos.states, epochs=200)")  # the rest verbatim
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+
+
+@pytest.mark.rllib
+def test_rllib_example_runs(tmp_path):
+    block = next(b for b in BLOCKS if "MoEGuideConfig()" in b and "build_algo" in b)
+    proc = subprocess.run([sys.executable, "-c", block], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    beta, computed = proc.stdout.strip().splitlines()[-1].split()
+    assert float(beta) < 1.0 and int(float(computed)) > 0
