@@ -82,12 +82,142 @@ def perfect() -> dict:
     }
 
 
+# Table 11 (imperfect experts).
+IMPERFECT = {
+    "Walker2d-v5": (7, 4, 0.03, 0.5, 100, 200, 2),
+    "HalfCheetah-v5": (7, 4, 0.1, 0.8, 100, 200, 1),
+    "Ant-v5": (10, 3, 6e-4, 0.01, 100, 200, 1),
+}
+# Table 9 (sparse): env -> {method: (bottleneck, experts, l_min, l_max, steepness, scale)}
+SPARSE = {
+    "Walker2d": {"moe_guide": (7, 3, 0.04, 0.5, 100, 0.01), "ir_pretrain": (7, 3, 0.04, 0.5, 200, 2)},
+    "HalfCheetah": {"moe_guide": (7, 4, 0.1, 0.9, 200, 0.01), "ir_pretrain": (7, 4, 0.1, 0.9, 200, 1)},
+    "Ant": {"moe_guide": (10, 2, 4e-5, 0.1, 200, 0.01), "ir_pretrain": (10, 2, 4e-5, 0.1, 200, 0.01)},
+}
+# Table 10 (decay ablation): env -> (bottleneck, experts, l_min, l_max, steepness, scale, decays)
+DECAY = {
+    "Ant-v5": (10, 3, 6e-4, 0.01, 100, 5, [0.999995, 0.999996, 0.999997, 0.999998, 0.999999]),
+    "HalfCheetah-v5": (7, 4, 0.1, 0.8, 100, 5, [0.999995, 0.999996]),
+    "Walker2d-v5": (7, 4, 0.03, 0.5, 100, 5, [0.999997, 0.999998, 0.999999]),
+}
+# Table 13 (gaps, Ant): name -> (method, bottleneck, experts, l_min, l_max, steepness, scale)
+GAPS = {
+    "l10_s5": [("moe_guide", 10, 2, 4e-5, 0.1, 100, 2), ("ir_pretrain", 10, 2, 4e-5, 0.1, 200, 2)],
+    "l10_s10": [("ir_pretrain", 10, 3, 8e-4, 0.1, 200, 1)],
+    "l10_s15": [("moe_guide", 10, 3, 3e-4, 0.05, 100, 2)],
+    "l10_s25": [("moe_guide", 10, 3, 1e-4, 0.05, 100, 2)],
+    "l1_s10": [("moe_guide", 10, 10, 1e-4, 0.08, 100, 1)],
+    "l1_s20": [("ir_pretrain", 10, 5, 0.01, 0.05, 200, 1)],
+}
+LABELS = {"er": "ER-only", "er_pretrain": "ER+pretraining", "ir_pretrain": "IR+pretraining", "moe_guide": "MoE-GUIDE",
+          "er_rnd": "ER+RND", "er_icm": "ER+ICM"}
+
+
+def section(env_demos: str, num_demos: int, method: str, bottleneck, experts, l_min, l_max, steepness, scale, *,
+            gap: int = 5, pretrain: int = 0, decay: float = 0.999999) -> dict:
+    if method in ("er", "er_rnd", "er_icm"):
+        return {"method": method}
+    if method == "er_pretrain":
+        return {"method": method, "pretrain_steps": pretrain, "demos": env_demos, "gap": gap, "num_demos": num_demos}
+    return {"method": method, "demos": env_demos, "gap": gap, "num_demos": num_demos, "num_experts": experts,
+            "bottleneck": bottleneck, "l_min": l_min, "l_max": l_max, "steepness": steepness, "scale": scale,
+            "mapping": "exponential", "beta0": 1.0, "decay": decay, "pretrain_steps": pretrain}
+
+
+def sweep(name: str, description: str, variants: list) -> dict:
+    return {"name": name, "description": description, "stop_env_steps": 1_000_000, "seeds": [0, 1, 2, 3, 4],
+            "checkpoint_every": 50, "max_failures": 3, "base": {}, "variants": variants}
+
+
+def imperfect() -> dict:
+    variants = []
+    for env, row in IMPERFECT.items():
+        b, e, lo, hi, s_moe, s_ir, k = row
+        for method in ("er", "er_pretrain", "ir_pretrain", "moe_guide"):
+            pre = 0 if method == "er" else PRETRAIN_STEPS
+            steep = s_ir if method == "ir_pretrain" else s_moe
+            variants.append({"label": LABELS[method], **sac_base(env),
+                             "moe_guide": section(f"shipped:{env}", NUM_DEMOS[env], method, b, e, lo, hi, steep, k, pretrain=pre)})
+    return sweep("imperfect", "Imperfect-expert experiment (paper Fig. 3, Table 3), Table 11 hyperparameters", variants)
+
+
+def sparse() -> dict:
+    variants = []
+    for stem, rows in SPARSE.items():
+        env = f"rllib_moeguide/Sparse{stem}-v5"
+        dense = f"{stem}-v5"
+        for method in ("er", "er_pretrain", "ir_pretrain", "moe_guide", "er_rnd", "er_icm"):
+            b, e, lo, hi, steep, k = rows.get(method, rows["moe_guide"])
+            pre = PRETRAIN_STEPS if method in ("er_pretrain", "ir_pretrain", "moe_guide") else 0
+            variants.append({"label": LABELS[method], **sac_base(env),
+                             "moe_guide": section(f"shipped:{dense}", NUM_DEMOS[dense], method, b, e, lo, hi, steep, k, pretrain=pre)})
+    return sweep("sparse", "Sparse checkpoint envs (paper Fig. 4, Table 6), Table 9 hyperparameters; x not observed", variants)
+
+
+def decay() -> dict:
+    variants = []
+    for env, (b, e, lo, hi, steep, k, decays) in DECAY.items():
+        variants.append({"label": "ER-only", **sac_base(env), "moe_guide": {"method": "er"}})
+        moe = section(f"shipped:{env}", NUM_DEMOS[env], "moe_guide", b, e, lo, hi, steep, k, pretrain=PRETRAIN_STEPS)
+        moe["decay"] = {"grid_search": decays}
+        variants.append({"label": "MoE-GUIDE", **sac_base(env), "moe_guide": moe})
+    return sweep("decay", "Decay ablation (paper Fig. 7, Table 4), Table 10 hyperparameters", variants)
+
+
+def lmin() -> dict:
+    ir = section("shipped:Ant-v5", 10, "ir_pretrain", 6, 2, 0.01, 0.1, 100, 1, pretrain=PRETRAIN_STEPS)
+    ir["l_min"] = {"grid_search": [0.006, 0.008, 0.01, 0.03]}
+    return sweep("lmin", "L_min sensitivity on Ant, IR+pretraining (paper Fig. 8, Tables 5 and 12)",
+                 [{"label": "IR+pretraining", **sac_base("Ant-v5"), "moe_guide": ir}])
+
+
+def gaps() -> dict:
+    variants = [{"label": "ER-only", **sac_base("Ant-v5"), "moe_guide": {"method": "er"}}]
+    for name, rows in GAPS.items():
+        num_demos, gap = int(name.split("_")[0][1:]), int(name.split("_s")[1])
+        for method, b, e, lo, hi, steep, k in rows:
+            # "the agents using a single demonstration did not employ pretraining"
+            pre = 0 if num_demos == 1 and method == "moe_guide" else PRETRAIN_STEPS
+            variants.append({"label": f"{LABELS[method]} {name}", **sac_base("Ant-v5"),
+                             "moe_guide": section("shipped:Ant-v5", num_demos, method, b, e, lo, hi, steep, k, gap=gap, pretrain=pre)})
+    return sweep("gaps", "Demonstration count and gap ablation on Ant (paper Fig. 6, Tables 7 and 13); l = episodes, s = every s-th state", variants)
+
+
+def experts() -> dict:
+    b, _, lo, hi, s_moe, _, k = PERFECT["Ant-v5"]
+    moe = section("shipped:Ant-v5", 10, "moe_guide", b, 2, lo, hi, s_moe, k, pretrain=PRETRAIN_STEPS)
+    moe["num_experts"] = {"grid_search": [1, 2, 3, 5]}
+    return sweep("experts", "Number of experts on Ant (the paper ablates it on a 3D gridworld; this is the RL counterpart)",
+                 [{"label": "MoE-GUIDE", **sac_base("Ant-v5"), "moe_guide": moe}])
+
+
+def rnd_icm() -> dict:
+    variants = []
+    for env in PERFECT:
+        for method in ("er", "er_rnd", "er_icm"):
+            variants.append({"label": LABELS[method], **sac_base(env), "moe_guide": {"method": method, "beta0": 0.01} if method != "er" else {"method": "er"}})
+    return sweep("rnd_icm", "RND and ICM baselines in the dense envs (paper appendix, Fig. 9); beta about 1 % of the extrinsic reward", variants)
+
+
+FILES = {
+    "perfect": ("Perfect-expert experiment, Table 8 hyperparameters.", perfect),
+    "imperfect": ("Imperfect-expert experiment, Table 11 hyperparameters.", imperfect),
+    "sparse": ("Sparse checkpoint experiment, Table 9 hyperparameters.", sparse),
+    "decay": ("Decay ablation, Table 10 hyperparameters.", decay),
+    "lmin": ("L_min ablation, Table 12 hyperparameters.", lmin),
+    "gaps": ("Gap / demonstration-count ablation, Table 13 hyperparameters.", gaps),
+    "experts": ("Number-of-experts ablation on Ant.", experts),
+    "rnd_icm": ("RND / ICM baselines.", rnd_icm),
+}
+
+
 def main() -> None:
-    path = os.path.join(OUT, "perfect.yaml")
-    with open(path, "w") as handle:
-        handle.write(HEADER.format(what="Perfect-expert experiment, Table 8 hyperparameters.", pretrain=PRETRAIN_STEPS))
-        yaml.safe_dump(perfect(), handle, sort_keys=False, width=120)
-    print(f"wrote {path}")
+    for name, (what, build) in FILES.items():
+        path = os.path.join(OUT, f"{name}.yaml")
+        with open(path, "w") as handle:
+            handle.write(HEADER.format(what=what, pretrain=PRETRAIN_STEPS))
+            yaml.safe_dump(build(), handle, sort_keys=False, width=120)
+        print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -83,6 +83,10 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     from rllib_moeguide.report import write_report
     from rllib_moeguide.tune_trial import MoEGuideTrial
 
+    experiment = os.path.join(output, spec.name)
+    if resume and not tune.Tuner.can_restore(experiment):
+        print(f"error: --resume: no restorable sweep at {experiment} (run without --resume first)", file=sys.stderr)
+        return 2
     cache = os.path.join(output, "model_cache")
     os.makedirs(cache, exist_ok=True)
     trials = []
@@ -105,11 +109,7 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
         max_report_frequency=30,
         sort_by_metric=False,
     )
-    experiment = os.path.join(output, spec.name)
     if resume:
-        if not tune.Tuner.can_restore(experiment):
-            print(f"error: --resume: no restorable sweep at {experiment}", file=sys.stderr)
-            return 2
         tuner = tune.Tuner.restore(experiment, trainable=MoEGuideTrial, resume_errored=True)
     else:
         tuner = tune.Tuner(

@@ -85,7 +85,10 @@ class TestSchema:
         assert proc.returncode == 2 and "--budget must be in (0, 1000]" in proc.stderr
 
 
-SHIPPED = {"smoke.yaml": 2, "quickstart.yaml": 4, "perfect.yaml": 100}
+SHIPPED = {
+    "smoke.yaml": 2, "quickstart.yaml": 4, "perfect.yaml": 100, "imperfect.yaml": 60, "sparse.yaml": 90,
+    "decay.yaml": 65, "lmin.yaml": 20, "gaps.yaml": 40, "experts.yaml": 20, "rnd_icm.yaml": 75,
+}
 
 
 @pytest.mark.parametrize("name, trials", sorted(SHIPPED.items()))
@@ -132,3 +135,42 @@ def test_smoke_sweep_end_to_end(tmp_path):
     # Both trials (ER-only and MoE-GUIDE share the fit settings) used one cached model.
     cached = [f for f in os.listdir(tmp_path / "model_cache") if f.endswith(".pt")]
     assert len(cached) == 1
+
+
+@pytest.mark.rllib
+def test_resume_continues_an_interrupted_sweep_without_losing_finished_trials(tmp_path):
+    import signal
+    import time
+
+    text = open(os.path.join(CONFIGS, "smoke.yaml")).read().replace("max_concurrent: 2", "max_concurrent: 1")
+    config = tmp_path / "sequential.yaml"
+    config.write_text(text)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "rllib_moeguide.tune", "--config", str(config), "--output", str(out)],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def finished_trials():
+        experiment = out / "smoke"
+        if not experiment.is_dir():
+            return []
+        return [d for d in experiment.iterdir() if (d / "result.json").is_file() and len((d / "result.json").read_text().splitlines()) >= 4]
+
+    deadline = time.time() + 600
+    while not finished_trials() and time.time() < deadline and proc.poll() is None:
+        time.sleep(1)
+    proc.send_signal(signal.SIGINT)  # interrupt: Tune saves the experiment state
+    proc.wait(timeout=300)
+    done = finished_trials()
+    assert len(done) == 1, "the sweep was expected to be interrupted after its first trial"
+    first_lines = (done[0] / "result.json").read_text()
+
+    resumed = run("rllib_moeguide.tune", "--config", str(config), "--output", str(out), "--resume", timeout=900)
+    assert resumed.returncode == 0, resumed.stdout[-3000:] + resumed.stderr[-3000:]
+    assert len(finished_trials()) == 2
+    assert (done[0] / "result.json").read_text() == first_lines  # the finished trial was not rerun
+    assert "| ER-only |" in (out / "smoke" / "report" / "final_extrinsic.md").read_text()
+
+
+def test_resume_without_a_previous_sweep(tmp_path):
+    proc = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", str(tmp_path), "--resume")
+    assert proc.returncode == 2 and "no restorable sweep" in proc.stderr
