@@ -4,8 +4,8 @@
 
 Hopper-v5, the paper's SAC (batch 256, 2 x 256 ReLU, classic critic for both), one
 update per env step, no remote env runners. Both algorithms are built once and trained
-alternately (plain, guided, plain, guided, ...) so that drift of this shared machine
-hits both alike; the first iteration of each (warm-up, learning start) is not timed.
+alternately in ABBA order (plain, guided, guided, plain, ...) so that drift of this
+shared machine hits both alike; the first iteration of each (warm-up, learning start) is not timed.
 Goal (RLlib issue): guided / plain >= 0.97. Writes its section of bench/RESULTS.md.
 """
 
@@ -95,7 +95,9 @@ def main() -> int:
     for name, algo in algos.items():  # warm-up: fills past learning start
         algo.train()
     for round_ in range(args.rounds):
-        for name, algo in algos.items():
+        # ABBA order: speed drifts within a round too, so neither always goes first.
+        order = list(algos.items()) if round_ % 2 == 0 else list(reversed(algos.items()))
+        for name, algo in order:
             before = algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"))
             start = time.perf_counter()
             algo.train()
@@ -112,7 +114,7 @@ def main() -> int:
     print("median steps/s: " + ", ".join(f"{n} {v:.2f}" for n, v in medians.items()) + f"; ratio {ratio:.3f} (goal >= {GOAL})")
     body = [
         f"Hopper-v5, batch 256, 2 x 256 ReLU (classic critic in both), one update per env step, "
-        f"{args.rounds} alternating iterations of {args.steps} env steps each after one warm-up iteration.",
+        f"{args.rounds} iterations each in ABBA order, {args.steps} env steps per iteration, after one warm-up iteration.",
         "",
         f"**MoE-GUIDE / plain = {ratio:.3f} — goal >= {GOAL} {'met' if ratio >= GOAL else 'NOT met'}.**",
         "",

@@ -171,9 +171,13 @@ class GuidanceMixin:
 
     @staticmethod
     def _shape_rewards(sampled: list, intrinsic: np.ndarray, beta: float, *, keep_env: bool) -> None:
+        # Each sampled episode is one transition with one reward. Written into its reward
+        # buffer directly: set_rewards() validates indices per call, ~4 us x 256 per update.
         for eps, r_int in zip(sampled, intrinsic):
-            r_env = eps.get_rewards(0) if keep_env else 0.0
-            eps.set_rewards(new_data=float(r_env + beta * r_int), at_indices=0)
+            rewards = eps.rewards
+            i = rewards.lookback
+            r_env = float(rewards.data[i]) if keep_env else 0.0
+            rewards.data[i] = r_env + beta * float(r_int)
 
     def _record_sample(self, intrinsic: np.ndarray, beta: float) -> None:
         self._iter["sampled"] += len(intrinsic)
