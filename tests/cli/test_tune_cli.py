@@ -174,3 +174,49 @@ def test_resume_continues_an_interrupted_sweep_without_losing_finished_trials(tm
 def test_resume_without_a_previous_sweep(tmp_path):
     proc = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", str(tmp_path), "--resume")
     assert proc.returncode == 2 and "no restorable sweep" in proc.stderr
+
+
+def _free_port():
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@pytest.mark.rllib
+def test_address_joins_a_running_ray_cluster(tmp_path):
+    """A real single-node cluster started with `ray start --head`; the sweep runs its trials there."""
+    import time
+
+    import tempfile
+
+    ray_cli = os.path.join(os.path.dirname(sys.executable), "ray")
+    port = _free_port()
+    ray_tmp = tempfile.mkdtemp(prefix="rt", dir="/tmp")  # short: Ray's Unix sockets live under it (107-char limit)
+    head = subprocess.Popen(
+        [ray_cli, "start", "--head", "--block", f"--port={port}", "--node-ip-address=127.0.0.1", "--num-cpus=2",
+         "--include-dashboard=false", f"--temp-dir={ray_tmp}"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )
+    try:
+        address = f"127.0.0.1:{port}"
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            probe = subprocess.run([ray_cli, "status", f"--address={address}"], capture_output=True, text=True)
+            if probe.returncode == 0 and "CPU" in probe.stdout:
+                break
+            time.sleep(2)
+        else:
+            pytest.fail("the Ray head node did not come up")
+        proc = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", str(tmp_path / "out"),
+                   "--address", address, timeout=900)
+        assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+        assert "Started a local Ray instance" not in proc.stdout + proc.stderr
+        assert "Connecting to existing Ray cluster" in proc.stdout + proc.stderr
+        assert (tmp_path / "out" / "smoke" / "report" / "final_extrinsic.md").is_file()
+    finally:
+        head.terminate()
+        head.wait(timeout=60)
+        # `ray stop` would also stop other Ray instances on this machine: end only this cluster's processes.
+        subprocess.run(["pkill", "-f", ray_tmp], check=False)
