@@ -366,3 +366,41 @@ def test_shipped_demos_by_name_are_validated():
     MoEGuideConfig().environment("Hopper-v5").moe_guide(demos="shipped:Hopper-v5", l_min=0.03, l_max=0.05).validate_moe_guide()
     with pytest.raises(ValueError, match=r"demos='shipped:Humanoid-v5'\): no shipped demonstrations"):
         MoEGuideConfig().moe_guide(demos="shipped:Humanoid-v5", l_min=0.03, l_max=0.05).validate_moe_guide()
+
+
+def test_remote_env_runner_with_sparse_env_and_pretraining(ray_session, tmp_path):
+    """A remote EnvRunner gets the sparse env by name and the pretraining wrapper through Ray's registry."""
+    import gymnasium as gym
+
+    from rllib_moeguide.demos import Demonstrations
+
+    env = gym.make("HalfCheetah-v5")
+    obs, _ = env.reset(seed=0)
+    states = []
+    for _ in range(200):
+        states.append(obs)
+        obs, *_ = env.step(env.action_space.sample())
+    Demonstrations.from_episodes([np.array(states, np.float32)]).save(tmp_path / "cheetah.npz")
+    config = (
+        tiny_config(str(tmp_path / "cheetah.npz"), method="moe_guide", pretrain_steps=50)
+        .environment("rllib_moeguide/SparseHalfCheetah-v5")
+        .env_runners(num_env_runners=1)
+    )
+    algo = config.build_algo()
+    try:
+        result = algo.train()
+        assert result["env_runners"]["num_env_steps_sampled_lifetime"] >= 100
+        assert result["moe_guide"]["num_r_sim_computed_lifetime"] == result["env_runners"]["num_env_steps_sampled_lifetime"]
+        resets = algo.env_runner_group.foreach_env_runner(
+            lambda runner: sum(getattr(e, "expert_resets", 0) for e in _wrappers(runner.env.unwrapped.envs[0])),
+            local_env_runner=False,
+        )
+        assert resets and resets[0] >= 1
+    finally:
+        algo.stop()
+
+
+def _wrappers(env):
+    while env is not None:
+        yield env
+        env = getattr(env, "env", None)
