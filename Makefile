@@ -26,6 +26,7 @@ test: venv
 
 bench: venv
 	$(PY) bench/similarity.py
+	$(PY) bench/overhead.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info
