@@ -1,0 +1,222 @@
+"""``python -m rllib_moeguide.calibrate``: choose L_min / L_max from data instead of by hand.
+
+The paper names manual threshold choice as MoE-GUIDE's main limitation, and whether the
+thresholds suit the model decides whether guidance helps at all. This tool fits the
+similarity model as a run would (or loads one), then compares the loss of
+
+* **held-out demonstration states** -- the states the gap skipped (with ``gap > 1``), or a
+  seeded 20 % of the states (``gap = 1``), which the model never saw, and
+* **states of a random policy** (and, optionally, of a policy checkpoint) in the env,
+
+and suggests thresholds by a documented quantile rule:
+
+    l_min = q_{min_quantile}(held-out demo losses)     (default 0.95: 95 % of unseen expert
+                                                        states get the full reward)
+    l_max = q_{max_quantile}(random-state losses)      (default 0.5: the typical random state
+                                                        gets nothing; states between are shaped)
+
+(raised to just above ``l_min`` if the sets overlap so much that it would fall below). It
+reports how separable the sets are (ROC AUC: 1 = perfectly, 0.5 = not at all), the reward
+share each set would receive, and writes a histogram PNG with both distributions and the
+suggested thresholds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from dataclasses import asdict, dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from rllib_moeguide.demos import Demonstrations, load_demos, rollout
+from rllib_moeguide.diagnostics import roc_auc
+from rllib_moeguide.rewards import RewardMapping
+from rllib_moeguide.similarity import MixtureOfAutoencoders, SimilarityModel
+
+__all__ = ["Calibration", "suggest_thresholds", "split_held_out", "main"]
+
+
+@dataclass
+class Calibration:
+    l_min: float
+    l_max: float
+    auc: float
+    held_out_quantiles: dict
+    other_quantiles: dict
+    held_out_rewarded: float
+    other_rewarded: float
+    num_held_out: int
+    num_other: int
+    overlapping: bool
+
+
+def _quantiles(values: np.ndarray) -> dict:
+    qs = (0.05, 0.25, 0.5, 0.75, 0.9, 0.95)
+    return {f"p{int(q * 100)}": float(v) for q, v in zip(qs, np.quantile(values, qs))}
+
+
+def suggest_thresholds(
+    held_out_losses: np.ndarray, other_losses: np.ndarray, *, min_quantile: float = 0.95, max_quantile: float = 0.5,
+    steepness: float = 100.0,
+) -> Calibration:
+    """Thresholds from loss samples by the quantile rule of the module docstring.
+
+    Args:
+        held_out_losses: ``(n,)`` losses of demonstration states the model was not fitted on.
+        other_losses: ``(m,)`` losses of non-expert states (e.g. a random policy's).
+        min_quantile: Quantile of ``held_out_losses`` used as ``l_min``.
+        max_quantile: Quantile of ``other_losses`` used as ``l_max``.
+        steepness: ``s`` used to report the reward shares.
+    """
+    for name, q in (("min_quantile", min_quantile), ("max_quantile", max_quantile)):
+        if not 0 < q < 1:
+            raise ValueError(f"{name} must be in (0, 1), got {q}")
+    held_out = np.asarray(held_out_losses, dtype=np.float64)
+    other = np.asarray(other_losses, dtype=np.float64)
+    if held_out.size == 0 or other.size == 0:
+        raise ValueError(f"need losses of both sets, got {held_out.size} held-out and {other.size} other states")
+    l_min = float(np.quantile(held_out, min_quantile))
+    l_max = float(np.quantile(other, max_quantile))
+    overlapping = l_max <= l_min
+    if overlapping:
+        l_max = l_min * 1.5 + 1e-12
+    mapping = RewardMapping(l_min, l_max, steepness=steepness, scale=1.0)
+    return Calibration(
+        l_min=l_min, l_max=l_max, auc=roc_auc(held_out, other),
+        held_out_quantiles=_quantiles(held_out), other_quantiles=_quantiles(other),
+        held_out_rewarded=float((mapping(held_out) > 0).mean()), other_rewarded=float((mapping(other) > 0).mean()),
+        num_held_out=int(held_out.size), num_other=int(other.size), overlapping=overlapping,
+    )
+
+
+def split_held_out(demos: Demonstrations, gap: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(training states, held-out states): the gap's kept / skipped states, or a seeded 80/20 split for gap 1."""
+    if gap > 1:
+        keep = np.zeros(len(demos), dtype=bool)
+        for start, length in zip(demos.episode_starts, demos.episode_lengths):
+            keep[start : start + length : gap] = True
+    else:
+        keep = np.random.default_rng(seed).random(len(demos)) >= 0.2
+    return demos.states[keep], demos.states[~keep]
+
+
+class _RandomPolicy:
+    def __init__(self, seed: int) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def reset(self, env) -> None:
+        self._space = env.action_space
+
+    def act(self, obs=None) -> np.ndarray:
+        return self._rng.uniform(self._space.low, self._space.high).astype(np.float32)
+
+
+def _histogram(path: str, held_out: np.ndarray, other: dict, calibration: Calibration) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    every = np.concatenate([held_out, *other.values()])
+    low, high = max(every.min(), 1e-9), every.max() * 1.05
+    bins = np.logspace(np.log10(low), np.log10(high), 60)
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    # Share of each set per (log-spaced) bin: comparable across sets of any size.
+    ax.hist(held_out, bins=bins, alpha=0.6, weights=np.full(len(held_out), 1 / len(held_out)),
+            label=f"held-out demonstration states (n={len(held_out)})")
+    for name, values in other.items():
+        ax.hist(values, bins=bins, alpha=0.5, weights=np.full(len(values), 1 / len(values)), label=f"{name} (n={len(values)})")
+    ax.axvline(calibration.l_min, color="green", linestyle="--", label=f"suggested l_min {calibration.l_min:.3g}")
+    ax.axvline(calibration.l_max, color="red", linestyle="--", label=f"suggested l_max {calibration.l_max:.3g}")
+    ax.set_xscale("log")
+    ax.set_xlabel("similarity-model loss L(s)")
+    ax.set_ylabel("share of states")
+    ax.set_title(f"loss separation: ROC AUC {calibration.auc:.3f}")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.calibrate", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--demos", required=True, help="demonstrations (file, shipped:<env>, minari:<id>) at full rate")
+    parser.add_argument("--env", required=True, help="env whose random-policy states are the non-expert set")
+    parser.add_argument("--episodes", type=int, default=10, help="random-policy episodes")
+    parser.add_argument("--policy", default=None, help="also score states of this RLlib checkpoint's policy")
+    parser.add_argument("--gap", type=int, default=5, help="fit on every gap-th state; the skipped ones are held out")
+    parser.add_argument("--num-demos", type=int, default=None, help="use the first N episodes")
+    parser.add_argument("--model", default=None, help="a saved SimilarityModel to use instead of fitting")
+    parser.add_argument("--num-experts", type=int, default=2)
+    parser.add_argument("--bottleneck", type=int, default=4)
+    parser.add_argument("--hidden", type=int, nargs="+", default=[32])
+    parser.add_argument("--epochs", type=int, default=3000)
+    parser.add_argument("--min-quantile", type=float, default=0.95, help="l_min = this quantile of held-out demo losses")
+    parser.add_argument("--max-quantile", type=float, default=0.5, help="l_max = this quantile of random-state losses")
+    parser.add_argument("--steepness", type=float, default=100.0, help="s used to report the rewarded shares")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default="calibration", help="directory for histogram.png and calibration.json")
+    return parser
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.episodes < 1:
+            raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+        if args.gap < 1:
+            raise ValueError(f"--gap must be >= 1, got {args.gap}")
+        for name in ("min_quantile", "max_quantile"):
+            if not 0 < getattr(args, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be in (0, 1), got {getattr(args, name)}")
+        demos = load_demos(args.demos, num_demos=args.num_demos)
+        train, held_out = split_held_out(demos, args.gap, args.seed)
+        if args.model:
+            model = SimilarityModel.load(args.model)
+        else:
+            model = MixtureOfAutoencoders(demos.obs_dim, num_experts=args.num_experts, bottleneck=args.bottleneck, hidden=tuple(args.hidden))
+            print(f"fitting {model.extra_repr()} on {len(train)} states ({args.epochs} epochs) ...", flush=True)
+            model.fit(train, epochs=args.epochs, seed=args.seed)
+        if model.obs_dim != demos.obs_dim:
+            raise ValueError(f"--model has {model.obs_dim} features, the demonstrations {demos.obs_dim}")
+    except (ValueError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"rolling out {args.episodes} random-policy episode(s) of {args.env} ...", flush=True)
+    others = {"random policy": rollout(args.env, _RandomPolicy(args.seed), episodes=args.episodes, seed=args.seed + 1).demos.states}
+    if args.policy:
+        from rllib_moeguide.demos.policy import CheckpointPolicy
+
+        others["policy"] = rollout(args.env, CheckpointPolicy(args.policy), episodes=args.episodes, seed=args.seed + 1).demos.states
+    held_out_losses = model.loss(held_out)
+    other_losses = {name: model.loss(states) for name, states in others.items()}
+    calibration = suggest_thresholds(held_out_losses, other_losses["random policy"], min_quantile=args.min_quantile,
+                                     max_quantile=args.max_quantile, steepness=args.steepness)
+    os.makedirs(args.out, exist_ok=True)
+    _histogram(os.path.join(args.out, "histogram.png"), held_out_losses, other_losses, calibration)
+    with open(os.path.join(args.out, "calibration.json"), "w") as handle:
+        json.dump({**asdict(calibration), "demos": args.demos, "env": args.env, "gap": args.gap}, handle, indent=2)
+
+    print(f"\n{'states':<28} {'n':>7} {'p5':>10} {'p50':>10} {'p95':>10}")
+    rows = {"held-out demonstration": held_out_losses, **other_losses}
+    for name, losses in rows.items():
+        p5, p50, p95 = np.quantile(losses, (0.05, 0.5, 0.95))
+        print(f"{name:<28} {len(losses):>7} {p5:>10.4g} {p50:>10.4g} {p95:>10.4g}")
+    print(f"\nseparation (ROC AUC, held-out demo vs random): {calibration.auc:.3f}")
+    if calibration.overlapping:
+        print("warning: the sets overlap: q(random) <= q(held-out); l_max was set to 1.5 x l_min. "
+              "Try a narrower bottleneck, more experts, or other quantiles.")
+    print(f"rewarded (g > 0): held-out demo {calibration.held_out_rewarded:.1%}, random {calibration.other_rewarded:.1%}")
+    print("\nsuggested mapping (.moe_guide(...) / sweep file):")
+    print(f"  l_min: {calibration.l_min:.6g}\n  l_max: {calibration.l_max:.6g}")
+    print(f"\nwrote {os.path.join(args.out, 'histogram.png')} and calibration.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

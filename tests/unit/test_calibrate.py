@@ -1,0 +1,65 @@
+"""Threshold calibration: the quantile rule, separability, and the CLI (real rollouts)."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rllib_moeguide.calibrate import split_held_out, suggest_thresholds
+from rllib_moeguide.demos import Demonstrations
+
+
+def test_separable_sets_give_auc_near_one_and_the_quantile_rule():
+    rng = np.random.default_rng(0)
+    expert, other = rng.lognormal(-7, 0.5, 2000), rng.lognormal(-1, 0.5, 2000)
+    calibration = suggest_thresholds(expert, other)
+    assert calibration.auc > 0.999
+    assert calibration.l_min == pytest.approx(np.quantile(expert, 0.95))
+    assert calibration.l_max == pytest.approx(np.quantile(other, 0.5))
+    assert not calibration.overlapping
+    assert calibration.held_out_rewarded > 0.99 and 0.45 < calibration.other_rewarded < 0.55
+
+
+def test_inseparable_sets_give_auc_near_half_and_a_warning_flag():
+    rng = np.random.default_rng(1)
+    calibration = suggest_thresholds(rng.lognormal(0, 1, 3000), rng.lognormal(0, 1, 3000))
+    assert abs(calibration.auc - 0.5) < 0.03
+    assert calibration.overlapping and calibration.l_max > calibration.l_min
+
+
+def test_bad_quantiles_and_empty_sets():
+    with pytest.raises(ValueError, match=r"min_quantile must be in \(0, 1\), got 1.0"):
+        suggest_thresholds(np.ones(3), np.ones(3), min_quantile=1.0)
+    with pytest.raises(ValueError, match="need losses of both sets"):
+        suggest_thresholds(np.ones(3), np.ones(0))
+
+
+def test_held_out_states_are_the_ones_the_gap_skips():
+    demos = Demonstrations.from_episodes([np.arange(12.0)[:, None], np.arange(7.0)[:, None]])
+    train, held_out = split_held_out(demos, gap=5)
+    assert train[:, 0].tolist() == [0, 5, 10, 0, 5]
+    assert len(held_out) == 19 - 5
+    train, held_out = split_held_out(demos, gap=1)
+    assert len(train) + len(held_out) == 19 and len(held_out) > 0
+
+
+def test_cli_writes_histogram_and_suggestion(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Swimmer-v5", "--env", "Swimmer-v5", "--episodes", "2",
+         "--num-experts", "1", "--bottleneck", "3", "--epochs", "300", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "suggested mapping" in proc.stdout and "l_min:" in proc.stdout
+    assert (tmp_path / "histogram.png").stat().st_size > 10_000
+    result = json.loads((tmp_path / "calibration.json").read_text())
+    assert result["auc"] > 0.95 and result["l_min"] < result["l_max"]
+    assert result["num_held_out"] == 800 and result["num_other"] == 2000
+
+
+def test_cli_rejects_bad_arguments(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Swimmer-v5", "--env", "Swimmer-v5",
+                           "--episodes", "0", "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "--episodes must be >= 1" in proc.stderr
