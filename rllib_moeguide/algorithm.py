@@ -71,6 +71,8 @@ ENV_STEPS = "env_steps"
 PRETRAINING = "pretraining"
 
 SIMILARITY_MODELS = ("moe", "ae", "vae")
+#: Value of l_min / l_max that asks for thresholds suggested from the data (rllib_moeguide.calibrate).
+AUTO = "auto"
 SAC_NETWORKS = ("paper", "rllib")
 #: The paper's methods. ``*_pretrain`` reset episodes to demonstration states for the first
 #: ``pretrain_steps`` env steps, then reward like ``er`` / ``ir``; ``moe_guide`` (and the
@@ -169,6 +171,10 @@ class MoEGuideConfig(SACConfig):
         # Mapping g(L).
         self.l_min: Optional[float] = None
         self.l_max: Optional[float] = None
+        # "auto" thresholds: quantiles of held-out demo / random-policy losses, random episodes.
+        self.auto_min_quantile = 0.95
+        self.auto_max_quantile = 0.5
+        self.calibration_episodes = 10
         self.steepness = 100.0
         self.scale = 1.0
         self.mapping = "exponential"
@@ -214,6 +220,9 @@ class MoEGuideConfig(SACConfig):
         similarity_seed: Optional[int] = NotProvided,
         l_min: Optional[float] = NotProvided,
         l_max: Optional[float] = NotProvided,
+        auto_min_quantile: Optional[float] = NotProvided,
+        auto_max_quantile: Optional[float] = NotProvided,
+        calibration_episodes: Optional[int] = NotProvided,
         steepness: Optional[float] = NotProvided,
         scale: Optional[float] = NotProvided,
         mapping: Optional[str] = NotProvided,
@@ -251,6 +260,13 @@ class MoEGuideConfig(SACConfig):
             similarity_seed: Seed of the fit.
             l_min: Loss at or below which R_sim = scale (required for moe_guide/ir).
             l_max: Loss at or above which R_sim = 0; > l_min (required for moe_guide/ir).
+                Either may be ``"auto"``: suggested when the algorithm is built, by the rule of
+                ``python -m rllib_moeguide.calibrate`` (l_min = ``auto_min_quantile`` of the
+                losses of the demonstration states the gap skipped, l_max = ``auto_max_quantile``
+                of the losses of ``calibration_episodes`` random-policy episodes in the env).
+            auto_min_quantile: Quantile for an ``"auto"`` l_min (default 0.95).
+            auto_max_quantile: Quantile for an ``"auto"`` l_max (default 0.5).
+            calibration_episodes: Random-policy episodes for ``"auto"`` thresholds (default 10).
             steepness: s in f(x) = exp(-s x) (paper: 20-200).
             scale: kappa, R_sim of an expert-like state (paper: 0.01-5).
             mapping: ``"exponential"`` (paper) or ``"linear"``.
@@ -337,13 +353,32 @@ class MoEGuideConfig(SACConfig):
         except ValueError as err:
             raise ValueError(f"MoEGuideConfig.moe_guide(): {err}") from None
         needs_model = self.method in _USES_SIMILARITY
+        for key in ("l_min", "l_max"):
+            value = getattr(self, key)
+            if isinstance(value, str) and value != AUTO:
+                fail(key, value, f"must be a number or {AUTO!r} (suggested from the data, see `python -m rllib_moeguide.calibrate`)")
+        auto = AUTO in (self.l_min, self.l_max)
+        if auto:
+            if self.demos is None:
+                fail("demos", self.demos, f"{AUTO!r} thresholds compare held-out demonstration states with random-policy states: give demos")
+            if not isinstance(self._pretrain_base_env or self.env, str):
+                fail("l_min/l_max", (self.l_min, self.l_max), f"{AUTO!r} thresholds roll out a random policy: the env must be given by name")
+            for key, minimum in (("calibration_episodes", 1),):
+                value = getattr(self, key)
+                if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+                    fail(key, value, f"must be an integer >= {minimum}")
+            for key in ("auto_min_quantile", "auto_max_quantile"):
+                value = getattr(self, key)
+                if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value < 1:
+                    fail(key, value, "must be a number in (0, 1)")
         if needs_model or self.l_min is not None or self.l_max is not None:
             if self.l_min is None or self.l_max is None:
                 if needs_model:
-                    fail("l_min/l_max", (self.l_min, self.l_max), f"method {self.method!r} needs both thresholds (paper Table 8 lists them per env)")
+                    fail("l_min/l_max", (self.l_min, self.l_max), f"method {self.method!r} needs both thresholds (numbers, paper Table 8, or {AUTO!r})")
             else:
+                numbers = (self.l_min, self.l_max) if not auto else (0.0, 1.0)  # auto: checked once computed
                 try:
-                    RewardMapping(self.l_min, self.l_max, self.steepness, self.scale, self.mapping)
+                    RewardMapping(*numbers, self.steepness, self.scale, self.mapping)
                 except ValueError as err:
                     raise ValueError(f"MoEGuideConfig.moe_guide(): {err}") from None
         if needs_model and self._similarity_state is None and self.demos is None and self.similarity_model_path is None:
@@ -399,11 +434,10 @@ class MoEGuideConfig(SACConfig):
             return SimilarityReward.from_state(self._similarity_state)
         if self.method not in _USES_SIMILARITY and (self.demos is None and self.similarity_model_path is None or self.l_min is None):
             return None
-        mapping = RewardMapping(self.l_min, self.l_max, self.steepness, self.scale, self.mapping)
         if self.similarity_model_path is not None:
             model = SimilarityModel.load(self.similarity_model_path)
             logger.info("MoE-GUIDE: loaded similarity model %s from %s", type(model).__name__, self.similarity_model_path)
-            return SimilarityReward(model, mapping)
+            return SimilarityReward(model, self.build_mapping(model))
         demos = load_demos(self.demos, gap=self.gap, num_demos=self.num_demos, drop_features=self.drop_features)
         if self.similarity_cache_dir is not None:
             from rllib_moeguide.model_cache import cached_fit
@@ -411,7 +445,29 @@ class MoEGuideConfig(SACConfig):
             model = cached_fit(self.similarity_cache_dir, demos, self.make_similarity_model, self.similarity_fit_settings())
         else:
             model = fit_similarity_model(self.make_similarity_model(demos.obs_dim), demos, **self.similarity_fit_settings())
-        return SimilarityReward(model, mapping)
+        return SimilarityReward(model, self.build_mapping(model))
+
+    def build_mapping(self, model: SimilarityModel) -> RewardMapping:
+        """The mapping g; ``"auto"`` thresholds are suggested by the calibration rule for ``model``."""
+        l_min, l_max = self.l_min, self.l_max
+        if AUTO in (l_min, l_max):
+            from rllib_moeguide.calibrate import RandomPolicy, split_held_out, suggest_thresholds
+            from rllib_moeguide.demos import rollout
+
+            full = load_demos(self.demos, num_demos=self.num_demos, drop_features=self.drop_features)
+            _, held_out = split_held_out(full, self.gap, seed=self.similarity_seed)
+            env_id = self._pretrain_base_env or self.env
+            others = rollout(env_id, RandomPolicy(self.similarity_seed), episodes=self.calibration_episodes, seed=self.similarity_seed + 1)
+            calibration = suggest_thresholds(model.loss(held_out), model.loss(others.demos.states), min_quantile=self.auto_min_quantile,
+                                             max_quantile=self.auto_max_quantile, steepness=self.steepness)
+            l_min = calibration.l_min if l_min == AUTO else l_min
+            l_max = calibration.l_max if l_max == AUTO else l_max
+            print(f"MoE-GUIDE: auto thresholds l_min={l_min:.6g}, l_max={l_max:.6g} (held-out demo vs random-policy states of "
+                  f"{env_id}: ROC AUC {calibration.auc:.3f})", flush=True)
+        try:
+            return RewardMapping(l_min, l_max, self.steepness, self.scale, self.mapping)
+        except ValueError as err:
+            raise ValueError(f"MoEGuideConfig.moe_guide(): {err}") from None
 
     def similarity_fit_settings(self) -> dict:
         return {"epochs": self.similarity_epochs, "lr": self.similarity_lr, "seed": self.similarity_seed}

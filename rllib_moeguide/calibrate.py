@@ -37,7 +37,7 @@ from rllib_moeguide.diagnostics import roc_auc
 from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import MixtureOfAutoencoders, SimilarityModel
 
-__all__ = ["Calibration", "suggest_thresholds", "split_held_out", "main"]
+__all__ = ["Calibration", "suggest_thresholds", "split_held_out", "RandomPolicy", "main"]
 
 
 @dataclass
@@ -104,7 +104,9 @@ def split_held_out(demos: Demonstrations, gap: int, seed: int = 0) -> tuple[np.n
     return demos.states[keep], demos.states[~keep]
 
 
-class _RandomPolicy:
+class RandomPolicy:
+    """Uniform random actions, seeded (a demo-rollout controller)."""
+
     def __init__(self, seed: int) -> None:
         self._rng = np.random.default_rng(seed)
 
@@ -188,7 +190,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(f"rolling out {args.episodes} random-policy episode(s) of {args.env} ...", flush=True)
-    others = {"random policy": rollout(args.env, _RandomPolicy(args.seed), episodes=args.episodes, seed=args.seed + 1).demos.states}
+    others = {"random policy": rollout(args.env, RandomPolicy(args.seed), episodes=args.episodes, seed=args.seed + 1).demos.states}
     if args.policy:
         from rllib_moeguide.demos.policy import CheckpointPolicy
 

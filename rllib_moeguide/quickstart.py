@@ -22,23 +22,11 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from rllib_moeguide.calibrate import RandomPolicy
 from rllib_moeguide.demos import SWIMMER_OSCILLATOR, OpenLoopOscillator, load_demos, rollout
 from rllib_moeguide.diagnostics import quantiles, roc_auc
 from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import MixtureOfAutoencoders
-
-
-class _RandomController:
-    """Uniform random actions, seeded."""
-
-    def __init__(self, seed: int) -> None:
-        self._rng = np.random.default_rng(seed)
-
-    def reset(self, env) -> None:
-        self._space = env.action_space
-
-    def act(self, obs=None) -> np.ndarray:
-        return self._rng.uniform(self._space.low, self._space.high).astype(np.float32)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -98,7 +86,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     print(f"4) scoring against {args.random_episodes} random-policy episode(s) with {mapping}")
     start = time.perf_counter()
-    random_states = rollout(args.env, _RandomController(args.seed + 1), episodes=args.random_episodes, seed=args.seed + 1000).demos.states
+    random_states = rollout(args.env, RandomPolicy(args.seed + 1), episodes=args.random_episodes, seed=args.seed + 1000).demos.states
     sets = {"expert (train)": train.states, "expert (held out)": held_out, "random policy": random_states}
     print(f"\n   {'states':<18} {'n':>6} {'loss p5':>9} {'p50':>9} {'p95':>9} {'reward':>8} {'rewarded':>9}")
     for name, states in sets.items():

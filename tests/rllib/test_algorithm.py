@@ -404,3 +404,42 @@ def _wrappers(env):
     while env is not None:
         yield env
         env = getattr(env, "env", None)
+
+
+class TestAutoThresholds:
+    def test_auto_thresholds_follow_the_calibration_rule(self, ray_session, pendulum_demos):
+        from rllib_moeguide.calibrate import RandomPolicy, split_held_out, suggest_thresholds
+        from rllib_moeguide.demos import load_demos, rollout
+
+        config = tiny_config(pendulum_demos, gap=2, l_min="auto", l_max="auto", calibration_episodes=2)
+        algo = config.build_algo()
+        try:
+            mapping = algo.similarity.mapping
+            _, held_out = split_held_out(load_demos(pendulum_demos), 2, seed=0)
+            others = rollout("Pendulum-v1", RandomPolicy(0), episodes=2, seed=1).demos.states
+            expected = suggest_thresholds(algo.similarity.model.loss(held_out), algo.similarity.model.loss(others))
+            assert (mapping.l_min, mapping.l_max) == (expected.l_min, expected.l_max)
+            assert algo.train()["moe_guide"]["num_r_sim_computed_lifetime"] > 0
+        finally:
+            algo.stop()
+
+    def test_one_auto_threshold_with_a_fixed_other(self, ray_session, pendulum_demos):
+        algo = tiny_config(pendulum_demos, l_min=1e-6, l_max="auto", calibration_episodes=1).build_algo()
+        try:
+            assert algo.similarity.mapping.l_min == 1e-6 and algo.similarity.mapping.l_max > 1e-6
+        finally:
+            algo.stop()
+
+    @pytest.mark.parametrize(
+        "settings, message",
+        [
+            (dict(l_min="automatic"), r"l_min='automatic'\): must be a number or 'auto'"),
+            (dict(l_min="auto", demos=None, similarity_model_path="m.pt"), r"'auto' thresholds compare held-out demonstration states"),
+            (dict(l_max="auto", auto_max_quantile=1.5), r"auto_max_quantile=1.5\): must be a number in \(0, 1\)"),
+            (dict(l_max="auto", calibration_episodes=0), r"calibration_episodes=0\): must be an integer >= 1"),
+        ],
+    )
+    def test_bad_auto_settings(self, pendulum_demos, settings, message):
+        settings = {"demos": pendulum_demos, **settings}
+        with pytest.raises(ValueError, match=message):
+            tiny_config(**settings).validate()
