@@ -95,6 +95,14 @@ class OnlineIntrinsicReward(nn.Module):
         self.num_updates += 1
         return (raw_np / self.reward_rms.std).astype(np.float32)
 
+    def score(self, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
+        """Normalised rewards of candidate transitions, without training or updating statistics."""
+        with torch.no_grad():
+            o, n = self._normalise(obs), self._normalise(next_obs)
+            a = torch.as_tensor(actions, dtype=torch.float32).reshape(len(o), -1)
+            raw, _ = self.raw_reward_and_loss(o, a, n)
+        return (raw.numpy() / self.reward_rms.std).astype(np.float32)
+
     def get_state(self) -> dict[str, Any]:
         buffer = io.BytesIO()
         torch.save({"module": self.state_dict(), "optimizer": self.optimizer.state_dict()}, buffer)

@@ -16,6 +16,7 @@ the error over the observed features only.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import math
 import os
@@ -36,6 +37,24 @@ FILE_FORMAT = "rllib_moeguide.similarity/1"
 
 # loss() evaluates at most this many states at once, to bound memory on large inputs.
 _SCORE_CHUNK = 65_536
+# Below this many input values (states x features) a single thread is faster: the
+# per-op cost of waking torch's intra-op threads exceeds the work (measured: a 39 x 2
+# fit ran 9 ms/epoch on 2 threads of a busy machine, 1.4 ms on one).
+_SMALL_WORK = 20_000
+
+
+@contextlib.contextmanager
+def _threads_for(num_values: int):
+    """Run small workloads on one torch thread; leave large ones to torch's default."""
+    if num_values >= _SMALL_WORK or torch.get_num_threads() == 1:
+        yield
+        return
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -172,14 +191,15 @@ class SimilarityModel(nn.Module):
         self.train()
         optimizer = torch.optim.Adam(self.parameters(), lr=lr, foreach=True)
         history = torch.empty(epochs)
-        for epoch in range(epochs):
-            optimizer.zero_grad(set_to_none=True)
-            objective = self.training_loss(xt, mask, generator)
-            objective.backward()
-            optimizer.step()
-            history[epoch] = objective.detach()
-            if log_every and ((epoch + 1) % log_every == 0 or epoch + 1 == epochs):
-                print(f"[{type(self).__name__}] epoch {epoch + 1}/{epochs}  loss {history[epoch].item():.6g}", flush=True)
+        with _threads_for(x.size):
+            for epoch in range(epochs):
+                optimizer.zero_grad(set_to_none=True)
+                objective = self.training_loss(xt, mask, generator)
+                objective.backward()
+                optimizer.step()
+                history[epoch] = objective.detach()
+                if log_every and ((epoch + 1) % log_every == 0 or epoch + 1 == epochs):
+                    print(f"[{type(self).__name__}] epoch {epoch + 1}/{epochs}  loss {history[epoch].item():.6g}", flush=True)
         self.eval()
         self.fitted = True
         self.history = history.numpy()
@@ -214,7 +234,7 @@ class SimilarityModel(nn.Module):
             rows = np.flatnonzero(nan.all(axis=1))
             raise ValueError(f"loss(): state(s) {rows[:10].tolist()} have no observed feature")
         out = np.empty(len(x), dtype=np.float32)
-        with torch.inference_mode():
+        with torch.inference_mode(), _threads_for(x.size):
             for lo in range(0, len(x), _SCORE_CHUNK):
                 xt = self.normalizer(torch.from_numpy(x[lo : lo + _SCORE_CHUNK]))
                 if has_nan:

@@ -1,0 +1,69 @@
+"""Gridworld env and the exploration study."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rllib_moeguide.envs.gridworld import GridWorld
+from rllib_moeguide.gridworld import METHODS, demonstration_cells, explore
+
+
+def test_layout_is_a_function_of_the_seed_and_connected():
+    a, b, c = GridWorld(15, 0.3, seed=4), GridWorld(15, 0.3, seed=4), GridWorld(15, 0.3, seed=5)
+    assert np.array_equal(a.walls, b.walls) and not np.array_equal(a.walls, c.walls)
+    path = a.shortest_path()
+    assert path[0] == a.start and path[-1] == a.goal
+    assert all(abs(p[0] - q[0]) + abs(p[1] - q[1]) == 1 for p, q in zip(path, path[1:]))  # 4-connected steps
+
+
+def test_walls_block_and_goal_ends_the_episode():
+    world = GridWorld(6, 0.0, seed=0)
+    obs, _ = world.reset(seed=0)
+    assert obs.tolist() == [0.0, 0.0]
+    assert world.next_cell((0, 0), 0) == (0, 0)  # up, off the grid: stays
+    world.walls[0, 1] = True
+    assert world.next_cell((0, 0), 3) == (0, 0)  # right, into a wall: stays
+    world.cell = (5, 4)
+    _, reward, terminated, truncated, _ = world.step(3)
+    assert (reward, terminated, truncated) == (1.0, True, False)
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="size must be an integer >= 4"):
+        GridWorld(2)
+    with pytest.raises(ValueError, match=r"wall_density must be in \[0, 0.6\)"):
+        GridWorld(10, 0.9)
+    with pytest.raises(ValueError, match="method must be one of"):
+        explore(GridWorld(6, 0.0), "teleport")
+    with pytest.raises(ValueError, match="gap must be >= 0"):
+        demonstration_cells(GridWorld(6, 0.0), -1)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_explores(method):
+    world = GridWorld(10, 0.2, seed=1)
+    run = explore(world, method, steps=60, seed=0)
+    assert 1 < len(run.path) <= 61 and run.visits.sum() == len(run.path)
+    assert 0 < run.coverage(world) <= 1
+
+
+def test_moe_guide_stays_near_the_demonstration_more_than_random():
+    # Measured over 3 layouts (20 x 20, G = 2): MoE-GUIDE ~0.45 of steps near demo cells, random ~0.15.
+    moe, rand = [], []
+    for seed in range(3):
+        world = GridWorld(20, 0.25, seed=seed)
+        demo = demonstration_cells(world, 2)
+        moe.append(explore(world, "moe_guide", steps=300, demo_cells=demo, seed=seed).near_demo_share())
+        rand.append(explore(world, "random", steps=300, demo_cells=demo, seed=seed).near_demo_share())
+    assert np.mean(moe) > np.mean(rand) + 0.15
+
+
+def test_cli_writes_figure_and_table(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.gridworld", "gaps", "--out", str(tmp_path), "--seeds", "1",
+                           "--size", "12", "--steps", "100", "--gaps", "0", "4"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "gaps.png").stat().st_size > 5_000
+    table = (tmp_path / "gaps.md").read_text()
+    assert "| G=0 |" in table and "| G=4 |" in table
