@@ -2,6 +2,7 @@
 
     python -m rllib_moeguide.gridworld methods --out gridworld/   # random, count, ICM, RND, MoE-GUIDE side by side
     python -m rllib_moeguide.gridworld gaps --out gridworld/ --gaps 0 2 5 10
+    python -m rllib_moeguide.gridworld landscape --out gridworld/   # 3-D loss landscape, 1/2/5/11 experts
 
 Each writes a PNG (visit heatmap per panel; green star = start, red star = goal, blue
 dots = demonstration states; seed 0) and a table over ``--seeds`` layouts+agents
@@ -65,7 +66,7 @@ def _write(out: str, name: str, fig, stats, key: str) -> str:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.gridworld", description=__doc__.split("\n\n")[0])
-    parser.add_argument("study", choices=["methods", "gaps"])
+    parser.add_argument("study", choices=["methods", "gaps", "landscape"])
     parser.add_argument("--out", required=True, help="output directory")
     parser.add_argument("--size", type=int, default=20, help="grid side")
     parser.add_argument("--walls", type=float, default=0.25, help="wall density")
@@ -74,7 +75,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     parser.add_argument("--gap", type=int, default=2, help="methods: cells skipped between demonstration states (G)")
     parser.add_argument("--gaps", type=int, nargs="+", default=[0, 2, 5, 10], help="gaps: the G values to compare")
     parser.add_argument("--diagonal", action="store_true", help="8 moves instead of 4")
+    parser.add_argument("--experts", type=int, nargs="+", default=[1, 2, 5, 11], help="landscape: expert counts (rows)")
+    parser.add_argument("--l-max", type=float, default=0.01, help="landscape: L_max of the linear transformation")
+    parser.add_argument("--epochs", type=int, default=2000, help="landscape: fit epochs")
     args = parser.parse_args(argv)
+    if args.study == "landscape":
+        return _landscape(args)
     if args.seeds < 1 or args.steps < 1:
         print(f"error: --seeds and --steps must be >= 1, got {args.seeds}, {args.steps}", file=sys.stderr)
         return 2
@@ -115,6 +121,28 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     plt.close(fig)
     print("\n" + table)
     print(f"\nwrote {os.path.join(args.out, args.study)}.png/.csv/.md")
+    return 0
+
+
+def _landscape(args) -> int:
+    from rllib_moeguide.gridworld.landscape import expert_path_3d, landscape, plot_landscape
+
+    if args.size < 4 or min(args.experts) < 1 or args.l_max <= 0:
+        print(f"error: need --size >= 4, --experts >= 1, --l-max > 0; got {args.size}, {args.experts}, {args.l_max}", file=sys.stderr)
+        return 2
+    size = min(args.size, 16)  # size^3 cells are scored per expert count
+    cells = expert_path_3d(size, seed=0)
+    losses = {}
+    for experts in args.experts:
+        losses[experts] = landscape(cells, size, experts, epochs=args.epochs)
+        near = losses[experts] <= args.l_max
+        print(f"{experts:>3} expert(s): {near.mean():.1%} of cells below L_max, path cells below: "
+              f"{near[tuple(cells.T)].mean():.1%}", flush=True)
+    slices = sorted({int(z) for z in np.linspace(0, size - 1, 5)})
+    os.makedirs(args.out, exist_ok=True)
+    target = os.path.join(args.out, "landscape.png")
+    plot_landscape(target, cells, losses, args.l_max, slices)
+    print(f"wrote {target}")
     return 0
 
 

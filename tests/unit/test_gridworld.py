@@ -67,3 +67,17 @@ def test_cli_writes_figure_and_table(tmp_path):
     assert (tmp_path / "gaps.png").stat().st_size > 5_000
     table = (tmp_path / "gaps.md").read_text()
     assert "| G=0 |" in table and "| G=4 |" in table
+
+
+def test_landscape_more_experts_capture_more_of_the_path(tmp_path):
+    from rllib_moeguide.gridworld.landscape import expert_path_3d, landscape
+
+    cells = expert_path_3d(8, seed=0, length=30)
+    assert cells.min() >= 0 and cells.max() < 8
+    one, two = (landscape(cells, 8, n, epochs=800) for n in (1, 2))
+    on_path = tuple(cells.T)
+    assert np.median(two[on_path]) < np.median(one[on_path])
+    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.gridworld", "landscape", "--out", str(tmp_path), "--size", "8",
+                           "--experts", "1", "2", "--epochs", "200"], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "landscape.png").stat().st_size > 10_000
