@@ -18,7 +18,7 @@ def test_shipped_demo_loads_with_documented_shape_and_provenance(env_id):
     obs_dim, episodes = EXPECTED[env_id]
     demos = load_demos(path)
     assert demos.obs_dim == obs_dim and demos.num_episodes == episodes
-    assert os.path.getsize(path) < 1_000_000  # "shipped small"
+    assert os.path.getsize(path) < 1_500_000  # "shipped small": Ant, 10 x 1000 states x 105 features, is the largest
     with open(path + ".json") as handle:
         provenance = json.load(handle)
     assert provenance["env"] == env_id and provenance["episodes"] == episodes and provenance["seed"] == 0
