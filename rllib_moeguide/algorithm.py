@@ -43,7 +43,8 @@ from ray.rllib.utils.annotations import override
 from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME
 
 from rllib_moeguide.demos.io import load_demos
-from rllib_moeguide.envs import SPARSE_ENVS, ExpertStateReset, make_sparse
+from rllib_moeguide.envs import GRIDWORLD_ID, SPARSE_ENVS, ExpertStateReset, make_sparse
+from rllib_moeguide.envs.gridworld import GridWorld
 from rllib_moeguide.intrinsic import ICM, RND, SimilarityReward
 from rllib_moeguide.replay import GuidanceMixin, guided_buffer_class
 from rllib_moeguide.rewards import BetaSchedule
@@ -76,6 +77,7 @@ def _register_sparse_envs_with_tune() -> None:
 
     for env_id in SPARSE_ENVS:
         register_env(env_id, lambda env_config, _id=env_id: make_sparse(_id, **dict(env_config)))
+    register_env(GRIDWORLD_ID, lambda env_config: GridWorld(**dict(env_config)))
 
 
 _register_sparse_envs_with_tune()

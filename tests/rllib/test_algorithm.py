@@ -443,3 +443,49 @@ class TestAutoThresholds:
         settings = {"demos": pendulum_demos, **settings}
         with pytest.raises(ValueError, match=message):
             tiny_config(**settings).validate()
+
+
+class TestDQN:
+    @pytest.fixture(scope="class")
+    @staticmethod
+    def grid_demos(tmp_path_factory):
+        from rllib_moeguide.demos import Demonstrations
+        from rllib_moeguide.envs.gridworld import GridWorld
+
+        world = GridWorld(8, 0.15, seed=0)
+        path = tmp_path_factory.mktemp("grid") / "path.npz"
+        Demonstrations.from_episodes([world.to_obs(world.shortest_path())]).save(path)
+        return str(path)
+
+    def dqn_config(self, demos, **moe_guide):
+        from rllib_moeguide.dqn import MoEGuideDQNConfig
+
+        settings = dict(demos=demos, num_experts=2, bottleneck=1, hidden=[16], normalize_states=False, similarity_epochs=200,
+                        l_min=5e-4, l_max=0.01, steepness=5.0, decay=0.999)
+        settings.update(moe_guide)
+        return (
+            MoEGuideDQNConfig()
+            .environment("rllib_moeguide/GridWorld-v0", env_config={"size": 8, "wall_density": 0.15, "seed": 0, "max_steps": 50})
+            .env_runners(num_env_runners=0)
+            .training(num_steps_sampled_before_learning_starts=64, train_batch_size_per_learner=32)
+            .reporting(min_sample_timesteps_per_iteration=100, min_time_s_per_iteration=0)
+            .moe_guide(**settings)
+        )
+
+    @pytest.mark.parametrize("method", ["er", "moe_guide", "ir"])
+    def test_dqn_trains_with_the_guided_buffer(self, ray_session, grid_demos, method):
+        algo = self.dqn_config(grid_demos, method=method).build_algo()
+        try:
+            results = [algo.train() for _ in range(2)]
+            metrics = results[-1]["moe_guide"]
+            assert metrics["num_r_sim_computed_lifetime"] == results[-1]["env_runners"]["num_env_steps_sampled_lifetime"]
+            assert metrics["beta"] == pytest.approx(1.0 if method == "ir" else 0.999 ** metrics["env_steps"])
+            assert isinstance(algo.local_replay_buffer, MoEGuidePrioritizedEpisodeReplayBuffer)
+        finally:
+            algo.stop()
+
+    def test_unsupported_dqn_settings(self, grid_demos):
+        with pytest.raises(ValueError, match=r"method='er_rnd'\): DQN supports \['er', 'moe_guide', 'ir'\]"):
+            self.dqn_config(grid_demos, method="er_rnd").validate()
+        with pytest.raises(ValueError, match="sac_networks='rllib'\\): a SAC setting"):
+            self.dqn_config(grid_demos, sac_networks="rllib").validate()
