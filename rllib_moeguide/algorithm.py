@@ -70,6 +70,7 @@ EPISODE_R_SIM_RETURN_MEAN = "episode_intrinsic_return_mean"
 ENV_STEPS = "env_steps"
 PRETRAINING = "pretraining"
 
+
 def _register_sparse_envs_with_tune() -> None:
     # Remote EnvRunners (and Tune trials) look env names up in Ray's registry, which
     # travels to every worker, so the sparse envs work by name everywhere.

@@ -30,17 +30,6 @@ logger = logging.getLogger(__name__)
 
 __all__ = ["MoEGuideSettings", "METHODS", "SIMILARITY_MODELS", "SAC_NETWORKS", "AUTO", "fit_similarity_model"]
 
-# Metric keys (under the "moe_guide" group of every training result).
-MOE_GUIDE = "moe_guide"
-BETA = "beta"
-NUM_R_SIM_COMPUTED_LIFETIME = "num_r_sim_computed_lifetime"
-SAMPLED_R_INT_MEAN = "sampled_intrinsic_mean"
-SAMPLED_BONUS_MEAN = "sampled_bonus_mean"
-ADDED_R_SIM_MEAN = "added_r_sim_mean"
-EPISODE_R_SIM_RETURN_MEAN = "episode_intrinsic_return_mean"
-ENV_STEPS = "env_steps"
-PRETRAINING = "pretraining"
-
 SIMILARITY_MODELS = ("moe", "ae", "vae")
 #: Value of l_min / l_max that asks for thresholds suggested from the data (rllib_moeguide.calibrate).
 AUTO = "auto"
