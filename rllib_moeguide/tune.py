@@ -91,7 +91,7 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     os.makedirs(cache, exist_ok=True)
     trials = []
     for trial in spec.trials:
-        trial = dict(trial)
+        trial = dict(trial, name=trial_label(trial))  # shown in the progress table
         trial["sections"] = dict(trial["sections"])
         trial["sections"]["moe_guide"] = dict(trial["sections"].get("moe_guide", {}), similarity_cache_dir=cache)
         trials.append(trial)
@@ -105,7 +105,7 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
         ray.init(num_cpus=os.cpu_count(), include_dashboard=False, runtime_env=runtime_env)
     reporter = tune.CLIReporter(
         metric_columns={STEPS: "env steps", RETURN: "extrinsic return", "moe_guide/beta": "beta", "training_iteration": "iter"},
-        parameter_columns={"trial/sections/environment/env": "env", "trial/label": "method"},
+        parameter_columns={"trial/sections/environment/env": "env", "trial/name": "method / setting", "trial/sections/debugging/seed": "seed"},
         max_report_frequency=30,
         sort_by_metric=False,
     )
