@@ -20,10 +20,9 @@ import sys
 import time
 from typing import Optional, Sequence
 
-import numpy as np
 
-from rllib_moeguide.calibrate import RandomPolicy
-from rllib_moeguide.demos import SWIMMER_OSCILLATOR, OpenLoopOscillator, load_demos, rollout
+from rllib_moeguide.calibrate import RandomPolicy, split_held_out
+from rllib_moeguide.demos import SWIMMER_OSCILLATOR, OpenLoopOscillator, rollout
 from rllib_moeguide.diagnostics import quantiles, roc_auc
 from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import MixtureOfAutoencoders
@@ -70,15 +69,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         expert.demos.save(args.save_demos)
         print(f"   demonstration written to {args.save_demos}")
 
-    train = load_demos(expert.demos, gap=args.gap)
-    held_out_mask = np.ones(len(expert.demos), dtype=bool)
-    held_out_mask[:: args.gap] = False
-    held_out = expert.demos.states[held_out_mask]
+    train, held_out = split_held_out(expert.demos, args.gap, seed=args.seed)
     print(f"2) gap={args.gap}: {len(train)} training states, {len(held_out)} held-out expert states")
 
     print(f"3) fitting MixtureOfAutoencoders(num_experts={args.num_experts}, bottleneck={args.bottleneck}), {args.epochs} epochs ...", flush=True)
-    model = MixtureOfAutoencoders(train.obs_dim, num_experts=args.num_experts, bottleneck=args.bottleneck)
-    model.fit(train.states, epochs=args.epochs, seed=args.seed, log_every=max(1, args.epochs // 4))
+    model = MixtureOfAutoencoders(train.shape[1], num_experts=args.num_experts, bottleneck=args.bottleneck)
+    model.fit(train, epochs=args.epochs, seed=args.seed, log_every=max(1, args.epochs // 4))
     print(f"   fitted in {model.fit_info['seconds']:.1f} s, final training loss {model.fit_info['final_loss']:.5f}")
     if args.save_model:
         model.save(args.save_model)
@@ -87,7 +83,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     print(f"4) scoring against {args.random_episodes} random-policy episode(s) with {mapping}")
     start = time.perf_counter()
     random_states = rollout(args.env, RandomPolicy(args.seed + 1), episodes=args.random_episodes, seed=args.seed + 1000).demos.states
-    sets = {"expert (train)": train.states, "expert (held out)": held_out, "random policy": random_states}
+    sets = {"expert (train)": train, "expert (held out)": held_out, "random policy": random_states}
     print(f"\n   {'states':<18} {'n':>6} {'loss p5':>9} {'p50':>9} {'p95':>9} {'reward':>8} {'rewarded':>9}")
     for name, states in sets.items():
         losses = model.loss(states)
