@@ -30,7 +30,7 @@ def cache_key(demos, model: SimilarityModel, settings: dict) -> str:
 
 def cached_fit(cache_dir: str, demos, make_model: Callable[[int], SimilarityModel], settings: dict) -> SimilarityModel:
     """Load the model for this (demos, model, settings) from ``cache_dir``, fitting it once if absent."""
-    from rllib_moeguide.algorithm import fit_similarity_model
+    from rllib_moeguide.settings import fit_similarity_model  # its home; algorithm only re-exports it
 
     os.makedirs(cache_dir, exist_ok=True)
     model = make_model(demos.obs_dim)

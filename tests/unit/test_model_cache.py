@@ -2,7 +2,7 @@
 
 import numpy as np
 
-import rllib_moeguide.algorithm as algorithm
+import rllib_moeguide.settings as settings
 from rllib_moeguide.demos import Demonstrations
 from rllib_moeguide.model_cache import cached_fit
 from rllib_moeguide.similarity import MixtureOfAutoencoders
@@ -10,8 +10,8 @@ from rllib_moeguide.similarity import MixtureOfAutoencoders
 
 def test_second_request_loads_instead_of_fitting(tmp_path, monkeypatch):
     fits = []
-    real_fit = algorithm.fit_similarity_model
-    monkeypatch.setattr(algorithm, "fit_similarity_model", lambda model, demos, **kw: (fits.append(1), real_fit(model, demos, **kw))[1])
+    real_fit = settings.fit_similarity_model
+    monkeypatch.setattr(settings, "fit_similarity_model", lambda model, demos, **kw: (fits.append(1), real_fit(model, demos, **kw))[1])
     demos = Demonstrations.from_episodes([np.random.default_rng(0).normal(size=(60, 4)).astype(np.float32)])
     make = lambda d: MixtureOfAutoencoders(d, num_experts=2, bottleneck=2)  # noqa: E731
     first = cached_fit(str(tmp_path), demos, make, {"epochs": 20, "lr": 1e-3, "seed": 0})
