@@ -139,10 +139,16 @@ def test_smoke_sweep_end_to_end(tmp_path):
 
 @pytest.mark.rllib
 def test_resume_continues_an_interrupted_sweep_without_losing_finished_trials(tmp_path):
+    import json
     import signal
     import time
 
     text = open(os.path.join(CONFIGS, "smoke.yaml")).read().replace("max_concurrent: 2", "max_concurrent: 1")
+    # The second trial takes >= 20 s (4 iterations of >= 5 s), so the interrupt below lands inside it
+    # even on an idle machine, where the tiny trials otherwise finish within a polling interval.
+    slow = "    moe_guide: {method: moe_guide, decay: 0.999999}\n    reporting: {min_time_s_per_iteration: 5}"
+    assert "    moe_guide: {method: moe_guide, decay: 0.999999}" in text
+    text = text.replace("    moe_guide: {method: moe_guide, decay: 0.999999}", slow)
     config = tmp_path / "sequential.yaml"
     config.write_text(text)
     out = tmp_path / "out"
@@ -153,7 +159,13 @@ def test_resume_continues_an_interrupted_sweep_without_losing_finished_trials(tm
         experiment = out / "smoke"
         if not experiment.is_dir():
             return []
-        return [d for d in experiment.iterdir() if (d / "result.json").is_file() and len((d / "result.json").read_text().splitlines()) >= 4]
+        done = []
+        for d in experiment.iterdir():
+            lines = (d / "result.json").read_text().splitlines() if (d / "result.json").is_file() else []
+            # Finished = its last result reached the sweep's stop (400 env steps in smoke.yaml).
+            if lines and json.loads(lines[-1])["env_runners"]["num_env_steps_sampled_lifetime"] >= 400:
+                done.append(d)
+        return done
 
     deadline = time.time() + 600
     while not finished_trials() and time.time() < deadline and proc.poll() is None:
