@@ -3,7 +3,8 @@
     python bench/overhead.py [--rounds 4] [--steps 200] [--no-write]
 
 Hopper-v5, the paper's SAC (batch 256, 2 x 256 ReLU, classic critic for both), one
-update per env step, no remote env runners. Both algorithms are built once and trained
+update per env step, no remote env runners, both on RLlib's own training loop (episode
+replay, stock learner; the fast path is measured by bench/throughput.py). Both algorithms are built once and trained
 alternately in ABBA order (plain, guided, guided, plain, ...) so that drift of this
 shared machine hits both alike; the first iteration of each (warm-up, learning start) is not timed.
 Goal (RLlib issue): guided / plain >= 0.97. Writes its section of bench/RESULTS.md.
@@ -74,7 +75,7 @@ def configs(demos: str, steps: int):
     guided = common(MoEGuideConfig()).moe_guide(
         method="moe_guide", demos=demos, gap=5, num_experts=2, bottleneck=4, l_min=0.03, l_max=0.05, steepness=100, scale=2,
         beta0=1.0, decay=0.999999,
-    )
+    ).fast_path(replay="episode", learner="rllib")  # RLlib's own loop, as plain SAC (bench/throughput.py: the fast path)
     return {"plain RLlib SAC": plain, "MoE-GUIDE SAC": guided}
 
 

@@ -30,12 +30,13 @@ What it adds to SAC (see :mod:`rllib_moeguide.replay` for the reward composition
 from __future__ import annotations
 
 import hashlib
+import math
 from typing import Optional
 
 import numpy as np
 
 from ray.rllib.algorithms.algorithm import Algorithm
-from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
+from ray.rllib.algorithms.algorithm_config import AlgorithmConfig, NotProvided
 from ray.rllib.algorithms.sac.sac import SAC, SACConfig
 from ray.rllib.core import DEFAULT_MODULE_ID
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
@@ -45,8 +46,10 @@ from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LI
 from rllib_moeguide.demos.io import load_demos
 from rllib_moeguide.envs import GRIDWORLD_ID, SPARSE_ENVS, ExpertStateReset, make_sparse
 from rllib_moeguide.envs.gridworld import GridWorld
+from rllib_moeguide.fast_training import fast_training_step, flush_learner_metrics, start_iteration
+from rllib_moeguide.flat_replay import FlatReplayBuffer
 from rllib_moeguide.intrinsic import ICM, RND, SimilarityReward
-from rllib_moeguide.replay import GuidanceMixin, guided_buffer_class
+from rllib_moeguide.replay import GuidanceMixin, MoEGuidePrioritizedEpisodeReplayBuffer, guided_buffer_class
 from rllib_moeguide.rewards import BetaSchedule
 from rllib_moeguide.settings import (  # noqa: F401  (re-exported)
     AUTO,
@@ -56,6 +59,11 @@ from rllib_moeguide.settings import (  # noqa: F401  (re-exported)
     MoEGuideSettings,
     fit_similarity_model,
 )
+
+#: ``fast_path(replay=...)``: flat numpy replay + index batches, or RLlib's episode buffers.
+FAST_REPLAY = ("flat", "episode")
+#: ``fast_path(learner=...)``: this package's SAC learner (same updates, cheaper) or RLlib's.
+SAC_LEARNERS = ("fast", "rllib")
 
 __all__ = ["MoEGuideConfig", "MoEGuide", "GuidedAlgorithmMixin", "METHODS", "PretrainEnvCreator", "fit_similarity_model"]
 
@@ -131,6 +139,47 @@ class MoEGuideConfig(MoEGuideSettings, SACConfig):
         self.target_entropy = "auto"
 
         self._init_moe_guide()
+        # .fast_path(): see rllib_moeguide.fast_training.
+        self.fast_replay = "flat"
+        self.replay_ratio = 1.0
+        self.sac_learner = "fast"
+
+    def fast_path(
+        self,
+        *,
+        replay: Optional[str] = NotProvided,
+        replay_ratio: Optional[float] = NotProvided,
+        learner: Optional[str] = NotProvided,
+    ) -> "MoEGuideConfig":
+        """How SAC trains (the maths is RLlib's either way).
+
+        Args:
+            replay: ``"flat"`` (default): transitions in flat numpy ring buffers, batches
+                by index, straight to the Learner (:mod:`rllib_moeguide.fast_training`);
+                uniform or prioritized as ``replay_buffer_config["type"]`` says, with its
+                ``capacity``, ``alpha`` and ``beta``. ``"episode"``: RLlib's episode
+                replay buffers and training step (DQN/SAC's own loop).
+            replay_ratio: Gradient updates per env step on the flat path (the paper: 1).
+                RLlib's ``training_intensity`` is for the episode path.
+            learner: ``"fast"`` (default): :class:`~rllib_moeguide.learner.MoEGuideSACTorchLearner`
+                (one backward pass, one finiteness check, fused target update; same
+                updates); ``"rllib"``: RLlib's ``SACTorchLearner``.
+        """
+        if replay is not NotProvided:
+            self.fast_replay = replay
+        if replay_ratio is not NotProvided:
+            self.replay_ratio = replay_ratio
+        if learner is not NotProvided:
+            self.sac_learner = learner
+        return self
+
+    @override(SACConfig)
+    def get_default_learner_class(self):
+        if self.sac_learner == "fast" and self.framework_str == "torch":
+            from rllib_moeguide.learner import MoEGuideSACTorchLearner
+
+            return MoEGuideSACTorchLearner
+        return super().get_default_learner_class()
 
     @override(SACConfig)
     def training(self, **kwargs) -> "MoEGuideConfig":
@@ -141,6 +190,21 @@ class MoEGuideConfig(MoEGuideSettings, SACConfig):
     def validate(self) -> None:
         super().validate()
         self.validate_moe_guide()
+        self.validate_fast_path()
+
+    def validate_fast_path(self) -> None:
+        """Check the ``.fast_path(...)`` settings."""
+        if self.fast_replay not in FAST_REPLAY:
+            raise ValueError(f"MoEGuideConfig.fast_path(replay={self.fast_replay!r}): must be one of {list(FAST_REPLAY)}")
+        if self.sac_learner not in SAC_LEARNERS:
+            raise ValueError(f"MoEGuideConfig.fast_path(learner={self.sac_learner!r}): must be one of {list(SAC_LEARNERS)}")
+        ratio = self.replay_ratio
+        if isinstance(ratio, bool) or not isinstance(ratio, (int, float)) or not (math.isfinite(ratio) and ratio > 0):
+            raise ValueError(f"MoEGuideConfig.fast_path(replay_ratio={ratio!r}): must be a finite number > 0 (gradient updates per env step)")
+        if self.fast_replay == "flat":
+            capacity = self.replay_buffer_config.get("capacity")
+            if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or capacity < 1:
+                raise ValueError(f"MoEGuideConfig.training(replay_buffer_config={{'capacity': {capacity!r}}}): must be an integer >= 1")
 
     # ------------------------------------------------------------------ networks
     @override(SACConfig)
@@ -198,8 +262,17 @@ class GuidedAlgorithmMixin:
         # swapped here, built from the same replay_buffer_config.
         buffer_config = dict(config.replay_buffer_config)
         buffer_class = guided_buffer_class(buffer_config.pop("type"))
-        buffer_config["metrics_num_episodes_for_smoothing"] = config.metrics_num_episodes_for_smoothing
-        buffer = buffer_class(**buffer_config)
+        if getattr(config, "fast_replay", "episode") == "flat":
+            buffer = FlatReplayBuffer(
+                buffer_config["capacity"],
+                prioritized=buffer_class is MoEGuidePrioritizedEpisodeReplayBuffer,
+                alpha=buffer_config.get("alpha", 0.6),
+                beta=buffer_config.get("beta", 0.4),
+                seed=config.seed,
+            )
+        else:
+            buffer_config["metrics_num_episodes_for_smoothing"] = config.metrics_num_episodes_for_smoothing
+            buffer = buffer_class(**buffer_config)
         # Fitted here, on the driver, before any EnvRunner exists.
         self.similarity = config.build_similarity_reward()
         buffer.configure_guidance(method=config.reward_method, schedule=BetaSchedule(config.resolved_beta0(), config.decay), similarity=self.similarity)
@@ -230,8 +303,20 @@ class GuidedAlgorithmMixin:
 
     @override(Algorithm)
     def training_step(self) -> None:
-        super().training_step()
+        if isinstance(self.local_replay_buffer, FlatReplayBuffer):
+            fast_training_step(self)
+        else:
+            super().training_step()
         self._log_guidance_metrics()
+
+    @override(Algorithm)
+    def _run_one_training_iteration(self):
+        start_iteration(self)
+        out = super()._run_one_training_iteration()
+        # Normally flushed inside the last training step; if RLlib's loop ended earlier than
+        # foreseen, what is left goes into the next iteration's result (nothing is lost).
+        flush_learner_metrics(self)
+        return out
 
     def _log_guidance_metrics(self) -> None:
         buffer = self.guidance

@@ -99,27 +99,29 @@ class GuidanceMixin:
         self.env_steps += steps
         super().add(episodes)
 
-    def _attach_r_sim(self, episodes: list) -> None:
-        # One similarity-model call for all incoming transitions.
-        next_obs = [np.asarray(eps.get_observations(slice(1, len(eps) + 1)), dtype=np.float32) for eps in episodes]
-        r_sim = self.similarity(np.concatenate(next_obs))
+    def _score_episodes(self, episodes: list, next_obs: np.ndarray) -> list[np.ndarray]:
+        """R_sim of every incoming transition (one model call), split per episode chunk; records the stats."""
+        r_sim = self.similarity(next_obs)
         self.num_r_sim_computed += len(r_sim)
         self._iter["added_r_sim_sum"] += float(r_sim.sum())
         self._iter["added"] += len(r_sim)
-        start = 0
-        for eps in episodes:
-            values = r_sim[start : start + len(eps)]
-            start += len(eps)
-            # Same lookback as the episode's other per-step columns, so that chunks
-            # concatenate (concat_episode extends every extra_model_outputs key).
-            lookback = next(iter(eps.extra_model_outputs.values())).lookback if eps.extra_model_outputs else 0
-            data = np.concatenate([np.zeros(lookback, np.float32), values])
-            eps.extra_model_outputs[R_SIM] = InfiniteLookbackBuffer(data=data if eps.is_numpy else list(data), lookback=lookback)
+        per_episode = np.split(r_sim, np.cumsum([len(eps) for eps in episodes])[:-1])
+        for eps, values in zip(episodes, per_episode):
             total = self._episode_r_sim.pop(eps.id_, 0.0) + float(values.sum())
             if eps.is_done:
                 self._iter["episode_r_sim_returns"].append(total)
             else:
                 self._episode_r_sim[eps.id_] = total
+        return per_episode
+
+    def _attach_r_sim(self, episodes: list) -> None:
+        next_obs = [np.asarray(eps.get_observations(slice(1, len(eps) + 1)), dtype=np.float32) for eps in episodes]
+        for eps, values in zip(episodes, self._score_episodes(episodes, np.concatenate(next_obs))):
+            # Same lookback as the episode's other per-step columns, so that chunks
+            # concatenate (concat_episode extends every extra_model_outputs key).
+            lookback = next(iter(eps.extra_model_outputs.values())).lookback if eps.extra_model_outputs else 0
+            data = np.concatenate([np.zeros(lookback, np.float32), values])
+            eps.extra_model_outputs[R_SIM] = InfiniteLookbackBuffer(data=data if eps.is_numpy else list(data), lookback=lookback)
 
     # ------------------------------------------------------------------ sampling
     def sample(self, *args, **kwargs):

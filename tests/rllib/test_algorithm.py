@@ -91,7 +91,8 @@ class TestConfig:
 
 @pytest.fixture(scope="module")
 def trained(ray_session, pendulum_demos):
-    algo = tiny_config(pendulum_demos).build_algo()
+    # RLlib's episode buffers (the flat path has its own tests, tests/rllib/test_fast_path.py).
+    algo = tiny_config(pendulum_demos).fast_path(replay="episode").build_algo()
     calls = []
     original = algo.similarity.__call__
     algo.similarity.__class__ = type("CountingSimilarityReward", (type(algo.similarity),), {
@@ -184,7 +185,7 @@ class TestMethods:
             assert metrics["sampled_intrinsic_mean"] > 0
 
     def test_er_trains_on_the_environments_rewards(self, ray_session):
-        algo = tiny_config(None, method="er", l_min=None, l_max=None).build_algo()
+        algo = tiny_config(None, method="er", l_min=None, l_max=None).fast_path(replay="episode").build_algo()
         try:
             algo.train()
             buffer = algo.local_replay_buffer
@@ -197,7 +198,7 @@ class TestMethods:
             algo.stop()
 
     def test_uniform_buffer_is_supported(self, ray_session, pendulum_demos):
-        algo = tiny_config(pendulum_demos).training(replay_buffer_config={"type": "EpisodeReplayBuffer"}).build_algo()
+        algo = tiny_config(pendulum_demos).training(replay_buffer_config={"type": "EpisodeReplayBuffer"}).fast_path(replay="episode").build_algo()
         try:
             result = algo.train()
             assert isinstance(algo.local_replay_buffer, MoEGuideEpisodeReplayBuffer)

@@ -1,0 +1,222 @@
+"""Env steps/s of SAC on Hopper-v5: stock RLlib, this package's fast path, a bare torch loop.
+
+    python bench/throughput.py [--rounds 3] [--steps 300] [--no-write]
+
+Same hyperparameters everywhere: batch 256, 2 x 256 ReLU actor and twin critics on
+concat(obs, action), Adam lr 3e-4, tau 0.005, gamma 0.99, automatic entropy, one
+gradient update per env step, learning from step 256, one env, no remote workers.
+
+* ``bare torch SAC``: a CleanRL-style loop written here (numpy ring buffer, uniform
+  replay; the reference the fast path is measured against);
+* ``stock RLlib SAC``: ``SACConfig`` (episode replay, prioritized, learner connector);
+* ``fast path`` variants: ``MoEGuideConfig`` with method ``er`` (plain SAC) and
+  ``moe_guide`` (similarity model on shipped Hopper demos), prioritized as RLlib's
+  default, plus ``er`` with uniform replay (like the bare loop) and ``er`` with RLlib's
+  stock learner (what the learner changes give).
+
+Every variant is built once and warmed past learning start; then the rounds interleave
+the variants (order reversed every other round) so drift of this shared machine hits
+all alike; the median over rounds is reported. Goals (fast-path issue):
+fast path (er) / bare >= 0.8, fast path moe_guide / er >= 0.97.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from results import write_section  # noqa: E402
+
+GOAL_BARE, GOAL_GUIDED = 0.8, 0.97
+ENV = "Hopper-v5"
+LEARNING_STARTS = 256
+
+
+class BareSAC:
+    """A bare, CleanRL-style torch SAC on one env (the reference loop)."""
+
+    def __init__(self, seed: int = 0) -> None:
+        import gymnasium as gym
+        import torch
+        from torch import nn
+
+        self.torch = torch
+        self.env = gym.make(ENV)
+        obs_dim, act_dim = self.env.observation_space.shape[0], self.env.action_space.shape[0]
+        torch.manual_seed(seed)
+        self.rng = np.random.default_rng(seed)
+
+        def mlp(inp, out):
+            return nn.Sequential(nn.Linear(inp, 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU(), nn.Linear(256, out))
+
+        self.actor = mlp(obs_dim, 2 * act_dim)
+        self.q1, self.q2 = mlp(obs_dim + act_dim, 1), mlp(obs_dim + act_dim, 1)
+        self.q1_t, self.q2_t = mlp(obs_dim + act_dim, 1), mlp(obs_dim + act_dim, 1)
+        self.q1_t.load_state_dict(self.q1.state_dict())
+        self.q2_t.load_state_dict(self.q2.state_dict())
+        self.log_alpha = torch.zeros(1, requires_grad=True)
+        self.target_entropy = -float(act_dim)
+        self.q_opt = torch.optim.Adam(list(self.q1.parameters()) + list(self.q2.parameters()), lr=3e-4)
+        self.pi_opt = torch.optim.Adam(self.actor.parameters(), lr=3e-4)
+        self.a_opt = torch.optim.Adam([self.log_alpha], lr=3e-4)
+        cap = 100_000
+        self.buf = {"o": np.zeros((cap, obs_dim), np.float32), "a": np.zeros((cap, act_dim), np.float32),
+                    "r": np.zeros(cap, np.float32), "o2": np.zeros((cap, obs_dim), np.float32), "d": np.zeros(cap, np.float32)}
+        self.cap, self.n, self.ptr = cap, 0, 0
+        self.obs, _ = self.env.reset(seed=seed)
+        self.steps = 0
+
+    def _policy(self, obs):
+        mean, log_std = self.actor(obs).chunk(2, -1)
+        std = log_std.clamp(-20, 2).exp()
+        u = mean + std * self.torch.randn_like(mean)
+        a = self.torch.tanh(u)
+        logp = (-0.5 * ((u - mean) / std) ** 2 - log_std.clamp(-20, 2) - 0.5 * np.log(2 * np.pi)).sum(-1)
+        logp = logp - (2 * (np.log(2) - u - self.torch.nn.functional.softplus(-2 * u))).sum(-1)
+        return a, logp
+
+    def run(self, steps: int) -> None:
+        torch = self.torch
+        for _ in range(steps):
+            if self.steps < LEARNING_STARTS:
+                action = self.env.action_space.sample()
+            else:
+                with torch.no_grad():
+                    action = self._policy(torch.as_tensor(self.obs[None], dtype=torch.float32))[0][0].numpy()
+            obs2, r, term, trunc, _ = self.env.step(action)
+            b, i = self.buf, self.ptr
+            b["o"][i], b["a"][i], b["r"][i], b["o2"][i], b["d"][i] = self.obs, action, r, obs2, float(term)
+            self.ptr, self.n = (i + 1) % self.cap, min(self.n + 1, self.cap)
+            self.obs = self.env.reset()[0] if term or trunc else obs2
+            self.steps += 1
+            if self.steps >= LEARNING_STARTS:
+                self._update()
+
+    def _update(self) -> None:
+        torch = self.torch
+        idx = self.rng.integers(0, self.n, 256)
+        o, a, r, o2, d = (torch.as_tensor(self.buf[k][idx]) for k in ("o", "a", "r", "o2", "d"))
+        alpha = self.log_alpha.exp().detach()
+        with torch.no_grad():
+            a2, logp2 = self._policy(o2)
+            oa2 = torch.cat([o2, a2], -1)
+            target = r + 0.99 * (1 - d) * (torch.min(self.q1_t(oa2), self.q2_t(oa2)).squeeze(-1) - alpha * logp2)
+        oa = torch.cat([o, a], -1)
+        q_loss = torch.nn.functional.huber_loss(self.q1(oa).squeeze(-1), target) + torch.nn.functional.huber_loss(self.q2(oa).squeeze(-1), target)
+        self.q_opt.zero_grad(); q_loss.backward(); self.q_opt.step()
+        pi, logp = self._policy(o)
+        opi = torch.cat([o, pi], -1)
+        pi_loss = (alpha * logp - torch.min(self.q1(opi), self.q2(opi)).squeeze(-1)).mean()
+        self.pi_opt.zero_grad(); pi_loss.backward(); self.pi_opt.step()
+        a_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
+        self.a_opt.zero_grad(); a_loss.backward(); self.a_opt.step()
+        with torch.no_grad():
+            for net, tgt in ((self.q1, self.q1_t), (self.q2, self.q2_t)):
+                for p, tp in zip(net.parameters(), tgt.parameters()):
+                    tp.mul_(0.995).add_(0.005 * p)
+
+
+class RLlibRunner:
+    """An RLlib algorithm trained ``steps`` env steps at a time (iterations of 100 steps)."""
+
+    def __init__(self, config) -> None:
+        self.algo = config.build_algo()
+
+    def run(self, steps: int) -> None:
+        key = ("env_runners", "num_env_steps_sampled_lifetime")
+        start = self.algo.metrics.peek(key, default=0)
+        while self.algo.metrics.peek(key, default=0) - start < steps:
+            self.algo.train()
+
+
+def rllib_configs() -> dict:
+    from ray.rllib.algorithms.sac import SACConfig
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
+    from rllib_moeguide import MoEGuideConfig
+    from rllib_moeguide.catalog import PaperSACCatalog
+
+    def common(config):
+        return (
+            config.environment(ENV)
+            .env_runners(num_env_runners=0)
+            .training(gamma=0.99, actor_lr=3e-4, critic_lr=3e-4, alpha_lr=3e-4, tau=5e-3, train_batch_size_per_learner=256,
+                      n_step=1, num_steps_sampled_before_learning_starts=LEARNING_STARTS)
+            .reporting(min_sample_timesteps_per_iteration=100, min_time_s_per_iteration=0)
+            .debugging(seed=0)
+        )
+
+    paper_model = {"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "head_fcnet_hiddens": []}
+    stock = common(SACConfig()).rl_module(rl_module_spec=RLModuleSpec(catalog_class=PaperSACCatalog), model_config=paper_model)
+    moe = dict(method="moe_guide", demos="shipped:Hopper-v5", num_experts=2, bottleneck=4, l_min=0.03, l_max=0.05,
+               steepness=100, scale=2, similarity_epochs=300)
+    uniform = {"type": "EpisodeReplayBuffer", "capacity": 1_000_000}
+    return {
+        "stock RLlib SAC": stock,
+        "fast path, er": common(MoEGuideConfig()).moe_guide(method="er"),
+        "fast path, moe_guide": common(MoEGuideConfig()).moe_guide(**moe),
+        "fast path, er, uniform replay": common(MoEGuideConfig()).training(replay_buffer_config=uniform).moe_guide(method="er"),
+        "fast path, er, stock learner": common(MoEGuideConfig()).moe_guide(method="er").fast_path(learner="rllib"),
+    }
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--rounds", type=int, default=3, help="timed rounds per variant (interleaved)")
+    parser.add_argument("--steps", type=int, default=300, help="env steps per variant per round")
+    parser.add_argument("--stock-steps", type=int, default=100, help="env steps per round for stock RLlib SAC (slow)")
+    parser.add_argument("--no-write", action="store_true", help="print only")
+    args = parser.parse_args()
+
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    runners = {"bare torch SAC": BareSAC()}
+    for name, config in rllib_configs().items():
+        print(f"building {name} ...", flush=True)
+        runners[name] = RLlibRunner(config)
+    for name, runner in runners.items():  # warm-up: past learning start, first updates
+        runner.run(LEARNING_STARTS + 100)
+    rates: dict[str, list[float]] = {name: [] for name in runners}
+    for round_ in range(args.rounds):
+        order = list(runners.items()) if round_ % 2 == 0 else list(reversed(runners.items()))
+        for name, runner in order:
+            steps = args.stock_steps if name == "stock RLlib SAC" else args.steps
+            start = time.perf_counter()
+            runner.run(steps)
+            seconds = time.perf_counter() - start
+            rates[name].append(steps / seconds)
+            print(f"round {round_ + 1}/{args.rounds}  {name:<30} {steps} steps in {seconds:5.1f} s = {steps / seconds:6.1f} steps/s", flush=True)
+    ray.shutdown()
+
+    med = {name: statistics.median(r) for name, r in rates.items()}
+    bare = med["bare torch SAC"]
+    fast_ratio = med["fast path, er"] / bare
+    guided_ratio = med["fast path, moe_guide"] / med["fast path, er"]
+    print(f"fast path (er) / bare = {fast_ratio:.2f} (goal >= {GOAL_BARE}); moe_guide / er = {guided_ratio:.3f} (goal >= {GOAL_GUIDED})")
+    body = [
+        f"{ENV}, batch 256, 2 x 256 ReLU actor and twin critics (concat critic), one update per env step, one env, "
+        f"no remote workers; {args.rounds} interleaved rounds of {args.steps} env steps ({args.stock_steps} for stock RLlib) "
+        f"after a warm-up past learning start ({LEARNING_STARTS}). Steps/s include env stepping, acting, replay and updates.",
+        "",
+        f"**fast path (er) / bare torch = {fast_ratio:.2f} — goal >= {GOAL_BARE} {'met' if fast_ratio >= GOAL_BARE else 'NOT met'}. "
+        f"fast path moe_guide / er = {guided_ratio:.3f} — goal >= {GOAL_GUIDED} {'met' if guided_ratio >= GOAL_GUIDED else 'NOT met'}.**",
+        "",
+        "| variant | median env steps/s | vs bare torch | per round |",
+        "|---|---:|---:|---|",
+        *[f"| {name} | {med[name]:.1f} | {med[name] / bare:.2f} | {', '.join(f'{r:.1f}' for r in rates[name])} |" for name in rates],
+    ]
+    if not args.no_write:
+        write_section("throughput", "\n".join(body))
+        print("written to bench/RESULTS.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

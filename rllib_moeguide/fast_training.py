@@ -1,0 +1,236 @@
+"""The fast replay path's training step: sample, store flat, update from index batches.
+
+One call of :func:`fast_training_step` (what ``MoEGuide.training_step`` runs when
+``fast_path(replay="flat")``, the default):
+
+1. ``EnvRunner.sample()`` on every EnvRunner (RLlib's ``synchronous_parallel_sample``;
+   ``rollout_fragment_length`` env steps per env copy), metrics aggregated as usual;
+2. the episodes go into the :class:`~rllib_moeguide.flat_replay.FlatReplayBuffer`
+   (R_sim computed there, once);
+3. ``replay_ratio x (env steps just added)`` gradient updates (a fractional remainder
+   carries over to the next step), each on a batch gathered by index and handed to
+   ``LearnerGroup.update(batch=MultiAgentBatch)`` -- RLlib's learner connector, built for
+   episodes, is not needed for a ready batch and is skipped by RLlib itself;
+4. priorities from the updates' TD errors (prioritized buffer), then one weight sync.
+
+Details that keep it equal to RLlib's own loop:
+
+* ``timesteps`` passed to the k-th of n updates is interpolated between the env-step
+  count before and after this step's sample, so ``target_network_update_freq > 0``
+  still sees distinct timesteps (with one shared value, only the first of the n
+  updates would update the target);
+* learning starts once ``num_steps_sampled_before_learning_starts`` env steps were
+  sampled **and** the buffer holds them -- after a restore without buffer state the
+  step counter is already past the threshold while the buffer is empty, so the buffer
+  refills to the threshold first;
+* with a local Learner, updates skip the metrics reduce (``_no_metrics_reduce``): this
+  package's learner hands each update's TD errors over directly (priorities are set
+  after every update, as in RLlib's loop), and its metrics are reduced once per
+  training iteration, after the step RLlib's loop stops on (:func:`flush_learner_metrics`;
+  ~3 ms saved per update); with
+  RLlib's learner, all but the last update of a step skip it and the step's TD errors
+  come from the reduced results. Remote Learners reduce every update.
+
+Weight sync: with no remote EnvRunners and a local Learner, the Learner's module and
+the local EnvRunner's module live in this process; their tensors are copied in one
+``torch._foreach_copy_`` instead of RLlib's ``sync_weights`` (a ``get_state`` round trip
+through numpy, ~4-7 ms per call here). Otherwise RLlib's ``sync_weights`` runs.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+
+import numpy as np
+import torch
+
+from ray.rllib.core import DEFAULT_MODULE_ID
+from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
+from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
+from ray.rllib.utils.metrics import (
+    ENV_RUNNER_RESULTS,
+    ENV_RUNNER_SAMPLING_TIMER,
+    LEARNER_RESULTS,
+    LEARNER_UPDATE_TIMER,
+    NUM_AGENT_STEPS_SAMPLED_LIFETIME,
+    NUM_ENV_STEPS_SAMPLED_LIFETIME,
+    REPLAY_BUFFER_ADD_DATA_TIMER,
+    REPLAY_BUFFER_RESULTS,
+    REPLAY_BUFFER_SAMPLE_TIMER,
+    REPLAY_BUFFER_UPDATE_PRIOS_TIMER,
+    SYNCH_WORKER_WEIGHTS_TIMER,
+    TD_ERROR_KEY,
+    TIMERS,
+)
+from ray.rllib.utils.numpy import convert_to_numpy
+
+__all__ = ["fast_training_step", "start_iteration", "flush_learner_metrics", "LocalWeightSync"]
+
+
+def fast_training_step(algo) -> None:
+    """One training step of ``algo`` (a MoEGuide algorithm whose buffer is a FlatReplayBuffer)."""
+    config = algo.config
+    buffer = algo.local_replay_buffer
+    metrics = algo.metrics
+
+    with metrics.log_time((TIMERS, ENV_RUNNER_SAMPLING_TIMER)):
+        episodes, env_runner_results = synchronous_parallel_sample(
+            worker_set=algo.env_runner_group,
+            concat=True,
+            sample_timeout_s=config.sample_timeout_s,
+            _uses_new_env_runners=True,
+            _return_metrics=True,
+        )
+    metrics.aggregate(env_runner_results, key=ENV_RUNNER_RESULTS)
+    with metrics.log_time((TIMERS, REPLAY_BUFFER_ADD_DATA_TIMER)):
+        before = buffer.num_added
+        buffer.add(episodes)
+        added = buffer.num_added - before
+
+    current_ts = int(metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0))
+    start = config.num_steps_sampled_before_learning_starts
+    if current_ts < start or len(buffer) < max(1, min(start, buffer.capacity)):
+        return
+    algo._update_credit = getattr(algo, "_update_credit", 0.0) + added * config.replay_ratio
+    num_updates = int(algo._update_credit)
+    algo._update_credit -= num_updates
+    if num_updates == 0:
+        return
+
+    batch_size = config.total_train_batch_size
+    agent_ts = metrics.peek((ENV_RUNNER_RESULTS, NUM_AGENT_STEPS_SAMPLED_LIFETIME), default={})
+    learner = algo.learner_group._learner if algo.learner_group.is_local else None
+    # A local MoEGuideSACTorchLearner hands over each update's TD errors directly, so its
+    # metrics are reduced once per training iteration (flush_learner_metrics), not per update.
+    deferred = learner is not None and hasattr(learner, "last_td_errors")
+    results = []
+    for k in range(num_updates):
+        with metrics.log_time((TIMERS, REPLAY_BUFFER_SAMPLE_TIMER)):
+            batch = buffer.sample(batch_size)
+            indices = buffer._last_sampled
+        timestep = current_ts - added + round((k + 1) * added / num_updates)
+        skip_reduce = deferred or (learner is not None and k < num_updates - 1)
+        with metrics.log_time((TIMERS, LEARNER_UPDATE_TIMER)):
+            out = algo.learner_group.update(
+                batch=MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(batch)}, env_steps=batch_size),
+                timesteps={NUM_ENV_STEPS_SAMPLED_LIFETIME: timestep, NUM_AGENT_STEPS_SAMPLED_LIFETIME: agent_ts},
+                **({"_no_metrics_reduce": True} if skip_reduce else {}),
+            )
+        if deferred:
+            algo._learner_metrics_pending = True
+            if buffer.prioritized:
+                with metrics.log_time((TIMERS, REPLAY_BUFFER_UPDATE_PRIOS_TIMER)):
+                    buffer.update_priorities(convert_to_numpy(learner.last_td_errors[DEFAULT_MODULE_ID]), indices)
+            continue
+        if out and out[0] is not None:
+            results.extend(out)
+        _sampled = algo.__dict__.setdefault("_pending_indices", [])
+        _sampled.append(indices)
+
+    if not deferred:
+        sampled = algo.__dict__.pop("_pending_indices", [])
+        td_errors = _pop_td_errors(results)
+        metrics.aggregate(results, key=LEARNER_RESULTS)
+        if buffer.prioritized and td_errors.get(DEFAULT_MODULE_ID):
+            with metrics.log_time((TIMERS, REPLAY_BUFFER_UPDATE_PRIOS_TIMER)):
+                errors = np.concatenate(td_errors[DEFAULT_MODULE_ID])
+                indices = np.concatenate(sampled)
+                if len(errors) != len(indices):
+                    raise RuntimeError(f"fast replay: {len(errors)} TD errors came back for {len(indices)} sampled transitions")
+                # These updates were drawn before any of their priorities changed; set in order.
+                for chunk_idx, chunk_err in zip(np.split(indices, num_updates), np.split(errors, num_updates)):
+                    buffer.update_priorities(chunk_err, chunk_idx)
+    for name, value in buffer.get_metrics().items():
+        metrics.log_value((REPLAY_BUFFER_RESULTS, name), value, reduce="item")
+    if deferred and _iteration_may_end(algo):
+        flush_learner_metrics(algo)
+
+    with metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
+        if learner is not None and algo.env_runner_group.num_remote_env_runners() == 0 and algo.env_runner_group.local_env_runner is not None:
+            sync = algo.__dict__.get("_local_weight_sync")
+            if sync is None or not sync.valid_for(algo):
+                sync = algo._local_weight_sync = LocalWeightSync(algo)
+            sync()
+        else:
+            algo.env_runner_group.sync_weights(from_worker_or_learner_group=algo.learner_group, policies={DEFAULT_MODULE_ID}, global_vars=None, inference_only=True)
+
+
+def start_iteration(algo) -> None:
+    """Note when a training iteration starts (what RLlib's ``TrainIterCtx`` measures from)."""
+    algo._fast_iteration_start = (time.time(), algo.metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0))
+    algo._fast_last_step = time.time()
+
+
+def _iteration_may_end(algo) -> bool:
+    """Whether RLlib's loop may stop after this training step (``TrainIterCtx.should_stop``).
+
+    RLlib compiles the iteration's results right after its last training step, so the
+    deferred Learner metrics must be in by then. The time test is taken one step early
+    (two step durations of margin): an early flush costs one reduce, a missed one would
+    move this iteration's learner metrics into the next result.
+    """
+    config = algo.config
+    if config.min_train_timesteps_per_iteration:  # "trained" is only visible after a reduce
+        return True
+    start_time, start_sampled = algo.__dict__.get("_fast_iteration_start", (0.0, 0))
+    now = time.time()
+    step = now - algo.__dict__.get("_fast_last_step", now)
+    algo._fast_last_step = now
+    sampled = algo.metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0) - start_sampled
+    min_t, min_sample = config.min_time_s_per_iteration, config.min_sample_timesteps_per_iteration
+    return (not min_t or now + 2 * step - start_time >= min_t) and (not min_sample or sampled >= min_sample)
+
+
+def flush_learner_metrics(algo) -> None:
+    """Reduce a local Learner's metrics deferred by :func:`fast_training_step` into the algorithm's results."""
+    if not algo.__dict__.pop("_learner_metrics_pending", False):
+        return
+    results = [algo.learner_group._learner.metrics.reduce()]
+    _pop_td_errors(results)
+    algo.metrics.aggregate(results, key=LEARNER_RESULTS)
+
+
+def _pop_td_errors(results: list) -> dict:
+    """TD errors out of Learner results (they are not for logging), per module."""
+    td_errors = defaultdict(list)
+    for res in results:
+        for module_id, module_results in res.items():
+            if TD_ERROR_KEY in module_results:
+                td_errors[module_id].append(np.asarray(convert_to_numpy(module_results.pop(TD_ERROR_KEY).peek())).reshape(-1))
+    return td_errors
+
+
+class LocalWeightSync:
+    """Copies the local Learner's module weights into the local EnvRunner's module (same process)."""
+
+    def __init__(self, algo) -> None:
+        self._learner_module = algo.learner_group._learner.module[DEFAULT_MODULE_ID]
+        self._runner_module = _single_module(algo.env_runner_group.local_env_runner.module)
+        source = self._learner_module.state_dict(keep_vars=True)
+        self.dst, self.src = [], []
+        for name, tensor in self._runner_module.state_dict(keep_vars=True).items():
+            if name not in source:
+                raise KeyError(f"weight sync: the EnvRunner's module has {name!r}, the Learner's does not")
+            if source[name].shape != tensor.shape:
+                raise ValueError(f"weight sync: {name!r} has shape {tuple(tensor.shape)} on the EnvRunner, {tuple(source[name].shape)} on the Learner")
+            self.dst.append(tensor.data)
+            self.src.append(source[name].data)
+
+    def valid_for(self, algo) -> bool:
+        return (
+            self._learner_module is algo.learner_group._learner.module[DEFAULT_MODULE_ID]
+            and self._runner_module is _single_module(algo.env_runner_group.local_env_runner.module)
+        )
+
+    def __call__(self) -> None:
+        with torch.no_grad():
+            torch._foreach_copy_(self.dst, self.src)
+
+
+def _single_module(module):
+    # The EnvRunner holds the RLModule itself; a MultiRLModule holds it under the default id.
+    try:
+        return module[DEFAULT_MODULE_ID]
+    except (TypeError, KeyError):
+        return module

@@ -1,0 +1,136 @@
+"""RLlib's SAC torch learner with the same maths and fewer per-update costs.
+
+:class:`MoEGuideSACTorchLearner` is :class:`SACTorchLearner` (Huber critic loss, twin Q,
+automatic entropy, Polyak target update) with four of its per-update costs removed;
+each change leaves every parameter update unchanged (up to rounding) (``tests/rllib/test_learner.py``
+compares it with the stock learner, update by update):
+
+* **one backward pass instead of four.** The stock learner back-propagates the actor,
+  critic, twin-critic and alpha losses one at a time (``retain_graph=True``). Their
+  parameter sets are disjoint -- the module freezes the Q nets while computing the
+  actor's ``q_curr``, and the critic targets, ``alpha`` in the actor loss and the log
+  probabilities in the alpha loss are all detached -- so the gradient of their sum is
+  each loss's own gradient on its own parameters.
+* **one finiteness check per update instead of one per parameter tensor and
+  optimizer** (``torch.isfinite(grad).all()`` ~38 times, each a device sync on the
+  result). ``torch._foreach_norm`` over all gradients is NaN/inf exactly when some
+  gradient is; only then does the stock per-tensor handling run (with its warnings,
+  and the ``torch_skip_nan_gradients`` semantics).
+* **Adam's fused kernel** (``fused=True``) instead of torch's per-tensor loop on CPU --
+  the same update rule, equal up to floating-point rounding.
+* **the soft target update as one fused ``torch._foreach_lerp_``** instead of a
+  ``state_dict`` comprehension and ``load_state_dict`` per target net:
+  ``target <- target + tau * (main - target)`` is ``tau * main + (1 - tau) * target``.
+
+The default learner of :class:`~rllib_moeguide.algorithm.MoEGuideConfig` for torch;
+``config.fast_path(learner="rllib")`` selects the stock one.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict
+
+import torch
+
+from ray.rllib.algorithms.dqn.dqn_learner import LAST_TARGET_UPDATE_TS, NUM_TARGET_UPDATES, DQNLearner
+from ray.rllib.algorithms.sac.torch.sac_torch_learner import SACTorchLearner
+from ray.rllib.core.learner.torch.torch_learner import TorchLearner
+from ray.rllib.core.rl_module.apis import TargetNetworkAPI
+from ray.rllib.utils.annotations import override
+from ray.rllib.utils.metrics import NUM_ENV_STEPS_SAMPLED_LIFETIME, TD_ERROR_KEY
+from ray.rllib.utils.typing import ModuleID, ParamDict, TensorType
+
+__all__ = ["MoEGuideSACTorchLearner"]
+
+
+class MoEGuideSACTorchLearner(SACTorchLearner):
+    """SAC's torch learner: one backward pass, one finiteness check, fused Adam and target update."""
+
+    #: TD errors |Q - target| (twin-averaged) of the last update, per module (a detached tensor).
+    last_td_errors: Dict[ModuleID, TensorType]
+
+    @override(SACTorchLearner)
+    def build(self) -> None:
+        super().build()
+        self.last_td_errors = {}
+
+    @override(SACTorchLearner)
+    def configure_optimizers_for_module(self, module_id: ModuleID, config=None) -> None:
+        super().configure_optimizers_for_module(module_id, config)
+        # Adam's fused CPU/GPU kernel: the same update rule in one kernel per optimizer
+        # (torch's default on CPU is a Python loop over the tensors). Equal up to rounding.
+        for _, optim in self.get_optimizers_for_module(module_id):
+            if isinstance(optim, torch.optim.Adam):
+                for group in optim.param_groups:
+                    if all(p.device.type in ("cpu", "cuda") and p.dtype in (torch.float32, torch.float64) for p in group["params"]):
+                        group["fused"], group["foreach"] = True, False
+
+    @override(SACTorchLearner)
+    def compute_loss_for_module(self, *, module_id: ModuleID, config, batch: Dict[str, Any], fwd_out: Dict[str, TensorType]) -> TensorType:
+        loss = super().compute_loss_for_module(module_id=module_id, config=config, batch=batch, fwd_out=fwd_out)
+        # SAC logs the per-sample TD errors as an item series; keep the last batch's for the
+        # flat replay path, which sets priorities after every update without a metrics
+        # reduce (and drops them from the metrics, which would accumulate them otherwise).
+        stats = self.metrics._get_key((module_id, TD_ERROR_KEY), key_error=False)
+        if stats is not None and len(stats):
+            item = stats.items[-1]
+            self.last_td_errors[module_id] = item.detach() if torch.is_tensor(item) else item
+            if getattr(self.config, "fast_replay", None) == "flat":
+                self.metrics.delete(module_id, TD_ERROR_KEY)
+        return loss
+
+    @override(SACTorchLearner)
+    def compute_gradients(self, loss_per_module: Dict[ModuleID, TensorType], **kwargs) -> ParamDict:
+        if self._grad_scalers is not None:  # mixed precision: keep RLlib's handling
+            return super().compute_gradients(loss_per_module, **kwargs)
+        # The per-optimizer losses are not needed: the total's gradient is the same.
+        self._temp_losses.clear()
+        return TorchLearner.compute_gradients(self, loss_per_module, **kwargs)
+
+    @override(SACTorchLearner)
+    def apply_gradients(self, gradients_dict: ParamDict) -> None:
+        grads = [g for g in gradients_dict.values() if g is not None]
+        if self._grad_scalers is not None or self._lr_scheduler_classes is not None or not grads:
+            return super().apply_gradients(gradients_dict)
+        finite = bool(torch.isfinite(torch.stack(torch._foreach_norm(grads))).all())
+        if not finite:  # rare: RLlib's own per-tensor handling, warnings and all
+            return super().apply_gradients(gradients_dict)
+        for pid, grad in gradients_dict.items():
+            self._params[pid].grad = grad
+        for module_id, optimizer_names in self._module_optimizers.items():
+            for optimizer_name in optimizer_names:
+                self.get_optimizer(module_id, optimizer_name).step()
+
+    @override(SACTorchLearner)
+    def after_gradient_based_update(self, *, timesteps: Dict[str, Any]) -> None:
+        # What DQNLearner.after_gradient_based_update does, with the fused Polyak step.
+        super(DQNLearner, self).after_gradient_based_update(timesteps=timesteps)
+        timestep = timesteps.get(NUM_ENV_STEPS_SAMPLED_LIFETIME, 0)
+        for module_id, module in self.module._rl_modules.items():
+            config = self.config.get_config_for_module(module_id)
+            if timestep - self.last_update_ts_by_mid[module_id] < config.target_network_update_freq:
+                continue
+            if not isinstance(module.unwrapped(), TargetNetworkAPI):
+                continue
+            targets, mains = self._target_pairs(module_id, module)
+            with torch.no_grad():
+                torch._foreach_lerp_(targets, mains, config.tau)
+            self.metrics.log_value((module_id, NUM_TARGET_UPDATES), 1, reduce="lifetime_sum")
+            self.last_update_ts_by_mid[module_id] = timestep
+            self.metrics.log_value((module_id, LAST_TARGET_UPDATE_TS), timestep, reduce="max")
+
+    def _target_pairs(self, module_id: ModuleID, module) -> tuple[list, list]:
+        """(target tensors, main tensors) of every target pair, parameters and buffers alike."""
+        cache = self.__dict__.setdefault("_moe_guide_target_pairs", {})
+        key = (module_id, id(module))
+        if key not in cache:
+            targets, mains = [], []
+            for main_net, target_net in module.unwrapped().get_target_network_pairs():
+                main_state = main_net.state_dict(keep_vars=True)
+                for name, target in target_net.state_dict(keep_vars=True).items():
+                    if not torch.is_floating_point(target):
+                        continue
+                    targets.append(target.data)
+                    mains.append(main_state[name].data)
+            cache[key] = (targets, mains)
+        return cache[key]
