@@ -341,7 +341,12 @@ class GuidedAlgorithmMixin:
         state[MOE_GUIDE] = {
             "guidance": self.guidance.get_guidance_state(),
             "similarity": None if self.similarity is None else self.similarity.get_state(),
+            "update_credit": getattr(self, "_update_credit", 0.0),
         }
+        # RLlib 2.61 saves the replay buffer only on its old API stack; on the new one,
+        # `store_buffer_in_checkpoints=True` is honoured here.
+        if self.config.get("store_buffer_in_checkpoints"):
+            state[MOE_GUIDE]["replay_buffer"] = self.local_replay_buffer.get_state()
         return state
 
     @override(Algorithm)
@@ -353,7 +358,10 @@ class GuidedAlgorithmMixin:
         if saved.get("similarity") is not None:
             self.similarity = SimilarityReward.from_state(saved["similarity"])
             self.guidance.similarity = self.similarity
+        if "replay_buffer" in saved and self.config.get("store_buffer_in_checkpoints"):
+            self.local_replay_buffer.set_state(saved["replay_buffer"])
         self.guidance.set_guidance_state(saved["guidance"])
+        self._update_credit = float(saved.get("update_credit", 0.0))
         # beta continues from the restored step count, even if the buffer is empty.
         lifetime = self.metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0)
         self.guidance.env_steps = max(self.guidance.env_steps, int(lifetime))

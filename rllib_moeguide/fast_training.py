@@ -70,6 +70,13 @@ __all__ = ["fast_training_step", "start_iteration", "flush_learner_metrics", "Lo
 
 def fast_training_step(algo) -> None:
     """One training step of ``algo`` (a MoEGuide algorithm whose buffer is a FlatReplayBuffer)."""
+    _sample_store_update(algo)
+    may_end = _iteration_may_end(algo)  # (called every step: it also times the steps)
+    if may_end and algo.__dict__.get("_learner_metrics_pending"):
+        flush_learner_metrics(algo)
+
+
+def _sample_store_update(algo) -> None:
     config = algo.config
     buffer = algo.local_replay_buffer
     metrics = algo.metrics
@@ -143,8 +150,6 @@ def fast_training_step(algo) -> None:
                     buffer.update_priorities(chunk_err, chunk_idx)
     for name, value in buffer.get_metrics().items():
         metrics.log_value((REPLAY_BUFFER_RESULTS, name), value, reduce="item")
-    if deferred and _iteration_may_end(algo):
-        flush_learner_metrics(algo)
 
     with metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
         if learner is not None and algo.env_runner_group.num_remote_env_runners() == 0 and algo.env_runner_group.local_env_runner is not None:

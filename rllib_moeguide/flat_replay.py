@@ -103,6 +103,7 @@ class FlatReplayBuffer(GuidanceMixin):
             "rewards": np.concatenate(rewards),
             "terminateds": np.concatenate(terminateds),
         }
+        self._check_shapes(columns)  # before scoring: a refused batch leaves no trace
         if self.similarity is not None:
             columns["r_sim"] = np.concatenate(self._score_episodes(episodes, columns["next_obs"])).astype(np.float32)
         else:
@@ -110,14 +111,17 @@ class FlatReplayBuffer(GuidanceMixin):
         self._write(columns)
         self.env_steps += len(columns["rewards"])
 
+    def _check_shapes(self, columns: dict[str, np.ndarray]) -> None:
+        if self._data is None:
+            return
+        for key, value in columns.items():
+            if value.shape[1:] != self._data[key].shape[1:]:
+                raise ValueError(f"FlatReplayBuffer.add: {key} has shape {value.shape[1:]} per step, the buffer holds {self._data[key].shape[1:]}")
+
     def _write(self, columns: dict[str, np.ndarray]) -> None:
         n = len(columns["rewards"])
         if self._data is None:
             self._data = {key: np.zeros((self.capacity, *value.shape[1:]), dtype=value.dtype) for key, value in columns.items()}
-        else:
-            for key, value in columns.items():
-                if value.shape[1:] != self._data[key].shape[1:]:
-                    raise ValueError(f"FlatReplayBuffer.add: {key} has shape {value.shape[1:]} per step, the buffer holds {self._data[key].shape[1:]}")
         if n > self.capacity:  # only the newest `capacity` survive
             columns = {key: value[-self.capacity :] for key, value in columns.items()}
             n = self.capacity

@@ -22,6 +22,9 @@ compares it with the stock learner, update by update):
   ``state_dict`` comprehension and ``load_state_dict`` per target net:
   ``target <- target + tau * (main - target)`` is ``tau * main + (1 - tau) * target``.
 
+It also checkpoints the learned temperature ``log_alpha``, which RLlib 2.61's
+``SACLearner.get_state`` leaves out (a restored stock learner starts again at alpha = 1).
+
 The default learner of :class:`~rllib_moeguide.algorithm.MoEGuideConfig` for torch;
 ``config.fast_path(learner="rllib")`` selects the stock one.
 """
@@ -40,7 +43,10 @@ from ray.rllib.utils.annotations import override
 from ray.rllib.utils.metrics import NUM_ENV_STEPS_SAMPLED_LIFETIME, TD_ERROR_KEY
 from ray.rllib.utils.typing import ModuleID, ParamDict, TensorType
 
-__all__ = ["MoEGuideSACTorchLearner"]
+__all__ = ["MoEGuideSACTorchLearner", "LOG_ALPHA_STATE"]
+
+#: Learner state key of the learned SAC temperature (per module), see ``get_state``.
+LOG_ALPHA_STATE = "moe_guide_log_alpha"
 
 
 class MoEGuideSACTorchLearner(SACTorchLearner):
@@ -118,6 +124,22 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
             self.metrics.log_value((module_id, NUM_TARGET_UPDATES), 1, reduce="lifetime_sum")
             self.last_update_ts_by_mid[module_id] = timestep
             self.metrics.log_value((module_id, LAST_TARGET_UPDATE_TS), timestep, reduce="max")
+
+    # ------------------------------------------------------------------ state
+    @override(SACTorchLearner)
+    def get_state(self, components=None, *, not_components=None, **kwargs):
+        state = super().get_state(components, not_components=not_components, **kwargs)
+        # RLlib 2.61's SAC learner leaves the learned temperature out of its state: a restored
+        # learner starts again from alpha = 1 (log_alpha = 0). Keep it.
+        state[LOG_ALPHA_STATE] = {mid: float(value.detach().cpu()[0]) for mid, value in self.curr_log_alpha.items()}
+        return state
+
+    @override(SACTorchLearner)
+    def set_state(self, state) -> None:
+        super().set_state(state)
+        with torch.no_grad():
+            for module_id, value in state.get(LOG_ALPHA_STATE, {}).items():
+                self.curr_log_alpha[module_id].fill_(value)
 
     def _target_pairs(self, module_id: ModuleID, module) -> tuple[list, list]:
         """(target tensors, main tensors) of every target pair, parameters and buffers alike."""

@@ -1,0 +1,223 @@
+"""The fast replay path inside real RLlib (Pendulum-v1, tiny networks, no mocks)."""
+
+import numpy as np
+import pytest
+import torch
+
+from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
+
+from rllib_moeguide.flat_replay import FlatReplayBuffer
+from rllib_moeguide.learner import MoEGuideSACTorchLearner
+
+from .conftest import tiny_config
+
+BATCH = 32  # tiny_config's train batch
+START = 64  # tiny_config's num_steps_sampled_before_learning_starts
+
+
+def learner_of(algo):
+    return algo.learner_group._learner
+
+
+def steps_trained(result) -> float:
+    return result["learners"]["default_policy"]["num_module_steps_trained_lifetime"]
+
+
+def sampled(result) -> float:
+    return result["env_runners"]["num_env_steps_sampled_lifetime"]
+
+
+class TestDefaults:
+    def test_flat_replay_and_fast_learner_are_the_default(self, ray_session):
+        algo = tiny_config(None, method="er").build_algo()
+        try:
+            assert isinstance(algo.local_replay_buffer, FlatReplayBuffer)
+            assert algo.local_replay_buffer.prioritized  # RLlib SAC's default buffer type
+            assert isinstance(learner_of(algo), MoEGuideSACTorchLearner)
+            result = algo.train()
+            # One update per env step from the learning start on (the paper's 1:1).
+            assert steps_trained(result) == (sampled(result) - START + 1) * BATCH
+            assert result["learners"]["default_policy"]["num_target_updates"] == sampled(result) - START + 1
+        finally:
+            algo.stop()
+
+    @pytest.mark.parametrize("settings, message", [
+        (dict(replay="fast"), "replay='fast'"),
+        (dict(replay_ratio=0), "replay_ratio=0"),
+        (dict(replay_ratio=float("nan")), "replay_ratio=nan"),
+        (dict(learner="torch"), "learner='torch'"),
+    ])
+    def test_bad_settings_are_refused_in_validate(self, settings, message):
+        with pytest.raises(ValueError, match=message):
+            tiny_config(None, method="er").fast_path(**settings).validate()
+
+
+class TestLearner:
+    def test_fast_learner_makes_the_stock_learners_updates(self, ray_session):
+        fast = tiny_config(None, method="er").build_algo()
+        stock = tiny_config(None, method="er").fast_path(learner="rllib").build_algo()
+        try:
+            fast.train()
+            learner_of(stock).set_state(learner_of(fast).get_state())
+            with torch.no_grad():  # the stock learner's state has no log_alpha (see test below)
+                learner_of(stock).curr_log_alpha["default_policy"].copy_(learner_of(fast).curr_log_alpha["default_policy"])
+            for step in range(3):
+                batch = fast.local_replay_buffer.sample(BATCH)
+                for algo in (fast, stock):
+                    torch.manual_seed(step)  # SAC's forward pass samples actions
+                    learner_of(algo).update(batch=MultiAgentBatch({"default_policy": SampleBatch(dict(batch))}, env_steps=BATCH),
+                                            timesteps={"num_env_steps_sampled_lifetime": 1000 + step})
+            a = learner_of(fast).module["default_policy"].state_dict()
+            b = learner_of(stock).module["default_policy"].state_dict()
+            assert a.keys() == b.keys() and any("target" in k for k in a)
+            for key in a:  # actor, critics, target critics (fused Adam: equal up to rounding)
+                torch.testing.assert_close(a[key], b[key], rtol=1e-5, atol=1e-6, msg=key)
+            torch.testing.assert_close(learner_of(fast).curr_log_alpha["default_policy"], learner_of(stock).curr_log_alpha["default_policy"])
+        finally:
+            fast.stop()
+            stock.stop()
+
+    def test_learned_temperature_survives_a_checkpoint(self, ray_session, tmp_path):
+        algo = tiny_config(None, method="er").build_algo()
+        try:
+            algo.train()
+            log_alpha = float(learner_of(algo).curr_log_alpha["default_policy"][0])
+            assert log_alpha != 0.0  # it has moved from alpha = 1
+            algo.save_to_path(str(tmp_path / "ckpt"))
+        finally:
+            algo.stop()
+        from rllib_moeguide import MoEGuide
+
+        restored = MoEGuide.from_checkpoint(str(tmp_path / "ckpt"))
+        try:
+            assert float(learner_of(restored).curr_log_alpha["default_policy"][0]) == pytest.approx(log_alpha, abs=1e-7)
+        finally:
+            restored.stop()
+
+    def test_nan_gradients_take_rllibs_path(self, ray_session):
+        algo = tiny_config(None, method="er").build_algo()
+        try:
+            learner = learner_of(algo)
+            params = list(learner._params.values())
+            before = [p.detach().clone() for p in params]
+            grads = {pid: torch.full_like(p, float("nan")) for pid, p in learner._params.items()}
+            learner.apply_gradients(grads)  # RLlib's default: NaN gradients are zeroed, then stepped
+            for p, b in zip(params, before):
+                assert torch.isfinite(p).all()
+        finally:
+            algo.stop()
+
+
+class TestTrainingStep:
+    @pytest.mark.parametrize("ratio", [0.5, 2.0])
+    def test_replay_ratio_sets_updates_per_env_step(self, ray_session, ratio):
+        algo = tiny_config(None, method="er").fast_path(replay_ratio=ratio).build_algo()
+        try:
+            result = algo.train()
+            updates = steps_trained(result) / BATCH
+            assert updates == pytest.approx(ratio * (sampled(result) - START + 1), abs=1)
+        finally:
+            algo.stop()
+
+    def test_target_update_frequency_counts_every_update_of_a_step(self, ray_session):
+        # 4 env steps and 4 updates per training step: their timesteps are interpolated, so
+        # target_network_update_freq=2 updates the target on every 2nd update (not once per step).
+        config = tiny_config(None, method="er").env_runners(rollout_fragment_length=4).training(target_network_update_freq=2)
+        algo = config.build_algo()
+        try:
+            result = algo.train()
+            updates = steps_trained(result) / BATCH
+            assert result["learners"]["default_policy"]["num_target_updates"] == pytest.approx(updates / 2, abs=2)
+        finally:
+            algo.stop()
+
+    def test_priorities_are_updated_from_td_errors(self, ray_session):
+        algo = tiny_config(None, method="er").build_algo()
+        try:
+            algo.train()
+            tree = algo.local_replay_buffer._tree
+            leaves = tree[np.arange(len(algo.local_replay_buffer))]
+            assert len(np.unique(leaves)) > 10  # not all the initial max priority any more
+            assert "td_error" not in algo.train()["learners"]["default_policy"]
+        finally:
+            algo.stop()
+
+    def test_local_env_runner_acts_with_the_learners_weights(self, ray_session):
+        algo = tiny_config(None, method="er").build_algo()
+        try:
+            algo.train()
+            runner = algo.env_runner_group.local_env_runner.module.state_dict()
+            learner = learner_of(algo).module["default_policy"].state_dict()
+            assert runner  # the inference-only module: the actor
+            for key, value in runner.items():
+                torch.testing.assert_close(value, learner[key], rtol=0, atol=0)
+        finally:
+            algo.stop()
+
+    def test_guided_training_scores_each_transition_once(self, ray_session, pendulum_demos):
+        algo = tiny_config(pendulum_demos).build_algo()
+        try:
+            results = [algo.train() for _ in range(2)]
+            metrics = results[-1]["moe_guide"]
+            assert metrics["num_r_sim_computed_lifetime"] == sampled(results[-1]) == len(algo.local_replay_buffer)
+            assert metrics["beta"] == pytest.approx(0.999 ** sampled(results[-1]))
+            assert 0 < metrics["sampled_intrinsic_mean"] <= 1 and np.isfinite(metrics["episode_intrinsic_return_mean"])
+        finally:
+            algo.stop()
+
+    def test_remote_env_runner(self, ray_session, pendulum_demos):
+        algo = tiny_config(pendulum_demos).env_runners(num_env_runners=1).build_algo()
+        try:
+            result = algo.train()
+            assert steps_trained(result) > 0
+            assert result["moe_guide"]["num_r_sim_computed_lifetime"] == sampled(result)
+            learner = learner_of(algo).module["default_policy"].state_dict()
+            remote = algo.env_runner_group.foreach_env_runner(lambda r: r.module.get_state(), local_env_runner=False)[0]
+            for key, value in remote.items():
+                np.testing.assert_allclose(value, learner[key].numpy(), rtol=0, atol=0)
+        finally:
+            algo.stop()
+
+
+class TestCheckpoints:
+    def test_restore_without_buffer_refills_before_learning(self, ray_session, pendulum_demos, tmp_path):
+        algo = tiny_config(pendulum_demos).build_algo()
+        try:
+            first = algo.train()
+            algo.save_to_path(str(tmp_path / "ckpt"))
+        finally:
+            algo.stop()
+        from rllib_moeguide import MoEGuide
+
+        restored = MoEGuide.from_checkpoint(str(tmp_path / "ckpt"))
+        try:
+            assert len(restored.local_replay_buffer) == 0
+            result = restored.train()
+            new_steps = sampled(result) - sampled(first)
+            assert len(restored.local_replay_buffer) == new_steps
+            # Learning resumes once the buffer holds START transitions again, not at once.
+            assert steps_trained(result) - steps_trained(first) == (new_steps - START + 1) * BATCH
+            assert result["moe_guide"]["env_steps"] == sampled(result)  # beta continues
+        finally:
+            restored.stop()
+
+    def test_buffer_contents_are_checkpointed_when_asked(self, ray_session, tmp_path):
+        config = tiny_config(None, method="er").training(store_buffer_in_checkpoints=True)
+        algo = config.build_algo()
+        try:
+            algo.train()
+            algo.save_to_path(str(tmp_path / "ckpt"))
+            expected = algo.local_replay_buffer.get_state()
+        finally:
+            algo.stop()
+        from rllib_moeguide import MoEGuide
+
+        restored = MoEGuide.from_checkpoint(str(tmp_path / "ckpt"))
+        try:
+            got = restored.local_replay_buffer.get_state()
+            assert got["size"] == expected["size"] > 0
+            for key, value in expected["data"].items():
+                np.testing.assert_array_equal(got["data"][key], value)
+            np.testing.assert_array_equal(got["tree"]["sum"], expected["tree"]["sum"])
+        finally:
+            restored.stop()
