@@ -11,20 +11,23 @@ gradient update per env step, learning from step 256, one env, no remote workers
 * ``stock RLlib SAC``: ``SACConfig`` (episode replay, prioritized, learner connector);
 * ``fast path`` variants: ``MoEGuideConfig`` with method ``er`` (plain SAC) and
   ``moe_guide`` (similarity model on shipped Hopper demos), prioritized as RLlib's
-  default, plus ``er`` with uniform replay (like the bare loop) and ``er`` with RLlib's
-  stock learner (what the learner changes give).
+  default, plus ``er`` with uniform replay (like the bare loop), ``er`` with RLlib's
+  stock learner (what the learner changes give), and ``er`` sampling 4 env steps per
+  training step (4 updates, one weight sync; ``rollout_fragment_length=4``).
 
-Every variant is built once and warmed past learning start; then the rounds interleave
-the variants (order reversed every other round) so drift of this shared machine hits
-all alike; the median over rounds is reported. Goals (fast-path issue):
+Each measurement is a fresh process (build, warm-up past learning start, then the timed
+steps); the rounds interleave the variants (order reversed every other round) so drift
+of this shared machine hits all alike; the median over rounds is reported. Goals (fast-path issue):
 fast path (er) / bare >= 0.8, fast path moe_guide / er >= 0.97.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
+import subprocess
 import sys
 import time
 
@@ -163,37 +166,58 @@ def rllib_configs() -> dict:
         "fast path, moe_guide": common(MoEGuideConfig()).moe_guide(**moe),
         "fast path, er, uniform replay": common(MoEGuideConfig()).training(replay_buffer_config=uniform).moe_guide(method="er"),
         "fast path, er, stock learner": common(MoEGuideConfig()).moe_guide(method="er").fast_path(learner="rllib"),
+        "fast path, er, 4 env steps per training step": common(MoEGuideConfig()).env_runners(rollout_fragment_length=4).moe_guide(method="er"),
     }
+
+
+VARIANTS = ("bare torch SAC", "stock RLlib SAC", "fast path, er", "fast path, moe_guide", "fast path, er, uniform replay",
+            "fast path, er, stock learner", "fast path, er, 4 env steps per training step")
+
+
+def measure(name: str, steps: int) -> float:
+    """Build one variant in this process, warm it past learning start, return env steps/s over ``steps``."""
+    if name == "bare torch SAC":
+        runner = BareSAC()
+    else:
+        import ray
+
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+        runner = RLlibRunner(rllib_configs()[name])
+    runner.run(LEARNING_STARTS + 100)  # warm-up: past learning start, first updates
+    start = time.perf_counter()
+    runner.run(steps)
+    return steps / (time.perf_counter() - start)
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=3, help="timed rounds per variant (interleaved)")
-    parser.add_argument("--steps", type=int, default=300, help="env steps per variant per round")
+    parser.add_argument("--steps", type=int, default=400, help="env steps per variant per round")
     parser.add_argument("--stock-steps", type=int, default=100, help="env steps per round for stock RLlib SAC (slow)")
     parser.add_argument("--no-write", action="store_true", help="print only")
+    parser.add_argument("--variant", choices=VARIANTS, help=argparse.SUPPRESS)  # child mode: one measurement
     args = parser.parse_args()
+    if args.variant:
+        print(json.dumps({"steps_per_s": measure(args.variant, args.steps)}))
+        return 0
 
-    import ray
-
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    runners = {"bare torch SAC": BareSAC()}
-    for name, config in rllib_configs().items():
-        print(f"building {name} ...", flush=True)
-        runners[name] = RLlibRunner(config)
-    for name, runner in runners.items():  # warm-up: past learning start, first updates
-        runner.run(LEARNING_STARTS + 100)
-    rates: dict[str, list[float]] = {name: [] for name in runners}
+    # Each measurement runs in a fresh process: several RLlib algorithms in one process slow
+    # each other down (background threads per algorithm; measured -15..-40 %), and users
+    # run one algorithm per process.
+    rates: dict[str, list[float]] = {name: [] for name in VARIANTS}
     for round_ in range(args.rounds):
-        order = list(runners.items()) if round_ % 2 == 0 else list(reversed(runners.items()))
-        for name, runner in order:
+        order = VARIANTS if round_ % 2 == 0 else tuple(reversed(VARIANTS))
+        for name in order:
             steps = args.stock_steps if name == "stock RLlib SAC" else args.steps
-            start = time.perf_counter()
-            runner.run(steps)
-            seconds = time.perf_counter() - start
-            rates[name].append(steps / seconds)
-            print(f"round {round_ + 1}/{args.rounds}  {name:<30} {steps} steps in {seconds:5.1f} s = {steps / seconds:6.1f} steps/s", flush=True)
-    ray.shutdown()
+            out = subprocess.run([sys.executable, os.path.abspath(__file__), "--variant", name, "--steps", str(steps)],
+                                 capture_output=True, text=True, check=False)
+            lines = [line for line in out.stdout.splitlines() if line.startswith("{")]
+            if out.returncode != 0 or not lines:
+                print(out.stdout[-2000:], out.stderr[-4000:], file=sys.stderr)
+                raise SystemExit(f"throughput: variant {name!r} failed (exit {out.returncode})")
+            rate = json.loads(lines[-1])["steps_per_s"]
+            rates[name].append(rate)
+            print(f"round {round_ + 1}/{args.rounds}  {name:<30} {steps} steps: {rate:6.1f} steps/s", flush=True)
 
     med = {name: statistics.median(r) for name, r in rates.items()}
     bare = med["bare torch SAC"]
@@ -203,7 +227,8 @@ def main() -> int:
     body = [
         f"{ENV}, batch 256, 2 x 256 ReLU actor and twin critics (concat critic), one update per env step, one env, "
         f"no remote workers; {args.rounds} interleaved rounds of {args.steps} env steps ({args.stock_steps} for stock RLlib) "
-        f"after a warm-up past learning start ({LEARNING_STARTS}). Steps/s include env stepping, acting, replay and updates.",
+        f"after a warm-up past learning start ({LEARNING_STARTS}), each measurement in a fresh process. "
+        "Steps/s include env stepping, acting, replay and updates.",
         "",
         f"**fast path (er) / bare torch = {fast_ratio:.2f} — goal >= {GOAL_BARE} {'met' if fast_ratio >= GOAL_BARE else 'NOT met'}. "
         f"fast path moe_guide / er = {guided_ratio:.3f} — goal >= {GOAL_GUIDED} {'met' if guided_ratio >= GOAL_GUIDED else 'NOT met'}.**",

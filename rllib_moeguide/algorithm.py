@@ -210,6 +210,12 @@ class MoEGuideConfig(MoEGuideSettings, SACConfig):
     @override(SACConfig)
     def get_default_rl_module_spec(self) -> RLModuleSpec:
         spec = super().get_default_rl_module_spec()
+        from ray.rllib.algorithms.sac.torch.default_sac_torch_rl_module import DefaultSACTorchRLModule
+
+        if spec.module_class is DefaultSACTorchRLModule and self.sac_learner == "fast":
+            from rllib_moeguide.module import MoEGuideSACTorchRLModule
+
+            spec.module_class = MoEGuideSACTorchRLModule  # constant-time train()/eval() (same maths)
         if self.sac_networks == "paper":
             from rllib_moeguide.catalog import PaperSACCatalog
 

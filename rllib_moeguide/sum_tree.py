@@ -46,13 +46,14 @@ class SumTree:
         nodes = indices + self._leaves
         self._sum[nodes] = priorities  # numpy fancy assignment: the last duplicate wins
         self._min[nodes] = priorities
-        nodes = np.unique(nodes >> 1)
-        while nodes[0] >= 1:
-            self._sum[nodes] = self._sum[2 * nodes] + self._sum[2 * nodes + 1]
-            self._min[nodes] = np.minimum(self._min[2 * nodes], self._min[2 * nodes + 1])
-            if nodes[0] == 1:
-                break
-            nodes = np.unique(nodes >> 1)
+        # Level by level up to the root. Repeated parents are recomputed from the same,
+        # already final children, so writing them more than once is harmless (cheaper
+        # than deduplicating with np.unique at every level).
+        for _ in range(self._depth):
+            nodes = nodes >> 1
+            left = 2 * nodes
+            self._sum[nodes] = self._sum[left] + self._sum[left + 1]
+            self._min[nodes] = np.minimum(self._min[left], self._min[left + 1])
 
     # ------------------------------------------------------------------ queries
     def total(self) -> float:

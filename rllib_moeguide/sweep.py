@@ -40,7 +40,7 @@ import yaml
 __all__ = ["SweepError", "SweepSpec", "load_sweep", "build_config", "SECTIONS", "trial_label"]
 
 #: YAML section -> MoEGuideConfig builder method.
-SECTIONS = ("environment", "env_runners", "training", "learners", "reporting", "debugging", "fault_tolerance", "rl_module", "moe_guide", "fast_path")
+SECTIONS = ("environment", "env_runners", "training", "learners", "resources", "reporting", "debugging", "fault_tolerance", "rl_module", "moe_guide", "fast_path")
 TOP_LEVEL = {
     "name": str,
     "description": str,

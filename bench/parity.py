@@ -1,0 +1,122 @@
+"""Learning parity: the fast path reaches what stock RLlib SAC reaches, at the same env-step budget.
+
+    python bench/parity.py [--env Pendulum-v1] [--steps 4000] [--seeds 0 1 2] [--no-write]
+
+Same hyperparameters for both (the paper's SAC: batch 256, 2 x 256 ReLU, lr 3e-4, tau
+0.005, gamma 0.99, automatic entropy, prioritized replay, one update per env step), no
+intrinsic reward (``method="er"``), one env. "stock" is ``SACConfig`` (episode replay,
+learner connector, stock learner); "fast" is ``MoEGuideConfig`` on its default fast path.
+Each run is a fresh process; two run at once. The learning curve (return of the last 5
+episodes every 500 env steps) goes to ``bench/parity_<env>.csv``; the table (final
+return per seed, mean +- std) to ``bench/RESULTS.md``. Parity: the two means within
+seed noise (|difference| <= the larger std, or <= 10 % of the return range seen).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import statistics
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from results import write_section  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+PATHS = ("stock", "fast")
+
+
+def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float]]:
+    """Train one seed in this process; return [(env steps, mean return of the last 5 episodes)]."""
+    import ray
+    from ray.rllib.algorithms.sac import SACConfig
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
+    from rllib_moeguide import MoEGuideConfig
+    from rllib_moeguide.catalog import PaperSACCatalog
+
+    ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
+    config = SACConfig() if path == "stock" else MoEGuideConfig().moe_guide(method="er")
+    config = (
+        config.environment(env)
+        .env_runners(num_env_runners=0)
+        .training(gamma=0.99, actor_lr=3e-4, critic_lr=3e-4, alpha_lr=3e-4, tau=5e-3, train_batch_size_per_learner=256, n_step=1)
+        .reporting(min_sample_timesteps_per_iteration=500, min_time_s_per_iteration=0, metrics_num_episodes_for_smoothing=5)
+        .debugging(seed=seed)
+    )
+    if path == "stock":
+        config = config.rl_module(rl_module_spec=RLModuleSpec(catalog_class=PaperSACCatalog),
+                                  model_config={"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "head_fcnet_hiddens": []})
+    algo = config.build_algo()
+    curve = []
+    while not curve or curve[-1][0] < steps:
+        result = algo.train()
+        curve.append((int(result["env_runners"]["num_env_steps_sampled_lifetime"]), float(result["env_runners"].get("episode_return_mean", float("nan")))))
+        print(f"{path} seed {seed}: {curve[-1][0]} steps, return {curve[-1][1]:.1f}", file=sys.stderr, flush=True)
+    algo.stop()
+    return curve
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--env", default="Pendulum-v1")
+    parser.add_argument("--steps", type=int, default=4000, help="env steps per run")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--no-write", action="store_true", help="print only")
+    parser.add_argument("--child", nargs=2, metavar=("PATH", "SEED"), help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        print(json.dumps(run_one(args.child[0], args.env, args.steps, int(args.child[1]))))
+        return 0
+
+    def child(job):
+        path, seed = job
+        out = subprocess.run([sys.executable, os.path.abspath(__file__), "--env", args.env, "--steps", str(args.steps), "--child", path, str(seed)],
+                             capture_output=True, text=True, check=False)
+        lines = [line for line in out.stdout.splitlines() if line.startswith("[")]
+        if out.returncode != 0 or not lines:
+            raise SystemExit(f"parity: {path} seed {seed} failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
+        print(f"done: {path} seed {seed}", flush=True)
+        return path, seed, json.loads(lines[-1])
+
+    jobs = [(path, seed) for seed in args.seeds for path in PATHS]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        runs = list(pool.map(child, jobs))
+
+    csv_path = os.path.join(HERE, f"parity_{args.env}.csv")
+    with open(csv_path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["path", "seed", "env_steps", "episode_return_mean"])
+        for path, seed, curve in runs:
+            writer.writerows([path, seed, s, r] for s, r in curve)
+    final = {path: [curve[-1][1] for p, _, curve in runs if p == path] for path in PATHS}
+    mean = {p: statistics.mean(v) for p, v in final.items()}
+    std = {p: statistics.stdev(v) if len(v) > 1 else 0.0 for p, v in final.items()}
+    seen = [r for _, _, curve in runs for _, r in curve if r == r]
+    span = max(seen) - min(seen)
+    diff = abs(mean["fast"] - mean["stock"])
+    ok = diff <= max(std.values()) or diff <= 0.1 * span
+    print(f"final return: stock {mean['stock']:.1f} +- {std['stock']:.1f}, fast {mean['fast']:.1f} +- {std['fast']:.1f}; parity {'yes' if ok else 'NO'}")
+    body = [
+        f"{args.env}, {args.steps} env steps per run, seeds {args.seeds}, the paper's SAC for both, method er (no intrinsic reward). "
+        f"Final = mean return of the last 5 episodes. Curves: `bench/parity_{args.env}.csv`.",
+        "",
+        f"**|fast - stock| = {diff:.1f}; parity (within the larger std {max(std.values()):.1f}, or 10 % of the range {span:.0f}): "
+        f"{'yes' if ok else 'NO'}.**",
+        "",
+        "| path | final return per seed | mean +- std |",
+        "|---|---|---:|",
+        *[f"| {p} | {', '.join(f'{v:.1f}' for v in final[p])} | {mean[p]:.1f} +- {std[p]:.1f} |" for p in PATHS],
+    ]
+    if not args.no_write:
+        write_section(f"parity ({args.env})", "\n".join(body))
+        print("written to bench/RESULTS.md and", csv_path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
