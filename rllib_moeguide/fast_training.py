@@ -111,7 +111,7 @@ def _sample_store_update(algo) -> None:
     # A local MoEGuideSACTorchLearner hands over each update's TD errors directly, so its
     # metrics are reduced once per training iteration (flush_learner_metrics), not per update.
     deferred = learner is not None and hasattr(learner, "last_td_errors")
-    results = []
+    results, sampled = [], []
     for k in range(num_updates):
         with metrics.log_time((TIMERS, REPLAY_BUFFER_SAMPLE_TIMER)):
             batch = buffer.sample(batch_size)
@@ -132,11 +132,9 @@ def _sample_store_update(algo) -> None:
             continue
         if out and out[0] is not None:
             results.extend(out)
-        _sampled = algo.__dict__.setdefault("_pending_indices", [])
-        _sampled.append(indices)
+        sampled.append(indices)
 
     if not deferred:
-        sampled = algo.__dict__.pop("_pending_indices", [])
         td_errors = _pop_td_errors(results)
         metrics.aggregate(results, key=LEARNER_RESULTS)
         if buffer.prioritized and td_errors.get(DEFAULT_MODULE_ID):

@@ -25,6 +25,7 @@ base:
   environment: {env: Swimmer-v5}
   env_runners: {num_env_runners: 0}
   resources: {num_cpus_for_main_process: 0.2}
+  learners: {num_cpus_per_learner: 0.2}   # the local Learner runs in the main process
   training:
     replay_buffer_config: {type: PrioritizedEpisodeReplayBuffer, capacity: 100000}
   reporting: {min_sample_timesteps_per_iteration: 1000, min_time_s_per_iteration: 0, metrics_num_episodes_for_smoothing: 5}

@@ -88,6 +88,7 @@ class TestSchema:
 SHIPPED = {
     "smoke.yaml": 2, "quickstart.yaml": 4, "perfect.yaml": 100, "imperfect.yaml": 60, "sparse.yaml": 90,
     "decay.yaml": 65, "lmin.yaml": 20, "gaps.yaml": 40, "experts.yaml": 20, "rnd_icm.yaml": 75,
+    "repro_swimmer.yaml": 9, "repro_sparse.yaml": 9,
 }
 
 
@@ -232,3 +233,24 @@ def test_address_joins_a_running_ray_cluster(tmp_path):
         head.wait(timeout=60)
         # `ray stop` would also stop other Ray instances on this machine: end only this cluster's processes.
         subprocess.run(["pkill", "-f", ray_tmp], check=False)
+
+
+@pytest.mark.parametrize("resources, threads", [
+    ({"resources": {"num_cpus_for_main_process": 0.2}, "learners": {"num_cpus_per_learner": 0.2}}, 1),
+    ({}, 1),  # RLlib's default request: one CPU
+    ({"resources": {"num_cpus_for_main_process": 2}}, 2),
+])
+def test_trials_use_as_many_torch_threads_as_they_have_cpus(tmp_path, resources, threads):
+    import torch
+
+    from rllib_moeguide.sweep import build_config
+    from rllib_moeguide.tune_trial import _limit_torch_threads
+
+    text = MINIMAL + "".join(f"  {section}: {values}\n" for section, values in resources.items())
+    trial = load_sweep(write(tmp_path, text)).trials[0]
+    before = torch.get_num_threads()
+    try:
+        _limit_torch_threads(build_config(trial))
+        assert torch.get_num_threads() == threads
+    finally:
+        torch.set_num_threads(before)
