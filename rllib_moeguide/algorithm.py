@@ -202,6 +202,12 @@ class MoEGuideConfig(MoEGuideSettings, SACConfig):
         if isinstance(ratio, bool) or not isinstance(ratio, (int, float)) or not (math.isfinite(ratio) and ratio > 0):
             raise ValueError(f"MoEGuideConfig.fast_path(replay_ratio={ratio!r}): must be a finite number > 0 (gradient updates per env step)")
         if self.fast_replay == "flat":
+            if self.training_intensity is not None:
+                raise ValueError(
+                    f"MoEGuideConfig.training(training_intensity={self.training_intensity!r}): RLlib's replay ratio applies to "
+                    "its own training loop; on the fast path (fast_path(replay='flat'), the default) set "
+                    "fast_path(replay_ratio=...) (gradient updates per env step), or use fast_path(replay='episode')"
+                )
             capacity = self.replay_buffer_config.get("capacity")
             if isinstance(capacity, bool) or not isinstance(capacity, (int, np.integer)) or capacity < 1:
                 raise ValueError(f"MoEGuideConfig.training(replay_buffer_config={{'capacity': {capacity!r}}}): must be an integer >= 1")

@@ -51,6 +51,12 @@ class TestDefaults:
         with pytest.raises(ValueError, match=message):
             tiny_config(None, method="er").fast_path(**settings).validate()
 
+    def test_rllibs_training_intensity_points_to_replay_ratio(self):
+        config = tiny_config(None, method="er").training(training_intensity=256)
+        with pytest.raises(ValueError, match=r"training_intensity=256.*fast_path\(replay_ratio=\.\.\.\)"):
+            config.validate()
+        config.fast_path(replay="episode").validate()  # RLlib's loop honours it
+
 
 class TestLearner:
     def test_fast_learner_makes_the_stock_learners_updates(self, ray_session):
