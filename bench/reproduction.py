@@ -1,0 +1,78 @@
+"""Reduced-budget reproduction: report a (finished or partial) sweep into bench/ and RESULTS.md.
+
+    python bench/reproduction.py SWEEP_DIR [--every 5000] [--planned STEPS] [--no-write]
+
+``SWEEP_DIR`` is a Tune experiment written by ``python -m rllib_moeguide.tune`` (e.g.
+``results/repro_swimmer`` from ``tune_configs/repro_swimmer.yaml``). Writes the package's
+report (``curves.csv``, ``final_*.md``, ``learning_curves.png``) to ``bench/<name>/`` and a
+section of ``bench/RESULTS.md``: env steps reached per trial, mean +- std of the extrinsic
+and intrinsic return over seeds every ``--every`` env steps (the learning curves as a
+table), and the final table. A partial sweep is reported as such: the steps reached are
+stated next to the planned budget.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from results import write_section  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("sweep_dir", help="Tune experiment directory (OUTPUT/NAME)")
+    parser.add_argument("--every", type=int, default=5000, help="curve table resolution in env steps")
+    parser.add_argument("--planned", type=int, help="the sweep file's stop_env_steps (stated next to the steps reached)")
+    parser.add_argument("--no-write", action="store_true", help="print only")
+    args = parser.parse_args()
+
+    from rllib_moeguide.report import _row_name, collect_curves, write_report
+
+    name = os.path.basename(os.path.normpath(args.sweep_dir))
+    out_dir = os.path.join(HERE, name)
+    report = write_report(args.sweep_dir, out_dir=out_dir)
+    curves = collect_curves(args.sweep_dir)
+    curves = curves.assign(row=[_row_name(m, s) for m, s in zip(curves["method"], curves["setting"])])
+    reached = curves.groupby("trial")["env_steps"].max()
+    planned = args.planned
+    grid = np.arange(args.every, int(reached.min()) + 1, args.every)
+    lines = ["| method / setting | " + " | ".join(f"{s // 1000}k" for s in grid) + " |", "|---|" + "---:|" * len(grid)]
+    for value, label in (("extrinsic_return", "extrinsic"), ("intrinsic_return", "intrinsic")):
+        if value not in curves or curves[value].dropna().empty:
+            continue
+        for row, group in curves.groupby("row"):
+            if group[value].dropna().empty:
+                continue
+            cells = []
+            for steps in grid:
+                # each trial's last value at or before `steps`, then mean +- std over seeds
+                at = group[group["env_steps"] <= steps].dropna(subset=[value]).sort_values("env_steps").groupby("trial").tail(1)[value]
+                cells.append(f"{at.mean():.1f} ± {at.std(ddof=1):.1f}" if len(at) > 1 else (f"{at.mean():.1f}" if len(at) else "–"))
+            lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
+    table = "\n".join(lines)
+    print(table)
+    body = [
+        f"Sweep `{name}` ({report.num_trials} trials): env steps reached per trial {int(reached.min())}–{int(reached.max())}"
+        + (f" of the planned {planned}" if planned else "") + ". Files: `bench/" + name + "/` (curves.csv, final tables, learning_curves.png).",
+        "",
+        f"Mean ± std over seeds of RLlib's `episode_return_mean` (extrinsic) and of Σ R_sim per episode (intrinsic), every {args.every} env steps:",
+        "",
+        table,
+        "",
+        report.summary_markdown.strip(),
+    ]
+    if not args.no_write:
+        write_section(f"reproduction ({name})", "\n".join(body))
+        print("written to bench/RESULTS.md and", out_dir)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
