@@ -1,5 +1,5 @@
 # `make run`: MoE-GUIDE against ER-only on Swimmer with the shipped open-loop demonstration (paper's
-# Swimmer settings, Table 8), 2 seeds each, sized to finish in about 10 minutes on 2 cores.
+# Swimmer settings, Table 8), 2 seeds each, sized to finish in about 1.5 minutes on 2 cores (fast replay path).
 # At this budget (a few thousand env steps) neither method has converged: it shows the pipeline,
 # the intrinsic reward at work (moe_guide/episode_intrinsic_return_mean) and the report, not the
 # paper's final numbers. For those: tune_configs/perfect.yaml (1M steps) with --budget on a cluster.
