@@ -168,21 +168,13 @@ class FlatReplayBuffer(GuidanceMixin):
         return batch
 
     def _compose(self, r_env: np.ndarray, r_sim: np.ndarray, batch: dict) -> np.ndarray:
-        beta = self.current_beta()
-        if self.method in ("moe_guide", "ir", "er") and self.similarity is not None:
-            self._record_sample(r_sim.astype(np.float64), beta if self.method != "er" else 0.0)
-            if self.method == "moe_guide":
-                return (r_env + np.float32(beta) * r_sim).astype(np.float32)
-            if self.method == "ir":
-                return (np.float32(beta) * r_sim).astype(np.float32)
+        bonus = self._sampled_bonus(lambda: r_sim, lambda: (batch[OBS], batch[ACTIONS], batch[NEXT_OBS]))
+        if bonus is None:
             return r_env
-        if self.method in ("er_rnd", "er_icm"):
-            if self.online is None:
-                raise RuntimeError(f"method {self.method!r}: no RND/ICM module attached to the buffer (set buffer.online)")
-            r_int = self.online.reward_and_update(batch[OBS], batch[ACTIONS], batch[NEXT_OBS]).astype(np.float64)
-            self._record_sample(r_int, beta)
-            return (r_env + beta * r_int).astype(np.float32)
-        return r_env
+        intrinsic, beta, keep_env = bonus
+        if intrinsic.dtype == np.float32:  # stored R_sim: float32 arithmetic
+            beta = np.float32(beta)
+        return ((r_env if keep_env else 0.0) + beta * intrinsic).astype(np.float32)
 
     def update_priorities(self, td_errors: np.ndarray, indices: Optional[np.ndarray] = None) -> None:
         """Set priorities ``max(|td|, 1e-12)`` of the last sampled batch (or of ``indices``)."""

@@ -135,26 +135,46 @@ class GuidanceMixin:
         sampled = super().sample(*args, **kwargs)
         if not sampled:
             return sampled
-        beta = self.current_beta()
-        if self.method in ("moe_guide", "ir", "er") and self.similarity is not None:
-            r_sim = self._stored_r_sim() if direct else np.array([eps.get_extra_model_outputs(R_SIM, 0) for eps in sampled], dtype=np.float64)
-            self._record_sample(r_sim, beta if self.method != "er" else 0.0)
-            if self.method != "er":
-                self._shape_rewards(sampled, r_sim, beta, keep_env=self.method == "moe_guide")
-        elif self.method in ("er_rnd", "er_icm"):
-            if self.online is None:
-                raise RuntimeError(f"method {self.method!r}: no RND/ICM module attached to the buffer (set buffer.online)")
+        def r_sim():
+            if direct:
+                return self._stored_r_sim()
+            return np.array([eps.get_extra_model_outputs(R_SIM, 0) for eps in sampled], dtype=np.float64)
+
+        def transitions():
             obs = np.stack([eps.get_observations(0) for eps in sampled])
             next_obs = np.stack([eps.get_observations(-1) for eps in sampled])
-            actions = np.stack([eps.get_actions(0) for eps in sampled])
-            r_int = self.online.reward_and_update(obs, actions, next_obs).astype(np.float64)
-            self._record_sample(r_int, beta)
-            self._shape_rewards(sampled, r_int, beta, keep_env=True)
+            return obs, np.stack([eps.get_actions(0) for eps in sampled]), next_obs
+
+        bonus = self._sampled_bonus(r_sim, transitions)
+        if bonus is not None:
+            intrinsic, beta, keep_env = bonus
+            self._shape_rewards(sampled, intrinsic, beta, keep_env=keep_env)
         if not wants_extras and kwargs.get("include_extra_model_outputs"):
             for eps in sampled:
                 for key in [k for k in eps.extra_model_outputs if k not in _BUFFER_COLUMNS]:
                     del eps.extra_model_outputs[key]
         return sampled
+
+    def _sampled_bonus(self, r_sim, transitions):
+        """The method's intrinsic reward for a sampled batch, recorded in the stats.
+
+        ``r_sim()`` returns the batch's stored R_sim, ``transitions()`` its
+        ``(obs, actions, next_obs)`` (for RND/ICM); each is called only if the method needs it.
+        Returns ``(intrinsic, beta, keep_env)`` -- the reward becomes
+        ``keep_env * r_env + beta * intrinsic`` -- or None if it stays ``r_env``.
+        """
+        beta = self.current_beta()
+        if self.method in ("moe_guide", "ir", "er") and self.similarity is not None:
+            values = np.asarray(r_sim())
+            self._record_sample(values.astype(np.float64), beta if self.method != "er" else 0.0)
+            return None if self.method == "er" else (values, beta, self.method == "moe_guide")
+        if self.method in ("er_rnd", "er_icm"):
+            if self.online is None:
+                raise RuntimeError(f"method {self.method!r}: no RND/ICM module attached to the buffer (set buffer.online)")
+            values = self.online.reward_and_update(*transitions()).astype(np.float64)
+            self._record_sample(values, beta)
+            return values, beta, True
+        return None
 
     def _stored_r_sim(self) -> np.ndarray:
         """R_sim of the transitions the prioritized buffer just drew, in sample order."""
