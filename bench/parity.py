@@ -19,12 +19,11 @@ import csv
 import json
 import os
 import statistics
-import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results import write_section  # noqa: E402
+from results import run_child, write_section  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 PATHS = ("stock", "fast")
@@ -75,13 +74,9 @@ def main() -> int:
 
     def child(job):
         path, seed = job
-        out = subprocess.run([sys.executable, os.path.abspath(__file__), "--env", args.env, "--steps", str(args.steps), "--child", path, str(seed)],
-                             capture_output=True, text=True, check=False)
-        lines = [line for line in out.stdout.splitlines() if line.startswith("[")]
-        if out.returncode != 0 or not lines:
-            raise SystemExit(f"parity: {path} seed {seed} failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
+        curve = run_child(__file__, ["--env", args.env, "--steps", args.steps, "--child", path, seed], f"parity: {path} seed {seed}")
         print(f"done: {path} seed {seed}", flush=True)
-        return path, seed, json.loads(lines[-1])
+        return path, seed, curve
 
     jobs = [(path, seed) for seed in args.seeds for path in PATHS]
     with ThreadPoolExecutor(max_workers=2) as pool:

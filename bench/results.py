@@ -54,3 +54,18 @@ def write_section(name: str, body: str) -> None:
     text = pattern.sub(lambda _: section, text) if pattern.search(text) else text.rstrip("\n") + "\n\n" + section
     with open(RESULTS, "w") as handle:
         handle.write(text)
+
+
+def run_child(script: str, args: list, what: str):
+    """Run ``python script *args`` in a fresh process; return the JSON value on its last stdout line.
+
+    The benchmarks measure each run in its own process (several RLlib algorithms in one
+    process slow each other down). ``what`` names the run in the error if it fails.
+    """
+    import json
+
+    out = subprocess.run([sys.executable, os.path.abspath(script), *map(str, args)], capture_output=True, text=True, check=False)
+    lines = [line for line in out.stdout.splitlines() if line.startswith(("{", "["))]
+    if out.returncode != 0 or not lines:
+        raise SystemExit(f"{what} failed (exit {out.returncode}):\n{out.stderr[-4000:]}")
+    return json.loads(lines[-1])

@@ -27,14 +27,13 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
 import sys
 import time
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results import write_section  # noqa: E402
+from results import run_child, write_section  # noqa: E402
 
 GOAL_BARE, GOAL_GUIDED = 0.8, 0.97
 ENV = "Hopper-v5"
@@ -209,13 +208,7 @@ def main() -> int:
         order = VARIANTS if round_ % 2 == 0 else tuple(reversed(VARIANTS))
         for name in order:
             steps = args.stock_steps if name == "stock RLlib SAC" else args.steps
-            out = subprocess.run([sys.executable, os.path.abspath(__file__), "--variant", name, "--steps", str(steps)],
-                                 capture_output=True, text=True, check=False)
-            lines = [line for line in out.stdout.splitlines() if line.startswith("{")]
-            if out.returncode != 0 or not lines:
-                print(out.stdout[-2000:], out.stderr[-4000:], file=sys.stderr)
-                raise SystemExit(f"throughput: variant {name!r} failed (exit {out.returncode})")
-            rate = json.loads(lines[-1])["steps_per_s"]
+            rate = run_child(__file__, ["--variant", name, "--steps", steps], f"throughput: variant {name!r}")["steps_per_s"]
             rates[name].append(rate)
             print(f"round {round_ + 1}/{args.rounds}  {name:<30} {steps} steps: {rate:6.1f} steps/s", flush=True)
 
