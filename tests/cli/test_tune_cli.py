@@ -145,9 +145,9 @@ def test_resume_continues_an_interrupted_sweep_without_losing_finished_trials(tm
     import time
 
     text = open(os.path.join(CONFIGS, "smoke.yaml")).read().replace("max_concurrent: 2", "max_concurrent: 1")
-    # The second trial takes >= 20 s (4 iterations of >= 5 s), so the interrupt below lands inside it
+    # The second trial takes >= 40 s (4 iterations of >= 10 s), so the interrupt below lands inside it
     # even on an idle machine, where the tiny trials otherwise finish within a polling interval.
-    slow = "    moe_guide: {method: moe_guide, decay: 0.999999}\n    reporting: {min_time_s_per_iteration: 5}"
+    slow = "    moe_guide: {method: moe_guide, decay: 0.999999}\n    reporting: {min_time_s_per_iteration: 10}"
     assert "    moe_guide: {method: moe_guide, decay: 0.999999}" in text
     text = text.replace("    moe_guide: {method: moe_guide, decay: 0.999999}", slow)
     config = tmp_path / "sequential.yaml"
