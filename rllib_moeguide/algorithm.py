@@ -46,7 +46,13 @@ from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LI
 from rllib_moeguide.demos.io import load_demos
 from rllib_moeguide.envs import GRIDWORLD_ID, SPARSE_ENVS, ExpertStateReset, make_sparse
 from rllib_moeguide.envs.gridworld import GridWorld
-from rllib_moeguide.fast_training import fast_training_step, flush_learner_metrics, start_iteration
+from rllib_moeguide.fast_training import (
+    fast_training_step,
+    flush_env_runner_metrics,
+    flush_learner_metrics,
+    iteration_may_end,
+    start_iteration,
+)
 from rllib_moeguide.flat_replay import FlatReplayBuffer
 from rllib_moeguide.intrinsic import ICM, RND, SimilarityReward
 from rllib_moeguide.replay import GuidanceMixin, MoEGuidePrioritizedEpisodeReplayBuffer, guided_buffer_class
@@ -316,10 +322,14 @@ class GuidedAlgorithmMixin:
     @override(Algorithm)
     def training_step(self) -> None:
         if isinstance(self.local_replay_buffer, FlatReplayBuffer):
-            fast_training_step(self)
+            may_end = fast_training_step(self)
         else:
             super().training_step()
-        self._log_guidance_metrics()
+            may_end = iteration_may_end(self)
+        # The guidance stats accumulate over the iteration's steps; logged when it may end.
+        self._guidance_metrics_pending = True
+        if may_end:
+            self._log_guidance_metrics()
 
     @override(Algorithm)
     def _run_one_training_iteration(self):
@@ -327,10 +337,15 @@ class GuidedAlgorithmMixin:
         out = super()._run_one_training_iteration()
         # Normally flushed inside the last training step; if RLlib's loop ended earlier than
         # foreseen, what is left goes into the next iteration's result (nothing is lost).
-        flush_learner_metrics(self)
+        if isinstance(self.local_replay_buffer, FlatReplayBuffer):
+            flush_env_runner_metrics(self)
+            flush_learner_metrics(self)
+        if self.__dict__.get("_guidance_metrics_pending"):
+            self._log_guidance_metrics()
         return out
 
     def _log_guidance_metrics(self) -> None:
+        self._guidance_metrics_pending = False
         buffer = self.guidance
         stats = buffer.pop_iteration_stats()
         log = self.metrics.log_value

@@ -25,11 +25,17 @@ Details that keep it equal to RLlib's own loop:
   refills to the threshold first;
 * with a local Learner, updates skip the metrics reduce (``_no_metrics_reduce``): this
   package's learner hands each update's TD errors over directly (priorities are set
-  after every update, as in RLlib's loop), and its metrics are reduced once per
-  training iteration, after the step RLlib's loop stops on (:func:`flush_learner_metrics`;
-  ~3 ms saved per update); with
+  after every update, as in RLlib's loop), keeps only the last update's loss stats
+  (RLlib logs them with window 1: the last value is what is reported), and its metrics
+  are reduced once per training iteration, in the step RLlib's loop stops after
+  (:func:`flush_learner_metrics`; ~3 ms saved per update); with
   RLlib's learner, all but the last update of a step skip it and the step's TD errors
-  come from the reduced results. Remote Learners reduce every update.
+  come from the reduced results. Remote Learners reduce every update;
+* likewise a lone local EnvRunner's metrics (``get_metrics()``, ~1-1.5 ms per call) are
+  fetched once per iteration (:func:`flush_env_runner_metrics`); meanwhile the env steps
+  sampled are counted here, so learning start, ``timesteps`` and the iteration's stop
+  test see the same numbers as with a fetch per step. Remote EnvRunners report with
+  every sample, as in RLlib.
 
 Weight sync: with no remote EnvRunners and a local Learner, the Learner's module and
 the local EnvRunner's module live in this process; their tensors are copied in one
@@ -45,7 +51,7 @@ from collections import defaultdict
 import numpy as np
 import torch
 
-from ray.rllib.core import DEFAULT_MODULE_ID
+from ray.rllib.core import DEFAULT_AGENT_ID, DEFAULT_MODULE_ID
 from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 from ray.rllib.utils.metrics import (
@@ -65,15 +71,29 @@ from ray.rllib.utils.metrics import (
 )
 from ray.rllib.utils.numpy import convert_to_numpy
 
-__all__ = ["fast_training_step", "start_iteration", "flush_learner_metrics", "LocalWeightSync"]
+__all__ = ["fast_training_step", "start_iteration", "flush_env_runner_metrics", "flush_learner_metrics", "iteration_may_end", "LocalWeightSync"]
 
 
-def fast_training_step(algo) -> None:
-    """One training step of ``algo`` (a MoEGuide algorithm whose buffer is a FlatReplayBuffer)."""
+def fast_training_step(algo) -> bool:
+    """One training step of ``algo`` (a MoEGuide algorithm whose buffer is a FlatReplayBuffer).
+
+    Returns whether RLlib's loop may end the training iteration after this step (then the
+    deferred metrics have been flushed into ``algo.metrics``).
+    """
     _sample_store_update(algo)
-    may_end = _iteration_may_end(algo)  # (called every step: it also times the steps)
-    if may_end and algo.__dict__.get("_learner_metrics_pending"):
+    may_end = iteration_may_end(algo)  # (called every step: it also times the steps)
+    if may_end:
+        flush_env_runner_metrics(algo)
         flush_learner_metrics(algo)
+    return may_end
+
+
+def _local_env_runner(algo):
+    """The local EnvRunner if it is the only one (its metrics can wait for the iteration's end), else None."""
+    group = algo.env_runner_group
+    if group.num_remote_env_runners() > 0 or group.local_env_runner is None:
+        return None
+    return group.local_env_runner
 
 
 def _sample_store_update(algo) -> None:
@@ -81,21 +101,33 @@ def _sample_store_update(algo) -> None:
     buffer = algo.local_replay_buffer
     metrics = algo.metrics
 
+    runner = _local_env_runner(algo)
     with metrics.log_time((TIMERS, ENV_RUNNER_SAMPLING_TIMER)):
-        episodes, env_runner_results = synchronous_parallel_sample(
-            worker_set=algo.env_runner_group,
-            concat=True,
-            sample_timeout_s=config.sample_timeout_s,
-            _uses_new_env_runners=True,
-            _return_metrics=True,
-        )
-    metrics.aggregate(env_runner_results, key=ENV_RUNNER_RESULTS)
+        if runner is not None:
+            # What synchronous_parallel_sample does for a local EnvRunner, minus get_metrics():
+            # its metrics are fetched once per iteration (flush_env_runner_metrics), the env
+            # steps are counted here meanwhile.
+            episodes, steps = [], 0
+            while steps == 0:
+                episodes = runner.sample()
+                steps = sum(len(episode) for episode in episodes)
+            algo._env_steps_pending = algo.__dict__.get("_env_steps_pending", 0) + steps
+        else:
+            episodes, env_runner_results = synchronous_parallel_sample(
+                worker_set=algo.env_runner_group,
+                concat=True,
+                sample_timeout_s=config.sample_timeout_s,
+                _uses_new_env_runners=True,
+                _return_metrics=True,
+            )
+            metrics.aggregate(env_runner_results, key=ENV_RUNNER_RESULTS)
     with metrics.log_time((TIMERS, REPLAY_BUFFER_ADD_DATA_TIMER)):
         before = buffer.num_added
         buffer.add(episodes)
         added = buffer.num_added - before
 
-    current_ts = int(metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0))
+    pending = algo.__dict__.get("_env_steps_pending", 0)
+    current_ts = int(metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0)) + pending
     start = config.num_steps_sampled_before_learning_starts
     if current_ts < start or len(buffer) < max(1, min(start, buffer.capacity)):
         return
@@ -106,11 +138,15 @@ def _sample_store_update(algo) -> None:
         return
 
     batch_size = config.total_train_batch_size
-    agent_ts = metrics.peek((ENV_RUNNER_RESULTS, NUM_AGENT_STEPS_SAMPLED_LIFETIME), default={})
+    agent_ts = dict(metrics.peek((ENV_RUNNER_RESULTS, NUM_AGENT_STEPS_SAMPLED_LIFETIME), default={}))
+    if pending:  # single-agent: agent steps are env steps
+        agent_ts = {agent: count + pending for agent, count in agent_ts.items()} if agent_ts else {DEFAULT_AGENT_ID: current_ts}
     learner = algo.learner_group._learner if algo.learner_group.is_local else None
     # A local MoEGuideSACTorchLearner hands over each update's TD errors directly, so its
     # metrics are reduced once per training iteration (flush_learner_metrics), not per update.
     deferred = learner is not None and hasattr(learner, "last_td_errors")
+    if deferred:
+        learner.defer_loss_stats = True
     results, sampled = [], []
     for k in range(num_updates):
         with metrics.log_time((TIMERS, REPLAY_BUFFER_SAMPLE_TIMER)):
@@ -146,9 +182,6 @@ def _sample_store_update(algo) -> None:
                 # These updates were drawn before any of their priorities changed; set in order.
                 for chunk_idx, chunk_err in zip(np.split(indices, num_updates), np.split(errors, num_updates)):
                     buffer.update_priorities(chunk_err, chunk_idx)
-    for name, value in buffer.get_metrics().items():
-        metrics.log_value((REPLAY_BUFFER_RESULTS, name), value, reduce="item")
-
     with metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
         if learner is not None and algo.env_runner_group.num_remote_env_runners() == 0 and algo.env_runner_group.local_env_runner is not None:
             sync = algo.__dict__.get("_local_weight_sync")
@@ -165,7 +198,7 @@ def start_iteration(algo) -> None:
     algo._fast_last_step = time.time()
 
 
-def _iteration_may_end(algo) -> bool:
+def iteration_may_end(algo) -> bool:
     """Whether RLlib's loop may stop after this training step (``TrainIterCtx.should_stop``).
 
     RLlib compiles the iteration's results right after its last training step, so the
@@ -180,16 +213,32 @@ def _iteration_may_end(algo) -> bool:
     now = time.time()
     step = now - algo.__dict__.get("_fast_last_step", now)
     algo._fast_last_step = now
-    sampled = algo.metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0) - start_sampled
+    sampled = algo.metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0)
+    sampled += algo.__dict__.get("_env_steps_pending", 0) - start_sampled
     min_t, min_sample = config.min_time_s_per_iteration, config.min_sample_timesteps_per_iteration
     return (not min_t or now + 2 * step - start_time >= min_t) and (not min_sample or sampled >= min_sample)
+
+
+def flush_env_runner_metrics(algo) -> None:
+    """The local EnvRunner's metrics since the last flush, and the replay buffer's, into the algorithm's results."""
+    buffer = algo.local_replay_buffer
+    for name, value in buffer.get_metrics().items():
+        algo.metrics.log_value((REPLAY_BUFFER_RESULTS, name), value, reduce="item")
+    if not algo.__dict__.pop("_env_steps_pending", 0):
+        return
+    runner = _local_env_runner(algo)
+    if runner is not None:
+        algo.metrics.aggregate([runner.get_metrics()], key=ENV_RUNNER_RESULTS)
 
 
 def flush_learner_metrics(algo) -> None:
     """Reduce a local Learner's metrics deferred by :func:`fast_training_step` into the algorithm's results."""
     if not algo.__dict__.pop("_learner_metrics_pending", False):
         return
-    results = [algo.learner_group._learner.metrics.reduce()]
+    learner = algo.learner_group._learner
+    if hasattr(learner, "log_deferred_loss_stats"):
+        learner.log_deferred_loss_stats()
+    results = [learner.metrics.reduce()]
     _pop_td_errors(results)
     algo.metrics.aggregate(results, key=LEARNER_RESULTS)
 

@@ -129,7 +129,10 @@ class TestGuidance:
         for key in ("sampled_intrinsic_mean", "sampled_bonus_mean", "added_r_sim_mean", "episode_intrinsic_return_mean"):
             assert np.isfinite(metrics[key]), key
         assert 0 <= metrics["sampled_intrinsic_mean"] <= 1.0
-        assert metrics["sampled_bonus_mean"] == pytest.approx(metrics["sampled_intrinsic_mean"] * metrics["beta"], rel=0.05)
+        # Means over the iteration's sampled batches: the bonus is R_sim times the beta of the
+        # step that sampled it, so their ratio is a weighted mean of this iteration's betas.
+        ratio = metrics["sampled_bonus_mean"] / metrics["sampled_intrinsic_mean"]
+        assert metrics["beta"] * (1 - 1e-9) <= ratio <= results[-2]["moe_guide"]["beta"] * (1 + 1e-9)
         # Pendulum episodes are 200 steps: the intrinsic return is a sum of 200 rewards in [0, 1].
         assert 0 < metrics["episode_intrinsic_return_mean"] <= 200
         # The extrinsic return is the env's own (Pendulum's rewards are <= 0; R_sim >= 0 would lift them).

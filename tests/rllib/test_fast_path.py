@@ -63,6 +63,9 @@ class TestLearner:
         fast = tiny_config(None, method="er").build_algo()
         stock = tiny_config(None, method="er").fast_path(learner="rllib").build_algo()
         try:
+            # The fast module's flat forward passes are in use (not RLlib's, as a fallback).
+            assert learner_of(fast).module["default_policy"]._q_plans is not None
+            assert fast.env_runner.module._pi_plan is not None
             fast.train()
             learner_of(stock).set_state(learner_of(fast).get_state())
             with torch.no_grad():  # the stock learner's state has no log_alpha (see test below)
@@ -82,6 +85,57 @@ class TestLearner:
         finally:
             fast.stop()
             stock.stop()
+
+    def test_unplanned_networks_take_rllibs_forward_pass(self, ray_session):
+        # RLlib's default SAC critic (a multi-stream encoder) is no plain MLP: the module
+        # falls back to RLlib's forward pass for the critics, and gives RLlib's outputs.
+        from ray.rllib.algorithms.sac.torch.default_sac_torch_rl_module import DefaultSACTorchRLModule
+
+        algo = tiny_config(None, method="er", sac_networks="rllib").build_algo()
+        try:
+            module = learner_of(algo).module["default_policy"]
+            assert module._q_plans is None and module._pi_plan is not None
+            algo.train()
+            batch = {k: torch.as_tensor(v) for k, v in algo.local_replay_buffer.sample(BATCH).items()}
+            outs = []
+            for forward in (module._forward_train_continuous, lambda b: DefaultSACTorchRLModule._forward_train_continuous(module, b)):
+                torch.manual_seed(0)
+                outs.append(forward(batch))
+            assert outs[0].keys() == outs[1].keys()
+            for key in outs[0]:
+                torch.testing.assert_close(outs[0][key], outs[1][key], rtol=0, atol=0, msg=key)
+        finally:
+            algo.stop()
+
+    def test_planned_forward_pass_gives_rllibs_outputs_and_gradients(self, ray_session):
+        from ray.rllib.algorithms.sac.torch.default_sac_torch_rl_module import DefaultSACTorchRLModule
+
+        algo = tiny_config(None, method="er").build_algo()
+        try:
+            algo.train()
+            module = learner_of(algo).module["default_policy"]
+            batch = {k: torch.as_tensor(v) for k, v in algo.local_replay_buffer.sample(BATCH).items()}
+            outs, grads = [], []
+            for forward in (module._forward_train_continuous, lambda b: DefaultSACTorchRLModule._forward_train_continuous(module, b)):
+                torch.manual_seed(0)
+                out = forward(batch)
+                module.zero_grad(set_to_none=True)
+                # The actor's objective must reach the policy only (not the critics), as in RLlib.
+                (out["q_curr"].mean() + out["logp_resampled"].mean()).backward()
+                grads.append({n: None if p.grad is None else p.grad.clone() for n, p in module.named_parameters()})
+                outs.append({k: v.detach() for k, v in out.items()})
+            for key in outs[1]:
+                torch.testing.assert_close(outs[0][key], outs[1][key], rtol=1e-6, atol=1e-6, msg=key)
+            assert grads[0].keys() == grads[1].keys()
+            for name in grads[1]:
+                if grads[1][name] is None or not grads[1][name].any():
+                    assert grads[0][name] is None or not grads[0][name].any(), name
+                else:
+                    torch.testing.assert_close(grads[0][name], grads[1][name], rtol=1e-6, atol=1e-6, msg=name)
+            assert any(n.startswith("pi") and g is not None and g.any() for n, g in grads[0].items())
+            assert all(g is None or not g.any() for n, g in grads[0].items() if n.startswith("qf"))
+        finally:
+            algo.stop()
 
     def test_learned_temperature_survives_a_checkpoint(self, ray_session, tmp_path):
         algo = tiny_config(None, method="er").build_algo()
@@ -137,14 +191,38 @@ class TestTrainingStep:
         finally:
             algo.stop()
 
-    def test_priorities_are_updated_from_td_errors(self, ray_session):
-        algo = tiny_config(None, method="er").build_algo()
+    @pytest.mark.parametrize("num_learners", [0, 1], ids=["local learner", "remote learner"])
+    def test_priorities_are_updated_from_td_errors(self, ray_session, num_learners):
+        # Local: TD errors handed over per update; remote: from the reduced results.
+        algo = tiny_config(None, method="er").learners(num_learners=num_learners).build_algo()
         try:
             algo.train()
             tree = algo.local_replay_buffer._tree
             leaves = tree[np.arange(len(algo.local_replay_buffer))]
             assert len(np.unique(leaves)) > 10  # not all the initial max priority any more
             assert "td_error" not in algo.train()["learners"]["default_policy"]
+        finally:
+            algo.stop()
+
+    def test_deferred_metrics_reach_every_iterations_result(self, ray_session):
+        # A local EnvRunner's and Learner's metrics are fetched once per iteration: the
+        # results must hold the same counts and stats as with a fetch per step.
+        algo = tiny_config(None, method="er").build_algo()
+        try:
+            first, second = algo.train(), algo.train()
+            for i, result in enumerate((first, second), start=1):
+                runners = result["env_runners"]
+                assert runners["num_env_steps_sampled_lifetime"] == 100 * i  # min_sample_timesteps_per_iteration
+                assert runners["num_env_steps_sampled"] == 100
+                stats = result["learners"]["default_policy"]
+                for key in ("qf_loss", "qf_twin_loss", "policy_loss", "alpha_loss", "alpha_value", "logps", "qf_mean", "td_error_mean"):
+                    assert np.isfinite(stats[key]), key
+            assert second["learners"]["default_policy"]["num_module_steps_trained_lifetime"] == (200 - START + 1) * BATCH
+            # Pendulum's episodes are 200 steps: the first ends in the second iteration.
+            assert "episode_return_mean" in second["env_runners"] and second["env_runners"]["num_episodes_lifetime"] == 1
+            log_alpha = float(learner_of(algo).curr_log_alpha["default_policy"].detach()[0])
+            # The reported temperature is the last update's (before its own alpha step).
+            assert second["learners"]["default_policy"]["alpha_value"] == pytest.approx(np.exp(log_alpha), rel=1e-3)
         finally:
             algo.stop()
 
