@@ -1,8 +1,10 @@
 """Train a SAC expert with this plugin (method "er", the paper's SAC) for a wall-clock budget, checkpointing as it goes.
 
-    python ci/train_expert.py --env Hopper-v5 --minutes 55 --out experts/hopper [--seed 0]
+    python ci/train_expert.py --env Hopper-v5 --minutes 55 --out experts/hopper [--seed 0] [--resume]
 
-Prints progress and writes OUT/progress.csv (env steps, return) and OUT/checkpoint (the latest).
+Prints progress and writes OUT/progress.csv (env steps, return) and OUT/checkpoint (the latest,
+replay buffer included). ``--resume`` continues from OUT/checkpoint for another --minutes (training
+an expert can span sessions: the step count, buffer, temperature and schedule all carry over).
 Then: python -m rllib_moeguide.demos generate --env Hopper-v5 --source policy:OUT/checkpoint --episodes 4 --out ...
 """
 
@@ -22,34 +24,51 @@ def main() -> int:
     parser.add_argument("--out", required=True, help="output directory")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--checkpoint-every", type=float, default=5.0, help="minutes between checkpoints")
+    parser.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint (appends to OUT/progress.csv)")
     args = parser.parse_args()
+    checkpoint = os.path.join(os.path.abspath(args.out), "checkpoint")
+    if args.resume and not os.path.isdir(checkpoint):
+        parser.error(f"--resume: no checkpoint at {checkpoint}")
+    if not args.resume and os.path.isdir(checkpoint):
+        parser.error(f"--out {args.out}: {checkpoint} exists; pass --resume to continue it, or choose another --out")
 
     import ray
 
-    from rllib_moeguide import MoEGuideConfig
+    from rllib_moeguide import MoEGuide, MoEGuideConfig
 
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    config = (
-        MoEGuideConfig()
-        .environment(args.env)
-        .env_runners(num_env_runners=0)
-        .training(num_steps_sampled_before_learning_starts=5000)
-        .reporting(min_sample_timesteps_per_iteration=1000, metrics_num_episodes_for_smoothing=20)
-        .debugging(seed=args.seed)
-        .moe_guide(method="er")
-    )
-    algo = config.build_algo()
+    progress = os.path.join(args.out, "progress.csv")
+    earlier = 0.0  # minutes trained in earlier runs (resume)
+    if args.resume:
+        algo = MoEGuide.from_checkpoint(checkpoint)
+        if algo.config.env != args.env:
+            parser.error(f"--env {args.env}: the checkpoint at {checkpoint} trains {algo.config.env}")
+        with open(progress) as handle:
+            rows = list(csv.DictReader(handle))
+        earlier = float(rows[-1]["minutes"]) if rows else 0.0
+        print(f"resumed {checkpoint} at {int(algo.metrics.peek(('env_runners', 'num_env_steps_sampled_lifetime'), default=0))} env steps", flush=True)
+    else:
+        config = (
+            MoEGuideConfig()
+            .environment(args.env)
+            .env_runners(num_env_runners=0)
+            .training(num_steps_sampled_before_learning_starts=5000, store_buffer_in_checkpoints=True)
+            .reporting(min_sample_timesteps_per_iteration=1000, metrics_num_episodes_for_smoothing=20)
+            .debugging(seed=args.seed)
+            .moe_guide(method="er")
+        )
+        algo = config.build_algo()
     os.makedirs(args.out, exist_ok=True)
-    checkpoint = os.path.join(os.path.abspath(args.out), "checkpoint")
     start = last_save = time.time()
-    with open(os.path.join(args.out, "progress.csv"), "w", newline="") as handle:
+    with open(progress, "a" if args.resume else "w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["minutes", "env_steps", "episode_return_mean"])
+        if not args.resume:
+            writer.writerow(["minutes", "env_steps", "episode_return_mean"])
         while time.time() - start < args.minutes * 60:
             result = algo.train()
             steps = result["env_runners"]["num_env_steps_sampled_lifetime"]
             ret = result["env_runners"].get("episode_return_mean", float("nan"))
-            minutes = (time.time() - start) / 60
+            minutes = earlier + (time.time() - start) / 60
             writer.writerow([f"{minutes:.2f}", int(steps), f"{ret:.2f}"])
             handle.flush()
             print(f"{minutes:6.1f} min  {int(steps):7d} steps  return {ret:8.1f}", flush=True)
