@@ -87,6 +87,9 @@ def _read_results(path: str) -> list[dict]:
 
     Not ``progress.csv``: Tune fixes its columns at the first result, and the first
     iterations of an RL run often have no finished episode, hence no return column.
+    A trial resumed from a checkpoint (``--resume``) appends the iterations after that
+    checkpoint again: for each iteration the last result written is kept (the run that
+    continued), in iteration order.
     """
     if not os.path.isfile(path):
         return []
@@ -98,7 +101,7 @@ def _read_results(path: str) -> list[dict]:
             try:
                 result = json.loads(line)
             except json.JSONDecodeError:
-                break  # a trial killed mid-write leaves a partial last line
+                continue  # a trial killed mid-write leaves a partial line (a resumed one writes on after it)
             row = {}
             for key, column in COLUMNS.items():
                 value = result
@@ -106,7 +109,10 @@ def _read_results(path: str) -> list[dict]:
                     value = value.get(part) if isinstance(value, dict) else None
                 row[column] = value
             rows.append(row)
-    return rows
+    if any(row["iteration"] is None for row in rows):
+        return rows
+    latest = {row["iteration"]: row for row in rows}  # later lines win
+    return [latest[i] for i in sorted(latest)]
 
 
 def _row_name(method: str, setting: str) -> str:

@@ -1,5 +1,6 @@
 """`python -m rllib_moeguide.tune` and `python -m rllib_moeguide.report`: schema errors, dry-run counts, a real smoke sweep."""
 
+import json
 import os
 import shutil
 import subprocess
@@ -119,6 +120,25 @@ def test_report_from_a_recorded_run(tmp_path):
     assert set(curves["method"]) == {"ER-only", "MoE-GUIDE"} and curves["env_steps"].max() == 400
     stats = pd.read_csv(report / "final_extrinsic.csv")
     assert len(stats) == 2 and (stats["count"] == 1).all()
+
+
+def test_report_keeps_the_resumed_run_of_repeated_iterations(tmp_path):
+    # A resumed trial appends the iterations after its checkpoint again (and a kill may
+    # leave a partial line): the curve holds each iteration once, the continuing run's.
+    from rllib_moeguide.report import collect_curves
+
+    experiment = tmp_path / "smoke"
+    shutil.copytree(RECORDED, experiment)
+    trial = next(p for p in experiment.iterdir() if "ER-only" in p.name)
+    lines = (trial / "result.json").read_text().splitlines()
+    resumed = [json.loads(line) for line in lines[1:]]
+    for result in resumed:
+        result["env_runners"]["episode_return_mean"] = 123.0
+    (trial / "result.json").write_text("\n".join(lines + ['{"partial'] + [json.dumps(r) for r in resumed]) + "\n")
+    curves = collect_curves(str(experiment))
+    curve = curves[curves["method"] == "ER-only"]
+    assert list(curve["iteration"]) == sorted({json.loads(line)["training_iteration"] for line in lines})
+    assert (curve["extrinsic_return"].iloc[1:] == 123.0).all()
 
 
 def test_report_on_a_missing_dir():
