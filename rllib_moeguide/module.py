@@ -152,7 +152,10 @@ class MoEGuideSACTorchRLModule(DefaultSACTorchRLModule):
     def _forward_inference(self, batch: Dict) -> Dict[str, Any]:
         if self._pi_plan is None or not isinstance(batch.get(Columns.OBS), torch.Tensor):
             return super()._forward_inference(batch)
-        return {Columns.ACTION_DIST_INPUTS: self._pi_logits(batch[Columns.OBS])}
+        # Without autograd, as TorchRLModule's default (RLlib's SAC module and its EnvRunner
+        # record a graph at every env step that nothing back-propagates).
+        with torch.no_grad():
+            return {Columns.ACTION_DIST_INPUTS: self._pi_logits(batch[Columns.OBS])}
 
     def _forward_exploration(self, batch: Dict, **kwargs) -> Dict[str, Any]:
         return self._forward_inference(batch)
