@@ -1,6 +1,6 @@
 """Reduced-budget reproduction: report a (finished or partial) sweep into bench/ and RESULTS.md.
 
-    python bench/reproduction.py SWEEP_DIR [--every 5000] [--planned STEPS] [--no-write]
+    python bench/reproduction.py SWEEP_DIR [--every 5000] [--planned STEPS] [--note TEXT] [--no-write]
 
 ``SWEEP_DIR`` is a Tune experiment written by ``python -m rllib_moeguide.tune`` (e.g.
 ``results/repro_swimmer`` from ``tune_configs/repro_swimmer.yaml``). Writes the package's
@@ -30,6 +30,7 @@ def main() -> int:
     parser.add_argument("sweep_dir", help="Tune experiment directory (OUTPUT/NAME)")
     parser.add_argument("--every", type=int, default=5000, help="curve table resolution in env steps")
     parser.add_argument("--planned", type=int, help="the sweep file's stop_env_steps (stated next to the steps reached)")
+    parser.add_argument("--note", action="append", default=[], help="a line about how the run went (resumes, interruptions); repeatable")
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args()
 
@@ -67,6 +68,7 @@ def main() -> int:
         table,
         "",
         report.summary_markdown.strip(),
+        *([""] + [f"Note: {note}" for note in args.note] if args.note else []),
     ]
     if not args.no_write:
         write_section(f"reproduction ({name})", "\n".join(body))
