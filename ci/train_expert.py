@@ -5,6 +5,7 @@
 Prints progress and writes OUT/progress.csv (env steps, return) and OUT/checkpoint (the latest,
 replay buffer included). ``--resume`` continues from OUT/checkpoint for another --minutes (training
 an expert can span sessions: the step count, buffer, temperature and schedule all carry over).
+Ctrl-C (SIGINT) stops early and still saves the checkpoint.
 Then: python -m rllib_moeguide.demos generate --env Hopper-v5 --source policy:OUT/checkpoint --episodes 4 --out ...
 """
 
@@ -65,7 +66,11 @@ def main() -> int:
         if not args.resume:
             writer.writerow(["minutes", "env_steps", "episode_return_mean"])
         while time.time() - start < args.minutes * 60:
-            result = algo.train()
+            try:
+                result = algo.train()
+            except KeyboardInterrupt:  # Ctrl-C / SIGINT: keep what was trained (the iteration in progress is lost)
+                print("interrupted: saving the last complete iteration", flush=True)
+                break
             steps = result["env_runners"]["num_env_steps_sampled_lifetime"]
             ret = result["env_runners"].get("episode_return_mean", float("nan"))
             minutes = earlier + (time.time() - start) / 60
