@@ -68,8 +68,8 @@ def main() -> int:
         while time.time() - start < args.minutes * 60:
             try:
                 result = algo.train()
-            except KeyboardInterrupt:  # Ctrl-C / SIGINT: keep what was trained (the iteration in progress is lost)
-                print("interrupted: saving the last complete iteration", flush=True)
+            except KeyboardInterrupt:  # Ctrl-C / SIGINT: save as is (the interrupted iteration is not in progress.csv)
+                print("interrupted: saving", flush=True)
                 break
             steps = result["env_runners"]["num_env_steps_sampled_lifetime"]
             ret = result["env_runners"].get("episode_return_mean", float("nan"))
