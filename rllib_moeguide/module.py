@@ -157,9 +157,6 @@ class MoEGuideSACTorchRLModule(DefaultSACTorchRLModule):
         with torch.no_grad():
             return {Columns.ACTION_DIST_INPUTS: self._pi_logits(batch[Columns.OBS])}
 
-    def _forward_exploration(self, batch: Dict, **kwargs) -> Dict[str, Any]:
-        return self._forward_inference(batch)
-
     def _forward_train_continuous(self, batch: Dict[str, Any]) -> Dict[str, Any]:
         plans = self._q_plans
         if plans is None:
