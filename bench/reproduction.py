@@ -20,7 +20,7 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results import write_section  # noqa: E402
+from results import add_note_option, write_section  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -30,7 +30,7 @@ def main() -> int:
     parser.add_argument("sweep_dir", help="Tune experiment directory (OUTPUT/NAME)")
     parser.add_argument("--every", type=int, default=5000, help="curve table resolution in env steps")
     parser.add_argument("--planned", type=int, help="the sweep file's stop_env_steps (stated next to the steps reached)")
-    parser.add_argument("--note", action="append", default=[], help="a line about how the run went (resumes, interruptions); repeatable")
+    add_note_option(parser)
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args()
 
@@ -68,10 +68,9 @@ def main() -> int:
         table,
         "",
         report.summary_markdown.strip(),
-        *([""] + [f"Note: {note}" for note in args.note] if args.note else []),
     ]
     if not args.no_write:
-        write_section(f"reproduction ({name})", "\n".join(body))
+        write_section(f"reproduction ({name})", "\n".join(body), notes=args.note)
         print("written to bench/RESULTS.md and", out_dir)
     return 0
 

@@ -41,8 +41,18 @@ def git_commit() -> str:
         return "unknown"
 
 
-def write_section(name: str, body: str) -> None:
-    """Replace (or append) the section ``name`` of RESULTS.md with ``body``, stamped with command, date, machine."""
+def add_note_option(parser) -> None:
+    """A bench's repeatable ``--note TEXT`` (see :func:`write_section`)."""
+    parser.add_argument("--note", action="append", default=[], help="a line about how the run went (load on the box, resumes); repeatable")
+
+
+def write_section(name: str, body: str, notes: list[str] = ()) -> None:
+    """Replace (or append) the section ``name`` of RESULTS.md with ``body``, stamped with command, date, machine.
+
+    ``notes``: lines about how the run went (from a bench's ``--note``), appended as "Note: ...".
+    """
+    if notes:
+        body = body + "\n\n" + "\n".join(f"Note: {note}" for note in notes)
     stamp = (
         f"- command: `{' '.join(['python', *sys.argv])}`\n"
         f"- date: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}, commit {git_commit()}\n"

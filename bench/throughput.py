@@ -33,7 +33,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results import run_child, write_section  # noqa: E402
+from results import add_note_option, run_child, write_section  # noqa: E402
 
 GOAL_BARE, GOAL_GUIDED = 0.8, 0.97
 ENV = "Hopper-v5"
@@ -193,7 +193,7 @@ def main() -> int:
     parser.add_argument("--rounds", type=int, default=3, help="timed rounds per variant (interleaved)")
     parser.add_argument("--steps", type=int, default=400, help="env steps per variant per round")
     parser.add_argument("--stock-steps", type=int, default=100, help="env steps per round for stock RLlib SAC (slow)")
-    parser.add_argument("--note", action="append", default=[], help="a line about the conditions (e.g. other load on the box); repeatable")
+    add_note_option(parser)
     parser.add_argument("--no-write", action="store_true", help="print only")
     parser.add_argument("--variant", choices=VARIANTS, help=argparse.SUPPRESS)  # child mode: one measurement
     args = parser.parse_args()
@@ -230,10 +230,9 @@ def main() -> int:
         "| variant | median env steps/s | vs bare torch | per round |",
         "|---|---:|---:|---|",
         *[f"| {name} | {med[name]:.1f} | {med[name] / bare:.2f} | {', '.join(f'{r:.1f}' for r in rates[name])} |" for name in rates],
-        *([""] + [f"Note: {note}" for note in args.note] if args.note else []),
     ]
     if not args.no_write:
-        write_section("throughput", "\n".join(body))
+        write_section("throughput", "\n".join(body), notes=args.note)
         print("written to bench/RESULTS.md")
     return 0
 
