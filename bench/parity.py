@@ -6,7 +6,7 @@ Same hyperparameters for both (the paper's SAC: batch 256, 2 x 256 ReLU, lr 3e-4
 0.005, gamma 0.99, automatic entropy, prioritized replay, one update per env step), no
 intrinsic reward (``method="er"``), one env. "stock" is ``SACConfig`` (episode replay,
 learner connector, stock learner); "fast" is ``MoEGuideConfig`` on its default fast path.
-Each run is a fresh process; two run at once. The learning curve (return of the last 5
+Each run is a fresh process with one torch thread; two run at once, the stock runs first. The learning curve (return of the last 5
 episodes every 500 env steps) goes to ``bench/parity_<env>.csv``; the table (final
 return per seed, mean +- std) to ``bench/RESULTS.md``. Parity: the two means within
 seed noise (|difference| <= the larger std, or <= 10 % of the return range seen).
@@ -38,6 +38,9 @@ def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float
     from rllib_moeguide import MoEGuideConfig
     from rllib_moeguide.catalog import PaperSACCatalog
 
+    import torch
+
+    torch.set_num_threads(1)  # two runs share the two cores
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
     config = SACConfig() if path == "stock" else MoEGuideConfig().moe_guide(method="er")
     config = (
@@ -78,7 +81,7 @@ def main() -> int:
         print(f"done: {path} seed {seed}", flush=True)
         return path, seed, curve
 
-    jobs = [(path, seed) for seed in args.seeds for path in PATHS]
+    jobs = [(path, seed) for path in PATHS for seed in args.seeds]  # the slow stock runs first: shortest total
     with ThreadPoolExecutor(max_workers=2) as pool:
         runs = list(pool.map(child, jobs))
 
