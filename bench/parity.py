@@ -77,7 +77,7 @@ def main() -> int:
 
     def child(job):
         path, seed = job
-        curve = run_child(__file__, ["--env", args.env, "--steps", args.steps, "--child", path, seed], f"parity: {path} seed {seed}")
+        curve = run_child(__file__, ["--env", args.env, "--steps", args.steps, "--child", path, seed], f"parity: {path} seed {seed}", progress=f"{path} seed {seed}:")
         print(f"done: {path} seed {seed}", flush=True)
         return path, seed, curve
 

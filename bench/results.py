@@ -66,16 +66,33 @@ def write_section(name: str, body: str, notes: list[str] = ()) -> None:
         handle.write(text)
 
 
-def run_child(script: str, args: list, what: str):
+def run_child(script: str, args: list, what: str, progress: str | None = None):
     """Run ``python script *args`` in a fresh process; return the JSON value on its last stdout line.
 
     The benchmarks measure each run in its own process (several RLlib algorithms in one
-    process slow each other down). ``what`` names the run in the error if it fails.
+    process slow each other down). ``what`` names the run in the error if it fails. Lines
+    of the child's stderr that start with ``progress`` are echoed as they come (long runs
+    show where they are); the rest of its stderr is kept for the error message.
     """
     import json
+    import threading
 
-    out = subprocess.run([sys.executable, os.path.abspath(script), *map(str, args)], capture_output=True, text=True, check=False)
-    lines = [line for line in out.stdout.splitlines() if line.startswith(("{", "["))]
-    if out.returncode != 0 or not lines:
-        raise SystemExit(f"{what} failed (exit {out.returncode}):\n{out.stderr[-4000:]}")
+    proc = subprocess.Popen([sys.executable, os.path.abspath(script), *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    tail: list[str] = []
+
+    def drain_stderr():
+        for line in proc.stderr:
+            if progress is not None and line.startswith(progress):
+                print(line, end="", file=sys.stderr, flush=True)
+            tail.append(line)
+            del tail[:-200]
+
+    reader = threading.Thread(target=drain_stderr, daemon=True)
+    reader.start()
+    stdout = proc.stdout.read()
+    proc.wait()
+    reader.join()
+    lines = [line for line in stdout.splitlines() if line.startswith(("{", "["))]
+    if proc.returncode != 0 or not lines:
+        raise SystemExit(f"{what} failed (exit {proc.returncode}):\n{''.join(tail)[-4000:]}")
     return json.loads(lines[-1])

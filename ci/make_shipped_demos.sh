@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
-# Regenerates the demonstrations shipped in rllib_moeguide/demos/data (open-loop oscillator experts).
+# Regenerates the demonstrations shipped in rllib_moeguide/demos/data (open-loop oscillator experts; SAC experts' rollouts).
 #   bash ci/make_shipped_demos.sh [SEARCH_SECONDS]
 # 1) searches oscillator parameters for Hopper, Walker2d, HalfCheetah, Ant (SEARCH_SECONDS each, default 150);
-# 2) records the paper's demo counts: Swimmer 1, Hopper 4, Walker2d 10, HalfCheetah 10, Ant 10 episodes (seed 0).
+# 2) records the paper's demo counts: Swimmer 1, Hopper 4, Walker2d 10, HalfCheetah 10, Ant 10 episodes (seed 0);
+# 3) with EXPERTS=DIR: the "sac" tier from every DIR/<stem>_sac/checkpoint (trained by ci/train_expert.py),
+#    same counts, deterministic actions. SKIP_OPEN_LOOP=1 skips 1) and 2).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 py=${PYTHON:-.venv/bin/python}
@@ -10,6 +12,17 @@ budget=${1:-150}
 envs=${ENVS:-"Hopper Walker2d HalfCheetah Ant"}
 data=rllib_moeguide/demos/data
 mkdir -p "$data/oscillators"
+declare -A episodes=([Swimmer]=1 [Hopper]=4 [Walker2d]=10 [HalfCheetah]=10 [Ant]=10)
+if [ -n "${EXPERTS:-}" ]; then
+    for env in Swimmer Hopper Walker2d HalfCheetah Ant; do
+        stem=$(echo "$env" | tr '[:upper:]' '[:lower:]')
+        checkpoint="$EXPERTS/${stem}_sac/checkpoint"
+        [ -d "$checkpoint" ] || continue
+        "$py" -m rllib_moeguide.demos generate --env "$env-v5" --source "policy:$checkpoint" --episodes "${episodes[$env]}" \
+            --seed 0 --out "$data/${stem}_sac.npz" --force
+    done
+fi
+[ -n "${SKIP_OPEN_LOOP:-}" ] && exit 0
 for env in $envs; do
     stem=$(echo "$env" | tr '[:upper:]' '[:lower:]')
     objective=return
@@ -17,7 +30,6 @@ for env in $envs; do
     "$py" -m rllib_moeguide.demos search --env "$env-v5" --budget "$budget" --objective "$objective" --seed 0 \
         --out "$data/oscillators/$stem.json"
 done
-declare -A episodes=([Swimmer]=1 [Hopper]=4 [Walker2d]=10 [HalfCheetah]=10 [Ant]=10)
 for env in Swimmer Hopper Walker2d HalfCheetah Ant; do
     stem=$(echo "$env" | tr '[:upper:]' '[:lower:]')
     "$py" -m rllib_moeguide.demos generate --env "$env-v5" --source open-loop --episodes "${episodes[$env]}" --seed 0 \

@@ -145,7 +145,8 @@ class MoEGuideSettings:
                 pretraining phase, ``pretrain_steps`` > 0). One key, so a Tune grid can
                 sweep methods.
             demos: Demonstrations to fit the similarity model on: a .npz/.csv/.parquet file,
-                ``"shipped:<env id>"`` (the package's own) or ``"minari:<dataset id>"`` (local),
+                ``"shipped:<env id>[@<tier>]"`` (the package's own; tiers ``sac``, ``open-loop``)
+                or ``"minari:<dataset id>"`` (local),
                 see ``load_demos``. Needed by moe_guide/ir unless ``similarity_model_path``.
             gap: Keep every gap-th demonstration state (paper: 5 = G 4 skipped).
             num_demos: Use the first num_demos episodes (paper: l); None = all.

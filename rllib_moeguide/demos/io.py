@@ -203,7 +203,8 @@ def load_demos(
         path: A ``.npz``, ``.csv`` or ``.parquet`` file (see module docstring), a local
             Minari dataset as ``"minari:<dataset_id>"`` (needs the ``minari`` extra; never
             downloads), the package's own demonstrations as ``"shipped:<env id>"``
-            (e.g. ``"shipped:Hopper-v5"``), or a :class:`Demonstrations` to thin.
+            (e.g. ``"shipped:Hopper-v5"``, its best tier) or ``"shipped:<env id>@<tier>"``
+            (e.g. ``"shipped:Hopper-v5@open-loop"``; see :mod:`rllib_moeguide.demos.shipped`), or a :class:`Demonstrations` to thin.
         gap: Keep every ``gap``-th state of each episode (1: all). The paper's main
             experiments use 5 (G = 4 skipped states).
         num_demos: Keep the first ``num_demos`` episodes (``None``: all). Paper: ``l``.

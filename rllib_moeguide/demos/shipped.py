@@ -1,10 +1,18 @@
 """Demonstrations and oscillator parameters shipped in the package (``rllib_moeguide/demos/data``).
 
-Made by ``ci/make_shipped_demos.sh`` (command, seed and returns in each ``.npz.json``
-provenance file). They are open-loop oscillator experts: Swimmer's uses the paper's
-settings and is close to the paper's expert; the others come from a few CPU minutes of
-black-box search and are *imperfect* experts, far below the paper's SAC/CILO experts
-(see README, "Shipped demonstrations").
+Each environment has one or more *tiers* of demonstrations, files ``<env stem>_<tier>.npz``
+(``-`` in a tier name is ``_`` in the file name) with a ``.npz.json`` provenance file beside
+them (command, seed, returns, and for policy demos how long the expert trained):
+
+* ``sac``: rollouts of a SAC expert trained on these machines with ``ci/train_expert.py``
+  (far shorter training than the paper's experts: see each provenance and the README);
+* ``open-loop``: the open-loop oscillator expert (``ci/make_shipped_demos.sh``). Swimmer's
+  uses the paper's settings and is close to the paper's expert; the others come from a few
+  CPU minutes of black-box search and are *imperfect* experts.
+
+``"shipped:<env id>"`` names an env's best tier (the first of :data:`TIERS` it has);
+``"shipped:<env id>@<tier>"`` a given one, e.g. ``"shipped:Hopper-v5@open-loop"``.
+Sparse env ids use their dense env's demonstrations.
 """
 
 from __future__ import annotations
@@ -12,29 +20,45 @@ from __future__ import annotations
 import json
 import os
 
-__all__ = ["DATA_DIR", "shipped_demo_path", "shipped_oscillator_params", "shipped_demos"]
+__all__ = ["DATA_DIR", "TIERS", "shipped_demo_path", "shipped_oscillator_params", "shipped_demos"]
 
 DATA_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
+TIERS = ("sac", "open-loop")  # best first: the default tier of an env is the first one shipped
 
 
 def _env_stem(env_id: str) -> str:
     return env_id.split("/")[-1].split("-")[0].lower()
 
 
-def shipped_demos() -> dict[str, str]:
-    """Env stem (e.g. ``"hopper"``) -> path of its shipped demonstration file."""
-    if not os.path.isdir(DATA_DIR):
-        return {}
-    return {name.split("_")[0]: os.path.join(DATA_DIR, name) for name in sorted(os.listdir(DATA_DIR)) if name.endswith(".npz")}
+def shipped_demos() -> dict[str, dict[str, str]]:
+    """Env stem (e.g. ``"hopper"``) -> {tier: path of its shipped demonstration file}, best tier first."""
+    found: dict[str, dict[str, str]] = {}
+    if os.path.isdir(DATA_DIR):
+        for name in sorted(os.listdir(DATA_DIR)):
+            stem, _, tier = name.removesuffix(".npz").partition("_")
+            tier = tier.replace("_", "-")
+            if name.endswith(".npz") and tier in TIERS:
+                found.setdefault(stem, {})[tier] = os.path.join(DATA_DIR, name)
+    return {stem: {tier: tiers[tier] for tier in TIERS if tier in tiers} for stem, tiers in found.items()}
 
 
-def shipped_demo_path(env_id: str) -> str:
-    """Path of the shipped demonstrations for ``env_id`` (e.g. ``"Hopper-v5"``; sparse ids map to their dense env)."""
+def shipped_demo_path(spec: str) -> str:
+    """Path of the shipped demonstrations named by ``spec``: ``"<env id>"`` (its best tier) or ``"<env id>@<tier>"``.
+
+    Raises:
+        ValueError: no shipped demonstrations for the env, or not of that tier (the message lists what there is).
+    """
+    env_id, _, tier = spec.partition("@")
     stem = _env_stem(env_id).removeprefix("sparse")
     available = shipped_demos()
     if stem not in available:
         raise ValueError(f"no shipped demonstrations for {env_id!r}; available: {sorted(available)}")
-    return available[stem]
+    tiers = available[stem]
+    if not tier:
+        return next(iter(tiers.values()))
+    if tier not in tiers:
+        raise ValueError(f"no shipped {tier!r} demonstrations for {env_id!r}; its tiers: {list(tiers)} (known tiers: {list(TIERS)})")
+    return tiers[tier]
 
 
 def shipped_oscillator_params(env_id: str) -> dict:

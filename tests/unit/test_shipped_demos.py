@@ -12,9 +12,12 @@ from rllib_moeguide.demos.shipped import shipped_demo_path, shipped_demos, shipp
 EXPECTED = {"Swimmer-v5": (8, 1), "Hopper-v5": (11, 4), "Walker2d-v5": (17, 10), "HalfCheetah-v5": (17, 10), "Ant-v5": (105, 10)}
 
 
-@pytest.mark.parametrize("env_id", sorted(EXPECTED))
-def test_shipped_demo_loads_with_documented_shape_and_provenance(env_id):
-    path = shipped_demo_path(env_id)
+SHIPPED = [(env_id, tier) for env_id in sorted(EXPECTED) for tier in shipped_demos().get(env_id.split("-")[0].lower(), {"open-loop": None})]
+
+
+@pytest.mark.parametrize("env_id, tier", SHIPPED)
+def test_shipped_demo_loads_with_documented_shape_and_provenance(env_id, tier):
+    path = shipped_demo_path(f"{env_id}@{tier}")
     obs_dim, episodes = EXPECTED[env_id]
     demos = load_demos(path)
     assert demos.obs_dim == obs_dim and demos.num_episodes == episodes
@@ -24,11 +27,33 @@ def test_shipped_demo_loads_with_documented_shape_and_provenance(env_id):
     assert provenance["env"] == env_id and provenance["episodes"] == episodes and provenance["seed"] == 0
     assert provenance["states"] == len(demos)
     assert "generate" in provenance["command"] and "return_mean" in provenance
+    assert provenance["source"] == {"sac": "policy", "open-loop": "open-loop"}[tier]
+    if tier == "sac":  # how good the expert is, and how long it trained, are part of the provenance
+        assert provenance["steps_trained"] > 0 and provenance["deterministic"]
 
 
 def test_sparse_ids_map_to_their_dense_demos():
     assert shipped_demo_path("rllib_moeguide/SparseAnt-v5") == shipped_demo_path("Ant-v5")
     assert set(shipped_demos()) == {"swimmer", "hopper", "walker2d", "halfcheetah", "ant"}
+    assert all("open-loop" in tiers for tiers in shipped_demos().values())
+
+
+def test_tiers_by_name_best_first(tmp_path, monkeypatch):
+    from rllib_moeguide.demos import shipped
+
+    for name in ("hopper_open_loop.npz", "hopper_sac.npz", "swimmer_open_loop.npz", "notes.txt", "hopper_other.npz"):
+        (tmp_path / name).write_bytes(b"")
+    monkeypatch.setattr(shipped, "DATA_DIR", str(tmp_path))
+    assert shipped.shipped_demos() == {
+        "hopper": {"sac": str(tmp_path / "hopper_sac.npz"), "open-loop": str(tmp_path / "hopper_open_loop.npz")},
+        "swimmer": {"open-loop": str(tmp_path / "swimmer_open_loop.npz")},
+    }
+    assert list(shipped.shipped_demos()["hopper"]) == ["sac", "open-loop"]  # the order of TIERS, not of the files
+    assert shipped.shipped_demo_path("Hopper-v5") == str(tmp_path / "hopper_sac.npz")
+    assert shipped.shipped_demo_path("Hopper-v5@open-loop") == str(tmp_path / "hopper_open_loop.npz")
+    assert shipped.shipped_demo_path("rllib_moeguide/SparseSwimmer-v5") == str(tmp_path / "swimmer_open_loop.npz")
+    with pytest.raises(ValueError, match=r"no shipped 'sac' demonstrations for 'Swimmer-v5'; its tiers: \['open-loop'\]"):
+        shipped.shipped_demo_path("Swimmer-v5@sac")
 
 
 def test_unknown_env_is_a_clear_error():
@@ -46,3 +71,4 @@ def test_swimmer_demo_is_near_the_papers_expert():
 def test_shipped_prefix_in_load_demos():
     demos = load_demos("shipped:Hopper-v5", gap=5)
     assert demos.obs_dim == 11 and demos.num_episodes == 4
+    assert load_demos("shipped:Hopper-v5@open-loop").source == shipped_demo_path("Hopper-v5@open-loop")
