@@ -166,6 +166,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _check_env(env_id: str) -> None:
+    import gymnasium as gym
+
+    import rllib_moeguide.envs  # noqa: F401  (registers the rllib_moeguide/Sparse* ids)
+
+    try:
+        gym.spec(env_id)
+    except gym.error.Error as err:
+        raise ValueError(f"--env {env_id!r}: not a registered Gymnasium env ({err})") from None
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -176,6 +187,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         for name in ("min_quantile", "max_quantile"):
             if not 0 < getattr(args, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be in (0, 1), got {getattr(args, name)}")
+        _check_env(args.env)  # before the minutes of fitting
         demos = load_demos(args.demos, num_demos=args.num_demos)
         train, held_out = split_held_out(demos, args.gap, args.seed)
         if args.model:

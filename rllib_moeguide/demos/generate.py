@@ -56,6 +56,8 @@ def rollout(
     """
     import gymnasium as gym
 
+    import rllib_moeguide.envs  # noqa: F401  (registers the rllib_moeguide/Sparse* ids)
+
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
     env = gym.make(env_id)

@@ -63,3 +63,16 @@ def test_cli_rejects_bad_arguments(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Swimmer-v5", "--env", "Swimmer-v5",
                            "--episodes", "0", "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "--episodes must be >= 1" in proc.stderr
+
+
+def test_cli_takes_sparse_env_ids_and_rejects_unknown_envs_before_fitting(tmp_path):
+    # The rllib_moeguide/Sparse* ids are registered by the package, not by Gymnasium.
+    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Ant-v5", "--num-demos", "1",
+                           "--env", "rllib_moeguide/SparseAnt-v5", "--episodes", "1", "--epochs", "5", "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads((tmp_path / "calibration.json").read_text())["num_other"] > 0
+    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Swimmer-v5", "--env", "Nope-v9",
+                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "--env 'Nope-v9': not a registered Gymnasium env" in proc.stderr
+    assert "fitting" not in proc.stdout
