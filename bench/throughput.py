@@ -173,8 +173,13 @@ VARIANTS = ("bare torch SAC", "stock RLlib SAC", "fast path, er", "fast path, mo
             "fast path, er, stock learner", "fast path, er, 4 env steps per training step")
 
 
-def measure(name: str, steps: int) -> float:
-    """Build one variant in this process, warm it past learning start, return env steps/s over ``steps``."""
+def measure(name: str, steps: int) -> dict:
+    """Build one variant in this process, warm it past learning start; env steps/s over ``steps``.
+
+    For ``moe_guide`` also the cost of what guidance adds per env step, timed on its own
+    (low noise, unlike the difference of two steps/s figures): R_sim of one incoming
+    transition, as the replay buffer computes it when the transition is added.
+    """
     if name == "bare torch SAC":
         runner = BareSAC()
     else:
@@ -185,7 +190,17 @@ def measure(name: str, steps: int) -> float:
     runner.run(LEARNING_STARTS + 100)  # warm-up: past learning start, first updates
     start = time.perf_counter()
     runner.run(steps)
-    return steps / (time.perf_counter() - start)
+    result = {"steps_per_s": steps / (time.perf_counter() - start)}
+    if name == "fast path, moe_guide":
+        similarity = runner.algo.local_replay_buffer.similarity
+        state = np.zeros((1, similarity.obs_dim), dtype=np.float32)
+        for _ in range(100):
+            similarity(state)
+        start, n = time.perf_counter(), 2000
+        for _ in range(n):
+            similarity(state)
+        result["r_sim_us"] = (time.perf_counter() - start) / n * 1e6
+    return result
 
 
 def main() -> int:
@@ -198,26 +213,36 @@ def main() -> int:
     parser.add_argument("--variant", choices=VARIANTS, help=argparse.SUPPRESS)  # child mode: one measurement
     args = parser.parse_args()
     if args.variant:
-        print(json.dumps({"steps_per_s": measure(args.variant, args.steps)}))
+        print(json.dumps(measure(args.variant, args.steps)))
         return 0
 
     # Each measurement runs in a fresh process: several RLlib algorithms in one process slow
     # each other down (background threads per algorithm; measured -15..-40 %), and users
     # run one algorithm per process.
     rates: dict[str, list[float]] = {name: [] for name in VARIANTS}
+    r_sim_us: list[float] = []
     for round_ in range(args.rounds):
         order = VARIANTS if round_ % 2 == 0 else tuple(reversed(VARIANTS))
         for name in order:
             steps = args.stock_steps if name == "stock RLlib SAC" else args.steps
-            rate = run_child(__file__, ["--variant", name, "--steps", steps], f"throughput: variant {name!r}")["steps_per_s"]
+            result = run_child(__file__, ["--variant", name, "--steps", steps], f"throughput: variant {name!r}")
+            rate = result["steps_per_s"]
             rates[name].append(rate)
+            if "r_sim_us" in result:
+                r_sim_us.append(result["r_sim_us"])
             print(f"round {round_ + 1}/{args.rounds}  {name:<30} {steps} steps: {rate:6.1f} steps/s", flush=True)
 
     med = {name: statistics.median(r) for name, r in rates.items()}
     bare = med["bare torch SAC"]
     fast_ratio = med["fast path, er"] / bare
     guided_ratio = med["fast path, moe_guide"] / med["fast path, er"]
-    print(f"fast path (er) / bare = {fast_ratio:.2f} (goal >= {GOAL_BARE}); moe_guide / er = {guided_ratio:.3f} (goal >= {GOAL_GUIDED})")
+    # The rounds interleave the variants, so each round's own ratio compares runs made side by side.
+    per_round = [g / e for g, e in zip(rates["fast path, moe_guide"], rates["fast path, er"])]
+    # What guidance adds per env step, timed alone, against the time of a fast-path (er) env step.
+    r_sim_share = statistics.median(r_sim_us) * 1e-6 * med["fast path, er"]
+    print(f"fast path (er) / bare = {fast_ratio:.2f} (goal >= {GOAL_BARE}); moe_guide / er = {guided_ratio:.3f} (goal >= {GOAL_GUIDED}); "
+          f"per round {', '.join(f'{r:.3f}' for r in per_round)}; R_sim per added transition {statistics.median(r_sim_us):.0f} us "
+          f"= {100 * r_sim_share:.1f} % of an er env step")
     body = [
         f"{ENV}, batch 256, 2 x 256 ReLU actor and twin critics (concat critic), one update per env step, one env, "
         f"no remote workers; {args.rounds} interleaved rounds of {args.steps} env steps ({args.stock_steps} for stock RLlib) "
@@ -230,6 +255,11 @@ def main() -> int:
         "| variant | median env steps/s | vs bare torch | per round |",
         "|---|---:|---:|---|",
         *[f"| {name} | {med[name]:.1f} | {med[name] / bare:.2f} | {', '.join(f'{r:.1f}' for r in rates[name])} |" for name in rates],
+        "",
+        f"moe_guide / er per round (side-by-side runs): {', '.join(f'{r:.3f}' for r in per_round)} (median {statistics.median(per_round):.3f}). "
+        f"What guidance adds per env step, timed on its own: R_sim of the incoming transition, {statistics.median(r_sim_us):.0f} us "
+        f"(median over rounds) = {100 * r_sim_share:.1f} % of a fast-path er env step -- a ratio of {1 / (1 + r_sim_share):.3f} "
+        "if nothing else differed (the sampled bonus, beta_t * R_sim[idx], is one vector operation per batch).",
     ]
     if not args.no_write:
         write_section("throughput", "\n".join(body), notes=args.note)

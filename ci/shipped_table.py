@@ -1,27 +1,60 @@
-"""Prints the README's table of shipped demonstrations (every env and tier) from their provenance files."""
+"""The README's table of shipped demonstrations (every env and tier), from their provenance files.
 
+    python ci/shipped_table.py            # print it
+    python ci/shipped_table.py --write    # replace the table between README's <!-- shipped-table --> markers
+"""
+
+import argparse
 import json
 import os
 import sys
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
 from rllib_moeguide.demos.shipped import shipped_demos  # noqa: E402
 
+README = os.path.join(ROOT, "README.md")
+BEGIN, END = "<!-- shipped-table -->", "<!-- /shipped-table -->"
 PAPER = {"Swimmer-v5": 359.51, "Hopper-v5": 3760.69, "Walker2d-v5": 5413.74, "HalfCheetah-v5": 13550.97, "Ant-v5": 5514.02}
 PAPER_COUNT = {"Swimmer-v5": 1, "Hopper-v5": 4, "Walker2d-v5": 10, "HalfCheetah-v5": 10, "Ant-v5": 10}
 
 
-def main() -> int:
-    print("| env | tier | episodes (paper's count) | states | return (mean ± std) | expert | paper's expert |")
-    print("|---|---|---:|---:|---|---|---:|")
+def table_lines() -> list[str]:
+    lines = ["| env | tier | episodes (paper's count) | states | return (mean ± std) | expert | paper's expert |",
+             "|---|---|---:|---:|---|---|---:|"]
     shipped = shipped_demos()
     for env in PAPER:
         for tier, path in shipped.get(env.split("-")[0].lower(), {}).items():
             with open(path + ".json") as handle:
                 p = json.load(handle)
             expert = f"SAC, {p['steps_trained'] / 1000:.0f}k env steps" if p["source"] == "policy" else "open-loop oscillator"
-            print(f"| {env} | {tier} | {p['episodes']} ({PAPER_COUNT[env]}) | {p['states']} | {p['return_mean']:.1f} ± {p['return_std']:.1f} "
-                  f"| {expert} | {PAPER[env]:.1f} |")
+            lines.append(f"| {env} | {tier} | {p['episodes']} ({PAPER_COUNT[env]}) | {p['states']} | "
+                         f"{p['return_mean']:.1f} ± {p['return_std']:.1f} | {expert} | {PAPER[env]:.1f} |")
+    return lines
+
+
+def readme_table(text: str) -> list[str]:
+    """The lines between the markers in README text."""
+    return text.split(BEGIN, 1)[1].split(END, 1)[0].strip("\n").splitlines()
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--write", action="store_true", help=f"replace the table in {README}")
+    args = parser.parse_args()
+    lines = table_lines()
+    if not args.write:
+        print("\n".join(lines))
+        return 0
+    with open(README) as handle:
+        text = handle.read()
+    if BEGIN not in text or END not in text:
+        raise SystemExit(f"{README}: no {BEGIN} ... {END} block to replace")
+    head, rest = text.split(BEGIN, 1)
+    text = head + BEGIN + "\n" + "\n".join(lines) + "\n" + END + rest.split(END, 1)[1]
+    with open(README, "w") as handle:
+        handle.write(text)
+    print(f"wrote {len(lines) - 2} rows to {README}")
     return 0
 
 
