@@ -37,7 +37,7 @@ from rllib_moeguide.diagnostics import roc_auc
 from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import MixtureOfAutoencoders, SimilarityModel
 
-__all__ = ["Calibration", "suggest_thresholds", "split_held_out", "RandomPolicy", "main"]
+__all__ = ["Calibration", "suggest_thresholds", "split_held_out", "RandomPolicy", "dominant_features", "main"]
 
 
 @dataclass
@@ -166,6 +166,19 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def dominant_features(model, states: np.ndarray, demo_states: np.ndarray, top: int = 5) -> list[dict]:
+    """The ``top`` features carrying the largest shares of ``states``' reconstruction error.
+
+    Returns:
+        ``[{"index", "share", "demo_std"}]``, largest share first; ``demo_std`` is the
+        feature's spread in the demonstrations (raw units).
+    """
+    per_feature = np.nanmean(model.feature_errors(states), axis=0).astype(np.float64)
+    share = per_feature / per_feature.sum()
+    demo_std = np.nanstd(demo_states, axis=0)
+    return [{"index": int(i), "share": float(share[i]), "demo_std": float(demo_std[i])} for i in np.argsort(-share)[:top]]
+
+
 def _check_env(env_id: str) -> None:
     import gymnasium as gym
 
@@ -211,10 +224,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     other_losses = {name: model.loss(states) for name, states in others.items()}
     calibration = suggest_thresholds(held_out_losses, other_losses["random policy"], min_quantile=args.min_quantile,
                                      max_quantile=args.max_quantile, steepness=args.steepness)
+    dominant = dominant_features(model, others["random policy"], demos.states)
     os.makedirs(args.out, exist_ok=True)
     _histogram(os.path.join(args.out, "histogram.png"), held_out_losses, other_losses, calibration)
     with open(os.path.join(args.out, "calibration.json"), "w") as handle:
-        json.dump({**asdict(calibration), "demos": args.demos, "env": args.env, "gap": args.gap}, handle, indent=2)
+        json.dump({**asdict(calibration), "demos": args.demos, "env": args.env, "gap": args.gap, "dominant_features": dominant}, handle, indent=2)
 
     print(f"\n{'states':<28} {'n':>7} {'p5':>10} {'p50':>10} {'p95':>10}")
     rows = {"held-out demonstration": held_out_losses, **other_losses}
@@ -226,6 +240,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print("warning: the sets overlap: q(random) <= q(held-out); l_max was set to 1.5 x l_min. "
               "Try a narrower bottleneck, more experts, or other quantiles.")
     print(f"rewarded (g > 0): held-out demo {calibration.held_out_rewarded:.1%}, random {calibration.other_rewarded:.1%}")
+    print("random-policy states' loss by feature (share of the squared error; demo std in the feature's units): "
+          + ", ".join(f"[{d['index']}] {d['share']:.1%} (std {d['demo_std']:.3g})" for d in dominant))
+    if sum(d["share"] for d in dominant[:3]) > 0.5:
+        print(f"note: {len(dominant[:3])} features carry most of the loss: states count as dissimilar mainly through them. If the "
+              "demonstrations barely vary there (small std), any deviation dominates; consider drop_features=[...] if they "
+              "should not decide similarity.")
     print("\nsuggested mapping (.moe_guide(...) / sweep file):")
     print(f"  l_min: {calibration.l_min:.6g}\n  l_max: {calibration.l_max:.6g}")
     print(f"\nwrote {os.path.join(args.out, 'histogram.png')} and calibration.json")

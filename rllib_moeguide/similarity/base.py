@@ -225,15 +225,29 @@ class SimilarityModel(nn.Module):
         Returns:
             ``(batch,)`` float32 losses.
         """
+        return self._errors(states, "loss()", per_feature=False)
+
+    def feature_errors(self, states: np.ndarray) -> np.ndarray:
+        """Squared reconstruction error of every feature (in the model's standardised units).
+
+        ``loss(states)`` is the row mean of this over the observed features; which
+        features carry a loss tells why states are (dis)similar to the demonstrations.
+
+        Returns:
+            ``(batch, obs_dim)`` float32; NaN where a state's feature is unobserved.
+        """
+        return self._errors(states, "feature_errors()", per_feature=True)
+
+    def _errors(self, states: np.ndarray, where: str, per_feature: bool) -> np.ndarray:
         if not self.fitted:
-            raise RuntimeError(f"{type(self).__name__}.loss() called before fit() (or load())")
-        x = self._check_states(states, "loss()")
+            raise RuntimeError(f"{type(self).__name__}.{where} called before fit() (or load())")
+        x = self._check_states(states, where)
         nan = np.isnan(x)
         has_nan = bool(nan.any())
         if has_nan and (~nan).sum(axis=1).min() == 0:
             rows = np.flatnonzero(nan.all(axis=1))
-            raise ValueError(f"loss(): state(s) {rows[:10].tolist()} have no observed feature")
-        out = np.empty(len(x), dtype=np.float32)
+            raise ValueError(f"{where}: state(s) {rows[:10].tolist()} have no observed feature")
+        out = np.empty(x.shape if per_feature else len(x), dtype=np.float32)
         with torch.inference_mode(), _threads_for(x.size):
             for lo in range(0, len(x), _SCORE_CHUNK):
                 xt = self.normalizer(torch.from_numpy(x[lo : lo + _SCORE_CHUNK]))
@@ -241,10 +255,11 @@ class SimilarityModel(nn.Module):
                     mask = torch.from_numpy(~nan[lo : lo + _SCORE_CHUNK])
                     xt = torch.where(mask, xt, torch.zeros(()))
                     err = (self.reconstruct(xt) - xt).square_().mul_(mask)
-                    per_state = err.sum(dim=1) / mask.sum(dim=1)
+                    result = torch.where(mask, err, torch.tensor(float("nan"))) if per_feature else err.sum(dim=1) / mask.sum(dim=1)
                 else:
-                    per_state = (self.reconstruct(xt) - xt).square_().mean(dim=1)
-                out[lo : lo + len(per_state)] = per_state.numpy()
+                    err = (self.reconstruct(xt) - xt).square_()
+                    result = err if per_feature else err.mean(dim=1)
+                out[lo : lo + len(result)] = result.numpy()
         return out
 
     def _check_states(self, states: np.ndarray, where: str) -> np.ndarray:

@@ -57,6 +57,8 @@ def test_cli_writes_histogram_and_suggestion(tmp_path):
     result = json.loads((tmp_path / "calibration.json").read_text())
     assert result["auc"] > 0.95 and result["l_min"] < result["l_max"]
     assert result["num_held_out"] == 800 and result["num_other"] == 2000
+    assert "loss by feature" in proc.stdout and len(result["dominant_features"]) == 5
+    assert sum(d["share"] for d in result["dominant_features"]) <= 1.0 + 1e-6
 
 
 def test_cli_rejects_bad_arguments(tmp_path):
@@ -76,3 +78,18 @@ def test_cli_takes_sparse_env_ids_and_rejects_unknown_envs_before_fitting(tmp_pa
                            "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "--env 'Nope-v9': not a registered Gymnasium env" in proc.stderr
     assert "fitting" not in proc.stdout
+
+
+def test_dominant_features_name_the_feature_that_carries_the_loss():
+    from rllib_moeguide.calibrate import dominant_features
+    from rllib_moeguide.similarity import Autoencoder
+
+    rng = np.random.default_rng(0)
+    demos = rng.normal(size=(400, 6)).astype(np.float32)
+    demos[:, 2] = 0.01 * rng.normal(size=400)  # the demonstrations barely vary in feature 2
+    model = Autoencoder(6, bottleneck=5).fit(demos, epochs=200)
+    others = rng.normal(size=(200, 6)).astype(np.float32)  # ... the other states do, by 100 of its stds
+    found = dominant_features(model, others, demos, top=3)
+    assert found[0]["index"] == 2 and found[0]["share"] > 2 * found[1]["share"]  # its error also spreads to the others
+    assert found[0]["demo_std"] == pytest.approx(0.01, rel=0.2)
+    assert found[0]["share"] >= found[1]["share"] >= found[2]["share"]

@@ -159,6 +159,17 @@ class TestMissingFeatures:
         expected = np.delete(err[0], 5).mean()
         assert model.loss(state)[0] == pytest.approx(expected, rel=1e-5)
 
+    def test_feature_errors_are_what_the_loss_averages(self, holed, curve):
+        model = Autoencoder(8, bottleneck=2).fit(holed, epochs=50)
+        states = curve["test"][:4].copy()
+        full = model.feature_errors(states)
+        assert full.shape == (4, 8) and np.all(full >= 0)
+        np.testing.assert_allclose(full.mean(axis=1), model.loss(states), rtol=1e-5)
+        states[1, 5] = np.nan
+        holed_errors = model.feature_errors(states)
+        assert np.isnan(holed_errors[1, 5]) and np.isfinite(np.delete(holed_errors, [13])).all()
+        np.testing.assert_allclose(np.nanmean(holed_errors, axis=1), model.loss(states), rtol=1e-5)
+
     def test_feature_nan_in_every_state_is_an_error(self, holed):
         states = holed.copy()
         states[:, 6] = np.nan
