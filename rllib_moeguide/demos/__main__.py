@@ -103,7 +103,8 @@ def _controller(args):
         from rllib_moeguide.demos.policy import CheckpointPolicy
 
         policy = CheckpointPolicy(source.split(":", 1)[1], deterministic=not args.stochastic)
-        return policy, {"source": "policy", "checkpoint": policy.path, "deterministic": not args.stochastic, "steps_trained": policy.steps_trained}
+        return policy, {"source": "policy", "checkpoint": policy.path, "deterministic": not args.stochastic, "steps_trained": policy.steps_trained,
+                        "training": policy.training}
     raise ValueError(f"--source {source!r} is not one of: {SOURCES_HELP}")
 
 

@@ -33,8 +33,15 @@ class CheckpointPolicy:
         self.deterministic = bool(deterministic)
         self.dist_cls = self.module.get_inference_action_dist_cls()
         self.steps_trained = _steps_trained(path)
+        self.training = _training_log(path)
 
     def reset(self, env) -> None:
+        space = getattr(self.module, "observation_space", None)
+        if space is not None and tuple(space.shape) != tuple(env.observation_space.shape):
+            raise ValueError(
+                f"policy checkpoint {self.path!r} was trained on observations of shape {tuple(space.shape)}, "
+                f"{env.spec.id if env.spec else 'this env'} has {tuple(env.observation_space.shape)} (--env does not match the checkpoint)"
+            )
         self._low, self._high = env.action_space.low, env.action_space.high
 
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -47,6 +54,22 @@ class CheckpointPolicy:
         # SAC acts in [-1, 1] (RLlib normalises actions); map to the env's bounds.
         action = np.clip(action, -1.0, 1.0)
         return (self._low + (action + 1.0) * 0.5 * (self._high - self._low)).astype(np.float32)
+
+
+def _training_log(path: str) -> Optional[dict]:
+    """The end of ``ci/train_expert.py``'s progress.csv beside the checkpoint, if there is one."""
+    import csv
+
+    log = os.path.join(os.path.dirname(os.path.abspath(path)), "progress.csv")
+    try:
+        with open(log) as handle:
+            rows = list(csv.DictReader(handle))
+        last = rows[-1]
+        return {"log": log, "minutes": float(last["minutes"]), "env_steps": int(last["env_steps"]),
+                "episode_return_mean": float(last["episode_return_mean"]),
+                "best_episode_return_mean": max(float(r["episode_return_mean"]) for r in rows)}
+    except (OSError, IndexError, KeyError, ValueError):  # no log (a checkpoint from elsewhere): nothing to report
+        return None
 
 
 def _steps_trained(path: str) -> Optional[int]:

@@ -353,6 +353,7 @@ class TestPolicyDemos:
         a = rollout("Pendulum-v1", policy, episodes=1, seed=0, max_steps=50)
         b = rollout("Pendulum-v1", CheckpointPolicy(checkpoint), episodes=1, seed=0, max_steps=50)
         np.testing.assert_array_equal(a.demos.states, b.demos.states)  # deterministic actor
+        (tmp_path / "progress.csv").write_text("minutes,env_steps,episode_return_mean\n1.00,100,-900.50\n2.00,200,-700.25\n")
         out = tmp_path / "pendulum.npz"
         proc = subprocess.run(
             [sys.executable, "-m", "rllib_moeguide.demos", "generate", "--env", "Pendulum-v1", "--source", f"policy:{checkpoint}",
@@ -362,6 +363,15 @@ class TestPolicyDemos:
         assert load_demos(out).episode_lengths.tolist() == [200]
         provenance = json.loads(out.with_name("pendulum.npz.json").read_text())
         assert provenance["source"] == "policy" and provenance["steps_trained"] == steps and provenance["deterministic"]
+        # How good the expert is and how long it trained travel with the demos (ci/train_expert.py's log).
+        assert provenance["training"] == {"log": str(tmp_path / "progress.csv"), "minutes": 2.0, "env_steps": 200,
+                                          "episode_return_mean": -700.25, "best_episode_return_mean": -700.25}
+        proc = subprocess.run(
+            [sys.executable, "-m", "rllib_moeguide.demos", "generate", "--env", "MountainCarContinuous-v0", "--source",
+             f"policy:{checkpoint}", "--episodes", "1", "--out", str(tmp_path / "car.npz")], capture_output=True, text=True, timeout=300,
+        )
+        assert proc.returncode == 2 and "trained on observations of shape (3,), MountainCarContinuous-v0 has (2,)" in proc.stderr
+        assert not (tmp_path / "car.npz").exists()
 
 
 def test_shipped_demos_by_name_are_validated():
