@@ -1,6 +1,6 @@
 """Env steps/s of SAC on Hopper-v5: stock RLlib, this package's fast path, a bare torch loop.
 
-    python bench/throughput.py [--rounds 3] [--steps 300] [--no-write]
+    python bench/throughput.py [--rounds 3] [--steps 400] [--guided-only] [--no-write]
 
 Same hyperparameters everywhere: batch 256, 2 x 256 ReLU actor and twin critics on
 concat(obs, action), Adam lr 3e-4, tau 0.005, gamma 0.99, automatic entropy, one
@@ -10,7 +10,8 @@ gradient update per env step, learning from step 256, one env, no remote workers
   replay; the reference the fast path is measured against);
 * ``stock RLlib SAC``: ``SACConfig`` (episode replay, prioritized, learner connector);
 * ``fast path`` variants: ``MoEGuideConfig`` with method ``er`` (plain SAC) and
-  ``moe_guide`` (similarity model on shipped Hopper demos), prioritized as RLlib's
+  ``moe_guide`` (similarity model on shipped Hopper demos; also with thresholds that make
+  R_sim = 0 everywhere, which repeats er's trajectory and so isolates guidance's cost), prioritized as RLlib's
   default, plus ``er`` with uniform replay (like the bare loop), ``er`` with RLlib's
   stock learner (what the learner changes give), and ``er`` sampling 4 env steps per
   training step (4 updates, one weight sync; ``rollout_fragment_length=4``).
@@ -18,7 +19,7 @@ gradient update per env step, learning from step 256, one env, no remote workers
 Each measurement is a fresh process (build, warm-up past learning start, then the timed
 steps); the rounds interleave the variants (order reversed every other round) so drift
 of this shared machine hits all alike; the median over rounds is reported. Goals (fast-path issue):
-fast path (er) / bare >= 0.8, fast path moe_guide / er >= 0.97.
+fast path (er) / bare >= 0.8, fast path moe_guide (R_sim = 0) / er >= 0.97.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from results import add_note_option, run_child, write_section  # noqa: E402
 
 GOAL_BARE, GOAL_GUIDED = 0.8, 0.97
+ZERO = "fast path, moe_guide, R_sim = 0"
 ENV = "Hopper-v5"
 LEARNING_STARTS = 256
 
@@ -163,13 +165,17 @@ def rllib_configs() -> dict:
         "stock RLlib SAC": stock,
         "fast path, er": common(MoEGuideConfig()).moe_guide(method="er"),
         "fast path, moe_guide": common(MoEGuideConfig()).moe_guide(**moe),
+        # Thresholds below any state's loss: R_sim = 0 everywhere, so the run follows er's trajectory exactly (same
+        # seed, same rewards) while doing all of guidance's work -- the difference is guidance's cost alone.
+        "fast path, moe_guide, R_sim = 0": common(MoEGuideConfig()).moe_guide(**{**moe, "l_min": 1e-9, "l_max": 2e-9}),
         "fast path, er, uniform replay": common(MoEGuideConfig()).training(replay_buffer_config=uniform).moe_guide(method="er"),
         "fast path, er, stock learner": common(MoEGuideConfig()).moe_guide(method="er").fast_path(learner="rllib"),
         "fast path, er, 4 env steps per training step": common(MoEGuideConfig()).env_runners(rollout_fragment_length=4).moe_guide(method="er"),
     }
 
 
-VARIANTS = ("bare torch SAC", "stock RLlib SAC", "fast path, er", "fast path, moe_guide", "fast path, er, uniform replay",
+VARIANTS = ("bare torch SAC", "stock RLlib SAC", "fast path, er", "fast path, moe_guide", "fast path, moe_guide, R_sim = 0",
+            "fast path, er, uniform replay",
             "fast path, er, stock learner", "fast path, er, 4 env steps per training step")
 
 
@@ -191,7 +197,9 @@ def measure(name: str, steps: int) -> dict:
     start = time.perf_counter()
     runner.run(steps)
     result = {"steps_per_s": steps / (time.perf_counter() - start)}
-    if name == "fast path, moe_guide":
+    if name != "bare torch SAC":  # equal counts for er and "R_sim = 0": the same trajectory
+        result["episodes"] = int(runner.algo.metrics.peek(("env_runners", "num_episodes_lifetime"), default=0))
+    if name.startswith("fast path, moe_guide"):
         similarity = runner.algo.local_replay_buffer.similarity
         state = np.zeros((1, similarity.obs_dim), dtype=np.float32)
         for _ in range(100):
@@ -203,6 +211,43 @@ def measure(name: str, steps: int) -> dict:
     return result
 
 
+GUIDED_PAIR = ("fast path, er", "fast path, moe_guide, R_sim = 0", "fast path, moe_guide")
+
+
+def guided_only_report(args, rates: dict, r_sim_us: list, episodes: dict) -> int:
+    """moe_guide / er from side-by-side runs only (``--guided-only``)."""
+    per_round = [g / e for g, e in zip(rates[ZERO], rates["fast path, er"])]
+    active = [g / e for g, e in zip(rates["fast path, moe_guide"], rates["fast path, er"])]
+    ratio = statistics.median(per_round)
+    r_sim_share = statistics.median(r_sim_us) * 1e-6 * statistics.median(rates["fast path, er"])
+    print(f"moe_guide (R_sim = 0) / er: median of {len(per_round)} per-round ratios {ratio:.3f} (goal >= {GOAL_GUIDED}); "
+          f"active guidance / er {statistics.median(active):.3f}; "
+          f"R_sim {statistics.median(r_sim_us):.0f} us = {100 * r_sim_share:.1f} % of an er env step")
+    body = [
+        f"{ENV}, the fast path with method er and with moe_guide only, {args.rounds} interleaved rounds of {args.steps} env steps "
+        "(order reversed every other round), each run a fresh process; otherwise as in the throughput section. "
+        "`moe_guide, R_sim = 0` has thresholds below every state's loss: it does all of guidance's work but its rewards "
+        "equal er's, so it follows er's trajectory and the ratio is guidance's cost alone; with active guidance the agent "
+        "behaves differently (other episode lengths, hence resets), which changes the per-step work too.",
+        "",
+        f"**moe_guide (R_sim = 0) / er = {ratio:.3f} (median of the per-round ratios) — goal >= {GOAL_GUIDED} "
+        f"{'met' if ratio >= GOAL_GUIDED else 'NOT met'}.**",
+        "",
+        "| variant | median env steps/s | per round | episodes by the end of a run |",
+        "|---|---:|---|---|",
+        *[f"| {name} | {statistics.median(r):.1f} | {', '.join(f'{v:.1f}' for v in r)} | {', '.join(map(str, sorted(episodes[name])))} |"
+          for name, r in rates.items()],
+        "",
+        f"Per-round ratios, R_sim = 0: {', '.join(f'{r:.3f}' for r in per_round)}; active guidance: "
+        f"{', '.join(f'{r:.3f}' for r in active)} (median {statistics.median(active):.3f}). R_sim of the incoming transition, timed on its own: "
+        f"{statistics.median(r_sim_us):.0f} us = {100 * r_sim_share:.1f} % of an er env step.",
+    ]
+    if not args.no_write:
+        write_section("throughput (moe_guide vs er)", "\n".join(body), notes=args.note)
+        print("written to bench/RESULTS.md")
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=3, help="timed rounds per variant (interleaved)")
@@ -210,6 +255,8 @@ def main() -> int:
     parser.add_argument("--stock-steps", type=int, default=100, help="env steps per round for stock RLlib SAC (slow)")
     add_note_option(parser)
     parser.add_argument("--no-write", action="store_true", help="print only")
+    parser.add_argument("--guided-only", action="store_true",
+                        help="only fast path er and moe_guide, side by side (use more --rounds; own RESULTS section)")
     parser.add_argument("--variant", choices=VARIANTS, help=argparse.SUPPRESS)  # child mode: one measurement
     args = parser.parse_args()
     if args.variant:
@@ -219,10 +266,12 @@ def main() -> int:
     # Each measurement runs in a fresh process: several RLlib algorithms in one process slow
     # each other down (background threads per algorithm; measured -15..-40 %), and users
     # run one algorithm per process.
-    rates: dict[str, list[float]] = {name: [] for name in VARIANTS}
+    variants = GUIDED_PAIR if args.guided_only else VARIANTS
+    rates: dict[str, list[float]] = {name: [] for name in variants}
     r_sim_us: list[float] = []
+    episodes: dict[str, set] = {name: set() for name in variants}
     for round_ in range(args.rounds):
-        order = VARIANTS if round_ % 2 == 0 else tuple(reversed(VARIANTS))
+        order = variants if round_ % 2 == 0 else tuple(reversed(variants))
         for name in order:
             steps = args.stock_steps if name == "stock RLlib SAC" else args.steps
             result = run_child(__file__, ["--variant", name, "--steps", steps], f"throughput: variant {name!r}")
@@ -230,14 +279,20 @@ def main() -> int:
             rates[name].append(rate)
             if "r_sim_us" in result:
                 r_sim_us.append(result["r_sim_us"])
-            print(f"round {round_ + 1}/{args.rounds}  {name:<30} {steps} steps: {rate:6.1f} steps/s", flush=True)
+            if "episodes" in result:
+                episodes[name].add(result["episodes"])
+            print(f"round {round_ + 1}/{args.rounds}  {name:<30} {steps} steps: {rate:6.1f} steps/s  ({result.get('episodes', '-')} episodes)", flush=True)
 
     med = {name: statistics.median(r) for name, r in rates.items()}
+    if args.guided_only:
+        return guided_only_report(args, rates, r_sim_us, episodes)
     bare = med["bare torch SAC"]
     fast_ratio = med["fast path, er"] / bare
-    guided_ratio = med["fast path, moe_guide"] / med["fast path, er"]
+    # The goal is on guidance's cost: the R_sim = 0 run follows er's trajectory (active guidance changes the
+    # agent's episodes, hence resets and per-step work, which is behaviour rather than cost).
+    guided_ratio = med[ZERO] / med["fast path, er"]
     # The rounds interleave the variants, so each round's own ratio compares runs made side by side.
-    per_round = [g / e for g, e in zip(rates["fast path, moe_guide"], rates["fast path, er"])]
+    per_round = [g / e for g, e in zip(rates[ZERO], rates["fast path, er"])]
     # What guidance adds per env step, timed alone, against the time of a fast-path (er) env step.
     r_sim_share = statistics.median(r_sim_us) * 1e-6 * med["fast path, er"]
     print(f"fast path (er) / bare = {fast_ratio:.2f} (goal >= {GOAL_BARE}); moe_guide / er = {guided_ratio:.3f} (goal >= {GOAL_GUIDED}); "
@@ -250,13 +305,13 @@ def main() -> int:
         "Steps/s include env stepping, acting, replay and updates.",
         "",
         f"**fast path (er) / bare torch = {fast_ratio:.2f} — goal >= {GOAL_BARE} {'met' if fast_ratio >= GOAL_BARE else 'NOT met'}. "
-        f"fast path moe_guide / er = {guided_ratio:.3f} — goal >= {GOAL_GUIDED} {'met' if guided_ratio >= GOAL_GUIDED else 'NOT met'}.**",
+        f"fast path moe_guide (R_sim = 0, er's trajectory) / er = {guided_ratio:.3f} — goal >= {GOAL_GUIDED} {'met' if guided_ratio >= GOAL_GUIDED else 'NOT met'}.**",
         "",
         "| variant | median env steps/s | vs bare torch | per round |",
         "|---|---:|---:|---|",
         *[f"| {name} | {med[name]:.1f} | {med[name] / bare:.2f} | {', '.join(f'{r:.1f}' for r in rates[name])} |" for name in rates],
         "",
-        f"moe_guide / er per round (side-by-side runs): {', '.join(f'{r:.3f}' for r in per_round)} (median {statistics.median(per_round):.3f}). "
+        f"moe_guide (R_sim = 0) / er per round (side-by-side runs): {', '.join(f'{r:.3f}' for r in per_round)} (median {statistics.median(per_round):.3f}). "
         f"What guidance adds per env step, timed on its own: R_sim of the incoming transition, {statistics.median(r_sim_us):.0f} us "
         f"(median over rounds) = {100 * r_sim_share:.1f} % of a fast-path er env step -- a ratio of {1 / (1 + r_sim_share):.3f} "
         "if nothing else differed (the sampled bonus, beta_t * R_sim[idx], is one vector operation per batch).",
