@@ -10,7 +10,7 @@ them (command, seed, returns, and for policy demos how long the expert trained):
   uses the paper's settings and is close to the paper's expert; the others come from a few
   CPU minutes of black-box search and are *imperfect* experts.
 
-``"shipped:<env id>"`` names an env's best tier (the first of :data:`TIERS` it has);
+``"shipped:<env id>"`` names an env's best tier (the highest mean return in its provenance);
 ``"shipped:<env id>@<tier>"`` a given one, e.g. ``"shipped:Hopper-v5@open-loop"``.
 Sparse env ids use their dense env's demonstrations.
 """
@@ -23,15 +23,26 @@ import os
 __all__ = ["DATA_DIR", "TIERS", "shipped_demo_path", "shipped_oscillator_params", "shipped_demos"]
 
 DATA_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
-TIERS = ("sac", "open-loop")  # best first: the default tier of an env is the first one shipped
+TIERS = ("sac", "open-loop")
 
 
 def _env_stem(env_id: str) -> str:
     return env_id.split("/")[-1].split("-")[0].lower()
 
 
+def _return_mean(path: str) -> float:
+    try:
+        with open(path + ".json") as handle:
+            return float(json.load(handle)["return_mean"])
+    except (OSError, ValueError, KeyError, TypeError):  # no readable provenance: never the default
+        return float("-inf")
+
+
 def shipped_demos() -> dict[str, dict[str, str]]:
-    """Env stem (e.g. ``"hopper"``) -> {tier: path of its shipped demonstration file}, best tier first."""
+    """Env stem (e.g. ``"hopper"``) -> {tier: path of its shipped demonstration file}, best tier first.
+
+    Best = the highest mean return in the file's provenance (ties: the order of :data:`TIERS`).
+    """
     found: dict[str, dict[str, str]] = {}
     if os.path.isdir(DATA_DIR):
         for name in sorted(os.listdir(DATA_DIR)):
@@ -39,7 +50,11 @@ def shipped_demos() -> dict[str, dict[str, str]]:
             tier = tier.replace("_", "-")
             if name.endswith(".npz") and tier in TIERS:
                 found.setdefault(stem, {})[tier] = os.path.join(DATA_DIR, name)
-    return {stem: {tier: tiers[tier] for tier in TIERS if tier in tiers} for stem, tiers in found.items()}
+    ranked = {}
+    for stem, tiers in found.items():
+        order = sorted(tiers, key=lambda tier: (-_return_mean(tiers[tier]), TIERS.index(tier)))
+        ranked[stem] = {tier: tiers[tier] for tier in order}
+    return ranked
 
 
 def shipped_demo_path(spec: str) -> str:

@@ -41,15 +41,23 @@ def test_sparse_ids_map_to_their_dense_demos():
 def test_tiers_by_name_best_first(tmp_path, monkeypatch):
     from rllib_moeguide.demos import shipped
 
-    for name in ("hopper_open_loop.npz", "hopper_sac.npz", "swimmer_open_loop.npz", "notes.txt", "hopper_other.npz"):
+    returns = {"hopper_open_loop.npz": 356.0, "hopper_sac.npz": 2900.0, "swimmer_open_loop.npz": 346.0, "hopper_other.npz": 1e9,
+               "ant_sac.npz": -50.0, "ant_open_loop.npz": 20.0}
+    for name, ret in returns.items():
         (tmp_path / name).write_bytes(b"")
+        (tmp_path / (name + ".json")).write_text(json.dumps({"return_mean": ret}))
+    (tmp_path / "notes.txt").write_text("")
     monkeypatch.setattr(shipped, "DATA_DIR", str(tmp_path))
-    assert shipped.shipped_demos() == {
+    found = shipped.shipped_demos()
+    assert found == {
         "hopper": {"sac": str(tmp_path / "hopper_sac.npz"), "open-loop": str(tmp_path / "hopper_open_loop.npz")},
         "swimmer": {"open-loop": str(tmp_path / "swimmer_open_loop.npz")},
+        "ant": {"open-loop": str(tmp_path / "ant_open_loop.npz"), "sac": str(tmp_path / "ant_sac.npz")},
     }
-    assert list(shipped.shipped_demos()["hopper"]) == ["sac", "open-loop"]  # the order of TIERS, not of the files
+    # The default tier is the one with the highest return in its provenance, whatever its kind.
+    assert list(found["hopper"]) == ["sac", "open-loop"] and list(found["ant"]) == ["open-loop", "sac"]
     assert shipped.shipped_demo_path("Hopper-v5") == str(tmp_path / "hopper_sac.npz")
+    assert shipped.shipped_demo_path("Ant-v5") == str(tmp_path / "ant_open_loop.npz")
     assert shipped.shipped_demo_path("Hopper-v5@open-loop") == str(tmp_path / "hopper_open_loop.npz")
     assert shipped.shipped_demo_path("rllib_moeguide/SparseSwimmer-v5") == str(tmp_path / "swimmer_open_loop.npz")
     with pytest.raises(ValueError, match=r"no shipped 'sac' demonstrations for 'Swimmer-v5'; its tiers: \['open-loop'\]"):
