@@ -244,8 +244,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
           + ", ".join(f"[{d['index']}] {d['share']:.1%} (std {d['demo_std']:.3g})" for d in dominant))
     if sum(d["share"] for d in dominant[:3]) > 0.5:
         print(f"note: {len(dominant[:3])} features carry most of the loss: states count as dissimilar mainly through them. If the "
-              "demonstrations barely vary there (small std), any deviation dominates; consider drop_features=[...] if they "
-              "should not decide similarity.")
+              "demonstrations barely vary there (small std), any deviation dominates and the reward asks above all for "
+              "matching those features; demonstrations that vary there (another expert, more episodes) change that.")
     print("\nsuggested mapping (.moe_guide(...) / sweep file):")
     print(f"  l_min: {calibration.l_min:.6g}\n  l_max: {calibration.l_max:.6g}")
     print(f"\nwrote {os.path.join(args.out, 'histogram.png')} and calibration.json")
