@@ -6,6 +6,9 @@
 # ant falls), so the demonstrations must travel. The shipped open-loop Ant expert walks ~23 units per 1000 steps
 # (2-5 checkpoints per episode); the shipped open-loop Walker2d expert gets nowhere (|x| < 2, no 2.5-unit
 # checkpoint in 5 test episodes), so guidance towards it could not reach a SparseWalker2d checkpoint.
+# Status (2026-12-15): not run to the end yet. `python -m rllib_moeguide.calibrate` on these demos shows random states'
+# losses in the thousands, half of it from three joints the oscillator hardly moves (README, "Choosing thresholds"),
+# so a SAC-trained Ant expert's demos (`shipped:Ant-v5@sac`, once shipped) are the better guide; switch `demos` then.
 #
 # Two MoE-GUIDE settings, both with the paper's pretraining (episodes start from random demonstration states for
 # the first 20k env steps -- our choice of length for a 100k budget; the paper does not give it):
