@@ -27,7 +27,11 @@ def table_lines() -> list[str]:
         for tier, path in shipped.get(env.split("-")[0].lower(), {}).items():
             with open(path + ".json") as handle:
                 p = json.load(handle)
-            expert = f"SAC, {p['steps_trained'] / 1000:.0f}k env steps" if p["source"] == "policy" else "open-loop oscillator"
+            if p["source"] == "policy":
+                trained = p.get("training") or {}
+                expert = f"SAC, {p['steps_trained'] / 1000:.0f}k env steps" + (f" ({trained['minutes']:.0f} min here)" if "minutes" in trained else "")
+            else:
+                expert = "open-loop oscillator"
             lines.append(f"| {env} | {tier} | {p['episodes']} ({PAPER_COUNT[env]}) | {p['states']} | "
                          f"{p['return_mean']:.1f} ± {p['return_std']:.1f} | {expert} | {PAPER[env]:.1f} |")
     return lines
