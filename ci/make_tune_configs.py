@@ -33,8 +33,10 @@ HEADER = """\
 # {what}
 # Full budget: 1M env steps per trial, 5 seeds (run with --budget 0.05 on one machine).
 # Not stated in the paper, chosen here: pretraining length ({pretrain} env steps), decay of the main runs
-# (0.999999, the decay ablation's best for Walker2d and Ant). Demonstrations: the package's shipped open-loop
-# experts (`shipped:<env>`) -- replace `demos` with your own expert files to reproduce the paper's experts.
+# (0.999999, the decay ablation's best for Walker2d and Ant). Demonstrations: the package's shipped experts
+# (`shipped:<env>`: its best tier -- a SAC expert where one is shipped, else open-loop; the imperfect-expert sweep
+# pins `@open-loop`); see the README's table for how good each is. Replace `demos` with your own expert files to
+# reproduce the paper's experts.
 """
 
 
@@ -137,7 +139,7 @@ def imperfect() -> dict:
             pre = 0 if method == "er" else PRETRAIN_STEPS
             steep = s_ir if method == "ir_pretrain" else s_moe
             variants.append({"label": LABELS[method], **sac_base(env),
-                             "moe_guide": section(f"shipped:{env}", NUM_DEMOS[env], method, b, e, lo, hi, steep, k, pretrain=pre)})
+                             "moe_guide": section(f"shipped:{env}@open-loop", NUM_DEMOS[env], method, b, e, lo, hi, steep, k, pretrain=pre)})
     return sweep("imperfect", "Imperfect-expert experiment (paper Fig. 3, Table 3), Table 11 hyperparameters", variants)
 
 

@@ -2,8 +2,10 @@
 # Number-of-experts ablation on Ant.
 # Full budget: 1M env steps per trial, 5 seeds (run with --budget 0.05 on one machine).
 # Not stated in the paper, chosen here: pretraining length (50000 env steps), decay of the main runs
-# (0.999999, the decay ablation's best for Walker2d and Ant). Demonstrations: the package's shipped open-loop
-# experts (`shipped:<env>`) -- replace `demos` with your own expert files to reproduce the paper's experts.
+# (0.999999, the decay ablation's best for Walker2d and Ant). Demonstrations: the package's shipped experts
+# (`shipped:<env>`: its best tier -- a SAC expert where one is shipped, else open-loop; the imperfect-expert sweep
+# pins `@open-loop`); see the README's table for how good each is. Replace `demos` with your own expert files to
+# reproduce the paper's experts.
 name: experts
 description: Number of experts on Ant (the paper ablates it on a 3D gridworld; this is the RL counterpart)
 stop_env_steps: 1000000

@@ -2,8 +2,10 @@
 # Imperfect-expert experiment, Table 11 hyperparameters.
 # Full budget: 1M env steps per trial, 5 seeds (run with --budget 0.05 on one machine).
 # Not stated in the paper, chosen here: pretraining length (50000 env steps), decay of the main runs
-# (0.999999, the decay ablation's best for Walker2d and Ant). Demonstrations: the package's shipped open-loop
-# experts (`shipped:<env>`) -- replace `demos` with your own expert files to reproduce the paper's experts.
+# (0.999999, the decay ablation's best for Walker2d and Ant). Demonstrations: the package's shipped experts
+# (`shipped:<env>`: its best tier -- a SAC expert where one is shipped, else open-loop; the imperfect-expert sweep
+# pins `@open-loop`); see the README's table for how good each is. Replace `demos` with your own expert files to
+# reproduce the paper's experts.
 name: imperfect
 description: Imperfect-expert experiment (paper Fig. 3, Table 3), Table 11 hyperparameters
 stop_env_steps: 1000000
@@ -46,7 +48,7 @@ variants:
   moe_guide:
     method: er_pretrain
     pretrain_steps: 50000
-    demos: shipped:Walker2d-v5
+    demos: shipped:Walker2d-v5@open-loop
     gap: 5
     num_demos: 10
 - label: IR+pretraining
@@ -63,7 +65,7 @@ variants:
     metrics_num_episodes_for_smoothing: 100
   moe_guide:
     method: ir_pretrain
-    demos: shipped:Walker2d-v5
+    demos: shipped:Walker2d-v5@open-loop
     gap: 5
     num_demos: 10
     num_experts: 4
@@ -90,7 +92,7 @@ variants:
     metrics_num_episodes_for_smoothing: 100
   moe_guide:
     method: moe_guide
-    demos: shipped:Walker2d-v5
+    demos: shipped:Walker2d-v5@open-loop
     gap: 5
     num_demos: 10
     num_experts: 4
@@ -132,7 +134,7 @@ variants:
   moe_guide:
     method: er_pretrain
     pretrain_steps: 50000
-    demos: shipped:HalfCheetah-v5
+    demos: shipped:HalfCheetah-v5@open-loop
     gap: 5
     num_demos: 10
 - label: IR+pretraining
@@ -149,7 +151,7 @@ variants:
     metrics_num_episodes_for_smoothing: 100
   moe_guide:
     method: ir_pretrain
-    demos: shipped:HalfCheetah-v5
+    demos: shipped:HalfCheetah-v5@open-loop
     gap: 5
     num_demos: 10
     num_experts: 4
@@ -176,7 +178,7 @@ variants:
     metrics_num_episodes_for_smoothing: 100
   moe_guide:
     method: moe_guide
-    demos: shipped:HalfCheetah-v5
+    demos: shipped:HalfCheetah-v5@open-loop
     gap: 5
     num_demos: 10
     num_experts: 4
@@ -218,7 +220,7 @@ variants:
   moe_guide:
     method: er_pretrain
     pretrain_steps: 50000
-    demos: shipped:Ant-v5
+    demos: shipped:Ant-v5@open-loop
     gap: 5
     num_demos: 10
 - label: IR+pretraining
@@ -235,7 +237,7 @@ variants:
     metrics_num_episodes_for_smoothing: 100
   moe_guide:
     method: ir_pretrain
-    demos: shipped:Ant-v5
+    demos: shipped:Ant-v5@open-loop
     gap: 5
     num_demos: 10
     num_experts: 3
@@ -262,7 +264,7 @@ variants:
     metrics_num_episodes_for_smoothing: 100
   moe_guide:
     method: moe_guide
-    demos: shipped:Ant-v5
+    demos: shipped:Ant-v5@open-loop
     gap: 5
     num_demos: 10
     num_experts: 3
