@@ -167,14 +167,14 @@ def rllib_configs() -> dict:
         "fast path, moe_guide": common(MoEGuideConfig()).moe_guide(**moe),
         # Thresholds below any state's loss: R_sim = 0 everywhere, so the run follows er's trajectory exactly (same
         # seed, same rewards) while doing all of guidance's work -- the difference is guidance's cost alone.
-        "fast path, moe_guide, R_sim = 0": common(MoEGuideConfig()).moe_guide(**{**moe, "l_min": 1e-9, "l_max": 2e-9}),
+        ZERO: common(MoEGuideConfig()).moe_guide(**{**moe, "l_min": 1e-9, "l_max": 2e-9}),
         "fast path, er, uniform replay": common(MoEGuideConfig()).training(replay_buffer_config=uniform).moe_guide(method="er"),
         "fast path, er, stock learner": common(MoEGuideConfig()).moe_guide(method="er").fast_path(learner="rllib"),
         "fast path, er, 4 env steps per training step": common(MoEGuideConfig()).env_runners(rollout_fragment_length=4).moe_guide(method="er"),
     }
 
 
-VARIANTS = ("bare torch SAC", "stock RLlib SAC", "fast path, er", "fast path, moe_guide", "fast path, moe_guide, R_sim = 0",
+VARIANTS = ("bare torch SAC", "stock RLlib SAC", "fast path, er", "fast path, moe_guide", ZERO,
             "fast path, er, uniform replay",
             "fast path, er, stock learner", "fast path, er, 4 env steps per training step")
 
@@ -211,15 +211,21 @@ def measure(name: str, steps: int) -> dict:
     return result
 
 
-GUIDED_PAIR = ("fast path, er", "fast path, moe_guide, R_sim = 0", "fast path, moe_guide")
+GUIDED_PAIR = ("fast path, er", ZERO, "fast path, moe_guide")
+
+
+def guidance_cost(rates: dict, r_sim_us: list) -> tuple[list[float], float]:
+    """Per-round ``R_sim = 0`` / er ratios (the rounds interleave the variants, so each compares runs made side by
+    side) and R_sim per added transition, timed alone, as a share of a fast-path er env step."""
+    per_round = [g / e for g, e in zip(rates[ZERO], rates["fast path, er"])]
+    return per_round, statistics.median(r_sim_us) * 1e-6 * statistics.median(rates["fast path, er"])
 
 
 def guided_only_report(args, rates: dict, r_sim_us: list, episodes: dict) -> int:
     """moe_guide / er from side-by-side runs only (``--guided-only``)."""
-    per_round = [g / e for g, e in zip(rates[ZERO], rates["fast path, er"])]
+    per_round, r_sim_share = guidance_cost(rates, r_sim_us)
     active = [g / e for g, e in zip(rates["fast path, moe_guide"], rates["fast path, er"])]
     ratio = statistics.median(per_round)
-    r_sim_share = statistics.median(r_sim_us) * 1e-6 * statistics.median(rates["fast path, er"])
     print(f"moe_guide (R_sim = 0) / er: median of {len(per_round)} per-round ratios {ratio:.3f} (goal >= {GOAL_GUIDED}); "
           f"active guidance / er {statistics.median(active):.3f}; "
           f"R_sim {statistics.median(r_sim_us):.0f} us = {100 * r_sim_share:.1f} % of an er env step")
@@ -291,10 +297,7 @@ def main() -> int:
     # The goal is on guidance's cost: the R_sim = 0 run follows er's trajectory (active guidance changes the
     # agent's episodes, hence resets and per-step work, which is behaviour rather than cost).
     guided_ratio = med[ZERO] / med["fast path, er"]
-    # The rounds interleave the variants, so each round's own ratio compares runs made side by side.
-    per_round = [g / e for g, e in zip(rates[ZERO], rates["fast path, er"])]
-    # What guidance adds per env step, timed alone, against the time of a fast-path (er) env step.
-    r_sim_share = statistics.median(r_sim_us) * 1e-6 * med["fast path, er"]
+    per_round, r_sim_share = guidance_cost(rates, r_sim_us)
     print(f"fast path (er) / bare = {fast_ratio:.2f} (goal >= {GOAL_BARE}); moe_guide / er = {guided_ratio:.3f} (goal >= {GOAL_GUIDED}); "
           f"per round {', '.join(f'{r:.3f}' for r in per_round)}; R_sim per added transition {statistics.median(r_sim_us):.0f} us "
           f"= {100 * r_sim_share:.1f} % of an er env step")

@@ -11,7 +11,7 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
-from rllib_moeguide.demos.shipped import shipped_demos  # noqa: E402
+from rllib_moeguide.demos.shipped import shipped_tiers  # noqa: E402
 
 README = os.path.join(ROOT, "README.md")
 BEGIN, END = "<!-- shipped-table -->", "<!-- /shipped-table -->"
@@ -22,9 +22,8 @@ PAPER_COUNT = {"Swimmer-v5": 1, "Hopper-v5": 4, "Walker2d-v5": 10, "HalfCheetah-
 def table_lines() -> list[str]:
     lines = ["| env | tier | episodes (paper's count) | states | return (mean ± std) | expert | paper's expert |",
              "|---|---|---:|---:|---|---|---:|"]
-    shipped = shipped_demos()
     for env in PAPER:
-        for tier, path in shipped.get(env.split("-")[0].lower(), {}).items():
+        for tier, path in shipped_tiers(env).items():
             with open(path + ".json") as handle:
                 p = json.load(handle)
             if p["source"] == "policy":

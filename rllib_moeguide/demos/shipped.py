@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import os
 
-__all__ = ["DATA_DIR", "TIERS", "shipped_demo_path", "shipped_oscillator_params", "shipped_demos"]
+__all__ = ["DATA_DIR", "TIERS", "shipped_demo_path", "shipped_oscillator_params", "shipped_demos", "shipped_tiers"]
 
 DATA_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
 TIERS = ("sac", "open-loop")
@@ -57,6 +57,11 @@ def shipped_demos() -> dict[str, dict[str, str]]:
     return ranked
 
 
+def shipped_tiers(env_id: str) -> dict[str, str]:
+    """{tier: path} of ``env_id``'s shipped demonstrations, best first (sparse ids: their dense env's); empty if none."""
+    return shipped_demos().get(_env_stem(env_id).removeprefix("sparse"), {})
+
+
 def shipped_demo_path(spec: str) -> str:
     """Path of the shipped demonstrations named by ``spec``: ``"<env id>"`` (its best tier) or ``"<env id>@<tier>"``.
 
@@ -64,11 +69,9 @@ def shipped_demo_path(spec: str) -> str:
         ValueError: no shipped demonstrations for the env, or not of that tier (the message lists what there is).
     """
     env_id, _, tier = spec.partition("@")
-    stem = _env_stem(env_id).removeprefix("sparse")
-    available = shipped_demos()
-    if stem not in available:
-        raise ValueError(f"no shipped demonstrations for {env_id!r}; available: {sorted(available)}")
-    tiers = available[stem]
+    tiers = shipped_tiers(env_id)
+    if not tiers:
+        raise ValueError(f"no shipped demonstrations for {env_id!r}; available: {sorted(shipped_demos())}")
     if not tier:
         return next(iter(tiers.values()))
     if tier not in tiers:

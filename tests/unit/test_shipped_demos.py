@@ -6,13 +6,13 @@ import os
 import pytest
 
 from rllib_moeguide.demos import load_demos
-from rllib_moeguide.demos.shipped import shipped_demo_path, shipped_demos, shipped_oscillator_params
+from rllib_moeguide.demos.shipped import shipped_demo_path, shipped_demos, shipped_oscillator_params, shipped_tiers
 
 # env -> (obs_dim, episodes): the paper's demonstration counts.
 EXPECTED = {"Swimmer-v5": (8, 1), "Hopper-v5": (11, 4), "Walker2d-v5": (17, 10), "HalfCheetah-v5": (17, 10), "Ant-v5": (105, 10)}
 
 
-SHIPPED = [(env_id, tier) for env_id in sorted(EXPECTED) for tier in shipped_demos().get(env_id.split("-")[0].lower(), {"open-loop": None})]
+SHIPPED = [(env_id, tier) for env_id in sorted(EXPECTED) for tier in shipped_tiers(env_id) or {"open-loop": None}]
 
 
 @pytest.mark.parametrize("env_id, tier", SHIPPED)
