@@ -3,8 +3,9 @@
 #   bash ci/make_shipped_demos.sh [SEARCH_SECONDS]
 # 1) searches oscillator parameters for Hopper, Walker2d, HalfCheetah, Ant (SEARCH_SECONDS each, default 150);
 # 2) records the paper's demo counts: Swimmer 1, Hopper 4, Walker2d 10, HalfCheetah 10, Ant 10 episodes (seed 0);
-# 3) with EXPERTS=DIR: the "sac" tier from every DIR/<stem>_sac/checkpoint (trained by ci/train_expert.py),
-#    same counts, deterministic actions. SKIP_OPEN_LOOP=1 skips 1) and 2).
+# 3) with EXPERTS=DIR: the "sac" tier from every DIR/<stem>_sac (trained by ci/train_expert.py): its best/ snapshot
+#    (best deterministic evaluation), else its latest checkpoint; same counts, deterministic actions.
+#    SKIP_OPEN_LOOP=1 skips 1) and 2). ENVS="Ant Walker2d" limits every step to those envs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 py=${PYTHON:-.venv/bin/python}
@@ -14,9 +15,10 @@ data=rllib_moeguide/demos/data
 mkdir -p "$data/oscillators"
 declare -A episodes=([Swimmer]=1 [Hopper]=4 [Walker2d]=10 [HalfCheetah]=10 [Ant]=10)
 if [ -n "${EXPERTS:-}" ]; then
-    for env in Swimmer Hopper Walker2d HalfCheetah Ant; do
+    for env in ${ENVS:-Swimmer Hopper Walker2d HalfCheetah Ant}; do
         stem=$(echo "$env" | tr '[:upper:]' '[:lower:]')
-        checkpoint="$EXPERTS/${stem}_sac/checkpoint"
+        checkpoint="$EXPERTS/${stem}_sac/best"
+        [ -d "$checkpoint" ] || checkpoint="$EXPERTS/${stem}_sac/checkpoint"
         [ -d "$checkpoint" ] || continue
         "$py" -m rllib_moeguide.demos generate --env "$env-v5" --source "policy:$checkpoint" --episodes "${episodes[$env]}" \
             --seed 0 --out "$data/${stem}_sac.npz" --force
@@ -24,13 +26,14 @@ if [ -n "${EXPERTS:-}" ]; then
 fi
 [ -n "${SKIP_OPEN_LOOP:-}" ] && exit 0
 for env in $envs; do
+    [ "$env" = Swimmer ] && continue  # Swimmer's oscillator is the paper's (no search)
     stem=$(echo "$env" | tr '[:upper:]' '[:lower:]')
     objective=return
     [ "$env" = Ant ] && objective=forward  # Ant's control cost makes falling at once return-optimal
     "$py" -m rllib_moeguide.demos search --env "$env-v5" --budget "$budget" --objective "$objective" --seed 0 \
         --out "$data/oscillators/$stem.json"
 done
-for env in Swimmer Hopper Walker2d HalfCheetah Ant; do
+for env in ${ENVS:-Swimmer Hopper Walker2d HalfCheetah Ant}; do
     stem=$(echo "$env" | tr '[:upper:]' '[:lower:]')
     "$py" -m rllib_moeguide.demos generate --env "$env-v5" --source open-loop --episodes "${episodes[$env]}" --seed 0 \
         --out "$data/${stem}_open_loop.npz" --force

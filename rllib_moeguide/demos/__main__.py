@@ -104,7 +104,7 @@ def _controller(args):
 
         policy = CheckpointPolicy(source.split(":", 1)[1], deterministic=not args.stochastic)
         return policy, {"source": "policy", "checkpoint": policy.path, "deterministic": not args.stochastic, "steps_trained": policy.steps_trained,
-                        "training": policy.training}
+                        "training": policy.training, **({"snapshot": policy.snapshot} if policy.snapshot else {})}
     raise ValueError(f"--source {source!r} is not one of: {SOURCES_HELP}")
 
 

@@ -8,38 +8,34 @@ from typing import Optional
 
 import numpy as np
 
-__all__ = ["CheckpointPolicy"]
+__all__ = ["CheckpointPolicy", "ModulePolicy", "SNAPSHOT_INFO"]
+
+# Beside an RLModule snapshot (``ci/train_expert.py``'s ``best/``): env steps trained, evaluation returns.
+SNAPSHOT_INFO = "snapshot.json"
 
 _MODULE_SUBDIR = os.path.join("learner_group", "learner", "rl_module", "default_policy")
 
 
-class CheckpointPolicy:
-    """The actor of a SAC checkpoint (``algo.save_to_path``), as a demonstration controller.
+class ModulePolicy:
+    """An RLModule's actor (this plugin's SAC) as a demonstration controller (``reset(env)`` / ``act(obs)``).
 
     Args:
-        path: The algorithm checkpoint directory.
+        module: The RLModule (e.g. ``algo.get_module()`` of a running algorithm: evaluation during training).
         deterministic: Act with the mean action (tanh-squashed) instead of sampling.
     """
 
-    def __init__(self, path: str, deterministic: bool = True) -> None:
-        from ray.rllib.core.rl_module.rl_module import RLModule
-
-        module_path = os.path.join(path, _MODULE_SUBDIR)
-        if not os.path.isdir(module_path):
-            raise FileNotFoundError(f"policy checkpoint {path!r}: no RLModule at {module_path!r} (expected an algorithm checkpoint of this plugin's SAC)")
-        self.path = os.path.abspath(path)
-        self.module = RLModule.from_checkpoint(module_path)
-        self.module.eval()
+    def __init__(self, module, deterministic: bool = True) -> None:
+        self.module = module
         self.deterministic = bool(deterministic)
-        self.dist_cls = self.module.get_inference_action_dist_cls()
-        self.steps_trained = _steps_trained(path)
-        self.training = _training_log(path)
+        self.dist_cls = module.get_inference_action_dist_cls()
+        self.path = None
 
     def reset(self, env) -> None:
         space = getattr(self.module, "observation_space", None)
         if space is not None and tuple(space.shape) != tuple(env.observation_space.shape):
+            where = f"policy checkpoint {self.path!r}" if self.path else "the policy"
             raise ValueError(
-                f"policy checkpoint {self.path!r} was trained on observations of shape {tuple(space.shape)}, "
+                f"{where} was trained on observations of shape {tuple(space.shape)}, "
                 f"{env.spec.id if env.spec else 'this env'} has {tuple(env.observation_space.shape)} (--env does not match the checkpoint)"
             )
         self._low, self._high = env.action_space.low, env.action_space.high
@@ -54,6 +50,34 @@ class CheckpointPolicy:
         # SAC acts in [-1, 1] (RLlib normalises actions); map to the env's bounds.
         action = np.clip(action, -1.0, 1.0)
         return (self._low + (action + 1.0) * 0.5 * (self._high - self._low)).astype(np.float32)
+
+
+class CheckpointPolicy(ModulePolicy):
+    """The actor of a checkpoint of this plugin's SAC, as a demonstration controller.
+
+    Args:
+        path: An algorithm checkpoint directory (``algo.save_to_path``), or an RLModule checkpoint
+            (``module.save_to_path``; e.g. the ``best/`` snapshot ``ci/train_expert.py`` keeps).
+        deterministic: Act with the mean action (tanh-squashed) instead of sampling.
+    """
+
+    def __init__(self, path: str, deterministic: bool = True) -> None:
+        from ray.rllib.core.rl_module.rl_module import RLModule
+
+        module_path = os.path.join(path, _MODULE_SUBDIR)
+        if not os.path.isdir(module_path):
+            if not os.path.isfile(os.path.join(path, "module_state.pkl")):
+                raise FileNotFoundError(
+                    f"policy checkpoint {path!r}: no RLModule at {module_path!r} nor an RLModule checkpoint at {path!r} "
+                    "(expected an algorithm or RLModule checkpoint of this plugin's SAC)"
+                )
+            module_path = path
+        super().__init__(RLModule.from_checkpoint(module_path), deterministic)
+        self.module.eval()
+        self.path = os.path.abspath(path)
+        self.steps_trained = _steps_trained(path)
+        self.training = _training_log(path)
+        self.snapshot = _snapshot_info(path)
 
 
 def _training_log(path: str) -> Optional[dict]:
@@ -72,8 +96,23 @@ def _training_log(path: str) -> Optional[dict]:
         return None
 
 
+def _snapshot_info(path: str) -> Optional[dict]:
+    """What ``ci/train_expert.py`` wrote beside a ``best/`` snapshot (env steps, evaluation returns), if anything."""
+    import json
+
+    try:
+        with open(os.path.join(path, SNAPSHOT_INFO)) as handle:
+            info = json.load(handle)
+        return info if isinstance(info, dict) else None
+    except (OSError, ValueError):
+        return None
+
+
 def _steps_trained(path: str) -> Optional[int]:
-    """Env steps sampled by the checkpointed algorithm, if its state file says so."""
+    """Env steps sampled by the checkpointed algorithm, if its state file (or snapshot info) says so."""
+    info = _snapshot_info(path)
+    if info is not None and isinstance(info.get("env_steps"), int):
+        return info["env_steps"]
     try:
         with open(os.path.join(path, "algorithm_state.pkl"), "rb") as handle:
             state = pickle.load(handle)
