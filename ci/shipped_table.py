@@ -27,7 +27,8 @@ def table_lines() -> list[str]:
             with open(path + ".json") as handle:
                 p = json.load(handle)
             if p["source"] == "policy":
-                trained = p.get("training") or {}
+                # A best/ snapshot knows when it was taken; the training log's end may be later.
+                trained = p.get("snapshot") or p.get("training") or {}
                 expert = f"SAC, {p['steps_trained'] / 1000:.0f}k env steps" + (f" ({trained['minutes']:.0f} min here)" if "minutes" in trained else "")
             else:
                 expert = "open-loop oscillator"
