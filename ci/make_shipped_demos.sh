@@ -5,6 +5,8 @@
 # 2) records the paper's demo counts: Swimmer 1, Hopper 4, Walker2d 10, HalfCheetah 10, Ant 10 episodes (seed 0);
 # 3) with EXPERTS=DIR: the "sac" tier from every DIR/<stem>_sac (trained by ci/train_expert.py): its best/ snapshot
 #    (best deterministic evaluation), else its latest checkpoint; same counts, deterministic actions.
+#    STOCHASTIC="Ant" samples actions for those envs instead, from the latest checkpoint (best/ is chosen by
+#    deterministic evaluation), for experts whose deterministic policy is worse than the one they trained.
 #    SKIP_OPEN_LOOP=1 skips 1) and 2). ENVS="Ant Walker2d" limits every step to those envs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -18,10 +20,15 @@ if [ -n "${EXPERTS:-}" ]; then
     for env in ${ENVS:-Swimmer Hopper Walker2d HalfCheetah Ant}; do
         stem=$(echo "$env" | tr '[:upper:]' '[:lower:]')
         checkpoint="$EXPERTS/${stem}_sac/best"
+        mode=()
+        if [[ " ${STOCHASTIC:-} " == *" $env "* ]]; then
+            checkpoint="$EXPERTS/${stem}_sac/checkpoint"
+            mode=(--stochastic)
+        fi
         [ -d "$checkpoint" ] || checkpoint="$EXPERTS/${stem}_sac/checkpoint"
         [ -d "$checkpoint" ] || continue
-        "$py" -m rllib_moeguide.demos generate --env "$env-v5" --source "policy:$checkpoint" --episodes "${episodes[$env]}" \
-            --seed 0 --out "$data/${stem}_sac.npz" --force
+        "$py" -m rllib_moeguide.demos generate --env "$env-v5" --source "policy:$checkpoint" "${mode[@]}" \
+            --episodes "${episodes[$env]}" --seed 0 --out "$data/${stem}_sac.npz" --force
     done
 fi
 [ -n "${SKIP_OPEN_LOOP:-}" ] && exit 0

@@ -30,6 +30,7 @@ def table_lines() -> list[str]:
                 # A best/ snapshot knows when it was taken; the training log's end may be later.
                 trained = p.get("snapshot") or p.get("training") or {}
                 expert = f"SAC, {p['steps_trained'] / 1000:.0f}k env steps" + (f" ({trained['minutes']:.0f} min here)" if "minutes" in trained else "")
+                expert += "" if p.get("deterministic", True) else ", sampled actions"
             else:
                 expert = "open-loop oscillator"
             lines.append(f"| {env} | {tier} | {p['episodes']} ({PAPER_COUNT[env]}) | {p['states']} | "
