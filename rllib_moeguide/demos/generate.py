@@ -41,10 +41,11 @@ def rollout(
 
     Args:
         env_id: A registered Gymnasium env id (e.g. ``"Swimmer-v5"``).
-        controller: An object with ``reset(env)`` and ``act(obs) -> action`` (e.g.
+        controller: An object with ``reset(env)`` and ``act(obs) -> action``, and optionally
+            ``seed(s)`` (called with episode ``i``'s seed before its reset) (e.g.
             :class:`~rllib_moeguide.demos.oscillator.OpenLoopOscillator`, or
             :class:`~rllib_moeguide.demos.policy.CheckpointPolicy`).
-        episodes: Number of episodes; episode ``i`` is reset with seed ``seed + i``.
+        episodes: Number of episodes; episode ``i`` is reset (env and controller) with seed ``seed + i``.
         seed: Seed of the first episode.
         max_steps: Cut episodes at this many steps (``None``: the env's own limit).
         progress: Called as ``progress(episode_index, episode_return)`` after each episode.
@@ -66,6 +67,8 @@ def rollout(
     try:
         for i in range(episodes):
             obs, _ = env.reset(seed=seed + i)
+            if hasattr(controller, "seed"):  # a stochastic controller's own randomness, per episode
+                controller.seed(seed + i)
             controller.reset(env)
             states, total, steps, done = [], 0.0, 0, False
             while not done and (max_steps is None or steps < max_steps):

@@ -30,6 +30,15 @@ class ModulePolicy:
         self.dist_cls = module.get_inference_action_dist_cls()
         self.path = None
 
+    def seed(self, seed: int) -> None:
+        """Seed the action sampling of the next episode (``rollout`` calls it per episode; stochastic only).
+
+        Sampling uses torch's global generator, so this reseeds it (``torch.manual_seed``)."""
+        if not self.deterministic:
+            import torch
+
+            torch.manual_seed(seed)
+
     def reset(self, env) -> None:
         space = getattr(self.module, "observation_space", None)
         if space is not None and tuple(space.shape) != tuple(env.observation_space.shape):

@@ -353,6 +353,11 @@ class TestPolicyDemos:
         a = rollout("Pendulum-v1", policy, episodes=1, seed=0, max_steps=50)
         b = rollout("Pendulum-v1", CheckpointPolicy(checkpoint), episodes=1, seed=0, max_steps=50)
         np.testing.assert_array_equal(a.demos.states, b.demos.states)  # deterministic actor
+        # Sampled actions are seeded per episode: the same seed repeats an episode, another seed does not.
+        sampled = [rollout("Pendulum-v1", CheckpointPolicy(checkpoint, deterministic=False), episodes=2, seed=s, max_steps=50) for s in (0, 0, 1)]
+        np.testing.assert_array_equal(sampled[0].demos.states, sampled[1].demos.states)
+        np.testing.assert_array_equal(sampled[0].demos.states[50:], sampled[2].demos.states[:50])  # episode 1 of seed 0 = episode 0 of seed 1
+        assert not np.array_equal(sampled[0].demos.states[:50], a.demos.states)
         (tmp_path / "progress.csv").write_text("minutes,env_steps,episode_return_mean\n1.00,100,-900.50\n2.00,200,-700.25\n")
         out = tmp_path / "pendulum.npz"
         proc = subprocess.run(
