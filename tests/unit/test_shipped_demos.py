@@ -29,7 +29,7 @@ def test_shipped_demo_loads_with_documented_shape_and_provenance(env_id, tier):
     assert "generate" in provenance["command"] and "return_mean" in provenance
     assert provenance["source"] == {"sac": "policy", "open-loop": "open-loop"}[tier]
     if tier == "sac":  # how good the expert is, and how long it trained, are part of the provenance
-        assert provenance["steps_trained"] > 0 and provenance["training"]["env_steps"] >= provenance["steps_trained"]
+        assert provenance["steps_trained"] > 0 and provenance["training"]["minutes"] > 0
         # Sampled actions are the exception, and then the command says so (it regenerates the file: seeded per episode).
         assert ("--stochastic" in provenance["command"]) == (not provenance["deterministic"])
 
