@@ -66,7 +66,7 @@ def main() -> int:
         algo = MoEGuide.from_checkpoint(checkpoint)
         if algo.config.env != args.env:
             parser.error(f"--env {args.env}: the checkpoint at {checkpoint} trains {algo.config.env}")
-        resumed_at = int(algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0))
+        resumed_at = _env_steps(algo)
         # Rows past the checkpoint come from a run that ended without saving (killed): its policy is gone, so are they.
         rows = _truncate_log(progress, resumed_at)
         _truncate_log(os.path.join(args.out, "eval.csv"), resumed_at)
@@ -109,10 +109,14 @@ def main() -> int:
     algo.save_to_path(checkpoint)
     print(f"saved {checkpoint}", flush=True)
     if args.eval_every:
-        steps = int(algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0))
-        _evaluate(algo, args, steps, earlier + (time.time() - start) / 60, best)
+        _evaluate(algo, args, _env_steps(algo), earlier + (time.time() - start) / 60, best)
     algo.stop()
     return 0
+
+
+def _env_steps(algo) -> int:
+    """Env steps the algorithm has sampled (across restores)."""
+    return int(algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime"), default=0))
 
 
 def _truncate_log(path: str, env_steps: int) -> list:
@@ -153,14 +157,14 @@ def _evaluate(algo, args, steps: int, minutes: float, best: float) -> float:
     module = algo.get_module()  # the local EnvRunner's copy (inference-only), synced after every training step
     played = rollout(args.env, ModulePolicy(module), episodes=args.eval_episodes, seed=10_000 + steps)
     returns, lengths = played.returns, played.demos.episode_lengths
-    mean, std = float(np.mean(returns)), float(np.std(returns))
+    mean, std, length = float(np.mean(returns)), float(np.std(returns)), float(np.mean(lengths))
     path = os.path.join(args.out, "eval.csv")
     fresh = not os.path.exists(path)
     with open(path, "a", newline="") as handle:
         writer = csv.writer(handle)
         if fresh:
             writer.writerow(["minutes", "env_steps", "eval_return_mean", "eval_return_std", "eval_length_mean"])
-        writer.writerow([f"{minutes:.2f}", steps, f"{mean:.2f}", f"{std:.2f}", f"{float(np.mean(lengths)):.1f}"])
+        writer.writerow([f"{minutes:.2f}", steps, f"{mean:.2f}", f"{std:.2f}", f"{length:.1f}"])
     note = ""
     if mean > best:
         snapshot = os.path.join(args.out, "best")
@@ -171,7 +175,7 @@ def _evaluate(algo, args, steps: int, minutes: float, best: float) -> float:
                        "eval_lengths": [int(n) for n in lengths]}, handle, indent=2)
         best, note = mean, f"  -> new best, saved {snapshot}"
     print(f"  eval ({args.eval_episodes} deterministic episodes): return {mean:.1f} +- {std:.1f}, "
-          f"length {float(np.mean(lengths)):.0f}{note}", flush=True)
+          f"length {length:.0f}{note}", flush=True)
     return best
 
 

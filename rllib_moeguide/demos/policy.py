@@ -84,9 +84,11 @@ class CheckpointPolicy(ModulePolicy):
         super().__init__(RLModule.from_checkpoint(module_path), deterministic)
         self.module.eval()
         self.path = os.path.abspath(path)
-        self.steps_trained = _steps_trained(path)
         self.training = _training_log(path)
         self.snapshot = _snapshot_info(path)
+        # A snapshot says how long its policy trained; an algorithm checkpoint's state file does.
+        snapshot_steps = (self.snapshot or {}).get("env_steps")
+        self.steps_trained = snapshot_steps if isinstance(snapshot_steps, int) else _steps_trained(path)
 
 
 def _training_log(path: str) -> Optional[dict]:
@@ -118,10 +120,7 @@ def _snapshot_info(path: str) -> Optional[dict]:
 
 
 def _steps_trained(path: str) -> Optional[int]:
-    """Env steps sampled by the checkpointed algorithm, if its state file (or snapshot info) says so."""
-    info = _snapshot_info(path)
-    if info is not None and isinstance(info.get("env_steps"), int):
-        return info["env_steps"]
+    """Env steps sampled by the checkpointed algorithm, if its state file says so."""
     try:
         with open(os.path.join(path, "algorithm_state.pkl"), "rb") as handle:
             state = pickle.load(handle)
