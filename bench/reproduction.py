@@ -6,8 +6,8 @@
 ``results/repro_swimmer`` from ``tune_configs/repro_swimmer.yaml``). Writes the package's
 report (``curves.csv``, ``final_*.md``, ``learning_curves.png``) to ``bench/<name>/`` and a
 section of ``bench/RESULTS.md``: env steps reached per trial, mean +- std of the extrinsic
-and intrinsic return over seeds every ``--every`` env steps (the learning curves as a
-table), and the final table. A partial sweep is reported as such: the steps reached are
+and intrinsic return and of the episode length over seeds every ``--every`` env steps (the learning curves as a
+table), and the final tables. A partial sweep is reported as such: the steps reached are
 stated next to the planned budget.
 """
 
@@ -34,7 +34,7 @@ def main() -> int:
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args()
 
-    from rllib_moeguide.report import _row_name, collect_curves, write_report
+    from rllib_moeguide.report import _row_name, _smoothing_text, collect_curves, write_report
 
     name = os.path.basename(os.path.normpath(args.sweep_dir))
     out_dir = os.path.join(HERE, name)
@@ -45,7 +45,7 @@ def main() -> int:
     planned = args.planned
     grid = np.arange(args.every, int(reached.min()) + 1, args.every)
     lines = ["| method / setting | " + " | ".join(f"{s // 1000}k" for s in grid) + " |", "|---|" + "---:|" * len(grid)]
-    for value, label in (("extrinsic_return", "extrinsic"), ("intrinsic_return", "intrinsic")):
+    for value, label, digits in (("extrinsic_return", "extrinsic", 1), ("intrinsic_return", "intrinsic", 1), ("episode_length", "episode length", 0)):
         if value not in curves or curves[value].dropna().empty:
             continue
         for row, group in curves.groupby("row"):
@@ -55,7 +55,7 @@ def main() -> int:
             for steps in grid:
                 # each trial's last value at or before `steps`, then mean +- std over seeds
                 at = group[group["env_steps"] <= steps].dropna(subset=[value]).sort_values("env_steps").groupby("trial").tail(1)[value]
-                cells.append(f"{at.mean():.1f} ± {at.std(ddof=1):.1f}" if len(at) > 1 else (f"{at.mean():.1f}" if len(at) else "–"))
+                cells.append(f"{at.mean():.{digits}f} ± {at.std(ddof=1):.{digits}f}" if len(at) > 1 else (f"{at.mean():.{digits}f}" if len(at) else "–"))
             lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
     print(table)
@@ -63,7 +63,8 @@ def main() -> int:
         f"Sweep `{name}` ({report.num_trials} trials): env steps reached per trial {int(reached.min())}–{int(reached.max())}"
         + (f" of the planned {planned}" if planned else "") + ". Files: `bench/" + name + "/` (curves.csv, final tables, learning_curves.png).",
         "",
-        f"Mean ± std over seeds of RLlib's `episode_return_mean` (extrinsic) and of Σ R_sim per episode (intrinsic), every {args.every} env steps:",
+        f"Mean ± std over seeds of RLlib's `episode_return_mean` (extrinsic), of Σ R_sim per episode (intrinsic) and of"
+        f" `episode_len_mean`, each over a trial's last {_smoothing_text(curves)}, every {args.every} env steps:",
         "",
         table,
         "",

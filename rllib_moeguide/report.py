@@ -8,11 +8,15 @@ Curves are read from each trial's ``result.json``.
 * ``curves.csv`` -- every trial's learning curve (env steps, extrinsic return, intrinsic
   return per episode, beta), long format, one row per training iteration;
 * ``final_extrinsic.csv`` / ``.md`` -- the paper's tables: final mean return of each
-  trial = RLlib's ``episode_return_mean`` at its last iteration (the mean over the last
-  100 episodes, RLlib's ``metrics_num_episodes_for_smoothing``), then mean +- std over
-  seeds; rows = method/setting, columns = envs;
+  trial = RLlib's ``episode_return_mean`` at its last iteration (the mean over the trial's
+  last ``metrics_num_episodes_for_smoothing`` episodes, 100 unless the sweep file sets
+  it; the tables say which), then mean +- std over seeds; rows = method/setting,
+  columns = envs;
 * ``final_intrinsic.csv`` / ``.md`` -- the same for the intrinsic return (sum of R_sim
   per episode), where logged;
+* ``final_length.csv`` / ``.md`` -- the same for the mean episode length (how long agents
+  survive: in the sparse envs an early fall ends the episode with a total of -1, so
+  the return alone does not tell surviving with no checkpoint from falling);
 * ``learning_curves.png`` -- mean curve with +-std shaded, one panel per env.
 """
 
@@ -27,15 +31,26 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-__all__ = ["collect_curves", "final_table", "write_report", "Report", "main"]
+__all__ = ["collect_curves", "final_table", "write_report", "Report", "main", "FINAL_TABLES"]
+
+#: RLlib's ``metrics_num_episodes_for_smoothing`` when a trial's config does not set it.
+DEFAULT_SMOOTHING = 100
 
 COLUMNS = {
     "env_runners/num_env_steps_sampled_lifetime": "env_steps",
     "env_runners/episode_return_mean": "extrinsic_return",
     "moe_guide/episode_intrinsic_return_mean": "intrinsic_return",
+    "env_runners/episode_len_mean": "episode_length",
     "moe_guide/beta": "beta",
     "training_iteration": "iteration",
 }
+
+#: (curve column, file name, title) of the final tables.
+FINAL_TABLES = (
+    ("extrinsic_return", "final_extrinsic", "Final mean extrinsic return"),
+    ("intrinsic_return", "final_intrinsic", "Final mean intrinsic return (sum of R_sim per episode)"),
+    ("episode_length", "final_length", "Final mean episode length"),
+)
 
 
 @dataclass
@@ -55,7 +70,11 @@ def _trial_dirs(experiment_dir: str) -> list[str]:
 
 
 def collect_curves(experiment_dir: str):
-    """One row per (trial, iteration): trial, env, method, setting, seed + the curve columns."""
+    """One row per (trial, iteration): trial, env, method, setting, seed, smoothing + the curve columns.
+
+    ``smoothing`` is the trial's ``metrics_num_episodes_for_smoothing`` (the episodes each
+    logged mean is taken over).
+    """
     import pandas as pd
 
     frames = []
@@ -71,6 +90,7 @@ def collect_curves(experiment_dir: str):
         frame = pd.DataFrame(rows)
         sections = trial["sections"]
         setting = ", ".join(f"{k.split('.')[-1]}={v}" for k, v in trial.get("setting", {}).items() if k not in ("debugging.seed", "environment.env"))
+        frame.insert(0, "smoothing", int(sections.get("reporting", {}).get("metrics_num_episodes_for_smoothing", DEFAULT_SMOOTHING)))
         frame.insert(0, "seed", sections.get("debugging", {}).get("seed"))
         frame.insert(0, "setting", setting)
         frame.insert(0, "method", trial["label"])
@@ -78,7 +98,7 @@ def collect_curves(experiment_dir: str):
         frame.insert(0, "trial", os.path.basename(trial_dir))
         frames.append(frame)
     if not frames:
-        return pd.DataFrame(columns=["trial", "env", "method", "setting", "seed", *COLUMNS.values()])
+        return pd.DataFrame(columns=["trial", "env", "method", "setting", "seed", "smoothing", *COLUMNS.values()])
     return pd.concat(frames, ignore_index=True)
 
 
@@ -164,12 +184,19 @@ def _plot(curves, path: str) -> None:
             ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
         ax.set_title(env)
         ax.set_xlabel("env steps")
-        ax.set_ylabel("extrinsic return (mean of last 100 episodes)")
+        ax.set_ylabel(f"extrinsic return (mean of last {_smoothing_text(data)})")
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _smoothing_text(curves) -> str:
+    windows = sorted({int(w) for w in curves["smoothing"].dropna()}) if "smoothing" in curves else []
+    if not windows:
+        return f"{DEFAULT_SMOOTHING} episodes"
+    return " or ".join(map(str, windows)) + (" episode" if windows == [1] else " episodes")
 
 
 def write_report(experiment_dir: str, out_dir: Optional[str] = None) -> Report:
@@ -179,13 +206,12 @@ def write_report(experiment_dir: str, out_dir: Optional[str] = None) -> Report:
     os.makedirs(out_dir, exist_ok=True)
     curves.to_csv(os.path.join(out_dir, "curves.csv"), index=False)
     parts = [f"# {os.path.basename(os.path.normpath(experiment_dir))}: {curves['trial'].nunique()} trial(s) with results"]
-    for value, title in (("extrinsic_return", "Final mean extrinsic return"), ("intrinsic_return", "Final mean intrinsic return (sum of R_sim per episode)")):
+    for value, name, title in FINAL_TABLES:
         stats, display = final_table(curves, value)
-        name = "final_" + value.split("_")[0]
         if stats is None:
             continue
         stats.to_csv(os.path.join(out_dir, f"{name}.csv"), index=False)
-        markdown = f"## {title}\n\nmean ± std over seeds (n = seeds); each trial's value is the mean over its last 100 episodes.\n\n{_markdown(display)}\n"
+        markdown = f"## {title}\n\nmean ± std over seeds (n = seeds); each trial's value is the mean over its last {_smoothing_text(curves)} (RLlib's `metrics_num_episodes_for_smoothing`).\n\n{_markdown(display)}\n"
         with open(os.path.join(out_dir, f"{name}.md"), "w") as handle:
             handle.write(markdown)
         parts.append(markdown)

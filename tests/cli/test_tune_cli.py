@@ -141,6 +141,31 @@ def test_report_keeps_the_resumed_run_of_repeated_iterations(tmp_path):
     assert (curve["extrinsic_return"].iloc[1:] == 123.0).all()
 
 
+def test_report_states_episode_length_and_the_smoothing_window(tmp_path):
+    # The recorded sweep logs no episode length and keeps RLlib's window (100); a trial that
+    # logs episode_len_mean and smooths over 5 episodes must be reported as such.
+    experiment = tmp_path / "smoke"
+    shutil.copytree(RECORDED, experiment)
+    proc = run("rllib_moeguide.report", str(experiment))
+    assert proc.returncode == 0, proc.stderr
+    assert "last 100 episodes" in proc.stdout and "episode length" not in proc.stdout
+    for trial in experiment.iterdir():
+        if not (trial / "params.json").is_file():
+            continue
+        params = json.loads((trial / "params.json").read_text())
+        params["trial"]["sections"]["reporting"]["metrics_num_episodes_for_smoothing"] = 5
+        (trial / "params.json").write_text(json.dumps(params))
+        results = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
+        for i, result in enumerate(results):
+            result["env_runners"]["episode_len_mean"] = 10.0 * (i + 1)
+        (trial / "result.json").write_text("\n".join(json.dumps(r) for r in results) + "\n")
+    proc = run("rllib_moeguide.report", str(experiment))
+    assert proc.returncode == 0, proc.stderr
+    assert "last 5 episodes" in proc.stdout and "last 100" not in proc.stdout
+    length = (experiment / "report" / "final_length.md").read_text()
+    assert "Final mean episode length" in length and "| ER-only | 40.00 ± 0.00 (n=1) |" in length
+
+
 def test_report_on_a_missing_dir():
     proc = run("rllib_moeguide.report", "/no/such/sweep")
     assert proc.returncode == 2 and "does not exist" in proc.stderr
