@@ -3,6 +3,7 @@
     python -m rllib_moeguide.tune --config tune_configs/quickstart.yaml
     python -m rllib_moeguide.tune --config tune_configs/perfect.yaml --budget 0.05 --dry-run
     python -m rllib_moeguide.tune --config tune_configs/perfect.yaml --address auto --output results/
+    python -m rllib_moeguide.tune --config tune_configs/repro_sparse.yaml --only ER-only --only "MoE-GUIDE (calibrated)"
 
 The file is validated and expanded before Ray starts (see :mod:`rllib_moeguide.sweep`).
 Each trial is one ``MoEGuide`` algorithm; Tune prints progress (env, method, setting,
@@ -37,8 +38,25 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--resume", action="store_true", help="continue an interrupted sweep in OUTPUT/NAME (finished trials are kept)")
     parser.add_argument("--budget", type=float, default=1.0, help="fraction of the file's stop_env_steps per trial (e.g. 0.05 on one machine)")
     parser.add_argument("--max-concurrent", type=int, default=None, help="trials at once (default: the file's max_concurrent, else Tune's)")
+    parser.add_argument("--only", action="append", metavar="LABEL", default=None,
+                        help="run only the variants with this label (repeat for several; labels as --dry-run lists them)")
     parser.add_argument("--dry-run", action="store_true", help="print the expanded trial list and exit")
     return parser
+
+
+def select_variants(spec, labels: Optional[Sequence[str]]) -> None:
+    """Keep only ``spec``'s trials whose variant label is in ``labels`` (``None``: all).
+
+    Raises:
+        SweepError: a label no variant of the file has (the allowed labels are listed).
+    """
+    if labels is None:
+        return
+    known = list(dict.fromkeys(trial["label"] for trial in spec.trials))
+    unknown = [label for label in labels if label not in known]
+    if unknown:
+        raise SweepError(f"{spec.path}: --only {unknown[0]!r}: no variant has this label; the file's labels: {known}")
+    spec.trials = [trial for trial in spec.trials if trial["label"] in labels]
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -51,9 +69,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     try:
         spec = load_sweep(args.config)
+        select_variants(spec, args.only)
     except SweepError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    if args.only and args.resume:
+        print("note: --resume continues the trials the sweep was started with; --only does not change them")
     output = os.path.abspath(args.output)
     stop = spec.scaled_stop(args.budget)
     print(f"{spec.name}: {len(spec.trials)} trial(s), {stop} env steps each" + (f" -- {spec.description}" if spec.description else ""))

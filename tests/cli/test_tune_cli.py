@@ -89,7 +89,7 @@ class TestSchema:
 SHIPPED = {
     "smoke.yaml": 2, "quickstart.yaml": 4, "perfect.yaml": 100, "imperfect.yaml": 60, "sparse.yaml": 90,
     "decay.yaml": 65, "lmin.yaml": 20, "gaps.yaml": 40, "experts.yaml": 20, "rnd_icm.yaml": 75,
-    "repro_swimmer.yaml": 9, "repro_sparse.yaml": 6,
+    "repro_swimmer.yaml": 12, "repro_sparse.yaml": 9,
 }
 
 
@@ -99,6 +99,19 @@ def test_dry_run_counts_for_shipped_configs(name, trials):
     assert proc.returncode == 0, proc.stderr
     assert f": {trials} trial(s)," in proc.stdout
     assert sum(line.strip().startswith("[") for line in proc.stdout.splitlines()) == trials
+
+
+def test_only_selects_variants_by_label():
+    config = os.path.join(CONFIGS, "repro_sparse.yaml")
+    proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--only", "ER-only", "--only", "MoE-GUIDE (calibrated)")
+    assert proc.returncode == 0, proc.stderr
+    listed = [line for line in proc.stdout.splitlines() if line.strip().startswith("[")]
+    assert ": 6 trial(s)," in proc.stdout and len(listed) == 6
+    assert sum("ER-only" in line for line in listed) == 3 and sum("MoE-GUIDE (calibrated)" in line for line in listed) == 3
+    assert not any("paper settings" in line for line in listed)
+    proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--only", "MoE-GUIDE")
+    assert proc.returncode == 2 and "--only 'MoE-GUIDE': no variant has this label" in proc.stderr
+    assert "'MoE-GUIDE (paper settings)'" in proc.stderr  # the allowed labels are listed
 
 
 def test_every_shipped_config_is_listed_in_this_test():
