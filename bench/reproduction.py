@@ -45,7 +45,7 @@ def main() -> int:
     planned = args.planned
     grid = np.arange(args.every, int(reached.min()) + 1, args.every)
     lines = ["| method / setting | " + " | ".join(f"{s // 1000}k" for s in grid) + " |", "|---|" + "---:|" * len(grid)]
-    for value, label, digits in (("extrinsic_return", "extrinsic", 1), ("intrinsic_return", "intrinsic", 1), ("episode_length", "episode length", 0)):
+    for value, label, digits in (("extrinsic_return", "extrinsic", 1), ("intrinsic_return", "intrinsic", 1), ("episode_length", "episode length", 0), ("checkpoints_reached", "checkpoints", 1)):
         if value not in curves or curves[value].dropna().empty:
             continue
         for row, group in curves.groupby("row"):
@@ -63,8 +63,9 @@ def main() -> int:
         f"Sweep `{name}` ({report.num_trials} trials): env steps reached per trial {int(reached.min())}–{int(reached.max())}"
         + (f" of the planned {planned}" if planned else "") + ". Files: `bench/" + name + "/` (curves.csv, final tables, learning_curves.png).",
         "",
-        f"Mean ± std over seeds of RLlib's `episode_return_mean` (extrinsic), of Σ R_sim per episode (intrinsic) and of"
-        f" `episode_len_mean`, each over a trial's last {_smoothing_text(curves)}, every {args.every} env steps:",
+        f"Mean ± std over seeds of RLlib's `episode_return_mean` (extrinsic), of Σ R_sim per episode (intrinsic), of"
+        f" `episode_len_mean` and, where logged (sparse envs), of the checkpoints reached per episode, each over a"
+        f" trial's last {_smoothing_text(curves)}, every {args.every} env steps:",
         "",
         table,
         "",

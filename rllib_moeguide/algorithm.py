@@ -45,6 +45,7 @@ from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LI
 
 from rllib_moeguide.demos.io import load_demos
 from rllib_moeguide.envs import GRIDWORLD_ID, SPARSE_ENVS, ExpertStateReset, make_sparse
+from rllib_moeguide.envs.metrics import with_sparse_metrics
 from rllib_moeguide.envs.gridworld import GridWorld
 from rllib_moeguide.fast_training import (
     fast_training_step,
@@ -245,6 +246,9 @@ class GuidedAlgorithmMixin:
     """Everything a guided RLlib algorithm adds (used with SAC here, with DQN in :mod:`rllib_moeguide.dqn`)."""
 
     def __init__(self, config: Optional[AlgorithmConfig] = None, *args, **kwargs) -> None:
+        if isinstance(config, AlgorithmConfig):
+            # Sparse envs' checkpoints reached / x progress per episode (no-op for other envs).
+            config = with_sparse_metrics(config)
         super().__init__(self._with_pretraining_env(config), *args, **kwargs)
 
     @staticmethod

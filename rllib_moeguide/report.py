@@ -17,6 +17,8 @@ Curves are read from each trial's ``result.json``.
 * ``final_length.csv`` / ``.md`` -- the same for the mean episode length (how long agents
   survive: in the sparse envs an early fall ends the episode with a total of -1, so
   the return alone does not tell surviving with no checkpoint from falling);
+* ``final_checkpoints.csv`` / ``.md`` -- the same for the checkpoints reached per
+  episode in the sparse envs (falls included; see :mod:`rllib_moeguide.envs.metrics`);
 * ``learning_curves.png`` -- mean curve with +-std shaded, one panel per env.
 """
 
@@ -41,6 +43,7 @@ COLUMNS = {
     "env_runners/episode_return_mean": "extrinsic_return",
     "moe_guide/episode_intrinsic_return_mean": "intrinsic_return",
     "env_runners/episode_len_mean": "episode_length",
+    "env_runners/checkpoints_reached_mean": "checkpoints_reached",
     "moe_guide/beta": "beta",
     "training_iteration": "iteration",
 }
@@ -50,6 +53,7 @@ FINAL_TABLES = (
     ("extrinsic_return", "final_extrinsic", "Final mean extrinsic return"),
     ("intrinsic_return", "final_intrinsic", "Final mean intrinsic return (sum of R_sim per episode)"),
     ("episode_length", "final_length", "Final mean episode length"),
+    ("checkpoints_reached", "final_checkpoints", "Final mean checkpoints reached per episode (sparse envs, falls included)"),
 )
 
 
