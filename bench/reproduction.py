@@ -5,9 +5,9 @@
 ``SWEEP_DIR`` is a Tune experiment written by ``python -m rllib_moeguide.tune`` (e.g.
 ``results/repro_swimmer`` from ``tune_configs/repro_swimmer.yaml``). Writes the package's
 report (``curves.csv``, ``final_*.md``, ``learning_curves.png``) to ``bench/<name>/`` and a
-section of ``bench/RESULTS.md``: env steps reached per trial, mean +- std of the extrinsic
-and intrinsic return and of the episode length over seeds every ``--every`` env steps (the learning curves as a
-table), and the final tables. A partial sweep is reported as such: the steps reached are
+section of ``bench/RESULTS.md``: env steps reached per trial, mean +- std over seeds of the
+extrinsic and intrinsic return, the episode length and (sparse envs) the checkpoints
+reached, every ``--every`` env steps (the learning curves as a table), and the final tables. A partial sweep is reported as such: the steps reached are
 stated next to the planned budget.
 """
 
