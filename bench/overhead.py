@@ -53,7 +53,7 @@ def configs(demos: str, steps: int):
     from ray.rllib.algorithms.sac import SACConfig
 
     from rllib_moeguide import MoEGuideConfig
-    from rllib_moeguide.catalog import PaperSACCatalog
+    from rllib_moeguide.rllib.fast.catalog import PaperSACCatalog
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
     def common(config):

@@ -36,7 +36,7 @@ def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
     from rllib_moeguide import MoEGuideConfig
-    from rllib_moeguide.catalog import PaperSACCatalog
+    from rllib_moeguide.rllib.fast.catalog import PaperSACCatalog
 
     import torch
 

@@ -34,7 +34,7 @@ def main() -> int:
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args()
 
-    from rllib_moeguide.report import _row_name, _smoothing_text, collect_curves, write_report
+    from rllib_moeguide.tune.report import _row_name, _smoothing_text, collect_curves, write_report
 
     name = os.path.basename(os.path.normpath(args.sweep_dir))
     out_dir = os.path.join(HERE, name)

@@ -144,7 +144,7 @@ def rllib_configs() -> dict:
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
     from rllib_moeguide import MoEGuideConfig
-    from rllib_moeguide.catalog import PaperSACCatalog
+    from rllib_moeguide.rllib.fast.catalog import PaperSACCatalog
 
     def common(config):
         return (

@@ -5,8 +5,10 @@ from rllib_moeguide.demos.io import (
     DEMO_EXTENSIONS,
     DemoFormatError,
     Demonstrations,
+    DemoSource,
     gap_from_paper_name,
     load_demos,
+    resolve_demos,
 )
 from rllib_moeguide.demos.oscillator import SWIMMER_OSCILLATOR, OpenLoopOscillator
 
@@ -14,6 +16,8 @@ __all__ = [
     "Demonstrations",
     "DemoFormatError",
     "load_demos",
+    "resolve_demos",
+    "DemoSource",
     "gap_from_paper_name",
     "DEMO_EXTENSIONS",
     "rollout",

@@ -36,7 +36,9 @@ from typing import Iterable, Optional, Sequence, Union
 
 import numpy as np
 
-__all__ = ["Demonstrations", "DemoFormatError", "load_demos", "DEMO_EXTENSIONS", "gap_from_paper_name"]
+from rllib_moeguide.checks import is_int
+
+__all__ = ["Demonstrations", "DemoFormatError", "DemoSource", "resolve_demos", "load_demos", "DEMO_EXTENSIONS", "gap_from_paper_name"]
 
 DEMO_EXTENSIONS = (".npz", ".csv", ".parquet")
 MINARI_PREFIX = "minari:"
@@ -139,11 +141,11 @@ class Demonstrations:
 
         See the module docstring for how ``gap`` relates to the paper's ``G``.
         """
-        if isinstance(gap, bool) or not isinstance(gap, (int, np.integer)) or gap < 1:
+        if not is_int(gap, minimum=1):
             raise ValueError(f"gap must be an integer >= 1 (1 keeps every state), got {gap!r}")
         episodes = self.episodes()
         if num_demos is not None:
-            if isinstance(num_demos, bool) or not isinstance(num_demos, (int, np.integer)) or num_demos < 1:
+            if not is_int(num_demos, minimum=1):
                 raise ValueError(f"num_demos must be an integer >= 1 or None, got {num_demos!r}")
             if num_demos > len(episodes):
                 raise ValueError(f"num_demos={num_demos} but {self.source} holds only {len(episodes)} episode(s)")
@@ -190,6 +192,45 @@ class Demonstrations:
 
 
 # ==================================================================== loading
+@dataclass(frozen=True)
+class DemoSource:
+    """Where a demonstration spec points, checked without reading the data.
+
+    ``kind`` is ``"file"`` (``location`` a path), ``"shipped"`` (``location`` the package's
+    file for that env and tier) or ``"minari"`` (``location`` a local dataset id).
+    """
+
+    spec: str
+    kind: str
+    location: str
+
+
+def resolve_demos(spec: PathLike) -> DemoSource:
+    """The one parser of demonstration specs: a file path, ``"shipped:<env id>[@<tier>]"`` or ``"minari:<id>"``.
+
+    Cheap (no data is read), so configs call it while validating.
+
+    Raises:
+        FileNotFoundError: the file does not exist.
+        DemoFormatError: unknown file extension, or no shipped demonstrations of that env/tier
+            (the message lists what is shipped).
+    """
+    if isinstance(spec, str) and spec.startswith(MINARI_PREFIX):
+        return DemoSource(spec, "minari", spec[len(MINARI_PREFIX) :])
+    if isinstance(spec, str) and spec.startswith(SHIPPED_PREFIX):
+        from rllib_moeguide.demos.shipped import shipped_demo_path
+
+        try:
+            return DemoSource(spec, "shipped", shipped_demo_path(spec[len(SHIPPED_PREFIX) :]))
+        except ValueError as err:
+            raise DemoFormatError(f"{spec}: {err}") from None
+    path = os.fspath(spec)
+    _extension(path)
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"demonstration file {path!r} does not exist")
+    return DemoSource(str(spec), "file", path)
+
+
 def load_demos(
     path: Union[PathLike, Demonstrations],
     *,
@@ -222,14 +263,9 @@ def load_demos(
     """
     if isinstance(path, Demonstrations):
         demos = path
-    elif isinstance(path, str) and path.startswith(MINARI_PREFIX):
-        demos = _read_minari(path[len(MINARI_PREFIX) :])
-    elif isinstance(path, str) and path.startswith(SHIPPED_PREFIX):
-        from rllib_moeguide.demos.shipped import shipped_demo_path
-
-        demos = _read(shipped_demo_path(path[len(SHIPPED_PREFIX) :]))
     else:
-        demos = _read(os.fspath(path))
+        source = resolve_demos(path)
+        demos = _read_minari(source.location) if source.kind == "minari" else _read(source.location)
     demos = demos.thin(gap=gap, num_demos=num_demos, drop_features=drop_features)
     if len(demos) == 0:
         raise DemoFormatError(f"{demos.source}: no states left after gap={gap}, num_demos={num_demos}")
@@ -269,9 +305,8 @@ def _extension(path: str) -> str:
 
 
 def _read(path: str) -> Demonstrations:
+    """Read a file that :func:`resolve_demos` found."""
     ext = _extension(path)
-    if not os.path.isfile(path):
-        raise FileNotFoundError(f"demonstration file {path!r} does not exist")
     if os.path.getsize(path) == 0:
         raise DemoFormatError(f"{path}: file is empty")
     reader = {".npz": _read_npz, ".csv": _read_csv, ".parquet": _read_parquet}[ext]

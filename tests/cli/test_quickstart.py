@@ -1,4 +1,4 @@
-"""`python -m rllib_moeguide.quickstart` (the `make run` job) end to end, in a subprocess."""
+"""`python -m rllib_moeguide.tools.quickstart` (the similarity model alone, no RL) end to end, in a subprocess."""
 
 import subprocess
 import sys
@@ -10,7 +10,7 @@ from rllib_moeguide.similarity import SimilarityModel
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "rllib_moeguide.quickstart", *args], capture_output=True, text=True, timeout=300)
+    return subprocess.run([sys.executable, "-m", "rllib_moeguide.tools.quickstart", *args], capture_output=True, text=True, timeout=300)
 
 
 def test_quickstart_fits_scores_and_saves(tmp_path):

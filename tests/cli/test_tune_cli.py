@@ -1,4 +1,4 @@
-"""`python -m rllib_moeguide.tune` and `python -m rllib_moeguide.report`: schema errors, dry-run counts, a real smoke sweep."""
+"""`python -m rllib_moeguide.tune` and `python -m rllib_moeguide.report` (the tune.report command by its short name): schema errors, dry-run counts, real sweeps."""
 
 import json
 import os
@@ -9,7 +9,7 @@ import textwrap
 
 import pytest
 
-from rllib_moeguide.sweep import SweepError, load_sweep
+from rllib_moeguide.tune.sweep import SweepError, load_sweep
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CONFIGS = os.path.join(ROOT, "tune_configs")
@@ -138,7 +138,7 @@ def test_report_from_a_recorded_run(tmp_path):
 def test_report_keeps_the_resumed_run_of_repeated_iterations(tmp_path):
     # A resumed trial appends the iterations after its checkpoint again (and a kill may
     # leave a partial line): the curve holds each iteration once, the continuing run's.
-    from rllib_moeguide.report import collect_curves
+    from rllib_moeguide.tune.report import collect_curves
 
     experiment = tmp_path / "smoke"
     shutil.copytree(RECORDED, experiment)
@@ -301,8 +301,8 @@ def test_address_joins_a_running_ray_cluster(tmp_path):
 def test_trials_use_as_many_torch_threads_as_they_have_cpus(tmp_path, resources, threads):
     import torch
 
-    from rllib_moeguide.sweep import build_config
-    from rllib_moeguide.tune_trial import _limit_torch_threads
+    from rllib_moeguide.tune.sweep import build_config
+    from rllib_moeguide.tune.trial import _limit_torch_threads
 
     text = MINIMAL + "".join(f"  {section}: {values}\n" for section, values in resources.items())
     trial = load_sweep(write(tmp_path, text)).trials[0]
@@ -312,3 +312,23 @@ def test_trials_use_as_many_torch_threads_as_they_have_cpus(tmp_path, resources,
         assert torch.get_num_threads() == threads
     finally:
         torch.set_num_threads(before)
+
+
+@pytest.mark.rllib
+def test_a_sweep_of_the_first_layout_resumes_with_todays_code(tmp_path):
+    """tests/data/legacy/sweep: a Tune experiment of the old layout (trainable rllib_moeguide.tune_trial.MoEGuideTrial,
+    checkpoints naming rllib_moeguide.algorithm.MoEGuide), interrupted after its trial's second checkpoint."""
+    legacy = os.path.join(ROOT, "tests", "data", "legacy")
+    out = tmp_path / "out"
+    shutil.copytree(os.path.join(legacy, "sweep"), out / "legacy")
+    shutil.copy(os.path.join(legacy, "sweep.yaml"), tmp_path / "sweep.yaml")
+    (trial_dir,) = [d for d in (out / "legacy").iterdir() if d.is_dir()]
+    before = (trial_dir / "result.json").read_text().splitlines()
+    proc = run("rllib_moeguide.tune", "--config", str(tmp_path / "sweep.yaml"), "--output", str(out), "--resume", timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    after = (trial_dir / "result.json").read_text().splitlines()
+    assert after[: len(before)] == before and len(after) > len(before)  # continued, not restarted
+    first_new = json.loads(after[len(before)])
+    assert first_new["training_iteration"] == json.loads(before[-1])["training_iteration"] + 1
+    assert json.loads(after[-1])["env_runners"]["num_env_steps_sampled_lifetime"] >= 3000  # the file's stop
+    assert (out / "legacy" / "report" / "final_extrinsic.md").is_file()

@@ -8,8 +8,8 @@ import pytest
 
 from ray.rllib.algorithms.sac import SACConfig
 from rllib_moeguide import MoEGuide, MoEGuideConfig
-from rllib_moeguide.replay import METHODS as REWARD_METHODS
-from rllib_moeguide.replay import R_SIM, MoEGuideEpisodeReplayBuffer, MoEGuidePrioritizedEpisodeReplayBuffer
+from rllib_moeguide.rllib.replay import REWARD_COMPOSITIONS
+from rllib_moeguide.rllib.replay.episode import R_SIM, MoEGuideEpisodeReplayBuffer, MoEGuidePrioritizedEpisodeReplayBuffer
 
 from .conftest import tiny_config
 
@@ -61,7 +61,7 @@ class TestConfig:
             (dict(sac_networks="big"), r"sac_networks='big'\): must be one of \['paper', 'rllib'\]"),
             (dict(similarity_lr=0), r"similarity_lr=0\): must be a finite number > 0"),
             (dict(demos="missing.npz"), r"demos='missing.npz'\): file does not exist"),
-            (dict(demos="demo.json"), r"demos='demo.json'\): the file extension must be one of"),
+            (dict(demos="demo.json"), r"demos='demo.json'\): unknown demonstration file extension '.json'; allowed"),
             (dict(demos=None), r"needs one of them"),
             (dict(similarity_model_path="nope.pt", demos=None), r"similarity_model_path='nope.pt'\): file does not exist"),
         ],
@@ -80,7 +80,9 @@ class TestConfig:
 
     def test_bad_values_raise_before_anything_is_built(self, ray_session, pendulum_demos, monkeypatch):
         built = []
-        monkeypatch.setattr(MoEGuideConfig, "build_similarity_reward", lambda self: built.append(1))
+        import rllib_moeguide.rllib.guided as guided
+
+        monkeypatch.setattr(guided, "build_similarity_reward", lambda *args: built.append(1))
         with pytest.raises(ValueError, match="l_min"):
             tiny_config(pendulum_demos, l_min=0.9, l_max=0.1).build_algo()
         assert built == []
@@ -166,7 +168,7 @@ class TestGuidance:
 
 
 class TestMethods:
-    @pytest.mark.parametrize("method", REWARD_METHODS)  # the *_pretrain ones: TestEnvironments
+    @pytest.mark.parametrize("method", REWARD_COMPOSITIONS)  # the *_pretrain ones: TestEnvironments
     def test_every_method_trains(self, ray_session, pendulum_demos, method):
         # RND / ICM need no demonstrations (with them, R_sim would also be logged).
         needs_demos = method in ("moe_guide", "ir", "er")
@@ -427,7 +429,7 @@ def _wrappers(env):
 
 class TestAutoThresholds:
     def test_auto_thresholds_follow_the_calibration_rule(self, ray_session, pendulum_demos):
-        from rllib_moeguide.calibrate import RandomPolicy, split_held_out, suggest_thresholds
+        from rllib_moeguide.calibration import RandomPolicy, split_held_out, suggest_thresholds
         from rllib_moeguide.demos import load_demos, rollout
 
         config = tiny_config(pendulum_demos, gap=2, l_min="auto", l_max="auto", calibration_episodes=2)
@@ -477,7 +479,7 @@ class TestDQN:
         return str(path)
 
     def dqn_config(self, demos, **moe_guide):
-        from rllib_moeguide.dqn import MoEGuideDQNConfig
+        from rllib_moeguide.rllib import MoEGuideDQNConfig
 
         settings = dict(demos=demos, num_experts=2, bottleneck=1, hidden=[16], normalize_states=False, similarity_epochs=200,
                         l_min=5e-4, l_max=0.01, steepness=5.0, decay=0.999)

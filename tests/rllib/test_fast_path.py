@@ -6,8 +6,8 @@ import torch
 
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 
-from rllib_moeguide.flat_replay import FlatReplayBuffer
-from rllib_moeguide.learner import MoEGuideSACTorchLearner
+from rllib_moeguide.rllib.replay.flat import FlatReplayBuffer
+from rllib_moeguide.rllib.fast.learner import MoEGuideSACTorchLearner
 
 from .conftest import tiny_config
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from rllib_moeguide.envs.metrics import CHECKPOINTS_REACHED_MEAN, X_PROGRESS_MEAN, log_sparse_episode_metrics, with_sparse_metrics
+from rllib_moeguide.rllib.callbacks import CHECKPOINTS_REACHED_MEAN, X_PROGRESS_MEAN, log_sparse_episode_metrics, with_sparse_metrics
 
 from .conftest import tiny_config
 

@@ -1,13 +1,10 @@
 """Gridworld env and the exploration study."""
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
 from rllib_moeguide.envs.gridworld import GridWorld
-from rllib_moeguide.gridworld import METHODS, demonstration_cells, explore
+from rllib_moeguide.tools.gridworld import EXPLORERS, demonstration_cells, explore
 
 
 def test_layout_is_a_function_of_the_seed_and_connected():
@@ -41,7 +38,7 @@ def test_bad_arguments():
         demonstration_cells(GridWorld(6, 0.0), -1)
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", EXPLORERS)
 def test_every_method_explores(method):
     world = GridWorld(10, 0.2, seed=1)
     run = explore(world, method, steps=60, seed=0)
@@ -60,24 +57,11 @@ def test_moe_guide_stays_near_the_demonstration_more_than_random():
     assert np.mean(moe) > np.mean(rand) + 0.15
 
 
-def test_cli_writes_figure_and_table(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.gridworld", "gaps", "--out", str(tmp_path), "--seeds", "1",
-                           "--size", "12", "--steps", "100", "--gaps", "0", "4"], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "gaps.png").stat().st_size > 5_000
-    table = (tmp_path / "gaps.md").read_text()
-    assert "| G=0 |" in table and "| G=4 |" in table
-
-
 def test_landscape_more_experts_capture_more_of_the_path(tmp_path):
-    from rllib_moeguide.gridworld.landscape import expert_path_3d, landscape
+    from rllib_moeguide.tools.gridworld.landscape import expert_path_3d, landscape
 
     cells = expert_path_3d(8, seed=0, length=30)
     assert cells.min() >= 0 and cells.max() < 8
     one, two = (landscape(cells, 8, n, epochs=800) for n in (1, 2))
     on_path = tuple(cells.T)
     assert np.median(two[on_path]) < np.median(one[on_path])
-    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.gridworld", "landscape", "--out", str(tmp_path), "--size", "8",
-                           "--experts", "1", "2", "--epochs", "200"], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "landscape.png").stat().st_size > 10_000

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from rllib_moeguide.diagnostics import roc_auc
+from rllib_moeguide.calibration import roc_auc
 from rllib_moeguide.similarity import Autoencoder, MixtureOfAutoencoders, SimilarityModel, VariationalAutoencoder
 
 from .datasets import curve_in_8d, off_curve_8d, three_lines_in_8d

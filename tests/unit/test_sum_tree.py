@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rllib_moeguide.sum_tree import SumTree
+from rllib_moeguide.rllib.replay.sum_tree import SumTree
 
 
 @pytest.mark.parametrize("capacity", [1, 5, 8, 1000])

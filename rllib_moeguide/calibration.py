@@ -1,0 +1,154 @@
+"""Thresholds from data: the library part of ``python -m rllib_moeguide.tools.calibrate``.
+
+The paper names manual threshold choice as MoE-GUIDE's main limitation. The rule here
+compares the similarity-model loss of
+
+* **held-out demonstration states** -- the states the gap skipped (with ``gap > 1``), or a
+  seeded 20 % of the states (``gap = 1``), which the model never saw, and
+* **states of a random policy** (or any other non-expert states),
+
+and suggests
+
+    l_min = q_{min_quantile}(held-out demo losses)     (default 0.95: 95 % of unseen expert
+                                                        states get the full reward)
+    l_max = q_{max_quantile}(random-state losses)      (default 0.5: the typical random state
+                                                        gets nothing; states between are shaped)
+
+(raised to just above ``l_min`` if the sets overlap so much that it would fall below). How
+separable the two sets are is the ROC AUC of their losses (1 = perfectly, 0.5 = not at all).
+``l_min="auto"`` / ``l_max="auto"`` in ``.moe_guide(...)`` apply the same rule when the
+algorithm is built. Pure numpy; no Ray.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rllib_moeguide.demos import Demonstrations
+from rllib_moeguide.rewards import RewardMapping
+
+__all__ = ["Calibration", "suggest_thresholds", "split_held_out", "RandomPolicy", "dominant_features", "roc_auc", "quantiles"]
+
+
+@dataclass
+class Calibration:
+    l_min: float
+    l_max: float
+    auc: float
+    held_out_quantiles: dict
+    other_quantiles: dict
+    held_out_rewarded: float
+    other_rewarded: float
+    num_held_out: int
+    num_other: int
+    overlapping: bool
+
+
+def _quantiles(values: np.ndarray) -> dict:
+    qs = (0.05, 0.25, 0.5, 0.75, 0.9, 0.95)
+    return {f"p{int(q * 100)}": float(v) for q, v in zip(qs, np.quantile(values, qs))}
+
+
+def suggest_thresholds(
+    held_out_losses: np.ndarray, other_losses: np.ndarray, *, min_quantile: float = 0.95, max_quantile: float = 0.5,
+    steepness: float = 100.0,
+) -> Calibration:
+    """Thresholds from loss samples by the quantile rule of the module docstring.
+
+    Args:
+        held_out_losses: ``(n,)`` losses of demonstration states the model was not fitted on.
+        other_losses: ``(m,)`` losses of non-expert states (e.g. a random policy's).
+        min_quantile: Quantile of ``held_out_losses`` used as ``l_min``.
+        max_quantile: Quantile of ``other_losses`` used as ``l_max``.
+        steepness: ``s`` used to report the reward shares.
+    """
+    for name, q in (("min_quantile", min_quantile), ("max_quantile", max_quantile)):
+        if not 0 < q < 1:
+            raise ValueError(f"{name} must be in (0, 1), got {q}")
+    held_out = np.asarray(held_out_losses, dtype=np.float64)
+    other = np.asarray(other_losses, dtype=np.float64)
+    if held_out.size == 0 or other.size == 0:
+        raise ValueError(f"need losses of both sets, got {held_out.size} held-out and {other.size} other states")
+    l_min = float(np.quantile(held_out, min_quantile))
+    l_max = float(np.quantile(other, max_quantile))
+    overlapping = l_max <= l_min
+    if overlapping:
+        l_max = l_min * 1.5 + 1e-12
+    mapping = RewardMapping(l_min, l_max, steepness=steepness, scale=1.0)
+    return Calibration(
+        l_min=l_min, l_max=l_max, auc=roc_auc(held_out, other),
+        held_out_quantiles=_quantiles(held_out), other_quantiles=_quantiles(other),
+        held_out_rewarded=float((mapping(held_out) > 0).mean()), other_rewarded=float((mapping(other) > 0).mean()),
+        num_held_out=int(held_out.size), num_other=int(other.size), overlapping=overlapping,
+    )
+
+
+def split_held_out(demos: Demonstrations, gap: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """(training states, held-out states): the gap's kept / skipped states, or a seeded 80/20 split for gap 1."""
+    if gap > 1:
+        keep = np.zeros(len(demos), dtype=bool)
+        for start, length in zip(demos.episode_starts, demos.episode_lengths):
+            keep[start : start + length : gap] = True
+    else:
+        keep = np.random.default_rng(seed).random(len(demos)) >= 0.2
+    return demos.states[keep], demos.states[~keep]
+
+
+class RandomPolicy:
+    """Uniform random actions, seeded (a demo-rollout controller)."""
+
+    def __init__(self, seed: int) -> None:
+        self._rng = np.random.default_rng(seed)
+
+    def reset(self, env) -> None:
+        self._space = env.action_space
+
+    def act(self, obs=None) -> np.ndarray:
+        return self._rng.uniform(self._space.low, self._space.high).astype(np.float32)
+
+
+def dominant_features(model, states: np.ndarray, demo_states: np.ndarray, top: int = 5) -> list[dict]:
+    """The ``top`` features carrying the largest shares of ``states``' reconstruction error.
+
+    Returns:
+        ``[{"index", "share", "demo_std"}]``, largest share first; ``demo_std`` is the
+        feature's spread in the demonstrations (raw units).
+    """
+    per_feature = np.nanmean(model.feature_errors(states), axis=0).astype(np.float64)
+    share = per_feature / per_feature.sum()
+    demo_std = np.nanstd(demo_states, axis=0)
+    return [{"index": int(i), "share": float(share[i]), "demo_std": float(demo_std[i])} for i in np.argsort(-share)[:top]]
+
+
+def roc_auc(expert_losses: np.ndarray, other_losses: np.ndarray) -> float:
+    """Probability that a random non-expert state has a higher loss than a random expert state.
+
+    1.0: the loss separates the two sets perfectly; 0.5: no better than chance. Ties
+    count one half (the Mann-Whitney U statistic, computed from ranks in O(n log n)).
+
+    Args:
+        expert_losses: ``(n,)`` losses of expert (demonstration) states.
+        other_losses: ``(m,)`` losses of other states (e.g. random-policy states).
+    """
+    a = np.asarray(expert_losses, dtype=np.float64).ravel()
+    b = np.asarray(other_losses, dtype=np.float64).ravel()
+    if a.size == 0 or b.size == 0:
+        raise ValueError(f"roc_auc needs losses in both sets, got {a.size} and {b.size}")
+    both = np.concatenate([a, b])
+    order = np.argsort(both, kind="mergesort")
+    ranks = np.empty(both.size)
+    sorted_values = both[order]
+    # Average ranks over ties.
+    _, first, counts = np.unique(sorted_values, return_index=True, return_counts=True)
+    average = first + (counts + 1) / 2.0
+    ranks[order] = np.repeat(average, counts)
+    rank_sum_other = ranks[a.size :].sum()
+    u = rank_sum_other - b.size * (b.size + 1) / 2.0
+    return float(u / (a.size * b.size))
+
+
+def quantiles(values: np.ndarray, qs=(0.05, 0.5, 0.95)) -> np.ndarray:
+    """Quantiles of ``values`` (``(len(qs),)``)."""
+    return np.quantile(np.asarray(values, dtype=np.float64), qs)

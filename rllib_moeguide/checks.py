@@ -1,0 +1,46 @@
+"""Type checks shared by every validation in the package (configs, sweep files, models, envs).
+
+Python's ``bool`` is an ``int`` (``True + 1 == 2``), so ``num_experts=True`` would pass an
+``isinstance(value, int)`` test and build one expert. These helpers refuse bools, accept
+numpy scalars (what YAML-free code and arrays hand over), and leave the wording of the
+error to the caller, which knows the option's name::
+
+    if not is_int(value, minimum=1):
+        raise ValueError(f"MoEGuideConfig.moe_guide(gap={value!r}): must be an integer >= 1")
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Optional
+
+import numpy as np
+
+__all__ = ["is_int", "is_number"]
+
+
+def is_int(value: Any, *, minimum: Optional[int] = None) -> bool:
+    """``value`` is an integer (Python or numpy, not a bool), ``>= minimum`` if given."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        return False
+    return minimum is None or value >= minimum
+
+
+def is_number(value: Any, *, finite: bool = True, positive: bool = False, low: Optional[float] = None,
+              high: Optional[float] = None) -> bool:
+    """``value`` is a real number (int or float, Python or numpy, not a bool).
+
+    Args:
+        finite: Refuse inf and NaN.
+        positive: Require ``value > 0``.
+        low, high: Require ``low < value < high`` (open bounds; each only if given).
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        return False
+    if (finite or positive or low is not None or high is not None) and math.isnan(value):
+        return False
+    if finite and not math.isfinite(value):
+        return False
+    if positive and not value > 0:
+        return False
+    return (low is None or value > low) and (high is None or value < high)

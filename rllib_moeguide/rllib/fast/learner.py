@@ -1,0 +1,254 @@
+"""RLlib's SAC torch learner with the same maths and fewer per-update costs.
+
+:class:`MoEGuideSACTorchLearner` is :class:`SACTorchLearner` (Huber critic loss, twin Q,
+automatic entropy, Polyak target update) with five of its per-update costs removed;
+each change leaves every parameter update unchanged (up to rounding) (``tests/rllib/test_learner.py``
+compares it with the stock learner, update by update):
+
+* **one backward pass instead of four.** The stock learner back-propagates the actor,
+  critic, twin-critic and alpha losses one at a time (``retain_graph=True``). Their
+  parameter sets are disjoint -- the module freezes the Q nets while computing the
+  actor's ``q_curr``, and the critic targets, ``alpha`` in the actor loss and the log
+  probabilities in the alpha loss are all detached -- so the gradient of their sum is
+  each loss's own gradient on its own parameters.
+* **one finiteness check per update instead of one per parameter tensor and
+  optimizer** (``torch.isfinite(grad).all()`` ~38 times, each a device sync on the
+  result). ``torch._foreach_norm`` over all gradients is NaN/inf exactly when some
+  gradient is; only then does the stock per-tensor handling run (with its warnings,
+  and the ``torch_skip_nan_gradients`` semantics).
+* **Adam's fused kernel** (``fused=True``) instead of torch's per-tensor loop on CPU --
+  the same update rule, equal up to floating-point rounding.
+* **the soft target update as one fused ``torch._foreach_lerp_``** instead of a
+  ``state_dict`` comprehension and ``load_state_dict`` per target net:
+  ``target <- target + tau * (main - target)`` is ``tau * main + (1 - tau) * target``.
+
+* **loss stats logged once per metrics reduce** (``defer_loss_stats``, set by the fast
+  replay path for a local Learner): RLlib logs eleven stats with window 1 on every
+  update, so only the last update's values are ever reported; they are kept as tensors
+  and logged before the reduce. The loss itself (twin-Q, continuous actions) is RLlib's,
+  term by term; other cases call RLlib's.
+
+It also checkpoints the learned temperature ``log_alpha``, which RLlib 2.61's
+``SACLearner.get_state`` leaves out (a restored stock learner starts again at alpha = 1).
+
+The default learner of :class:`~rllib_moeguide.rllib.sac.MoEGuideConfig` for torch;
+``config.fast_path(learner="rllib")`` selects the stock one.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict
+
+import gymnasium as gym
+import torch
+import torch.nn.functional as F
+
+from ray.rllib.algorithms.dqn.dqn_learner import LAST_TARGET_UPDATE_TS, NUM_TARGET_UPDATES, DQNLearner
+from ray.rllib.algorithms.sac.sac_learner import (
+    LOGPS_KEY,
+    QF_LOSS_KEY,
+    QF_MAX_KEY,
+    QF_MEAN_KEY,
+    QF_MIN_KEY,
+    QF_PREDS,
+    QF_TWIN_LOSS_KEY,
+    QF_TWIN_PREDS,
+    TD_ERROR_MEAN_KEY,
+)
+from ray.rllib.algorithms.sac.torch.sac_torch_learner import SACTorchLearner
+from ray.rllib.core.columns import Columns
+from ray.rllib.core.learner.learner import POLICY_LOSS_KEY
+from ray.rllib.core.learner.torch.torch_learner import TorchLearner
+from ray.rllib.core.rl_module.apis import TargetNetworkAPI
+from ray.rllib.utils.annotations import override
+from ray.rllib.utils.metrics import NUM_ENV_STEPS_SAMPLED_LIFETIME, TD_ERROR_KEY
+from ray.rllib.utils.typing import ModuleID, ParamDict, TensorType
+
+__all__ = ["MoEGuideSACTorchLearner", "LOG_ALPHA_STATE"]
+
+#: Learner state key of the learned SAC temperature (per module), see ``get_state``.
+LOG_ALPHA_STATE = "moe_guide_log_alpha"
+
+
+class MoEGuideSACTorchLearner(SACTorchLearner):
+    """SAC's torch learner: one backward pass, one finiteness check, fused Adam and target update."""
+
+    #: TD errors |Q - target| (twin-averaged) of the last update, per module (a detached tensor).
+    last_td_errors: Dict[ModuleID, TensorType]
+
+    #: Keep each update's loss stats as tensors and log only the last update's, before the
+    #: metrics reduce (:meth:`log_deferred_loss_stats`); set by the fast replay path for a
+    #: local Learner, whose metrics it reduces once per training iteration. Off: RLlib's
+    #: logging on every update (remote Learners, RLlib's own training loop).
+    defer_loss_stats: bool = False
+
+    @override(SACTorchLearner)
+    def build(self) -> None:
+        super().build()
+        self.last_td_errors = {}
+        self._loss_stats: Dict[ModuleID, tuple] = {}
+
+    @override(SACTorchLearner)
+    def configure_optimizers_for_module(self, module_id: ModuleID, config=None) -> None:
+        super().configure_optimizers_for_module(module_id, config)
+        # Adam's fused CPU/GPU kernel: the same update rule in one kernel per optimizer
+        # (torch's default on CPU is a Python loop over the tensors). Equal up to rounding.
+        for _, optim in self.get_optimizers_for_module(module_id):
+            if isinstance(optim, torch.optim.Adam):
+                for group in optim.param_groups:
+                    if all(p.device.type in ("cpu", "cuda") and p.dtype in (torch.float32, torch.float64) for p in group["params"]):
+                        group["fused"], group["foreach"] = True, False
+
+    @override(SACTorchLearner)
+    def compute_loss_for_module(self, *, module_id: ModuleID, config, batch: Dict[str, Any], fwd_out: Dict[str, TensorType]) -> TensorType:
+        module = self._module[module_id]
+        if isinstance(module.action_space, gym.spaces.Box) and config.twin_q:
+            return self._twin_q_continuous_loss(module_id, config, batch, fwd_out)
+        loss = super().compute_loss_for_module(module_id=module_id, config=config, batch=batch, fwd_out=fwd_out)
+        # SAC logs the per-sample TD errors as an item series; keep the last batch's for the
+        # flat replay path (and, when its metrics are deferred, drop them from the metrics,
+        # which would accumulate them until the reduce).
+        stats = self.metrics._get_key((module_id, TD_ERROR_KEY), key_error=False)
+        if stats is not None and len(stats):
+            item = stats.items[-1]
+            self.last_td_errors[module_id] = item.detach() if torch.is_tensor(item) else item
+            if self.defer_loss_stats:
+                self.metrics.delete(module_id, TD_ERROR_KEY)
+        return loss
+
+    def _twin_q_continuous_loss(self, module_id: ModuleID, config, batch: Dict[str, Any], fwd_out: Dict[str, TensorType]) -> TensorType:
+        """``SACTorchLearner._compute_loss_for_module_continuous`` (twin Q), the same terms in the same order.
+
+        Only the logging differs: the stats RLlib logs on every update (window 1, i.e. the
+        last update's values are reported) are kept as tensors and logged once, before the
+        metrics reduce, when ``defer_loss_stats`` is set (see :meth:`log_deferred_loss_stats`).
+        """
+        log_alpha = self.curr_log_alpha[module_id]
+        alpha = torch.exp(log_alpha)
+        alpha_detached = alpha.detach()
+        q_selected, q_twin_selected = fwd_out[QF_PREDS], fwd_out[QF_TWIN_PREDS]
+        logp = fwd_out["logp_resampled"]
+        # Soft Bellman target (Haarnoja et al. 2018, eq. 3), no bootstrap past termination.
+        q_target_next = fwd_out["q_target_next"] - alpha_detached * fwd_out["logp_next_resampled"]
+        q_next_masked = (1.0 - batch[Columns.TERMINATEDS].float()) * q_target_next
+        q_selected_target = (batch[Columns.REWARDS] + (config.gamma ** batch["n_step"]) * q_next_masked).detach()
+        # Twin-averaged TD error (the replay priorities).
+        td_error = (torch.abs(q_selected - q_selected_target) + torch.abs(q_twin_selected - q_selected_target)) * 0.5
+        # Importance-weighted Huber losses of both critics, the actor loss, the temperature loss.
+        critic_loss = torch.mean(batch["weights"] * F.huber_loss(q_selected, q_selected_target, reduction="none", delta=1.0))
+        critic_twin_loss = torch.mean(batch["weights"] * F.huber_loss(q_twin_selected, q_selected_target, reduction="none", delta=1.0))
+        actor_loss = torch.mean(alpha_detached * logp - fwd_out["q_curr"])
+        alpha_loss = -torch.mean(log_alpha * (logp.detach() + self.target_entropy[module_id]))
+        total_loss = actor_loss + critic_loss + alpha_loss
+        total_loss += critic_twin_loss
+
+        self._temp_losses[(module_id, POLICY_LOSS_KEY)] = actor_loss
+        self._temp_losses[(module_id, QF_LOSS_KEY)] = critic_loss
+        self._temp_losses[(module_id, "alpha_loss")] = alpha_loss
+        self._temp_losses[(module_id, QF_TWIN_LOSS_KEY)] = critic_twin_loss
+        self.last_td_errors[module_id] = td_error.detach()
+        self._loss_stats[module_id] = (
+            actor_loss.detach(), critic_loss.detach(), critic_twin_loss.detach(), alpha_loss.detach(),
+            alpha_detached, logp.detach(), fwd_out["q_curr"].detach(), td_error.detach(),
+        )
+        if not self.defer_loss_stats:
+            # Priorities come from the reduced results: RLlib's item series of TD errors.
+            self.metrics.log_value(key=(module_id, TD_ERROR_KEY), value=td_error, reduce="item_series")
+            self.log_deferred_loss_stats()
+        return total_loss
+
+    def log_deferred_loss_stats(self) -> None:
+        """Log the last update's loss stats, as RLlib's SAC learner does after every update."""
+        for module_id, stats in self._loss_stats.items():
+            actor_loss, critic_loss, critic_twin_loss, alpha_loss, alpha, logp, q_curr, td_error = stats
+            self.metrics.log_dict(
+                {
+                    POLICY_LOSS_KEY: actor_loss,
+                    QF_LOSS_KEY: critic_loss,
+                    "alpha_loss": alpha_loss,
+                    "alpha_value": alpha[0],
+                    "log_alpha_value": torch.log(alpha)[0],
+                    "target_entropy": self.target_entropy[module_id],
+                    LOGPS_KEY: torch.mean(logp),
+                    QF_MEAN_KEY: torch.mean(q_curr),
+                    QF_MAX_KEY: torch.max(q_curr),
+                    QF_MIN_KEY: torch.min(q_curr),
+                    TD_ERROR_MEAN_KEY: torch.mean(td_error),
+                },
+                key=module_id,
+                window=1,
+            )
+            self.metrics.log_value(key=(module_id, QF_TWIN_LOSS_KEY), value=critic_twin_loss, window=1)
+        self._loss_stats.clear()
+
+    @override(SACTorchLearner)
+    def compute_gradients(self, loss_per_module: Dict[ModuleID, TensorType], **kwargs) -> ParamDict:
+        if self._grad_scalers is not None:  # mixed precision: keep RLlib's handling
+            return super().compute_gradients(loss_per_module, **kwargs)
+        # The per-optimizer losses are not needed: the total's gradient is the same.
+        self._temp_losses.clear()
+        return TorchLearner.compute_gradients(self, loss_per_module, **kwargs)
+
+    @override(SACTorchLearner)
+    def apply_gradients(self, gradients_dict: ParamDict) -> None:
+        grads = [g for g in gradients_dict.values() if g is not None]
+        if self._grad_scalers is not None or self._lr_scheduler_classes is not None or not grads:
+            return super().apply_gradients(gradients_dict)
+        finite = bool(torch.isfinite(torch.stack(torch._foreach_norm(grads))).all())
+        if not finite:  # rare: RLlib's own per-tensor handling, warnings and all
+            return super().apply_gradients(gradients_dict)
+        for pid, grad in gradients_dict.items():
+            self._params[pid].grad = grad
+        for module_id, optimizer_names in self._module_optimizers.items():
+            for optimizer_name in optimizer_names:
+                self.get_optimizer(module_id, optimizer_name).step()
+
+    @override(SACTorchLearner)
+    def after_gradient_based_update(self, *, timesteps: Dict[str, Any]) -> None:
+        # What DQNLearner.after_gradient_based_update does, with the fused Polyak step.
+        super(DQNLearner, self).after_gradient_based_update(timesteps=timesteps)
+        timestep = timesteps.get(NUM_ENV_STEPS_SAMPLED_LIFETIME, 0)
+        for module_id, module in self.module._rl_modules.items():
+            config = self.config.get_config_for_module(module_id)
+            if timestep - self.last_update_ts_by_mid[module_id] < config.target_network_update_freq:
+                continue
+            if not isinstance(module.unwrapped(), TargetNetworkAPI):
+                continue
+            targets, mains = self._target_pairs(module_id, module)
+            with torch.no_grad():
+                torch._foreach_lerp_(targets, mains, config.tau)
+            self.metrics.log_value((module_id, NUM_TARGET_UPDATES), 1, reduce="lifetime_sum")
+            self.last_update_ts_by_mid[module_id] = timestep
+            self.metrics.log_value((module_id, LAST_TARGET_UPDATE_TS), timestep, reduce="max")
+
+    # ------------------------------------------------------------------ state
+    @override(SACTorchLearner)
+    def get_state(self, components=None, *, not_components=None, **kwargs):
+        state = super().get_state(components, not_components=not_components, **kwargs)
+        # RLlib 2.61's SAC learner leaves the learned temperature out of its state: a restored
+        # learner starts again from alpha = 1 (log_alpha = 0). Keep it.
+        state[LOG_ALPHA_STATE] = {mid: float(value.detach().cpu()[0]) for mid, value in self.curr_log_alpha.items()}
+        return state
+
+    @override(SACTorchLearner)
+    def set_state(self, state) -> None:
+        super().set_state(state)
+        with torch.no_grad():
+            for module_id, value in state.get(LOG_ALPHA_STATE, {}).items():
+                self.curr_log_alpha[module_id].fill_(value)
+
+    def _target_pairs(self, module_id: ModuleID, module) -> tuple[list, list]:
+        """(target tensors, main tensors) of every target pair, parameters and buffers alike."""
+        cache = self.__dict__.setdefault("_moe_guide_target_pairs", {})
+        key = (module_id, id(module))
+        if key not in cache:
+            targets, mains = [], []
+            for main_net, target_net in module.unwrapped().get_target_network_pairs():
+                main_state = main_net.state_dict(keep_vars=True)
+                for name, target in target_net.state_dict(keep_vars=True).items():
+                    if not torch.is_floating_point(target):
+                        continue
+                    targets.append(target.data)
+                    mains.append(main_state[name].data)
+            cache[key] = (targets, mains)
+        return cache[key]

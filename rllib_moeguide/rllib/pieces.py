@@ -1,0 +1,152 @@
+"""Build the reward pieces a validated ``.moe_guide(...)`` section describes.
+
+The algorithm calls these once, on the driver, while it is set up:
+
+* :func:`load_section_demos` -- the demonstrations at full rate (``num_demos`` and
+  ``drop_features`` applied), read **once**; the gap thins them for the fit and for
+  pretraining, and the states it skips are the held-out set of ``"auto"`` thresholds;
+* :func:`build_similarity_reward` -- the similarity model (fitted, loaded, or taken from a
+  checkpoint) composed with its mapping g(L) (:func:`build_mapping`);
+* :func:`build_schedule` -- beta_t.
+
+Fitted models can be cached on disk (``similarity_cache_dir``), keyed by content hash and
+safe under concurrency: the key hashes the demonstration states actually used (after gap /
+num_demos / drop_features), the model class and hyperparameters, and the fit settings
+(epochs, lr, seed). Trials that differ only in RL settings (SAC seed, decay, method,
+thresholds) share one fit; a per-key file lock makes concurrent trials wait for the first
+fit instead of repeating it, and the model file is written atomically.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import json
+import logging
+import os
+import time
+from typing import Callable, Optional
+
+from rllib_moeguide.demos import Demonstrations, load_demos
+from rllib_moeguide.intrinsic import SimilarityReward
+from rllib_moeguide.rewards import BetaSchedule, RewardMapping
+from rllib_moeguide.similarity import Autoencoder, MixtureOfAutoencoders, SimilarityModel, VariationalAutoencoder
+
+from rllib_moeguide.rllib.section import AUTO
+
+logger = logging.getLogger(__name__)
+
+__all__ = [
+    "load_section_demos",
+    "build_similarity_reward",
+    "build_mapping",
+    "build_schedule",
+    "make_similarity_model",
+    "fit_similarity_model",
+    "cached_fit",
+    "cache_key",
+]
+
+
+def load_section_demos(section) -> Optional[Demonstrations]:
+    """The section's demonstrations at full rate (``gap`` not applied), or None without ``demos``."""
+    if section.demos is None:
+        return None
+    return load_demos(section.demos, num_demos=section.num_demos, drop_features=section.drop_features)
+
+
+def build_schedule(section) -> BetaSchedule:
+    return BetaSchedule(section.resolved_beta0(), section.decay)
+
+
+def build_similarity_reward(section, demos: Optional[Demonstrations] = None) -> Optional[SimilarityReward]:
+    """Fit (or load) the similarity model and compose it with the mapping; ``None`` if the method needs none.
+
+    Args:
+        section: A validated config with the ``.moe_guide(...)`` section.
+        demos: :func:`load_section_demos` of it, if already loaded (else read here when needed).
+    """
+    if section._similarity_state is not None:
+        return SimilarityReward.from_state(section._similarity_state)
+    if not section.uses_similarity:
+        return None
+    if section.similarity_model_path is not None:
+        model = SimilarityModel.load(section.similarity_model_path)
+        logger.info("MoE-GUIDE: loaded similarity model %s from %s", type(model).__name__, section.similarity_model_path)
+    else:
+        demos = demos if demos is not None else load_section_demos(section)
+        kept = load_demos(demos, gap=section.gap)
+        settings = {"epochs": section.similarity_epochs, "lr": section.similarity_lr, "seed": section.similarity_seed}
+        make = lambda obs_dim: make_similarity_model(section, obs_dim)  # noqa: E731
+        if section.similarity_cache_dir is not None:
+            model = cached_fit(section.similarity_cache_dir, kept, make, settings)
+        else:
+            model = fit_similarity_model(make(kept.obs_dim), kept, **settings)
+    return SimilarityReward(model, build_mapping(section, model, demos))
+
+
+def build_mapping(section, model: SimilarityModel, demos: Optional[Demonstrations] = None) -> RewardMapping:
+    """The mapping g; ``"auto"`` thresholds are suggested by the calibration rule for ``model``."""
+    l_min, l_max = section.l_min, section.l_max
+    if AUTO in (l_min, l_max):
+        from rllib_moeguide.calibration import RandomPolicy, split_held_out, suggest_thresholds
+        from rllib_moeguide.demos import rollout
+
+        demos = demos if demos is not None else load_section_demos(section)
+        _, held_out = split_held_out(demos, section.gap, seed=section.similarity_seed)
+        env_id = section._pretrain_base_env or section.env
+        others = rollout(env_id, RandomPolicy(section.similarity_seed), episodes=section.calibration_episodes, seed=section.similarity_seed + 1)
+        calibration = suggest_thresholds(model.loss(held_out), model.loss(others.demos.states), min_quantile=section.auto_min_quantile,
+                                         max_quantile=section.auto_max_quantile, steepness=section.steepness)
+        l_min = calibration.l_min if l_min == AUTO else l_min
+        l_max = calibration.l_max if l_max == AUTO else l_max
+        print(f"MoE-GUIDE: auto thresholds l_min={l_min:.6g}, l_max={l_max:.6g} (held-out demo vs random-policy states of "
+              f"{env_id}: ROC AUC {calibration.auc:.3f})", flush=True)
+    try:
+        return RewardMapping(l_min, l_max, section.steepness, section.scale, section.mapping)
+    except ValueError as err:
+        raise ValueError(f"{type(section).__name__}.moe_guide(): {err}") from None
+
+
+def make_similarity_model(section, obs_dim: int) -> SimilarityModel:
+    """An unfitted model of the section's kind for ``obs_dim`` features."""
+    common = dict(bottleneck=section.bottleneck, hidden=tuple(section.hidden), normalize=section.normalize_states)
+    if section.similarity_model == "moe":
+        return MixtureOfAutoencoders(obs_dim, num_experts=section.num_experts, **common)
+    if section.similarity_model == "ae":
+        return Autoencoder(obs_dim, **common)
+    return VariationalAutoencoder(obs_dim, **common)
+
+
+def fit_similarity_model(model: SimilarityModel, demos: Demonstrations, *, epochs: int, lr: float, seed: int) -> SimilarityModel:
+    """Fit ``model`` on ``demos`` with progress lines (the fit is the one expensive step of setup)."""
+    start = time.perf_counter()
+    print(f"MoE-GUIDE: fitting {type(model).__name__} on {demos.summary()} ({epochs} epochs) ...", flush=True)
+    model.fit(demos.states, epochs=epochs, lr=lr, seed=seed)
+    print(f"MoE-GUIDE: fitted in {time.perf_counter() - start:.1f} s, final loss {model.fit_info['final_loss']:.6g}", flush=True)
+    return model
+
+
+# ---------------------------------------------------------------------- model cache
+def cache_key(demos: Demonstrations, model: SimilarityModel, settings: dict) -> str:
+    digest = hashlib.sha256()
+    digest.update(demos.states.tobytes())
+    digest.update(demos.episode_lengths.tobytes())
+    digest.update(json.dumps({"class": type(model).__name__, "hparams": model.hparams(), "fit": settings}, sort_keys=True).encode())
+    return digest.hexdigest()[:24]
+
+
+def cached_fit(cache_dir: str, demos: Demonstrations, make_model: Callable[[int], SimilarityModel], settings: dict) -> SimilarityModel:
+    """Load the model for this (demos, model, settings) from ``cache_dir``, fitting it once if absent."""
+    os.makedirs(cache_dir, exist_ok=True)
+    model = make_model(demos.obs_dim)
+    key = cache_key(demos, model, settings)
+    path = os.path.join(cache_dir, f"{type(model).__name__}-{key}.pt")
+    with open(path + ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if os.path.isfile(path):
+            print(f"MoE-GUIDE: using cached similarity model {path}", flush=True)
+            return SimilarityModel.load(path)
+        fit_similarity_model(model, demos, **settings)
+        model.save(path)
+        return model

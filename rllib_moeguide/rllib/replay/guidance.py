@@ -1,0 +1,154 @@
+"""What every guided replay buffer does with rewards, whatever it stores (no RLlib imports).
+
+R_sim is computed **once per transition, when the transition enters the buffer**
+(batched over all incoming episode chunks) and stored with it; it is never recomputed.
+
+Which state: R_sim of transition ``(s_t, a_t, r_t, s_{t+1})`` is taken on ``s_{t+1}``,
+the state the action led to. A reward on ``s_t`` would be the same for every action
+taken in ``s_t`` and reach the critic only through bootstrapping one step later; on
+``s_{t+1}`` it credits the action that reached the expert-like state directly (the
+usual convention for state-based exploration bonuses such as RND). The first state of
+an episode is never rewarded, which is harmless: no action led there.
+
+The weight ``beta_t`` is applied at **sample time**, with ``t`` = the global number of
+env steps at that moment, so old transitions follow the schedule too::
+
+    "moe_guide":  r = r_env + beta0 * decay**t * R_sim(s_{t+1})
+    "ir":         r = beta0 * R_sim(s_{t+1})       (intrinsic only, no decay)
+    "er":         r = r_env                          (R_sim only logged, if a model is set)
+    "er_rnd" / "er_icm": r = r_env + beta0 * decay**t * r_int, with r_int from an
+        online RND / ICM module, computed on the sampled batch (it changes as the module
+        trains on those batches) -- not stored.
+
+Only ``n_step = 1`` is supported (the paper's setting): with n-step returns RLlib's
+buffers discount rewards internally, and a stored per-step column is not discounted with
+them; the config's validation rejects ``n_step > 1``.
+
+:class:`GuidanceMixin` holds this logic; :mod:`.episode` (RLlib's episode buffers) and
+:mod:`.flat` (the fast path's arrays) store transitions and call it.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import numpy as np
+
+from rllib_moeguide.intrinsic import OnlineIntrinsicReward, SimilarityReward
+from rllib_moeguide.rewards import BetaSchedule
+
+__all__ = ["GuidanceMixin", "REWARD_COMPOSITIONS"]
+
+#: The reward compositions a buffer can apply (see the module docstring).
+REWARD_COMPOSITIONS = ("er", "moe_guide", "ir", "er_rnd", "er_icm")
+
+
+class GuidanceMixin:
+    """The intrinsic-reward logic shared by every guided buffer (RLlib's episode buffers, the flat one).
+
+    Call :meth:`configure_guidance` once after construction. State that must survive a
+    restore (env-step counter, lifetime counts) is read and written through
+    :meth:`get_guidance_state` / :meth:`set_guidance_state` by the algorithm; it is not
+    part of the buffer's own (optional) checkpoint state.
+    """
+
+    def configure_guidance(
+        self,
+        *,
+        method: str,
+        schedule: BetaSchedule,
+        similarity: Optional[SimilarityReward] = None,
+        online: Optional[OnlineIntrinsicReward] = None,
+    ) -> None:
+        """Set what the buffer adds to rewards. ``online`` (RND/ICM) may be attached later, as ``buffer.online``."""
+        if method not in REWARD_COMPOSITIONS:
+            raise ValueError(f"method must be one of {list(REWARD_COMPOSITIONS)}, got {method!r}")
+        if method in ("moe_guide", "ir") and similarity is None:
+            raise ValueError(f"method {method!r} needs a similarity model")
+        self.method = method
+        self.schedule = schedule
+        self.similarity = similarity
+        self.online = online
+        #: Global env steps added so far (= the ``t`` of beta_t).
+        self.env_steps = 0
+        #: R_sim evaluations ever made, one per added transition.
+        self.num_r_sim_computed = 0
+        self._episode_r_sim: dict[str, float] = {}
+        self.reset_iteration_stats()
+
+    def _score_episodes(self, episodes: list, next_obs: np.ndarray) -> list[np.ndarray]:
+        """R_sim of every incoming transition (one model call), split per episode chunk; records the stats."""
+        r_sim = self.similarity(next_obs)
+        self.num_r_sim_computed += len(r_sim)
+        self._iter["added_r_sim_sum"] += float(r_sim.sum())
+        self._iter["added"] += len(r_sim)
+        per_episode = np.split(r_sim, np.cumsum([len(eps) for eps in episodes])[:-1])
+        for eps, values in zip(episodes, per_episode):
+            total = self._episode_r_sim.pop(eps.id_, 0.0) + float(values.sum())
+            if eps.is_done:
+                self._iter["episode_r_sim_returns"].append(total)
+            else:
+                self._episode_r_sim[eps.id_] = total
+        return per_episode
+
+    # ------------------------------------------------------------------ sampling
+    def _sampled_bonus(self, r_sim, transitions):
+        """The method's intrinsic reward for a sampled batch, recorded in the stats.
+
+        ``r_sim()`` returns the batch's stored R_sim, ``transitions()`` its
+        ``(obs, actions, next_obs)`` (for RND/ICM); each is called only if the method needs it.
+        Returns ``(intrinsic, beta, keep_env)`` -- the reward becomes
+        ``keep_env * r_env + beta * intrinsic`` -- or None if it stays ``r_env``.
+        """
+        beta = self.current_beta()
+        if self.method in ("moe_guide", "ir", "er") and self.similarity is not None:
+            values = np.asarray(r_sim())
+            self._record_sample(values.astype(np.float64), beta if self.method != "er" else 0.0)
+            return None if self.method == "er" else (values, beta, self.method == "moe_guide")
+        if self.method in ("er_rnd", "er_icm"):
+            if self.online is None:
+                raise RuntimeError(f"method {self.method!r}: no RND/ICM module attached to the buffer (set buffer.online)")
+            values = self.online.reward_and_update(*transitions()).astype(np.float64)
+            self._record_sample(values, beta)
+            return values, beta, True
+        return None
+
+    def current_beta(self) -> float:
+        """beta at the current global env step (``ir``: beta0, it does not decay)."""
+        if self.method == "ir":
+            return self.schedule.beta0
+        return self.schedule(self.env_steps)
+
+    def _record_sample(self, intrinsic: np.ndarray, beta: float) -> None:
+        self._iter["sampled"] += len(intrinsic)
+        self._iter["sampled_r_int_sum"] += float(intrinsic.sum())
+        self._iter["sampled_bonus_sum"] += float(beta * intrinsic.sum())
+
+    # ------------------------------------------------------------------ metrics and state
+    def reset_iteration_stats(self) -> None:
+        self._iter: dict[str, Any] = {
+            "added": 0,
+            "added_r_sim_sum": 0.0,
+            "sampled": 0,
+            "sampled_r_int_sum": 0.0,
+            "sampled_bonus_sum": 0.0,
+            "episode_r_sim_returns": [],
+        }
+
+    def pop_iteration_stats(self) -> dict[str, Any]:
+        """What happened since the last call: sums and counts, then reset."""
+        stats = self._iter
+        self.reset_iteration_stats()
+        return stats
+
+    def get_guidance_state(self) -> dict[str, Any]:
+        state = {"env_steps": self.env_steps, "num_r_sim_computed": self.num_r_sim_computed}
+        if self.online is not None:
+            state["online"] = self.online.get_state()
+        return state
+
+    def set_guidance_state(self, state: dict[str, Any]) -> None:
+        self.env_steps = int(state["env_steps"])
+        self.num_r_sim_computed = int(state["num_r_sim_computed"])
+        if self.online is not None and "online" in state:
+            self.online.set_state(state["online"])

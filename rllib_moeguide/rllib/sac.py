@@ -1,0 +1,165 @@
+"""MoE-GUIDE on RLlib's SAC (new API stack): ``MoEGuideConfig(SACConfig)`` and ``MoEGuide(SAC)``.
+
+::
+
+    from rllib_moeguide import MoEGuideConfig
+
+    config = (
+        MoEGuideConfig()
+        .environment("Hopper-v5")
+        .moe_guide(method="moe_guide", demos="shipped:Hopper-v5", gap=5, num_experts=2, bottleneck=4,
+                   l_min=0.03, l_max=0.05, steepness=100, scale=2, beta0=1.0, decay=0.999999)
+    )
+    algo = config.build_algo()
+    algo.train()
+
+As RLlib's TQC extends SAC: the config adds its sections (``.moe_guide(...)`` from
+:mod:`.section`, ``.fast_path(...)`` here), validation and default learner/module; the
+algorithm adds :class:`~rllib_moeguide.rllib.guided.GuidedAlgorithmMixin` (R_sim at buffer
+entry, beta_t at sampling, checkpoints, metrics). Defaults are the paper's SAC (Table 7):
+gamma 0.99, lr 3e-4 for actor, critic and alpha, tau 0.005, batch 256, 2 x 256 ReLU actor
+and critics with the critic on concat(obs, action), automatic entropy, n-step 1.
+"""
+
+from __future__ import annotations
+
+from typing import Optional
+
+from ray.rllib.algorithms.algorithm_config import NotProvided
+from ray.rllib.algorithms.sac.sac import SAC, SACConfig
+from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+from ray.rllib.utils.annotations import override
+
+from rllib_moeguide.checks import is_int, is_number
+from rllib_moeguide.rllib.guided import GuidedAlgorithmMixin, PretrainEnvCreator  # noqa: F401  (PretrainEnvCreator: old pickles)
+from rllib_moeguide.rllib.section import MoEGuideSection
+
+__all__ = ["MoEGuideConfig", "MoEGuide", "FAST_REPLAY", "SAC_LEARNERS"]
+
+#: ``fast_path(replay=...)``: flat numpy replay + index batches, or RLlib's episode buffers.
+FAST_REPLAY = ("flat", "episode")
+#: ``fast_path(learner=...)``: this package's SAC learner (same updates, cheaper) or RLlib's.
+SAC_LEARNERS = ("fast", "rllib")
+
+
+class MoEGuideConfig(MoEGuideSection, SACConfig):
+    """SAC config plus the ``.moe_guide(...)`` section. Defaults follow the paper (Table 7)."""
+
+    def __init__(self, algo_class: Optional[type] = None) -> None:
+        super().__init__(algo_class=algo_class or MoEGuide)
+        # The paper's SAC (Table 7): RLlib's defaults except the actor lr (RLlib: 3e-5).
+        self.gamma = 0.99
+        self.actor_lr = 3e-4
+        self.critic_lr = 3e-4
+        self.alpha_lr = 3e-4
+        self.tau = 5e-3
+        self.target_network_update_freq = 0
+        self.train_batch_size_per_learner = 256
+        self.n_step = 1
+        self.target_entropy = "auto"
+
+        self._init_moe_guide()
+        # .fast_path(): see rllib_moeguide.rllib.fast.training.
+        self.fast_replay = "flat"
+        self.replay_ratio = 1.0
+        self.sac_learner = "fast"
+
+    def fast_path(
+        self,
+        *,
+        replay: Optional[str] = NotProvided,
+        replay_ratio: Optional[float] = NotProvided,
+        learner: Optional[str] = NotProvided,
+    ) -> "MoEGuideConfig":
+        """How SAC trains (the maths is RLlib's either way).
+
+        Args:
+            replay: ``"flat"`` (default): transitions in flat numpy ring buffers, batches
+                by index, straight to the Learner (:mod:`rllib_moeguide.rllib.fast.training`);
+                uniform or prioritized as ``replay_buffer_config["type"]`` says, with its
+                ``capacity``, ``alpha`` and ``beta``. ``"episode"``: RLlib's episode
+                replay buffers and training step (DQN/SAC's own loop).
+            replay_ratio: Gradient updates per env step on the flat path (the paper: 1).
+                RLlib's ``training_intensity`` is for the episode path.
+            learner: ``"fast"`` (default): :class:`~rllib_moeguide.rllib.fast.learner.MoEGuideSACTorchLearner`
+                (one backward pass, one finiteness check, fused target update; same
+                updates); ``"rllib"``: RLlib's ``SACTorchLearner``.
+        """
+        if replay is not NotProvided:
+            self.fast_replay = replay
+        if replay_ratio is not NotProvided:
+            self.replay_ratio = replay_ratio
+        if learner is not NotProvided:
+            self.sac_learner = learner
+        return self
+
+    @override(SACConfig)
+    def get_default_learner_class(self):
+        if self.sac_learner == "fast" and self.framework_str == "torch":
+            from rllib_moeguide.rllib.fast.learner import MoEGuideSACTorchLearner
+
+            return MoEGuideSACTorchLearner
+        return super().get_default_learner_class()
+
+    @override(SACConfig)
+    def training(self, **kwargs) -> "MoEGuideConfig":
+        super().training(**kwargs)
+        return self
+
+    @override(SACConfig)
+    def validate(self) -> None:
+        super().validate()
+        self.validate_moe_guide()
+        self.validate_fast_path()
+
+    def validate_fast_path(self) -> None:
+        """Check the ``.fast_path(...)`` settings."""
+        if self.fast_replay not in FAST_REPLAY:
+            raise ValueError(f"MoEGuideConfig.fast_path(replay={self.fast_replay!r}): must be one of {list(FAST_REPLAY)}")
+        if self.sac_learner not in SAC_LEARNERS:
+            raise ValueError(f"MoEGuideConfig.fast_path(learner={self.sac_learner!r}): must be one of {list(SAC_LEARNERS)}")
+        ratio = self.replay_ratio
+        if not is_number(ratio, positive=True):
+            raise ValueError(f"MoEGuideConfig.fast_path(replay_ratio={ratio!r}): must be a finite number > 0 (gradient updates per env step)")
+        if self.fast_replay == "flat":
+            if self.training_intensity is not None:
+                raise ValueError(
+                    f"MoEGuideConfig.training(training_intensity={self.training_intensity!r}): RLlib's replay ratio applies to "
+                    "its own training loop; on the fast path (fast_path(replay='flat'), the default) set "
+                    "fast_path(replay_ratio=...) (gradient updates per env step), or use fast_path(replay='episode')"
+                )
+            capacity = self.replay_buffer_config.get("capacity")
+            if not is_int(capacity, minimum=1):
+                raise ValueError(f"MoEGuideConfig.training(replay_buffer_config={{'capacity': {capacity!r}}}): must be an integer >= 1")
+
+    # ------------------------------------------------------------------ networks
+    @override(SACConfig)
+    def get_default_rl_module_spec(self) -> RLModuleSpec:
+        spec = super().get_default_rl_module_spec()
+        from ray.rllib.algorithms.sac.torch.default_sac_torch_rl_module import DefaultSACTorchRLModule
+
+        if spec.module_class is DefaultSACTorchRLModule and self.sac_learner == "fast":
+            from rllib_moeguide.rllib.fast.module import MoEGuideSACTorchRLModule
+
+            spec.module_class = MoEGuideSACTorchRLModule  # constant-time train()/eval() (same maths)
+        if self.sac_networks == "paper":
+            from rllib_moeguide.rllib.fast.catalog import PaperSACCatalog
+
+            spec.catalog_class = PaperSACCatalog
+        return spec
+
+    @property
+    @override(SACConfig)
+    def _model_config_auto_includes(self) -> dict:
+        # Lowest precedence: a user's rl_module(model_config=...) overrides these.
+        paper = {"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "head_fcnet_hiddens": []}
+        return paper | super()._model_config_auto_includes
+
+
+class MoEGuide(GuidedAlgorithmMixin, SAC):
+    """SAC with MoE-GUIDE's intrinsic reward (or the ER / IR / RND / ICM / pretraining variants)."""
+
+    @classmethod
+    @override(SAC)
+    def get_default_config(cls) -> MoEGuideConfig:
+        return MoEGuideConfig()

@@ -1,0 +1,288 @@
+"""The ``.moe_guide(...)`` config section, shared by every guided RLlib algorithm.
+
+:class:`MoEGuideSection` is a mixin for an RLlib ``AlgorithmConfig`` subclass (SAC in
+:mod:`rllib_moeguide.rllib.sac`, DQN in :mod:`rllib_moeguide.rllib.dqn`): the section's
+fields, each with its default and one line of help (:data:`FIELDS`, the single source of
+the builder's docstring and of the sweep files' keys), the builder, and **one** validation
+pass. Building the pieces the section describes (similarity model, mapping, schedule) is
+:mod:`rllib_moeguide.rllib.pieces`; nothing here reads data or depends on the algorithm.
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass
+from typing import Any, Optional, Sequence
+
+from ray.rllib.algorithms.algorithm_config import NotProvided
+
+from rllib_moeguide.checks import is_int, is_number
+from rllib_moeguide.demos.io import DemoFormatError, resolve_demos
+from rllib_moeguide.rewards import MAPPING_KINDS, BetaSchedule, RewardMapping
+
+__all__ = ["MoEGuideSection", "FIELDS", "Field", "METHODS", "REWARD_OF_METHOD", "SIMILARITY_MODELS", "SAC_NETWORKS", "AUTO"]
+
+SIMILARITY_MODELS = ("moe", "ae", "vae")
+#: Value of l_min / l_max that asks for thresholds suggested from the data (rllib_moeguide.calibration).
+AUTO = "auto"
+SAC_NETWORKS = ("paper", "rllib")
+#: The paper's methods, as ``.moe_guide(method=...)`` takes them, and the reward composition
+#: each one trains on (see :mod:`rllib_moeguide.rllib.replay.episode`). ``*_pretrain``
+#: reset episodes to demonstration states for the first ``pretrain_steps`` env steps, then
+#: reward like ``er`` / ``ir``; the others pretrain too when ``pretrain_steps > 0``.
+REWARD_OF_METHOD = {"er": "er", "moe_guide": "moe_guide", "ir": "ir", "er_rnd": "er_rnd", "er_icm": "er_icm",
+                    "er_pretrain": "er", "ir_pretrain": "ir"}
+METHODS = tuple(REWARD_OF_METHOD)
+_USES_SIMILARITY = ("moe_guide", "ir", "ir_pretrain")
+# beta0 when not given: R_sim is in [0, scale], so 1 is the paper's weight; RND/ICM rewards are
+# std-normalised (~1 per step) and the paper sizes their bonus at ~1 % of the extrinsic reward.
+_DEFAULT_BETA0 = {"er_rnd": 0.01, "er_icm": 0.01}
+
+
+@dataclass(frozen=True)
+class Field:
+    """One setting of the section: its default and a line of help."""
+
+    default: Any
+    help: str
+
+
+#: Every field of ``.moe_guide(...)``, in the builder's order (names from the paper).
+FIELDS: dict[str, Field] = {
+    "method": Field("moe_guide", f"what is added to the env reward: {list(METHODS)} (moe_guide: r_env + beta_t R_sim; er: plain SAC; "
+                                 "ir: beta0 R_sim only; er_rnd/er_icm: r_env + beta_t x RND/ICM bonus; *_pretrain: er/ir after "
+                                 "pretrain_steps of pretraining). One key, so a Tune grid can sweep methods."),
+    # Similarity model: fitted on `demos` (or loaded from `similarity_model_path`).
+    "demos": Field(None, "demonstrations to fit the similarity model on: a .npz/.csv/.parquet file, 'shipped:<env id>[@<tier>]' "
+                         "(the package's own; tiers sac, open-loop) or 'minari:<dataset id>' (local); see load_demos"),
+    "gap": Field(1, "keep every gap-th demonstration state (paper: 5, i.e. G = 4 states skipped)"),
+    "num_demos": Field(None, "use the first num_demos episodes (paper: l); None = all"),
+    "drop_features": Field(None, "feature indices to remove from the demonstrations"),
+    "similarity_model_path": Field(None, "a saved SimilarityModel to load instead of fitting"),
+    "similarity_model": Field("moe", f"{list(SIMILARITY_MODELS)}: mixture of autoencoders, one autoencoder, a VAE"),
+    "num_experts": Field(2, "autoencoder experts of the mixture (paper: 1-4)"),
+    "bottleneck": Field(4, "code width of each expert (paper: 3-10)"),
+    "hidden": Field([32], "hidden layer widths of each encoder (the decoder mirrors them)"),
+    "normalize_states": Field(True, "standardise states with the demonstrations' mean/std before the loss"),
+    "similarity_epochs": Field(3000, "full-batch Adam epochs of the fit (paper: 3000)"),
+    "similarity_lr": Field(1e-3, "Adam learning rate of the fit (paper: 1e-3)"),
+    "similarity_seed": Field(0, "seed of the fit (and of 'auto' thresholds' random episodes)"),
+    # Mapping g(L).
+    "l_min": Field(None, f"loss at or below which R_sim = scale (needed by moe_guide/ir; a number, paper Table 8, or {AUTO!r})"),
+    "l_max": Field(None, f"loss at or above which R_sim = 0; > l_min (a number or {AUTO!r}: the calibration rule, "
+                         "see rllib_moeguide.calibration, applied when the algorithm is built)"),
+    "auto_min_quantile": Field(0.95, "'auto' l_min = this quantile of the losses of the demo states the gap skipped"),
+    "auto_max_quantile": Field(0.5, "'auto' l_max = this quantile of the losses of random-policy states"),
+    "calibration_episodes": Field(10, "random-policy episodes in the env for 'auto' thresholds"),
+    "steepness": Field(100.0, "s in f(x) = exp(-s x) (paper: 20-200)"),
+    "scale": Field(1.0, "kappa: R_sim of an expert-like state (paper: 0.01-5)"),
+    "mapping": Field("exponential", f"f of g(L): {list(MAPPING_KINDS)} (paper: exponential)"),
+    # Schedule beta_t.
+    "beta0": Field(None, "weight of the intrinsic reward at t = 0; None: 1.0, or 0.01 for er_rnd/er_icm (~1 % of MuJoCo's reward)"),
+    "decay": Field(0.999999, "lambda in (0, 1]: beta_t = beta0 * decay**t per env step (paper: 0.999995-0.999999); ir does not decay"),
+    # RND / ICM baselines.
+    "intrinsic_feature_dim": Field(128, "RND/ICM feature width (paper: 128)"),
+    "intrinsic_hidden": Field(256, "RND/ICM hidden width (paper: 256)"),
+    "intrinsic_lr": Field(3e-4, "RND/ICM Adam learning rate (paper: 3e-4)"),
+    "pretrain_steps": Field(0, "env steps (over all env copies) during which episodes start from random demonstration states "
+                               "(joint angles and velocities written into the simulator); needs demos; 0 = off"),
+    "similarity_cache_dir": Field(None, "cache fitted similarity models here, keyed by a hash of the demonstrations' content and every "
+                                        "fit setting: trials that differ only in seed, decay, method, ... share one fit"),
+    "sac_networks": Field("paper", f"SAC only, {list(SAC_NETWORKS)}: 2x256 ReLU with the critic on concat(obs, action), or "
+                                   "RLlib 2.61's default multi-stream critic"),
+}
+_LIST_FIELDS = ("hidden", "drop_features")
+
+
+class MoEGuideSection:
+    """Mixin: the ``.moe_guide(...)`` section. Call :meth:`_init_moe_guide` in the config's ``__init__``."""
+
+    def _init_moe_guide(self) -> None:
+        for name, field in FIELDS.items():
+            setattr(self, name, list(field.default) if isinstance(field.default, list) else field.default)
+        # Set by the algorithm when it checkpoints: the fitted model, so a restore needs no demos.
+        self._similarity_state: Optional[dict] = None
+        # Set by the algorithm when it wraps the env for pretraining: the user's env name.
+        self._pretrain_base_env: Optional[str] = None
+
+    def moe_guide(
+        self,
+        *,
+        method: Optional[str] = NotProvided,
+        demos: Optional[str] = NotProvided,
+        gap: Optional[int] = NotProvided,
+        num_demos: Optional[int] = NotProvided,
+        drop_features: Optional[Sequence[int]] = NotProvided,
+        similarity_model_path: Optional[str] = NotProvided,
+        similarity_model: Optional[str] = NotProvided,
+        num_experts: Optional[int] = NotProvided,
+        bottleneck: Optional[int] = NotProvided,
+        hidden: Optional[Sequence[int]] = NotProvided,
+        normalize_states: Optional[bool] = NotProvided,
+        similarity_epochs: Optional[int] = NotProvided,
+        similarity_lr: Optional[float] = NotProvided,
+        similarity_seed: Optional[int] = NotProvided,
+        l_min: Optional[float] = NotProvided,
+        l_max: Optional[float] = NotProvided,
+        auto_min_quantile: Optional[float] = NotProvided,
+        auto_max_quantile: Optional[float] = NotProvided,
+        calibration_episodes: Optional[int] = NotProvided,
+        steepness: Optional[float] = NotProvided,
+        scale: Optional[float] = NotProvided,
+        mapping: Optional[str] = NotProvided,
+        beta0: Optional[float] = NotProvided,
+        decay: Optional[float] = NotProvided,
+        intrinsic_feature_dim: Optional[int] = NotProvided,
+        intrinsic_hidden: Optional[int] = NotProvided,
+        intrinsic_lr: Optional[float] = NotProvided,
+        pretrain_steps: Optional[int] = NotProvided,
+        similarity_cache_dir: Optional[str] = NotProvided,
+        sac_networks: Optional[str] = NotProvided,
+    ) -> "MoEGuideSection":
+        # The docstring is made from FIELDS below (one help line per field, next to its default).
+        for key, value in list(locals().items()):
+            if key != "self" and value is not NotProvided:
+                setattr(self, key, list(value) if key in _LIST_FIELDS and value is not None else value)
+        return self
+
+    moe_guide.__doc__ = "MoE-GUIDE settings. Names follow the paper; unset arguments keep their value.\n\nArgs:\n" + "".join(
+        f"    {name}: {field.help} (default {field.default!r}).\n" for name, field in FIELDS.items()
+    ) + "\nReturns:\n    This config.\n"
+
+    # ------------------------------------------------------------------ validation
+    def validate_moe_guide(self) -> None:
+        """Check the ``.moe_guide(...)`` settings, once per distinct section (cheap: no data is read).
+
+        RLlib validates a config several times on its way to a running algorithm (``build_algo``,
+        ``Algorithm.__init__``, copies); the section's values are fingerprinted and a section
+        that passed is not checked again.
+        """
+        fingerprint = self._moe_guide_fingerprint()
+        if self.__dict__.get("_moe_guide_validated") == fingerprint:
+            return
+        self._check_moe_guide()
+        object.__setattr__(self, "_moe_guide_validated", fingerprint)  # also on a frozen config
+
+    def _moe_guide_fingerprint(self) -> str:
+        rb = self.replay_buffer_config
+        values = {name: getattr(self, name) for name in FIELDS}
+        values.update(n_step=self.n_step, rb_type=rb.get("type"), multi=self.is_multi_agent, env=self.env,
+                      base=self._pretrain_base_env, has_state=self._similarity_state is not None)
+        return repr(sorted(values.items(), key=lambda item: item[0]))
+
+    def _check_moe_guide(self) -> None:
+        from rllib_moeguide.rllib.replay.episode import guided_buffer_class
+
+        def fail(key: str, value: Any, allowed: str) -> None:
+            raise ValueError(f"{type(self).__name__}.moe_guide({key}={value!r}): {allowed}")
+
+        if self.method not in METHODS:
+            fail("method", self.method, f"must be one of {list(METHODS)}")
+        if self.n_step != 1:
+            fail("n_step (training)", self.n_step, "MoE-GUIDE supports n_step=1 only (R_sim is a per-step column the buffer would not discount)")
+        try:
+            guided_buffer_class(self.replay_buffer_config.get("type"))
+        except ValueError as err:
+            raise ValueError(f"{type(self).__name__}.training: {err}") from None
+        if self.is_multi_agent:
+            raise ValueError(f"{type(self).__name__}: multi-agent setups are not supported (single-agent only)")
+        for key, allowed in (("sac_networks", SAC_NETWORKS), ("similarity_model", SIMILARITY_MODELS), ("mapping", MAPPING_KINDS)):
+            if getattr(self, key) not in allowed:
+                fail(key, getattr(self, key), f"must be one of {list(allowed)}")
+        for key, minimum in (("gap", 1), ("num_experts", 1), ("bottleneck", 1), ("similarity_epochs", 1),
+                             ("intrinsic_feature_dim", 1), ("intrinsic_hidden", 1), ("pretrain_steps", 0), ("similarity_seed", None)):
+            if not is_int(getattr(self, key), minimum=minimum):
+                fail(key, getattr(self, key), "must be an integer" + ("" if minimum is None else f" >= {minimum}"))
+        if self.num_demos is not None and not is_int(self.num_demos, minimum=1):
+            fail("num_demos", self.num_demos, "must be an integer >= 1 or None (all episodes)")
+        if not isinstance(self.hidden, (list, tuple)) or not self.hidden or not all(is_int(h, minimum=1) for h in self.hidden):
+            fail("hidden", self.hidden, "must be a list of layer widths >= 1 (at least one layer)")
+        if self.drop_features is not None and (not isinstance(self.drop_features, (list, tuple)) or not all(is_int(i) for i in self.drop_features)):
+            fail("drop_features", self.drop_features, "must be a list of feature indices or None")
+        if not isinstance(self.normalize_states, bool):
+            fail("normalize_states", self.normalize_states, "must be True or False")
+        for key in ("similarity_lr", "intrinsic_lr"):
+            if not is_number(getattr(self, key), positive=True):
+                fail(key, getattr(self, key), "must be a finite number > 0")
+        if self.similarity_cache_dir is not None and not isinstance(self.similarity_cache_dir, str):
+            fail("similarity_cache_dir", self.similarity_cache_dir, "must be a directory path (a string) or None")
+        if self.method in ("er_pretrain", "ir_pretrain") and self.pretrain_steps == 0:
+            fail("pretrain_steps", self.pretrain_steps, f"method {self.method!r} pretrains: set pretrain_steps > 0")
+        if self.pretrain_steps > 0:
+            if self.demos is None:
+                fail("demos", self.demos, "pretraining (pretrain_steps > 0) resets episodes to demonstration states: give the demo file")
+            if not isinstance(self._pretrain_base_env or self.env, str):
+                fail("pretrain_steps", self.pretrain_steps, f"pretraining needs the env given by name (a Gymnasium id or registered name), got {self.env!r}")
+        try:
+            BetaSchedule(self.resolved_beta0(), self.decay)
+        except ValueError as err:
+            raise ValueError(f"{type(self).__name__}.moe_guide(): {err}") from None
+        self._check_thresholds(fail)
+        self._check_sources(fail)
+
+    def _check_thresholds(self, fail) -> None:
+        needs_model = self.method in _USES_SIMILARITY
+        for key in ("l_min", "l_max"):
+            value = getattr(self, key)
+            if isinstance(value, str) and value != AUTO:
+                fail(key, value, f"must be a number or {AUTO!r} (suggested from the data, see `python -m rllib_moeguide.tools.calibrate`)")
+        auto = AUTO in (self.l_min, self.l_max)
+        if auto:
+            if self.demos is None:
+                fail("demos", self.demos, f"{AUTO!r} thresholds compare held-out demonstration states with random-policy states: give demos")
+            if not isinstance(self._pretrain_base_env or self.env, str):
+                fail("l_min/l_max", (self.l_min, self.l_max), f"{AUTO!r} thresholds roll out a random policy: the env must be given by name")
+            if not is_int(self.calibration_episodes, minimum=1):
+                fail("calibration_episodes", self.calibration_episodes, "must be an integer >= 1")
+            for key in ("auto_min_quantile", "auto_max_quantile"):
+                if not is_number(getattr(self, key), low=0, high=1):
+                    fail(key, getattr(self, key), "must be a number in (0, 1)")
+        if self.l_min is None or self.l_max is None:
+            if needs_model:
+                fail("l_min/l_max", (self.l_min, self.l_max), f"method {self.method!r} needs both thresholds (numbers, paper Table 8, or {AUTO!r})")
+            return
+        numbers = (0.0, 1.0) if auto else (self.l_min, self.l_max)  # auto: checked once computed
+        try:
+            RewardMapping(*numbers, self.steepness, self.scale, self.mapping)
+        except ValueError as err:
+            raise ValueError(f"{type(self).__name__}.moe_guide(): {err}") from None
+
+    def _check_sources(self, fail) -> None:
+        needs_model = self.method in _USES_SIMILARITY and self._similarity_state is None
+        if needs_model and self.demos is None and self.similarity_model_path is None:
+            fail("demos/similarity_model_path", (self.demos, self.similarity_model_path),
+                 f"method {self.method!r} needs one of them (a demonstration file to fit on, or a saved model; "
+                 "with both, the saved model is used and the demonstrations only for pretraining)")
+        if not (needs_model or self.pretrain_steps > 0):
+            return
+        if self.demos is not None:
+            try:
+                resolve_demos(self.demos)  # the file / shipped tier exists; minari datasets open when used
+            except (DemoFormatError, FileNotFoundError) as err:
+                reason = str(err).removeprefix(f"{self.demos}: ")
+                fail("demos", self.demos, "file does not exist" if isinstance(err, FileNotFoundError) else reason)
+        elif self.similarity_model_path is not None:
+            import os
+
+            if not os.path.isfile(os.fspath(self.similarity_model_path)):
+                fail("similarity_model_path", self.similarity_model_path, "file does not exist")
+
+    # ------------------------------------------------------------------ derived values
+    def resolved_beta0(self) -> float:
+        """beta0, or its per-method default when not given."""
+        return _DEFAULT_BETA0.get(self.method, 1.0) if self.beta0 is None else self.beta0
+
+    @property
+    def reward_method(self) -> str:
+        """The reward composition of ``method`` (``er_pretrain`` -> ``er``, ``ir_pretrain`` -> ``ir``)."""
+        return REWARD_OF_METHOD[self.method]
+
+    @property
+    def uses_similarity(self) -> bool:
+        """Whether the method (or a given model/threshold pair, for logging under ``er``) needs a similarity model."""
+        if self._similarity_state is not None or self.method in _USES_SIMILARITY:
+            return True
+        return (self.demos is not None or self.similarity_model_path is not None) and self.l_min is not None
+
+
+assert list(inspect.signature(MoEGuideSection.moe_guide).parameters)[1:] == list(FIELDS), "moe_guide()'s arguments must be FIELDS"

@@ -1,0 +1,153 @@
+"""``python -m rllib_moeguide.tools.calibrate``: choose L_min / L_max from data instead of by hand.
+
+(``python -m rllib_moeguide.calibrate`` runs it too.) Whether the thresholds suit the
+model decides whether guidance helps at all. This tool fits the similarity model as a run
+would (or loads one), scores held-out demonstration states and the states of a random
+policy (and, optionally, of a policy checkpoint) in the env, and suggests thresholds by
+the quantile rule of :mod:`rllib_moeguide.calibration`. It reports how separable the sets
+are (ROC AUC), the reward share each set would receive, and writes a histogram PNG with
+both distributions and the suggested thresholds, and ``calibration.json``, under ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from dataclasses import asdict
+from typing import Optional, Sequence
+
+import numpy as np
+
+from rllib_moeguide.calibration import Calibration, RandomPolicy, dominant_features, split_held_out, suggest_thresholds
+from rllib_moeguide.demos import load_demos, rollout
+from rllib_moeguide.similarity import MixtureOfAutoencoders, SimilarityModel
+
+__all__ = ["main", "build_parser"]
+
+
+def _histogram(path: str, held_out: np.ndarray, other: dict, calibration: Calibration) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    every = np.concatenate([held_out, *other.values()])
+    low, high = max(every.min(), 1e-9), every.max() * 1.05
+    bins = np.logspace(np.log10(low), np.log10(high), 60)
+    fig, ax = plt.subplots(figsize=(7, 3.8))
+    # Share of each set per (log-spaced) bin: comparable across sets of any size.
+    ax.hist(held_out, bins=bins, alpha=0.6, weights=np.full(len(held_out), 1 / len(held_out)),
+            label=f"held-out demonstration states (n={len(held_out)})")
+    for name, values in other.items():
+        ax.hist(values, bins=bins, alpha=0.5, weights=np.full(len(values), 1 / len(values)), label=f"{name} (n={len(values)})")
+    ax.axvline(calibration.l_min, color="green", linestyle="--", label=f"suggested l_min {calibration.l_min:.3g}")
+    ax.axvline(calibration.l_max, color="red", linestyle="--", label=f"suggested l_max {calibration.l_max:.3g}")
+    ax.set_xscale("log")
+    ax.set_xlabel("similarity-model loss L(s)")
+    ax.set_ylabel("share of states")
+    ax.set_title(f"loss separation: ROC AUC {calibration.auc:.3f}")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tools.calibrate", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--demos", required=True, help="demonstrations (file, shipped:<env>, minari:<id>) at full rate")
+    parser.add_argument("--env", required=True, help="env whose random-policy states are the non-expert set")
+    parser.add_argument("--episodes", type=int, default=10, help="random-policy episodes")
+    parser.add_argument("--policy", default=None, help="also score states of this RLlib checkpoint's policy")
+    parser.add_argument("--gap", type=int, default=5, help="fit on every gap-th state; the skipped ones are held out")
+    parser.add_argument("--num-demos", type=int, default=None, help="use the first N episodes")
+    parser.add_argument("--model", default=None, help="a saved SimilarityModel to use instead of fitting")
+    parser.add_argument("--num-experts", type=int, default=2)
+    parser.add_argument("--bottleneck", type=int, default=4)
+    parser.add_argument("--hidden", type=int, nargs="+", default=[32])
+    parser.add_argument("--epochs", type=int, default=3000)
+    parser.add_argument("--min-quantile", type=float, default=0.95, help="l_min = this quantile of held-out demo losses")
+    parser.add_argument("--max-quantile", type=float, default=0.5, help="l_max = this quantile of random-state losses")
+    parser.add_argument("--steepness", type=float, default=100.0, help="s used to report the rewarded shares")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default="calibration", help="directory for histogram.png and calibration.json")
+    return parser
+
+
+def _check_env(env_id: str) -> None:
+    import gymnasium as gym
+
+    import rllib_moeguide.envs  # noqa: F401  (registers the rllib_moeguide/Sparse* ids)
+
+    try:
+        gym.spec(env_id)
+    except gym.error.Error as err:
+        raise ValueError(f"--env {env_id!r}: not a registered Gymnasium env ({err})") from None
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if args.episodes < 1:
+            raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+        if args.gap < 1:
+            raise ValueError(f"--gap must be >= 1, got {args.gap}")
+        for name in ("min_quantile", "max_quantile"):
+            if not 0 < getattr(args, name) < 1:
+                raise ValueError(f"--{name.replace('_', '-')} must be in (0, 1), got {getattr(args, name)}")
+        _check_env(args.env)  # before the minutes of fitting
+        demos = load_demos(args.demos, num_demos=args.num_demos)
+        train, held_out = split_held_out(demos, args.gap, args.seed)
+        if args.model:
+            model = SimilarityModel.load(args.model)
+        else:
+            model = MixtureOfAutoencoders(demos.obs_dim, num_experts=args.num_experts, bottleneck=args.bottleneck, hidden=tuple(args.hidden))
+            print(f"fitting {model.extra_repr()} on {len(train)} states ({args.epochs} epochs) ...", flush=True)
+            model.fit(train, epochs=args.epochs, seed=args.seed)
+        if model.obs_dim != demos.obs_dim:
+            raise ValueError(f"--model has {model.obs_dim} features, the demonstrations {demos.obs_dim}")
+    except (ValueError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"rolling out {args.episodes} random-policy episode(s) of {args.env} ...", flush=True)
+    others = {"random policy": rollout(args.env, RandomPolicy(args.seed), episodes=args.episodes, seed=args.seed + 1).demos.states}
+    if args.policy:
+        from rllib_moeguide.demos.policy import CheckpointPolicy
+
+        others["policy"] = rollout(args.env, CheckpointPolicy(args.policy), episodes=args.episodes, seed=args.seed + 1).demos.states
+    held_out_losses = model.loss(held_out)
+    other_losses = {name: model.loss(states) for name, states in others.items()}
+    calibration = suggest_thresholds(held_out_losses, other_losses["random policy"], min_quantile=args.min_quantile,
+                                     max_quantile=args.max_quantile, steepness=args.steepness)
+    dominant = dominant_features(model, others["random policy"], demos.states)
+    os.makedirs(args.out, exist_ok=True)
+    _histogram(os.path.join(args.out, "histogram.png"), held_out_losses, other_losses, calibration)
+    with open(os.path.join(args.out, "calibration.json"), "w") as handle:
+        json.dump({**asdict(calibration), "demos": args.demos, "env": args.env, "gap": args.gap, "dominant_features": dominant}, handle, indent=2)
+
+    print(f"\n{'states':<28} {'n':>7} {'p5':>10} {'p50':>10} {'p95':>10}")
+    rows = {"held-out demonstration": held_out_losses, **other_losses}
+    for name, losses in rows.items():
+        p5, p50, p95 = np.quantile(losses, (0.05, 0.5, 0.95))
+        print(f"{name:<28} {len(losses):>7} {p5:>10.4g} {p50:>10.4g} {p95:>10.4g}")
+    print(f"\nseparation (ROC AUC, held-out demo vs random): {calibration.auc:.3f}")
+    if calibration.overlapping:
+        print("warning: the sets overlap: q(random) <= q(held-out); l_max was set to 1.5 x l_min. "
+              "Try a narrower bottleneck, more experts, or other quantiles.")
+    print(f"rewarded (g > 0): held-out demo {calibration.held_out_rewarded:.1%}, random {calibration.other_rewarded:.1%}")
+    print("random-policy states' loss by feature (share of the squared error; demo std in the feature's units): "
+          + ", ".join(f"[{d['index']}] {d['share']:.1%} (std {d['demo_std']:.3g})" for d in dominant))
+    if sum(d["share"] for d in dominant[:3]) > 0.5:
+        print(f"note: {len(dominant[:3])} features carry most of the loss: states count as dissimilar mainly through them. If the "
+              "demonstrations barely vary there (small std), any deviation dominates and the reward asks above all for "
+              "matching those features; demonstrations that vary there (another expert, more episodes) change that.")
+    print("\nsuggested mapping (.moe_guide(...) / sweep file):")
+    print(f"  l_min: {calibration.l_min:.6g}\n  l_max: {calibration.l_max:.6g}")
+    print(f"\nwrote {os.path.join(args.out, 'histogram.png')} and calibration.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,160 @@
+"""``python -m rllib_moeguide.tune --config FILE``: run a sweep file with Ray Tune.
+
+    python -m rllib_moeguide.tune --config tune_configs/quickstart.yaml
+    python -m rllib_moeguide.tune --config tune_configs/perfect.yaml --budget 0.05 --dry-run
+    python -m rllib_moeguide.tune --config tune_configs/perfect.yaml --address auto --output results/
+    python -m rllib_moeguide.tune --config tune_configs/repro_sparse.yaml --only ER-only --only "MoE-GUIDE (calibrated)"
+
+The file is validated and expanded before Ray starts (see :mod:`rllib_moeguide.tune.sweep`).
+Each trial is one ``MoEGuide`` algorithm; Tune prints progress (env, method, setting,
+env steps, extrinsic return, beta) and a summary table at the end; the tables and
+figures are written by :mod:`rllib_moeguide.tune.report` under ``OUTPUT/NAME/``.
+Similarity models are fitted once per distinct (demonstrations, gap, num_demos, model
+settings) and cached in ``OUTPUT/model_cache/`` (shared by trials that differ only in
+seed, decay, method, ...).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Optional, Sequence
+
+from rllib_moeguide.tune.sweep import SweepError, load_sweep, trial_label
+
+__all__ = ["main", "run"]
+
+STEPS = "env_runners/num_env_steps_sampled_lifetime"
+RETURN = "env_runners/episode_return_mean"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tune", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--config", required=True, help="sweep YAML file (see tune_configs/)")
+    parser.add_argument("--output", default="results", help="output directory (Tune storage, tables, figures, model cache)")
+    parser.add_argument("--address", default=None, help="connect to an existing Ray cluster (e.g. 'auto' or host:port); default: start a local Ray")
+    parser.add_argument("--resume", action="store_true", help="continue an interrupted sweep in OUTPUT/NAME (finished trials are kept)")
+    parser.add_argument("--budget", type=float, default=1.0, help="fraction of the file's stop_env_steps per trial (e.g. 0.05 on one machine)")
+    parser.add_argument("--max-concurrent", type=int, default=None, help="trials at once (default: the file's max_concurrent, else Tune's)")
+    parser.add_argument("--only", action="append", metavar="LABEL", default=None,
+                        help="run only the variants with this label (repeat for several; labels as --dry-run lists them)")
+    parser.add_argument("--dry-run", action="store_true", help="print the expanded trial list and exit")
+    return parser
+
+
+def select_variants(spec, labels: Optional[Sequence[str]]) -> None:
+    """Keep only ``spec``'s trials whose variant label is in ``labels`` (``None``: all).
+
+    Raises:
+        SweepError: a label no variant of the file has (the allowed labels are listed).
+    """
+    if labels is None:
+        return
+    known = list(dict.fromkeys(trial["label"] for trial in spec.trials))
+    unknown = [label for label in labels if label not in known]
+    if unknown:
+        raise SweepError(f"{spec.path}: --only {unknown[0]!r}: no variant has this label; the file's labels: {known}")
+    spec.trials = [trial for trial in spec.trials if trial["label"] in labels]
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    if not 0 < args.budget <= 1000:
+        print(f"error: --budget must be in (0, 1000], got {args.budget}", file=sys.stderr)
+        return 2
+    if args.max_concurrent is not None and args.max_concurrent < 1:
+        print(f"error: --max-concurrent must be >= 1, got {args.max_concurrent}", file=sys.stderr)
+        return 2
+    try:
+        spec = load_sweep(args.config)
+        select_variants(spec, args.only)
+    except SweepError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if args.only and args.resume:
+        print("note: --resume continues the trials the sweep was started with; --only does not change them")
+    output = os.path.abspath(args.output)
+    stop = spec.scaled_stop(args.budget)
+    print(f"{spec.name}: {len(spec.trials)} trial(s), {stop} env steps each" + (f" -- {spec.description}" if spec.description else ""))
+    for i, trial in enumerate(spec.trials):
+        env = trial["sections"].get("environment", {}).get("env")
+        seed = trial["sections"].get("debugging", {}).get("seed")
+        print(f"  [{i:3d}] env={env}  {trial_label(trial)}  seed={seed}")
+    if args.dry_run:
+        return 0
+    return run(spec, output=output, stop=stop, address=args.address, resume=args.resume, max_concurrent=args.max_concurrent or spec.max_concurrent)
+
+
+def _trial_name(trial) -> str:
+    spec = trial.config["trial"]
+    sections = spec["sections"]
+    env = str(sections.get("environment", {}).get("env", "env")).replace("/", "_")
+    label = trial_label(spec).replace(" ", "_").replace("/", "_")
+    return f"{trial.trial_id}_{env}_{label}_seed{sections.get('debugging', {}).get('seed')}"[:120]
+
+
+def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, max_concurrent: Optional[int]) -> int:
+    # Tune's newer console output ignores custom reporters; ours shows env, method, steps, return, beta.
+    os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
+    import ray
+    from ray import tune
+
+    from rllib_moeguide.tune.report import write_report
+    from rllib_moeguide.tune.trial import MODEL_CACHE, MoEGuideTrial
+
+    experiment = os.path.join(output, spec.name)
+    if resume and not tune.Tuner.can_restore(experiment):
+        print(f"error: --resume: no restorable sweep at {experiment} (run without --resume first)", file=sys.stderr)
+        return 2
+    cache = os.path.join(output, "model_cache")
+    os.makedirs(cache, exist_ok=True)
+    trials = [dict(trial, name=trial_label(trial)) for trial in spec.trials]  # name: shown in the progress table
+
+    # Trials run in fresh worker processes: they must import this package from the same place.
+    package_root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    runtime_env = {"env_vars": {"PYTHONPATH": os.pathsep.join(filter(None, [package_root, os.environ.get("PYTHONPATH")]))}}
+    if address:
+        ray.init(address=address, runtime_env=runtime_env, include_dashboard=False)
+    else:
+        ray.init(num_cpus=os.cpu_count(), include_dashboard=False, runtime_env=runtime_env)
+    reporter = tune.CLIReporter(
+        metric_columns={STEPS: "env steps", RETURN: "extrinsic return", "moe_guide/beta": "beta", "training_iteration": "iter"},
+        parameter_columns={"trial/sections/environment/env": "env", "trial/name": "method / setting", "trial/sections/debugging/seed": "seed"},
+        max_report_frequency=30,
+        sort_by_metric=False,
+    )
+    if resume:
+        tuner = tune.Tuner.restore(experiment, trainable=MoEGuideTrial, resume_errored=True)
+    else:
+        tuner = tune.Tuner(
+            MoEGuideTrial,
+            param_space={"trial": tune.grid_search(trials), MODEL_CACHE: cache},
+            tune_config=tune.TuneConfig(
+                max_concurrent_trials=max_concurrent, reuse_actors=False,
+                trial_name_creator=_trial_name, trial_dirname_creator=_trial_name,
+            ),
+            run_config=tune.RunConfig(
+                name=spec.name,
+                storage_path=output,
+                stop={STEPS: stop},
+                checkpoint_config=tune.CheckpointConfig(checkpoint_frequency=spec.checkpoint_every, checkpoint_at_end=True, num_to_keep=2),
+                failure_config=tune.FailureConfig(max_failures=spec.max_failures),
+                progress_reporter=reporter,
+                verbose=1,
+            ),
+        )
+    results = tuner.fit()
+    errors = [r for r in results if r.error is not None]
+    report = write_report(experiment)
+    print(report.summary_markdown)
+    print(f"\ntables and figures: {report.out_dir}")
+    if errors:
+        print(f"{len(errors)} trial(s) failed; see {experiment}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,249 @@
+"""Sweep files: YAML -> validated, expanded trial specs -> ``MoEGuideConfig`` objects.
+
+A sweep file (see ``tune_configs/``)::
+
+    name: quickstart                  # output sub-directory and Tune experiment name
+    description: free text
+    stop_env_steps: 20000             # env steps per trial (scaled by --budget)
+    seeds: [0, 1]                     # shorthand for debugging: {seed: {grid_search: [...]}}
+    checkpoint_every: 5               # training iterations between checkpoints
+    max_failures: 2                   # a crashed trial restarts from its last checkpoint
+    max_concurrent: 2                 # trials at once (--max-concurrent overrides)
+    base:                             # builder sections of MoEGuideConfig, one-to-one
+      environment: {env: Swimmer-v5}
+      env_runners: {num_env_runners: 0}
+      training: {train_batch_size_per_learner: 256}
+      moe_guide: {demos: "shipped:Swimmer-v5", gap: 5, l_min: 0.01, l_max: 0.1}
+    variants:                         # optional: each merged onto base (same sections)
+      - label: ER-only
+        moe_guide: {method: er}
+      - label: MoE-GUIDE
+        moe_guide: {method: moe_guide, decay: {grid_search: [0.999995, 0.999999]}}
+
+Every section maps onto the builder of the same name (``config.moe_guide(**kwargs)``,
+``config.training(**kwargs)``, ...), so keys are exactly the builder arguments. Any leaf
+may be ``{grid_search: [...]}``; a sweep is the union over variants of the cartesian
+product of its grids (and seeds). Unknown sections or keys, wrong types and impossible
+values are errors here, before Ray starts: each trial's config is built and validated.
+"""
+
+from __future__ import annotations
+
+import copy
+import inspect
+import itertools
+import json
+import os
+from typing import Any, Iterable, Optional
+
+import yaml
+
+__all__ = ["SweepError", "SweepSpec", "load_sweep", "build_config", "validated_config", "SECTIONS", "trial_label"]
+
+#: YAML section -> MoEGuideConfig builder method.
+SECTIONS = ("environment", "env_runners", "training", "learners", "resources", "reporting", "debugging", "fault_tolerance", "rl_module", "moe_guide", "fast_path")
+TOP_LEVEL = {
+    "name": str,
+    "description": str,
+    "stop_env_steps": int,
+    "seeds": list,
+    "checkpoint_every": int,
+    "max_failures": int,
+    "max_concurrent": int,
+    "cpus_per_trial": (int, float),
+    "base": dict,
+    "variants": list,
+}
+# Builder arguments that cannot be expressed in YAML (objects, callables) or that Tune owns.
+_REFUSED = {"rl_module": {"rl_module_spec", "algorithm_config_overrides_per_module"}}
+
+
+class SweepError(ValueError):
+    """A sweep file is invalid; the message names the file, the key and what is allowed."""
+
+
+def _builder_keys(section: str) -> set[str]:
+    """Keyword arguments accepted by ``MoEGuideConfig.<section>`` (over the whole MRO)."""
+    from rllib_moeguide.rllib.sac import MoEGuideConfig
+
+    keys: set[str] = set()
+    for cls in MoEGuideConfig.__mro__:
+        method = cls.__dict__.get(section)
+        if method is None:
+            continue
+        for param in inspect.signature(method).parameters.values():
+            if param.kind == param.KEYWORD_ONLY or (param.kind == param.POSITIONAL_OR_KEYWORD and param.name != "self"):
+                keys.add(param.name)
+    return keys - _REFUSED.get(section, set())
+
+
+class SweepSpec:
+    """A validated sweep: its settings and the expanded list of trials."""
+
+    def __init__(self, path: str, raw: dict[str, Any]) -> None:
+        self.path = path
+        self.raw = raw
+        self.name: str = raw["name"]
+        self.description: str = raw.get("description", "")
+        self.stop_env_steps: int = raw["stop_env_steps"]
+        self.checkpoint_every: int = raw.get("checkpoint_every", 5)
+        self.max_failures: int = raw.get("max_failures", 2)
+        self.max_concurrent: Optional[int] = raw.get("max_concurrent")
+        self.cpus_per_trial = raw.get("cpus_per_trial")
+        self.trials: list[dict[str, Any]] = []
+
+    def scaled_stop(self, budget: float) -> int:
+        """Env steps per trial for ``--budget`` (a fraction of the file's budget, at least 1 step)."""
+        return max(1, int(round(self.stop_env_steps * budget)))
+
+
+def load_sweep(path: str, *, validate_configs: bool = True) -> SweepSpec:
+    """Read, check and expand a sweep file (no Ray needed; no worker starts).
+
+    Raises:
+        SweepError: naming the file, the key and what is allowed.
+    """
+    if not os.path.isfile(path):
+        raise SweepError(f"sweep file {path!r} does not exist")
+    try:
+        with open(path) as handle:
+            raw = yaml.safe_load(handle)
+    except yaml.YAMLError as err:
+        raise SweepError(f"{path}: not valid YAML ({err})") from None
+    if not isinstance(raw, dict):
+        raise SweepError(f"{path}: the top level must be a mapping of settings, got {type(raw).__name__}")
+    _check_top_level(path, raw)
+    spec = SweepSpec(path, raw)
+    spec.trials = list(_expand(path, raw))
+    if not spec.trials:
+        raise SweepError(f"{path}: the sweep expands to no trials")
+    if validate_configs:
+        for trial in spec.trials:
+            try:
+                validated_config(trial)
+            except (ValueError, TypeError) as err:
+                raise SweepError(f"{path}: trial {trial_label(trial)!r}: {err}") from None
+    return spec
+
+
+def _check_top_level(path: str, raw: dict) -> None:
+    for key, value in raw.items():
+        if key not in TOP_LEVEL:
+            raise SweepError(f"{path}: unknown top-level key {key!r}; allowed: {sorted(TOP_LEVEL)}")
+        expected = TOP_LEVEL[key]
+        if not isinstance(value, expected) or isinstance(value, bool):
+            names = expected.__name__ if isinstance(expected, type) else " or ".join(t.__name__ for t in expected)
+            raise SweepError(f"{path}: {key} must be a {names}, got {value!r}")
+    for key in ("name", "stop_env_steps", "base"):
+        if key not in raw:
+            raise SweepError(f"{path}: missing required key {key!r}")
+    if not raw["name"] or "/" in raw["name"]:
+        raise SweepError(f"{path}: name must be a non-empty string without '/', got {raw['name']!r}")
+    for key in ("stop_env_steps", "checkpoint_every"):
+        if key in raw and raw[key] < 1:
+            raise SweepError(f"{path}: {key} must be >= 1, got {raw[key]}")
+    if raw.get("max_failures", 0) < 0:
+        raise SweepError(f"{path}: max_failures must be >= 0, got {raw['max_failures']}")
+    if "max_concurrent" in raw and raw["max_concurrent"] < 1:
+        raise SweepError(f"{path}: max_concurrent must be >= 1, got {raw['max_concurrent']}")
+    if "seeds" in raw and (not raw["seeds"] or not all(isinstance(s, int) and not isinstance(s, bool) for s in raw["seeds"])):
+        raise SweepError(f"{path}: seeds must be a non-empty list of integers, got {raw['seeds']!r}")
+    _check_sections(path, "base", raw["base"])
+    for i, variant in enumerate(raw.get("variants", [])):
+        if not isinstance(variant, dict):
+            raise SweepError(f"{path}: variants[{i}] must be a mapping of sections, got {variant!r}")
+        _check_sections(path, f"variants[{i}]", {k: v for k, v in variant.items() if k != "label"})
+        if "label" in variant and not isinstance(variant["label"], str):
+            raise SweepError(f"{path}: variants[{i}].label must be a string, got {variant['label']!r}")
+
+
+def _check_sections(path: str, where: str, sections: dict) -> None:
+    for section, settings in sections.items():
+        if section not in SECTIONS:
+            raise SweepError(f"{path}: {where}: unknown section {section!r}; allowed: {list(SECTIONS)} (and 'label' in variants)")
+        if not isinstance(settings, dict):
+            raise SweepError(f"{path}: {where}.{section} must be a mapping of builder arguments, got {settings!r}")
+        allowed = _builder_keys(section)
+        for key, value in settings.items():
+            if key not in allowed:
+                raise SweepError(f"{path}: {where}.{section}: unknown key {key!r}; allowed: {sorted(allowed)}")
+            if isinstance(value, dict) and "grid_search" in value:
+                if set(value) != {"grid_search"} or not isinstance(value["grid_search"], list) or not value["grid_search"]:
+                    raise SweepError(f"{path}: {where}.{section}.{key}: grid_search must be the only key and a non-empty list")
+
+
+def _grid_leaves(tree: dict, prefix: tuple = ()) -> Iterable[tuple[tuple, list]]:
+    for key, value in tree.items():
+        if isinstance(value, dict) and set(value) == {"grid_search"}:
+            yield prefix + (key,), value["grid_search"]
+        elif isinstance(value, dict):
+            yield from _grid_leaves(value, prefix + (key,))
+
+
+def _set(tree: dict, keys: tuple, value: Any) -> None:
+    for key in keys[:-1]:
+        tree = tree[key]
+    tree[keys[-1]] = value
+
+
+def _merge(base: dict, override: dict) -> dict:
+    merged = copy.deepcopy(base)
+    for section, settings in override.items():
+        merged.setdefault(section, {}).update(copy.deepcopy(settings))
+    return merged
+
+
+def _expand(path: str, raw: dict) -> Iterable[dict[str, Any]]:
+    variants = raw.get("variants") or [{}]
+    seeds = raw.get("seeds")
+    for i, variant in enumerate(variants):
+        sections = _merge(raw["base"], {k: v for k, v in variant.items() if k != "label"})
+        if seeds is not None:
+            sections.setdefault("debugging", {})["seed"] = {"grid_search": list(seeds)}
+        leaves = list(_grid_leaves(sections))
+        for values in itertools.product(*[choices for _, choices in leaves]):
+            trial = copy.deepcopy(sections)
+            setting = {}
+            for (keys, _), value in zip(leaves, values):
+                _set(trial, keys, value)
+                setting[".".join(keys)] = value
+            label = variant.get("label") or str(trial.get("moe_guide", {}).get("method", "moe_guide"))
+            if "label" not in variant:
+                setting.pop("moe_guide.method", None)  # already the label
+            yield {"label": label, "variant": i, "setting": setting, "sections": trial}
+
+
+def trial_label(trial: dict[str, Any]) -> str:
+    """Readable trial name: label plus the grid values that are not the seed or the env."""
+    parts = [trial["label"]]
+    parts += [f"{k.split('.')[-1]}={v}" for k, v in trial["setting"].items() if k not in ("debugging.seed", "environment.env")]
+    return " ".join(parts)
+
+
+_VALIDATED: dict[str, Any] = {}
+
+
+def validated_config(trial: dict[str, Any]):
+    """``build_config(trial)``, validated; built and validated once per process and trial spec (a copy is returned).
+
+    The driver validates every trial when the sweep file is loaded and asks Tune for each
+    trial's resources later; both use the one build.
+    """
+    key = json.dumps(trial["sections"], sort_keys=True, default=repr)  # all build_config reads
+    if key not in _VALIDATED:
+        config = build_config(trial)
+        config.validate()
+        _VALIDATED[key] = config
+    return _VALIDATED[key].copy(copy_frozen=False)
+
+
+def build_config(trial: dict[str, Any]):
+    """The ``MoEGuideConfig`` of one expanded trial (builders called section by section), not validated."""
+    from rllib_moeguide.rllib.sac import MoEGuideConfig
+
+    config = MoEGuideConfig()
+    for section in SECTIONS:
+        settings = trial["sections"].get(section)
+        if settings:
+            getattr(config, section)(**settings)
+    return config

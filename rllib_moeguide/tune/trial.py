@@ -1,0 +1,60 @@
+"""The Tune trainable of a sweep: a ``MoEGuide`` built from an expanded trial spec.
+
+Tune's param space for a sweep is ``{"trial": <expanded trial>, "model_cache": <dir>}``
+(see :mod:`rllib_moeguide.tune.cli`); the trial is built into a ``MoEGuideConfig`` once per
+process (:func:`~rllib_moeguide.tune.sweep.validated_config`), and fitted similarity models
+are shared through the ``model_cache`` directory.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from rllib_moeguide.rllib.sac import MoEGuide
+from rllib_moeguide.tune.sweep import validated_config
+
+__all__ = ["MoEGuideTrial"]
+
+#: Param-space key of the fitted-model cache directory (outside the trial spec, so the
+#: spec stays what the sweep file says and its validated build is reused).
+MODEL_CACHE = "model_cache"
+
+
+def trial_config(config: Any):
+    """The ``MoEGuideConfig`` of Tune's ``config`` (``{"trial": ...}``); any other config passes through."""
+    if not (isinstance(config, dict) and "trial" in config):
+        return config
+    built = validated_config(config["trial"])
+    if config.get(MODEL_CACHE) and built.similarity_cache_dir is None:
+        built.moe_guide(similarity_cache_dir=config[MODEL_CACHE])
+    return built
+
+
+def _limit_torch_threads(config) -> None:
+    """Use as many torch threads as the trial has CPUs (at least one).
+
+    Ray does not set ``OMP_NUM_THREADS`` for Tune trials, so torch starts one intra-op thread
+    per core in every trial; several trials on a small machine then oversubscribe it (and
+    torch's idle threads spin), which slows every trial down. The trial's own CPU request --
+    its main-process bundle, where the local Learner runs -- is the fair share.
+    """
+    import torch
+
+    cpus = MoEGuide.default_resource_request(config).bundles[0].get("CPU", 1)
+    threads = max(1, math.floor(cpus))
+    if torch.get_num_threads() != threads:
+        torch.set_num_threads(threads)
+
+
+class MoEGuideTrial(MoEGuide):
+    """A ``MoEGuide`` whose Tune config is ``{"trial": <expanded sweep trial>, "model_cache": <dir>}``."""
+
+    def __init__(self, config=None, *args, **kwargs):
+        config = trial_config(config)
+        _limit_torch_threads(config)
+        super().__init__(config, *args, **kwargs)
+
+    @classmethod
+    def default_resource_request(cls, config):
+        return super().default_resource_request(trial_config(config))

@@ -1,0 +1,70 @@
+"""The calibration rule (rllib_moeguide.calibration): quantile thresholds, held-out split, separability (ROC AUC)."""
+
+import numpy as np
+import pytest
+
+from rllib_moeguide.calibration import dominant_features, roc_auc, split_held_out, suggest_thresholds
+from rllib_moeguide.demos import Demonstrations
+from rllib_moeguide.similarity import Autoencoder
+
+
+def test_separable_sets_give_auc_near_one_and_the_quantile_rule():
+    rng = np.random.default_rng(0)
+    expert, other = rng.lognormal(-7, 0.5, 2000), rng.lognormal(-1, 0.5, 2000)
+    calibration = suggest_thresholds(expert, other)
+    assert calibration.auc > 0.999
+    assert calibration.l_min == pytest.approx(np.quantile(expert, 0.95))
+    assert calibration.l_max == pytest.approx(np.quantile(other, 0.5))
+    assert not calibration.overlapping
+    assert calibration.held_out_rewarded > 0.99 and 0.45 < calibration.other_rewarded < 0.55
+
+
+def test_inseparable_sets_give_auc_near_half_and_a_warning_flag():
+    rng = np.random.default_rng(1)
+    calibration = suggest_thresholds(rng.lognormal(0, 1, 3000), rng.lognormal(0, 1, 3000))
+    assert abs(calibration.auc - 0.5) < 0.03
+    assert calibration.overlapping and calibration.l_max > calibration.l_min
+
+
+def test_bad_quantiles_and_empty_sets():
+    with pytest.raises(ValueError, match=r"min_quantile must be in \(0, 1\), got 1.0"):
+        suggest_thresholds(np.ones(3), np.ones(3), min_quantile=1.0)
+    with pytest.raises(ValueError, match="need losses of both sets"):
+        suggest_thresholds(np.ones(3), np.ones(0))
+
+
+def test_held_out_states_are_the_ones_the_gap_skips():
+    demos = Demonstrations.from_episodes([np.arange(12.0)[:, None], np.arange(7.0)[:, None]])
+    train, held_out = split_held_out(demos, gap=5)
+    assert train[:, 0].tolist() == [0, 5, 10, 0, 5]
+    assert len(held_out) == 19 - 5
+    train, held_out = split_held_out(demos, gap=1)
+    assert len(train) + len(held_out) == 19 and len(held_out) > 0
+
+
+def test_dominant_features_name_the_feature_that_carries_the_loss():
+    rng = np.random.default_rng(0)
+    demos = rng.normal(size=(400, 6)).astype(np.float32)
+    demos[:, 2] = 0.01 * rng.normal(size=400)  # the demonstrations barely vary in feature 2
+    model = Autoencoder(6, bottleneck=5).fit(demos, epochs=200)
+    others = rng.normal(size=(200, 6)).astype(np.float32)  # ... the other states do, by 100 of its stds
+    found = dominant_features(model, others, demos, top=3)
+    assert found[0]["index"] == 2 and found[0]["share"] > 2 * found[1]["share"]  # its error also spreads to the others
+    assert found[0]["demo_std"] == pytest.approx(0.01, rel=0.2)
+    assert found[0]["share"] >= found[1]["share"] >= found[2]["share"]
+def test_perfect_none_and_reversed_separation():
+    assert roc_auc([0.1, 0.2], [0.5, 0.9]) == 1.0
+    assert roc_auc([0.5, 0.9], [0.1, 0.2]) == 0.0
+    assert roc_auc([1.0, 1.0], [1.0, 1.0]) == 0.5
+
+
+def test_matches_pairwise_definition():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=50).round(1), rng.normal(0.5, size=70).round(1)
+    pairwise = ((b[None, :] > a[:, None]) + 0.5 * (b[None, :] == a[:, None])).mean()
+    assert roc_auc(a, b) == pytest.approx(pairwise)
+
+
+def test_empty_set_is_an_error():
+    with pytest.raises(ValueError, match="both sets"):
+        roc_auc([], [1.0])
