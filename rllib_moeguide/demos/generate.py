@@ -7,6 +7,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from rllib_moeguide.checks import is_int
 from rllib_moeguide.demos.io import Demonstrations
 
 __all__ = ["rollout", "Rollouts"]
@@ -59,7 +60,7 @@ def rollout(
 
     import rllib_moeguide.envs  # noqa: F401  (registers the rllib_moeguide/Sparse* ids)
 
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+    if not is_int(episodes, minimum=1):
         raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
     env = gym.make(env_id)
     start = time.perf_counter()

@@ -16,6 +16,8 @@ from typing import Any, Optional
 import gymnasium as gym
 import numpy as np
 
+from rllib_moeguide.checks import is_int
+
 __all__ = ["GridWorld", "MOVES_4", "MOVES_8"]
 
 MOVES_4 = np.array([(-1, 0), (1, 0), (0, -1), (0, 1)])
@@ -36,7 +38,7 @@ class GridWorld(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, size: int = 20, wall_density: float = 0.25, seed: int = 0, diagonal: bool = False, max_steps: Optional[int] = None) -> None:
-        if isinstance(size, bool) or not isinstance(size, int) or size < 4:
+        if not is_int(size, minimum=4):
             raise ValueError(f"size must be an integer >= 4, got {size!r}")
         if not 0 <= wall_density < 0.6:
             raise ValueError(f"wall_density must be in [0, 0.6), got {wall_density!r}")

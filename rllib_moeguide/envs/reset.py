@@ -24,6 +24,8 @@ from typing import Any, Optional
 import gymnasium as gym
 import numpy as np
 
+from rllib_moeguide.checks import is_int
+
 __all__ = ["ExpertStateReset", "observation_layout"]
 
 
@@ -67,7 +69,7 @@ class ExpertStateReset(gym.Wrapper):
         obs_shape = env.observation_space.shape
         if obs_shape != (states.shape[1],):
             raise ValueError(f"demonstration states have {states.shape[1]} features, the env's observations have shape {obs_shape}")
-        if isinstance(pretrain_steps, bool) or not isinstance(pretrain_steps, (int, np.integer)) or pretrain_steps < 0:
+        if not is_int(pretrain_steps, minimum=0):
             raise ValueError(f"pretrain_steps must be an integer >= 0, got {pretrain_steps!r}")
         self.states = states
         self.pretrain_steps = int(pretrain_steps)

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import math
 import os
 import time
 import warnings
@@ -28,6 +27,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from rllib_moeguide.checks import is_int, is_number
 from rllib_moeguide.similarity.memory import keep_freed_memory
 from rllib_moeguide.similarity.normalizer import Normalizer
 
@@ -60,7 +60,7 @@ PathLike = Union[str, "os.PathLike[str]"]
 
 
 def _positive_int(name: str, value: Any, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+    if not is_int(value, minimum=minimum):
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
 
@@ -152,9 +152,9 @@ class SimilarityModel(nn.Module):
                 state, fewer than 2 usable states, bad ``epochs``/``lr``/``seed``.
         """
         epochs = _positive_int("epochs", epochs)
-        if isinstance(lr, bool) or not isinstance(lr, (int, float)) or not (math.isfinite(lr) and lr > 0):
+        if not is_number(lr, positive=True):
             raise ValueError(f"lr must be a finite number > 0, got {lr!r}")
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        if not is_int(seed):
             raise ValueError(f"seed must be an integer, got {seed!r}")
         if log_every is not None:
             log_every = _positive_int("log_every", log_every)

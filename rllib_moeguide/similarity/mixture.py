@@ -16,6 +16,7 @@ from typing import Any, Optional, Sequence
 import numpy as np
 import torch
 
+from rllib_moeguide.checks import is_int
 from rllib_moeguide.similarity.base import SimilarityModel, _positive_int
 from rllib_moeguide.similarity.layers import ACTIVATIONS, BatchedMLP
 
@@ -23,7 +24,7 @@ __all__ = ["MixtureOfAutoencoders"]
 
 
 def _widths(name: str, value: Any) -> tuple[int, ...]:
-    if isinstance(value, (int, np.integer)) and not isinstance(value, bool):
+    if is_int(value):
         value = (value,)
     try:
         widths = tuple(value)

@@ -15,11 +15,11 @@ the mean code, deterministic like the autoencoders' losses and on the same scale
 
 from __future__ import annotations
 
-import math
 from typing import Any, Optional, Sequence
 
 import torch
 
+from rllib_moeguide.checks import is_number
 from rllib_moeguide.similarity.base import SimilarityModel
 from rllib_moeguide.similarity.layers import BatchedMLP
 from rllib_moeguide.similarity.mixture import _activation, _positive_int, _widths
@@ -52,9 +52,7 @@ class VariationalAutoencoder(SimilarityModel):
         self.bottleneck = _positive_int("bottleneck", bottleneck)
         self.hidden = _widths("hidden", hidden)
         self.activation = _activation(activation)
-        if isinstance(kl_weight, bool) or not isinstance(kl_weight, (int, float)) or not (
-            math.isfinite(kl_weight) and kl_weight >= 0
-        ):
+        if not is_number(kl_weight) or kl_weight < 0:
             raise ValueError(f"kl_weight must be a finite number >= 0, got {kl_weight!r}")
         self.kl_weight = float(kl_weight)
         d = self.obs_dim

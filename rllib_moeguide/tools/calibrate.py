@@ -72,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--max-quantile", type=float, default=0.5, help="l_max = this quantile of random-state losses")
     parser.add_argument("--steepness", type=float, default=100.0, help="s used to report the rewarded shares")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="calibration", help="directory for histogram.png and calibration.json")
+    parser.add_argument("--out", default=os.path.join("results", "calibration"), help="directory for histogram.png and calibration.json")
     return parser
 
 

@@ -14,6 +14,7 @@ are the misclassifications the paper suggests inspecting to design better mappin
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from typing import Optional, Sequence
 
@@ -57,7 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--scale", type=float, default=1.0)
     parser.add_argument("--mapping", choices=MAPPING_KINDS, default="exponential")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="inspect.png", help="PNG to write")
+    parser.add_argument("--out", default=os.path.join("results", "inspect", "landscape.png"), help="PNG to write (its directory is created)")
     return parser
 
 
@@ -106,6 +107,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         ax.set_ylabel("PC 2")
         ax.legend(fontsize=8, markerscale=2)
     fig.tight_layout()
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     fig.savefig(args.out, dpi=110)
     plt.close(fig)
     for name, loss in zip(names, losses):

@@ -17,10 +17,12 @@ seed, decay, method, ...).
 from __future__ import annotations
 
 import argparse
+import logging
 import os
 import sys
 from typing import Optional, Sequence
 
+from rllib_moeguide.rllib.quiet import QUIET_ENV, quiet_libraries, quiet_requested
 from rllib_moeguide.tune.sweep import SweepError, load_sweep, trial_label
 
 __all__ = ["main", "run"]
@@ -41,6 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--only", action="append", metavar="LABEL", default=None,
                         help="run only the variants with this label (repeat for several; labels as --dry-run lists them)")
     parser.add_argument("--dry-run", action="store_true", help="print the expanded trial list and exit")
+    parser.add_argument("--verbose", action="store_true", help="also show Ray's, Tune's and RLlib's routine log lines and deprecation warnings")
     return parser
 
 
@@ -61,6 +64,8 @@ def select_variants(spec, labels: Optional[Sequence[str]]) -> None:
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     args = build_parser().parse_args(argv)
+    if not args.verbose:
+        quiet_libraries()  # before the sweep file's configs are validated (RLlib warns on each)
     if not 0 < args.budget <= 1000:
         print(f"error: --budget must be in (0, 1000], got {args.budget}", file=sys.stderr)
         return 2
@@ -114,11 +119,15 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
 
     # Trials run in fresh worker processes: they must import this package from the same place.
     package_root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    runtime_env = {"env_vars": {"PYTHONPATH": os.pathsep.join(filter(None, [package_root, os.environ.get("PYTHONPATH")]))}}
+    env_vars = {"PYTHONPATH": os.pathsep.join(filter(None, [package_root, os.environ.get("PYTHONPATH")]))}
+    quiet = quiet_requested()
+    if quiet:  # the trial processes quiet themselves (rllib_moeguide.tune.trial)
+        env_vars.update({QUIET_ENV: "1", "PYTHONWARNINGS": os.environ.get("PYTHONWARNINGS", "ignore::DeprecationWarning")})
+    init = dict(runtime_env={"env_vars": env_vars}, include_dashboard=False, logging_level=logging.WARNING if quiet else logging.INFO)
     if address:
-        ray.init(address=address, runtime_env=runtime_env, include_dashboard=False)
+        ray.init(address=address, **init)
     else:
-        ray.init(num_cpus=os.cpu_count(), include_dashboard=False, runtime_env=runtime_env)
+        ray.init(num_cpus=os.cpu_count(), **init)
     reporter = tune.CLIReporter(
         metric_columns={STEPS: "env steps", RETURN: "extrinsic return", "moe_guide/beta": "beta", "training_iteration": "iter"},
         parameter_columns={"trial/sections/environment/env": "env", "trial/name": "method / setting", "trial/sections/debugging/seed": "seed"},
@@ -147,6 +156,7 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
         )
     results = tuner.fit()
     errors = [r for r in results if r.error is not None]
+    ray.shutdown()  # flushes the trials' last log lines now, not after our summary
     report = write_report(experiment)
     print(report.summary_markdown)
     print(f"\ntables and figures: {report.out_dir}")

@@ -38,6 +38,8 @@ from typing import Any, Iterable, Optional
 
 import yaml
 
+from rllib_moeguide.checks import is_int
+
 __all__ = ["SweepError", "SweepSpec", "load_sweep", "build_config", "validated_config", "SECTIONS", "trial_label"]
 
 #: YAML section -> MoEGuideConfig builder method.
@@ -146,7 +148,7 @@ def _check_top_level(path: str, raw: dict) -> None:
         raise SweepError(f"{path}: max_failures must be >= 0, got {raw['max_failures']}")
     if "max_concurrent" in raw and raw["max_concurrent"] < 1:
         raise SweepError(f"{path}: max_concurrent must be >= 1, got {raw['max_concurrent']}")
-    if "seeds" in raw and (not raw["seeds"] or not all(isinstance(s, int) and not isinstance(s, bool) for s in raw["seeds"])):
+    if "seeds" in raw and (not raw["seeds"] or not all(is_int(s) for s in raw["seeds"])):
         raise SweepError(f"{path}: seeds must be a non-empty list of integers, got {raw['seeds']!r}")
     _check_sections(path, "base", raw["base"])
     for i, variant in enumerate(raw.get("variants", [])):

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from rllib_moeguide.rllib.quiet import quiet_libraries, quiet_requested
 from rllib_moeguide.rllib.sac import MoEGuide
 from rllib_moeguide.tune.sweep import validated_config
 
@@ -51,6 +52,8 @@ class MoEGuideTrial(MoEGuide):
     """A ``MoEGuide`` whose Tune config is ``{"trial": <expanded sweep trial>, "model_cache": <dir>}``."""
 
     def __init__(self, config=None, *args, **kwargs):
+        if quiet_requested():  # the sweep was started without --verbose
+            quiet_libraries()
         config = trial_config(config)
         _limit_torch_threads(config)
         super().__init__(config, *args, **kwargs)

@@ -1,8 +1,8 @@
-"""``python -m rllib_moeguide.tools.gridworld methods|gaps --out DIR``: the paper's gridworld exploration figures.
+"""``python -m rllib_moeguide.tools.gridworld methods|gaps|landscape [--out DIR]``: the paper's gridworld exploration figures.
 
-    python -m rllib_moeguide.tools.gridworld methods --out gridworld/   # random, count, ICM, RND, MoE-GUIDE side by side
-    python -m rllib_moeguide.tools.gridworld gaps --out gridworld/ --gaps 0 2 5 10
-    python -m rllib_moeguide.tools.gridworld landscape --out gridworld/   # 3-D loss landscape, 1/2/5/11 experts
+    python -m rllib_moeguide.tools.gridworld methods --out results/gridworld/   # random, count, ICM, RND, MoE-GUIDE side by side
+    python -m rllib_moeguide.tools.gridworld gaps --out results/gridworld/ --gaps 0 2 5 10
+    python -m rllib_moeguide.tools.gridworld landscape --out results/gridworld/   # 3-D loss landscape, 1/2/5/11 experts
 
 Each writes a PNG (visit heatmap per panel; green star = start, red star = goal, blue
 dots = demonstration states; seed 0) and a table over ``--seeds`` layouts+agents
@@ -65,9 +65,10 @@ def _write(out: str, name: str, fig, stats, key: str) -> str:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tools.gridworld", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tools.gridworld", description=__doc__.split("\n\n")[0],
+                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("study", choices=["methods", "gaps", "landscape"])
-    parser.add_argument("--out", required=True, help="output directory")
+    parser.add_argument("--out", default=os.path.join("results", "gridworld"), help="output directory (created)")
     parser.add_argument("--size", type=int, default=20, help="grid side")
     parser.add_argument("--walls", type=float, default=0.25, help="wall density")
     parser.add_argument("--steps", type=int, default=400, help="exploration steps per run")
