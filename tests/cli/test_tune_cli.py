@@ -194,6 +194,18 @@ def test_smoke_sweep_end_to_end(tmp_path):
     # Both trials (ER-only and MoE-GUIDE share the fit settings) used one cached model.
     cached = [f for f in os.listdir(tmp_path / "model_cache") if f.endswith(".pt")]
     assert len(cached) == 1
+    # Quiet by default: no library routine lines, and our summary is the last thing printed.
+    both = proc.stdout + proc.stderr
+    assert "on the new API stack" not in both and "Install gputil" not in both and "Checkpoint successfully created" not in both
+    assert proc.stdout.strip().splitlines()[-1].startswith("tables and figures: ")
+    assert "MoE-GUIDE: fitting" in proc.stdout  # our own progress lines stay
+
+
+def test_dry_run_is_quiet_unless_verbose():
+    quiet = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--dry-run")
+    assert quiet.returncode == 0 and "on the new API stack" not in quiet.stdout + quiet.stderr
+    verbose = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--dry-run", "--verbose")
+    assert verbose.returncode == 0 and "on the new API stack" in verbose.stderr
 
 
 @pytest.mark.rllib
