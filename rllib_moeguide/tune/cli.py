@@ -128,6 +128,9 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
         ray.init(address=address, **init)
     else:
         ray.init(num_cpus=os.cpu_count(), **init)
+    nodes = sum(1 for node in ray.nodes() if node.get("Alive"))
+    where = f"joined the Ray cluster at {address}" if address else "started a local Ray instance"
+    print(f"{where}: {nodes} node(s), {ray.cluster_resources().get('CPU', 0):g} CPUs", flush=True)
     reporter = tune.CLIReporter(
         metric_columns={STEPS: "env steps", RETURN: "extrinsic return", "moe_guide/beta": "beta", "training_iteration": "iter"},
         parameter_columns={"trial/sections/environment/env": "env", "trial/name": "method / setting", "trial/sections/debugging/seed": "seed"},

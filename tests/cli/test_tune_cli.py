@@ -295,8 +295,8 @@ def test_address_joins_a_running_ray_cluster(tmp_path):
         proc = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", str(tmp_path / "out"),
                    "--address", address, timeout=900)
         assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-        assert "Started a local Ray instance" not in proc.stdout + proc.stderr
-        assert "Connecting to existing Ray cluster" in proc.stdout + proc.stderr
+        assert "started a local Ray instance" not in proc.stdout
+        assert f"joined the Ray cluster at {address}: 1 node(s), 2 CPUs" in proc.stdout
         assert (tmp_path / "out" / "smoke" / "report" / "final_extrinsic.md").is_file()
     finally:
         head.terminate()

@@ -2,7 +2,7 @@
 
 :class:`MoEGuideSACTorchLearner` is :class:`SACTorchLearner` (Huber critic loss, twin Q,
 automatic entropy, Polyak target update) with five of its per-update costs removed;
-each change leaves every parameter update unchanged (up to rounding) (``tests/rllib/test_learner.py``
+each change leaves every parameter update unchanged (up to rounding) (``TestLearner`` in ``tests/rllib/test_fast_path.py``
 compares it with the stock learner, update by update):
 
 * **one backward pass instead of four.** The stock learner back-propagates the actor,
