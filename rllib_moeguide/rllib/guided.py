@@ -9,8 +9,10 @@
 * pretraining: episodes start from demonstration states for ``pretrain_steps`` env steps
   (:class:`PretrainEnvCreator`);
 * metrics under ``moe_guide/`` in every result (extrinsic returns stay untouched in
-  ``env_runners/episode_return_mean``) and the sparse envs' episode metrics
-  (:mod:`rllib_moeguide.rllib.callbacks`).
+  ``env_runners/episode_return_mean``), the sparse envs' episode metrics
+  (:mod:`rllib_moeguide.rllib.callbacks`), and ``moe_guide/episodes``: a record of every
+  episode that finished in the iteration (env steps, return, length, intrinsic return,
+  checkpoints), which the Tune CLI writes to each trial's ``episodes.csv``.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from rllib_moeguide.rllib.replay import FlatReplayBuffer, GuidanceMixin
 from rllib_moeguide.rllib.replay.episode import MoEGuidePrioritizedEpisodeReplayBuffer, guided_buffer_class
 from rllib_moeguide.rllib.section import MoEGuideSection
 
-__all__ = ["GuidedAlgorithmMixin", "PretrainEnvCreator", "register_envs_with_tune", "MOE_GUIDE", "BETA", "ENV_STEPS"]
+__all__ = ["GuidedAlgorithmMixin", "PretrainEnvCreator", "register_envs_with_tune", "MOE_GUIDE", "BETA", "ENV_STEPS", "EPISODES"]
 
 # Metric keys (under the "moe_guide" group of every training result).
 MOE_GUIDE = "moe_guide"
@@ -49,6 +51,8 @@ ADDED_R_SIM_MEAN = "added_r_sim_mean"
 EPISODE_R_SIM_RETURN_MEAN = "episode_intrinsic_return_mean"
 ENV_STEPS = "env_steps"
 PRETRAINING = "pretraining"
+#: Every episode that finished in the iteration (list of records, see GuidanceMixin.pop_episode_records).
+EPISODES = "episodes"
 
 
 def register_envs_with_tune() -> None:
@@ -214,6 +218,14 @@ class GuidedAlgorithmMixin:
         if self._guidance_metrics_pending:
             self._log_guidance_metrics()
         return out
+
+    @override(Algorithm)
+    def step(self) -> dict:
+        result = super().step()
+        # Not through the MetricsLogger: records are data, not values to reduce. RLlib's own
+        # episode_return_mean is the mean over the episodes that ended in this iteration only.
+        result.setdefault(MOE_GUIDE, {})[EPISODES] = self.guidance.pop_episode_records()
+        return result
 
     def _log_guidance_metrics(self) -> None:
         self._guidance_metrics_pending = False

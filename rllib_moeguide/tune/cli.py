@@ -106,7 +106,8 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     import ray
     from ray import tune
 
-    from rllib_moeguide.tune.report import write_report
+    from rllib_moeguide.tune.recorder import EpisodeRecorder
+    from rllib_moeguide.tune.report import FINAL_EPISODES, write_report
     from rllib_moeguide.tune.trial import MODEL_CACHE, MoEGuideTrial
 
     experiment = os.path.join(output, spec.name)
@@ -142,7 +143,7 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     else:
         tuner = tune.Tuner(
             MoEGuideTrial,
-            param_space={"trial": tune.grid_search(trials), MODEL_CACHE: cache},
+            param_space={"trial": tune.grid_search(trials), MODEL_CACHE: cache, FINAL_EPISODES: spec.final_episodes},
             tune_config=tune.TuneConfig(
                 max_concurrent_trials=max_concurrent, reuse_actors=False,
                 trial_name_creator=_trial_name, trial_dirname_creator=_trial_name,
@@ -154,6 +155,7 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
                 checkpoint_config=tune.CheckpointConfig(checkpoint_frequency=spec.checkpoint_every, checkpoint_at_end=True, num_to_keep=2),
                 failure_config=tune.FailureConfig(max_failures=spec.max_failures),
                 progress_reporter=reporter,
+                callbacks=[EpisodeRecorder()],  # every trial's episodes.csv
                 verbose=1,
             ),
         )

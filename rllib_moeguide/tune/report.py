@@ -1,25 +1,28 @@
 """Paper-style tables and figures from a (finished or partial) sweep: ``python -m rllib_moeguide.tune.report DIR``.
 
 ``DIR`` is a Tune experiment directory written by ``python -m rllib_moeguide.tune``
-(``OUTPUT/NAME``). Written to ``DIR/report/``:
+(``OUTPUT/NAME``). Each trial's **final figures** are the means over its last N finished
+episodes (``final_episodes`` of the sweep file, 100 unless it says otherwise, the paper's
+window; ``--final-episodes`` overrides), read from its ``episodes.csv`` (see
+:mod:`rllib_moeguide.tune.episodes`). Trials of runs without episode records (older
+versions) fall back to RLlib's ``episode_return_mean`` of their last iteration -- the mean
+over the episodes that finished *in that iteration* only -- and the tables say so.
+Written to ``DIR/report/``:
 
-Curves are read from each trial's ``result.json``.
-
-* ``curves.csv`` -- every trial's learning curve (env steps, extrinsic return, intrinsic
-  return per episode, beta), long format, one row per training iteration;
-* ``final_extrinsic.csv`` / ``.md`` -- the paper's tables: final mean return of each
-  trial = RLlib's ``episode_return_mean`` at its last iteration (the mean over the trial's
-  last ``metrics_num_episodes_for_smoothing`` episodes, 100 unless the sweep file sets
-  it; the tables say which), then mean +- std over seeds; rows = method/setting,
-  columns = envs;
-* ``final_intrinsic.csv`` / ``.md`` -- the same for the intrinsic return (sum of R_sim
-  per episode), where logged;
-* ``final_length.csv`` / ``.md`` -- the same for the mean episode length (how long agents
-  survive: in the sparse envs an early fall ends the episode with a total of -1, so
-  the return alone does not tell surviving with no checkpoint from falling);
-* ``final_checkpoints.csv`` / ``.md`` -- the same for the checkpoints reached per
-  episode in the sparse envs (falls included; see :mod:`rllib_moeguide.rllib.callbacks`);
-* ``learning_curves.png`` -- mean curve with +-std shaded, one panel per env.
+* ``final_per_trial.csv`` -- one row per trial: ``trial, row, env, seed, final_extrinsic,
+  final_intrinsic, final_length, final_checkpoints, episodes`` (episodes averaged), ``window``;
+* ``final_extrinsic.csv`` / ``.md`` -- the paper's tables: mean +- std over seeds of the
+  trials' final extrinsic return; rows = method/setting, columns = envs;
+* ``final_intrinsic``, ``final_length``, ``final_checkpoints`` (``.csv`` / ``.md``) -- the
+  same for the intrinsic return (sum of R_sim per episode), the episode length (in the
+  sparse envs an early fall ends the episode with a total of -1, so the return alone does
+  not tell surviving with no checkpoint from falling) and the checkpoints reached (sparse
+  envs; see :mod:`rllib_moeguide.rllib.callbacks`), where logged;
+* ``episodes.csv`` -- every recorded episode of every trial, with the rolling mean drawn;
+* ``curves.csv`` -- every trial's per-iteration metrics from ``result.json`` (RLlib's windows);
+* ``learning_curves.png`` -- mean +- std over seeds of each trial's rolling mean over its
+  last ``--curve-episodes`` episodes against env steps (per-iteration values for trials
+  without records), one panel per env.
 """
 
 from __future__ import annotations
@@ -33,10 +36,24 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-__all__ = ["collect_curves", "final_table", "write_report", "Report", "main", "FINAL_TABLES"]
+from rllib_moeguide.tune.episodes import read_episodes, records_from_results
+
+__all__ = ["collect_curves", "collect_episodes", "final_per_trial", "final_table", "write_report", "Report", "main", "FINAL_TABLES"]
 
 #: RLlib's ``metrics_num_episodes_for_smoothing`` when a trial's config does not set it.
 DEFAULT_SMOOTHING = 100
+#: Tune param-space key (and sweep-file key) of the final window in episodes; the paper's is 100.
+FINAL_EPISODES = "final_episodes"
+DEFAULT_FINAL_EPISODES = 100
+#: Episodes of the rolling mean drawn in learning_curves.png.
+DEFAULT_CURVE_EPISODES = 10
+#: Final-table value -> (per-trial column, episode-record column).
+_FINAL_COLUMNS = {
+    "extrinsic_return": ("final_extrinsic", "return"),
+    "intrinsic_return": ("final_intrinsic", "intrinsic_return"),
+    "episode_length": ("final_length", "length"),
+    "checkpoints_reached": ("final_checkpoints", "checkpoints"),
+}
 
 COLUMNS = {
     "env_runners/num_env_steps_sampled_lifetime": "env_steps",
@@ -73,6 +90,96 @@ def _trial_dirs(experiment_dir: str) -> list[str]:
     )
 
 
+def _trial_meta(trial_dir: str) -> Optional[dict]:
+    """trial, env, method, setting, seed, smoothing, final_episodes of a sweep trial's directory (None: not a sweep trial)."""
+    with open(os.path.join(trial_dir, "params.json")) as handle:
+        params = json.load(handle)
+    trial = params.get("trial")
+    if not isinstance(trial, dict):
+        return None
+    sections = trial["sections"]
+    return {
+        "trial": os.path.basename(trial_dir),
+        "env": sections.get("environment", {}).get("env"),
+        "method": trial["label"],
+        "setting": ", ".join(f"{k.split('.')[-1]}={v}" for k, v in trial.get("setting", {}).items() if k not in ("debugging.seed", "environment.env")),
+        "seed": sections.get("debugging", {}).get("seed"),
+        "smoothing": int(sections.get("reporting", {}).get("metrics_num_episodes_for_smoothing", DEFAULT_SMOOTHING)),
+        "final_episodes": int(params.get(FINAL_EPISODES, DEFAULT_FINAL_EPISODES)),
+    }
+
+
+def _trial_records(trial_dir: str) -> Optional[list[dict]]:
+    """The trial's episode records: its episodes.csv, else those carried in result.json; None for runs without records."""
+    records = read_episodes(trial_dir)
+    if records is not None:
+        return records
+    path = os.path.join(trial_dir, "result.json")
+    if not os.path.isfile(path):
+        return None
+    with open(path) as handle:
+        return records_from_results(handle)
+
+
+def collect_episodes(experiment_dir: str):
+    """One row per recorded episode of every sweep trial (trial metadata + the record's columns), in each trial's order."""
+    import pandas as pd
+
+    frames = []
+    for trial_dir in _trial_dirs(experiment_dir):
+        meta = _trial_meta(trial_dir)
+        records = _trial_records(trial_dir) if meta else None
+        if records:
+            frame = pd.DataFrame(records)
+            for i, (key, value) in enumerate((k, meta[k]) for k in ("trial", "env", "method", "setting", "seed")):
+                frame.insert(i, key, value)
+            frame.insert(5, "episode", np.arange(1, len(frame) + 1))
+            frames.append(frame)
+    columns = ["trial", "env", "method", "setting", "seed", "episode", "training_iteration", "time_total_s", "env_steps", "return",
+               "length", "intrinsic_return", "checkpoints"]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=columns)
+
+
+def final_per_trial(experiment_dir: str, final_episodes: Optional[int] = None, curves=None):
+    """One row per trial: its final figures and the episodes they average (see the module docstring).
+
+    Args:
+        final_episodes: The window in episodes; None: each trial's own (its sweep file's ``final_episodes``).
+        curves: :func:`collect_curves` of the sweep, if already read (the fallback for trials without records).
+    """
+    import pandas as pd
+
+    curves = collect_curves(experiment_dir) if curves is None else curves
+    rows = []
+    for trial_dir in _trial_dirs(experiment_dir):
+        meta = _trial_meta(trial_dir)
+        if meta is None:
+            continue
+        records = _trial_records(trial_dir)
+        row = {k: meta[k] for k in ("trial", "env", "seed")}
+        row["row"] = _row_name(meta["method"], meta["setting"])
+        if records:
+            n = final_episodes or meta["final_episodes"]
+            last = records[-n:]
+            for column, key in _FINAL_COLUMNS.values():
+                values = [r[key] for r in last if r.get(key) is not None]
+                row[column] = float(np.mean(values)) if values else None
+            row["episodes"], row["window"] = len(last), f"last {n} episodes"
+        elif records is None:  # a run without episode records: RLlib's value at the last iteration
+            trial_curve = curves[curves["trial"] == meta["trial"]] if len(curves) else curves
+            if trial_curve is None or trial_curve.empty:
+                continue
+            for value, (column, _) in _FINAL_COLUMNS.items():
+                known = trial_curve.dropna(subset=[value]) if value in trial_curve else trial_curve.iloc[0:0]
+                row[column] = float(known.sort_values("iteration")[value].iloc[-1]) if len(known) else None
+            row["episodes"], row["window"] = None, f"RLlib per-iteration window (at most {meta['smoothing']})"
+        else:
+            continue  # recorded, but no episode finished yet
+        rows.append(row)
+    columns = ["trial", "row", "env", "seed", "final_extrinsic", "final_intrinsic", "final_length", "final_checkpoints", "episodes", "window"]
+    return pd.DataFrame(rows, columns=columns)
+
+
 def collect_curves(experiment_dir: str):
     """One row per (trial, iteration): trial, env, method, setting, seed, smoothing + the curve columns.
 
@@ -83,23 +190,15 @@ def collect_curves(experiment_dir: str):
 
     frames = []
     for trial_dir in _trial_dirs(experiment_dir):
-        with open(os.path.join(trial_dir, "params.json")) as handle:
-            params = json.load(handle)
-        trial = params.get("trial")
-        if not isinstance(trial, dict):
+        meta = _trial_meta(trial_dir)
+        if meta is None:
             continue  # not a sweep trial
         rows = _read_results(os.path.join(trial_dir, "result.json"))
         if not rows:
             continue  # started but no result yet (partial sweep)
         frame = pd.DataFrame(rows)
-        sections = trial["sections"]
-        setting = ", ".join(f"{k.split('.')[-1]}={v}" for k, v in trial.get("setting", {}).items() if k not in ("debugging.seed", "environment.env"))
-        frame.insert(0, "smoothing", int(sections.get("reporting", {}).get("metrics_num_episodes_for_smoothing", DEFAULT_SMOOTHING)))
-        frame.insert(0, "seed", sections.get("debugging", {}).get("seed"))
-        frame.insert(0, "setting", setting)
-        frame.insert(0, "method", trial["label"])
-        frame.insert(0, "env", sections.get("environment", {}).get("env"))
-        frame.insert(0, "trial", os.path.basename(trial_dir))
+        for i, key in enumerate(("trial", "env", "method", "setting", "seed", "smoothing")):
+            frame.insert(i, key, meta[key])
         frames.append(frame)
     if not frames:
         return pd.DataFrame(columns=["trial", "env", "method", "setting", "seed", "smoothing", *COLUMNS.values()])
@@ -143,18 +242,35 @@ def _row_name(method: str, setting: str) -> str:
     return f"{method} ({setting})" if setting else method
 
 
-def final_table(curves, value: str = "extrinsic_return"):
-    """(numeric table, display table): mean and std over seeds of each trial's last value."""
-    if value not in curves.columns or curves[value].dropna().empty:
+def final_table(per_trial, value: str = "extrinsic_return"):
+    """(numeric table, display table): mean and std over seeds of :func:`final_per_trial`'s final ``value``."""
+    column = _FINAL_COLUMNS[value][0]
+    known = per_trial.dropna(subset=[column]) if column in per_trial else per_trial.iloc[0:0]
+    if known.empty:
         return None, None
-    last = curves.dropna(subset=[value]).sort_values("iteration").groupby("trial").tail(1)
-    last = last.assign(row=[_row_name(m, s) for m, s in zip(last["method"], last["setting"])])
-    stats = last.groupby(["row", "env"])[value].agg(["mean", "std", "count"]).reset_index()
+    stats = known.groupby(["row", "env"])[column].agg(["mean", "std", "count"]).reset_index()
     stats["std"] = stats["std"].fillna(0.0)
     display = stats.assign(cell=[f"{m:.2f} ± {s:.2f} (n={int(n)})" for m, s, n in zip(stats["mean"], stats["std"], stats["count"])])
     display = display.pivot(index="row", columns="env", values="cell").fillna("—")
     display.index.name = "method / setting"
     return stats, display
+
+
+def _window_text(per_trial) -> str:
+    """What each trial's value averages, in words, for the tables' headers."""
+    recorded = per_trial[per_trial["episodes"].notna()]
+    parts = []
+    if len(recorded):
+        windows = sorted(set(recorded["window"]))
+        counts = recorded["episodes"].astype(int)
+        here = f"{counts.min()}–{counts.max()} here, see `episodes` in final_per_trial.csv" if counts.min() != counts.max() else f"{counts.min()} each here"
+        parts.append(f"the mean over its {' or '.join(windows)} (fewer if it finished fewer: {here})")
+    unrecorded = per_trial[per_trial["episodes"].isna()]
+    if len(unrecorded):
+        windows = " or ".join(sorted(set(unrecorded["window"])))
+        parts.append(f"for {len(unrecorded)} trial(s) without episode records, RLlib's `episode_return_mean` (and kin) at its last "
+                     f"iteration: the mean over the episodes that finished in that iteration only ({windows})")
+    return "; ".join(parts)
 
 
 def _markdown(display) -> str:
@@ -164,31 +280,45 @@ def _markdown(display) -> str:
     return "\n".join([header, rule, *rows])
 
 
-def _plot(curves, path: str) -> None:
+def _plot(curves, episodes, path: str, curve_episodes: int) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    if "extrinsic_return" not in curves.columns:
-        return  # no episode finished yet
-    data = curves.dropna(subset=["extrinsic_return"])
-    envs = sorted(data["env"].dropna().unique())
+    recorded = set(episodes["trial"]) if len(episodes) else set()
+    series = []  # (env, method, setting, trial, env_steps, values)
+    for trial, group in (episodes.groupby("trial") if len(episodes) else []):
+        group = group.dropna(subset=["return"])
+        if len(group):
+            first = group.iloc[0]
+            rolling = group["return"].rolling(curve_episodes, min_periods=1).mean()
+            series.append((first["env"], first["method"], first["setting"], trial, group["env_steps"].to_numpy(float), rolling.to_numpy(float)))
+    if "extrinsic_return" in curves.columns:
+        for trial, group in curves[~curves["trial"].isin(recorded)].dropna(subset=["extrinsic_return"]).groupby("trial"):
+            group = group.sort_values("env_steps")
+            first = group.iloc[0]
+            series.append((first["env"], first["method"], first["setting"], trial, group["env_steps"].to_numpy(float), group["extrinsic_return"].to_numpy(float)))
+    envs = sorted({s[0] for s in series if s[0] is not None})
     if not envs:
-        return
+        return  # no episode finished yet
     fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.6), squeeze=False)
     for ax, env in zip(axes[0], envs):
-        for (method, setting), group in data[data["env"] == env].groupby(["method", "setting"]):
-            trials = [g.sort_values("env_steps") for _, g in group.groupby("trial")]
-            horizon = min(t["env_steps"].max() for t in trials)
-            grid = np.linspace(min(t["env_steps"].min() for t in trials), horizon, 50)
-            ys = np.array([np.interp(grid, t["env_steps"], t["extrinsic_return"]) for t in trials])
+        rows = {}
+        for s in series:
+            if s[0] == env:
+                rows.setdefault((s[1], s[2]), []).append(s)
+        for (method, setting), trials in sorted(rows.items()):
+            horizon = min(t[4].max() for t in trials)
+            grid = np.linspace(min(t[4].min() for t in trials), horizon, 50)
+            ys = np.array([np.interp(grid, t[4], t[5]) for t in trials])
             mean, std = ys.mean(axis=0), ys.std(axis=0)
-            ax.plot(grid, mean, label=_row_name(method, setting))
+            ax.plot(grid, mean, label=f"{_row_name(method, setting)} (n={len(trials)})")
             ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
         ax.set_title(env)
         ax.set_xlabel("env steps")
-        ax.set_ylabel(f"extrinsic return (mean of last {_smoothing_text(data)})")
+        what = f"rolling mean of its last {curve_episodes} episodes" if recorded else f"RLlib per-iteration mean (window {_smoothing_text(curves)})"
+        ax.set_ylabel(f"extrinsic return\n({what}; mean ± std over seeds)", fontsize=8)
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
     fig.tight_layout()
@@ -203,34 +333,52 @@ def _smoothing_text(curves) -> str:
     return " or ".join(map(str, windows)) + (" episode" if windows == [1] else " episodes")
 
 
-def write_report(experiment_dir: str, out_dir: Optional[str] = None) -> Report:
-    """Write curves, tables and figure for ``experiment_dir``; works on partial sweeps."""
+def write_report(experiment_dir: str, out_dir: Optional[str] = None, *, final_episodes: Optional[int] = None,
+                 curve_episodes: int = DEFAULT_CURVE_EPISODES) -> Report:
+    """Write tables, curves and figure for ``experiment_dir``; works on partial sweeps and on trials with no finished episode.
+
+    Args:
+        final_episodes: Override every trial's final window (episodes); None: the sweep file's.
+        curve_episodes: Episodes of the rolling mean in the figure.
+    """
     curves = collect_curves(experiment_dir)
+    episodes = collect_episodes(experiment_dir)
+    per_trial = final_per_trial(experiment_dir, final_episodes, curves=curves)
     out_dir = out_dir or os.path.join(experiment_dir, "report")
     os.makedirs(out_dir, exist_ok=True)
     curves.to_csv(os.path.join(out_dir, "curves.csv"), index=False)
-    parts = [f"# {os.path.basename(os.path.normpath(experiment_dir))}: {curves['trial'].nunique()} trial(s) with results"]
+    if len(episodes):
+        rolling = episodes.groupby("trial")["return"].transform(lambda r: r.rolling(curve_episodes, min_periods=1).mean())
+        episodes.assign(**{f"return_rolling_{curve_episodes}": rolling}).to_csv(os.path.join(out_dir, "episodes.csv"), index=False)
+    per_trial.to_csv(os.path.join(out_dir, "final_per_trial.csv"), index=False)
+    parts = [f"# {os.path.basename(os.path.normpath(experiment_dir))}: {len(per_trial)} trial(s) with results"]
+    window = _window_text(per_trial) if len(per_trial) else ""
     for value, name, title in FINAL_TABLES:
-        stats, display = final_table(curves, value)
+        stats, display = final_table(per_trial, value)
         if stats is None:
             continue
         stats.to_csv(os.path.join(out_dir, f"{name}.csv"), index=False)
-        markdown = f"## {title}\n\nmean ± std over seeds (n = seeds); each trial's value is the mean over its last {_smoothing_text(curves)} (RLlib's `metrics_num_episodes_for_smoothing`).\n\n{_markdown(display)}\n"
+        markdown = f"## {title}\n\nmean ± std over seeds (n = seeds); each trial's value is {window}.\n\n{_markdown(display)}\n"
         with open(os.path.join(out_dir, f"{name}.md"), "w") as handle:
             handle.write(markdown)
         parts.append(markdown)
-    if len(curves):
-        _plot(curves, os.path.join(out_dir, "learning_curves.png"))
-    return Report(out_dir, "\n\n".join(parts), int(curves["trial"].nunique()) if len(curves) else 0)
+    _plot(curves, episodes, os.path.join(out_dir, "learning_curves.png"), curve_episodes)
+    return Report(out_dir, "\n\n".join(parts), len(per_trial))
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tune.report", description="Rebuild tables and figures of a sweep.")
     parser.add_argument("dir", help="sweep directory (OUTPUT/NAME of python -m rllib_moeguide.tune)")
     parser.add_argument("--out", default=None, help="where to write (default: DIR/report)")
+    parser.add_argument("--final-episodes", type=int, default=None, help="final figures over each trial's last N episodes (default: the sweep file's final_episodes, else 100)")
+    parser.add_argument("--curve-episodes", type=int, default=DEFAULT_CURVE_EPISODES, help="episodes of the rolling mean in learning_curves.png")
     args = parser.parse_args(argv)
+    for flag, value in (("--final-episodes", args.final_episodes), ("--curve-episodes", args.curve_episodes)):
+        if value is not None and value < 1:
+            print(f"error: {flag} must be >= 1, got {value}", file=sys.stderr)
+            return 2
     try:
-        report = write_report(args.dir, args.out)
+        report = write_report(args.dir, args.out, final_episodes=args.final_episodes, curve_episodes=args.curve_episodes)
     except FileNotFoundError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

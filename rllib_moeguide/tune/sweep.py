@@ -9,6 +9,7 @@ A sweep file (see ``tune_configs/``)::
     checkpoint_every: 5               # training iterations between checkpoints
     max_failures: 2                   # a crashed trial restarts from its last checkpoint
     max_concurrent: 2                 # trials at once (--max-concurrent overrides)
+    final_episodes: 100               # final figures: mean over each trial's last N episodes (paper: 100)
     base:                             # builder sections of MoEGuideConfig, one-to-one
       environment: {env: Swimmer-v5}
       env_runners: {num_env_runners: 0}
@@ -52,6 +53,7 @@ TOP_LEVEL = {
     "checkpoint_every": int,
     "max_failures": int,
     "max_concurrent": int,
+    "final_episodes": int,
     "cpus_per_trial": (int, float),
     "base": dict,
     "variants": list,
@@ -91,6 +93,8 @@ class SweepSpec:
         self.checkpoint_every: int = raw.get("checkpoint_every", 5)
         self.max_failures: int = raw.get("max_failures", 2)
         self.max_concurrent: Optional[int] = raw.get("max_concurrent")
+        #: Each trial's final figures = the mean over its last this many episodes (the paper: 100).
+        self.final_episodes: int = raw.get("final_episodes", 100)
         self.cpus_per_trial = raw.get("cpus_per_trial")
         self.trials: list[dict[str, Any]] = []
 
@@ -141,7 +145,7 @@ def _check_top_level(path: str, raw: dict) -> None:
             raise SweepError(f"{path}: missing required key {key!r}")
     if not raw["name"] or "/" in raw["name"]:
         raise SweepError(f"{path}: name must be a non-empty string without '/', got {raw['name']!r}")
-    for key in ("stop_env_steps", "checkpoint_every"):
+    for key in ("stop_env_steps", "checkpoint_every", "final_episodes"):
         if key in raw and raw[key] < 1:
             raise SweepError(f"{path}: {key} must be >= 1, got {raw[key]}")
     if raw.get("max_failures", 0) < 0:

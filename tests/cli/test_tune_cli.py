@@ -155,13 +155,15 @@ def test_report_keeps_the_resumed_run_of_repeated_iterations(tmp_path):
 
 
 def test_report_states_episode_length_and_the_smoothing_window(tmp_path):
-    # The recorded sweep logs no episode length and keeps RLlib's window (100); a trial that
-    # logs episode_len_mean and smooths over 5 episodes must be reported as such.
+    # The recorded sweep (an old run: no episode records) logs no episode length and keeps RLlib's
+    # window (100); a trial that logs episode_len_mean and smooths over 5 episodes must be reported
+    # as such -- and as what RLlib's value is: the episodes that finished in the last iteration.
     experiment = tmp_path / "smoke"
     shutil.copytree(RECORDED, experiment)
     proc = run("rllib_moeguide.report", str(experiment))
     assert proc.returncode == 0, proc.stderr
-    assert "last 100 episodes" in proc.stdout and "episode length" not in proc.stdout
+    assert "finished in that iteration only (RLlib per-iteration window (at most 100))" in proc.stdout
+    assert "last 100 episodes" not in proc.stdout and "episode length" not in proc.stdout
     for trial in experiment.iterdir():
         if not (trial / "params.json").is_file():
             continue
@@ -174,7 +176,7 @@ def test_report_states_episode_length_and_the_smoothing_window(tmp_path):
         (trial / "result.json").write_text("\n".join(json.dumps(r) for r in results) + "\n")
     proc = run("rllib_moeguide.report", str(experiment))
     assert proc.returncode == 0, proc.stderr
-    assert "last 5 episodes" in proc.stdout and "last 100" not in proc.stdout
+    assert "(at most 5)" in proc.stdout and "at most 100" not in proc.stdout
     length = (experiment / "report" / "final_length.md").read_text()
     assert "Final mean episode length" in length and "| ER-only | 40.00 ± 0.00 (n=1) |" in length
 
@@ -344,3 +346,68 @@ def test_a_sweep_of_the_first_layout_resumes_with_todays_code(tmp_path):
     assert first_new["training_iteration"] == json.loads(before[-1])["training_iteration"] + 1
     assert json.loads(after[-1])["env_runners"]["num_env_steps_sampled_lifetime"] >= 3000  # the file's stop
     assert (out / "legacy" / "report" / "final_extrinsic.md").is_file()
+
+
+EPISODES_SWEEP = """
+name: episodes
+stop_env_steps: 1200
+seeds: [0]
+final_episodes: 4
+max_failures: 0
+base:
+  environment: {env: Pendulum-v1}
+  env_runners: {num_env_runners: 0}
+  training: {num_steps_sampled_before_learning_starts: 100, train_batch_size_per_learner: 16}
+  rl_module: {model_config: {fcnet_hiddens: [16, 16], fcnet_activation: relu, head_fcnet_hiddens: []}}
+  reporting: {min_sample_timesteps_per_iteration: 100, min_time_s_per_iteration: 0}
+  moe_guide: {method: er}
+"""
+
+
+@pytest.mark.rllib
+def test_final_figures_are_the_mean_of_the_last_recorded_episodes(tmp_path):
+    """12 iterations of 100 env steps, 6 Pendulum episodes of 200 steps; final_episodes: 4."""
+    import pandas as pd
+
+    out = tmp_path / "out"
+    proc = run("rllib_moeguide.tune", "--config", write(tmp_path, EPISODES_SWEEP), "--output", str(out), timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    (trial_dir,) = [d for d in (out / "episodes").iterdir() if (d / "params.json").is_file()]
+    episodes = pd.read_csv(trial_dir / "episodes.csv")
+    assert list(episodes["length"]) == [200] * 6 and list(episodes["env_steps"]) == [200, 400, 600, 800, 1000, 1200]
+    assert episodes["intrinsic_return"].isna().all() and episodes["checkpoints"].isna().all()  # er without a model; not a sparse env
+    # The recorded returns are the env's own episode sums: where exactly one episode ended in an
+    # iteration, RLlib's episode_return_mean of that iteration is that episode's return.
+    results = [json.loads(line) for line in (trial_dir / "result.json").read_text().splitlines()]
+    single = {r["training_iteration"]: r["env_runners"]["episode_return_mean"] for r in results if r["env_runners"].get("num_episodes") == 1}
+    assert len(single) == 6
+    for _, episode in episodes.iterrows():
+        assert episode["return"] == pytest.approx(single[episode["training_iteration"]], rel=1e-9)
+    assert "episodes" not in results[-1]["moe_guide"]  # taken out of the result by the recorder (progress.csv stays flat)
+    per_trial = pd.read_csv(out / "episodes" / "report" / "final_per_trial.csv")
+    assert per_trial.loc[0, "final_extrinsic"] == pytest.approx(episodes["return"].iloc[-4:].mean())
+    assert per_trial.loc[0, "episodes"] == 4 and per_trial.loc[0, "final_length"] == 200
+    table = (out / "episodes" / "report" / "final_extrinsic.md").read_text()
+    assert "the mean over its last 4 episodes" in table and f"{episodes['return'].iloc[-4:].mean():.2f}" in table
+    # The report CLI can take another window.
+    again = run("rllib_moeguide.report", str(out / "episodes"), "--final-episodes", "2")
+    assert again.returncode == 0 and "last 2 episodes" in again.stdout
+    assert pd.read_csv(out / "episodes" / "report" / "final_per_trial.csv").loc[0, "final_extrinsic"] == pytest.approx(episodes["return"].iloc[-2:].mean())
+
+
+def test_episode_records_of_a_resumed_trial_keep_the_continuing_run(tmp_path):
+    from rllib_moeguide.tune.episodes import append_episodes, read_episodes
+
+    record = lambda steps, ret: {"env_steps": steps, "return": ret, "length": 100, "intrinsic_return": None, "checkpoints": None}  # noqa: E731
+    append_episodes(str(tmp_path), 1, 1.0, [record(100, 1.0)])
+    append_episodes(str(tmp_path), 2, 2.0, [record(200, 2.0), record(250, 2.5)])
+    append_episodes(str(tmp_path), 3, 3.0, [record(300, 3.0)])
+    # Restored from the checkpoint of iteration 1: iterations 2 and 3 run again (other times).
+    append_episodes(str(tmp_path), 2, 2.2, [record(200, 20.0)])
+    append_episodes(str(tmp_path), 2, 2.2, [])  # a result without episodes writes no row
+    with open(tmp_path / "episodes.csv", "a") as handle:
+        handle.write("3,3.1,30")  # a line cut by a crash
+    append_episodes(str(tmp_path), 3, 3.3, [record(300, 30.0)])
+    rows = read_episodes(str(tmp_path))
+    assert [(r["training_iteration"], r["return"]) for r in rows] == [(1, 1.0), (2, 20.0), (3, 30.0)]
+    assert rows[0]["intrinsic_return"] is None and read_episodes(str(tmp_path / "nowhere")) is None

@@ -125,6 +125,23 @@ class TestGuidance:
             assert result["moe_guide"]["env_steps"] == t
             assert result["moe_guide"]["beta"] == pytest.approx(1.0 * 0.999**t, rel=1e-12)
 
+    @pytest.mark.parametrize("replay", ["episode", "flat"])
+    def test_every_finished_episode_is_recorded_with_its_returns(self, ray_session, pendulum_demos, replay):
+        algo = tiny_config(pendulum_demos).fast_path(replay=replay).build_algo()
+        try:
+            results = [algo.train() for _ in range(5)]  # >= 500 env steps: two 200-step episodes at least
+        finally:
+            algo.stop()
+        records = [record for result in results for record in result["moe_guide"]["episodes"]]
+        assert len(records) >= 2 and all(r["length"] == 200 and r["checkpoints"] is None for r in records)
+        assert [r["env_steps"] for r in records] == [200 * (i + 1) for i in range(len(records))]
+        for result in results:
+            mine = result["moe_guide"]["episodes"]
+            if mine:  # RLlib's own per-iteration means of the episodes that ended in it, and ours
+                assert np.mean([r["return"] for r in mine]) == pytest.approx(result["env_runners"]["episode_return_mean"], rel=1e-6)
+                assert np.mean([r["intrinsic_return"] for r in mine]) == pytest.approx(result["moe_guide"]["episode_intrinsic_return_mean"], rel=1e-6)
+                assert all(0 <= r["intrinsic_return"] <= 200 for r in mine)  # R_sim in [0, scale=1] per step
+
     def test_metrics_are_reported(self, trained):
         _, results, _ = trained
         metrics = results[-1]["moe_guide"]
@@ -188,6 +205,8 @@ class TestMethods:
         if method in ("er_rnd", "er_icm"):
             assert metrics["num_r_sim_computed_lifetime"] == 0
             assert metrics["sampled_intrinsic_mean"] > 0
+        records = [r for result in results for r in result["moe_guide"]["episodes"]]
+        assert records and all(r["intrinsic_return"] is not None and r["intrinsic_return"] >= 0 for r in records)  # R_sim, or RND/ICM at entry
 
     def test_er_trains_on_the_environments_rewards(self, ray_session):
         algo = tiny_config(None, method="er", l_min=None, l_max=None).fast_path(replay="episode").build_algo()

@@ -72,5 +72,8 @@ def test_a_guided_algorithm_reports_them_on_a_sparse_env(ray_session):
         assert runners[CHECKPOINTS_REACHED_MEAN] >= 0 and math.isfinite(runners[X_PROGRESS_MEAN])
         assert runners[X_PROGRESS_MEAN] != 0.0  # 30 random steps move the cheetah
         assert runners["user_metric"] == 7.0  # the user's callable still runs
+        records = result["moe_guide"]["episodes"]  # the episode records carry the checkpoints too
+        assert len(records) == runners["num_episodes"] and all(r["length"] == 30 for r in records)
+        assert np.mean([r["checkpoints"] for r in records]) == pytest.approx(runners[CHECKPOINTS_REACHED_MEAN])
     finally:
         algo.stop()

@@ -36,20 +36,30 @@ class EpisodeGuidanceMixin(GuidanceMixin):
     # ------------------------------------------------------------------ adding
     def add(self, episodes) -> None:
         episodes = episodes if isinstance(episodes, list) else [episodes]
-        steps = sum(len(eps) for eps in episodes)
-        if self.similarity is not None and steps:
-            self._attach_r_sim([eps for eps in episodes if len(eps)])
-        self.env_steps += steps
+        live = [eps for eps in episodes if len(eps)]
+        if live:
+            intrinsic = None
+            if self.similarity is not None:
+                intrinsic = self._attach_r_sim(live)
+            elif self.online is not None:
+                obs = np.concatenate([np.asarray(eps.get_observations(slice(0, len(eps))), dtype=np.float32) for eps in live])
+                next_obs = np.concatenate([np.asarray(eps.get_observations(slice(1, len(eps) + 1)), dtype=np.float32) for eps in live])
+                actions = np.concatenate([np.asarray(eps.get_actions(slice(0, len(eps)))) for eps in live])
+                intrinsic = self._score_online(live, obs, actions, next_obs)
+            self._track_episodes(live, intrinsic)
+        self.env_steps += sum(len(eps) for eps in live)
         super().add(episodes)
 
-    def _attach_r_sim(self, episodes: list) -> None:
+    def _attach_r_sim(self, episodes: list) -> list[np.ndarray]:
         next_obs = [np.asarray(eps.get_observations(slice(1, len(eps) + 1)), dtype=np.float32) for eps in episodes]
-        for eps, values in zip(episodes, self._score_episodes(episodes, np.concatenate(next_obs))):
+        per_episode = self._score_episodes(episodes, np.concatenate(next_obs))
+        for eps, values in zip(episodes, per_episode):
             # Same lookback as the episode's other per-step columns, so that chunks
             # concatenate (concat_episode extends every extra_model_outputs key).
             lookback = next(iter(eps.extra_model_outputs.values())).lookback if eps.extra_model_outputs else 0
             data = np.concatenate([np.zeros(lookback, np.float32), values])
             eps.extra_model_outputs[R_SIM] = InfiniteLookbackBuffer(data=data if eps.is_numpy else list(data), lookback=lookback)
+        return per_episode
 
     # ------------------------------------------------------------------ sampling
     def sample(self, *args, **kwargs):

@@ -109,10 +109,15 @@ class FlatReplayBuffer(GuidanceMixin):
             "terminateds": np.concatenate(terminateds),
         }
         self._check_shapes(columns)  # before scoring: a refused batch leaves no trace
+        intrinsic = None
         if self.similarity is not None:
-            columns["r_sim"] = np.concatenate(self._score_episodes(episodes, columns["next_obs"])).astype(np.float32)
+            intrinsic = self._score_episodes(episodes, columns["next_obs"])
+            columns["r_sim"] = np.concatenate(intrinsic).astype(np.float32)
         else:
             columns["r_sim"] = np.zeros(len(columns["rewards"]), dtype=np.float32)
+            if self.online is not None:
+                intrinsic = self._score_online(episodes, columns["obs"], columns["actions"], columns["next_obs"])
+        self._track_episodes(episodes, intrinsic)
         self._write(columns)
         self.env_steps += len(columns["rewards"])
 

@@ -73,23 +73,58 @@ class GuidanceMixin:
         self.env_steps = 0
         #: R_sim evaluations ever made, one per added transition.
         self.num_r_sim_computed = 0
-        self._episode_r_sim: dict[str, float] = {}
+        # Running totals of episodes whose last chunk has not arrived, and the finished ones' records.
+        self._open_episodes: dict[str, dict[str, Any]] = {}
+        self._finished: list[dict[str, Any]] = []
         self.reset_iteration_stats()
 
+    # ------------------------------------------------------------------ adding
     def _score_episodes(self, episodes: list, next_obs: np.ndarray) -> list[np.ndarray]:
         """R_sim of every incoming transition (one model call), split per episode chunk; records the stats."""
         r_sim = self.similarity(next_obs)
         self.num_r_sim_computed += len(r_sim)
         self._iter["added_r_sim_sum"] += float(r_sim.sum())
         self._iter["added"] += len(r_sim)
-        per_episode = np.split(r_sim, np.cumsum([len(eps) for eps in episodes])[:-1])
-        for eps, values in zip(episodes, per_episode):
-            total = self._episode_r_sim.pop(eps.id_, 0.0) + float(values.sum())
-            if eps.is_done:
-                self._iter["episode_r_sim_returns"].append(total)
-            else:
-                self._episode_r_sim[eps.id_] = total
-        return per_episode
+        return np.split(r_sim, np.cumsum([len(eps) for eps in episodes])[:-1])
+
+    def _score_online(self, episodes: list, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> list[np.ndarray]:
+        """RND/ICM's reward of every incoming transition as the module scores it now (for the episode records only)."""
+        r_int = self.online.score(obs, actions, next_obs)
+        return np.split(r_int, np.cumsum([len(eps) for eps in episodes])[:-1])
+
+    def _track_episodes(self, episodes: list, intrinsic: Optional[list[np.ndarray]]) -> None:
+        """Fold incoming chunks (before ``env_steps`` counts them) into their episodes; finished ones become records.
+
+        A record (see :meth:`pop_episode_records`) holds the episode's extrinsic return (the
+        env's rewards, as stored), its length, its intrinsic return (sum of R_sim, or of
+        RND/ICM's reward at entry; None without either), the checkpoints it reached (the
+        sparse envs' last ``info``) and ``env_steps``, the env steps added up to its last
+        step -- exact with one env copy; with several, chunks of one sample batch are
+        counted in the order they arrive.
+        """
+        steps = self.env_steps
+        for i, eps in enumerate(episodes):
+            steps += len(eps)
+            total = self._open_episodes.pop(eps.id_, None) or {"return": 0.0, "length": 0, "intrinsic_return": 0.0}
+            total["return"] += float(np.sum(np.asarray(eps.get_rewards(), dtype=np.float64)))
+            total["length"] += len(eps)
+            if intrinsic is not None:
+                total["intrinsic_return"] += float(intrinsic[i].sum())
+            if not eps.is_done:
+                self._open_episodes[eps.id_] = total
+                continue
+            if intrinsic is None:
+                total["intrinsic_return"] = None
+            elif self.similarity is not None:
+                self._iter["episode_r_sim_returns"].append(total["intrinsic_return"])
+            info = eps.get_infos(-1)
+            checkpoints = info.get("checkpoints_reached") if isinstance(info, dict) else None
+            self._finished.append({"env_steps": steps, **total, "checkpoints": checkpoints})
+
+    def pop_episode_records(self) -> list[dict[str, Any]]:
+        """The episodes finished since the last call, oldest first: ``env_steps``, ``return``, ``length``, ``intrinsic_return``, ``checkpoints``."""
+        records, self._finished = self._finished, []
+        return records
 
     # ------------------------------------------------------------------ sampling
     def _sampled_bonus(self, r_sim, transitions):
