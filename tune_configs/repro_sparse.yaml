@@ -55,7 +55,11 @@ base:
     scale: 0.01
     mapping: exponential
     beta0: 1.0
-    decay: 0.999999
+    # Budget-faithful decay: the paper's 0.999999 is chosen for 1M steps (beta = 0.37 at the end); at 100k steps it
+    # would leave beta at 0.90 throughout. 0.99999 = 0.999999**10 ends at beta = 0.37 at 100k, as the paper's run
+    # does at 1M (what `--budget 0.1` on a 1M-step file does by itself). The runs in bench/RESULTS.md dated
+    # before 2026-12-16 used 0.999999.
+    decay: 0.99999
 variants:
   - label: ER-only
     moe_guide: {method: er}

@@ -23,7 +23,7 @@ import sys
 from typing import Optional, Sequence
 
 from rllib_moeguide.rllib.quiet import QUIET_ENV, quiet_libraries, quiet_requested
-from rllib_moeguide.tune.sweep import SweepError, load_sweep, trial_label
+from rllib_moeguide.tune.sweep import SweepError, load_sweep, rescale_schedules, trial_label
 
 __all__ = ["main", "run"]
 
@@ -38,7 +38,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--output", default="results", help="output directory (Tune storage, tables, figures, model cache)")
     parser.add_argument("--address", default=None, help="connect to an existing Ray cluster (e.g. 'auto' or host:port); default: start a local Ray")
     parser.add_argument("--resume", action="store_true", help="continue an interrupted sweep in OUTPUT/NAME (finished trials are kept)")
-    parser.add_argument("--budget", type=float, default=1.0, help="fraction of the file's stop_env_steps per trial (e.g. 0.05 on one machine)")
+    parser.add_argument("--budget", type=float, default=1.0,
+                        help="fraction F of the file's stop_env_steps per trial (e.g. 0.05 on one machine); the step-based schedules "
+                             "follow, so the run ends where the full one would: decay -> decay**(1/F), pretrain_steps -> pretrain_steps*F")
+    parser.add_argument("--budget-steps-only", action="store_true",
+                        help="with --budget, scale stop_env_steps only and keep decay and pretrain_steps as the file gives them")
     parser.add_argument("--max-concurrent", type=int, default=None, help="trials at once (default: the file's max_concurrent, else Tune's)")
     parser.add_argument("--only", action="append", metavar="LABEL", default=None,
                         help="run only the variants with this label (repeat for several; labels as --dry-run lists them)")
@@ -75,6 +79,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         spec = load_sweep(args.config)
         select_variants(spec, args.only)
+        rescaled = rescale_schedules(spec, 1.0 if args.budget_steps_only else args.budget)
     except SweepError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -83,10 +88,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     output = os.path.abspath(args.output)
     stop = spec.scaled_stop(args.budget)
     print(f"{spec.name}: {len(spec.trials)} trial(s), {stop} env steps each" + (f" -- {spec.description}" if spec.description else ""))
-    for i, trial in enumerate(spec.trials):
+    if args.budget != 1:
+        print(f"--budget {args.budget:g}: " + ("decay and pretrain_steps as the file gives them (--budget-steps-only)" if args.budget_steps_only
+              else "decay -> decay**(1/F) and pretrain_steps -> pretrain_steps*F, so the schedules end where the full run's would"))
+    for i, (trial, changed) in enumerate(zip(spec.trials, rescaled)):
         env = trial["sections"].get("environment", {}).get("env")
         seed = trial["sections"].get("debugging", {}).get("seed")
-        print(f"  [{i:3d}] env={env}  {trial_label(trial)}  seed={seed}")
+        schedule = "".join(f"  {key} {old:g}->{new:.9g}" for key, (old, new) in changed.items())
+        print(f"  [{i:3d}] env={env}  {trial_label(trial)}  seed={seed}{schedule}")
     if args.dry_run:
         return 0
     return run(spec, output=output, stop=stop, address=args.address, resume=args.resume, max_concurrent=args.max_concurrent or spec.max_concurrent)

@@ -41,7 +41,13 @@ import yaml
 
 from rllib_moeguide.checks import is_int
 
-__all__ = ["SweepError", "SweepSpec", "load_sweep", "build_config", "validated_config", "SECTIONS", "trial_label"]
+__all__ = ["SweepError", "SweepSpec", "load_sweep", "build_config", "validated_config", "rescale_schedules", "SCHEDULE_KEYS", "SECTIONS", "trial_label"]
+
+#: ``.moe_guide(...)`` keys that are step-based schedules tied to the run's length, which
+#: ``--budget F`` rescales so a shortened run ends where the paper's would: the decay
+#: ``decay -> decay**(1/F)`` (beta at the last step stays beta0 * decay**T) and the
+#: pretraining phase ``pretrain_steps -> round(pretrain_steps * F)``.
+SCHEDULE_KEYS = ("decay", "pretrain_steps")
 
 #: YAML section -> MoEGuideConfig builder method.
 SECTIONS = ("environment", "env_runners", "training", "learners", "resources", "reporting", "debugging", "fault_tolerance", "rl_module", "moe_guide", "fast_path")
@@ -217,6 +223,38 @@ def _expand(path: str, raw: dict) -> Iterable[dict[str, Any]]:
             if "label" not in variant:
                 setting.pop("moe_guide.method", None)  # already the label
             yield {"label": label, "variant": i, "setting": setting, "sections": trial}
+
+
+def rescale_schedules(spec: SweepSpec, budget: float) -> list[dict[str, tuple]]:
+    """Rescale every trial's :data:`SCHEDULE_KEYS` for ``--budget budget`` (in place); returns per trial ``{key: (old, new)}``.
+
+    Keys a trial does not set are rescaled from their defaults (the section's ``FIELDS``);
+    ``pretrain_steps`` 0 (off) stays 0, and a phase that would round to 0 steps keeps 1.
+    The rescaled trials are validated again.
+
+    Raises:
+        SweepError: a rescaled trial is invalid (naming it).
+    """
+    from rllib_moeguide.rllib.section import FIELDS
+
+    changes = []
+    for trial in spec.trials:
+        section = trial["sections"].setdefault("moe_guide", {})
+        changed = {}
+        decay = section.get("decay", FIELDS["decay"].default)
+        if budget != 1 and decay != 1:
+            section["decay"] = float(decay) ** (1.0 / budget)
+            changed["decay"] = (decay, section["decay"])
+        steps = section.get("pretrain_steps", FIELDS["pretrain_steps"].default)
+        if budget != 1 and steps:
+            section["pretrain_steps"] = max(1, int(round(steps * budget)))
+            changed["pretrain_steps"] = (steps, section["pretrain_steps"])
+        changes.append(changed)
+        try:
+            validated_config(trial)
+        except (ValueError, TypeError) as err:
+            raise SweepError(f"{spec.path}: trial {trial_label(trial)!r} after --budget {budget}: {err}") from None
+    return changes
 
 
 def trial_label(trial: dict[str, Any]) -> str:

@@ -411,3 +411,34 @@ def test_episode_records_of_a_resumed_trial_keep_the_continuing_run(tmp_path):
     rows = read_episodes(str(tmp_path))
     assert [(r["training_iteration"], r["return"]) for r in rows] == [(1, 1.0), (2, 20.0), (3, 30.0)]
     assert rows[0]["intrinsic_return"] is None and read_episodes(str(tmp_path / "nowhere")) is None
+
+
+def test_budget_rescales_the_schedules_unless_asked_not_to(tmp_path):
+    text = MINIMAL.replace("{method: er}", "{method: er, decay: 0.99, pretrain_steps: 1000, demos: x.npz}") + textwrap.dedent("""
+        variants:
+          - label: A
+            moe_guide: {method: er}
+          - label: B
+            moe_guide: {method: er, pretrain_steps: 0}
+    """)
+    path = write(tmp_path, text.replace("demos: x.npz", "demos: 'shipped:Swimmer-v5'").replace("Pendulum-v1", "Swimmer-v5"))
+    from rllib_moeguide.tune.sweep import rescale_schedules
+
+    spec = load_sweep(path)
+    changes = rescale_schedules(spec, 0.1)
+    a, b = (trial["sections"]["moe_guide"] for trial in spec.trials)
+    assert a["decay"] == pytest.approx(0.99**10) and a["pretrain_steps"] == 100 and changes[0]["pretrain_steps"] == (1000, 100)
+    assert b["pretrain_steps"] == 0 and "pretrain_steps" not in changes[1]  # off stays off
+    # beta at the reduced run's last step equals the full run's: 0.99**100 == (0.99**10)**10
+    assert a["decay"] ** spec.scaled_stop(0.1) == pytest.approx(0.99 ** spec.stop_env_steps)
+    proc = run("rllib_moeguide.tune", "--config", path, "--budget", "0.1", "--dry-run")
+    assert proc.returncode == 0, proc.stderr
+    assert "decay 0.99->0.904382075" in proc.stdout and "pretrain_steps 1000->100" in proc.stdout
+    kept = run("rllib_moeguide.tune", "--config", path, "--budget", "0.1", "--budget-steps-only", "--dry-run")
+    assert kept.returncode == 0 and "decay 0.99->" not in kept.stdout and "--budget-steps-only" in kept.stdout
+    assert ": 2 trial(s), 10 env steps each" in kept.stdout
+    full = run("rllib_moeguide.tune", "--config", path, "--dry-run")
+    assert "decay" not in full.stdout  # --budget 1: nothing to rescale
+    spec_default = load_sweep(write(tmp_path, MINIMAL))
+    (changed,) = rescale_schedules(spec_default, 0.5)
+    assert changed["decay"] == (0.999999, pytest.approx(0.999999**2))  # the default decay is rescaled too
