@@ -34,7 +34,7 @@ from rllib_moeguide.envs.gridworld import GridWorld
 from rllib_moeguide.intrinsic import ICM, RND, SimilarityReward
 from rllib_moeguide.rllib.callbacks import with_sparse_metrics
 from rllib_moeguide.rllib.fast.training import FastTrainingStep, IterationClock
-from rllib_moeguide.rllib.pieces import build_schedule, build_similarity_reward, load_section_demos
+from rllib_moeguide.rllib.pieces import build_regions, build_schedule, build_similarity_reward, load_section_demos
 from rllib_moeguide.rllib.replay import FlatReplayBuffer, GuidanceMixin
 from rllib_moeguide.rllib.replay.episode import MoEGuidePrioritizedEpisodeReplayBuffer, guided_buffer_class
 from rllib_moeguide.rllib.section import MoEGuideSection
@@ -49,6 +49,8 @@ SAMPLED_R_INT_MEAN = "sampled_intrinsic_mean"
 SAMPLED_BONUS_MEAN = "sampled_bonus_mean"
 ADDED_R_SIM_MEAN = "added_r_sim_mean"
 EPISODE_R_SIM_RETURN_MEAN = "episode_intrinsic_return_mean"
+ADDED_NOVELTY_FACTOR_MEAN = "added_novelty_factor_mean"
+NOVELTY_REGIONS = "novelty_regions"
 ENV_STEPS = "env_steps"
 PRETRAINING = "pretraining"
 #: Every episode that finished in the iteration (list of records, see GuidanceMixin.pop_episode_records).
@@ -167,7 +169,8 @@ class GuidedAlgorithmMixin:
         needs_demos = config._similarity_state is None and config.similarity_model_path is None and config.uses_similarity
         self.similarity = build_similarity_reward(config, self._demos_of(config) if needs_demos else None)
         self._section_demos = None  # no longer needed: free the memory
-        buffer.configure_guidance(method=config.reward_method, schedule=build_schedule(config), similarity=self.similarity)
+        buffer.configure_guidance(method=config.reward_method, schedule=build_schedule(config), similarity=self.similarity,
+                                  novelty=config.novelty, regions=build_regions(config, self.similarity))
         return buffer
 
     @override(Algorithm)
@@ -241,6 +244,10 @@ class GuidedAlgorithmMixin:
             log((MOE_GUIDE, SAMPLED_BONUS_MEAN), stats["sampled_bonus_sum"] / stats["sampled"], window=1)
         if stats["added"]:
             log((MOE_GUIDE, ADDED_R_SIM_MEAN), stats["added_r_sim_sum"] / stats["added"], window=1)
+            if buffer.regions is not None:
+                log((MOE_GUIDE, ADDED_NOVELTY_FACTOR_MEAN), stats["added_novelty_factor_sum"] / stats["added"], window=1)
+        if buffer.regions is not None:
+            log((MOE_GUIDE, NOVELTY_REGIONS), buffer.regions.num_regions, reduce="item")
         for value in stats["episode_r_sim_returns"]:
             log((MOE_GUIDE, EPISODE_R_SIM_RETURN_MEAN), value, window=self.config.metrics_num_episodes_for_smoothing)
 

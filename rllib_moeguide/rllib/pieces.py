@@ -28,7 +28,7 @@ import time
 from typing import Callable, Optional
 
 from rllib_moeguide.demos import Demonstrations, load_demos
-from rllib_moeguide.intrinsic import SimilarityReward
+from rllib_moeguide.intrinsic import RegionCounts, SimilarityReward
 from rllib_moeguide.rewards import BetaSchedule, RewardMapping
 from rllib_moeguide.similarity import Autoencoder, MixtureOfAutoencoders, SimilarityModel, VariationalAutoencoder
 
@@ -41,6 +41,7 @@ __all__ = [
     "build_similarity_reward",
     "build_mapping",
     "build_schedule",
+    "build_regions",
     "make_similarity_model",
     "fit_similarity_model",
     "cached_fit",
@@ -57,6 +58,15 @@ def load_section_demos(section) -> Optional[Demonstrations]:
 
 def build_schedule(section) -> BetaSchedule:
     return BetaSchedule(section.resolved_beta0(), section.decay)
+
+
+def build_regions(section, similarity: Optional[SimilarityReward]) -> Optional[RegionCounts]:
+    """The regions of ``novelty`` decay, standardised like the similarity model's input; None without ``novelty``."""
+    if section.novelty is None or similarity is None:
+        return None
+    normalizer = similarity.model.normalizer
+    return RegionCounts(similarity.obs_dim, bits=section.novelty_bits, power=section.novelty_power, seed=section.similarity_seed,
+                        mean=normalizer.mean.numpy(), std=normalizer.std.numpy())
 
 
 def build_similarity_reward(section, demos: Optional[Demonstrations] = None) -> Optional[SimilarityReward]:

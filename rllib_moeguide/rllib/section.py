@@ -18,6 +18,7 @@ from ray.rllib.algorithms.algorithm_config import NotProvided
 
 from rllib_moeguide.checks import is_int, is_number
 from rllib_moeguide.demos.io import DemoFormatError, resolve_demos
+from rllib_moeguide.intrinsic.novelty import NOVELTY_MODES
 from rllib_moeguide.rewards import MAPPING_KINDS, BetaSchedule, RewardMapping
 
 __all__ = ["MoEGuideSection", "FIELDS", "Field", "METHODS", "REWARD_OF_METHOD", "SIMILARITY_MODELS", "SAC_NETWORKS", "AUTO"]
@@ -84,6 +85,11 @@ FIELDS: dict[str, Field] = {
     "intrinsic_feature_dim": Field(128, "RND/ICM feature width (paper: 128)"),
     "intrinsic_hidden": Field(256, "RND/ICM hidden width (paper: 256)"),
     "intrinsic_lr": Field(3e-4, "RND/ICM Adam learning rate (paper: 3e-4)"),
+    # Region-specific decay of R_sim (the paper's appendix remedy for agents that stay in rewarded states).
+    "novelty": Field(None, "None, 'episodic' or 'lifetime': multiply R_sim by n**-novelty_power, n = visits of the state's region "
+                           "(SimHash of the standardised state) in this episode / over the run; unvisited regions keep full reward"),
+    "novelty_bits": Field(16, "SimHash bits of a region (at most 2**bits regions); 1-62"),
+    "novelty_power": Field(0.5, "decay exponent: a region's n-th visit pays n**-power of R_sim (0.5: 1/sqrt(n))"),
     "pretrain_steps": Field(0, "env steps (over all env copies) during which episodes start from random demonstration states "
                                "(joint angles and velocities written into the simulator); needs demos; 0 = off"),
     "similarity_cache_dir": Field(None, "cache fitted similarity models here, keyed by a hash of the demonstrations' content and every "
@@ -135,6 +141,9 @@ class MoEGuideSection:
         intrinsic_feature_dim: Optional[int] = NotProvided,
         intrinsic_hidden: Optional[int] = NotProvided,
         intrinsic_lr: Optional[float] = NotProvided,
+        novelty: Optional[str] = NotProvided,
+        novelty_bits: Optional[int] = NotProvided,
+        novelty_power: Optional[float] = NotProvided,
         pretrain_steps: Optional[int] = NotProvided,
         similarity_cache_dir: Optional[str] = NotProvided,
         sac_networks: Optional[str] = NotProvided,
@@ -204,6 +213,15 @@ class MoEGuideSection:
         for key in ("similarity_lr", "intrinsic_lr"):
             if not is_number(getattr(self, key), positive=True):
                 fail(key, getattr(self, key), "must be a finite number > 0")
+        if self.novelty is not None:
+            if self.novelty not in NOVELTY_MODES:
+                fail("novelty", self.novelty, f"must be None or one of {list(NOVELTY_MODES)}")
+            if self.method not in _USES_SIMILARITY:
+                fail("novelty", self.novelty, f"decays R_sim: method {self.method!r} pays none (use one of {list(_USES_SIMILARITY)})")
+            if not is_int(self.novelty_bits, minimum=1) or self.novelty_bits > 62:
+                fail("novelty_bits", self.novelty_bits, "must be an integer in [1, 62]")
+            if not is_number(self.novelty_power, positive=True):
+                fail("novelty_power", self.novelty_power, "must be a finite number > 0")
         if self.similarity_cache_dir is not None and not isinstance(self.similarity_cache_dir, str):
             fail("similarity_cache_dir", self.similarity_cache_dir, "must be a directory path (a string) or None")
         if self.method in ("er_pretrain", "ir_pretrain") and self.pretrain_steps == 0:

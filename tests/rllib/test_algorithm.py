@@ -60,6 +60,10 @@ class TestConfig:
             (dict(mapping="cubic"), r"mapping='cubic'\): must be one of"),
             (dict(sac_networks="big"), r"sac_networks='big'\): must be one of \['paper', 'rllib'\]"),
             (dict(similarity_lr=0), r"similarity_lr=0\): must be a finite number > 0"),
+            (dict(novelty="sometimes"), r"novelty='sometimes'\): must be None or one of \['episodic', 'lifetime'\]"),
+            (dict(novelty="episodic", novelty_bits=63), r"novelty_bits=63\): must be an integer in \[1, 62\]"),
+            (dict(novelty="episodic", novelty_power=-1), r"novelty_power=-1\): must be a finite number > 0"),
+            (dict(novelty="lifetime", method="er"), r"novelty='lifetime'\): decays R_sim: method 'er' pays none"),
             (dict(demos="missing.npz"), r"demos='missing.npz'\): file does not exist"),
             (dict(demos="demo.json"), r"demos='demo.json'\): unknown demonstration file extension '.json'; allowed"),
             (dict(demos=None), r"needs one of them"),
@@ -263,6 +267,27 @@ class TestCheckpoints:
             result = restored.train()
             assert result["moe_guide"]["beta"] == pytest.approx(0.999 ** result["env_runners"]["num_env_steps_sampled_lifetime"])
             assert result["moe_guide"]["beta"] < beta
+        finally:
+            restored.stop()
+
+    def test_lifetime_novelty_trains_reports_and_keeps_its_counts_in_checkpoints(self, ray_session, pendulum_demos, tmp_path):
+        from ray.rllib.algorithms.algorithm import Algorithm
+
+        algo = tiny_config(pendulum_demos, novelty="lifetime", novelty_bits=6).build_algo()
+        try:
+            results = [algo.train() for _ in range(3)]
+            regions = dict(algo.guidance.regions.lifetime)
+            checkpoint = algo.save_to_path(str(tmp_path / "ckpt"))
+        finally:
+            algo.stop()
+        metrics = results[-1]["moe_guide"]
+        assert 0 < metrics["added_novelty_factor_mean"] < 1  # revisited regions pay less
+        assert 1 < metrics["novelty_regions"] <= 2**6 and sum(regions.values()) == metrics["env_steps"]
+        restored = Algorithm.from_checkpoint(checkpoint)
+        try:
+            assert restored.guidance.novelty == "lifetime" and restored.guidance.regions.lifetime == regions
+            restored.train()
+            assert sum(restored.guidance.regions.lifetime.values()) > sum(regions.values())  # counting on
         finally:
             restored.stop()
 

@@ -156,3 +156,42 @@ def test_bad_input_is_refused():
     prioritized.sample(3)
     with pytest.raises(ValueError, match="2 TD errors for 3"):
         prioritized.update_priorities(np.ones(2))
+
+
+def _pose_episode(steps, *, terminated=False, chunk_of=None):
+    """An episode that holds one pose: every observation is the same state."""
+    if chunk_of is not None:
+        eps = SingleAgentEpisode(id_=chunk_of.id_, observations=[chunk_of.get_observations(-1)], len_lookback_buffer=0)
+    else:
+        eps = SingleAgentEpisode(observations=[np.full(OBS_DIM, 0.5, np.float32)])
+    for t in range(steps):
+        eps.add_env_step(np.full(OBS_DIM, 0.5, np.float32), np.array([t], np.float32), 0.0, terminated=terminated and t == steps - 1)
+    eps.to_numpy()
+    return eps
+
+
+@pytest.mark.parametrize("novelty", ["episodic", "lifetime"])
+def test_novelty_decays_r_sim_per_region_at_entry(similarity, novelty):
+    from rllib_moeguide.intrinsic import RegionCounts
+
+    buffer = FlatReplayBuffer(100, seed=0)
+    regions = RegionCounts(OBS_DIM, bits=8, seed=0)
+    buffer.configure_guidance(method="moe_guide", schedule=BetaSchedule(1.0, 1.0), similarity=similarity, novelty=novelty, regions=regions)
+    raw = float(similarity(np.full((1, OBS_DIM), 0.5, np.float32))[0])
+    first = _pose_episode(2)
+    buffer.add(first)
+    buffer.add(_pose_episode(2, terminated=True, chunk_of=first))  # counts continue across the episode's chunks
+    buffer.add(_pose_episode(2, terminated=True))  # a new episode: afresh (episodic) or on (lifetime)
+    n = np.array([1, 2, 3, 4, 1, 2] if novelty == "episodic" else [1, 2, 3, 4, 5, 6], dtype=np.float64)
+    np.testing.assert_allclose(buffer._data["r_sim"][:6], raw * n**-0.5, rtol=1e-5)
+    assert regions.num_regions == 1 and regions.lifetime == {int(regions.keys(np.full((1, OBS_DIM), 0.5))[0]): 6}
+    stats = buffer.pop_iteration_stats()
+    assert stats["added_novelty_factor_sum"] == pytest.approx(float((n**-0.5).sum()))
+    assert buffer.pop_episode_records()[0]["intrinsic_return"] == pytest.approx(raw * float((n[:4] ** -0.5).sum()), rel=1e-5)
+    # The lifetime counts travel in the guidance state (checkpoints).
+    assert buffer.get_guidance_state()["regions"] == regions.get_state()
+
+
+def test_novelty_needs_regions_and_a_model(similarity):
+    with pytest.raises(ValueError, match="novelty must be one of"):
+        FlatReplayBuffer(10).configure_guidance(method="moe_guide", schedule=BetaSchedule(1.0, 1.0), similarity=similarity, novelty="episodic")

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rllib_moeguide.intrinsic import ICM, RND, RunningMeanStd, SimilarityReward
+from rllib_moeguide.intrinsic import ICM, RND, RegionCounts, RunningMeanStd, SimilarityReward
 from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import Autoencoder
 
@@ -93,3 +93,45 @@ class TestOnlineIntrinsicReward:
         copy = module_class(5, 2, feature_dim=16, hidden=32, seed=99)  # other weights until restored
         copy.set_state(module.get_state())
         np.testing.assert_array_equal(copy.reward_and_update(obs, actions, obs), module.reward_and_update(obs, actions, obs))
+
+
+class TestRegionCounts:
+    def test_a_state_always_falls_in_the_same_region_and_the_seed_fixes_the_projection(self):
+        rng = np.random.default_rng(0)
+        states = rng.normal(size=(50, 6))
+        a, b, other = RegionCounts(6, seed=1), RegionCounts(6, seed=1), RegionCounts(6, seed=2)
+        np.testing.assert_array_equal(a.keys(states), b.keys(states))
+        assert (a.keys(states) != other.keys(states)).any()
+        assert a.keys(states).dtype == np.int64 and (a.keys(states) < 2**16).all()
+        assert len(set(a.keys(states).tolist())) > 10  # 50 random states spread over many regions
+
+    def test_states_are_standardised_first(self):
+        mean, std = np.array([10.0, -5.0, 0.0]), np.array([100.0, 0.01, 1.0])
+        counts = RegionCounts(3, bits=8, mean=mean, std=std, seed=0)
+        z = np.random.default_rng(1).normal(size=(20, 3))
+        np.testing.assert_array_equal(counts.keys(mean + z * std), RegionCounts(3, bits=8, seed=0).keys(z))
+
+    def test_visits_decay_as_n_to_the_minus_power(self):
+        regions = RegionCounts(2, bits=4, power=0.5, seed=0)
+        pose = np.tile([[0.3, -1.2]], (4, 1))
+        counts = {}
+        np.testing.assert_allclose(regions.visit(regions.keys(pose), counts), [1, 2**-0.5, 3**-0.5, 0.5])
+        assert list(counts.values()) == [4] and regions.num_regions == 1
+        # A second table (another episode) starts afresh; the lifetime table saw all eight visits.
+        np.testing.assert_allclose(regions.visit(regions.keys(pose[:1]), {}), [1.0])
+        assert list(regions.lifetime.values()) == [5]
+        squared = RegionCounts(2, bits=4, power=2.0, seed=0)
+        np.testing.assert_allclose(squared.visit(squared.keys(pose[:3]), squared.lifetime), [1, 0.25, 1 / 9])
+
+    def test_state_round_trip_and_bad_arguments(self):
+        regions = RegionCounts(3, seed=0)
+        regions.visit(regions.keys(np.eye(3)), regions.lifetime)
+        copy = RegionCounts(3, seed=0)
+        copy.set_state(regions.get_state())
+        assert copy.lifetime == regions.lifetime and copy.num_regions == regions.num_regions
+        with pytest.raises(ValueError, match=r"novelty_bits must be an integer in \[1, 62\]"):
+            RegionCounts(3, bits=0)
+        with pytest.raises(ValueError, match=r"novelty_bits must be an integer in \[1, 62\]"):
+            RegionCounts(3, bits=True)
+        with pytest.raises(ValueError, match="novelty_power must be a finite number > 0"):
+            RegionCounts(3, power=0)

@@ -34,7 +34,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-from rllib_moeguide.intrinsic import OnlineIntrinsicReward, SimilarityReward
+from rllib_moeguide.intrinsic import NOVELTY_MODES, OnlineIntrinsicReward, RegionCounts, SimilarityReward
 from rllib_moeguide.rewards import BetaSchedule
 
 __all__ = ["GuidanceMixin", "REWARD_COMPOSITIONS"]
@@ -59,16 +59,27 @@ class GuidanceMixin:
         schedule: BetaSchedule,
         similarity: Optional[SimilarityReward] = None,
         online: Optional[OnlineIntrinsicReward] = None,
+        novelty: Optional[str] = None,
+        regions: Optional[RegionCounts] = None,
     ) -> None:
-        """Set what the buffer adds to rewards. ``online`` (RND/ICM) may be attached later, as ``buffer.online``."""
+        """Set what the buffer adds to rewards. ``online`` (RND/ICM) may be attached later, as ``buffer.online``.
+
+        ``novelty`` (``"episodic"`` / ``"lifetime"``) multiplies each transition's R_sim, as it
+        enters, by its region's decay factor from ``regions`` (:mod:`rllib_moeguide.intrinsic.novelty`),
+        with visit counts per episode (continuing across its chunks) or over the whole run.
+        """
         if method not in REWARD_COMPOSITIONS:
             raise ValueError(f"method must be one of {list(REWARD_COMPOSITIONS)}, got {method!r}")
         if method in ("moe_guide", "ir") and similarity is None:
             raise ValueError(f"method {method!r} needs a similarity model")
+        if novelty is not None and (novelty not in NOVELTY_MODES or regions is None or similarity is None):
+            raise ValueError(f"novelty must be one of {list(NOVELTY_MODES)} with regions and a similarity model, got {novelty!r}")
         self.method = method
         self.schedule = schedule
         self.similarity = similarity
         self.online = online
+        self.novelty, self.regions = novelty, regions
+        self._episode_counts: dict[str, dict[int, int]] = {}  # episodic novelty: visits per open episode
         #: Global env steps added so far (= the ``t`` of beta_t).
         self.env_steps = 0
         #: R_sim evaluations ever made, one per added transition.
@@ -83,9 +94,28 @@ class GuidanceMixin:
         """R_sim of every incoming transition (one model call), split per episode chunk; records the stats."""
         r_sim = self.similarity(next_obs)
         self.num_r_sim_computed += len(r_sim)
+        per_episode = np.split(r_sim, np.cumsum([len(eps) for eps in episodes])[:-1])
+        if self.novelty is not None:
+            per_episode = self._decay_by_region(episodes, per_episode, np.split(self.regions.keys(next_obs), np.cumsum([len(eps) for eps in episodes])[:-1]))
+            r_sim = np.concatenate(per_episode)
         self._iter["added_r_sim_sum"] += float(r_sim.sum())
         self._iter["added"] += len(r_sim)
-        return np.split(r_sim, np.cumsum([len(eps) for eps in episodes])[:-1])
+        return per_episode
+
+    def _decay_by_region(self, episodes: list, per_episode: list[np.ndarray], keys: list[np.ndarray]) -> list[np.ndarray]:
+        """R_sim times its region's decay factor, chunk by chunk in arrival order."""
+        decayed = []
+        for eps, values, chunk_keys in zip(episodes, per_episode, keys):
+            if self.novelty == "lifetime":
+                counts = self.regions.lifetime
+            else:
+                counts = self._episode_counts.setdefault(eps.id_, {})
+            factors = self.regions.visit(chunk_keys, counts)
+            if self.novelty == "episodic" and eps.is_done:
+                del self._episode_counts[eps.id_]
+            self._iter["added_novelty_factor_sum"] += float(factors.sum())
+            decayed.append((values * factors).astype(values.dtype))
+        return decayed
 
     def _score_online(self, episodes: list, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> list[np.ndarray]:
         """RND/ICM's reward of every incoming transition as the module scores it now (for the episode records only)."""
@@ -164,6 +194,7 @@ class GuidanceMixin:
         self._iter: dict[str, Any] = {
             "added": 0,
             "added_r_sim_sum": 0.0,
+            "added_novelty_factor_sum": 0.0,
             "sampled": 0,
             "sampled_r_int_sum": 0.0,
             "sampled_bonus_sum": 0.0,
@@ -180,6 +211,8 @@ class GuidanceMixin:
         state = {"env_steps": self.env_steps, "num_r_sim_computed": self.num_r_sim_computed}
         if self.online is not None:
             state["online"] = self.online.get_state()
+        if self.regions is not None:
+            state["regions"] = self.regions.get_state()
         return state
 
     def set_guidance_state(self, state: dict[str, Any]) -> None:
@@ -187,3 +220,5 @@ class GuidanceMixin:
         self.num_r_sim_computed = int(state["num_r_sim_computed"])
         if self.online is not None and "online" in state:
             self.online.set_state(state["online"])
+        if self.regions is not None and "regions" in state:
+            self.regions.set_state(state["regions"])

@@ -1,0 +1,87 @@
+"""Region-specific decay of R_sim: the paper's remedy for agents that stay in rewarded states.
+
+The paper's appendix names it: decay the intrinsic reward per state or region, within an
+episode (*episodic*) or across all episodes (*lifetime*), while unvisited regions keep their
+full reward. Here a state's region is its SimHash (Charikar, 2002; the count-based
+exploration of Tang et al., 2017): the signs of ``bits`` fixed random projections of the
+state **standardised with the demonstrations' mean and std** (the similarity model's own
+normaliser), so regions are cones around the demonstrations' mean, at most ``2**bits`` of
+them whatever the observation width. A motionless pose is one region visited every step;
+swimming, walking or running sweeps through many.
+
+The decay factor of a visit is ``n ** -power`` with ``n`` the region's visit count including
+this visit (1 for a first visit; ``power`` 0.5 is the usual ``1/sqrt(n)`` bonus).
+:class:`RegionCounts` holds the projection and counts; which counts apply (one table per
+episode, or one for the whole run) is the replay buffer's choice
+(:class:`~rllib_moeguide.rllib.replay.guidance.GuidanceMixin`). Pure numpy.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import numpy as np
+
+from rllib_moeguide.checks import is_int, is_number
+
+__all__ = ["NOVELTY_MODES", "RegionCounts"]
+
+#: ``.moe_guide(novelty=...)``: counts per episode, or over the whole run.
+NOVELTY_MODES = ("episodic", "lifetime")
+
+
+class RegionCounts:
+    """SimHash regions of standardised states and their visit counts.
+
+    Args:
+        obs_dim: Observation width ``d``.
+        bits: Random hyperplanes (at most ``2**bits`` regions); 1..62.
+        power: Decay exponent: a visit's factor is ``n ** -power`` (``> 0``).
+        mean, std: ``(d,)`` standardisation (the demonstrations'); None: 0 and 1.
+        seed: Seed of the projection.
+    """
+
+    def __init__(self, obs_dim: int, *, bits: int = 16, power: float = 0.5, mean: Optional[np.ndarray] = None,
+                 std: Optional[np.ndarray] = None, seed: int = 0) -> None:
+        if not is_int(obs_dim, minimum=1):
+            raise ValueError(f"RegionCounts: obs_dim must be an integer >= 1, got {obs_dim!r}")
+        if not is_int(bits, minimum=1) or bits > 62:
+            raise ValueError(f"novelty_bits must be an integer in [1, 62] (at most 2**bits regions), got {bits!r}")
+        if not is_number(power, positive=True):
+            raise ValueError(f"novelty_power must be a finite number > 0 (a visit's factor is n**-power), got {power!r}")
+        self.obs_dim, self.bits, self.power = int(obs_dim), int(bits), float(power)
+        self.mean = np.zeros(self.obs_dim) if mean is None else np.asarray(mean, dtype=np.float64).reshape(self.obs_dim)
+        self.std = np.ones(self.obs_dim) if std is None else np.asarray(std, dtype=np.float64).reshape(self.obs_dim)
+        self.projection = np.random.default_rng(seed).normal(size=(self.obs_dim, self.bits))
+        self._weights = (1 << np.arange(self.bits, dtype=np.int64))
+        #: Visits per region over the whole run (kept in both modes: the regions seen are a metric).
+        self.lifetime: dict[int, int] = {}
+
+    def keys(self, states: np.ndarray) -> np.ndarray:
+        """``(batch, d) -> (batch,)`` int64 region keys (NaN features count as the mean)."""
+        z = (np.asarray(states, dtype=np.float64) - self.mean) / self.std
+        z = np.nan_to_num(z, nan=0.0)
+        return ((z @ self.projection) > 0).astype(np.int64) @ self._weights
+
+    def visit(self, keys: np.ndarray, counts: dict[int, int]) -> np.ndarray:
+        """Count visits of ``keys`` in order into ``counts`` (and the lifetime table); returns their factors ``n ** -power``."""
+        factors = np.empty(len(keys), dtype=np.float64)
+        lifetime = self.lifetime
+        for i, key in enumerate(keys.tolist()):
+            n = counts.get(key, 0) + 1
+            counts[key] = n
+            if counts is not lifetime:
+                lifetime[key] = lifetime.get(key, 0) + 1
+            factors[i] = n ** -self.power
+        return factors
+
+    @property
+    def num_regions(self) -> int:
+        """Regions visited so far in the run."""
+        return len(self.lifetime)
+
+    def get_state(self) -> dict[str, Any]:
+        return {"lifetime": dict(self.lifetime)}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        self.lifetime = {int(k): int(v) for k, v in state["lifetime"].items()}
