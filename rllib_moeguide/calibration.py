@@ -23,13 +23,18 @@ algorithm is built. Pure numpy; no Ray.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
 from rllib_moeguide.demos import Demonstrations
 from rllib_moeguide.rewards import RewardMapping
 
-__all__ = ["Calibration", "suggest_thresholds", "split_held_out", "RandomPolicy", "dominant_features", "roc_auc", "quantiles"]
+__all__ = ["Calibration", "suggest_thresholds", "split_held_out", "RandomPolicy", "ZeroPolicy", "dominant_features", "roc_auc", "quantiles",
+           "probe_states", "score_probes", "REWARDED_SHARE"]
+
+#: A state counts as "rewarded" when R_sim >= this share of the mapping's scale (kappa): e^-91 is not a reward.
+REWARDED_SHARE = 0.01
 
 
 @dataclass
@@ -80,7 +85,7 @@ def suggest_thresholds(
     return Calibration(
         l_min=l_min, l_max=l_max, auc=roc_auc(held_out, other),
         held_out_quantiles=_quantiles(held_out), other_quantiles=_quantiles(other),
-        held_out_rewarded=float((mapping(held_out) > 0).mean()), other_rewarded=float((mapping(other) > 0).mean()),
+        held_out_rewarded=float((mapping(held_out) >= REWARDED_SHARE).mean()), other_rewarded=float((mapping(other) >= REWARDED_SHARE).mean()),
         num_held_out=int(held_out.size), num_other=int(other.size), overlapping=overlapping,
     )
 
@@ -107,6 +112,59 @@ class RandomPolicy:
 
     def act(self, obs=None) -> np.ndarray:
         return self._rng.uniform(self._space.low, self._space.high).astype(np.float32)
+
+
+class ZeroPolicy:
+    """All-zero actions (a do-nothing controller): for MuJoCo bodies, the states of standing still or collapsing."""
+
+    def reset(self, env) -> None:
+        self._zero = np.zeros(env.action_space.shape, dtype=np.float32)
+
+    def act(self, obs=None) -> np.ndarray:
+        return self._zero
+
+
+def probe_states(demo_states: np.ndarray, velocities: Optional[slice] = None) -> dict[str, np.ndarray]:
+    """Degenerate states a guided agent could settle in instead of doing the task, built from the demonstrations.
+
+    * ``"demo mean state"`` -- the average demonstration state (the centre of an oscillation: a mid-pose);
+    * ``"demo poses, velocities zeroed"`` -- every demonstration state with its joint-velocity features
+      (``velocities``, e.g. :func:`rllib_moeguide.envs.reset.velocity_features`) set to 0: the expert's
+      poses, held still.
+
+    A zero-action rollout in the env (:class:`ZeroPolicy`) is the third probe; it needs the env.
+    """
+    states = np.asarray(demo_states, dtype=np.float32)
+    probes = {"demo mean state": np.nanmean(states, axis=0, keepdims=True).astype(np.float32)}
+    if velocities is not None:
+        still = states.copy()
+        still[:, velocities] = 0.0
+        probes["demo poses, velocities zeroed"] = still
+    return probes
+
+
+def score_probes(model, mapping: RewardMapping, probes: dict[str, np.ndarray], episode_length: Optional[int] = None) -> list[dict]:
+    """Loss and reward of each probe set under ``mapping``.
+
+    Returns:
+        One dict per probe: ``name``, ``n``, ``loss_p50``, ``reward_mean``, ``rewarded`` (share with
+        R_sim >= :data:`REWARDED_SHARE` x scale) and, with ``episode_length``, ``pose_episode_r_sim``:
+        the R_sim an episode of holding the probe's median-reward state would collect (episode
+        length x that reward; what a pose can earn against the task's return), and
+        ``pose_episode_r_sim_novelty``: the same under ``novelty="episodic"`` (power 0.5).
+    """
+    rows = []
+    for name, states in probes.items():
+        losses = model.loss(states)
+        rewards = np.asarray(mapping(losses), dtype=np.float64)
+        row = {"name": name, "n": int(len(states)), "loss_p50": float(np.median(losses)), "reward_mean": float(rewards.mean()),
+               "rewarded": float((rewards >= REWARDED_SHARE * mapping.scale).mean()) if mapping.scale > 0 else 0.0}
+        if episode_length is not None:
+            row["pose_episode_r_sim"] = float(episode_length * np.median(rewards))
+            # ... and with novelty="episodic" (power 0.5): the pose is one region, its n-th step pays n**-0.5.
+            row["pose_episode_r_sim_novelty"] = float(np.median(rewards) * np.sum(np.arange(1, episode_length + 1) ** -0.5))
+        rows.append(row)
+    return rows
 
 
 def dominant_features(model, states: np.ndarray, demo_states: np.ndarray, top: int = 5) -> list[dict]:

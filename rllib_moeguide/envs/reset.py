@@ -26,7 +26,7 @@ import numpy as np
 
 from rllib_moeguide.checks import is_int
 
-__all__ = ["ExpertStateReset", "observation_layout"]
+__all__ = ["ExpertStateReset", "observation_layout", "velocity_features"]
 
 
 def observation_layout(env: gym.Env, obs: np.ndarray) -> int:
@@ -48,6 +48,22 @@ def observation_layout(env: gym.Env, obs: np.ndarray) -> int:
         f"cannot reset {sim.spec.id if sim.spec else type(sim).__name__} to demonstration states: its observations "
         f"(dim {len(obs)}) do not start with qpos[k:] (nq={len(qpos)}) followed by qvel (nv={len(qvel)})"
     )
+
+
+def velocity_features(env_id: str, **env_kwargs) -> Optional[slice]:
+    """The observation features of a MuJoCo env that are joint velocities (``qvel``), or None for other envs."""
+    env = gym.make(env_id, **env_kwargs)
+    try:
+        obs, _ = env.reset(seed=0)
+        try:
+            k = observation_layout(env, obs)
+        except ValueError:
+            return None
+        sim = env.unwrapped
+        start = len(sim.data.qpos) - k
+        return slice(start, start + len(sim.data.qvel))
+    finally:
+        env.close()
 
 
 class ExpertStateReset(gym.Wrapper):

@@ -7,6 +7,12 @@ policy (and, optionally, of a policy checkpoint) in the env, and suggests thresh
 the quantile rule of :mod:`rllib_moeguide.calibration`. It reports how separable the sets
 are (ROC AUC), the reward share each set would receive, and writes a histogram PNG with
 both distributions and the suggested thresholds, and ``calibration.json``, under ``--out``.
+
+It also scores **probe states** an agent could settle in instead of doing the task -- the
+demonstrations' mean state, their poses with the joint velocities zeroed (MuJoCo envs), a
+zero-action rollout -- and warns when the suggested mapping rewards them, with what holding
+such a pose earns per episode (with and without ``novelty="episodic"``) against the
+demonstrations' own return (from their provenance file).
 """
 
 from __future__ import annotations
@@ -20,8 +26,19 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from rllib_moeguide.calibration import Calibration, RandomPolicy, dominant_features, split_held_out, suggest_thresholds
-from rllib_moeguide.demos import load_demos, rollout
+from rllib_moeguide.calibration import (
+    REWARDED_SHARE,
+    Calibration,
+    RandomPolicy,
+    ZeroPolicy,
+    dominant_features,
+    probe_states,
+    score_probes,
+    split_held_out,
+    suggest_thresholds,
+)
+from rllib_moeguide.demos import load_demos, resolve_demos, rollout
+from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import MixtureOfAutoencoders, SimilarityModel
 
 __all__ = ["main", "build_parser"]
@@ -71,6 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--min-quantile", type=float, default=0.95, help="l_min = this quantile of held-out demo losses")
     parser.add_argument("--max-quantile", type=float, default=0.5, help="l_max = this quantile of random-state losses")
     parser.add_argument("--steepness", type=float, default=100.0, help="s used to report the rewarded shares")
+    parser.add_argument("--scale", type=float, default=1.0, help="kappa used to report rewards and what a pose earns per episode")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default=os.path.join("results", "calibration"), help="directory for histogram.png and calibration.json")
     return parser
@@ -85,6 +103,41 @@ def _check_env(env_id: str) -> None:
         gym.spec(env_id)
     except gym.error.Error as err:
         raise ValueError(f"--env {env_id!r}: not a registered Gymnasium env ({err})") from None
+
+
+def _probes(args, demos) -> tuple[dict, Optional[int], Optional[float]]:
+    """Probe states (demo mean, demo poses held still, a zero-action rollout), the env's episode length, the demos' return."""
+    import gymnasium as gym
+
+    from rllib_moeguide.envs.reset import velocity_features
+
+    probes = probe_states(demos.states, velocity_features(args.env))
+    probes["zero-action rollout"] = rollout(args.env, ZeroPolicy(), episodes=1, seed=args.seed + 2).demos.states
+    episode_length = gym.spec(args.env).max_episode_steps
+    demo_return = None
+    try:
+        source = resolve_demos(args.demos)
+        if source.kind != "minari":
+            with open(source.location + ".json") as handle:
+                demo_return = float(json.load(handle)["return_mean"])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass  # no provenance: the comparison is left out
+    return probes, episode_length, demo_return
+
+
+def _print_probes(rows: list, mapping: RewardMapping, episode_length: Optional[int], demo_return: Optional[float]) -> None:
+    print(f"\n{'probe (degenerate states)':<32} {'n':>6} {'loss p50':>10} {'R_sim mean':>11} {'rewarded':>9}"
+          + ("  R_sim per episode held (with episodic novelty)" if episode_length else ""))
+    for row in rows:
+        held = f"  {row['pose_episode_r_sim']:.1f} ({row['pose_episode_r_sim_novelty']:.1f})" if "pose_episode_r_sim" in row else ""
+        print(f"{row['name']:<32} {row['n']:>6} {row['loss_p50']:>10.4g} {row['reward_mean']:>11.4g} {row['rewarded']:>9.1%}{held}")
+    for row in rows:
+        if row["rewarded"] > 0:
+            against = f", against the demonstrations' return of {demo_return:.1f} per episode" if demo_return is not None else ""
+            earns = f": holding it earns up to ~{row['pose_episode_r_sim']:.1f} R_sim per {episode_length}-step episode{against}" if episode_length else ""
+            print(f"warning: {row['name']} is rewarded ({row['rewarded']:.0%} of them get >= {REWARDED_SHARE:.0%} of scale {mapping.scale:g}){earns}. "
+                  "An agent may hold such a pose instead of doing the task: lower l_max below its loss, or decay R_sim per region "
+                  "(.moe_guide(novelty='episodic'); the column in brackets).")
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -122,10 +175,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     calibration = suggest_thresholds(held_out_losses, other_losses["random policy"], min_quantile=args.min_quantile,
                                      max_quantile=args.max_quantile, steepness=args.steepness)
     dominant = dominant_features(model, others["random policy"], demos.states)
+    probes, episode_length, demo_return = _probes(args, demos)
+    mapping = RewardMapping(calibration.l_min, calibration.l_max, steepness=args.steepness, scale=args.scale)
+    probe_rows = score_probes(model, mapping, probes, episode_length)
     os.makedirs(args.out, exist_ok=True)
     _histogram(os.path.join(args.out, "histogram.png"), held_out_losses, other_losses, calibration)
     with open(os.path.join(args.out, "calibration.json"), "w") as handle:
-        json.dump({**asdict(calibration), "demos": args.demos, "env": args.env, "gap": args.gap, "dominant_features": dominant}, handle, indent=2)
+        json.dump({**asdict(calibration), "demos": args.demos, "env": args.env, "gap": args.gap, "dominant_features": dominant,
+                   "probes": probe_rows, "episode_length": episode_length, "demo_return_mean": demo_return}, handle, indent=2)
 
     print(f"\n{'states':<28} {'n':>7} {'p5':>10} {'p50':>10} {'p95':>10}")
     rows = {"held-out demonstration": held_out_losses, **other_losses}
@@ -136,13 +193,14 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if calibration.overlapping:
         print("warning: the sets overlap: q(random) <= q(held-out); l_max was set to 1.5 x l_min. "
               "Try a narrower bottleneck, more experts, or other quantiles.")
-    print(f"rewarded (g > 0): held-out demo {calibration.held_out_rewarded:.1%}, random {calibration.other_rewarded:.1%}")
+    print(f"rewarded (R_sim >= {REWARDED_SHARE:.0%} of scale): held-out demo {calibration.held_out_rewarded:.1%}, random {calibration.other_rewarded:.1%}")
     print("random-policy states' loss by feature (share of the squared error; demo std in the feature's units): "
           + ", ".join(f"[{d['index']}] {d['share']:.1%} (std {d['demo_std']:.3g})" for d in dominant))
     if sum(d["share"] for d in dominant[:3]) > 0.5:
         print(f"note: {len(dominant[:3])} features carry most of the loss: states count as dissimilar mainly through them. If the "
               "demonstrations barely vary there (small std), any deviation dominates and the reward asks above all for "
               "matching those features; demonstrations that vary there (another expert, more episodes) change that.")
+    _print_probes(probe_rows, mapping, episode_length, demo_return)
     print("\nsuggested mapping (.moe_guide(...) / sweep file):")
     print(f"  l_min: {calibration.l_min:.6g}\n  l_max: {calibration.l_max:.6g}")
     print(f"\nwrote {os.path.join(args.out, 'histogram.png')} and calibration.json")

@@ -23,6 +23,13 @@ def test_calibrate_writes_histogram_and_suggestion(tmp_path):
     assert result["num_held_out"] == 800 and result["num_other"] == 2000
     assert "loss by feature" in proc.stdout and len(result["dominant_features"]) == 5
     assert sum(d["share"] for d in result["dominant_features"]) <= 1.0 + 1e-6
+    # Probe states: Swimmer's mean pose and a do-nothing rollout are rewarded by these thresholds, and it says so.
+    probes = {p["name"]: p for p in result["probes"]}
+    assert set(probes) == {"demo mean state", "demo poses, velocities zeroed", "zero-action rollout"}
+    assert probes["zero-action rollout"]["n"] == 1000 and result["episode_length"] == 1000
+    assert result["demo_return_mean"] > 300  # from the shipped file's provenance
+    assert probes["zero-action rollout"]["rewarded"] > 0.5 and "warning: zero-action rollout is rewarded" in proc.stdout
+    assert probes["zero-action rollout"]["pose_episode_r_sim_novelty"] < probes["zero-action rollout"]["pose_episode_r_sim"] / 10
 
 
 def test_calibrate_rejects_bad_arguments(tmp_path):

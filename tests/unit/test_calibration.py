@@ -68,3 +68,31 @@ def test_matches_pairwise_definition():
 def test_empty_set_is_an_error():
     with pytest.raises(ValueError, match="both sets"):
         roc_auc([], [1.0])
+
+
+def test_probe_states_are_the_demos_mean_and_their_poses_held_still():
+    from rllib_moeguide.calibration import probe_states
+
+    demos = np.arange(24, dtype=np.float32).reshape(6, 4)
+    probes = probe_states(demos, velocities=slice(2, 4))
+    np.testing.assert_allclose(probes["demo mean state"], demos.mean(axis=0, keepdims=True))
+    still = probes["demo poses, velocities zeroed"]
+    np.testing.assert_array_equal(still[:, :2], demos[:, :2])
+    np.testing.assert_array_equal(still[:, 2:], 0.0)
+    assert list(probe_states(demos)) == ["demo mean state"]  # no velocity features known: no held poses
+
+
+def test_scored_probes_say_what_holding_them_earns():
+    from rllib_moeguide.calibration import REWARDED_SHARE, score_probes
+    from rllib_moeguide.rewards import RewardMapping
+
+    rng = np.random.default_rng(0)
+    demos = rng.normal(size=(300, 3)).astype(np.float32)
+    model = Autoencoder(3, bottleneck=2).fit(demos, epochs=100)
+    centre, far = demos.mean(axis=0, keepdims=True), np.full((5, 3), 40.0, np.float32)
+    mapping = RewardMapping(float(model.loss(centre)[0]) * 2, 1.0, steepness=5.0, scale=0.5)
+    rows = {r["name"]: r for r in score_probes(model, mapping, {"centre": centre, "far": far}, episode_length=100)}
+    assert rows["centre"]["reward_mean"] == pytest.approx(0.5) and rows["centre"]["rewarded"] == 1.0
+    assert rows["centre"]["pose_episode_r_sim"] == pytest.approx(50.0)  # 100 steps x kappa
+    assert rows["centre"]["pose_episode_r_sim_novelty"] == pytest.approx(0.5 * np.sum(np.arange(1, 101) ** -0.5))
+    assert rows["far"]["rewarded"] == 0.0 and rows["far"]["n"] == 5 and REWARDED_SHARE == 0.01
