@@ -16,7 +16,14 @@ def test_separable_sets_give_auc_near_one_and_the_quantile_rule():
     assert calibration.l_min == pytest.approx(np.quantile(expert, 0.95))
     assert calibration.l_max == pytest.approx(np.quantile(other, 0.5))
     assert not calibration.overlapping
-    assert calibration.held_out_rewarded > 0.99 and 0.45 < calibration.other_rewarded < 0.55
+    # "Rewarded" = R_sim >= 1 % of the scale: half the random states lie below l_max, but with s = 100 almost all of
+    # them get less than e^-4.6 of it, which is not a reward.
+    from rllib_moeguide.rewards import RewardMapping
+
+    mapping = RewardMapping(calibration.l_min, calibration.l_max, steepness=100.0)
+    assert 0.45 < (mapping(other) > 0).mean() < 0.55
+    assert calibration.other_rewarded == pytest.approx((mapping(other) >= 0.01).mean()) and calibration.other_rewarded < 0.05
+    assert calibration.held_out_rewarded > 0.99
 
 
 def test_inseparable_sets_give_auc_near_half_and_a_warning_flag():
