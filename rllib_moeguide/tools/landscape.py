@@ -20,7 +20,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
-from rllib_moeguide.calibration import RandomPolicy
+from rllib_moeguide.calibration import REWARDED_SHARE, RandomPolicy
 from rllib_moeguide.demos import load_demos, rollout
 from rllib_moeguide.rewards import MAPPING_KINDS, RewardMapping
 from rllib_moeguide.similarity import SimilarityModel
@@ -111,7 +111,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     fig.savefig(args.out, dpi=110)
     plt.close(fig)
     for name, loss in zip(names, losses):
-        print(f"{name:<16} {len(loss):>6} states  rewarded {(mapping(loss) > 0).mean():6.1%}  median loss {np.median(loss):.4g}")
+        rewarded = (mapping(loss) >= REWARDED_SHARE * mapping.scale).mean() if mapping.scale > 0 else 0.0
+        print(f"{name:<16} {len(loss):>6} states  rewarded (R_sim >= {REWARDED_SHARE:.0%} of scale) {rewarded:6.1%}  median loss {np.median(loss):.4g}")
     print(f"wrote {args.out}")
     return 0
 

@@ -21,7 +21,7 @@ import sys
 import time
 from typing import Optional, Sequence
 
-from rllib_moeguide.calibration import RandomPolicy, quantiles, roc_auc, split_held_out
+from rllib_moeguide.calibration import REWARDED_SHARE, RandomPolicy, quantiles, roc_auc, split_held_out
 from rllib_moeguide.demos import SWIMMER_OSCILLATOR, OpenLoopOscillator, rollout
 from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import MixtureOfAutoencoders
@@ -88,8 +88,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         losses = model.loss(states)
         rewards = mapping(losses)
         p5, p50, p95 = quantiles(losses)
-        print(f"   {name:<18} {len(states):>6} {p5:>9.4f} {p50:>9.4f} {p95:>9.4f} {rewards.mean():>8.3f} {(rewards > 0).mean():>8.1%}")
+        print(f"   {name:<18} {len(states):>6} {p5:>9.4f} {p50:>9.4f} {p95:>9.4f} {rewards.mean():>8.3f} {(rewards >= REWARDED_SHARE * mapping.scale).mean():>8.1%}")
     auc = roc_auc(model.loss(held_out), model.loss(random_states))
+    print(f"   (rewarded: R_sim >= {REWARDED_SHARE:.0%} of the scale)")
     print(f"\n   separation of held-out expert vs random states: ROC AUC {auc:.3f} (1 = perfect, 0.5 = none)")
     print(f"   scored {sum(len(s) for s in sets.values())} states in {time.perf_counter() - start:.1f} s (incl. rollouts)")
     return 0
