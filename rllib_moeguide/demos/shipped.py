@@ -24,6 +24,8 @@ __all__ = ["DATA_DIR", "TIERS", "shipped_demo_path", "shipped_oscillator_params"
 
 DATA_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
 TIERS = ("sac", "open-loop")
+#: Every shipped file was recorded in the v5 MuJoCo envs (and their rllib_moeguide/Sparse*-v5 variants).
+SHIPPED_VERSION = "v5"
 
 
 def _env_stem(env_id: str) -> str:
@@ -72,6 +74,9 @@ def shipped_demo_path(spec: str) -> str:
     tiers = shipped_tiers(env_id)
     if not tiers:
         raise ValueError(f"no shipped demonstrations for {env_id!r}; available: {sorted(shipped_demos())}")
+    version = env_id.rpartition("-")[2]
+    if version != SHIPPED_VERSION:  # the files hold v5 observations: another version's may differ
+        raise ValueError(f"shipped demonstrations are of the {SHIPPED_VERSION} envs, not {env_id!r} (use '{env_id.rpartition('-')[0]}-{SHIPPED_VERSION}')")
     if not tier:
         return next(iter(tiers.values()))
     if tier not in tiers:

@@ -86,6 +86,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.only and args.resume:
         print("note: --resume continues the trials the sweep was started with; --only does not change them")
     output = os.path.abspath(args.output)
+    if os.path.exists(output) and not os.path.isdir(output):
+        print(f"error: --output {args.output!r} is a file; give a directory (created if missing)", file=sys.stderr)
+        return 2
     stop = spec.scaled_stop(args.budget)
     print(f"{spec.name}: {len(spec.trials)} trial(s), {stop} env steps each" + (f" -- {spec.description}" if spec.description else ""))
     if args.budget != 1:

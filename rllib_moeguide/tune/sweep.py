@@ -35,6 +35,7 @@ import inspect
 import itertools
 import json
 import os
+import re
 from typing import Any, Iterable, Optional
 
 import yaml
@@ -60,16 +61,29 @@ TOP_LEVEL = {
     "max_failures": int,
     "max_concurrent": int,
     "final_episodes": int,
-    "cpus_per_trial": (int, float),
     "base": dict,
     "variants": list,
 }
+_SAFE_NAME = re.compile(r"[A-Za-z0-9._-]+")
 # Builder arguments that cannot be expressed in YAML (objects, callables) or that Tune owns.
 _REFUSED = {"rl_module": {"rl_module_spec", "algorithm_config_overrides_per_module"}}
 
 
 class SweepError(ValueError):
     """A sweep file is invalid; the message names the file, the key and what is allowed."""
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, refusing a key given twice in one mapping (plain YAML keeps the last silently)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 def _builder_keys(section: str) -> set[str]:
@@ -101,7 +115,6 @@ class SweepSpec:
         self.max_concurrent: Optional[int] = raw.get("max_concurrent")
         #: Each trial's final figures = the mean over its last this many episodes (the paper: 100).
         self.final_episodes: int = raw.get("final_episodes", 100)
-        self.cpus_per_trial = raw.get("cpus_per_trial")
         self.trials: list[dict[str, Any]] = []
 
     def scaled_stop(self, budget: float) -> int:
@@ -119,7 +132,7 @@ def load_sweep(path: str, *, validate_configs: bool = True) -> SweepSpec:
         raise SweepError(f"sweep file {path!r} does not exist")
     try:
         with open(path) as handle:
-            raw = yaml.safe_load(handle)
+            raw = yaml.load(handle, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as err:
         raise SweepError(f"{path}: not valid YAML ({err})") from None
     if not isinstance(raw, dict):
@@ -129,6 +142,7 @@ def load_sweep(path: str, *, validate_configs: bool = True) -> SweepSpec:
     spec.trials = list(_expand(path, raw))
     if not spec.trials:
         raise SweepError(f"{path}: the sweep expands to no trials")
+    _check_unique(path, spec.trials)
     if validate_configs:
         for trial in spec.trials:
             try:
@@ -149,8 +163,9 @@ def _check_top_level(path: str, raw: dict) -> None:
     for key in ("name", "stop_env_steps", "base"):
         if key not in raw:
             raise SweepError(f"{path}: missing required key {key!r}")
-    if not raw["name"] or "/" in raw["name"]:
-        raise SweepError(f"{path}: name must be a non-empty string without '/', got {raw['name']!r}")
+    if not _SAFE_NAME.fullmatch(raw["name"]) or raw["name"] in (".", ".."):
+        raise SweepError(f"{path}: name must be one safe path component (letters, digits, '.', '_', '-'; not '.' or '..'), "
+                         f"got {raw['name']!r}")
     for key in ("stop_env_steps", "checkpoint_every", "final_episodes"):
         if key in raw and raw[key] < 1:
             raise SweepError(f"{path}: {key} must be >= 1, got {raw[key]}")
@@ -160,6 +175,8 @@ def _check_top_level(path: str, raw: dict) -> None:
         raise SweepError(f"{path}: max_concurrent must be >= 1, got {raw['max_concurrent']}")
     if "seeds" in raw and (not raw["seeds"] or not all(is_int(s) for s in raw["seeds"])):
         raise SweepError(f"{path}: seeds must be a non-empty list of integers, got {raw['seeds']!r}")
+    if "seeds" in raw and len(set(raw["seeds"])) != len(raw["seeds"]):
+        raise SweepError(f"{path}: seeds lists {sorted({s for s in raw['seeds'] if raw['seeds'].count(s) > 1})} more than once (duplicate trials)")
     _check_sections(path, "base", raw["base"])
     for i, variant in enumerate(raw.get("variants", [])):
         if not isinstance(variant, dict):
@@ -167,6 +184,18 @@ def _check_top_level(path: str, raw: dict) -> None:
         _check_sections(path, f"variants[{i}]", {k: v for k, v in variant.items() if k != "label"})
         if "label" in variant and not isinstance(variant["label"], str):
             raise SweepError(f"{path}: variants[{i}].label must be a string, got {variant['label']!r}")
+
+
+def _check_unique(path: str, trials: list[dict]) -> None:
+    """Each report cell (row = label + grid setting, column = env) holds one trial per seed."""
+    seen: dict[tuple, int] = {}
+    for trial in trials:
+        sections = trial["sections"]
+        key = (trial_label(trial), str(sections.get("environment", {}).get("env")), str(sections.get("debugging", {}).get("seed")))
+        if key in seen:
+            raise SweepError(f"{path}: two trials are both {key[0]!r} on env {key[1]} with seed {key[2]} (variants {seen[key]} and "
+                             f"{trial['variant']}): the report would merge them into one row; give the variants distinct labels")
+        seen[key] = trial["variant"]
 
 
 def _check_sections(path: str, where: str, sections: dict) -> None:
@@ -179,9 +208,19 @@ def _check_sections(path: str, where: str, sections: dict) -> None:
         for key, value in settings.items():
             if key not in allowed:
                 raise SweepError(f"{path}: {where}.{section}: unknown key {key!r}; allowed: {sorted(allowed)}")
-            if isinstance(value, dict) and "grid_search" in value:
-                if set(value) != {"grid_search"} or not isinstance(value["grid_search"], list) or not value["grid_search"]:
-                    raise SweepError(f"{path}: {where}.{section}.{key}: grid_search must be the only key and a non-empty list")
+            _check_grids(path, f"{where}.{section}.{key}", value)
+
+
+def _check_grids(path: str, where: str, value: Any) -> None:
+    """Every ``{grid_search: [...]}``, at any depth, is the only key of its mapping and a non-empty list."""
+    if not isinstance(value, dict):
+        return
+    if "grid_search" in value:
+        if set(value) != {"grid_search"} or not isinstance(value["grid_search"], list) or not value["grid_search"]:
+            raise SweepError(f"{path}: {where}: grid_search must be the only key and a non-empty list (an empty grid would drop the trials)")
+        return
+    for key, inner in value.items():
+        _check_grids(path, f"{where}.{key}", inner)
 
 
 def _grid_leaves(tree: dict, prefix: tuple = ()) -> Iterable[tuple[tuple, list]]:

@@ -50,6 +50,17 @@ class TestSchema:
             (MINIMAL.replace("{method: er}", "{method: {grid_search: [er, best]}}"), r"trial 'best': MoEGuideConfig.moe_guide\(method='best'\): must be one of"),
             (MINIMAL.replace("{method: er}", "{method: moe_guide, l_min: 0.5, l_max: 0.1, demos: x.npz}"), r"l_min \(0.5\) must be < l_max \(0.1\)"),
             (MINIMAL + "variants: [{label: 3}]\n", r"variants\[0\].label must be a string"),
+            (MINIMAL + "name: again\n", r"not valid YAML .*duplicate key 'name'"),
+            (MINIMAL.replace("name: t", "name: '..'"), r"name must be one safe path component"),
+            (MINIMAL.replace("name: t", "name: a/b"), r"name must be one safe path component"),
+            (MINIMAL + "seeds: [0, 1, 0]\n", r"seeds lists \[0\] more than once"),
+            (MINIMAL + "variants: [{label: A, moe_guide: {method: er}}, {label: A, moe_guide: {method: er_rnd}}]\n",
+             r"two trials are both 'A' on env Pendulum-v1 with seed None \(variants 0 and 1\)"),
+            (MINIMAL + "variants: [{label: A, training: {replay_buffer_config: {capacity: {grid_search: []}}}}]\n",
+             r"variants\[0\].training.replay_buffer_config.capacity: grid_search must be the only key and a non-empty list"),
+            (MINIMAL + "cpus_per_trial: 2\n", r"unknown top-level key 'cpus_per_trial'"),
+            (MINIMAL.replace("{method: er}", "{method: moe_guide, demos: 'shipped:Swimmer-v4', l_min: 0.01, l_max: 0.1}"),
+             r"shipped demonstrations are of the v5 envs, not 'Swimmer-v4'"),
             ("just a string\n", r"the top level must be a mapping"),
             ("name: [unclosed\n", r"not valid YAML"),
         ],
@@ -442,3 +453,10 @@ def test_budget_rescales_the_schedules_unless_asked_not_to(tmp_path):
     spec_default = load_sweep(write(tmp_path, MINIMAL))
     (changed,) = rescale_schedules(spec_default, 0.5)
     assert changed["decay"] == (0.999999, pytest.approx(0.999999**2))  # the default decay is rescaled too
+
+
+def test_output_that_is_a_file_is_a_one_line_error(tmp_path):
+    target = tmp_path / "taken"
+    target.write_text("not a directory")
+    proc = run("rllib_moeguide.tune", "--config", write(tmp_path, MINIMAL), "--output", str(target))
+    assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [f"error: --output {str(target)!r} is a file; give a directory (created if missing)"]
