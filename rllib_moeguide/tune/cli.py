@@ -28,6 +28,8 @@ from rllib_moeguide.tune.sweep import SweepError, load_sweep, rescale_schedules,
 __all__ = ["main", "run"]
 
 STEPS = "env_runners/num_env_steps_sampled_lifetime"
+#: Env steps per second and CPU core of the fast path, for --dry-run's cost estimate (bench/RESULTS.md, 2026-12-15).
+STEPS_PER_CORE_SECOND = 45
 RETURN = "env_runners/episode_return_mean"
 
 
@@ -99,6 +101,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         seed = trial["sections"].get("debugging", {}).get("seed")
         schedule = "".join(f"  {key} {old:g}->{new:.9g}" for key, (old, new) in changed.items())
         print(f"  [{i:3d}] env={env}  {trial_label(trial)}  seed={seed}{schedule}")
+    total = stop * len(spec.trials)
+    print(f"cost: {len(spec.trials)} trial(s) x {stop} env steps = {total:,} env steps, about {total / STEPS_PER_CORE_SECOND / 3600:,.1f} "
+          f"core-hours at ~{STEPS_PER_CORE_SECOND} env steps/s per core (measured: 9 fast-path SAC trials together made ~90 env "
+          "steps/s on a 2-core box, 2x256 nets, one update per env step; more cores or smaller nets go faster)")
     if args.dry_run:
         return 0
     return run(spec, output=output, stop=stop, address=args.address, resume=args.resume, max_concurrent=args.max_concurrent or spec.max_concurrent)

@@ -110,6 +110,9 @@ def test_dry_run_counts_for_shipped_configs(name, trials):
     assert proc.returncode == 0, proc.stderr
     assert f": {trials} trial(s)," in proc.stdout
     assert sum(line.strip().startswith("[") for line in proc.stdout.splitlines()) == trials
+    spec = load_sweep(os.path.join(CONFIGS, name))
+    total = trials * spec.scaled_stop(0.5)
+    assert f"cost: {trials} trial(s) x {spec.scaled_stop(0.5)} env steps = {total:,} env steps, about {total / 45 / 3600:,.1f} core-hours" in proc.stdout
 
 
 def test_only_selects_variants_by_label():
