@@ -1,0 +1,69 @@
+"""How novelty decay (``.moe_guide(novelty="episodic")``) treats a swimming expert, a random policy and a motionless body.
+
+    python bench/novelty.py [--env Swimmer-v5] [--bits 8 12 16 24] [--no-write]
+
+For one episode each of the shipped demonstration (the expert), a random policy and a
+zero-action rollout in ``--env``, standardised with the demonstrations' mean and std (as
+the similarity model's input is), it counts the SimHash regions the episode visits and the
+share of R_sim that episodic decay (power 0.5) leaves: ``mean over steps of n**-0.5``, n =
+visits of the step's region so far in the episode (1.0 = nothing decayed). A remedy for
+posing should leave the expert most of its reward and take it from standing still.
+Writes the table to bench/RESULTS.md (section ``novelty``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from results import add_note_option, write_section  # noqa: E402
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--env", default="Swimmer-v5")
+    parser.add_argument("--bits", type=int, nargs="+", default=[8, 12, 16, 24])
+    parser.add_argument("--power", type=float, default=0.5)
+    parser.add_argument("--no-write", action="store_true")
+    add_note_option(parser)
+    args = parser.parse_args()
+
+    from rllib_moeguide.calibration import RandomPolicy, ZeroPolicy
+    from rllib_moeguide.demos import load_demos, rollout
+    from rllib_moeguide.intrinsic import RegionCounts
+
+    demos = load_demos(f"shipped:{args.env}")
+    expert = demos.episode(0)
+    sets = {
+        "expert (shipped demo, episode 0)": expert,
+        "random policy": rollout(args.env, RandomPolicy(0), episodes=1, seed=1).demos.states,
+        "zero actions": rollout(args.env, ZeroPolicy(), episodes=1, seed=2).demos.states,
+    }
+    mean, std = np.nanmean(demos.states, axis=0), np.nanstd(demos.states, axis=0)
+    std = np.where(std < 1e-6, 1.0, std)
+    lines = ["| states | steps | " + " | ".join(f"regions / R_sim kept, {b} bits" for b in args.bits) + " |",
+             "|---|---:|" + "---:|" * len(args.bits)]
+    for name, states in sets.items():
+        cells = []
+        for bits in args.bits:
+            regions = RegionCounts(demos.obs_dim, bits=bits, power=args.power, mean=mean, std=std, seed=0)
+            factors = regions.visit(regions.keys(states), {})
+            cells.append(f"{regions.num_regions} / {factors.mean():.2f}")
+        lines.append(f"| {name} | {len(states)} | " + " | ".join(cells) + " |")
+    table = "\n".join(lines)
+    print(table)
+    if not args.no_write:
+        body = (f"{args.env}, one episode of each, states standardised with the shipped demonstrations' mean/std; SimHash seed 0; "
+                f"'R_sim kept' = mean over the episode's steps of n**-{args.power} (episodic counts), the share of a uniform "
+                f"R_sim that episodic novelty leaves.\n\n{table}")
+        write_section(f"novelty ({args.env})", body, notes=args.note)
+        print("written to bench/RESULTS.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
