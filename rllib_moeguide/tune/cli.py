@@ -132,6 +132,9 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     if resume and not tune.Tuner.can_restore(experiment):
         print(f"error: --resume: no restorable sweep at {experiment} (run without --resume first)", file=sys.stderr)
         return 2
+    if not resume and tune.Tuner.can_restore(experiment):  # Tune would add the new trials to the old run's directory
+        print(f"error: {experiment} holds a sweep already: continue it with --resume, or give another --output (or name)", file=sys.stderr)
+        return 2
     cache = os.path.join(output, "model_cache")
     os.makedirs(cache, exist_ok=True)
     trials = [dict(trial, name=trial_label(trial)) for trial in spec.trials]  # name: shown in the progress table
@@ -179,12 +182,17 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
         )
     results = tuner.fit()
     errors = [r for r in results if r.error is not None]
+    finished = sum(1 for r in results if r.error is None and (r.metrics or {}).get("env_runners", {}).get("num_env_steps_sampled_lifetime", 0) >= stop)
     ray.shutdown()  # flushes the trials' last log lines now, not after our summary
-    report = write_report(experiment)
+    status = None if finished == len(results) else (
+        f"partial: {finished} of {len(results)} trials finished ({stop} env steps each); continue with `--resume`")
+    report = write_report(experiment, status=status)
     print(report.summary_markdown)
     print(f"\ntables and figures: {report.out_dir}")
     if errors:
         print(f"{len(errors)} trial(s) failed; see {experiment}", file=sys.stderr)
+    if status:
+        print(status, file=sys.stderr)
         return 1
     return 0
 

@@ -334,12 +334,13 @@ def _smoothing_text(curves) -> str:
 
 
 def write_report(experiment_dir: str, out_dir: Optional[str] = None, *, final_episodes: Optional[int] = None,
-                 curve_episodes: int = DEFAULT_CURVE_EPISODES) -> Report:
+                 curve_episodes: int = DEFAULT_CURVE_EPISODES, status: Optional[str] = None) -> Report:
     """Write tables, curves and figure for ``experiment_dir``; works on partial sweeps and on trials with no finished episode.
 
     Args:
         final_episodes: Override every trial's final window (episodes); None: the sweep file's.
         curve_episodes: Episodes of the rolling mean in the figure.
+        status: A line every table states first (e.g. that the sweep is partial).
     """
     curves = collect_curves(experiment_dir)
     episodes = collect_episodes(experiment_dir)
@@ -351,14 +352,15 @@ def write_report(experiment_dir: str, out_dir: Optional[str] = None, *, final_ep
         rolling = episodes.groupby("trial")["return"].transform(lambda r: r.rolling(curve_episodes, min_periods=1).mean())
         episodes.assign(**{f"return_rolling_{curve_episodes}": rolling}).to_csv(os.path.join(out_dir, "episodes.csv"), index=False)
     per_trial.to_csv(os.path.join(out_dir, "final_per_trial.csv"), index=False)
-    parts = [f"# {os.path.basename(os.path.normpath(experiment_dir))}: {len(per_trial)} trial(s) with results"]
+    parts = [f"# {os.path.basename(os.path.normpath(experiment_dir))}: {len(per_trial)} trial(s) with results" + (f" -- {status}" if status else "")]
     window = _window_text(per_trial) if len(per_trial) else ""
     for value, name, title in FINAL_TABLES:
         stats, display = final_table(per_trial, value)
         if stats is None:
             continue
         stats.to_csv(os.path.join(out_dir, f"{name}.csv"), index=False)
-        markdown = f"## {title}\n\nmean ± std over seeds (n = seeds); each trial's value is {window}.\n\n{_markdown(display)}\n"
+        warning = f"**{status}**\n\n" if status else ""
+        markdown = f"## {title}\n\n{warning}mean ± std over seeds (n = seeds); each trial's value is {window}.\n\n{_markdown(display)}\n"
         with open(os.path.join(out_dir, f"{name}.md"), "w") as handle:
             handle.write(markdown)
         parts.append(markdown)

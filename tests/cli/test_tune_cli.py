@@ -239,8 +239,9 @@ def test_resume_continues_an_interrupted_sweep_without_losing_finished_trials(tm
     config = tmp_path / "sequential.yaml"
     config.write_text(text)
     out = tmp_path / "out"
+    log = open(tmp_path / "interrupted.log", "w")
     proc = subprocess.Popen([sys.executable, "-m", "rllib_moeguide.tune", "--config", str(config), "--output", str(out)],
-                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                            cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
 
     def finished_trials():
         experiment = out / "smoke"
@@ -259,8 +260,14 @@ def test_resume_continues_an_interrupted_sweep_without_losing_finished_trials(tm
         time.sleep(1)
     proc.send_signal(signal.SIGINT)  # interrupt: Tune saves the experiment state
     proc.wait(timeout=300)
+    log.close()
     done = finished_trials()
     assert len(done) == 1, "the sweep was expected to be interrupted after its first trial"
+    # The interrupted run says it is partial, in its last lines and in the report, and does not exit 0.
+    said = (tmp_path / "interrupted.log").read_text()
+    assert proc.returncode == 1, said[-3000:]
+    assert said.strip().splitlines()[-1] == "partial: 1 of 2 trials finished (400 env steps each); continue with `--resume`"
+    assert "**partial: 1 of 2 trials finished" in (out / "smoke" / "report" / "final_extrinsic.md").read_text()
     first_lines = (done[0] / "result.json").read_text()
 
     resumed = run("rllib_moeguide.tune", "--config", str(config), "--output", str(out), "--resume", timeout=900)
@@ -463,3 +470,12 @@ def test_output_that_is_a_file_is_a_one_line_error(tmp_path):
     target.write_text("not a directory")
     proc = run("rllib_moeguide.tune", "--config", write(tmp_path, MINIMAL), "--output", str(target))
     assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [f"error: --output {str(target)!r} is a file; give a directory (created if missing)"]
+
+
+def test_a_second_run_into_the_same_output_is_refused(tmp_path):
+    legacy = os.path.join(ROOT, "tests", "data", "legacy")
+    shutil.copytree(os.path.join(legacy, "sweep"), tmp_path / "out" / "legacy")
+    before = sorted(os.listdir(tmp_path / "out" / "legacy"))
+    proc = run("rllib_moeguide.tune", "--config", os.path.join(legacy, "sweep.yaml"), "--output", str(tmp_path / "out"))
+    assert proc.returncode == 2 and "holds a sweep already: continue it with --resume" in proc.stderr
+    assert sorted(os.listdir(tmp_path / "out" / "legacy")) == before  # nothing added to the old run
