@@ -149,7 +149,47 @@ def load_sweep(path: str, *, validate_configs: bool = True) -> SweepSpec:
                 validated_config(trial)
             except (ValueError, TypeError) as err:
                 raise SweepError(f"{path}: trial {trial_label(trial)!r}: {err}") from None
+        _check_envs_and_demos(path, spec.trials)
     return spec
+
+
+def _check_envs_and_demos(path: str, trials: list[dict]) -> None:
+    """Every trial's env exists and its demonstrations have the env's observation width: seconds now, not after Ray started.
+
+    Env names are looked up in Gymnasium's registry (which ``import rllib_moeguide`` extends by
+    the package's own envs); an unknown name gets the closest registered ids suggested.
+    """
+    import difflib
+
+    import gymnasium as gym
+
+    widths: dict[str, Optional[int]] = {}
+    demo_widths: dict[tuple, int] = {}
+    for trial in trials:
+        env = trial["sections"].get("environment", {}).get("env")
+        if not isinstance(env, str):
+            continue
+        where = f"{path}: trial {trial_label(trial)!r}: env {env!r}"
+        if env not in widths:
+            if env not in gym.registry:
+                close = difflib.get_close_matches(env, list(gym.registry), n=3, cutoff=0.6)
+                raise SweepError(f"{where} is not a registered Gymnasium env" + (f"; did you mean {close}?" if close else ""))
+            made = gym.make(env)
+            shape = getattr(made.observation_space, "shape", None)
+            made.close()
+            widths[env] = shape[0] if shape is not None and len(shape) == 1 else None
+        config = validated_config(trial)
+        if widths[env] is None or config.demos is None or config.similarity_model_path is not None or not (config.uses_similarity or config.pretrain_steps):
+            continue
+        key = (str(config.demos), config.num_demos, tuple(config.drop_features or ()))
+        if key not in demo_widths:
+            from rllib_moeguide.demos import load_demos
+
+            demo_widths[key] = load_demos(config.demos, num_demos=config.num_demos, drop_features=config.drop_features).obs_dim
+        if demo_widths[key] != widths[env]:
+            raise SweepError(f"{where} has {widths[env]} observation features but demos {config.demos!r} have {demo_widths[key]}"
+                             + (f" after drop_features={config.drop_features}" if config.drop_features else "")
+                             + ": demonstrations must hold the env's observations")
 
 
 def _check_top_level(path: str, raw: dict) -> None:
