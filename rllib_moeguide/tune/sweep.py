@@ -181,11 +181,19 @@ def _check_envs_and_demos(path: str, trials: list[dict]) -> None:
         config = validated_config(trial)
         if widths[env] is None or config.demos is None or config.similarity_model_path is not None or not (config.uses_similarity or config.pretrain_steps):
             continue
-        key = (str(config.demos), config.num_demos, tuple(config.drop_features or ()))
+        key = (str(config.demos), config.num_demos, tuple(config.drop_features or ()), config.gap)
         if key not in demo_widths:
             from rllib_moeguide.demos import load_demos
 
-            demo_widths[key] = load_demos(config.demos, num_demos=config.num_demos, drop_features=config.drop_features).obs_dim
+            try:  # what the trial will fit on: the options' data-dependent limits show here
+                kept = load_demos(config.demos, gap=config.gap, num_demos=config.num_demos, drop_features=config.drop_features)
+            except (ValueError, OSError) as err:
+                raise SweepError(f"{path}: trial {trial_label(trial)!r}: moe_guide demos={config.demos!r} with gap={config.gap}, "
+                                 f"num_demos={config.num_demos}, drop_features={config.drop_features}: {err}") from None
+            if len(kept) < 2:
+                raise SweepError(f"{path}: trial {trial_label(trial)!r}: moe_guide gap={config.gap} leaves {len(kept)} state(s) of "
+                                 f"{config.demos!r}; the similarity model needs at least 2 (a smaller gap, or more episodes)")
+            demo_widths[key] = kept.obs_dim
         if demo_widths[key] != widths[env]:
             raise SweepError(f"{where} has {widths[env]} observation features but demos {config.demos!r} have {demo_widths[key]}"
                              + (f" after drop_features={config.drop_features}" if config.drop_features else "")
