@@ -17,6 +17,7 @@ seed, decay, method, ...).
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import sys
@@ -85,8 +86,6 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except SweepError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    if args.only and args.resume:
-        print("note: --resume continues the trials the sweep was started with; --only does not change them")
     output = os.path.abspath(args.output)
     if os.path.exists(output) and not os.path.isdir(output):
         print(f"error: --output {args.output!r} is a file; give a directory (created if missing)", file=sys.stderr)
@@ -108,6 +107,35 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.dry_run:
         return 0
     return run(spec, output=output, stop=stop, address=args.address, resume=args.resume, max_concurrent=args.max_concurrent or spec.max_concurrent)
+
+
+#: The plan a sweep was started with, beside Tune's state: --resume compares it with the file's plan now.
+PLAN_FILE = "sweep_plan.json"
+
+
+def _plan(spec, stop: int) -> dict:
+    return {"stop_env_steps": stop, "trials": {f"{trial_label(t)} | env={t['sections'].get('environment', {}).get('env')} | "
+                                                f"seed={t['sections'].get('debugging', {}).get('seed')}": t["sections"] for t in spec.trials}}
+
+
+def _plan_changes(experiment: str, plan: dict) -> list[str]:
+    """What differs between the plan stored with the run and ``plan`` (empty: the same; or a run of an older version without one)."""
+    path = os.path.join(experiment, PLAN_FILE)
+    if not os.path.isfile(path):
+        return []
+    with open(path) as handle:
+        old = json.load(handle)
+    changes = []
+    if old["stop_env_steps"] != plan["stop_env_steps"]:
+        changes.append(f"stop_env_steps {old['stop_env_steps']} -> {plan['stop_env_steps']} (with --budget)")
+    new_trials = json.loads(json.dumps(plan["trials"], default=repr))
+    added = sorted(set(new_trials) - set(old["trials"]))
+    removed = sorted(set(old["trials"]) - set(new_trials))
+    edited = sorted(k for k in set(new_trials) & set(old["trials"]) if new_trials[k] != old["trials"][k])
+    for what, names in (("added", added), ("removed", removed), ("changed", edited)):
+        if names:
+            changes.append(f"{what}: {names[:3]}" + (f" and {len(names) - 3} more" if len(names) > 3 else ""))
+    return changes
 
 
 def _trial_name(trial) -> str:
@@ -135,6 +163,13 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     if not resume and tune.Tuner.can_restore(experiment):  # Tune would add the new trials to the old run's directory
         print(f"error: {experiment} holds a sweep already: continue it with --resume, or give another --output (or name)", file=sys.stderr)
         return 2
+    plan = _plan(spec, stop)
+    if resume:
+        changed = _plan_changes(experiment, plan)
+        if changed:
+            print(f"error: --resume: the sweep at {experiment} was started with another plan: {'; '.join(changed)}. Tune would "
+                  "run the old plan; restore the file as it was, or start the new plan in another --output", file=sys.stderr)
+            return 2
     cache = os.path.join(output, "model_cache")
     os.makedirs(cache, exist_ok=True)
     trials = [dict(trial, name=trial_label(trial)) for trial in spec.trials]  # name: shown in the progress table
@@ -180,6 +215,10 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
                 verbose=1,
             ),
         )
+    if not resume:
+        os.makedirs(experiment, exist_ok=True)
+        with open(os.path.join(experiment, PLAN_FILE), "w") as handle:
+            json.dump(plan, handle, indent=1)
     results = tuner.fit()
     errors = [r for r in results if r.error is not None]
     finished = sum(1 for r in results if r.error is None and (r.metrics or {}).get("env_runners", {}).get("num_env_steps_sampled_lifetime", 0) >= stop)

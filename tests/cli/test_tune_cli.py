@@ -488,3 +488,19 @@ def test_a_second_run_into_the_same_output_is_refused(tmp_path):
     proc = run("rllib_moeguide.tune", "--config", os.path.join(legacy, "sweep.yaml"), "--output", str(tmp_path / "out"))
     assert proc.returncode == 2 and "holds a sweep already: continue it with --resume" in proc.stderr
     assert sorted(os.listdir(tmp_path / "out" / "legacy")) == before  # nothing added to the old run
+
+
+def test_resume_after_the_sweep_file_changed_is_refused(tmp_path):
+    from rllib_moeguide.tune.cli import PLAN_FILE, _plan
+
+    legacy = os.path.join(ROOT, "tests", "data", "legacy")
+    experiment = tmp_path / "out" / "legacy"
+    shutil.copytree(os.path.join(legacy, "sweep"), experiment)
+    (experiment / PLAN_FILE).write_text(json.dumps(_plan(load_sweep(os.path.join(legacy, "sweep.yaml")), 3000)))
+    text = open(os.path.join(legacy, "sweep.yaml")).read()
+    edited = tmp_path / "sweep.yaml"
+    edited.write_text(text.replace("stop_env_steps: 3000", "stop_env_steps: 6000").replace("gap: 5,", "gap: 4,"))
+    proc = run("rllib_moeguide.tune", "--config", str(edited), "--output", str(tmp_path / "out"), "--resume")
+    assert proc.returncode == 2, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "was started with another plan: stop_env_steps 3000 -> 6000" in proc.stderr
+    assert "changed: ['moe_guide | env=Swimmer-v5 | seed=0']" in proc.stderr
