@@ -31,6 +31,7 @@ def main() -> int:
     parser.add_argument("sweep_dir", help="Tune experiment directory (OUTPUT/NAME)")
     parser.add_argument("--every", type=int, default=5000, help="curve table resolution in env steps")
     parser.add_argument("--planned", type=int, help="the sweep file's stop_env_steps (stated next to the steps reached)")
+    parser.add_argument("--final-episodes", type=int, default=None, help="final tables over each trial's last N episodes (default: the sweep's)")
     parser.add_argument("--window", type=int, default=10, help="episodes averaged at each point of the curve table (runs with episode records)")
     add_note_option(parser)
     parser.add_argument("--no-write", action="store_true", help="print only")
@@ -40,7 +41,7 @@ def main() -> int:
 
     name = os.path.basename(os.path.normpath(args.sweep_dir))
     out_dir = os.path.join(HERE, name)
-    report = write_report(args.sweep_dir, out_dir=out_dir)
+    report = write_report(args.sweep_dir, out_dir=out_dir, final_episodes=args.final_episodes)
     curves = collect_curves(args.sweep_dir)
     curves = curves.assign(row=[_row_name(m, s) for m, s in zip(curves["method"], curves["setting"])])
     reached = curves.groupby("trial")["env_steps"].max()
