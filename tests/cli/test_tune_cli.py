@@ -59,6 +59,7 @@ class TestSchema:
             (MINIMAL + "variants: [{label: A, training: {replay_buffer_config: {capacity: {grid_search: []}}}}]\n",
              r"variants\[0\].training.replay_buffer_config.capacity: grid_search must be the only key and a non-empty list"),
             (MINIMAL + "cpus_per_trial: 2\n", r"unknown top-level key 'cpus_per_trial'"),
+            (MINIMAL + "final_episodes: 0\n", r"final_episodes must be >= 1, got 0"),
             (MINIMAL.replace("Pendulum-v1", "Swimer-v5"), r"trial 'er': env 'Swimer-v5' is not a registered Gymnasium env; did you mean \['Swimmer-v5'"),
             (MINIMAL.replace("Pendulum-v1", "Swimmer-v5").replace("{method: er}", "{method: moe_guide, demos: 'shipped:Hopper-v5', l_min: 0.01, l_max: 0.1}"),
              r"env 'Swimmer-v5' has 8 observation features but demos 'shipped:Hopper-v5' have 11"),
@@ -202,6 +203,13 @@ def test_report_states_episode_length_and_the_smoothing_window(tmp_path):
     assert "(at most 5)" in proc.stdout and "at most 100" not in proc.stdout
     length = (experiment / "report" / "final_length.md").read_text()
     assert "Final mean episode length" in length and "| ER-only | 40.00 ± 0.00 (n=1) |" in length
+
+
+def test_report_refuses_bad_windows(tmp_path):
+    shutil.copytree(RECORDED, tmp_path / "smoke")
+    for flag in ("--final-episodes", "--curve-episodes"):
+        proc = run("rllib_moeguide.report", str(tmp_path / "smoke"), flag, "0")
+        assert proc.returncode == 2 and f"error: {flag} must be >= 1, got 0" in proc.stderr
 
 
 def test_report_on_a_missing_dir():
