@@ -1,14 +1,16 @@
-"""How novelty decay (``.moe_guide(novelty="episodic")``) treats a swimming expert, a random policy and a motionless body.
+"""How novelty decay (``.moe_guide(novelty=...)``) treats a swimming expert, a random policy and a motionless body.
 
-    python bench/novelty.py [--env Swimmer-v5] [--bits 8 12 16 24] [--no-write]
+    python bench/novelty.py [--env Swimmer-v5] [--bits 8 12 16 24] [--windows 10 25 50 100] [--no-write]
 
 For one episode each of the shipped demonstration (the expert), a random policy and a
 zero-action rollout in ``--env``, standardised with the demonstrations' mean and std (as
 the similarity model's input is), it counts the SimHash regions the episode visits and the
-share of R_sim that episodic decay (power 0.5) leaves: ``mean over steps of n**-0.5``, n =
-visits of the step's region so far in the episode (1.0 = nothing decayed). A remedy for
-posing should leave the expert most of its reward and take it from standing still.
-Writes the table to bench/RESULTS.md (section ``novelty``).
+share of R_sim that decay (power 0.5) leaves: ``mean over steps of n**-0.5`` (1.0 = nothing
+decayed), n = visits of the step's region so far in the episode (``novelty="episodic"``, one
+column per ``--bits``) or among the episode's last W steps (``novelty="recent"``, 16 bits,
+one column per ``--windows``). A remedy for posing should leave the expert most of its
+reward and take it from standing still. Writes the tables to bench/RESULTS.md (section
+``novelty``).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--env", default="Swimmer-v5")
     parser.add_argument("--bits", type=int, nargs="+", default=[8, 12, 16, 24])
+    parser.add_argument("--windows", type=int, nargs="+", default=[10, 25, 50, 100])
     parser.add_argument("--power", type=float, default=0.5)
     parser.add_argument("--no-write", action="store_true")
     add_note_option(parser)
@@ -34,7 +37,7 @@ def main() -> int:
 
     from rllib_moeguide.calibration import RandomPolicy, ZeroPolicy
     from rllib_moeguide.demos import load_demos, rollout
-    from rllib_moeguide.intrinsic import RegionCounts
+    from rllib_moeguide.intrinsic import RecentVisits, RegionCounts
 
     demos = load_demos(f"shipped:{args.env}")
     expert = demos.episode(0)
@@ -54,12 +57,21 @@ def main() -> int:
             factors = regions.visit(regions.keys(states), {})
             cells.append(f"{regions.num_regions} / {factors.mean():.2f}")
         lines.append(f"| {name} | {len(states)} | " + " | ".join(cells) + " |")
+    lines += ["", "| states (16 bits) | steps | " + " | ".join(f"R_sim kept, recent W = {w}" for w in args.windows) + " |",
+              "|---|---:|" + "---:|" * len(args.windows)]
+    for name, states in sets.items():
+        cells = []
+        for window in args.windows:
+            regions = RegionCounts(demos.obs_dim, bits=16, power=args.power, mean=mean, std=std, seed=0)
+            cells.append(f"{regions.visit(regions.keys(states), RecentVisits(window)).mean():.2f}")
+        lines.append(f"| {name} | {len(states)} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
     print(table)
     if not args.no_write:
         body = (f"{args.env}, one episode of each, states standardised with the shipped demonstrations' mean/std; SimHash seed 0; "
                 f"'R_sim kept' = mean over the episode's steps of n**-{args.power} (episodic counts), the share of a uniform "
-                f"R_sim that episodic novelty leaves.\n\n{table}")
+                f"R_sim that episodic novelty leaves (first table) and that recent novelty leaves, n counted over the episode's "
+                f"last W steps (second table).\n\n{table}")
         write_section(f"novelty ({args.env})", body, notes=args.note)
         print("written to bench/RESULTS.md")
     return 0

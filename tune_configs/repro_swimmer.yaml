@@ -55,3 +55,12 @@ variants:
     moe_guide: {method: moe_guide, l_min: auto, l_max: auto, steepness: 5}
   - label: MoE-GUIDE (calibrated, scale 0.1)
     moe_guide: {method: moe_guide, l_min: auto, l_max: auto, steepness: 5, scale: 0.1}
+  # Issue 20, part 5: the calibrated arm with the paper's appendix remedy for staying in rewarded states,
+  # region-specific decay within an episode (SimHash regions of the standardised state, 16 bits, 1/sqrt(n)).
+  - label: MoE-GUIDE (calibrated, episodic novelty)
+    moe_guide: {method: moe_guide, l_min: auto, l_max: auto, steepness: 5, novelty: episodic}
+  # ... and with novelty counted over the episode's last 25 steps (novelty: recent): a gait's period is longer
+  # than the window, so swimming keeps most of its R_sim while a held pose fills the window with one region
+  # (bench/novelty.py: the shipped expert keeps 83 %, a zero-action rollout 22 %; episodic counts: 31 % / 11 %).
+  - label: MoE-GUIDE (calibrated, recent novelty)
+    moe_guide: {method: moe_guide, l_min: auto, l_max: auto, steepness: 5, novelty: recent, novelty_window: 25}

@@ -11,23 +11,62 @@ swimming, walking or running sweeps through many.
 
 The decay factor of a visit is ``n ** -power`` with ``n`` the region's visit count including
 this visit (1 for a first visit; ``power`` 0.5 is the usual ``1/sqrt(n)`` bonus).
-:class:`RegionCounts` holds the projection and counts; which counts apply (one table per
-episode, or one for the whole run) is the replay buffer's choice
-(:class:`~rllib_moeguide.rllib.replay.guidance.GuidanceMixin`). Pure numpy.
+:class:`RegionCounts` holds the projection and counts; which counts apply is the replay
+buffer's choice (:class:`~rllib_moeguide.rllib.replay.guidance.GuidanceMixin`), one of
+:data:`NOVELTY_MODES`:
+
+* ``"episodic"``: visits so far in this episode (the paper's episodic novelty);
+* ``"lifetime"``: visits so far in the run (the paper's lifetime novelty);
+* ``"recent"``: visits among this episode's last ``window`` steps (:class:`RecentVisits`).
+  A periodic gait revisits its regions every period, so episodic counts grow for it as for
+  a pose and it keeps little more of its reward than standing still does (Swimmer's
+  shipped expert: 31 % against 11 %, ``bench/novelty.py``); a window shorter than the gait's
+  period forgets those revisits, while a pose fills the window with one region
+  (window 25: the expert keeps 83 %, a zero-action rollout 22 %). A body jittering
+  between k regions keeps about ``sqrt(k / window)``, where a count of consecutive stays
+  would pay it in full.
+
+Pure numpy.
 """
 
 from __future__ import annotations
 
-from typing import Any, Optional
+from collections import deque
+from typing import Any, Optional, Union
 
 import numpy as np
 
 from rllib_moeguide.checks import is_int, is_number
 
-__all__ = ["NOVELTY_MODES", "RegionCounts"]
+__all__ = ["NOVELTY_MODES", "RecentVisits", "RegionCounts"]
 
-#: ``.moe_guide(novelty=...)``: counts per episode, or over the whole run.
-NOVELTY_MODES = ("episodic", "lifetime")
+#: ``.moe_guide(novelty=...)``: counts per episode, over the whole run, or over the episode's last steps.
+NOVELTY_MODES = ("episodic", "lifetime", "recent")
+
+
+class RecentVisits:
+    """Visit counts over the last ``window`` steps of one episode (a sliding window, kept across its chunks)."""
+
+    def __init__(self, window: int) -> None:
+        if not is_int(window, minimum=1):
+            raise ValueError(f"novelty_window must be an integer >= 1 (env steps), got {window!r}")
+        self.window = int(window)
+        self.keys: deque[int] = deque()
+        self.counts: dict[int, int] = {}
+
+    def add(self, key: int) -> int:
+        """Enter ``key`` (the oldest step leaves a full window); returns its count among the last ``window`` steps, this one included."""
+        if len(self.keys) == self.window:
+            old = self.keys.popleft()
+            left = self.counts[old] - 1
+            if left:
+                self.counts[old] = left
+            else:
+                del self.counts[old]
+        self.keys.append(key)
+        n = self.counts.get(key, 0) + 1
+        self.counts[key] = n
+        return n
 
 
 class RegionCounts:
@@ -63,13 +102,21 @@ class RegionCounts:
         z = np.nan_to_num(z, nan=0.0)
         return ((z @ self.projection) > 0).astype(np.int64) @ self._weights
 
-    def visit(self, keys: np.ndarray, counts: dict[int, int]) -> np.ndarray:
-        """Count visits of ``keys`` in order into ``counts`` (and the lifetime table); returns their factors ``n ** -power``."""
+    def visit(self, keys: np.ndarray, counts: Union[dict[int, int], RecentVisits]) -> np.ndarray:
+        """Count visits of ``keys`` in order into ``counts`` (and the lifetime table); returns their factors ``n ** -power``.
+
+        ``counts``: a dict of visit counts (an episode's, or :attr:`lifetime` itself), or a
+        :class:`RecentVisits` window.
+        """
         factors = np.empty(len(keys), dtype=np.float64)
         lifetime = self.lifetime
+        recent = counts if isinstance(counts, RecentVisits) else None
         for i, key in enumerate(keys.tolist()):
-            n = counts.get(key, 0) + 1
-            counts[key] = n
+            if recent is not None:
+                n = recent.add(key)
+            else:
+                n = counts.get(key, 0) + 1
+                counts[key] = n
             if counts is not lifetime:
                 lifetime[key] = lifetime.get(key, 0) + 1
             factors[i] = n ** -self.power

@@ -86,10 +86,13 @@ FIELDS: dict[str, Field] = {
     "intrinsic_hidden": Field(256, "RND/ICM hidden width (paper: 256)"),
     "intrinsic_lr": Field(3e-4, "RND/ICM Adam learning rate (paper: 3e-4)"),
     # Region-specific decay of R_sim (the paper's appendix remedy for agents that stay in rewarded states).
-    "novelty": Field(None, "None, 'episodic' or 'lifetime': multiply R_sim by n**-novelty_power, n = visits of the state's region "
-                           "(SimHash of the standardised state) in this episode / over the run; unvisited regions keep full reward"),
+    "novelty": Field(None, "None, 'episodic', 'lifetime' or 'recent': multiply R_sim by n**-novelty_power, n = visits of the state's "
+                           "region (SimHash of the standardised state) in this episode / over the run / in the episode's last "
+                           "novelty_window steps; unvisited regions keep full reward"),
     "novelty_bits": Field(16, "SimHash bits of a region (at most 2**bits regions); 1-62"),
     "novelty_power": Field(0.5, "decay exponent: a region's n-th visit pays n**-power of R_sim (0.5: 1/sqrt(n))"),
+    "novelty_window": Field(25, "novelty='recent' only: env steps of the episode's sliding window of visit counts; shorter than a "
+                                "gait's period, so a gait keeps its R_sim and a pose does not (bench/novelty.py)"),
     "pretrain_steps": Field(0, "env steps (over all env copies) during which episodes start from random demonstration states "
                                "(joint angles and velocities written into the simulator); needs demos; 0 = off"),
     "similarity_cache_dir": Field(None, "cache fitted similarity models here, keyed by a hash of the demonstrations' content and every "
@@ -144,6 +147,7 @@ class MoEGuideSection:
         novelty: Optional[str] = NotProvided,
         novelty_bits: Optional[int] = NotProvided,
         novelty_power: Optional[float] = NotProvided,
+        novelty_window: Optional[int] = NotProvided,
         pretrain_steps: Optional[int] = NotProvided,
         similarity_cache_dir: Optional[str] = NotProvided,
         sac_networks: Optional[str] = NotProvided,
@@ -222,6 +226,8 @@ class MoEGuideSection:
                 fail("novelty_bits", self.novelty_bits, "must be an integer in [1, 62]")
             if not is_number(self.novelty_power, positive=True):
                 fail("novelty_power", self.novelty_power, "must be a finite number > 0")
+            if not is_int(self.novelty_window, minimum=1):
+                fail("novelty_window", self.novelty_window, "must be an integer >= 1 (env steps)")
         if self.similarity_cache_dir is not None and not isinstance(self.similarity_cache_dir, str):
             fail("similarity_cache_dir", self.similarity_cache_dir, "must be a directory path (a string) or None")
         if self.method in ("er_pretrain", "ir_pretrain") and self.pretrain_steps == 0:

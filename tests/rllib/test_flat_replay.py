@@ -170,19 +170,24 @@ def _pose_episode(steps, *, terminated=False, chunk_of=None):
     return eps
 
 
-@pytest.mark.parametrize("novelty", ["episodic", "lifetime"])
-def test_novelty_decays_r_sim_per_region_at_entry(similarity, novelty):
+@pytest.mark.parametrize("novelty, counts", [
+    ("episodic", [1, 2, 3, 4, 1, 2]),
+    ("lifetime", [1, 2, 3, 4, 5, 6]),
+    ("recent", [1, 2, 3, 3, 1, 2]),  # window 3: the episode's 4th step counts the last 3 only
+])
+def test_novelty_decays_r_sim_per_region_at_entry(similarity, novelty, counts):
     from rllib_moeguide.intrinsic import RegionCounts
 
     buffer = FlatReplayBuffer(100, seed=0)
     regions = RegionCounts(OBS_DIM, bits=8, seed=0)
-    buffer.configure_guidance(method="moe_guide", schedule=BetaSchedule(1.0, 1.0), similarity=similarity, novelty=novelty, regions=regions)
+    buffer.configure_guidance(method="moe_guide", schedule=BetaSchedule(1.0, 1.0), similarity=similarity, novelty=novelty, regions=regions,
+                              novelty_window=3)
     raw = float(similarity(np.full((1, OBS_DIM), 0.5, np.float32))[0])
     first = _pose_episode(2)
     buffer.add(first)
     buffer.add(_pose_episode(2, terminated=True, chunk_of=first))  # counts continue across the episode's chunks
-    buffer.add(_pose_episode(2, terminated=True))  # a new episode: afresh (episodic) or on (lifetime)
-    n = np.array([1, 2, 3, 4, 1, 2] if novelty == "episodic" else [1, 2, 3, 4, 5, 6], dtype=np.float64)
+    buffer.add(_pose_episode(2, terminated=True))  # a new episode: afresh (episodic, recent) or on (lifetime)
+    n = np.array(counts, dtype=np.float64)
     np.testing.assert_allclose(buffer._data["r_sim"][:6], raw * n**-0.5, rtol=1e-5)
     assert regions.num_regions == 1 and regions.lifetime == {int(regions.keys(np.full((1, OBS_DIM), 0.5))[0]): 6}
     stats = buffer.pop_iteration_stats()
@@ -193,5 +198,10 @@ def test_novelty_decays_r_sim_per_region_at_entry(similarity, novelty):
 
 
 def test_novelty_needs_regions_and_a_model(similarity):
+    from rllib_moeguide.intrinsic import RegionCounts
+
     with pytest.raises(ValueError, match="novelty must be one of"):
         FlatReplayBuffer(10).configure_guidance(method="moe_guide", schedule=BetaSchedule(1.0, 1.0), similarity=similarity, novelty="episodic")
+    with pytest.raises(ValueError, match="novelty_window must be an integer >= 1"):
+        FlatReplayBuffer(10).configure_guidance(method="moe_guide", schedule=BetaSchedule(1.0, 1.0), similarity=similarity, novelty="recent",
+                                                regions=RegionCounts(OBS_DIM), novelty_window=0)

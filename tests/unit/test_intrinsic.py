@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rllib_moeguide.intrinsic import ICM, RND, RegionCounts, RunningMeanStd, SimilarityReward
+from rllib_moeguide.intrinsic import ICM, RND, RecentVisits, RegionCounts, RunningMeanStd, SimilarityReward
 from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import Autoencoder
 
@@ -122,6 +122,36 @@ class TestRegionCounts:
         assert list(regions.lifetime.values()) == [5]
         squared = RegionCounts(2, bits=4, power=2.0, seed=0)
         np.testing.assert_allclose(squared.visit(squared.keys(pose[:3]), squared.lifetime), [1, 0.25, 1 / 9])
+
+    def test_recent_window_forgets_visits_older_than_its_length(self):
+        regions = RegionCounts(1, bits=1, power=0.5, seed=0)
+        a, b = regions.keys(np.array([[1.0]]))[0], regions.keys(np.array([[-1.0]]))[0]
+        assert a != b
+        window = RecentVisits(3)
+        # a a a a: counts in the last 3 steps are 1, 2, 3, then 3 (the first visit has left the window).
+        np.testing.assert_allclose(regions.visit(np.array([a, a, a, a]), window), [1, 2**-0.5, 3**-0.5, 3**-0.5])
+        # b b: a new region starts at 1; then a again: its visits 3 steps back are gone but for one.
+        np.testing.assert_allclose(regions.visit(np.array([b, b, a]), window), [1, 2**-0.5, 1.0])
+        assert window.counts == {b: 2, a: 1} and len(window.keys) == 3
+        # Every visit counts in the lifetime table too.
+        assert regions.lifetime == {a: 5, b: 2}
+
+    def test_recent_window_pays_a_cycle_longer_than_the_window_in_full(self):
+        regions = RegionCounts(2, bits=8, seed=0)
+        angles = np.linspace(0, 2 * np.pi, 40, endpoint=False)
+        cycle = np.stack([np.cos(angles), np.sin(angles)], axis=1)  # a gait: 40 steps around the origin
+        keys = regions.keys(np.tile(cycle, (5, 1)))
+        assert len(set(keys.tolist())) >= 8  # the cycle passes through several regions
+        gait_recent = regions.visit(keys, RecentVisits(5)).mean()
+        gait_episodic = regions.visit(keys, {}).mean()
+        pose = regions.keys(np.tile(cycle[:1], (200, 1)))
+        pose_recent = regions.visit(pose, RecentVisits(5)).mean()
+        assert gait_recent > 0.6 > gait_episodic  # episodic counts grow with every lap
+        assert pose_recent < 0.5  # a pose fills the window: factor 5**-0.5 after the first steps
+        with pytest.raises(ValueError, match="novelty_window must be an integer >= 1"):
+            RecentVisits(0)
+        with pytest.raises(ValueError, match="novelty_window must be an integer >= 1"):
+            RecentVisits(2.5)
 
     def test_state_round_trip_and_bad_arguments(self):
         regions = RegionCounts(3, seed=0)

@@ -34,7 +34,8 @@ from typing import Any, Optional
 
 import numpy as np
 
-from rllib_moeguide.intrinsic import NOVELTY_MODES, OnlineIntrinsicReward, RegionCounts, SimilarityReward
+from rllib_moeguide.intrinsic import NOVELTY_MODES, OnlineIntrinsicReward, RecentVisits, RegionCounts, SimilarityReward
+from rllib_moeguide.checks import is_int
 from rllib_moeguide.rewards import BetaSchedule
 
 __all__ = ["GuidanceMixin", "REWARD_COMPOSITIONS"]
@@ -61,12 +62,14 @@ class GuidanceMixin:
         online: Optional[OnlineIntrinsicReward] = None,
         novelty: Optional[str] = None,
         regions: Optional[RegionCounts] = None,
+        novelty_window: int = 25,
     ) -> None:
         """Set what the buffer adds to rewards. ``online`` (RND/ICM) may be attached later, as ``buffer.online``.
 
-        ``novelty`` (``"episodic"`` / ``"lifetime"``) multiplies each transition's R_sim, as it
-        enters, by its region's decay factor from ``regions`` (:mod:`rllib_moeguide.intrinsic.novelty`),
-        with visit counts per episode (continuing across its chunks) or over the whole run.
+        ``novelty`` (``"episodic"`` / ``"lifetime"`` / ``"recent"``) multiplies each transition's
+        R_sim, as it enters, by its region's decay factor from ``regions``
+        (:mod:`rllib_moeguide.intrinsic.novelty`), with visit counts per episode (continuing
+        across its chunks), over the whole run, or over the episode's last ``novelty_window`` steps.
         """
         if method not in REWARD_COMPOSITIONS:
             raise ValueError(f"method must be one of {list(REWARD_COMPOSITIONS)}, got {method!r}")
@@ -78,8 +81,11 @@ class GuidanceMixin:
         self.schedule = schedule
         self.similarity = similarity
         self.online = online
-        self.novelty, self.regions = novelty, regions
-        self._episode_counts: dict[str, dict[int, int]] = {}  # episodic novelty: visits per open episode
+        if novelty == "recent" and not is_int(novelty_window, minimum=1):
+            raise ValueError(f"novelty_window must be an integer >= 1 (env steps), got {novelty_window!r}")
+        self.novelty, self.regions, self.novelty_window = novelty, regions, novelty_window
+        # Episodic / recent novelty: visits per open episode (a dict, or a RecentVisits window).
+        self._episode_counts: dict[str, Any] = {}
         #: Global env steps added so far (= the ``t`` of beta_t).
         self.env_steps = 0
         #: R_sim evaluations ever made, one per added transition.
@@ -108,10 +114,14 @@ class GuidanceMixin:
         for eps, values, chunk_keys in zip(episodes, per_episode, keys):
             if self.novelty == "lifetime":
                 counts = self.regions.lifetime
+            elif self.novelty == "recent":
+                counts = self._episode_counts.get(eps.id_)
+                if counts is None:
+                    counts = self._episode_counts[eps.id_] = RecentVisits(self.novelty_window)
             else:
                 counts = self._episode_counts.setdefault(eps.id_, {})
             factors = self.regions.visit(chunk_keys, counts)
-            if self.novelty == "episodic" and eps.is_done:
+            if self.novelty != "lifetime" and eps.is_done:
                 del self._episode_counts[eps.id_]
             self._iter["added_novelty_factor_sum"] += float(factors.sum())
             decayed.append((values * factors).astype(values.dtype))
