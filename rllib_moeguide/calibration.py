@@ -151,7 +151,8 @@ def score_probes(model, mapping: RewardMapping, probes: dict[str, np.ndarray], e
         R_sim >= :data:`REWARDED_SHARE` x scale) and, with ``episode_length``, ``pose_episode_r_sim``:
         the R_sim an episode of holding the probe's median-reward state would collect (episode
         length x that reward; what a pose can earn against the task's return), and
-        ``pose_episode_r_sim_novelty``: the same under ``novelty="episodic"`` (power 0.5).
+        ``pose_episode_r_sim_novelty``: the same under ``novelty="episodic"`` (power 0.5), and
+        ``pose_episode_r_sim_recent``: under ``novelty="recent"`` with the default window.
     """
     rows = []
     for name, states in probes.items():
@@ -163,6 +164,11 @@ def score_probes(model, mapping: RewardMapping, probes: dict[str, np.ndarray], e
             row["pose_episode_r_sim"] = float(episode_length * np.median(rewards))
             # ... and with novelty="episodic" (power 0.5): the pose is one region, its n-th step pays n**-0.5.
             row["pose_episode_r_sim_novelty"] = float(np.median(rewards) * np.sum(np.arange(1, episode_length + 1) ** -0.5))
+            # ... and with novelty="recent": the n-th step pays min(n, window)**-0.5.
+            from rllib_moeguide.intrinsic.novelty import DEFAULT_NOVELTY_WINDOW
+
+            steps = np.minimum(np.arange(1, episode_length + 1), DEFAULT_NOVELTY_WINDOW)
+            row["pose_episode_r_sim_recent"] = float(np.median(rewards) * np.sum(steps ** -0.5))
         rows.append(row)
     return rows
 

@@ -38,10 +38,13 @@ import numpy as np
 
 from rllib_moeguide.checks import is_int, is_number
 
-__all__ = ["NOVELTY_MODES", "RecentVisits", "RegionCounts"]
+__all__ = ["DEFAULT_NOVELTY_WINDOW", "NOVELTY_MODES", "RecentVisits", "RegionCounts"]
 
 #: ``.moe_guide(novelty=...)``: counts per episode, over the whole run, or over the episode's last steps.
 NOVELTY_MODES = ("episodic", "lifetime", "recent")
+
+#: ``.moe_guide(novelty_window=...)``'s default: env steps of the ``"recent"`` window (see the module's text).
+DEFAULT_NOVELTY_WINDOW = 25
 
 
 class RecentVisits:

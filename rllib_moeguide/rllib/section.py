@@ -18,7 +18,7 @@ from ray.rllib.algorithms.algorithm_config import NotProvided
 
 from rllib_moeguide.checks import is_int, is_number
 from rllib_moeguide.demos.io import DemoFormatError, resolve_demos
-from rllib_moeguide.intrinsic.novelty import NOVELTY_MODES
+from rllib_moeguide.intrinsic.novelty import DEFAULT_NOVELTY_WINDOW, NOVELTY_MODES
 from rllib_moeguide.rewards import MAPPING_KINDS, BetaSchedule, RewardMapping
 
 __all__ = ["MoEGuideSection", "FIELDS", "Field", "METHODS", "REWARD_OF_METHOD", "SIMILARITY_MODELS", "SAC_NETWORKS", "AUTO"]
@@ -91,7 +91,7 @@ FIELDS: dict[str, Field] = {
                            "novelty_window steps; unvisited regions keep full reward"),
     "novelty_bits": Field(16, "SimHash bits of a region (at most 2**bits regions); 1-62"),
     "novelty_power": Field(0.5, "decay exponent: a region's n-th visit pays n**-power of R_sim (0.5: 1/sqrt(n))"),
-    "novelty_window": Field(25, "novelty='recent' only: env steps of the episode's sliding window of visit counts; shorter than a "
+    "novelty_window": Field(DEFAULT_NOVELTY_WINDOW, "novelty='recent' only: env steps of the episode's sliding window of visit counts; shorter than a "
                                 "gait's period, so a gait keeps its R_sim and a pose does not (bench/novelty.py)"),
     "pretrain_steps": Field(0, "env steps (over all env copies) during which episodes start from random demonstration states "
                                "(joint angles and velocities written into the simulator); needs demos; 0 = off"),

@@ -11,7 +11,7 @@ both distributions and the suggested thresholds, and ``calibration.json``, under
 It also scores **probe states** an agent could settle in instead of doing the task -- the
 demonstrations' mean state, their poses with the joint velocities zeroed (MuJoCo envs), a
 zero-action rollout -- and warns when the suggested mapping rewards them, with what holding
-such a pose earns per episode (with and without ``novelty="episodic"``) against the
+such a pose earns per episode (without novelty, with ``novelty="episodic"`` and ``"recent"``) against the
 demonstrations' own return (from their provenance file).
 """
 
@@ -127,9 +127,10 @@ def _probes(args, demos) -> tuple[dict, Optional[int], Optional[float]]:
 
 def _print_probes(rows: list, mapping: RewardMapping, episode_length: Optional[int], demo_return: Optional[float]) -> None:
     print(f"\n{'probe (degenerate states)':<32} {'n':>6} {'loss p50':>10} {'R_sim mean':>11} {'rewarded':>9}"
-          + ("  R_sim per episode held (with episodic novelty)" if episode_length else ""))
+          + ("  R_sim per episode held (novelty episodic / recent)" if episode_length else ""))
     for row in rows:
-        held = f"  {row['pose_episode_r_sim']:.1f} ({row['pose_episode_r_sim_novelty']:.1f})" if "pose_episode_r_sim" in row else ""
+        held = (f"  {row['pose_episode_r_sim']:.1f} ({row['pose_episode_r_sim_novelty']:.1f} / {row['pose_episode_r_sim_recent']:.1f})"
+                if "pose_episode_r_sim" in row else "")
         print(f"{row['name']:<32} {row['n']:>6} {row['loss_p50']:>10.4g} {row['reward_mean']:>11.4g} {row['rewarded']:>9.1%}{held}")
     for row in rows:
         if row["rewarded"] > 0:
@@ -137,7 +138,7 @@ def _print_probes(rows: list, mapping: RewardMapping, episode_length: Optional[i
             earns = f": holding it earns up to ~{row['pose_episode_r_sim']:.1f} R_sim per {episode_length}-step episode{against}" if episode_length else ""
             print(f"warning: {row['name']} is rewarded ({row['rewarded']:.0%} of them get >= {REWARDED_SHARE:.0%} of scale {mapping.scale:g}){earns}. "
                   "An agent may hold such a pose instead of doing the task: lower l_max below its loss, or decay R_sim per region "
-                  "(.moe_guide(novelty='episodic'); the column in brackets).")
+                  "(.moe_guide(novelty='episodic' or 'recent'); the columns in brackets).")
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

@@ -102,4 +102,6 @@ def test_scored_probes_say_what_holding_them_earns():
     assert rows["centre"]["reward_mean"] == pytest.approx(0.5) and rows["centre"]["rewarded"] == 1.0
     assert rows["centre"]["pose_episode_r_sim"] == pytest.approx(50.0)  # 100 steps x kappa
     assert rows["centre"]["pose_episode_r_sim_novelty"] == pytest.approx(0.5 * np.sum(np.arange(1, 101) ** -0.5))
+    # recent (window 25): 1, 2**-0.5, ..., 25**-0.5, then 25**-0.5 = 0.2 for the other 75 steps.
+    assert rows["centre"]["pose_episode_r_sim_recent"] == pytest.approx(0.5 * (np.sum(np.arange(1, 26) ** -0.5) + 75 * 0.2))
     assert rows["far"]["rewarded"] == 0.0 and rows["far"]["n"] == 5 and REWARDED_SHARE == 0.01

@@ -34,6 +34,7 @@ from typing import Any, Optional
 
 import numpy as np
 
+from rllib_moeguide.intrinsic.novelty import DEFAULT_NOVELTY_WINDOW
 from rllib_moeguide.intrinsic import NOVELTY_MODES, OnlineIntrinsicReward, RecentVisits, RegionCounts, SimilarityReward
 from rllib_moeguide.checks import is_int
 from rllib_moeguide.rewards import BetaSchedule
@@ -62,7 +63,7 @@ class GuidanceMixin:
         online: Optional[OnlineIntrinsicReward] = None,
         novelty: Optional[str] = None,
         regions: Optional[RegionCounts] = None,
-        novelty_window: int = 25,
+        novelty_window: int = DEFAULT_NOVELTY_WINDOW,
     ) -> None:
         """Set what the buffer adds to rewards. ``online`` (RND/ICM) may be attached later, as ``buffer.online``.
 
