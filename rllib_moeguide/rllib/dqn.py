@@ -41,6 +41,7 @@ class MoEGuideDQNConfig(MoEGuideSection, DQNConfig):
 
     @override(DQNConfig)
     def validate(self) -> None:
+        self.validate_training_keys()  # before RLlib's: it divides by some of them
         super().validate()
         self.validate_moe_guide()
         if self.method not in DQN_METHODS:

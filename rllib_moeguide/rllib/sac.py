@@ -108,6 +108,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
 
     @override(SACConfig)
     def validate(self) -> None:
+        self.validate_training_keys()  # before RLlib's: it divides by some of them
         super().validate()
         self.validate_moe_guide()
         self.validate_fast_path()

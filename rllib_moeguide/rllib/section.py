@@ -176,6 +176,50 @@ class MoEGuideSection:
         self._check_moe_guide()
         object.__setattr__(self, "_moe_guide_validated", fingerprint)  # also on a frozen config
 
+    #: RLlib keys the paper sets (Table 7) that RLlib's own ``validate()`` lets through with impossible values.
+    _TRAINING_LEARNING_RATES = ("lr", "actor_lr", "critic_lr", "alpha_lr")
+
+    def validate_training_keys(self) -> None:
+        """Refuse impossible values of RLlib's own keys the paper sets: gamma, tau, learning rates, batch, buffer capacity.
+
+        RLlib 2.61 accepts ``gamma=1.5``, ``actor_lr=nan`` or ``train_batch_size_per_learner=0`` and
+        fails (or silently diverges) only once training runs. A learning rate may be a number or
+        RLlib's schedule ``[[timestep, value], ...]``, or None where the algorithm does not use it
+        (``lr`` under SAC, which has per-network rates).
+        """
+        name = type(self).__name__
+
+        def fail(section: str, key: str, value: Any, allowed: str) -> None:
+            raise ValueError(f"{name}.{section}({key}={value!r}): {allowed}")
+
+        if not is_number(self.gamma, low=0.0) or self.gamma > 1:
+            fail("training", "gamma", self.gamma, "must be a number in (0, 1] (the discount)")
+        tau = getattr(self, "tau", None)
+        if tau is not None and (not is_number(tau, low=0.0) or tau > 1):
+            fail("training", "tau", tau, "must be a number in (0, 1] (the target networks' soft-update rate)")
+        for key in self._TRAINING_LEARNING_RATES:
+            value = getattr(self, key, None)
+            if value is None:  # not used by this algorithm (lr under SAC, actor_lr under DQN)
+                continue
+            if isinstance(value, (list, tuple)):
+                ok = bool(value) and all(isinstance(p, (list, tuple)) and len(p) == 2 and is_int(p[0], minimum=0)
+                                         and is_number(p[1], low=0.0) for p in value)
+            else:
+                ok = is_number(value, positive=True)
+            if not ok:
+                fail("training", key, value, "must be a finite number > 0, or a schedule [[timestep, value], ...] of them")
+        batch = self._train_batch_size_per_learner
+        if batch is not None and not is_int(batch, minimum=1):
+            fail("training", "train_batch_size_per_learner", batch, "must be an integer >= 1")
+        if not is_int(self.train_batch_size, minimum=1):
+            fail("training", "train_batch_size", self.train_batch_size, "must be an integer >= 1")
+        buffer = getattr(self, "replay_buffer_config", None) or {}
+        if "capacity" in buffer and not is_int(buffer["capacity"], minimum=1):
+            fail("training", "replay_buffer_config", {"capacity": buffer["capacity"]}, "capacity must be an integer >= 1")
+        alpha = getattr(self, "initial_alpha", None)
+        if alpha is not None and not is_number(alpha, positive=True):
+            fail("training", "initial_alpha", alpha, "must be a finite number > 0 (SAC's initial entropy weight)")
+
     def _moe_guide_fingerprint(self) -> str:
         rb = self.replay_buffer_config
         values = {name: getattr(self, name) for name in FIELDS}

@@ -58,6 +58,11 @@ class TestSchema:
              r"two trials are both 'A' on env Pendulum-v1 with seed None \(variants 0 and 1\)"),
             (MINIMAL + "variants: [{label: A, training: {replay_buffer_config: {capacity: {grid_search: []}}}}]\n",
              r"variants\[0\].training.replay_buffer_config.capacity: grid_search must be the only key and a non-empty list"),
+            (MINIMAL + "variants: [{label: A, training: {gamma: 1.5}}]\n",
+             r"trial 'A': MoEGuideConfig.training\(gamma=1.5\): must be a number in \(0, 1\]"),
+            (MINIMAL + "variants: [{label: A, training: {actor_lr: .nan}}]\n", r"training\(actor_lr=nan\): must be a finite number > 0"),
+            (MINIMAL + "variants: [{label: A, training: {train_batch_size_per_learner: 0}}]\n",
+             r"training\(train_batch_size_per_learner=0\): must be an integer >= 1"),
             (MINIMAL + "cpus_per_trial: 2\n", r"unknown top-level key 'cpus_per_trial'"),
             (MINIMAL + "final_episodes: 0\n", r"final_episodes must be >= 1, got 0"),
             (MINIMAL.replace("Pendulum-v1", "Swimer-v5"), r"trial 'er': env 'Swimer-v5' is not a registered Gymnasium env; did you mean \['Swimmer-v5'"),
@@ -110,7 +115,7 @@ class TestSchema:
 SHIPPED = {
     "smoke.yaml": 2, "quickstart.yaml": 4, "perfect.yaml": 100, "imperfect.yaml": 60, "sparse.yaml": 90,
     "decay.yaml": 65, "lmin.yaml": 20, "gaps.yaml": 40, "experts.yaml": 20, "rnd_icm.yaml": 75,
-    "repro_swimmer.yaml": 12, "repro_sparse.yaml": 9,
+    "repro_swimmer.yaml": 18, "repro_sparse.yaml": 9,
 }
 
 

@@ -77,6 +77,32 @@ class TestConfig:
         with pytest.raises(ValueError, match=message):
             config.validate()
 
+    @pytest.mark.parametrize(
+        "training, message",
+        [
+            (dict(gamma=1.5), r"MoEGuideConfig.training\(gamma=1.5\): must be a number in \(0, 1\]"),
+            (dict(gamma=0.0), r"training\(gamma=0.0\): must be a number in \(0, 1\]"),
+            (dict(tau=2.0), r"training\(tau=2.0\): must be a number in \(0, 1\]"),
+            (dict(actor_lr=float("nan")), r"training\(actor_lr=nan\): must be a finite number > 0, or a schedule"),
+            (dict(critic_lr=-1e-3), r"training\(critic_lr=-0.001\): must be a finite number > 0"),
+            (dict(alpha_lr=[[0, 1e-3], [100, 0.0]]), r"training\(alpha_lr=\[\[0, 0.001\], \[100, 0.0\]\]\): must be"),
+            (dict(train_batch_size_per_learner=0), r"training\(train_batch_size_per_learner=0\): must be an integer >= 1"),
+            (dict(initial_alpha=-1.0), r"training\(initial_alpha=-1.0\): must be a finite number > 0"),
+        ],
+    )
+    def test_impossible_values_of_rllibs_own_keys_are_refused(self, training, message):
+        config = MoEGuideConfig().environment("Pendulum-v1").moe_guide(method="er").training(**training)
+        with pytest.raises(ValueError, match=message):
+            config.validate()
+
+    def test_learning_rate_schedules_and_dqn_defaults_pass(self):
+        from rllib_moeguide import MoEGuideDQNConfig
+
+        MoEGuideConfig().environment("Pendulum-v1").moe_guide(method="er").training(critic_lr=[[0, 1e-3], [1000, 1e-4]]).validate()
+        MoEGuideDQNConfig().environment("CartPole-v1").moe_guide(method="er").validate()
+        with pytest.raises(ValueError, match=r"MoEGuideDQNConfig.training\(lr=0\)"):
+            MoEGuideDQNConfig().environment("CartPole-v1").moe_guide(method="er").training(lr=0).validate()
+
     def test_n_step_and_buffer_type_are_checked(self, pendulum_demos):
         with pytest.raises(ValueError, match="supports n_step=1 only"):
             tiny_config(pendulum_demos).training(n_step=3).validate()
