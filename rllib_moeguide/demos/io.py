@@ -212,7 +212,7 @@ def resolve_demos(spec: PathLike) -> DemoSource:
 
     Raises:
         FileNotFoundError: the file does not exist.
-        DemoFormatError: unknown file extension, or no shipped demonstrations of that env/tier
+        DemoFormatError: unknown file extension, a directory, or no shipped demonstrations of that env/tier
             (the message lists what is shipped).
     """
     if isinstance(spec, str) and spec.startswith(MINARI_PREFIX):
@@ -226,6 +226,8 @@ def resolve_demos(spec: PathLike) -> DemoSource:
             raise DemoFormatError(f"{spec}: {err}") from None
     path = os.fspath(spec)
     _extension(path)
+    if os.path.isdir(path):
+        raise DemoFormatError(f"demonstration file {path!r} is a directory, not a file")
     if not os.path.isfile(path):
         raise FileNotFoundError(f"demonstration file {path!r} does not exist")
     return DemoSource(str(spec), "file", path)
@@ -341,6 +343,14 @@ def _stack_episodes(named: Sequence[tuple[str, np.ndarray]], source: str) -> tup
             raise DemoFormatError(f"{source}: {name} has non-numeric dtype {array.dtype}; states must be numbers")
         if array.ndim != 2:
             raise DemoFormatError(f"{source}: {name} has shape {array.shape}; each episode must be 2-D (steps, obs_dim)")
+        if array.shape[1] == 0:
+            raise DemoFormatError(f"{source}: {name} has shape {array.shape}: no features; each state needs at least one")
+        if array.dtype.kind == "f" and array.dtype.itemsize > 4:
+            big = np.isfinite(array) & (np.abs(array) > np.finfo(np.float32).max)
+            if big.any():
+                row, col = (int(v[0]) for v in np.nonzero(big))
+                raise DemoFormatError(f"{source}: {name}, state {row}, feature {col} is {float(array[row, col]):.3g}, which overflows "
+                                      f"float32 (largest {float(np.finfo(np.float32).max):.3g}); rescale that feature")
         if width is None:
             width = array.shape[1]
         elif array.shape[1] != width:
@@ -428,8 +438,20 @@ def _frame_to_arrays(frame, path: str) -> tuple[np.ndarray, np.ndarray]:
     if duplicated.any():
         episode, step = (frame.loc[duplicated, column].iloc[0] for column in ("episode", "step"))
         raise DemoFormatError(f"{path}: duplicate (episode, step) = ({episode}, {step})")
+    for column in ("episode", "step"):
+        values = frame[column].to_numpy(dtype=np.float64)
+        fractional = values != np.round(values)
+        if fractional.any():
+            raise DemoFormatError(f"{path}: column {column!r} must hold integers, got {float(values[fractional][0])!r} in row "
+                                  f"{int(np.flatnonzero(fractional)[0])}")
     frame = frame.sort_values(["episode", "step"], kind="stable")
-    states = frame[expected].to_numpy(dtype=np.float32)
+    wide = frame[expected].to_numpy(dtype=np.float64)
+    big = np.isfinite(wide) & (np.abs(wide) > np.finfo(np.float32).max)
+    if big.any():
+        row, col = (int(v[0]) for v in np.nonzero(big))
+        raise DemoFormatError(f"{path}: state {row}, feature {col} (column obs_{col}) is {wide[row, col]:.3g}, which overflows "
+                              f"float32 (largest {float(np.finfo(np.float32).max):.3g}); rescale that feature")
+    states = wide.astype(np.float32)
     _check_values(states, path)
     _, lengths = np.unique(frame["episode"].to_numpy(), return_counts=True)
     return states, lengths.astype(np.int64)

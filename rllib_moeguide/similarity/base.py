@@ -267,6 +267,8 @@ class SimilarityModel(nn.Module):
             x = np.asarray(states, dtype=np.float32)
         except (TypeError, ValueError) as err:
             raise ValueError(f"{where}: states must be numeric, got {type(states).__name__} ({err})") from None
+        except OverflowError as err:
+            raise ValueError(f"{where}: states overflow float32 ({err}); rescale them") from None
         if x.ndim != 2:
             raise ValueError(
                 f"{where}: states must have shape (batch, obs_dim={self.obs_dim}), got shape {x.shape}"
@@ -276,6 +278,10 @@ class SimilarityModel(nn.Module):
             raise ValueError(f"{where}: states have {x.shape[1]} features, the model was built for obs_dim={self.obs_dim}")
         if np.isinf(x).any():
             rows, cols = np.nonzero(np.isinf(x))
+            original = np.asarray(states)[rows[0], cols[0]]
+            if np.isfinite(original):
+                raise ValueError(f"{where}: state {rows[0]}, feature {cols[0]} is {float(original):.3g}, which overflows float32 "
+                                 f"(largest {float(np.finfo(np.float32).max):.3g}); rescale that feature")
             raise ValueError(f"{where}: states contain inf (e.g. state {rows[0]}, feature {cols[0]}); only finite values or NaN (missing) are allowed")
         return np.ascontiguousarray(x)
 

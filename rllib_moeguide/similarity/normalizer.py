@@ -39,9 +39,17 @@ class Normalizer(nn.Module):
         """
         if not self.enabled:
             return
-        mean = np.nanmean(states, axis=0)
-        std = np.nanstd(states, axis=0)
+        # float64: squares of float32 states above ~1e19 overflow float32 (std = inf would make
+        # every standardised state 0, i.e. every state "expert-like").
+        x = np.asarray(states, dtype=np.float64)
+        mean = np.nanmean(x, axis=0)
+        std = np.nanstd(x, axis=0)
         std = np.where(std < MIN_STD, 1.0, std)
+        limit = float(np.finfo(np.float32).max)
+        too_large = np.flatnonzero(~(np.abs(mean) <= limit) | ~(std <= limit))
+        if too_large.size:
+            raise ValueError(f"fit(): feature(s) {too_large.tolist()} have a mean or spread beyond float32's range "
+                             f"({limit:.3g}); rescale them before fitting")
         self.mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
         self.std.copy_(torch.as_tensor(std, dtype=torch.float32))
 

@@ -175,6 +175,37 @@ class TestBadFiles:
         with pytest.raises(DemoFormatError, match="inf value at state 30, feature 2"):
             load_demos(tmp_path / f"d{ext}")
 
+    def test_values_beyond_float32_are_named_as_overflow(self, demos, tmp_path):
+        states = demos.states.astype(np.float64)
+        states[5, 1] = 1e39  # finite, but not in float32
+        np.savez(tmp_path / "d.npz", episode_0=states)
+        with pytest.raises(DemoFormatError, match=r"array 'episode_0', state 5, feature 1 is 1e\+39, which overflows float32"):
+            load_demos(tmp_path / "d.npz")
+        frame = pd.DataFrame({"episode": 0, "step": range(len(states)), **{f"obs_{j}": states[:, j] for j in range(5)}})
+        frame.to_csv(tmp_path / "d.csv", index=False)
+        with pytest.raises(DemoFormatError, match=r"state 5, feature 1 \(column obs_1\) is 1e\+39, which overflows float32"):
+            load_demos(tmp_path / "d.csv")
+
+    def test_states_without_features(self, tmp_path):
+        np.savez(tmp_path / "d.npz", episode_0=np.zeros((50, 0)))
+        with pytest.raises(DemoFormatError, match=r"array 'episode_0' has shape \(50, 0\): no features"):
+            load_demos(tmp_path / "d.npz")
+
+    def test_fractional_episode_or_step_ids(self, tmp_path):
+        frame = pd.DataFrame({"episode": [0, 0, 0.5, 0.5], "step": [0, 1, 0, 1], "obs_0": [1.0, 2.0, 3.0, 4.0]})
+        frame.to_csv(tmp_path / "d.csv", index=False)
+        with pytest.raises(DemoFormatError, match=r"d.csv: column 'episode' must hold integers, got 0.5 in row 2"):
+            load_demos(tmp_path / "d.csv")
+        frame["episode"], frame["step"] = [0, 0, 1, 1], [0, 1.25, 0, 1]
+        frame.to_parquet(tmp_path / "d.parquet")
+        with pytest.raises(DemoFormatError, match=r"column 'step' must hold integers, got 1.25"):
+            load_demos(tmp_path / "d.parquet")
+
+    def test_a_directory_is_not_a_demonstration_file(self, tmp_path):
+        (tmp_path / "x.npz").mkdir()
+        with pytest.raises(DemoFormatError, match=r"x.npz' is a directory, not a file"):
+            load_demos(tmp_path / "x.npz")
+
     def test_all_nan_feature(self, demos, tmp_path):
         states = demos.states.copy()
         states[:, 1] = np.nan

@@ -244,6 +244,23 @@ class TestBadInput:
         with pytest.raises(ValueError, match="inf"):
             fitted["ae"].loss(states)
 
+    def test_huge_states_are_standardised_in_float64(self):
+        # States ~1e20 (finite in float32) square to ~1e40: a float32 std would be inf and every
+        # state, zeros included, would reconstruct "perfectly" (R_sim = 1 everywhere).
+        states, off = curve_in_8d(200), off_curve_8d(50)
+        model = Autoencoder(8, bottleneck=1).fit(states * 1e20, epochs=300, seed=0)
+        assert torch.isfinite(model.normalizer.std).all() and (model.normalizer.std > 1e18).all()
+        # Standardised, the scale is gone: the same losses as a model of the unscaled states.
+        unscaled = Autoencoder(8, bottleneck=1).fit(states, epochs=300, seed=0)
+        np.testing.assert_allclose(model.loss(off * 1e20), unscaled.loss(off), rtol=1e-3)
+        assert np.median(model.loss(off * 1e20)) > 3 * np.median(model.loss(states * 1e20))
+
+    def test_states_beyond_float32_are_named_as_overflow(self):
+        states = curve_in_8d(20).astype(np.float64)
+        states[3, 2] = 1e39
+        with pytest.raises(ValueError, match=r"state 3, feature 2 is 1e\+39, which overflows float32"):
+            Autoencoder(8).fit(states, epochs=1)
+
     def test_non_numeric_states(self):
         with pytest.raises(ValueError, match="states must be numeric"):
             Autoencoder(2).fit([["a", "b"], ["c", "d"]], epochs=1)
