@@ -147,7 +147,13 @@ def cache_key(demos: Demonstrations, model: SimilarityModel, settings: dict) -> 
 
 
 def cached_fit(cache_dir: str, demos: Demonstrations, make_model: Callable[[int], SimilarityModel], settings: dict) -> SimilarityModel:
-    """Load the model for this (demos, model, settings) from ``cache_dir``, fitting it once if absent."""
+    """Load the model for this (demos, model, settings) from ``cache_dir``, fitting it once if absent.
+
+    A cached file that can't be read back as the expected model (truncated, overwritten, of
+    another class or width) is refitted and replaced, with a warning: a damaged cache never
+    fails a run. Writes are atomic (:meth:`SimilarityModel.save`), under a file lock shared by
+    the trials of one machine.
+    """
     os.makedirs(cache_dir, exist_ok=True)
     model = make_model(demos.obs_dim)
     key = cache_key(demos, model, settings)
@@ -155,8 +161,15 @@ def cached_fit(cache_dir: str, demos: Demonstrations, make_model: Callable[[int]
     with open(path + ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
         if os.path.isfile(path):
-            print(f"MoE-GUIDE: using cached similarity model {path}", flush=True)
-            return SimilarityModel.load(path)
+            try:
+                cached = type(model).load(path)
+                if cached.obs_dim != model.obs_dim:
+                    raise ValueError(f"it holds a model of {cached.obs_dim} features, not {model.obs_dim}")
+            except ValueError as err:
+                logger.warning("MoE-GUIDE: the cached similarity model %s is damaged (%s); refitting and replacing it", path, err)
+            else:
+                print(f"MoE-GUIDE: using cached similarity model {path}", flush=True)
+                return cached
         fit_similarity_model(model, demos, **settings)
         model.save(path)
         return model

@@ -24,3 +24,23 @@ def test_second_request_loads_instead_of_fitting(tmp_path, monkeypatch):
     cached_fit(str(tmp_path), other, make, {"epochs": 20, "lr": 1e-3, "seed": 0})
     assert fits == [1, 1, 1]
     assert len(list(tmp_path.glob("*.pt"))) == 3
+
+
+def test_a_damaged_cache_file_is_refitted_and_replaced(tmp_path, caplog):
+    demos = Demonstrations.from_episodes([np.random.default_rng(0).normal(size=(60, 4)).astype(np.float32)])
+    make = lambda d: MixtureOfAutoencoders(d, num_experts=2, bottleneck=2)  # noqa: E731
+    settings = {"epochs": 20, "lr": 1e-3, "seed": 0}
+    good = cached_fit(str(tmp_path), demos, make, settings)
+    (path,) = tmp_path.glob("*.pt")
+    intact = path.read_bytes()
+    path.write_bytes(intact[: len(intact) // 2])  # truncated, e.g. a full disk or a killed copy
+    with caplog.at_level("WARNING", logger="rllib_moeguide.rllib.pieces"):
+        refitted = cached_fit(str(tmp_path), demos, make, settings)
+    assert "is damaged" in caplog.text and str(path) in caplog.text and "refitting and replacing it" in caplog.text
+    np.testing.assert_array_equal(refitted.loss(demos.states), good.loss(demos.states))  # same seed: the same fit
+    assert path.read_bytes() != intact[: len(intact) // 2]  # replaced ...
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="rllib_moeguide.rllib.pieces"):
+        again = cached_fit(str(tmp_path), demos, make, settings)  # ... by a readable file
+    assert "damaged" not in caplog.text
+    np.testing.assert_array_equal(again.loss(demos.states), good.loss(demos.states))
