@@ -33,6 +33,7 @@ from rllib_moeguide.envs import GRIDWORLD_ID, SPARSE_ENVS, ExpertStateReset, mak
 from rllib_moeguide.envs.gridworld import GridWorld
 from rllib_moeguide.intrinsic import ICM, RND, SimilarityReward
 from rllib_moeguide.rllib.callbacks import with_sparse_metrics
+from rllib_moeguide.rllib.damaged import explain_damage
 from rllib_moeguide.rllib.fast.training import FastTrainingStep, IterationClock
 from rllib_moeguide.rllib.pieces import build_regions, build_schedule, build_similarity_reward, load_section_demos
 from rllib_moeguide.rllib.replay import FlatReplayBuffer, GuidanceMixin
@@ -284,6 +285,18 @@ class GuidedAlgorithmMixin:
         # beta continues from the restored step count, even if the buffer is empty.
         lifetime = self.metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0)
         self.guidance.env_steps = max(self.guidance.env_steps, int(lifetime))
+
+    @override(Algorithm)
+    def restore_from_path(self, path, *args, **kwargs) -> None:
+        # A truncated file fails deep inside RLlib without a path: name the checkpoint and the file.
+        with explain_damage(path):
+            super().restore_from_path(path, *args, **kwargs)
+
+    @classmethod
+    @override(Algorithm)
+    def from_checkpoint(cls, path, *args, **kwargs):
+        with explain_damage(path):
+            return super().from_checkpoint(path, *args, **kwargs)
 
     @override(Algorithm)
     def get_ctor_args_and_kwargs(self):

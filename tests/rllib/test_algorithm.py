@@ -318,6 +318,24 @@ class TestCheckpoints:
         finally:
             restored.stop()
 
+    def test_a_truncated_checkpoint_file_is_named(self, ray_session, tmp_path):
+        from rllib_moeguide.rllib.damaged import DamagedCheckpointError
+
+        algo = tiny_config(method="er").build_algo()
+        try:
+            algo.train()
+            checkpoint = algo.save_to_path(str(tmp_path / "ckpt"))
+            state = tmp_path / "ckpt" / "learner_group" / "learner" / "state.pkl"
+            state.write_bytes(state.read_bytes()[:100])  # a killed copy
+            message = r"checkpoint '.*ckpt': learner_group/learner/state.pkl is damaged or truncated \((UnpicklingError|EOFError)"
+            with pytest.raises(DamagedCheckpointError, match=message):
+                algo.restore_from_path(checkpoint)
+            (tmp_path / "ckpt" / "class_and_ctor_args.pkl").write_bytes(b"")
+            with pytest.raises(DamagedCheckpointError, match=r"class_and_ctor_args.pkl is damaged or truncated \(EOFError"):
+                MoEGuide.from_checkpoint(checkpoint)
+        finally:
+            algo.stop()
+
     def test_restore_into_a_running_algorithm(self, ray_session, pendulum_demos, tmp_path):
         first = tiny_config(pendulum_demos, similarity_seed=1).build_algo()
         second = tiny_config(pendulum_demos, similarity_seed=2).build_algo()
