@@ -4,8 +4,8 @@
     python -m rllib_moeguide.tools.gridworld gaps --out results/gridworld/ --gaps 0 2 5 10
     python -m rllib_moeguide.tools.gridworld landscape --out results/gridworld/   # 3-D loss landscape, 1/2/5/11 experts
 
-Each writes a PNG (visit heatmap per panel; green star = start, red star = goal, blue
-dots = demonstration states; seed 0) and a table over ``--seeds`` layouts+agents
+Each writes a PNG (visit heatmap per panel on one colour scale with its colour bar; a
+legend for walls, never-visited cells, demonstration states, start and goal; seed 0) and a table over ``--seeds`` layouts+agents
 (coverage of free cells, steps to reach the goal, share of steps within one cell of a
 demonstration state) as CSV and Markdown, and prints it.
 """
@@ -23,18 +23,54 @@ from rllib_moeguide.envs.gridworld import GridWorld
 from rllib_moeguide.tools.gridworld.exploration import EXPLORERS, demonstration_cells, explore, fit_similarity
 
 
-def _panel(ax, world: GridWorld, run, title: str) -> None:
+#: Colours of the panels' fixed cells (walls; unvisited free cells are the colour map's lowest value).
+WALL_COLOUR = "0.6"
+
+
+def _panel(ax, world: GridWorld, run, title: str, vmax: float):
+    """One visit heatmap: log(1 + visits) of free cells on a shared scale, walls grey, markers on top."""
+    from matplotlib.colors import ListedColormap
+
     shown = np.log1p(run.visits.astype(float))
     shown[world.walls] = np.nan
-    ax.imshow(shown, cmap="magma", origin="upper")
-    ax.imshow(np.where(world.walls, 1.0, np.nan), cmap="Greys", vmin=0, vmax=1.5, origin="upper")
+    image = ax.imshow(shown, cmap="magma", vmin=0.0, vmax=vmax, origin="upper")
+    ax.imshow(np.where(world.walls, 1.0, np.nan), cmap=ListedColormap([WALL_COLOUR]), vmin=0, vmax=1, origin="upper")
     demo = np.array(run.demo_cells)
-    ax.scatter(demo[:, 1], demo[:, 0], s=10, c="tab:blue", label="demonstration")
+    ax.scatter(demo[:, 1], demo[:, 0], s=10, c="tab:blue")
     ax.scatter([world.start[1]], [world.start[0]], marker="*", s=220, c="green", edgecolors="white")
     ax.scatter([world.goal[1]], [world.goal[0]], marker="*", s=220, c="red", edgecolors="white")
     ax.set_title(title, fontsize=9)
     ax.set_xticks([])
     ax.set_yticks([])
+    return image
+
+
+def panels_figure(panels: list, steps: int):
+    """The study's figure: one panel per ``(world, run, title)``, a colour bar of visits and a legend of the markers.
+
+    Every panel uses the same colour scale, log(1 + n) for n = 0 .. ``steps`` visits of a cell.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.2 * len(panels) + 1.2, 4.2), squeeze=False, layout="constrained")
+    vmax = float(np.log1p(steps))
+    for ax, (world, run, title) in zip(axes[0], panels):
+        image = _panel(ax, world, run, title, vmax)
+    bar = fig.colorbar(image, ax=axes[0].tolist(), shrink=0.8, label="visits of a cell, log(1 + n)")
+    ticks = [n for n in (0, 1, 10, 100, 1000, 10000) if n <= steps]
+    bar.set_ticks([float(np.log1p(n)) for n in ticks], labels=[str(n) for n in ticks])
+    cmap = image.get_cmap()
+    handles = [
+        Patch(facecolor=WALL_COLOUR, label="wall"),
+        Patch(facecolor=cmap(0.0), edgecolor="0.8", label="free, never visited"),
+        Line2D([], [], marker="o", linestyle="", color="tab:blue", markersize=5, label="demonstration state"),
+        Line2D([], [], marker="*", linestyle="", color="green", markersize=12, label="start"),
+        Line2D([], [], marker="*", linestyle="", color="red", markersize=12, label="goal"),
+    ]
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=8, frameon=False)
+    return fig
 
 
 def _table(rows: list[dict], key: str):
@@ -100,8 +136,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     import matplotlib.pyplot as plt
 
     variants = list(EXPLORERS) if args.study == "methods" else [f"G={g}" for g in args.gaps]
-    fig, axes = plt.subplots(1, len(variants), figsize=(3.2 * len(variants), 3.6), squeeze=False)
-    rows = []
+    panels, rows = [], []
     for seed, world in enumerate(worlds):
         for i, variant in enumerate(variants):
             gap = args.gap if args.study == "methods" else args.gaps[i]
@@ -112,9 +147,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             rows.append({"variant": variant, "seed": seed, "coverage": run.coverage(world), "steps_to_goal": run.steps_to_goal,
                          "near_demo": run.near_demo_share()})
             if seed == 0:
-                _panel(axes[0][i], world, run, f"{variant}" + (f" (G={gap})" if args.study == "methods" else ""))
+                panels.append((world, run, f"{variant}" + (f" (G={gap})" if args.study == "methods" else "")))
             print(f"seed {seed} {variant:<10} coverage {rows[-1]['coverage']:.2f}  goal {run.steps_to_goal}  near demo {rows[-1]['near_demo']:.2f}", flush=True)
-    fig.tight_layout()
+    fig = panels_figure(panels, args.steps)
     _, stats = _table(rows, "variant")
     stats["variant"] = pd_categorical(stats["variant"], variants)
     stats = stats.sort_values("variant")
