@@ -8,6 +8,7 @@ from rllib_moeguide.demos.io import (
     DemoSource,
     gap_from_paper_name,
     load_demos,
+    read_provenance,
     resolve_demos,
 )
 from rllib_moeguide.demos.oscillator import SWIMMER_OSCILLATOR, OpenLoopOscillator
@@ -17,6 +18,7 @@ __all__ = [
     "DemoFormatError",
     "load_demos",
     "resolve_demos",
+    "read_provenance",
     "DemoSource",
     "gap_from_paper_name",
     "DEMO_EXTENSIONS",

@@ -25,7 +25,7 @@ from typing import Optional, Sequence
 import numpy as np
 
 from rllib_moeguide.demos.generate import rollout
-from rllib_moeguide.demos.io import DEMO_EXTENSIONS, load_demos
+from rllib_moeguide.demos.io import DEMO_EXTENSIONS, load_demos, read_provenance
 from rllib_moeguide.demos.oscillator import SWIMMER_OSCILLATOR, OpenLoopOscillator
 from rllib_moeguide.demos.shipped import shipped_oscillator_params
 
@@ -77,9 +77,31 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             return _search(args)
         demos = load_demos(args.path)
         print(demos.summary())
+        _print_provenance(args.path)
         return 0
     except (ValueError, FileNotFoundError) as err:
         return _error(str(err))
+
+
+#: Provenance fields ``info`` prints, in this order (any others follow).
+_PROVENANCE_ORDER = ("env", "source", "parameters_from", "checkpoint", "deterministic", "steps_trained", "episodes", "seed",
+                     "states", "obs_dim", "return_mean", "return_std", "returns", "command", "date")
+
+
+def _print_provenance(spec: str) -> None:
+    record = read_provenance(spec)
+    if record is None:
+        print("provenance: none (no readable <file>.json beside it; `python -m rllib_moeguide.demos generate` writes one)")
+        return
+    print("provenance:")
+    keys = [k for k in _PROVENANCE_ORDER if k in record] + sorted(k for k in record if k not in _PROVENANCE_ORDER)
+    for key in keys:
+        value = record[key]
+        if key == "returns" and isinstance(value, list) and len(value) > 10:
+            value = f"{value[:10]} ... ({len(value)} episodes)"
+        elif isinstance(value, float):
+            value = f"{value:.6g}"
+        print(f"  {key}: {value}")
 
 
 def _controller(args):

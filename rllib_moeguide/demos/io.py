@@ -28,6 +28,7 @@ every 5th step and loaded with ``gap=2`` holds every 10th step.
 from __future__ import annotations
 
 import csv
+import json
 import os
 import re
 import zipfile
@@ -38,7 +39,8 @@ import numpy as np
 
 from rllib_moeguide.checks import is_int
 
-__all__ = ["Demonstrations", "DemoFormatError", "DemoSource", "resolve_demos", "load_demos", "DEMO_EXTENSIONS", "gap_from_paper_name"]
+__all__ = ["Demonstrations", "DemoFormatError", "DemoSource", "resolve_demos", "load_demos", "read_provenance", "DEMO_EXTENSIONS",
+           "gap_from_paper_name"]
 
 DEMO_EXTENSIONS = (".npz", ".csv", ".parquet")
 MINARI_PREFIX = "minari:"
@@ -231,6 +233,23 @@ def resolve_demos(spec: PathLike) -> DemoSource:
     if not os.path.isfile(path):
         raise FileNotFoundError(f"demonstration file {path!r} does not exist")
     return DemoSource(str(spec), "file", path)
+
+
+def read_provenance(spec: PathLike) -> Optional[dict]:
+    """The provenance written beside a demonstration file (``<file>.json``: how, when and by which command it was made).
+
+    ``python -m rllib_moeguide.demos generate`` writes it (env, source, seed, returns,
+    command, date); None for Minari datasets, or a file without one (or an unreadable one).
+    """
+    source = resolve_demos(spec)
+    if source.kind == "minari":
+        return None
+    try:
+        with open(source.location + ".json") as handle:
+            record = json.load(handle)
+    except (OSError, ValueError):
+        return None
+    return record if isinstance(record, dict) else None
 
 
 def load_demos(

@@ -37,7 +37,8 @@ from rllib_moeguide.calibration import (
     split_held_out,
     suggest_thresholds,
 )
-from rllib_moeguide.demos import load_demos, resolve_demos, rollout
+from rllib_moeguide.checks import is_number
+from rllib_moeguide.demos import load_demos, read_provenance, rollout
 from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import MixtureOfAutoencoders, SimilarityModel
 
@@ -114,14 +115,8 @@ def _probes(args, demos) -> tuple[dict, Optional[int], Optional[float]]:
     probes = probe_states(demos.states, velocity_features(args.env))
     probes["zero-action rollout"] = rollout(args.env, ZeroPolicy(), episodes=1, seed=args.seed + 2).demos.states
     episode_length = gym.spec(args.env).max_episode_steps
-    demo_return = None
-    try:
-        source = resolve_demos(args.demos)
-        if source.kind != "minari":
-            with open(source.location + ".json") as handle:
-                demo_return = float(json.load(handle)["return_mean"])
-    except (OSError, ValueError, KeyError, TypeError):
-        pass  # no provenance: the comparison is left out
+    record = read_provenance(args.demos) or {}
+    demo_return = float(record["return_mean"]) if is_number(record.get("return_mean")) else None  # None: the comparison is left out
     return probes, episode_length, demo_return
 
 

@@ -60,5 +60,11 @@ def test_info_and_its_errors(tmp_path):
     np.savez(tmp_path / "d.npz", np.zeros((5, 3)))
     proc = run("info", str(tmp_path / "d.npz"))
     assert proc.returncode == 0 and "5 states x 3 features in 1 episode(s)" in proc.stdout
+    assert "provenance: none" in proc.stdout
+    # A shipped file: how it was made, from its <file>.json.
+    proc = run("info", "shipped:Swimmer-v5")
+    assert proc.returncode == 0, proc.stderr
+    assert "  env: Swimmer-v5" in proc.stdout and "  return_mean: 346.176" in proc.stdout
+    assert "  command: python -m rllib_moeguide.demos generate --env Swimmer-v5 --source open-loop" in proc.stdout
     proc = run("info", str(tmp_path / "missing.npz"))
     assert proc.returncode == 2 and "does not exist" in proc.stderr
