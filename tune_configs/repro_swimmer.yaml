@@ -11,6 +11,8 @@
 #     collected ~900 R_sim per episode while barely moving (the bonus, up to 1 per step, outweighs Swimmer's forward
 #     reward, <= ~0.35 per step); at 0.1 a demo-like pose pays at most 100 per episode against ~350 for swimming.
 #     Run on its own (`--only "MoE-GUIDE (calibrated, scale 0.1)"`) after the first three arms.
+#   * "calibrated, episodic novelty" / "calibrated, recent novelty": the calibrated arm with R_sim decayed per
+#     region (issue 20): 1/sqrt(n) of the region's visits in this episode, or in the episode's last 25 steps.
 # Normalisation (both): the similarity model standardises states with the demo states' mean/std before the
 # reconstruction loss (normalize_states: true), so the thresholds are in units of standardised squared error.
 # Demonstration: the shipped open-loop Swimmer expert (1 episode, return ~346), every 5th state (gap 5).
@@ -19,7 +21,7 @@
 # The first 9 trials ran at once (a third of a CPU each on 2 cores), so that at any moment every method and seed
 # has the same number of env steps -- a run cut short still compares like with like.
 name: repro_swimmer
-description: Swimmer-v5, ER-only vs MoE-GUIDE (paper thresholds, calibrated thresholds at scale 1 and 0.1), 3 seeds, 100k steps
+description: Swimmer-v5, ER-only vs MoE-GUIDE (paper thresholds; calibrated thresholds at scale 1 and 0.1, and with episodic or recent novelty), 3 seeds, 100k steps
 stop_env_steps: 100000
 seeds: [0, 1, 2]
 checkpoint_every: 25

@@ -147,6 +147,20 @@ def test_every_shipped_config_is_listed_in_this_test():
     assert sorted(f for f in os.listdir(CONFIGS) if f.endswith(".yaml")) == sorted(SHIPPED)
 
 
+def test_readme_sweep_table_matches_the_shipped_files():
+    import importlib.util
+
+    root = os.path.dirname(CONFIGS)
+    spec = importlib.util.spec_from_file_location("sweep_table", os.path.join(root, "ci", "sweep_table.py"))
+    table = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(table)
+    lines = table.table_lines()
+    assert len(lines) == 2 + len(SHIPPED)
+    assert "| `perfect.yaml` | 100 | 1,000,000 | 100,000,000 | 617.3 | 13 days | 19.3 h |" in lines
+    with open(table.README) as handle:
+        assert table.readme_table(handle.read()) == lines, "README is stale: run python ci/sweep_table.py --write"
+
+
 def test_report_from_a_recorded_run(tmp_path):
     experiment = tmp_path / "smoke"
     shutil.copytree(RECORDED, experiment)

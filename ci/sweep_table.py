@@ -1,0 +1,71 @@
+"""The README's table of shipped sweep files: trials, env steps and what they cost on the kind of machine we measured.
+
+    python ci/sweep_table.py            # print it
+    python ci/sweep_table.py --write    # replace the table between README's <!-- sweep-table --> markers
+
+Cost = trials x stop_env_steps at the Tune CLI's measured rate (``STEPS_PER_CORE_SECOND`` env
+steps/s per core, fast-path SAC with 2x256 nets), the figure ``--dry-run`` prints.
+"""
+
+import argparse
+import glob
+import os
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+from rllib_moeguide.rllib.quiet import quiet_libraries  # noqa: E402
+from rllib_moeguide.tune.cli import STEPS_PER_CORE_SECOND  # noqa: E402
+from rllib_moeguide.tune.sweep import load_sweep  # noqa: E402
+
+quiet_libraries()  # building each trial's config for validation logs RLlib's new-API-stack notice per trial
+
+README = os.path.join(ROOT, "README.md")
+BEGIN, END = "<!-- sweep-table -->", "<!-- /sweep-table -->"
+
+
+def _duration(core_hours: float, cores: int) -> str:
+    hours = core_hours / cores
+    return f"{hours * 60:.0f} min" if hours < 1 else f"{hours:.1f} h" if hours < 48 else f"{hours / 24:.0f} days"
+
+
+def table_lines() -> list[str]:
+    lines = [f"| file | trials | env steps per trial | env steps in all | core-hours (~{STEPS_PER_CORE_SECOND} steps/s/core) "
+             "| on 2 cores | on 32 cores |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
+    for path in sorted(glob.glob(os.path.join(ROOT, "tune_configs", "*.yaml"))):
+        spec = load_sweep(path)
+        total = len(spec.trials) * spec.stop_env_steps
+        core_hours = total / STEPS_PER_CORE_SECOND / 3600
+        lines.append(f"| `{os.path.basename(path)}` | {len(spec.trials)} | {spec.stop_env_steps:,} | {total:,} | {core_hours:,.1f} "
+                     f"| {_duration(core_hours, 2)} | {_duration(core_hours, 32)} |")
+    return lines
+
+
+def readme_table(text: str) -> list[str]:
+    """The lines between the markers in README text."""
+    return text.split(BEGIN, 1)[1].split(END, 1)[0].strip("\n").splitlines()
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--write", action="store_true", help=f"replace the table in {README}")
+    args = parser.parse_args()
+    lines = table_lines()
+    if not args.write:
+        print("\n".join(lines))
+        return 0
+    with open(README) as handle:
+        text = handle.read()
+    if BEGIN not in text or END not in text:
+        raise SystemExit(f"{README}: no {BEGIN} ... {END} block to replace")
+    head, rest = text.split(BEGIN, 1)
+    text = head + BEGIN + "\n" + "\n".join(lines) + "\n" + END + rest.split(END, 1)[1]
+    with open(README, "w") as handle:
+        handle.write(text)
+    print(f"wrote {len(lines) - 2} rows to {README}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
