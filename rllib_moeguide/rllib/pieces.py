@@ -50,7 +50,14 @@ __all__ = [
 
 
 def load_section_demos(section) -> Optional[Demonstrations]:
-    """The section's demonstrations at full rate (``gap`` not applied), or None without ``demos``."""
+    """The section's demonstrations at full rate (``gap`` not applied), or None without ``demos``.
+
+    Demonstrations given by value (a sweep's trial, see :mod:`rllib_moeguide.tune.prepare`) are
+    returned as given: the driver already applied ``num_demos`` and ``drop_features``.
+    """
+    given = getattr(section, "_given_demos", None)
+    if given is not None:
+        return given
     if section.demos is None:
         return None
     return load_demos(section.demos, num_demos=section.num_demos, drop_features=section.drop_features)

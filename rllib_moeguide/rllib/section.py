@@ -113,6 +113,9 @@ class MoEGuideSection:
         self._similarity_state: Optional[dict] = None
         # Set by the algorithm when it wraps the env for pretraining: the user's env name.
         self._pretrain_base_env: Optional[str] = None
+        # Set by a sweep's trial: the demonstrations (num_demos/drop_features applied), given by value by the
+        # driver (rllib_moeguide.tune.prepare), so the trial reads no file that only the driver has.
+        self._given_demos = None
 
     def moe_guide(
         self,
@@ -224,7 +227,8 @@ class MoEGuideSection:
         rb = self.replay_buffer_config
         values = {name: getattr(self, name) for name in FIELDS}
         values.update(n_step=self.n_step, rb_type=rb.get("type"), multi=self.is_multi_agent, env=self.env,
-                      base=self._pretrain_base_env, has_state=self._similarity_state is not None)
+                      base=self._pretrain_base_env, has_state=self._similarity_state is not None,
+                      has_demos=getattr(self, "_given_demos", None) is not None)
         return repr(sorted(values.items(), key=lambda item: item[0]))
 
     def _check_moe_guide(self) -> None:
@@ -323,6 +327,8 @@ class MoEGuideSection:
                  "with both, the saved model is used and the demonstrations only for pretraining)")
         if not (needs_model or self.pretrain_steps > 0):
             return
+        if getattr(self, "_given_demos", None) is not None:
+            return  # the demonstrations came by value (a sweep's trial): no file to check here
         if self.demos is not None:
             try:
                 resolve_demos(self.demos)  # the file / shipped tier exists; minari datasets open when used

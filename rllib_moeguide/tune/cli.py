@@ -146,12 +146,38 @@ def _trial_name(trial) -> str:
     return f"{trial.trial_id}_{env}_{label}_seed{sections.get('debugging', {}).get('seed')}"[:120]
 
 
+def _nodes_missing(directory: str) -> list[str]:
+    """The alive Ray nodes (as ``ip (node id)``) that don't see a marker file the driver writes into ``directory``."""
+    import uuid
+
+    import ray
+    from ray.util.scheduling_strategies import NodeAffinitySchedulingStrategy
+
+    os.makedirs(directory, exist_ok=True)
+    marker = os.path.join(os.path.abspath(directory), f".visible-{uuid.uuid4().hex}")
+    with open(marker, "w") as handle:
+        handle.write("rllib_moeguide: is this directory shared by every node?\n")
+
+    @ray.remote(num_cpus=0)
+    def sees(path: str) -> bool:
+        return os.path.isfile(path)
+
+    try:
+        nodes = [n for n in ray.nodes() if n.get("Alive")]
+        seen = ray.get([sees.options(scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False)).remote(marker)
+                        for n in nodes])
+    finally:
+        os.remove(marker)
+    return [f"{n['NodeManagerAddress']} ({n['NodeID'][:8]})" for n, ok in zip(nodes, seen) if not ok]
+
+
 def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, max_concurrent: Optional[int]) -> int:
     # Tune's newer console output ignores custom reporters; ours shows env, method, steps, return, beta.
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
     import ray
     from ray import tune
 
+    from rllib_moeguide.tune.prepare import prepare_trials, publish
     from rllib_moeguide.tune.recorder import EpisodeRecorder
     from rllib_moeguide.tune.report import FINAL_EPISODES, write_report
     from rllib_moeguide.tune.trial import MODEL_CACHE, MoEGuideTrial
@@ -173,6 +199,8 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     cache = os.path.join(output, "model_cache")
     os.makedirs(cache, exist_ok=True)
     trials = [dict(trial, name=trial_label(trial)) for trial in spec.trials]  # name: shown in the progress table
+    # The data work, once, on the driver: trials get their models and demonstrations by value (no shared disk needed).
+    payloads = prepare_trials(trials, cache)
 
     # Trials run in fresh worker processes: they must import this package from the same place.
     package_root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -188,6 +216,16 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     nodes = sum(1 for node in ray.nodes() if node.get("Alive"))
     where = f"joined the Ray cluster at {address}" if address else "started a local Ray instance"
     print(f"{where}: {nodes} node(s), {ray.cluster_resources().get('CPU', 0):g} CPUs", flush=True)
+    if nodes > 1:
+        unseen = _nodes_missing(experiment)
+        if unseen:
+            ray.shutdown()
+            print(f"error: --output {output!r} is not visible on {len(unseen)} of {nodes} Ray node(s) ({', '.join(unseen)}): Tune writes "
+                  "checkpoints and results there from every node. On a cluster whose nodes share no filesystem, give --output "
+                  "a directory on a mount every node shares (NFS, a cloud filestore, ...) at the same path; trials need nothing "
+                  "else from the driver's disk (their models and demonstrations come from the driver)", file=sys.stderr)
+            return 2
+    publish(payloads)
     reporter = tune.CLIReporter(
         metric_columns={STEPS: "env steps", RETURN: "extrinsic return", "moe_guide/beta": "beta", "training_iteration": "iter"},
         parameter_columns={"trial/sections/environment/env": "env", "trial/name": "method / setting", "trial/sections/debugging/seed": "seed"},

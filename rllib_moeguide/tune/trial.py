@@ -8,12 +8,14 @@ are shared through the ``model_cache`` directory.
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any
 
 from rllib_moeguide.rllib.quiet import quiet_libraries, quiet_requested
 from rllib_moeguide.rllib.sac import MoEGuide
-from rllib_moeguide.tune.sweep import validated_config
+from rllib_moeguide.tune.prepare import PREPARED, apply_payload, fetch
+from rllib_moeguide.tune.sweep import build_config, validated_config
 
 __all__ = ["MoEGuideTrial"]
 
@@ -23,13 +25,33 @@ MODEL_CACHE = "model_cache"
 
 
 def trial_config(config: Any):
-    """The ``MoEGuideConfig`` of Tune's ``config`` (``{"trial": ...}``); any other config passes through."""
+    """The ``MoEGuideConfig`` of Tune's ``config`` (``{"trial": ...}``); any other config passes through.
+
+    A trial the driver prepared (``trial["prepared"]``, :mod:`rllib_moeguide.tune.prepare`) gets
+    its similarity model and demonstrations from the cluster's key-value store and reads no
+    demonstration file, saved model or model cache: it may run on a node that has none of them.
+    Sweeps started before that (no key) build as they always did.
+    """
     if not (isinstance(config, dict) and "trial" in config):
         return config
-    built = validated_config(config["trial"])
-    if config.get(MODEL_CACHE) and built.similarity_cache_dir is None:
-        built.moe_guide(similarity_cache_dir=config[MODEL_CACHE])
-    return built
+    trial = config["trial"]
+    key = trial.get(PREPARED)
+    if key is None:
+        built = validated_config(trial)
+        if config.get(MODEL_CACHE) and built.similarity_cache_dir is None:
+            built.moe_guide(similarity_cache_dir=config[MODEL_CACHE])
+        return built
+    memo = (key, json.dumps(trial["sections"], sort_keys=True, default=repr))
+    if memo not in _PREPARED_CONFIGS:
+        built = build_config(trial)
+        apply_payload(built, fetch(key))
+        built.validate()
+        _PREPARED_CONFIGS[memo] = built
+    return _PREPARED_CONFIGS[memo].copy(copy_frozen=False)
+
+
+#: Per process: each prepared trial's built, validated config (its resource request and the trial share it).
+_PREPARED_CONFIGS: dict[tuple[str, str], Any] = {}
 
 
 def _limit_torch_threads(config) -> None:
