@@ -2,12 +2,19 @@
 
 The paper's appendix names it: decay the intrinsic reward per state or region, within an
 episode (*episodic*) or across all episodes (*lifetime*), while unvisited regions keep their
-full reward. Here a state's region is its SimHash (Charikar, 2002; the count-based
-exploration of Tang et al., 2017): the signs of ``bits`` fixed random projections of the
-state **standardised with the demonstrations' mean and std** (the similarity model's own
-normaliser), so regions are cones around the demonstrations' mean, at most ``2**bits`` of
-them whatever the observation width. A motionless pose is one region visited every step;
-swimming, walking or running sweeps through many.
+full reward. Here a state's region is a SimHash (Charikar, 2002; the count-based
+exploration of Tang et al., 2017) of the state **standardised with the demonstrations'
+mean and std** (the similarity model's own normaliser): the sides of ``bits`` fixed random
+hyperplanes, at most ``2**bits`` regions whatever the observation width. A motionless pose
+is one region visited every step; swimming, walking or running sweeps through many.
+
+The hyperplanes are offset: unit normals with offsets uniform in ``[-spread, spread]``
+(standardised units, default 2: the demonstrations' +-2 std band). Plain SimHash planes all
+pass through the origin -- the demonstrations' mean -- so a body that jitters around the mean
+state crossed many of them at every step and was a new region almost every step: it kept
+91-100 % of its R_sim under either count, and RL agents found exactly that (issue 20,
+``bench/behaviour.py``). With offsets the cells are spread over the demonstrations' range
+and such a jitter stays in one or a few (``bench/novelty.py``).
 
 The decay factor of a visit is ``n ** -power`` with ``n`` the region's visit count including
 this visit (1 for a first visit; ``power`` 0.5 is the usual ``1/sqrt(n)`` bonus).
@@ -42,6 +49,9 @@ __all__ = ["DEFAULT_NOVELTY_WINDOW", "NOVELTY_MODES", "RecentVisits", "RegionCou
 
 #: ``.moe_guide(novelty=...)``: counts per episode, over the whole run, or over the episode's last steps.
 NOVELTY_MODES = ("episodic", "lifetime", "recent")
+
+#: Hyperplane offsets are uniform in [-DEFAULT_SPREAD, DEFAULT_SPREAD] standardised units (see the module's text).
+DEFAULT_SPREAD = 2.0
 
 #: ``.moe_guide(novelty_window=...)``'s default: env steps of the ``"recent"`` window (see the module's text).
 DEFAULT_NOVELTY_WINDOW = 25
@@ -80,11 +90,13 @@ class RegionCounts:
         bits: Random hyperplanes (at most ``2**bits`` regions); 1..62.
         power: Decay exponent: a visit's factor is ``n ** -power`` (``> 0``).
         mean, std: ``(d,)`` standardisation (the demonstrations'); None: 0 and 1.
-        seed: Seed of the projection.
+        seed: Seed of the hyperplanes.
+        spread: Offsets of the hyperplanes are uniform in ``[-spread, spread]`` (standardised
+            units); 0 gives plain SimHash (every plane through the mean).
     """
 
     def __init__(self, obs_dim: int, *, bits: int = 16, power: float = 0.5, mean: Optional[np.ndarray] = None,
-                 std: Optional[np.ndarray] = None, seed: int = 0) -> None:
+                 std: Optional[np.ndarray] = None, seed: int = 0, spread: float = DEFAULT_SPREAD) -> None:
         if not is_int(obs_dim, minimum=1):
             raise ValueError(f"RegionCounts: obs_dim must be an integer >= 1, got {obs_dim!r}")
         if not is_int(bits, minimum=1) or bits > 62:
@@ -94,7 +106,12 @@ class RegionCounts:
         self.obs_dim, self.bits, self.power = int(obs_dim), int(bits), float(power)
         self.mean = np.zeros(self.obs_dim) if mean is None else np.asarray(mean, dtype=np.float64).reshape(self.obs_dim)
         self.std = np.ones(self.obs_dim) if std is None else np.asarray(std, dtype=np.float64).reshape(self.obs_dim)
-        self.projection = np.random.default_rng(seed).normal(size=(self.obs_dim, self.bits))
+        if not is_number(spread) or spread < 0:
+            raise ValueError(f"RegionCounts: spread must be a finite number >= 0 (standardised units), got {spread!r}")
+        rng = np.random.default_rng(seed)
+        projection = rng.normal(size=(self.obs_dim, self.bits))
+        self.projection = projection / np.linalg.norm(projection, axis=0)  # unit normals: offsets in standardised units
+        self.offsets = rng.uniform(-spread, spread, size=self.bits) if spread > 0 else np.zeros(self.bits)
         self._weights = (1 << np.arange(self.bits, dtype=np.int64))
         #: Visits per region over the whole run (kept in both modes: the regions seen are a metric).
         self.lifetime: dict[int, int] = {}
@@ -103,7 +120,7 @@ class RegionCounts:
         """``(batch, d) -> (batch,)`` int64 region keys (NaN features count as the mean)."""
         z = (np.asarray(states, dtype=np.float64) - self.mean) / self.std
         z = np.nan_to_num(z, nan=0.0)
-        return ((z @ self.projection) > 0).astype(np.int64) @ self._weights
+        return ((z @ self.projection - self.offsets) > 0).astype(np.int64) @ self._weights
 
     def visit(self, keys: np.ndarray, counts: Union[dict[int, int], RecentVisits]) -> np.ndarray:
         """Count visits of ``keys`` in order into ``counts`` (and the lifetime table); returns their factors ``n ** -power``.

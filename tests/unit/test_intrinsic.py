@@ -123,6 +123,17 @@ class TestRegionCounts:
         squared = RegionCounts(2, bits=4, power=2.0, seed=0)
         np.testing.assert_allclose(squared.visit(squared.keys(pose[:3]), squared.lifetime), [1, 0.25, 1 / 9])
 
+    def test_a_jitter_around_the_mean_is_few_regions_with_offset_planes(self):
+        # Planes through the origin (plain SimHash, spread 0) put every small jitter around the
+        # demonstrations' mean into a new region; offset planes keep it in one or a few.
+        jitter = 0.05 * np.random.default_rng(0).normal(size=(500, 8))
+        plain, offset = RegionCounts(8, seed=0, spread=0.0), RegionCounts(8, seed=0)
+        assert len(set(plain.keys(jitter).tolist())) > 100
+        assert len(set(offset.keys(jitter).tolist())) <= 4
+        assert offset.visit(offset.keys(jitter), {}).mean() < 0.2  # episodic counts then take most of its R_sim
+        with pytest.raises(ValueError, match="spread must be a finite number >= 0"):
+            RegionCounts(8, spread=-1.0)
+
     def test_recent_window_forgets_visits_older_than_its_length(self):
         regions = RegionCounts(1, bits=1, power=0.5, seed=0)
         a, b = regions.keys(np.array([[1.0]]))[0], regions.keys(np.array([[-1.0]]))[0]
