@@ -1,6 +1,6 @@
 """What a trained Swimmer policy does: swim, hold a pose, or wiggle in place (issue 20's diagnosis of 'posing').
 
-    python bench/behaviour.py SWEEP_DIR [--episodes 1] [--no-write] [--note TEXT]
+    python bench/behaviour.py SWEEP_DIR [--episodes 1] [--spread 2.0] [--no-write] [--note TEXT]
 
 For every trial of a finished (or running) sweep, the newest checkpoint's policy is rolled out
 deterministically (the RLModule's inference action) for ``--episodes`` episodes of its env, and
@@ -9,8 +9,9 @@ the episode is described by what separates the behaviours:
 * ``return``: the env's own return (Swimmer: forward progress);
 * ``vx``: mean forward velocity of the body (observation feature 3);
 * ``joint swing``: std over the episode of the two joint angles (features 1, 2; a held pose: ~0);
-* ``regions / 25 steps``: distinct SimHash regions (16 bits, the novelty default) among each
-  25-step window, averaged (a pose: 1; the shipped expert's gait: see bench/novelty.py);
+* ``regions / 25 steps``: distinct SimHash regions (16 bits, hyperplane offsets ``--spread``:
+  the novelty default; 0 = planes through the demonstrations' mean, as before 2026-12-16
+  10:00) among each 25-step window, averaged (a pose: 1; the expert's gait: bench/novelty.py);
 * ``R_sim / step``: the trial's similarity reward (from the checkpoint) of the visited states.
 
 Label: ``swims`` if the return is at least half the shipped demonstration's (346 / 2), ``poses``
@@ -37,7 +38,7 @@ def _newest_checkpoint(trial_dir: str):
     return found[-1] if found else None
 
 
-def _describe(checkpoint: str, episodes: int, demo_return: float) -> dict:
+def _describe(checkpoint: str, episodes: int, demo_return: float, spread: float) -> dict:
     import gymnasium as gym
     import torch
     from ray.rllib.core.rl_module.rl_module import RLModule
@@ -67,7 +68,7 @@ def _describe(checkpoint: str, episodes: int, demo_return: float) -> dict:
         states = np.asarray(states)
         if similarity is not None:
             regions = RegionCounts(states.shape[1], bits=16, mean=similarity.model.normalizer.mean.numpy(),
-                                   std=similarity.model.normalizer.std.numpy(), seed=0)
+                                   std=similarity.model.normalizer.std.numpy(), seed=0, spread=spread)
             keys = regions.keys(states)
             per_window = np.mean([len(set(keys[i:i + 25].tolist())) for i in range(0, len(keys) - 24, 25)])
             r_sim = float(np.mean(similarity(states[1:].astype(np.float32))))
@@ -83,6 +84,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("sweep", help="a sweep's directory (OUTPUT/NAME)")
     parser.add_argument("--episodes", type=int, default=1)
+    parser.add_argument("--spread", type=float, default=2.0, help="hyperplane offsets of the regions column (0: through the mean)")
     parser.add_argument("--no-write", action="store_true")
     add_note_option(parser)
     args = parser.parse_args()
@@ -96,7 +98,7 @@ def main() -> int:
         checkpoint = _newest_checkpoint(trial_dir)
         if checkpoint is None:
             continue
-        row = _describe(checkpoint, args.episodes, demo_return)
+        row = _describe(checkpoint, args.episodes, demo_return, args.spread)
         name = os.path.basename(trial_dir).split("_", 2)[-1]
         lines.append(f"| {name} | {os.path.basename(checkpoint)} | {row['return']:.1f} | {row['vx']:.3f} | {row['swing']:.3f} | "
                      f"{row['regions']:.1f} | {row['r_sim']:.3f} | {row['label']} |")
@@ -104,7 +106,7 @@ def main() -> int:
     table = "\n".join(lines)
     if not args.no_write:
         body = (f"Sweep `{os.path.basename(os.path.normpath(args.sweep))}`: each trial's newest checkpoint, its policy's deterministic "
-                f"action, {args.episodes} episode(s) (env seed 1000+). Labels: swims = return >= {demo_return / 2:.0f} (half the shipped "
+                f"action, {args.episodes} episode(s) (env seed 1000+); regions with hyperplane offsets +-{args.spread:g}. Labels: swims = return >= {demo_return / 2:.0f} (half the shipped "
                 "demonstration's), poses = joint swing < 0.05 rad, else wiggles.\n\n" + table)
         write_section(f"behaviour ({os.path.basename(os.path.normpath(args.sweep))})", body, notes=args.note)
         print("written to bench/RESULTS.md")
