@@ -121,14 +121,23 @@ def _trial_records(trial_dir: str) -> Optional[list[dict]]:
         return records_from_results(handle)
 
 
-def collect_episodes(experiment_dir: str):
-    """One row per recorded episode of every sweep trial (trial metadata + the record's columns), in each trial's order."""
+def all_records(experiment_dir: str) -> dict[str, Optional[list[dict]]]:
+    """Every sweep trial's episode records (see :func:`_trial_records`), read once, by trial directory."""
+    return {trial_dir: _trial_records(trial_dir) for trial_dir in _trial_dirs(experiment_dir) if _trial_meta(trial_dir)}
+
+
+def collect_episodes(experiment_dir: str, records: Optional[dict] = None):
+    """One row per recorded episode of every sweep trial (trial metadata + the record's columns), in each trial's order.
+
+    ``records``: :func:`all_records` of the sweep, if already read.
+    """
     import pandas as pd
 
+    records_of = all_records(experiment_dir) if records is None else records
     frames = []
     for trial_dir in _trial_dirs(experiment_dir):
         meta = _trial_meta(trial_dir)
-        records = _trial_records(trial_dir) if meta else None
+        records = records_of.get(trial_dir) if meta else None
         if records:
             frame = pd.DataFrame(records)
             for i, (key, value) in enumerate((k, meta[k]) for k in ("trial", "env", "method", "setting", "seed")):
@@ -140,22 +149,24 @@ def collect_episodes(experiment_dir: str):
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=columns)
 
 
-def final_per_trial(experiment_dir: str, final_episodes: Optional[int] = None, curves=None):
+def final_per_trial(experiment_dir: str, final_episodes: Optional[int] = None, curves=None, records: Optional[dict] = None):
     """One row per trial: its final figures and the episodes they average (see the module docstring).
 
     Args:
         final_episodes: The window in episodes; None: each trial's own (its sweep file's ``final_episodes``).
         curves: :func:`collect_curves` of the sweep, if already read (the fallback for trials without records).
+        records: :func:`all_records` of the sweep, if already read.
     """
     import pandas as pd
 
     curves = collect_curves(experiment_dir) if curves is None else curves
+    records_of = all_records(experiment_dir) if records is None else records
     rows = []
     for trial_dir in _trial_dirs(experiment_dir):
         meta = _trial_meta(trial_dir)
         if meta is None:
             continue
-        records = _trial_records(trial_dir)
+        records = records_of.get(trial_dir)
         row = {k: meta[k] for k in ("trial", "env", "seed")}
         row["row"] = _row_name(meta["method"], meta["setting"])
         if records:
@@ -343,8 +354,9 @@ def write_report(experiment_dir: str, out_dir: Optional[str] = None, *, final_ep
         status: A line every table states first (e.g. that the sweep is partial).
     """
     curves = collect_curves(experiment_dir)
-    episodes = collect_episodes(experiment_dir)
-    per_trial = final_per_trial(experiment_dir, final_episodes, curves=curves)
+    records = all_records(experiment_dir)  # each trial's episodes.csv read once
+    episodes = collect_episodes(experiment_dir, records)
+    per_trial = final_per_trial(experiment_dir, final_episodes, curves=curves, records=records)
     out_dir = out_dir or os.path.join(experiment_dir, "report")
     os.makedirs(out_dir, exist_ok=True)
     curves.to_csv(os.path.join(out_dir, "curves.csv"), index=False)
