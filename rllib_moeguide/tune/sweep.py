@@ -164,6 +164,7 @@ def _check_envs_and_demos(path: str, trials: list[dict]) -> None:
     import gymnasium as gym
 
     widths: dict[str, Optional[int]] = {}
+    resettable: dict[str, bool] = {}  # pretraining writes demonstration states into a MuJoCo simulator
     demo_widths: dict[tuple, int] = {}
     for trial in trials:
         env = trial["sections"].get("environment", {}).get("env")
@@ -176,9 +177,13 @@ def _check_envs_and_demos(path: str, trials: list[dict]) -> None:
                 raise SweepError(f"{where} is not a registered Gymnasium env" + (f"; did you mean {close}?" if close else ""))
             made = gym.make(env)
             shape = getattr(made.observation_space, "shape", None)
+            resettable[env] = callable(getattr(made.unwrapped, "set_state", None))
             made.close()
             widths[env] = shape[0] if shape is not None and len(shape) == 1 else None
         config = validated_config(trial)
+        if config.pretrain_steps > 0 and not resettable[env]:
+            raise SweepError(f"{where}: moe_guide pretrain_steps={config.pretrain_steps} resets episodes to demonstration states, "
+                             "which needs a Gymnasium MuJoCo env (one with set_state); use pretrain_steps: 0 here")
         if widths[env] is None or config.demos is None or config.similarity_model_path is not None or not (config.uses_similarity or config.pretrain_steps):
             continue
         key = (str(config.demos), config.num_demos, tuple(config.drop_features or ()), config.gap)

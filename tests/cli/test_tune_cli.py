@@ -63,6 +63,9 @@ class TestSchema:
             (MINIMAL + "variants: [{label: A, training: {actor_lr: .nan}}]\n", r"training\(actor_lr=nan\): must be a finite number > 0"),
             (MINIMAL + "variants: [{label: A, training: {train_batch_size_per_learner: 0}}]\n",
              r"training\(train_batch_size_per_learner=0\): must be an integer >= 1"),
+            (MINIMAL.replace("{method: er}", "{method: er_pretrain, pretrain_steps: 100, demos: 'shipped:Swimmer-v5'}"),
+             r"trial 'er_pretrain': env 'Pendulum-v1': moe_guide pretrain_steps=100 resets episodes to demonstration states, which "
+             r"needs a Gymnasium MuJoCo env"),
             (MINIMAL + "cpus_per_trial: 2\n", r"unknown top-level key 'cpus_per_trial'"),
             (MINIMAL + "final_episodes: 0\n", r"final_episodes must be >= 1, got 0"),
             (MINIMAL.replace("Pendulum-v1", "Swimer-v5"), r"trial 'er': env 'Swimer-v5' is not a registered Gymnasium env; did you mean \['Swimmer-v5'"),
