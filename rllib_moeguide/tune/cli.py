@@ -24,6 +24,7 @@ import sys
 from typing import Optional, Sequence
 
 from rllib_moeguide.rllib.quiet import QUIET_ENV, quiet_libraries, quiet_requested
+from rllib_moeguide.tune.storage import is_uri, join, local_copy, read_text, upload_dir, write_text
 from rllib_moeguide.tune.sweep import SweepError, load_sweep, rescale_schedules, trial_label
 
 __all__ = ["main", "run"]
@@ -38,7 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tune", description=__doc__.split("\n\n")[0],
                                      formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     parser.add_argument("--config", required=True, help="sweep YAML file (see tune_configs/)")
-    parser.add_argument("--output", default="results", help="output directory (Tune storage, tables, figures, model cache)")
+    parser.add_argument("--output", default="results",
+                        help="output directory (Tune storage, tables, figures, model cache), or a filesystem URI Tune accepts "
+                             "(s3://, gs://, hdfs://, file://; the model cache is then ~/.cache/rllib_moeguide/model_cache)")
     parser.add_argument("--address", default=None, help="connect to an existing Ray cluster (e.g. 'auto' or host:port); default: start a local Ray")
     parser.add_argument("--resume", action="store_true", help="continue an interrupted sweep in OUTPUT/NAME (finished trials are kept)")
     parser.add_argument("--budget", type=float, default=1.0,
@@ -86,8 +89,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except SweepError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    output = os.path.abspath(args.output)
-    if os.path.exists(output) and not os.path.isdir(output):
+    output = args.output if is_uri(args.output) else os.path.abspath(args.output)
+    if not is_uri(output) and os.path.exists(output) and not os.path.isdir(output):
         print(f"error: --output {args.output!r} is a file; give a directory (created if missing)", file=sys.stderr)
         return 2
     stop = spec.scaled_stop(args.budget)
@@ -120,11 +123,10 @@ def _plan(spec, stop: int) -> dict:
 
 def _plan_changes(experiment: str, plan: dict) -> list[str]:
     """What differs between the plan stored with the run and ``plan`` (empty: the same; or a run of an older version without one)."""
-    path = os.path.join(experiment, PLAN_FILE)
-    if not os.path.isfile(path):
+    text = read_text(join(experiment, PLAN_FILE))
+    if text is None:
         return []
-    with open(path) as handle:
-        old = json.load(handle)
+    old = json.loads(text)
     changes = []
     if old["stop_env_steps"] != plan["stop_env_steps"]:
         changes.append(f"stop_env_steps {old['stop_env_steps']} -> {plan['stop_env_steps']} (with --budget)")
@@ -182,7 +184,7 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     from rllib_moeguide.tune.report import FINAL_EPISODES, write_report
     from rllib_moeguide.tune.trial import MODEL_CACHE, MoEGuideTrial
 
-    experiment = os.path.join(output, spec.name)
+    experiment = join(output, spec.name)
     if resume and not tune.Tuner.can_restore(experiment):
         print(f"error: --resume: no restorable sweep at {experiment} (run without --resume first)", file=sys.stderr)
         return 2
@@ -196,7 +198,9 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
             print(f"error: --resume: the sweep at {experiment} was started with another plan: {'; '.join(changed)}. Tune would "
                   "run the old plan; restore the file as it was, or start the new plan in another --output", file=sys.stderr)
             return 2
-    cache = os.path.join(output, "model_cache")
+    # Fitted models are cached on the driver only (trials get theirs by value): beside a local --output, else locally.
+    cache = (os.path.join(output, "model_cache") if not is_uri(output) else
+             os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "rllib_moeguide", "model_cache"))
     os.makedirs(cache, exist_ok=True)
     trials = [dict(trial, name=trial_label(trial)) for trial in spec.trials]  # name: shown in the progress table
     # The data work, once, on the driver: trials get their models and demonstrations by value (no shared disk needed).
@@ -216,7 +220,7 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     nodes = sum(1 for node in ray.nodes() if node.get("Alive"))
     where = f"joined the Ray cluster at {address}" if address else "started a local Ray instance"
     print(f"{where}: {nodes} node(s), {ray.cluster_resources().get('CPU', 0):g} CPUs", flush=True)
-    if nodes > 1:
+    if nodes > 1 and not is_uri(output):  # a URI is the cluster's to reach (credentials are the user's)
         unseen = _nodes_missing(experiment)
         if unseen:
             ray.shutdown()
@@ -254,18 +258,19 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
             ),
         )
     if not resume:
-        os.makedirs(experiment, exist_ok=True)
-        with open(os.path.join(experiment, PLAN_FILE), "w") as handle:
-            json.dump(plan, handle, indent=1)
+        write_text(join(experiment, PLAN_FILE), json.dumps(plan, indent=1))
     results = tuner.fit()
     errors = [r for r in results if r.error is not None]
     finished = sum(1 for r in results if r.error is None and (r.metrics or {}).get("env_runners", {}).get("num_env_steps_sampled_lifetime", 0) >= stop)
     ray.shutdown()  # flushes the trials' last log lines now, not after our summary
     status = None if finished == len(results) else (
         f"partial: {finished} of {len(results)} trials finished ({stop} env steps each); continue with `--resume`")
-    report = write_report(experiment, status=status)
+    with local_copy(experiment) as local:  # the experiment itself when --output is local
+        report = write_report(local, status=status)
+        if is_uri(experiment):
+            upload_dir(report.out_dir, join(experiment, "report"))
     print(report.summary_markdown)
-    print(f"\ntables and figures: {report.out_dir}")
+    print(f"\ntables and figures: {join(experiment, 'report') if is_uri(experiment) else report.out_dir}")
     if errors:
         print(f"{len(errors)} trial(s) failed; see {experiment}", file=sys.stderr)
     if status:

@@ -382,8 +382,8 @@ def write_report(experiment_dir: str, out_dir: Optional[str] = None, *, final_ep
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tune.report", description="Rebuild tables and figures of a sweep.")
-    parser.add_argument("dir", help="sweep directory (OUTPUT/NAME of python -m rllib_moeguide.tune)")
-    parser.add_argument("--out", default=None, help="where to write (default: DIR/report)")
+    parser.add_argument("dir", help="sweep directory (OUTPUT/NAME of python -m rllib_moeguide.tune; a local path or a filesystem URI)")
+    parser.add_argument("--out", default=None, help="where to write (default: DIR/report; a local path or a URI)")
     parser.add_argument("--final-episodes", type=int, default=None, help="final figures over each trial's last N episodes (default: the sweep file's final_episodes, else 100)")
     parser.add_argument("--curve-episodes", type=int, default=DEFAULT_CURVE_EPISODES, help="episodes of the rolling mean in learning_curves.png")
     args = parser.parse_args(argv)
@@ -391,13 +391,21 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if value is not None and value < 1:
             print(f"error: {flag} must be >= 1, got {value}", file=sys.stderr)
             return 2
+    from rllib_moeguide.tune.storage import is_uri, join, local_copy, upload_dir
+
     try:
-        report = write_report(args.dir, args.out, final_episodes=args.final_episodes, curve_episodes=args.curve_episodes)
+        # A sweep in a filesystem URI (s3://, gs://, ...) is read from a local copy; its report goes back beside it.
+        with local_copy(args.dir) as local:
+            local_out = args.out if args.out is not None and not is_uri(args.out) else None
+            report = write_report(local, local_out, final_episodes=args.final_episodes, curve_episodes=args.curve_episodes)
+            target = args.out if args.out is not None and is_uri(args.out) else (join(args.dir, "report") if is_uri(args.dir) and args.out is None else None)
+            if target is not None:
+                upload_dir(report.out_dir, target)
     except FileNotFoundError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(report.summary_markdown)
-    print(f"\nwritten to {report.out_dir}")
+    print(f"\nwritten to {target or report.out_dir}")
     return 0
 
 

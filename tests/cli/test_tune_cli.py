@@ -534,3 +534,23 @@ def test_resume_after_the_sweep_file_changed_is_refused(tmp_path):
     assert proc.returncode == 2, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert "was started with another plan: stop_env_steps 3000 -> 6000" in proc.stderr
     assert "changed: ['moe_guide | env=Swimmer-v5 | seed=0']" in proc.stderr
+
+
+def test_output_may_be_a_filesystem_uri(tmp_path):
+    """--output as a URI (here file://, through pyarrow like s3:// or gs://): Tune's storage, our plan and report go there."""
+    store = f"file://{tmp_path}/store"
+    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"))
+    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", store],
+                          capture_output=True, text=True, timeout=900, cwd=ROOT, env=env)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert f"tables and figures: {store}/smoke/report" in proc.stdout
+    experiment = tmp_path / "store" / "smoke"
+    assert (experiment / "sweep_plan.json").is_file() and (experiment / "report" / "final_per_trial.csv").is_file()
+    assert len(list(experiment.glob("*_seed0/episodes.csv"))) == 2  # each trial's records, through the storage
+    assert list((tmp_path / "cache" / "rllib_moeguide" / "model_cache").glob("*.pt"))  # fitted on the driver, cached locally
+    again = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", store)
+    assert again.returncode == 2 and f"{store}/smoke holds a sweep already" in again.stderr
+    (experiment / "report" / "final_per_trial.csv").unlink()
+    report = run("rllib_moeguide.report", f"{store}/smoke", "--final-episodes", "2")
+    assert report.returncode == 0, report.stderr
+    assert f"written to {store}/smoke/report" in report.stdout and (experiment / "report" / "final_per_trial.csv").is_file()
