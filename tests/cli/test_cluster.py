@@ -112,3 +112,4 @@ def test_a_sweep_runs_on_a_node_that_sees_none_of_the_drivers_files(tmp_path):
         # `ray stop` would also stop other Ray instances on this machine: end only this cluster's processes.
         subprocess.run(["pkill", "-f", ray_tmp], check=False)
         subprocess.run(["pkill", "-f", f"127.0.0.1:{port}"], check=False)
+        shutil.rmtree(ray_tmp, ignore_errors=True)

@@ -365,6 +365,7 @@ def test_address_joins_a_running_ray_cluster(tmp_path):
         head.wait(timeout=60)
         # `ray stop` would also stop other Ray instances on this machine: end only this cluster's processes.
         subprocess.run(["pkill", "-f", ray_tmp], check=False)
+        shutil.rmtree(ray_tmp, ignore_errors=True)
 
 
 @pytest.mark.parametrize("resources, threads", [
