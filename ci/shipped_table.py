@@ -4,16 +4,16 @@
     python ci/shipped_table.py --write    # replace the table between README's <!-- shipped-table --> markers
 """
 
-import argparse
 import json
 import os
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "ci"))
+from readme_block import README, block_lines, main  # noqa: E402
 from rllib_moeguide.demos.shipped import shipped_tiers  # noqa: E402
 
-README = os.path.join(ROOT, "README.md")
 BEGIN, END = "<!-- shipped-table -->", "<!-- /shipped-table -->"
 PAPER = {"Swimmer-v5": 359.51, "Hopper-v5": 3760.69, "Walker2d-v5": 5413.74, "HalfCheetah-v5": 13550.97, "Ant-v5": 5514.02}
 PAPER_COUNT = {"Swimmer-v5": 1, "Hopper-v5": 4, "Walker2d-v5": 10, "HalfCheetah-v5": 10, "Ant-v5": 10}
@@ -40,28 +40,8 @@ def table_lines() -> list[str]:
 
 def readme_table(text: str) -> list[str]:
     """The lines between the markers in README text."""
-    return text.split(BEGIN, 1)[1].split(END, 1)[0].strip("\n").splitlines()
-
-
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--write", action="store_true", help=f"replace the table in {README}")
-    args = parser.parse_args()
-    lines = table_lines()
-    if not args.write:
-        print("\n".join(lines))
-        return 0
-    with open(README) as handle:
-        text = handle.read()
-    if BEGIN not in text or END not in text:
-        raise SystemExit(f"{README}: no {BEGIN} ... {END} block to replace")
-    head, rest = text.split(BEGIN, 1)
-    text = head + BEGIN + "\n" + "\n".join(lines) + "\n" + END + rest.split(END, 1)[1]
-    with open(README, "w") as handle:
-        handle.write(text)
-    print(f"wrote {len(lines) - 2} rows to {README}")
-    return 0
+    return block_lines(text, BEGIN, END)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(__doc__.split("\n\n")[0], BEGIN, END, table_lines))

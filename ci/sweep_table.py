@@ -7,20 +7,20 @@ Cost = trials x stop_env_steps at the Tune CLI's measured rate (``STEPS_PER_CORE
 steps/s per core, fast-path SAC with 2x256 nets), the figure ``--dry-run`` prints.
 """
 
-import argparse
 import glob
 import os
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
+sys.path.insert(0, os.path.join(ROOT, "ci"))
+from readme_block import README, block_lines, main  # noqa: E402
 from rllib_moeguide.rllib.quiet import quiet_libraries  # noqa: E402
 from rllib_moeguide.tune.cli import STEPS_PER_CORE_SECOND  # noqa: E402
 from rllib_moeguide.tune.sweep import load_sweep  # noqa: E402
 
 quiet_libraries()  # building each trial's config for validation logs RLlib's new-API-stack notice per trial
 
-README = os.path.join(ROOT, "README.md")
 BEGIN, END = "<!-- sweep-table -->", "<!-- /sweep-table -->"
 
 
@@ -44,28 +44,8 @@ def table_lines() -> list[str]:
 
 def readme_table(text: str) -> list[str]:
     """The lines between the markers in README text."""
-    return text.split(BEGIN, 1)[1].split(END, 1)[0].strip("\n").splitlines()
-
-
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--write", action="store_true", help=f"replace the table in {README}")
-    args = parser.parse_args()
-    lines = table_lines()
-    if not args.write:
-        print("\n".join(lines))
-        return 0
-    with open(README) as handle:
-        text = handle.read()
-    if BEGIN not in text or END not in text:
-        raise SystemExit(f"{README}: no {BEGIN} ... {END} block to replace")
-    head, rest = text.split(BEGIN, 1)
-    text = head + BEGIN + "\n" + "\n".join(lines) + "\n" + END + rest.split(END, 1)[1]
-    with open(README, "w") as handle:
-        handle.write(text)
-    print(f"wrote {len(lines) - 2} rows to {README}")
-    return 0
+    return block_lines(text, BEGIN, END)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(__doc__.split("\n\n")[0], BEGIN, END, table_lines))
