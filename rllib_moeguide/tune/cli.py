@@ -24,7 +24,7 @@ import sys
 from typing import Optional, Sequence
 
 from rllib_moeguide.rllib.quiet import QUIET_ENV, quiet_libraries, quiet_requested
-from rllib_moeguide.tune.storage import is_uri, join, local_copy, read_text, upload_dir, write_text
+from rllib_moeguide.tune.storage import is_uri, join, read_text, write_text
 from rllib_moeguide.tune.sweep import SweepError, load_sweep, rescale_schedules, trial_label
 
 __all__ = ["main", "run"]
@@ -181,7 +181,7 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
 
     from rllib_moeguide.tune.prepare import prepare_trials, publish
     from rllib_moeguide.tune.recorder import EpisodeRecorder
-    from rllib_moeguide.tune.report import FINAL_EPISODES, write_report
+    from rllib_moeguide.tune.report import FINAL_EPISODES, write_report_at
     from rllib_moeguide.tune.trial import MODEL_CACHE, MoEGuideTrial
 
     experiment = join(output, spec.name)
@@ -265,12 +265,9 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     ray.shutdown()  # flushes the trials' last log lines now, not after our summary
     status = None if finished == len(results) else (
         f"partial: {finished} of {len(results)} trials finished ({stop} env steps each); continue with `--resume`")
-    with local_copy(experiment) as local:  # the experiment itself when --output is local
-        report = write_report(local, status=status)
-        if is_uri(experiment):
-            upload_dir(report.out_dir, join(experiment, "report"))
+    report, written_to = write_report_at(experiment, status=status)
     print(report.summary_markdown)
-    print(f"\ntables and figures: {join(experiment, 'report') if is_uri(experiment) else report.out_dir}")
+    print(f"\ntables and figures: {written_to}")
     if errors:
         print(f"{len(errors)} trial(s) failed; see {experiment}", file=sys.stderr)
     if status:

@@ -67,7 +67,8 @@ def prepare_trials(trials: list[dict[str, Any]], cache_dir: str) -> dict[str, by
         start = time.perf_counter()
         if config.similarity_cache_dir is None:
             config.moe_guide(similarity_cache_dir=cache_dir)
-        demos = load_section_demos(config) if config.demos is not None else None
+        # Read here only for pretraining; the fit and "auto" thresholds read them themselves when they need them.
+        demos = load_section_demos(config) if needs_demos else None
         similarity = build_similarity_reward(config, demos) if needs_model else None
         payload = {
             "similarity": None if similarity is None else similarity.get_state(),

@@ -380,6 +380,25 @@ def write_report(experiment_dir: str, out_dir: Optional[str] = None, *, final_ep
     return Report(out_dir, "\n\n".join(parts), len(per_trial))
 
 
+def write_report_at(experiment: str, out: Optional[str] = None, **options) -> tuple[Report, str]:
+    """:func:`write_report` for a sweep at a local path or a filesystem URI (s3://, gs://, file://, ...).
+
+    A URI sweep is read from a local copy without its checkpoints; the report goes to ``out``
+    (a local path or a URI), by default beside the sweep (``<experiment>/report``).
+
+    Returns:
+        The report and where it was written.
+    """
+    from rllib_moeguide.tune.storage import is_uri, join, local_copy, upload_dir
+
+    with local_copy(experiment) as local:  # the experiment itself when it is local
+        report = write_report(local, out if out is not None and not is_uri(out) else None, **options)
+        target = out if out is not None and is_uri(out) else (join(experiment, "report") if out is None and is_uri(experiment) else None)
+        if target is not None:
+            upload_dir(report.out_dir, target)
+    return report, target or report.out_dir
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tune.report", description="Rebuild tables and figures of a sweep.")
     parser.add_argument("dir", help="sweep directory (OUTPUT/NAME of python -m rllib_moeguide.tune; a local path or a filesystem URI)")
@@ -391,21 +410,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if value is not None and value < 1:
             print(f"error: {flag} must be >= 1, got {value}", file=sys.stderr)
             return 2
-    from rllib_moeguide.tune.storage import is_uri, join, local_copy, upload_dir
-
     try:
-        # A sweep in a filesystem URI (s3://, gs://, ...) is read from a local copy; its report goes back beside it.
-        with local_copy(args.dir) as local:
-            local_out = args.out if args.out is not None and not is_uri(args.out) else None
-            report = write_report(local, local_out, final_episodes=args.final_episodes, curve_episodes=args.curve_episodes)
-            target = args.out if args.out is not None and is_uri(args.out) else (join(args.dir, "report") if is_uri(args.dir) and args.out is None else None)
-            if target is not None:
-                upload_dir(report.out_dir, target)
+        report, written_to = write_report_at(args.dir, args.out, final_episodes=args.final_episodes, curve_episodes=args.curve_episodes)
     except FileNotFoundError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(report.summary_markdown)
-    print(f"\nwritten to {target or report.out_dir}")
+    print(f"\nwritten to {written_to}")
     return 0
 
 
