@@ -16,7 +16,7 @@ from typing import Any, Optional
 
 import numpy as np
 
-__all__ = ["is_int", "is_number"]
+__all__ = ["is_int", "is_number", "float32_overflow"]
 
 
 def is_int(value: Any, *, minimum: Optional[int] = None) -> bool:
@@ -44,3 +44,18 @@ def is_number(value: Any, *, finite: bool = True, positive: bool = False, low: O
     if positive and not value > 0:
         return False
     return (low is None or value > low) and (high is None or value < high)
+
+
+def float32_overflow(values: np.ndarray) -> Optional[tuple[int, int, float]]:
+    """``(row, column, value)`` of the first finite entry of a 2-D array too large for float32; None if every entry fits.
+
+    Casting such a value to float32 gives inf, which would then be reported as an inf in the data.
+    """
+    values = np.asarray(values)
+    if values.dtype.kind != "f" or values.dtype.itemsize <= 4:
+        return None
+    big = np.isfinite(values) & (np.abs(values) > np.finfo(np.float32).max)
+    if not big.any():
+        return None
+    row, col = (int(v[0]) for v in np.nonzero(big))
+    return row, col, float(values[row, col])

@@ -37,7 +37,7 @@ from typing import Iterable, Optional, Sequence, Union
 
 import numpy as np
 
-from rllib_moeguide.checks import is_int
+from rllib_moeguide.checks import float32_overflow, is_int
 
 __all__ = ["Demonstrations", "DemoFormatError", "DemoSource", "resolve_demos", "load_demos", "read_provenance", "DEMO_EXTENSIONS",
            "gap_from_paper_name"]
@@ -364,12 +364,11 @@ def _stack_episodes(named: Sequence[tuple[str, np.ndarray]], source: str) -> tup
             raise DemoFormatError(f"{source}: {name} has shape {array.shape}; each episode must be 2-D (steps, obs_dim)")
         if array.shape[1] == 0:
             raise DemoFormatError(f"{source}: {name} has shape {array.shape}: no features; each state needs at least one")
-        if array.dtype.kind == "f" and array.dtype.itemsize > 4:
-            big = np.isfinite(array) & (np.abs(array) > np.finfo(np.float32).max)
-            if big.any():
-                row, col = (int(v[0]) for v in np.nonzero(big))
-                raise DemoFormatError(f"{source}: {name}, state {row}, feature {col} is {float(array[row, col]):.3g}, which overflows "
-                                      f"float32 (largest {float(np.finfo(np.float32).max):.3g}); rescale that feature")
+        overflow = float32_overflow(array)
+        if overflow is not None:
+            row, col, value = overflow
+            raise DemoFormatError(f"{source}: {name}, state {row}, feature {col} is {value:.3g}, which overflows "
+                                  f"float32 (largest {float(np.finfo(np.float32).max):.3g}); rescale that feature")
         if width is None:
             width = array.shape[1]
         elif array.shape[1] != width:
@@ -465,10 +464,10 @@ def _frame_to_arrays(frame, path: str) -> tuple[np.ndarray, np.ndarray]:
                                   f"{int(np.flatnonzero(fractional)[0])}")
     frame = frame.sort_values(["episode", "step"], kind="stable")
     wide = frame[expected].to_numpy(dtype=np.float64)
-    big = np.isfinite(wide) & (np.abs(wide) > np.finfo(np.float32).max)
-    if big.any():
-        row, col = (int(v[0]) for v in np.nonzero(big))
-        raise DemoFormatError(f"{path}: state {row}, feature {col} (column obs_{col}) is {wide[row, col]:.3g}, which overflows "
+    overflow = float32_overflow(wide)
+    if overflow is not None:
+        row, col, value = overflow
+        raise DemoFormatError(f"{path}: state {row}, feature {col} (column obs_{col}) is {value:.3g}, which overflows "
                               f"float32 (largest {float(np.finfo(np.float32).max):.3g}); rescale that feature")
     states = wide.astype(np.float32)
     _check_values(states, path)

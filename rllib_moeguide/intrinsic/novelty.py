@@ -45,7 +45,7 @@ import numpy as np
 
 from rllib_moeguide.checks import is_int, is_number
 
-__all__ = ["DEFAULT_NOVELTY_WINDOW", "NOVELTY_MODES", "RecentVisits", "RegionCounts"]
+__all__ = ["DEFAULT_NOVELTY_WINDOW", "NOVELTY_MODES", "RecentVisits", "RegionCounts", "check_window"]
 
 #: ``.moe_guide(novelty=...)``: counts per episode, over the whole run, or over the episode's last steps.
 NOVELTY_MODES = ("episodic", "lifetime", "recent")
@@ -57,13 +57,18 @@ DEFAULT_SPREAD = 2.0
 DEFAULT_NOVELTY_WINDOW = 25
 
 
+def check_window(window: Any) -> int:
+    """``window`` as an int; ValueError naming ``novelty_window`` unless it is an integer >= 1."""
+    if not is_int(window, minimum=1):
+        raise ValueError(f"novelty_window must be an integer >= 1 (env steps), got {window!r}")
+    return int(window)
+
+
 class RecentVisits:
     """Visit counts over the last ``window`` steps of one episode (a sliding window, kept across its chunks)."""
 
     def __init__(self, window: int) -> None:
-        if not is_int(window, minimum=1):
-            raise ValueError(f"novelty_window must be an integer >= 1 (env steps), got {window!r}")
-        self.window = int(window)
+        self.window = check_window(window)
         self.keys: deque[int] = deque()
         self.counts: dict[int, int] = {}
 

@@ -34,9 +34,8 @@ from typing import Any, Optional
 
 import numpy as np
 
-from rllib_moeguide.intrinsic.novelty import DEFAULT_NOVELTY_WINDOW
 from rllib_moeguide.intrinsic import NOVELTY_MODES, OnlineIntrinsicReward, RecentVisits, RegionCounts, SimilarityReward
-from rllib_moeguide.checks import is_int
+from rllib_moeguide.intrinsic.novelty import DEFAULT_NOVELTY_WINDOW, check_window
 from rllib_moeguide.rewards import BetaSchedule
 
 __all__ = ["GuidanceMixin", "REWARD_COMPOSITIONS"]
@@ -82,8 +81,8 @@ class GuidanceMixin:
         self.schedule = schedule
         self.similarity = similarity
         self.online = online
-        if novelty == "recent" and not is_int(novelty_window, minimum=1):
-            raise ValueError(f"novelty_window must be an integer >= 1 (env steps), got {novelty_window!r}")
+        if novelty == "recent":
+            check_window(novelty_window)  # now, not when the first episode arrives
         self.novelty, self.regions, self.novelty_window = novelty, regions, novelty_window
         # Episodic / recent novelty: visits per open episode (a dict, or a RecentVisits window).
         self._episode_counts: dict[str, Any] = {}
