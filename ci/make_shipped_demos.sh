@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
-# Regenerates the demonstrations shipped in rllib_moeguide/demos/data (open-loop oscillator experts; SAC experts' rollouts).
+# Regenerates the demonstrations shipped in rllib_moeguide/demos/data (open-loop oscillator experts; SAC experts' rollouts;
+# the point mazes' waypoint planner).
 #   bash ci/make_shipped_demos.sh [SEARCH_SECONDS]
+#   MAZES_ONLY=1 bash ci/make_shipped_demos.sh      # only 0): the mazes (seconds, no search)
+# 0) records 10 episodes (seed 0) of the waypoint planner in each point maze (rllib_moeguide/PointMaze_*-v0);
 # 1) searches oscillator parameters for Hopper, Walker2d, HalfCheetah, Ant (SEARCH_SECONDS each, default 150);
 # 2) records the paper's demo counts: Swimmer 1, Hopper 4, Walker2d 10, HalfCheetah 10, Ant 10 episodes (seed 0);
 # 3) with EXPERTS=DIR: the "sac" tier from every DIR/<stem>_sac (trained by ci/train_expert.py): its best/ snapshot
@@ -16,6 +19,12 @@ envs=${ENVS:-"Hopper Walker2d HalfCheetah Ant"}
 data=rllib_moeguide/demos/data
 mkdir -p "$data/oscillators"
 declare -A episodes=([Swimmer]=1 [Hopper]=4 [Walker2d]=10 [HalfCheetah]=10 [Ant]=10)
+for maze in UMaze Medium Large; do
+    stem=pointmaze_$(echo "$maze" | tr '[:upper:]' '[:lower:]')
+    "$py" -m rllib_moeguide.demos generate --env "rllib_moeguide/PointMaze_$maze-v0" --source planner --episodes 10 --seed 0 \
+        --out "$data/${stem}_planner.npz" --force
+done
+[ -n "${MAZES_ONLY:-}" ] && exit 0
 if [ -n "${EXPERTS:-}" ]; then
     for env in ${ENVS:-Swimmer Hopper Walker2d HalfCheetah Ant}; do
         stem=$(echo "$env" | tr '[:upper:]' '[:lower:]')

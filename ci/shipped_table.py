@@ -17,12 +17,14 @@ from rllib_moeguide.demos.shipped import shipped_tiers  # noqa: E402
 BEGIN, END = "<!-- shipped-table -->", "<!-- /shipped-table -->"
 PAPER = {"Swimmer-v5": 359.51, "Hopper-v5": 3760.69, "Walker2d-v5": 5413.74, "HalfCheetah-v5": 13550.97, "Ant-v5": 5514.02}
 PAPER_COUNT = {"Swimmer-v5": 1, "Hopper-v5": 4, "Walker2d-v5": 10, "HalfCheetah-v5": 10, "Ant-v5": 10}
+#: Envs the paper did not use (no count or expert of its own to compare with).
+OURS = ("rllib_moeguide/PointMaze_UMaze-v0", "rllib_moeguide/PointMaze_Medium-v0", "rllib_moeguide/PointMaze_Large-v0")
 
 
 def table_lines() -> list[str]:
     lines = ["| env | tier | episodes (paper's count) | states | return (mean ± std) | expert | paper's expert |",
              "|---|---|---:|---:|---|---|---:|"]
-    for env in PAPER:
+    for env in (*PAPER, *OURS):
         for tier, path in shipped_tiers(env).items():
             with open(path + ".json") as handle:
                 p = json.load(handle)
@@ -31,10 +33,14 @@ def table_lines() -> list[str]:
                 trained = p.get("snapshot") or p.get("training") or {}
                 expert = f"SAC, {p['steps_trained'] / 1000:.0f}k env steps" + (f" ({trained['minutes']:.0f} min here)" if "minutes" in trained else "")
                 expert += "" if p.get("deterministic", True) else ", sampled actions"
+            elif p["source"] == "planner":
+                expert = "waypoint planner + PD (return: steps at the goal)"
             else:
                 expert = "open-loop oscillator"
-            lines.append(f"| {env} | {tier} | {p['episodes']} ({PAPER_COUNT[env]}) | {p['states']} | "
-                         f"{p['return_mean']:.1f} ± {p['return_std']:.1f} | {expert} | {PAPER[env]:.1f} |")
+            count = f" ({PAPER_COUNT[env]})" if env in PAPER_COUNT else " (—)"
+            paper = f"{PAPER[env]:.1f}" if env in PAPER else "—"
+            lines.append(f"| {env} | {tier} | {p['episodes']}{count} | {p['states']} | "
+                         f"{p['return_mean']:.1f} ± {p['return_std']:.1f} | {expert} | {paper} |")
     return lines
 
 

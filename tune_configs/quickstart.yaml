@@ -1,33 +1,62 @@
-# `make run`: MoE-GUIDE against ER-only on Swimmer with the shipped open-loop demonstration (paper's
-# Swimmer settings, Table 8), 2 seeds each, sized to finish in about 1.5 minutes on 2 cores (fast replay path).
-# At this budget (a few thousand env steps) neither method has converged: it shows the pipeline,
-# the intrinsic reward at work (moe_guide/episode_intrinsic_return_mean) and the report, not the
-# paper's final numbers. For those: tune_configs/perfect.yaml (1M steps) with --budget on a cluster.
+# `make run`: MoE-GUIDE against ER-only on a sparse point maze, 3 seeds each, in about 3 minutes on 2 cores.
+#
+# Task: rllib_moeguide/PointMaze_Medium-v0 (Gymnasium-Robotics' PointMaze_Medium with a fixed start and goal, 2 cells
+# apart in x, 5 in y, around walls): reward 1 for every step within 0.45 of the goal, 0 otherwise; the episode does not
+# end there. Each action is applied for 5 simulator steps (action_repeat 5) and an episode has 120 actions (600
+# simulator steps, Gymnasium-Robotics' episode length for this maze), so the final return is the number of those 120
+# steps spent at the goal. A uniformly random policy reaches the goal in 0 of 100 such episodes (bench/RESULTS.md).
+# Demonstrations: the shipped waypoint-planner expert (rllib_moeguide/demos/data/pointmaze_medium_planner.npz: 10
+# episodes of a shortest-path planner with a PD controller, recorded at every simulator step, seed 0), state-only,
+# every 5th state kept (gap 5), as in the paper. MoE-GUIDE: 3 autoencoder experts (bottleneck 2), l_min/l_max from
+# the data (auto), exponential mapping s 5, kappa 1, beta0 1 decayed by 0.9998 per env step (beta 0.45 at the end).
+# SAC (both arms alike): 2 x 64 networks, learning rates 1e-3, initial alpha 0.1, batch 256, one gradient update per
+# 2 env steps (replay_ratio 0.5), prioritized replay, learning from step 500. Chosen among the candidates of
+# bench/quickstart.py (bench/RESULTS.md, section "quickstart candidates"): the paper's SAC settings (alpha 1.0,
+# lr 3e-4) learn too slowly for a budget of minutes, and in the U-maze random exploration finds the goal too often
+# for the comparison to mean anything.
 name: quickstart
-description: Swimmer-v5, ER-only vs MoE-GUIDE, 2 seeds, paper SAC networks
-stop_env_steps: 2000
-seeds: [0, 1]
-checkpoint_every: 5
+description: sparse PointMaze Medium (action repeat 5, 120-step episodes), ER-only vs MoE-GUIDE with a state-only planner demonstration, 3 seeds
+stop_env_steps: 4800
+seeds: [0, 1, 2]
+checkpoint_every: 10
 max_failures: 1
-max_concurrent: 2
+max_concurrent: 6
+final_episodes: 10
+reading: |
+  The maze pays only for steps spent at the goal (at most 120 per episode), and ER-only's SAC has to find it by
+  chance: at this budget it hardly ever does. MoE-GUIDE also rewards states that resemble the planner's
+  demonstration (positions and velocities, every 5th state, no actions), which leads the agent along the corridor
+  to the goal. "goal/checkpoints reached" is the share of the final episodes that got there.
+  Next: the same maze at other sizes, gaps and demo counts (tune_configs/maze.yaml --budget 0.1 --dry-run), a paper
+  sweep at a fraction of its budget (tune_configs/perfect.yaml --budget 0.05 --dry-run), or your own demonstrations
+  (.moe_guide(demos="my_expert.npz"), see the README).
 base:
-  environment: {env: Swimmer-v5}
+  environment: {env: rllib_moeguide/PointMaze_Medium-v0, env_config: {action_repeat: 5, max_episode_steps: 120}}
   env_runners: {num_env_runners: 0}
+  resources: {num_cpus_for_main_process: 0.2}
+  learners: {num_cpus_per_learner: 0.2}   # the local Learner runs in the main process
   training:
     num_steps_sampled_before_learning_starts: 500
+    initial_alpha: 0.1
+    actor_lr: 0.001
+    critic_lr: 0.001
+    alpha_lr: 0.001
     replay_buffer_config: {type: PrioritizedEpisodeReplayBuffer, capacity: 100000}
-  reporting: {min_sample_timesteps_per_iteration: 250, min_time_s_per_iteration: 0, metrics_num_episodes_for_smoothing: 100}
+  rl_module: {model_config: {fcnet_hiddens: [64, 64], fcnet_activation: relu, head_fcnet_hiddens: []}}
+  reporting: {min_sample_timesteps_per_iteration: 480, min_time_s_per_iteration: 0}
+  fast_path: {replay_ratio: 0.5}
   moe_guide:
-    demos: "shipped:Swimmer-v5"
+    demos: "shipped:rllib_moeguide/PointMaze_Medium-v0"
     gap: 5
-    num_experts: 1
-    bottleneck: 3
-    l_min: 0.01
-    l_max: 0.1
-    steepness: 20
+    num_experts: 3
+    bottleneck: 2
+    similarity_epochs: 1000
+    l_min: auto
+    l_max: auto
+    steepness: 5
     scale: 1
     beta0: 1.0
-    decay: 0.999999
+    decay: 0.9998
 variants:
   - label: ER-only
     moe_guide: {method: er}

@@ -5,6 +5,7 @@ Examples::
     python -m rllib_moeguide.demos generate --env Swimmer-v5 --source open-loop --episodes 1 --out swimmer.npz
     python -m rllib_moeguide.demos generate --env Hopper-v5 --source open-loop:hopper_params.json --episodes 4 --out hopper.npz
     python -m rllib_moeguide.demos generate --env Hopper-v5 --source policy:/path/to/checkpoint --episodes 4 --out hopper.npz
+    python -m rllib_moeguide.demos generate --env rllib_moeguide/PointMaze_UMaze-v0 --source planner --episodes 10 --out umaze.npz
     python -m rllib_moeguide.demos search --env Hopper-v5 --budget 180 --out hopper_params.json
     python -m rllib_moeguide.demos info swimmer.npz
 
@@ -31,7 +32,8 @@ from rllib_moeguide.demos.shipped import shipped_oscillator_params
 
 SOURCES_HELP = (
     "open-loop (the shipped oscillator parameters for the env), open-loop:PARAMS.json (parameters from `search`), "
-    "or policy:CHECKPOINT (an RLlib checkpoint of this plugin's SAC; add --stochastic to sample actions)"
+    "policy:CHECKPOINT (an RLlib checkpoint of this plugin's SAC; add --stochastic to sample actions), "
+    "or planner (the point mazes' shortest-path waypoint planner with a PD controller; --noise adds action noise)"
 )
 
 
@@ -46,6 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--out", required=True, help=f"output file ({', '.join(DEMO_EXTENSIONS)})")
     gen.add_argument("--seed", type=int, default=0, help="seed of the first episode (episode i uses seed+i)")
     gen.add_argument("--stochastic", action="store_true", help="policy source: sample actions instead of the mean")
+    gen.add_argument("--noise", type=float, default=0.0, help="planner source: std of Gaussian action noise")
+    gen.add_argument("--max-steps", type=int, default=None, help="cut each episode after this many steps (default: the env's limit)")
     gen.add_argument("--force", action="store_true", help="overwrite an existing output file")
 
     search = sub.add_parser("search", help="black-box search of open-loop oscillator parameters", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -84,7 +88,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 
 #: Provenance fields ``info`` prints, in this order (any others follow).
-_PROVENANCE_ORDER = ("env", "source", "parameters_from", "checkpoint", "deterministic", "steps_trained", "episodes", "seed",
+_PROVENANCE_ORDER = ("env", "source", "parameters_from", "planner", "max_steps", "checkpoint", "deterministic", "steps_trained", "episodes", "seed",
                      "states", "obs_dim", "return_mean", "return_std", "returns", "command", "date")
 
 
@@ -127,12 +131,24 @@ def _controller(args):
         policy = CheckpointPolicy(source.split(":", 1)[1], deterministic=not args.stochastic)
         return policy, {"source": "policy", "checkpoint": policy.path, "deterministic": not args.stochastic, "steps_trained": policy.steps_trained,
                         "training": policy.training, **({"snapshot": policy.snapshot} if policy.snapshot else {})}
+    if source == "planner":
+        from rllib_moeguide.demos.planner import WaypointPlanner
+        from rllib_moeguide.envs.maze import MAZE_ENVS
+
+        if args.env not in MAZE_ENVS:
+            raise ValueError(f"--source planner plans in the point mazes only ({sorted(MAZE_ENVS)}), not --env {args.env!r}")
+        planner = WaypointPlanner(noise=args.noise)
+        return planner, {"source": "planner", "planner": {"kp": planner.kp, "kd": planner.kd, "reach": planner.reach, "noise": planner.noise}}
+    if args.noise != 0.0:
+        raise ValueError(f"--noise is for --source planner, not --source {source!r}")
     raise ValueError(f"--source {source!r} is not one of: {SOURCES_HELP}")
 
 
 def _generate(args, argv) -> int:
     if args.episodes < 1:
         return _error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.max_steps is not None and args.max_steps < 1:
+        return _error(f"--max-steps must be >= 1, got {args.max_steps}")
     if os.path.splitext(args.out)[1].lower() not in DEMO_EXTENSIONS:
         return _error(f"--out {args.out!r}: the extension must be one of {list(DEMO_EXTENSIONS)}")
     if os.path.exists(args.out) and not args.force:
@@ -140,7 +156,7 @@ def _generate(args, argv) -> int:
     controller, provenance = _controller(args)
     print(f"recording {args.episodes} episode(s) of {args.env} from {args.source} ...", flush=True)
     result = rollout(
-        args.env, controller, episodes=args.episodes, seed=args.seed,
+        args.env, controller, episodes=args.episodes, seed=args.seed, max_steps=args.max_steps,
         progress=lambda i, ret: print(f"  episode {i + 1}/{args.episodes}: return {ret:.1f}", flush=True),
     )
     result.demos.save(args.out)
@@ -148,6 +164,7 @@ def _generate(args, argv) -> int:
         env=args.env,
         episodes=args.episodes,
         seed=args.seed,
+        **({"max_steps": args.max_steps} if args.max_steps is not None else {}),
         states=len(result.demos),
         obs_dim=result.demos.obs_dim,
         return_mean=float(np.mean(result.returns)),

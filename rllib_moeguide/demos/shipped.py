@@ -8,7 +8,10 @@ them (command, seed, returns, and for policy demos how long the expert trained):
   (far shorter training than the paper's experts: see each provenance and the README);
 * ``open-loop``: the open-loop oscillator expert (``ci/make_shipped_demos.sh``). Swimmer's
   uses the paper's settings and is close to the paper's expert; the others come from a few
-  CPU minutes of black-box search and are *imperfect* experts.
+  CPU minutes of black-box search and are *imperfect* experts;
+* ``planner``: the point mazes' shortest-path waypoint planner with a PD controller
+  (:mod:`rllib_moeguide.demos.planner`, ``ci/make_shipped_demos.sh``), e.g.
+  ``"shipped:rllib_moeguide/PointMaze_UMaze-v0"``.
 
 ``"shipped:<env id>"`` names an env's best tier (the highest mean return in its provenance);
 ``"shipped:<env id>@<tier>"`` a given one, e.g. ``"shipped:Hopper-v5@open-loop"``.
@@ -23,13 +26,16 @@ import os
 __all__ = ["DATA_DIR", "TIERS", "shipped_demo_path", "shipped_oscillator_params", "shipped_demos", "shipped_tiers"]
 
 DATA_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
-TIERS = ("sac", "open-loop")
-#: Every shipped file was recorded in the v5 MuJoCo envs (and their rllib_moeguide/Sparse*-v5 variants).
+TIERS = ("sac", "open-loop", "planner")
+#: The locomotion files were recorded in the v5 MuJoCo envs (and their rllib_moeguide/Sparse*-v5 variants);
+#: the maze files in the rllib_moeguide/PointMaze_*-v0 envs.
 SHIPPED_VERSION = "v5"
+MAZE_VERSION = "v0"
 
 
 def _env_stem(env_id: str) -> str:
-    return env_id.split("/")[-1].split("-")[0].lower()
+    """File stem of an env id: ``Hopper-v5`` -> ``hopper``, ``rllib_moeguide/PointMaze_UMaze-v0`` -> ``pointmaze_umaze``."""
+    return env_id.split("/")[-1].rpartition("-")[0].lower()
 
 
 def _return_mean(path: str) -> float:
@@ -48,10 +54,10 @@ def shipped_demos() -> dict[str, dict[str, str]]:
     found: dict[str, dict[str, str]] = {}
     if os.path.isdir(DATA_DIR):
         for name in sorted(os.listdir(DATA_DIR)):
-            stem, _, tier = name.removesuffix(".npz").partition("_")
-            tier = tier.replace("_", "-")
-            if name.endswith(".npz") and tier in TIERS:
-                found.setdefault(stem, {})[tier] = os.path.join(DATA_DIR, name)
+            for tier in TIERS:  # "<stem>_<tier>.npz", the stem may hold "_" itself (pointmaze_umaze)
+                suffix = "_" + tier.replace("-", "_") + ".npz"
+                if name.endswith(suffix):
+                    found.setdefault(name.removesuffix(suffix), {})[tier] = os.path.join(DATA_DIR, name)
     ranked = {}
     for stem, tiers in found.items():
         order = sorted(tiers, key=lambda tier: (-_return_mean(tiers[tier]), TIERS.index(tier)))
@@ -75,8 +81,9 @@ def shipped_demo_path(spec: str) -> str:
     if not tiers:
         raise ValueError(f"no shipped demonstrations for {env_id!r}; available: {sorted(shipped_demos())}")
     version = env_id.rpartition("-")[2]
-    if version != SHIPPED_VERSION:  # the files hold v5 observations: another version's may differ
-        raise ValueError(f"shipped demonstrations are of the {SHIPPED_VERSION} envs, not {env_id!r} (use '{env_id.rpartition('-')[0]}-{SHIPPED_VERSION}')")
+    expected = MAZE_VERSION if _env_stem(env_id).startswith("pointmaze") else SHIPPED_VERSION
+    if version != expected:  # the files hold that version's observations: another version's may differ
+        raise ValueError(f"shipped demonstrations are of the {expected} envs, not {env_id!r} (use '{env_id.rpartition('-')[0]}-{expected}')")
     if not tier:
         return next(iter(tiers.values()))
     if tier not in tiers:

@@ -21,10 +21,12 @@ import json
 import logging
 import os
 import sys
+import time
 from typing import Optional, Sequence
 
 from rllib_moeguide.rllib.quiet import QUIET_ENV, quiet_libraries, quiet_requested
 from rllib_moeguide.tune.storage import is_uri, join, read_text, write_text
+from rllib_moeguide.tune.summary import closing_summary
 from rllib_moeguide.tune.sweep import SweepError, load_sweep, rescale_schedules, trial_label
 
 __all__ = ["main", "run"]
@@ -259,6 +261,7 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
         )
     if not resume:
         write_text(join(experiment, PLAN_FILE), json.dumps(plan, indent=1))
+    started = time.monotonic()
     results = tuner.fit()
     errors = [r for r in results if r.error is not None]
     finished = sum(1 for r in results if r.error is None and (r.metrics or {}).get("env_runners", {}).get("num_env_steps_sampled_lifetime", 0) >= stop)
@@ -267,7 +270,9 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
         f"partial: {finished} of {len(results)} trials finished ({stop} env steps each); continue with `--resume`")
     report, written_to = write_report_at(experiment, status=status)
     print(report.summary_markdown)
-    print(f"\ntables and figures: {written_to}")
+    print(f"\ntables and figures: {written_to}\n")
+    print(closing_summary(spec.name, report.per_trial, experiment=experiment, report_dir=written_to, seconds=time.monotonic() - started,
+                          stop_env_steps=stop, reading=spec.reading, status=status), flush=True)
     if errors:
         print(f"{len(errors)} trial(s) failed; see {experiment}", file=sys.stderr)
     if status:

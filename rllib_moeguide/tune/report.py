@@ -79,6 +79,7 @@ class Report:
     out_dir: str
     summary_markdown: str
     num_trials: int
+    per_trial: object = None  #: final_per_trial's DataFrame
 
 
 def _trial_dirs(experiment_dir: str) -> list[str]:
@@ -377,7 +378,7 @@ def write_report(experiment_dir: str, out_dir: Optional[str] = None, *, final_ep
             handle.write(markdown)
         parts.append(markdown)
     _plot(curves, episodes, os.path.join(out_dir, "learning_curves.png"), curve_episodes)
-    return Report(out_dir, "\n\n".join(parts), len(per_trial))
+    return Report(out_dir, "\n\n".join(parts), len(per_trial), per_trial)
 
 
 def write_report_at(experiment: str, out: Optional[str] = None, **options) -> tuple[Report, str]:

@@ -10,6 +10,7 @@ A sweep file (see ``tune_configs/``)::
     max_failures: 2                   # a crashed trial restarts from its last checkpoint
     max_concurrent: 2                 # trials at once (--max-concurrent overrides)
     final_episodes: 100               # final figures: mean over each trial's last N episodes (paper: 100)
+    reading: free text                # printed after the run's numbers: what they mean, what to run next
     base:                             # builder sections of MoEGuideConfig, one-to-one
       environment: {env: Swimmer-v5}
       env_runners: {num_env_runners: 0}
@@ -61,6 +62,7 @@ TOP_LEVEL = {
     "max_failures": int,
     "max_concurrent": int,
     "final_episodes": int,
+    "reading": str,
     "base": dict,
     "variants": list,
 }
@@ -115,6 +117,8 @@ class SweepSpec:
         self.max_concurrent: Optional[int] = raw.get("max_concurrent")
         #: Each trial's final figures = the mean over its last this many episodes (the paper: 100).
         self.final_episodes: int = raw.get("final_episodes", 100)
+        #: Printed after the run's numbers (rllib_moeguide.tune.summary): what they mean, what to run next.
+        self.reading: str = raw.get("reading", "")
         self.trials: list[dict[str, Any]] = []
 
     def scaled_stop(self, budget: float) -> int:

@@ -9,7 +9,10 @@ from rllib_moeguide.demos import load_demos
 from rllib_moeguide.demos.shipped import shipped_demo_path, shipped_demos, shipped_oscillator_params, shipped_tiers
 
 # env -> (obs_dim, episodes): the paper's demonstration counts.
-EXPECTED = {"Swimmer-v5": (8, 1), "Hopper-v5": (11, 4), "Walker2d-v5": (17, 10), "HalfCheetah-v5": (17, 10), "Ant-v5": (105, 10)}
+EXPECTED = {"Swimmer-v5": (8, 1), "Hopper-v5": (11, 4), "Walker2d-v5": (17, 10), "HalfCheetah-v5": (17, 10), "Ant-v5": (105, 10),
+            # the point mazes: 10 episodes of the waypoint planner, x, y, vx, vy, goal x, goal y
+            "rllib_moeguide/PointMaze_UMaze-v0": (6, 10), "rllib_moeguide/PointMaze_Medium-v0": (6, 10),
+            "rllib_moeguide/PointMaze_Large-v0": (6, 10)}
 
 
 SHIPPED = [(env_id, tier) for env_id in sorted(EXPECTED) for tier in shipped_tiers(env_id) or {"open-loop": None}]
@@ -27,7 +30,7 @@ def test_shipped_demo_loads_with_documented_shape_and_provenance(env_id, tier):
     assert provenance["env"] == env_id and provenance["episodes"] == episodes and provenance["seed"] == 0
     assert provenance["states"] == len(demos)
     assert "generate" in provenance["command"] and "return_mean" in provenance
-    assert provenance["source"] == {"sac": "policy", "open-loop": "open-loop"}[tier]
+    assert provenance["source"] == {"sac": "policy", "open-loop": "open-loop", "planner": "planner"}[tier]
     if tier == "sac":  # how good the expert is, and how long it trained, are part of the provenance
         assert provenance["steps_trained"] > 0 and provenance["training"]["minutes"] > 0
         # Sampled actions are the exception, and then the command says so (it regenerates the file: seeded per episode).
@@ -36,15 +39,25 @@ def test_shipped_demo_loads_with_documented_shape_and_provenance(env_id, tier):
 
 def test_sparse_ids_map_to_their_dense_demos():
     assert shipped_demo_path("rllib_moeguide/SparseAnt-v5") == shipped_demo_path("Ant-v5")
-    assert set(shipped_demos()) == {"swimmer", "hopper", "walker2d", "halfcheetah", "ant"}
-    assert all("open-loop" in tiers for tiers in shipped_demos().values())
+    assert set(shipped_demos()) == {"swimmer", "hopper", "walker2d", "halfcheetah", "ant", "pointmaze_umaze", "pointmaze_medium", "pointmaze_large"}
+    assert all("open-loop" in tiers for stem, tiers in shipped_demos().items() if not stem.startswith("pointmaze"))
+
+
+def test_maze_demos_reach_the_goal_and_name_their_version():
+    for maze in ("UMaze", "Medium", "Large"):
+        path = shipped_demo_path(f"rllib_moeguide/PointMaze_{maze}-v0")
+        assert path.endswith(f"pointmaze_{maze.lower()}_planner.npz")
+        with open(path + ".json") as handle:
+            assert min(json.load(handle)["returns"]) > 100  # steps at the goal: every episode got there and stayed
+    with pytest.raises(ValueError, match=r"shipped demonstrations are of the v0 envs, not 'rllib_moeguide/PointMaze_UMaze-v3'"):
+        shipped_demo_path("rllib_moeguide/PointMaze_UMaze-v3")
 
 
 def test_tiers_by_name_best_first(tmp_path, monkeypatch):
     from rllib_moeguide.demos import shipped
 
     returns = {"hopper_open_loop.npz": 356.0, "hopper_sac.npz": 2900.0, "swimmer_open_loop.npz": 346.0, "hopper_other.npz": 1e9,
-               "ant_sac.npz": -50.0, "ant_open_loop.npz": 20.0}
+               "ant_sac.npz": -50.0, "ant_open_loop.npz": 20.0, "pointmaze_umaze_planner.npz": 170.0}
     for name, ret in returns.items():
         (tmp_path / name).write_bytes(b"")
         (tmp_path / (name + ".json")).write_text(json.dumps({"return_mean": ret}))
@@ -55,6 +68,7 @@ def test_tiers_by_name_best_first(tmp_path, monkeypatch):
         "hopper": {"sac": str(tmp_path / "hopper_sac.npz"), "open-loop": str(tmp_path / "hopper_open_loop.npz")},
         "swimmer": {"open-loop": str(tmp_path / "swimmer_open_loop.npz")},
         "ant": {"open-loop": str(tmp_path / "ant_open_loop.npz"), "sac": str(tmp_path / "ant_sac.npz")},
+        "pointmaze_umaze": {"planner": str(tmp_path / "pointmaze_umaze_planner.npz")},  # a stem with "_" in it
     }
     # The default tier is the one with the highest return in its provenance, whatever its kind.
     assert list(found["hopper"]) == ["sac", "open-loop"] and list(found["ant"]) == ["open-loop", "sac"]

@@ -1,0 +1,107 @@
+"""The few lines a sweep ends with: what ran, the final numbers side by side, what they mean, where the files are.
+
+The tune CLI prints them after the report's tables (``make run`` ends with them)::
+
+    == quickstart: 6 trial(s) finished in 4 min 31 s: 2 method(s) x 3 seed(s), 6,000 env steps each ==
+    rllib_moeguide/PointMaze_UMaze-v0 -- final extrinsic return (each trial: mean of its last 20 episodes; mean ± std over seeds)
+      ER-only       0.00 ± 0.00   goal/checkpoints reached per episode 0.00
+      MoE-GUIDE    17.30 ± 3.20   goal/checkpoints reached per episode 0.90   vs ER-only: +17.30 = 5.4 std
+    ...
+
+Each row after the first is compared with the first row of its env (the sweep file's first
+variant, e.g. ER-only): the difference of the means, in units of the larger of the two
+standard deviations over seeds ("> 1 std" is the issue-tracker's "beyond seed noise").
+The sweep file's ``reading:`` text follows, then the paths of the tables, curves and logs.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Optional
+
+__all__ = ["closing_summary", "format_duration", "compare_rows"]
+
+
+def format_duration(seconds: float) -> str:
+    """``75.2`` -> ``"1 min 15 s"``; under a minute: ``"42 s"``."""
+    seconds = int(round(max(0.0, seconds)))
+    minutes, rest = divmod(seconds, 60)
+    hours, minutes = divmod(minutes, 60)
+    if hours:
+        return f"{hours} h {minutes} min"
+    return f"{minutes} min {rest} s" if minutes else f"{rest} s"
+
+
+def compare_rows(per_trial):
+    """Per env, the rows (method/setting) in sweep order with mean/std/n of their final figures.
+
+    Returns:
+        ``{env: [(row, mean, std, n, checkpoints_mean or None), ...]}``; rows in the order of their
+        first trial (trial names start with the trial's index, so that is the sweep file's order).
+    """
+    table: dict[str, list[tuple]] = {}
+    known = per_trial.dropna(subset=["final_extrinsic"]).sort_values("trial")
+    for env, group in known.groupby("env", sort=False):
+        rows = []
+        for row in dict.fromkeys(group["row"]):
+            values = group.loc[group["row"] == row, "final_extrinsic"].astype(float).to_numpy()
+            checkpoints = group.loc[group["row"] == row, "final_checkpoints"].dropna()
+            rows.append((row, float(values.mean()), float(values.std(ddof=1)) if len(values) > 1 else 0.0, len(values),
+                         float(checkpoints.astype(float).mean()) if len(checkpoints) else None))
+        table[env] = rows
+    return table
+
+
+def _vs(base: tuple, row: tuple) -> str:
+    diff = row[1] - base[1]
+    spread = max(base[2], row[2])
+    if base[3] < 2 or row[3] < 2:
+        return f"vs {base[0]}: {diff:+.2f} (one seed: no spread to compare with)"
+    if spread == 0:
+        return f"vs {base[0]}: {diff:+.2f} (every seed alike)"
+    return f"vs {base[0]}: {diff:+.2f} = {diff / spread:+.1f} std"
+
+
+def closing_summary(name: str, per_trial, *, experiment: str, report_dir: str, seconds: float, stop_env_steps: int,
+                    reading: str = "", status: Optional[str] = None) -> str:
+    """The closing lines of a sweep (see the module docstring).
+
+    Args:
+        name: The sweep's name.
+        per_trial: :func:`rllib_moeguide.tune.report.final_per_trial` of the sweep.
+        experiment: The sweep's directory (trial logs under it).
+        report_dir: Where the report was written.
+        seconds: Wall time of the sweep.
+        stop_env_steps: Env steps per trial.
+        reading: The sweep file's ``reading:`` text (what the numbers mean, what to run next).
+        status: Set when the sweep is partial; stated first.
+    """
+    rows = per_trial["row"].nunique() if len(per_trial) else 0
+    seeds = per_trial["seed"].nunique() if len(per_trial) else 0
+    head = (f"== {name}: {len(per_trial)} trial(s) " + ("ran" if status else "finished") + f" in {format_duration(seconds)}: "
+            f"{rows} method(s)/setting(s) x {seeds} seed(s), {stop_env_steps:,} env steps each ==")
+    lines = [head]
+    if status:
+        lines.append(f"PARTIAL: {status}")
+    windows = sorted(set(per_trial["window"].dropna())) if len(per_trial) else []
+    window = " or ".join(windows) or "no finished episode"
+    for env, table in compare_rows(per_trial).items():
+        lines.append(f"{env} -- final extrinsic return (each trial: mean of its {window}; mean ± std over seeds)")
+        width = max(len(r[0]) for r in table)
+        for i, row in enumerate(table):
+            text = f"  {row[0]:<{width}}  {row[1]:9.2f} ± {row[2]:<7.2f} (n={row[3]})"
+            if row[4] is not None:
+                text += f"  goal/checkpoints reached per episode {row[4]:.2f}"
+            if i:
+                text += f"   {_vs(table[0], row)}"
+            lines.append(text)
+    if reading.strip():
+        lines += ["", "What it means:", *("  " + line for line in reading.strip().splitlines())]
+    lines += [
+        "",
+        "Files:",
+        f"  table       {os.path.join(report_dir, 'final_extrinsic.md')} (.csv; per trial: final_per_trial.csv)",
+        f"  curves      {os.path.join(report_dir, 'learning_curves.png')}",
+        f"  trial logs  {experiment}/<trial>/ (episodes.csv: every episode; result.json: every iteration; error.txt if it failed)",
+    ]
+    return "\n".join(lines)
