@@ -18,7 +18,10 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
+# A second `make run` keeps the previous run as results/quickstart.previous (one generation back).
 run: venv
+	@if [ -d results/quickstart ]; then rm -rf results/quickstart.previous && mv results/quickstart results/quickstart.previous && \
+		echo "make run: the previous run is now results/quickstart.previous"; fi
 	$(PY) -m rllib_moeguide.tune --config tune_configs/quickstart.yaml --output results
 
 test: venv

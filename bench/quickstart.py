@@ -105,7 +105,7 @@ def run_candidate(name: str, seeds: list[int], out: str) -> list[dict]:
     with open(path, "w") as handle:
         yaml.safe_dump(sweep, handle, sort_keys=False)
     output = os.path.join(out, name)
-    print(f"== {name}: {sweep['description']}, {sweep['stop_env_steps']} env steps, seeds {seeds} ...", flush=True)
+    print(f"== {name}: {sweep['description']}, {sweep['stop_env_steps']} env steps, seeds {sweep['seeds']} ...", flush=True)
     start = time.monotonic()
     log = open(os.path.join(out, f"{name}.log"), "w")
     rc = subprocess.run([sys.executable, "-m", "rllib_moeguide.tune", "--config", path, "--output", output], cwd=REPO,

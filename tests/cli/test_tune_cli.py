@@ -116,7 +116,7 @@ class TestSchema:
 
 
 SHIPPED = {
-    "smoke.yaml": 2, "quickstart.yaml": 4, "perfect.yaml": 100, "imperfect.yaml": 60, "sparse.yaml": 90,
+    "smoke.yaml": 2, "quickstart.yaml": 6, "maze.yaml": 165, "perfect.yaml": 100, "imperfect.yaml": 60, "sparse.yaml": 90,
     "decay.yaml": 65, "lmin.yaml": 20, "gaps.yaml": 40, "experts.yaml": 20, "rnd_icm.yaml": 75,
     "repro_swimmer.yaml": 18, "repro_sparse.yaml": 9,
 }
@@ -252,8 +252,28 @@ def test_smoke_sweep_end_to_end(tmp_path):
     # Quiet by default: no library routine lines, and our summary is the last thing printed.
     both = proc.stdout + proc.stderr
     assert "on the new API stack" not in both and "Install gputil" not in both and "Checkpoint successfully created" not in both
-    assert proc.stdout.strip().splitlines()[-1].startswith("tables and figures: ")
+    closing = proc.stdout[proc.stdout.index("tables and figures: "):]  # then the closing summary, last
+    assert "== smoke: 2 trial(s) finished in " in closing and closing.strip().splitlines()[-1].startswith("  trial logs  ")
     assert "MoE-GUIDE: fitting" in proc.stdout  # our own progress lines stay
+
+
+def test_quickstart_smoke_run_ends_with_a_summary_a_newcomer_can_read(tmp_path):
+    """`make run`'s sweep at 15 % of its budget (720 env steps a trial, past the learning start): all 6 trials, the summary."""
+    proc = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "quickstart.yaml"), "--output", str(tmp_path), "--budget", "0.15",
+               timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    per_trial = (tmp_path / "quickstart" / "report" / "final_per_trial.csv").read_text().splitlines()
+    assert len(per_trial) == 1 + 6 and all("rllib_moeguide/PointMaze_Medium-v0" in line for line in per_trial[1:])
+    closing = proc.stdout[proc.stdout.index("== quickstart: "):]
+    lines = closing.splitlines()
+    assert lines[0].startswith("== quickstart: 6 trial(s) finished in ") and "2 method(s)/setting(s) x 3 seed(s), 720 env steps each" in lines[0]
+    assert lines[1] == ("rllib_moeguide/PointMaze_Medium-v0 -- final extrinsic return (each trial: mean of its last 10 episodes; "
+                        "mean ± std over seeds)")
+    assert lines[2].lstrip().startswith("ER-only") and lines[3].lstrip().startswith("MoE-GUIDE") and "vs ER-only: " in lines[3]
+    assert "goal/checkpoints reached per episode" in lines[2]
+    assert "What it means:" in closing and "Next: " in closing  # the sweep file's reading: text
+    for name in ("final_extrinsic.md", "learning_curves.png"):
+        assert f"{tmp_path}/quickstart/report/{name}" in closing and (tmp_path / "quickstart" / "report" / name).is_file()
 
 
 def test_dry_run_is_quiet_unless_verbose():
