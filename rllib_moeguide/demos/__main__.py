@@ -111,6 +111,10 @@ def _print_provenance(spec: str) -> None:
 def _controller(args):
     """(controller, provenance fields) for --source; validates before any rollout."""
     source = args.source
+    if not np.isfinite(args.noise) or args.noise < 0:
+        raise ValueError(f"--noise must be a finite number >= 0 (std of the planner's action noise), got {args.noise}")
+    if args.noise != 0.0 and source != "planner":
+        raise ValueError(f"--noise is for --source planner, not --source {source!r}")
     if source == "open-loop" or source.startswith("open-loop:"):
         if source == "open-loop":
             params = SWIMMER_OSCILLATOR if args.env.startswith("Swimmer") else shipped_oscillator_params(args.env)
@@ -139,8 +143,6 @@ def _controller(args):
             raise ValueError(f"--source planner plans in the point mazes only ({sorted(MAZE_ENVS)}), not --env {args.env!r}")
         planner = WaypointPlanner(noise=args.noise)
         return planner, {"source": "planner", "planner": {"kp": planner.kp, "kd": planner.kd, "reach": planner.reach, "noise": planner.noise}}
-    if args.noise != 0.0:
-        raise ValueError(f"--noise is for --source planner, not --source {source!r}")
     raise ValueError(f"--source {source!r} is not one of: {SOURCES_HELP}")
 
 

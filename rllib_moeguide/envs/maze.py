@@ -42,10 +42,12 @@ from typing import Any, Optional
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["MAZES", "MAZE_ENVS", "GOAL_RADIUS", "FlatGoalObservation", "make_maze", "make_flat_maze", "maze_spec", "maze_name"]
+__all__ = ["MAZES", "MAZE_ENVS", "GOAL_RADIUS", "VELOCITY_FEATURES", "FlatGoalObservation", "make_maze", "make_flat_maze", "maze_spec", "maze_name"]
 
 #: Within this distance of the goal the ball is "at the goal" (Gymnasium-Robotics' threshold).
 GOAL_RADIUS = 0.45
+#: The observation's velocity features (``vx, vy``): what calibration zeroes to probe for rewarded standstills.
+VELOCITY_FEATURES = slice(2, 4)
 
 # Layouts of Gymnasium-Robotics' maps.py (U_MAZE, MEDIUM_MAZE, LARGE_MAZE): 1 wall, 0 open.
 _UMAZE = [

@@ -51,7 +51,14 @@ def observation_layout(env: gym.Env, obs: np.ndarray) -> int:
 
 
 def velocity_features(env_id: str, **env_kwargs) -> Optional[slice]:
-    """The observation features of a MuJoCo env that are joint velocities (``qvel``), or None for other envs."""
+    """The observation features of a MuJoCo env that are joint velocities (``qvel``), or None for other envs.
+
+    The point mazes (``rllib_moeguide/PointMaze_*-v0``): the ball's ``vx, vy``.
+    """
+    from rllib_moeguide.envs.maze import MAZE_ENVS, VELOCITY_FEATURES
+
+    if env_id in MAZE_ENVS:
+        return VELOCITY_FEATURES
     env = gym.make(env_id, **env_kwargs)
     try:
         obs, _ = env.reset(seed=0)

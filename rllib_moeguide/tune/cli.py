@@ -236,6 +236,7 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
         metric_columns={STEPS: "env steps", RETURN: "extrinsic return", "moe_guide/beta": "beta", "training_iteration": "iter"},
         parameter_columns={"trial/sections/environment/env": "env", "trial/name": "method / setting", "trial/sections/debugging/seed": "seed"},
         max_report_frequency=30,
+        max_column_length=36,  # env ids such as rllib_moeguide/PointMaze_Medium-v0 whole, not "rllib_moeguide/_37b0"
         sort_by_metric=False,
     )
     if resume:

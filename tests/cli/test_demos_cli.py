@@ -68,3 +68,28 @@ def test_info_and_its_errors(tmp_path):
     assert "  command: python -m rllib_moeguide.demos generate --env Swimmer-v5 --source open-loop" in proc.stdout
     proc = run("info", str(tmp_path / "missing.npz"))
     assert proc.returncode == 2 and "does not exist" in proc.stderr
+
+
+def test_generate_planner_demos_of_a_maze_reproduces_the_shipped_file(tmp_path):
+    """The shipped maze demonstrations are what their provenance command writes (same seed, same states)."""
+    from rllib_moeguide.demos.shipped import shipped_demo_path
+
+    out = tmp_path / "umaze.npz"
+    proc = run("generate", "--env", "rllib_moeguide/PointMaze_UMaze-v0", "--source", "planner", "--episodes", "10", "--seed", "0", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    np.testing.assert_array_equal(load_demos(out).states, load_demos(shipped_demo_path("rllib_moeguide/PointMaze_UMaze-v0")).states)
+    provenance = json.loads((tmp_path / "umaze.npz.json").read_text())
+    assert provenance["source"] == "planner" and provenance["planner"] == {"kp": 10.0, "kd": 1.0, "reach": 0.3, "noise": 0.0}
+    info = run("info", str(out))
+    assert "planner: {'kp': 10.0" in info.stdout and "10 episode(s)" in info.stdout
+
+
+def test_planner_source_errors_name_the_option(tmp_path):
+    proc = run("generate", "--env", "Swimmer-v5", "--source", "planner", "--episodes", "1", "--out", str(tmp_path / "d.npz"))
+    assert proc.returncode == 2 and "--source planner plans in the point mazes only" in proc.stderr and "Swimmer-v5" in proc.stderr
+    proc = run("generate", "--env", "Swimmer-v5", "--source", "open-loop", "--noise", "0.1", "--episodes", "1", "--out", str(tmp_path / "d.npz"))
+    assert proc.returncode == 2 and "--noise is for --source planner" in proc.stderr
+    proc = run("generate", "--env", "rllib_moeguide/PointMaze_UMaze-v0", "--source", "planner", "--max-steps", "0", "--episodes", "1",
+               "--out", str(tmp_path / "d.npz"))
+    assert proc.returncode == 2 and "--max-steps must be >= 1, got 0" in proc.stderr
+    assert not (tmp_path / "d.npz").exists()

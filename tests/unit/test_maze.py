@@ -122,3 +122,13 @@ def test_planner_refuses_an_env_that_is_not_a_maze():
         WaypointPlanner().reset(env)
     with pytest.raises(ValueError, match="noise must be a finite number >= 0"):
         WaypointPlanner(noise=-1.0)
+
+
+def test_calibration_knows_the_mazes_velocity_features():
+    from rllib_moeguide.envs.reset import velocity_features
+
+    env = make_maze("medium")
+    obs, _ = env.reset(seed=0)
+    for _ in range(20):
+        obs, *_ = env.step(np.array([1.0, 0.5], dtype=np.float32))
+    np.testing.assert_allclose(obs[velocity_features("rllib_moeguide/PointMaze_Medium-v0")], env.unwrapped.data.qvel, rtol=1e-5)
