@@ -2,6 +2,7 @@
 
     python bench/quickstart.py --candidates umaze-r5,medium-r5 [--seeds 0 1] [--out /tmp/qs] [--note TEXT]
     python bench/quickstart.py --list
+    python bench/quickstart.py --out /tmp/qs --rewrite --note TEXT   # the RESULTS.md section again, from OUT/candidates.csv
 
 Each candidate is a small Tune sweep (written as ``OUT/<candidate>.yaml``, run with
 ``python -m rllib_moeguide.tune``): a point maze (``rllib_moeguide/PointMaze_*-v0``), an
@@ -174,12 +175,13 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1], help="seeds of every arm")
     parser.add_argument("--out", default=os.path.join(REPO, "results", "quickstart_candidates"), help="sweeps, logs and candidates.csv")
     parser.add_argument("--list", action="store_true", help="list the candidates and exit")
+    parser.add_argument("--rewrite", action="store_true", help="run nothing: rewrite the RESULTS.md section from OUT/candidates.csv (e.g. with new notes)")
     parser.add_argument("--tabulate", metavar="NAME=DIR", action="append", default=[],
                         help="add the rows of candidate NAME's sweep already run at DIR (Tune experiment dir; same file, run by hand: no wall time)")
     add_note_option(parser)
     parser.add_argument("--no-write", action="store_true", help="do not touch bench/RESULTS.md")
     args = parser.parse_args()
-    if args.list or not (args.candidates or args.tabulate):
+    if args.list or not (args.candidates or args.tabulate or args.rewrite):
         for name in CANDIDATES:
             sweep = sweep_for(name, args.seeds)
             print(f"{name:16s} {sweep['stop_env_steps']:6d} env steps  {sweep['description']}; arms: {', '.join(v['label'] for v in sweep['variants'])}")
@@ -195,6 +197,9 @@ def main() -> int:
         return 2
     os.makedirs(args.out, exist_ok=True)
     table = os.path.join(args.out, "candidates.csv")
+    if args.rewrite and not os.path.exists(table):
+        print(f"error: --rewrite: {table} does not exist (run some candidates first)", file=sys.stderr)
+        return 2
     jobs = [(name, None) for name in names] + list(given.items())
     for name, done in jobs:
         if done is None:

@@ -1,7 +1,7 @@
 # `make run`: MoE-GUIDE against ER-only on a sparse point maze, 3 seeds each, in about 3 minutes on 2 cores.
 #
-# Task: rllib_moeguide/PointMaze_Medium-v0 (Gymnasium-Robotics' PointMaze_Medium with a fixed start and goal, 2 cells
-# apart in x, 5 in y, around walls): reward 1 for every step within 0.45 of the goal, 0 otherwise; the episode does not
+# Task: rllib_moeguide/PointMaze_Medium-v0 (Gymnasium-Robotics' PointMaze_Medium with a fixed start and goal in
+# opposite corners, cells (1, 1) and (6, 6), around walls): reward 1 for every step within 0.45 of the goal, 0 otherwise; the episode does not
 # end there. Each action is applied for 5 simulator steps (action_repeat 5) and an episode has 120 actions (600
 # simulator steps, Gymnasium-Robotics' episode length for this maze), so the final return is the number of those 120
 # steps spent at the goal. A uniformly random policy reaches the goal in 0 of 100 such episodes (bench/RESULTS.md).
@@ -11,9 +11,9 @@
 # the data (auto), exponential mapping s 5, kappa 1, beta0 1 decayed by 0.9998 per env step (beta 0.45 at the end).
 # SAC (both arms alike): 2 x 64 networks, learning rates 1e-3, initial alpha 0.1, batch 256, one gradient update per
 # 2 env steps (replay_ratio 0.5), prioritized replay, learning from step 500. Chosen among the candidates of
-# bench/quickstart.py (bench/RESULTS.md, section "quickstart candidates"): the paper's SAC settings (alpha 1.0,
-# lr 3e-4) learn too slowly for a budget of minutes, and in the U-maze random exploration finds the goal too often
-# for the comparison to mean anything.
+# bench/quickstart.py (bench/RESULTS.md, section "quickstart candidates"): with the paper's SAC settings (alpha 1.0,
+# lr 3e-4) neither arm learnt much in 6k steps; with these, the U-maze separates the arms too, but by a few steps
+# at the goal (7.0 vs 0.45 of 60; a random policy finds that goal in 4 % of episodes), the medium maze by ~58 of 120.
 name: quickstart
 description: sparse PointMaze Medium (action repeat 5, 120-step episodes), ER-only vs MoE-GUIDE with a state-only planner demonstration, 3 seeds
 stop_env_steps: 4800
