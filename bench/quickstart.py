@@ -74,6 +74,10 @@ CANDIDATES = {
                        {**_maze("Medium", 5, 120, "shipped:rllib_moeguide/PointMaze_Medium-v0"), "training": FAST_SAC}, [ER, MOE, MOE_RECENT]),
     "umaze-r5-fast": ("UMaze, action repeat 5, 60-step episodes, SAC alpha0 0.1, lr 1e-3", 6000,
                       {**_maze("UMaze", 5, 60, "shipped:rllib_moeguide/PointMaze_UMaze-v0"), "training": FAST_SAC}, [ER, MOE]),
+    # Issue 20's sparse-env check, beyond the quick start: the large maze (random policy: goal in ~0.5 % of episodes).
+    "large-r5-fast": ("Large, action repeat 5, 160-step episodes, SAC alpha0 0.1, lr 1e-3", 20000,
+                      {**_maze("Large", 5, 160, "shipped:rllib_moeguide/PointMaze_Large-v0"), "training": FAST_SAC,
+                       "moe_guide": {"demos": "shipped:rllib_moeguide/PointMaze_Large-v0", "decay": 0.99995}}, [ER, MOE]),
     # The shipped quick start, exactly as `make run` runs it (its own seeds, budget and settings; --seeds is ignored).
     "quickstart": ("tune_configs/quickstart.yaml as shipped", None, os.path.join(REPO, "tune_configs", "quickstart.yaml"), None),
 }
