@@ -15,6 +15,9 @@
 # steps (bench/RESULTS.md, "quickstart candidates"). MoE-GUIDE: 3 experts, bottleneck 2, thresholds from the data
 # (auto), s 5, kappa 1, beta0 1, decay 0.99998 (beta 0.37 at 50k steps; --budget rescales it). ER+RND: beta0 0.1,
 # the same decay (our choice: the paper's 1 % of the extrinsic reward is for dense rewards).
+# Caveat, measured (bench/RESULTS.md, candidate large-r5-fast): in the large maze at 20k steps every MoE-GUIDE seed
+# found the goal by ~10k, then two of three lost it again with these fast SAC settings; the final figures of long
+# runs may show that instability rather than guidance. Not yet measured at 50k.
 name: maze
 description: sparse point mazes (UMaze, Medium, Large; action repeat 5), ER-only vs ER+RND vs MoE-GUIDE over demonstration gap and count, 5 seeds, 50k steps
 stop_env_steps: 50000

@@ -42,7 +42,7 @@ from typing import Any, Optional
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["MAZES", "MAZE_ENVS", "GOAL_RADIUS", "VELOCITY_FEATURES", "FlatGoalObservation", "make_maze", "make_flat_maze", "maze_spec", "maze_name"]
+__all__ = ["MAZES", "MAZE_ENVS", "GOAL_RADIUS", "VELOCITY_FEATURES", "FlatGoalObservation", "make_maze", "make_flat_maze", "maze_spec"]
 
 #: Within this distance of the goal the ball is "at the goal" (Gymnasium-Robotics' threshold).
 GOAL_RADIUS = 0.45
@@ -94,13 +94,6 @@ MAZE_ENVS = {
 }
 
 
-def maze_name(env_id: str) -> str:
-    """The maze name (``umaze``/``medium``/``large``) of a registered maze id; ValueError for any other id."""
-    if env_id not in MAZE_ENVS:
-        raise ValueError(f"unknown maze env {env_id!r}; known: {sorted(MAZE_ENVS)}")
-    return MAZE_ENVS[env_id]
-
-
 def maze_spec(maze: str) -> tuple[list[list[int]], tuple[int, int], tuple[int, int], int]:
     """(layout, start cell, goal cell, steps per episode) of a maze by name."""
     if maze not in MAZES:
@@ -109,7 +102,7 @@ def maze_spec(maze: str) -> tuple[list[list[int]], tuple[int, int], tuple[int, i
 
 
 class FlatGoalObservation(gym.ObservationWrapper):
-    """Flatten a PointMaze dict observation to ``[observation, desired_goal]`` (float32) and add the goal to ``info``.
+    """Flatten a PointMaze dict observation to ``[observation, desired_goal]`` (float32); optionally repeat actions.
 
     Adds ``info["checkpoints_reached"]`` (1 once the goal was reached this episode) and
     ``info["distance"]`` (to the goal) on every reset and step.
