@@ -171,24 +171,32 @@ def _check_envs_and_demos(path: str, trials: list[dict]) -> None:
     resettable: dict[str, bool] = {}  # pretraining writes demonstration states into a MuJoCo simulator
     demo_widths: dict[tuple, int] = {}
     for trial in trials:
-        env = trial["sections"].get("environment", {}).get("env")
+        environment = trial["sections"].get("environment", {})
+        env = environment.get("env")
         if not isinstance(env, str):
             continue
+        env_config = environment.get("env_config") or {}
         where = f"{path}: trial {trial_label(trial)!r}: env {env!r}"
-        if env not in widths:
+        made_key = (env, json.dumps(env_config, sort_keys=True, default=str))
+        if made_key not in widths:
             if env not in gym.registry:
                 close = difflib.get_close_matches(env, list(gym.registry), n=3, cutoff=0.6)
                 raise SweepError(f"{where} is not a registered Gymnasium env" + (f"; did you mean {close}?" if close else ""))
-            made = gym.make(env)
+            try:  # built as RLlib will build it, with the env_config as keyword arguments
+                made = gym.make(env, **env_config) if isinstance(env_config, dict) else None
+            except Exception as err:  # noqa: BLE001 - any failure of the env's own constructor
+                raise SweepError(f"{where} with env_config={env_config!r} cannot be built: {type(err).__name__}: {err}") from None
+            if made is None:
+                raise SweepError(f"{where}: env_config must be a mapping of keyword arguments, got {env_config!r}")
             shape = getattr(made.observation_space, "shape", None)
-            resettable[env] = callable(getattr(made.unwrapped, "set_state", None))
+            resettable[made_key] = callable(getattr(made.unwrapped, "set_state", None))
             made.close()
-            widths[env] = shape[0] if shape is not None and len(shape) == 1 else None
+            widths[made_key] = shape[0] if shape is not None and len(shape) == 1 else None
         config = validated_config(trial)
-        if config.pretrain_steps > 0 and not resettable[env]:
+        if config.pretrain_steps > 0 and not resettable[made_key]:
             raise SweepError(f"{where}: moe_guide pretrain_steps={config.pretrain_steps} resets episodes to demonstration states, "
                              "which needs a Gymnasium MuJoCo env (one with set_state); use pretrain_steps: 0 here")
-        if widths[env] is None or config.demos is None or config.similarity_model_path is not None or not (config.uses_similarity or config.pretrain_steps):
+        if widths[made_key] is None or config.demos is None or config.similarity_model_path is not None or not (config.uses_similarity or config.pretrain_steps):
             continue
         key = (str(config.demos), config.num_demos, tuple(config.drop_features or ()), config.gap)
         if key not in demo_widths:
@@ -203,8 +211,8 @@ def _check_envs_and_demos(path: str, trials: list[dict]) -> None:
                 raise SweepError(f"{path}: trial {trial_label(trial)!r}: moe_guide gap={config.gap} leaves {len(kept)} state(s) of "
                                  f"{config.demos!r}; the similarity model needs at least 2 (a smaller gap, or more episodes)")
             demo_widths[key] = kept.obs_dim
-        if demo_widths[key] != widths[env]:
-            raise SweepError(f"{where} has {widths[env]} observation features but demos {config.demos!r} have {demo_widths[key]}"
+        if demo_widths[key] != widths[made_key]:
+            raise SweepError(f"{where} has {widths[made_key]} observation features but demos {config.demos!r} have {demo_widths[key]}"
                              + (f" after drop_features={config.drop_features}" if config.drop_features else "")
                              + ": demonstrations must hold the env's observations")
 
