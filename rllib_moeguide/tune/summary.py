@@ -2,15 +2,21 @@
 
 The tune CLI prints them after the report's tables (``make run`` ends with them)::
 
-    == quickstart: 6 trial(s) finished in 4 min 31 s: 2 method(s) x 3 seed(s), 6,000 env steps each ==
-    rllib_moeguide/PointMaze_UMaze-v0 -- final extrinsic return (each trial: mean of its last 20 episodes; mean ± std over seeds)
-      ER-only       0.00 ± 0.00   goal/checkpoints reached per episode 0.00
-      MoE-GUIDE    17.30 ± 3.20   goal/checkpoints reached per episode 0.90   vs ER-only: +17.30 = 5.4 std
-    ...
+    == quickstart: 6 trial(s) finished in 2 min 5 s: 2 method(s)/setting(s) x 3 seed(s), 4,800 env steps each ==
+    rllib_moeguide/PointMaze_Medium-v0 -- final extrinsic return (each trial: mean of its last 10 episodes; mean ± std over seeds)
+      ER-only         0.00 ± 0.00    (n=3)  goal/checkpoints reached per episode 0.00
+      MoE-GUIDE      55.10 ± 5.71    (n=3)  goal/checkpoints reached per episode 1.00   vs ER-only: +55.10 = +9.6 std
+
+    What it means:
+      ... (the sweep file's reading:)
+
+    Files:
+      table       results/quickstart/report/final_extrinsic.md (.csv; per trial: final_per_trial.csv)
+      ...
 
 Each row after the first is compared with the first row of its env (the sweep file's first
 variant, e.g. ER-only): the difference of the means, in units of the larger of the two
-standard deviations over seeds ("> 1 std" is the issue-tracker's "beyond seed noise").
+standard deviations over seeds (above 1: a difference beyond seed noise).
 The sweep file's ``reading:`` text follows, then the paths of the tables, curves and logs.
 """
 
