@@ -17,6 +17,8 @@ def test_import_registers_the_envs_without_ray():
     code = (
         "import sys, gymnasium as gym, rllib_moeguide\n"
         "assert 'ray' not in sys.modules and 'torch' not in sys.modules, sorted(m for m in sys.modules if m.split('.')[0] in ('ray', 'torch'))\n"
+        "assert 'gymnasium_robotics' not in sys.modules  # the mazes import it on gym.make only\n"
+        "assert gym.make('rllib_moeguide/PointMaze_UMaze-v0').reset(seed=0)[0].shape == (6,)\n"
         "env = gym.make('rllib_moeguide/SparseAnt-v5')\n"
         "obs, _ = env.reset(seed=0)\n"
         "gym.make('rllib_moeguide/GridWorld-v0').reset(seed=0)\n"
