@@ -54,6 +54,7 @@ base:
     scale: 1
     beta0: 1.0
     decay: 0.99998
+    novelty: null   # as the quick start (see there); the default of auto thresholds would be novelty: recent
 variants:
   # --- UMaze ---
   - label: ER-only

@@ -57,6 +57,9 @@ base:
     scale: 1
     beta0: 1.0
     decay: 0.9998
+    # No region-specific decay (the default of auto thresholds is novelty: recent): the maze has no rewarded pose to
+    # guard against, and recent novelty did not help here (bench/RESULTS.md, medium-r5-fast: 50.7 +- 18.4 vs 58.7 +- 1.1).
+    novelty: null
 variants:
   - label: ER-only
     moe_guide: {method: er}

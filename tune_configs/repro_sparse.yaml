@@ -66,4 +66,4 @@ variants:
   - label: MoE-GUIDE (paper settings)
     moe_guide: {method: moe_guide, l_min: 0.00004, l_max: 0.1, steepness: 200, pretrain_steps: 20000}
   - label: MoE-GUIDE (calibrated)
-    moe_guide: {method: moe_guide, l_min: auto, l_max: auto, auto_min_quantile: 0.75, steepness: 5, pretrain_steps: 20000}
+    moe_guide: {method: moe_guide, l_min: auto, l_max: auto, auto_min_quantile: 0.75, steepness: 5, pretrain_steps: 20000, novelty: null}  # as run (no novelty)

@@ -53,10 +53,11 @@ variants:
     moe_guide: {method: er}
   - label: MoE-GUIDE (paper thresholds)
     moe_guide: {method: moe_guide, l_min: 0.01, l_max: 0.1, steepness: 20}
+  # novelty: null -- these arms ran without novelty, before 'recent' became the default of auto thresholds.
   - label: MoE-GUIDE (calibrated)
-    moe_guide: {method: moe_guide, l_min: auto, l_max: auto, steepness: 5}
+    moe_guide: {method: moe_guide, l_min: auto, l_max: auto, steepness: 5, novelty: null}
   - label: MoE-GUIDE (calibrated, scale 0.1)
-    moe_guide: {method: moe_guide, l_min: auto, l_max: auto, steepness: 5, scale: 0.1}
+    moe_guide: {method: moe_guide, l_min: auto, l_max: auto, steepness: 5, scale: 0.1, novelty: null}
   # Issue 20, part 5: the calibrated arm with the paper's appendix remedy for staying in rewarded states,
   # region-specific decay within an episode (SimHash regions of the standardised state, 16 bits, 1/sqrt(n)).
   - label: MoE-GUIDE (calibrated, episodic novelty)

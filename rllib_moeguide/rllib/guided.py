@@ -171,7 +171,7 @@ class GuidedAlgorithmMixin:
         self.similarity = build_similarity_reward(config, self._demos_of(config) if needs_demos else None)
         self._section_demos = None  # no longer needed: free the memory
         buffer.configure_guidance(method=config.reward_method, schedule=build_schedule(config), similarity=self.similarity,
-                                  novelty=config.novelty, regions=build_regions(config, self.similarity),
+                                  novelty=config.resolved_novelty(), regions=build_regions(config, self.similarity),
                                   novelty_window=config.novelty_window)
         return buffer
 

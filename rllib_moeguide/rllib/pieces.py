@@ -69,7 +69,7 @@ def build_schedule(section) -> BetaSchedule:
 
 def build_regions(section, similarity: Optional[SimilarityReward]) -> Optional[RegionCounts]:
     """The regions of ``novelty`` decay, standardised like the similarity model's input; None without ``novelty``."""
-    if section.novelty is None or similarity is None:
+    if section.resolved_novelty() is None or similarity is None:
         return None
     normalizer = similarity.model.normalizer
     return RegionCounts(similarity.obs_dim, bits=section.novelty_bits, power=section.novelty_power, seed=section.similarity_seed,

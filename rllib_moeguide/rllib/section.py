@@ -86,9 +86,11 @@ FIELDS: dict[str, Field] = {
     "intrinsic_hidden": Field(256, "RND/ICM hidden width (paper: 256)"),
     "intrinsic_lr": Field(3e-4, "RND/ICM Adam learning rate (paper: 3e-4)"),
     # Region-specific decay of R_sim (the paper's appendix remedy for agents that stay in rewarded states).
-    "novelty": Field(None, "None, 'episodic', 'lifetime' or 'recent': multiply R_sim by n**-novelty_power, n = visits of the state's "
+    "novelty": Field(AUTO, "None, 'episodic', 'lifetime' or 'recent': multiply R_sim by n**-novelty_power, n = visits of the state's "
                            "region (SimHash of the standardised state) in this episode / over the run / in the episode's last "
-                           "novelty_window steps; unvisited regions keep full reward"),
+                           "novelty_window steps; unvisited regions keep full reward. 'auto' (default): 'recent' when l_min or "
+                           "l_max is 'auto' (calibrated thresholds reward held poses; bench/RESULTS.md, repro_swimmer), "
+                           "else None (the paper's method)"),
     "novelty_bits": Field(16, "SimHash bits of a region (at most 2**bits regions); 1-62"),
     "novelty_power": Field(0.5, "decay exponent: a region's n-th visit pays n**-power of R_sim (0.5: 1/sqrt(n))"),
     "novelty_window": Field(DEFAULT_NOVELTY_WINDOW, "novelty='recent' only: env steps of the episode's sliding window of visit counts; shorter than a "
@@ -265,10 +267,10 @@ class MoEGuideSection:
         for key in ("similarity_lr", "intrinsic_lr"):
             if not is_number(getattr(self, key), positive=True):
                 fail(key, getattr(self, key), "must be a finite number > 0")
-        if self.novelty is not None:
-            if self.novelty not in NOVELTY_MODES:
-                fail("novelty", self.novelty, f"must be None or one of {list(NOVELTY_MODES)}")
-            if self.method not in _USES_SIMILARITY:
+        if self.novelty is not None and self.novelty != AUTO and self.novelty not in NOVELTY_MODES:
+            fail("novelty", self.novelty, f"must be None, {AUTO!r} or one of {list(NOVELTY_MODES)}")
+        if self.resolved_novelty() is not None:
+            if self.novelty != AUTO and self.method not in _USES_SIMILARITY:
                 fail("novelty", self.novelty, f"decays R_sim: method {self.method!r} pays none (use one of {list(_USES_SIMILARITY)})")
             if not is_int(self.novelty_bits, minimum=1) or self.novelty_bits > 62:
                 fail("novelty_bits", self.novelty_bits, "must be an integer in [1, 62]")
@@ -342,6 +344,12 @@ class MoEGuideSection:
                 fail("similarity_model_path", self.similarity_model_path, "file does not exist")
 
     # ------------------------------------------------------------------ derived values
+    def resolved_novelty(self) -> Optional[str]:
+        """The novelty mode in force: ``novelty``, or for ``"auto"`` ``"recent"`` when a threshold is ``"auto"`` and the method pays R_sim, else None."""
+        if self.novelty != AUTO:
+            return self.novelty
+        return "recent" if AUTO in (self.l_min, self.l_max) and self.method in _USES_SIMILARITY else None
+
     def resolved_beta0(self) -> float:
         """beta0, or its per-method default when not given."""
         return _DEFAULT_BETA0.get(self.method, 1.0) if self.beta0 is None else self.beta0

@@ -60,7 +60,7 @@ class TestConfig:
             (dict(mapping="cubic"), r"mapping='cubic'\): must be one of"),
             (dict(sac_networks="big"), r"sac_networks='big'\): must be one of \['paper', 'rllib'\]"),
             (dict(similarity_lr=0), r"similarity_lr=0\): must be a finite number > 0"),
-            (dict(novelty="sometimes"), r"novelty='sometimes'\): must be None or one of \['episodic', 'lifetime', 'recent'\]"),
+            (dict(novelty="sometimes"), r"novelty='sometimes'\): must be None, 'auto' or one of \['episodic', 'lifetime', 'recent'\]"),
             (dict(novelty="recent", novelty_window=0), r"novelty_window=0\): must be an integer >= 1 \(env steps\)"),
             (dict(novelty="episodic", novelty_bits=63), r"novelty_bits=63\): must be an integer in \[1, 62\]"),
             (dict(novelty="episodic", novelty_power=-1), r"novelty_power=-1\): must be a finite number > 0"),
@@ -529,7 +529,10 @@ class TestAutoThresholds:
             others = rollout("Pendulum-v1", RandomPolicy(0), episodes=2, seed=1).demos.states
             expected = suggest_thresholds(algo.similarity.model.loss(held_out), algo.similarity.model.loss(others))
             assert (mapping.l_min, mapping.l_max) == (expected.l_min, expected.l_max)
-            assert algo.train()["moe_guide"]["num_r_sim_computed_lifetime"] > 0
+            result = algo.train()["moe_guide"]
+            assert result["num_r_sim_computed_lifetime"] > 0
+            # Calibrated thresholds bring novelty="recent" by default (novelty="auto"): the buffer decays R_sim per region.
+            assert algo.local_replay_buffer.novelty == "recent" and 0 < result["added_novelty_factor_mean"] <= 1
         finally:
             algo.stop()
 
@@ -537,8 +540,24 @@ class TestAutoThresholds:
         algo = tiny_config(pendulum_demos, l_min=1e-6, l_max="auto", calibration_episodes=1).build_algo()
         try:
             assert algo.similarity.mapping.l_min == 1e-6 and algo.similarity.mapping.l_max > 1e-6
+            assert algo.local_replay_buffer.novelty == "recent"
         finally:
             algo.stop()
+
+    @pytest.mark.parametrize(
+        "settings, novelty",
+        [
+            (dict(l_min="auto", l_max="auto"), "recent"),        # the default "auto": recent with calibrated thresholds
+            (dict(l_min=0.01, l_max=0.1), None),                 # ... none with the paper's fixed ones
+            (dict(l_min="auto", l_max="auto", novelty=None), None),  # an explicit None stays None
+            (dict(l_min="auto", l_max="auto", novelty="episodic"), "episodic"),
+            (dict(method="er", l_min="auto", l_max="auto"), None),   # ER pays no R_sim: nothing to decay, no error
+        ],
+    )
+    def test_novelty_default_follows_the_thresholds(self, pendulum_demos, settings, novelty):
+        config = tiny_config(pendulum_demos, **settings)
+        config.validate()
+        assert config.resolved_novelty() == novelty
 
     @pytest.mark.parametrize(
         "settings, message",
