@@ -267,8 +267,11 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     errors = [r for r in results if r.error is not None]
     finished = sum(1 for r in results if r.error is None and (r.metrics or {}).get("env_runners", {}).get("num_env_steps_sampled_lifetime", 0) >= stop)
     ray.shutdown()  # flushes the trials' last log lines now, not after our summary
-    status = None if finished == len(results) else (
-        f"partial: {finished} of {len(results)} trials finished ({stop} env steps each); continue with `--resume`")
+    # Against the planned trials, not Tune's results: with max_concurrent, Tune creates trials as slots free up, so
+    # an interrupt before the last ones started leaves them out of `results` altogether.
+    planned = len(trials)
+    status = None if finished >= planned else (
+        f"partial: {finished} of {planned} trials finished ({stop} env steps each); continue with `--resume`")
     report, written_to = write_report_at(experiment, status=status)
     print(report.summary_markdown)
     print(f"\ntables and figures: {written_to}\n")

@@ -339,6 +339,34 @@ def test_resume_continues_an_interrupted_sweep_without_losing_finished_trials(tm
     assert "| ER-only |" in (out / "smoke" / "report" / "final_extrinsic.md").read_text()
 
 
+def test_an_interrupt_before_later_trials_exist_still_counts_them(tmp_path):
+    """With max_concurrent 1 Tune creates the second trial only when the first ends: interrupted during the first,
+    the run is partial with 0 of 2 trials finished (it once counted only the trials Tune had created: "0 of 1",
+    and "1 of 1" -- exit 0 -- when the interrupt fell between the two)."""
+    import signal
+    import time
+
+    text = open(os.path.join(CONFIGS, "smoke.yaml")).read().replace("max_concurrent: 2", "max_concurrent: 1")
+    text = text.replace("reporting: {min_sample_timesteps_per_iteration: 100, min_time_s_per_iteration: 0}",
+                        "reporting: {min_sample_timesteps_per_iteration: 100, min_time_s_per_iteration: 10}")
+    assert "min_time_s_per_iteration: 10" in text
+    config = tmp_path / "slow.yaml"
+    config.write_text(text)
+    out = tmp_path / "out"
+    log = open(tmp_path / "interrupted.log", "w")
+    proc = subprocess.Popen([sys.executable, "-m", "rllib_moeguide.tune", "--config", str(config), "--output", str(out)],
+                            cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+    deadline = time.time() + 600
+    while time.time() < deadline and proc.poll() is None and not list((out / "smoke").glob("*/result.json")):
+        time.sleep(1)
+    proc.send_signal(signal.SIGINT)  # during the first trial (4 iterations of >= 10 s): the second does not exist yet
+    proc.wait(timeout=300)
+    log.close()
+    said = (tmp_path / "interrupted.log").read_text()
+    assert proc.returncode == 1, said[-3000:]
+    assert said.strip().splitlines()[-1] == "partial: 0 of 2 trials finished (400 env steps each); continue with `--resume`"
+
+
 def test_resume_without_a_previous_sweep(tmp_path):
     proc = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", str(tmp_path), "--resume")
     assert proc.returncode == 2 and "no restorable sweep" in proc.stderr
