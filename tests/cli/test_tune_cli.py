@@ -287,10 +287,30 @@ def test_dry_run_is_quiet_unless_verbose():
 
 
 @pytest.mark.rllib
-def test_resume_continues_an_interrupted_sweep_without_losing_finished_trials(tmp_path):
-    import json
+def _interrupted_sweep(tmp_path, text, name, ready):
+    """Run a sweep file's text in a subprocess, SIGINT it once ``ready(out)`` holds (or it ends, or 600 s pass).
+
+    Returns (return code, output directory, the run's log text).
+    """
     import signal
     import time
+
+    config = tmp_path / name
+    config.write_text(text)
+    out = tmp_path / "out"
+    with open(tmp_path / "interrupted.log", "w") as log:
+        proc = subprocess.Popen([sys.executable, "-m", "rllib_moeguide.tune", "--config", str(config), "--output", str(out)],
+                                cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+        deadline = time.time() + 600
+        while not ready(out) and time.time() < deadline and proc.poll() is None:
+            time.sleep(1)
+        proc.send_signal(signal.SIGINT)  # interrupt: Tune saves the experiment state
+        proc.wait(timeout=300)
+    return proc.returncode, out, (tmp_path / "interrupted.log").read_text()
+
+
+def test_resume_continues_an_interrupted_sweep_without_losing_finished_trials(tmp_path):
+    import json
 
     text = open(os.path.join(CONFIGS, "smoke.yaml")).read().replace("max_concurrent: 2", "max_concurrent: 1")
     # The second trial takes >= 40 s (4 iterations of >= 10 s), so the interrupt below lands inside it
@@ -298,14 +318,8 @@ def test_resume_continues_an_interrupted_sweep_without_losing_finished_trials(tm
     slow = "    moe_guide: {method: moe_guide, decay: 0.999999}\n    reporting: {min_time_s_per_iteration: 10}"
     assert "    moe_guide: {method: moe_guide, decay: 0.999999}" in text
     text = text.replace("    moe_guide: {method: moe_guide, decay: 0.999999}", slow)
-    config = tmp_path / "sequential.yaml"
-    config.write_text(text)
-    out = tmp_path / "out"
-    log = open(tmp_path / "interrupted.log", "w")
-    proc = subprocess.Popen([sys.executable, "-m", "rllib_moeguide.tune", "--config", str(config), "--output", str(out)],
-                            cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
 
-    def finished_trials():
+    def finished_trials(out):
         experiment = out / "smoke"
         if not experiment.is_dir():
             return []
@@ -317,24 +331,18 @@ def test_resume_continues_an_interrupted_sweep_without_losing_finished_trials(tm
                 done.append(d)
         return done
 
-    deadline = time.time() + 600
-    while not finished_trials() and time.time() < deadline and proc.poll() is None:
-        time.sleep(1)
-    proc.send_signal(signal.SIGINT)  # interrupt: Tune saves the experiment state
-    proc.wait(timeout=300)
-    log.close()
-    done = finished_trials()
+    returncode, out, said = _interrupted_sweep(tmp_path, text, "sequential.yaml", finished_trials)
+    done = finished_trials(out)
     assert len(done) == 1, "the sweep was expected to be interrupted after its first trial"
     # The interrupted run says it is partial, in its last lines and in the report, and does not exit 0.
-    said = (tmp_path / "interrupted.log").read_text()
-    assert proc.returncode == 1, said[-3000:]
+    assert returncode == 1, said[-3000:]
     assert said.strip().splitlines()[-1] == "partial: 1 of 2 trials finished (400 env steps each); continue with `--resume`"
     assert "**partial: 1 of 2 trials finished" in (out / "smoke" / "report" / "final_extrinsic.md").read_text()
     first_lines = (done[0] / "result.json").read_text()
 
-    resumed = run("rllib_moeguide.tune", "--config", str(config), "--output", str(out), "--resume", timeout=900)
+    resumed = run("rllib_moeguide.tune", "--config", str(tmp_path / "sequential.yaml"), "--output", str(out), "--resume", timeout=900)
     assert resumed.returncode == 0, resumed.stdout[-3000:] + resumed.stderr[-3000:]
-    assert len(finished_trials()) == 2
+    assert len(finished_trials(out)) == 2
     assert (done[0] / "result.json").read_text() == first_lines  # the finished trial was not rerun
     assert "| ER-only |" in (out / "smoke" / "report" / "final_extrinsic.md").read_text()
 
@@ -343,27 +351,13 @@ def test_an_interrupt_before_later_trials_exist_still_counts_them(tmp_path):
     """With max_concurrent 1 Tune creates the second trial only when the first ends: interrupted during the first,
     the run is partial with 0 of 2 trials finished (it once counted only the trials Tune had created: "0 of 1",
     and "1 of 1" -- exit 0 -- when the interrupt fell between the two)."""
-    import signal
-    import time
-
     text = open(os.path.join(CONFIGS, "smoke.yaml")).read().replace("max_concurrent: 2", "max_concurrent: 1")
     text = text.replace("reporting: {min_sample_timesteps_per_iteration: 100, min_time_s_per_iteration: 0}",
                         "reporting: {min_sample_timesteps_per_iteration: 100, min_time_s_per_iteration: 10}")
     assert "min_time_s_per_iteration: 10" in text
-    config = tmp_path / "slow.yaml"
-    config.write_text(text)
-    out = tmp_path / "out"
-    log = open(tmp_path / "interrupted.log", "w")
-    proc = subprocess.Popen([sys.executable, "-m", "rllib_moeguide.tune", "--config", str(config), "--output", str(out)],
-                            cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
-    deadline = time.time() + 600
-    while time.time() < deadline and proc.poll() is None and not list((out / "smoke").glob("*/result.json")):
-        time.sleep(1)
-    proc.send_signal(signal.SIGINT)  # during the first trial (4 iterations of >= 10 s): the second does not exist yet
-    proc.wait(timeout=300)
-    log.close()
-    said = (tmp_path / "interrupted.log").read_text()
-    assert proc.returncode == 1, said[-3000:]
+    # Interrupted during the first trial (4 iterations of >= 10 s), after its first result: the second does not exist yet.
+    returncode, _, said = _interrupted_sweep(tmp_path, text, "slow.yaml", lambda out: bool(list((out / "smoke").glob("*/result.json"))))
+    assert returncode == 1, said[-3000:]
     assert said.strip().splitlines()[-1] == "partial: 0 of 2 trials finished (400 env steps each); continue with `--resume`"
 
 
