@@ -63,6 +63,8 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         self.fast_replay = "flat"
         self.replay_ratio = 1.0
         self.sac_learner = "fast"
+        self.fast_compile = False
+        self.fast_compile_cache_dir = None
 
     def fast_path(
         self,
@@ -70,6 +72,8 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         replay: Optional[str] = NotProvided,
         replay_ratio: Optional[float] = NotProvided,
         learner: Optional[str] = NotProvided,
+        compile: Optional[bool] = NotProvided,
+        compile_cache_dir: Optional[str] = NotProvided,
     ) -> "MoEGuideConfig":
         """How SAC trains (the maths is RLlib's either way).
 
@@ -84,6 +88,15 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             learner: ``"fast"`` (default): :class:`~rllib_moeguide.rllib.fast.learner.MoEGuideSACTorchLearner`
                 (one backward pass, one finiteness check, fused target update; same
                 updates); ``"rllib"``: RLlib's ``SACTorchLearner``.
+            compile: Run the fast learner's SAC update (forward pass, loss, backward) as one
+                ``torch.compile``-d function (:mod:`rllib_moeguide.rllib.fast.compiled`; the same
+                maths and random draws as eager). The first update compiles (seconds to a
+                minute); if compiling fails, one warning and the update runs eagerly. Default
+                False. Needs ``learner="fast"`` and plain MLP networks (others run eagerly).
+            compile_cache_dir: inductor's on-disk cache for the compiled kernels
+                (``TORCHINDUCTOR_CACHE_DIR``): trials and restarts that share it compile from
+                cache. None: torch's default (``/tmp/torchinductor_<user>``); the tune CLI
+                uses ``<output>/torch_compile_cache``.
         """
         if replay is not NotProvided:
             self.fast_replay = replay
@@ -91,6 +104,10 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             self.replay_ratio = replay_ratio
         if learner is not NotProvided:
             self.sac_learner = learner
+        if compile is not NotProvided:
+            self.fast_compile = compile
+        if compile_cache_dir is not NotProvided:
+            self.fast_compile_cache_dir = compile_cache_dir
         return self
 
     @override(SACConfig)
@@ -119,6 +136,13 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             raise ValueError(f"MoEGuideConfig.fast_path(replay={self.fast_replay!r}): must be one of {list(FAST_REPLAY)}")
         if self.sac_learner not in SAC_LEARNERS:
             raise ValueError(f"MoEGuideConfig.fast_path(learner={self.sac_learner!r}): must be one of {list(SAC_LEARNERS)}")
+        if not isinstance(self.fast_compile, bool):
+            raise ValueError(f"MoEGuideConfig.fast_path(compile={self.fast_compile!r}): must be True or False")
+        if self.fast_compile and self.sac_learner != "fast":
+            raise ValueError(f"MoEGuideConfig.fast_path(compile=True): compiles this package's learner; "
+                             f"learner={self.sac_learner!r} is RLlib's (use learner='fast', or compile=False)")
+        if self.fast_compile_cache_dir is not None and not (isinstance(self.fast_compile_cache_dir, str) and self.fast_compile_cache_dir):
+            raise ValueError(f"MoEGuideConfig.fast_path(compile_cache_dir={self.fast_compile_cache_dir!r}): must be a directory path or None")
         ratio = self.replay_ratio
         if not is_number(ratio, positive=True):
             raise ValueError(f"MoEGuideConfig.fast_path(replay_ratio={ratio!r}): must be a finite number > 0 (gradient updates per env step)")

@@ -11,7 +11,8 @@ env steps, extrinsic return, beta) and a summary table at the end; the tables an
 figures are written by :mod:`rllib_moeguide.tune.report` under ``OUTPUT/NAME/``.
 Similarity models are fitted once per distinct (demonstrations, gap, num_demos, model
 settings) and cached in ``OUTPUT/model_cache/`` (shared by trials that differ only in
-seed, decay, method, ...).
+seed, decay, method, ...). Trials with ``fast_path: {compile: true}`` share torch's compiled
+kernels through ``OUTPUT/torch_compile_cache/`` (``TORCHINDUCTOR_CACHE_DIR``, unless already set).
 """
 
 from __future__ import annotations
@@ -30,6 +31,10 @@ from rllib_moeguide.tune.summary import closing_summary
 from rllib_moeguide.tune.sweep import SweepError, load_sweep, rescale_schedules, trial_label
 
 __all__ = ["main", "run"]
+
+#: inductor's cache directory variable (= rllib_moeguide.rllib.fast.compiled.COMPILE_CACHE_ENV; not imported here:
+#: that module loads RLlib, which the CLI leaves for after validation).
+COMPILE_CACHE_ENV = "TORCHINDUCTOR_CACHE_DIR"
 
 STEPS = "env_runners/num_env_steps_sampled_lifetime"
 #: Env steps per second and CPU core of the fast path, for --dry-run's cost estimate (bench/RESULTS.md, 2026-12-15).
@@ -211,6 +216,9 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     # Trials run in fresh worker processes: they must import this package from the same place.
     package_root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     env_vars = {"PYTHONPATH": os.pathsep.join(filter(None, [package_root, os.environ.get("PYTHONPATH")]))}
+    if not is_uri(output) and COMPILE_CACHE_ENV not in os.environ:
+        # fast_path(compile=True): trials (and restarts) share compiled kernels through one on-disk cache.
+        env_vars[COMPILE_CACHE_ENV] = os.path.abspath(os.path.join(output, "torch_compile_cache"))
     quiet = quiet_requested()
     if quiet:  # the trial processes quiet themselves (rllib_moeguide.tune.trial)
         env_vars.update({QUIET_ENV: "1", "PYTHONWARNINGS": os.environ.get("PYTHONWARNINGS", "ignore::DeprecationWarning")})

@@ -37,7 +37,7 @@ The default learner of :class:`~rllib_moeguide.rllib.sac.MoEGuideConfig` for tor
 
 from __future__ import annotations
 
-from typing import Any, Dict
+from typing import Any, Dict, Optional
 
 import gymnasium as gym
 import torch
@@ -63,6 +63,8 @@ from ray.rllib.core.rl_module.apis import TargetNetworkAPI
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.metrics import NUM_ENV_STEPS_SAMPLED_LIFETIME, TD_ERROR_KEY
 from ray.rllib.utils.typing import ModuleID, ParamDict, TensorType
+
+from rllib_moeguide.rllib.fast.compiled import CompiledSACLoss
 
 __all__ = ["MoEGuideSACTorchLearner", "LOG_ALPHA_STATE"]
 
@@ -146,16 +148,81 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         self._temp_losses[(module_id, QF_LOSS_KEY)] = critic_loss
         self._temp_losses[(module_id, "alpha_loss")] = alpha_loss
         self._temp_losses[(module_id, QF_TWIN_LOSS_KEY)] = critic_twin_loss
-        self.last_td_errors[module_id] = td_error.detach()
-        self._loss_stats[module_id] = (
+        self._record_loss_stats(module_id, (
             actor_loss.detach(), critic_loss.detach(), critic_twin_loss.detach(), alpha_loss.detach(),
             alpha_detached, logp.detach(), fwd_out["q_curr"].detach(), td_error.detach(),
-        )
+        ))
+        return total_loss
+
+    def _record_loss_stats(self, module_id: ModuleID, stats: tuple) -> None:
+        """Keep an update's TD errors (priorities) and loss stats; log them now unless deferred."""
+        td_error = stats[-1]
+        self.last_td_errors[module_id] = td_error
+        self._loss_stats[module_id] = stats
         if not self.defer_loss_stats:
             # Priorities come from the reduced results: RLlib's item series of TD errors.
             self.metrics.log_value(key=(module_id, TD_ERROR_KEY), value=td_error, reduce="item_series")
             self.log_deferred_loss_stats()
-        return total_loss
+
+    # ------------------------------------------------------------------ compiled update
+    @override(SACTorchLearner)
+    def _uncompiled_update(self, batch: Dict, **kwargs):
+        """RLlib's update, or with ``fast_path(compile=True)`` forward pass and loss as one compiled function.
+
+        The compiled path (:mod:`rllib_moeguide.rllib.fast.compiled`) covers what the eager
+        fast path computes itself -- twin Q, continuous actions, plain MLP networks, no mixed
+        precision; anything else runs the eager update.
+        """
+        losses = self._compiled_losses(batch) if getattr(self.config, "fast_compile", False) else None
+        if losses is None:
+            return super()._uncompiled_update(batch, **kwargs)
+        self._compute_off_policyness(batch)
+        gradients = self.compute_gradients(losses)
+        self.apply_gradients(self.postprocess_gradients(gradients))
+        return {}, losses, {}
+
+    def _compiled_losses(self, batch: Dict) -> Optional[Dict[ModuleID, TensorType]]:
+        """Each module's total loss from its compiled SAC loss (None if some module can't take it)."""
+        if self._grad_scalers is not None:
+            return None
+        functions = {}
+        for module_id in batch:
+            function = self._compiled_loss_for(module_id)
+            if function is None:
+                return None
+            functions[module_id] = function
+        losses = {}
+        for module_id, function in functions.items():
+            b = batch[module_id]
+            obs = b[Columns.OBS]
+            # The update's two standard-normal draws, eagerly and in RLlib's order (current
+            # actions, then next actions): the same generator calls as the eager update.
+            shape = (obs.shape[0], b[Columns.ACTIONS].shape[-1])
+            eps = torch.empty(shape, dtype=obs.dtype, device=obs.device).normal_()
+            eps_next = torch.empty(shape, dtype=obs.dtype, device=obs.device).normal_()
+            total, stats = function(
+                self.curr_log_alpha[module_id], obs, b[Columns.ACTIONS], b[Columns.REWARDS], b[Columns.NEXT_OBS],
+                b[Columns.TERMINATEDS], b["weights"], b["n_step"], eps, eps_next,
+            )
+            self._record_loss_stats(module_id, stats)
+            losses[module_id] = total
+        return losses
+
+    def _compiled_loss_for(self, module_id: ModuleID) -> Optional[CompiledSACLoss]:
+        cache = self.__dict__.setdefault("_moe_guide_compiled", {})
+        module = self._module[module_id].unwrapped()
+        key = (module_id, id(module))
+        if key not in cache:
+            config = self.config.get_config_for_module(module_id)
+            planned = (
+                isinstance(module.action_space, gym.spaces.Box) and config.twin_q
+                and getattr(module, "_pi_plan", None) is not None and getattr(module, "_q_plans", None) is not None
+            )
+            cache[key] = CompiledSACLoss(
+                module, gamma=config.gamma, target_entropy=float(self.target_entropy[module_id]),
+                cache_dir=getattr(self.config, "fast_compile_cache_dir", None),
+            ) if planned else None
+        return cache[key]
 
     def log_deferred_loss_stats(self) -> None:
         """Log the last update's loss stats, as RLlib's SAC learner does after every update."""
