@@ -1,14 +1,19 @@
 """Learning parity: the fast path reaches what stock RLlib SAC reaches, at the same env-step budget.
 
-    python bench/parity.py [--env Pendulum-v1] [--steps 4000] [--seeds 0 1 2] [--no-write]
+    python bench/parity.py [--env Pendulum-v1] [--steps 4000] [--seeds 0 1 2] [--paths stock fast] [--no-write]
+    python bench/parity.py --env Hopper-v5 --steps 20000 --paths fast compiled   # fast_path(compile=True) vs eager
 
 Same hyperparameters for both (the paper's SAC: batch 256, 2 x 256 ReLU, lr 3e-4, tau
 0.005, gamma 0.99, automatic entropy, prioritized replay, one update per env step), no
 intrinsic reward (``method="er"``), one env. "stock" is ``SACConfig`` (episode replay,
-learner connector, stock learner); "fast" is ``MoEGuideConfig`` on its default fast path.
+learner connector, stock learner); "fast" is ``MoEGuideConfig`` on its default fast path;
+"compiled" the same with ``fast_path(compile=True)``.
 Each run is a fresh process with one torch thread; two run at once, the stock runs first. The learning curve (return of the last 5
-episodes every 500 env steps) goes to ``bench/parity_<env>.csv``; the table (final
-return per seed, mean +- std) to ``bench/RESULTS.md``. Parity: the two means within
+episodes every 500 env steps) goes to ``bench/parity_<env>.csv`` (``parity_<env>_<paths>.csv`` for
+other pairs); the table (final return per seed, mean +- std) to ``bench/RESULTS.md``. The
+fast and compiled paths' figures are exact (each iteration's finished episodes, recorded
+by the algorithm); the stock path has only RLlib's ``episode_return_mean``, the mean over
+the episodes that finished in the iteration (at most 5). Parity: the two means within
 seed noise (|difference| <= the larger std, or <= 10 % of the return range seen).
 """
 
@@ -26,7 +31,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from results import run_child, write_section  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-PATHS = ("stock", "fast")
+PATHS = ("stock", "fast", "compiled")
+LAST = 5  # episodes in the final figure and in each curve point
 
 
 def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float]]:
@@ -42,7 +48,7 @@ def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float
 
     torch.set_num_threads(1)  # two runs share the two cores
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
-    config = SACConfig() if path == "stock" else MoEGuideConfig().moe_guide(method="er")
+    config = SACConfig() if path == "stock" else MoEGuideConfig().moe_guide(method="er").fast_path(compile=path == "compiled")
     config = (
         config.environment(env)
         .env_runners(num_env_runners=0)
@@ -54,10 +60,16 @@ def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float
         config = config.rl_module(rl_module_spec=RLModuleSpec(catalog_class=PaperSACCatalog),
                                   model_config={"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "head_fcnet_hiddens": []})
     algo = config.build_algo()
-    curve = []
+    curve, returns = [], []
     while not curve or curve[-1][0] < steps:
         result = algo.train()
-        curve.append((int(result["env_runners"]["num_env_steps_sampled_lifetime"]), float(result["env_runners"].get("episode_return_mean", float("nan")))))
+        records = (result.get("moe_guide") or {}).get("episodes")
+        if records is not None:  # exact: the mean of the last LAST finished episodes
+            returns.extend(float(r["return"]) for r in records)
+            value = statistics.mean(returns[-LAST:]) if returns else float("nan")
+        else:  # stock RLlib: the iteration's own mean
+            value = float(result["env_runners"].get("episode_return_mean", float("nan")))
+        curve.append((int(result["env_runners"]["num_env_steps_sampled_lifetime"]), value))
         print(f"{path} seed {seed}: {curve[-1][0]} steps, return {curve[-1][1]:.1f}", file=sys.stderr, flush=True)
     algo.stop()
     return curve
@@ -68,6 +80,8 @@ def main() -> int:
     parser.add_argument("--env", default="Pendulum-v1")
     parser.add_argument("--steps", type=int, default=4000, help="env steps per run")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--paths", nargs=2, choices=PATHS, default=["stock", "fast"], metavar="PATH",
+                        help=f"the two paths compared, the reference first (of {', '.join(PATHS)}; default: stock fast)")
     parser.add_argument("--no-write", action="store_true", help="print only")
     parser.add_argument("--child", nargs=2, metavar=("PATH", "SEED"), help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -81,37 +95,44 @@ def main() -> int:
         print(f"done: {path} seed {seed}", flush=True)
         return path, seed, curve
 
-    jobs = [(path, seed) for path in PATHS for seed in args.seeds]  # the slow stock runs first: shortest total
+    paths = tuple(args.paths)
+    if paths[0] == paths[1]:
+        parser.error(f"--paths: two different paths, got {paths[0]!r} twice")
+    ref, new = paths
+    jobs = [(path, seed) for path in paths for seed in args.seeds]  # the slow stock runs first: shortest total
     with ThreadPoolExecutor(max_workers=2) as pool:
         runs = list(pool.map(child, jobs))
 
-    csv_path = os.path.join(HERE, f"parity_{args.env}.csv")
+    csv_path = os.path.join(HERE, f"parity_{args.env}.csv" if paths == ("stock", "fast") else f"parity_{args.env}_{ref}_{new}.csv")
     with open(csv_path, "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["path", "seed", "env_steps", "episode_return_mean"])
         for path, seed, curve in runs:
             writer.writerows([path, seed, s, r] for s, r in curve)
-    final = {path: [curve[-1][1] for p, _, curve in runs if p == path] for path in PATHS}
+    final = {path: [curve[-1][1] for p, _, curve in runs if p == path] for path in paths}
     mean = {p: statistics.mean(v) for p, v in final.items()}
     std = {p: statistics.stdev(v) if len(v) > 1 else 0.0 for p, v in final.items()}
     seen = [r for _, _, curve in runs for _, r in curve if r == r]
     span = max(seen) - min(seen)
-    diff = abs(mean["fast"] - mean["stock"])
+    diff = abs(mean[new] - mean[ref])
     ok = diff <= max(std.values()) or diff <= 0.1 * span
-    print(f"final return: stock {mean['stock']:.1f} +- {std['stock']:.1f}, fast {mean['fast']:.1f} +- {std['fast']:.1f}; parity {'yes' if ok else 'NO'}")
+    print(f"final return: {ref} {mean[ref]:.1f} +- {std[ref]:.1f}, {new} {mean[new]:.1f} +- {std[new]:.1f}; parity {'yes' if ok else 'NO'}")
+    window = (f"Final = mean return of each run's last {LAST} episodes" if "stock" not in paths else
+              f"Final = the last iteration's mean return (stock: RLlib's `episode_return_mean`, the episodes that finished "
+              f"in that iteration, at most {LAST}; fast/compiled: the mean of the last {LAST} episodes)")
     body = [
         f"{args.env}, {args.steps} env steps per run, seeds {args.seeds}, the paper's SAC for both, method er (no intrinsic reward). "
-        f"Final = mean return of the last 5 episodes. Curves: `bench/parity_{args.env}.csv`.",
+        f"{window}. Curves: `bench/{os.path.basename(csv_path)}`.",
         "",
-        f"**|fast - stock| = {diff:.1f}; parity (within the larger std {max(std.values()):.1f}, or 10 % of the range {span:.0f}): "
+        f"**|{new} - {ref}| = {diff:.1f}; parity (within the larger std {max(std.values()):.1f}, or 10 % of the range {span:.0f}): "
         f"{'yes' if ok else 'NO'}.**",
         "",
         "| path | final return per seed | mean +- std |",
         "|---|---|---:|",
-        *[f"| {p} | {', '.join(f'{v:.1f}' for v in final[p])} | {mean[p]:.1f} +- {std[p]:.1f} |" for p in PATHS],
+        *[f"| {p} | {', '.join(f'{v:.1f}' for v in final[p])} | {mean[p]:.1f} +- {std[p]:.1f} |" for p in paths],
     ]
     if not args.no_write:
-        write_section(f"parity ({args.env})", "\n".join(body))
+        write_section(f"parity ({args.env})" if paths == ("stock", "fast") else f"parity ({args.env}, {ref} vs {new})", "\n".join(body))
         print("written to bench/RESULTS.md and", csv_path)
     return 0
 

@@ -29,6 +29,7 @@ import json
 import os
 import statistics
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -171,12 +172,18 @@ def rllib_configs() -> dict:
         "fast path, er, uniform replay": common(MoEGuideConfig()).training(replay_buffer_config=uniform).moe_guide(method="er"),
         "fast path, er, stock learner": common(MoEGuideConfig()).moe_guide(method="er").fast_path(learner="rllib"),
         "fast path, er, 4 env steps per training step": common(MoEGuideConfig()).env_runners(rollout_fragment_length=4).moe_guide(method="er"),
+        COMPILED: common(MoEGuideConfig()).moe_guide(method="er").fast_path(compile=True),
+        COMPILED_UNIFORM: common(MoEGuideConfig()).training(replay_buffer_config=uniform).moe_guide(method="er").fast_path(compile=True),
     }
 
 
+COMPILED, COMPILED_UNIFORM = "fast path, er, compiled", "fast path, er, uniform replay, compiled"
 VARIANTS = ("bare torch SAC", "stock RLlib SAC", "fast path, er", "fast path, moe_guide", ZERO,
             "fast path, er, uniform replay",
-            "fast path, er, stock learner", "fast path, er, 4 env steps per training step")
+            "fast path, er, stock learner", "fast path, er, 4 env steps per training step", COMPILED, COMPILED_UNIFORM)
+#: --learner-set (the compiled-learner issue): the bare loop and the fast path eager/compiled x prioritized/uniform.
+LEARNER_SET = ("bare torch SAC", "fast path, er", "fast path, er, uniform replay", COMPILED, COMPILED_UNIFORM)
+GOAL_COMPILED, GOAL_EAGER_PER = 1.0, 0.9
 
 
 def measure(name: str, steps: int) -> dict:
@@ -199,6 +206,11 @@ def measure(name: str, steps: int) -> dict:
     result = {"steps_per_s": steps / (time.perf_counter() - start)}
     if name != "bare torch SAC":  # equal counts for er and "R_sim = 0": the same trajectory
         result["episodes"] = int(runner.algo.metrics.peek(("env_runners", "num_episodes_lifetime"), default=0))
+    if name in (COMPILED, COMPILED_UNIFORM):  # compiled indeed, and what the first update's compile cost
+        functions = [f for f in runner.algo.learner_group._learner.__dict__.get("_moe_guide_compiled", {}).values() if f is not None]
+        if not functions or not functions[0].active:
+            raise RuntimeError(f"{name}: the update did not run compiled ({functions[0].failure if functions else 'no compiled loss'})")
+        result["compile_s"] = functions[0].compile_seconds
     if name.startswith("fast path, moe_guide"):
         similarity = runner.algo.local_replay_buffer.similarity
         state = np.zeros((1, similarity.obs_dim), dtype=np.float32)
@@ -254,6 +266,47 @@ def guided_only_report(args, rates: dict, r_sim_us: list, episodes: dict) -> int
     return 0
 
 
+def learner_set_report(args, rates: dict, compile_s: dict) -> int:
+    """The compiled-learner comparison (``--learner-set``): each fast-path variant against the bare loop of the same round."""
+    def per_round(name, against):
+        return [a / b for a, b in zip(rates[name], rates[against])]
+
+    bare = "bare torch SAC"
+    med = {name: statistics.median(r) for name, r in rates.items()}
+    ratio = {name: statistics.median(per_round(name, bare)) for name in rates}
+    per_vs_uniform = statistics.median(per_round("fast path, er", "fast path, er, uniform replay"))
+    compiled_vs_eager = statistics.median(per_round(COMPILED, "fast path, er"))
+    lines = [f"{name:<42} {med[name]:6.1f} steps/s  {ratio[name]:.2f} x bare" for name in rates]
+    print("\n".join(lines))
+    verdict = (f"compiled fast path, prioritized / bare = {ratio[COMPILED]:.2f} — goal >= {GOAL_COMPILED} "
+               f"{'met' if ratio[COMPILED] >= GOAL_COMPILED else 'NOT met'}; eager fast path, prioritized / bare = "
+               f"{ratio['fast path, er']:.2f} — goal >= {GOAL_EAGER_PER} {'met' if ratio['fast path, er'] >= GOAL_EAGER_PER else 'NOT met'}")
+    print(verdict)
+    cold = [f"{v:.1f}" for v in compile_s[COMPILED] + compile_s[COMPILED_UNIFORM]]
+    body = [
+        f"{ENV}, as in the throughput section (batch 256, 2 x 256 nets, one update per env step, one env, learning from "
+        f"step {LEARNING_STARTS}); {args.rounds} interleaved rounds of {args.steps} env steps, each measurement a fresh process. "
+        "Ratios are medians of per-round ratios (runs made side by side), so drift of this shared box cancels. `compiled`: "
+        "`fast_path(compile=True)` (torch.compile, inductor's C++ backend); its processes share one inductor cache made "
+        "fresh for this run, so the first compiled process compiles cold and the others load from the cache.",
+        "",
+        f"**{verdict}.**",
+        "",
+        "| variant | median env steps/s | vs bare torch (median per round) | per round |",
+        "|---|---:|---:|---|",
+        *[f"| {name} | {med[name]:.1f} | {ratio[name]:.2f} | {', '.join(f'{r:.1f}' for r in rates[name])} |" for name in rates],
+        "",
+        f"Prioritized / uniform replay (eager), per round: {', '.join(f'{r:.3f}' for r in per_round('fast path, er', 'fast path, er, uniform replay'))} "
+        f"(median {per_vs_uniform:.3f}). Compiled / eager (prioritized), per round: "
+        f"{', '.join(f'{r:.3f}' for r in per_round(COMPILED, 'fast path, er'))} (median {compiled_vs_eager:.3f}). "
+        f"Compile time of the first update per compiled process, in run order by variant (s): {', '.join(cold)}.",
+    ]
+    if not args.no_write:
+        write_section("throughput (compiled learner)", "\n".join(body), notes=args.note)
+        print("written to bench/RESULTS.md")
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=3, help="timed rounds per variant (interleaved)")
@@ -263,6 +316,8 @@ def main() -> int:
     parser.add_argument("--no-write", action="store_true", help="print only")
     parser.add_argument("--guided-only", action="store_true",
                         help="only fast path er and moe_guide, side by side (use more --rounds; own RESULTS section)")
+    parser.add_argument("--learner-set", action="store_true",
+                        help="only the bare loop and the fast path eager/compiled x prioritized/uniform (own RESULTS section)")
     parser.add_argument("--variant", choices=VARIANTS, help=argparse.SUPPRESS)  # child mode: one measurement
     args = parser.parse_args()
     if args.variant:
@@ -272,8 +327,12 @@ def main() -> int:
     # Each measurement runs in a fresh process: several RLlib algorithms in one process slow
     # each other down (background threads per algorithm; measured -15..-40 %), and users
     # run one algorithm per process.
-    variants = GUIDED_PAIR if args.guided_only else VARIANTS
+    variants = GUIDED_PAIR if args.guided_only else LEARNER_SET if args.learner_set else VARIANTS
+    if any(name in (COMPILED, COMPILED_UNIFORM) for name in variants) and "TORCHINDUCTOR_CACHE_DIR" not in os.environ:
+        # A fresh inductor cache: the first compiled process compiles cold (its time is reported), later ones from it.
+        os.environ["TORCHINDUCTOR_CACHE_DIR"] = tempfile.mkdtemp(prefix="bench_throughput_inductor_")
     rates: dict[str, list[float]] = {name: [] for name in variants}
+    compile_s: dict[str, list[float]] = {name: [] for name in variants}
     r_sim_us: list[float] = []
     episodes: dict[str, set] = {name: set() for name in variants}
     for round_ in range(args.rounds):
@@ -287,11 +346,15 @@ def main() -> int:
                 r_sim_us.append(result["r_sim_us"])
             if "episodes" in result:
                 episodes[name].add(result["episodes"])
+            if "compile_s" in result:
+                compile_s[name].append(result["compile_s"])
             print(f"round {round_ + 1}/{args.rounds}  {name:<30} {steps} steps: {rate:6.1f} steps/s  ({result.get('episodes', '-')} episodes)", flush=True)
 
     med = {name: statistics.median(r) for name, r in rates.items()}
     if args.guided_only:
         return guided_only_report(args, rates, r_sim_us, episodes)
+    if args.learner_set:
+        return learner_set_report(args, rates, compile_s)
     bare = med["bare torch SAC"]
     fast_ratio = med["fast path, er"] / bare
     # The goal is on guidance's cost: the R_sim = 0 run follows er's trajectory (active guidance changes the

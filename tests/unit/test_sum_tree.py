@@ -21,6 +21,24 @@ def test_total_min_and_leaves_follow_batched_sets(capacity):
         np.testing.assert_array_equal(tree[np.arange(capacity)], reference)
 
 
+@pytest.mark.parametrize("capacity", [1, 6, 1024])
+def test_one_item_sets_build_the_tree_a_batched_set_builds(capacity):
+    # set() takes a scalar path for one index (one new transition per env step): the same nodes, bit for bit.
+    rng = np.random.default_rng(capacity)
+    one_by_one, batched = SumTree(capacity), SumTree(capacity)
+    idx = rng.integers(0, capacity, size=50)
+    values = rng.uniform(0.0, 5.0, size=50)
+    for i, v in zip(idx, values):
+        one_by_one.set(np.array([i]), v)
+        batched.set(np.array([i, i]), np.array([v, v]))  # two items: the vectorised path
+    np.testing.assert_array_equal(one_by_one._sum, batched._sum)
+    np.testing.assert_array_equal(one_by_one._min, batched._min)
+    with pytest.raises(IndexError):
+        one_by_one.set(np.array([capacity]), 1.0)
+    with pytest.raises(ValueError):
+        one_by_one.set(np.array([0]), float("nan"))
+
+
 def test_find_returns_the_item_whose_prefix_interval_holds_the_value():
     tree = SumTree(6)
     priorities = np.array([1.0, 0.0, 2.0, 0.5, 0.0, 3.0])

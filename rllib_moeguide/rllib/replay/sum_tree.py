@@ -43,6 +43,9 @@ class SumTree:
         priorities = np.broadcast_to(np.asarray(priorities, dtype=np.float64), indices.shape)
         if not np.all(np.isfinite(priorities)) or np.any(priorities < 0):
             raise ValueError("SumTree.set: priorities must be finite and >= 0")
+        if indices.size == 1:  # one new transition per env step: Python scalars beat ~80 numpy calls
+            self._set_one(int(indices[0]), float(priorities[0]))
+            return
         nodes = indices + self._leaves
         self._sum[nodes] = priorities  # numpy fancy assignment: the last duplicate wins
         self._min[nodes] = priorities
@@ -54,6 +57,16 @@ class SumTree:
             left = 2 * nodes
             self._sum[nodes] = self._sum[left] + self._sum[left + 1]
             self._min[nodes] = np.minimum(self._min[left], self._min[left + 1])
+
+    def _set_one(self, index: int, priority: float) -> None:
+        total, low = self._sum, self._min
+        node = index + self._leaves
+        total[node] = low[node] = priority
+        for _ in range(self._depth):
+            node >>= 1
+            left = 2 * node
+            total[node] = total[left] + total[left + 1]
+            low[node] = min(low[left], low[left + 1])
 
     # ------------------------------------------------------------------ queries
     def total(self) -> float:
@@ -70,12 +83,12 @@ class SumTree:
         """For each value in ``[0, total)``: the item whose prefix-sum interval contains it."""
         values = np.array(values, dtype=np.float64)
         nodes = np.ones(values.shape, dtype=np.int64)
+        left_sums = self._sum[::2]  # node i's left child 2i is entry i
         for _ in range(self._depth):
-            left = 2 * nodes
-            left_sum = self._sum[left]
+            left_sum = left_sums[nodes]
             go_right = values >= left_sum
-            values -= np.where(go_right, left_sum, 0.0)
-            nodes = left + go_right
+            values -= left_sum * go_right
+            nodes = 2 * nodes + go_right
         items = nodes - self._leaves
         # Rounding can step onto a zero-priority leaf at the far right; fall back to the last
         # non-empty item left of it.
