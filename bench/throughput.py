@@ -1,6 +1,6 @@
 """Env steps/s of SAC on Hopper-v5: stock RLlib, this package's fast path, a bare torch loop.
 
-    python bench/throughput.py [--rounds 3] [--steps 400] [--guided-only] [--no-write]
+    python bench/throughput.py [--rounds 3] [--steps 400] [--guided-only | --learner-set] [--no-write]
 
 Same hyperparameters everywhere: batch 256, 2 x 256 ReLU actor and twin critics on
 concat(obs, action), Adam lr 3e-4, tau 0.005, gamma 0.99, automatic entropy, one
@@ -14,7 +14,12 @@ gradient update per env step, learning from step 256, one env, no remote workers
   R_sim = 0 everywhere, which repeats er's trajectory and so isolates guidance's cost), prioritized as RLlib's
   default, plus ``er`` with uniform replay (like the bare loop), ``er`` with RLlib's
   stock learner (what the learner changes give), and ``er`` sampling 4 env steps per
-  training step (4 updates, one weight sync; ``rollout_fragment_length=4``).
+  training step (4 updates, one weight sync; ``rollout_fragment_length=4``), and ``er`` with
+  ``fast_path(compile=True)`` (the update as one torch.compile-d function), prioritized and uniform.
+
+``--learner-set`` runs only the bare loop and the fast path eager/compiled x prioritized/uniform and
+writes its own section, with per-round ratios against the bare loop and the compile time of each
+compiled process (one inductor cache, fresh for the run: the first compiles cold).
 
 Each measurement is a fresh process (build, warm-up past learning start, then the timed
 steps); the rounds interleave the variants (order reversed every other round) so drift
@@ -127,6 +132,44 @@ class BareSAC:
                     tp.mul_(0.995).add_(0.005 * p)
 
 
+class PhaseTimer:
+    """Wall time spent inside chosen methods (wrapped in place), for the per-env-step breakdown."""
+
+    def __init__(self) -> None:
+        self.seconds: dict[str, float] = {}
+
+    def wrap(self, obj, method: str, label: str) -> None:
+        inner = getattr(obj, method)
+        self.seconds.setdefault(label, 0.0)
+
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return inner(*args, **kwargs)
+            finally:
+                self.seconds[label] += time.perf_counter() - start
+
+        setattr(obj, method, timed)
+
+    def per_step_ms(self, steps: int) -> dict[str, float]:
+        return {label: 1e3 * value / steps for label, value in self.seconds.items()}
+
+
+def time_phases(runner, name: str) -> PhaseTimer:
+    """Wrap the parts of one env step: acting + env (EnvRunner.sample), replay add/sample/priorities, the update."""
+    timer = PhaseTimer()
+    if name == "bare torch SAC":
+        timer.wrap(runner, "_update", "update (incl. batch)")
+        return timer
+    algo = runner.algo
+    timer.wrap(algo.env_runner_group.local_env_runner, "sample", "EnvRunner.sample (act + env step)")
+    buffer = algo.local_replay_buffer
+    for method, label in (("add", "replay add"), ("sample", "replay sample"), ("update_priorities", "priority write-back")):
+        timer.wrap(buffer, method, label)
+    timer.wrap(algo.learner_group, "update", "LearnerGroup.update")
+    return timer
+
+
 class RLlibRunner:
     """An RLlib algorithm trained ``steps`` env steps at a time (iterations of 100 steps)."""
 
@@ -201,9 +244,15 @@ def measure(name: str, steps: int) -> dict:
         ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
         runner = RLlibRunner(rllib_configs()[name])
     runner.run(LEARNING_STARTS + 100)  # warm-up: past learning start, first updates
+    timer = time_phases(runner, name) if name in LEARNER_SET else None
     start = time.perf_counter()
     runner.run(steps)
-    result = {"steps_per_s": steps / (time.perf_counter() - start)}
+    elapsed = time.perf_counter() - start
+    result = {"steps_per_s": steps / elapsed}
+    if timer is not None:  # where an env step's time goes (the rest: the training step's own work, metrics, iteration)
+        phases = timer.per_step_ms(steps)
+        phases["rest"] = 1e3 * elapsed / steps - sum(phases.values())
+        result["phases_ms"] = phases
     if name != "bare torch SAC":  # equal counts for er and "R_sim = 0": the same trajectory
         result["episodes"] = int(runner.algo.metrics.peek(("env_runners", "num_episodes_lifetime"), default=0))
     if name in (COMPILED, COMPILED_UNIFORM):  # compiled indeed, and what the first update's compile cost
@@ -266,7 +315,7 @@ def guided_only_report(args, rates: dict, r_sim_us: list, episodes: dict) -> int
     return 0
 
 
-def learner_set_report(args, rates: dict, compile_s: dict) -> int:
+def learner_set_report(args, rates: dict, compile_s: dict, phases: dict) -> int:
     """The compiled-learner comparison (``--learner-set``): each fast-path variant against the bare loop of the same round."""
     def per_round(name, against):
         return [a / b for a, b in zip(rates[name], rates[against])]
@@ -283,6 +332,7 @@ def learner_set_report(args, rates: dict, compile_s: dict) -> int:
                f"{ratio['fast path, er']:.2f} — goal >= {GOAL_EAGER_PER} {'met' if ratio['fast path, er'] >= GOAL_EAGER_PER else 'NOT met'}")
     print(verdict)
     cold = [f"{v:.1f}" for v in compile_s[COMPILED] + compile_s[COMPILED_UNIFORM]]
+    print("\n".join(phase_table(phases)))
     body = [
         f"{ENV}, as in the throughput section (batch 256, 2 x 256 nets, one update per env step, one env, learning from "
         f"step {LEARNING_STARTS}); {args.rounds} interleaved rounds of {args.steps} env steps, each measurement a fresh process. "
@@ -300,11 +350,31 @@ def learner_set_report(args, rates: dict, compile_s: dict) -> int:
         f"(median {per_vs_uniform:.3f}). Compiled / eager (prioritized), per round: "
         f"{', '.join(f'{r:.3f}' for r in per_round(COMPILED, 'fast path, er'))} (median {compiled_vs_eager:.3f}). "
         f"Compile time of the first update per compiled process, in run order by variant (s): {', '.join(cold)}.",
+        "",
+        "Where an env step's time goes (ms per env step, median over rounds; timers around each part; `rest` = the "
+        "training step's own work, weight sync, metrics and RLlib's iteration):",
+        "",
+        *phase_table(phases),
     ]
     if not args.no_write:
         write_section("throughput (compiled learner)", "\n".join(body), notes=args.note)
         print("written to bench/RESULTS.md")
     return 0
+
+
+def phase_table(phases: dict) -> list[str]:
+    labels = []
+    for runs in phases.values():
+        for run in runs:
+            labels.extend(label for label in run if label not in labels)
+    names = [name for name, runs in phases.items() if runs]
+    rows = ["| part | " + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
+    for label in labels:
+        cells = [statistics.median([run.get(label, 0.0) for run in phases[name]]) for name in names]
+        rows.append(f"| {label} | " + " | ".join(f"{c:.2f}" for c in cells) + " |")
+    totals = [statistics.median([sum(run.values()) for run in phases[name]]) for name in names]
+    rows.append("| **total** | " + " | ".join(f"**{t:.2f}**" for t in totals) + " |")
+    return rows
 
 
 def main() -> int:
@@ -333,6 +403,7 @@ def main() -> int:
         os.environ["TORCHINDUCTOR_CACHE_DIR"] = tempfile.mkdtemp(prefix="bench_throughput_inductor_")
     rates: dict[str, list[float]] = {name: [] for name in variants}
     compile_s: dict[str, list[float]] = {name: [] for name in variants}
+    phases: dict[str, list[dict]] = {name: [] for name in variants}
     r_sim_us: list[float] = []
     episodes: dict[str, set] = {name: set() for name in variants}
     for round_ in range(args.rounds):
@@ -348,13 +419,15 @@ def main() -> int:
                 episodes[name].add(result["episodes"])
             if "compile_s" in result:
                 compile_s[name].append(result["compile_s"])
+            if "phases_ms" in result:
+                phases[name].append(result["phases_ms"])
             print(f"round {round_ + 1}/{args.rounds}  {name:<30} {steps} steps: {rate:6.1f} steps/s  ({result.get('episodes', '-')} episodes)", flush=True)
 
     med = {name: statistics.median(r) for name, r in rates.items()}
     if args.guided_only:
         return guided_only_report(args, rates, r_sim_us, episodes)
     if args.learner_set:
-        return learner_set_report(args, rates, compile_s)
+        return learner_set_report(args, rates, compile_s, phases)
     bare = med["bare torch SAC"]
     fast_ratio = med["fast path, er"] / bare
     # The goal is on guidance's cost: the R_sim = 0 run follows er's trajectory (active guidance changes the

@@ -600,3 +600,29 @@ def test_output_may_be_a_filesystem_uri(tmp_path):
     report = run("rllib_moeguide.report", f"{store}/smoke", "--final-episodes", "2")
     assert report.returncode == 0, report.stderr
     assert f"written to {store}/smoke/report" in report.stdout and (experiment / "report" / "final_per_trial.csv").is_file()
+
+
+@pytest.mark.rllib
+def test_compiled_trials_share_a_kernel_cache_under_the_output(tmp_path):
+    if shutil.which("g++") is None and shutil.which("c++") is None:
+        pytest.skip("torch.compile's CPU backend (inductor) needs a C++ compiler; none on PATH")
+    sweep = write(tmp_path, """
+        name: compiled
+        stop_env_steps: 200
+        base:
+          environment: {env: Pendulum-v1}
+          env_runners: {num_env_runners: 0}
+          training: {num_steps_sampled_before_learning_starts: 64, train_batch_size_per_learner: 32}
+          rl_module: {model_config: {fcnet_hiddens: [16], fcnet_activation: relu, head_fcnet_hiddens: []}}
+          reporting: {min_sample_timesteps_per_iteration: 100}
+          fast_path: {compile: true}
+          moe_guide: {method: er}
+    """)
+    out = tmp_path / "out"
+    env = {k: v for k, v in os.environ.items() if k != "TORCHINDUCTOR_CACHE_DIR"}  # the CLI's choice, not an inherited one
+    result = subprocess.run([sys.executable, "-m", "rllib_moeguide.tune", "--config", sweep, "--output", str(out)],
+                            capture_output=True, text=True, timeout=600, cwd=ROOT, env=env)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    assert "torch.compile failed" not in result.stdout + result.stderr
+    cache = out / "torch_compile_cache"
+    assert cache.is_dir() and any(path.is_file() for path in cache.rglob("*"))
