@@ -2,6 +2,8 @@
 
 * :mod:`.training` -- the training step: sample, store flat, update from index batches;
 * :mod:`.learner` -- ``MoEGuideSACTorchLearner``: SAC's loss with a cheaper update;
+* :mod:`.compiled` -- the update as one ``torch.compile``-d function (``fast_path(compile=True)``; off by
+  default: slower than eager on the 2-core CPUs it was measured on, see ``bench/RESULTS.md``);
 * :mod:`.module` -- the SAC RLModule with constant-time ``train()`` / ``eval()``;
 * :mod:`.catalog` -- the paper's SAC networks (critic on concat(obs, action)).
 """
