@@ -45,7 +45,7 @@ import torch
 import torch.nn.functional as F
 from ray.rllib.utils.numpy import MAX_LOG_NN_OUTPUT, MIN_LOG_NN_OUTPUT
 
-from rllib_moeguide.rllib.fast.module import _run
+from rllib_moeguide.rllib.fast.module import run_plan
 
 __all__ = ["make_sac_loss", "CompiledSACLoss", "COMPILE_CACHE_ENV"]
 
@@ -77,33 +77,27 @@ def make_sac_loss(module, *, gamma: float, target_entropy: float) -> Callable:
     alpha, logp, q_curr, td_error)`` (detached), shapes ``obs: (B, obs_dim)``, ``actions, eps, eps_next:
     (B, act_dim)``, the rest ``(B,)``; ``log_alpha: (1,)``.
     """
-    pi_plan, q_plans, log_std_clip = module._pi_plan, module._q_plans, module._pi_log_std_clip
-    if pi_plan is None or q_plans is None:
+    q_plans = module._q_plans
+    if module._pi_plan is None or q_plans is None:
         raise ValueError("make_sac_loss: the module's networks are not plain MLPs (no flat plans); use the eager learner")
-
-    def pi_logits(obs: torch.Tensor) -> torch.Tensor:
-        logits = _run(pi_plan, obs)
-        if log_std_clip is not None:
-            mean, log_std = torch.chunk(logits, 2, dim=-1)
-            logits = torch.cat((mean, torch.clamp(log_std, -log_std_clip, log_std_clip)), dim=-1)
-        return logits
+    pi_logits = module.policy_logits
 
     def sac_loss(log_alpha, obs, actions, rewards, next_obs, terminateds, weights, n_step, eps, eps_next):
         obs_actions = torch.cat([obs, actions], dim=-1)
-        q_selected = _run(q_plans["qf"], obs_actions).squeeze(-1)
-        q_twin_selected = _run(q_plans["qf_twin"], obs_actions).squeeze(-1)
+        q_selected = run_plan(q_plans["qf"], obs_actions).squeeze(-1)
+        q_twin_selected = run_plan(q_plans["qf_twin"], obs_actions).squeeze(-1)
         actions_resampled, logp = _squashed_gaussian(pi_logits(obs), eps)
         alpha = torch.exp(log_alpha)
         alpha_detached = alpha.detach()
         with torch.no_grad():
             actions_next, logp_next = _squashed_gaussian(pi_logits(next_obs), eps_next)
             next_obs_actions = torch.cat([next_obs, actions_next], dim=-1)
-            q_target_next = torch.min(_run(q_plans["target_qf"], next_obs_actions), _run(q_plans["target_qf_twin"], next_obs_actions)).squeeze(-1)
+            q_target_next = torch.min(run_plan(q_plans["target_qf"], next_obs_actions), run_plan(q_plans["target_qf_twin"], next_obs_actions)).squeeze(-1)
             # Soft Bellman target, no bootstrap past termination.
             q_target_next = q_target_next - alpha_detached * logp_next
             q_selected_target = rewards + (gamma**n_step) * ((1.0 - terminateds.float()) * q_target_next)
         obs_pi = torch.cat([obs, actions_resampled], dim=-1)
-        q_curr = torch.min(_run(q_plans["qf"], obs_pi, detach_weights=True), _run(q_plans["qf_twin"], obs_pi, detach_weights=True)).squeeze(-1)
+        q_curr = torch.min(run_plan(q_plans["qf"], obs_pi, detach_weights=True), run_plan(q_plans["qf_twin"], obs_pi, detach_weights=True)).squeeze(-1)
         td_error = (torch.abs(q_selected - q_selected_target) + torch.abs(q_twin_selected - q_selected_target)) * 0.5
         critic_loss = torch.mean(weights * F.huber_loss(q_selected, q_selected_target, reduction="none", delta=1.0))
         critic_twin_loss = torch.mean(weights * F.huber_loss(q_twin_selected, q_selected_target, reduction="none", delta=1.0))

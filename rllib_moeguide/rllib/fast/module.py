@@ -50,7 +50,7 @@ from ray.rllib.core.models.torch.primitives import TorchMLP
 
 from rllib_moeguide.rllib.fast.catalog import ConcatObsActionEncoder
 
-__all__ = ["MoEGuideSACTorchRLModule"]
+__all__ = ["MoEGuideSACTorchRLModule", "run_plan"]
 
 #: Elementwise activation modules run as plain functions (same results).
 _ACTIVATIONS: Dict[type, Callable] = {
@@ -65,7 +65,7 @@ def _plan(encoder: nn.Module, head: nn.Module, encoder_type: type) -> Optional[_
     """``encoder -> head`` as a flat layer sequence, or None if either is not a plain RLlib MLP.
 
     The head's log-std clipping (RLlib's diagonal-Gaussian policy head) is not part of
-    the plan: :meth:`MoEGuideSACTorchRLModule._pi_logits` applies it.
+    the plan: :meth:`MoEGuideSACTorchRLModule.policy_logits` applies it.
     """
     if type(encoder) is not encoder_type or type(head) is not TorchMLPHead:
         return None
@@ -84,7 +84,7 @@ def _plan(encoder: nn.Module, head: nn.Module, encoder_type: type) -> Optional[_
     return steps
 
 
-def _run(plan: _Plan, x: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
+def run_plan(plan: _Plan, x: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
     for step in plan:
         if type(step) is nn.Linear:
             weight, bias = step.weight, step.bias
@@ -142,8 +142,9 @@ class MoEGuideSACTorchRLModule(DefaultSACTorchRLModule):
         super().make_target_networks()
         self._build_plans()
 
-    def _pi_logits(self, obs: torch.Tensor) -> torch.Tensor:
-        logits = _run(self._pi_plan, obs)
+    def policy_logits(self, obs: torch.Tensor) -> torch.Tensor:
+        """The actor's distribution inputs (mean, clipped log-std) at ``obs: (batch, obs_dim)`` (flat plan; needs ``_pi_plan``)."""
+        logits = run_plan(self._pi_plan, obs)
         if self._pi_log_std_clip is not None:
             mean, log_std = torch.chunk(logits, 2, dim=-1)
             logits = torch.cat((mean, torch.clamp(log_std, -self._pi_log_std_clip, self._pi_log_std_clip)), dim=-1)
@@ -155,7 +156,7 @@ class MoEGuideSACTorchRLModule(DefaultSACTorchRLModule):
         # Without autograd, as TorchRLModule's default (RLlib's SAC module and its EnvRunner
         # record a graph at every env step that nothing back-propagates).
         with torch.no_grad():
-            return {Columns.ACTION_DIST_INPUTS: self._pi_logits(batch[Columns.OBS])}
+            return {Columns.ACTION_DIST_INPUTS: self.policy_logits(batch[Columns.OBS])}
 
     def _forward_train_continuous(self, batch: Dict[str, Any]) -> Dict[str, Any]:
         plans = self._q_plans
@@ -165,12 +166,12 @@ class MoEGuideSACTorchRLModule(DefaultSACTorchRLModule):
         output: Dict[str, Any] = {}
         # Critics on the stored actions (the critic loss's predictions).
         obs_actions = torch.cat([obs, batch[Columns.ACTIONS]], dim=-1)
-        output[QF_PREDS] = _run(plans["qf"], obs_actions).squeeze(-1)
-        output[QF_TWIN_PREDS] = _run(plans["qf_twin"], obs_actions).squeeze(-1)
+        output[QF_PREDS] = run_plan(plans["qf"], obs_actions).squeeze(-1)
+        output[QF_TWIN_PREDS] = run_plan(plans["qf_twin"], obs_actions).squeeze(-1)
         # Policy at the current (gradients) and next observations (none: only targets use it).
-        logits = self._pi_logits(obs)
+        logits = self.policy_logits(obs)
         with torch.no_grad():
-            logits_next = self._pi_logits(next_obs)
+            logits_next = self.policy_logits(next_obs)
         output[Columns.ACTION_DIST_INPUTS] = logits
         output[ACTION_DIST_INPUTS_NEXT] = logits_next
         dist_cls = self.get_train_action_dist_cls()
@@ -181,11 +182,11 @@ class MoEGuideSACTorchRLModule(DefaultSACTorchRLModule):
             output["logp_next_resampled"] = logp_next
             next_obs_actions = torch.cat([next_obs, actions_next], dim=-1)
             output["q_target_next"] = torch.min(
-                _run(plans["target_qf"], next_obs_actions), _run(plans["target_qf_twin"], next_obs_actions)
+                run_plan(plans["target_qf"], next_obs_actions), run_plan(plans["target_qf_twin"], next_obs_actions)
             ).squeeze(-1)
         # The actor's Q: gradients to the actions (hence the policy), none to the critics.
         obs_pi = torch.cat([obs, actions_resampled], dim=-1)
         output["q_curr"] = torch.min(
-            _run(plans["qf"], obs_pi, detach_weights=True), _run(plans["qf_twin"], obs_pi, detach_weights=True)
+            run_plan(plans["qf"], obs_pi, detach_weights=True), run_plan(plans["qf_twin"], obs_pi, detach_weights=True)
         ).squeeze(-1)
         return output
