@@ -14,7 +14,8 @@
 #   * "calibrated, episodic novelty" / "calibrated, recent novelty": the calibrated arm with R_sim decayed per
 #     region (issue 20): 1/sqrt(n) of the region's visits in this episode, or in the episode's last 25 steps.
 #   * "calibrated, recent novelty, pretraining": the recent-novelty arm whose first 10k env steps start episodes from
-#     random demonstration states (the paper's pretraining, `pretrain_steps`); run on its own (`--only`) in session 10.
+#     random demonstration states (the paper's pretraining, `pretrain_steps`); run on its own (`--only`) in session 10;
+#   * "ER+pretraining": its control, the same pretraining without any intrinsic reward (the paper's ER+pretraining).
 # Normalisation (both): the similarity model standardises states with the demo states' mean/std before the
 # reconstruction loss (normalize_states: true), so the thresholds are in units of standardised squared error.
 # Demonstration: the shipped open-loop Swimmer expert (1 episode, return ~346), every 5th state (gap 5).
@@ -23,7 +24,7 @@
 # The first 9 trials ran at once (a third of a CPU each on 2 cores), so that at any moment every method and seed
 # has the same number of env steps -- a run cut short still compares like with like.
 name: repro_swimmer
-description: Swimmer-v5, ER-only vs MoE-GUIDE (paper thresholds; calibrated thresholds at scale 1 and 0.1, with episodic or recent novelty, and recent novelty with pretraining), 3 seeds, 100k steps
+description: Swimmer-v5, ER-only vs MoE-GUIDE (paper thresholds; calibrated thresholds at scale 1 and 0.1, with episodic or recent novelty, and recent novelty with pretraining; ER+pretraining), 3 seeds, 100k steps
 stop_env_steps: 100000
 seeds: [0, 1, 2]
 checkpoint_every: 25
@@ -74,3 +75,7 @@ variants:
   # gait's region with its full R_sim before the agent starts from the env's own initial state (a near-still pose).
   - label: MoE-GUIDE (calibrated, recent novelty, pretraining)
     moe_guide: {method: moe_guide, l_min: auto, l_max: auto, steepness: 5, novelty: recent, novelty_window: 25, pretrain_steps: 10000}
+  # ... and its control: the same pretraining without guidance (the paper's ER+pretraining), to tell what pretraining
+  # alone does from what the intrinsic reward adds.
+  - label: ER+pretraining
+    moe_guide: {method: er_pretrain, pretrain_steps: 10000}
