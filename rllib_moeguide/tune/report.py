@@ -10,7 +10,12 @@ over the episodes that finished *in that iteration* only -- and the tables say s
 Written to ``DIR/report/``:
 
 * ``final_per_trial.csv`` -- one row per trial: ``trial, row, env, seed, final_extrinsic,
-  final_intrinsic, final_length, final_checkpoints, episodes`` (episodes averaged), ``window``;
+  final_intrinsic, final_length, final_checkpoints, episodes`` (episodes averaged), ``window``,
+  and over the whole run ``recorded_episodes``, ``episodes_with_checkpoints`` (episodes that
+  reached at least one checkpoint / the goal) and ``first_checkpoint_env_steps`` (lifetime env
+  steps at the end of the first such episode; empty if none, or not a sparse env);
+* ``checkpoints_reached.md`` (sparse envs) -- per method/setting and env: how many seeds ever
+  reached a checkpoint, and per seed the episodes that did and when the first one ended;
 * ``final_extrinsic.csv`` / ``.md`` -- the paper's tables: mean +- std over seeds of the
   trials' final extrinsic return; rows = method/setting, columns = envs;
 * ``final_intrinsic``, ``final_length``, ``final_checkpoints`` (``.csv`` / ``.md``) -- the
@@ -177,6 +182,7 @@ def final_per_trial(experiment_dir: str, final_episodes: Optional[int] = None, c
                 values = [r[key] for r in last if r.get(key) is not None]
                 row[column] = float(np.mean(values)) if values else None
             row["episodes"], row["window"] = len(last), f"last {n} episodes"
+            row.update(_whole_run_checkpoints(records))
         elif records is None:  # a run without episode records: RLlib's value at the last iteration
             trial_curve = curves[curves["trial"] == meta["trial"]] if len(curves) else curves
             if trial_curve is None or trial_curve.empty:
@@ -188,8 +194,51 @@ def final_per_trial(experiment_dir: str, final_episodes: Optional[int] = None, c
         else:
             continue  # recorded, but no episode finished yet
         rows.append(row)
-    columns = ["trial", "row", "env", "seed", "final_extrinsic", "final_intrinsic", "final_length", "final_checkpoints", "episodes", "window"]
-    return pd.DataFrame(rows, columns=columns)
+    columns = ["trial", "row", "env", "seed", "final_extrinsic", "final_intrinsic", "final_length", "final_checkpoints", "episodes", "window",
+               *WHOLE_RUN_COLUMNS]
+    frame = pd.DataFrame(rows, columns=columns)
+    return frame.astype({column: "Int64" for column in WHOLE_RUN_COLUMNS})  # counts stay integers where some are missing
+
+
+#: final_per_trial's whole-run columns (trials with episode records).
+WHOLE_RUN_COLUMNS = ("recorded_episodes", "episodes_with_checkpoints", "first_checkpoint_env_steps")
+
+
+def _whole_run_checkpoints(records: list[dict]) -> dict:
+    """Over all of a trial's episode records: how many, how many reached a checkpoint, and when the first of those ended.
+
+    The last two are None where no record logs checkpoints (not a sparse env).
+    """
+    logged = [r for r in records if r.get("checkpoints") is not None and not np.isnan(r["checkpoints"])]
+    reached = [r for r in logged if r["checkpoints"] > 0]
+    return {
+        "recorded_episodes": len(records),
+        "episodes_with_checkpoints": len(reached) if logged else None,
+        "first_checkpoint_env_steps": int(reached[0]["env_steps"]) if reached else None,
+    }
+
+
+def checkpoints_markdown(per_trial) -> Optional[str]:
+    """The whole-run checkpoint table of ``checkpoints_reached.md`` (None: no trial logs checkpoints)."""
+    if "episodes_with_checkpoints" not in per_trial:
+        return None
+    known = per_trial.dropna(subset=["episodes_with_checkpoints"])
+    if known.empty:
+        return None
+    lines = ["| method / setting | env | seeds that reached one | per seed: episodes with a checkpoint / recorded (first at env step) |",
+             "|---|---|---:|---|"]
+    for (row, env), group in known.groupby(["row", "env"], sort=True):
+        group = group.sort_values("seed")
+        cells = []
+        for _, trial in group.iterrows():
+            first = f", first at {int(trial['first_checkpoint_env_steps']):,}" if trial["episodes_with_checkpoints"] > 0 else ""
+            cells.append(f"seed {trial['seed']}: {int(trial['episodes_with_checkpoints'])} / {int(trial['recorded_episodes'])}{first}")
+        hits = int((group["episodes_with_checkpoints"] > 0).sum())
+        lines.append(f"| {row} | {env} | {hits} of {len(group)} | " + "; ".join(cells) + " |")
+    return ("## Checkpoints reached over the whole run (sparse envs)\n\n"
+            "Every recorded episode of each trial, not only the final window: an episode counts if it reached at least one checkpoint "
+            "(in the point mazes: the goal); \"first at\" is the trial's lifetime env steps when the first such episode ended.\n\n"
+            + "\n".join(lines) + "\n")
 
 
 def collect_curves(experiment_dir: str):
@@ -377,6 +426,14 @@ def write_report(experiment_dir: str, out_dir: Optional[str] = None, *, final_ep
         with open(os.path.join(out_dir, f"{name}.md"), "w") as handle:
             handle.write(markdown)
         parts.append(markdown)
+    reached = checkpoints_markdown(per_trial) if len(per_trial) else None
+    reached_path = os.path.join(out_dir, "checkpoints_reached.md")
+    if reached:
+        with open(reached_path, "w") as handle:
+            handle.write(reached)
+        parts.append(reached)
+    elif os.path.isfile(reached_path):  # a report of an earlier state of the same directory
+        os.remove(reached_path)
     _plot(curves, episodes, os.path.join(out_dir, "learning_curves.png"), curve_episodes)
     return Report(out_dir, "\n\n".join(parts), len(per_trial), per_trial)
 

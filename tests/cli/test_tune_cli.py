@@ -230,6 +230,43 @@ def test_report_states_episode_length_and_the_smoothing_window(tmp_path):
     assert "Final mean episode length" in length and "| ER-only | 40.00 ± 0.00 (n=1) |" in length
 
 
+def test_report_counts_checkpoint_episodes_over_the_whole_run(tmp_path):
+    """final_per_trial's whole-run columns and checkpoints_reached.md, from episode records of a sparse env."""
+    import pandas as pd
+
+    from rllib_moeguide.tune.episodes import append_episodes
+
+    experiment = tmp_path / "smoke"
+    shutil.copytree(RECORDED, experiment)
+    record = lambda steps, cps: {"env_steps": steps, "return": float(cps), "length": 100, "intrinsic_return": None, "checkpoints": cps}  # noqa: E731
+    trials = {p.name: p for p in experiment.iterdir() if (p / "params.json").is_file()}
+    er = next(p for n, p in trials.items() if "ER-only" in n)
+    moe = next(p for n, p in trials.items() if "MoE-GUIDE" in n)
+    append_episodes(str(er), 1, 1.0, [record(100, 0), record(200, 0), record(300, 0)])
+    # reached in episodes 2 and 3 only: the final window of 1 episode (the last, 0) would hide it
+    append_episodes(str(moe), 1, 1.0, [record(100, 0), record(200, 2), record(300, 1), record(400, 0)])
+    proc = run("rllib_moeguide.report", str(experiment), "--final-episodes", "1")
+    assert proc.returncode == 0, proc.stderr
+    per_trial = pd.read_csv(experiment / "report" / "final_per_trial.csv").set_index("row")
+    assert per_trial.loc["MoE-GUIDE", "final_checkpoints"] == 0.0
+    assert per_trial.loc["MoE-GUIDE", ["recorded_episodes", "episodes_with_checkpoints", "first_checkpoint_env_steps"]].tolist() == [4, 2, 200]
+    assert per_trial.loc["ER-only", ["recorded_episodes", "episodes_with_checkpoints"]].tolist() == [3, 0]
+    assert pd.isna(per_trial.loc["ER-only", "first_checkpoint_env_steps"])
+    table = (experiment / "report" / "checkpoints_reached.md").read_text()
+    assert "| ER-only | Swimmer-v5 | 0 of 1 | seed 0: 0 / 3 |" in table
+    assert "| MoE-GUIDE | Swimmer-v5 | 1 of 1 | seed 0: 2 / 4, first at 200 |" in table
+    assert "Checkpoints reached over the whole run" in proc.stdout
+    # Not a sparse env (no checkpoints logged): counts of episodes only, no table.
+    for trial in (er, moe):
+        (trial / "episodes.csv").unlink()
+        append_episodes(str(trial), 1, 1.0, [{**record(100, 0), "checkpoints": None}])
+    proc = run("rllib_moeguide.report", str(experiment))
+    assert proc.returncode == 0, proc.stderr
+    per_trial = pd.read_csv(experiment / "report" / "final_per_trial.csv")
+    assert per_trial["recorded_episodes"].tolist() == [1, 1] and per_trial["episodes_with_checkpoints"].isna().all()
+    assert not (experiment / "report" / "checkpoints_reached.md").exists() and "Checkpoints reached" not in proc.stdout
+
+
 def test_report_refuses_bad_windows(tmp_path):
     shutil.copytree(RECORDED, tmp_path / "smoke")
     for flag in ("--final-episodes", "--curve-episodes"):

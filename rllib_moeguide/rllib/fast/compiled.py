@@ -19,8 +19,7 @@ The same maths, term for term:
   ``[MIN_LOG_NN_OUTPUT, MAX_LOG_NN_OUTPUT]``, ``u = loc + eps * scale``, torch's Normal log
   density of ``u`` minus the tanh Jacobian ``2 (log 2 - u - softplus(-2u))``, actions
   ``clamp(tanh(u), -1, 1)`` (normalised actions);
-* the loss as the eager learner's (Huber critics weighted by the importance weights,
-  twin-averaged TD errors, ``alpha`` detached in the actor and target terms).
+* the loss as the eager learner's: both call :func:`~rllib_moeguide.rllib.fast.loss.twin_q_loss`.
 
 **Random draws.** Compiled code draws random numbers with its own generator (inductor's
 Philox), not torch's CPU generator. So the two standard-normal draws of an update
@@ -45,6 +44,7 @@ import torch
 import torch.nn.functional as F
 from ray.rllib.utils.numpy import MAX_LOG_NN_OUTPUT, MIN_LOG_NN_OUTPUT
 
+from rllib_moeguide.rllib.fast.loss import twin_q_loss
 from rllib_moeguide.rllib.fast.module import run_plan
 
 __all__ = ["make_sac_loss", "CompiledSACLoss", "COMPILE_CACHE_ENV"]
@@ -87,26 +87,15 @@ def make_sac_loss(module, *, gamma: float, target_entropy: float) -> Callable:
         q_selected = run_plan(q_plans["qf"], obs_actions).squeeze(-1)
         q_twin_selected = run_plan(q_plans["qf_twin"], obs_actions).squeeze(-1)
         actions_resampled, logp = _squashed_gaussian(pi_logits(obs), eps)
-        alpha = torch.exp(log_alpha)
-        alpha_detached = alpha.detach()
         with torch.no_grad():
             actions_next, logp_next = _squashed_gaussian(pi_logits(next_obs), eps_next)
             next_obs_actions = torch.cat([next_obs, actions_next], dim=-1)
             q_target_next = torch.min(run_plan(q_plans["target_qf"], next_obs_actions), run_plan(q_plans["target_qf_twin"], next_obs_actions)).squeeze(-1)
-            # Soft Bellman target, no bootstrap past termination.
-            q_target_next = q_target_next - alpha_detached * logp_next
-            q_selected_target = rewards + (gamma**n_step) * ((1.0 - terminateds.float()) * q_target_next)
         obs_pi = torch.cat([obs, actions_resampled], dim=-1)
         q_curr = torch.min(run_plan(q_plans["qf"], obs_pi, detach_weights=True), run_plan(q_plans["qf_twin"], obs_pi, detach_weights=True)).squeeze(-1)
-        td_error = (torch.abs(q_selected - q_selected_target) + torch.abs(q_twin_selected - q_selected_target)) * 0.5
-        critic_loss = torch.mean(weights * F.huber_loss(q_selected, q_selected_target, reduction="none", delta=1.0))
-        critic_twin_loss = torch.mean(weights * F.huber_loss(q_twin_selected, q_selected_target, reduction="none", delta=1.0))
-        actor_loss = torch.mean(alpha_detached * logp - q_curr)
-        alpha_loss = -torch.mean(log_alpha * (logp.detach() + target_entropy))
-        total_loss = actor_loss + critic_loss + alpha_loss
-        total_loss = total_loss + critic_twin_loss
-        stats = (actor_loss.detach(), critic_loss.detach(), critic_twin_loss.detach(), alpha_loss.detach(),
-                 alpha_detached, logp.detach(), q_curr.detach(), td_error.detach())
+        total_loss, _, stats = twin_q_loss(log_alpha=log_alpha, q_selected=q_selected, q_twin_selected=q_twin_selected, logp=logp, q_curr=q_curr,
+                                           q_target_next=q_target_next, logp_next=logp_next, rewards=rewards, terminateds=terminateds,
+                                           n_step=n_step, weights=weights, gamma=gamma, target_entropy=target_entropy)
         return total_loss, stats
 
     return sac_loss

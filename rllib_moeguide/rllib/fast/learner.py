@@ -41,7 +41,6 @@ from typing import Any, Dict, Optional
 
 import gymnasium as gym
 import torch
-import torch.nn.functional as F
 
 from ray.rllib.algorithms.dqn.dqn_learner import LAST_TARGET_UPDATE_TS, NUM_TARGET_UPDATES, DQNLearner
 from ray.rllib.algorithms.sac.sac_learner import (
@@ -65,6 +64,7 @@ from ray.rllib.utils.metrics import NUM_ENV_STEPS_SAMPLED_LIFETIME, TD_ERROR_KEY
 from ray.rllib.utils.typing import ModuleID, ParamDict, TensorType
 
 from rllib_moeguide.rllib.fast.compiled import CompiledSACLoss
+from rllib_moeguide.rllib.fast.loss import twin_q_loss
 
 __all__ = ["MoEGuideSACTorchLearner", "LOG_ALPHA_STATE"]
 
@@ -125,33 +125,17 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         last update's values are reported) are kept as tensors and logged once, before the
         metrics reduce, when ``defer_loss_stats`` is set (see :meth:`log_deferred_loss_stats`).
         """
-        log_alpha = self.curr_log_alpha[module_id]
-        alpha = torch.exp(log_alpha)
-        alpha_detached = alpha.detach()
-        q_selected, q_twin_selected = fwd_out[QF_PREDS], fwd_out[QF_TWIN_PREDS]
-        logp = fwd_out["logp_resampled"]
-        # Soft Bellman target (Haarnoja et al. 2018, eq. 3), no bootstrap past termination.
-        q_target_next = fwd_out["q_target_next"] - alpha_detached * fwd_out["logp_next_resampled"]
-        q_next_masked = (1.0 - batch[Columns.TERMINATEDS].float()) * q_target_next
-        q_selected_target = (batch[Columns.REWARDS] + (config.gamma ** batch["n_step"]) * q_next_masked).detach()
-        # Twin-averaged TD error (the replay priorities).
-        td_error = (torch.abs(q_selected - q_selected_target) + torch.abs(q_twin_selected - q_selected_target)) * 0.5
-        # Importance-weighted Huber losses of both critics, the actor loss, the temperature loss.
-        critic_loss = torch.mean(batch["weights"] * F.huber_loss(q_selected, q_selected_target, reduction="none", delta=1.0))
-        critic_twin_loss = torch.mean(batch["weights"] * F.huber_loss(q_twin_selected, q_selected_target, reduction="none", delta=1.0))
-        actor_loss = torch.mean(alpha_detached * logp - fwd_out["q_curr"])
-        alpha_loss = -torch.mean(log_alpha * (logp.detach() + self.target_entropy[module_id]))
-        total_loss = actor_loss + critic_loss + alpha_loss
-        total_loss += critic_twin_loss
-
+        total_loss, losses, stats = twin_q_loss(
+            log_alpha=self.curr_log_alpha[module_id], q_selected=fwd_out[QF_PREDS], q_twin_selected=fwd_out[QF_TWIN_PREDS],
+            logp=fwd_out["logp_resampled"], q_curr=fwd_out["q_curr"], q_target_next=fwd_out["q_target_next"],
+            logp_next=fwd_out["logp_next_resampled"], rewards=batch[Columns.REWARDS], terminateds=batch[Columns.TERMINATEDS],
+            n_step=batch["n_step"], weights=batch["weights"], gamma=config.gamma, target_entropy=self.target_entropy[module_id])
+        actor_loss, critic_loss, critic_twin_loss, alpha_loss = losses  # RLlib's per-optimizer backward passes (mixed precision)
         self._temp_losses[(module_id, POLICY_LOSS_KEY)] = actor_loss
         self._temp_losses[(module_id, QF_LOSS_KEY)] = critic_loss
         self._temp_losses[(module_id, "alpha_loss")] = alpha_loss
         self._temp_losses[(module_id, QF_TWIN_LOSS_KEY)] = critic_twin_loss
-        self._record_loss_stats(module_id, (
-            actor_loss.detach(), critic_loss.detach(), critic_twin_loss.detach(), alpha_loss.detach(),
-            alpha_detached, logp.detach(), fwd_out["q_curr"].detach(), td_error.detach(),
-        ))
+        self._record_loss_stats(module_id, stats)
         return total_loss
 
     def _record_loss_stats(self, module_id: ModuleID, stats: tuple) -> None:
