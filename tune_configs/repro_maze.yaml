@@ -63,3 +63,12 @@ variants:
     moe_guide: {method: er}
   - label: MoE-GUIDE
     moe_guide: {method: moe_guide}
+  # A second design (run after the first, session 11): the same maze with 80-step episodes (400 simulator steps;
+  # the planner reaches the goal after ~61 agent steps), where chance has less time. Run with
+  # `--only "ER-only (80-step episodes)" --only "MoE-GUIDE (80-step episodes)"`.
+  - label: ER-only (80-step episodes)
+    environment: {env: rllib_moeguide/PointMaze_Large-v0, env_config: {action_repeat: 5, max_episode_steps: 80}}
+    moe_guide: {method: er}
+  - label: MoE-GUIDE (80-step episodes)
+    environment: {env: rllib_moeguide/PointMaze_Large-v0, env_config: {action_repeat: 5, max_episode_steps: 80}}
+    moe_guide: {method: moe_guide}
