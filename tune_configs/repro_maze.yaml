@@ -19,7 +19,7 @@
 # guidance had found the goal in every seed and chance had not in any. The claim tested: MoE-GUIDE reaches the goal
 # in at least 2 of 3 (here: of 5) seeds while ER-only reaches it in none, over the whole run.
 name: repro_maze
-description: sparse PointMaze Large (action repeat 5, 160-step episodes), ER-only vs MoE-GUIDE with a state-only planner demonstration, 5 fresh seeds, 10k steps
+description: sparse PointMaze Large (action repeat 5; 160-step episodes, and 80 in a second design), ER-only vs MoE-GUIDE with a state-only planner demonstration, 5 fresh seeds, 10k steps
 stop_env_steps: 10000
 seeds: [3, 4, 5, 6, 7]
 checkpoint_every: 1000   # none within the run (as the candidate run); a 10-minute sweep is rerun, not resumed
