@@ -215,17 +215,20 @@ def rllib_configs() -> dict:
         "fast path, er, uniform replay": common(MoEGuideConfig()).training(replay_buffer_config=uniform).moe_guide(method="er"),
         "fast path, er, stock learner": common(MoEGuideConfig()).moe_guide(method="er").fast_path(learner="rllib"),
         "fast path, er, 4 env steps per training step": common(MoEGuideConfig()).env_runners(rollout_fragment_length=4).moe_guide(method="er"),
+        RLLIB_SAMPLER: common(MoEGuideConfig()).moe_guide(method="er").fast_path(sampler="rllib"),
         COMPILED: common(MoEGuideConfig()).moe_guide(method="er").fast_path(compile=True),
         COMPILED_UNIFORM: common(MoEGuideConfig()).training(replay_buffer_config=uniform).moe_guide(method="er").fast_path(compile=True),
     }
 
 
 COMPILED, COMPILED_UNIFORM = "fast path, er, compiled", "fast path, er, uniform replay, compiled"
+#: The fast path with RLlib's connector pipelines piece by piece (fast_path(sampler="rllib"); the others: "lean").
+RLLIB_SAMPLER = "fast path, er, RLlib sampler"
 VARIANTS = ("bare torch SAC", "stock RLlib SAC", "fast path, er", "fast path, moe_guide", ZERO,
             "fast path, er, uniform replay",
-            "fast path, er, stock learner", "fast path, er, 4 env steps per training step", COMPILED, COMPILED_UNIFORM)
+            "fast path, er, stock learner", "fast path, er, 4 env steps per training step", RLLIB_SAMPLER, COMPILED, COMPILED_UNIFORM)
 #: --learner-set (the compiled-learner issue): the bare loop and the fast path eager/compiled x prioritized/uniform.
-LEARNER_SET = ("bare torch SAC", "fast path, er", "fast path, er, uniform replay", COMPILED, COMPILED_UNIFORM)
+LEARNER_SET = ("bare torch SAC", "fast path, er", "fast path, er, uniform replay", RLLIB_SAMPLER, COMPILED, COMPILED_UNIFORM)
 GOAL_COMPILED, GOAL_EAGER_PER = 1.0, 0.9
 
 
@@ -325,6 +328,7 @@ def learner_set_report(args, rates: dict, compile_s: dict, phases: dict) -> int:
     ratio = {name: statistics.median(per_round(name, bare)) for name in rates}
     per_vs_uniform = statistics.median(per_round("fast path, er", "fast path, er, uniform replay"))
     compiled_vs_eager = statistics.median(per_round(COMPILED, "fast path, er"))
+    lean_vs_rllib = statistics.median(per_round("fast path, er", RLLIB_SAMPLER))
     lines = [f"{name:<42} {med[name]:6.1f} steps/s  {ratio[name]:.2f} x bare" for name in rates]
     print("\n".join(lines))
     verdict = (f"compiled fast path, prioritized / bare = {ratio[COMPILED]:.2f} — goal >= {GOAL_COMPILED} "
@@ -338,7 +342,8 @@ def learner_set_report(args, rates: dict, compile_s: dict, phases: dict) -> int:
         f"step {LEARNING_STARTS}); {args.rounds} interleaved rounds of {args.steps} env steps, each measurement a fresh process. "
         "Ratios are medians of per-round ratios (runs made side by side), so drift of this shared box cancels. `compiled`: "
         "`fast_path(compile=True)` (torch.compile, inductor's C++ backend); its processes share one inductor cache made "
-        "fresh for this run, so the first compiled process compiles cold and the others load from the cache.",
+        "fresh for this run, so the first compiled process compiles cold and the others load from the cache. Every fast-path "
+        "row samples with `fast_path(sampler=\"lean\")` (the default) except `RLlib sampler` (RLlib's connector pipelines piece by piece).",
         "",
         f"**{verdict}.**",
         "",
@@ -349,6 +354,8 @@ def learner_set_report(args, rates: dict, compile_s: dict, phases: dict) -> int:
         f"Prioritized / uniform replay (eager), per round: {', '.join(f'{r:.3f}' for r in per_round('fast path, er', 'fast path, er, uniform replay'))} "
         f"(median {per_vs_uniform:.3f}). Compiled / eager (prioritized), per round: "
         f"{', '.join(f'{r:.3f}' for r in per_round(COMPILED, 'fast path, er'))} (median {compiled_vs_eager:.3f}). "
+        f"Lean / RLlib sampler (eager, prioritized), per round: {', '.join(f'{r:.3f}' for r in per_round('fast path, er', RLLIB_SAMPLER))} "
+        f"(median {lean_vs_rllib:.3f}). "
         f"Compile time of the first update per compiled process, in run order by variant (s): {', '.join(cold)}.",
         "",
         "Where an env step's time goes (ms per env step, median over rounds; timers around each part; `rest` = the "

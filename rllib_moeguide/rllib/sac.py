@@ -34,12 +34,14 @@ from rllib_moeguide.checks import is_int, is_number
 from rllib_moeguide.rllib.guided import GuidedAlgorithmMixin, PretrainEnvCreator  # noqa: F401  (PretrainEnvCreator: old pickles)
 from rllib_moeguide.rllib.section import MoEGuideSection
 
-__all__ = ["MoEGuideConfig", "MoEGuide", "FAST_REPLAY", "SAC_LEARNERS"]
+__all__ = ["MoEGuideConfig", "MoEGuide", "FAST_REPLAY", "SAC_LEARNERS", "SAMPLERS"]
 
 #: ``fast_path(replay=...)``: flat numpy replay + index batches, or RLlib's episode buffers.
 FAST_REPLAY = ("flat", "episode")
 #: ``fast_path(learner=...)``: this package's SAC learner (same updates, cheaper) or RLlib's.
 SAC_LEARNERS = ("fast", "rllib")
+#: ``fast_path(sampler=...)``: RLlib's default EnvRunner connector pipelines run as one function each, or piece by piece.
+SAMPLERS = ("lean", "rllib")
 
 
 class MoEGuideConfig(MoEGuideSection, SACConfig):
@@ -65,6 +67,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         self.sac_learner = "fast"
         self.fast_compile = False
         self.fast_compile_cache_dir = None
+        self.fast_sampler = "lean"
 
     def fast_path(
         self,
@@ -74,6 +77,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         learner: Optional[str] = NotProvided,
         compile: Optional[bool] = NotProvided,
         compile_cache_dir: Optional[str] = NotProvided,
+        sampler: Optional[str] = NotProvided,
     ) -> "MoEGuideConfig":
         """How SAC trains (the maths is RLlib's either way).
 
@@ -97,6 +101,11 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
                 (``TORCHINDUCTOR_CACHE_DIR``): trials and restarts that share it compile from
                 cache. None: torch's default (``/tmp/torchinductor_<user>``); the tune CLI
                 uses ``<output>/torch_compile_cache``.
+            sampler: ``"lean"`` (default): the EnvRunners' default connector pipelines
+                (observation to tensor; action sampling, unsquashing) each run as one function
+                (:mod:`rllib_moeguide.rllib.fast.connectors`; the same outputs and random draws,
+                ~0.26 ms less per env step); custom or multi-agent pipelines run as RLlib builds
+                them either way. ``"rllib"``: RLlib's pipelines piece by piece (with a timer per piece).
         """
         if replay is not NotProvided:
             self.fast_replay = replay
@@ -108,7 +117,26 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             self.fast_compile = compile
         if compile_cache_dir is not NotProvided:
             self.fast_compile_cache_dir = compile_cache_dir
+        if sampler is not NotProvided:
+            self.fast_sampler = sampler
         return self
+
+    @override(SACConfig)
+    def build_env_to_module_connector(self, env=None, spaces=None, device=None):
+        pipeline = super().build_env_to_module_connector(env=env, spaces=spaces, device=device)
+        return self._maybe_lean(pipeline)
+
+    @override(SACConfig)
+    def build_module_to_env_connector(self, env=None, spaces=None):
+        pipeline = super().build_module_to_env_connector(env=env, spaces=spaces)
+        return self._maybe_lean(pipeline)
+
+    def _maybe_lean(self, pipeline):
+        if self.fast_sampler != "lean":
+            return pipeline
+        from rllib_moeguide.rllib.fast.connectors import lean_pipeline
+
+        return lean_pipeline(pipeline)
 
     @override(SACConfig)
     def get_default_learner_class(self):
@@ -136,6 +164,8 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             raise ValueError(f"MoEGuideConfig.fast_path(replay={self.fast_replay!r}): must be one of {list(FAST_REPLAY)}")
         if self.sac_learner not in SAC_LEARNERS:
             raise ValueError(f"MoEGuideConfig.fast_path(learner={self.sac_learner!r}): must be one of {list(SAC_LEARNERS)}")
+        if self.fast_sampler not in SAMPLERS:
+            raise ValueError(f"MoEGuideConfig.fast_path(sampler={self.fast_sampler!r}): must be one of {list(SAMPLERS)}")
         if not isinstance(self.fast_compile, bool):
             raise ValueError(f"MoEGuideConfig.fast_path(compile={self.fast_compile!r}): must be True or False")
         if self.fast_compile and self.sac_learner != "fast":
