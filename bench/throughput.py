@@ -1,6 +1,6 @@
 """Env steps/s of SAC on Hopper-v5: stock RLlib, this package's fast path, a bare torch loop.
 
-    python bench/throughput.py [--rounds 3] [--steps 400] [--guided-only | --learner-set] [--no-write]
+    python bench/throughput.py [--rounds 3] [--steps 400] [--guided-only | --learner-set | --sampler-ab] [--no-write]
 
 Same hyperparameters everywhere: batch 256, 2 x 256 ReLU actor and twin critics on
 concat(obs, action), Adam lr 3e-4, tau 0.005, gamma 0.99, automatic entropy, one
@@ -20,6 +20,11 @@ gradient update per env step, learning from step 256, one env, no remote workers
 ``--learner-set`` runs only the bare loop and the fast path eager/compiled x prioritized/uniform and
 writes its own section, with per-round ratios against the bare loop and the compile time of each
 compiled process (one inductor cache, fresh for the run: the first compiles cold).
+
+``--sampler-ab`` measures ``fast_path(sampler="lean")`` against RLlib's pipelines inside one process:
+one fast-path algorithm whose local EnvRunner alternates between the two pairs of pipelines every
+``--steps`` env steps (``--rounds`` times each; the pipelines hold no state, so swapping them changes
+nothing else), so that the box's drift and the trajectory are shared by both, and writes its own section.
 
 Each measurement is a fresh process (build, warm-up past learning start, then the timed
 steps); the rounds interleave the variants (order reversed every other round) so drift
@@ -384,6 +389,60 @@ def phase_table(phases: dict) -> list[str]:
     return rows
 
 
+def sampler_ab(args) -> int:
+    """``--sampler-ab``: lean vs RLlib pipelines, alternating in one process (module docstring)."""
+    import ray
+
+    from rllib_moeguide.rllib.fast.connectors import LeanEnvToModulePipeline, LeanModuleToEnvPipeline
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    runner = RLlibRunner(rllib_configs()["fast path, er"])
+    runner.run(LEARNING_STARTS + 100)
+    env_runner = runner.algo.env_runner_group.local_env_runner
+    lean = (env_runner._env_to_module, env_runner._module_to_env)
+    if not (isinstance(lean[0], LeanEnvToModulePipeline) and isinstance(lean[1], LeanModuleToEnvPipeline)):
+        raise RuntimeError("--sampler-ab: the fast path did not build the lean pipelines")
+    # RLlib's own pipelines over the same pieces (the lean classes only add a __call__).
+    stock = tuple(base(input_observation_space=p.input_observation_space, input_action_space=p.input_action_space, connectors=list(p.connectors))
+                  for base, p in zip((LeanEnvToModulePipeline.__bases__[0], LeanModuleToEnvPipeline.__bases__[0]), lean))
+    timer = time_phases(runner, "fast path, er")
+    label = "EnvRunner.sample (act + env step)"
+    rates: dict[str, list[float]] = {"lean": [], "rllib": []}
+    sample_ms: dict[str, list[float]] = {"lean": [], "rllib": []}
+    for round_ in range(args.rounds):
+        for name in (("lean", "rllib") if round_ % 2 == 0 else ("rllib", "lean")):
+            env_runner._env_to_module, env_runner._module_to_env = lean if name == "lean" else stock
+            timer.seconds = dict.fromkeys(timer.seconds, 0.0)
+            start = time.perf_counter()
+            runner.run(args.steps)
+            rates[name].append(args.steps / (time.perf_counter() - start))
+            sample_ms[name].append(timer.per_step_ms(args.steps)[label])
+            print(f"round {round_ + 1}/{args.rounds}  {name:<6} {rates[name][-1]:6.1f} env steps/s, EnvRunner.sample {sample_ms[name][-1]:.2f} ms per step", flush=True)
+    env_runner._env_to_module, env_runner._module_to_env = lean
+    ratios = [a / b for a, b in zip(rates["lean"], rates["rllib"])]
+    saved = [b - a for a, b in zip(sample_ms["lean"], sample_ms["rllib"])]
+    verdict = (f"lean / RLlib pipelines = {statistics.median(ratios):.3f} env steps/s (median of {args.rounds} rounds); EnvRunner.sample "
+               f"{statistics.median(sample_ms['lean']):.2f} vs {statistics.median(sample_ms['rllib']):.2f} ms per env step "
+               f"(median saving {statistics.median(saved):.2f} ms)")
+    print(verdict)
+    body = [
+        f"{ENV}, the fast path (er, prioritized, eager) as in the throughput sections; one algorithm, whose local EnvRunner "
+        f"alternates between the lean pipelines and RLlib's every {args.steps} env steps, {args.rounds} rounds each (order "
+        "swapped every other round): both share the trajectory and the box's drift.",
+        "",
+        f"**{verdict}.**",
+        "",
+        "| round | lean env steps/s | RLlib env steps/s | ratio | EnvRunner.sample ms/step, lean | RLlib |",
+        "|---:|---:|---:|---:|---:|---:|",
+        *[f"| {i + 1} | {a:.1f} | {b:.1f} | {a / b:.3f} | {c:.2f} | {d:.2f} |"
+          for i, (a, b, c, d) in enumerate(zip(rates["lean"], rates["rllib"], sample_ms["lean"], sample_ms["rllib"]))],
+    ]
+    if not args.no_write:
+        write_section("throughput (lean sampler, in one process)", "\n".join(body), notes=args.note)
+        print("written to bench/RESULTS.md")
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=3, help="timed rounds per variant (interleaved)")
@@ -393,10 +452,14 @@ def main() -> int:
     parser.add_argument("--no-write", action="store_true", help="print only")
     parser.add_argument("--guided-only", action="store_true",
                         help="only fast path er and moe_guide, side by side (use more --rounds; own RESULTS section)")
+    parser.add_argument("--sampler-ab", action="store_true",
+                        help="fast_path(sampler='lean') vs RLlib's pipelines, alternating inside one process (own section)")
     parser.add_argument("--learner-set", action="store_true",
                         help="only the bare loop and the fast path eager/compiled x prioritized/uniform (own RESULTS section)")
     parser.add_argument("--variant", choices=VARIANTS, help=argparse.SUPPRESS)  # child mode: one measurement
     args = parser.parse_args()
+    if args.sampler_ab:
+        return sampler_ab(args)
     if args.variant:
         print(json.dumps(measure(args.variant, args.steps)))
         return 0

@@ -104,7 +104,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             sampler: ``"lean"`` (default): the EnvRunners' default connector pipelines
                 (observation to tensor; action sampling, unsquashing) each run as one function
                 (:mod:`rllib_moeguide.rllib.fast.connectors`; the same outputs and random draws,
-                ~0.26 ms less per env step); custom or multi-agent pipelines run as RLlib builds
+                ~0.4 ms less per env step on Hopper here); custom or multi-agent pipelines run as RLlib builds
                 them either way. ``"rllib"``: RLlib's pipelines piece by piece (with a timer per piece).
         """
         if replay is not NotProvided:

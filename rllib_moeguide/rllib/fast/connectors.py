@@ -2,8 +2,9 @@
 
 An EnvRunner step of SAC on one env passes its observation through RLlib's default
 env-to-module pipeline (five connector pieces) and the module's output through the default
-module-to-env pipeline (six pieces): ~0.7 ms per env step on these CPUs, ~45 % of
-``EnvRunner.sample()`` (bench/RESULTS.md, "throughput"), most of it generic machinery --
+module-to-env pipeline (six pieces): ~0.6 ms per env step on these CPUs, a third of
+``EnvRunner.sample()`` (bench/RESULTS.md, "throughput (lean sampler, in one process)": 1.62
+vs 2.00 ms with these classes), most of it generic machinery --
 ``tree.map_structure`` over per-episode dicts, a timer per piece, deep copies -- around a
 few array operations. :class:`LeanEnvToModulePipeline` and :class:`LeanModuleToEnvPipeline`
 are those pipelines (same pieces, same state, same checkpoints) whose ``__call__`` does the
