@@ -57,6 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--budget-steps-only", action="store_true",
                         help="with --budget, scale stop_env_steps only and keep decay and pretrain_steps as the file gives them")
     parser.add_argument("--max-concurrent", type=int, default=None, help="trials at once (default: the file's max_concurrent, else Tune's)")
+    parser.add_argument("--seeds", type=int, nargs="+", metavar="SEED", default=None,
+                        help="run these seeds instead of the file's seeds (e.g. fresh ones, to confirm a result on seeds it was not tuned on)")
     parser.add_argument("--only", action="append", metavar="LABEL", default=None,
                         help="run only the variants with this label (repeat for several; labels as --dry-run lists them)")
     parser.add_argument("--dry-run", action="store_true", help="print the expanded trial list and exit")
@@ -89,8 +91,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.max_concurrent is not None and args.max_concurrent < 1:
         print(f"error: --max-concurrent must be >= 1, got {args.max_concurrent}", file=sys.stderr)
         return 2
+    if args.seeds is not None:
+        repeated = sorted({seed for seed in args.seeds if args.seeds.count(seed) > 1})
+        if repeated or any(seed < 0 for seed in args.seeds):
+            print(f"error: --seeds must be distinct integers >= 0, got {' '.join(map(str, args.seeds))}", file=sys.stderr)
+            return 2
     try:
-        spec = load_sweep(args.config)
+        spec = load_sweep(args.config, seeds=args.seeds)
         select_variants(spec, args.only)
         rescaled = rescale_schedules(spec, 1.0 if args.budget_steps_only else args.budget)
     except SweepError as err:

@@ -37,7 +37,7 @@ import itertools
 import json
 import os
 import re
-from typing import Any, Iterable, Optional
+from typing import Any, Iterable, Optional, Sequence
 
 import yaml
 
@@ -126,8 +126,11 @@ class SweepSpec:
         return max(1, int(round(self.stop_env_steps * budget)))
 
 
-def load_sweep(path: str, *, validate_configs: bool = True) -> SweepSpec:
+def load_sweep(path: str, *, validate_configs: bool = True, seeds: Optional[Sequence[int]] = None) -> SweepSpec:
     """Read, check and expand a sweep file (no Ray needed; no worker starts).
+
+    ``seeds``: run these seeds instead of the file's ``seeds`` (the CLI's ``--seeds``; the
+    same checks apply), e.g. to repeat a result on seeds it was not tuned on.
 
     Raises:
         SweepError: naming the file, the key and what is allowed.
@@ -141,6 +144,8 @@ def load_sweep(path: str, *, validate_configs: bool = True) -> SweepSpec:
         raise SweepError(f"{path}: not valid YAML ({err})") from None
     if not isinstance(raw, dict):
         raise SweepError(f"{path}: the top level must be a mapping of settings, got {type(raw).__name__}")
+    if seeds is not None:
+        raw["seeds"] = list(seeds)
     _check_top_level(path, raw)
     spec = SweepSpec(path, raw)
     spec.trials = list(_expand(path, raw))

@@ -149,6 +149,18 @@ def test_only_selects_variants_by_label():
     assert "'MoE-GUIDE (paper settings)'" in proc.stderr  # the allowed labels are listed
 
 
+def test_seeds_replace_the_files_seeds():
+    config = os.path.join(CONFIGS, "repro_swimmer.yaml")
+    proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--seeds", "3", "4", "--only", "ER-only")
+    assert proc.returncode == 0, proc.stderr
+    listed = [line for line in proc.stdout.splitlines() if line.strip().startswith("[")]
+    assert [line.split("seed=")[1].split()[0] for line in listed] == ["3", "4"]
+    for bad in (["3", "3"], ["-1"]):
+        proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--seeds", *bad)
+        assert proc.returncode == 2 and f"error: --seeds must be distinct integers >= 0, got {' '.join(bad)}" in proc.stderr
+    assert load_sweep(config, seeds=[7]).trials[0]["sections"]["debugging"]["seed"] == 7
+
+
 def test_every_shipped_config_is_listed_in_this_test():
     assert sorted(f for f in os.listdir(CONFIGS) if f.endswith(".yaml")) == sorted(SHIPPED)
 
