@@ -27,9 +27,9 @@ max_failures: 1
 max_concurrent: 10
 final_episodes: 20
 reading: |
-  "checkpoints" is 1 for an episode that reached the goal. The claim is about the whole run: look at the
-  "goal reached" table (episodes with a checkpoint and the first env step at which one was reached, per trial),
-  besides the final window of 20 episodes.
+  "checkpoints" is 1 for an episode that reached the goal. The claim is about the whole run: see
+  report/checkpoints_reached.md (per trial, the episodes that reached the goal and the first env step at which one
+  did), besides the final window of 20 episodes. Results of this file: bench/repro_maze/ and bench/repro_maze_80/.
 base:
   environment: {env: rllib_moeguide/PointMaze_Large-v0, env_config: {action_repeat: 5, max_episode_steps: 160}}
   env_runners: {num_env_runners: 0}
