@@ -109,6 +109,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     stop = spec.scaled_stop(args.budget)
     print(f"{spec.name}: {len(spec.trials)} trial(s), {stop} env steps each" + (f" -- {spec.description}" if spec.description else ""))
+    if args.seeds is not None:
+        print(f"--seeds {' '.join(map(str, args.seeds))}: these seeds instead of the file's")
     if args.budget != 1:
         print(f"--budget {args.budget:g}: " + ("decay and pretrain_steps as the file gives them (--budget-steps-only)" if args.budget_steps_only
               else "decay -> decay**(1/F) and pretrain_steps -> pretrain_steps*F, so the schedules end where the full run's would"))

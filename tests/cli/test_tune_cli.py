@@ -155,6 +155,7 @@ def test_seeds_replace_the_files_seeds():
     assert proc.returncode == 0, proc.stderr
     listed = [line for line in proc.stdout.splitlines() if line.strip().startswith("[")]
     assert [line.split("seed=")[1].split()[0] for line in listed] == ["3", "4"]
+    assert "--seeds 3 4: these seeds instead of the file's" in proc.stdout
     for bad in (["3", "3"], ["-1"]):
         proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--seeds", *bad)
         assert proc.returncode == 2 and f"error: --seeds must be distinct integers >= 0, got {' '.join(bad)}" in proc.stderr
