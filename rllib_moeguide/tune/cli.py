@@ -92,8 +92,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"error: --max-concurrent must be >= 1, got {args.max_concurrent}", file=sys.stderr)
         return 2
     if args.seeds is not None:
-        repeated = sorted({seed for seed in args.seeds if args.seeds.count(seed) > 1})
-        if repeated or any(seed < 0 for seed in args.seeds):
+        if len(set(args.seeds)) != len(args.seeds) or min(args.seeds) < 0:
             print(f"error: --seeds must be distinct integers >= 0, got {' '.join(map(str, args.seeds))}", file=sys.stderr)
             return 2
     try:

@@ -220,8 +220,6 @@ def _whole_run_checkpoints(records: list[dict]) -> dict:
 
 def checkpoints_markdown(per_trial) -> Optional[str]:
     """The whole-run checkpoint table of ``checkpoints_reached.md`` (None: no trial logs checkpoints)."""
-    if "episodes_with_checkpoints" not in per_trial:
-        return None
     known = per_trial.dropna(subset=["episodes_with_checkpoints"])
     if known.empty:
         return None
@@ -426,7 +424,7 @@ def write_report(experiment_dir: str, out_dir: Optional[str] = None, *, final_ep
         with open(os.path.join(out_dir, f"{name}.md"), "w") as handle:
             handle.write(markdown)
         parts.append(markdown)
-    reached = checkpoints_markdown(per_trial) if len(per_trial) else None
+    reached = checkpoints_markdown(per_trial)
     reached_path = os.path.join(out_dir, "checkpoints_reached.md")
     if reached:
         with open(reached_path, "w") as handle:
