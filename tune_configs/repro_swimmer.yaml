@@ -51,6 +51,9 @@ base:
     # does at 1M (what `--budget 0.1` on a 1M-step file does by itself). The runs in bench/RESULTS.md dated
     # before 2026-12-16 used 0.999999.
     decay: 0.99999
+    # The arms without "pretraining" in their label ran without it (pretrain_steps: 'auto', the default since issue
+    # 27, would pretrain moe_guide for a tenth of the run).
+    pretrain_steps: 0
 variants:
   - label: ER-only
     moe_guide: {method: er}

@@ -26,7 +26,26 @@ import numpy as np
 
 from rllib_moeguide.checks import is_int
 
-__all__ = ["ExpertStateReset", "observation_layout", "velocity_features"]
+__all__ = ["ExpertStateReset", "observation_layout", "velocity_features", "can_reset_to_states"]
+
+_CAN_RESET: dict = {}
+
+
+def can_reset_to_states(env_id: str, **env_kwargs) -> bool:
+    """Whether :class:`ExpertStateReset` can write demonstration states into ``env_id``'s simulator (a MuJoCo env with ``set_state``).
+
+    Builds the env once per (id, kwargs) and process; an id Gymnasium does not know is False.
+    """
+    key = (env_id, repr(sorted(env_kwargs.items())))
+    if key not in _CAN_RESET:
+        if env_id not in gym.registry:
+            return False
+        env = gym.make(env_id, **env_kwargs)
+        try:
+            _CAN_RESET[key] = callable(getattr(env.unwrapped, "set_state", None))
+        finally:
+            env.close()
+    return _CAN_RESET[key]
 
 
 def observation_layout(env: gym.Env, obs: np.ndarray) -> int:

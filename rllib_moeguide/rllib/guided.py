@@ -130,7 +130,7 @@ class GuidedAlgorithmMixin:
         and the content of the states; the base name stays in ``_pretrain_base_env`` so a
         restored config registers it again.
         """
-        if not isinstance(config, MoEGuideSection) or config.pretrain_steps <= 0:
+        if not isinstance(config, MoEGuideSection) or config.resolved_pretrain_steps() <= 0:
             return config
         config = config.copy(copy_frozen=False)
         base_env = config._pretrain_base_env or config.env
@@ -139,7 +139,7 @@ class GuidedAlgorithmMixin:
         config.validate_moe_guide()  # clear errors before the demonstrations are read
         states = load_demos(self._demos_of(config), gap=config.gap).states
         copies = max(1, config.num_env_runners) * config.num_envs_per_env_runner
-        creator = PretrainEnvCreator(base_env, states, -(-config.pretrain_steps // copies), seed=config.seed or 0)
+        creator = PretrainEnvCreator(base_env, states, -(-config.resolved_pretrain_steps() // copies), seed=config.seed or 0)
         digest = hashlib.sha1(states.tobytes() + str((base_env, creator.pretrain_steps, creator.seed)).encode()).hexdigest()[:12]
         name = f"rllib_moeguide-pretrain:{base_env}:{digest}"
         from ray.tune.registry import register_env
@@ -166,6 +166,8 @@ class GuidedAlgorithmMixin:
         else:
             buffer_config["metrics_num_episodes_for_smoothing"] = config.metrics_num_episodes_for_smoothing
             buffer = buffer_class(**buffer_config)
+        # What the defaults resolved to (planned length, decay, pretraining, thresholds, novelty), where the run starts.
+        print(config.recipe_summary(), flush=True)
         # Fitted here, on the driver, before any EnvRunner exists.
         needs_demos = config._similarity_state is None and config.similarity_model_path is None and config.uses_similarity
         self.similarity = build_similarity_reward(config, self._demos_of(config) if needs_demos else None)
@@ -240,7 +242,7 @@ class GuidedAlgorithmMixin:
         log((MOE_GUIDE, BETA), buffer.current_beta(), reduce="item")
         log((MOE_GUIDE, ENV_STEPS), buffer.env_steps, reduce="item")
         log((MOE_GUIDE, NUM_R_SIM_COMPUTED_LIFETIME), buffer.num_r_sim_computed, reduce="item")
-        log((MOE_GUIDE, PRETRAINING), float(buffer.env_steps < self.config.pretrain_steps), reduce="item")
+        log((MOE_GUIDE, PRETRAINING), float(buffer.env_steps < self.config.resolved_pretrain_steps()), reduce="item")
         if stats["sampled"]:
             log((MOE_GUIDE, SAMPLED_R_INT_MEAN), stats["sampled_r_int_sum"] / stats["sampled"], window=1)
             log((MOE_GUIDE, SAMPLED_BONUS_MEAN), stats["sampled_bonus_sum"] / stats["sampled"], window=1)

@@ -64,7 +64,7 @@ def load_section_demos(section) -> Optional[Demonstrations]:
 
 
 def build_schedule(section) -> BetaSchedule:
-    return BetaSchedule(section.resolved_beta0(), section.decay)
+    return BetaSchedule(section.resolved_beta0(), section.resolved_decay())
 
 
 def build_regions(section, similarity: Optional[SimilarityReward]) -> Optional[RegionCounts]:
@@ -104,7 +104,7 @@ def build_similarity_reward(section, demos: Optional[Demonstrations] = None) -> 
 
 def build_mapping(section, model: SimilarityModel, demos: Optional[Demonstrations] = None) -> RewardMapping:
     """The mapping g; ``"auto"`` thresholds are suggested by the calibration rule for ``model``."""
-    l_min, l_max = section.l_min, section.l_max
+    l_min, l_max = section.resolved_thresholds()
     if AUTO in (l_min, l_max):
         from rllib_moeguide.calibration import RandomPolicy, split_held_out, suggest_thresholds
         from rllib_moeguide.demos import rollout

@@ -21,7 +21,8 @@ from rllib_moeguide.demos.io import DemoFormatError, resolve_demos
 from rllib_moeguide.intrinsic.novelty import DEFAULT_NOVELTY_WINDOW, NOVELTY_MODES
 from rllib_moeguide.rewards import MAPPING_KINDS, BetaSchedule, RewardMapping
 
-__all__ = ["MoEGuideSection", "FIELDS", "Field", "METHODS", "REWARD_OF_METHOD", "SIMILARITY_MODELS", "SAC_NETWORKS", "AUTO"]
+__all__ = ["MoEGuideSection", "FIELDS", "Field", "METHODS", "REWARD_OF_METHOD", "SIMILARITY_MODELS", "SAC_NETWORKS", "AUTO",
+           "PAPER_ENV_STEPS", "PAPER_DECAY"]
 
 SIMILARITY_MODELS = ("moe", "ae", "vae")
 #: Value of l_min / l_max that asks for thresholds suggested from the data (rllib_moeguide.calibration).
@@ -35,6 +36,11 @@ REWARD_OF_METHOD = {"er": "er", "moe_guide": "moe_guide", "ir": "ir", "er_rnd": 
                     "er_pretrain": "er", "ir_pretrain": "ir"}
 METHODS = tuple(REWARD_OF_METHOD)
 _USES_SIMILARITY = ("moe_guide", "ir", "ir_pretrain")
+#: The methods ``pretrain_steps="auto"`` pretrains (the default recipe; ER-only and the RND/ICM baselines do not).
+_PRETRAINS_BY_DEFAULT = ("moe_guide", "er_pretrain", "ir_pretrain")
+#: The paper's run length and decay: ``decay="auto"`` ends any planned length at the paper's beta_T / beta0.
+PAPER_ENV_STEPS = 1_000_000
+PAPER_DECAY = 0.999999
 # beta0 when not given: R_sim is in [0, scale], so 1 is the paper's weight; RND/ICM rewards are
 # std-normalised (~1 per step) and the paper sizes their bonus at ~1 % of the extrinsic reward.
 _DEFAULT_BETA0 = {"er_rnd": 0.01, "er_icm": 0.01}
@@ -69,18 +75,24 @@ FIELDS: dict[str, Field] = {
     "similarity_lr": Field(1e-3, "Adam learning rate of the fit (paper: 1e-3)"),
     "similarity_seed": Field(0, "seed of the fit (and of 'auto' thresholds' random episodes)"),
     # Mapping g(L).
-    "l_min": Field(None, f"loss at or below which R_sim = scale (needed by moe_guide/ir; a number, paper Table 8, or {AUTO!r})"),
-    "l_max": Field(None, f"loss at or above which R_sim = 0; > l_min (a number or {AUTO!r}: the calibration rule, "
-                         "see rllib_moeguide.calibration, applied when the algorithm is built)"),
+    "l_min": Field(None, f"loss at or below which R_sim = scale: a number (paper Table 8) or {AUTO!r}; None (default): {AUTO!r} for "
+                         "the methods that pay R_sim (moe_guide, ir, ir_pretrain), none for the others (no R_sim logged)"),
+    "l_max": Field(None, f"loss at or above which R_sim = 0; > l_min (a number, {AUTO!r}: the calibration rule, "
+                         "see rllib_moeguide.calibration, applied when the algorithm is built, or None as for l_min)"),
     "auto_min_quantile": Field(0.95, "'auto' l_min = this quantile of the losses of the demo states the gap skipped"),
     "auto_max_quantile": Field(0.5, "'auto' l_max = this quantile of the losses of random-policy states"),
     "calibration_episodes": Field(10, "random-policy episodes in the env for 'auto' thresholds"),
-    "steepness": Field(100.0, "s in f(x) = exp(-s x) (paper: 20-200)"),
+    "steepness": Field(5.0, "s in f(x) = exp(-s x) (paper: 20-200 with its hand-set thresholds; 5 with thresholds from the data, "
+                            "bench/RESULTS.md repro_swimmer)"),
     "scale": Field(1.0, "kappa: R_sim of an expert-like state (paper: 0.01-5)"),
     "mapping": Field("exponential", f"f of g(L): {list(MAPPING_KINDS)} (paper: exponential)"),
     # Schedule beta_t.
     "beta0": Field(None, "weight of the intrinsic reward at t = 0; None: 1.0, or 0.01 for er_rnd/er_icm (~1 % of MuJoCo's reward)"),
-    "decay": Field(0.999999, "lambda in (0, 1]: beta_t = beta0 * decay**t per env step (paper: 0.999995-0.999999); ir does not decay"),
+    "decay": Field(AUTO, f"lambda in (0, 1]: beta_t = beta0 * decay**t per env step (paper: 0.999995-0.999999); ir does not decay. "
+                         f"{AUTO!r} (default): the decay that ends planned_env_steps at the paper's beta_T = beta0 * 0.999999**1e6 "
+                         "(0.368 beta0), i.e. 0.999999**(1e6 / planned_env_steps)"),
+    "planned_env_steps": Field(None, f"the run's length in env steps, which {AUTO!r} decay and pretrain_steps are sized to; None: the "
+                                     "paper's 1,000,000. A sweep sets it to its stop_env_steps (scaled by --budget)"),
     # RND / ICM baselines.
     "intrinsic_feature_dim": Field(128, "RND/ICM feature width (paper: 128)"),
     "intrinsic_hidden": Field(256, "RND/ICM hidden width (paper: 256)"),
@@ -95,8 +107,12 @@ FIELDS: dict[str, Field] = {
     "novelty_power": Field(0.5, "decay exponent: a region's n-th visit pays n**-power of R_sim (0.5: 1/sqrt(n))"),
     "novelty_window": Field(DEFAULT_NOVELTY_WINDOW, "novelty='recent' only: env steps of the episode's sliding window of visit counts; shorter than a "
                                 "gait's period, so a gait keeps its R_sim and a pose does not (bench/novelty.py)"),
-    "pretrain_steps": Field(0, "env steps (over all env copies) during which episodes start from random demonstration states "
-                               "(joint angles and velocities written into the simulator); needs demos; 0 = off"),
+    "pretrain_steps": Field(AUTO, "env steps (over all env copies) during which episodes start from random demonstration states "
+                                  "(joint angles and velocities written into the simulator); needs demos; 0 = off. "
+                                  f"{AUTO!r} (default): pretrain_fraction x planned_env_steps for moe_guide, er_pretrain and "
+                                  "ir_pretrain when demos are given and the env can be reset to them (a MuJoCo env), else 0"),
+    "pretrain_fraction": Field(0.1, f"pretrain_steps={AUTO!r}: the share of planned_env_steps spent pretraining, in [0, 1] "
+                                    "(0.1: the 10k of 100k that won on Swimmer, bench/RESULTS.md repro_swimmer)"),
     "similarity_cache_dir": Field(None, "cache fitted similarity models here, keyed by a hash of the demonstrations' content and every "
                                         "fit setting: trials that differ only in seed, decay, method, ... share one fit"),
     "sac_networks": Field("paper", f"SAC only, {list(SAC_NETWORKS)}: 2x256 ReLU with the critic on concat(obs, action), or "
@@ -107,6 +123,9 @@ _LIST_FIELDS = ("hidden", "drop_features")
 
 class MoEGuideSection:
     """Mixin: the ``.moe_guide(...)`` section. Call :meth:`_init_moe_guide` in the config's ``__init__``."""
+
+    #: Whether the algorithm can pretrain (reset episodes to demonstration states); DQN's configs say no.
+    _supports_pretraining = True
 
     def _init_moe_guide(self) -> None:
         for name, field in FIELDS.items():
@@ -146,6 +165,7 @@ class MoEGuideSection:
         mapping: Optional[str] = NotProvided,
         beta0: Optional[float] = NotProvided,
         decay: Optional[float] = NotProvided,
+        planned_env_steps: Optional[int] = NotProvided,
         intrinsic_feature_dim: Optional[int] = NotProvided,
         intrinsic_hidden: Optional[int] = NotProvided,
         intrinsic_lr: Optional[float] = NotProvided,
@@ -154,6 +174,7 @@ class MoEGuideSection:
         novelty_power: Optional[float] = NotProvided,
         novelty_window: Optional[int] = NotProvided,
         pretrain_steps: Optional[int] = NotProvided,
+        pretrain_fraction: Optional[float] = NotProvided,
         similarity_cache_dir: Optional[str] = NotProvided,
         sac_networks: Optional[str] = NotProvided,
     ) -> "MoEGuideSection":
@@ -253,9 +274,17 @@ class MoEGuideSection:
             if getattr(self, key) not in allowed:
                 fail(key, getattr(self, key), f"must be one of {list(allowed)}")
         for key, minimum in (("gap", 1), ("num_experts", 1), ("bottleneck", 1), ("similarity_epochs", 1),
-                             ("intrinsic_feature_dim", 1), ("intrinsic_hidden", 1), ("pretrain_steps", 0), ("similarity_seed", None)):
+                             ("intrinsic_feature_dim", 1), ("intrinsic_hidden", 1), ("similarity_seed", None)):
             if not is_int(getattr(self, key), minimum=minimum):
                 fail(key, getattr(self, key), "must be an integer" + ("" if minimum is None else f" >= {minimum}"))
+        if self.pretrain_steps != AUTO and not is_int(self.pretrain_steps, minimum=0):
+            fail("pretrain_steps", self.pretrain_steps, f"must be an integer >= 0 (env steps; 0 = off) or {AUTO!r}")
+        if self.planned_env_steps is not None and not is_int(self.planned_env_steps, minimum=1):
+            fail("planned_env_steps", self.planned_env_steps, f"must be an integer >= 1 (env steps of the run) or None (the paper's {PAPER_ENV_STEPS:,})")
+        if not is_number(self.pretrain_fraction, low=0.0) or self.pretrain_fraction > 1:
+            fail("pretrain_fraction", self.pretrain_fraction, "must be a number in [0, 1] (the share of planned_env_steps spent pretraining)")
+        if self.decay != AUTO and not is_number(self.decay):
+            fail("decay", self.decay, f"must be a number in (0, 1] or {AUTO!r}")
         if self.num_demos is not None and not is_int(self.num_demos, minimum=1):
             fail("num_demos", self.num_demos, "must be an integer >= 1 or None (all episodes)")
         if not isinstance(self.hidden, (list, tuple)) or not self.hidden or not all(is_int(h, minimum=1) for h in self.hidden):
@@ -280,15 +309,17 @@ class MoEGuideSection:
                 fail("novelty_window", self.novelty_window, "must be an integer >= 1 (env steps)")
         if self.similarity_cache_dir is not None and not isinstance(self.similarity_cache_dir, str):
             fail("similarity_cache_dir", self.similarity_cache_dir, "must be a directory path (a string) or None")
-        if self.method in ("er_pretrain", "ir_pretrain") and self.pretrain_steps == 0:
-            fail("pretrain_steps", self.pretrain_steps, f"method {self.method!r} pretrains: set pretrain_steps > 0")
-        if self.pretrain_steps > 0:
+        pretrain_steps = self.resolved_pretrain_steps()
+        if self.method in ("er_pretrain", "ir_pretrain") and pretrain_steps == 0:
+            why = f" (resolved to 0: {self._auto_pretrain_off_reason()})" if self.pretrain_steps == AUTO else ""
+            fail("pretrain_steps", self.pretrain_steps, f"method {self.method!r} pretrains: set pretrain_steps > 0{why}")
+        if pretrain_steps > 0:
             if self.demos is None:
                 fail("demos", self.demos, "pretraining (pretrain_steps > 0) resets episodes to demonstration states: give the demo file")
             if not isinstance(self._pretrain_base_env or self.env, str):
                 fail("pretrain_steps", self.pretrain_steps, f"pretraining needs the env given by name (a Gymnasium id or registered name), got {self.env!r}")
         try:
-            BetaSchedule(self.resolved_beta0(), self.decay)
+            BetaSchedule(self.resolved_beta0(), self.resolved_decay())
         except ValueError as err:
             raise ValueError(f"{type(self).__name__}.moe_guide(): {err}") from None
         self._check_thresholds(fail)
@@ -300,7 +331,8 @@ class MoEGuideSection:
             value = getattr(self, key)
             if isinstance(value, str) and value != AUTO:
                 fail(key, value, f"must be a number or {AUTO!r} (suggested from the data, see `python -m rllib_moeguide.tools.calibrate`)")
-        auto = AUTO in (self.l_min, self.l_max)
+        l_min, l_max = self.resolved_thresholds()
+        auto = AUTO in (l_min, l_max)
         if auto:
             if self.demos is None:
                 fail("demos", self.demos, f"{AUTO!r} thresholds compare held-out demonstration states with random-policy states: give demos")
@@ -311,11 +343,11 @@ class MoEGuideSection:
             for key in ("auto_min_quantile", "auto_max_quantile"):
                 if not is_number(getattr(self, key), low=0, high=1):
                     fail(key, getattr(self, key), "must be a number in (0, 1)")
-        if self.l_min is None or self.l_max is None:
+        if l_min is None or l_max is None:
             if needs_model:
                 fail("l_min/l_max", (self.l_min, self.l_max), f"method {self.method!r} needs both thresholds (numbers, paper Table 8, or {AUTO!r})")
             return
-        numbers = (0.0, 1.0) if auto else (self.l_min, self.l_max)  # auto: checked once computed
+        numbers = (0.0, 1.0) if auto else (l_min, l_max)  # auto: checked once computed
         try:
             RewardMapping(*numbers, self.steepness, self.scale, self.mapping)
         except ValueError as err:
@@ -327,7 +359,7 @@ class MoEGuideSection:
             fail("demos/similarity_model_path", (self.demos, self.similarity_model_path),
                  f"method {self.method!r} needs one of them (a demonstration file to fit on, or a saved model; "
                  "with both, the saved model is used and the demonstrations only for pretraining)")
-        if not (needs_model or self.pretrain_steps > 0):
+        if not (needs_model or self.resolved_pretrain_steps() > 0):
             return
         if getattr(self, "_given_demos", None) is not None:
             return  # the demonstrations came by value (a sweep's trial): no file to check here
@@ -344,11 +376,75 @@ class MoEGuideSection:
                 fail("similarity_model_path", self.similarity_model_path, "file does not exist")
 
     # ------------------------------------------------------------------ derived values
+    def resolved_thresholds(self) -> tuple:
+        """``(l_min, l_max)`` in force: a threshold left None is ``"auto"`` for the methods that pay R_sim (the default recipe)."""
+        if self.method not in _USES_SIMILARITY:
+            return self.l_min, self.l_max
+        return (AUTO if self.l_min is None else self.l_min), (AUTO if self.l_max is None else self.l_max)
+
     def resolved_novelty(self) -> Optional[str]:
         """The novelty mode in force: ``novelty``, or for ``"auto"`` ``"recent"`` when a threshold is ``"auto"`` and the method pays R_sim, else None."""
         if self.novelty != AUTO:
             return self.novelty
-        return "recent" if AUTO in (self.l_min, self.l_max) and self.method in _USES_SIMILARITY else None
+        return "recent" if AUTO in self.resolved_thresholds() and self.method in _USES_SIMILARITY else None
+
+    def resolved_planned_env_steps(self) -> int:
+        """``planned_env_steps``, or the paper's run length when not given."""
+        return PAPER_ENV_STEPS if self.planned_env_steps is None else int(self.planned_env_steps)
+
+    def resolved_decay(self) -> float:
+        """lambda in force: ``decay``, or for ``"auto"`` the decay that ends the planned run at the paper's beta_T / beta0."""
+        if self.decay != AUTO:
+            return self.decay
+        return PAPER_DECAY ** (PAPER_ENV_STEPS / self.resolved_planned_env_steps())
+
+    def resolved_pretrain_steps(self) -> int:
+        """Env steps of pretraining in force: ``pretrain_steps``, or for ``"auto"`` pretrain_fraction x planned_env_steps (or 0, see ``pretrain_steps``)."""
+        if self.pretrain_steps != AUTO:
+            return self.pretrain_steps
+        if self._auto_pretrain_off_reason() is not None:
+            return 0
+        return int(round(self.pretrain_fraction * self.resolved_planned_env_steps()))
+
+    def _auto_pretrain_off_reason(self) -> Optional[str]:
+        """Why ``pretrain_steps="auto"`` is 0 here, or None when it pretrains."""
+        if not self._supports_pretraining:
+            return f"{type(self).__name__} does not pretrain"
+        if self.method not in _PRETRAINS_BY_DEFAULT:
+            return f"method {self.method!r} does not pretrain by default"
+        if self.demos is None:
+            return "no demos to reset episodes to"
+        env = self._pretrain_base_env or self.env
+        if not isinstance(env, str):
+            return f"the env is not given by name ({env!r})"
+        from rllib_moeguide.envs.reset import can_reset_to_states
+
+        if not can_reset_to_states(env, **dict(self.env_config or {})):
+            return f"env {env!r} cannot be reset to demonstration states (not a Gymnasium MuJoCo env with set_state)"
+        return None
+
+    def recipe_summary(self) -> str:
+        """One line of the settings in force that the defaults resolve (printed where a run starts)."""
+        parts = [f"method {self.method}"]
+        planned = self.resolved_planned_env_steps()
+        if self.decay == AUTO or self.pretrain_steps == AUTO:
+            parts.append(f"planned {planned:,} env steps" + (" (planned_env_steps not set: the paper's budget)" if self.planned_env_steps is None else ""))
+        if self.reward_method not in ("er", "ir"):
+            beta0, decay = self.resolved_beta0(), self.resolved_decay()
+            parts.append(f"beta0 {beta0:g}, decay {decay:.9g}" + (" (auto)" if self.decay == AUTO else "")
+                         + f": beta {beta0 * decay ** planned:.3g} at {planned:,} env steps")
+        pretrain = self.resolved_pretrain_steps()
+        if self.pretrain_steps == AUTO:
+            reason = self._auto_pretrain_off_reason()
+            parts.append(f"pretraining auto -> {pretrain:,} env steps" + (f" ({reason})" if reason else f" ({self.pretrain_fraction:g} of the plan)"))
+        elif pretrain:
+            parts.append(f"pretraining {pretrain:,} env steps")
+        if self.method in _USES_SIMILARITY:
+            l_min, l_max = self.resolved_thresholds()
+            parts.append(f"thresholds {l_min} / {l_max}, steepness {self.steepness:g}, scale {self.scale:g}")
+            novelty = self.resolved_novelty()
+            parts.append("novelty off" if novelty is None else f"novelty {novelty}" + (f" (window {self.novelty_window})" if novelty == "recent" else ""))
+        return "MoE-GUIDE: " + "; ".join(parts)
 
     def resolved_beta0(self) -> float:
         """beta0, or its per-method default when not given."""

@@ -61,6 +61,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="run these seeds instead of the file's seeds (e.g. fresh ones, to confirm a result on seeds it was not tuned on)")
     parser.add_argument("--only", action="append", metavar="LABEL", default=None,
                         help="run only the variants with this label (repeat for several; labels as --dry-run lists them)")
+    parser.add_argument("--env", action="append", metavar="ID", default=None, dest="envs",
+                        help="run only the trials on this env (repeat for several; env ids as --dry-run lists them)")
     parser.add_argument("--dry-run", action="store_true", help="print the expanded trial list and exit")
     parser.add_argument("--verbose", action="store_true", help="also show Ray's, Tune's and RLlib's routine log lines and deprecation warnings")
     return parser
@@ -81,6 +83,21 @@ def select_variants(spec, labels: Optional[Sequence[str]]) -> None:
     spec.trials = [trial for trial in spec.trials if trial["label"] in labels]
 
 
+def select_envs(spec, envs: Optional[Sequence[str]]) -> None:
+    """Keep only ``spec``'s trials on an env in ``envs`` (``None``: all).
+
+    Raises:
+        SweepError: an env no trial runs on (the file's envs are listed), or no trial left with ``--only``.
+    """
+    if envs is None:
+        return
+    known = list(dict.fromkeys(str(trial["sections"].get("environment", {}).get("env")) for trial in spec.trials))
+    unknown = [env for env in envs if env not in known]
+    if unknown:
+        raise SweepError(f"{spec.path}: --env {unknown[0]!r}: no trial runs on this env; the trials' envs: {known}")
+    spec.trials = [trial for trial in spec.trials if str(trial["sections"].get("environment", {}).get("env")) in envs]
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     if not args.verbose:
@@ -98,6 +115,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         spec = load_sweep(args.config, seeds=args.seeds)
         select_variants(spec, args.only)
+        select_envs(spec, args.envs)
         rescaled = rescale_schedules(spec, 1.0 if args.budget_steps_only else args.budget)
     except SweepError as err:
         print(f"error: {err}", file=sys.stderr)
@@ -110,6 +128,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     print(f"{spec.name}: {len(spec.trials)} trial(s), {stop} env steps each" + (f" -- {spec.description}" if spec.description else ""))
     if args.seeds is not None:
         print(f"--seeds {' '.join(map(str, args.seeds))}: these seeds instead of the file's")
+    if args.envs is not None:
+        print(f"--env {' --env '.join(args.envs)}: only the trials on {'these envs' if len(args.envs) > 1 else 'this env'}")
     if args.budget != 1:
         print(f"--budget {args.budget:g}: " + ("decay and pretrain_steps as the file gives them (--budget-steps-only)" if args.budget_steps_only
               else "decay -> decay**(1/F) and pretrain_steps -> pretrain_steps*F, so the schedules end where the full run's would"))
@@ -117,7 +137,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         env = trial["sections"].get("environment", {}).get("env")
         seed = trial["sections"].get("debugging", {}).get("seed")
         schedule = "".join(f"  {key} {old:g}->{new:.9g}" for key, (old, new) in changed.items())
-        print(f"  [{i:3d}] env={env}  {trial_label(trial)}  seed={seed}{schedule}")
+        print(f"  [{i:3d}] env={env}  {trial_label(trial)}  seed={seed}{schedule}{_resolved_defaults(trial)}")
     total = stop * len(spec.trials)
     print(f"cost: {len(spec.trials)} trial(s) x {stop} env steps = {total:,} env steps, about {total / STEPS_PER_CORE_SECOND / 3600:,.1f} "
           f"core-hours at ~{STEPS_PER_CORE_SECOND} env steps/s per core (measured: 9 fast-path SAC trials together made ~90 env "
@@ -125,6 +145,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.dry_run:
         return 0
     return run(spec, output=output, stop=stop, address=args.address, resume=args.resume, max_concurrent=args.max_concurrent or spec.max_concurrent)
+
+
+def _resolved_defaults(trial) -> str:
+    """What a trial's ``"auto"`` decay and pretraining resolve to (its planned length), for the trial list."""
+    from rllib_moeguide.rllib.section import AUTO
+    from rllib_moeguide.tune.sweep import validated_config
+
+    config = validated_config(trial)
+    parts = []
+    if config.decay == AUTO and config.reward_method not in ("er", "ir"):
+        parts.append(f"decay auto={config.resolved_decay():.9g}")
+    if config.pretrain_steps == AUTO and config.resolved_pretrain_steps():
+        parts.append(f"pretrain auto={config.resolved_pretrain_steps()}")
+    return "".join(f"  {part}" for part in parts)
 
 
 #: The plan a sweep was started with, beside Tune's state: --resume compares it with the file's plan now.

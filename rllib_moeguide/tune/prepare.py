@@ -53,7 +53,7 @@ def prepare_trials(trials: list[dict[str, Any]], cache_dir: str) -> dict[str, by
     for trial in trials:
         config = validated_config(trial)
         needs_model = config.uses_similarity
-        needs_demos = config.pretrain_steps > 0
+        needs_demos = config.resolved_pretrain_steps() > 0
         if not (needs_model or needs_demos):
             trial.pop(PREPARED, None)
             continue

@@ -47,9 +47,10 @@ __all__ = ["SweepError", "SweepSpec", "load_sweep", "build_config", "validated_c
 
 #: ``.moe_guide(...)`` keys that are step-based schedules tied to the run's length, which
 #: ``--budget F`` rescales so a shortened run ends where the paper's would: the decay
-#: ``decay -> decay**(1/F)`` (beta at the last step stays beta0 * decay**T) and the
-#: pretraining phase ``pretrain_steps -> round(pretrain_steps * F)``.
-SCHEDULE_KEYS = ("decay", "pretrain_steps")
+#: ``decay -> decay**(1/F)`` (beta at the last step stays beta0 * decay**T), the
+#: pretraining phase ``pretrain_steps -> round(pretrain_steps * F)`` and the run length the
+#: ``"auto"`` values of both are sized to, ``planned_env_steps -> round(planned_env_steps * F)``.
+SCHEDULE_KEYS = ("decay", "pretrain_steps", "planned_env_steps")
 
 #: YAML section -> MoEGuideConfig builder method.
 SECTIONS = ("environment", "env_runners", "training", "learners", "resources", "reporting", "debugging", "fault_tolerance", "rl_module", "moe_guide", "fast_path")
@@ -198,10 +199,10 @@ def _check_envs_and_demos(path: str, trials: list[dict]) -> None:
             made.close()
             widths[made_key] = shape[0] if shape is not None and len(shape) == 1 else None
         config = validated_config(trial)
-        if config.pretrain_steps > 0 and not resettable[made_key]:
+        if config.resolved_pretrain_steps() > 0 and not resettable[made_key]:
             raise SweepError(f"{where}: moe_guide pretrain_steps={config.pretrain_steps} resets episodes to demonstration states, "
                              "which needs a Gymnasium MuJoCo env (one with set_state); use pretrain_steps: 0 here")
-        if widths[made_key] is None or config.demos is None or config.similarity_model_path is not None or not (config.uses_similarity or config.pretrain_steps):
+        if widths[made_key] is None or config.demos is None or config.similarity_model_path is not None or not (config.uses_similarity or config.resolved_pretrain_steps()):
             continue
         key = (str(config.demos), config.num_demos, tuple(config.drop_features or ()), config.gap)
         if key not in demo_widths:
@@ -319,6 +320,8 @@ def _expand(path: str, raw: dict) -> Iterable[dict[str, Any]]:
     seeds = raw.get("seeds")
     for i, variant in enumerate(variants):
         sections = _merge(raw["base"], {k: v for k, v in variant.items() if k != "label"})
+        # The run's length, which the "auto" decay and pretraining phase are sized to (the default recipe).
+        sections.setdefault("moe_guide", {}).setdefault("planned_env_steps", raw["stop_env_steps"])
         if seeds is not None:
             sections.setdefault("debugging", {})["seed"] = {"grid_search": list(seeds)}
         leaves = list(_grid_leaves(sections))
@@ -338,26 +341,28 @@ def rescale_schedules(spec: SweepSpec, budget: float) -> list[dict[str, tuple]]:
     """Rescale every trial's :data:`SCHEDULE_KEYS` for ``--budget budget`` (in place); returns per trial ``{key: (old, new)}``.
 
     Keys a trial does not set are rescaled from their defaults (the section's ``FIELDS``);
-    ``pretrain_steps`` 0 (off) stays 0, and a phase that would round to 0 steps keeps 1.
+    ``pretrain_steps`` 0 (off) stays 0, and a phase that would round to 0 steps keeps 1;
+    ``"auto"`` values stay ``"auto"`` and follow ``planned_env_steps``, which is rescaled.
     The rescaled trials are validated again.
 
     Raises:
         SweepError: a rescaled trial is invalid (naming it).
     """
-    from rllib_moeguide.rllib.section import FIELDS
+    from rllib_moeguide.rllib.section import AUTO, FIELDS
 
     changes = []
     for trial in spec.trials:
         section = trial["sections"].setdefault("moe_guide", {})
         changed = {}
         decay = section.get("decay", FIELDS["decay"].default)
-        if budget != 1 and decay != 1:
+        if budget != 1 and decay not in (1, AUTO):
             section["decay"] = float(decay) ** (1.0 / budget)
             changed["decay"] = (decay, section["decay"])
-        steps = section.get("pretrain_steps", FIELDS["pretrain_steps"].default)
-        if budget != 1 and steps:
-            section["pretrain_steps"] = max(1, int(round(steps * budget)))
-            changed["pretrain_steps"] = (steps, section["pretrain_steps"])
+        for key in ("pretrain_steps", "planned_env_steps"):
+            steps = section.get(key, FIELDS[key].default)
+            if budget != 1 and steps not in (0, None, AUTO):
+                section[key] = max(1, int(round(steps * budget)))
+                changed[key] = (steps, section[key])
         changes.append(changed)
         try:
             validated_config(trial)
@@ -391,10 +396,17 @@ def validated_config(trial: dict[str, Any]):
 
 
 def build_config(trial: dict[str, Any]):
-    """The ``MoEGuideConfig`` of one expanded trial (builders called section by section), not validated."""
+    """The ``MoEGuideConfig`` of one expanded trial (builders called section by section), not validated.
+
+    A sweep's trials keep their replay buffer in their checkpoints (``training:
+    {store_buffer_in_checkpoints: false}`` turns it off), so a trial resumed with ``--resume``
+    or restarted after a failure learns on from the buffer it had; Tune keeps a trial's two
+    latest checkpoints only, so at most two copies of a buffer are on disk per trial.
+    """
     from rllib_moeguide.rllib.sac import MoEGuideConfig
 
     config = MoEGuideConfig()
+    config.training(store_buffer_in_checkpoints=True)
     for section in SECTIONS:
         settings = trial["sections"].get(section)
         if settings:
