@@ -1,6 +1,6 @@
 """Reduced-budget reproduction: report a (finished or partial) sweep into bench/ and RESULTS.md.
 
-    python bench/reproduction.py SWEEP_DIR [--every 5000] [--planned STEPS] [--note TEXT] [--no-write]
+    python bench/reproduction.py SWEEP_DIR [--every 5000] [--planned STEPS] [--name NAME] [--note TEXT] [--no-write]
 
 ``SWEEP_DIR`` is a Tune experiment written by ``python -m rllib_moeguide.tune`` (e.g.
 ``results/repro_swimmer`` from ``tune_configs/repro_swimmer.yaml``). Writes the package's
@@ -34,12 +34,14 @@ def main() -> int:
     parser.add_argument("--final-episodes", type=int, default=None, help="final tables over each trial's last N episodes (default: the sweep's)")
     parser.add_argument("--window", type=int, default=10, help="episodes averaged at each point of the curve table (runs with episode records)")
     add_note_option(parser)
+    parser.add_argument("--name", default=None, help="bench/NAME/ and the RESULTS section's name (default: the sweep's directory name), "
+                                                      "e.g. one per env of a sweep run env by env")
     parser.add_argument("--no-write", action="store_true", help="print only")
     args = parser.parse_args()
 
     from rllib_moeguide.tune.report import _row_name, _smoothing_text, collect_curves, collect_episodes, write_report
 
-    name = os.path.basename(os.path.normpath(args.sweep_dir))
+    name = args.name or os.path.basename(os.path.normpath(args.sweep_dir))
     out_dir = os.path.join(HERE, name)
     report = write_report(args.sweep_dir, out_dir=out_dir, final_episodes=args.final_episodes)
     curves = collect_curves(args.sweep_dir)

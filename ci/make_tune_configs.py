@@ -117,8 +117,10 @@ LABELS = {"er": "ER-only", "er_pretrain": "ER+pretraining", "ir_pretrain": "IR+p
 
 def section(env_demos: str, num_demos: int, method: str, bottleneck, experts, l_min, l_max, steepness, scale, *,
             gap: int = 5, pretrain: int = 0, decay: float = 0.999999) -> dict:
-    if method in ("er", "er_rnd", "er_icm"):
+    if method == "er":
         return {"method": method}
+    if method in ("er_rnd", "er_icm"):  # the decay written out: the package's default ('auto') is not the paper's
+        return {"method": method, "decay": decay}
     if method == "er_pretrain":
         return {"method": method, "pretrain_steps": pretrain, "demos": env_demos, "gap": gap, "num_demos": num_demos}
     return {"method": method, "demos": env_demos, "gap": gap, "num_demos": num_demos, "num_experts": experts,
@@ -197,7 +199,7 @@ def rnd_icm() -> dict:
     variants = []
     for env in PERFECT:
         for method in ("er", "er_rnd", "er_icm"):
-            variants.append({"label": LABELS[method], **sac_base(env), "moe_guide": {"method": method, "beta0": 0.01} if method != "er" else {"method": "er"}})
+            variants.append({"label": LABELS[method], **sac_base(env), "moe_guide": {"method": method, "beta0": 0.01, "decay": 0.999999} if method != "er" else {"method": "er"}})
     return sweep("rnd_icm", "RND and ICM baselines in the dense envs (paper appendix, Fig. 9); beta about 1 % of the extrinsic reward", variants)
 
 

@@ -48,6 +48,7 @@ variants:
   moe_guide:
     method: er_rnd
     beta0: 0.01
+    decay: 0.999999
 - label: ER+ICM
   environment:
     env: Swimmer-v5
@@ -63,6 +64,7 @@ variants:
   moe_guide:
     method: er_icm
     beta0: 0.01
+    decay: 0.999999
 - label: ER-only
   environment:
     env: Hopper-v5
@@ -92,6 +94,7 @@ variants:
   moe_guide:
     method: er_rnd
     beta0: 0.01
+    decay: 0.999999
 - label: ER+ICM
   environment:
     env: Hopper-v5
@@ -107,6 +110,7 @@ variants:
   moe_guide:
     method: er_icm
     beta0: 0.01
+    decay: 0.999999
 - label: ER-only
   environment:
     env: HalfCheetah-v5
@@ -136,6 +140,7 @@ variants:
   moe_guide:
     method: er_rnd
     beta0: 0.01
+    decay: 0.999999
 - label: ER+ICM
   environment:
     env: HalfCheetah-v5
@@ -151,6 +156,7 @@ variants:
   moe_guide:
     method: er_icm
     beta0: 0.01
+    decay: 0.999999
 - label: ER-only
   environment:
     env: Walker2d-v5
@@ -180,6 +186,7 @@ variants:
   moe_guide:
     method: er_rnd
     beta0: 0.01
+    decay: 0.999999
 - label: ER+ICM
   environment:
     env: Walker2d-v5
@@ -195,6 +202,7 @@ variants:
   moe_guide:
     method: er_icm
     beta0: 0.01
+    decay: 0.999999
 - label: ER-only
   environment:
     env: Ant-v5
@@ -224,6 +232,7 @@ variants:
   moe_guide:
     method: er_rnd
     beta0: 0.01
+    decay: 0.999999
 - label: ER+ICM
   environment:
     env: Ant-v5
@@ -239,3 +248,4 @@ variants:
   moe_guide:
     method: er_icm
     beta0: 0.01
+    decay: 0.999999

@@ -119,6 +119,7 @@ variants:
     metrics_num_episodes_for_smoothing: 100
   moe_guide:
     method: er_rnd
+    decay: 0.999999
 - label: ER+ICM
   environment:
     env: rllib_moeguide/SparseWalker2d-v5
@@ -133,6 +134,7 @@ variants:
     metrics_num_episodes_for_smoothing: 100
   moe_guide:
     method: er_icm
+    decay: 0.999999
 - label: ER-only
   environment:
     env: rllib_moeguide/SparseHalfCheetah-v5
@@ -233,6 +235,7 @@ variants:
     metrics_num_episodes_for_smoothing: 100
   moe_guide:
     method: er_rnd
+    decay: 0.999999
 - label: ER+ICM
   environment:
     env: rllib_moeguide/SparseHalfCheetah-v5
@@ -247,6 +250,7 @@ variants:
     metrics_num_episodes_for_smoothing: 100
   moe_guide:
     method: er_icm
+    decay: 0.999999
 - label: ER-only
   environment:
     env: rllib_moeguide/SparseAnt-v5
@@ -347,6 +351,7 @@ variants:
     metrics_num_episodes_for_smoothing: 100
   moe_guide:
     method: er_rnd
+    decay: 0.999999
 - label: ER+ICM
   environment:
     env: rllib_moeguide/SparseAnt-v5
@@ -361,3 +366,4 @@ variants:
     metrics_num_episodes_for_smoothing: 100
   moe_guide:
     method: er_icm
+    decay: 0.999999

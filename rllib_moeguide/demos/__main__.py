@@ -108,6 +108,18 @@ def _print_provenance(spec: str) -> None:
         print(f"  {key}: {value}")
 
 
+def _portable(path: str) -> str:
+    """``path`` relative to the directory the command runs in (the repo, for the shipped files): provenance names no
+    machine's absolute paths."""
+    return os.path.relpath(path)
+
+
+def _portable_arg(arg: str) -> str:
+    """A command-line argument with an absolute path (``/x/y`` or ``policy:/x/y``) made relative, as :func:`_portable`."""
+    prefix, _, rest = arg.rpartition(":") if arg.startswith("policy:") else ("", "", arg)
+    return (prefix + ":" if prefix else "") + (_portable(rest) if os.path.isabs(rest) else rest)
+
+
 def _controller(args):
     """(controller, provenance fields) for --source; validates before any rollout."""
     source = args.source
@@ -133,8 +145,11 @@ def _controller(args):
         from rllib_moeguide.demos.policy import CheckpointPolicy
 
         policy = CheckpointPolicy(source.split(":", 1)[1], deterministic=not args.stochastic)
-        return policy, {"source": "policy", "checkpoint": policy.path, "deterministic": not args.stochastic, "steps_trained": policy.steps_trained,
-                        "training": policy.training, **({"snapshot": policy.snapshot} if policy.snapshot else {})}
+        training = dict(policy.training) if isinstance(policy.training, dict) else policy.training
+        if isinstance(training, dict) and isinstance(training.get("log"), str):
+            training["log"] = _portable(training["log"])
+        return policy, {"source": "policy", "checkpoint": _portable(policy.path), "deterministic": not args.stochastic,
+                        "steps_trained": policy.steps_trained, "training": training, **({"snapshot": policy.snapshot} if policy.snapshot else {})}
     if source == "planner":
         from rllib_moeguide.demos.planner import WaypointPlanner
         from rllib_moeguide.envs.maze import MAZE_ENVS
@@ -172,7 +187,7 @@ def _generate(args, argv) -> int:
         return_mean=float(np.mean(result.returns)),
         return_std=float(np.std(result.returns)),
         returns=[round(float(r), 2) for r in result.returns],
-        command="python -m rllib_moeguide.demos " + " ".join(shlex.quote(a) for a in (argv if argv is not None else sys.argv[1:])),
+        command="python -m rllib_moeguide.demos " + " ".join(shlex.quote(_portable_arg(a)) for a in (argv if argv is not None else sys.argv[1:])),
         date=datetime.now(timezone.utc).isoformat(timespec="seconds"),
     )
     with open(args.out + ".json", "w") as handle:

@@ -25,7 +25,7 @@ from ray.rllib.algorithms.dqn.dqn import DQN, DQNConfig
 from ray.rllib.utils.annotations import override
 
 from rllib_moeguide.rllib.guided import GuidedAlgorithmMixin
-from rllib_moeguide.rllib.section import AUTO, MoEGuideSection
+from rllib_moeguide.rllib.section import MoEGuideSection
 
 __all__ = ["MoEGuideDQNConfig", "MoEGuideDQN", "DQN_METHODS"]
 
@@ -35,7 +35,7 @@ DQN_METHODS = ("er", "moe_guide", "ir")
 class MoEGuideDQNConfig(MoEGuideSection, DQNConfig):
     """RLlib's DQNConfig plus the ``.moe_guide(...)`` section."""
 
-    _supports_pretraining = False
+    _supports_pretraining = False  # pretrain_steps 'auto' is 0; a number > 0 is refused by the section's validation
 
     def __init__(self, algo_class: Optional[type] = None) -> None:
         super().__init__(algo_class=algo_class or MoEGuideDQN)
@@ -49,8 +49,6 @@ class MoEGuideDQNConfig(MoEGuideSection, DQNConfig):
         if self.method not in DQN_METHODS:
             raise ValueError(f"MoEGuideDQNConfig.moe_guide(method={self.method!r}): DQN supports {list(DQN_METHODS)} "
                              "(RND/ICM and pretraining need continuous actions / a MuJoCo simulator)")
-        if self.pretrain_steps not in (0, AUTO):  # "auto" is 0 for DQN (_supports_pretraining)
-            raise ValueError(f"MoEGuideDQNConfig.moe_guide(pretrain_steps={self.pretrain_steps}): pretraining is SAC-only")
         if self.sac_networks != "paper":
             raise ValueError(f"MoEGuideDQNConfig.moe_guide(sac_networks={self.sac_networks!r}): a SAC setting; DQN uses RLlib's networks")
 

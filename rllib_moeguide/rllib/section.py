@@ -46,6 +46,10 @@ PAPER_DECAY = 0.999999
 _DEFAULT_BETA0 = {"er_rnd": 0.01, "er_icm": 0.01}
 
 
+#: (demos, num_demos, drop_features, env, env_config) -> (env's observation width, demonstrations' width), per process.
+_DEMO_WIDTHS: dict = {}
+
+
 @dataclass(frozen=True)
 class Field:
     """One setting of the section: its default and a line of help."""
@@ -309,6 +313,8 @@ class MoEGuideSection:
                 fail("novelty_window", self.novelty_window, "must be an integer >= 1 (env steps)")
         if self.similarity_cache_dir is not None and not isinstance(self.similarity_cache_dir, str):
             fail("similarity_cache_dir", self.similarity_cache_dir, "must be a directory path (a string) or None")
+        if not self._supports_pretraining and self.pretrain_steps not in (0, AUTO):
+            fail("pretrain_steps", self.pretrain_steps, f"pretraining is SAC-only ({type(self).__name__} resets no simulator): use 0 or {AUTO!r}")
         pretrain_steps = self.resolved_pretrain_steps()
         if self.method in ("er_pretrain", "ir_pretrain") and pretrain_steps == 0:
             why = f" (resolved to 0: {self._auto_pretrain_off_reason()})" if self.pretrain_steps == AUTO else ""
@@ -369,11 +375,41 @@ class MoEGuideSection:
             except (DemoFormatError, FileNotFoundError) as err:
                 reason = str(err).removeprefix(f"{self.demos}: ")
                 fail("demos", self.demos, "file does not exist" if isinstance(err, FileNotFoundError) else reason)
+            self._check_demo_width(fail)
         elif self.similarity_model_path is not None:
             import os
 
             if not os.path.isfile(os.fspath(self.similarity_model_path)):
                 fail("similarity_model_path", self.similarity_model_path, "file does not exist")
+
+    def _check_demo_width(self, fail) -> None:
+        """The demonstrations hold the env's observations (same width): refused here, before any fit, not after it."""
+        env = self._pretrain_base_env or self.env
+        if not isinstance(env, str) or str(self.demos).startswith("minari:"):
+            return  # an env class or a Ray-registered name: checked when the algorithm is set up
+        key = (str(self.demos), self.num_demos, tuple(self.drop_features or ()), env, repr(sorted(dict(self.env_config or {}).items())))
+        if key not in _DEMO_WIDTHS:
+            import gymnasium as gym
+
+            from rllib_moeguide.demos import load_demos
+
+            if env not in gym.registry:
+                return
+            try:
+                made = gym.make(env, **dict(self.env_config or {}))
+            except Exception:  # noqa: BLE001 - the env's own error shows when RLlib builds it
+                return
+            shape = getattr(made.observation_space, "shape", None)
+            made.close()
+            try:
+                width = load_demos(self.demos, num_demos=self.num_demos, drop_features=self.drop_features).obs_dim
+            except (ValueError, OSError) as err:
+                fail("demos", self.demos, f"with num_demos={self.num_demos}, drop_features={self.drop_features}: {err}")
+            _DEMO_WIDTHS[key] = (shape[0] if shape is not None and len(shape) == 1 else None, width)
+        env_width, width = _DEMO_WIDTHS[key]
+        if env_width is not None and env_width != width:
+            fail("demos", self.demos, f"the demonstrations have {width} features" + (f" after drop_features={self.drop_features}" if self.drop_features else "")
+                 + f" but env {env!r} has {env_width} observation features: demonstrations must hold the env's observations")
 
     # ------------------------------------------------------------------ derived values
     def resolved_thresholds(self) -> tuple:

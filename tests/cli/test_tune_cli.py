@@ -7,6 +7,7 @@ import subprocess
 import sys
 import textwrap
 
+import numpy as np
 import pytest
 
 from rllib_moeguide.tune.sweep import SweepError, load_sweep
@@ -121,7 +122,7 @@ class TestSchema:
 SHIPPED = {
     "smoke.yaml": 2, "quickstart.yaml": 6, "maze.yaml": 165, "perfect.yaml": 100, "imperfect.yaml": 60, "sparse.yaml": 90,
     "decay.yaml": 65, "lmin.yaml": 20, "gaps.yaml": 40, "experts.yaml": 20, "rnd_icm.yaml": 75,
-    "repro_swimmer.yaml": 24, "repro_sparse.yaml": 9, "repro_maze.yaml": 20,
+    "repro_swimmer.yaml": 24, "repro_sparse.yaml": 9, "repro_maze.yaml": 20, "reduced.yaml": 39,
 }
 
 
@@ -147,6 +148,19 @@ def test_only_selects_variants_by_label():
     proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--only", "MoE-GUIDE")
     assert proc.returncode == 2 and "--only 'MoE-GUIDE': no variant has this label" in proc.stderr
     assert "'MoE-GUIDE (paper settings)'" in proc.stderr  # the allowed labels are listed
+
+
+def test_env_selects_the_trials_of_one_env():
+    config = os.path.join(CONFIGS, "reduced.yaml")
+    proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--env", "Ant-v5", "--env", "Swimmer-v5", "--only", "MoE-GUIDE")
+    assert proc.returncode == 0, proc.stderr
+    listed = [line for line in proc.stdout.splitlines() if line.strip().startswith("[")]
+    assert len(listed) == 6 and ": 6 trial(s)," in proc.stdout
+    assert [line.split("env=")[1].split()[0] for line in listed] == ["Ant-v5"] * 3 + ["Swimmer-v5"] * 3
+    assert all("  decay auto=0.99999  pretrain auto=10000" in line for line in listed)  # what the defaults resolve to
+    assert "--env Ant-v5 --env Swimmer-v5: only the trials on these envs" in proc.stdout
+    proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--env", "Hopper-v4")
+    assert proc.returncode == 2 and "--env 'Hopper-v4': no trial runs on this env; the trials' envs: ['Hopper-v5'" in proc.stderr
 
 
 def test_seeds_replace_the_files_seeds():
@@ -395,6 +409,51 @@ def test_resume_continues_an_interrupted_sweep_without_losing_finished_trials(tm
     assert len(finished_trials(out)) == 2
     assert (done[0] / "result.json").read_text() == first_lines  # the finished trial was not rerun
     assert "| ER-only |" in (out / "smoke" / "report" / "final_extrinsic.md").read_text()
+
+
+def _checkpoint_state(checkpoint):
+    import pickle
+
+    with open(checkpoint / "algorithm_state.pkl", "rb") as handle:
+        return pickle.load(handle)["moe_guide"]
+
+
+def test_a_resumed_trial_keeps_its_replay_buffer(tmp_path):
+    """Interrupted after a checkpoint and resumed with --resume, a sweep's trial learns on from the buffer it had:
+    the transitions of the checkpoint stay in place (not refilled from scratch), R_sim is not computed again for
+    them, and beta continues from the checkpoint's env step (sweeps keep buffers in checkpoints by default)."""
+    text = open(os.path.join(CONFIGS, "smoke.yaml")).read()
+    text = text.replace("stop_env_steps: 400", "stop_env_steps: 800").replace("checkpoint_every: 2", "checkpoint_every: 1")
+    text = text.replace("min_time_s_per_iteration: 0}", "min_time_s_per_iteration: 4}")  # >= 4 s an iteration: the interrupt lands mid-run
+    text = text.replace("  - label: ER-only\n    moe_guide: {method: er}\n", "")
+    text = text.replace("{method: moe_guide, decay: 0.999999}", "{method: moe_guide, decay: 0.999, novelty: recent}")
+    assert "min_time_s_per_iteration: 4}" in text and "ER-only" not in text and "novelty: recent" in text
+
+    def checkpoints(out):
+        return sorted((out / "smoke").glob("*/checkpoint_*"))
+
+    # Interrupted once the trial has checkpointed twice (an iteration is >= 100 env steps and >= 4 s).
+    returncode, out, said = _interrupted_sweep(tmp_path, text, "one.yaml", lambda out: len(checkpoints(out)) >= 2)
+    assert returncode == 1, said[-3000:]
+    before = _checkpoint_state(checkpoints(out)[-1])
+    kept = before["replay_buffer"]
+    assert 0 < kept["size"] < 800 and kept["size"] == before["guidance"]["env_steps"] == before["guidance"]["num_r_sim_computed"]
+
+    resumed = run("rllib_moeguide.tune", "--config", str(tmp_path / "one.yaml"), "--output", str(out), "--resume", timeout=900)
+    assert resumed.returncode == 0, resumed.stdout[-3000:] + resumed.stderr[-3000:]
+    trial = checkpoints(out)[-1].parent
+    after = _checkpoint_state(checkpoints(out)[-1])
+    buffer = after["replay_buffer"]
+    # Every env step of the whole run is in the buffer, the checkpoint's first and unchanged.
+    assert buffer["size"] == buffer["num_added"] == after["guidance"]["env_steps"] >= 800
+    for key, value in kept["data"].items():
+        np.testing.assert_array_equal(buffer["data"][key][: kept["size"]], value, err_msg=key)
+    # R_sim once per transition over the whole run: the restored ones were not scored again.
+    assert after["guidance"]["num_r_sim_computed"] == buffer["num_added"]
+    # beta continued: the first result after the restore is beta0 * decay**(env steps of the whole run).
+    rows = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
+    restored = next(r for r in rows if r.get("iterations_since_restore") == 1 and r["moe_guide"]["env_steps"] > kept["size"])
+    assert restored["moe_guide"]["beta"] == pytest.approx(0.999 ** restored["moe_guide"]["env_steps"], rel=1e-9)
 
 
 def test_an_interrupt_before_later_trials_exist_still_counts_them(tmp_path):

@@ -285,6 +285,42 @@ class TestCheckpoints:
         finally:
             restored.stop()
 
+    def test_a_restored_guided_buffer_is_the_saved_one_exactly(self, ray_session, pendulum_demos, tmp_path):
+        """moe_guide with prioritized replay and recent novelty: after a restore the buffer's transitions, R_sim,
+        sum-tree priorities, max priority, sampling RNG, counters and novelty regions are the saved ones, and beta
+        continues from the saved env step."""
+        config = tiny_config(pendulum_demos, novelty="recent").training(store_buffer_in_checkpoints=True)
+        algo = config.build_algo()
+        try:
+            algo.train()
+            result = algo.train()
+            algo.save_to_path(str(tmp_path / "ckpt"))
+            expected, guidance = algo.local_replay_buffer.get_state(), algo.guidance.get_guidance_state()
+            beta = algo.guidance.current_beta()
+        finally:
+            algo.stop()
+        from rllib_moeguide import MoEGuide
+
+        restored = MoEGuide.from_checkpoint(str(tmp_path / "ckpt"))
+        try:
+            got = restored.local_replay_buffer.get_state()
+            assert got["size"] == expected["size"] == result["moe_guide"]["env_steps"] > 0
+            assert "r_sim" in got["data"] and got["max_priority"] == expected["max_priority"] > 0
+            for key in ("pos", "num_added", "num_sampled", "rng"):
+                assert got[key] == expected[key], key
+            for key, value in expected["data"].items():
+                np.testing.assert_array_equal(got["data"][key], value, err_msg=key)
+            for key, value in expected["tree"].items():
+                np.testing.assert_array_equal(np.asarray(got["tree"][key]), np.asarray(value), err_msg=f"tree {key}")
+            restored_guidance = restored.guidance.get_guidance_state()
+            assert {k: restored_guidance[k] for k in ("env_steps", "num_r_sim_computed")} == {k: guidance[k] for k in ("env_steps", "num_r_sim_computed")}
+            assert repr(restored_guidance["regions"]) == repr(guidance["regions"])
+            assert restored.guidance.current_beta() == beta
+            after = restored.train()
+            assert after["moe_guide"]["num_r_sim_computed_lifetime"] == after["moe_guide"]["env_steps"] > expected["size"]
+        finally:
+            restored.stop()
+
     def test_buffer_contents_are_checkpointed_when_asked(self, ray_session, tmp_path):
         config = tiny_config(None, method="er").training(store_buffer_in_checkpoints=True)
         algo = config.build_algo()

@@ -30,6 +30,9 @@ def test_shipped_demo_loads_with_documented_shape_and_provenance(env_id, tier):
     assert provenance["env"] == env_id and provenance["episodes"] == episodes and provenance["seed"] == 0
     assert provenance["states"] == len(demos)
     assert "generate" in provenance["command"] and "return_mean" in provenance
+    # No machine's absolute paths: the checkpoint, the training log and the command name them relative to the repo.
+    text = json.dumps(provenance)
+    assert not any(marker in text for marker in ('": "/', ":/", " /")), f"absolute path in {path}.json"
     assert provenance["source"] == {"sac": "policy", "open-loop": "open-loop", "planner": "planner"}[tier]
     if tier == "sac":  # how good the expert is, and how long it trained, are part of the provenance
         assert provenance["steps_trained"] > 0 and provenance["training"]["minutes"] > 0

@@ -1,0 +1,168 @@
+"""The reduced table (issue 27): the paper at 1M env steps against this project at 100k, env by env.
+
+    python bench/reduced_table.py [--no-write]
+
+Reads the per-env reports that ``bench/reproduction.py results/reduced-<env>/reduced --name reduced_<env>`` wrote
+(``bench/reduced_<env>/final_per_trial.csv`` and ``episodes.csv``; the ER+pretraining controls ran into their own
+outputs and are reported as ``reduced_<env>_control``), and writes
+
+* ``bench/reduced/table.md``: per env ER-only, MoE-GUIDE and (where run) ER+pretraining as mean ± std over seeds of
+  each trial's last 20 episodes, Σ R_sim per episode beside MoE-GUIDE's return, the pre-registered verdict (ahead /
+  within / behind by more than the larger std over seeds) and the paper's 1M values (Table 2 of its appendix);
+* ``bench/reduced/learning_curves.png``: a panel per env, mean ± std over seeds of each trial's rolling mean over its
+  last 10 episodes against env steps, the paper's 1M values as dashed lines;
+* the section "reduced table" of ``bench/RESULTS.md``.
+
+Envs whose runs have not finished are listed with the env steps they reached (the verdict waits for 100k).
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import sys
+
+import numpy as np
+import pandas as pd
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from results import write_section  # noqa: E402
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+OUT = os.path.join(HERE, "reduced")
+ENVS = ("Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Ant-v5", "Swimmer-v5")
+ARMS = ("ER-only", "MoE-GUIDE", "ER+pretraining")
+BUDGET = 100_000
+#: The paper's perfect-expert table at 1M env steps (mean ± std over 5 seeds, last 100 episodes).
+PAPER = {
+    "Swimmer-v5": {"ER-only": (100.66, 38.36), "MoE-GUIDE": (329.50, 1.70), "ER+pretraining": (86.59, 15.25)},
+    "Hopper-v5": {"ER-only": (2946.26, 672.87), "MoE-GUIDE": (3642.78, 196.37), "ER+pretraining": (2556.55, 551.80)},
+    "Walker2d-v5": {"ER-only": (4201.02, 646.91), "MoE-GUIDE": (4776.34, 168.72), "ER+pretraining": (3746.44, 1953.40)},
+    "HalfCheetah-v5": {"ER-only": (11216.96, 508.09), "MoE-GUIDE": (9867.41, 907.54), "ER+pretraining": (2112.67, 2250.98)},
+    "Ant-v5": {"ER-only": (3603.56, 1704.07), "MoE-GUIDE": (5282.29, 222.13), "ER+pretraining": (4815.93, 324.09)},
+}
+#: Swimmer's ER-only at 100k is not in this sweep: repro_swimmer's (same budget, SAC and seeds).
+SWIMMER_ER = os.path.join(HERE, "repro_swimmer", "final_per_trial.csv")
+
+
+def verdict(moe: pd.Series, er: pd.Series) -> str:
+    """The pre-registered rule: ahead / behind if the means differ by more than the larger std over seeds, else within."""
+    margin = max(moe.std(ddof=1), er.std(ddof=1))
+    diff = moe.mean() - er.mean()
+    return "ahead" if diff > margin else "behind" if diff < -margin else "within"
+
+
+def load(env: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Every per-trial row and episode record of ``env``'s report directories (main arms and control)."""
+    key = env.split("-")[0].lower()
+    trials, episodes = [], []
+    for directory in sorted(glob.glob(os.path.join(HERE, f"reduced_{key}*"))):
+        if os.path.isfile(os.path.join(directory, "final_per_trial.csv")):
+            trials.append(pd.read_csv(os.path.join(directory, "final_per_trial.csv")))
+        if os.path.isfile(os.path.join(directory, "episodes.csv")):
+            episodes.append(pd.read_csv(os.path.join(directory, "episodes.csv")))
+    if env == "Swimmer-v5" and os.path.isfile(SWIMMER_ER):
+        er = pd.read_csv(SWIMMER_ER)
+        trials.append(er[er["row"] == "ER-only"].assign(source="repro_swimmer"))
+        swim_eps = os.path.join(HERE, "repro_swimmer", "episodes.csv")
+        if os.path.isfile(swim_eps):
+            e = pd.read_csv(swim_eps)
+            episodes.append(e[e["method"] == "ER-only"])
+    cat = lambda frames: pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()  # noqa: E731
+    return cat(trials), cat(episodes)
+
+
+def cell(values: pd.Series) -> str:
+    return f"{values.mean():.1f} ± {values.std(ddof=1):.1f}" if len(values) > 1 else (f"{values.mean():.1f}" if len(values) else "–")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--no-write", action="store_true", help="print only")
+    args = parser.parse_args()
+
+    lines = ["| env | paper 1M: ER-only | paper 1M: MoE-GUIDE | ER-only (100k) | MoE-GUIDE (100k) | Σ R_sim per episode (MoE-GUIDE) | "
+             "ER+pretraining (100k) | verdict | per trial |",
+             "|---|---:|---:|---:|---:|---:|---:|---|---|"]
+    curves = {}
+    for env in ENVS:
+        trials, episodes = load(env)
+        paper = PAPER[env]
+        if trials.empty:
+            lines.append(f"| {env} | {paper['ER-only'][0]:.1f} | {paper['MoE-GUIDE'][0]:.1f} | not run yet | | | | | |")
+            continue
+        rows = {arm: trials[trials["row"] == arm] for arm in ARMS}
+        reached = episodes.groupby("trial")["env_steps"].max() if len(episodes) else pd.Series(dtype=float)
+        finished = len(reached) > 0 and reached.min() >= BUDGET
+        er, moe = rows["ER-only"]["final_extrinsic"], rows["MoE-GUIDE"]["final_extrinsic"]
+        judged = verdict(moe, er) if finished and len(er) > 1 and len(moe) > 1 else (
+            "–" if finished else f"running ({int(reached.min()):,}–{int(reached.max()):,} env steps)")
+        links = ", ".join(f"[{os.path.basename(d)}]({os.path.relpath(d, OUT)}/final_per_trial.csv)"
+                          for d in sorted(glob.glob(os.path.join(HERE, f"reduced_{env.split('-')[0].lower()}*"))))
+        if env == "Swimmer-v5":
+            links += ", ER-only: [repro_swimmer](../repro_swimmer/final_per_trial.csv)"
+        lines.append(f"| {env} | {paper['ER-only'][0]:.1f} ± {paper['ER-only'][1]:.1f} | {paper['MoE-GUIDE'][0]:.1f} ± {paper['MoE-GUIDE'][1]:.1f} | "
+                     f"{cell(er)} | {cell(moe)} | {cell(rows['MoE-GUIDE']['final_intrinsic'].dropna())} | "
+                     f"{cell(rows['ER+pretraining']['final_extrinsic']) if len(rows['ER+pretraining']) else 'not run'} | {judged} | {links} |")
+        curves[env] = episodes
+    table = "\n".join(lines)
+    print(table)
+    if args.no_write:
+        return 0
+    os.makedirs(OUT, exist_ok=True)
+    with open(os.path.join(OUT, "table.md"), "w") as handle:
+        handle.write(table + "\n")
+    plot(curves, os.path.join(OUT, "learning_curves.png"))
+    body = ("Each 100k figure: mean ± std over seeds 0–2 of each trial's mean extrinsic return over its last 20 episodes "
+            "(episode records); Σ R_sim over the same episodes. Paper: last 100 episodes at 1M, 5 seeds, its own experts. "
+            "Verdict (pre-registered): ahead / behind when the means differ by more than the larger std over seeds. "
+            "Recipe, budget and decay: the pre-registration above. Figure: `bench/reduced/learning_curves.png`.\n\n" + table)
+    write_section("reduced table", body)
+    print("written to bench/RESULTS.md and", OUT)
+    return 0
+
+
+def plot(curves: dict, path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    envs = [env for env in ENVS if env in curves and len(curves[env])]
+    if not envs:
+        return
+    fig, axes = plt.subplots(1, len(envs), figsize=(4.2 * len(envs), 3.4), squeeze=False)
+    grid = np.arange(2_000, BUDGET + 1, 2_000)
+    for ax, env in zip(axes[0], envs):
+        episodes = curves[env]
+        for i, arm in enumerate(ARMS):
+            arm_eps = episodes[episodes["method"] == arm]
+            if arm_eps.empty:
+                continue
+            per_trial = []
+            for _, group in arm_eps.groupby("trial"):
+                group = group.sort_values("env_steps")
+                rolling = group["return"].rolling(10, min_periods=1).mean().to_numpy()
+                idx = np.searchsorted(group["env_steps"].to_numpy(), grid, side="right") - 1
+                per_trial.append(np.where(idx >= 0, rolling[np.clip(idx, 0, None)], np.nan))
+            values = np.array(per_trial)
+            mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
+            color = f"C{i}"
+            ax.plot(grid, mean, color=color, label=f"{arm} (n={len(per_trial)})")
+            ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.2)
+            if arm in PAPER[env] and arm != "ER+pretraining":
+                ax.axhline(PAPER[env][arm][0], color=color, linestyle="--", linewidth=0.8)
+        ax.set_title(env)
+        ax.set_xlabel("env steps")
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("extrinsic return (last 10 episodes)")
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle("100k env steps, seeds 0-2 (mean ± std); dashed: the paper at 1M", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
