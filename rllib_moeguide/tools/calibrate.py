@@ -120,6 +120,11 @@ def _probes(args, demos) -> tuple[dict, Optional[int], Optional[float]]:
     return probes, episode_length, demo_return
 
 
+#: A rewarded probe is warned about when holding it pays at least this share of the demonstrations' return per episode
+#: (when both are known; otherwise whenever it is rewarded).
+MATERIAL_SHARE = 0.05
+
+
 def _print_probes(rows: list, mapping: RewardMapping, episode_length: Optional[int], demo_return: Optional[float]) -> None:
     print(f"\n{'probe (degenerate states)':<32} {'n':>6} {'loss p50':>10} {'R_sim mean':>11} {'rewarded':>9}"
           + ("  R_sim per episode held (novelty episodic / recent)" if episode_length else ""))
@@ -128,12 +133,17 @@ def _print_probes(rows: list, mapping: RewardMapping, episode_length: Optional[i
                 if "pose_episode_r_sim" in row else "")
         print(f"{row['name']:<32} {row['n']:>6} {row['loss_p50']:>10.4g} {row['reward_mean']:>11.4g} {row['rewarded']:>9.1%}{held}")
     for row in rows:
-        if row["rewarded"] > 0:
-            against = f", against the demonstrations' return of {demo_return:.1f} per episode" if demo_return is not None else ""
-            earns = f": holding it earns up to ~{row['pose_episode_r_sim']:.1f} R_sim per {episode_length}-step episode{against}" if episode_length else ""
-            print(f"warning: {row['name']} is rewarded ({row['rewarded']:.0%} of them get >= {REWARDED_SHARE:.0%} of scale {mapping.scale:g}){earns}. "
-                  "An agent may hold such a pose instead of doing the task: lower l_max below its loss, or decay R_sim per region "
-                  "(.moe_guide(novelty='episodic' or 'recent'); the columns in brackets).")
+        if row["rewarded"] <= 0:
+            continue
+        held = row.get("pose_episode_r_sim") if episode_length else None
+        comparable = held is not None and demo_return is not None and demo_return > 0
+        if comparable and held < MATERIAL_SHARE * demo_return:
+            continue  # rewarded, but holding it pays a negligible share of what the task pays: no warning
+        share = f", {held / demo_return:.0%} of the demonstrations' return of {demo_return:.1f} per episode" if comparable else ""
+        earns = f": holding it earns up to ~{held:.1f} R_sim per {episode_length}-step episode{share}" if held is not None else ""
+        print(f"warning: {row['name']} is rewarded ({row['rewarded']:.0%} of them get >= {REWARDED_SHARE:.0%} of scale {mapping.scale:g}){earns}. "
+              "An agent may hold such a pose instead of doing the task: lower l_max below its loss, or decay R_sim per region "
+              "(.moe_guide(novelty='episodic' or 'recent'); the columns in brackets).")
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

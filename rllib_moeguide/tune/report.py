@@ -27,13 +27,16 @@ Written to ``DIR/report/``:
 * ``curves.csv`` -- every trial's per-iteration metrics from ``result.json`` (RLlib's windows);
 * ``learning_curves.png`` -- mean +- std over seeds of each trial's rolling mean over its
   last ``--curve-episodes`` episodes against env steps (per-iteration values for trials
-  without records), one panel per env.
+  without records), one panel per env;
+* ``trajectories.png`` -- point-maze sweeps only: each trial's final policy's path on the maze
+  (:mod:`rllib_moeguide.tune.trajectories`).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import sys
 from dataclasses import dataclass
@@ -42,6 +45,8 @@ from typing import Optional, Sequence
 import numpy as np
 
 from rllib_moeguide.tune.episodes import read_episodes, records_from_results
+
+logger = logging.getLogger(__name__)
 
 __all__ = ["collect_curves", "collect_episodes", "final_per_trial", "final_table", "write_report", "Report", "main", "FINAL_TABLES"]
 
@@ -433,6 +438,12 @@ def write_report(experiment_dir: str, out_dir: Optional[str] = None, *, final_ep
     elif os.path.isfile(reached_path):  # a report of an earlier state of the same directory
         os.remove(reached_path)
     _plot(curves, episodes, os.path.join(out_dir, "learning_curves.png"), curve_episodes)
+    try:  # point mazes: the final policies' paths on the maze (report/trajectories.png)
+        from rllib_moeguide.tune.trajectories import TRAJECTORIES, maze_trajectories
+
+        maze_trajectories(experiment_dir, per_trial, os.path.join(out_dir, TRAJECTORIES))
+    except Exception as err:  # noqa: BLE001 - a figure must not cost the tables
+        logger.warning("report: could not draw %s (%s: %s)", "trajectories.png", type(err).__name__, err)
     return Report(out_dir, "\n\n".join(parts), len(per_trial), per_trial)
 
 

@@ -108,6 +108,8 @@ def closing_summary(name: str, per_trial, *, experiment: str, report_dir: str, s
         "Files:",
         f"  table       {os.path.join(report_dir, 'final_extrinsic.md')} (.csv; per trial: final_per_trial.csv)",
         f"  curves      {os.path.join(report_dir, 'learning_curves.png')}",
+        *([f"  paths       {os.path.join(report_dir, 'trajectories.png')} (the maze: each trial's final policy, from the start)"]
+          if os.path.isfile(os.path.join(report_dir, "trajectories.png")) else []),
         f"  trial logs  {experiment}/<trial>/ (episodes.csv: every episode; result.json: every iteration; error.txt if it failed)",
     ]
     return "\n".join(lines)

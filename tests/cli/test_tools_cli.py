@@ -29,7 +29,30 @@ def test_calibrate_writes_histogram_and_suggestion(tmp_path):
     assert probes["zero-action rollout"]["n"] == 1000 and result["episode_length"] == 1000
     assert result["demo_return_mean"] > 300  # from the shipped file's provenance
     assert probes["zero-action rollout"]["rewarded"] > 0.5 and "warning: zero-action rollout is rewarded" in proc.stdout
+    assert "of the demonstrations' return of 346.2 per episode" in proc.stdout  # the share it pays, said
     assert probes["zero-action rollout"]["pose_episode_r_sim_novelty"] < probes["zero-action rollout"]["pose_episode_r_sim"] / 10
+
+
+def test_calibrate_warns_only_about_probes_that_pay_a_material_share_of_the_task(capsys):
+    """Hopper's probes once raised two warnings for "up to ~0.0" and "~0.2 R_sim per 1000-step episode" against the
+    demonstrations' 3388.7: rewarded, but holding them pays nothing that matters."""
+    from rllib_moeguide.rewards import RewardMapping
+    from rllib_moeguide.tools.calibrate import MATERIAL_SHARE, _print_probes
+
+    def row(name, held):
+        return {"name": name, "n": 100, "loss_p50": 0.5, "reward_mean": 0.01, "rewarded": 0.02, "pose_episode_r_sim": held,
+                "pose_episode_r_sim_novelty": held / 10, "pose_episode_r_sim_recent": held / 5}
+
+    rows = [row("demo mean state", 0.0), row("zero-action rollout", 0.2), row("held pose", 500.0)]
+    _print_probes(rows, RewardMapping(0.01, 0.1, 5.0, 1.0), 1000, 3388.7)
+    said = capsys.readouterr().out
+    warnings = [line for line in said.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and warnings[0].startswith("warning: held pose is rewarded")
+    assert "~500.0 R_sim per 1000-step episode, 15% of the demonstrations' return of 3388.7 per episode" in warnings[0]
+    assert 0.2 < MATERIAL_SHARE * 3388.7 < 500
+    # Without the demonstrations' return to compare with, a rewarded probe is warned about as before.
+    _print_probes(rows[:1], RewardMapping(0.01, 0.1, 5.0, 1.0), 1000, None)
+    assert "warning: demo mean state is rewarded" in capsys.readouterr().out
 
 
 def test_calibrate_rejects_bad_arguments(tmp_path):

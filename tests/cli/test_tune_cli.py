@@ -339,8 +339,18 @@ def test_quickstart_smoke_run_ends_with_a_summary_a_newcomer_can_read(tmp_path):
     assert lines[2].lstrip().startswith("ER-only") and lines[3].lstrip().startswith("MoE-GUIDE") and "vs ER-only: " in lines[3]
     assert "goal/checkpoints reached per episode" in lines[2]
     assert "What it means:" in closing and "Next: " in closing  # the sweep file's reading: text
-    for name in ("final_extrinsic.md", "learning_curves.png"):
+    for name in ("final_extrinsic.md", "learning_curves.png", "trajectories.png"):
         assert f"{tmp_path}/quickstart/report/{name}" in closing and (tmp_path / "quickstart" / "report" / name).is_file()
+    # The maze picture draws each trial's final policy: a whole episode from the maze's start cell.
+    import pandas as pd
+
+    from rllib_moeguide.envs.maze import MAZES
+    from rllib_moeguide.tune.trajectories import final_paths, maze_cell_xy
+
+    paths = final_paths(str(tmp_path / "quickstart"), pd.read_csv(tmp_path / "quickstart" / "report" / "final_per_trial.csv"))
+    layout, start, _, _ = MAZES["medium"]
+    assert len(paths) == 6 and all(len(p) == 121 for p in paths.values())  # 120 agent steps + the reset
+    assert all(abs(p[0] - maze_cell_xy(layout, *start)).max() < 0.5 for p in paths.values())
 
 
 def test_dry_run_is_quiet_unless_verbose():
