@@ -49,6 +49,7 @@ OLD_MODULES = {
     "rllib_moeguide.inspect": "rllib_moeguide.tools.landscape",
     "rllib_moeguide.inspect_landscape": "rllib_moeguide.tools.landscape",
     "rllib_moeguide.quickstart": "rllib_moeguide.tools.quickstart",
+    "rllib_moeguide.render": "rllib_moeguide.tools.render",
     "rllib_moeguide.gridworld": "rllib_moeguide.tools.gridworld",
     "rllib_moeguide.gridworld.exploration": "rllib_moeguide.tools.gridworld.exploration",
     "rllib_moeguide.gridworld.landscape": "rllib_moeguide.tools.gridworld.landscape",

@@ -63,6 +63,7 @@ _FINAL_COLUMNS = {
     "intrinsic_return": ("final_intrinsic", "intrinsic_return"),
     "episode_length": ("final_length", "length"),
     "checkpoints_reached": ("final_checkpoints", "checkpoints"),
+    "falls": ("final_falls", None),  # computed per trial (final_per_trial): episodes that ended before the time limit
 }
 
 COLUMNS = {
@@ -81,6 +82,7 @@ FINAL_TABLES = (
     ("intrinsic_return", "final_intrinsic", "Final mean intrinsic return (sum of R_sim per episode)"),
     ("episode_length", "final_length", "Final mean episode length"),
     ("checkpoints_reached", "final_checkpoints", "Final mean checkpoints reached per episode (sparse envs, falls included)"),
+    ("falls", "final_falls", "Final share of episodes that fell (sparse locomotion envs: ended before the time limit)"),
 )
 
 
@@ -184,10 +186,16 @@ def final_per_trial(experiment_dir: str, final_episodes: Optional[int] = None, c
             n = final_episodes or meta["final_episodes"]
             last = records[-n:]
             for column, key in _FINAL_COLUMNS.values():
+                if key is None:
+                    continue
                 values = [r[key] for r in last if r.get(key) is not None]
                 row[column] = float(np.mean(values)) if values else None
             row["episodes"], row["window"] = len(last), f"last {n} episodes"
             row.update(_whole_run_checkpoints(records))
+            limit = _fall_limit(trial_dir, meta["env"])
+            if limit is not None:  # sparse locomotion: an episode that ended before the time limit fell
+                row["falls"] = sum(1 for r in records if r["length"] < limit)
+                row["final_falls"] = float(np.mean([r["length"] < limit for r in last]))
         elif records is None:  # a run without episode records: RLlib's value at the last iteration
             trial_curve = curves[curves["trial"] == meta["trial"]] if len(curves) else curves
             if trial_curve is None or trial_curve.empty:
@@ -199,14 +207,31 @@ def final_per_trial(experiment_dir: str, final_episodes: Optional[int] = None, c
         else:
             continue  # recorded, but no episode finished yet
         rows.append(row)
-    columns = ["trial", "row", "env", "seed", "final_extrinsic", "final_intrinsic", "final_length", "final_checkpoints", "episodes", "window",
-               *WHOLE_RUN_COLUMNS]
+    columns = ["trial", "row", "env", "seed", "final_extrinsic", "final_intrinsic", "final_length", "final_checkpoints", "final_falls",
+               "episodes", "window", *WHOLE_RUN_COLUMNS]
     frame = pd.DataFrame(rows, columns=columns)
     return frame.astype({column: "Int64" for column in WHOLE_RUN_COLUMNS})  # counts stay integers where some are missing
 
 
-#: final_per_trial's whole-run columns (trials with episode records).
-WHOLE_RUN_COLUMNS = ("recorded_episodes", "episodes_with_checkpoints", "first_checkpoint_env_steps")
+#: final_per_trial's whole-run columns (trials with episode records; falls: sparse locomotion envs only).
+WHOLE_RUN_COLUMNS = ("recorded_episodes", "episodes_with_checkpoints", "first_checkpoint_env_steps", "falls")
+
+
+def _fall_limit(trial_dir: str, env: Optional[str]) -> Optional[int]:
+    """The time limit of a sparse locomotion trial's episodes (its env_config's max_episode_steps, else the env's); None for other envs."""
+    from rllib_moeguide.envs import SPARSE_ENVS
+
+    if env not in SPARSE_ENVS:
+        return None
+    with open(os.path.join(trial_dir, "params.json")) as handle:
+        env_config = json.load(handle)["trial"]["sections"].get("environment", {}).get("env_config") or {}
+    if env_config.get("max_episode_steps"):
+        return int(env_config["max_episode_steps"])
+    import gymnasium as gym
+
+    import rllib_moeguide.envs  # noqa: F401  (registers the sparse ids)
+
+    return gym.spec(env).max_episode_steps
 
 
 def _whole_run_checkpoints(records: list[dict]) -> dict:
@@ -225,17 +250,20 @@ def _whole_run_checkpoints(records: list[dict]) -> dict:
 
 def checkpoints_markdown(per_trial) -> Optional[str]:
     """The whole-run checkpoint table of ``checkpoints_reached.md`` (None: no trial logs checkpoints)."""
+    import pandas as pd
+
     known = per_trial.dropna(subset=["episodes_with_checkpoints"])
     if known.empty:
         return None
-    lines = ["| method / setting | env | seeds that reached one | per seed: episodes with a checkpoint / recorded (first at env step) |",
+    lines = ["| method / setting | env | seeds that reached one | per seed: episodes with a checkpoint / recorded (first at env step; falls) |",
              "|---|---|---:|---|"]
     for (row, env), group in known.groupby(["row", "env"], sort=True):
         group = group.sort_values("seed")
         cells = []
         for _, trial in group.iterrows():
             first = f", first at {int(trial['first_checkpoint_env_steps']):,}" if trial["episodes_with_checkpoints"] > 0 else ""
-            cells.append(f"seed {trial['seed']}: {int(trial['episodes_with_checkpoints'])} / {int(trial['recorded_episodes'])}{first}")
+            falls = f"; {int(trial['falls'])} fell" if "falls" in trial and not pd.isna(trial["falls"]) else ""
+            cells.append(f"seed {trial['seed']}: {int(trial['episodes_with_checkpoints'])} / {int(trial['recorded_episodes'])}{first}{falls}")
         hits = int((group["episodes_with_checkpoints"] > 0).sum())
         lines.append(f"| {row} | {env} | {hits} of {len(group)} | " + "; ".join(cells) + " |")
     return ("## Checkpoints reached over the whole run (sparse envs)\n\n"

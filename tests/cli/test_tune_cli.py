@@ -122,7 +122,7 @@ class TestSchema:
 SHIPPED = {
     "smoke.yaml": 2, "quickstart.yaml": 6, "maze.yaml": 165, "perfect.yaml": 100, "imperfect.yaml": 60, "sparse.yaml": 90,
     "decay.yaml": 65, "lmin.yaml": 20, "gaps.yaml": 40, "experts.yaml": 20, "rnd_icm.yaml": 75,
-    "repro_swimmer.yaml": 24, "repro_sparse.yaml": 9, "repro_maze.yaml": 20, "reduced.yaml": 39,
+    "repro_swimmer.yaml": 24, "repro_sparse.yaml": 9, "repro_maze.yaml": 20, "reduced.yaml": 39, "sparse_reduced.yaml": 27,
 }
 
 
@@ -292,6 +292,32 @@ def test_report_counts_checkpoint_episodes_over_the_whole_run(tmp_path):
     per_trial = pd.read_csv(experiment / "report" / "final_per_trial.csv")
     assert per_trial["recorded_episodes"].tolist() == [1, 1] and per_trial["episodes_with_checkpoints"].isna().all()
     assert not (experiment / "report" / "checkpoints_reached.md").exists() and "Checkpoints reached" not in proc.stdout
+
+
+def test_report_counts_falls_in_sparse_locomotion_envs(tmp_path):
+    """An episode of a sparse locomotion env that ended before its time limit fell: counted over the whole run and as
+    the share of the final window (the env_config's max_episode_steps is the limit when it sets one)."""
+    import pandas as pd
+
+    from rllib_moeguide.tune.episodes import append_episodes
+
+    experiment = tmp_path / "smoke"
+    shutil.copytree(RECORDED, experiment)
+    trials = sorted(p for p in experiment.iterdir() if (p / "params.json").is_file())
+    for trial in trials:  # the recorded Swimmer trials, relabelled as SparseAnt with 100-step episodes
+        params = json.loads((trial / "params.json").read_text())
+        params["trial"]["sections"]["environment"] = {"env": "rllib_moeguide/SparseAnt-v5", "env_config": {"max_episode_steps": 100}}
+        (trial / "params.json").write_text(json.dumps(params))
+    record = lambda steps, length: {"env_steps": steps, "return": 0.0, "length": length, "intrinsic_return": None, "checkpoints": 0}  # noqa: E731
+    append_episodes(str(trials[0]), 1, 1.0, [record(40, 40), record(140, 100), record(160, 20), record(260, 100)])
+    append_episodes(str(trials[1]), 1, 1.0, [record(100, 100), record(200, 100)])
+    proc = run("rllib_moeguide.report", str(experiment), "--final-episodes", "2")
+    assert proc.returncode == 0, proc.stderr
+    per_trial = pd.read_csv(experiment / "report" / "final_per_trial.csv").set_index("trial")
+    assert per_trial.loc[trials[0].name, "falls"] == 2 and per_trial.loc[trials[0].name, "final_falls"] == 0.5
+    assert per_trial.loc[trials[1].name, "falls"] == 0 and per_trial.loc[trials[1].name, "final_falls"] == 0.0
+    assert "2 fell" in (experiment / "report" / "checkpoints_reached.md").read_text()
+    assert (experiment / "report" / "final_falls.md").is_file()
 
 
 def test_report_refuses_bad_windows(tmp_path):
