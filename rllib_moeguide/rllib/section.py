@@ -332,7 +332,6 @@ class MoEGuideSection:
         self._check_sources(fail)
 
     def _check_thresholds(self, fail) -> None:
-        needs_model = self.method in _USES_SIMILARITY
         for key in ("l_min", "l_max"):
             value = getattr(self, key)
             if isinstance(value, str) and value != AUTO:
@@ -349,9 +348,7 @@ class MoEGuideSection:
             for key in ("auto_min_quantile", "auto_max_quantile"):
                 if not is_number(getattr(self, key), low=0, high=1):
                     fail(key, getattr(self, key), "must be a number in (0, 1)")
-        if l_min is None or l_max is None:
-            if needs_model:
-                fail("l_min/l_max", (self.l_min, self.l_max), f"method {self.method!r} needs both thresholds (numbers, paper Table 8, or {AUTO!r})")
+        if l_min is None or l_max is None:  # only under methods that pay no R_sim (theirs resolve None to 'auto')
             return
         numbers = (0.0, 1.0) if auto else (l_min, l_max)  # auto: checked once computed
         try:

@@ -24,7 +24,7 @@ class TestConfig:
         assert (config.train_batch_size_per_learner, config.n_step, config.target_entropy) == (256, 1, "auto")
         model = config.model_config
         assert (model["fcnet_hiddens"], model["fcnet_activation"]) == ([256, 256], "relu")
-        assert config.method == "moe_guide" and config.decay == 0.999999
+        assert config.method == "moe_guide" and config.decay == "auto" and config.resolved_decay() == 0.999999  # no plan: the paper's 1M
 
     def test_builder_returns_self_and_sets_values(self):
         config = MoEGuideConfig()
@@ -45,7 +45,8 @@ class TestConfig:
         "settings, message",
         [
             (dict(method="curious"), r"method='curious'\): must be one of \['er', 'moe_guide', 'ir', 'er_rnd', 'er_icm', 'er_pretrain', 'ir_pretrain'\]"),
-            (dict(l_min=None), r"needs both thresholds"),
+            (dict(l_min=None, demos=None, similarity_model_path="m.pt"), r"'auto' thresholds compare held-out demonstration states"),
+            (dict(l_min="low"), r"l_min='low'\): must be a number or 'auto'"),
             (dict(l_min=0.5, l_max=0.1), r"l_min \(0.5\) must be < l_max \(0.1\)"),
             (dict(steepness=0), r"steepness \(0.0\) must be > 0"),
             (dict(scale=-1), r"scale \(-1.0\) must be >= 0"),
@@ -265,8 +266,15 @@ class TestMethods:
         from rllib_moeguide.demos import Demonstrations
 
         Demonstrations.from_episodes([np.random.default_rng(0).normal(size=(50, 5))]).save(tmp_path / "wide.npz")
+        # Refused by validate(), before any fit ...
+        with pytest.raises(ValueError, match=r"the demonstrations have 5 features but env 'Pendulum-v1' has 3 observation features"):
+            tiny_config(str(tmp_path / "wide.npz")).validate()
+        # ... and, where validate() cannot tell (an env class, not a name), when the algorithm is set up.
+        import gymnasium as gym
+
+        pendulum = type(gym.make("Pendulum-v1").unwrapped)
         with pytest.raises(ValueError, match=r"similarity model has 5 features but the env's observations have shape \(3,\)"):
-            tiny_config(str(tmp_path / "wide.npz")).build_algo()
+            tiny_config(str(tmp_path / "wide.npz")).environment(pendulum).build_algo()
 
 
 class TestCheckpoints:
@@ -402,7 +410,10 @@ class TestEnvironments:
             algo.stop()
 
     def test_pretrain_methods_need_steps_and_demos(self, pendulum_demos):
-        with pytest.raises(ValueError, match=r"pretrain_steps=0\): method 'er_pretrain' pretrains"):
+        with pytest.raises(ValueError, match=r"pretrain_steps=0\): method 'er_pretrain' pretrains: set pretrain_steps > 0$"):
+            tiny_config(pendulum_demos, method="er_pretrain", pretrain_steps=0, l_min=None, l_max=None).validate()
+        with pytest.raises(ValueError, match=r"pretrain_steps='auto'\): method 'er_pretrain' pretrains: .* \(resolved to 0: env 'Pendulum-v1' "
+                                             r"cannot be reset to demonstration states"):
             tiny_config(pendulum_demos, method="er_pretrain", l_min=None, l_max=None).validate()
         with pytest.raises(ValueError, match=r"moe_guide\(demos=None\): pretraining"):
             tiny_config(None, method="er", pretrain_steps=10, l_min=None, l_max=None).validate()
@@ -460,7 +471,10 @@ class TestPolicyDemos:
         provenance = json.loads(out.with_name("pendulum.npz.json").read_text())
         assert provenance["source"] == "policy" and provenance["steps_trained"] == steps and provenance["deterministic"]
         # How good the expert is and how long it trained travel with the demos (ci/train_expert.py's log).
-        assert provenance["training"] == {"log": str(tmp_path / "progress.csv"), "minutes": 2.0, "env_steps": 200,
+        # Paths relative to where the command ran (the subprocess's cwd is this process's): no machine's absolute paths.
+        assert not provenance["checkpoint"].startswith("/") and "policy:/" not in provenance["command"]
+        assert os.path.abspath(provenance["checkpoint"]) == os.path.abspath(checkpoint)
+        assert provenance["training"] == {"log": os.path.relpath(tmp_path / "progress.csv"), "minutes": 2.0, "env_steps": 200,
                                           "episode_return_mean": -700.25, "best_episode_return_mean": -700.25}
         proc = subprocess.run(
             [sys.executable, "-m", "rllib_moeguide.demos", "generate", "--env", "MountainCarContinuous-v0", "--source",
