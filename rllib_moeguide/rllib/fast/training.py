@@ -209,11 +209,13 @@ class FastTrainingStep:
             timestep = current_ts - added + round((k + 1) * added / num_updates)
             skip_reduce = deferred or (learner is not None and k < num_updates - 1)
             with metrics.log_time((TIMERS, LEARNER_UPDATE_TIMER)):
-                out = algo.learner_group.update(
-                    batch=MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(batch)}, env_steps=batch_size),
-                    timesteps={NUM_ENV_STEPS_SAMPLED_LIFETIME: timestep, NUM_AGENT_STEPS_SAMPLED_LIFETIME: agent_ts},
-                    **({"_no_metrics_reduce": True} if skip_reduce else {}),
-                )
+                update = dict(batch=MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(batch)}, env_steps=batch_size),
+                              timesteps={NUM_ENV_STEPS_SAMPLED_LIFETIME: timestep, NUM_AGENT_STEPS_SAMPLED_LIFETIME: agent_ts},
+                              **({"_no_metrics_reduce": True} if skip_reduce else {}))
+                # A local Learner is called directly: LearnerGroup.update would only wrap the batch in a TrainingData
+                # (validated and resolved twice) and time the call for Ray's Prometheus metrics -- the same update and
+                # result, ~0.5-1 ms less per env step (bench/RESULTS.md, issue 18's breakdown).
+                out = [learner.update(**update)] if learner is not None else algo.learner_group.update(**update)
             if deferred:
                 self._learner_metrics_pending = True
                 if buffer.prioritized:
