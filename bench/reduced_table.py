@@ -96,12 +96,16 @@ def main() -> int:
         reached = episodes.groupby("trial")["env_steps"].max() if len(episodes) else pd.Series(dtype=float)
         finished = len(reached) > 0 and reached.min() >= BUDGET
         er, moe = rows["ER-only"]["final_extrinsic"], rows["MoE-GUIDE"]["final_extrinsic"]
-        judged = verdict(moe, er) if finished and len(er) > 1 and len(moe) > 1 else (
-            "–" if finished else f"running ({int(reached.min()):,}–{int(reached.max()):,} env steps)")
+        if moe.empty:
+            judged = "MoE-GUIDE not run yet"
+        elif finished and len(er) > 1 and len(moe) > 1:
+            judged = verdict(moe, er)
+        else:
+            judged = "–" if finished else f"running ({int(reached.min()):,}–{int(reached.max()):,} env steps)"
         links = ", ".join(f"[{os.path.basename(d)}]({os.path.relpath(d, OUT)}/final_per_trial.csv)"
                           for d in sorted(glob.glob(os.path.join(HERE, f"reduced_{env.split('-')[0].lower()}*"))))
         if env == "Swimmer-v5":
-            links += ", ER-only: [repro_swimmer](../repro_swimmer/final_per_trial.csv)"
+            links = ", ".join(filter(None, [links, "ER-only: [repro_swimmer](../repro_swimmer/final_per_trial.csv)"]))
         lines.append(f"| {env} | {paper['ER-only'][0]:.1f} ± {paper['ER-only'][1]:.1f} | {paper['MoE-GUIDE'][0]:.1f} ± {paper['MoE-GUIDE'][1]:.1f} | "
                      f"{cell(er)} | {cell(moe)} | {cell(rows['MoE-GUIDE']['final_intrinsic'].dropna())} | "
                      f"{cell(rows['ER+pretraining']['final_extrinsic']) if len(rows['ER+pretraining']) else 'not run'} | {judged} | {links} |")

@@ -253,7 +253,7 @@ class MoEGuideSection:
     def _moe_guide_fingerprint(self) -> str:
         rb = self.replay_buffer_config
         values = {name: getattr(self, name) for name in FIELDS}
-        values.update(n_step=self.n_step, rb_type=rb.get("type"), multi=self.is_multi_agent, env=self.env,
+        values.update(n_step=self.n_step, rb_type=rb.get("type"), multi=self.is_multi_agent, env=self.env, env_config=repr(self.env_config),
                       base=self._pretrain_base_env, has_state=self._similarity_state is not None,
                       has_demos=getattr(self, "_given_demos", None) is not None)
         return repr(sorted(values.items(), key=lambda item: item[0]))

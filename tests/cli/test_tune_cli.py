@@ -64,9 +64,10 @@ class TestSchema:
             (MINIMAL + "variants: [{label: A, training: {actor_lr: .nan}}]\n", r"training\(actor_lr=nan\): must be a finite number > 0"),
             (MINIMAL + "variants: [{label: A, training: {train_batch_size_per_learner: 0}}]\n",
              r"training\(train_batch_size_per_learner=0\): must be an integer >= 1"),
-            (MINIMAL.replace("{method: er}", "{method: er_pretrain, pretrain_steps: 100, demos: 'shipped:Swimmer-v5'}"),
-             r"trial 'er_pretrain': env 'Pendulum-v1': moe_guide pretrain_steps=100 resets episodes to demonstration states, which "
-             r"needs a Gymnasium MuJoCo env"),
+            (MINIMAL.replace("{env: Pendulum-v1}", "{env: rllib_moeguide/PointMaze_UMaze-v0}").replace(
+                "{method: er}", "{method: er_pretrain, pretrain_steps: 100, demos: 'shipped:rllib_moeguide/PointMaze_UMaze-v0'}"),
+             r"trial 'er_pretrain': env 'rllib_moeguide/PointMaze_UMaze-v0': moe_guide pretrain_steps=100 resets episodes to demonstration "
+             r"states, which needs a Gymnasium MuJoCo env"),
             (MINIMAL + "cpus_per_trial: 2\n", r"unknown top-level key 'cpus_per_trial'"),
             (MINIMAL + "final_episodes: 0\n", r"final_episodes must be >= 1, got 0"),
             (MINIMAL + "reading: [a, b]\n", r"reading must be a str, got \['a', 'b'\]"),
@@ -74,7 +75,7 @@ class TestSchema:
              r"action_repeat must be an integer >= 1, got 0"),
             (MINIMAL.replace("Pendulum-v1", "Swimer-v5"), r"trial 'er': env 'Swimer-v5' is not a registered Gymnasium env; did you mean \['Swimmer-v5'"),
             (MINIMAL.replace("Pendulum-v1", "Swimmer-v5").replace("{method: er}", "{method: moe_guide, demos: 'shipped:Hopper-v5', l_min: 0.01, l_max: 0.1}"),
-             r"env 'Swimmer-v5' has 8 observation features but demos 'shipped:Hopper-v5' have 11"),
+             r"moe_guide\(demos='shipped:Hopper-v5'\): the demonstrations have 11 features but env 'Swimmer-v5' has 8 observation features"),
             (MINIMAL.replace("Pendulum-v1", "Swimmer-v5").replace("{method: er}", "{method: moe_guide, demos: 'shipped:Swimmer-v5', gap: 1000, l_min: 0.01, l_max: 0.1}"),
              r"moe_guide gap=1000 leaves 1 state\(s\) of 'shipped:Swimmer-v5'; the similarity model needs at least 2"),
             (MINIMAL.replace("Pendulum-v1", "Swimmer-v5").replace("{method: er}", "{method: moe_guide, demos: 'shipped:Swimmer-v5', num_demos: 3, l_min: 0.01, l_max: 0.1}"),
@@ -692,7 +693,12 @@ def test_budget_rescales_the_schedules_unless_asked_not_to(tmp_path):
     assert "decay" not in full.stdout  # --budget 1: nothing to rescale
     spec_default = load_sweep(write(tmp_path, MINIMAL))
     (changed,) = rescale_schedules(spec_default, 0.5)
-    assert changed["decay"] == (0.999999, pytest.approx(0.999999**2))  # the default decay is rescaled too
+    # The default decay ('auto') follows the plan, which is rescaled: beta at the reduced run's end is the full run's.
+    assert changed == {"planned_env_steps": (100, 50)}
+    from rllib_moeguide.tune.sweep import validated_config
+
+    config = validated_config(spec_default.trials[0])
+    assert config.decay == "auto" and config.resolved_decay() ** 50 == pytest.approx(0.999999 ** 1_000_000)
 
 
 def test_output_that_is_a_file_is_a_one_line_error(tmp_path):
