@@ -464,7 +464,7 @@ def test_a_resumed_trial_keeps_its_replay_buffer(tmp_path):
     text = text.replace("min_time_s_per_iteration: 0}", "min_time_s_per_iteration: 4}")  # >= 4 s an iteration: the interrupt lands mid-run
     text = text.replace("  - label: ER-only\n    moe_guide: {method: er}\n", "")
     text = text.replace("{method: moe_guide, decay: 0.999999}", "{method: moe_guide, decay: 0.999, novelty: recent}")
-    assert "min_time_s_per_iteration: 4}" in text and "ER-only" not in text and "novelty: recent" in text
+    assert "min_time_s_per_iteration: 4}" in text and "label: ER-only" not in text and "novelty: recent" in text
 
     def checkpoints(out):
         return sorted((out / "smoke").glob("*/checkpoint_*"))
