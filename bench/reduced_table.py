@@ -80,6 +80,7 @@ def cell(values: pd.Series) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--no-write", action="store_true", help="print only")
+    parser.add_argument("--readme", action="store_true", help="also put the table into README.md between its <!-- reduced-table --> markers")
     args = parser.parse_args()
 
     lines = ["| env | paper 1M: ER-only | paper 1M: MoE-GUIDE | ER-only (100k) | MoE-GUIDE (100k) | Σ R_sim per episode (MoE-GUIDE) | "
@@ -124,6 +125,17 @@ def main() -> int:
             "Recipe, budget and decay: the pre-registration above. Figure: `bench/reduced/learning_curves.png`.\n\n" + table)
     write_section("reduced table", body)
     print("written to bench/RESULTS.md and", OUT)
+    if args.readme:
+        readme = os.path.join(os.path.dirname(HERE), "README.md")
+        text = open(readme).read()
+        start, end = "<!-- reduced-table -->", "<!-- /reduced-table -->"
+        if start not in text or end not in text:
+            raise SystemExit(f"README.md has no {start} ... {end} block")
+        links = table.replace("](../", "](bench/").replace("](reduced_", "](bench/reduced_")
+        text = text[: text.index(start) + len(start)] + "\n" + links + "\n" + text[text.index(end):]
+        with open(readme, "w") as handle:
+            handle.write(text)
+        print("written to README.md")
     return 0
 
 

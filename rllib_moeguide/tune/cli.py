@@ -180,6 +180,12 @@ def _plan_changes(experiment: str, plan: dict) -> list[str]:
     if old["stop_env_steps"] != plan["stop_env_steps"]:
         changes.append(f"stop_env_steps {old['stop_env_steps']} -> {plan['stop_env_steps']} (with --budget)")
     new_trials = json.loads(json.dumps(plan["trials"], default=repr))
+    for name, sections in new_trials.items():
+        # Sweeps started before planned_env_steps existed: the key the CLI now adds from stop_env_steps (compared above)
+        # is not a change of the file.
+        stored = old["trials"].get(name, {}).get("moe_guide", {})
+        if "planned_env_steps" not in stored:
+            sections.get("moe_guide", {}).pop("planned_env_steps", None)
     added = sorted(set(new_trials) - set(old["trials"]))
     removed = sorted(set(old["trials"]) - set(new_trials))
     edited = sorted(k for k in set(new_trials) & set(old["trials"]) if new_trials[k] != old["trials"][k])

@@ -733,6 +733,24 @@ def test_resume_after_the_sweep_file_changed_is_refused(tmp_path):
     assert "changed: ['moe_guide | env=Swimmer-v5 | seed=0']" in proc.stderr
 
 
+def test_a_plan_stored_before_planned_env_steps_existed_is_not_a_change(tmp_path):
+    """Sweeps started by an earlier version stored trial sections without the planned_env_steps the CLI now adds from
+    stop_env_steps: resuming them is not refused for it; any other edit still is."""
+    from rllib_moeguide.tune.cli import PLAN_FILE, _plan, _plan_changes
+
+    spec = load_sweep(os.path.join(CONFIGS, "smoke.yaml"))
+    plan = _plan(spec, 400)
+    old = json.loads(json.dumps(plan, default=repr))
+    for sections in old["trials"].values():
+        del sections["moe_guide"]["planned_env_steps"]
+    (tmp_path / PLAN_FILE).write_text(json.dumps(old))
+    assert _plan_changes(str(tmp_path), plan) == []
+    edited = json.loads(json.dumps(old))
+    next(iter(edited["trials"].values()))["moe_guide"]["gap"] = 4
+    (tmp_path / PLAN_FILE).write_text(json.dumps(edited))
+    assert _plan_changes(str(tmp_path), plan)[0].startswith("changed: ")
+
+
 def test_output_may_be_a_filesystem_uri(tmp_path):
     """--output as a URI (here file://, through pyarrow like s3:// or gs://): Tune's storage, our plan and report go there."""
     store = f"file://{tmp_path}/store"
