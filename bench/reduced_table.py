@@ -94,7 +94,11 @@ def main() -> int:
             lines.append(f"| {env} | {paper['ER-only'][0]:.1f} | {paper['MoE-GUIDE'][0]:.1f} | not run yet | | | | | |")
             continue
         rows = {arm: trials[trials["row"] == arm] for arm in ARMS}
-        reached = episodes.groupby("trial")["env_steps"].max() if len(episodes) else pd.Series(dtype=float)
+        # Env steps each trial reached: its last iteration (curves.csv), not its last finished episode.
+        curves_of = [pd.read_csv(os.path.join(d, "curves.csv")) for d in glob.glob(os.path.join(HERE, f"reduced_{env.split('-')[0].lower()}*"))
+                     if os.path.isfile(os.path.join(d, "curves.csv"))]
+        reached = (pd.concat(curves_of).groupby("trial")["env_steps"].max() if curves_of else
+                   episodes.groupby("trial")["env_steps"].max() if len(episodes) else pd.Series(dtype=float))
         finished = len(reached) > 0 and reached.min() >= BUDGET
         er, moe = rows["ER-only"]["final_extrinsic"], rows["MoE-GUIDE"]["final_extrinsic"]
         if moe.empty:
