@@ -460,21 +460,24 @@ def test_a_resumed_trial_keeps_its_replay_buffer(tmp_path):
     the transitions of the checkpoint stay in place (not refilled from scratch), R_sim is not computed again for
     them, and beta continues from the checkpoint's env step (sweeps keep buffers in checkpoints by default)."""
     text = open(os.path.join(CONFIGS, "smoke.yaml")).read()
-    text = text.replace("stop_env_steps: 400", "stop_env_steps: 800").replace("checkpoint_every: 2", "checkpoint_every: 1")
-    text = text.replace("min_time_s_per_iteration: 0}", "min_time_s_per_iteration: 4}")  # >= 4 s an iteration: the interrupt lands mid-run
+    # 30 iterations of 100 env steps, a checkpoint after each: the interrupt lands mid-run on a fast box too (a minimum
+    # time per iteration would not do: the fast path fills it with more steps, and the trial ends in two iterations).
+    text = text.replace("stop_env_steps: 400", "stop_env_steps: 3000").replace("checkpoint_every: 2", "checkpoint_every: 1")
     text = text.replace("  - label: ER-only\n    moe_guide: {method: er}\n", "")
     text = text.replace("{method: moe_guide, decay: 0.999999}", "{method: moe_guide, decay: 0.999, novelty: recent}")
-    assert "min_time_s_per_iteration: 4}" in text and "label: ER-only" not in text and "novelty: recent" in text
+    assert "stop_env_steps: 3000" in text and "label: ER-only" not in text and "novelty: recent" in text
 
     def checkpoints(out):
         return sorted((out / "smoke").glob("*/checkpoint_*"))
 
-    # Interrupted once the trial has checkpointed twice (an iteration is >= 100 env steps and >= 4 s).
+    # Interrupted once the trial has checkpointed twice.
     returncode, out, said = _interrupted_sweep(tmp_path, text, "one.yaml", lambda out: len(checkpoints(out)) >= 2)
     assert returncode == 1, said[-3000:]
-    before = _checkpoint_state(checkpoints(out)[-1])
-    kept = before["replay_buffer"]
-    assert 0 < kept["size"] < 800 and kept["size"] == before["guidance"]["env_steps"] == before["guidance"]["num_r_sim_computed"]
+    # Tune restores the last checkpoint it registered: on a fast box that may be the one before the last on disk.
+    saved = [_checkpoint_state(c) for c in checkpoints(out)]
+    for state in saved:
+        size = state["replay_buffer"]["size"]
+        assert 0 < size < 3000 and size == state["guidance"]["env_steps"] == state["guidance"]["num_r_sim_computed"]
 
     resumed = run("rllib_moeguide.tune", "--config", str(tmp_path / "one.yaml"), "--output", str(out), "--resume", timeout=900)
     assert resumed.returncode == 0, resumed.stdout[-3000:] + resumed.stderr[-3000:]
@@ -482,9 +485,15 @@ def test_a_resumed_trial_keeps_its_replay_buffer(tmp_path):
     after = _checkpoint_state(checkpoints(out)[-1])
     buffer = after["replay_buffer"]
     # Every env step of the whole run is in the buffer, the checkpoint's first and unchanged.
-    assert buffer["size"] == buffer["num_added"] == after["guidance"]["env_steps"] >= 800
-    for key, value in kept["data"].items():
-        np.testing.assert_array_equal(buffer["data"][key][: kept["size"]], value, err_msg=key)
+    assert buffer["size"] == buffer["num_added"] == after["guidance"]["env_steps"] >= 3000
+    # The buffer the trial was restored with is one of the saved ones, unchanged at the front of the final buffer.
+    def kept_in_place(state):
+        kept = state["replay_buffer"]
+        return all(np.array_equal(buffer["data"][key][: kept["size"]], value) for key, value in kept["data"].items())
+
+    matching = [state["replay_buffer"] for state in saved if kept_in_place(state)]
+    assert matching, "the final buffer does not start with any checkpointed buffer: it was refilled after the restore"
+    kept = max(matching, key=lambda b: b["size"])
     # R_sim once per transition over the whole run: the restored ones were not scored again.
     assert after["guidance"]["num_r_sim_computed"] == buffer["num_added"]
     # beta continued: the first result after the restore is beta0 * decay**(env steps of the whole run).
