@@ -34,7 +34,7 @@ from rllib_moeguide.checks import is_int, is_number
 from rllib_moeguide.rllib.guided import GuidedAlgorithmMixin, PretrainEnvCreator  # noqa: F401  (PretrainEnvCreator: old pickles)
 from rllib_moeguide.rllib.section import MoEGuideSection
 
-__all__ = ["MoEGuideConfig", "MoEGuide", "FAST_REPLAY", "SAC_LEARNERS", "SAMPLERS"]
+__all__ = ["MoEGuideConfig", "MoEGuide", "FAST_REPLAY", "SAC_LEARNERS", "SAMPLERS", "ENV_RUNNERS"]
 
 #: ``fast_path(replay=...)``: flat numpy replay + index batches, or RLlib's episode buffers.
 FAST_REPLAY = ("flat", "episode")
@@ -42,6 +42,8 @@ FAST_REPLAY = ("flat", "episode")
 SAC_LEARNERS = ("fast", "rllib")
 #: ``fast_path(sampler=...)``: RLlib's default EnvRunner connector pipelines run as one function each, or piece by piece.
 SAMPLERS = ("lean", "rllib")
+#: ``fast_path(env_runner=...)``: RLlib's SingleAgentEnvRunner with its metrics buffered per get_metrics(), or RLlib's own.
+ENV_RUNNERS = ("lean", "rllib")
 
 
 class MoEGuideConfig(MoEGuideSection, SACConfig):
@@ -68,6 +70,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         self.fast_compile = False
         self.fast_compile_cache_dir = None
         self.fast_sampler = "lean"
+        self.fast_env_runner = "lean"
 
     def fast_path(
         self,
@@ -78,6 +81,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         compile: Optional[bool] = NotProvided,
         compile_cache_dir: Optional[str] = NotProvided,
         sampler: Optional[str] = NotProvided,
+        env_runner: Optional[str] = NotProvided,
     ) -> "MoEGuideConfig":
         """How SAC trains (the maths is RLlib's either way).
 
@@ -106,6 +110,13 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
                 (:mod:`rllib_moeguide.rllib.fast.connectors`; the same outputs and random draws,
                 ~0.4 ms less per env step on Hopper here); custom or multi-agent pipelines run as RLlib builds
                 them either way. ``"rllib"``: RLlib's pipelines piece by piece (with a timer per piece).
+            env_runner: ``"lean"`` (default): single-agent EnvRunners are
+                :class:`~rllib_moeguide.rllib.fast.env_runner.LeanSingleAgentEnvRunner` -- RLlib's
+                ``SingleAgentEnvRunner`` building the same episodes, with its per-``sample()`` metrics
+                buffered until ``get_metrics()`` (the same reduced values) and unused callback hooks
+                skipped; local and remote runners alike. Ignored when ``env_runners(env_runner_cls=...)``
+                names a class, for multi-agent configs and when recording (``offline_data(output=...)``).
+                ``"rllib"``: RLlib's ``SingleAgentEnvRunner``.
         """
         if replay is not NotProvided:
             self.fast_replay = replay
@@ -119,6 +130,8 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             self.fast_compile_cache_dir = compile_cache_dir
         if sampler is not NotProvided:
             self.fast_sampler = sampler
+        if env_runner is not NotProvided:
+            self.fast_env_runner = env_runner
         return self
 
     @override(SACConfig)
@@ -166,6 +179,9 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             raise ValueError(f"MoEGuideConfig.fast_path(learner={self.sac_learner!r}): must be one of {list(SAC_LEARNERS)}")
         if self.fast_sampler not in SAMPLERS:
             raise ValueError(f"MoEGuideConfig.fast_path(sampler={self.fast_sampler!r}): must be one of {list(SAMPLERS)}")
+        if self.fast_env_runner not in ENV_RUNNERS:
+            raise ValueError(f"MoEGuideConfig.fast_path(env_runner={self.fast_env_runner!r}): must be one of {list(ENV_RUNNERS)}")
+        self._resolve_env_runner_cls()
         if not isinstance(self.fast_compile, bool):
             raise ValueError(f"MoEGuideConfig.fast_path(compile={self.fast_compile!r}): must be True or False")
         if self.fast_compile and self.sac_learner != "fast":
@@ -186,6 +202,16 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             capacity = self.replay_buffer_config.get("capacity")
             if not is_int(capacity, minimum=1):
                 raise ValueError(f"MoEGuideConfig.training(replay_buffer_config={{'capacity': {capacity!r}}}): must be an integer >= 1")
+
+    def _resolve_env_runner_cls(self) -> None:
+        """Point ``env_runner_cls`` at the lean runner unless the user named a class (validate() runs before any runner exists)."""
+        from rllib_moeguide.rllib.fast.env_runner import LeanSingleAgentEnvRunner
+
+        chosen = self.env_runner_cls
+        if chosen is not None and chosen is not LeanSingleAgentEnvRunner:
+            return  # the user's own class
+        lean = self.fast_env_runner == "lean" and not self.is_multi_agent and not self.output and self.enable_env_runner_and_connector_v2
+        self.env_runner_cls = LeanSingleAgentEnvRunner if lean else None
 
     # ------------------------------------------------------------------ networks
     @override(SACConfig)

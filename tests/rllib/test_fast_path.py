@@ -86,6 +86,47 @@ class TestLearner:
             fast.stop()
             stock.stop()
 
+    @pytest.mark.parametrize("deferred", [False, True])
+    def test_one_batch_update_is_rllibs_update(self, ray_session, deferred):
+        """The learner's own update() for one ready batch = RLlib's Learner.update on the same learner class, metrics included."""
+        from ray.rllib.core.learner.learner import Learner
+
+        from rllib_moeguide.rllib.fast.learner import MoEGuideSACTorchLearner
+
+        lean, stock = tiny_config(None, method="er").build_algo(), tiny_config(None, method="er").build_algo()
+        try:
+            lean.train()
+            learner_of(stock).set_state(learner_of(lean).get_state())
+            for algo in (lean, stock):
+                learner = learner_of(algo)
+                learner.metrics.reduce()  # start both from an empty reduce period
+                learner.defer_loss_stats = deferred
+            batches = [lean.local_replay_buffer.sample(BATCH) for _ in range(3)]
+            results = []
+            for algo, update in ((lean, MoEGuideSACTorchLearner.update), (stock, Learner.update)):
+                learner = learner_of(algo)
+                for step in range(3):
+                    batch = MultiAgentBatch({"default_policy": SampleBatch(dict(batches[step]))}, env_steps=BATCH)
+                    assert learner._is_one_ready_batch(batch)  # the lean path is what runs for `lean`
+                    torch.manual_seed(step)
+                    update(learner, batch=batch, timesteps={"num_env_steps_sampled_lifetime": 1000 + step}, _no_metrics_reduce=True)
+                if deferred:
+                    learner.log_deferred_loss_stats()
+                results.append(learner.metrics.reduce(compile=True))
+            a, b = learner_of(lean), learner_of(stock)
+            for key, tensor in a.module["default_policy"].state_dict().items():
+                assert torch.equal(tensor, b.module["default_policy"].state_dict()[key]), key
+            assert a._weights_seq_no == b._weights_seq_no
+            flat_a, flat_b = _flat(results[0]), _flat(results[1])
+            assert sorted(flat_a) == sorted(flat_b)
+            assert flat_a[("default_policy", "num_module_steps_trained")] == 3 * BATCH
+            for key, value in flat_a.items():
+                if not any("timer" in part or "throughput" in part for part in key):
+                    np.testing.assert_allclose(np.asarray(value, dtype=float), np.asarray(flat_b[key], dtype=float), err_msg=str(key))
+        finally:
+            lean.stop()
+            stock.stop()
+
     def test_unplanned_networks_take_rllibs_forward_pass(self, ray_session):
         # RLlib's default SAC critic (a multi-stream encoder) is no plain MLP: the module
         # falls back to RLlib's forward pass for the critics, and gives RLlib's outputs.
@@ -341,3 +382,13 @@ class TestCheckpoints:
             np.testing.assert_array_equal(got["tree"]["sum"], expected["tree"]["sum"])
         finally:
             restored.stop()
+
+
+def _flat(results, prefix=()):
+    out = {}
+    for key, value in results.items():
+        if isinstance(value, dict):
+            out.update(_flat(value, prefix + (key,)))
+        else:
+            out[prefix + (key,)] = value
+    return out

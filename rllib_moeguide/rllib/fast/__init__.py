@@ -7,6 +7,8 @@
   default: slower than eager on the 2-core CPUs it was measured on, see ``bench/RESULTS.md``);
 * :mod:`.connectors` -- RLlib's default EnvRunner connector pipelines run as one function each
   (``fast_path(sampler="lean")``, the default);
+* :mod:`.env_runner` -- ``LeanSingleAgentEnvRunner``: RLlib's EnvRunner, the same episodes, its metrics
+  buffered until ``get_metrics()`` (``fast_path(env_runner="lean")``, the default);
 * :mod:`.module` -- the SAC RLModule with constant-time ``train()`` / ``eval()``;
 * :mod:`.catalog` -- the paper's SAC networks (critic on concat(obs, action)).
 """

@@ -1,7 +1,7 @@
 """RLlib's SAC torch learner with the same maths and fewer per-update costs.
 
 :class:`MoEGuideSACTorchLearner` is :class:`SACTorchLearner` (Huber critic loss, twin Q,
-automatic entropy, Polyak target update) with five of its per-update costs removed;
+automatic entropy, Polyak target update) with six of its per-update costs removed;
 each change leaves every parameter update unchanged (up to rounding) (``TestLearner`` in ``tests/rllib/test_fast_path.py``
 compares it with the stock learner, update by update):
 
@@ -27,6 +27,10 @@ compares it with the stock learner, update by update):
   update, so only the last update's values are ever reported; they are kept as tensors
   and logged before the reduce. The loss itself (twin-Q, continuous actions) is RLlib's,
   term by term; other cases call RLlib's.
+
+* **one ready batch updates without RLlib's iterator machinery** (:meth:`MoEGuideSACTorchLearner.update`,
+  the fast path's case): the same steps as ``Learner.update`` in the same order, ~0.2-0.3 ms
+  less per update; anything else goes to RLlib's ``update``.
 
 It also checkpoints the learned temperature ``log_alpha``, which RLlib 2.61's
 ``SACLearner.get_state`` leaves out (a restored stock learner starts again at alpha = 1).
@@ -59,11 +63,14 @@ from ray.rllib.core.columns import Columns
 from ray.rllib.core.learner.learner import POLICY_LOSS_KEY
 from ray.rllib.core.learner.torch.torch_learner import TorchLearner
 from ray.rllib.core.rl_module.apis import TargetNetworkAPI
+from ray.rllib.policy.sample_batch import MultiAgentBatch
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.metrics import NUM_ENV_STEPS_SAMPLED_LIFETIME, TD_ERROR_KEY
+from ray.rllib.utils.metrics.ray_metrics import TimerAndPrometheusLogger
 from ray.rllib.utils.typing import ModuleID, ParamDict, TensorType
 
 from rllib_moeguide.rllib.fast.compiled import CompiledSACLoss
+from rllib_moeguide.rllib.fast.deferred_metrics import DeferredMetrics, MetricsRecorder
 from rllib_moeguide.rllib.fast.loss import twin_q_loss
 
 __all__ = ["MoEGuideSACTorchLearner", "LOG_ALPHA_STATE"]
@@ -89,6 +96,8 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         super().build()
         self.last_td_errors = {}
         self._loss_stats: Dict[ModuleID, tuple] = {}
+        self._deferred_metrics = DeferredMetrics()
+        self._metrics_recorder = MetricsRecorder(self._deferred_metrics)
 
     @override(SACTorchLearner)
     def configure_optimizers_for_module(self, module_id: ModuleID, config=None) -> None:
@@ -147,6 +156,65 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
             # Priorities come from the reduced results: RLlib's item series of TD errors.
             self.metrics.log_value(key=(module_id, TD_ERROR_KEY), value=td_error, reduce="item_series")
             self.log_deferred_loss_stats()
+
+    # ------------------------------------------------------------------ one ready batch
+    @override(SACTorchLearner)
+    def update(self, batch=None, *, timesteps=None, _no_metrics_reduce: bool = False, **kwargs):
+        """``Learner.update`` for one ready ``MultiAgentBatch`` of a single Learner: the same steps, without the iterator.
+
+        For that case RLlib's ``update`` wraps the batch in a ``TrainingData`` (validated,
+        refs resolved), scans every column twice for numpy arrays, negotiates an update
+        plan (for Learner groups), builds a one-item minibatch iterator and toggles
+        slicing flags that stateless modules do not use: ~0.4 ms per update here (issue
+        31). This does what remains, in RLlib's order -- tensors from the batch
+        (``_convert_batch_type``), ``_weights_seq_no``, ``before_gradient_based_update``,
+        ``_update`` (timed for Ray's metrics), the Prometheus and steps-trained metrics,
+        each module's total loss (window 1), ``after_gradient_based_update``, the reduce
+        unless ``_no_metrics_reduce`` -- so weights, optimizer state and metrics come out
+        the same. With ``defer_loss_stats`` the steps-trained metrics and total loss are kept
+        (:class:`~rllib_moeguide.rllib.fast.deferred_metrics.DeferredMetrics`) and logged by
+        :meth:`log_deferred_loss_stats`, before the fast path's reduce. Anything else (episodes, several batches, epochs or minibatches, Learner
+        groups, ``policies_to_train``, modules missing or empty, sequences) goes to RLlib's.
+        """
+        if kwargs or not self._is_one_ready_batch(batch):
+            return super().update(batch=batch, timesteps=timesteps, _no_metrics_reduce=_no_metrics_reduce, **kwargs)
+        self._check_is_built()
+        tensor_batch = self._convert_batch_type(batch)
+        self._weights_seq_no += 1
+        timesteps = timesteps or {}
+        self.before_gradient_based_update(timesteps=timesteps)
+        with TimerAndPrometheusLogger(self._metrics_learner_inner_update):
+            _, loss_per_module, _ = self._update(tensor_batch.policy_batches)
+        self._log_metrics(batch=tensor_batch)
+        if self.defer_loss_stats:  # the fast path reduces once per iteration: RLlib's logging, kept until then
+            metrics, self.metrics = self.metrics, self._metrics_recorder
+            try:
+                self._log_steps_trained_metrics(tensor_batch)
+                for module_id, loss in loss_per_module.items():
+                    self.metrics.log_value(key=(module_id, self.TOTAL_LOSS_KEY), value=loss, window=1)
+            finally:
+                self.metrics = metrics
+        else:
+            self._log_steps_trained_metrics(tensor_batch)
+            for module_id, loss in loss_per_module.items():
+                self.metrics.log_value(key=(module_id, self.TOTAL_LOSS_KEY), value=loss, window=1)
+        self.after_gradient_based_update(timesteps=timesteps)
+        if not _no_metrics_reduce:
+            return self.metrics.reduce()
+        return None
+
+    def _is_one_ready_batch(self, batch) -> bool:
+        if not isinstance(batch, MultiAgentBatch) or not batch.policy_batches:
+            return False
+        config = self.config
+        if config.num_learners > 1 or config.policies_to_train is not None or getattr(config, "never_skip_update", False):
+            return False
+        for module_id, module_batch in batch.policy_batches.items():
+            if module_id not in self.module or not len(module_batch) or self.module[module_id].is_stateful():
+                return False
+            if Columns.SEQ_LENS in module_batch:
+                return False
+        return True
 
     # ------------------------------------------------------------------ compiled update
     @override(SACTorchLearner)
@@ -209,7 +277,9 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         return cache[key]
 
     def log_deferred_loss_stats(self) -> None:
-        """Log the last update's loss stats, as RLlib's SAC learner does after every update."""
+        """Log the last update's loss stats, as RLlib's SAC learner does after every update (and the kept steps-trained metrics)."""
+        if self._deferred_metrics:
+            self._deferred_metrics.flush_into(self.metrics)
         for module_id, stats in self._loss_stats.items():
             actor_loss, critic_loss, critic_twin_loss, alpha_loss, alpha, logp, q_curr, td_error = stats
             self.metrics.log_dict(

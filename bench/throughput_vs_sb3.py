@@ -1,0 +1,148 @@
+"""Env steps/s of SAC on Hopper-v5 side by side: a bare torch loop, Stable-Baselines3, this package's fast path.
+
+    pip install "stable-baselines3>=2.4"      # bench-only (pip install -e .[bench])
+    python bench/throughput_vs_sb3.py [--rounds 4] [--steps 1000] [--no-write] [--note TEXT]
+
+The same settings everywhere (as in bench/throughput.py): Hopper-v5, one env, batch 256,
+2 x 256 ReLU actor and twin critics, Adam lr 3e-4, tau 0.005, gamma 0.99, automatic
+entropy, one gradient update per env step, learning from step 256, CPU, torch's default
+threads. Rows:
+
+* ``bare torch SAC``: bench/throughput.py's CleanRL-style loop (numpy ring buffer, uniform);
+* ``SB3 SAC``: ``stable_baselines3.SAC("MlpPolicy", ..., net_arch=[256, 256], buffer_size=100_000,
+  train_freq=1, gradient_steps=1, learning_starts=256)`` (uniform replay; SB3's defaults otherwise);
+* ``fast path, uniform``: ``MoEGuideConfig`` (method ``er``: plain SAC) with uniform replay, like
+  the two above -- the like-for-like row;
+* ``fast path, prioritized``: the same with RLlib's default prioritized replay;
+* ``fast path, uniform, RLlib EnvRunner``: ``fast_path(env_runner="rllib")`` (RLlib's own
+  ``SingleAgentEnvRunner`` in place of the lean one): what the lean runner gives.
+
+Each measurement is a fresh process (build, warm-up past learning start, timed steps); rounds
+interleave the rows (order reversed every other round) so drift of this shared box hits all
+alike; ratios are medians of per-round ratios. Run it on an idle box. Goals (issue 31): fast
+path >= 0.95 x the bare loop and >= 1.2 x SB3, like for like (uniform replay).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from results import add_note_option, run_child, write_section  # noqa: E402
+from throughput import ENV, LEARNING_STARTS, BareSAC, RLlibRunner, rllib_configs  # noqa: E402
+
+GOAL_BARE, GOAL_SB3 = 0.95, 1.2
+BARE, SB3 = "bare torch SAC", "SB3 SAC"
+UNIFORM, PRIORITIZED, RLLIB_RUNNER = "fast path, uniform", "fast path, prioritized", "fast path, uniform, RLlib EnvRunner"
+ROWS = (BARE, SB3, UNIFORM, PRIORITIZED, RLLIB_RUNNER)
+
+
+class SB3Runner:
+    """Stable-Baselines3's SAC with the shared settings, trained ``steps`` env steps per call (one continuing run)."""
+
+    def __init__(self, seed: int = 0) -> None:
+        try:
+            import gymnasium as gym
+            from stable_baselines3 import SAC
+        except ImportError as err:
+            raise SystemExit(f"bench/throughput_vs_sb3.py needs Stable-Baselines3 ({err}): pip install 'stable-baselines3>=2.4'") from err
+        self.model = SAC("MlpPolicy", gym.make(ENV), learning_rate=3e-4, buffer_size=100_000, learning_starts=LEARNING_STARTS,
+                         batch_size=256, tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1, ent_coef="auto",
+                         policy_kwargs=dict(net_arch=[256, 256]), device="cpu", seed=seed, verbose=0)
+        self.started = False
+
+    def run(self, steps: int) -> None:
+        self.model.learn(total_timesteps=steps, reset_num_timesteps=not self.started, progress_bar=False)
+        self.started = True
+
+
+def make_runner(name: str):
+    if name == BARE:
+        return BareSAC()
+    if name == SB3:
+        return SB3Runner()
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    configs = rllib_configs()
+    config = configs["fast path, er"] if name == PRIORITIZED else configs["fast path, er, uniform replay"]
+    if name == RLLIB_RUNNER:
+        config.fast_path(env_runner="rllib")
+    runner = RLlibRunner(config)
+    expected = "SingleAgentEnvRunner" if name == RLLIB_RUNNER else "LeanSingleAgentEnvRunner"
+    actual = type(runner.algo.env_runner_group.local_env_runner).__name__
+    if actual != expected:
+        raise RuntimeError(f"{name}: the EnvRunner is {actual}, expected {expected}")
+    return runner
+
+
+def measure(name: str, steps: int) -> dict:
+    runner = make_runner(name)
+    runner.run(LEARNING_STARTS + 100)  # warm-up: past learning start, first updates
+    start = time.perf_counter()
+    runner.run(steps)
+    return {"steps_per_s": steps / (time.perf_counter() - start)}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--rounds", type=int, default=4, help="timed rounds per row (interleaved)")
+    parser.add_argument("--steps", type=int, default=1000, help="timed env steps per row per round")
+    add_note_option(parser)
+    parser.add_argument("--no-write", action="store_true", help="print only")
+    parser.add_argument("--row", choices=ROWS, help=argparse.SUPPRESS)  # child mode: one measurement
+    args = parser.parse_args()
+    if args.row:
+        print(json.dumps(measure(args.row, args.steps)))
+        return 0
+    if args.rounds < 1 or args.steps < 1:
+        parser.error(f"--rounds {args.rounds} / --steps {args.steps}: both must be >= 1")
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        parser.error("Stable-Baselines3 is not installed: pip install 'stable-baselines3>=2.4' (a bench-only dependency)")
+
+    rates: dict[str, list[float]] = {name: [] for name in ROWS}
+    for round_ in range(args.rounds):
+        for name in (ROWS if round_ % 2 == 0 else tuple(reversed(ROWS))):
+            result = run_child(__file__, ["--row", name, "--steps", args.steps], f"throughput_vs_sb3: row {name!r}")
+            rates[name].append(result["steps_per_s"])
+            print(f"round {round_ + 1}/{args.rounds}  {name:<38} {rates[name][-1]:6.1f} env steps/s", flush=True)
+
+    def ratio(a: str, b: str) -> float:
+        return statistics.median(x / y for x, y in zip(rates[a], rates[b]))
+
+    vs_bare, vs_sb3 = ratio(UNIFORM, BARE), ratio(UNIFORM, SB3)
+    verdict = (f"fast path (uniform) / bare torch = {vs_bare:.2f} — goal >= {GOAL_BARE} {'met' if vs_bare >= GOAL_BARE else 'NOT met'}; "
+               f"fast path (uniform) / SB3 = {vs_sb3:.2f} — goal >= {GOAL_SB3} {'met' if vs_sb3 >= GOAL_SB3 else 'NOT met'}")
+    print(verdict)
+    import stable_baselines3
+
+    body = [
+        f"{ENV}, one env, batch 256, 2 x 256 ReLU nets, one update per env step, learning from step {LEARNING_STARTS}; "
+        f"{args.rounds} interleaved rounds of {args.steps} timed env steps per row after a warm-up, each a fresh process; "
+        f"Stable-Baselines3 {stable_baselines3.__version__}. Ratios are medians of per-round ratios (runs made side by side).",
+        "",
+        f"**{verdict}.**",
+        "",
+        "| row | median env steps/s | vs bare torch | vs SB3 | per round |",
+        "|---|---:|---:|---:|---|",
+        *[f"| {name} | {statistics.median(rates[name]):.1f} | {ratio(name, BARE):.2f} | {ratio(name, SB3):.2f} | "
+          f"{', '.join(f'{r:.1f}' for r in rates[name])} |" for name in ROWS],
+        "",
+        f"Lean / RLlib EnvRunner (uniform replay), per round: {', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[RLLIB_RUNNER]))} "
+        f"(median {ratio(UNIFORM, RLLIB_RUNNER):.3f}). Prioritized / uniform: median {ratio(PRIORITIZED, UNIFORM):.3f}.",
+    ]
+    if not args.no_write:
+        write_section("throughput vs Stable-Baselines3", "\n".join(body), notes=args.note)
+        print("written to bench/RESULTS.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
