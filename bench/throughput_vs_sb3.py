@@ -2,6 +2,7 @@
 
     pip install "stable-baselines3>=2.4"      # bench-only (pip install -e .[bench])
     python bench/throughput_vs_sb3.py [--rounds 4] [--steps 1000] [--no-write] [--note TEXT]
+    python bench/throughput_vs_sb3.py --ab [--rounds 8] [--steps 300]   # lean EnvRunner / one-batch update A/B, one process
 
 The same settings everywhere (as in bench/throughput.py): Hopper-v5, one env, batch 256,
 2 x 256 ReLU actor and twin critics, Adam lr 3e-4, tau 0.005, gamma 0.99, automatic
@@ -89,14 +90,86 @@ def measure(name: str, steps: int) -> dict:
     return {"steps_per_s": steps / (time.perf_counter() - start)}
 
 
+AB_VARIANTS = (("lean", True), ("rllib", True), ("lean", False), ("rllib", False))
+
+
+def ab_label(runner: str, one_batch: bool) -> str:
+    return f"{runner} EnvRunner, {'one-batch' if one_batch else 'RLlib'} update"
+
+
+def in_process_ab(args) -> int:
+    """``--ab``: the lean EnvRunner and the one-batch update against RLlib's, switched inside one algorithm.
+
+    One fast-path algorithm (uniform replay) trains throughout; every ``--steps`` env steps
+    its local EnvRunner's class (``LeanSingleAgentEnvRunner`` <-> RLlib's ``SingleAgentEnvRunner``:
+    the lean class only adds methods and buffers, flushed before a switch) and its learner's
+    ``one_batch_update`` switch change, over the four combinations, order reversed every other
+    round -- the trajectory and the box's drift are shared, so small differences show.
+    """
+    import ray
+    from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
+
+    from rllib_moeguide.rllib.fast.env_runner import LeanSingleAgentEnvRunner
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    runner = RLlibRunner(rllib_configs()["fast path, er, uniform replay"])
+    runner.run(LEARNING_STARTS + 100)
+    env_runner = runner.algo.env_runner_group.local_env_runner
+    learner = runner.algo.learner_group._learner
+    if type(env_runner) is not LeanSingleAgentEnvRunner:
+        raise RuntimeError(f"--ab: the fast path built a {type(env_runner).__name__}")
+    rates = {variant: [] for variant in AB_VARIANTS}
+    for round_ in range(args.rounds):
+        for variant in (AB_VARIANTS if round_ % 2 == 0 else tuple(reversed(AB_VARIANTS))):
+            kind, one_batch = variant
+            if isinstance(env_runner, LeanSingleAgentEnvRunner):
+                env_runner.flush_metrics()
+            env_runner.__class__ = LeanSingleAgentEnvRunner if kind == "lean" else SingleAgentEnvRunner
+            learner.one_batch_update = one_batch
+            start = time.perf_counter()
+            runner.run(args.steps)
+            rates[variant].append(args.steps / (time.perf_counter() - start))
+            print(f"round {round_ + 1}/{args.rounds}  {ab_label(*variant):<36} {rates[variant][-1]:6.1f} env steps/s", flush=True)
+    env_runner.__class__ = LeanSingleAgentEnvRunner
+    base = ("rllib", False)
+
+    def vs_base(variant):
+        return statistics.median(a / b for a, b in zip(rates[variant], rates[base]))
+
+    verdict = (f"lean EnvRunner + one-batch update / RLlib's EnvRunner + update = {vs_base(('lean', True)):.3f} env steps/s "
+               f"(median of {args.rounds} per-round ratios); the EnvRunner alone {vs_base(('lean', False)):.3f}, "
+               f"the update alone {vs_base(('rllib', True)):.3f}")
+    print(verdict)
+    body = [
+        f"{ENV}, the fast path (er, uniform replay, eager) as in the throughput rows; one algorithm whose local EnvRunner class "
+        f"and learner update switch every {args.steps} env steps over the four combinations, {args.rounds} rounds (order "
+        "reversed every other round): all share the trajectory and the box's drift.",
+        "",
+        f"**{verdict}.**",
+        "",
+        "| variant | median env steps/s | vs RLlib's both (median per round) | per round |",
+        "|---|---:|---:|---|",
+        *[f"| {ab_label(*v)} | {statistics.median(rates[v]):.1f} | {vs_base(v):.3f} | {', '.join(f'{r:.1f}' for r in rates[v])} |"
+          for v in AB_VARIANTS],
+    ]
+    if not args.no_write:
+        write_section("throughput: lean EnvRunner and one-batch update, in one process", "\n".join(body), notes=args.note)
+        print("written to bench/RESULTS.md")
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=4, help="timed rounds per row (interleaved)")
     parser.add_argument("--steps", type=int, default=1000, help="timed env steps per row per round")
     add_note_option(parser)
     parser.add_argument("--no-write", action="store_true", help="print only")
+    parser.add_argument("--ab", action="store_true",
+                        help="the lean EnvRunner and one-batch update vs RLlib's, switched inside one process (own section)")
     parser.add_argument("--row", choices=ROWS, help=argparse.SUPPRESS)  # child mode: one measurement
     args = parser.parse_args()
+    if args.ab:
+        return in_process_ab(args)
     if args.row:
         print(json.dumps(measure(args.row, args.steps)))
         return 0

@@ -91,6 +91,10 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
     #: logging on every update (remote Learners, RLlib's own training loop).
     defer_loss_stats: bool = False
 
+    #: Update one ready batch without RLlib's iterator machinery (:meth:`update`); False: always RLlib's ``update``
+    #: (a switch for benchmarks and tests; the results are the same).
+    one_batch_update: bool = True
+
     @override(SACTorchLearner)
     def build(self) -> None:
         super().build()
@@ -176,7 +180,7 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         :meth:`log_deferred_loss_stats`, before the fast path's reduce. Anything else (episodes, several batches, epochs or minibatches, Learner
         groups, ``policies_to_train``, modules missing or empty, sequences) goes to RLlib's.
         """
-        if kwargs or not self._is_one_ready_batch(batch):
+        if kwargs or not self.one_batch_update or not self._is_one_ready_batch(batch):
             return super().update(batch=batch, timesteps=timesteps, _no_metrics_reduce=_no_metrics_reduce, **kwargs)
         self._check_is_built()
         tensor_batch = self._convert_batch_type(batch)
