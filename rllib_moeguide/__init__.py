@@ -32,12 +32,12 @@ from rllib_moeguide.rewards import BetaSchedule, RewardMapping
 
 __version__ = "0.1.0"
 
-__all__ = ["MoEGuideConfig", "MoEGuide", "MoEGuideDQNConfig", "MoEGuideDQN", "load_demos", "Demonstrations", "RewardMapping",
+__all__ = ["MoEGuideConfig", "MoEGuide", "MoEGuideDQNConfig", "MoEGuideDQN", "MoEGuidePPOConfig", "MoEGuidePPO", "load_demos", "Demonstrations", "RewardMapping",
            "BetaSchedule", "register_envs", "__version__"]
 
 _compat.install()  # the first layout's module names (old checkpoints, `python -m rllib_moeguide.calibrate`)
 
-_LAZY = ("MoEGuideConfig", "MoEGuide", "MoEGuideDQNConfig", "MoEGuideDQN")
+_LAZY = ("MoEGuideConfig", "MoEGuide", "MoEGuideDQNConfig", "MoEGuideDQN", "MoEGuidePPOConfig", "MoEGuidePPO")
 
 
 def __getattr__(name: str) -> Any:

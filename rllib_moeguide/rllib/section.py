@@ -130,6 +130,8 @@ class MoEGuideSection:
 
     #: Whether the algorithm can pretrain (reset episodes to demonstration states); DQN's configs say no.
     _supports_pretraining = True
+    #: Off-policy configs keep R_sim in a guided replay buffer (n_step and buffer type are checked); on-policy ones (PPO) do not.
+    _uses_replay_buffer = True
 
     def _init_moe_guide(self) -> None:
         for name, field in FIELDS.items():
@@ -251,9 +253,9 @@ class MoEGuideSection:
             fail("training", "initial_alpha", alpha, "must be a finite number > 0 (SAC's initial entropy weight)")
 
     def _moe_guide_fingerprint(self) -> str:
-        rb = self.replay_buffer_config
+        rb = getattr(self, "replay_buffer_config", None) or {}
         values = {name: getattr(self, name) for name in FIELDS}
-        values.update(n_step=self.n_step, rb_type=rb.get("type"), multi=self.is_multi_agent, env=self.env, env_config=repr(self.env_config),
+        values.update(n_step=getattr(self, "n_step", 1), rb_type=rb.get("type"), multi=self.is_multi_agent, env=self.env, env_config=repr(self.env_config),
                       base=self._pretrain_base_env, has_state=self._similarity_state is not None,
                       has_demos=getattr(self, "_given_demos", None) is not None)
         return repr(sorted(values.items(), key=lambda item: item[0]))
@@ -266,12 +268,13 @@ class MoEGuideSection:
 
         if self.method not in METHODS:
             fail("method", self.method, f"must be one of {list(METHODS)}")
-        if self.n_step != 1:
-            fail("n_step (training)", self.n_step, "MoE-GUIDE supports n_step=1 only (R_sim is a per-step column the buffer would not discount)")
-        try:
-            guided_buffer_class(self.replay_buffer_config.get("type"))
-        except ValueError as err:
-            raise ValueError(f"{type(self).__name__}.training: {err}") from None
+        if self._uses_replay_buffer:
+            if self.n_step != 1:
+                fail("n_step (training)", self.n_step, "MoE-GUIDE supports n_step=1 only (R_sim is a per-step column the buffer would not discount)")
+            try:
+                guided_buffer_class(self.replay_buffer_config.get("type"))
+            except ValueError as err:
+                raise ValueError(f"{type(self).__name__}.training: {err}") from None
         if self.is_multi_agent:
             raise ValueError(f"{type(self).__name__}: multi-agent setups are not supported (single-agent only)")
         for key, allowed in (("sac_networks", SAC_NETWORKS), ("similarity_model", SIMILARITY_MODELS), ("mapping", MAPPING_KINDS)):

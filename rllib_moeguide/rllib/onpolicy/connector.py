@@ -1,0 +1,51 @@
+"""The learner connector piece that adds MoE-GUIDE's bonus to the rewards, right before RLlib's GAE.
+
+RLlib's PPO learner pipeline builds the train batch from episodes (every
+``extra_model_outputs`` column becomes a batch column, so the driver's :data:`~.guidance.BONUS`
+arrives as one), appends one artificial step to each chunk for value bootstrapping
+(``AddOneTsToEpisodesAndTruncate``: reward 0, ``loss_mask`` False, the last step's model
+outputs repeated) and ends with ``GeneralAdvantageEstimation``, which reads
+``rewards``. :class:`AddGuidanceBonus` goes just before it and sets
+
+    rewards <- keep_env * rewards + loss_mask * bonus
+
+(``keep_env``: False for ``ir``, which trains on the intrinsic reward alone), so the
+artificial steps get no bonus and advantages and value targets see the guided reward. The
+column is removed from the batch afterwards. Elementwise, so it works on flat and
+time-padded (recurrent) batches alike. Batches without the column (``er``) pass unchanged.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Optional
+
+import torch
+
+from ray.rllib.connectors.connector_v2 import ConnectorV2
+from ray.rllib.core.columns import Columns
+
+from rllib_moeguide.rllib.onpolicy.guidance import BONUS
+
+__all__ = ["AddGuidanceBonus"]
+
+
+class AddGuidanceBonus(ConnectorV2):
+    """``rewards <- keep_env * rewards + loss_mask * bonus`` per module batch (module docstring)."""
+
+    def __init__(self, input_observation_space=None, input_action_space=None, *, keep_env: bool = True, **kwargs) -> None:
+        super().__init__(input_observation_space, input_action_space, **kwargs)
+        self.keep_env = bool(keep_env)
+
+    def __call__(self, *, rl_module, batch: dict, episodes, explore=None, shared_data: Optional[dict] = None, **kwargs) -> Any:
+        for module_batch in batch.values():
+            if not isinstance(module_batch, dict) or BONUS not in module_batch:
+                continue
+            rewards = module_batch[Columns.REWARDS]
+            as_tensor = torch.as_tensor(rewards)
+            bonus = torch.as_tensor(module_batch.pop(BONUS)).to(device=as_tensor.device, dtype=as_tensor.dtype)
+            mask = module_batch.get(Columns.LOSS_MASK)
+            if mask is not None:  # the artificial bootstrap steps get no bonus
+                bonus = bonus * torch.as_tensor(mask, device=as_tensor.device).to(as_tensor.dtype)
+            guided = as_tensor + bonus if self.keep_env else bonus
+            module_batch[Columns.REWARDS] = guided if torch.is_tensor(rewards) else guided.cpu().numpy()
+        return batch
