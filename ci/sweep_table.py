@@ -3,8 +3,8 @@
     python ci/sweep_table.py            # print it
     python ci/sweep_table.py --write    # replace the table between README's <!-- sweep-table --> markers
 
-Cost = trials x stop_env_steps at the Tune CLI's measured rate (``STEPS_PER_CORE_SECOND`` env
-steps/s per core, fast-path SAC with 2x256 nets), the figure ``--dry-run`` prints.
+Cost = trials x stop_env_steps at the Tune CLI's measured rate per algorithm (``RATES``: ``STEPS_PER_CORE_SECOND`` env
+steps/s per core for fast-path SAC with 2x256 nets, ``PPO_STEPS_PER_CORE_SECOND`` for PPO), the figure ``--dry-run`` prints.
 """
 
 import glob
@@ -16,7 +16,7 @@ sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "ci"))
 from readme_block import README, block_lines, main  # noqa: E402
 from rllib_moeguide.rllib.quiet import quiet_libraries  # noqa: E402
-from rllib_moeguide.tune.cli import STEPS_PER_CORE_SECOND  # noqa: E402
+from rllib_moeguide.tune.cli import PPO_STEPS_PER_CORE_SECOND, RATES, STEPS_PER_CORE_SECOND  # noqa: E402
 from rllib_moeguide.tune.sweep import load_sweep  # noqa: E402
 
 quiet_libraries()  # building each trial's config for validation logs RLlib's new-API-stack notice per trial
@@ -30,13 +30,13 @@ def _duration(core_hours: float, cores: int) -> str:
 
 
 def table_lines() -> list[str]:
-    lines = [f"| file | trials | env steps per trial | env steps in all | core-hours (~{STEPS_PER_CORE_SECOND} steps/s/core) "
+    lines = [f"| file | trials | env steps per trial | env steps in all | core-hours (SAC ~{STEPS_PER_CORE_SECOND}, PPO ~{PPO_STEPS_PER_CORE_SECOND} steps/s/core) "
              "| on 2 cores | on 32 cores |",
              "|---|---:|---:|---:|---:|---:|---:|"]
     for path in sorted(glob.glob(os.path.join(ROOT, "tune_configs", "*.yaml"))):
         spec = load_sweep(path)
         total = len(spec.trials) * spec.stop_env_steps
-        core_hours = total / STEPS_PER_CORE_SECOND / 3600
+        core_hours = total / RATES[spec.algorithm][0] / 3600
         lines.append(f"| `{os.path.basename(path)}` | {len(spec.trials)} | {spec.stop_env_steps:,} | {total:,} | {core_hours:,.1f} "
                      f"| {_duration(core_hours, 2)} | {_duration(core_hours, 32)} |")
     return lines

@@ -39,6 +39,16 @@ COMPILE_CACHE_ENV = "TORCHINDUCTOR_CACHE_DIR"
 STEPS = "env_runners/num_env_steps_sampled_lifetime"
 #: Env steps per second and CPU core of the fast path, for --dry-run's cost estimate (bench/RESULTS.md, 2026-12-15).
 STEPS_PER_CORE_SECOND = 45
+#: PPO's (``algorithm: ppo`` files), measured 2026-12-17: tune_configs/ppo.yaml's Swimmer trials (2048-step batches,
+#: 10 epochs of 64-sample minibatches, 2 x 64 nets, one torch thread) made 480-520 env steps per CPU-second.
+PPO_STEPS_PER_CORE_SECOND = 480
+#: Env steps per core-second by a sweep file's ``algorithm:``, and what the figure is.
+RATES = {
+    "sac": (STEPS_PER_CORE_SECOND, "measured: 9 fast-path SAC trials together made ~90 env steps/s on a 2-core box, 2x256 nets, "
+                                   "one update per env step; more cores or smaller nets go faster"),
+    "ppo": (PPO_STEPS_PER_CORE_SECOND, "measured: PPO on Swimmer-v5, 2048-step batches, 10 epochs of 64, 2x64 nets, one thread "
+                                       "per trial, 480-520 env steps per CPU-second"),
+}
 RETURN = "env_runners/episode_return_mean"
 
 
@@ -139,9 +149,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         schedule = "".join(f"  {key} {old:g}->{new:.9g}" for key, (old, new) in changed.items())
         print(f"  [{i:3d}] env={env}  {trial_label(trial)}  seed={seed}{schedule}{_resolved_defaults(trial)}")
     total = stop * len(spec.trials)
-    print(f"cost: {len(spec.trials)} trial(s) x {stop} env steps = {total:,} env steps, about {total / STEPS_PER_CORE_SECOND / 3600:,.1f} "
-          f"core-hours at ~{STEPS_PER_CORE_SECOND} env steps/s per core (measured: 9 fast-path SAC trials together made ~90 env "
-          "steps/s on a 2-core box, 2x256 nets, one update per env step; more cores or smaller nets go faster)")
+    rate, measured = RATES[spec.algorithm]
+    print(f"cost: {len(spec.trials)} trial(s) x {stop} env steps = {total:,} env steps, about {total / rate / 3600:,.1f} "
+          f"core-hours at ~{rate} env steps/s per core ({measured})")
     if args.dry_run:
         return 0
     return run(spec, output=output, stop=stop, address=args.address, resume=args.resume, max_concurrent=args.max_concurrent or spec.max_concurrent)
@@ -166,8 +176,11 @@ PLAN_FILE = "sweep_plan.json"
 
 
 def _plan(spec, stop: int) -> dict:
-    return {"stop_env_steps": stop, "trials": {f"{trial_label(t)} | env={t['sections'].get('environment', {}).get('env')} | "
+    plan = {"stop_env_steps": stop, "trials": {f"{trial_label(t)} | env={t['sections'].get('environment', {}).get('env')} | "
                                                 f"seed={t['sections'].get('debugging', {}).get('seed')}": t["sections"] for t in spec.trials}}
+    if spec.algorithm != "sac":  # SAC plans stay as they were before the key existed
+        plan["algorithm"] = spec.algorithm
+    return plan
 
 
 def _plan_changes(experiment: str, plan: dict) -> list[str]:
@@ -177,6 +190,8 @@ def _plan_changes(experiment: str, plan: dict) -> list[str]:
         return []
     old = json.loads(text)
     changes = []
+    if old.get("algorithm", "sac") != plan.get("algorithm", "sac"):
+        changes.append(f"algorithm {old.get('algorithm', 'sac')} -> {plan.get('algorithm', 'sac')}")
     if old["stop_env_steps"] != plan["stop_env_steps"]:
         changes.append(f"stop_env_steps {old['stop_env_steps']} -> {plan['stop_env_steps']} (with --budget)")
     new_trials = json.loads(json.dumps(plan["trials"], default=repr))
@@ -237,7 +252,7 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     from rllib_moeguide.tune.prepare import prepare_trials, publish
     from rllib_moeguide.tune.recorder import EpisodeRecorder
     from rllib_moeguide.tune.report import FINAL_EPISODES, write_report_at
-    from rllib_moeguide.tune.trial import MODEL_CACHE, MoEGuideTrial
+    from rllib_moeguide.tune.trial import MODEL_CACHE, trainable_for
 
     experiment = join(output, spec.name)
     if resume and not tune.Tuner.can_restore(experiment):
@@ -296,10 +311,10 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
         sort_by_metric=False,
     )
     if resume:
-        tuner = tune.Tuner.restore(experiment, trainable=MoEGuideTrial, resume_errored=True)
+        tuner = tune.Tuner.restore(experiment, trainable=trainable_for(spec.algorithm), resume_errored=True)
     else:
         tuner = tune.Tuner(
-            MoEGuideTrial,
+            trainable_for(spec.algorithm),
             param_space={"trial": tune.grid_search(trials), MODEL_CACHE: cache, FINAL_EPISODES: spec.final_episodes},
             tune_config=tune.TuneConfig(
                 max_concurrent_trials=max_concurrent, reuse_actors=False,

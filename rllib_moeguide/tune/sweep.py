@@ -3,6 +3,7 @@
 A sweep file (see ``tune_configs/``)::
 
     name: quickstart                  # output sub-directory and Tune experiment name
+    algorithm: sac                    # sac (default: MoEGuideConfig) or ppo (MoEGuidePPOConfig); one per file
     description: free text
     stop_env_steps: 20000             # env steps per trial (scaled by --budget)
     seeds: [0, 1]                     # shorthand for debugging: {seed: {grid_search: [...]}}
@@ -43,7 +44,7 @@ import yaml
 
 from rllib_moeguide.checks import is_int
 
-__all__ = ["SweepError", "SweepSpec", "load_sweep", "build_config", "validated_config", "rescale_schedules", "SCHEDULE_KEYS", "SECTIONS", "trial_label"]
+__all__ = ["SweepError", "SweepSpec", "load_sweep", "build_config", "validated_config", "config_class", "ALGORITHMS", "rescale_schedules", "SCHEDULE_KEYS", "SECTIONS", "trial_label"]
 
 #: ``.moe_guide(...)`` keys that are step-based schedules tied to the run's length, which
 #: ``--budget F`` rescales so a shortened run ends where the paper's would: the decay
@@ -54,8 +55,12 @@ SCHEDULE_KEYS = ("decay", "pretrain_steps", "planned_env_steps")
 
 #: YAML section -> MoEGuideConfig builder method.
 SECTIONS = ("environment", "env_runners", "training", "learners", "resources", "reporting", "debugging", "fault_tolerance", "rl_module", "moe_guide", "fast_path")
+#: ``algorithm:`` -> the config class its trials build (module, class name); sections a class has no builder for are refused.
+ALGORITHMS = {"sac": ("rllib_moeguide.rllib.sac", "MoEGuideConfig"), "ppo": ("rllib_moeguide.rllib.ppo", "MoEGuidePPOConfig")}
+DEFAULT_ALGORITHM = "sac"
 TOP_LEVEL = {
     "name": str,
+    "algorithm": str,
     "description": str,
     "stop_env_steps": int,
     "seeds": list,
@@ -89,12 +94,21 @@ class _UniqueKeyLoader(yaml.SafeLoader):
         return super().construct_mapping(node, deep=deep)
 
 
-def _builder_keys(section: str) -> set[str]:
-    """Keyword arguments accepted by ``MoEGuideConfig.<section>`` (over the whole MRO)."""
-    from rllib_moeguide.rllib.sac import MoEGuideConfig
+def config_class(algorithm: str = DEFAULT_ALGORITHM):
+    """The config class of a sweep's ``algorithm:`` (``sac`` -> ``MoEGuideConfig``, ``ppo`` -> ``MoEGuidePPOConfig``)."""
+    import importlib
 
+    module, name = ALGORITHMS[algorithm]
+    return getattr(importlib.import_module(module), name)
+
+
+def _builder_keys(section: str, algorithm: str = DEFAULT_ALGORITHM) -> Optional[set[str]]:
+    """Keyword arguments accepted by ``<config class>.<section>`` (over the whole MRO); None if it has no such builder."""
     keys: set[str] = set()
-    for cls in MoEGuideConfig.__mro__:
+    cls_with = [cls for cls in config_class(algorithm).__mro__ if section in cls.__dict__]
+    if not cls_with:
+        return None
+    for cls in cls_with:
         method = cls.__dict__.get(section)
         if method is None:
             continue
@@ -111,6 +125,8 @@ class SweepSpec:
         self.path = path
         self.raw = raw
         self.name: str = raw["name"]
+        #: ``sac`` or ``ppo``: the config class (and Tune trainable) of every trial.
+        self.algorithm: str = raw.get("algorithm", DEFAULT_ALGORITHM)
         self.description: str = raw.get("description", "")
         self.stop_env_steps: int = raw["stop_env_steps"]
         self.checkpoint_every: int = raw.get("checkpoint_every", 5)
@@ -248,11 +264,14 @@ def _check_top_level(path: str, raw: dict) -> None:
         raise SweepError(f"{path}: seeds must be a non-empty list of integers, got {raw['seeds']!r}")
     if "seeds" in raw and len(set(raw["seeds"])) != len(raw["seeds"]):
         raise SweepError(f"{path}: seeds lists {sorted({s for s in raw['seeds'] if raw['seeds'].count(s) > 1})} more than once (duplicate trials)")
-    _check_sections(path, "base", raw["base"])
+    algorithm = raw.get("algorithm", DEFAULT_ALGORITHM)
+    if algorithm not in ALGORITHMS:
+        raise SweepError(f"{path}: algorithm must be one of {sorted(ALGORITHMS)}, got {algorithm!r}")
+    _check_sections(path, "base", raw["base"], algorithm)
     for i, variant in enumerate(raw.get("variants", [])):
         if not isinstance(variant, dict):
             raise SweepError(f"{path}: variants[{i}] must be a mapping of sections, got {variant!r}")
-        _check_sections(path, f"variants[{i}]", {k: v for k, v in variant.items() if k != "label"})
+        _check_sections(path, f"variants[{i}]", {k: v for k, v in variant.items() if k != "label"}, algorithm)
         if "label" in variant and not isinstance(variant["label"], str):
             raise SweepError(f"{path}: variants[{i}].label must be a string, got {variant['label']!r}")
 
@@ -269,13 +288,16 @@ def _check_unique(path: str, trials: list[dict]) -> None:
         seen[key] = trial["variant"]
 
 
-def _check_sections(path: str, where: str, sections: dict) -> None:
+def _check_sections(path: str, where: str, sections: dict, algorithm: str = DEFAULT_ALGORITHM) -> None:
     for section, settings in sections.items():
         if section not in SECTIONS:
             raise SweepError(f"{path}: {where}: unknown section {section!r}; allowed: {list(SECTIONS)} (and 'label' in variants)")
         if not isinstance(settings, dict):
             raise SweepError(f"{path}: {where}.{section} must be a mapping of builder arguments, got {settings!r}")
-        allowed = _builder_keys(section)
+        allowed = _builder_keys(section, algorithm)
+        if allowed is None:
+            raise SweepError(f"{path}: {where}: section {section!r} does not apply to algorithm {algorithm!r} "
+                             f"({config_class(algorithm).__name__} has no .{section}())")
         for key, value in settings.items():
             if key not in allowed:
                 raise SweepError(f"{path}: {where}.{section}: unknown key {key!r}; allowed: {sorted(allowed)}")
@@ -334,7 +356,7 @@ def _expand(path: str, raw: dict) -> Iterable[dict[str, Any]]:
             label = variant.get("label") or str(trial.get("moe_guide", {}).get("method", "moe_guide"))
             if "label" not in variant:
                 setting.pop("moe_guide.method", None)  # already the label
-            yield {"label": label, "variant": i, "setting": setting, "sections": trial}
+            yield {"label": label, "variant": i, "setting": setting, "sections": trial, "algorithm": raw.get("algorithm", DEFAULT_ALGORITHM)}
 
 
 def rescale_schedules(spec: SweepSpec, budget: float) -> list[dict[str, tuple]]:
@@ -387,7 +409,7 @@ def validated_config(trial: dict[str, Any]):
     The driver validates every trial when the sweep file is loaded and asks Tune for each
     trial's resources later; both use the one build.
     """
-    key = json.dumps(trial["sections"], sort_keys=True, default=repr)  # all build_config reads
+    key = json.dumps([trial.get("algorithm", DEFAULT_ALGORITHM), trial["sections"]], sort_keys=True, default=repr)  # all build_config reads
     if key not in _VALIDATED:
         config = build_config(trial)
         config.validate()
@@ -403,10 +425,10 @@ def build_config(trial: dict[str, Any]):
     or restarted after a failure learns on from the buffer it had; Tune keeps a trial's two
     latest checkpoints only, so at most two copies of a buffer are on disk per trial.
     """
-    from rllib_moeguide.rllib.sac import MoEGuideConfig
-
-    config = MoEGuideConfig()
-    config.training(store_buffer_in_checkpoints=True)
+    algorithm = trial.get("algorithm", DEFAULT_ALGORITHM)
+    config = config_class(algorithm)()
+    if algorithm == "sac":  # off-policy: the buffer is what a resumed trial learns on from
+        config.training(store_buffer_in_checkpoints=True)
     for section in SECTIONS:
         settings = trial["sections"].get(section)
         if settings:

@@ -1,4 +1,4 @@
-"""The Tune trainable of a sweep: a ``MoEGuide`` built from an expanded trial spec.
+"""The Tune trainables of a sweep: a ``MoEGuide`` (SAC) or ``MoEGuidePPO`` built from an expanded trial spec.
 
 Tune's param space for a sweep is ``{"trial": <expanded trial>, "model_cache": <dir>}``
 (see :mod:`rllib_moeguide.tune.cli`); the trial is built into a ``MoEGuideConfig`` once per
@@ -13,11 +13,12 @@ import math
 from typing import Any
 
 from rllib_moeguide.rllib.quiet import quiet_libraries, quiet_requested
+from rllib_moeguide.rllib.ppo import MoEGuidePPO
 from rllib_moeguide.rllib.sac import MoEGuide
 from rllib_moeguide.tune.prepare import PREPARED, apply_payload, fetch
 from rllib_moeguide.tune.sweep import build_config, validated_config
 
-__all__ = ["MoEGuideTrial"]
+__all__ = ["MoEGuideTrial", "MoEGuidePPOTrial", "trainable_for"]
 
 #: Param-space key of the fitted-model cache directory (outside the trial spec, so the
 #: spec stays what the sweep file says and its validated build is reused).
@@ -54,7 +55,7 @@ def trial_config(config: Any):
 _PREPARED_CONFIGS: dict[tuple[str, str], Any] = {}
 
 
-def _limit_torch_threads(config) -> None:
+def _limit_torch_threads(config, algorithm_class=MoEGuide) -> None:
     """Use as many torch threads as the trial has CPUs (at least one).
 
     Ray does not set ``OMP_NUM_THREADS`` for Tune trials, so torch starts one intra-op thread
@@ -64,7 +65,7 @@ def _limit_torch_threads(config) -> None:
     """
     import torch
 
-    cpus = MoEGuide.default_resource_request(config).bundles[0].get("CPU", 1)
+    cpus = algorithm_class.default_resource_request(config).bundles[0].get("CPU", 1)
     threads = max(1, math.floor(cpus))
     if torch.get_num_threads() != threads:
         torch.set_num_threads(threads)
@@ -83,3 +84,23 @@ class MoEGuideTrial(MoEGuide):
     @classmethod
     def default_resource_request(cls, config):
         return super().default_resource_request(trial_config(config))
+
+
+class MoEGuidePPOTrial(MoEGuidePPO):
+    """A ``MoEGuidePPO`` whose Tune config is ``{"trial": <expanded sweep trial of an algorithm: ppo file>, ...}``."""
+
+    def __init__(self, config=None, *args, **kwargs):
+        if quiet_requested():
+            quiet_libraries()
+        config = trial_config(config)
+        _limit_torch_threads(config, MoEGuidePPO)
+        super().__init__(config, *args, **kwargs)
+
+    @classmethod
+    def default_resource_request(cls, config):
+        return super().default_resource_request(trial_config(config))
+
+
+def trainable_for(algorithm: str):
+    """The Tune trainable of a sweep file's ``algorithm:`` (``sac`` or ``ppo``)."""
+    return {"sac": MoEGuideTrial, "ppo": MoEGuidePPOTrial}[algorithm]

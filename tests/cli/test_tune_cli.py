@@ -55,6 +55,10 @@ class TestSchema:
             (MINIMAL.replace("name: t", "name: '..'"), r"name must be one safe path component"),
             (MINIMAL.replace("name: t", "name: a/b"), r"name must be one safe path component"),
             (MINIMAL + "seeds: [0, 1, 0]\n", r"seeds lists \[0\] more than once"),
+            (MINIMAL + "algorithm: td3\n", r"algorithm must be one of \['ppo', 'sac'\], got 'td3'"),
+            (MINIMAL + "  fast_path: {replay_ratio: 2}\n" + "algorithm: ppo\n",
+             r"base: section 'fast_path' does not apply to algorithm 'ppo' \(MoEGuidePPOConfig has no .fast_path\(\)\)"),
+            (MINIMAL.replace("{method: er}", "{method: er_rnd}") + "algorithm: ppo\n", r"MoEGuidePPOConfig.moe_guide\(method='er_rnd'\): PPO supports"),
             (MINIMAL + "variants: [{label: A, moe_guide: {method: er}}, {label: A, moe_guide: {method: er_rnd}}]\n",
              r"two trials are both 'A' on env Pendulum-v1 with seed None \(variants 0 and 1\)"),
             (MINIMAL + "variants: [{label: A, training: {replay_buffer_config: {capacity: {grid_search: []}}}}]\n",
@@ -124,6 +128,7 @@ SHIPPED = {
     "smoke.yaml": 2, "quickstart.yaml": 6, "maze.yaml": 165, "perfect.yaml": 100, "imperfect.yaml": 60, "sparse.yaml": 90,
     "decay.yaml": 65, "lmin.yaml": 20, "gaps.yaml": 40, "experts.yaml": 20, "rnd_icm.yaml": 75,
     "repro_swimmer.yaml": 24, "repro_sparse.yaml": 9, "repro_maze.yaml": 20, "reduced.yaml": 39, "sparse_reduced.yaml": 27,
+    "ppo.yaml": 12,
 }
 
 
@@ -135,7 +140,34 @@ def test_dry_run_counts_for_shipped_configs(name, trials):
     assert sum(line.strip().startswith("[") for line in proc.stdout.splitlines()) == trials
     spec = load_sweep(os.path.join(CONFIGS, name))
     total = trials * spec.scaled_stop(0.5)
-    assert f"cost: {trials} trial(s) x {spec.scaled_stop(0.5)} env steps = {total:,} env steps, about {total / 45 / 3600:,.1f} core-hours" in proc.stdout
+    rate = 480 if spec.algorithm == "ppo" else 45
+    assert f"cost: {trials} trial(s) x {spec.scaled_stop(0.5)} env steps = {total:,} env steps, about {total / rate / 3600:,.1f} core-hours" in proc.stdout
+
+
+def test_a_ppo_sweep_builds_ppo_configs_and_plans_say_so(tmp_path):
+    from rllib_moeguide.rllib.ppo import MoEGuidePPOConfig
+    from rllib_moeguide.rllib.sac import MoEGuideConfig
+    from rllib_moeguide.tune.cli import _plan
+    from rllib_moeguide.tune.sweep import build_config
+    from rllib_moeguide.tune.trial import MoEGuidePPOTrial, MoEGuideTrial, trainable_for
+
+    spec = load_sweep(write(tmp_path, MINIMAL + "algorithm: ppo\n"))
+    assert spec.algorithm == "ppo" and all(trial["algorithm"] == "ppo" for trial in spec.trials)
+    config = build_config(spec.trials[0])
+    assert type(config) is MoEGuidePPOConfig and not config.get("store_buffer_in_checkpoints")
+    assert _plan(spec, 100)["algorithm"] == "ppo" and trainable_for("ppo") is MoEGuidePPOTrial
+    sac = load_sweep(write(tmp_path, MINIMAL))
+    assert sac.algorithm == "sac" and type(build_config(sac.trials[0])) is MoEGuideConfig
+    assert "algorithm" not in _plan(sac, 100) and trainable_for("sac") is MoEGuideTrial  # SAC plans stay as before
+
+
+def test_resume_refuses_another_algorithm(tmp_path):
+    from rllib_moeguide.tune.cli import PLAN_FILE, _plan, _plan_changes
+
+    sac = load_sweep(write(tmp_path, MINIMAL))
+    (tmp_path / PLAN_FILE).write_text(json.dumps(_plan(sac, 100)))
+    ppo = load_sweep(write(tmp_path, MINIMAL + "algorithm: ppo\n"))
+    assert _plan_changes(str(tmp_path), _plan(ppo, 100)) == ["algorithm sac -> ppo"]
 
 
 def test_only_selects_variants_by_label():
