@@ -32,3 +32,19 @@ def test_rllib_example_runs(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     beta, computed = proc.stdout.strip().splitlines()[-1].split()
     assert float(beta) < 1.0 and int(float(computed)) > 0
+
+
+@pytest.mark.rllib
+def test_ppo_example_runs(tmp_path):
+    block = next(b for b in BLOCKS if "MoEGuidePPOConfig()" in b and "build_algo" in b)
+    assert '.environment("Swimmer-v5")' in block and "planned_env_steps=300_000)" in block and "algo.train()" in block
+    # Smaller than RLlib's PPO defaults (4000-step batches, 30 epochs) and a shorter fit, to keep the suite short; the rest verbatim.
+    code = (block.replace('.environment("Swimmer-v5")', '.environment("Swimmer-v5").training(train_batch_size_per_learner=1000, '
+                          'minibatch_size=250, num_epochs=2)')
+            .replace("planned_env_steps=300_000)", "planned_env_steps=300_000, similarity_epochs=200)")
+            .replace("algo.train()", "result = algo.train()")) + (
+        "\nprint(result['moe_guide']['num_r_sim_computed_lifetime'], result['env_runners']['num_env_steps_sampled_lifetime'])\n")
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    computed, sampled = proc.stdout.strip().splitlines()[-1].split()
+    assert int(float(computed)) == int(float(sampled)) > 0  # R_sim once per sampled transition

@@ -173,3 +173,17 @@ def test_ppo_refuses_what_does_not_apply(ray_session, pendulum_demos):
         ppo_config(pendulum_demos).training(add_default_connectors_to_learner_pipeline=False).validate()
     with pytest.raises(ValueError, match=r"sac_networks='rllib'"):
         ppo_config(pendulum_demos, sac_networks="rllib").validate()
+
+
+def test_ppo_with_a_remote_env_runner_scores_every_transition_once(ray_session, pendulum_demos):
+    """Episodes sampled in another process are scored on the driver as they arrive: the count still equals the env steps."""
+    algo = ppo_config(pendulum_demos).env_runners(num_env_runners=1).build_algo()
+    try:
+        for _ in range(2):
+            result = algo.train()
+        steps = lifetime_steps(result)
+        assert steps >= 256 and result["moe_guide"]["num_r_sim_computed_lifetime"] == steps
+        records = result["moe_guide"]["episodes"]
+        assert all(record["intrinsic_return"] is not None for record in records)
+    finally:
+        algo.stop()
