@@ -54,3 +54,36 @@ def tiny_config(demos=None, **moe_guide):
         .debugging(seed=0)
         .moe_guide(**settings)
     )
+
+
+def flat_results(results, prefix=()):
+    """A nested RLlib result dict as ``{key path: value}`` (Stats objects peeked)."""
+    out = {}
+    for key, value in results.items():
+        if isinstance(value, dict):
+            out.update(flat_results(value, prefix + (key,)))
+        else:
+            out[prefix + (key,)] = value.peek() if hasattr(value, "peek") else value
+    return out
+
+
+def train_twice_alike(configs, iterations=4):
+    """Train each config (same seed) ``iterations`` times; assert equal replay contents and weights; return the last results."""
+    import torch
+
+    runs = []
+    for config in configs:
+        algo = config.build_algo()
+        try:
+            for _ in range(iterations):
+                result = algo.train()
+            runs.append((algo.local_replay_buffer.get_state()["data"], algo.get_module().state_dict(), result))
+        finally:
+            algo.stop()
+    (data_a, weights_a, _), (data_b, weights_b, _) = runs
+    assert len(data_a["obs"]) == len(data_b["obs"]) >= 100 * iterations
+    for key in data_a:
+        np.testing.assert_array_equal(data_a[key], data_b[key], err_msg=key)
+    for name, tensor in weights_a.items():
+        assert torch.equal(tensor, weights_b[name]), name
+    return runs[0][2], runs[1][2]

@@ -9,7 +9,7 @@ from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 from rllib_moeguide.rllib.replay.flat import FlatReplayBuffer
 from rllib_moeguide.rllib.fast.learner import MoEGuideSACTorchLearner
 
-from .conftest import tiny_config
+from .conftest import flat_results, tiny_config
 
 BATCH = 32  # tiny_config's train batch
 START = 64  # tiny_config's num_steps_sampled_before_learning_starts
@@ -117,7 +117,7 @@ class TestLearner:
             for key, tensor in a.module["default_policy"].state_dict().items():
                 assert torch.equal(tensor, b.module["default_policy"].state_dict()[key]), key
             assert a._weights_seq_no == b._weights_seq_no
-            flat_a, flat_b = _flat(results[0]), _flat(results[1])
+            flat_a, flat_b = flat_results(results[0]), flat_results(results[1])
             assert sorted(flat_a) == sorted(flat_b)
             assert flat_a[("default_policy", "num_module_steps_trained")] == 3 * BATCH
             for key, value in flat_a.items():
@@ -383,12 +383,3 @@ class TestCheckpoints:
         finally:
             restored.stop()
 
-
-def _flat(results, prefix=()):
-    out = {}
-    for key, value in results.items():
-        if isinstance(value, dict):
-            out.update(_flat(value, prefix + (key,)))
-        else:
-            out[prefix + (key,)] = value
-    return out

@@ -14,7 +14,7 @@ from ray.rllib.utils.metrics.metrics_logger import MetricsLogger
 from rllib_moeguide.rllib.fast.deferred_metrics import DeferredMetrics
 from rllib_moeguide.rllib.fast.env_runner import LeanSingleAgentEnvRunner
 
-from .conftest import tiny_config
+from .conftest import flat_results as flat, tiny_config, train_twice_alike
 
 TIMERS = ("timer", "time_between_sampling", "duration_sec", "throughput")
 SAMPLE_TIMER = "sample"  # RLlib's key of the sample() timer
@@ -22,16 +22,6 @@ SAMPLE_TIMER = "sample"  # RLlib's key of the sample() timer
 
 def runner_of(algo):
     return algo.env_runner_group.local_env_runner
-
-
-def flat(results, prefix=()):
-    out = {}
-    for key, value in results.items():
-        if isinstance(value, dict):
-            out.update(flat(value, prefix + (key,)))
-        else:
-            out[prefix + (key,)] = value.peek() if hasattr(value, "peek") else value
-    return out
 
 
 def is_timer(key) -> bool:
@@ -137,21 +127,7 @@ def test_lean_runner_samples_rllibs_episodes(ray_session):
 
 def test_lean_and_rllib_runners_train_alike(ray_session):
     """Same seed, 400 env steps, learning from step 64: the same replay contents, weights and reported metrics."""
-    runs = {}
-    for kind in ("rllib", "lean"):
-        algo = tiny_config(None, method="er").fast_path(env_runner=kind).build_algo()
-        try:
-            for _ in range(4):
-                result = algo.train()
-            runs[kind] = (algo.local_replay_buffer.get_state()["data"], algo.get_module().state_dict(), result)
-        finally:
-            algo.stop()
-    (data_stock, weights_stock, result_stock), (data_lean, weights_lean, result_lean) = runs["rllib"], runs["lean"]
-    assert len(data_stock["obs"]) == len(data_lean["obs"]) >= 400
-    for key in data_stock:
-        np.testing.assert_array_equal(data_stock[key], data_lean[key], err_msg=key)
-    for name, tensor in weights_stock.items():
-        assert torch.equal(tensor, weights_lean[name]), name
+    result_stock, result_lean = train_twice_alike([tiny_config(None, method="er").fast_path(env_runner=kind) for kind in ("rllib", "lean")])
     a, b = flat(result_stock["env_runners"]), flat(result_lean["env_runners"])
     assert sorted(a) == sorted(b)
     for key in a:

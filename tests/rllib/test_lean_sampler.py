@@ -13,7 +13,7 @@ from ray.rllib.connectors.module_to_env import ModuleToEnvPipeline
 
 from rllib_moeguide.rllib.fast.connectors import LeanEnvToModulePipeline, LeanModuleToEnvPipeline, lean_pipeline
 
-from .conftest import tiny_config
+from .conftest import tiny_config, train_twice_alike
 
 
 def runner_of(algo):
@@ -88,20 +88,6 @@ def test_the_sampler_option_picks_the_pipelines(ray_session):
 
 def test_lean_and_rllib_samplers_train_alike(ray_session):
     """Same seed, 400 env steps (learning from step 64; episodes end at 200 and 400): the same transitions, weights, returns."""
-    runs = {}
-    for sampler in ("rllib", "lean"):
-        algo = tiny_config(None, method="er").fast_path(sampler=sampler).build_algo()
-        try:
-            for _ in range(4):
-                result = algo.train()
-            runs[sampler] = (algo.local_replay_buffer.get_state()["data"], algo.get_module().state_dict(), result)
-        finally:
-            algo.stop()
-    (data_stock, weights_stock, result_stock), (data_lean, weights_lean, result_lean) = runs["rllib"], runs["lean"]
-    assert len(data_stock["obs"]) == len(data_lean["obs"]) >= 400
-    for key in data_stock:
-        np.testing.assert_array_equal(data_stock[key], data_lean[key], err_msg=key)
-    for name, tensor in weights_stock.items():
-        assert torch.equal(tensor, weights_lean[name]), name
+    result_stock, result_lean = train_twice_alike([tiny_config(None, method="er").fast_path(sampler=sampler) for sampler in ("rllib", "lean")])
     returns = [result["env_runners"]["episode_return_mean"] for result in (result_stock, result_lean)]
     assert np.isfinite(returns[0]) and returns[0] == returns[1]
