@@ -1,6 +1,6 @@
 """Env steps/s of SAC on Hopper-v5: stock RLlib, this package's fast path, a bare torch loop.
 
-    python bench/throughput.py [--rounds 3] [--steps 400] [--guided-only | --learner-set | --sampler-ab] [--no-write]
+    python bench/throughput.py [--rounds 3] [--steps 400] [--stock-steps 100] [--no-write] [--note TEXT]
 
 Same hyperparameters everywhere: batch 256, 2 x 256 ReLU actor and twin critics on
 concat(obs, action), Adam lr 3e-4, tau 0.005, gamma 0.99, automatic entropy, one
@@ -17,14 +17,11 @@ gradient update per env step, learning from step 256, one env, no remote workers
   training step (4 updates, one weight sync; ``rollout_fragment_length=4``), and ``er`` with
   ``fast_path(compile=True)`` (the update as one torch.compile-d function), prioritized and uniform.
 
-``--learner-set`` runs only the bare loop and the fast path eager/compiled x prioritized/uniform and
-writes its own section, with per-round ratios against the bare loop and the compile time of each
-compiled process (one inductor cache, fresh for the run: the first compiles cold).
-
-``--sampler-ab`` measures ``fast_path(sampler="lean")`` against RLlib's pipelines inside one process:
-one fast-path algorithm whose local EnvRunner alternates between the two pairs of pipelines every
-``--steps`` env steps (``--rounds`` times each; the pipelines hold no state, so swapping them changes
-nothing else), so that the box's drift and the trajectory are shared by both, and writes its own section.
+The other modes are scripts of their own that use this one's variants and measurements:
+``bench/throughput_guided.py`` (er against moe_guide only), ``bench/throughput_learners.py`` (the bare loop and
+the fast path eager / compiled x prioritized / uniform, with the per-part breakdown), ``bench/throughput_sampler.py``
+(the lean pipelines against RLlib's inside one process) and ``bench/throughput_vs_sb3.py`` (the bare loop,
+Stable-Baselines3 and the fast path side by side; the lean EnvRunner A/B).
 
 Each measurement is a fresh process (build, warm-up past learning start, then the timed
 steps); the rounds interleave the variants (order reversed every other round) so drift
@@ -290,176 +287,50 @@ def guidance_cost(rates: dict, r_sim_us: list) -> tuple[list[float], float]:
     return per_round, statistics.median(r_sim_us) * 1e-6 * statistics.median(rates["fast path, er"])
 
 
-def guided_only_report(args, rates: dict, r_sim_us: list, episodes: dict) -> int:
-    """moe_guide / er from side-by-side runs only (``--guided-only``)."""
-    per_round, r_sim_share = guidance_cost(rates, r_sim_us)
-    active = [g / e for g, e in zip(rates["fast path, moe_guide"], rates["fast path, er"])]
-    ratio = statistics.median(per_round)
-    print(f"moe_guide (R_sim = 0) / er: median of {len(per_round)} per-round ratios {ratio:.3f} (goal >= {GOAL_GUIDED}); "
-          f"active guidance / er {statistics.median(active):.3f}; "
-          f"R_sim {statistics.median(r_sim_us):.0f} us = {100 * r_sim_share:.1f} % of an er env step")
-    body = [
-        f"{ENV}, the fast path with method er and with moe_guide only, {args.rounds} interleaved rounds of {args.steps} env steps "
-        "(order reversed every other round), each run a fresh process; otherwise as in the throughput section. "
-        "`moe_guide, R_sim = 0` has thresholds below every state's loss: it does all of guidance's work but its rewards "
-        "equal er's, so it follows er's trajectory and the ratio is guidance's cost alone; with active guidance the agent "
-        "behaves differently (other episode lengths, hence resets), which changes the per-step work too.",
-        "",
-        f"**moe_guide (R_sim = 0) / er = {ratio:.3f} (median of the per-round ratios) — goal >= {GOAL_GUIDED} "
-        f"{'met' if ratio >= GOAL_GUIDED else 'NOT met'}.**",
-        "",
-        "| variant | median env steps/s | per round | episodes by the end of a run |",
-        "|---|---:|---|---|",
-        *[f"| {name} | {statistics.median(r):.1f} | {', '.join(f'{v:.1f}' for v in r)} | {', '.join(map(str, sorted(episodes[name])))} |"
-          for name, r in rates.items()],
-        "",
-        f"Per-round ratios, R_sim = 0: {', '.join(f'{r:.3f}' for r in per_round)}; active guidance: "
-        f"{', '.join(f'{r:.3f}' for r in active)} (median {statistics.median(active):.3f}). R_sim of the incoming transition, timed on its own: "
-        f"{statistics.median(r_sim_us):.0f} us = {100 * r_sim_share:.1f} % of an er env step.",
-    ]
-    if not args.no_write:
-        write_section("throughput (moe_guide vs er)", "\n".join(body), notes=args.note)
-        print("written to bench/RESULTS.md")
-    return 0
-
-
-def learner_set_report(args, rates: dict, compile_s: dict, phases: dict) -> int:
-    """The compiled-learner comparison (``--learner-set``): each fast-path variant against the bare loop of the same round."""
-    def per_round(name, against):
-        return [a / b for a, b in zip(rates[name], rates[against])]
-
-    bare = "bare torch SAC"
-    med = {name: statistics.median(r) for name, r in rates.items()}
-    ratio = {name: statistics.median(per_round(name, bare)) for name in rates}
-    per_vs_uniform = statistics.median(per_round("fast path, er", "fast path, er, uniform replay"))
-    compiled_vs_eager = statistics.median(per_round(COMPILED, "fast path, er"))
-    lean_vs_rllib = statistics.median(per_round("fast path, er", RLLIB_SAMPLER))
-    lines = [f"{name:<42} {med[name]:6.1f} steps/s  {ratio[name]:.2f} x bare" for name in rates]
-    print("\n".join(lines))
-    verdict = (f"compiled fast path, prioritized / bare = {ratio[COMPILED]:.2f} — goal >= {GOAL_COMPILED} "
-               f"{'met' if ratio[COMPILED] >= GOAL_COMPILED else 'NOT met'}; eager fast path, prioritized / bare = "
-               f"{ratio['fast path, er']:.2f} — goal >= {GOAL_EAGER_PER} {'met' if ratio['fast path, er'] >= GOAL_EAGER_PER else 'NOT met'}")
-    print(verdict)
-    cold = [f"{v:.1f}" for v in compile_s[COMPILED] + compile_s[COMPILED_UNIFORM]]
-    print("\n".join(phase_table(phases)))
-    body = [
-        f"{ENV}, as in the throughput section (batch 256, 2 x 256 nets, one update per env step, one env, learning from "
-        f"step {LEARNING_STARTS}); {args.rounds} interleaved rounds of {args.steps} env steps, each measurement a fresh process. "
-        "Ratios are medians of per-round ratios (runs made side by side), so drift of this shared box cancels. `compiled`: "
-        "`fast_path(compile=True)` (torch.compile, inductor's C++ backend); its processes share one inductor cache made "
-        "fresh for this run, so the first compiled process compiles cold and the others load from the cache. Every fast-path "
-        "row samples with `fast_path(sampler=\"lean\")` (the default) except `RLlib sampler` (RLlib's connector pipelines piece by piece).",
-        "",
-        f"**{verdict}.**",
-        "",
-        "| variant | median env steps/s | vs bare torch (median per round) | per round |",
-        "|---|---:|---:|---|",
-        *[f"| {name} | {med[name]:.1f} | {ratio[name]:.2f} | {', '.join(f'{r:.1f}' for r in rates[name])} |" for name in rates],
-        "",
-        f"Prioritized / uniform replay (eager), per round: {', '.join(f'{r:.3f}' for r in per_round('fast path, er', 'fast path, er, uniform replay'))} "
-        f"(median {per_vs_uniform:.3f}). Compiled / eager (prioritized), per round: "
-        f"{', '.join(f'{r:.3f}' for r in per_round(COMPILED, 'fast path, er'))} (median {compiled_vs_eager:.3f}). "
-        f"Lean / RLlib sampler (eager, prioritized), per round: {', '.join(f'{r:.3f}' for r in per_round('fast path, er', RLLIB_SAMPLER))} "
-        f"(median {lean_vs_rllib:.3f}). "
-        f"Compile time of the first update per compiled process, in run order by variant (s): {', '.join(cold)}.",
-        "",
-        "Where an env step's time goes (ms per env step, median over rounds; timers around each part; `rest` = the "
-        "training step's own work, weight sync, metrics and RLlib's iteration):",
-        "",
-        *phase_table(phases),
-    ]
-    if not args.no_write:
-        write_section("throughput (compiled learner)", "\n".join(body), notes=args.note)
-        print("written to bench/RESULTS.md")
-    return 0
-
-
-def phase_table(phases: dict) -> list[str]:
-    labels = []
-    for runs in phases.values():
-        for run in runs:
-            labels.extend(label for label in run if label not in labels)
-    names = [name for name, runs in phases.items() if runs]
-    rows = ["| part | " + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
-    for label in labels:
-        cells = [statistics.median([run.get(label, 0.0) for run in phases[name]]) for name in names]
-        rows.append(f"| {label} | " + " | ".join(f"{c:.2f}" for c in cells) + " |")
-    totals = [statistics.median([sum(run.values()) for run in phases[name]]) for name in names]
-    rows.append("| **total** | " + " | ".join(f"**{t:.2f}**" for t in totals) + " |")
-    return rows
-
-
-def sampler_ab(args) -> int:
-    """``--sampler-ab``: lean vs RLlib pipelines, alternating in one process (module docstring)."""
-    import ray
-
-    from rllib_moeguide.rllib.fast.connectors import LeanEnvToModulePipeline, LeanModuleToEnvPipeline
-
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    runner = RLlibRunner(rllib_configs()["fast path, er"])
-    runner.run(LEARNING_STARTS + 100)
-    env_runner = runner.algo.env_runner_group.local_env_runner
-    lean = (env_runner._env_to_module, env_runner._module_to_env)
-    if not (isinstance(lean[0], LeanEnvToModulePipeline) and isinstance(lean[1], LeanModuleToEnvPipeline)):
-        raise RuntimeError("--sampler-ab: the fast path did not build the lean pipelines")
-    # RLlib's own pipelines over the same pieces (the lean classes only add a __call__).
-    stock = tuple(base(input_observation_space=p.input_observation_space, input_action_space=p.input_action_space, connectors=list(p.connectors))
-                  for base, p in zip((LeanEnvToModulePipeline.__bases__[0], LeanModuleToEnvPipeline.__bases__[0]), lean))
-    timer = time_phases(runner, "fast path, er")
-    label = "EnvRunner.sample (act + env step)"
-    rates: dict[str, list[float]] = {"lean": [], "rllib": []}
-    sample_ms: dict[str, list[float]] = {"lean": [], "rllib": []}
+def run_rounds(variants: tuple, args) -> dict:
+    """Measure ``variants`` (names of :data:`VARIANTS`) in fresh processes, ``args.rounds`` interleaved rounds (order
+    reversed every other round); returns per variant its rates and what the children reported."""
+    if any(name in (COMPILED, COMPILED_UNIFORM) for name in variants) and "TORCHINDUCTOR_CACHE_DIR" not in os.environ:
+        # A fresh inductor cache: the first compiled process compiles cold (its time is reported), later ones from it.
+        os.environ["TORCHINDUCTOR_CACHE_DIR"] = tempfile.mkdtemp(prefix="bench_throughput_inductor_")
+    out = {"rates": {name: [] for name in variants}, "compile_s": {name: [] for name in variants},
+           "phases": {name: [] for name in variants}, "r_sim_us": [], "episodes": {name: set() for name in variants}}
     for round_ in range(args.rounds):
-        for name in (("lean", "rllib") if round_ % 2 == 0 else ("rllib", "lean")):
-            env_runner._env_to_module, env_runner._module_to_env = lean if name == "lean" else stock
-            timer.seconds = dict.fromkeys(timer.seconds, 0.0)
-            start = time.perf_counter()
-            runner.run(args.steps)
-            rates[name].append(args.steps / (time.perf_counter() - start))
-            sample_ms[name].append(timer.per_step_ms(args.steps)[label])
-            print(f"round {round_ + 1}/{args.rounds}  {name:<6} {rates[name][-1]:6.1f} env steps/s, EnvRunner.sample {sample_ms[name][-1]:.2f} ms per step", flush=True)
-    env_runner._env_to_module, env_runner._module_to_env = lean
-    ratios = [a / b for a, b in zip(rates["lean"], rates["rllib"])]
-    saved = [b - a for a, b in zip(sample_ms["lean"], sample_ms["rllib"])]
-    verdict = (f"lean / RLlib pipelines = {statistics.median(ratios):.3f} env steps/s (median of {args.rounds} rounds); EnvRunner.sample "
-               f"{statistics.median(sample_ms['lean']):.2f} vs {statistics.median(sample_ms['rllib']):.2f} ms per env step "
-               f"(median saving {statistics.median(saved):.2f} ms)")
-    print(verdict)
-    body = [
-        f"{ENV}, the fast path (er, prioritized, eager) as in the throughput sections; one algorithm, whose local EnvRunner "
-        f"alternates between the lean pipelines and RLlib's every {args.steps} env steps, {args.rounds} rounds each (order "
-        "swapped every other round): both share the trajectory and the box's drift.",
-        "",
-        f"**{verdict}.**",
-        "",
-        "| round | lean env steps/s | RLlib env steps/s | ratio | EnvRunner.sample ms/step, lean | RLlib |",
-        "|---:|---:|---:|---:|---:|---:|",
-        *[f"| {i + 1} | {a:.1f} | {b:.1f} | {a / b:.3f} | {c:.2f} | {d:.2f} |"
-          for i, (a, b, c, d) in enumerate(zip(rates["lean"], rates["rllib"], sample_ms["lean"], sample_ms["rllib"]))],
-    ]
-    if not args.no_write:
-        write_section("throughput (lean sampler, in one process)", "\n".join(body), notes=args.note)
-        print("written to bench/RESULTS.md")
-    return 0
+        order = variants if round_ % 2 == 0 else tuple(reversed(variants))
+        for name in order:
+            steps = getattr(args, "stock_steps", args.steps) if name == "stock RLlib SAC" else args.steps
+            result = run_child(__file__, ["--variant", name, "--steps", steps], f"throughput: variant {name!r}")
+            rate = result["steps_per_s"]
+            out["rates"][name].append(rate)
+            if "r_sim_us" in result:
+                out["r_sim_us"].append(result["r_sim_us"])
+            if "episodes" in result:
+                out["episodes"][name].add(result["episodes"])
+            if "compile_s" in result:
+                out["compile_s"][name].append(result["compile_s"])
+            if "phases_ms" in result:
+                out["phases"][name].append(result["phases_ms"])
+            print(f"round {round_ + 1}/{args.rounds}  {name:<30} {steps} steps: {rate:6.1f} steps/s  ({result.get('episodes', '-')} episodes)", flush=True)
+    return out
+
+
+#: Modes that were flags of this script and are scripts of their own now.
+MOVED = {"--guided-only": "bench/throughput_guided.py", "--learner-set": "bench/throughput_learners.py", "--sampler-ab": "bench/throughput_sampler.py"}
 
 
 def main() -> int:
+    for flag, script in MOVED.items():
+        if flag in sys.argv[1:]:
+            print(f"error: {flag} is its own script now: python {script} (same options)", file=sys.stderr)
+            return 2
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=3, help="timed rounds per variant (interleaved)")
     parser.add_argument("--steps", type=int, default=400, help="env steps per variant per round")
     parser.add_argument("--stock-steps", type=int, default=100, help="env steps per round for stock RLlib SAC (slow)")
     add_note_option(parser)
     parser.add_argument("--no-write", action="store_true", help="print only")
-    parser.add_argument("--guided-only", action="store_true",
-                        help="only fast path er and moe_guide, side by side (use more --rounds; own RESULTS section)")
-    parser.add_argument("--sampler-ab", action="store_true",
-                        help="fast_path(sampler='lean') vs RLlib's pipelines, alternating inside one process (own section)")
-    parser.add_argument("--learner-set", action="store_true",
-                        help="only the bare loop and the fast path eager/compiled x prioritized/uniform (own RESULTS section)")
     parser.add_argument("--variant", choices=VARIANTS, help=argparse.SUPPRESS)  # child mode: one measurement
     args = parser.parse_args()
-    if args.sampler_ab:
-        return sampler_ab(args)
     if args.variant:
         print(json.dumps(measure(args.variant, args.steps)))
         return 0
@@ -467,37 +338,9 @@ def main() -> int:
     # Each measurement runs in a fresh process: several RLlib algorithms in one process slow
     # each other down (background threads per algorithm; measured -15..-40 %), and users
     # run one algorithm per process.
-    variants = GUIDED_PAIR if args.guided_only else LEARNER_SET if args.learner_set else VARIANTS
-    if any(name in (COMPILED, COMPILED_UNIFORM) for name in variants) and "TORCHINDUCTOR_CACHE_DIR" not in os.environ:
-        # A fresh inductor cache: the first compiled process compiles cold (its time is reported), later ones from it.
-        os.environ["TORCHINDUCTOR_CACHE_DIR"] = tempfile.mkdtemp(prefix="bench_throughput_inductor_")
-    rates: dict[str, list[float]] = {name: [] for name in variants}
-    compile_s: dict[str, list[float]] = {name: [] for name in variants}
-    phases: dict[str, list[dict]] = {name: [] for name in variants}
-    r_sim_us: list[float] = []
-    episodes: dict[str, set] = {name: set() for name in variants}
-    for round_ in range(args.rounds):
-        order = variants if round_ % 2 == 0 else tuple(reversed(variants))
-        for name in order:
-            steps = args.stock_steps if name == "stock RLlib SAC" else args.steps
-            result = run_child(__file__, ["--variant", name, "--steps", steps], f"throughput: variant {name!r}")
-            rate = result["steps_per_s"]
-            rates[name].append(rate)
-            if "r_sim_us" in result:
-                r_sim_us.append(result["r_sim_us"])
-            if "episodes" in result:
-                episodes[name].add(result["episodes"])
-            if "compile_s" in result:
-                compile_s[name].append(result["compile_s"])
-            if "phases_ms" in result:
-                phases[name].append(result["phases_ms"])
-            print(f"round {round_ + 1}/{args.rounds}  {name:<30} {steps} steps: {rate:6.1f} steps/s  ({result.get('episodes', '-')} episodes)", flush=True)
-
+    measured = run_rounds(VARIANTS, args)
+    rates, r_sim_us = measured["rates"], measured["r_sim_us"]
     med = {name: statistics.median(r) for name, r in rates.items()}
-    if args.guided_only:
-        return guided_only_report(args, rates, r_sim_us, episodes)
-    if args.learner_set:
-        return learner_set_report(args, rates, compile_s, phases)
     bare = med["bare torch SAC"]
     fast_ratio = med["fast path, er"] / bare
     # The goal is on guidance's cost: the R_sim = 0 run follows er's trajectory (active guidance changes the
