@@ -21,7 +21,14 @@ same episodes, random draws and replay contents), and changes only the bookkeepi
   ``get_metrics()`` with the steps since the last one;
 * episode callback hooks (``on_episode_created/start/step/end``, ``on_sample_end``) are
   called only if a callbacks class overrides them or a callable is configured for them
-  (decided once, at construction).
+  (decided once, at construction);
+* this package's lean connector pipelines are timed here (buffered) instead of by a
+  ``log_time`` per call; RLlib's own pipelines time themselves as before.
+
+Measured (bench/RESULTS.md, "throughput: lean EnvRunner and one-batch update, in one
+process"): 1.012x the env steps/s of RLlib's runner on the Hopper fast path -- the step is
+dominated by the SAC update, and the episode bookkeeping itself (``add_env_step``, ``cut``,
+``to_numpy``) is RLlib's and stays.
 
 RLlib's own ``sample()`` runs instead (after flushing what is buffered, so the order of
 values is kept) when sampling whole episodes (``num_episodes=...`` or
