@@ -314,6 +314,16 @@ def run_rounds(variants: tuple, args) -> dict:
     return out
 
 
+def round_parser(description: str, *, rounds: int, steps: int) -> argparse.ArgumentParser:
+    """The options every throughput script shares: ``--rounds``, ``--steps``, ``--note``, ``--no-write``."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--rounds", type=int, default=rounds, help="timed rounds per variant (interleaved)")
+    parser.add_argument("--steps", type=int, default=steps, help="env steps per variant per round")
+    add_note_option(parser)
+    parser.add_argument("--no-write", action="store_true", help="print only")
+    return parser
+
+
 #: Modes that were flags of this script and are scripts of their own now.
 MOVED = {"--guided-only": "bench/throughput_guided.py", "--learner-set": "bench/throughput_learners.py", "--sampler-ab": "bench/throughput_sampler.py"}
 
@@ -323,12 +333,8 @@ def main() -> int:
         if flag in sys.argv[1:]:
             print(f"error: {flag} is its own script now: python {script} (same options)", file=sys.stderr)
             return 2
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--rounds", type=int, default=3, help="timed rounds per variant (interleaved)")
-    parser.add_argument("--steps", type=int, default=400, help="env steps per variant per round")
+    parser = round_parser(__doc__.split("\n\n")[0], rounds=3, steps=400)
     parser.add_argument("--stock-steps", type=int, default=100, help="env steps per round for stock RLlib SAC (slow)")
-    add_note_option(parser)
-    parser.add_argument("--no-write", action="store_true", help="print only")
     parser.add_argument("--variant", choices=VARIANTS, help=argparse.SUPPRESS)  # child mode: one measurement
     args = parser.parse_args()
     if args.variant:

@@ -10,24 +10,17 @@ compiled >= 1.0x, eager >= 0.9x the bare loop.
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results import add_note_option, write_section  # noqa: E402
-from throughput import COMPILED, COMPILED_UNIFORM, ENV, GOAL_COMPILED, GOAL_EAGER_PER, LEARNER_SET, LEARNING_STARTS, RLLIB_SAMPLER, run_rounds  # noqa: E402,E501
-
+from results import write_section  # noqa: E402
+from throughput import COMPILED, COMPILED_UNIFORM, ENV, GOAL_COMPILED, GOAL_EAGER_PER, LEARNER_SET, LEARNING_STARTS, RLLIB_SAMPLER, run_rounds, round_parser  # noqa: E402,E501
 
 
 def parse(description: str):
-    parser = argparse.ArgumentParser(description=description)
-    parser.add_argument("--rounds", type=int, default=3, help="timed rounds per variant (interleaved)")
-    parser.add_argument("--steps", type=int, default=400, help="env steps per variant per round")
-    add_note_option(parser)
-    parser.add_argument("--no-write", action="store_true", help="print only")
-    return parser.parse_args()
+    return round_parser(description, rounds=3, steps=400).parse_args()
 
 
 def learner_set_report(args, rates: dict, compile_s: dict, phases: dict) -> int:

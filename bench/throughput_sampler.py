@@ -9,25 +9,18 @@ drift and the trajectory are shared by both. Its own section "throughput (lean s
 
 from __future__ import annotations
 
-import argparse
 import time
 import os
 import statistics
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results import add_note_option, write_section  # noqa: E402
-from throughput import ENV, LEARNING_STARTS, RLlibRunner, rllib_configs, time_phases  # noqa: E402
-
+from results import write_section  # noqa: E402
+from throughput import ENV, LEARNING_STARTS, RLlibRunner, rllib_configs, time_phases, round_parser  # noqa: E402
 
 
 def parse(description: str):
-    parser = argparse.ArgumentParser(description=description)
-    parser.add_argument("--rounds", type=int, default=10, help="timed rounds per variant (interleaved)")
-    parser.add_argument("--steps", type=int, default=200, help="env steps per variant per round")
-    add_note_option(parser)
-    parser.add_argument("--no-write", action="store_true", help="print only")
-    return parser.parse_args()
+    return round_parser(description, rounds=10, steps=200).parse_args()
 
 
 def sampler_ab(args) -> int:
