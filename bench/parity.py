@@ -2,12 +2,15 @@
 
     python bench/parity.py [--env Pendulum-v1] [--steps 4000] [--seeds 0 1 2] [--paths stock fast] [--no-write]
     python bench/parity.py --env Hopper-v5 --steps 20000 --paths fast compiled   # fast_path(compile=True) vs eager
+    python bench/parity.py --env Hopper-v5 --steps 20000 --paths fast-rllib fast # issue 31's lean runner + one-batch update
 
 Same hyperparameters for both (the paper's SAC: batch 256, 2 x 256 ReLU, lr 3e-4, tau
 0.005, gamma 0.99, automatic entropy, prioritized replay, one update per env step), no
 intrinsic reward (``method="er"``), one env. "stock" is ``SACConfig`` (episode replay,
 learner connector, stock learner); "fast" is ``MoEGuideConfig`` on its default fast path;
-"compiled" the same with ``fast_path(compile=True)``.
+"compiled" the same with ``fast_path(compile=True)``; "fast-rllib" the fast path as it was before
+issue 31 (RLlib's own ``SingleAgentEnvRunner``, ``fast_path(env_runner="rllib")``, and the learner's
+update through RLlib's ``Learner.update``, ``one_batch_update = False``).
 Each run is a fresh process with one torch thread; two run at once, the stock runs first. The learning curve (return of the last 5
 episodes every 500 env steps) goes to ``bench/parity_<env>.csv`` (``parity_<env>_<paths>.csv`` for
 other pairs); the table (final return per seed, mean +- std) to ``bench/RESULTS.md``. The
@@ -31,7 +34,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from results import run_child, write_section  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-PATHS = ("stock", "fast", "compiled")
+PATHS = ("stock", "fast", "compiled", "fast-rllib")
 LAST = 5  # episodes in the final figure and in each curve point
 
 
@@ -49,6 +52,8 @@ def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float
     torch.set_num_threads(1)  # two runs share the two cores
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
     config = SACConfig() if path == "stock" else MoEGuideConfig().moe_guide(method="er").fast_path(compile=path == "compiled")
+    if path == "fast-rllib":
+        config = config.fast_path(env_runner="rllib")
     config = (
         config.environment(env)
         .env_runners(num_env_runners=0)
@@ -60,6 +65,8 @@ def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float
         config = config.rl_module(rl_module_spec=RLModuleSpec(catalog_class=PaperSACCatalog),
                                   model_config={"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "head_fcnet_hiddens": []})
     algo = config.build_algo()
+    if path == "fast-rllib":
+        algo.learner_group._learner.one_batch_update = False  # RLlib's Learner.update, as before issue 31
     curve, returns = [], []
     while not curve or curve[-1][0] < steps:
         result = algo.train()
