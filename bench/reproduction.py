@@ -45,7 +45,13 @@ def main() -> int:
     out_dir = os.path.join(HERE, name)
     report = write_report(args.sweep_dir, out_dir=out_dir, final_episodes=args.final_episodes)
     curves = collect_curves(args.sweep_dir)
-    curves = curves.assign(row=[_row_name(m, s) for m, s in zip(curves["method"], curves["setting"])])
+    several_envs = curves["env"].nunique() > 1  # a sweep over envs: each curve row names its env too
+
+    def rows(frame):
+        names = [_row_name(m, s) for m, s in zip(frame["method"], frame["setting"])]
+        return [f"{e}: {n}" for e, n in zip(frame["env"], names)] if several_envs else names
+
+    curves = curves.assign(row=rows(curves))
     reached = curves.groupby("trial")["env_steps"].max()
     planned = args.planned
     grid = np.arange(args.every, int(reached.min()) + 1, args.every)
@@ -64,7 +70,7 @@ def main() -> int:
             lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
     episodes = collect_episodes(args.sweep_dir)
     if len(episodes):  # exact: episode records, not RLlib's per-iteration means
-        episodes = episodes.assign(row=[_row_name(m, s) for m, s in zip(episodes["method"], episodes["setting"])])
+        episodes = episodes.assign(row=rows(episodes))
         lines = lines[:2]
         for value, label, digits in (("return", "extrinsic", 1), ("intrinsic_return", "intrinsic", 1), ("length", "episode length", 0), ("checkpoints", "checkpoints", 1)):
             if episodes[value].dropna().empty:
