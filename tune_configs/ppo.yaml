@@ -6,7 +6,8 @@
 # env steps than SAC: the common MuJoCo setting (Schulman et al. 2017, which these hyperparameters follow: 2048 steps
 # per update, 10 epochs of 64-sample minibatches, lr 3e-4, gamma 0.99, GAE lambda 0.95, clip 0.2, 2 x 64 tanh
 # networks) is 1M steps; 300k is where PPO on Swimmer is still far from done, so guidance has room to show, and the
-# 12 trials fit in about an hour of a 2-core box (PPO makes far more env steps per second than SAC here).
+# 12 trials fit in about 1.6 h of a 2-core box (measured: 1 h 36 min, 6 at once; PPO makes far more env steps per second
+# than SAC here).
 # The maze uses the `make run` task and similarity model (tune_configs/quickstart.yaml: 120-step episodes, reward per
 # step at the goal, novelty off); Swimmer the reduced table's (tune_configs/reduced.yaml: 1 expert, bottleneck 3, the
 # open-loop oscillator demonstration at gap 5).

@@ -81,7 +81,8 @@ class CheckpointPolicy(ModulePolicy):
                     "(expected an algorithm or RLModule checkpoint of this plugin's SAC)"
                 )
             module_path = path
-        super().__init__(RLModule.from_checkpoint(module_path), deterministic)
+        # absolute: RLlib hands a relative path to pyarrow as a URI ("URI has empty scheme")
+        super().__init__(RLModule.from_checkpoint(os.path.abspath(module_path)), deterministic)
         self.module.eval()
         self.path = os.path.abspath(path)
         self.training = _training_log(path)

@@ -39,15 +39,16 @@ COMPILE_CACHE_ENV = "TORCHINDUCTOR_CACHE_DIR"
 STEPS = "env_runners/num_env_steps_sampled_lifetime"
 #: Env steps per second and CPU core of the fast path, for --dry-run's cost estimate (bench/RESULTS.md, 2026-12-15).
 STEPS_PER_CORE_SECOND = 45
-#: PPO's (``algorithm: ppo`` files), measured 2026-12-17: tune_configs/ppo.yaml's Swimmer trials (2048-step batches,
-#: 10 epochs of 64-sample minibatches, 2 x 64 nets, one torch thread) made 480-520 env steps per CPU-second.
-PPO_STEPS_PER_CORE_SECOND = 480
+#: PPO's (``algorithm: ppo`` files), measured 2026-12-18: tune_configs/ppo.yaml's 12 trials (2048-step batches, 10 epochs
+#: of 64-sample minibatches, 2 x 64 nets, one torch thread, 6 at once on 2 cores) made 3.61M env steps in 1 h 36 min,
+#: ~310 per core-second (the maze's ~280, Swimmer's ~370); one trial alone makes ~500 per CPU-second (bench/ppo_throughput.py).
+PPO_STEPS_PER_CORE_SECOND = 310
 #: Env steps per core-second by a sweep file's ``algorithm:``, and what the figure is.
 RATES = {
     "sac": (STEPS_PER_CORE_SECOND, "measured: 9 fast-path SAC trials together made ~90 env steps/s on a 2-core box, 2x256 nets, "
                                    "one update per env step; more cores or smaller nets go faster"),
-    "ppo": (PPO_STEPS_PER_CORE_SECOND, "measured: PPO on Swimmer-v5, 2048-step batches, 10 epochs of 64, 2x64 nets, one thread "
-                                       "per trial, 480-520 env steps per CPU-second"),
+    "ppo": (PPO_STEPS_PER_CORE_SECOND, "measured: tune_configs/ppo.yaml's 12 PPO trials, 6 at once on a 2-core box, made ~620 env "
+                                       "steps/s together (2048-step batches, 10 epochs of 64, 2x64 nets)"),
 }
 RETURN = "env_runners/episode_return_mean"
 

@@ -140,7 +140,7 @@ def test_dry_run_counts_for_shipped_configs(name, trials):
     assert sum(line.strip().startswith("[") for line in proc.stdout.splitlines()) == trials
     spec = load_sweep(os.path.join(CONFIGS, name))
     total = trials * spec.scaled_stop(0.5)
-    rate = 480 if spec.algorithm == "ppo" else 45
+    rate = 310 if spec.algorithm == "ppo" else 45
     assert f"cost: {trials} trial(s) x {spec.scaled_stop(0.5)} env steps = {total:,} env steps, about {total / rate / 3600:,.1f} core-hours" in proc.stdout
 
 

@@ -435,7 +435,7 @@ class TestEnvironments:
 
 
 class TestPolicyDemos:
-    def test_policy_source_rolls_out_a_checkpointed_actor(self, ray_session, pendulum_demos, tmp_path):
+    def test_policy_source_rolls_out_a_checkpointed_actor(self, ray_session, pendulum_demos, tmp_path, monkeypatch):
         import json
         import subprocess
         import sys
@@ -455,6 +455,10 @@ class TestPolicyDemos:
         a = rollout("Pendulum-v1", policy, episodes=1, seed=0, max_steps=50)
         b = rollout("Pendulum-v1", CheckpointPolicy(checkpoint), episodes=1, seed=0, max_steps=50)
         np.testing.assert_array_equal(a.demos.states, b.demos.states)  # deterministic actor
+        # A path relative to the working directory loads too (RLlib would take it for a URI without a scheme).
+        monkeypatch.chdir(tmp_path)
+        c = rollout("Pendulum-v1", CheckpointPolicy(os.path.relpath(checkpoint, tmp_path)), episodes=1, seed=0, max_steps=50)
+        np.testing.assert_array_equal(a.demos.states, c.demos.states)
         # Sampled actions are seeded per episode: the same seed repeats an episode, another seed does not.
         sampled = [rollout("Pendulum-v1", CheckpointPolicy(checkpoint, deterministic=False), episodes=2, seed=s, max_steps=50) for s in (0, 0, 1)]
         np.testing.assert_array_equal(sampled[0].demos.states, sampled[1].demos.states)
