@@ -3,11 +3,12 @@
     pip install "stable-baselines3>=2.4"      # bench-only (pip install -e .[bench])
     python bench/throughput_vs_sb3.py [--rounds 4] [--steps 1000] [--no-write] [--note TEXT]
     python bench/throughput_vs_sb3.py --ab [--rounds 8] [--steps 300]   # lean EnvRunner / one-batch update A/B, one process
+    python bench/throughput_vs_sb3.py --threads 1      # every row with one torch thread (default: torch's, 2 here)
 
 The same settings everywhere (as in bench/throughput.py): Hopper-v5, one env, batch 256,
 2 x 256 ReLU actor and twin critics, Adam lr 3e-4, tau 0.005, gamma 0.99, automatic
 entropy, one gradient update per env step, learning from step 256, CPU, torch's default
-threads. Rows:
+threads (``--threads N``: every row with N intra-op threads, checked after the timed steps). Rows:
 
 * ``bare torch SAC``: bench/throughput.py's CleanRL-style loop (numpy ring buffer, uniform);
 * ``SB3 SAC``: ``stable_baselines3.SAC("MlpPolicy", ..., net_arch=[256, 256], buffer_size=100_000,
@@ -82,12 +83,19 @@ def make_runner(name: str):
     return runner
 
 
-def measure(name: str, steps: int) -> dict:
+def measure(name: str, steps: int, threads: int | None = None) -> dict:
+    import torch
+
+    if threads:
+        torch.set_num_threads(threads)
     runner = make_runner(name)
     runner.run(LEARNING_STARTS + 100)  # warm-up: past learning start, first updates
     start = time.perf_counter()
     runner.run(steps)
-    return {"steps_per_s": steps / (time.perf_counter() - start)}
+    elapsed = time.perf_counter() - start
+    if threads and torch.get_num_threads() != threads:  # a library reset it: the row would not be what it says
+        raise RuntimeError(f"{name}: --threads {threads} asked, torch ran with {torch.get_num_threads()}")
+    return {"steps_per_s": steps / elapsed, "threads": torch.get_num_threads()}
 
 
 AB_VARIANTS = (("lean", True), ("rllib", True), ("lean", False), ("rllib", False))
@@ -164,6 +172,7 @@ def main() -> int:
     parser.add_argument("--steps", type=int, default=1000, help="timed env steps per row per round")
     add_note_option(parser)
     parser.add_argument("--no-write", action="store_true", help="print only")
+    parser.add_argument("--threads", type=int, help="torch intra-op threads in every row (default: torch's own)")
     parser.add_argument("--ab", action="store_true",
                         help="the lean EnvRunner and one-batch update vs RLlib's, switched inside one process (own section)")
     parser.add_argument("--row", choices=ROWS, help=argparse.SUPPRESS)  # child mode: one measurement
@@ -171,10 +180,12 @@ def main() -> int:
     if args.ab:
         return in_process_ab(args)
     if args.row:
-        print(json.dumps(measure(args.row, args.steps)))
+        print(json.dumps(measure(args.row, args.steps, args.threads)))
         return 0
     if args.rounds < 1 or args.steps < 1:
         parser.error(f"--rounds {args.rounds} / --steps {args.steps}: both must be >= 1")
+    if args.threads is not None and args.threads < 1:
+        parser.error(f"--threads {args.threads}: must be >= 1")
     try:
         import stable_baselines3  # noqa: F401
     except ImportError:
@@ -183,7 +194,9 @@ def main() -> int:
     rates: dict[str, list[float]] = {name: [] for name in ROWS}
     for round_ in range(args.rounds):
         for name in (ROWS if round_ % 2 == 0 else tuple(reversed(ROWS))):
-            result = run_child(__file__, ["--row", name, "--steps", args.steps], f"throughput_vs_sb3: row {name!r}")
+            extra = ["--threads", args.threads] if args.threads else []
+            result = run_child(__file__, ["--row", name, "--steps", args.steps, *extra], f"throughput_vs_sb3: row {name!r}")
+            threads = result["threads"]
             rates[name].append(result["steps_per_s"])
             print(f"round {round_ + 1}/{args.rounds}  {name:<38} {rates[name][-1]:6.1f} env steps/s", flush=True)
 
@@ -199,7 +212,8 @@ def main() -> int:
     body = [
         f"{ENV}, one env, batch 256, 2 x 256 ReLU nets, one update per env step, learning from step {LEARNING_STARTS}; "
         f"{args.rounds} interleaved rounds of {args.steps} timed env steps per row after a warm-up, each a fresh process; "
-        f"Stable-Baselines3 {stable_baselines3.__version__}. Ratios are medians of per-round ratios (runs made side by side).",
+        f"Stable-Baselines3 {stable_baselines3.__version__}; {threads} torch thread(s) in every row"
+        f"{' (--threads)' if args.threads else ' (torch default)'}. Ratios are medians of per-round ratios (runs made side by side).",
         "",
         f"**{verdict}.**",
         "",
@@ -212,7 +226,7 @@ def main() -> int:
         f"(median {ratio(UNIFORM, RLLIB_RUNNER):.3f}). Prioritized / uniform: median {ratio(PRIORITIZED, UNIFORM):.3f}.",
     ]
     if not args.no_write:
-        write_section("throughput vs Stable-Baselines3", "\n".join(body), notes=args.note)
+        write_section("throughput vs Stable-Baselines3" + (f", {args.threads} thread(s)" if args.threads else ""), "\n".join(body), notes=args.note)
         print("written to bench/RESULTS.md")
     return 0
 
