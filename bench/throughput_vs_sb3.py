@@ -35,8 +35,8 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results import add_note_option, run_child, write_section  # noqa: E402
-from throughput import ENV, LEARNING_STARTS, BareSAC, RLlibRunner, rllib_configs  # noqa: E402
+from results import run_child, write_section  # noqa: E402
+from throughput import ENV, LEARNING_STARTS, BareSAC, RLlibRunner, rllib_configs, round_parser  # noqa: E402
 
 GOAL_BARE, GOAL_SB3 = 0.95, 1.2
 BARE, SB3 = "bare torch SAC", "SB3 SAC"
@@ -166,12 +166,16 @@ def in_process_ab(args) -> int:
     return 0
 
 
+def threads_text(threads: dict[str, set[int]]) -> str:
+    """"N torch thread(s) in every row" when all rows ran alike, else each row's counts."""
+    seen = set().union(*threads.values())
+    if len(seen) == 1:
+        return f"{seen.pop()} torch thread(s) in every row"
+    return "torch threads per row: " + ", ".join(f"{name} {'/'.join(map(str, sorted(n)))}" for name, n in threads.items())
+
+
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--rounds", type=int, default=4, help="timed rounds per row (interleaved)")
-    parser.add_argument("--steps", type=int, default=1000, help="timed env steps per row per round")
-    add_note_option(parser)
-    parser.add_argument("--no-write", action="store_true", help="print only")
+    parser = round_parser(__doc__.split("\n\n")[0], rounds=4, steps=1000)
     parser.add_argument("--threads", type=int, help="torch intra-op threads in every row (default: torch's own)")
     parser.add_argument("--ab", action="store_true",
                         help="the lean EnvRunner and one-batch update vs RLlib's, switched inside one process (own section)")
@@ -192,11 +196,12 @@ def main() -> int:
         parser.error("Stable-Baselines3 is not installed: pip install 'stable-baselines3>=2.4' (a bench-only dependency)")
 
     rates: dict[str, list[float]] = {name: [] for name in ROWS}
+    threads: dict[str, set[int]] = {name: set() for name in ROWS}  # torch's threads per row, as each child ran
     for round_ in range(args.rounds):
         for name in (ROWS if round_ % 2 == 0 else tuple(reversed(ROWS))):
             extra = ["--threads", args.threads] if args.threads else []
             result = run_child(__file__, ["--row", name, "--steps", args.steps, *extra], f"throughput_vs_sb3: row {name!r}")
-            threads = result["threads"]
+            threads[name].add(result["threads"])
             rates[name].append(result["steps_per_s"])
             print(f"round {round_ + 1}/{args.rounds}  {name:<38} {rates[name][-1]:6.1f} env steps/s", flush=True)
 
@@ -212,7 +217,7 @@ def main() -> int:
     body = [
         f"{ENV}, one env, batch 256, 2 x 256 ReLU nets, one update per env step, learning from step {LEARNING_STARTS}; "
         f"{args.rounds} interleaved rounds of {args.steps} timed env steps per row after a warm-up, each a fresh process; "
-        f"Stable-Baselines3 {stable_baselines3.__version__}; {threads} torch thread(s) in every row"
+        f"Stable-Baselines3 {stable_baselines3.__version__}; {threads_text(threads)}"
         f"{' (--threads)' if args.threads else ' (torch default)'}. Ratios are medians of per-round ratios (runs made side by side).",
         "",
         f"**{verdict}.**",
