@@ -13,8 +13,12 @@ RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "RESULTS.md")
 HEADER = "# Benchmark results\n\nEach section is rewritten by the script named in it; the others are kept.\n"
 
 
-def machine() -> str:
-    """One line describing this machine: CPU model, cores, Python, torch."""
+def machine(threads: int | None = None) -> str:
+    """One line describing this machine: CPU model, cores, Python, torch.
+
+    ``threads``: the torch intra-op threads the measured processes ran with, when a bench set them
+    (default: this process's count, i.e. torch's own).
+    """
     cpu = platform.processor() or "unknown CPU"
     try:
         with open("/proc/cpuinfo") as handle:
@@ -27,7 +31,7 @@ def machine() -> str:
     try:
         import torch
 
-        torch_version = f", torch {torch.__version__} ({torch.get_num_threads()} threads)"
+        torch_version = f", torch {torch.__version__} ({threads or torch.get_num_threads()} threads)"
     except ImportError:
         torch_version = ""
     return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}{torch_version}"
@@ -46,17 +50,18 @@ def add_note_option(parser) -> None:
     parser.add_argument("--note", action="append", default=[], help="a line about how the run went (load on the box, resumes); repeatable")
 
 
-def write_section(name: str, body: str, notes: list[str] = ()) -> None:
+def write_section(name: str, body: str, notes: list[str] = (), threads: int | None = None) -> None:
     """Replace (or append) the section ``name`` of RESULTS.md with ``body``, stamped with command, date, machine.
 
     ``notes``: lines about how the run went (from a bench's ``--note``), appended as "Note: ...".
+    ``threads``: the torch threads the measurements ran with, for the machine line (see :func:`machine`).
     """
     if notes:
         body = body + "\n\n" + "\n".join(f"Note: {note}" for note in notes)
     stamp = (
         f"- command: `{' '.join(['python', *sys.argv])}`\n"
         f"- date: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}, commit {git_commit()}\n"
-        f"- machine: {machine()}\n\n"
+        f"- machine: {machine(threads)}\n\n"
     )
     section = f"<!-- bench:{name} -->\n## {name}\n\n{stamp}{body.strip()}\n<!-- /bench:{name} -->\n"
     text = open(RESULTS).read() if os.path.exists(RESULTS) else HEADER

@@ -161,7 +161,8 @@ def in_process_ab(args) -> int:
           for v in AB_VARIANTS],
     ]
     if not args.no_write:
-        write_section("throughput: lean EnvRunner and one-batch update, in one process", "\n".join(body), notes=args.note)
+        write_section("throughput: lean EnvRunner and one-batch update, in one process", "\n".join(body),
+                      notes=args.note, threads=args.threads)
         print("written to bench/RESULTS.md")
     return 0
 
@@ -231,7 +232,8 @@ def main() -> int:
         f"(median {ratio(UNIFORM, RLLIB_RUNNER):.3f}). Prioritized / uniform: median {ratio(PRIORITIZED, UNIFORM):.3f}.",
     ]
     if not args.no_write:
-        write_section("throughput vs Stable-Baselines3" + (f", {args.threads} thread(s)" if args.threads else ""), "\n".join(body), notes=args.note)
+        write_section("throughput vs Stable-Baselines3" + (f", {args.threads} thread(s)" if args.threads else ""), "\n".join(body),
+                      notes=args.note, threads=args.threads)
         print("written to bench/RESULTS.md")
     return 0
 
