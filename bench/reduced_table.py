@@ -42,8 +42,9 @@ PAPER = {
     "HalfCheetah-v5": {"ER-only": (11216.96, 508.09), "MoE-GUIDE": (9867.41, 907.54), "ER+pretraining": (2112.67, 2250.98)},
     "Ant-v5": {"ER-only": (3603.56, 1704.07), "MoE-GUIDE": (5282.29, 222.13), "ER+pretraining": (4815.93, 324.09)},
 }
-#: Swimmer's ER-only at 100k is not in this sweep: repro_swimmer's (same budget, SAC and seeds).
-SWIMMER_ER = os.path.join(HERE, "repro_swimmer", "final_per_trial.csv")
+#: Swimmer's ER-only and ER+pretraining at 100k are not in this sweep: repro_swimmer.yaml's (same budget, SAC and
+#: seeds; its ER+pretraining is the same 10k env steps of pretraining from demonstration states, no intrinsic reward).
+SWIMMER_CONTROLS = {"ER-only": "repro_swimmer", "ER+pretraining": "repro_swimmer_er_pretraining"}
 
 
 def verdict(moe: pd.Series, er: pd.Series) -> str:
@@ -62,13 +63,16 @@ def load(env: str) -> tuple[pd.DataFrame, pd.DataFrame]:
             trials.append(pd.read_csv(os.path.join(directory, "final_per_trial.csv")))
         if os.path.isfile(os.path.join(directory, "episodes.csv")):
             episodes.append(pd.read_csv(os.path.join(directory, "episodes.csv")))
-    if env == "Swimmer-v5" and os.path.isfile(SWIMMER_ER):
-        er = pd.read_csv(SWIMMER_ER)
-        trials.append(er[er["row"] == "ER-only"].assign(source="repro_swimmer"))
-        swim_eps = os.path.join(HERE, "repro_swimmer", "episodes.csv")
-        if os.path.isfile(swim_eps):
-            e = pd.read_csv(swim_eps)
-            episodes.append(e[e["method"] == "ER-only"])
+    for arm, name in (SWIMMER_CONTROLS.items() if env == "Swimmer-v5" else ()):
+        per_trial = os.path.join(HERE, name, "final_per_trial.csv")
+        if not os.path.isfile(per_trial):
+            continue
+        arm_trials = pd.read_csv(per_trial)
+        trials.append(arm_trials[arm_trials["row"] == arm].assign(source=name))
+        arm_episodes = os.path.join(HERE, name, "episodes.csv")
+        if os.path.isfile(arm_episodes):
+            e = pd.read_csv(arm_episodes)
+            episodes.append(e[e["method"] == arm])
     cat = lambda frames: pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()  # noqa: E731
     return cat(trials), cat(episodes)
 
@@ -110,7 +114,8 @@ def main() -> int:
         links = ", ".join(f"[{os.path.basename(d)}]({os.path.relpath(d, OUT)}/final_per_trial.csv)"
                           for d in sorted(glob.glob(os.path.join(HERE, f"reduced_{env.split('-')[0].lower()}*"))))
         if env == "Swimmer-v5":
-            links = ", ".join(filter(None, [links, "ER-only: [repro_swimmer](../repro_swimmer/final_per_trial.csv)"]))
+            links = ", ".join(filter(None, [links, *(f"{arm}: [{name}](../{name}/final_per_trial.csv)" for arm, name in SWIMMER_CONTROLS.items()
+                                                     if os.path.isfile(os.path.join(HERE, name, "final_per_trial.csv")))]))
         lines.append(f"| {env} | {paper['ER-only'][0]:.1f} ± {paper['ER-only'][1]:.1f} | {paper['MoE-GUIDE'][0]:.1f} ± {paper['MoE-GUIDE'][1]:.1f} | "
                      f"{cell(er)} | {cell(moe)} | {cell(rows['MoE-GUIDE']['final_intrinsic'].dropna())} | "
                      f"{cell(rows['ER+pretraining']['final_extrinsic']) if len(rows['ER+pretraining']) else 'not run'} | {judged} | {links} |")

@@ -532,6 +532,15 @@ def test_a_resumed_trial_keeps_its_replay_buffer(tmp_path):
     rows = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
     restored = next(r for r in rows if r.get("iterations_since_restore") == 1 and r["moe_guide"]["env_steps"] > kept["size"])
     assert restored["moe_guide"]["beta"] == pytest.approx(0.999 ** restored["moe_guide"]["env_steps"], rel=1e-9)
+    # The episode records span the whole run, the episodes before the checkpoint included (a resumed sweep once
+    # replaced the output's episodes.csv with a file begun at the restored iteration): 100-step episodes end every
+    # 100 env steps, from the first to the last.
+    from rllib_moeguide.tune.episodes import read_episodes
+
+    episodes = read_episodes(str(trial))
+    ends = [int(r["env_steps"]) for r in episodes]
+    assert ends == list(range(100, 100 * len(ends) + 1, 100)) and ends[-1] >= 3000, ends
+    assert min(r["training_iteration"] for r in episodes) == 1
 
 
 def test_an_interrupt_before_later_trials_exist_still_counts_them(tmp_path):
