@@ -15,9 +15,11 @@ SOURCE is one of
   states into the simulator (:class:`~rllib_moeguide.envs.playback.DemoPlayback`; MuJoCo envs only).
 
 A policy acts with its mean action by default (``--sample`` draws from it); each episode is
-reset with ``--seed + i``. Printed per source and episode: return, length and, for checkpoints
-that carry a similarity model, the R_sim collected (Σ g(L(s')) over the episode, before β and
-novelty). ``--compare`` puts two or three sources side by side at the same seed, each labelled
+reset with ``--seed + i``. ``--steps N`` shows the first N steps of each episode; the episode
+still runs to its end (its time limit), so every return printed and drawn is a whole episode's --
+an agent's beside the demonstration's recorded one. Printed per source and episode: return,
+length and, for checkpoints that carry a similarity model, the R_sim collected (Σ g(L(s')) over
+the episode, before β and novelty). ``--compare`` puts two or three sources side by side at the same seed, each labelled
 with its name and episode return. Output: a GIF, or an MP4 where imageio's ffmpeg plugin is
 installed (``pip install imageio-ffmpeg``; without it, a message and the GIF beside). Headless:
 ``MUJOCO_GL`` is set to the first off-screen backend that works (egl, osmesa) when unset.
@@ -173,12 +175,13 @@ def resolve_source(spec: str, label: Optional[str] = None, env: Optional[str] = 
 class Episode:
     frames: list
     ret: Optional[float]
-    length: int
+    length: int  # env steps of the episode (all of them, not only those shown)
     r_sim: Optional[float]
+    whole: bool = True  # ret and r_sim are the whole episode's (False: cut at the frames shown, no time limit)
 
 
 def render_source(source: Source, *, episodes: int, steps: Optional[int], seed: int, size: tuple[int, int], deterministic: bool) -> list[Episode]:
-    """Roll out (or play back) ``episodes`` episodes of ``source`` and render each step; at most ``steps`` steps each.
+    """Roll out (or play back) ``episodes`` episodes of ``source``, rendering at most ``steps`` steps of each (the episode runs to its end).
 
     Raises:
         RenderError: the env cannot render, or the demonstration cannot be played back.
@@ -230,10 +233,10 @@ def _play_demo(env, source: Source, episodes: int, steps: Optional[int]) -> list
                           "(playback writes recorded states into a MuJoCo simulator)") from None
     out = []
     for i in range(min(episodes, source.demos.num_episodes)):
-        states = source.demos.episode(i)[:steps]
-        frames = [_frame(env, source) for _ in playback.play(states)]
+        states = source.demos.episode(i)
+        frames = [_frame(env, source) for _ in playback.play(states[:steps])]
         ret = float(source.demo_returns[i]) if source.demo_returns and i < len(source.demo_returns) else None
-        out.append(Episode(frames, ret, len(states), None))
+        out.append(Episode(frames, ret, len(states), None))  # the recorded episode's return and length
     return out
 
 
@@ -254,16 +257,26 @@ def _roll_out(env, source: Source, episodes: int, steps: Optional[int], seed: in
             raise RenderError(str(err)) from None
         frames, ret, r_sim, t = [_frame(env, source)], 0.0, 0.0, 0
         done = False
-        while not done and (steps is None or t < steps):
+        # Past the frames shown, the episode runs on unrendered to its end (a whole episode's return), but only
+        # where the env has a time limit; without one it stops with the frames and says so.
+        limit = None if steps is None or _time_limit(env) is not None else steps
+        while not done and (limit is None or t < limit):
             obs, reward, terminated, truncated, _ = env.step(policy.act(obs))
             ret += float(reward)
             if source.similarity is not None and np.asarray(obs).shape == (source.similarity.obs_dim,):
                 r_sim += float(source.similarity(np.asarray(obs, np.float32)[None])[0])
-            frames.append(_frame(env, source))
             t += 1
+            if steps is None or t <= steps:
+                frames.append(_frame(env, source))
             done = terminated or truncated
-        out.append(Episode(frames, ret, t, r_sim if source.similarity is not None else None))
+        out.append(Episode(frames, ret, t, r_sim if source.similarity is not None else None, whole=done))
     return out
+
+
+def _time_limit(env) -> Optional[int]:
+    """The env's episode step limit (its TimeLimit wrapper), or None if it has none."""
+    spec = getattr(env, "spec", None)
+    return getattr(spec, "max_episode_steps", None)
 
 
 def _labelled(frame: np.ndarray, text: str) -> np.ndarray:
@@ -316,7 +329,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, help="output file: .gif, or .mp4 (needs imageio-ffmpeg)")
     parser.add_argument("--env", default=None, help="the env id, where the source does not say (RLModule checkpoints, demo files without provenance)")
     parser.add_argument("--episodes", type=int, default=1, help="episodes per source")
-    parser.add_argument("--steps", type=int, default=None, help="at most this many steps per episode (default: the whole episode)")
+    parser.add_argument("--steps", type=int, default=None,
+                        help="show at most this many steps of each episode (default: all); the episode runs to its end for its return")
     parser.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i (the same for every source)")
     parser.add_argument("--fps", type=int, default=30, help="frames per second of the video")
     parser.add_argument("--size", type=int, nargs=2, default=(320, 240), metavar=("WIDTH", "HEIGHT"), help="frame size per source")
@@ -362,7 +376,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             eps = render_source(source, episodes=args.episodes, steps=args.steps, seed=args.seed, size=tuple(args.size),
                                 deterministic=args.deterministic)
             for j, ep in enumerate(eps):
-                ret = "n/a" if ep.ret is None else f"{ep.ret:.1f}" + (" (recorded)" if source.kind == "demo" else "")
+                ret = "n/a" if ep.ret is None else f"{ep.ret:.1f}" + (" (recorded)" if source.kind == "demo" else
+                                                                    "" if ep.whole else f" over the {ep.length} steps shown (the env has no time limit)")
                 r_sim = "" if ep.r_sim is None else f", R_sim collected {ep.r_sim:.1f}"
                 print(f"  episode {j + 1} (seed {args.seed + j}): return {ret}, length {ep.length}{r_sim}, {len(ep.frames)} frames")
             columns.append((source.label, eps))

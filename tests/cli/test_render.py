@@ -29,7 +29,8 @@ def test_a_shipped_demonstration_plays_back(tmp_path):
     assert proc.returncode == 0, proc.stderr
     frames = frames_of(out)
     assert len(frames) == 5 and frames[0].shape == (48, 64, 3)
-    assert "return 346.2 (recorded), length 5, 5 frames" in proc.stdout
+    # Five steps shown; the return and length are the recorded episode's (the whole of it).
+    assert "return 346.2 (recorded), length 1000, 5 frames" in proc.stdout
     # The body moves: playback writes each recorded state (and the integrated root position) into the simulator.
     assert abs(frames[0].astype(int) - frames[-1].astype(int)).sum() > 0
 
@@ -41,7 +42,9 @@ def test_a_trained_checkpoint_renders_with_its_return(tmp_path):
     assert "rolling out (mean action)" in proc.stdout and "on Swimmer-v5" in proc.stdout
     assert "episode 1 (seed 3): return" in proc.stdout and "episode 2 (seed 4): return" in proc.stdout
     assert "R_sim collected" in proc.stdout  # the checkpoint carries its similarity model
-    assert len(frames_of(out)) == 2 * 5  # per episode: the reset frame and one per step
+    assert len(frames_of(out)) == 2 * 5  # per episode: the reset frame and one per step shown
+    # The episodes ran on past the frames shown, to the trained env's 100-step limit: whole-episode returns.
+    assert proc.stdout.count(", length 100, R_sim collected") == 2, proc.stdout
 
 
 def test_compare_puts_sources_side_by_side_with_labels(tmp_path):
