@@ -6,7 +6,7 @@ Without ``--er`` / ``--moe`` it trains them itself, one seed each, with the comm
 previous call was cut short): ER-only from ``tune_configs/repro_swimmer.yaml`` and MoE-GUIDE with the default recipe
 from ``tune_configs/reduced.yaml`` (``--env Swimmer-v5``), 100k env steps each (~40 min for the two on an idle 2-core
 box), into ``results/watch-swimmer-er`` / ``results/watch-swimmer-moe``. Then it renders the two final policies (mean
-action) and the shipped demonstration for the same number of steps, labelled with their returns
+action) and the shipped demonstration for the same number of steps shown, each labelled with its whole episode's return
 (``python -m rllib_moeguide.render --compare``).
 """
 
