@@ -54,20 +54,12 @@ def restore_episodes_file(trial) -> bool:
 
 
 class EpisodeRecorder(Callback):
-    def __init__(self) -> None:
-        self._started: set[str] = set()  # trials whose records this process has taken up
-
     def on_trial_start(self, iteration, trials, trial, **info):
-        self._take_up(trial)
+        # Where Tune's loggers restore result.json (LoggerCallback.on_trial_start), before the trial's first result.
+        restore_episodes_file(trial)
 
     def on_trial_result(self, iteration, trials, trial, result, **info):
         records = (result.get(MOE_GUIDE) or {}).pop(EPISODES, None)
         if records is None or trial.local_path is None:
             return
-        self._take_up(trial)
         append_episodes(trial.local_path, result["training_iteration"], result.get("time_total_s", 0.0), records)
-
-    def _take_up(self, trial) -> None:
-        if trial.trial_id not in self._started:
-            self._started.add(trial.trial_id)
-            restore_episodes_file(trial)
