@@ -83,6 +83,15 @@ def make_runner(name: str):
     return runner
 
 
+def checked_threads(name: str, threads: int | None) -> int:
+    """torch's intra-op threads now; with ``--threads``, an error if a library reset them (the row would not be what it says)."""
+    import torch
+
+    if threads and torch.get_num_threads() != threads:
+        raise RuntimeError(f"{name}: --threads {threads} asked, torch ran with {torch.get_num_threads()}")
+    return torch.get_num_threads()
+
+
 def measure(name: str, steps: int, threads: int | None = None) -> dict:
     import torch
 
@@ -93,9 +102,7 @@ def measure(name: str, steps: int, threads: int | None = None) -> dict:
     start = time.perf_counter()
     runner.run(steps)
     elapsed = time.perf_counter() - start
-    if threads and torch.get_num_threads() != threads:  # a library reset it: the row would not be what it says
-        raise RuntimeError(f"{name}: --threads {threads} asked, torch ran with {torch.get_num_threads()}")
-    return {"steps_per_s": steps / elapsed, "threads": torch.get_num_threads()}
+    return {"steps_per_s": steps / elapsed, "threads": checked_threads(name, threads)}
 
 
 AB_VARIANTS = (("lean", True), ("rllib", True), ("lean", False), ("rllib", False))
@@ -119,6 +126,10 @@ def in_process_ab(args) -> int:
 
     from rllib_moeguide.rllib.fast.env_runner import LeanSingleAgentEnvRunner
 
+    import torch
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     runner = RLlibRunner(rllib_configs()["fast path, er, uniform replay"])
     runner.run(LEARNING_STARTS + 100)
@@ -139,6 +150,7 @@ def in_process_ab(args) -> int:
             rates[variant].append(args.steps / (time.perf_counter() - start))
             print(f"round {round_ + 1}/{args.rounds}  {ab_label(*variant):<36} {rates[variant][-1]:6.1f} env steps/s", flush=True)
     env_runner.__class__ = LeanSingleAgentEnvRunner
+    checked_threads("--ab", args.threads)
     base = ("rllib", False)
 
     def vs_base(variant):
@@ -182,15 +194,15 @@ def main() -> int:
                         help="the lean EnvRunner and one-batch update vs RLlib's, switched inside one process (own section)")
     parser.add_argument("--row", choices=ROWS, help=argparse.SUPPRESS)  # child mode: one measurement
     args = parser.parse_args()
+    if args.rounds < 1 or args.steps < 1:
+        parser.error(f"--rounds {args.rounds} / --steps {args.steps}: both must be >= 1")
+    if args.threads is not None and args.threads < 1:
+        parser.error(f"--threads {args.threads}: must be >= 1")
     if args.ab:
         return in_process_ab(args)
     if args.row:
         print(json.dumps(measure(args.row, args.steps, args.threads)))
         return 0
-    if args.rounds < 1 or args.steps < 1:
-        parser.error(f"--rounds {args.rounds} / --steps {args.steps}: both must be >= 1")
-    if args.threads is not None and args.threads < 1:
-        parser.error(f"--threads {args.threads}: must be >= 1")
     try:
         import stable_baselines3  # noqa: F401
     except ImportError:
