@@ -7,11 +7,12 @@
 
 import gymnasium as gym
 
+from rllib_moeguide.envs.observations import observation_names
 from rllib_moeguide.envs.maze import MAZE_ENVS, MAZES, make_maze
 from rllib_moeguide.envs.reset import ExpertStateReset
 from rllib_moeguide.envs.sparse import SPARSE_ENVS, SparseCheckpointReward, make_sparse
 
-__all__ = ["SparseCheckpointReward", "MAZE_ENVS", "MAZES", "make_maze", "ExpertStateReset", "SPARSE_ENVS", "GRIDWORLD_ID", "make_sparse", "register_envs"]
+__all__ = ["SparseCheckpointReward", "MAZE_ENVS", "MAZES", "make_maze", "ExpertStateReset", "SPARSE_ENVS", "GRIDWORLD_ID", "make_sparse", "observation_names", "register_envs"]
 
 
 GRIDWORLD_ID = "rllib_moeguide/GridWorld-v0"

@@ -38,6 +38,7 @@ from rllib_moeguide.calibration import (
     suggest_thresholds,
 )
 from rllib_moeguide.checks import is_number
+from rllib_moeguide.envs.observations import observation_names
 from rllib_moeguide.demos import load_demos, read_provenance, rollout
 from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import MixtureOfAutoencoders, SimilarityModel
@@ -181,6 +182,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     calibration = suggest_thresholds(held_out_losses, other_losses["random policy"], min_quantile=args.min_quantile,
                                      max_quantile=args.max_quantile, steepness=args.steepness)
     dominant = dominant_features(model, others["random policy"], demos.states)
+    names = observation_names(args.env, demos.obs_dim)
+    for feature in dominant:
+        feature["name"] = names[feature["index"]]
     probes, episode_length, demo_return = _probes(args, demos)
     mapping = RewardMapping(calibration.l_min, calibration.l_max, steepness=args.steepness, scale=args.scale)
     probe_rows = score_probes(model, mapping, probes, episode_length)
@@ -201,7 +205,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
               "Try a narrower bottleneck, more experts, or other quantiles.")
     print(f"rewarded (R_sim >= {REWARDED_SHARE:.0%} of scale): held-out demo {calibration.held_out_rewarded:.1%}, random {calibration.other_rewarded:.1%}")
     print("random-policy states' loss by feature (share of the squared error; demo std in the feature's units): "
-          + ", ".join(f"[{d['index']}] {d['share']:.1%} (std {d['demo_std']:.3g})" for d in dominant))
+          + ", ".join(f"[{d['index']}] {d['name']} {d['share']:.1%} (std {d['demo_std']:.3g})" for d in dominant))
     if sum(d["share"] for d in dominant[:3]) > 0.5:
         print(f"note: {len(dominant[:3])} features carry most of the loss: states count as dissimilar mainly through them. If the "
               "demonstrations barely vary there (small std), any deviation dominates and the reward asks above all for "

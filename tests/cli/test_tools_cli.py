@@ -23,6 +23,9 @@ def test_calibrate_writes_histogram_and_suggestion(tmp_path):
     assert result["num_held_out"] == 800 and result["num_other"] == 2000
     assert "loss by feature" in proc.stdout and len(result["dominant_features"]) == 5
     assert sum(d["share"] for d in result["dominant_features"]) <= 1.0 + 1e-6
+    swimmer = ["angle", "joint1", "joint2", "vx", "vy", "vangle", "vjoint1", "vjoint2"]
+    assert all(d["name"] == swimmer[d["index"]] for d in result["dominant_features"])  # named, in the output too
+    assert f"] {result['dominant_features'][0]['name']} " in proc.stdout
     # Probe states: Swimmer's mean pose and a do-nothing rollout are rewarded by these thresholds, and it says so.
     probes = {p["name"]: p for p in result["probes"]}
     assert set(probes) == {"demo mean state", "demo poses, velocities zeroed", "zero-action rollout"}

@@ -1,0 +1,175 @@
+"""Where a sweep's trained agents stand against the similarity band: what guidance can still pay them.
+
+    python bench/guidance.py SWEEP_DIR [--also DIR ...] [--episodes 3] [--random-episodes 3] [--no-write] [--note TEXT]
+
+The diagnosis of a reduced-table env whose verdict is "within" (issue 27): does the guided agent
+still visit states the similarity model calls expert-like, or has it left the band [l_min, l_max]
+where R_sim is paid? For every trial of the sweep (every arm, so ER-only agents are measured with
+the same yardstick), the newest checkpoint's policy is rolled out with its mean action for
+``--episodes`` episodes (env seeds 1000+), and its states are scored by the similarity reward that
+the sweep's MoE-GUIDE trials trained with (restored from their checkpoints; a trial's own when it
+has one, else the one all the env's MoE-GUIDE trials share -- the model is fitted with
+``similarity_seed`` 0, so it is the same for every seed; the script checks that and says so when it
+is not). ``--also DIR`` adds the trials of another sweep (or one trial directory) -- e.g. the ER-only arm
+that ran in another sweep file -- scored with the same reward. Reference rows score the demonstrations themselves (the states the model was fitted on, the
+ones the gap held out) and a uniform-random policy's states (the calibration's "not expert" set).
+
+Columns:
+
+* ``return`` / ``length``: the env's return and episode length of the mean-action policy;
+* ``R_sim / step``: the similarity reward g(L(s)) of the visited states, before novelty and beta
+  (what a fresh state earns at beta = 1);
+* ``rewarded``: share of states with R_sim >= 1 % of the scale (calibration's rule);
+  ``<= l_min``: share at the full reward;
+* ``L / l_max`` p50 / p95: the loss of the visited states in units of the mapping's l_max
+  (> 1: beyond the band, nothing paid);
+* ``loss carried by``: the three observation features carrying the largest shares of the visited
+  states' reconstruction error (names: ``rllib_moeguide.envs.observations``).
+
+Writes the tables to bench/RESULTS.md (section ``guidance (<sweep name>: <envs>)``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import os
+import pickle
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from results import add_note_option, write_section  # noqa: E402
+
+def _newest_checkpoint(trial_dir: str):
+    found = sorted(glob.glob(os.path.join(trial_dir, "checkpoint_*")))
+    return found[-1] if found else None
+
+
+def _config_state(checkpoint: str) -> dict:
+    with open(os.path.join(checkpoint, "class_and_ctor_args.pkl"), "rb") as handle:
+        return pickle.load(handle)["ctor_args_and_kwargs"][0][0]
+
+
+def _env_id(state: dict) -> str:
+    return state.get("_pretrain_base_env") or state["env"]
+
+
+def score(similarity, states: np.ndarray, names: list[str]) -> dict:
+    """What ``similarity`` pays for ``states`` and which features carry their loss."""
+    from rllib_moeguide.calibration import REWARDED_SHARE, dominant_features
+
+    states = np.asarray(states, np.float32)
+    losses = similarity.model.loss(states)
+    rewards = similarity.mapping(losses)
+    mapping = similarity.mapping
+    top = dominant_features(similarity.model, states, states, top=3)
+    return {
+        "r_sim": float(np.mean(rewards)),
+        "rewarded": float(np.mean(rewards >= REWARDED_SHARE * mapping.scale)),
+        "full": float(np.mean(losses <= mapping.l_min)),
+        "p50": float(np.quantile(losses, 0.5) / mapping.l_max),
+        "p95": float(np.quantile(losses, 0.95) / mapping.l_max),
+        "carried_by": ", ".join(f"{names[d['index']]} {d['share']:.0%}" for d in top),
+    }
+
+
+def _row(name: str, ret: str, length: str, s: dict) -> str:
+    return (f"| {name} | {ret} | {length} | {s['r_sim']:.3f} | {s['rewarded']:.0%} | {s['full']:.0%} | "
+            f"{s['p50']:.2f} | {s['p95']:.2f} | {s['carried_by']} |")
+
+
+HEADER = ("| states | return | length | R_sim / step | rewarded | <= l_min | L / l_max p50 | L / l_max p95 | loss carried by |\n"
+          "|---|---:|---:|---:|---:|---:|---:|---:|---|")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("sweep", help="a sweep's directory (OUTPUT/NAME), with MoE-GUIDE trials that have checkpoints")
+    parser.add_argument("--also", action="append", default=[], metavar="DIR",
+                        help="another sweep's directory or one trial's, scored with SWEEP_DIR's similarity reward; repeatable")
+    parser.add_argument("--episodes", type=int, default=3, help="mean-action episodes per trial (env seeds 1000+)")
+    parser.add_argument("--random-episodes", type=int, default=3, help="episodes of the uniform-random reference policy")
+    parser.add_argument("--no-write", action="store_true", help="print only; leave bench/RESULTS.md alone")
+    add_note_option(parser)
+    args = parser.parse_args()
+    if args.episodes < 1 or args.random_episodes < 1:
+        parser.error(f"--episodes and --random-episodes must be >= 1 (got {args.episodes}, {args.random_episodes})")
+    for where, path in [("sweep directory", args.sweep)] + [("--also", d) for d in args.also]:
+        if not os.path.isdir(path):
+            parser.error(f"{where} {path!r} does not exist")
+
+    from rllib_moeguide.calibration import RandomPolicy, split_held_out
+    from rllib_moeguide.demos import rollout
+    from rllib_moeguide.demos.policy import CheckpointPolicy
+    from rllib_moeguide.envs.observations import observation_names
+    from rllib_moeguide.intrinsic import SimilarityReward
+
+    def trials_of(path: str) -> list:  # (name, checkpoint, config state) of a sweep's trials, or of one trial
+        dirs = [path] if _newest_checkpoint(path) else sorted(d for d in glob.glob(os.path.join(path, "*")) if os.path.isdir(d))
+        found = []
+        for trial_dir in dirs:
+            checkpoint = _newest_checkpoint(trial_dir)
+            if checkpoint is not None:
+                found.append((os.path.basename(trial_dir).split("_", 2)[-1], checkpoint, _config_state(checkpoint)))
+        if not found:
+            parser.error(f"no trial of {path!r} has a checkpoint")
+        return found
+
+    trials = trials_of(args.sweep)
+    also = [t for path in args.also for t in trials_of(path)]
+
+    sweep_name = os.path.basename(os.path.normpath(args.sweep))
+    sections, envs_done = [], []
+    for env_id in sorted({_env_id(state) for _, _, state in trials}):
+        env_trials = [t for t in trials if _env_id(t[2]) == env_id]
+        guided = [t for t in env_trials if t[2].get("_similarity_state")]
+        if not guided:
+            print(f"{env_id}: no trial with a similarity model; skipped", flush=True)
+            continue
+        models = {pickle.dumps(t[2]["_similarity_state"]) for t in guided}
+        shared = SimilarityReward.from_state(guided[0][2]["_similarity_state"])
+        state0 = guided[0][2]
+        demos = state0["_given_demos"]
+        names = observation_names(env_id, demos.obs_dim)
+        fitted, held_out = split_held_out(demos, int(state0.get("gap") or 1))
+        m = shared.mapping
+        print(f"{env_id}: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, scale {m.scale:g}; "
+              f"{len(models)} distinct similarity model(s) among {len(guided)} MoE-GUIDE trial(s)", flush=True)
+        lines = [HEADER]
+        lines.append(_row(f"demonstration: fitted states ({len(fitted)})", "", "", score(shared, fitted, names)))
+        lines.append(_row(f"demonstration: held-out states ({len(held_out)})", "", "", score(shared, held_out, names)))
+        print("\n".join(lines[1:]), flush=True)
+        random = rollout(env_id, RandomPolicy(0), episodes=args.random_episodes, seed=1000)
+        lines.append(_row("uniform-random policy", f"{random.returns.mean():.1f}",
+                          f"{np.mean(random.demos.episode_lengths):.0f}", score(shared, random.demos.states, names)))
+        print(lines[-1], flush=True)
+        for name, checkpoint, state in env_trials + [t for t in also if _env_id(t[2]) == env_id]:
+            similarity = SimilarityReward.from_state(state["_similarity_state"]) if state.get("_similarity_state") else shared
+            run = rollout(env_id, CheckpointPolicy(checkpoint), episodes=args.episodes, seed=1000)
+            lines.append(_row(f"{name} ({os.path.basename(checkpoint)})", f"{run.returns.mean():.1f}",
+                              f"{np.mean(run.demos.episode_lengths):.0f}", score(similarity, run.demos.states, names)))
+            print(lines[-1], flush=True)
+        same = ("one similarity model shared by all of them (fitted with similarity_seed 0)" if len(models) == 1
+                else f"{len(models)} different similarity models: each MoE-GUIDE trial is scored with its own, the others with the first's")
+        envs_done.append(env_id)
+        sections.append(
+            f"### {env_id}\n\nMapping: l_min {m.l_min:.4g}, l_max {m.l_max:.4g} (calibrated), steepness {m.steepness:g}, "
+            f"scale {m.scale:g}; {len(guided)} MoE-GUIDE trial(s), {same}.\n\n" + "\n".join(lines))
+    if not sections:
+        parser.error(f"no env of {args.sweep!r} has a MoE-GUIDE trial with a similarity model")
+    if not args.no_write:
+        extra = f" (and the trials of {', '.join(f'`{d}`' for d in args.also)})" if args.also else ""
+        body = (f"Sweep `{sweep_name}`{extra}: each trial's newest checkpoint, its policy's mean action, {args.episodes} episode(s) "
+                f"(env seeds 1000+), states scored by the similarity reward the env's MoE-GUIDE trials trained with (R_sim "
+                f"before novelty and beta); reference rows: the demonstrations' states (fitted / held out by the gap) and "
+                f"{args.random_episodes} uniform-random episodes. rewarded = R_sim >= 1 % of the scale; L / l_max > 1 = "
+                "beyond the band, nothing paid.\n\n" + "\n\n".join(sections))
+        write_section(f"guidance ({sweep_name}: {', '.join(envs_done)})", body, notes=args.note)
+        print("written to bench/RESULTS.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
