@@ -12,7 +12,12 @@ a crash and grows on with ``--resume``. Columns:
 * ``return`` -- extrinsic return (the env's own rewards, never the intrinsic bonus);
 * ``length`` -- env steps in the episode;
 * ``intrinsic_return`` -- sum of R_sim (or of RND/ICM's reward at entry); empty without either;
-* ``checkpoints`` -- checkpoints reached (sparse envs; empty elsewhere).
+* ``checkpoints`` -- checkpoints reached (sparse envs; empty elsewhere);
+* ``x_progress`` -- where the body ended up: x at the episode's end minus x at its start
+  (sparse envs; empty elsewhere; files written before 2026-12-18 have no such column).
+
+A file is appended to in its own header's columns, so a trial begun by an older version
+grows on in the columns it started with.
 
 A trial resumed from a checkpoint repeats the iterations after it: :func:`read_episodes`
 keeps, for every iteration, the rows of its last occurrence (the run that continued).
@@ -29,7 +34,7 @@ from typing import Any, Iterable, Optional
 __all__ = ["EPISODES_FILE", "COLUMNS", "append_episodes", "read_episodes", "records_from_results"]
 
 EPISODES_FILE = "episodes.csv"
-COLUMNS = ("training_iteration", "time_total_s", "env_steps", "return", "length", "intrinsic_return", "checkpoints")
+COLUMNS = ("training_iteration", "time_total_s", "env_steps", "return", "length", "intrinsic_return", "checkpoints", "x_progress")
 
 
 def _cell(value: Any) -> str:
@@ -43,16 +48,23 @@ def append_episodes(trial_dir: str, iteration: int, time_total_s: float, records
     new = not os.path.isfile(path) or os.path.getsize(path) == 0
     os.makedirs(trial_dir, exist_ok=True)
     cut = not new and _ends_without_newline(path)  # a crash mid-row: start on a fresh line
+    columns = COLUMNS if new else _header(path) or COLUMNS  # an older file keeps its own columns
     with open(path, "a", newline="") as handle:
         if new:
-            handle.write(",".join(COLUMNS) + "\n")
+            handle.write(",".join(columns) + "\n")
         elif cut:
             handle.write("\n")
         for record in records:
             row = {**record, "training_iteration": iteration, "time_total_s": float(time_total_s)}
-            handle.write(",".join(_cell(row.get(column)) for column in COLUMNS) + "\n")
+            handle.write(",".join(_cell(row.get(column)) for column in columns) + "\n")
         handle.flush()
     return len(records)
+
+
+def _header(path: str) -> Optional[tuple]:
+    with open(path, newline="") as handle:
+        header = next(csv.reader(handle), None)
+    return tuple(header) if header else None
 
 
 def _ends_without_newline(path: str) -> bool:

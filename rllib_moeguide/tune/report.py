@@ -10,19 +10,22 @@ over the episodes that finished *in that iteration* only -- and the tables say s
 Written to ``DIR/report/``:
 
 * ``final_per_trial.csv`` -- one row per trial: ``trial, row, env, seed, final_extrinsic,
-  final_intrinsic, final_length, final_checkpoints, episodes`` (episodes averaged), ``window``,
-  and over the whole run ``recorded_episodes``, ``episodes_with_checkpoints`` (episodes that
-  reached at least one checkpoint / the goal) and ``first_checkpoint_env_steps`` (lifetime env
-  steps at the end of the first such episode; empty if none, or not a sparse env);
+  final_intrinsic, final_length, final_checkpoints, final_falls, final_x_progress, episodes``
+  (episodes averaged), ``window``, and over the whole run ``recorded_episodes``,
+  ``episodes_with_checkpoints`` (episodes that reached at least one checkpoint / the goal),
+  ``first_checkpoint_env_steps`` (lifetime env steps at the end of the first such episode;
+  empty if none, or not a sparse env), ``falls`` and ``furthest_x_progress`` (the furthest
+  an episode's body ended up in x; sparse locomotion envs);
 * ``checkpoints_reached.md`` (sparse envs) -- per method/setting and env: how many seeds ever
-  reached a checkpoint, and per seed the episodes that did and when the first one ended;
+  reached a checkpoint, and per seed the episodes that did, when the first one ended, the
+  falls and the furthest x;
 * ``final_extrinsic.csv`` / ``.md`` -- the paper's tables: mean +- std over seeds of the
   trials' final extrinsic return; rows = method/setting, columns = envs;
 * ``final_intrinsic``, ``final_length``, ``final_checkpoints`` (``.csv`` / ``.md``) -- the
   same for the intrinsic return (sum of R_sim per episode), the episode length (in the
   sparse envs an early fall ends the episode with a total of -1, so the return alone does
-  not tell surviving with no checkpoint from falling) and the checkpoints reached (sparse
-  envs; see :mod:`rllib_moeguide.rllib.callbacks`), where logged;
+  not tell surviving with no checkpoint from falling), the checkpoints reached, the share of
+  falls and the x progress (sparse envs; see :mod:`rllib_moeguide.rllib.callbacks`), where logged;
 * ``episodes.csv`` -- every recorded episode of every trial, with the rolling mean drawn;
 * ``curves.csv`` -- every trial's per-iteration metrics from ``result.json`` (RLlib's windows);
 * ``learning_curves.png`` -- mean +- std over seeds of each trial's rolling mean over its
@@ -64,6 +67,7 @@ _FINAL_COLUMNS = {
     "episode_length": ("final_length", "length"),
     "checkpoints_reached": ("final_checkpoints", "checkpoints"),
     "falls": ("final_falls", None),  # computed per trial (final_per_trial): episodes that ended before the time limit
+    "x_progress": ("final_x_progress", "x_progress"),
 }
 
 COLUMNS = {
@@ -72,6 +76,7 @@ COLUMNS = {
     "moe_guide/episode_intrinsic_return_mean": "intrinsic_return",
     "env_runners/episode_len_mean": "episode_length",
     "env_runners/checkpoints_reached_mean": "checkpoints_reached",
+    "env_runners/x_progress_mean": "x_progress",
     "moe_guide/beta": "beta",
     "training_iteration": "iteration",
 }
@@ -83,6 +88,7 @@ FINAL_TABLES = (
     ("episode_length", "final_length", "Final mean episode length"),
     ("checkpoints_reached", "final_checkpoints", "Final mean checkpoints reached per episode (sparse envs, falls included)"),
     ("falls", "final_falls", "Final share of episodes that fell (sparse locomotion envs: ended before the time limit)"),
+    ("x_progress", "final_x_progress", "Final mean x progress per episode (sparse locomotion envs: x at the end minus x at the start)"),
 )
 
 
@@ -158,7 +164,7 @@ def collect_episodes(experiment_dir: str, records: Optional[dict] = None):
             frame.insert(5, "episode", np.arange(1, len(frame) + 1))
             frames.append(frame)
     columns = ["trial", "env", "method", "setting", "seed", "episode", "training_iteration", "time_total_s", "env_steps", "return",
-               "length", "intrinsic_return", "checkpoints"]
+               "length", "intrinsic_return", "checkpoints", "x_progress"]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=columns)
 
 
@@ -208,7 +214,7 @@ def final_per_trial(experiment_dir: str, final_episodes: Optional[int] = None, c
             continue  # recorded, but no episode finished yet
         rows.append(row)
     columns = ["trial", "row", "env", "seed", "final_extrinsic", "final_intrinsic", "final_length", "final_checkpoints", "final_falls",
-               "episodes", "window", *WHOLE_RUN_COLUMNS]
+               "final_x_progress", "episodes", "window", *WHOLE_RUN_COLUMNS, "furthest_x_progress"]
     frame = pd.DataFrame(rows, columns=columns)
     return frame.astype({column: "Int64" for column in WHOLE_RUN_COLUMNS})  # counts stay integers where some are missing
 
@@ -235,16 +241,19 @@ def _fall_limit(trial_dir: str, env: Optional[str]) -> Optional[int]:
 
 
 def _whole_run_checkpoints(records: list[dict]) -> dict:
-    """Over all of a trial's episode records: how many, how many reached a checkpoint, and when the first of those ended.
+    """Over all of a trial's episode records: how many, how many reached a checkpoint, when the first of those ended,
+    and the furthest an episode's body ended up in x.
 
-    The last two are None where no record logs checkpoints (not a sparse env).
+    The last three are None where no record logs them (not a sparse env; x: records written before 2026-12-18).
     """
     logged = [r for r in records if r.get("checkpoints") is not None and not np.isnan(r["checkpoints"])]
     reached = [r for r in logged if r["checkpoints"] > 0]
+    xs = [r["x_progress"] for r in records if r.get("x_progress") is not None and not np.isnan(r["x_progress"])]
     return {
         "recorded_episodes": len(records),
         "episodes_with_checkpoints": len(reached) if logged else None,
         "first_checkpoint_env_steps": int(reached[0]["env_steps"]) if reached else None,
+        "furthest_x_progress": float(max(xs)) if xs else None,
     }
 
 
@@ -255,7 +264,7 @@ def checkpoints_markdown(per_trial) -> Optional[str]:
     known = per_trial.dropna(subset=["episodes_with_checkpoints"])
     if known.empty:
         return None
-    lines = ["| method / setting | env | seeds that reached one | per seed: episodes with a checkpoint / recorded (first at env step; falls) |",
+    lines = ["| method / setting | env | seeds that reached one | per seed: episodes with a checkpoint / recorded (first at env step; falls; furthest x at an episode's end) |",
              "|---|---|---:|---|"]
     for (row, env), group in known.groupby(["row", "env"], sort=True):
         group = group.sort_values("seed")
@@ -263,7 +272,9 @@ def checkpoints_markdown(per_trial) -> Optional[str]:
         for _, trial in group.iterrows():
             first = f", first at {int(trial['first_checkpoint_env_steps']):,}" if trial["episodes_with_checkpoints"] > 0 else ""
             falls = f"; {int(trial['falls'])} fell" if "falls" in trial and not pd.isna(trial["falls"]) else ""
-            cells.append(f"seed {trial['seed']}: {int(trial['episodes_with_checkpoints'])} / {int(trial['recorded_episodes'])}{first}{falls}")
+            furthest = trial.get("furthest_x_progress")
+            x = f"; furthest x {furthest:.1f}" if furthest is not None and not pd.isna(furthest) else ""
+            cells.append(f"seed {trial['seed']}: {int(trial['episodes_with_checkpoints'])} / {int(trial['recorded_episodes'])}{first}{falls}{x}")
         hits = int((group["episodes_with_checkpoints"] > 0).sum())
         lines.append(f"| {row} | {env} | {hits} of {len(group)} | " + "; ".join(cells) + " |")
     return ("## Checkpoints reached over the whole run (sparse envs)\n\n"

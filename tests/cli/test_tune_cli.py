@@ -341,16 +341,20 @@ def test_report_counts_falls_in_sparse_locomotion_envs(tmp_path):
         params = json.loads((trial / "params.json").read_text())
         params["trial"]["sections"]["environment"] = {"env": "rllib_moeguide/SparseAnt-v5", "env_config": {"max_episode_steps": 100}}
         (trial / "params.json").write_text(json.dumps(params))
-    record = lambda steps, length: {"env_steps": steps, "return": 0.0, "length": length, "intrinsic_return": None, "checkpoints": 0}  # noqa: E731
-    append_episodes(str(trials[0]), 1, 1.0, [record(40, 40), record(140, 100), record(160, 20), record(260, 100)])
+    record = lambda steps, length, x=0.0: {"env_steps": steps, "return": 0.0, "length": length, "intrinsic_return": None,  # noqa: E731
+                                            "checkpoints": 0, "x_progress": x}
+    append_episodes(str(trials[0]), 1, 1.0, [record(40, 40, 0.5), record(140, 100, 4.25), record(160, 20, -1.0), record(260, 100, 2.0)])
     append_episodes(str(trials[1]), 1, 1.0, [record(100, 100), record(200, 100)])
     proc = run("rllib_moeguide.report", str(experiment), "--final-episodes", "2")
     assert proc.returncode == 0, proc.stderr
     per_trial = pd.read_csv(experiment / "report" / "final_per_trial.csv").set_index("trial")
     assert per_trial.loc[trials[0].name, "falls"] == 2 and per_trial.loc[trials[0].name, "final_falls"] == 0.5
     assert per_trial.loc[trials[1].name, "falls"] == 0 and per_trial.loc[trials[1].name, "final_falls"] == 0.0
-    assert "2 fell" in (experiment / "report" / "checkpoints_reached.md").read_text()
+    assert "2 fell; furthest x 4.2" in (experiment / "report" / "checkpoints_reached.md").read_text()
     assert (experiment / "report" / "final_falls.md").is_file()
+    # where the bodies ended up: the final window's mean and the run's furthest episode end
+    assert per_trial.loc[trials[0].name, "final_x_progress"] == 0.5 and per_trial.loc[trials[0].name, "furthest_x_progress"] == 4.25
+    assert "Final mean x progress" in (experiment / "report" / "final_x_progress.md").read_text()
 
 
 def test_report_refuses_bad_windows(tmp_path):
@@ -713,6 +717,23 @@ def test_episode_records_of_a_resumed_trial_keep_the_continuing_run(tmp_path):
     rows = read_episodes(str(tmp_path))
     assert [(r["training_iteration"], r["return"]) for r in rows] == [(1, 1.0), (2, 20.0), (3, 30.0)]
     assert rows[0]["intrinsic_return"] is None and read_episodes(str(tmp_path / "nowhere")) is None
+
+
+def test_a_file_begun_before_a_new_column_grows_on_in_its_own_columns(tmp_path):
+    """A trial resumed with a newer version appends rows that its file's header can read (none dropped as ragged)."""
+    from rllib_moeguide.tune.episodes import COLUMNS, append_episodes, read_episodes
+
+    old = [c for c in COLUMNS if c != "x_progress"]
+    (tmp_path / "episodes.csv").write_text(",".join(old) + "\n" + "1,1.0,100,5.0,100,,\n")
+    append_episodes(str(tmp_path), 2, 2.0, [{"env_steps": 200, "return": 6.0, "length": 100, "intrinsic_return": None,
+                                             "checkpoints": 1, "x_progress": 3.5}])
+    assert (tmp_path / "episodes.csv").read_text().splitlines()[0] == ",".join(old)
+    rows = read_episodes(str(tmp_path))
+    assert [(r["env_steps"], r["return"], r["checkpoints"]) for r in rows] == [(100, 5.0, None), (200, 6.0, 1)]
+    assert "x_progress" not in rows[1]
+    # a new file has every column
+    append_episodes(str(tmp_path / "new"), 1, 1.0, [{"env_steps": 100, "return": 1.0, "length": 100, "x_progress": 2.25}])
+    assert read_episodes(str(tmp_path / "new"))[0]["x_progress"] == 2.25
 
 
 def test_budget_rescales_the_schedules_unless_asked_not_to(tmp_path):

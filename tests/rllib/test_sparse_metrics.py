@@ -75,5 +75,6 @@ def test_a_guided_algorithm_reports_them_on_a_sparse_env(ray_session):
         records = result["moe_guide"]["episodes"]  # the episode records carry the checkpoints too
         assert len(records) == runners["num_episodes"] and all(r["length"] == 30 for r in records)
         assert np.mean([r["checkpoints"] for r in records]) == pytest.approx(runners[CHECKPOINTS_REACHED_MEAN])
+        assert np.mean([r["x_progress"] for r in records]) == pytest.approx(runners[X_PROGRESS_MEAN])  # and where each ended
     finally:
         algo.stop()

@@ -137,8 +137,9 @@ class GuidanceMixin:
 
         A record (see :meth:`pop_episode_records`) holds the episode's extrinsic return (the
         env's rewards, as stored), its length, its intrinsic return (sum of R_sim, or of
-        RND/ICM's reward at entry; None without either), the checkpoints it reached (the
-        sparse envs' last ``info``) and ``env_steps``, the env steps added up to its last
+        RND/ICM's reward at entry; None without either), the checkpoints it reached and where
+        its body ended up in x (``x_progress``; both from the sparse envs' last ``info``, None
+        elsewhere) and ``env_steps``, the env steps added up to its last
         step -- exact with one env copy; with several, chunks of one sample batch are
         counted in the order they arrive.
         """
@@ -158,11 +159,12 @@ class GuidanceMixin:
             elif self.similarity is not None:
                 self._iter["episode_r_sim_returns"].append(total["intrinsic_return"])
             info = eps.get_infos(-1)
-            checkpoints = info.get("checkpoints_reached") if isinstance(info, dict) else None
-            self._finished.append({"env_steps": steps, **total, "checkpoints": checkpoints})
+            info = info if isinstance(info, dict) else {}
+            self._finished.append({"env_steps": steps, **total, "checkpoints": info.get("checkpoints_reached"),
+                                   "x_progress": info.get("x_progress")})
 
     def pop_episode_records(self) -> list[dict[str, Any]]:
-        """The episodes finished since the last call, oldest first: ``env_steps``, ``return``, ``length``, ``intrinsic_return``, ``checkpoints``."""
+        """The episodes finished since the last call, oldest first: ``env_steps``, ``return``, ``length``, ``intrinsic_return``, ``checkpoints``, ``x_progress``."""
         records, self._finished = self._finished, []
         return records
 
