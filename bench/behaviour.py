@@ -24,18 +24,12 @@ from __future__ import annotations
 import argparse
 import glob
 import os
-import pickle
 import sys
 
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results import add_note_option, write_section  # noqa: E402
-
-
-def _newest_checkpoint(trial_dir: str):
-    found = sorted(glob.glob(os.path.join(trial_dir, "checkpoint_*")))
-    return found[-1] if found else None
+from results import add_note_option, checkpoint_config_state, newest_checkpoint, write_section  # noqa: E402
 
 
 def _describe(checkpoint: str, episodes: int, demo_return: float, spread: float) -> dict:
@@ -45,11 +39,10 @@ def _describe(checkpoint: str, episodes: int, demo_return: float, spread: float)
 
     from rllib_moeguide.intrinsic import RecentVisits, RegionCounts, SimilarityReward
 
-    with open(os.path.join(checkpoint, "class_and_ctor_args.pkl"), "rb") as handle:
-        config_state = pickle.load(handle)["ctor_args_and_kwargs"][0][0]
+    config_state = checkpoint_config_state(checkpoint)
     env_id = config_state.get("_pretrain_base_env") or config_state["env"]
     similarity = SimilarityReward.from_state(config_state["_similarity_state"]) if config_state.get("_similarity_state") else None
-    module = RLModule.from_checkpoint(os.path.join(checkpoint, "learner_group", "learner", "rl_module", "default_policy"))
+    module = RLModule.from_checkpoint(os.path.join(os.path.abspath(checkpoint), "learner_group", "learner", "rl_module", "default_policy"))
     env = gym.make(env_id)
     rows = []
     for episode in range(episodes):
@@ -95,7 +88,7 @@ def main() -> int:
     lines = ["| trial | checkpoint | return | vx (mean) | joint swing (rad) | regions / 25 steps | R_sim / step | behaviour |",
              "|---|---|---:|---:|---:|---:|---:|---|"]
     for trial_dir in sorted(d for d in glob.glob(os.path.join(args.sweep, "*")) if os.path.isdir(d)):
-        checkpoint = _newest_checkpoint(trial_dir)
+        checkpoint = newest_checkpoint(trial_dir)
         if checkpoint is None:
             continue
         row = _describe(checkpoint, args.episodes, demo_return, args.spread)

@@ -40,17 +40,7 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results import add_note_option, write_section  # noqa: E402
-
-def _newest_checkpoint(trial_dir: str):
-    found = sorted(glob.glob(os.path.join(trial_dir, "checkpoint_*")))
-    return found[-1] if found else None
-
-
-def _config_state(checkpoint: str) -> dict:
-    with open(os.path.join(checkpoint, "class_and_ctor_args.pkl"), "rb") as handle:
-        return pickle.load(handle)["ctor_args_and_kwargs"][0][0]
-
+from results import add_note_option, checkpoint_config_state, newest_checkpoint, write_section  # noqa: E402
 
 def _env_id(state: dict) -> str:
     return state.get("_pretrain_base_env") or state["env"]
@@ -107,12 +97,12 @@ def main() -> int:
     from rllib_moeguide.intrinsic import SimilarityReward
 
     def trials_of(path: str) -> list:  # (name, checkpoint, config state) of a sweep's trials, or of one trial
-        dirs = [path] if _newest_checkpoint(path) else sorted(d for d in glob.glob(os.path.join(path, "*")) if os.path.isdir(d))
+        dirs = [path] if newest_checkpoint(path) else sorted(d for d in glob.glob(os.path.join(path, "*")) if os.path.isdir(d))
         found = []
         for trial_dir in dirs:
-            checkpoint = _newest_checkpoint(trial_dir)
+            checkpoint = newest_checkpoint(trial_dir)
             if checkpoint is not None:
-                found.append((os.path.basename(trial_dir).split("_", 2)[-1], checkpoint, _config_state(checkpoint)))
+                found.append((os.path.basename(trial_dir).split("_", 2)[-1], checkpoint, checkpoint_config_state(checkpoint)))
         if not found:
             parser.error(f"no trial of {path!r} has a checkpoint")
         return found

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import glob
 import os
 import platform
 import re
@@ -101,3 +102,17 @@ def run_child(script: str, args: list, what: str, progress: str | None = None):
     if proc.returncode != 0 or not lines:
         raise SystemExit(f"{what} failed (exit {proc.returncode}):\n{''.join(tail)[-4000:]}")
     return json.loads(lines[-1])
+
+
+def newest_checkpoint(trial_dir: str):
+    """A trial directory's newest ``checkpoint_*`` (Tune numbers them in order), or None."""
+    found = sorted(glob.glob(os.path.join(trial_dir, "checkpoint_*")))
+    return found[-1] if found else None
+
+
+def checkpoint_config_state(checkpoint: str) -> dict:
+    """The algorithm config's state a checkpoint was built with (its ``class_and_ctor_args.pkl``)."""
+    import pickle
+
+    with open(os.path.join(checkpoint, "class_and_ctor_args.pkl"), "rb") as handle:
+        return pickle.load(handle)["ctor_args_and_kwargs"][0][0]
