@@ -182,7 +182,11 @@ def plot(curves: dict, path: str) -> None:
         ax.set_xlabel("env steps")
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel("extrinsic return (last 10 episodes)")
-    axes[0][0].legend(fontsize=7)
+    labels = {}  # every arm once, from whichever panel drew it (ER+pretraining only where it was run)
+    for ax in axes[0]:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            labels.setdefault(label.split(" (n=")[0], handle)
+    axes[0][0].legend(list(labels.values()), list(labels), fontsize=7)
     fig.suptitle("100k env steps, seeds 0-2 (mean ± std); dashed: the paper at 1M", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
