@@ -118,7 +118,9 @@ def build_mapping(section, model: SimilarityModel, demos: Optional[Demonstration
         l_min = calibration.l_min if l_min == AUTO else l_min
         l_max = calibration.l_max if l_max == AUTO else l_max
         print(f"MoE-GUIDE: auto thresholds l_min={l_min:.6g}, l_max={l_max:.6g} (held-out demo vs random-policy states of "
-              f"{env_id}: ROC AUC {calibration.auc:.3f})", flush=True)
+              f"{env_id}: ROC AUC {calibration.auc:.3f}; rewarded at steepness {section.steepness:g}: "
+              f"{calibration.held_out_rewarded:.0%} of held-out demo states, {calibration.other_rewarded:.0%} of random-policy states)",
+              flush=True)
     try:
         return RewardMapping(l_min, l_max, section.steepness, section.scale, section.mapping)
     except ValueError as err:
