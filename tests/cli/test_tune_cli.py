@@ -132,16 +132,39 @@ SHIPPED = {
 }
 
 
+@pytest.fixture(scope="module")
+def shipped_dry_runs():
+    """``--dry-run --budget 0.5`` of every shipped sweep file, in one subprocess (one import of Ray and RLlib, not 17):
+    name -> (exit code, what it printed)."""
+    code = textwrap.dedent("""
+        import os, sys
+        from rllib_moeguide.tune.cli import main
+        for name in sys.argv[2:]:
+            print("=== dry run of " + name, flush=True)
+            rc = main(["--config", os.path.join(sys.argv[1], name), "--dry-run", "--budget", "0.5"])
+            print("=== exit %d" % rc, flush=True)
+    """)
+    proc = subprocess.run([sys.executable, "-c", code, CONFIGS, *sorted(SHIPPED)], capture_output=True, text=True, timeout=900, cwd=ROOT)
+    runs = {}
+    for chunk in proc.stdout.split("=== dry run of ")[1:]:
+        name, _, rest = chunk.partition("\n")
+        said, _, tail = rest.rpartition("=== exit ")
+        runs[name] = (int(tail.split()[0]) if tail.strip() else None, said)
+    return runs, proc.stderr
+
+
 @pytest.mark.parametrize("name, trials", sorted(SHIPPED.items()))
-def test_dry_run_counts_for_shipped_configs(name, trials):
-    proc = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, name), "--dry-run", "--budget", "0.5")
-    assert proc.returncode == 0, proc.stderr
-    assert f": {trials} trial(s)," in proc.stdout
-    assert sum(line.strip().startswith("[") for line in proc.stdout.splitlines()) == trials
+def test_dry_run_counts_for_shipped_configs(shipped_dry_runs, name, trials):
+    runs, stderr = shipped_dry_runs
+    assert name in runs, f"the dry run of {name} printed nothing: {stderr[-3000:]}"
+    returncode, stdout = runs[name]
+    assert returncode == 0, stderr[-3000:]
+    assert f": {trials} trial(s)," in stdout
+    assert sum(line.strip().startswith("[") for line in stdout.splitlines()) == trials
     spec = load_sweep(os.path.join(CONFIGS, name))
     total = trials * spec.scaled_stop(0.5)
     rate = 310 if spec.algorithm == "ppo" else 45
-    assert f"cost: {trials} trial(s) x {spec.scaled_stop(0.5)} env steps = {total:,} env steps, about {total / rate / 3600:,.1f} core-hours" in proc.stdout
+    assert f"cost: {trials} trial(s) x {spec.scaled_stop(0.5)} env steps = {total:,} env steps, about {total / rate / 3600:,.1f} core-hours" in stdout
 
 
 def test_a_ppo_sweep_builds_ppo_configs_and_plans_say_so(tmp_path):
