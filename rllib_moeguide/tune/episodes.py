@@ -28,6 +28,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import numbers
 import os
 from typing import Any, Iterable, Optional
 
@@ -38,7 +39,13 @@ COLUMNS = ("training_iteration", "time_total_s", "env_steps", "return", "length"
 
 
 def _cell(value: Any) -> str:
-    return "" if value is None or (isinstance(value, float) and math.isnan(value)) else repr(value) if isinstance(value, float) else str(value)
+    """A CSV cell: empty for None/NaN, floats (numpy's too: their repr is ``np.float64(...)``) round-trip exactly."""
+    if value is None:
+        return ""
+    if isinstance(value, numbers.Real) and not isinstance(value, numbers.Integral):
+        value = float(value)
+        return "" if math.isnan(value) else repr(value)
+    return str(int(value)) if isinstance(value, numbers.Integral) and not isinstance(value, bool) else str(value)
 
 
 def append_episodes(trial_dir: str, iteration: int, time_total_s: float, records: Iterable[dict]) -> int:

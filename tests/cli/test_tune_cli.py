@@ -754,9 +754,12 @@ def test_a_file_begun_before_a_new_column_grows_on_in_its_own_columns(tmp_path):
     rows = read_episodes(str(tmp_path))
     assert [(r["env_steps"], r["return"], r["checkpoints"]) for r in rows] == [(100, 5.0, None), (200, 6.0, 1)]
     assert "x_progress" not in rows[1]
-    # a new file has every column
-    append_episodes(str(tmp_path / "new"), 1, 1.0, [{"env_steps": 100, "return": 1.0, "length": 100, "x_progress": 2.25}])
-    assert read_episodes(str(tmp_path / "new"))[0]["x_progress"] == 2.25
+    # a new file has every column; numpy numbers (what MuJoCo's infos hold) are written as plain numbers and read back
+    append_episodes(str(tmp_path / "new"), 1, 1.0, [{"env_steps": np.int64(100), "return": np.float32(1.5), "length": 100,
+                                                     "checkpoints": np.int64(2), "x_progress": np.float64(2.25)}])
+    assert "np." not in (tmp_path / "new" / "episodes.csv").read_text()
+    row = read_episodes(str(tmp_path / "new"))[0]
+    assert (row["env_steps"], row["return"], row["checkpoints"], row["x_progress"]) == (100, 1.5, 2, 2.25)
 
 
 def test_budget_rescales_the_schedules_unless_asked_not_to(tmp_path):

@@ -58,7 +58,7 @@ def test_users_callables_are_kept_and_ours_added_once():
     assert with_sparse_metrics(with_ours) is with_ours
 
 
-def test_a_guided_algorithm_reports_them_on_a_sparse_env(ray_session):
+def test_a_guided_algorithm_reports_them_on_a_sparse_env(ray_session, tmp_path):
     config = (
         tiny_config(None, method="er", l_min=None, l_max=None)
         .environment("rllib_moeguide/SparseHalfCheetah-v5", env_config={"max_episode_steps": 30})
@@ -76,5 +76,11 @@ def test_a_guided_algorithm_reports_them_on_a_sparse_env(ray_session):
         assert len(records) == runners["num_episodes"] and all(r["length"] == 30 for r in records)
         assert np.mean([r["checkpoints"] for r in records]) == pytest.approx(runners[CHECKPOINTS_REACHED_MEAN])
         assert np.mean([r["x_progress"] for r in records]) == pytest.approx(runners[X_PROGRESS_MEAN])  # and where each ended
+        # ... and they survive the sweep's episodes.csv as numbers (MuJoCo's infos hold numpy scalars)
+        from rllib_moeguide.tune.episodes import append_episodes, read_episodes
+
+        append_episodes(str(tmp_path), 1, 1.0, records)
+        back = read_episodes(str(tmp_path))
+        assert [(r["checkpoints"], r["x_progress"]) for r in back] == [(r["checkpoints"], pytest.approx(r["x_progress"])) for r in records]
     finally:
         algo.stop()

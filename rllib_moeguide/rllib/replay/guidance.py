@@ -160,8 +160,9 @@ class GuidanceMixin:
                 self._iter["episode_r_sim_returns"].append(total["intrinsic_return"])
             info = eps.get_infos(-1)
             info = info if isinstance(info, dict) else {}
-            self._finished.append({"env_steps": steps, **total, "checkpoints": info.get("checkpoints_reached"),
-                                   "x_progress": info.get("x_progress")})
+            checkpoints, x_progress = info.get("checkpoints_reached"), info.get("x_progress")
+            self._finished.append({"env_steps": steps, **total, "checkpoints": None if checkpoints is None else int(checkpoints),
+                                   "x_progress": None if x_progress is None else float(x_progress)})
 
     def pop_episode_records(self) -> list[dict[str, Any]]:
         """The episodes finished since the last call, oldest first: ``env_steps``, ``return``, ``length``, ``intrinsic_return``, ``checkpoints``, ``x_progress``."""
