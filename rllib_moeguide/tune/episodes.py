@@ -30,6 +30,7 @@ import json
 import math
 import numbers
 import os
+import warnings
 from typing import Any, Iterable, Optional
 
 __all__ = ["EPISODES_FILE", "COLUMNS", "append_episodes", "read_episodes", "records_from_results"]
@@ -101,12 +102,13 @@ def _latest_run(rows: list[dict]) -> list[dict]:
 def read_episodes(trial_dir: str) -> Optional[list[dict]]:
     """The trial's episode records (numbers as floats, missing as None), or None if it has no ``episodes.csv``.
 
-    A line cut by a crash is skipped; see the module docstring for resumed trials.
+    A line cut by a crash is skipped; a complete row with a value that is not a number is skipped too,
+    with a warning naming the file (it is not a crash's doing). See the module docstring for resumed trials.
     """
     path = os.path.join(trial_dir, EPISODES_FILE)
     if not os.path.isfile(path):
         return None
-    rows = []
+    rows, unreadable = [], []
     with open(path, newline="") as handle:
         reader = csv.reader(handle)
         header = next(reader, None)
@@ -118,11 +120,17 @@ def read_episodes(trial_dir: str) -> Optional[list[dict]]:
             try:
                 row = {name: _number(cell) for name, cell in zip(header, cells)}
             except ValueError:
+                unreadable.append((reader.line_num, cells))
                 continue
             if row.get("training_iteration") is None:
                 continue
             row["_block"] = (row["training_iteration"], row.get("time_total_s"))  # one result's rows
             rows.append(row)
+        last_line = reader.line_num
+    unreadable = [(line, cells) for line, cells in unreadable if line != last_line]  # the last one may be a crash's cut
+    if unreadable:
+        warnings.warn(f"{path}: skipped {len(unreadable)} row(s) with values that are not numbers (first, line "
+                      f"{unreadable[0][0]}: {','.join(unreadable[0][1])})", stacklevel=2)
     return [{k: v for k, v in row.items() if k != "_block"} for row in _latest_run(rows)]
 
 

@@ -758,6 +758,12 @@ def test_a_file_begun_before_a_new_column_grows_on_in_its_own_columns(tmp_path):
     append_episodes(str(tmp_path / "new"), 1, 1.0, [{"env_steps": np.int64(100), "return": np.float32(1.5), "length": 100,
                                                      "checkpoints": np.int64(2), "x_progress": np.float64(2.25)}])
     assert "np." not in (tmp_path / "new" / "episodes.csv").read_text()
+    # such a row written by an older version is not lost silently
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    (bad / "episodes.csv").write_text(",".join(COLUMNS) + "\n1,1.0,100,5.0,100,,0,np.float64(1.5)\n2,2.0,200,6.0,100,,0,0.5\n")
+    with pytest.warns(UserWarning, match=r"episodes.csv: skipped 1 row\(s\) with values that are not numbers \(first, line 2"):
+        assert [r["env_steps"] for r in read_episodes(str(bad))] == [200]
     row = read_episodes(str(tmp_path / "new"))[0]
     assert (row["env_steps"], row["return"], row["checkpoints"], row["x_progress"]) == (100, 1.5, 2, 2.25)
 
