@@ -237,7 +237,8 @@ def _fall_limit(trial_dir: str, env: Optional[str]) -> Optional[int]:
 
     import rllib_moeguide.envs  # noqa: F401  (registers the sparse ids)
 
-    return gym.spec(env).max_episode_steps
+    # The sparse ids are registered without a limit of their own: the dense env they wrap keeps its TimeLimit.
+    return gym.spec(env).max_episode_steps or gym.spec(SPARSE_ENVS[env][0]).max_episode_steps
 
 
 def _whole_run_checkpoints(records: list[dict]) -> dict:

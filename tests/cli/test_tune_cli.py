@@ -378,6 +378,15 @@ def test_report_counts_falls_in_sparse_locomotion_envs(tmp_path):
     # where the bodies ended up: the final window's mean and the run's furthest episode end
     assert per_trial.loc[trials[0].name, "final_x_progress"] == 0.5 and per_trial.loc[trials[0].name, "furthest_x_progress"] == 4.25
     assert "Final mean x progress" in (experiment / "report" / "final_x_progress.md").read_text()
+    # Without an env_config limit (as the sweep files run them) the wrapped dense env's 1000 steps is the limit: all fell.
+    for trial in trials:
+        params = json.loads((trial / "params.json").read_text())
+        params["trial"]["sections"]["environment"] = {"env": "rllib_moeguide/SparseAnt-v5"}
+        (trial / "params.json").write_text(json.dumps(params))
+    proc = run("rllib_moeguide.report", str(experiment), "--final-episodes", "2")
+    assert proc.returncode == 0, proc.stderr
+    per_trial = pd.read_csv(experiment / "report" / "final_per_trial.csv").set_index("trial")
+    assert per_trial.loc[trials[0].name, "falls"] == 4 and per_trial.loc[trials[1].name, "final_falls"] == 1.0
 
 
 def test_report_refuses_bad_windows(tmp_path):
