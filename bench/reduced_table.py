@@ -22,12 +22,13 @@ import argparse
 import glob
 import os
 import sys
+import warnings
 
 import numpy as np
 import pandas as pd
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results import write_section  # noqa: E402
+from results import write_readme_block, write_section  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "reduced")
@@ -135,17 +136,20 @@ def main() -> int:
     write_section("reduced table", body)
     print("written to bench/RESULTS.md and", OUT)
     if args.readme:
-        readme = os.path.join(os.path.dirname(HERE), "README.md")
-        text = open(readme).read()
-        start, end = "<!-- reduced-table -->", "<!-- /reduced-table -->"
-        if start not in text or end not in text:
-            raise SystemExit(f"README.md has no {start} ... {end} block")
-        links = table.replace("](../", "](bench/").replace("](reduced_", "](bench/reduced_")
-        text = text[: text.index(start) + len(start)] + "\n" + links + "\n" + text[text.index(end):]
-        with open(readme, "w") as handle:
-            handle.write(text)
-        print("written to README.md")
+        write_readme_block("reduced-table", table.replace("](reduced_", "](../reduced_"))
     return 0
+
+
+def rolling_on_grid(episodes: pd.DataFrame, column: str, grid: np.ndarray, window: int = 10) -> np.ndarray:
+    """Per trial (a row each): the rolling mean of ``column`` over its last ``window`` episodes at each env step of ``grid``
+    (NaN before its first episode ended)."""
+    rows = []
+    for _, group in episodes.groupby("trial"):
+        group = group.sort_values("env_steps")
+        rolling = group[column].fillna(0).rolling(window, min_periods=1).mean().to_numpy()
+        idx = np.searchsorted(group["env_steps"].to_numpy(), grid, side="right") - 1
+        rows.append(np.where(idx >= 0, rolling[np.clip(idx, 0, None)], np.nan))
+    return np.array(rows)
 
 
 def plot(curves: dict, path: str) -> None:
@@ -165,14 +169,11 @@ def plot(curves: dict, path: str) -> None:
             arm_eps = episodes[episodes["method"] == arm]
             if arm_eps.empty:
                 continue
-            per_trial = []
-            for _, group in arm_eps.groupby("trial"):
-                group = group.sort_values("env_steps")
-                rolling = group["return"].rolling(10, min_periods=1).mean().to_numpy()
-                idx = np.searchsorted(group["env_steps"].to_numpy(), grid, side="right") - 1
-                per_trial.append(np.where(idx >= 0, rolling[np.clip(idx, 0, None)], np.nan))
-            values = np.array(per_trial)
-            mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
+            values = rolling_on_grid(arm_eps, "return", grid)
+            per_trial = values
+            with warnings.catch_warnings():  # grid points before any trial's first episode: NaN, said once here
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
             color = f"C{i}"
             ax.plot(grid, mean, color=color, label=f"{arm} (n={len(per_trial)})")
             ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.2)

@@ -116,3 +116,17 @@ def checkpoint_config_state(checkpoint: str) -> dict:
 
     with open(os.path.join(checkpoint, "class_and_ctor_args.pkl"), "rb") as handle:
         return pickle.load(handle)["ctor_args_and_kwargs"][0][0]
+
+
+def write_readme_block(name: str, table: str) -> None:
+    """Put ``table`` (written for bench/<dir>/, links ``../x``) into README.md between ``<!-- name -->`` and ``<!-- /name -->``."""
+    readme = os.path.join(os.path.dirname(os.path.dirname(RESULTS)), "README.md")
+    text = open(readme).read()
+    start, end = f"<!-- {name} -->", f"<!-- /{name} -->"
+    if start not in text or end not in text:
+        raise SystemExit(f"README.md has no {start} ... {end} block")
+    links = table.replace("](../", "](bench/")
+    text = text[: text.index(start) + len(start)] + "\n" + links + "\n" + text[text.index(end):]
+    with open(readme, "w") as handle:
+        handle.write(text)
+    print("written to README.md")

@@ -30,13 +30,14 @@ import argparse
 import glob
 import os
 import sys
+import warnings
 
 import numpy as np
 import pandas as pd
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from reduced_table import cell, verdict  # noqa: E402
-from results import write_section  # noqa: E402
+from reduced_table import cell, rolling_on_grid, verdict  # noqa: E402
+from results import write_readme_block, write_section  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "sparse_reduced")
@@ -145,16 +146,7 @@ def main() -> int:
     write_section("sparse reduced table", body)
     print("written to bench/RESULTS.md and", OUT)
     if args.readme:
-        readme = os.path.join(os.path.dirname(HERE), "README.md")
-        text = open(readme).read()
-        start, end = "<!-- sparse-reduced-table -->", "<!-- /sparse-reduced-table -->"
-        if start not in text or end not in text:
-            raise SystemExit(f"README.md has no {start} ... {end} block")
-        links = table.replace("](../", "](bench/")
-        text = text[: text.index(start) + len(start)] + "\n" + links + "\n" + text[text.index(end):]
-        with open(readme, "w") as handle:
-            handle.write(text)
-        print("written to README.md")
+        write_readme_block("sparse-reduced-table", table)
     return 0
 
 
@@ -175,14 +167,9 @@ def plot(curves: dict, path: str) -> None:
             arm_eps = episodes[episodes["method"] == arm]
             if arm_eps.empty:
                 continue
-            per_trial = []
-            for _, group in arm_eps.groupby("trial"):
-                group = group.sort_values("env_steps")
-                rolling = group["checkpoints"].fillna(0).rolling(10, min_periods=1).mean().to_numpy()
-                idx = np.searchsorted(group["env_steps"].to_numpy(), grid, side="right") - 1
-                per_trial.append(np.where(idx >= 0, rolling[np.clip(idx, 0, None)], np.nan))
-            values = np.array(per_trial)
-            with np.errstate(all="ignore"):
+            per_trial = values = rolling_on_grid(arm_eps, "checkpoints", grid)
+            with warnings.catch_warnings():  # grid points before any trial's first episode: NaN, said once here
+                warnings.simplefilter("ignore", RuntimeWarning)
                 mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
             ax.plot(grid, mean, color=f"C{i}", label=f"{arm} (n={len(per_trial)})")
             ax.fill_between(grid, mean - std, mean + std, color=f"C{i}", alpha=0.2)
