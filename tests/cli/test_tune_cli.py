@@ -584,13 +584,15 @@ def test_an_interrupt_before_later_trials_exist_still_counts_them(tmp_path):
     the run is partial with 0 of 2 trials finished (it once counted only the trials Tune had created: "0 of 1",
     and "1 of 1" -- exit 0 -- when the interrupt fell between the two)."""
     text = open(os.path.join(CONFIGS, "smoke.yaml")).read().replace("max_concurrent: 2", "max_concurrent: 1")
-    text = text.replace("reporting: {min_sample_timesteps_per_iteration: 100, min_time_s_per_iteration: 0}",
-                        "reporting: {min_sample_timesteps_per_iteration: 100, min_time_s_per_iteration: 10}")
-    assert "min_time_s_per_iteration: 10" in text
-    # Interrupted during the first trial (4 iterations of >= 10 s), after its first result: the second does not exist yet.
+    # 30 iterations of 100 env steps: the interrupt lands inside the first trial on a fast or a loaded box (a minimum time
+    # per iteration would not do: the fast path fills it with more steps, and a loaded driver may handle the interrupt
+    # after the trial has already reached its stop -- "1 of 2").
+    text = text.replace("stop_env_steps: 400", "stop_env_steps: 3000")
+    assert "stop_env_steps: 3000" in text
+    # Interrupted during the first trial, after its first result: the second does not exist yet.
     returncode, _, said = _interrupted_sweep(tmp_path, text, "slow.yaml", lambda out: bool(list((out / "smoke").glob("*/result.json"))))
     assert returncode == 1, said[-3000:]
-    assert said.strip().splitlines()[-1] == "partial: 0 of 2 trials finished (400 env steps each); continue with `--resume`"
+    assert said.strip().splitlines()[-1] == "partial: 0 of 2 trials finished (3000 env steps each); continue with `--resume`"
 
 
 def test_resume_without_a_previous_sweep(tmp_path):
