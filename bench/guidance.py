@@ -145,7 +145,7 @@ def main() -> int:
                 else f"{len(models)} different similarity models: each MoE-GUIDE trial is scored with its own, the others with the first's")
         envs_done.append(env_id)
         sections.append(
-            f"### {env_id}\n\nMapping: l_min {m.l_min:.4g}, l_max {m.l_max:.4g} (calibrated), steepness {m.steepness:g}, "
+            f"### {env_id}\n\nMapping: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, "
             f"scale {m.scale:g}; {len(guided)} MoE-GUIDE trial(s), {same}.\n\n" + "\n".join(lines))
     if not sections:
         parser.error(f"no env of {args.sweep!r} has a MoE-GUIDE trial with a similarity model")
