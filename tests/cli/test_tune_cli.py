@@ -401,24 +401,6 @@ def test_report_on_a_missing_dir():
     assert proc.returncode == 2 and "does not exist" in proc.stderr
 
 
-@pytest.mark.rllib
-def test_smoke_sweep_end_to_end(tmp_path):
-    proc = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", str(tmp_path), timeout=900)
-    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
-    assert "2 TERMINATED" in proc.stdout or proc.stdout.count("TERMINATED") >= 2
-    report = tmp_path / "smoke" / "report"
-    assert (report / "final_extrinsic.md").is_file() and (report / "learning_curves.png").is_file()
-    # Both trials (ER-only and MoE-GUIDE share the fit settings) used one cached model.
-    cached = [f for f in os.listdir(tmp_path / "model_cache") if f.endswith(".pt")]
-    assert len(cached) == 1
-    # Quiet by default: no library routine lines, and our summary is the last thing printed.
-    both = proc.stdout + proc.stderr
-    assert "on the new API stack" not in both and "Install gputil" not in both and "Checkpoint successfully created" not in both
-    closing = proc.stdout[proc.stdout.index("tables and figures: "):]  # then the closing summary, last
-    assert "== smoke: 2 trial(s) finished in " in closing and closing.strip().splitlines()[-1].startswith("  trial logs  ")
-    assert "MoE-GUIDE: fitting" in proc.stdout  # our own progress lines stay
-
-
 def test_quickstart_smoke_run_ends_with_a_summary_a_newcomer_can_read(tmp_path):
     """`make run`'s sweep at 15 % of its budget (720 env steps a trial, past the learning start): all 6 trials, the summary."""
     proc = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "quickstart.yaml"), "--output", str(tmp_path), "--budget", "0.15",
@@ -865,18 +847,29 @@ def test_a_plan_stored_before_planned_env_steps_existed_is_not_a_change(tmp_path
     assert _plan_changes(str(tmp_path), plan)[0].startswith("changed: ")
 
 
-def test_output_may_be_a_filesystem_uri(tmp_path):
-    """--output as a URI (here file://, through pyarrow like s3:// or gs://): Tune's storage, our plan and report go there."""
+@pytest.mark.rllib
+def test_smoke_sweep_end_to_end_into_a_filesystem_uri(tmp_path):
+    """The CI smoke sweep with --output as a URI (here file://, through pyarrow like s3:// or gs://): Tune's storage, our
+    plan, records and report go there; fitted models are cached locally. (Local --output: the quickstart smoke run.)"""
     store = f"file://{tmp_path}/store"
     env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"))
     proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", store],
                           capture_output=True, text=True, timeout=900, cwd=ROOT, env=env)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "2 TERMINATED" in proc.stdout or proc.stdout.count("TERMINATED") >= 2
     assert f"tables and figures: {store}/smoke/report" in proc.stdout
     experiment = tmp_path / "store" / "smoke"
     assert (experiment / "sweep_plan.json").is_file() and (experiment / "report" / "final_per_trial.csv").is_file()
+    assert (experiment / "report" / "final_extrinsic.md").is_file() and (experiment / "report" / "learning_curves.png").is_file()
     assert len(list(experiment.glob("*_seed0/episodes.csv"))) == 2  # each trial's records, through the storage
-    assert list((tmp_path / "cache" / "rllib_moeguide" / "model_cache").glob("*.pt"))  # fitted on the driver, cached locally
+    # Both trials (ER-only and MoE-GUIDE share the fit settings) used one model, fitted on the driver and cached locally.
+    assert len(list((tmp_path / "cache" / "rllib_moeguide" / "model_cache").glob("*.pt"))) == 1
+    # Quiet by default: no library routine lines, and our summary is the last thing printed.
+    both = proc.stdout + proc.stderr
+    assert "on the new API stack" not in both and "Install gputil" not in both and "Checkpoint successfully created" not in both
+    closing = proc.stdout[proc.stdout.index("tables and figures: "):]  # then the closing summary, last
+    assert "== smoke: 2 trial(s) finished in " in closing and closing.strip().splitlines()[-1].startswith("  trial logs  ")
+    assert "MoE-GUIDE: fitting" in proc.stdout  # our own progress lines stay
     again = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", store)
     assert again.returncode == 2 and f"{store}/smoke holds a sweep already" in again.stderr
     (experiment / "report" / "final_per_trial.csv").unlink()
