@@ -18,12 +18,9 @@ import time
 
 import pytest
 
-from .test_tune_cli import ROOT, _free_port
+from .test_tune_cli import ROOT, _can_hide_files, _free_port
 
-pytestmark = pytest.mark.skipif(
-    shutil.which("unshare") is None or subprocess.run(["unshare", "-m", "true"], capture_output=True).returncode != 0,
-    reason="needs unshare -m (a private mount namespace) to hide files from the worker node",
-)
+pytestmark = pytest.mark.skipif(not _can_hide_files(), reason="needs unshare -m (a private mount namespace) to hide files from the worker node")
 
 SWEEP = """
 name: cluster

@@ -590,9 +590,16 @@ def _free_port():
         return sock.getsockname()[1]
 
 
+def _can_hide_files():
+    """What tests/cli/test_cluster.py needs (a private mount namespace): where it runs, it covers --address."""
+    return shutil.which("unshare") is not None and subprocess.run(["unshare", "-m", "true"], capture_output=True).returncode == 0
+
+
 @pytest.mark.rllib
+@pytest.mark.skipif(_can_hide_files(), reason="tests/cli/test_cluster.py runs a sweep with --address on a two-node cluster here")
 def test_address_joins_a_running_ray_cluster(tmp_path):
-    """A real single-node cluster started with `ray start --head`; the sweep runs its trials there."""
+    """A real single-node cluster started with `ray start --head`; the sweep runs its trials there (where the two-node
+    test of tests/cli/test_cluster.py cannot run: it is the only test of --address then)."""
     import time
 
     import tempfile

@@ -93,3 +93,17 @@ def test_is_number():
     assert is_number(float("inf"), finite=False)
     assert not is_number(0.0, positive=True) and is_number(1e-9, positive=True)
     assert is_number(0.5, low=0, high=1) and not is_number(1.0, low=0, high=1) and not is_number(0.0, low=0, high=1)
+
+
+def test_the_test_command_fails_when_no_test_ran_and_on_a_bad_worker_count(tmp_path):
+    """ci/pytest.sh (what `make test` and CI run): pytest's exit 5 (no tests collected) is a failure, spread over
+    workers or not; a bad PYTEST_WORKERS is refused before pytest starts."""
+    (tmp_path / "test_nothing.py").write_text("def helper():\n    pass\n")
+    script = os.path.join(ROOT, "ci", "pytest.sh")
+    for workers in ("0", "2"):
+        proc = subprocess.run(["bash", script, sys.executable, str(tmp_path), "-p", "no:cacheprovider"], capture_output=True,
+                              text=True, timeout=120, env=dict(os.environ, PYTEST_WORKERS=workers), cwd=tmp_path)
+        assert proc.returncode == 1 and "collected no tests (exit 5) -- failing" in proc.stderr, (workers, proc.stdout, proc.stderr)
+    bad = subprocess.run(["bash", script, sys.executable], capture_output=True, text=True, timeout=60,
+                         env=dict(os.environ, PYTEST_WORKERS="two"), cwd=tmp_path)
+    assert bad.returncode == 2 and "PYTEST_WORKERS=two" in bad.stderr
