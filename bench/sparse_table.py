@@ -11,8 +11,9 @@ sparse_reduced_<env>`` wrote (``bench/sparse_reduced_<env>/final_per_trial.csv``
   seeds; falls count 0 checkpoints) for ER-only, IR+pretraining and MoE-GUIDE, MoE-GUIDE's Σ R_sim per episode, and
   the pre-registered verdict of each guided arm against ER-only (ahead / within / behind by more than the larger std
   over seeds). The second, over the whole run: seeds that ever reached a checkpoint, the first env step that did,
-  the share of the last 20 episodes that fell, and the furthest x an episode ended at (the first checkpoint is at
-  2.5 / 11 / 5 units for Walker2d / HalfCheetah / Ant);
+  the share of the last 20 episodes that fell, the furthest x an episode ended at (the first checkpoint is at
+  2.5 / 11 / 5 units for Walker2d / HalfCheetah / Ant), and per seed how many of the pretraining episodes (started
+  from demonstration states) reached a checkpoint -- the paper says pretraining never crossed one;
 * ``bench/sparse_reduced/learning_curves.png``: a panel per env, mean ± std over seeds of each trial's rolling mean
   of checkpoints reached per episode over its last 10 episodes, against env steps;
 * the section "sparse reduced table" of ``bench/RESULTS.md`` (and, with ``--readme``, README.md's block between
@@ -81,6 +82,15 @@ def _first_steps(rows: pd.DataFrame) -> str:
     return " / ".join("–" if pd.isna(s) else f"{int(s) / 1000:.0f}k" for s in steps) if len(steps) else "–"
 
 
+def _pretraining(rows: pd.DataFrame) -> str:
+    """Per seed: pretraining episodes that reached a checkpoint / pretraining episodes ("–": the arm does not pretrain)."""
+    if "pretraining_episodes" not in rows or not (rows["pretraining_episodes"].fillna(0) > 0).any():
+        return "–"
+    rows = rows.sort_values("seed")
+    return " / ".join(f"{int(hit)} of {int(n)}" if not pd.isna(n) and not pd.isna(hit) else "–"
+                      for hit, n in zip(rows["pretraining_episodes_with_checkpoints"], rows["pretraining_episodes"]))
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--no-write", action="store_true", help="print only")
@@ -92,8 +102,8 @@ def main() -> int:
                   "MoE-GUIDE (100k) | Σ R_sim per episode (MoE-GUIDE) | verdict IR+pretraining | verdict MoE-GUIDE | per trial |",
                   "|---|---:|---:|---:|---:|---:|---:|---:|---|---|---|"]
     run_lines = ["| env | arm | seeds that reached a checkpoint | first at (per seed) | episodes with one (whole run) | fell (last 20) | "
-                 "furthest x at an episode's end (first checkpoint at) |",
-                 "|---|---|---:|---|---:|---:|---:|"]
+                 "furthest x at an episode's end (first checkpoint at) | pretraining episodes with one (per seed) |",
+                 "|---|---|---:|---|---:|---:|---:|---:|"]
     curves = {}
     for env, (key, interval) in ENVS.items():
         trials, episodes, reached = load(env)
@@ -126,7 +136,7 @@ def main() -> int:
                 f"| {env} | {arm} | {hits} of {len(r)} | {_first_steps(r)} | "
                 f"{' / '.join(str(int(v)) for v in r.sort_values('seed')['episodes_with_checkpoints'].fillna(0))} | "
                 f"{cell(r['final_falls'].dropna() * 100)} % | "
-                f"{(f'{furthest.max():.1f}' if len(furthest) else '–')} ({interval:g}) |")
+                f"{(f'{furthest.max():.1f}' if len(furthest) else '–')} ({interval:g}) | {_pretraining(r)} |")
         curves[env] = episodes
     table = "\n".join(main_lines)
     if len(run_lines) > 2:  # some env has trials

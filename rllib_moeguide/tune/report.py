@@ -14,11 +14,14 @@ Written to ``DIR/report/``:
   (episodes averaged), ``window``, and over the whole run ``recorded_episodes``,
   ``episodes_with_checkpoints`` (episodes that reached at least one checkpoint / the goal),
   ``first_checkpoint_env_steps`` (lifetime env steps at the end of the first such episode;
-  empty if none, or not a sparse env), ``falls`` and ``furthest_x_progress`` (the furthest
-  an episode's body ended up in x; sparse locomotion envs);
+  empty if none, or not a sparse env), ``falls``, ``pretraining_episodes`` and
+  ``pretraining_episodes_with_checkpoints`` (the episodes that ended while the trial was still
+  pretraining -- they started from demonstration states -- and how many of them reached a
+  checkpoint; from the ``moe_guide/pretraining`` metric of result.json) and
+  ``furthest_x_progress`` (the furthest an episode's body ended up in x; sparse locomotion envs);
 * ``checkpoints_reached.md`` (sparse envs) -- per method/setting and env: how many seeds ever
   reached a checkpoint, and per seed the episodes that did, when the first one ended, the
-  falls and the furthest x;
+  falls, the furthest x and the pretraining episodes that reached one;
 * ``final_extrinsic.csv`` / ``.md`` -- the paper's tables: mean +- std over seeds of the
   trials' final extrinsic return; rows = method/setting, columns = envs;
 * ``final_intrinsic``, ``final_length``, ``final_checkpoints`` (``.csv`` / ``.md``) -- the
@@ -78,6 +81,7 @@ COLUMNS = {
     "env_runners/checkpoints_reached_mean": "checkpoints_reached",
     "env_runners/x_progress_mean": "x_progress",
     "moe_guide/beta": "beta",
+    "moe_guide/pretraining": "pretraining",  # 1.0 while episodes still start from demonstration states (at the iteration's end)
     "training_iteration": "iteration",
 }
 
@@ -197,7 +201,7 @@ def final_per_trial(experiment_dir: str, final_episodes: Optional[int] = None, c
                 values = [r[key] for r in last if r.get(key) is not None]
                 row[column] = float(np.mean(values)) if values else None
             row["episodes"], row["window"] = len(last), f"last {n} episodes"
-            row.update(_whole_run_checkpoints(records))
+            row.update(_whole_run_checkpoints(records, _pretraining_iterations(curves, meta["trial"])))
             limit = _fall_limit(trial_dir, meta["env"])
             if limit is not None:  # sparse locomotion: an episode that ended before the time limit fell
                 row["falls"] = sum(1 for r in records if r["length"] < limit)
@@ -219,8 +223,21 @@ def final_per_trial(experiment_dir: str, final_episodes: Optional[int] = None, c
     return frame.astype({column: "Int64" for column in WHOLE_RUN_COLUMNS})  # counts stay integers where some are missing
 
 
-#: final_per_trial's whole-run columns (trials with episode records; falls: sparse locomotion envs only).
-WHOLE_RUN_COLUMNS = ("recorded_episodes", "episodes_with_checkpoints", "first_checkpoint_env_steps", "falls")
+#: final_per_trial's whole-run columns (trials with episode records; falls: sparse locomotion envs only;
+#: pretraining_*: trials whose results log the pretraining phase).
+WHOLE_RUN_COLUMNS = ("recorded_episodes", "episodes_with_checkpoints", "first_checkpoint_env_steps", "falls",
+                     "pretraining_episodes", "pretraining_episodes_with_checkpoints")
+
+
+def _pretraining_iterations(curves, trial: str) -> Optional[set]:
+    """The trial's training iterations at whose end it was still pretraining (episodes starting from demonstration
+    states); None where its results do not log the phase (runs before the metric, other algorithms)."""
+    if curves is None or not len(curves) or "pretraining" not in curves:
+        return None
+    logged = curves[(curves["trial"] == trial)].dropna(subset=["pretraining"])
+    if logged.empty:
+        return None
+    return set(logged.loc[logged["pretraining"] > 0, "iteration"].astype(int))
 
 
 def _fall_limit(trial_dir: str, env: Optional[str]) -> Optional[int]:
@@ -241,21 +258,33 @@ def _fall_limit(trial_dir: str, env: Optional[str]) -> Optional[int]:
     return gym.spec(env).max_episode_steps or gym.spec(SPARSE_ENVS[env][0]).max_episode_steps
 
 
-def _whole_run_checkpoints(records: list[dict]) -> dict:
+def _whole_run_checkpoints(records: list[dict], pretraining_iterations: Optional[set] = None) -> dict:
     """Over all of a trial's episode records: how many, how many reached a checkpoint, when the first of those ended,
-    and the furthest an episode's body ended up in x.
+    the furthest an episode's body ended up in x, and of the pretraining episodes (those that ended in an iteration
+    at whose end the trial was still pretraining, so they started from a demonstration state) how many there were and
+    how many reached a checkpoint -- whether pretraining itself ever crosses one (the paper: never).
 
-    The last three are None where no record logs them (not a sparse env; x: records written before 2026-12-18).
+    Checkpoint and x columns are None where no record logs them (not a sparse env; x: records written before
+    2026-12-18); the pretraining ones where ``pretraining_iterations`` is None (the phase not logged).
     """
     logged = [r for r in records if r.get("checkpoints") is not None and not np.isnan(r["checkpoints"])]
     reached = [r for r in logged if r["checkpoints"] > 0]
     xs = [r["x_progress"] for r in records if r.get("x_progress") is not None and not np.isnan(r["x_progress"])]
-    return {
+    row = {
         "recorded_episodes": len(records),
         "episodes_with_checkpoints": len(reached) if logged else None,
         "first_checkpoint_env_steps": int(reached[0]["env_steps"]) if reached else None,
         "furthest_x_progress": float(max(xs)) if xs else None,
+        "pretraining_episodes": None,
+        "pretraining_episodes_with_checkpoints": None,
     }
+    if pretraining_iterations is not None:
+        during = [r for r in records if r.get("training_iteration") is not None and int(r["training_iteration"]) in pretraining_iterations]
+        row["pretraining_episodes"] = len(during)
+        if logged:
+            row["pretraining_episodes_with_checkpoints"] = sum(
+                1 for r in during if r.get("checkpoints") is not None and not np.isnan(r["checkpoints"]) and r["checkpoints"] > 0)
+    return row
 
 
 def checkpoints_markdown(per_trial) -> Optional[str]:
@@ -265,7 +294,8 @@ def checkpoints_markdown(per_trial) -> Optional[str]:
     known = per_trial.dropna(subset=["episodes_with_checkpoints"])
     if known.empty:
         return None
-    lines = ["| method / setting | env | seeds that reached one | per seed: episodes with a checkpoint / recorded (first at env step; falls; furthest x at an episode's end) |",
+    lines = ["| method / setting | env | seeds that reached one | per seed: episodes with a checkpoint / recorded (first at env step; falls; furthest x at an episode's end; "
+             "in pretraining: episodes with one / pretraining episodes) |",
              "|---|---|---:|---|"]
     for (row, env), group in known.groupby(["row", "env"], sort=True):
         group = group.sort_values("seed")
@@ -275,7 +305,10 @@ def checkpoints_markdown(per_trial) -> Optional[str]:
             falls = f"; {int(trial['falls'])} fell" if "falls" in trial and not pd.isna(trial["falls"]) else ""
             furthest = trial.get("furthest_x_progress")
             x = f"; furthest x {furthest:.1f}" if furthest is not None and not pd.isna(furthest) else ""
-            cells.append(f"seed {trial['seed']}: {int(trial['episodes_with_checkpoints'])} / {int(trial['recorded_episodes'])}{first}{falls}{x}")
+            during, hit = trial.get("pretraining_episodes"), trial.get("pretraining_episodes_with_checkpoints")
+            pretraining = (f"; in pretraining {int(hit)} / {int(during)}" if during is not None and not pd.isna(during) and during > 0
+                           and hit is not None and not pd.isna(hit) else "")
+            cells.append(f"seed {trial['seed']}: {int(trial['episodes_with_checkpoints'])} / {int(trial['recorded_episodes'])}{first}{falls}{x}{pretraining}")
         hits = int((group["episodes_with_checkpoints"] > 0).sum())
         lines.append(f"| {row} | {env} | {hits} of {len(group)} | " + "; ".join(cells) + " |")
     return ("## Checkpoints reached over the whole run (sparse envs)\n\n"

@@ -350,6 +350,38 @@ def test_report_counts_checkpoint_episodes_over_the_whole_run(tmp_path):
     assert not (experiment / "report" / "checkpoints_reached.md").exists() and "Checkpoints reached" not in proc.stdout
 
 
+def test_report_counts_the_pretraining_episodes_that_reached_a_checkpoint(tmp_path):
+    """Whether pretraining itself crosses a checkpoint (issue 28's first diagnosis; the paper: never): the episodes that
+    ended in an iteration at whose end the trial was still pretraining (result.json's moe_guide/pretraining), and how
+    many of them reached one; no figure where the results do not log the phase."""
+    import pandas as pd
+
+    from rllib_moeguide.tune.episodes import append_episodes
+
+    experiment = tmp_path / "smoke"
+    shutil.copytree(RECORDED, experiment)
+    trials = {p.name: p for p in experiment.iterdir() if (p / "params.json").is_file()}
+    er = next(p for n, p in trials.items() if "ER-only" in n)
+    moe = next(p for n, p in trials.items() if "MoE-GUIDE" in n)
+    results = [json.loads(line) for line in (moe / "result.json").read_text().splitlines()]
+    assert [r["training_iteration"] for r in results] == [1, 2, 3, 4]
+    for result, pretraining in zip(results, (1.0, 1.0, 0.0, 0.0)):  # pretraining until the end of iteration 2
+        result["moe_guide"]["pretraining"] = pretraining
+    (moe / "result.json").write_text("\n".join(json.dumps(r) for r in results) + "\n")
+    record = lambda steps, cps: {"env_steps": steps, "return": float(cps), "length": 100, "intrinsic_return": 1.0, "checkpoints": cps}  # noqa: E731
+    for iteration, episodes in ((1, [record(100, 0), record(200, 1)]), (2, [record(300, 0)]), (3, [record(400, 2), record(500, 1)])):
+        append_episodes(str(moe), iteration, float(iteration), episodes)
+        append_episodes(str(er), iteration, float(iteration), [record(100 * iteration, 1)])
+    proc = run("rllib_moeguide.report", str(experiment))
+    assert proc.returncode == 0, proc.stderr
+    per_trial = pd.read_csv(experiment / "report" / "final_per_trial.csv").set_index("row")
+    assert per_trial.loc["MoE-GUIDE", ["pretraining_episodes", "pretraining_episodes_with_checkpoints", "episodes_with_checkpoints"]].tolist() == [3, 1, 3]
+    assert per_trial.loc["ER-only", ["pretraining_episodes", "pretraining_episodes_with_checkpoints"]].isna().all()  # not logged
+    table = (experiment / "report" / "checkpoints_reached.md").read_text()
+    assert "| MoE-GUIDE | Swimmer-v5 | 1 of 1 | seed 0: 3 / 5, first at 200; in pretraining 1 / 3 |" in table
+    assert "| ER-only | Swimmer-v5 | 1 of 1 | seed 0: 3 / 3, first at 100 |" in table
+
+
 def test_report_counts_falls_in_sparse_locomotion_envs(tmp_path):
     """An episode of a sparse locomotion env that ended before its time limit fell: counted over the whole run and as
     the share of the final window (the env_config's max_episode_steps is the limit when it sets one)."""
