@@ -282,8 +282,8 @@ def _whole_run_checkpoints(records: list[dict], pretraining_iterations: Optional
         during = [r for r in records if r.get("training_iteration") is not None and int(r["training_iteration"]) in pretraining_iterations]
         row["pretraining_episodes"] = len(during)
         if logged:
-            row["pretraining_episodes_with_checkpoints"] = sum(
-                1 for r in during if r.get("checkpoints") is not None and not np.isnan(r["checkpoints"]) and r["checkpoints"] > 0)
+            reached_ids = {id(r) for r in reached}
+            row["pretraining_episodes_with_checkpoints"] = sum(id(r) in reached_ids for r in during)
     return row
 
 
@@ -306,8 +306,7 @@ def checkpoints_markdown(per_trial) -> Optional[str]:
             furthest = trial.get("furthest_x_progress")
             x = f"; furthest x {furthest:.1f}" if furthest is not None and not pd.isna(furthest) else ""
             during, hit = trial.get("pretraining_episodes"), trial.get("pretraining_episodes_with_checkpoints")
-            pretraining = (f"; in pretraining {int(hit)} / {int(during)}" if during is not None and not pd.isna(during) and during > 0
-                           and hit is not None and not pd.isna(hit) else "")
+            pretraining = f"; in pretraining {int(hit)} / {int(during)}" if not pd.isna(during) and during > 0 and not pd.isna(hit) else ""
             cells.append(f"seed {trial['seed']}: {int(trial['episodes_with_checkpoints'])} / {int(trial['recorded_episodes'])}{first}{falls}{x}{pretraining}")
         hits = int((group["episodes_with_checkpoints"] > 0).sum())
         lines.append(f"| {row} | {env} | {hits} of {len(group)} | " + "; ".join(cells) + " |")

@@ -1,5 +1,6 @@
 """`python -m rllib_moeguide.tune` and `python -m rllib_moeguide.report` (the tune.report command by its short name): schema errors, dry-run counts, real sweeps."""
 
+import functools
 import json
 import os
 import shutil
@@ -622,6 +623,7 @@ def _free_port():
         return sock.getsockname()[1]
 
 
+@functools.lru_cache(maxsize=None)
 def _can_hide_files():
     """What tests/cli/test_cluster.py needs (a private mount namespace): where it runs, it covers --address."""
     return shutil.which("unshare") is not None and subprocess.run(["unshare", "-m", "true"], capture_output=True).returncode == 0
