@@ -78,8 +78,11 @@ def load(env: str) -> tuple[pd.DataFrame, pd.DataFrame]:
     return cat(trials), cat(episodes)
 
 
-def cell(values: pd.Series) -> str:
-    return f"{values.mean():.1f} ± {values.std(ddof=1):.1f}" if len(values) > 1 else (f"{values.mean():.1f}" if len(values) else "–")
+def cell(values: pd.Series, digits: int = 1) -> str:
+    """``mean ± std`` over seeds (sample std), ``digits`` decimals; one value alone, or "–" for none."""
+    if not len(values):
+        return "–"
+    return f"{values.mean():.{digits}f} ± {values.std(ddof=1):.{digits}f}" if len(values) > 1 else f"{values.mean():.{digits}f}"
 
 
 def main() -> int:

@@ -7,7 +7,7 @@ sparse_reduced_<env>`` wrote (``bench/sparse_reduced_<env>/final_per_trial.csv``
 ``walker2d``, ``halfcheetah`` or ``ant``), and writes
 
 * ``bench/sparse_reduced/table.md``: two tables. The first, per env, the paper's final return at 1M (Table 10 of its
-  appendix) beside ours at 100k -- checkpoints reached per episode over each trial's last 20 episodes (mean ± std over
+  appendix) beside ours at 100k -- checkpoints reached per episode over each trial's last 20 episodes (two decimals; mean ± std over
   seeds; falls count 0 checkpoints) for ER-only, IR+pretraining and MoE-GUIDE, MoE-GUIDE's Σ R_sim per episode, and
   the pre-registered verdict of each guided arm against ER-only (ahead / within / behind by more than the larger std
   over seeds). The second, over the whole run: seeds that ever reached a checkpoint, the first env step that did,
@@ -124,7 +124,7 @@ def main() -> int:
             else:
                 judged.append("–" if finished else f"running ({int(reached.min()):,}–{int(reached.max()):,} env steps)")
         link = f"[sparse_reduced_{key}](../sparse_reduced_{key}/final_per_trial.csv)"
-        main_lines.append(f"| {env} | " + " | ".join(paper) + " | " + " | ".join(cell(rows[arm]["final_checkpoints"].dropna()) for arm in ARMS)
+        main_lines.append(f"| {env} | " + " | ".join(paper) + " | " + " | ".join(cell(rows[arm]["final_checkpoints"].dropna(), digits=2) for arm in ARMS)
                           + f" | {cell(rows['MoE-GUIDE']['final_intrinsic'].dropna())} | {judged[0]} | {judged[1]} | {link} |")
         for arm in ARMS:
             r = rows[arm]
