@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import tempfile
 
 import numpy as np
 
@@ -36,13 +37,15 @@ def main() -> int:
     add_note_option(parser)
     parser.add_argument("--name", default=None, help="bench/NAME/ and the RESULTS section's name (default: the sweep's directory name), "
                                                       "e.g. one per env of a sweep run env by env")
-    parser.add_argument("--no-write", action="store_true", help="print only")
+    parser.add_argument("--no-write", action="store_true", help="print only: neither bench/NAME/ nor bench/RESULTS.md is written")
     args = parser.parse_args()
 
     from rllib_moeguide.tune.report import _row_name, _smoothing_text, collect_curves, collect_episodes, write_report
 
     name = args.name or os.path.basename(os.path.normpath(args.sweep_dir))
-    out_dir = os.path.join(HERE, name)
+    # --no-write: the report's files go to a scratch directory, so bench/ and RESULTS.md stay as they were
+    scratch = tempfile.TemporaryDirectory(prefix="reproduction-") if args.no_write else None
+    out_dir = scratch.name if scratch else os.path.join(HERE, name)
     report = write_report(args.sweep_dir, out_dir=out_dir, final_episodes=args.final_episodes)
     curves = collect_curves(args.sweep_dir)
     several_envs = curves["env"].nunique() > 1  # a sweep over envs: each curve row names its env too
@@ -104,6 +107,8 @@ def main() -> int:
     if not args.no_write:
         write_section(f"reproduction ({name})", "\n".join(body), notes=args.note)
         print("written to bench/RESULTS.md and", out_dir)
+    if scratch:
+        scratch.cleanup()
     return 0
 
 
