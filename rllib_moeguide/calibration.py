@@ -14,7 +14,7 @@ and suggests
     l_max = q_{max_quantile}(random-state losses)      (default 0.5: the typical random state
                                                         gets nothing; states between are shaped)
 
-(raised to just above ``l_min`` if the sets overlap so much that it would fall below). How
+(raised to 1.5 x ``l_min``, with a warning, if the sets overlap so much that it would fall at or below it). How
 separable the two sets are is the ROC AUC of their losses (1 = perfectly, 0.5 = not at all).
 ``l_min="auto"`` / ``l_max="auto"`` in ``.moe_guide(...)`` apply the same rule when the
 algorithm is built. Pure numpy; no Ray.
@@ -49,6 +49,17 @@ class Calibration:
     num_held_out: int
     num_other: int
     overlapping: bool
+    #: The random-state quantile before it was raised (equals ``l_max`` unless ``overlapping``).
+    other_quantile_loss: float = float("nan")
+
+    def warning(self) -> Optional[str]:
+        """A sentence for the user when the rule had to fall back (the sets overlap), else None."""
+        if not self.overlapping:
+            return None
+        return (f"the held-out demo and random-policy losses overlap: the random-state quantile ({self.other_quantile_loss:.4g}) is at "
+                f"or below l_min ({self.l_min:.4g}), so l_max was raised to 1.5 x l_min ({self.l_max:.4g}) and the band pays "
+                f"{self.other_rewarded:.0%} of random-policy states -- more a bonus for such states than a direction. A narrower "
+                "bottleneck, more experts, other quantiles (auto_min_quantile, auto_max_quantile) or explicit l_min / l_max change that.")
 
 
 def _quantiles(values: np.ndarray) -> dict:
@@ -77,7 +88,7 @@ def suggest_thresholds(
     if held_out.size == 0 or other.size == 0:
         raise ValueError(f"need losses of both sets, got {held_out.size} held-out and {other.size} other states")
     l_min = float(np.quantile(held_out, min_quantile))
-    l_max = float(np.quantile(other, max_quantile))
+    l_max = other_quantile_loss = float(np.quantile(other, max_quantile))
     overlapping = l_max <= l_min
     if overlapping:
         l_max = l_min * 1.5 + 1e-12
@@ -87,6 +98,7 @@ def suggest_thresholds(
         held_out_quantiles=_quantiles(held_out), other_quantiles=_quantiles(other),
         held_out_rewarded=float((mapping(held_out) >= REWARDED_SHARE).mean()), other_rewarded=float((mapping(other) >= REWARDED_SHARE).mean()),
         num_held_out=int(held_out.size), num_other=int(other.size), overlapping=overlapping,
+        other_quantile_loss=other_quantile_loss,
     )
 
 

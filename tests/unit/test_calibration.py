@@ -31,6 +31,17 @@ def test_inseparable_sets_give_auc_near_half_and_a_warning_flag():
     calibration = suggest_thresholds(rng.lognormal(0, 1, 3000), rng.lognormal(0, 1, 3000))
     assert abs(calibration.auc - 0.5) < 0.03
     assert calibration.overlapping and calibration.l_max > calibration.l_min
+    # the user is told, with the numbers: the unraised random quantile, l_min, the raised l_max, what the band pays
+    said = calibration.warning()
+    assert calibration.other_quantile_loss <= calibration.l_min and calibration.l_max == pytest.approx(1.5 * calibration.l_min, rel=1e-9)
+    assert f"({calibration.other_quantile_loss:.4g}) is at or below l_min ({calibration.l_min:.4g})" in said
+    assert f"raised to 1.5 x l_min ({calibration.l_max:.4g})" in said and f"pays {calibration.other_rewarded:.0%} of random-policy" in said
+
+
+def test_separable_sets_give_no_warning():
+    rng = np.random.default_rng(0)
+    calibration = suggest_thresholds(rng.lognormal(-7, 0.5, 500), rng.lognormal(-1, 0.5, 500))
+    assert calibration.warning() is None and calibration.other_quantile_loss == calibration.l_max
 
 
 def test_bad_quantiles_and_empty_sets():
