@@ -31,7 +31,10 @@ from rllib_moeguide.demos import Demonstrations
 from rllib_moeguide.rewards import RewardMapping
 
 __all__ = ["Calibration", "suggest_thresholds", "split_held_out", "RandomPolicy", "ZeroPolicy", "dominant_features", "roc_auc", "quantiles",
-           "probe_states", "score_probes", "REWARDED_SHARE"]
+           "probe_states", "score_probes", "REWARDED_SHARE", "OVERLAP_FACTOR"]
+
+#: When the sets overlap (the random-state quantile at or below l_min), l_max becomes this multiple of l_min.
+OVERLAP_FACTOR = 1.5
 
 #: A state counts as "rewarded" when R_sim >= this share of the mapping's scale (kappa): e^-91 is not a reward.
 REWARDED_SHARE = 0.01
@@ -50,14 +53,14 @@ class Calibration:
     num_other: int
     overlapping: bool
     #: The random-state quantile before it was raised (equals ``l_max`` unless ``overlapping``).
-    other_quantile_loss: float = float("nan")
+    other_quantile_loss: float
 
     def warning(self) -> Optional[str]:
         """A sentence for the user when the rule had to fall back (the sets overlap), else None."""
         if not self.overlapping:
             return None
         return (f"the held-out demo and random-policy losses overlap: the random-state quantile ({self.other_quantile_loss:.4g}) is at "
-                f"or below l_min ({self.l_min:.4g}), so l_max was raised to 1.5 x l_min ({self.l_max:.4g}) and the band pays "
+                f"or below l_min ({self.l_min:.4g}), so l_max was raised to {OVERLAP_FACTOR:g} x l_min ({self.l_max:.4g}) and the band pays "
                 f"{self.other_rewarded:.0%} of random-policy states -- more a bonus for such states than a direction. A narrower "
                 "bottleneck, more experts, other quantiles (auto_min_quantile, auto_max_quantile) or explicit l_min / l_max change that.")
 
@@ -91,7 +94,7 @@ def suggest_thresholds(
     l_max = other_quantile_loss = float(np.quantile(other, max_quantile))
     overlapping = l_max <= l_min
     if overlapping:
-        l_max = l_min * 1.5 + 1e-12
+        l_max = l_min * OVERLAP_FACTOR + 1e-12
     mapping = RewardMapping(l_min, l_max, steepness=steepness, scale=1.0)
     return Calibration(
         l_min=l_min, l_max=l_max, auc=roc_auc(held_out, other),

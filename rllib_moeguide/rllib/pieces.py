@@ -121,8 +121,8 @@ def build_mapping(section, model: SimilarityModel, demos: Optional[Demonstration
               f"{env_id}: ROC AUC {calibration.auc:.3f}; rewarded at steepness {section.steepness:g}: "
               f"{calibration.held_out_rewarded:.0%} of held-out demo states, {calibration.other_rewarded:.0%} of random-policy states)",
               flush=True)
-        if calibration.warning() is not None:
-            print(f"MoE-GUIDE: warning: {calibration.warning()}", flush=True)
+        if (warning := calibration.warning()) is not None:
+            print(f"MoE-GUIDE: warning: {warning}", flush=True)
     try:
         return RewardMapping(l_min, l_max, section.steepness, section.scale, section.mapping)
     except ValueError as err:

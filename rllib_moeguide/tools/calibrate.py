@@ -200,8 +200,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         p5, p50, p95 = np.quantile(losses, (0.05, 0.5, 0.95))
         print(f"{name:<28} {len(losses):>7} {p5:>10.4g} {p50:>10.4g} {p95:>10.4g}")
     print(f"\nseparation (ROC AUC, held-out demo vs random): {calibration.auc:.3f}")
-    if calibration.overlapping:
-        print(f"warning: {calibration.warning()}")
+    if (warning := calibration.warning()) is not None:
+        print(f"warning: {warning}")
     print(f"rewarded (R_sim >= {REWARDED_SHARE:.0%} of scale): held-out demo {calibration.held_out_rewarded:.1%}, random {calibration.other_rewarded:.1%}")
     print("random-policy states' loss by feature (share of the squared error; demo std in the feature's units): "
           + ", ".join(f"[{d['index']}] {d['name']} {d['share']:.1%} (std {d['demo_std']:.3g})" for d in dominant))
