@@ -156,46 +156,56 @@ def rolling_on_grid(episodes: pd.DataFrame, column: str, grid: np.ndarray, windo
 
 
 def plot(curves: dict, path: str) -> None:
+    def paper(env, arm):  # the paper's 1M mean, dashed (ER+pretraining is ours, not the paper's)
+        return PAPER[env][arm][0] if arm in PAPER[env] and arm != "ER+pretraining" else None
+
+    plot_arms(curves, "return", path, envs=ENVS, arms=ARMS, ylabel="extrinsic return (last 10 episodes)",
+              title="100k env steps, seeds 0-2 (mean ± std); dashed: the paper at 1M", reference=paper)
+
+
+def plot_arms(curves: dict, column: str, path: str, *, envs, arms, ylabel: str, title: str, reference=None,
+              panel_width: float = 4.2, budget: int = BUDGET) -> None:
+    """One panel per env of ``curves`` (env -> episode records): each arm's per-trial rolling mean of ``column`` over its
+    last 10 episodes, mean ± std over trials; ``reference(env, arm)`` gives an optional dashed level."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    envs = [env for env in ENVS if env in curves and len(curves[env])]
+    envs = [env for env in envs if env in curves and len(curves[env])]
     if not envs:
         return
-    fig, axes = plt.subplots(1, len(envs), figsize=(4.2 * len(envs), 3.4), squeeze=False)
-    grid = np.arange(2_000, BUDGET + 1, 2_000)
+    fig, axes = plt.subplots(1, len(envs), figsize=(panel_width * len(envs), 3.4), squeeze=False)
+    grid = np.arange(2_000, budget + 1, 2_000)
     for ax, env in zip(axes[0], envs):
         episodes = curves[env]
-        for i, arm in enumerate(ARMS):
+        for i, arm in enumerate(arms):
             arm_eps = episodes[episodes["method"] == arm]
             if arm_eps.empty:
                 continue
-            values = rolling_on_grid(arm_eps, "return", grid)
-            per_trial = values
+            values = rolling_on_grid(arm_eps, column, grid)
             with warnings.catch_warnings():  # grid points before any trial's first episode: NaN, said once here
                 warnings.simplefilter("ignore", RuntimeWarning)
                 mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
             color = f"C{i}"
-            ax.plot(grid, mean, color=color, label=f"{arm} (n={len(per_trial)})")
+            ax.plot(grid, mean, color=color, label=f"{arm} (n={len(values)})")
             ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.2)
-            if arm in PAPER[env] and arm != "ER+pretraining":
-                ax.axhline(PAPER[env][arm][0], color=color, linestyle="--", linewidth=0.8)
-        ax.set_title(env)
+            level = reference(env, arm) if reference else None
+            if level is not None:
+                ax.axhline(level, color=color, linestyle="--", linewidth=0.8)
+        ax.set_title(env.split("/")[-1])
         ax.set_xlabel("env steps")
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("extrinsic return (last 10 episodes)")
-    labels = {}  # every arm once, from whichever panel drew it (ER+pretraining only where it was run)
+    axes[0][0].set_ylabel(ylabel, fontsize=8)
+    labels = {}  # every arm once, from whichever panel drew it (an arm may be run in some envs only)
     for ax in axes[0]:
         for handle, label in zip(*ax.get_legend_handles_labels()):
             labels.setdefault(label.split(" (n=")[0], handle)
     axes[0][0].legend(list(labels.values()), list(labels), fontsize=7)
-    fig.suptitle("100k env steps, seeds 0-2 (mean ± std); dashed: the paper at 1M", fontsize=9)
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
 
 if __name__ == "__main__":
     sys.exit(main())

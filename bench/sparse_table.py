@@ -31,13 +31,11 @@ import argparse
 import glob
 import os
 import sys
-import warnings
 
-import numpy as np
 import pandas as pd
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from reduced_table import cell, rolling_on_grid, verdict  # noqa: E402
+from reduced_table import cell, plot_arms, verdict  # noqa: E402
 from results import write_readme_block, write_section  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -161,38 +159,9 @@ def main() -> int:
 
 
 def plot(curves: dict, path: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    envs = [env for env in ENVS if env in curves and len(curves[env])]
-    if not envs:
-        return
-    fig, axes = plt.subplots(1, len(envs), figsize=(4.6 * len(envs), 3.4), squeeze=False)
-    grid = np.arange(2_000, BUDGET + 1, 2_000)
-    for ax, env in zip(axes[0], envs):
-        episodes = curves[env]
-        for i, arm in enumerate(ARMS):
-            arm_eps = episodes[episodes["method"] == arm]
-            if arm_eps.empty:
-                continue
-            per_trial = values = rolling_on_grid(arm_eps, "checkpoints", grid)
-            with warnings.catch_warnings():  # grid points before any trial's first episode: NaN, said once here
-                warnings.simplefilter("ignore", RuntimeWarning)
-                mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
-            ax.plot(grid, mean, color=f"C{i}", label=f"{arm} (n={len(per_trial)})")
-            ax.fill_between(grid, mean - std, mean + std, color=f"C{i}", alpha=0.2)
-        ax.set_title(env.split("/")[-1])
-        ax.set_xlabel("env steps")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    axes[0][0].set_ylabel("checkpoints reached per episode\n(last 10 episodes; mean ± std over seeds)", fontsize=8)
-    fig.suptitle("sparse envs at 100k env steps, seeds 0-2", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
+    plot_arms(curves, "checkpoints", path, envs=ENVS, arms=ARMS, panel_width=4.6,
+              ylabel="checkpoints reached per episode\n(last 10 episodes; mean ± std over seeds)",
+              title="sparse envs at 100k env steps, seeds 0-2")
 
 if __name__ == "__main__":
     sys.exit(main())
