@@ -89,6 +89,22 @@ def _pretraining(rows: pd.DataFrame) -> str:
                       for hit, n in zip(rows["pretraining_episodes_with_checkpoints"], rows["pretraining_episodes"]))
 
 
+def goal(verdicts: dict) -> str:
+    """The issue's goal, pre-registered: a guided arm ahead of ER-only in at least 2 of the 3 sparse envs.
+
+    ``verdicts`` maps every env to its guided arms' verdicts, or to None while the env has not finished."""
+    ahead = [env for env, v in verdicts.items() if v and "ahead" in v]
+    open_envs = [env for env, v in verdicts.items() if v is None]
+    short = lambda envs: ", ".join(e.split("/")[-1] for e in envs) or "none"  # noqa: E731
+    if len(ahead) >= 2:
+        state = "**met**"
+    elif len(ahead) + len(open_envs) < 2:
+        state = "**not met**"
+    else:
+        state = f"not decided yet ({short(open_envs)} to finish)"
+    return f"Goal (pre-registered: a guided arm ahead in at least 2 of the {len(verdicts)} envs at 100k): {state}; ahead in {short(ahead)}."
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--no-write", action="store_true", help="print only")
@@ -102,7 +118,7 @@ def main() -> int:
     run_lines = ["| env | arm | seeds that reached a checkpoint | first at (per seed) | episodes with one (whole run) | fell (last 20) | "
                  "furthest x at an episode's end (first checkpoint at) | pretraining episodes with one (per seed) |",
                  "|---|---|---:|---|---:|---:|---:|---:|"]
-    curves = {}
+    curves, verdicts = {}, {env: None for env in ENVS}
     for env, (key, interval) in ENVS.items():
         trials, episodes, reached = load(env)
         paper = [_paper(env, arm) for arm in ARMS]
@@ -121,6 +137,8 @@ def main() -> int:
                 judged.append(verdict(guided, er))
             else:
                 judged.append("–" if finished else f"running ({int(reached.min()):,}–{int(reached.max()):,} env steps)")
+        if all(v in ("ahead", "within", "behind") for v in judged):
+            verdicts[env] = judged
         link = f"[sparse_reduced_{key}](../sparse_reduced_{key}/final_per_trial.csv)"
         main_lines.append(f"| {env} | " + " | ".join(paper) + " | " + " | ".join(cell(rows[arm]["final_checkpoints"].dropna(), digits=2) for arm in ARMS)
                           + f" | {cell(rows['MoE-GUIDE']['final_intrinsic'].dropna())} | {judged[0]} | {judged[1]} | {link} |")
@@ -136,7 +154,7 @@ def main() -> int:
                 f"{cell(r['final_falls'].dropna() * 100)} % | "
                 f"{(f'{furthest.max():.1f}' if len(furthest) else '–')} ({interval:g}) | {_pretraining(r)} |")
         curves[env] = episodes
-    table = "\n".join(main_lines)
+    table = "\n".join(main_lines) + "\n\n" + goal(verdicts)
     if len(run_lines) > 2:  # some env has trials
         table += "\n\nOver the whole run (episode records):\n\n" + "\n".join(run_lines)
     print(table)

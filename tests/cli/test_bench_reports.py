@@ -32,3 +32,30 @@ def test_reproduction_no_write_writes_neither_the_report_directory_nor_results(t
     assert not created, "--no-write created bench/NAME/"
     assert _digest(RESULTS) == before, "--no-write changed bench/RESULTS.md"
     assert "written to" not in proc.stdout
+
+
+def _sparse_table():
+    """bench/sparse_table.py as a module (bench/ is scripts, not a package: its own imports resolve from bench/)."""
+    import importlib.util
+
+    bench = os.path.join(ROOT, "bench")
+    sys.path.insert(0, bench)
+    try:
+        spec = importlib.util.spec_from_file_location("sparse_table_under_test", os.path.join(bench, "sparse_table.py"))
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    finally:
+        sys.path.remove(bench)
+    return module
+
+
+def test_sparse_goal_is_met_not_met_or_open_by_the_envs_still_to_finish():
+    goal = _sparse_table().goal
+    walker, cheetah, ant = "rllib_moeguide/SparseWalker2d-v5", "rllib_moeguide/SparseHalfCheetah-v5", "rllib_moeguide/SparseAnt-v5"
+    assert "not decided yet (SparseHalfCheetah-v5 to finish)" in goal({walker: ["ahead", "ahead"], cheetah: None, ant: ["within", "within"]})
+    assert "**met**" in goal({walker: ["ahead", "within"], cheetah: ["within", "ahead"], ant: ["within", "within"]})
+    # one ahead, the others finished without: cannot be met any more
+    assert "**not met**" in goal({walker: ["ahead", "ahead"], cheetah: ["within", "behind"], ant: ["within", "within"]})
+    # nothing ahead yet but two envs still open: still possible
+    line = goal({walker: ["within", "within"], cheetah: None, ant: None})
+    assert "not decided yet" in line and line.endswith("ahead in none.")
