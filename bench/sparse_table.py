@@ -10,7 +10,7 @@ sparse_reduced_<env>`` wrote (``bench/sparse_reduced_<env>/final_per_trial.csv``
   appendix) beside ours at 100k -- checkpoints reached per episode over each trial's last 20 episodes (two decimals; mean ± std over
   seeds; falls count 0 checkpoints) for ER-only, IR+pretraining and MoE-GUIDE, MoE-GUIDE's Σ R_sim per episode, and
   the pre-registered verdict of each guided arm against ER-only (ahead / within / behind by more than the larger std
-  over seeds). The second, over the whole run: seeds that ever reached a checkpoint, the first env step that did,
+  over seeds), and under it where the issue's goal stands (:func:`goal`). The second, over the whole run: seeds that ever reached a checkpoint, the first env step that did,
   the share of the last 20 episodes that fell, the furthest x an episode ended at (the first checkpoint is at
   2.5 / 11 / 5 units for Walker2d / HalfCheetah / Ant), and per seed how many of the pretraining episodes (started
   from demonstration states) reached a checkpoint -- the paper says pretraining never crossed one;
