@@ -207,5 +207,6 @@ def plot_arms(curves: dict, column: str, path: str, *, envs, arms, ylabel: str, 
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
+
 if __name__ == "__main__":
     sys.exit(main())

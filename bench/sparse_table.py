@@ -179,7 +179,8 @@ def main() -> int:
 def plot(curves: dict, path: str) -> None:
     plot_arms(curves, "checkpoints", path, envs=ENVS, arms=ARMS, panel_width=4.6,
               ylabel="checkpoints reached per episode\n(last 10 episodes; mean ± std over seeds)",
-              title="sparse envs at 100k env steps, seeds 0-2")
+              title="sparse envs at 100k env steps, seeds 0-2", budget=BUDGET)
+
 
 if __name__ == "__main__":
     sys.exit(main())
