@@ -12,7 +12,11 @@ has one, else the one all the env's MoE-GUIDE trials share -- the model is fitte
 ``similarity_seed`` 0, so it is the same for every seed; the script checks that and says so when it
 is not). ``--also DIR`` adds the trials of another sweep (or one trial directory) -- e.g. the ER-only arm
 that ran in another sweep file -- scored with the same reward. Reference rows score the demonstrations themselves (the states the model was fitted on, the
-ones the gap held out) and a uniform-random policy's states (the calibration's "not expert" set).
+ones the gap held out), the demonstrations' postures with their velocity features set to 0 (held still)
+or negated (run backwards) -- what the band pays for standing in a demonstrated pose, or moving
+through it the wrong way, which a locomotion task's guidance should not reward as highly as the gait
+(rows left out where the env's observation layout is unknown: ``velocity_features``) -- and a
+uniform-random policy's states (the calibration's "not expert" set).
 
 Columns:
 
@@ -93,7 +97,7 @@ def main() -> int:
     from rllib_moeguide.calibration import RandomPolicy, split_held_out
     from rllib_moeguide.demos import rollout
     from rllib_moeguide.demos.policy import CheckpointPolicy
-    from rllib_moeguide.envs.observations import observation_names
+    from rllib_moeguide.envs.observations import observation_names, velocity_features
     from rllib_moeguide.intrinsic import SimilarityReward
 
     def trials_of(path: str) -> list:  # (name, checkpoint, config state) of a sweep's trials, or of one trial
@@ -130,6 +134,12 @@ def main() -> int:
         lines = [HEADER]
         lines.append(_row(f"demonstration: fitted states ({len(fitted)})", "", "", score(shared, fitted, names)))
         lines.append(_row(f"demonstration: held-out states ({len(held_out)})", "", "", score(shared, held_out, names)))
+        velocities = velocity_features(env_id, demos.obs_dim)
+        if velocities:
+            for how, factor in (("held still (velocities 0)", 0.0), ("run backwards (velocities negated)", -1.0)):
+                moved = np.array(demos.states, np.float32)
+                moved[:, velocities] *= factor
+                lines.append(_row(f"demonstration postures {how} ({len(moved)})", "", "", score(shared, moved, names)))
         print("\n".join(lines[1:]), flush=True)
         random = rollout(env_id, RandomPolicy(0), episodes=args.random_episodes, seed=1000)
         lines.append(_row("uniform-random policy", f"{random.returns.mean():.1f}",
@@ -153,7 +163,8 @@ def main() -> int:
         extra = f" (and the trials of {', '.join(f'`{d}`' for d in args.also)})" if args.also else ""
         body = (f"Sweep `{sweep_name}`{extra}: each trial's newest checkpoint, its policy's mean action, {args.episodes} episode(s) "
                 f"(env seeds 1000+), states scored by the similarity reward the env's MoE-GUIDE trials trained with (R_sim "
-                f"before novelty and beta); reference rows: the demonstrations' states (fitted / held out by the gap) and "
+                f"before novelty and beta); reference rows: the demonstrations' states (fitted / held out by the gap; all of "
+                f"them with the velocity features set to 0 or negated, where the layout is known) and "
                 f"{args.random_episodes} uniform-random episodes. rewarded = R_sim >= 1 % of the scale; L / l_max > 1 = "
                 "beyond the band, nothing paid.\n\n" + "\n\n".join(sections))
         write_section(f"guidance ({sweep_name}: {', '.join(envs_done)})", body, notes=args.note)
