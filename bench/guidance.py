@@ -15,7 +15,7 @@ that ran in another sweep file -- scored with the same reward. Reference rows sc
 ones the gap held out), the demonstrations' postures with their velocity features set to 0 (held still)
 or negated (run backwards) -- what the band pays for standing in a demonstrated pose, or moving
 through it the wrong way, which a locomotion task's guidance should not reward as highly as the gait
-(rows left out where the env's observation layout is unknown: ``velocity_features``) -- and a
+(rows left out where ``rllib_moeguide.envs.reset.velocity_features`` does not know the env's layout) -- and a
 uniform-random policy's states (the calibration's "not expert" set).
 
 Columns:
@@ -94,10 +94,11 @@ def main() -> int:
         if not os.path.isdir(path):
             parser.error(f"{where} {path!r} does not exist")
 
-    from rllib_moeguide.calibration import RandomPolicy, split_held_out
+    from rllib_moeguide.calibration import RandomPolicy, probe_states, split_held_out
     from rllib_moeguide.demos import rollout
     from rllib_moeguide.demos.policy import CheckpointPolicy
-    from rllib_moeguide.envs.observations import observation_names, velocity_features
+    from rllib_moeguide.envs.observations import observation_names
+    from rllib_moeguide.envs.reset import velocity_features
     from rllib_moeguide.intrinsic import SimilarityReward
 
     def trials_of(path: str) -> list:  # (name, checkpoint, config state) of a sweep's trials, or of one trial
@@ -134,12 +135,14 @@ def main() -> int:
         lines = [HEADER]
         lines.append(_row(f"demonstration: fitted states ({len(fitted)})", "", "", score(shared, fitted, names)))
         lines.append(_row(f"demonstration: held-out states ({len(held_out)})", "", "", score(shared, held_out, names)))
-        velocities = velocity_features(env_id, demos.obs_dim)
-        if velocities:
-            for how, factor in (("held still (velocities 0)", 0.0), ("run backwards (velocities negated)", -1.0)):
-                moved = np.array(demos.states, np.float32)
-                moved[:, velocities] *= factor
-                lines.append(_row(f"demonstration postures {how} ({len(moved)})", "", "", score(shared, moved, names)))
+        velocities = velocity_features(env_id)
+        if velocities is not None:
+            still = probe_states(demos.states, velocities)["demo poses, velocities zeroed"]
+            backwards = np.array(demos.states, np.float32)
+            backwards[:, velocities] *= -1.0
+            for name, states in (("demonstration postures held still (velocities 0)", still),
+                                 ("demonstration postures run backwards (velocities negated)", backwards)):
+                lines.append(_row(f"{name} ({len(states)})", "", "", score(shared, states, names)))
         print("\n".join(lines[1:]), flush=True)
         random = rollout(env_id, RandomPolicy(0), episodes=args.random_episodes, seed=1000)
         lines.append(_row("uniform-random policy", f"{random.returns.mean():.1f}",

@@ -11,13 +11,11 @@ contact-force components (``cfrc_ext``, 13 bodies x 6).
 'vx'
 >>> observation_names("CartPole-v1", 4)
 ['s[0]', 's[1]', 's[2]', 's[3]']
->>> velocity_features("Hopper-v5", 11)
-[5, 6, 7, 8, 9, 10]
 """
 
 from __future__ import annotations
 
-__all__ = ["observation_names", "velocity_features"]
+__all__ = ["observation_names"]
 
 _LAYOUTS = {
     "Swimmer": ["angle", "joint1", "joint2", "vx", "vy", "vangle", "vjoint1", "vjoint2"],
@@ -48,16 +46,3 @@ def observation_names(env_id: str, dim: int) -> list[str]:
     if len(names) != dim:
         return [f"s[{i}]" for i in range(dim)]
     return names
-
-
-def velocity_features(env_id: str, dim: int) -> list[int]:
-    """Indices of ``env_id``'s velocity features (its ``qvel`` block); ``[]`` where the layout is unknown.
-
-    Every layout above lists positions first, then velocities from ``vx`` on; Ant's contact forces
-    after them are not velocities. ``bench/guidance.py`` zeroes or negates these to ask what the
-    similarity band pays a demonstration's posture held still, or run backwards.
-    """
-    names = observation_names(env_id, dim)
-    if "vx" not in names:
-        return []
-    return list(range(names.index("vx"), len(_LAYOUTS[_body(env_id)])))

@@ -1,11 +1,11 @@
-"""observation_names: the names match what the real MuJoCo envs put at each index; velocity_features: where qvel is."""
+"""observation_names: the names match what the real MuJoCo envs put at each index."""
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import rllib_moeguide.envs  # noqa: F401  (registers the sparse variants)
-from rllib_moeguide.envs.observations import observation_names, velocity_features
+from rllib_moeguide.envs.observations import observation_names
 
 # Leading qpos entries the v5 observation leaves out (x; Swimmer and Ant also y).
 EXCLUDED = {"Swimmer-v5": 2, "Hopper-v5": 1, "Walker2d-v5": 1, "HalfCheetah-v5": 1, "Ant-v5": 2}
@@ -27,8 +27,6 @@ def test_each_name_is_the_feature_the_env_observes_there(env_id):
         names = observation_names(env_id, obs.shape[0])
         assert len(names) == obs.shape[0] and not any(n.startswith("s[") for n in names)
         skip = EXCLUDED[env_id]
-        assert velocity_features(env_id, obs.shape[0]) == list(range(nq - skip, nq - skip + nv))
-        np.testing.assert_allclose(obs[velocity_features(env_id, obs.shape[0])], qvel, rtol=1e-6)
         for i, name in enumerate(names):
             if name.startswith("cfrc_ext"):
                 continue
@@ -60,10 +58,3 @@ def test_unknown_envs_and_other_lengths_get_index_names_not_wrong_ones():
     assert observation_names("CartPole-v1", 3) == ["s[0]", "s[1]", "s[2]"]
     assert observation_names("Ant-v5", 27)[13] == "vx"  # Ant without contact forces
     assert observation_names("Hopper-v5", 12) == [f"s[{i}]" for i in range(12)]  # e.g. x included: names would shift
-
-
-def test_velocity_features_are_empty_where_the_layout_is_unknown():
-    assert velocity_features("CartPole-v1", 4) == []
-    assert velocity_features("Hopper-v5", 12) == []  # names would shift, so would the velocities
-    assert velocity_features("Ant-v5", 27) == list(range(13, 27))  # Ant without contact forces
-    assert velocity_features("rllib_moeguide/SparseHalfCheetah-v5", 17) == list(range(8, 17))
