@@ -1,6 +1,7 @@
 """Where a sweep's trained agents stand against the similarity band: what guidance can still pay them.
 
     python bench/guidance.py SWEEP_DIR [--also DIR ...] [--episodes 3] [--random-episodes 3] [--no-write] [--note TEXT]
+    python bench/guidance.py --config SWEEP_FILE [--env ENV ...] [--random-episodes 3] [--no-write]   # before a run
 
 The diagnosis of a reduced-table env whose verdict is "within" (issue 27): does the guided agent
 still visit states the similarity model calls expert-like, or has it left the band [l_min, l_max]
@@ -17,6 +18,10 @@ or negated (run backwards) -- what the band pays for standing in a demonstrated 
 through it the wrong way, which a locomotion task's guidance should not reward as highly as the gait
 (rows left out where ``rllib_moeguide.envs.reset.velocity_features`` does not know the env's layout) -- and a
 uniform-random policy's states (the calibration's "not expert" set).
+
+``--config SWEEP_FILE`` asks the same of a sweep file before any run: its MoE-GUIDE trials' similarity reward is
+prepared as the sweep's driver would prepare it (the fit or the model cache, ``"auto"`` thresholds), and only the
+reference rows are scored -- e.g. whether the band pays a demonstrated pose held still as much as the gait.
 
 Columns:
 
@@ -78,9 +83,67 @@ HEADER = ("| states | return | length | R_sim / step | rewarded | <= l_min | L /
           "|---|---:|---:|---:|---:|---:|---:|---:|---|")
 
 
+def reference_rows(env_id: str, shared, demos, gap: int, names: list[str], random_episodes: int) -> list[str]:
+    """The rows that need no trained agent: the demonstrations (fitted, held out, held still, run backwards), a random policy."""
+    from rllib_moeguide.calibration import RandomPolicy, probe_states, split_held_out
+    from rllib_moeguide.demos import rollout
+    from rllib_moeguide.envs.reset import velocity_features
+
+    fitted, held_out = split_held_out(demos, gap)
+    rows = [_row(f"demonstration: fitted states ({len(fitted)})", "", "", score(shared, fitted, names)),
+            _row(f"demonstration: held-out states ({len(held_out)})", "", "", score(shared, held_out, names))]
+    velocities = velocity_features(env_id)
+    if velocities is not None:
+        still = probe_states(demos.states, velocities)["demo poses, velocities zeroed"]
+        backwards = np.array(demos.states, np.float32)
+        backwards[:, velocities] *= -1.0
+        for name, states in (("demonstration postures held still (velocities 0)", still),
+                             ("demonstration postures run backwards (velocities negated)", backwards)):
+            rows.append(_row(f"{name} ({len(states)})", "", "", score(shared, states, names)))
+    print("\n".join(rows), flush=True)
+    random = rollout(env_id, RandomPolicy(0), episodes=random_episodes, seed=1000)
+    rows.append(_row("uniform-random policy", f"{random.returns.mean():.1f}",
+                     f"{np.mean(random.demos.episode_lengths):.0f}", score(shared, random.demos.states, names)))
+    print(rows[-1], flush=True)
+    return rows
+
+
+def bands_of_sweep_file(path: str, envs: list[str]) -> list[tuple]:
+    """``(env, similarity reward, demos, gap, how many MoE-GUIDE trials, what they share)`` per env of a sweep file.
+
+    Prepared as the sweep's driver would (:func:`rllib_moeguide.tune.prepare.prepare_trials`: the fit or the model
+    cache, the ``"auto"`` thresholds) -- before any run.
+    """
+    from rllib_moeguide.intrinsic import SimilarityReward
+    from rllib_moeguide.rllib.pieces import load_section_demos
+    from rllib_moeguide.tune.prepare import prepare_trials
+    from rllib_moeguide.tune.sweep import load_sweep, validated_config
+
+    spec = load_sweep(path)
+    guided = [t for t in spec.trials if validated_config(t).method == "moe_guide"
+              and (not envs or validated_config(t).env in envs)]
+    if not guided:
+        raise SystemExit(f"{path}: no MoE-GUIDE trial" + (f" on {', '.join(envs)}" if envs else ""))
+    cache = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "rllib_moeguide", "model_cache")
+    bands = []
+    for env_id in sorted({validated_config(t).env for t in guided}):
+        env_trials = [t for t in guided if validated_config(t).env == env_id]
+        payloads = prepare_trials(env_trials, cache)
+        config = validated_config(env_trials[0])
+        shared = SimilarityReward.from_state(pickle.loads(payloads[env_trials[0]["prepared"]])["similarity"])
+        same = ("one similarity model for all of them" if len(payloads) == 1
+                else f"{len(payloads)} different sections: scored with the first's")
+        bands.append((env_id, shared, load_section_demos(config), int(config.gap or 1), len(env_trials), same))
+    return bands
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("sweep", help="a sweep's directory (OUTPUT/NAME), with MoE-GUIDE trials that have checkpoints")
+    parser.add_argument("sweep", nargs="?", help="a sweep's directory (OUTPUT/NAME), with MoE-GUIDE trials that have checkpoints")
+    parser.add_argument("--config", metavar="FILE",
+                        help="a sweep file instead of a run: only the reference rows, with the bands its MoE-GUIDE trials "
+                             "would train with (prepared as its driver would) -- before spending a run on them")
+    parser.add_argument("--env", action="append", default=[], help="with --config: only this env's trials; repeatable")
     parser.add_argument("--also", action="append", default=[], metavar="DIR",
                         help="another sweep's directory or one trial's, scored with SWEEP_DIR's similarity reward; repeatable")
     parser.add_argument("--episodes", type=int, default=3, help="mean-action episodes per trial (env seeds 1000+)")
@@ -90,15 +153,21 @@ def main() -> int:
     args = parser.parse_args()
     if args.episodes < 1 or args.random_episodes < 1:
         parser.error(f"--episodes and --random-episodes must be >= 1 (got {args.episodes}, {args.random_episodes})")
-    for where, path in [("sweep directory", args.sweep)] + [("--also", d) for d in args.also]:
+    if (args.sweep is None) == (args.config is None):
+        parser.error("give a sweep directory or --config FILE (one of them)")
+    if args.config is not None and args.also:
+        parser.error("--also scores trained agents: it needs a sweep directory, not --config")
+    if args.sweep is not None and args.env:
+        parser.error("--env goes with --config (a sweep directory is reported env by env already)")
+    if args.config is not None and not os.path.isfile(args.config):
+        parser.error(f"--config {args.config!r} does not exist")
+    for where, path in ([("sweep directory", args.sweep)] if args.sweep else []) + [("--also", d) for d in args.also]:
         if not os.path.isdir(path):
             parser.error(f"{where} {path!r} does not exist")
 
-    from rllib_moeguide.calibration import RandomPolicy, probe_states, split_held_out
     from rllib_moeguide.demos import rollout
     from rllib_moeguide.demos.policy import CheckpointPolicy
     from rllib_moeguide.envs.observations import observation_names
-    from rllib_moeguide.envs.reset import velocity_features
     from rllib_moeguide.intrinsic import SimilarityReward
 
     def trials_of(path: str) -> list:  # (name, checkpoint, config state) of a sweep's trials, or of one trial
@@ -112,62 +181,54 @@ def main() -> int:
             parser.error(f"no trial of {path!r} has a checkpoint")
         return found
 
-    trials = trials_of(args.sweep)
-    also = [t for path in args.also for t in trials_of(path)]
+    if args.config is not None:
+        trials, also = [], []
+        bands = bands_of_sweep_file(args.config, args.env)
+        sweep_name = os.path.splitext(os.path.basename(args.config))[0] + " before a run"
+    else:
+        trials = trials_of(args.sweep)
+        also = [t for path in args.also for t in trials_of(path)]
+        sweep_name = os.path.basename(os.path.normpath(args.sweep))
+        bands = []
+        for env_id in sorted({_env_id(state) for _, _, state in trials}):
+            guided = [t for t in trials if _env_id(t[2]) == env_id and t[2].get("_similarity_state")]
+            if not guided:
+                print(f"{env_id}: no trial with a similarity model; skipped", flush=True)
+                continue
+            models = {pickle.dumps(t[2]["_similarity_state"]) for t in guided}
+            state0 = guided[0][2]
+            same = ("one similarity model shared by all of them (fitted with similarity_seed 0)" if len(models) == 1
+                    else f"{len(models)} different similarity models: each MoE-GUIDE trial is scored with its own, the others with the first's")
+            bands.append((env_id, SimilarityReward.from_state(state0["_similarity_state"]), state0["_given_demos"],
+                          int(state0.get("gap") or 1), len(guided), same))
 
-    sweep_name = os.path.basename(os.path.normpath(args.sweep))
     sections, envs_done = [], []
-    for env_id in sorted({_env_id(state) for _, _, state in trials}):
-        env_trials = [t for t in trials if _env_id(t[2]) == env_id]
-        guided = [t for t in env_trials if t[2].get("_similarity_state")]
-        if not guided:
-            print(f"{env_id}: no trial with a similarity model; skipped", flush=True)
-            continue
-        models = {pickle.dumps(t[2]["_similarity_state"]) for t in guided}
-        shared = SimilarityReward.from_state(guided[0][2]["_similarity_state"])
-        state0 = guided[0][2]
-        demos = state0["_given_demos"]
+    for env_id, shared, demos, gap, num_guided, same in bands:
         names = observation_names(env_id, demos.obs_dim)
-        fitted, held_out = split_held_out(demos, int(state0.get("gap") or 1))
         m = shared.mapping
         print(f"{env_id}: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, scale {m.scale:g}; "
-              f"{len(models)} distinct similarity model(s) among {len(guided)} MoE-GUIDE trial(s)", flush=True)
-        lines = [HEADER]
-        lines.append(_row(f"demonstration: fitted states ({len(fitted)})", "", "", score(shared, fitted, names)))
-        lines.append(_row(f"demonstration: held-out states ({len(held_out)})", "", "", score(shared, held_out, names)))
-        velocities = velocity_features(env_id)
-        if velocities is not None:
-            still = probe_states(demos.states, velocities)["demo poses, velocities zeroed"]
-            backwards = np.array(demos.states, np.float32)
-            backwards[:, velocities] *= -1.0
-            for name, states in (("demonstration postures held still (velocities 0)", still),
-                                 ("demonstration postures run backwards (velocities negated)", backwards)):
-                lines.append(_row(f"{name} ({len(states)})", "", "", score(shared, states, names)))
-        print("\n".join(lines[1:]), flush=True)
-        random = rollout(env_id, RandomPolicy(0), episodes=args.random_episodes, seed=1000)
-        lines.append(_row("uniform-random policy", f"{random.returns.mean():.1f}",
-                          f"{np.mean(random.demos.episode_lengths):.0f}", score(shared, random.demos.states, names)))
-        print(lines[-1], flush=True)
-        for name, checkpoint, state in env_trials + [t for t in also if _env_id(t[2]) == env_id]:
+              f"{num_guided} MoE-GUIDE trial(s), {same}", flush=True)
+        lines = [HEADER] + reference_rows(env_id, shared, demos, gap, names, args.random_episodes)
+        for name, checkpoint, state in [t for t in trials + also if _env_id(t[2]) == env_id]:
             similarity = SimilarityReward.from_state(state["_similarity_state"]) if state.get("_similarity_state") else shared
             run = rollout(env_id, CheckpointPolicy(checkpoint), episodes=args.episodes, seed=1000)
             lines.append(_row(f"{name} ({os.path.basename(checkpoint)})", f"{run.returns.mean():.1f}",
                               f"{np.mean(run.demos.episode_lengths):.0f}", score(similarity, run.demos.states, names)))
             print(lines[-1], flush=True)
-        same = ("one similarity model shared by all of them (fitted with similarity_seed 0)" if len(models) == 1
-                else f"{len(models)} different similarity models: each MoE-GUIDE trial is scored with its own, the others with the first's")
         envs_done.append(env_id)
         sections.append(
             f"### {env_id}\n\nMapping: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, "
-            f"scale {m.scale:g}; {len(guided)} MoE-GUIDE trial(s), {same}.\n\n" + "\n".join(lines))
+            f"scale {m.scale:g}; {num_guided} MoE-GUIDE trial(s), {same}.\n\n" + "\n".join(lines))
     if not sections:
         parser.error(f"no env of {args.sweep!r} has a MoE-GUIDE trial with a similarity model")
     if not args.no_write:
         extra = f" (and the trials of {', '.join(f'`{d}`' for d in args.also)})" if args.also else ""
-        body = (f"Sweep `{sweep_name}`{extra}: each trial's newest checkpoint, its policy's mean action, {args.episodes} episode(s) "
-                f"(env seeds 1000+), states scored by the similarity reward the env's MoE-GUIDE trials trained with (R_sim "
-                f"before novelty and beta); reference rows: the demonstrations' states (fitted / held out by the gap; all of "
-                f"them with the velocity features set to 0 or negated, where the layout is known) and "
+        what = (f"Sweep file `{args.config}`, before a run: its MoE-GUIDE trials' similarity reward, prepared as its driver "
+                f"would (fit or model cache, `auto` thresholds), scored on reference states only" if args.config else
+                f"Sweep `{sweep_name}`{extra}: each trial's newest checkpoint, its policy's mean action, {args.episodes} episode(s) "
+                f"(env seeds 1000+), states scored by the similarity reward the env's MoE-GUIDE trials trained with")
+        body = (f"{what} (R_sim before novelty and beta); reference rows: the demonstrations' states (fitted / held out by "
+                f"the gap; all of them with the velocity features set to 0 or negated, where the layout is known) and "
                 f"{args.random_episodes} uniform-random episodes. rewarded = R_sim >= 1 % of the scale; L / l_max > 1 = "
                 "beyond the band, nothing paid.\n\n" + "\n\n".join(sections))
         write_section(f"guidance ({sweep_name}: {', '.join(envs_done)})", body, notes=args.note)

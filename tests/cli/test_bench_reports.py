@@ -59,3 +59,39 @@ def test_sparse_goal_is_met_not_met_or_open_by_the_envs_still_to_finish():
     # nothing ahead yet but two envs still open: still possible
     line = goal({walker: ["within", "within"], cheetah: None, ant: None})
     assert "not decided yet" in line and line.endswith("ahead in none.")
+
+
+def _guidance(*args, env=None):
+    return subprocess.run([sys.executable, os.path.join(ROOT, "bench", "guidance.py"), *args], capture_output=True, text=True,
+                          timeout=600, cwd=ROOT, env=env)
+
+
+def test_guidance_before_a_run_scores_a_sweep_files_band_on_reference_states(tmp_path):
+    """--config: the band prepared as the sweep's driver would (here smoke.yaml's fixed thresholds), the reference rows
+    only -- the demonstrations held still and run backwards among them -- and bench/RESULTS.md left alone."""
+    before = _digest(RESULTS)
+    proc = _guidance("--config", os.path.join(ROOT, "tune_configs", "smoke.yaml"), "--random-episodes", "1", "--no-write",
+                     env={**os.environ, "XDG_CACHE_HOME": str(tmp_path)})  # the fit goes to a fresh model cache
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "Swimmer-v5: l_min 0.01, l_max 0.1, steepness 20, scale 1; 1 MoE-GUIDE trial(s)" in proc.stdout
+    rows = {line.split(" | ")[0].lstrip("| "): line.split(" | ") for line in proc.stdout.splitlines() if line.startswith("| ")}
+    held_still = next(v for k, v in rows.items() if k.startswith("demonstration postures held still (velocities 0)"))
+    backwards = next(v for k, v in rows.items() if k.startswith("demonstration postures run backwards (velocities negated)"))
+    assert 0.0 <= float(held_still[3]) <= 1.0 and 0.0 <= float(backwards[3]) <= 1.0  # R_sim / step, scale 1
+    assert any(k == "uniform-random policy" for k in rows)
+    assert not any("_seed" in k for k in rows)  # no trained agent was rolled out
+    assert list(tmp_path.glob("rllib_moeguide/model_cache/*.pt")), "the fit did not use the given model cache"
+    assert _digest(RESULTS) == before
+
+
+def test_guidance_takes_a_sweep_directory_or_a_sweep_file_and_says_which_options_need_which(tmp_path):
+    neither = _guidance("--no-write")
+    assert neither.returncode == 2 and "give a sweep directory or --config FILE" in neither.stderr
+    both = _guidance(str(tmp_path), "--config", os.path.join(ROOT, "tune_configs", "smoke.yaml"))
+    assert both.returncode == 2 and "give a sweep directory or --config FILE" in both.stderr
+    also = _guidance("--config", os.path.join(ROOT, "tune_configs", "smoke.yaml"), "--also", str(tmp_path))
+    assert also.returncode == 2 and "--also scores trained agents" in also.stderr
+    missing = _guidance("--config", str(tmp_path / "nope.yaml"))
+    assert missing.returncode == 2 and f"--config {str(tmp_path / 'nope.yaml')!r} does not exist" in missing.stderr
+    env_without_config = _guidance(str(tmp_path), "--env", "Swimmer-v5")
+    assert env_without_config.returncode == 2 and "--env goes with --config" in env_without_config.stderr
