@@ -117,13 +117,16 @@ def bands_of_sweep_file(path: str, envs: list[str]) -> list[tuple]:
     from rllib_moeguide.intrinsic import SimilarityReward
     from rllib_moeguide.rllib.pieces import load_section_demos
     from rllib_moeguide.tune.prepare import prepare_trials
-    from rllib_moeguide.tune.sweep import load_sweep, validated_config
+    from rllib_moeguide.tune.sweep import SweepError, load_sweep, validated_config
 
     spec = load_sweep(path)
-    guided = [t for t in spec.trials if validated_config(t).method == "moe_guide"
-              and (not envs or validated_config(t).env in envs)]
-    if not guided:
-        raise SystemExit(f"{path}: no MoE-GUIDE trial" + (f" on {', '.join(envs)}" if envs else ""))
+    guided = [t for t in spec.trials if validated_config(t).method == "moe_guide"]
+    known = sorted({str(validated_config(t).env) for t in guided})
+    unknown = [env for env in envs if env not in known]
+    if not guided or unknown:
+        raise SweepError(f"{path}: " + (f"--env {unknown[0]!r}: no MoE-GUIDE trial runs on this env; " if unknown else
+                                        "no MoE-GUIDE trial; ") + f"the MoE-GUIDE trials' envs: {known or 'none'}")
+    guided = [t for t in guided if not envs or validated_config(t).env in envs]
     cache = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "rllib_moeguide", "model_cache")
     bands = []
     for env_id in sorted({validated_config(t).env for t in guided}):
@@ -169,6 +172,7 @@ def main() -> int:
     from rllib_moeguide.demos.policy import CheckpointPolicy
     from rllib_moeguide.envs.observations import observation_names
     from rllib_moeguide.intrinsic import SimilarityReward
+    from rllib_moeguide.rllib.quiet import quiet_libraries
 
     def trials_of(path: str) -> list:  # (name, checkpoint, config state) of a sweep's trials, or of one trial
         dirs = [path] if newest_checkpoint(path) else sorted(d for d in glob.glob(os.path.join(path, "*")) if os.path.isdir(d))
@@ -181,9 +185,15 @@ def main() -> int:
             parser.error(f"no trial of {path!r} has a checkpoint")
         return found
 
+    quiet_libraries()  # RLlib's routine notices, once per config it validates or module it builds
     if args.config is not None:
+        from rllib_moeguide.tune.sweep import SweepError
+
         trials, also = [], []
-        bands = bands_of_sweep_file(args.config, args.env)
+        try:
+            bands = bands_of_sweep_file(args.config, args.env)
+        except SweepError as err:
+            parser.error(str(err))
         sweep_name = os.path.splitext(os.path.basename(args.config))[0] + " before a run"
     else:
         trials = trials_of(args.sweep)

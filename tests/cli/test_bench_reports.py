@@ -93,5 +93,15 @@ def test_guidance_takes_a_sweep_directory_or_a_sweep_file_and_says_which_options
     assert also.returncode == 2 and "--also scores trained agents" in also.stderr
     missing = _guidance("--config", str(tmp_path / "nope.yaml"))
     assert missing.returncode == 2 and f"--config {str(tmp_path / 'nope.yaml')!r} does not exist" in missing.stderr
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("name: [unclosed\n")
+    bad_file = _guidance("--config", str(broken), "--no-write")
+    assert bad_file.returncode == 2 and "not valid YAML" in bad_file.stderr and "Traceback" not in bad_file.stderr
     env_without_config = _guidance(str(tmp_path), "--env", "Swimmer-v5")
     assert env_without_config.returncode == 2 and "--env goes with --config" in env_without_config.stderr
+
+
+def test_guidance_before_a_run_names_the_envs_it_could_score():
+    proc = _guidance("--config", os.path.join(ROOT, "tune_configs", "smoke.yaml"), "--env", "Hopper-v5", "--no-write")
+    assert proc.returncode == 2
+    assert "--env 'Hopper-v5': no MoE-GUIDE trial runs on this env; the MoE-GUIDE trials' envs: ['Swimmer-v5']" in proc.stderr
