@@ -116,7 +116,7 @@ def bands_of_sweep_file(path: str, envs: list[str]) -> list[tuple]:
     """
     from rllib_moeguide.intrinsic import SimilarityReward
     from rllib_moeguide.rllib.pieces import load_section_demos
-    from rllib_moeguide.tune.prepare import prepare_trials
+    from rllib_moeguide.tune.prepare import model_cache_dir, prepare_trials
     from rllib_moeguide.tune.sweep import SweepError, load_sweep, validated_config
 
     spec = load_sweep(path)
@@ -127,7 +127,7 @@ def bands_of_sweep_file(path: str, envs: list[str]) -> list[tuple]:
         raise SweepError(f"{path}: " + (f"--env {unknown[0]!r}: no MoE-GUIDE trial runs on this env; " if unknown else
                                         "no MoE-GUIDE trial; ") + f"the MoE-GUIDE trials' envs: {known or 'none'}")
     guided = [t for t in guided if not envs or validated_config(t).env in envs]
-    cache = os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "rllib_moeguide", "model_cache")
+    cache = model_cache_dir()
     bands = []
     for env_id in sorted({validated_config(t).env for t in guided}):
         env_trials = [t for t in guided if validated_config(t).env == env_id]

@@ -250,7 +250,7 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     import ray
     from ray import tune
 
-    from rllib_moeguide.tune.prepare import prepare_trials, publish
+    from rllib_moeguide.tune.prepare import model_cache_dir, prepare_trials, publish
     from rllib_moeguide.tune.recorder import EpisodeRecorder
     from rllib_moeguide.tune.report import FINAL_EPISODES, write_report_at
     from rllib_moeguide.tune.trial import MODEL_CACHE, trainable_for
@@ -270,8 +270,7 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
                   "run the old plan; restore the file as it was, or start the new plan in another --output", file=sys.stderr)
             return 2
     # Fitted models are cached on the driver only (trials get theirs by value): beside a local --output, else locally.
-    cache = (os.path.join(output, "model_cache") if not is_uri(output) else
-             os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "rllib_moeguide", "model_cache"))
+    cache = model_cache_dir(output)
     os.makedirs(cache, exist_ok=True)
     trials = [dict(trial, name=trial_label(trial)) for trial in spec.trials]  # name: shown in the progress table
     # The data work, once, on the driver: trials get their models and demonstrations by value (no shared disk needed).

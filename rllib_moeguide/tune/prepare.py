@@ -21,15 +21,27 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import pickle
 import time
 from typing import Any, Optional
 
-__all__ = ["PREPARED", "prepare_trials", "publish", "fetch", "apply_payload"]
+__all__ = ["PREPARED", "model_cache_dir", "prepare_trials", "publish", "fetch", "apply_payload"]
 
 #: Key of the trial spec that names its payload in the cluster's key-value store.
 PREPARED = "prepared"
 _NAMESPACE = "rllib_moeguide"
+
+
+def model_cache_dir(output: Optional[str] = None) -> str:
+    """Where fitted similarity models are cached (not created here): ``OUTPUT/model_cache`` beside a local ``--output``,
+    else -- no output, or a URI (``s3://``, ``gs://``, ``file://`` ...) -- ``$XDG_CACHE_HOME/rllib_moeguide/model_cache``
+    (``~/.cache`` when unset): the cache lives on the driver only, trials get their models by value."""
+    from rllib_moeguide.tune.storage import is_uri
+
+    if output is not None and not is_uri(output):
+        return os.path.join(output, "model_cache")
+    return os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "rllib_moeguide", "model_cache")
 
 
 def _key(trial: dict[str, Any]) -> str:
