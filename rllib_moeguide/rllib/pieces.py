@@ -27,6 +27,8 @@ import os
 import time
 from typing import Callable, Optional
 
+import numpy as np
+
 from rllib_moeguide.demos import Demonstrations, load_demos
 from rllib_moeguide.intrinsic import RegionCounts, SimilarityReward
 from rllib_moeguide.rewards import BetaSchedule, RewardMapping
@@ -123,10 +125,37 @@ def build_mapping(section, model: SimilarityModel, demos: Optional[Demonstration
               flush=True)
         if (warning := calibration.warning()) is not None:
             print(f"MoE-GUIDE: warning: {warning}", flush=True)
+        if (pays := _held_still_pay(model, calibration, section.steepness, demos, held_out, others.demos.states, env_id)) is not None:
+            print(f"MoE-GUIDE: {pays}", flush=True)
     try:
         return RewardMapping(l_min, l_max, section.steepness, section.scale, section.mapping)
     except ValueError as err:
         raise ValueError(f"{type(section).__name__}.moe_guide(): {err}") from None
+
+
+def _held_still_pay(model, calibration, steepness: float, demos: Demonstrations, held_out, random_states, env_id: str) -> Optional[str]:
+    """What the calibrated band pays per state (mean R_sim / scale) for held-out demo states, random-policy states and
+    the demonstrated poses held still (velocity features zeroed); None where the env's velocity features are unknown.
+
+    A band that pays a held pose as much as the demonstrations does not, by itself, ask for motion (seen on
+    SparseHalfCheetah-v5, bench/RESULTS.md): the user reads it here, at the start, not after the run.
+    """
+    from rllib_moeguide.calibration import probe_states
+    from rllib_moeguide.envs.reset import velocity_features
+
+    velocities = velocity_features(env_id)  # the calibration rollout has made this env already
+    if velocities is None:
+        return None
+    band = RewardMapping(calibration.l_min, calibration.l_max, steepness=steepness, scale=1.0)
+    pay = lambda states: float(np.mean(band(model.loss(states))))  # noqa: E731
+    still = probe_states(demos.states, velocities)["demo poses, velocities zeroed"]
+    held_out_pay, still_pay = pay(held_out), pay(still)
+    said = (f"the band pays per state (mean R_sim / scale): held-out demo {held_out_pay:.2f}, random-policy {pay(random_states):.2f}, "
+            f"demonstrated poses held still (velocities zeroed) {still_pay:.2f}")
+    if still_pay >= held_out_pay:
+        said += (" -- a held pose earns as much as the demonstrations: R_sim alone does not ask for motion here (novelty "
+                 "'recent', the default, stops one pose paying for long)")
+    return said
 
 
 def make_similarity_model(section, obs_dim: int) -> SimilarityModel:

@@ -44,3 +44,35 @@ def test_a_damaged_cache_file_is_refitted_and_replaced(tmp_path, caplog):
         again = cached_fit(str(tmp_path), demos, make, settings)  # ... by a readable file
     assert "damaged" not in caplog.text
     np.testing.assert_array_equal(again.loss(demos.states), good.loss(demos.states))
+
+
+class _SpeedLoss:
+    """A similarity model's ``loss`` interface, its loss a known function of the maze ball's velocity (features 2-3)."""
+
+    def __init__(self, wants_speed: float):
+        self.wants_speed = wants_speed
+
+    def loss(self, states):
+        speed = np.linalg.norm(np.asarray(states, np.float64)[:, 2:4], axis=1)
+        return np.abs(speed - self.wants_speed)
+
+
+def test_the_band_says_what_a_held_pose_earns_against_the_demonstrations():
+    from rllib_moeguide.calibration import suggest_thresholds
+
+    rng = np.random.default_rng(0)
+    moving = np.concatenate([rng.uniform(-1, 1, (200, 2)), np.tile([0.6, 0.8], (200, 1))], axis=1).astype(np.float32)  # speed 1
+    demos = Demonstrations.from_episodes([moving])
+    random_states = rng.uniform(-3, 3, (200, 4)).astype(np.float32)
+    env = "rllib_moeguide/PointMaze_UMaze-v0"
+    for model, held_pose_pays_as_much in ((_SpeedLoss(1.0), False), (_SpeedLoss(0.0), True)):
+        calibration = suggest_thresholds(model.loss(moving), model.loss(random_states), steepness=5)
+        said = pieces._held_still_pay(model, calibration, 5.0, demos, moving, random_states, env)
+        assert said.startswith("the band pays per state (mean R_sim / scale): held-out demo ")
+        assert ("a held pose earns as much as the demonstrations" in said) is held_pose_pays_as_much
+    # A speed-seeking band pays the held poses (speed 0) nothing; held-out demo states in full.
+    said = pieces._held_still_pay(_SpeedLoss(1.0), suggest_thresholds(np.zeros(10), np.ones(10), steepness=5), 5.0, demos, moving,
+                                  random_states, env)
+    assert "held-out demo 1.00" in said and "held still (velocities zeroed) 0.00" in said
+    # An env whose velocity features we cannot tell: nothing to say.
+    assert pieces._held_still_pay(_SpeedLoss(1.0), calibration, 5.0, demos, moving, random_states, "CartPole-v1") is None

@@ -179,6 +179,8 @@ def test_the_default_recipe_trains_on_swimmer(ray_session, capsys):
         assert "pretraining auto -> 200 env steps (0.1 of the plan)" in said and "novelty recent (window 25)" in said
         assert "MoE-GUIDE: auto thresholds l_min=" in said
         assert "rewarded at steepness 5: " in said and "% of random-policy states)" in said  # what the band pays, at the start
+        assert "the band pays per state (mean R_sim / scale): held-out demo " in said  # ... and for the poses held still
+        assert "demonstrated poses held still (velocities zeroed) " in said
         first = algo.train()
         assert first["moe_guide"]["pretraining"] == 1.0  # 100 of 200 env steps
         for _ in range(2):
