@@ -46,69 +46,71 @@ def main() -> int:
     # --no-write: the report's files go to a scratch directory, so bench/ and RESULTS.md stay as they were
     scratch = tempfile.TemporaryDirectory(prefix="reproduction-") if args.no_write else None
     out_dir = scratch.name if scratch else os.path.join(HERE, name)
-    report = write_report(args.sweep_dir, out_dir=out_dir, final_episodes=args.final_episodes)
-    curves = collect_curves(args.sweep_dir)
-    several_envs = curves["env"].nunique() > 1  # a sweep over envs: each curve row names its env too
+    try:
+        report = write_report(args.sweep_dir, out_dir=out_dir, final_episodes=args.final_episodes)
+        curves = collect_curves(args.sweep_dir)
+        several_envs = curves["env"].nunique() > 1  # a sweep over envs: each curve row names its env too
 
-    def rows(frame):
-        names = [_row_name(m, s) for m, s in zip(frame["method"], frame["setting"])]
-        return [f"{e}: {n}" for e, n in zip(frame["env"], names)] if several_envs else names
+        def rows(frame):
+            names = [_row_name(m, s) for m, s in zip(frame["method"], frame["setting"])]
+            return [f"{e}: {n}" for e, n in zip(frame["env"], names)] if several_envs else names
 
-    curves = curves.assign(row=rows(curves))
-    reached = curves.groupby("trial")["env_steps"].max()
-    planned = args.planned
-    grid = np.arange(args.every, int(reached.min()) + 1, args.every)
-    lines = ["| method / setting | " + " | ".join(f"{s // 1000}k" for s in grid) + " |", "|---|" + "---:|" * len(grid)]
-    for value, label, digits in (("extrinsic_return", "extrinsic", 1), ("intrinsic_return", "intrinsic", 1), ("episode_length", "episode length", 0), ("checkpoints_reached", "checkpoints", 1)):
-        if value not in curves or curves[value].dropna().empty:
-            continue
-        for row, group in curves.groupby("row"):
-            if group[value].dropna().empty:
+        curves = curves.assign(row=rows(curves))
+        reached = curves.groupby("trial")["env_steps"].max()
+        planned = args.planned
+        grid = np.arange(args.every, int(reached.min()) + 1, args.every)
+        lines = ["| method / setting | " + " | ".join(f"{s // 1000}k" for s in grid) + " |", "|---|" + "---:|" * len(grid)]
+        for value, label, digits in (("extrinsic_return", "extrinsic", 1), ("intrinsic_return", "intrinsic", 1), ("episode_length", "episode length", 0), ("checkpoints_reached", "checkpoints", 1)):
+            if value not in curves or curves[value].dropna().empty:
                 continue
-            cells = []
-            for steps in grid:
-                # each trial's last value at or before `steps`, then mean +- std over seeds
-                at = group[group["env_steps"] <= steps].dropna(subset=[value]).sort_values("env_steps").groupby("trial").tail(1)[value]
-                cells.append(f"{at.mean():.{digits}f} ± {at.std(ddof=1):.{digits}f}" if len(at) > 1 else (f"{at.mean():.{digits}f}" if len(at) else "–"))
-            lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
-    episodes = collect_episodes(args.sweep_dir)
-    if len(episodes):  # exact: episode records, not RLlib's per-iteration means
-        episodes = episodes.assign(row=rows(episodes))
-        lines = lines[:2]
-        for value, label, digits in (("return", "extrinsic", 1), ("intrinsic_return", "intrinsic", 1), ("length", "episode length", 0), ("checkpoints", "checkpoints", 1)):
-            if episodes[value].dropna().empty:
-                continue
-            for row, group in episodes.groupby("row"):
+            for row, group in curves.groupby("row"):
+                if group[value].dropna().empty:
+                    continue
                 cells = []
                 for steps in grid:
-                    at = group[group["env_steps"] <= steps].dropna(subset=[value]).groupby("trial")[value].apply(lambda v: v.iloc[-args.window:].mean())
+                    # each trial's last value at or before `steps`, then mean +- std over seeds
+                    at = group[group["env_steps"] <= steps].dropna(subset=[value]).sort_values("env_steps").groupby("trial").tail(1)[value]
                     cells.append(f"{at.mean():.{digits}f} ± {at.std(ddof=1):.{digits}f}" if len(at) > 1 else (f"{at.mean():.{digits}f}" if len(at) else "–"))
                 lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
-        what = (f"Mean ± std over seeds of each trial's mean over its last {args.window} episodes that ended by then (from its"
-                f" episode records: extrinsic return, Σ R_sim per episode, episode length and, in sparse envs, checkpoints reached),"
-                f" every {args.every} env steps:")
-    else:
-        what = (f"Mean ± std over seeds of RLlib's `episode_return_mean` (extrinsic), of Σ R_sim per episode (intrinsic), of"
-                f" `episode_len_mean` and, where logged (sparse envs), of the checkpoints reached per episode -- each RLlib's mean over"
-                f" the episodes that ended in one iteration (at most {_smoothing_text(curves)}; this run has no episode records) --"
-                f" every {args.every} env steps:")
-    table = "\n".join(lines)
-    print(table)
-    body = [
-        f"Sweep `{name}` ({report.num_trials} trials): env steps reached per trial {int(reached.min())}–{int(reached.max())}"
-        + (f" of the planned {planned}" if planned else "") + ". Files: `bench/" + name + "/` (curves.csv, final tables, learning_curves.png).",
-        "",
-        what,
-        "",
-        table,
-        "",
-        report.summary_markdown.strip(),
-    ]
-    if not args.no_write:
-        write_section(f"reproduction ({name})", "\n".join(body), notes=args.note)
-        print("written to bench/RESULTS.md and", out_dir)
-    if scratch:
-        scratch.cleanup()
+        episodes = collect_episodes(args.sweep_dir)
+        if len(episodes):  # exact: episode records, not RLlib's per-iteration means
+            episodes = episodes.assign(row=rows(episodes))
+            lines = lines[:2]
+            for value, label, digits in (("return", "extrinsic", 1), ("intrinsic_return", "intrinsic", 1), ("length", "episode length", 0), ("checkpoints", "checkpoints", 1)):
+                if episodes[value].dropna().empty:
+                    continue
+                for row, group in episodes.groupby("row"):
+                    cells = []
+                    for steps in grid:
+                        at = group[group["env_steps"] <= steps].dropna(subset=[value]).groupby("trial")[value].apply(lambda v: v.iloc[-args.window:].mean())
+                        cells.append(f"{at.mean():.{digits}f} ± {at.std(ddof=1):.{digits}f}" if len(at) > 1 else (f"{at.mean():.{digits}f}" if len(at) else "–"))
+                    lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
+            what = (f"Mean ± std over seeds of each trial's mean over its last {args.window} episodes that ended by then (from its"
+                    f" episode records: extrinsic return, Σ R_sim per episode, episode length and, in sparse envs, checkpoints reached),"
+                    f" every {args.every} env steps:")
+        else:
+            what = (f"Mean ± std over seeds of RLlib's `episode_return_mean` (extrinsic), of Σ R_sim per episode (intrinsic), of"
+                    f" `episode_len_mean` and, where logged (sparse envs), of the checkpoints reached per episode -- each RLlib's mean over"
+                    f" the episodes that ended in one iteration (at most {_smoothing_text(curves)}; this run has no episode records) --"
+                    f" every {args.every} env steps:")
+        table = "\n".join(lines)
+        print(table)
+        body = [
+            f"Sweep `{name}` ({report.num_trials} trials): env steps reached per trial {int(reached.min())}–{int(reached.max())}"
+            + (f" of the planned {planned}" if planned else "") + ". Files: `bench/" + name + "/` (curves.csv, final tables, learning_curves.png).",
+            "",
+            what,
+            "",
+            table,
+            "",
+            report.summary_markdown.strip(),
+        ]
+        if not args.no_write:
+            write_section(f"reproduction ({name})", "\n".join(body), notes=args.note)
+            print("written to bench/RESULTS.md and", out_dir)
+    finally:  # also on an error: the scratch directory goes at once, not with the interpreter
+        if scratch:
+            scratch.cleanup()
     return 0
 
 
