@@ -1,0 +1,161 @@
+"""Keep a sweep's records without its checkpoints: ``python -m rllib_moeguide.tune.keep SWEEP_DIR DEST``.
+
+A sweep directory (``OUTPUT/NAME`` of ``python -m rllib_moeguide.tune``) holds, per trial, its
+checkpoints -- weights, optimiser state and, as our sweeps save it, the replay buffer: hundreds of MB
+for a long trial -- beside the few files :mod:`rllib_moeguide.tune.report` reads. This copies only
+those, per trial, into ``DEST/<trial>/``:
+
+* ``params.json`` -- the trial's config, label, setting and seed (whole);
+* ``episodes.csv`` -- every finished episode (whole; see :mod:`rllib_moeguide.tune.episodes`);
+* ``result.json`` -- one line per iteration with the curve columns only (the keys of
+  :data:`rllib_moeguide.tune.report.COLUMNS`; a trial without ``episodes.csv`` keeps the records its
+  results carry, too). Tune's full lines are ~10-20 KB each; these are ~0.3 KB.
+
+``DEST`` is then itself a sweep directory the report and ``bench/reproduction.py`` read, with the same
+tables (checkpoint-dependent extras such as the point mazes' ``trajectories.png`` aside). Trials of
+several runs kept into one ``DEST`` -- e.g. a long sweep run one trial per session with ``--seeds`` and
+``--only`` -- are reported together::
+
+    python -m rllib_moeguide.tune --config tune_configs/sparse_reduced.yaml --env rllib_moeguide/SparseAnt-v5 \\
+        --only MoE-GUIDE --seeds 0 --budget 3 --output results/ant-moe-s0
+    python -m rllib_moeguide.tune.keep results/ant-moe-s0/sparse_reduced bench/sparse_ant_300k/trials --planned 300000
+
+A trial already in ``DEST`` is refused (nothing is written) unless ``--replace``; with ``--planned
+STEPS`` a trial that stopped short of ``STEPS`` env steps is refused unless ``--partial`` (a partial
+trial kept by mistake would enter the final tables as if it had finished).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+from rllib_moeguide.tune.episodes import EPISODES_FILE
+from rllib_moeguide.tune.report import COLUMNS, _read_results, _trial_dirs, _trial_meta
+
+__all__ = ["KeepError", "KeptTrial", "keep_records"]
+
+#: The result keys a trial without episodes.csv also keeps: its episode records (see episodes.records_from_results).
+_RECORDS_KEY = "moe_guide/episodes"
+
+
+class KeepError(ValueError):
+    """A trial cannot be kept as asked (already kept, or short of the planned env steps); nothing was written."""
+
+
+@dataclass(frozen=True)
+class KeptTrial:
+    trial: str  #: the trial directory's name (also its name under DEST)
+    env_steps: Optional[float]  #: lifetime env steps at its last result
+    iterations: int  #: result lines kept
+    bytes_kept: int
+    bytes_left_out: int  #: checkpoints and the rest of Tune's files
+
+
+def _slim(result: dict, keys: Sequence[str]) -> dict:
+    """``result`` with only ``keys`` (``a/b`` paths), nested as Tune wrote them."""
+    slim: dict = {}
+    for key in keys:
+        value, parts = result, key.split("/")
+        for part in parts:
+            value = value.get(part) if isinstance(value, dict) else None
+        if value is None:
+            continue
+        node = slim
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        node[parts[-1]] = value
+    return slim
+
+
+def _dir_bytes(path: str) -> int:
+    return sum(os.path.getsize(os.path.join(root, name)) for root, _, names in os.walk(path) for name in names)
+
+
+def keep_records(sweep_dir: str, dest: str, *, planned: Optional[int] = None, partial: bool = False,
+                 replace: bool = False) -> list[KeptTrial]:
+    """Copy every sweep trial's records (not its checkpoints) from ``sweep_dir`` into ``dest/<trial>/``.
+
+    Every trial is checked before anything is written, so a refusal leaves ``dest`` as it was.
+
+    Raises:
+        FileNotFoundError: ``sweep_dir`` does not exist or holds no sweep trial.
+        KeepError: a trial is already in ``dest`` (without ``replace``), or stopped short of
+            ``planned`` env steps (without ``partial``).
+    """
+    trials = [t for t in _trial_dirs(sweep_dir) if _trial_meta(t) is not None]
+    if not trials:
+        raise FileNotFoundError(f"{sweep_dir}: no sweep trial here (a trial directory has a params.json written by "
+                                f"python -m rllib_moeguide.tune); give OUTPUT/NAME, e.g. results/run/sparse_reduced")
+    plans = []
+    for trial_dir in trials:
+        name = os.path.basename(trial_dir)
+        rows = _read_results(os.path.join(trial_dir, "result.json"))
+        steps = max((r["env_steps"] for r in rows if r.get("env_steps") is not None), default=None)
+        if planned is not None and not partial and (steps is None or steps < planned):
+            raise KeepError(f"{trial_dir}: reached {0 if steps is None else int(steps):,} of the planned {planned:,} env steps; "
+                            f"finish it (python -m rllib_moeguide.tune ... --resume) or keep it anyway with --partial")
+        target = os.path.join(dest, name)
+        if os.path.exists(target) and not replace:
+            raise KeepError(f"{target} exists (kept before); --replace overwrites it")
+        plans.append((trial_dir, target, steps))
+    kept = []
+    for trial_dir, target, steps in plans:
+        if os.path.exists(target):
+            shutil.rmtree(target)
+        os.makedirs(target)
+        shutil.copy2(os.path.join(trial_dir, "params.json"), target)
+        has_episodes = os.path.isfile(os.path.join(trial_dir, EPISODES_FILE))
+        if has_episodes:
+            shutil.copy2(os.path.join(trial_dir, EPISODES_FILE), target)
+        keys = list(COLUMNS) + ([] if has_episodes else [_RECORDS_KEY])
+        lines = 0
+        source = os.path.join(trial_dir, "result.json")
+        if os.path.isfile(source):
+            with open(source) as handle, open(os.path.join(target, "result.json"), "w") as out:
+                for line in handle:
+                    try:
+                        result = json.loads(line)
+                    except json.JSONDecodeError:
+                        continue  # a line cut by a crash (the report skips it too)
+                    out.write(json.dumps(_slim(result, keys)) + "\n")
+                    lines += 1
+        kept_bytes = _dir_bytes(target)
+        kept.append(KeptTrial(os.path.basename(target), steps, lines, kept_bytes, max(_dir_bytes(trial_dir) - kept_bytes, 0)))
+    return kept
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tune.keep",
+                                     description="Copy a sweep's records (params.json, episodes.csv, the curve columns of "
+                                                 "result.json) without its checkpoints, to report or commit them.")
+    parser.add_argument("sweep_dir", help="sweep directory (OUTPUT/NAME of python -m rllib_moeguide.tune)")
+    parser.add_argument("dest", help="where the trials go (DEST/<trial>/); may already hold trials of other runs")
+    parser.add_argument("--planned", type=int, default=None, metavar="STEPS",
+                        help="refuse trials that stopped short of STEPS env steps (the sweep's stop_env_steps)")
+    parser.add_argument("--partial", action="store_true", help="with --planned: keep short trials anyway")
+    parser.add_argument("--replace", action="store_true", help="overwrite trials already in DEST")
+    args = parser.parse_args(argv)
+    if args.planned is not None and args.planned < 1:
+        print(f"error: --planned must be >= 1 env steps, got {args.planned}", file=sys.stderr)
+        return 2
+    try:
+        kept = keep_records(args.sweep_dir, args.dest, planned=args.planned, partial=args.partial, replace=args.replace)
+    except (FileNotFoundError, KeepError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    for trial in kept:
+        steps = "no result" if trial.env_steps is None else f"{int(trial.env_steps):,} env steps"
+        print(f"kept {trial.trial}: {steps}, {trial.iterations} iterations, {trial.bytes_kept / 1e3:,.0f} kB "
+              f"({trial.bytes_left_out / 1e6:,.1f} MB of checkpoints and Tune files left out)")
+    print(f"{len(kept)} trial(s) in {args.dest}; report them with python -m rllib_moeguide.tune.report {args.dest}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""rllib_moeguide.tune.keep: a sweep's records without its checkpoints, reported as the sweep itself is."""
+
+import json
+import os
+import shutil
+
+import pytest
+
+from rllib_moeguide.tune.episodes import append_episodes
+from rllib_moeguide.tune.keep import KeepError, keep_records, main
+from rllib_moeguide.tune.report import write_report
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+RECORDED = os.path.join(ROOT, "tests", "data", "recorded_sweep")
+
+
+def _sweep(tmp_path, name="sweep"):
+    """The recorded sweep made to look like a real one: a checkpoint, bulky result lines, episode records in one trial."""
+    sweep = tmp_path / name
+    shutil.copytree(RECORDED, sweep)
+    trials = sorted(p for p in sweep.iterdir() if p.is_dir())
+    for trial in trials:
+        path = trial / "result.json"
+        lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+        for result in lines:  # what Tune writes beside the curve columns
+            result["learners"] = {"default_policy": {"qf_loss": 1.5, "weights": list(range(200))}}
+            result["config"] = {"lr": 3e-4, "train_batch_size": 256}
+        path.write_text("".join(json.dumps(r) + "\n" for r in lines) + '{"training_iteration": 9, "env_ru')  # a crash's cut
+        checkpoint = trial / "checkpoint_000001"
+        checkpoint.mkdir()
+        (checkpoint / "replay_buffer.pkl").write_bytes(b"\0" * 100_000)
+    for i in range(1, 4):
+        append_episodes(str(trials[1]), i, float(i), [{"env_steps": 100 * i, "return": float(i), "length": 100,
+                                                        "intrinsic_return": 2.0 * i, "checkpoints": i % 2, "x_progress": 0.5}])
+    return sweep, trials
+
+
+def test_kept_trials_hold_the_records_not_the_checkpoints_and_report_the_same_tables(tmp_path):
+    sweep, trials = _sweep(tmp_path)
+    dest = tmp_path / "kept"
+    kept = keep_records(str(sweep), str(dest))
+    assert [k.trial for k in kept] == [t.name for t in trials]
+    for trial in trials:
+        names = sorted(os.listdir(dest / trial.name))
+        assert "checkpoint_000001" not in names
+        assert set(names) <= {"params.json", "result.json", "episodes.csv"}
+        assert (dest / trial.name / "params.json").read_bytes() == (trial / "params.json").read_bytes()
+        for line in (dest / trial.name / "result.json").read_text().splitlines():
+            assert "learners" not in json.loads(line) and "config" not in json.loads(line)
+    assert (dest / trials[1].name / "episodes.csv").read_bytes() == (trials[1] / "episodes.csv").read_bytes()
+    assert kept[0].bytes_left_out >= 100_000 and kept[0].env_steps == 400.0
+    original = write_report(str(sweep), out_dir=str(tmp_path / "r1")).per_trial
+    again = write_report(str(dest), out_dir=str(tmp_path / "r2")).per_trial
+    assert original.drop(columns="trial").equals(again.drop(columns="trial"))
+
+
+def test_trials_of_several_runs_kept_into_one_place_are_reported_together(tmp_path):
+    dest = tmp_path / "kept"
+    first, _ = _sweep(tmp_path, "first")
+    keep_records(str(first), str(dest))
+    second, trials = _sweep(tmp_path, "second")
+    for trial in trials:  # another run's trials: Tune names them with another prefix
+        trial.rename(trial.with_name("ab123" + trial.name[5:]))
+    keep_records(str(second), str(dest))
+    assert write_report(str(dest), out_dir=str(tmp_path / "r")).num_trials == 4
+
+
+def test_a_trial_kept_before_or_short_of_the_plan_is_refused_and_nothing_is_written(tmp_path):
+    sweep, trials = _sweep(tmp_path)
+    dest = tmp_path / "kept"
+    with pytest.raises(KeepError, match=r"reached 400 of the planned 1,000 env steps.*--partial"):
+        keep_records(str(sweep), str(dest), planned=1000)
+    assert not dest.exists()
+    keep_records(str(sweep), str(dest), planned=1000, partial=True)
+    (dest / trials[0].name / "params.json").write_text("{}")
+    with pytest.raises(KeepError, match="exists.*--replace"):
+        keep_records(str(sweep), str(dest))
+    assert (dest / trials[0].name / "params.json").read_text() == "{}"  # untouched
+    keep_records(str(sweep), str(dest), replace=True)
+    assert (dest / trials[0].name / "params.json").read_bytes() == (trials[0] / "params.json").read_bytes()
+
+
+def test_the_command_names_a_bad_directory_and_a_bad_plan(tmp_path, capsys):
+    assert main([str(tmp_path / "nowhere"), str(tmp_path / "kept")]) == 2
+    assert "nowhere" in capsys.readouterr().err
+    assert main([str(tmp_path), str(tmp_path / "kept")]) == 2
+    assert "no sweep trial here" in capsys.readouterr().err
+    sweep, _ = _sweep(tmp_path)
+    assert main([str(sweep), str(tmp_path / "kept"), "--planned", "0"]) == 2
+    assert "--planned must be >= 1" in capsys.readouterr().err
+    assert main([str(sweep), str(tmp_path / "kept"), "--planned", "400"]) == 0
+    out = capsys.readouterr().out
+    assert "2 trial(s) in" in out and "400 env steps" in out
