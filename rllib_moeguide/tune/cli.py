@@ -28,7 +28,7 @@ from typing import Optional, Sequence
 from rllib_moeguide.rllib.quiet import QUIET_ENV, quiet_libraries, quiet_requested
 from rllib_moeguide.tune.storage import is_uri, join, read_text, write_text
 from rllib_moeguide.tune.summary import closing_summary
-from rllib_moeguide.tune.sweep import SweepError, load_sweep, rescale_schedules, trial_label
+from rllib_moeguide.tune.sweep import SweepError, load_sweep, rescale_schedules, set_cpus_per_trial, trial_label
 
 __all__ = ["main", "run"]
 
@@ -68,6 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--budget-steps-only", action="store_true",
                         help="with --budget, scale stop_env_steps only and keep decay and pretrain_steps as the file gives them")
     parser.add_argument("--max-concurrent", type=int, default=None, help="trials at once (default: the file's max_concurrent, else Tune's)")
+    parser.add_argument("--cpus-per-trial", type=float, default=None, metavar="N",
+                        help="CPUs per trial instead of the file's request; torch uses floor(N) threads in it (e.g. 2 for one long "
+                             "trial alone on a 2-core machine; only resources change, not the run)")
     parser.add_argument("--seeds", type=int, nargs="+", metavar="SEED", default=None,
                         help="run these seeds instead of the file's seeds (e.g. fresh ones, to confirm a result on seeds it was not tuned on)")
     parser.add_argument("--only", action="append", metavar="LABEL", default=None,
@@ -119,6 +122,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.max_concurrent is not None and args.max_concurrent < 1:
         print(f"error: --max-concurrent must be >= 1, got {args.max_concurrent}", file=sys.stderr)
         return 2
+    if args.cpus_per_trial is not None and not args.cpus_per_trial > 0:
+        print(f"error: --cpus-per-trial must be > 0, got {args.cpus_per_trial:g}", file=sys.stderr)
+        return 2
     if args.seeds is not None:
         if len(set(args.seeds)) != len(args.seeds) or min(args.seeds) < 0:
             print(f"error: --seeds must be distinct integers >= 0, got {' '.join(map(str, args.seeds))}", file=sys.stderr)
@@ -128,6 +134,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         select_variants(spec, args.only)
         select_envs(spec, args.envs)
         rescaled = rescale_schedules(spec, 1.0 if args.budget_steps_only else args.budget)
+        cpus_before = set_cpus_per_trial(spec, args.cpus_per_trial) if args.cpus_per_trial is not None else None
     except SweepError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -144,6 +151,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     if args.budget != 1:
         print(f"--budget {args.budget:g}: " + ("decay and pretrain_steps as the file gives them (--budget-steps-only)" if args.budget_steps_only
               else "decay -> decay**(1/F) and pretrain_steps -> pretrain_steps*F, so the schedules end where the full run's would"))
+    if cpus_before is not None:
+        print(f"--cpus-per-trial {args.cpus_per_trial:g}: each trial asks {args.cpus_per_trial:g} CPUs (the file: "
+              f"{', '.join(f'{c:g}' for c in sorted(set(cpus_before)))}) and runs torch with {max(1, int(args.cpus_per_trial))} thread(s)")
     for i, (trial, changed) in enumerate(zip(spec.trials, rescaled)):
         env = trial["sections"].get("environment", {}).get("env")
         seed = trial["sections"].get("debugging", {}).get("seed")

@@ -691,6 +691,37 @@ def test_trials_use_as_many_torch_threads_as_they_have_cpus(tmp_path, resources,
         torch.set_num_threads(before)
 
 
+def test_cpus_per_trial_sets_the_trials_request_and_its_torch_threads(tmp_path):
+    """--cpus-per-trial N: Tune is asked N CPUs per trial (RLlib counts the larger of the main process's and the local
+    Learner's request, so both are set) and torch runs floor(N) threads in it; the file's small request gives one."""
+    import torch
+
+    from rllib_moeguide.tune.sweep import set_cpus_per_trial, validated_config
+    from rllib_moeguide.tune.trial import MoEGuideTrial, _limit_torch_threads
+
+    text = MINIMAL + "  resources: {num_cpus_for_main_process: 0.2}\n  learners: {num_cpus_per_learner: 0.5}\n"
+    spec = load_sweep(write(tmp_path, text))
+    assert set_cpus_per_trial(spec, 2) == [0.5]  # the bundle before: the larger of the two requests
+    trial = spec.trials[0]
+    tune_config = {"trial": trial, "model_cache": str(tmp_path)}
+    assert MoEGuideTrial.default_resource_request(tune_config).bundles[0]["CPU"] == 2
+    before = torch.get_num_threads()
+    try:
+        _limit_torch_threads(validated_config(trial))
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
+    smaller = load_sweep(write(tmp_path, text))
+    set_cpus_per_trial(smaller, 0.3)  # less than the Learner's 0.5: that request is lowered too
+    config = validated_config(smaller.trials[0])
+    assert config.algo_class.default_resource_request(config).bundles[0]["CPU"] == 0.3
+    proc = run("rllib_moeguide.tune", "--config", write(tmp_path, text), "--dry-run", "--cpus-per-trial", "2")
+    assert proc.returncode == 0, proc.stderr
+    assert "--cpus-per-trial 2: each trial asks 2 CPUs (the file: 0.5) and runs torch with 2 thread(s)" in proc.stdout
+    proc = run("rllib_moeguide.tune", "--config", write(tmp_path, text), "--dry-run", "--cpus-per-trial", "-1")
+    assert proc.returncode == 2 and "error: --cpus-per-trial must be > 0, got -1" in proc.stderr
+
+
 @pytest.mark.rllib
 def test_a_sweep_of_the_first_layout_resumes_with_todays_code(tmp_path):
     """tests/data/legacy/sweep: a Tune experiment of the old layout (trainable rllib_moeguide.tune_trial.MoEGuideTrial,
