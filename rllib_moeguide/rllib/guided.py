@@ -255,6 +255,23 @@ class GuidedAlgorithmMixin:
         for value in stats["episode_r_sim_returns"]:
             log((MOE_GUIDE, EPISODE_R_SIM_RETURN_MEAN), value, window=self.config.metrics_num_episodes_for_smoothing)
 
+    # ------------------------------------------------------------------ results
+    #: Config attributes that carry data rather than settings: a fitted model and given demonstrations.
+    _CONFIG_DATA = ("_similarity_state", "_given_demos")
+
+    @override(Algorithm)
+    def get_auto_filled_metrics(self, *args, **kwargs) -> dict:
+        # Tune writes this "config" into every line of result.json. A sweep's trial carries its
+        # fitted model in the config (~0.3 MB for a 4-expert mixture on Ant): repeated per
+        # iteration it made result.json ~95 MB for 300 iterations. The model is in the
+        # checkpoints (get_state, get_ctor_args_and_kwargs) and the trial's params; here it is named only.
+        filled = super().get_auto_filled_metrics(*args, **kwargs)
+        config = filled.get("config")
+        if isinstance(config, dict) and any(config.get(key) is not None for key in self._CONFIG_DATA):
+            filled["config"] = {**config, **{key: f"<{type(config[key]).__name__}: in the checkpoints, not repeated in results>"
+                                             for key in self._CONFIG_DATA if config.get(key) is not None}}
+        return filled
+
     # ------------------------------------------------------------------ checkpoints
     @override(Algorithm)
     def get_state(self, *args, **kwargs) -> dict:

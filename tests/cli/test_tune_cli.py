@@ -934,6 +934,9 @@ def test_smoke_sweep_end_to_end_into_a_filesystem_uri(tmp_path):
     assert (experiment / "sweep_plan.json").is_file() and (experiment / "report" / "final_per_trial.csv").is_file()
     assert (experiment / "report" / "final_extrinsic.md").is_file() and (experiment / "report" / "learning_curves.png").is_file()
     assert len(list(experiment.glob("*_seed0/episodes.csv"))) == 2  # each trial's records, through the storage
+    # The MoE-GUIDE trial's config carries its fitted model; Tune's result lines name it instead of repeating it.
+    moe_results = [json.loads(line) for line in next(experiment.glob("*MoE-GUIDE*/result.json")).read_text().splitlines()]
+    assert moe_results and all(r["config"]["_similarity_state"].endswith("not repeated in results>") for r in moe_results)
     # Both trials (ER-only and MoE-GUIDE share the fit settings) used one model, fitted on the driver and cached locally.
     assert len(list((tmp_path / "cache" / "rllib_moeguide" / "model_cache").glob("*.pt"))) == 1
     # Quiet by default: no library routine lines, and our summary is the last thing printed.

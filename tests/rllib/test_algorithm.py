@@ -174,6 +174,25 @@ class TestGuidance:
                 assert np.mean([r["intrinsic_return"] for r in mine]) == pytest.approx(result["moe_guide"]["episode_intrinsic_return_mean"], rel=1e-6)
                 assert all(0 <= r["intrinsic_return"] <= 200 for r in mine)  # R_sim in [0, scale=1] per step
 
+    def test_results_name_the_fitted_model_in_the_config_without_repeating_it(self, trained):
+        """A sweep's trial carries its fitted model in the config; Tune writes the results' "config" into every
+        result.json line, so the model is named there, not copied (it stays in the config and the checkpoints)."""
+        import json
+
+        fitted = trained[0].similarity.get_state()
+        config = tiny_config()
+        config._similarity_state = fitted  # as tune.prepare.apply_payload gives a trial its model
+        algo = config.build_algo()
+        try:
+            logged = algo.get_auto_filled_metrics()["config"]
+            assert logged["_similarity_state"] == "<dict: in the checkpoints, not repeated in results>"
+            assert len(json.dumps(logged, default=str)) < len(json.dumps(fitted, default=str))
+            assert algo.config._similarity_state == fitted  # the config itself keeps it
+            assert algo.get_ctor_args_and_kwargs()[0][0]["_similarity_state"] is not None
+            assert logged["lr"] == algo.config.to_dict()["lr"]  # the settings are all still there
+        finally:
+            algo.stop()
+
     def test_metrics_are_reported(self, trained):
         _, results, _ = trained
         metrics = results[-1]["moe_guide"]
