@@ -436,6 +436,11 @@ def build_config(trial: dict[str, Any]):
     return config
 
 
+def _main_bundle_cpus(config) -> float:
+    """The CPUs of a trial's first resource bundle (its main process, with the local Learner), as Tune is asked them."""
+    return config.algo_class.default_resource_request(config).bundles[0].get("CPU", 0)
+
+
 def set_cpus_per_trial(spec: SweepSpec, cpus: float) -> list[float]:
     """Give every trial ``cpus`` CPUs (in place): its main-process bundle, where the local Learner runs, becomes ``cpus``.
 
@@ -450,13 +455,12 @@ def set_cpus_per_trial(spec: SweepSpec, cpus: float) -> list[float]:
     before = []
     for trial in spec.trials:
         config = validated_config(trial)
-        before.append(config.algo_class.default_resource_request(config).bundles[0].get("CPU", 0))
+        before.append(_main_bundle_cpus(config))
         sections = trial["sections"]
         sections.setdefault("resources", {})["num_cpus_for_main_process"] = cpus
         if config.num_learners == 0:
             sections.setdefault("learners", {})["num_cpus_per_learner"] = cpus
-        config = validated_config(trial)
-        after = config.algo_class.default_resource_request(config).bundles[0].get("CPU", 0)
+        after = _main_bundle_cpus(validated_config(trial))
         if after != cpus:  # an RLlib that counts the bundle otherwise
             raise SweepError(f"{spec.path}: --cpus-per-trial {cpus:g}: trial {trial_label(trial)!r} would still ask {after:g} CPUs")
     return before
