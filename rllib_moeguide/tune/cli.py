@@ -357,7 +357,8 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     print(report.summary_markdown)
     print(f"\ntables and figures: {written_to}\n")
     print(closing_summary(spec.name, report.per_trial, experiment=experiment, report_dir=written_to, seconds=time.monotonic() - started,
-                          stop_env_steps=stop, reading=spec.reading, status=status), flush=True)
+                          stop_env_steps=stop, reading=spec.reading, status=status,
+                          file_stop_env_steps=spec.stop_env_steps), flush=True)
     if errors:
         print(f"{len(errors)} trial(s) failed; see {experiment}", file=sys.stderr)
     if status:

@@ -69,7 +69,7 @@ def _vs(base: tuple, row: tuple) -> str:
 
 
 def closing_summary(name: str, per_trial, *, experiment: str, report_dir: str, seconds: float, stop_env_steps: int,
-                    reading: str = "", status: Optional[str] = None) -> str:
+                    reading: str = "", status: Optional[str] = None, file_stop_env_steps: Optional[int] = None) -> str:
     """The closing lines of a sweep (see the module docstring).
 
     Args:
@@ -81,6 +81,8 @@ def closing_summary(name: str, per_trial, *, experiment: str, report_dir: str, s
         stop_env_steps: Env steps per trial.
         reading: The sweep file's ``reading:`` text (what the numbers mean, what to run next).
         status: Set when the sweep is partial; stated first.
+        file_stop_env_steps: The sweep file's own ``stop_env_steps``; when ``--budget`` made the run
+            differ from it, the reading (written for the file's budget) is headed with both.
     """
     rows = per_trial["row"].nunique() if len(per_trial) else 0
     seeds = per_trial["seed"].nunique() if len(per_trial) else 0
@@ -102,7 +104,11 @@ def closing_summary(name: str, per_trial, *, experiment: str, report_dir: str, s
                 text += f"   {_vs(table[0], row)}"
             lines.append(text)
     if reading.strip():
-        lines += ["", "What it means:", *("  " + line for line in reading.strip().splitlines())]
+        lines += ["", "What it means:"]
+        if file_stop_env_steps is not None and file_stop_env_steps != stop_env_steps:
+            lines.append(f"  (the sweep file's text, written for its {file_stop_env_steps:,} env steps per trial; "
+                         f"this run: {stop_env_steps:,}, with --budget)")
+        lines += ["  " + line for line in reading.strip().splitlines()]
     lines += [
         "",
         "Files:",

@@ -41,6 +41,16 @@ def test_summary_compares_with_the_first_row_in_stds():
     assert "/out/demo/report/learning_curves.png" in text and text.splitlines()[-1].startswith("  trial logs  /out/demo/<trial>/")
 
 
+def test_reading_written_for_another_budget_says_so():
+    kwargs = dict(experiment="e", report_dir="r", seconds=5, reading="Last 20 episodes at 100k.")
+    scaled = closing_summary("demo", PER_TRIAL, stop_env_steps=300000, file_stop_env_steps=100000, **kwargs).splitlines()
+    at = scaled.index("What it means:")
+    assert scaled[at + 1] == ("  (the sweep file's text, written for its 100,000 env steps per trial; this run: 300,000, "
+                              "with --budget)") and scaled[at + 2] == "  Last 20 episodes at 100k."
+    same = closing_summary("demo", PER_TRIAL, stop_env_steps=100000, file_stop_env_steps=100000, **kwargs).splitlines()
+    assert same[same.index("What it means:") + 1] == "  Last 20 episodes at 100k."
+
+
 def test_partial_sweep_says_so_first():
     text = closing_summary("demo", PER_TRIAL, experiment="e", report_dir="r", seconds=5, stop_env_steps=10, status="partial: 2 of 5")
     assert text.splitlines()[0].startswith("== demo: 5 trial(s) ran in 5 s") and text.splitlines()[1] == "PARTIAL: partial: 2 of 5"
