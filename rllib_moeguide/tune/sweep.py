@@ -44,7 +44,7 @@ import yaml
 
 from rllib_moeguide.checks import is_int
 
-__all__ = ["SweepError", "SweepSpec", "load_sweep", "build_config", "validated_config", "config_class", "ALGORITHMS", "rescale_schedules", "set_cpus_per_trial", "SCHEDULE_KEYS", "SECTIONS", "trial_label"]
+__all__ = ["SweepError", "SweepSpec", "load_sweep", "build_config", "validated_config", "config_class", "ALGORITHMS", "rescale_schedules", "set_cpus_per_trial", "main_bundle_cpus", "SCHEDULE_KEYS", "SECTIONS", "trial_label"]
 
 #: ``.moe_guide(...)`` keys that are step-based schedules tied to the run's length, which
 #: ``--budget F`` rescales so a shortened run ends where the paper's would: the decay
@@ -436,7 +436,7 @@ def build_config(trial: dict[str, Any]):
     return config
 
 
-def _main_bundle_cpus(config) -> float:
+def main_bundle_cpus(config) -> float:
     """The CPUs of a trial's first resource bundle (its main process, with the local Learner), as Tune is asked them."""
     return config.algo_class.default_resource_request(config).bundles[0].get("CPU", 0)
 
@@ -445,7 +445,7 @@ def set_cpus_per_trial(spec: SweepSpec, cpus: float) -> list[float]:
     """Give every trial ``cpus`` CPUs (in place): its main-process bundle, where the local Learner runs, becomes ``cpus``.
 
     A trial runs torch with as many intra-op threads as whole CPUs in that bundle (see
-    :func:`rllib_moeguide.tune.trial._limit_torch_threads`), so one long trial alone on a small machine
+    :func:`rllib_moeguide.tune.trial._limit_torch_threads`, which reads it through :func:`main_bundle_cpus`), so one long trial alone on a small machine
     can use all of it (``--cpus-per-trial 2`` on 2 cores), where the files' small requests (0.2, so that
     many trials share the machine) give it one thread. RLlib counts that bundle as the larger of
     ``num_cpus_for_main_process`` and, with a local Learner (``num_learners: 0``), ``num_cpus_per_learner``:
@@ -455,12 +455,12 @@ def set_cpus_per_trial(spec: SweepSpec, cpus: float) -> list[float]:
     before = []
     for trial in spec.trials:
         config = validated_config(trial)
-        before.append(_main_bundle_cpus(config))
+        before.append(main_bundle_cpus(config))
         sections = trial["sections"]
         sections.setdefault("resources", {})["num_cpus_for_main_process"] = cpus
         if config.num_learners == 0:
             sections.setdefault("learners", {})["num_cpus_per_learner"] = cpus
-        after = _main_bundle_cpus(validated_config(trial))
+        after = main_bundle_cpus(validated_config(trial))
         if after != cpus:  # an RLlib that counts the bundle otherwise
             raise SweepError(f"{spec.path}: --cpus-per-trial {cpus:g}: trial {trial_label(trial)!r} would still ask {after:g} CPUs")
     return before

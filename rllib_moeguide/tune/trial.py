@@ -16,7 +16,7 @@ from rllib_moeguide.rllib.quiet import quiet_libraries, quiet_requested
 from rllib_moeguide.rllib.ppo import MoEGuidePPO
 from rllib_moeguide.rllib.sac import MoEGuide
 from rllib_moeguide.tune.prepare import PREPARED, apply_payload, fetch
-from rllib_moeguide.tune.sweep import build_config, validated_config
+from rllib_moeguide.tune.sweep import build_config, main_bundle_cpus, validated_config
 
 __all__ = ["MoEGuideTrial", "MoEGuidePPOTrial", "trainable_for"]
 
@@ -55,7 +55,7 @@ def trial_config(config: Any):
 _PREPARED_CONFIGS: dict[tuple[str, str], Any] = {}
 
 
-def _limit_torch_threads(config, algorithm_class=MoEGuide) -> None:
+def _limit_torch_threads(config) -> None:
     """Use as many torch threads as the trial has CPUs (at least one).
 
     Ray does not set ``OMP_NUM_THREADS`` for Tune trials, so torch starts one intra-op thread
@@ -65,8 +65,7 @@ def _limit_torch_threads(config, algorithm_class=MoEGuide) -> None:
     """
     import torch
 
-    cpus = algorithm_class.default_resource_request(config).bundles[0].get("CPU", 1)
-    threads = max(1, math.floor(cpus))
+    threads = max(1, math.floor(main_bundle_cpus(config)))
     if torch.get_num_threads() != threads:
         torch.set_num_threads(threads)
 
@@ -93,7 +92,7 @@ class MoEGuidePPOTrial(MoEGuidePPO):
         if quiet_requested():
             quiet_libraries()
         config = trial_config(config)
-        _limit_torch_threads(config, MoEGuidePPO)
+        _limit_torch_threads(config)
         super().__init__(config, *args, **kwargs)
 
     @classmethod
