@@ -36,12 +36,14 @@ from dataclasses import dataclass
 from typing import Optional, Sequence
 
 from rllib_moeguide.tune.episodes import EPISODES_FILE
-from rllib_moeguide.tune.report import COLUMNS, _read_results, _trial_dirs, _trial_meta
+from rllib_moeguide.tune.report import COLUMNS, result_value, trial_dirs, trial_meta
 
 __all__ = ["KeepError", "KeptTrial", "keep_records"]
 
 #: The result keys a trial without episodes.csv also keeps: its episode records (see episodes.records_from_results).
 _RECORDS_KEY = "moe_guide/episodes"
+#: The result key of a trial's lifetime env steps (the report's ``env_steps`` column).
+_ENV_STEPS_KEY = next(key for key, column in COLUMNS.items() if column == "env_steps")
 
 
 class KeepError(ValueError):
@@ -57,16 +59,33 @@ class KeptTrial:
     bytes_left_out: int  #: checkpoints and the rest of Tune's files
 
 
+def _results(path: str) -> list[dict]:
+    """Every whole line of Tune's ``result.json`` (none if the trial has none yet); read once, slimmed for the check and the copy.
+
+    Lines as written, not :func:`~rllib_moeguide.tune.report.read_results`' one per iteration: a resumed trial's
+    repeated iterations are kept, and the report picks the last of each, as it does on the original.
+    """
+    if not os.path.isfile(path):
+        return []
+    results = []
+    with open(path) as handle:
+        for line in handle:
+            try:
+                results.append(json.loads(line))
+            except json.JSONDecodeError:
+                continue  # a blank line, or one cut by a crash (the report skips it too)
+    return results
+
+
 def _slim(result: dict, keys: Sequence[str]) -> dict:
     """``result`` with only ``keys`` (``a/b`` paths), nested as Tune wrote them."""
     slim: dict = {}
     for key in keys:
-        value, parts = result, key.split("/")
-        for part in parts:
-            value = value.get(part) if isinstance(value, dict) else None
+        value = result_value(result, key)
         if value is None:
             continue
         node = slim
+        parts = key.split("/")
         for part in parts[:-1]:
             node = node.setdefault(part, {})
         node[parts[-1]] = value
@@ -88,45 +107,37 @@ def keep_records(sweep_dir: str, dest: str, *, planned: Optional[int] = None, pa
         KeepError: a trial is already in ``dest`` (without ``replace``), or stopped short of
             ``planned`` env steps (without ``partial``).
     """
-    trials = [t for t in _trial_dirs(sweep_dir) if _trial_meta(t) is not None]
+    trials = [t for t in trial_dirs(sweep_dir) if trial_meta(t) is not None]
     if not trials:
         raise FileNotFoundError(f"{sweep_dir}: no sweep trial here (a trial directory has a params.json written by "
                                 f"python -m rllib_moeguide.tune); give OUTPUT/NAME, e.g. results/run/sparse_reduced")
     plans = []
     for trial_dir in trials:
         name = os.path.basename(trial_dir)
-        rows = _read_results(os.path.join(trial_dir, "result.json"))
-        steps = max((r["env_steps"] for r in rows if r.get("env_steps") is not None), default=None)
+        has_episodes = os.path.isfile(os.path.join(trial_dir, EPISODES_FILE))
+        keys = list(COLUMNS) + ([] if has_episodes else [_RECORDS_KEY])
+        slim = [_slim(result, keys) for result in _results(os.path.join(trial_dir, "result.json"))]
+        steps = max((s for s in (result_value(r, _ENV_STEPS_KEY) for r in slim) if s is not None), default=None)
         if planned is not None and not partial and (steps is None or steps < planned):
             raise KeepError(f"{trial_dir}: reached {0 if steps is None else int(steps):,} of the planned {planned:,} env steps; "
                             f"finish it (python -m rllib_moeguide.tune ... --resume) or keep it anyway with --partial")
         target = os.path.join(dest, name)
         if os.path.exists(target) and not replace:
             raise KeepError(f"{target} exists (kept before); --replace overwrites it")
-        plans.append((trial_dir, target, steps))
+        plans.append((trial_dir, target, steps, has_episodes, slim))
     kept = []
-    for trial_dir, target, steps in plans:
+    for trial_dir, target, steps, has_episodes, slim in plans:
         if os.path.exists(target):
             shutil.rmtree(target)
         os.makedirs(target)
         shutil.copy2(os.path.join(trial_dir, "params.json"), target)
-        has_episodes = os.path.isfile(os.path.join(trial_dir, EPISODES_FILE))
         if has_episodes:
             shutil.copy2(os.path.join(trial_dir, EPISODES_FILE), target)
-        keys = list(COLUMNS) + ([] if has_episodes else [_RECORDS_KEY])
-        lines = 0
-        source = os.path.join(trial_dir, "result.json")
-        if os.path.isfile(source):
-            with open(source) as handle, open(os.path.join(target, "result.json"), "w") as out:
-                for line in handle:
-                    try:
-                        result = json.loads(line)
-                    except json.JSONDecodeError:
-                        continue  # a line cut by a crash (the report skips it too)
-                    out.write(json.dumps(_slim(result, keys)) + "\n")
-                    lines += 1
+        if os.path.isfile(os.path.join(trial_dir, "result.json")):
+            with open(os.path.join(target, "result.json"), "w") as out:
+                out.writelines(json.dumps(result) + "\n" for result in slim)
         kept_bytes = _dir_bytes(target)
-        kept.append(KeptTrial(os.path.basename(target), steps, lines, kept_bytes, max(_dir_bytes(trial_dir) - kept_bytes, 0)))
+        kept.append(KeptTrial(os.path.basename(target), steps, len(slim), kept_bytes, max(_dir_bytes(trial_dir) - kept_bytes, 0)))
     return kept
 
 

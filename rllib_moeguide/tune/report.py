@@ -54,7 +54,8 @@ from rllib_moeguide.tune.episodes import read_episodes, records_from_results
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["collect_curves", "collect_episodes", "final_per_trial", "final_table", "write_report", "Report", "main", "FINAL_TABLES"]
+__all__ = ["collect_curves", "collect_episodes", "final_per_trial", "final_table", "write_report", "Report", "main", "FINAL_TABLES",
+           "read_results", "result_value", "trial_dirs", "trial_meta"]
 
 #: RLlib's ``metrics_num_episodes_for_smoothing`` when a trial's config does not set it.
 DEFAULT_SMOOTHING = 100
@@ -104,7 +105,8 @@ class Report:
     per_trial: object = None  #: final_per_trial's DataFrame
 
 
-def _trial_dirs(experiment_dir: str) -> list[str]:
+def trial_dirs(experiment_dir: str) -> list[str]:
+    """The directories under ``experiment_dir`` with a ``params.json`` (sorted); see :func:`trial_meta` for which are sweep trials."""
     if not os.path.isdir(experiment_dir):
         raise FileNotFoundError(f"sweep directory {experiment_dir!r} does not exist")
     return sorted(
@@ -113,7 +115,7 @@ def _trial_dirs(experiment_dir: str) -> list[str]:
     )
 
 
-def _trial_meta(trial_dir: str) -> Optional[dict]:
+def trial_meta(trial_dir: str) -> Optional[dict]:
     """trial, env, method, setting, seed, smoothing, final_episodes of a sweep trial's directory (None: not a sweep trial)."""
     with open(os.path.join(trial_dir, "params.json")) as handle:
         params = json.load(handle)
@@ -146,7 +148,7 @@ def _trial_records(trial_dir: str) -> Optional[list[dict]]:
 
 def all_records(experiment_dir: str) -> dict[str, Optional[list[dict]]]:
     """Every sweep trial's episode records (see :func:`_trial_records`), read once, by trial directory."""
-    return {trial_dir: _trial_records(trial_dir) for trial_dir in _trial_dirs(experiment_dir) if _trial_meta(trial_dir)}
+    return {trial_dir: _trial_records(trial_dir) for trial_dir in trial_dirs(experiment_dir) if trial_meta(trial_dir)}
 
 
 def collect_episodes(experiment_dir: str, records: Optional[dict] = None):
@@ -158,8 +160,8 @@ def collect_episodes(experiment_dir: str, records: Optional[dict] = None):
 
     records_of = all_records(experiment_dir) if records is None else records
     frames = []
-    for trial_dir in _trial_dirs(experiment_dir):
-        meta = _trial_meta(trial_dir)
+    for trial_dir in trial_dirs(experiment_dir):
+        meta = trial_meta(trial_dir)
         records = records_of.get(trial_dir) if meta else None
         if records:
             frame = pd.DataFrame(records)
@@ -185,8 +187,8 @@ def final_per_trial(experiment_dir: str, final_episodes: Optional[int] = None, c
     curves = collect_curves(experiment_dir) if curves is None else curves
     records_of = all_records(experiment_dir) if records is None else records
     rows = []
-    for trial_dir in _trial_dirs(experiment_dir):
-        meta = _trial_meta(trial_dir)
+    for trial_dir in trial_dirs(experiment_dir):
+        meta = trial_meta(trial_dir)
         if meta is None:
             continue
         records = records_of.get(trial_dir)
@@ -325,11 +327,11 @@ def collect_curves(experiment_dir: str):
     import pandas as pd
 
     frames = []
-    for trial_dir in _trial_dirs(experiment_dir):
-        meta = _trial_meta(trial_dir)
+    for trial_dir in trial_dirs(experiment_dir):
+        meta = trial_meta(trial_dir)
         if meta is None:
             continue  # not a sweep trial
-        rows = _read_results(os.path.join(trial_dir, "result.json"))
+        rows = read_results(os.path.join(trial_dir, "result.json"))
         if not rows:
             continue  # started but no result yet (partial sweep)
         frame = pd.DataFrame(rows)
@@ -341,7 +343,15 @@ def collect_curves(experiment_dir: str):
     return pd.concat(frames, ignore_index=True)
 
 
-def _read_results(path: str) -> list[dict]:
+def result_value(result: dict, key: str):
+    """A Tune result's value at ``key``, a ``/`` path into its nested dicts (``env_runners/episode_return_mean``); None if absent."""
+    value = result
+    for part in key.split("/"):
+        value = value.get(part) if isinstance(value, dict) else None
+    return value
+
+
+def read_results(path: str) -> list[dict]:
     """The curve columns of Tune's ``result.json`` (one JSON object per line).
 
     Not ``progress.csv``: Tune fixes its columns at the first result, and the first
@@ -361,13 +371,7 @@ def _read_results(path: str) -> list[dict]:
                 result = json.loads(line)
             except json.JSONDecodeError:
                 continue  # a trial killed mid-write leaves a partial line (a resumed one writes on after it)
-            row = {}
-            for key, column in COLUMNS.items():
-                value = result
-                for part in key.split("/"):
-                    value = value.get(part) if isinstance(value, dict) else None
-                row[column] = value
-            rows.append(row)
+            rows.append({column: result_value(result, key) for key, column in COLUMNS.items()})
     if any(row["iteration"] is None for row in rows):
         return rows
     latest = {row["iteration"]: row for row in rows}  # later lines win

@@ -34,19 +34,23 @@ def test_reproduction_no_write_writes_neither_the_report_directory_nor_results(t
     assert "written to" not in proc.stdout
 
 
-def _sparse_table():
-    """bench/sparse_table.py as a module (bench/ is scripts, not a package: its own imports resolve from bench/)."""
+def _bench_module(name):
+    """bench/NAME.py as a module (bench/ is scripts, not a package: its own imports resolve from bench/)."""
     import importlib.util
 
     bench = os.path.join(ROOT, "bench")
     sys.path.insert(0, bench)
     try:
-        spec = importlib.util.spec_from_file_location("sparse_table_under_test", os.path.join(bench, "sparse_table.py"))
+        spec = importlib.util.spec_from_file_location(f"{name}_under_test", os.path.join(bench, f"{name}.py"))
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
     finally:
         sys.path.remove(bench)
     return module
+
+
+def _sparse_table():
+    return _bench_module("sparse_table")
 
 
 def test_sparse_goal_is_met_not_met_or_open_by_the_envs_still_to_finish():
@@ -105,3 +109,21 @@ def test_guidance_before_a_run_names_the_envs_it_could_score():
     proc = _guidance("--config", os.path.join(ROOT, "tune_configs", "smoke.yaml"), "--env", "Hopper-v5", "--no-write")
     assert proc.returncode == 2
     assert "--env 'Hopper-v5': no MoE-GUIDE trial runs on this env; the MoE-GUIDE trials' envs: ['Swimmer-v5']" in proc.stderr
+
+
+def test_trial_threads_times_each_iteration_per_thousand_env_steps_it_sampled():
+    """Iterations 1-3 are warm-up; an iteration that sampled 2,000 env steps in 40 s is 20 s per 1k, not 40."""
+    trial_threads = _bench_module("trial_threads")
+    lifetime = [1000, 2000, 3000, 4000, 6000, 6000, 7000]  # iteration 6 sampled nothing (skipped)
+    seconds = [5.0, 9.0, 9.0, 21.0, 40.0, 3.0, 19.0]
+    results = [{"training_iteration": i + 1, "time_this_iter_s": t, "env_runners": {"num_env_steps_sampled_lifetime": n}}
+               for i, (t, n) in enumerate(zip(seconds, lifetime))]
+    assert trial_threads.seconds_per_1k(results) == [21.0, 20.0, 19.0]
+
+
+def test_trial_threads_refuses_a_budget_outside_the_sweep_files_range_before_running_anything():
+    proc = subprocess.run([sys.executable, os.path.join(ROOT, "bench", "trial_threads.py"), "--budget", "0.01", "--no-write"],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT, env=dict(os.environ, PYTHONPATH=ROOT))
+    assert proc.returncode == 2
+    assert "--budget 0.01 gives 1,000 env steps per run (100,000 in" in proc.stderr
+    assert "allowed: 4,000 (at least 4 iterations of 1,000) to 300,000" in proc.stderr

@@ -91,3 +91,21 @@ def test_the_command_names_a_bad_directory_and_a_bad_plan(tmp_path, capsys):
     assert main([str(sweep), str(tmp_path / "kept"), "--planned", "400"]) == 0
     out = capsys.readouterr().out
     assert "2 trial(s) in" in out and "400 env steps" in out
+
+
+def test_a_resumed_trials_repeated_iterations_are_kept_as_written_and_reported_as_the_last_of_each(tmp_path):
+    """--resume appends the iterations after its checkpoint again; the report takes the last line of each iteration."""
+    sweep, trials = _sweep(tmp_path)
+    path = trials[0] / "result.json"
+    whole = [json.loads(line) for line in path.read_text().splitlines()[:-1]]  # without the crash's cut line
+    again = dict(whole[-1], env_runners=dict(whole[-1]["env_runners"], episode_return_mean=123.0))
+    path.write_text(path.read_text() + "\n" + json.dumps(again) + "\n")  # the resumed run's line after the cut one
+    kept = keep_records(str(sweep), str(tmp_path / "kept"))
+    assert kept[0].iterations == len(whole) + 1
+    original = write_report(str(sweep), out_dir=str(tmp_path / "r1"))
+    copy = write_report(str(tmp_path / "kept"), out_dir=str(tmp_path / "r2"))
+    assert original.per_trial.drop(columns="trial").equals(copy.per_trial.drop(columns="trial"))
+    from rllib_moeguide.tune.report import read_results
+
+    rows = read_results(str(tmp_path / "kept" / trials[0].name / "result.json"))
+    assert len(rows) == len(whole) and rows[-1]["extrinsic_return"] == 123.0
