@@ -1,6 +1,7 @@
 """bench/ report scripts on a recorded sweep: ``--no-write`` prints and leaves the repository's bench/ alone."""
 
 import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -127,3 +128,71 @@ def test_trial_threads_refuses_a_budget_outside_the_sweep_files_range_before_run
     assert proc.returncode == 2
     assert "--budget 0.01 gives 1,000 env steps per run (100,000 in" in proc.stderr
     assert "allowed: 4,000 (at least 4 iterations of 1,000) to 300,000" in proc.stderr
+
+
+def _kept_trial(trials, arm, seed, steps, env="rllib_moeguide/SparseAnt-v5", prefix="aaaaa"):
+    """A trial as tune.keep leaves it: params.json (the sweep's trial) and result.json (the curve columns)."""
+    trial = trials / f"{prefix}_00000_{env.split('/')[-1]}_{arm}_seed{seed}"
+    trial.mkdir(parents=True)
+    (trial / "params.json").write_text(json.dumps({"final_episodes": 20, "trial": {
+        "label": arm, "sections": {"environment": {"env": env}, "debugging": {"seed": seed}}}}))
+    (trial / "result.json").write_text("".join(json.dumps({"training_iteration": i, "env_runners": {
+        "num_env_steps_sampled_lifetime": steps * i // 3}}) + "\n" for i in (1, 2, 3)))
+    return trial
+
+
+def test_longer_run_before_all_six_says_what_is_kept_and_the_next_command_and_prints_no_figure(tmp_path, capsys):
+    longer = _bench_module("sparse_ant_longer")
+    trials, report = tmp_path / "trials", tmp_path / "report"
+    _kept_trial(trials, "MoE-GUIDE", 0, 300_000, prefix="fff7c")
+    _kept_trial(trials, "ER-only", 0, 300_000, prefix="8498a")
+    _kept_trial(trials, "MoE-GUIDE", 1, 120_000, prefix="1234a")  # kept with --partial by mistake
+    before = _digest(RESULTS)
+    assert longer.main(["--trials", str(trials), "--report", str(report)]) == 0
+    out = capsys.readouterr().out
+    assert "2 of 6 pre-registered trials kept at 300,000 env steps" in out
+    assert "MoE-GUIDE seed 1: kept SHORT of the plan (120,000 env steps; rerun it whole)" in out
+    assert "ER-only seed 2: not run yet" in out
+    assert "next: MoE-GUIDE seed 1" in out
+    assert "--only MoE-GUIDE --seeds 1 --budget 3 --cpus-per-trial 2 --output results/sparse-ant-300k-moe-s1" in out
+    assert "python -m rllib_moeguide.tune.keep results/sparse-ant-300k-moe-s1/sparse_reduced" in out
+    assert "Verdict" not in out and "|" not in out  # no table, no figure
+    assert not report.exists() and _digest(RESULTS) == before
+
+
+def test_longer_run_refuses_trials_outside_the_plan_and_a_missing_report(tmp_path, capsys):
+    longer = _bench_module("sparse_ant_longer")
+    trials = tmp_path / "trials"
+    _kept_trial(trials, "MoE-GUIDE", 3, 300_000)
+    assert longer.main(["--trials", str(trials)]) == 2
+    assert "MoE-GUIDE seed 3 on rllib_moeguide/SparseAnt-v5 is not one of the pre-registered trials" in capsys.readouterr().err
+    shutil.rmtree(trials)
+    _kept_trial(trials, "ER-only", 0, 300_000, prefix="aaaaa")
+    _kept_trial(trials, "ER-only", 0, 300_000, prefix="bbbbb")
+    assert longer.main(["--trials", str(trials)]) == 2
+    assert "ER-only seed 0 is kept twice" in capsys.readouterr().err
+    shutil.rmtree(trials)
+    for i, (arm, seed) in enumerate(longer.PLAN):
+        _kept_trial(trials, arm, seed, 300_000, prefix=f"{i}abcd")
+    assert longer.main(["--trials", str(trials), "--report", str(tmp_path / "report"), "--no-write"]) == 2
+    err = capsys.readouterr().err
+    assert "final_per_trial.csv does not exist; write the report first: python bench/reproduction.py" in err
+    assert "--planned 300000 --final-episodes 20" in err
+
+
+def test_longer_run_table_gives_the_pre_registered_verdict_at_300k_and_at_100k():
+    import pandas as pd
+
+    longer = _bench_module("sparse_ant_longer")
+
+    def rows(er, moe):
+        return pd.DataFrame([{"row": arm, "seed": s, "final_checkpoints": v, "final_intrinsic": 10.0, "final_falls": 0.5,
+                              "furthest_x_progress": 4.0 + s, "episodes_with_checkpoints": int(v > 0)}
+                             for arm, values in (("ER-only", er), ("MoE-GUIDE", moe)) for s, v in enumerate(values)])
+
+    markdown, at_300k, at_100k = longer.table(rows([0.0, 0.1, 0.2], [1.0, 1.2, 1.4]), rows([0.0, 0.0, 0.3], [0.1, 0.0, 0.2]))
+    assert (at_300k, at_100k) == ("ahead", "within")
+    moe_line = next(line for line in markdown.splitlines() if line.startswith("| MoE-GUIDE |"))
+    assert "**1.20 ± 0.20**" in moe_line and "| 0.10 ± 0.10 |" in moe_line and "| 3 of 3 |" in moe_line
+    er_line = next(line for line in markdown.splitlines() if line.startswith("| ER-only |"))
+    assert "| – |" in er_line and "| 2 of 3 |" in er_line  # no Σ R_sim for ER-only; seed 0 never reached one
