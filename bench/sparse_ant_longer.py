@@ -83,7 +83,7 @@ def kept_trials(trials_dir: str) -> dict[tuple[str, int], tuple[str, float]]:
     return kept
 
 
-def next_commands(arm: str, seed: int, trials_dir: str = TRIALS) -> list[str]:
+def next_commands(arm: str, seed: int, trials_dir: str) -> list[str]:
     """The run and keep commands of the pre-registered trial ``arm`` / ``seed`` (from the repository's root)."""
     output = f"results/sparse-ant-300k-{'moe' if arm == 'MoE-GUIDE' else 'er'}-s{seed}"
     return [f"python -m rllib_moeguide.tune --config tune_configs/sparse_reduced.yaml --env {ENV} --only {arm} --seeds {seed} "
@@ -92,8 +92,8 @@ def next_commands(arm: str, seed: int, trials_dir: str = TRIALS) -> list[str]:
             f"--planned {PLANNED}"]
 
 
-def progress(kept: dict) -> tuple[str, bool]:
-    """What is kept and what runs next (no figure); and whether all of :data:`PLAN` is in at :data:`PLANNED` env steps."""
+def progress(kept: dict, trials_dir: str) -> tuple[str, bool]:
+    """What is kept in ``trials_dir`` and what runs next (no figure); and whether all of :data:`PLAN` is in at :data:`PLANNED` env steps."""
     done = [key for key in PLAN if key in kept and kept[key][1] >= PLANNED]
     lines = [f"{len(done)} of {len(PLAN)} pre-registered trials kept at {PLANNED:,} env steps:"]
     for arm, seed in PLAN:
@@ -107,34 +107,34 @@ def progress(kept: dict) -> tuple[str, bool]:
     if not complete:
         arm, seed = next(key for key in PLAN if key not in done)
         lines += [f"next: {arm} seed {seed}, alone on the box from a session's first minute (~2-2.5 h):",
-                  *(f"  {c}" for c in next_commands(arm, seed)),
+                  *(f"  {c}" for c in next_commands(arm, seed, trials_dir)),
                   "No figure is printed before all six are in (the pre-registration)."]
     return "\n".join(lines), complete
 
 
-def reproduction_command(trials_dir: str = TRIALS) -> str:
+def reproduction_command(trials_dir: str) -> str:
     return (f"python bench/reproduction.py {os.path.relpath(trials_dir, os.path.dirname(HERE))} --name sparse_ant_300k "
             f"--planned {PLANNED} --final-episodes {FINAL_EPISODES} --every 30000")
 
 
-def load_report(report_dir: str, kept: dict) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The per-trial rows and episode records reproduction.py wrote for exactly the kept trials.
+def load_report(report_dir: str, kept: dict, trials_dir: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The per-trial rows and episode records reproduction.py wrote for exactly the trials kept in ``trials_dir``.
 
     Raises:
         FileNotFoundError: no report, or one written for other trials or another window (rerun reproduction.py).
     """
     path = os.path.join(report_dir, "final_per_trial.csv")
     if not os.path.isfile(path):
-        raise FileNotFoundError(f"{path} does not exist; write the report first: {reproduction_command()}")
+        raise FileNotFoundError(f"{path} does not exist; write the report first: {reproduction_command(trials_dir)}")
     per_trial = pd.read_csv(path)
     names = {name for name, _ in kept.values()}
     if set(per_trial["trial"]) != names:
         raise FileNotFoundError(f"{path} is the report of other trials ({len(per_trial)} rows; the kept trials are "
-                                f"{sorted(names)}); write it again: {reproduction_command()}")
+                                f"{sorted(names)}); write it again: {reproduction_command(trials_dir)}")
     windows = set(per_trial["window"].dropna().astype(str)) if "window" in per_trial else set()
     if not windows or not all(w.startswith(f"last {FINAL_EPISODES} ") for w in windows):
         raise FileNotFoundError(f"{path}: final window {sorted(windows)}, the pre-registration's is the last "
-                                f"{FINAL_EPISODES} episodes; write it again: {reproduction_command()}")
+                                f"{FINAL_EPISODES} episodes; write it again: {reproduction_command(trials_dir)}")
     episodes_path = os.path.join(report_dir, "episodes.csv")
     episodes = pd.read_csv(episodes_path) if os.path.isfile(episodes_path) else pd.DataFrame()
     return per_trial, episodes
@@ -179,13 +179,13 @@ def main(argv=None) -> int:
     except PlanError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    text, complete = progress(kept)
+    text, complete = progress(kept, args.trials)
     print(text)
     if not complete:
         return 0
     baseline_path = os.path.join(args.baseline, "final_per_trial.csv")
     try:
-        longer, episodes = load_report(args.report, kept)
+        longer, episodes = load_report(args.report, kept, args.trials)
         if not os.path.isfile(baseline_path):
             raise FileNotFoundError(f"--baseline: {baseline_path} does not exist (the 100k report of the same arms)")
     except FileNotFoundError as err:

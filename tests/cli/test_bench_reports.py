@@ -155,7 +155,8 @@ def test_longer_run_before_all_six_says_what_is_kept_and_the_next_command_and_pr
     assert "ER-only seed 2: not run yet" in out
     assert "next: MoE-GUIDE seed 1" in out
     assert "--only MoE-GUIDE --seeds 1 --budget 3 --cpus-per-trial 2 --output results/sparse-ant-300k-moe-s1" in out
-    assert "python -m rllib_moeguide.tune.keep results/sparse-ant-300k-moe-s1/sparse_reduced" in out
+    assert (f"python -m rllib_moeguide.tune.keep results/sparse-ant-300k-moe-s1/sparse_reduced {os.path.relpath(trials, ROOT)} "
+            "--planned 300000") in out  # keeps into the --trials given
     assert "Verdict" not in out and "|" not in out  # no table, no figure
     assert not report.exists() and _digest(RESULTS) == before
 
@@ -177,6 +178,7 @@ def test_longer_run_refuses_trials_outside_the_plan_and_a_missing_report(tmp_pat
     assert longer.main(["--trials", str(trials), "--report", str(tmp_path / "report"), "--no-write"]) == 2
     err = capsys.readouterr().err
     assert "final_per_trial.csv does not exist; write the report first: python bench/reproduction.py" in err
+    assert f"reproduction.py {os.path.relpath(trials, ROOT)} --name sparse_ant_300k" in err  # the --trials given
     assert "--planned 300000 --final-episodes 20" in err
 
 
