@@ -28,7 +28,7 @@ import numpy as np
 import pandas as pd
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results import write_readme_block, write_section  # noqa: E402
+from results import write_table  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "reduced")
@@ -128,18 +128,12 @@ def main() -> int:
     print(table)
     if args.no_write:
         return 0
-    os.makedirs(OUT, exist_ok=True)
-    with open(os.path.join(OUT, "table.md"), "w") as handle:
-        handle.write(table + "\n")
-    plot(curves, os.path.join(OUT, "learning_curves.png"))
     body = ("Each 100k figure: mean ± std over seeds 0–2 of each trial's mean extrinsic return over its last 20 episodes "
             "(episode records); Σ R_sim over the same episodes. Paper: last 100 episodes at 1M, 5 seeds, its own experts. "
             "Verdict (pre-registered): ahead / behind when the means differ by more than the larger std over seeds. "
             "Recipe, budget and decay: the pre-registration above. Figure: `bench/reduced/learning_curves.png`.\n\n" + table)
-    write_section("reduced table", body)
-    print("written to bench/RESULTS.md and", OUT)
-    if args.readme:
-        write_readme_block("reduced-table", table.replace("](reduced_", "](../reduced_"))
+    write_table(OUT, table, "reduced table", body, plot=lambda path: plot(curves, path),
+                readme="reduced-table" if args.readme else None, readme_table=table.replace("](reduced_", "](../reduced_"))
     return 0
 
 

@@ -118,6 +118,22 @@ def checkpoint_config_state(checkpoint: str) -> dict:
         return pickle.load(handle)["ctor_args_and_kwargs"][0][0]
 
 
+def write_table(out: str, table: str, section: str, body: str, plot=None, readme: str | None = None,
+                readme_table: str | None = None) -> None:
+    """Write a results table everywhere it goes: ``out``/table.md, ``plot(path)`` to ``out``/learning_curves.png,
+    the RESULTS.md section ``section`` (``body``), and with ``readme`` the README block of that name
+    (``readme_table``, default ``table``; see :func:`write_readme_block`)."""
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "table.md"), "w") as handle:
+        handle.write(table + "\n")
+    if plot is not None:
+        plot(os.path.join(out, "learning_curves.png"))
+    write_section(section, body)
+    print("written to bench/RESULTS.md and", out)
+    if readme:
+        write_readme_block(readme, table if readme_table is None else readme_table)
+
+
 def write_readme_block(name: str, table: str) -> None:
     """Put ``table`` (written for bench/<dir>/, links ``../x``) into README.md between ``<!-- name -->`` and ``<!-- /name -->``."""
     readme = os.path.join(os.path.dirname(os.path.dirname(RESULTS)), "README.md")

@@ -35,7 +35,7 @@ import pandas as pd
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from reduced_table import cell, plot_arms, verdict  # noqa: E402
-from results import write_readme_block, write_section  # noqa: E402
+from results import write_table  # noqa: E402
 from sparse_table import PAPER  # noqa: E402
 
 from rllib_moeguide.tune.report import read_results, trial_dirs, trial_meta  # noqa: E402
@@ -198,11 +198,6 @@ def main(argv=None) -> int:
     print("\n" + result)
     if args.no_write:
         return 0
-    with open(os.path.join(args.report, "table.md"), "w") as handle:
-        handle.write(result + "\n")
-    plot_arms({ENV: episodes}, "checkpoints", os.path.join(args.report, "learning_curves.png"), envs=(ENV,), arms=ARMS,
-              panel_width=6.0, ylabel="checkpoints reached per episode\n(last 10 episodes; mean ± std over seeds)",
-              title="SparseAnt-v5, the longer run: 300k env steps, seeds 0-2", budget=PLANNED)
     body = (f"The longer run, labelled as such (pre-registration above): {ENV}, ER-only and MoE-GUIDE with the sparse "
             f"table's recipe at `--budget 3` ({PLANNED:,} env steps per trial; decay `auto` 0.999996667, β 0.72 at 100k and "
             f"0.37 at 300k; pretraining `auto` 30k env steps; buffer 100k), seeds 0-2, each trial run whole in its own "
@@ -211,10 +206,13 @@ def main(argv=None) -> int:
             f"seeds. Paper: final mean return of its checkpoint reward at 1M, 5 seeds (compare directions, not sizes). "
             f"Figure: `bench/sparse_ant_300k/learning_curves.png`; per trial: `bench/sparse_ant_300k/final_per_trial.csv`."
             f"\n\n{result}")
-    write_section(SECTION, body)
-    print("written to bench/RESULTS.md and", args.report)
-    if args.readme:
-        write_readme_block("sparse-ant-300k-table", result)
+
+    def plot(path):
+        plot_arms({ENV: episodes}, "checkpoints", path, envs=(ENV,), arms=ARMS,
+                  panel_width=6.0, ylabel="checkpoints reached per episode\n(last 10 episodes; mean ± std over seeds)",
+                  title="SparseAnt-v5, the longer run: 300k env steps, seeds 0-2", budget=PLANNED)
+
+    write_table(args.report, result, SECTION, body, plot=plot, readme="sparse-ant-300k-table" if args.readme else None)
     return 0
 
 

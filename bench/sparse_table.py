@@ -36,7 +36,7 @@ import pandas as pd
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from reduced_table import cell, plot_arms, verdict  # noqa: E402
-from results import write_readme_block, write_section  # noqa: E402
+from results import write_table  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "sparse_reduced")
@@ -160,19 +160,13 @@ def main() -> int:
     print(table)
     if args.no_write:
         return 0
-    os.makedirs(OUT, exist_ok=True)
-    with open(os.path.join(OUT, "table.md"), "w") as handle:
-        handle.write(table + "\n")
-    plot(curves, os.path.join(OUT, "learning_curves.png"))
     body = ("Each 100k figure: mean ± std over seeds 0–2 of each trial's mean checkpoints reached per episode over its last 20 "
             "episodes (episode records; a fall counts 0). Paper: final mean return of its checkpoint reward at 1M, 5 seeds (its "
             "size per checkpoint unstated; compare directions, not sizes). Verdict (pre-registered): a guided arm ahead of / "
             "behind ER-only when the means differ by more than the larger std over seeds. Recipe and budget: the pre-registration "
             "above. Figure: `bench/sparse_reduced/learning_curves.png`.\n\n" + table)
-    write_section("sparse reduced table", body)
-    print("written to bench/RESULTS.md and", OUT)
-    if args.readme:
-        write_readme_block("sparse-reduced-table", table)
+    write_table(OUT, table, "sparse reduced table", body, plot=lambda path: plot(curves, path),
+                readme="sparse-reduced-table" if args.readme else None)
     return 0
 
 

@@ -70,8 +70,10 @@ def _limit_torch_threads(config) -> None:
         torch.set_num_threads(threads)
 
 
-class MoEGuideTrial(MoEGuide):
-    """A ``MoEGuide`` whose Tune config is ``{"trial": <expanded sweep trial>, "model_cache": <dir>}``."""
+class _SweepTrial:
+    """What both trainables add to their algorithm: the Tune config ``{"trial": ..., "model_cache": ...}`` built
+    into the algorithm's config (:func:`trial_config`), quiet libraries unless the sweep asked for ``--verbose``,
+    and torch threads limited to the trial's CPUs. Mixed in before the algorithm class."""
 
     def __init__(self, config=None, *args, **kwargs):
         if quiet_requested():  # the sweep was started without --verbose
@@ -85,19 +87,12 @@ class MoEGuideTrial(MoEGuide):
         return super().default_resource_request(trial_config(config))
 
 
-class MoEGuidePPOTrial(MoEGuidePPO):
+class MoEGuideTrial(_SweepTrial, MoEGuide):
+    """A ``MoEGuide`` whose Tune config is ``{"trial": <expanded sweep trial>, "model_cache": <dir>}``."""
+
+
+class MoEGuidePPOTrial(_SweepTrial, MoEGuidePPO):
     """A ``MoEGuidePPO`` whose Tune config is ``{"trial": <expanded sweep trial of an algorithm: ppo file>, ...}``."""
-
-    def __init__(self, config=None, *args, **kwargs):
-        if quiet_requested():
-            quiet_libraries()
-        config = trial_config(config)
-        _limit_torch_threads(config)
-        super().__init__(config, *args, **kwargs)
-
-    @classmethod
-    def default_resource_request(cls, config):
-        return super().default_resource_request(trial_config(config))
 
 
 def trainable_for(algorithm: str):

@@ -198,3 +198,30 @@ def test_longer_run_table_gives_the_pre_registered_verdict_at_300k_and_at_100k()
     assert "**1.20 ± 0.20**" in moe_line and "| 0.10 ± 0.10 |" in moe_line and "| 3 of 3 |" in moe_line
     er_line = next(line for line in markdown.splitlines() if line.startswith("| ER-only |"))
     assert "| – |" in er_line and "| 2 of 3 |" in er_line  # no Σ R_sim for ER-only; seed 0 never reached one
+
+
+def test_write_table_writes_the_table_figure_section_and_readme_block_and_keeps_the_other_sections(tmp_path, capsys):
+    """bench/results.py's write_table, which the three table scripts end with: table.md, the figure, the RESULTS.md
+    section (others kept) and, only when asked, the README block (the rest of README kept)."""
+    results = _bench_module("results")
+    bench = tmp_path / "bench"
+    bench.mkdir()
+    results.RESULTS = str(bench / "RESULTS.md")
+    (bench / "RESULTS.md").write_text(results.HEADER + "\n<!-- bench:other -->\n## other\n\nkept\n<!-- /bench:other -->\n")
+    (tmp_path / "README.md").write_text("intro\n<!-- t-table -->\nold\n<!-- /t-table -->\nrest\n")
+    plotted = []
+
+    results.write_table(str(bench / "t"), "| a |\n| [x](../t/x.csv) |", "t table", "body\n\n| a |", plot=plotted.append)
+    assert (bench / "t" / "table.md").read_text() == "| a |\n| [x](../t/x.csv) |\n"
+    assert plotted == [str(bench / "t" / "learning_curves.png")]
+    text = (bench / "RESULTS.md").read_text()
+    assert "<!-- bench:t table -->\n## t table\n" in text and "body\n\n| a |\n<!-- /bench:t table -->" in text
+    assert "## other\n\nkept" in text  # the other section is left as it was
+    assert "old" in (tmp_path / "README.md").read_text()  # no readme= : README untouched
+
+    results.write_table(str(bench / "t"), "| b |\n| [x](../t/x.csv) |", "t table", "new body", readme="t-table")
+    readme = (tmp_path / "README.md").read_text()
+    assert readme == "intro\n<!-- t-table -->\n| b |\n| [x](bench/t/x.csv) |\n<!-- /t-table -->\nrest\n"  # links from README
+    text = (bench / "RESULTS.md").read_text()
+    assert text.count("<!-- bench:t table -->") == 1 and "new body" in text and "body\n\n| a |" not in text
+    assert "written to README.md" in capsys.readouterr().out
