@@ -164,7 +164,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         steps = "no result" if trial.env_steps is None else f"{int(trial.env_steps):,} env steps"
         print(f"kept {trial.trial}: {steps}, {trial.iterations} iterations, {trial.bytes_kept / 1e3:,.0f} kB "
               f"({trial.bytes_left_out / 1e6:,.1f} MB of checkpoints and Tune files left out)")
-    print(f"{len(kept)} trial(s) in {args.dest}; report them with python -m rllib_moeguide.tune.report {args.dest}")
+    held = len(trial_dirs(args.dest))
+    print(f"{len(kept)} trial(s) kept; {args.dest} holds {held} -- report them with "
+          f"python -m rllib_moeguide.tune.report {args.dest}")
     return 0
 
 

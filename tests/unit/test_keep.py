@@ -90,7 +90,12 @@ def test_the_command_names_a_bad_directory_and_a_bad_plan(tmp_path, capsys):
     assert "--planned must be >= 1" in capsys.readouterr().err
     assert main([str(sweep), str(tmp_path / "kept"), "--planned", "400"]) == 0
     out = capsys.readouterr().out
-    assert "2 trial(s) in" in out and "400 env steps" in out
+    assert "2 trial(s) kept;" in out and "kept holds 2 --" in out and "400 env steps" in out
+    kept = tmp_path / "kept"
+    first = sorted(kept.iterdir())[0]
+    shutil.copytree(first, kept / ("other_" + first.name))  # a trial an earlier sweep kept there
+    assert main([str(sweep), str(kept), "--planned", "400", "--replace"]) == 0
+    assert "2 trial(s) kept;" in (out := capsys.readouterr().out) and "kept holds 3 --" in out  # all it holds
 
 
 def test_a_resumed_trials_repeated_iterations_are_kept_as_written_and_reported_as_the_last_of_each(tmp_path):
