@@ -106,7 +106,7 @@ def progress(kept: dict, trials_dir: str) -> tuple[str, bool]:
     complete = len(done) == len(PLAN)
     if not complete:
         arm, seed = next(key for key in PLAN if key not in done)
-        lines += [f"next: {arm} seed {seed}, alone on the box from a session's first minute (~2-2.5 h):",
+        lines += [f"next: {arm} seed {seed}, alone on the box from a session's first minute (~2 h):",
                   *(f"  {c}" for c in next_commands(arm, seed, trials_dir)),
                   "No figure is printed before all six are in (the pre-registration)."]
     return "\n".join(lines), complete
