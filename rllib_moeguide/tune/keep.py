@@ -36,14 +36,12 @@ from dataclasses import dataclass
 from typing import Optional, Sequence
 
 from rllib_moeguide.tune.episodes import EPISODES_FILE
-from rllib_moeguide.tune.report import COLUMNS, result_value, trial_dirs, trial_meta
+from rllib_moeguide.tune.report import COLUMNS, env_steps_reached, result_value, trial_dirs, trial_meta
 
 __all__ = ["KeepError", "KeptTrial", "keep_records"]
 
 #: The result keys a trial without episodes.csv also keeps: its episode records (see episodes.records_from_results).
 _RECORDS_KEY = "moe_guide/episodes"
-#: The result key of a trial's lifetime env steps (the report's ``env_steps`` column).
-_ENV_STEPS_KEY = next(key for key, column in COLUMNS.items() if column == "env_steps")
 
 
 class KeepError(ValueError):
@@ -117,7 +115,7 @@ def keep_records(sweep_dir: str, dest: str, *, planned: Optional[int] = None, pa
         has_episodes = os.path.isfile(os.path.join(trial_dir, EPISODES_FILE))
         keys = list(COLUMNS) + ([] if has_episodes else [_RECORDS_KEY])
         slim = [_slim(result, keys) for result in _results(os.path.join(trial_dir, "result.json"))]
-        steps = max((s for s in (result_value(r, _ENV_STEPS_KEY) for r in slim) if s is not None), default=None)
+        steps = env_steps_reached(trial_dir)
         if planned is not None and not partial and (steps is None or steps < planned):
             raise KeepError(f"{trial_dir}: reached {0 if steps is None else int(steps):,} of the planned {planned:,} env steps; "
                             f"finish it (python -m rllib_moeguide.tune ... --resume) or keep it anyway with --partial")

@@ -55,7 +55,7 @@ from rllib_moeguide.tune.episodes import read_episodes, records_from_results
 logger = logging.getLogger(__name__)
 
 __all__ = ["collect_curves", "collect_episodes", "final_per_trial", "final_table", "write_report", "Report", "main", "FINAL_TABLES",
-           "read_results", "result_value", "trial_dirs", "trial_meta"]
+           "env_steps_reached", "read_results", "result_value", "trial_dirs", "trial_meta"]
 
 #: RLlib's ``metrics_num_episodes_for_smoothing`` when a trial's config does not set it.
 DEFAULT_SMOOTHING = 100
@@ -376,6 +376,16 @@ def read_results(path: str) -> list[dict]:
         return rows
     latest = {row["iteration"]: row for row in rows}  # later lines win
     return [latest[i] for i in sorted(latest)]
+
+
+def env_steps_reached(trial_dir: str) -> Optional[float]:
+    """A trial's lifetime env steps at its furthest result: the largest ``env_steps`` of :func:`read_results`; None before any.
+
+    The one measure of how far a trial got, for ``tune.keep``'s check against ``--planned`` and the
+    longer run's progress (the tables take it from :func:`collect_curves`, the same rows).
+    """
+    steps = [row["env_steps"] for row in read_results(os.path.join(trial_dir, "result.json")) if row["env_steps"] is not None]
+    return max(steps, default=None)
 
 
 def _row_name(method: str, setting: str) -> str:
