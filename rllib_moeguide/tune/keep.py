@@ -36,7 +36,7 @@ from dataclasses import dataclass
 from typing import Optional, Sequence
 
 from rllib_moeguide.tune.episodes import EPISODES_FILE
-from rllib_moeguide.tune.report import COLUMNS, env_steps_reached, result_value, trial_dirs, trial_meta
+from rllib_moeguide.tune.report import COLUMNS, env_steps_reached, result_lines, result_value, trial_dirs, trial_meta
 
 __all__ = ["KeepError", "KeptTrial", "keep_records"]
 
@@ -55,24 +55,6 @@ class KeptTrial:
     iterations: int  #: result lines kept
     bytes_kept: int
     bytes_left_out: int  #: checkpoints and the rest of Tune's files
-
-
-def _results(path: str) -> list[dict]:
-    """Every whole line of Tune's ``result.json`` (none if the trial has none yet); read once, slimmed for the check and the copy.
-
-    Lines as written, not :func:`~rllib_moeguide.tune.report.read_results`' one per iteration: a resumed trial's
-    repeated iterations are kept, and the report picks the last of each, as it does on the original.
-    """
-    if not os.path.isfile(path):
-        return []
-    results = []
-    with open(path) as handle:
-        for line in handle:
-            try:
-                results.append(json.loads(line))
-            except json.JSONDecodeError:
-                continue  # a blank line, or one cut by a crash (the report skips it too)
-    return results
 
 
 def _slim(result: dict, keys: Sequence[str]) -> dict:
@@ -114,8 +96,10 @@ def keep_records(sweep_dir: str, dest: str, *, planned: Optional[int] = None, pa
         name = os.path.basename(trial_dir)
         has_episodes = os.path.isfile(os.path.join(trial_dir, EPISODES_FILE))
         keys = list(COLUMNS) + ([] if has_episodes else [_RECORDS_KEY])
-        slim = [_slim(result, keys) for result in _results(os.path.join(trial_dir, "result.json"))]
-        steps = env_steps_reached(trial_dir)
+        # Lines as written, not read_results' one per iteration: a resumed trial's repeated iterations are kept,
+        # and the report picks the last of each, as it does on the original.
+        slim = [_slim(result, keys) for result in result_lines(os.path.join(trial_dir, "result.json"))]
+        steps = env_steps_reached(slim)
         if planned is not None and not partial and (steps is None or steps < planned):
             raise KeepError(f"{trial_dir}: reached {0 if steps is None else int(steps):,} of the planned {planned:,} env steps; "
                             f"finish it (python -m rllib_moeguide.tune ... --resume) or keep it anyway with --partial")

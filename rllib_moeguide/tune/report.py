@@ -46,7 +46,7 @@ import logging
 import os
 import sys
 from dataclasses import dataclass
-from typing import Optional, Sequence
+from typing import Iterable, Iterator, Optional, Sequence
 
 import numpy as np
 
@@ -55,7 +55,7 @@ from rllib_moeguide.tune.episodes import read_episodes, records_from_results
 logger = logging.getLogger(__name__)
 
 __all__ = ["collect_curves", "collect_episodes", "final_per_trial", "final_table", "write_report", "Report", "main", "FINAL_TABLES",
-           "env_steps_reached", "read_results", "result_value", "trial_dirs", "trial_meta"]
+           "env_steps_reached", "read_results", "result_lines", "result_value", "trial_dirs", "trial_meta"]
 
 #: RLlib's ``metrics_num_episodes_for_smoothing`` when a trial's config does not set it.
 DEFAULT_SMOOTHING = 100
@@ -85,6 +85,8 @@ COLUMNS = {
     "moe_guide/pretraining": "pretraining",  # 1.0 while episodes still start from demonstration states (at the iteration's end)
     "training_iteration": "iteration",
 }
+#: The result key of a trial's lifetime env steps (the ``env_steps`` column).
+_ENV_STEPS_KEY = next(key for key, column in COLUMNS.items() if column == "env_steps")
 
 #: (curve column, file name, title) of the final tables.
 FINAL_TABLES = (
@@ -351,6 +353,24 @@ def result_value(result: dict, key: str):
     return value
 
 
+def result_lines(path: str) -> Iterator[dict]:
+    """Every whole line of Tune's ``result.json`` as written, one at a time (none if the trial has none yet).
+
+    A resumed trial's repeated iterations are all there (see :func:`read_results` for one per
+    iteration); a line cut by a crash is skipped (a resumed run writes on after it).
+    """
+    if not os.path.isfile(path):
+        return
+    with open(path) as handle:
+        for line in handle:
+            if not line.strip():
+                continue
+            try:
+                yield json.loads(line)
+            except json.JSONDecodeError:
+                continue
+
+
 def read_results(path: str) -> list[dict]:
     """The curve columns of Tune's ``result.json`` (one JSON object per line).
 
@@ -360,31 +380,21 @@ def read_results(path: str) -> list[dict]:
     checkpoint again: for each iteration the last result written is kept (the run that
     continued), in iteration order.
     """
-    if not os.path.isfile(path):
-        return []
-    rows = []
-    with open(path) as handle:
-        for line in handle:
-            if not line.strip():
-                continue
-            try:
-                result = json.loads(line)
-            except json.JSONDecodeError:
-                continue  # a trial killed mid-write leaves a partial line (a resumed one writes on after it)
-            rows.append({column: result_value(result, key) for key, column in COLUMNS.items()})
+    rows = [{column: result_value(result, key) for key, column in COLUMNS.items()} for result in result_lines(path)]
     if any(row["iteration"] is None for row in rows):
         return rows
     latest = {row["iteration"]: row for row in rows}  # later lines win
     return [latest[i] for i in sorted(latest)]
 
 
-def env_steps_reached(trial_dir: str) -> Optional[float]:
-    """A trial's lifetime env steps at its furthest result: the largest ``env_steps`` of :func:`read_results`; None before any.
+def env_steps_reached(results: Iterable[dict]) -> Optional[float]:
+    """How far a trial got: the largest lifetime env steps among its Tune results (:func:`result_lines`); None before any.
 
-    The one measure of how far a trial got, for ``tune.keep``'s check against ``--planned`` and the
-    longer run's progress (the tables take it from :func:`collect_curves`, the same rows).
+    The one measure for ``tune.keep``'s check against ``--planned`` and the longer run's progress
+    (the tables take it from :func:`collect_curves`, the same column). The largest, not the last:
+    a resumed trial repeats earlier iterations after its furthest one.
     """
-    steps = [row["env_steps"] for row in read_results(os.path.join(trial_dir, "result.json")) if row["env_steps"] is not None]
+    steps = [s for s in (result_value(result, _ENV_STEPS_KEY) for result in results) if s is not None]
     return max(steps, default=None)
 
 

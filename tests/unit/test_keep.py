@@ -118,13 +118,13 @@ def test_a_resumed_trials_repeated_iterations_are_kept_as_written_and_reported_a
 
 def test_env_steps_reached_is_a_trials_furthest_result_or_none_before_its_first(tmp_path):
     """The one measure keep's --planned check and the longer run's progress take (not the last line: a resumed trial's repeat)."""
-    from rllib_moeguide.tune.report import env_steps_reached
+    from rllib_moeguide.tune.report import env_steps_reached, result_lines
 
     sweep, trials = _sweep(tmp_path)
-    assert env_steps_reached(str(trials[0])) == 400.0
     path = trials[0] / "result.json"
+    assert env_steps_reached(result_lines(str(path))) == 400.0
     first = json.loads(path.read_text().splitlines()[0])
     path.write_text(path.read_text() + "\n" + json.dumps(first) + "\n")  # --resume from the first checkpoint, one line so far
-    assert env_steps_reached(str(trials[0])) == 400.0
+    assert env_steps_reached(result_lines(str(path))) == 400.0
     (trials[1] / "result.json").unlink()  # started, no result yet
-    assert env_steps_reached(str(trials[1])) is None
+    assert env_steps_reached(result_lines(str(trials[1] / "result.json"))) is None
