@@ -20,7 +20,6 @@ one session. Section "trial threads (--cpus-per-trial)".
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import statistics
 import subprocess
@@ -31,6 +30,7 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from results import add_note_option, write_section  # noqa: E402
 
+from rllib_moeguide.tune.report import result_lines  # noqa: E402
 from rllib_moeguide.tune.sweep import load_sweep  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -80,9 +80,7 @@ def one_run(cpus, only, budget: float, scratch: str, cache: str, tag: str) -> di
     per_trial = {}
     for root, _, names in os.walk(output):
         if "result.json" in names:
-            with open(os.path.join(root, "result.json")) as handle:
-                results = [json.loads(line) for line in handle if line.strip()]
-            seconds = seconds_per_1k(results)
+            seconds = seconds_per_1k(list(result_lines(os.path.join(root, "result.json"))))
             if not seconds:
                 raise SystemExit(f"{tag}: no iteration from the {FIRST_MEASURED}th on; give a larger --budget")
             per_trial[os.path.basename(root)] = statistics.median(seconds)
