@@ -38,7 +38,7 @@ from reduced_table import cell, plot_arms, verdict  # noqa: E402
 from results import write_table  # noqa: E402
 from sparse_table import PAPER  # noqa: E402
 
-from rllib_moeguide.tune.report import env_steps_reached, result_lines, trial_dirs, trial_meta  # noqa: E402
+from rllib_moeguide.tune.report import RESULT_FILE, env_steps_reached, result_lines, trial_dirs, trial_meta  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ENV = "rllib_moeguide/SparseAnt-v5"
@@ -77,7 +77,7 @@ def kept_trials(trials_dir: str) -> dict[tuple[str, int], tuple[str, float]]:
                             f"pre-registered trials ({', '.join(f'{a} seed {s}' for a, s in PLAN)} on {ENV})")
         if key in kept:
             raise PlanError(f"{trial_dir}: {key[0]} seed {key[1]} is kept twice (also {kept[key][0]}); remove one")
-        steps = env_steps_reached(result_lines(os.path.join(trial_dir, "result.json"))) or 0.0
+        steps = env_steps_reached(result_lines(os.path.join(trial_dir, RESULT_FILE))) or 0.0
         kept[key] = (meta["trial"], steps)
     return kept
 

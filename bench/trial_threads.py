@@ -30,7 +30,7 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from results import add_note_option, write_section  # noqa: E402
 
-from rllib_moeguide.tune.report import result_lines  # noqa: E402
+from rllib_moeguide.tune.report import RESULT_FILE, result_lines  # noqa: E402
 from rllib_moeguide.tune.sweep import load_sweep  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -79,8 +79,8 @@ def one_run(cpus, only, budget: float, scratch: str, cache: str, tag: str) -> di
         raise SystemExit(f"{tag} failed (exit {proc.returncode}):\n{proc.stdout[-2000:]}\n{proc.stderr[-3000:]}")
     per_trial = {}
     for root, _, names in os.walk(output):
-        if "result.json" in names:
-            seconds = seconds_per_1k(list(result_lines(os.path.join(root, "result.json"))))
+        if RESULT_FILE in names:
+            seconds = seconds_per_1k(list(result_lines(os.path.join(root, RESULT_FILE))))
             if not seconds:
                 raise SystemExit(f"{tag}: no iteration from the {FIRST_MEASURED}th on; give a larger --budget")
             per_trial[os.path.basename(root)] = statistics.median(seconds)

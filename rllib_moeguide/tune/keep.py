@@ -36,7 +36,8 @@ from dataclasses import dataclass
 from typing import Optional, Sequence
 
 from rllib_moeguide.tune.episodes import EPISODES_FILE
-from rllib_moeguide.tune.report import COLUMNS, env_steps_reached, result_lines, result_value, trial_dirs, trial_meta
+from rllib_moeguide.tune.report import (COLUMNS, PARAMS_FILE, RESULT_FILE, env_steps_reached, result_lines, result_value,
+                                         trial_dirs, trial_meta)
 
 __all__ = ["KeepError", "KeptTrial", "keep_records"]
 
@@ -98,7 +99,7 @@ def keep_records(sweep_dir: str, dest: str, *, planned: Optional[int] = None, pa
         keys = list(COLUMNS) + ([] if has_episodes else [_RECORDS_KEY])
         # Lines as written, not read_results' one per iteration: a resumed trial's repeated iterations are kept,
         # and the report picks the last of each, as it does on the original.
-        slim = [_slim(result, keys) for result in result_lines(os.path.join(trial_dir, "result.json"))]
+        slim = [_slim(result, keys) for result in result_lines(os.path.join(trial_dir, RESULT_FILE))]
         steps = env_steps_reached(slim)
         if planned is not None and not partial and (steps is None or steps < planned):
             raise KeepError(f"{trial_dir}: reached {0 if steps is None else int(steps):,} of the planned {planned:,} env steps; "
@@ -112,11 +113,11 @@ def keep_records(sweep_dir: str, dest: str, *, planned: Optional[int] = None, pa
         if os.path.exists(target):
             shutil.rmtree(target)
         os.makedirs(target)
-        shutil.copy2(os.path.join(trial_dir, "params.json"), target)
+        shutil.copy2(os.path.join(trial_dir, PARAMS_FILE), target)
         if has_episodes:
             shutil.copy2(os.path.join(trial_dir, EPISODES_FILE), target)
-        if os.path.isfile(os.path.join(trial_dir, "result.json")):
-            with open(os.path.join(target, "result.json"), "w") as out:
+        if os.path.isfile(os.path.join(trial_dir, RESULT_FILE)):
+            with open(os.path.join(target, RESULT_FILE), "w") as out:
                 out.writelines(json.dumps(result) + "\n" for result in slim)
         kept_bytes = _dir_bytes(target)
         kept.append(KeptTrial(os.path.basename(target), steps, len(slim), kept_bytes, max(_dir_bytes(trial_dir) - kept_bytes, 0)))

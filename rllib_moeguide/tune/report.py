@@ -55,7 +55,12 @@ from rllib_moeguide.tune.episodes import read_episodes, records_from_results
 logger = logging.getLogger(__name__)
 
 __all__ = ["collect_curves", "collect_episodes", "final_per_trial", "final_table", "write_report", "Report", "main", "FINAL_TABLES",
-           "env_steps_reached", "read_results", "result_lines", "result_value", "trial_dirs", "trial_meta"]
+           "env_steps_reached", "read_results", "result_lines", "result_value", "trial_dirs", "trial_meta", "PARAMS_FILE",
+           "RESULT_FILE"]
+
+#: Tune's files in every trial directory (its names): the trial's config, and one JSON line per training iteration.
+PARAMS_FILE = "params.json"
+RESULT_FILE = "result.json"
 
 #: RLlib's ``metrics_num_episodes_for_smoothing`` when a trial's config does not set it.
 DEFAULT_SMOOTHING = 100
@@ -113,13 +118,13 @@ def trial_dirs(experiment_dir: str) -> list[str]:
         raise FileNotFoundError(f"sweep directory {experiment_dir!r} does not exist")
     return sorted(
         os.path.join(experiment_dir, d) for d in os.listdir(experiment_dir)
-        if os.path.isfile(os.path.join(experiment_dir, d, "params.json"))
+        if os.path.isfile(os.path.join(experiment_dir, d, PARAMS_FILE))
     )
 
 
 def trial_meta(trial_dir: str) -> Optional[dict]:
     """trial, env, method, setting, seed, smoothing, final_episodes of a sweep trial's directory (None: not a sweep trial)."""
-    with open(os.path.join(trial_dir, "params.json")) as handle:
+    with open(os.path.join(trial_dir, PARAMS_FILE)) as handle:
         params = json.load(handle)
     trial = params.get("trial")
     if not isinstance(trial, dict):
@@ -141,7 +146,7 @@ def _trial_records(trial_dir: str) -> Optional[list[dict]]:
     records = read_episodes(trial_dir)
     if records is not None:
         return records
-    path = os.path.join(trial_dir, "result.json")
+    path = os.path.join(trial_dir, RESULT_FILE)
     if not os.path.isfile(path):
         return None
     with open(path) as handle:
@@ -250,7 +255,7 @@ def _fall_limit(trial_dir: str, env: Optional[str]) -> Optional[int]:
 
     if env not in SPARSE_ENVS:
         return None
-    with open(os.path.join(trial_dir, "params.json")) as handle:
+    with open(os.path.join(trial_dir, PARAMS_FILE)) as handle:
         env_config = json.load(handle)["trial"]["sections"].get("environment", {}).get("env_config") or {}
     if env_config.get("max_episode_steps"):
         return int(env_config["max_episode_steps"])
@@ -333,7 +338,7 @@ def collect_curves(experiment_dir: str):
         meta = trial_meta(trial_dir)
         if meta is None:
             continue  # not a sweep trial
-        rows = read_results(os.path.join(trial_dir, "result.json"))
+        rows = read_results(os.path.join(trial_dir, RESULT_FILE))
         if not rows:
             continue  # started but no result yet (partial sweep)
         frame = pd.DataFrame(rows)
