@@ -38,7 +38,9 @@ from reduced_table import cell, plot_arms, verdict  # noqa: E402
 from results import write_table  # noqa: E402
 from sparse_table import PAPER  # noqa: E402
 
-from rllib_moeguide.tune.report import RESULT_FILE, env_steps_reached, result_lines, trial_dirs, trial_meta  # noqa: E402
+from rllib_moeguide.tune.report import (RESULT_FILE, env_steps_reached, result_lines, training_seconds, trial_dirs,  # noqa: E402
+                                         trial_meta)
+from rllib_moeguide.tune.summary import format_duration  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ENV = "rllib_moeguide/SparseAnt-v5"
@@ -58,8 +60,9 @@ class PlanError(ValueError):
     """The kept trials are not the pre-registered ones (another env, arm or seed, or one kept twice)."""
 
 
-def kept_trials(trials_dir: str) -> dict[tuple[str, int], tuple[str, float]]:
-    """(arm, seed) -> (trial directory name, env steps reached) of every trial kept in ``trials_dir`` (none if it is missing).
+def kept_trials(trials_dir: str) -> dict[tuple[str, int], tuple[str, float, float | None]]:
+    """(arm, seed) -> (trial directory name, env steps reached, seconds in its training iterations or None if not kept)
+    of every trial kept in ``trials_dir`` (none if it is missing).
 
     Raises:
         PlanError: a kept trial is not one of :data:`PLAN` on :data:`ENV`, or two are the same arm and seed.
@@ -77,8 +80,8 @@ def kept_trials(trials_dir: str) -> dict[tuple[str, int], tuple[str, float]]:
                             f"pre-registered trials ({', '.join(f'{a} seed {s}' for a, s in PLAN)} on {ENV})")
         if key in kept:
             raise PlanError(f"{trial_dir}: {key[0]} seed {key[1]} is kept twice (also {kept[key][0]}); remove one")
-        steps = env_steps_reached(result_lines(os.path.join(trial_dir, RESULT_FILE))) or 0.0
-        kept[key] = (meta["trial"], steps)
+        results = list(result_lines(os.path.join(trial_dir, RESULT_FILE)))
+        kept[key] = (meta["trial"], env_steps_reached(results) or 0.0, training_seconds(results))
     return kept
 
 
@@ -97,9 +100,10 @@ def progress(kept: dict, trials_dir: str) -> tuple[str, bool]:
     lines = [f"{len(done)} of {len(PLAN)} pre-registered trials kept at {PLANNED:,} env steps:"]
     for arm, seed in PLAN:
         if (arm, seed) in kept:
-            name, steps = kept[(arm, seed)]
+            name, steps, seconds = kept[(arm, seed)]
             state = "kept" if steps >= PLANNED else f"kept SHORT of the plan ({int(steps):,} env steps; rerun it whole)"
-            lines.append(f"  {arm} seed {seed}: {state} -- {name}")
+            took = "no timing kept" if seconds is None else f"{format_duration(seconds)} of training iterations"
+            lines.append(f"  {arm} seed {seed}: {state} -- {name} ({took})")
         else:
             lines.append(f"  {arm} seed {seed}: not run yet")
     complete = len(done) == len(PLAN)
@@ -126,7 +130,7 @@ def load_report(report_dir: str, kept: dict, trials_dir: str) -> tuple[pd.DataFr
     if not os.path.isfile(path):
         raise FileNotFoundError(f"{path} does not exist; write the report first: {reproduction_command(trials_dir)}")
     per_trial = pd.read_csv(path)
-    names = {name for name, _ in kept.values()}
+    names = {name for name, *_ in kept.values()}
     if set(per_trial["trial"]) != names:
         raise FileNotFoundError(f"{path} is the report of other trials ({len(per_trial)} rows; the kept trials are "
                                 f"{sorted(names)}); write it again: {reproduction_command(trials_dir)}")

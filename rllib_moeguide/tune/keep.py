@@ -9,7 +9,8 @@ those, per trial, into ``DEST/<trial>/``:
 * ``episodes.csv`` -- every finished episode (whole; see :mod:`rllib_moeguide.tune.episodes`);
 * ``result.json`` -- one line per iteration with the curve columns only (the keys of
   :data:`rllib_moeguide.tune.report.COLUMNS`; a trial without ``episodes.csv`` keeps the records its
-  results carry, too). Tune's full lines are ~10-20 KB each; these are ~0.3 KB.
+  results carry, too) and Tune's timing (:data:`rllib_moeguide.tune.report.TIMING_KEYS`, so the run time
+  stays checkable). Tune's full lines are ~10-20 KB each; these are ~0.4 KB.
 
 ``DEST`` is then itself a sweep directory the report and ``bench/reproduction.py`` read, with the same
 tables (checkpoint-dependent extras such as the point mazes' ``trajectories.png`` aside). Trials of
@@ -36,8 +37,9 @@ from dataclasses import dataclass
 from typing import Optional, Sequence
 
 from rllib_moeguide.tune.episodes import EPISODES_FILE
-from rllib_moeguide.tune.report import (COLUMNS, PARAMS_FILE, RESULT_FILE, env_steps_reached, result_lines, result_value,
-                                         trial_dirs, trial_meta)
+from rllib_moeguide.tune.report import (COLUMNS, PARAMS_FILE, RESULT_FILE, TIMING_KEYS, env_steps_reached, result_lines,
+                                         result_value, training_seconds, trial_dirs, trial_meta)
+from rllib_moeguide.tune.summary import format_duration
 
 __all__ = ["KeepError", "KeptTrial", "keep_records"]
 
@@ -54,6 +56,7 @@ class KeptTrial:
     trial: str  #: the trial directory's name (also its name under DEST)
     env_steps: Optional[float]  #: lifetime env steps at its last result
     iterations: int  #: result lines kept
+    seconds: Optional[float]  #: in its training iterations (report.training_seconds); None if its results carry no timing
     bytes_kept: int
     bytes_left_out: int  #: checkpoints and the rest of Tune's files
 
@@ -96,7 +99,7 @@ def keep_records(sweep_dir: str, dest: str, *, planned: Optional[int] = None, pa
     for trial_dir in trials:
         name = os.path.basename(trial_dir)
         has_episodes = os.path.isfile(os.path.join(trial_dir, EPISODES_FILE))
-        keys = list(COLUMNS) + ([] if has_episodes else [_RECORDS_KEY])
+        keys = list(COLUMNS) + list(TIMING_KEYS) + ([] if has_episodes else [_RECORDS_KEY])
         # Lines as written, not read_results' one per iteration: a resumed trial's repeated iterations are kept,
         # and the report picks the last of each, as it does on the original.
         slim = [_slim(result, keys) for result in result_lines(os.path.join(trial_dir, RESULT_FILE))]
@@ -120,7 +123,8 @@ def keep_records(sweep_dir: str, dest: str, *, planned: Optional[int] = None, pa
             with open(os.path.join(target, RESULT_FILE), "w") as out:
                 out.writelines(json.dumps(result) + "\n" for result in slim)
         kept_bytes = _dir_bytes(target)
-        kept.append(KeptTrial(os.path.basename(target), steps, len(slim), kept_bytes, max(_dir_bytes(trial_dir) - kept_bytes, 0)))
+        kept.append(KeptTrial(os.path.basename(target), steps, len(slim), training_seconds(slim), kept_bytes,
+                              max(_dir_bytes(trial_dir) - kept_bytes, 0)))
     return kept
 
 
@@ -145,7 +149,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     for trial in kept:
         steps = "no result" if trial.env_steps is None else f"{int(trial.env_steps):,} env steps"
-        print(f"kept {trial.trial}: {steps}, {trial.iterations} iterations, {trial.bytes_kept / 1e3:,.0f} kB "
+        took = "" if trial.seconds is None else f" in {format_duration(trial.seconds)} of training iterations"
+        print(f"kept {trial.trial}: {steps}, {trial.iterations} iterations{took}, {trial.bytes_kept / 1e3:,.0f} kB "
               f"({trial.bytes_left_out / 1e6:,.1f} MB of checkpoints and Tune files left out)")
     held = len(trial_dirs(args.dest))
     print(f"{len(kept)} trial(s) kept; {args.dest} holds {held} -- report them with "

@@ -55,12 +55,15 @@ from rllib_moeguide.tune.episodes import read_episodes, records_from_results
 logger = logging.getLogger(__name__)
 
 __all__ = ["collect_curves", "collect_episodes", "final_per_trial", "final_table", "write_report", "Report", "main", "FINAL_TABLES",
-           "env_steps_reached", "read_results", "result_lines", "result_value", "trial_dirs", "trial_meta", "PARAMS_FILE",
-           "RESULT_FILE"]
+           "env_steps_reached", "read_results", "result_lines", "result_value", "training_seconds", "trial_dirs", "trial_meta",
+           "PARAMS_FILE", "RESULT_FILE", "TIMING_KEYS"]
 
 #: Tune's files in every trial directory (its names): the trial's config, and one JSON line per training iteration.
 PARAMS_FILE = "params.json"
 RESULT_FILE = "result.json"
+#: Tune's timing of each result: seconds in this iteration, seconds in all of them so far, and when it was reported
+#: (Unix time). Not curves; kept with them (tune.keep) so that a kept trial's run time can be checked.
+TIMING_KEYS = ("time_this_iter_s", "time_total_s", "timestamp")
 
 #: RLlib's ``metrics_num_episodes_for_smoothing`` when a trial's config does not set it.
 DEFAULT_SMOOTHING = 100
@@ -390,6 +393,21 @@ def read_results(path: str) -> list[dict]:
         return rows
     latest = {row["iteration"]: row for row in rows}  # later lines win
     return [latest[i] for i in sorted(latest)]
+
+
+def training_seconds(results: Iterable[dict]) -> Optional[float]:
+    """Seconds a trial spent in its training iterations: Tune's ``time_this_iter_s`` summed over the last line of each
+    iteration (:func:`result_lines`; a resumed trial's repeated iterations count once, as the run that continued); None if
+    its lines carry no timing (e.g. trials kept before ``tune.keep`` kept :data:`TIMING_KEYS`).
+
+    Ray's start, the similarity fit and the model's load before the first iteration are not in it.
+    """
+    latest: dict = {}
+    for i, result in enumerate(results):
+        seconds = result.get("time_this_iter_s")
+        if seconds is not None:
+            latest[result.get("training_iteration", f"line {i}")] = float(seconds)
+    return sum(latest.values()) if latest else None
 
 
 def env_steps_reached(results: Iterable[dict]) -> Optional[float]:

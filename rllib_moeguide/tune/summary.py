@@ -29,12 +29,13 @@ __all__ = ["closing_summary", "format_duration", "compare_rows"]
 
 
 def format_duration(seconds: float) -> str:
-    """``75.2`` -> ``"1 min 15 s"``; under a minute: ``"42 s"``."""
+    """``75.2`` -> ``"1 min 15 s"``; under a minute: ``"42 s"``; from an hour on, to the nearest minute
+    (``7125`` -> ``"1 h 59 min"``, not the 58 whole minutes it holds)."""
     seconds = int(round(max(0.0, seconds)))
-    minutes, rest = divmod(seconds, 60)
-    hours, minutes = divmod(minutes, 60)
-    if hours:
+    if seconds >= 3600 - 30:
+        hours, minutes = divmod(int(round(seconds / 60)), 60)
         return f"{hours} h {minutes} min"
+    minutes, rest = divmod(seconds, 60)
     return f"{minutes} min {rest} s" if minutes else f"{rest} s"
 
 

@@ -130,13 +130,15 @@ def test_trial_threads_refuses_a_budget_outside_the_sweep_files_range_before_run
     assert "allowed: 4,000 (at least 4 iterations of 1,000) to 300,000" in proc.stderr
 
 
-def _kept_trial(trials, arm, seed, steps, env="rllib_moeguide/SparseAnt-v5", prefix="aaaaa"):
-    """A trial as tune.keep leaves it: params.json (the sweep's trial) and result.json (the curve columns)."""
+def _kept_trial(trials, arm, seed, steps, env="rllib_moeguide/SparseAnt-v5", prefix="aaaaa", seconds_per_iteration=None):
+    """A trial as tune.keep leaves it: params.json (the sweep's trial) and result.json (the curve columns, and Tune's
+    timing if ``seconds_per_iteration``)."""
+    timing = {} if seconds_per_iteration is None else {"time_this_iter_s": seconds_per_iteration}
     trial = trials / f"{prefix}_00000_{env.split('/')[-1]}_{arm}_seed{seed}"
     trial.mkdir(parents=True)
     (trial / "params.json").write_text(json.dumps({"final_episodes": 20, "trial": {
         "label": arm, "sections": {"environment": {"env": env}, "debugging": {"seed": seed}}}}))
-    (trial / "result.json").write_text("".join(json.dumps({"training_iteration": i, "env_runners": {
+    (trial / "result.json").write_text("".join(json.dumps({"training_iteration": i, **timing, "env_runners": {
         "num_env_steps_sampled_lifetime": steps * i // 3}}) + "\n" for i in (1, 2, 3)))
     return trial
 
@@ -145,12 +147,14 @@ def test_longer_run_before_all_six_says_what_is_kept_and_the_next_command_and_pr
     longer = _bench_module("sparse_ant_longer")
     trials, report = tmp_path / "trials", tmp_path / "report"
     _kept_trial(trials, "MoE-GUIDE", 0, 300_000, prefix="fff7c")
-    _kept_trial(trials, "ER-only", 0, 300_000, prefix="8498a")
+    _kept_trial(trials, "ER-only", 0, 300_000, prefix="8498a", seconds_per_iteration=2400.0)
     _kept_trial(trials, "MoE-GUIDE", 1, 120_000, prefix="1234a")  # kept with --partial by mistake
     before = _digest(RESULTS)
     assert longer.main(["--trials", str(trials), "--report", str(report)]) == 0
     out = capsys.readouterr().out
     assert "2 of 6 pre-registered trials kept at 300,000 env steps" in out
+    assert "ER-only seed 0: kept -- 8498a_00000_SparseAnt-v5_ER-only_seed0 (2 h 0 min of training iterations)" in out
+    assert "MoE-GUIDE seed 0: kept -- fff7c_00000_SparseAnt-v5_MoE-GUIDE_seed0 (no timing kept)" in out
     assert "MoE-GUIDE seed 1: kept SHORT of the plan (120,000 env steps; rerun it whole)" in out
     assert "ER-only seed 2: not run yet" in out
     assert "next: MoE-GUIDE seed 1" in out

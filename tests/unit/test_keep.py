@@ -22,9 +22,10 @@ def _sweep(tmp_path, name="sweep"):
     for trial in trials:
         path = trial / "result.json"
         lines = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-        for result in lines:  # what Tune writes beside the curve columns
+        for i, result in enumerate(lines):  # what Tune writes beside the curve columns
             result["learners"] = {"default_policy": {"qf_loss": 1.5, "weights": list(range(200))}}
             result["config"] = {"lr": 3e-4, "train_batch_size": 256}
+            result.update(time_this_iter_s=2.5, time_total_s=2.5 * (i + 1), timestamp=1_766_300_000 + 3 * i)
         path.write_text("".join(json.dumps(r) + "\n" for r in lines) + '{"training_iteration": 9, "env_ru')  # a crash's cut
         checkpoint = trial / "checkpoint_000001"
         checkpoint.mkdir()
@@ -128,3 +129,20 @@ def test_env_steps_reached_is_a_trials_furthest_result_or_none_before_its_first(
     assert env_steps_reached(result_lines(str(path))) == 400.0
     (trials[1] / "result.json").unlink()  # started, no result yet
     assert env_steps_reached(result_lines(str(trials[1] / "result.json"))) is None
+
+
+def test_a_kept_trial_keeps_tunes_timing_so_its_run_time_can_be_checked(tmp_path, capsys):
+    """time_this_iter_s / time_total_s / timestamp survive the slimming; a resumed iteration's time counts once."""
+    from rllib_moeguide.tune.report import TIMING_KEYS, result_lines, training_seconds
+
+    sweep, trials = _sweep(tmp_path)
+    path = trials[0] / "result.json"
+    whole = [json.loads(line) for line in path.read_text().splitlines()[:-1]]
+    path.write_text(path.read_text() + "\n" + json.dumps(dict(whole[-1], time_this_iter_s=4.5)) + "\n")  # resumed: last wins
+    assert main([str(sweep), str(tmp_path / "kept")]) == 0
+    assert len(whole) == 4 and "5 iterations in 12 s of training iterations" in capsys.readouterr().out  # 3 x 2.5 + 4.5
+    lines = list(result_lines(str(tmp_path / "kept" / trials[0].name / "result.json")))
+    assert all(key in line for line in lines for key in TIMING_KEYS)
+    assert [line["timestamp"] for line in lines[:2]] == [w["timestamp"] for w in whole[:2]]
+    assert training_seconds(lines) == 12.0
+    assert training_seconds([{"training_iteration": 1, "env_runners": {}}]) is None  # kept before timing was kept

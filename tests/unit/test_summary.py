@@ -58,3 +58,5 @@ def test_partial_sweep_says_so_first():
 
 def test_format_duration():
     assert [format_duration(s) for s in (0, 42.4, 60, 75.2, 3725)] == ["0 s", "42 s", "1 min 0 s", "1 min 15 s", "1 h 2 min"]
+    # from an hour on, minutes to the nearest (7125 s is 118.75 min), and 59 min 40 s is already an hour
+    assert [format_duration(s) for s in (7125, 7311, 3580, 3569)] == ["1 h 59 min", "2 h 2 min", "1 h 0 min", "59 min 29 s"]
