@@ -15,7 +15,7 @@ in the pre-registered order -- and no figure. **Once all six are kept at 300k**,
 * ``bench/sparse_ant_300k/table.md``: per arm, checkpoints reached per episode over each trial's last 20 episodes
   (mean ± std over seeds 0-2; a fall counts 0) at 300k, beside the same arm and seeds at 100k (the sparse table's run,
   ``bench/sparse_reduced_ant/``) and the paper at 1M; Σ R_sim per episode, the share of the last 20 episodes that fell,
-  the furthest x an episode ended at and the seeds that ever reached a checkpoint; under it the pre-registered verdict,
+  their length and the x they ended at, the furthest x any episode ended at and the seeds that ever reached a checkpoint; under it the pre-registered verdict,
   MoE-GUIDE against ER-only (ahead / within / behind by more than the larger std over seeds), at 300k and at 100k;
 * ``bench/sparse_ant_300k/learning_curves.png``: both arms' rolling mean of checkpoints per episode over their last
   10 episodes, mean ± std over seeds, to 300k;
@@ -146,18 +146,24 @@ def load_report(report_dir: str, kept: dict, trials_dir: str) -> tuple[pd.DataFr
 def table(longer: pd.DataFrame, baseline: pd.DataFrame) -> tuple[str, str, str]:
     """The markdown table, the 300k verdict and the 100k verdict (MoE-GUIDE against ER-only) of the two runs' per-trial rows."""
     lines = ["| arm | paper 1M (return) | checkpoints per episode, 100k (the sparse table's run) | checkpoints per episode, "
-             "300k (the longer run) | Σ R_sim per episode (300k) | fell (last 20, 300k) | furthest x at an episode's end "
-             "(300k; first checkpoint at 5) | seeds that reached a checkpoint (300k) |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+             "300k (the longer run) | Σ R_sim per episode (300k) | fell (last 20, 300k) | episode length (last 20, 300k) | "
+             "x at an episode's end (last 20, 300k) | furthest x at an episode's end (300k; first checkpoint at 5) | "
+             "seeds that reached a checkpoint (300k) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for arm in ARMS:
         long_rows, base_rows = longer[longer["row"] == arm], baseline[baseline["row"] == arm]
         mean, std = PAPER[ENV][arm]
         furthest = long_rows["furthest_x_progress"].dropna()
         hits = int((long_rows["episodes_with_checkpoints"].fillna(0) > 0).sum())
         intrinsic = cell(long_rows["final_intrinsic"].dropna()) if arm != "ER-only" else "–"
+
+        def described(column: str, digits: int = 1) -> str:  # descriptive columns; absent from older reports
+            return cell(long_rows[column].dropna(), digits=digits) if column in long_rows else "–"
+
         lines.append(f"| {arm} | {mean:.1f} ± {std:.1f} | {cell(base_rows['final_checkpoints'].dropna(), digits=2)} | "
                      f"**{cell(long_rows['final_checkpoints'].dropna(), digits=2)}** | {intrinsic} | "
-                     f"{cell(long_rows['final_falls'].dropna() * 100)} % | {f'{furthest.max():.1f}' if len(furthest) else '–'} | "
+                     f"{cell(long_rows['final_falls'].dropna() * 100)} % | {described('final_length', 0)} | "
+                     f"{described('final_x_progress', 2)} | {f'{furthest.max():.1f}' if len(furthest) else '–'} | "
                      f"{hits} of {len(long_rows)} |")
 
     def judged(rows: pd.DataFrame) -> str:

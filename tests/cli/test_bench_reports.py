@@ -200,6 +200,10 @@ def test_longer_run_table_gives_the_pre_registered_verdict_at_300k_and_at_100k()
     assert (at_300k, at_100k) == ("ahead", "within")
     moe_line = next(line for line in markdown.splitlines() if line.startswith("| MoE-GUIDE |"))
     assert "**1.20 ± 0.20**" in moe_line and "| 0.10 ± 0.10 |" in moe_line and "| 3 of 3 |" in moe_line
+    assert "| 50.0 ± 0.0 % | – | – | 6.0 |" in moe_line  # no length / x columns in these rows: dashes, not an error
+    with_x = rows([0.0, 0.1, 0.2], [1.0, 1.2, 1.4]).assign(final_x_progress=[1.0, 2.0, 3.0] * 2, final_length=[400.0] * 6)
+    moe_line = next(line for line in longer.table(with_x, rows([0.0] * 3, [0.0] * 3))[0].splitlines() if line.startswith("| MoE-GUIDE |"))
+    assert "| 50.0 ± 0.0 % | 400 ± 0 | 2.00 ± 1.00 | 6.0 |" in moe_line
     er_line = next(line for line in markdown.splitlines() if line.startswith("| ER-only |"))
     assert "| – |" in er_line and "| 2 of 3 |" in er_line  # no Σ R_sim for ER-only; seed 0 never reached one
 
