@@ -15,8 +15,9 @@ in the pre-registered order -- and no figure. **Once all six are kept at 300k**,
 * ``bench/sparse_ant_300k/table.md``: per arm, checkpoints reached per episode over each trial's last 20 episodes
   (mean ± std over seeds 0-2; a fall counts 0) at 300k, beside the same arm and seeds at 100k (the sparse table's run,
   ``bench/sparse_reduced_ant/``) and the paper at 1M; Σ R_sim per episode, the share of the last 20 episodes that fell,
-  their length and the x they ended at, the furthest x any episode ended at and the seeds that ever reached a checkpoint; under it the pre-registered verdict,
-  MoE-GUIDE against ER-only (ahead / within / behind by more than the larger std over seeds), at 300k and at 100k;
+  their length and the x they ended at, the furthest x any episode ended at and the seeds that ever reached a
+  checkpoint; under it the pre-registered verdict, MoE-GUIDE against ER-only (ahead / within / behind by more than the
+  larger std over seeds), at 300k and at 100k;
 * ``bench/sparse_ant_300k/learning_curves.png``: both arms' rolling mean of checkpoints per episode over their last
   10 episodes, mean ± std over seeds, to 300k;
 * the section "SparseAnt 300k (the longer run)" of ``bench/RESULTS.md`` (and, with ``--readme``, README.md's block
