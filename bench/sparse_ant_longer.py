@@ -13,7 +13,8 @@ in the pre-registered order -- and no figure. **Once all six are kept at 300k**,
 (it prints that command if the report is missing or older than the trials) and writes
 
 * ``bench/sparse_ant_300k/table.md``: per arm, checkpoints reached per episode over each trial's last 20 episodes
-  (mean ± std over seeds 0-2; a fall counts 0) at 300k, beside the same arm and seeds at 100k (the sparse table's run,
+  (mean ± std over seeds 0-2; an episode that fell counts the checkpoints it crossed first) at 300k, beside the same
+  arm and seeds at 100k (the sparse table's run,
   ``bench/sparse_reduced_ant/``) and the paper at 1M; Σ R_sim per episode, the share of the last 20 episodes that fell,
   their length and the x they ended at, the furthest x any episode ended at and the seeds that ever reached a
   checkpoint; under it the pre-registered verdict, MoE-GUIDE against ER-only (ahead / within / behind by more than the
@@ -212,7 +213,8 @@ def main(argv=None) -> int:
             f"table's recipe at `--budget 3` ({PLANNED:,} env steps per trial; decay `auto` 0.999996667, β 0.72 at 100k and "
             f"0.37 at 300k; pretraining `auto` 30k env steps; buffer 100k), seeds 0-2, each trial run whole in its own "
             f"session. Each figure: mean ± std over seeds of each trial's mean over its last {FINAL_EPISODES} episodes "
-            f"(episode records; a fall counts 0 checkpoints); the 100k column is the sparse table's run of the same arms and "
+            f"(episode records; an episode that fell counts the checkpoints it crossed before the fall, while its return is "
+            f"−1); the 100k column is the sparse table's run of the same arms and "
             f"seeds. Paper: final mean return of its checkpoint reward at 1M, 5 seeds (compare directions, not sizes). "
             f"Figure: `bench/sparse_ant_300k/learning_curves.png`; per trial: `bench/sparse_ant_300k/final_per_trial.csv`."
             f"\n\n{result}")
