@@ -203,8 +203,8 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     markdown, at_300k, at_100k = table(longer, pd.read_csv(baseline_path))
-    result = (f"{markdown}\n\nVerdict (pre-registered; the longer run, {PLANNED:,} env steps, seeds 0-2): MoE-GUIDE "
-              f"**{at_300k}** ER-only in checkpoints reached per episode over each trial's last {FINAL_EPISODES} episodes "
+    result = (f"{markdown}\n\nVerdict (pre-registered; the longer run, {PLANNED:,} env steps, seeds 0-2), MoE-GUIDE against "
+              f"ER-only: **{at_300k}** in checkpoints reached per episode over each trial's last {FINAL_EPISODES} episodes "
               f"(at 100k, the sparse table's run: {at_100k}).")
     print("\n" + result)
     if args.no_write:
