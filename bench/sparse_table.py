@@ -8,7 +8,8 @@ sparse_reduced_<env>`` wrote (``bench/sparse_reduced_<env>/final_per_trial.csv``
 
 * ``bench/sparse_reduced/table.md``: two tables. The first, per env, the paper's final return at 1M (Table 10 of its
   appendix) beside ours at 100k -- checkpoints reached per episode over each trial's last 20 episodes (two decimals; mean ± std over
-  seeds; an episode that fell keeps the checkpoints it crossed before the fall, its return is -1) for ER-only, IR+pretraining and MoE-GUIDE, MoE-GUIDE's Σ R_sim per episode, and
+  seeds; an episode that fell keeps the checkpoints it crossed before the fall, its return is -1) for ER-only,
+  IR+pretraining and MoE-GUIDE, MoE-GUIDE's Σ R_sim per episode, and
   the pre-registered verdict of each guided arm against ER-only (ahead / within / behind by more than the larger std
   over seeds), and under it where the issue's goal stands (:func:`goal`). The second, over the whole run: seeds that ever reached a checkpoint, the first env step that did,
   the share of the last 20 episodes that fell, the furthest x an episode ended at (the first checkpoint is at
