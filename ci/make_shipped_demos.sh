@@ -54,3 +54,11 @@ for env in ${ENVS:-Swimmer Hopper Walker2d HalfCheetah Ant}; do
     "$py" -m rllib_moeguide.demos generate --env "$env-v5" --source open-loop --episodes "${episodes[$env]}" --seed 0 \
         --out "$data/${stem}_open_loop.npz" --force
 done
+# 4) Swimmer's imperfect tier (the ablations' imperfect expert): the oscillator closest to half the open-loop tier's
+#    return (346.2 -> target 173), 8 generations (reproducible), then one episode of it.
+if [[ " ${ENVS:-Swimmer} " == *" Swimmer "* ]]; then
+    "$py" -m rllib_moeguide.demos search --env Swimmer-v5 --target-return 173 --generations 8 --budget 900 --seed 0 \
+        --out "$data/oscillators/swimmer_open_loop_half.json"
+    "$py" -m rllib_moeguide.demos generate --env Swimmer-v5 --source "open-loop:$data/oscillators/swimmer_open_loop_half.json" \
+        --episodes 1 --seed 0 --out "$data/swimmer_open_loop_half.npz" --force
+fi

@@ -35,6 +35,8 @@ def table_lines() -> list[str]:
                 expert += "" if p.get("deterministic", True) else ", sampled actions"
             elif p["source"] == "planner":
                 expert = "waypoint planner + PD (return: steps at the goal)"
+            elif tier == "open-loop-half":
+                expert = "open-loop oscillator, imperfect: searched for half the open-loop tier's return"
             else:
                 expert = "open-loop oscillator"
             count = f" ({PAPER_COUNT[env]})" if env in PAPER_COUNT else " (—)"

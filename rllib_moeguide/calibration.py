@@ -22,6 +22,7 @@ algorithm is built. Pure numpy; no Ray.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Optional
 
@@ -150,7 +151,9 @@ def probe_states(demo_states: np.ndarray, velocities: Optional[slice] = None) ->
     A zero-action rollout in the env (:class:`ZeroPolicy`) is the third probe; it needs the env.
     """
     states = np.asarray(demo_states, dtype=np.float32)
-    probes = {"demo mean state": np.nanmean(states, axis=0, keepdims=True).astype(np.float32)}
+    with warnings.catch_warnings():  # a feature no demonstration observes has no mean: NaN, as unobserved
+        warnings.simplefilter("ignore", RuntimeWarning)
+        probes = {"demo mean state": np.nanmean(states, axis=0, keepdims=True).astype(np.float32)}
     if velocities is not None:
         still = states.copy()
         still[:, velocities] = 0.0

@@ -23,8 +23,9 @@
 #     "MoE-GUIDE, gap 25" / "MoE-GUIDE, gap 100"   40 / 10 states instead of 200
 #     "MoE-GUIDE, velocities unobserved"            the 5 velocity features never observed
 #     "MoE-GUIDE, 30 % of features unobserved"      each feature missing in a seeded 30 % of the states
-#     "MoE-GUIDE, imperfect expert"                 the shipped open-loop-half tier (an oscillator at about half the
-#                                                   best tier's return) instead of the open-loop tier
+#     "MoE-GUIDE, imperfect expert"                 the shipped open-loop-half tier (an oscillator at half the best
+#                                                   tier's return: 171.8 vs 346.2, `demos search --target-return 173`)
+#                                                   instead of the open-loop tier
 # Reference arms, NOT rerun unless the training code has changed since they ran: "ER-only" and "MoE-GUIDE" of the
 # reduced table (HalfCheetah: bench/reduced_halfcheetah; Swimmer: MoE-GUIDE bench/reduced_swimmer, ER-only
 # bench/repro_swimmer_100k), same settings and seeds as below. bench/RESULTS.md ("Ablations: pre-registration") says
@@ -72,11 +73,10 @@ variants:
     environment: {env: HalfCheetah-v5}
     moe_guide: {method: moe_guide, demos: "shipped:HalfCheetah-v5", gap: 25, num_demos: 10, num_experts: 4, bottleneck: 7}
   # H2: demonstrations recorded without the velocity sensors.
-  # (enabled when the unobserved_features / unobserved_fraction settings and the open-loop-half tier land)
-  # - label: MoE-GUIDE, velocities unobserved
-  #   environment: {env: HalfCheetah-v5}
-  #   moe_guide: {method: moe_guide, demos: "shipped:HalfCheetah-v5", gap: 5, num_demos: 10, num_experts: 4, bottleneck: 7,
-  #               unobserved_features: [vx, vz, vangle, vbthigh, vbshin, vbfoot, vfthigh, vfshin, vffoot]}
+  - label: MoE-GUIDE, velocities unobserved
+    environment: {env: HalfCheetah-v5}
+    moe_guide: {method: moe_guide, demos: "shipped:HalfCheetah-v5", gap: 5, num_demos: 10, num_experts: 4, bottleneck: 7,
+                unobserved_features: [vx, vz, vangle, vbthigh, vbshin, vbfoot, vfthigh, vfshin, vffoot]}
   # H3: a very poor expert.
   - label: MoE-GUIDE, imperfect expert
     environment: {env: HalfCheetah-v5}
@@ -118,17 +118,15 @@ variants:
     environment: {env: Swimmer-v5}
     moe_guide: {method: moe_guide, demos: "shipped:Swimmer-v5", gap: 100, num_demos: 1, num_experts: 1, bottleneck: 3}
   # H2.
-  # (enabled when the unobserved_features / unobserved_fraction settings and the open-loop-half tier land)
-  # - label: MoE-GUIDE, velocities unobserved
-  #   environment: {env: Swimmer-v5}
-  #   moe_guide: {method: moe_guide, demos: "shipped:Swimmer-v5", gap: 5, num_demos: 1, num_experts: 1, bottleneck: 3,
-  #               unobserved_features: [vx, vy, vangle, vjoint1, vjoint2]}
-  # - label: MoE-GUIDE, 30 % of features unobserved
-  #   environment: {env: Swimmer-v5}
-  #   moe_guide: {method: moe_guide, demos: "shipped:Swimmer-v5", gap: 5, num_demos: 1, num_experts: 1, bottleneck: 3,
-  #               unobserved_fraction: 0.3}
+  - label: MoE-GUIDE, velocities unobserved
+    environment: {env: Swimmer-v5}
+    moe_guide: {method: moe_guide, demos: "shipped:Swimmer-v5", gap: 5, num_demos: 1, num_experts: 1, bottleneck: 3,
+                unobserved_features: [vx, vy, vangle, vjoint1, vjoint2]}
+  - label: MoE-GUIDE, 30 % of features unobserved
+    environment: {env: Swimmer-v5}
+    moe_guide: {method: moe_guide, demos: "shipped:Swimmer-v5", gap: 5, num_demos: 1, num_experts: 1, bottleneck: 3,
+                unobserved_fraction: 0.3}
   # H3.
-  # (enabled when the unobserved_features / unobserved_fraction settings and the open-loop-half tier land)
-  # - label: MoE-GUIDE, imperfect expert
-  #   environment: {env: Swimmer-v5}
-  #   moe_guide: {method: moe_guide, demos: "shipped:Swimmer-v5@open-loop-half", gap: 5, num_demos: 1, num_experts: 1, bottleneck: 3}
+  - label: MoE-GUIDE, imperfect expert
+    environment: {env: Swimmer-v5}
+    moe_guide: {method: moe_guide, demos: "shipped:Swimmer-v5@open-loop-half", gap: 5, num_demos: 1, num_experts: 1, bottleneck: 3}

@@ -59,6 +59,11 @@ def build_parser() -> argparse.ArgumentParser:
     search.add_argument("--episodes-per-candidate", type=int, default=2, help="episodes averaged per candidate")
     search.add_argument("--objective", choices=["return", "forward"], default="return",
                         help="return: the env's return; forward: x progress of episodes that do not terminate early (Ant)")
+    search.add_argument("--target-return", type=float, default=None, metavar="R",
+                        help="search for an imperfect expert instead: the oscillator whose mean return (or forward progress, "
+                             "per --objective) is closest to R")
+    search.add_argument("--generations", type=int, default=None, metavar="N",
+                        help="also stop after N generations (reproducible whatever the machine's load; --budget is wall time)")
     search.add_argument("--seed", type=int, default=0, help="search seed")
     search.add_argument("--out", required=True, help="JSON file for the best parameters")
 
@@ -78,7 +83,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if args.command == "generate":
             return _generate(args, argv)
         if args.command == "search":
-            return _search(args)
+            return _search(args, argv)
         demos = load_demos(args.path)
         print(demos.summary())
         _print_provenance(args.path)
@@ -196,16 +201,24 @@ def _generate(args, argv) -> int:
     return 0
 
 
-def _search(args) -> int:
+def _search(args, argv) -> int:
     from rllib_moeguide.demos.search import search_oscillator
 
     if args.budget <= 0:
         return _error(f"--budget must be > 0 seconds, got {args.budget}")
-    print(f"searching oscillator parameters for {args.env} for {args.budget:.0f} s ...", flush=True)
+    if args.generations is not None and args.generations < 1:
+        return _error(f"--generations must be >= 1, got {args.generations}")
+    if args.target_return is not None and not np.isfinite(args.target_return):
+        return _error(f"--target-return must be a finite number, got {args.target_return}")
+    goal = "" if args.target_return is None else f" closest to a return of {args.target_return:g}"
+    limit = "" if args.generations is None else f" (at most {args.generations} generations)"
+    score = "score" if args.target_return is not None else "best"
+    print(f"searching oscillator parameters for {args.env}{goal} for {args.budget:.0f} s{limit} ...", flush=True)
     result = search_oscillator(
         args.env, budget_seconds=args.budget, episode_steps=args.episode_steps,
         episodes_per_candidate=args.episodes_per_candidate, objective=args.objective, seed=args.seed,
-        progress=lambda g, best, mean: print(f"  generation {g:3d}: best {best:9.1f}  mean {mean:9.1f}", flush=True),
+        target_return=args.target_return, max_generations=args.generations,
+        progress=lambda g, best, mean: print(f"  generation {g:3d}: {score} {best:9.1f}  mean {mean:9.1f}", flush=True),
     )
     payload = {
         "env": args.env,
@@ -214,14 +227,19 @@ def _search(args) -> int:
         "episode_steps": args.episode_steps,
         "episodes_per_candidate": args.episodes_per_candidate,
         "objective": args.objective,
+        **({"target_return": args.target_return} if args.target_return is not None else {}),
+        "generations": result.generations,
         "evaluations": result.evaluations,
         "seconds": round(result.seconds, 1),
         "seed": args.seed,
+        "command": "python -m rllib_moeguide.demos " + " ".join(shlex.quote(_portable_arg(a)) for a in (argv if argv is not None else sys.argv[1:])),
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
     with open(args.out, "w") as handle:
         json.dump(payload, handle, indent=2)
-    print(f"best return {result.best_return:.1f} over {args.episode_steps} steps after {result.evaluations} evaluations; wrote {args.out}")
+    which = "best" if args.target_return is None else f"closest to {args.target_return:g}:"
+    print(f"{which} return {result.best_return:.1f} over {args.episode_steps} steps after {result.evaluations} evaluations "
+          f"({result.generations} generations); wrote {args.out}")
     return 0
 
 

@@ -37,7 +37,7 @@ from typing import Iterable, Optional, Sequence, Union
 
 import numpy as np
 
-from rllib_moeguide.checks import float32_overflow, is_int
+from rllib_moeguide.checks import float32_overflow, is_int, is_number
 
 __all__ = ["Demonstrations", "DemoFormatError", "DemoSource", "resolve_demos", "load_demos", "read_provenance", "DEMO_EXTENSIONS",
            "gap_from_paper_name"]
@@ -65,11 +65,14 @@ class Demonstrations:
         states: ``(num_states, obs_dim)`` float32; NaN marks a missing feature.
         episode_lengths: ``(num_episodes,)`` int64, number of states of each episode.
         source: Where the states came from (file path or description), for messages.
+        unobserved: Feature indices declared never observed (:meth:`hide`): NaN in every state, and
+            allowed to be (an all-NaN feature is otherwise an error of the data).
     """
 
     states: np.ndarray
     episode_lengths: np.ndarray
     source: str = "<array>"
+    unobserved: tuple[int, ...] = ()
     _starts: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -82,8 +85,12 @@ class Demonstrations:
                 f"{self.source}: episode_lengths {lengths.tolist()[:10]} must be >= 0 and sum to the "
                 f"number of states ({len(states)})"
             )
+        unobserved = tuple(sorted({int(i) for i in self.unobserved}))
+        if unobserved and not 0 <= unobserved[0] <= unobserved[-1] < states.shape[1]:
+            raise DemoFormatError(f"{self.source}: unobserved features {list(unobserved)} out of range for {states.shape[1]} features")
         object.__setattr__(self, "states", states)
         object.__setattr__(self, "episode_lengths", lengths)
+        object.__setattr__(self, "unobserved", unobserved)
         object.__setattr__(self, "_starts", np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64))
 
     # ---------------------------------------------------------------- construction
@@ -133,8 +140,11 @@ class Demonstrations:
             f"{self.source}: {len(self)} states x {self.obs_dim} features in {self.num_episodes} episode(s) "
             f"(lengths {int(self.episode_lengths.min())}..{int(self.episode_lengths.max())})"
         )
-        if missing.any():
-            text += f", {int((missing > 0).sum())} feature(s) partly missing ({missing.mean():.1%} of entries)"
+        partly = (missing > 0) & (missing < 1)
+        if self.unobserved:
+            text += f", {len(self.unobserved)} feature(s) unobserved {list(self.unobserved)}"
+        if partly.any():
+            text += f", {int(partly.sum())} feature(s) partly missing ({missing[partly].mean():.1%} of their entries)"
         return text
 
     # ---------------------------------------------------------------- transforms
@@ -153,16 +163,51 @@ class Demonstrations:
                 raise ValueError(f"num_demos={num_demos} but {self.source} holds only {len(episodes)} episode(s)")
             episodes = episodes[:num_demos]
         episodes = [ep[::gap] for ep in episodes]
+        unobserved = self.unobserved
         if drop_features is not None:
             drop = _feature_indices(drop_features, self.obs_dim, self.source)
             keep = np.setdiff1d(np.arange(self.obs_dim), drop)
             if keep.size == 0:
                 raise ValueError(f"drop_features={list(drop_features)} would drop all {self.obs_dim} features of {self.source}")
             episodes = [ep[:, keep] for ep in episodes]
+            unobserved = tuple(int(np.searchsorted(keep, i)) for i in unobserved if i in keep)  # renumbered, dropped ones gone
         width = self.obs_dim if drop_features is None else int(keep.size)
         lengths = np.array([len(ep) for ep in episodes], dtype=np.int64)
         states = np.concatenate(episodes) if episodes else np.zeros((0, width), np.float32)
-        return Demonstrations(states, lengths, source=self.source)
+        return Demonstrations(states, lengths, source=self.source, unobserved=unobserved)
+
+    def hide(self, features: Iterable[int] = (), fraction: float = 0.0, seed: int = 0) -> "Demonstrations":
+        """The same demonstrations as if recorded without some sensors: NaN where a feature was not observed.
+
+        Args:
+            features: Feature indices never observed (e.g. the velocities): NaN in every state,
+                recorded in :attr:`unobserved` (a similarity model leaves them out of every loss).
+            fraction: In ``[0, 1)``: each other feature is also missing in this share of the states
+                (``round(fraction * num_states)`` states per feature, drawn independently per feature).
+            seed: Seed of the states ``fraction`` blanks.
+
+        Returns:
+            A new :class:`Demonstrations` (this one is unchanged); itself when nothing is hidden.
+        """
+        hidden = _feature_indices(features, self.obs_dim, self.source, what="unobserved_features")
+        if not is_number(fraction) or not 0.0 <= float(fraction) < 1.0:
+            raise ValueError(f"unobserved_fraction must be a number in [0, 1) (the share of states each feature is missing "
+                             f"from), got {fraction!r}")
+        if not is_int(seed):
+            raise ValueError(f"seed must be an integer, got {seed!r}")
+        if hidden.size == self.obs_dim:
+            raise ValueError(f"unobserved_features={hidden.tolist()} would leave none of the {self.obs_dim} features of "
+                             f"{self.source} observed")
+        if hidden.size == 0 and fraction == 0:
+            return self
+        states = self.states.copy()
+        states[:, hidden] = np.nan
+        count = int(round(float(fraction) * len(states)))
+        if count:
+            rng = np.random.default_rng(int(seed))
+            for feature in np.setdiff1d(np.arange(self.obs_dim), hidden):
+                states[rng.choice(len(states), size=count, replace=False), feature] = np.nan
+        return Demonstrations(states, self.episode_lengths, source=self.source, unobserved=tuple(self.unobserved) + tuple(hidden.tolist()))
 
     # ---------------------------------------------------------------- output
     def save(self, path: PathLike) -> None:
@@ -290,7 +335,7 @@ def load_demos(
     demos = demos.thin(gap=gap, num_demos=num_demos, drop_features=drop_features)
     if len(demos) == 0:
         raise DemoFormatError(f"{demos.source}: no states left after gap={gap}, num_demos={num_demos}")
-    all_nan = np.flatnonzero(np.isnan(demos.states).all(axis=0))
+    all_nan = np.setdiff1d(np.flatnonzero(np.isnan(demos.states).all(axis=0)), demos.unobserved)
     if all_nan.size:
         raise DemoFormatError(
             f"{demos.source}: feature(s) {all_nan.tolist()} are NaN (unobserved) in every state"
@@ -475,18 +520,24 @@ def _frame_to_arrays(frame, path: str) -> tuple[np.ndarray, np.ndarray]:
     return states, lengths.astype(np.int64)
 
 
-def _feature_indices(drop_features: Iterable[int], obs_dim: int, source: str) -> np.ndarray:
-    try:
-        indices = [int(i) for i in drop_features]
-    except (TypeError, ValueError):
-        raise ValueError(f"drop_features must be a list of feature indices, got {drop_features!r}") from None
+def _feature_indices(features: Iterable[int], obs_dim: int, source: str, what: str = "drop_features") -> np.ndarray:
+    if isinstance(features, str) or not all(is_int(i) for i in _as_list(features)):
+        raise ValueError(f"{what} must be a list of feature indices, got {features!r}")
+    indices = [int(i) for i in features]
     for i in indices:
         if not -obs_dim <= i < obs_dim:
-            raise ValueError(f"drop_features: index {i} out of range for {obs_dim} features of {source}")
+            raise ValueError(f"{what}: index {i} out of range for {obs_dim} features of {source}")
     normalised = sorted({i % obs_dim for i in indices})
     if len(normalised) != len(indices):
-        raise ValueError(f"drop_features={indices} names a feature twice")
+        raise ValueError(f"{what}={indices} names a feature twice")
     return np.array(normalised, dtype=np.int64)
+
+
+def _as_list(values) -> list:
+    try:
+        return list(values)
+    except TypeError:
+        return [values]
 
 
 def gap_from_paper_name(name: str) -> tuple[int, int]:

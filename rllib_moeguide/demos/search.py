@@ -8,6 +8,12 @@ frequency, with a diagonal-Gaussian cross-entropy method: each generation sample
 ``episodes_per_candidate`` episodes (different initial-state noise, so that a lucky
 episode does not win), and refits the Gaussian to the best ``elite`` fraction. PD gains
 stay at the paper's kd 0.5; kp is searched too (log scale, starting at the paper's 10).
+
+With ``target_return`` the search looks for an *imperfect* expert of a given quality instead:
+each candidate scores ``-|return - target_return|``, so the result is the oscillator whose mean
+return is closest to the target (e.g. half of the best tier's, for the imperfect-expert
+ablation). ``max_generations`` makes a search reproducible whatever the machine's load (the
+wall-time ``budget_seconds`` is not).
 """
 
 from __future__ import annotations
@@ -27,10 +33,12 @@ __all__ = ["search_oscillator", "SearchResult"]
 @dataclass
 class SearchResult:
     params: dict
-    best_return: float
+    best_return: float  #: mean return of ``params`` over its evaluation episodes
     evaluations: int
     seconds: float
-    history: list
+    history: list  #: (generation, best score, mean score) per generation
+    generations: int = 0
+    target_return: Optional[float] = None
 
 
 OBJECTIVES = ("return", "forward")
@@ -77,6 +85,8 @@ def search_oscillator(
     episodes_per_candidate: int = 2,
     objective: str = "return",
     seed: int = 0,
+    target_return: Optional[float] = None,
+    max_generations: Optional[int] = None,
     progress: Optional[Callable[[int, float, float], None]] = None,
 ) -> SearchResult:
     """Search oscillator parameters for ``env_id`` within ``budget_seconds`` of CPU time.
@@ -90,12 +100,19 @@ def search_oscillator(
         episodes_per_candidate: Episodes averaged per candidate.
         objective: ``"return"`` or ``"forward"`` (see :func:`evaluate`).
         seed: Seed of the search and of the evaluation episodes.
-        progress: Called as ``progress(generation, best_so_far, generation_mean)``.
+        target_return: Score candidates by ``-|objective - target_return|`` (an expert of that quality) instead of
+            the objective itself (the best expert).
+        max_generations: Also stop after this many generations (None: the wall-time budget alone).
+        progress: Called as ``progress(generation, best_score_so_far, generation_mean_score)``.
     """
     import gymnasium as gym
 
     if objective not in OBJECTIVES:
         raise ValueError(f"objective must be one of {list(OBJECTIVES)}, got {objective!r}")
+    if target_return is not None and not math.isfinite(target_return):
+        raise ValueError(f"target_return must be a finite number, got {target_return!r}")
+    if max_generations is not None and max_generations < 1:
+        raise ValueError(f"max_generations must be >= 1 or None, got {max_generations!r}")
     env = gym.make(env_id)
     n = int(env.unwrapped.model.nu)
     rng = np.random.default_rng(seed)
@@ -103,26 +120,27 @@ def search_oscillator(
     mean = np.concatenate([np.full(n, 0.5), rng.uniform(0, 2 * math.pi, n), np.zeros(n), [1.0], [math.log(10.0)]])
     std = np.concatenate([np.full(n, 0.3), np.full(n, 1.5), np.full(n, 0.5), [0.5], [0.7]])
     n_elite = max(2, int(round(population * elite_fraction)))
-    best_params, best_return, evaluations, history = None, -math.inf, 0, []
+    best_params, best_score, best_return, evaluations, history = None, -math.inf, -math.inf, 0, []
     start = time.perf_counter()
     generation = 0
-    while time.perf_counter() - start < budget_seconds:
+    while time.perf_counter() - start < budget_seconds and (max_generations is None or generation < max_generations):
         candidates = mean + std * rng.normal(size=(population, len(mean)))
         returns = np.array([
             np.mean([evaluate(env, _decode(c, n), seed=seed + 1000 * generation + e, max_steps=episode_steps, objective=objective)
                      for e in range(episodes_per_candidate)])
             for c in candidates
         ])
+        scores = returns if target_return is None else -np.abs(returns - target_return)
         evaluations += population * episodes_per_candidate
-        order = np.argsort(returns)[::-1]
-        if returns[order[0]] > best_return:
-            best_return, best_params = float(returns[order[0]]), _decode(candidates[order[0]], n)
+        order = np.argsort(scores)[::-1]
+        if scores[order[0]] > best_score:
+            best_score, best_return, best_params = float(scores[order[0]]), float(returns[order[0]]), _decode(candidates[order[0]], n)
         elite = candidates[order[:n_elite]]
         mean = elite.mean(axis=0)
         std = np.maximum(elite.std(axis=0), 0.02)
-        history.append((generation, float(returns.max()), float(returns.mean())))
+        history.append((generation, float(scores.max()), float(scores.mean())))
         if progress is not None:
-            progress(generation, best_return, float(returns.mean()))
+            progress(generation, best_score, float(scores.mean()))
         generation += 1
     env.close()
-    return SearchResult(best_params, best_return, evaluations, time.perf_counter() - start, history)
+    return SearchResult(best_params, best_return, evaluations, time.perf_counter() - start, history, generation, target_return)

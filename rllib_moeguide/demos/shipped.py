@@ -9,6 +9,9 @@ them (command, seed, returns, and for policy demos how long the expert trained):
 * ``open-loop``: the open-loop oscillator expert (``ci/make_shipped_demos.sh``). Swimmer's
   uses the paper's settings and is close to the paper's expert; the others come from a few
   CPU minutes of black-box search and are *imperfect* experts;
+* ``open-loop-half`` (Swimmer): an *imperfect* oscillator expert at about half the ``open-loop``
+  tier's return, found by ``python -m rllib_moeguide.demos search --target-return``
+  (``ci/make_shipped_demos.sh``; parameters in ``data/oscillators/swimmer_open_loop_half.json``);
 * ``planner``: the point mazes' shortest-path waypoint planner with a PD controller
   (:mod:`rllib_moeguide.demos.planner`, ``ci/make_shipped_demos.sh``), e.g.
   ``"shipped:rllib_moeguide/PointMaze_UMaze-v0"``.
@@ -26,7 +29,7 @@ import os
 __all__ = ["DATA_DIR", "TIERS", "shipped_demo_path", "shipped_oscillator_params", "shipped_demos", "shipped_tiers"]
 
 DATA_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
-TIERS = ("sac", "open-loop", "planner")
+TIERS = ("sac", "open-loop", "open-loop-half", "planner")
 #: The locomotion files were recorded in the v5 MuJoCo envs (and their rllib_moeguide/Sparse*-v5 variants);
 #: the maze files in the rllib_moeguide/PointMaze_*-v0 envs.
 SHIPPED_VERSION = "v5"

@@ -11,11 +11,13 @@ contact-force components (``cfrc_ext``, 13 bodies x 6).
 'vx'
 >>> observation_names("CartPole-v1", 4)
 ['s[0]', 's[1]', 's[2]', 's[3]']
+>>> feature_indices(["vx", "vangle", 0], "Swimmer-v5", 8)
+[3, 5, 0]
 """
 
 from __future__ import annotations
 
-__all__ = ["observation_names"]
+__all__ = ["observation_names", "feature_indices"]
 
 _LAYOUTS = {
     "Swimmer": ["angle", "joint1", "joint2", "vx", "vy", "vangle", "vjoint1", "vjoint2"],
@@ -46,3 +48,29 @@ def observation_names(env_id: str, dim: int) -> list[str]:
     if len(names) != dim:
         return [f"s[{i}]" for i in range(dim)]
     return names
+
+
+def feature_indices(features, env_id: str, dim: int, what: str = "features") -> list[int]:
+    """Indices of ``features`` -- names from :func:`observation_names` (``"vx"``) or indices -- among ``dim`` features.
+
+    Raises:
+        ValueError: an unknown name (the message lists the env's names), an index out of range, a feature named twice.
+    """
+    names = observation_names(env_id, dim)
+    if isinstance(features, (str, int)) or not isinstance(features, (list, tuple)):
+        raise ValueError(f"{what} must be a list of feature names or indices, got {features!r}")
+    indices = []
+    for feature in features:
+        if isinstance(feature, str):
+            if feature not in names:
+                raise ValueError(f"{what}: {feature!r} is not a feature of {env_id} (its {dim} features: {names})")
+            indices.append(names.index(feature))
+        elif isinstance(feature, int) and not isinstance(feature, bool):
+            if not -dim <= feature < dim:
+                raise ValueError(f"{what}: index {feature} out of range for the {dim} features of {env_id}")
+            indices.append(feature % dim)
+        else:
+            raise ValueError(f"{what}: {feature!r} is neither a feature name nor an index")
+    if len(set(indices)) != len(indices):
+        raise ValueError(f"{what}={list(features)} names a feature twice")
+    return indices

@@ -97,8 +97,9 @@ class ExpertStateReset(gym.Wrapper):
 
     Args:
         env: A Gymnasium MuJoCo env (observations ``qpos[k:], qvel, ...``).
-        states: ``(num_states, obs_dim)`` demonstration observations of this env; rows with
-            NaN in the joint part are skipped (they cannot be written into the simulator).
+        states: ``(num_states, obs_dim)`` demonstration observations of this env. A NaN (a joint
+            angle or velocity the demonstration did not observe) takes the value the env's own
+            reset gave it -- the only value there is; rows that observe no joint at all are skipped.
         pretrain_steps: Length of the phase, in env steps of this env copy (0: never).
         seed: Seed of the choice of demonstration states.
     """
@@ -131,9 +132,10 @@ class ExpertStateReset(gym.Wrapper):
             self._k = observation_layout(self.env, obs)
             sim = self.env.unwrapped
             width = len(sim.data.qpos) - self._k + len(sim.data.qvel)
-            self._usable = np.flatnonzero(~np.isnan(self.states[:, :width]).any(axis=1))
+            self._usable = np.flatnonzero(~np.isnan(self.states[:, :width]).all(axis=1))
             if self._usable.size == 0:
-                raise ValueError("no demonstration state has all joint angles and velocities observed (NaN)")
+                raise ValueError("no demonstration state observes any joint angle or velocity (all NaN): none can be "
+                                 "written into the simulator")
         info["expert_reset"] = False
         if self.pretraining:
             obs = self._set_expert_state(self.states[self._rng.choice(self._usable)])
@@ -145,8 +147,11 @@ class ExpertStateReset(gym.Wrapper):
         sim = self.env.unwrapped
         nq, nv = len(sim.data.qpos), len(sim.data.qvel)
         qpos = np.array(sim.data.qpos, dtype=np.float64)  # the respawn: excluded roots as reset
-        qpos[self._k :] = state[: nq - self._k]
-        qvel = state[nq - self._k : nq - self._k + nv]
+        qvel = np.array(sim.data.qvel, dtype=np.float64)
+        joints = state[: nq - self._k + nv]
+        observed = ~np.isnan(joints)  # unobserved entries keep the reset's value
+        qpos[self._k :] = np.where(observed[: nq - self._k], joints[: nq - self._k], qpos[self._k :])
+        qvel = np.where(observed[nq - self._k :], joints[nq - self._k :], qvel)
         sim.set_state(qpos, qvel)
         # Recompute contact forces for the new state (Ant observes them after qpos/qvel):
         # they are derived by the simulator, so they may differ slightly from the demo's.

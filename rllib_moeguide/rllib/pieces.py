@@ -40,6 +40,7 @@ logger = logging.getLogger(__name__)
 
 __all__ = [
     "load_section_demos",
+    "hide_section_features",
     "build_similarity_reward",
     "build_mapping",
     "build_schedule",
@@ -62,7 +63,16 @@ def load_section_demos(section) -> Optional[Demonstrations]:
         return given
     if section.demos is None:
         return None
-    return load_demos(section.demos, num_demos=section.num_demos, drop_features=section.drop_features)
+    demos = load_demos(section.demos, num_demos=section.num_demos, drop_features=section.drop_features)
+    return hide_section_features(section, demos)
+
+
+def hide_section_features(section, demos: Demonstrations) -> Demonstrations:
+    """``demos`` as recorded without the section's ``unobserved_features`` (and ``unobserved_fraction`` of the rest)."""
+    if not section.unobserved_features and not section.unobserved_fraction:
+        return demos
+    features = section.resolved_unobserved_features(demos.obs_dim)
+    return demos.hide(features, section.unobserved_fraction, seed=section.similarity_seed)
 
 
 def build_schedule(section) -> BetaSchedule:
@@ -74,8 +84,10 @@ def build_regions(section, similarity: Optional[SimilarityReward]) -> Optional[R
     if section.resolved_novelty() is None or similarity is None:
         return None
     normalizer = similarity.model.normalizer
+    std = normalizer.std.numpy().astype(np.float64)
+    std[list(similarity.model.unobserved_features)] = np.inf  # no scale known: a feature nobody observed shapes no region
     return RegionCounts(similarity.obs_dim, bits=section.novelty_bits, power=section.novelty_power, seed=section.similarity_seed,
-                        mean=normalizer.mean.numpy(), std=normalizer.std.numpy())
+                        mean=normalizer.mean.numpy(), std=std)
 
 
 def build_similarity_reward(section, demos: Optional[Demonstrations] = None) -> Optional[SimilarityReward]:
@@ -113,6 +125,7 @@ def build_mapping(section, model: SimilarityModel, demos: Optional[Demonstration
 
         demos = demos if demos is not None else load_section_demos(section)
         _, held_out = split_held_out(demos, section.gap, seed=section.similarity_seed)
+        held_out = _with_observed_features(model, held_out)
         env_id = section._pretrain_base_env or section.env
         others = rollout(env_id, RandomPolicy(section.similarity_seed), episodes=section.calibration_episodes, seed=section.similarity_seed + 1)
         calibration = suggest_thresholds(model.loss(held_out), model.loss(others.demos.states), min_quantile=section.auto_min_quantile,
@@ -131,6 +144,12 @@ def build_mapping(section, model: SimilarityModel, demos: Optional[Demonstration
         return RewardMapping(l_min, l_max, section.steepness, section.scale, section.mapping)
     except ValueError as err:
         raise ValueError(f"{type(section).__name__}.moe_guide(): {err}") from None
+
+
+def _with_observed_features(model: SimilarityModel, states: np.ndarray) -> np.ndarray:
+    """``states`` without the rows that observe none of the features ``model`` scores (partly hidden demonstrations)."""
+    seen = np.setdiff1d(np.arange(model.obs_dim), model.unobserved_features)
+    return states[~np.isnan(states[:, seen]).all(axis=1)]
 
 
 def _held_still_pay(model, calibration, steepness: float, demos: Demonstrations, held_out, random_states, env_id: str) -> Optional[str]:
@@ -172,7 +191,7 @@ def fit_similarity_model(model: SimilarityModel, demos: Demonstrations, *, epoch
     """Fit ``model`` on ``demos`` with progress lines (the fit is the one expensive step of setup)."""
     start = time.perf_counter()
     print(f"MoE-GUIDE: fitting {type(model).__name__} on {demos.summary()} ({epochs} epochs) ...", flush=True)
-    model.fit(demos.states, epochs=epochs, lr=lr, seed=seed)
+    model.fit(demos.states, epochs=epochs, lr=lr, seed=seed, unobserved_features=demos.unobserved or None)
     print(f"MoE-GUIDE: fitted in {time.perf_counter() - start:.1f} s, final loss {model.fit_info['final_loss']:.6g}", flush=True)
     return model
 
@@ -183,6 +202,8 @@ def cache_key(demos: Demonstrations, model: SimilarityModel, settings: dict) -> 
     digest.update(demos.states.tobytes())
     digest.update(demos.episode_lengths.tobytes())
     digest.update(json.dumps({"class": type(model).__name__, "hparams": model.hparams(), "fit": settings}, sort_keys=True).encode())
+    if demos.unobserved:  # (absent otherwise: the keys of fully observed demonstrations stay what they were)
+        digest.update(json.dumps({"unobserved_features": list(demos.unobserved)}).encode())
     return digest.hexdigest()[:24]
 
 

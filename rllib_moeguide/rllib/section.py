@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import inspect
 from dataclasses import dataclass
-from typing import Any, Optional, Sequence
+from typing import Any, Optional, Sequence, Union
 
 from ray.rllib.algorithms.algorithm_config import NotProvided
 
@@ -69,6 +69,12 @@ FIELDS: dict[str, Field] = {
     "gap": Field(1, "keep every gap-th demonstration state (paper: 5, i.e. G = 4 states skipped)"),
     "num_demos": Field(None, "use the first num_demos episodes (paper: l); None = all"),
     "drop_features": Field(None, "feature indices to remove from the demonstrations"),
+    "unobserved_features": Field(None, "features the demonstrations were recorded without (names from "
+                                       "rllib_moeguide.envs.observation_names, e.g. 'vx', or indices): NaN in every demo state, "
+                                       "left out of the loss of every scored state (the agent's too); pretraining writes the "
+                                       "env's own reset value for them"),
+    "unobserved_fraction": Field(0.0, "in [0, 1): each other feature is also missing from this share of the demonstration "
+                                      "states (drawn per feature, seeded by similarity_seed); 0 = off"),
     "similarity_model_path": Field(None, "a saved SimilarityModel to load instead of fitting"),
     "similarity_model": Field("moe", f"{list(SIMILARITY_MODELS)}: mixture of autoencoders, one autoencoder, a VAE"),
     "num_experts": Field(2, "autoencoder experts of the mixture (paper: 1-4)"),
@@ -122,7 +128,7 @@ FIELDS: dict[str, Field] = {
     "sac_networks": Field("paper", f"SAC only, {list(SAC_NETWORKS)}: 2x256 ReLU with the critic on concat(obs, action), or "
                                    "RLlib 2.61's default multi-stream critic"),
 }
-_LIST_FIELDS = ("hidden", "drop_features")
+_LIST_FIELDS = ("hidden", "drop_features", "unobserved_features")
 
 
 class MoEGuideSection:
@@ -152,6 +158,8 @@ class MoEGuideSection:
         gap: Optional[int] = NotProvided,
         num_demos: Optional[int] = NotProvided,
         drop_features: Optional[Sequence[int]] = NotProvided,
+        unobserved_features: Optional[Sequence[Union[str, int]]] = NotProvided,
+        unobserved_fraction: Optional[float] = NotProvided,
         similarity_model_path: Optional[str] = NotProvided,
         similarity_model: Optional[str] = NotProvided,
         num_experts: Optional[int] = NotProvided,
@@ -187,7 +195,7 @@ class MoEGuideSection:
         # The docstring is made from FIELDS below (one help line per field, next to its default).
         for key, value in list(locals().items()):
             if key != "self" and value is not NotProvided:
-                setattr(self, key, list(value) if key in _LIST_FIELDS and value is not None else value)
+                setattr(self, key, list(value) if key in _LIST_FIELDS and value is not None and not isinstance(value, str) else value)
         return self
 
     moe_guide.__doc__ = "MoE-GUIDE settings. Names follow the paper; unset arguments keep their value.\n\nArgs:\n" + "".join(
@@ -288,7 +296,7 @@ class MoEGuideSection:
             fail("pretrain_steps", self.pretrain_steps, f"must be an integer >= 0 (env steps; 0 = off) or {AUTO!r}")
         if self.planned_env_steps is not None and not is_int(self.planned_env_steps, minimum=1):
             fail("planned_env_steps", self.planned_env_steps, f"must be an integer >= 1 (env steps of the run) or None (the paper's {PAPER_ENV_STEPS:,})")
-        if not is_number(self.pretrain_fraction, low=0.0) or self.pretrain_fraction > 1:
+        if not is_number(self.pretrain_fraction) or not 0 <= self.pretrain_fraction <= 1:
             fail("pretrain_fraction", self.pretrain_fraction, "must be a number in [0, 1] (the share of planned_env_steps spent pretraining)")
         if self.decay != AUTO and not is_number(self.decay):
             fail("decay", self.decay, f"must be a number in (0, 1] or {AUTO!r}")
@@ -298,6 +306,7 @@ class MoEGuideSection:
             fail("hidden", self.hidden, "must be a list of layer widths >= 1 (at least one layer)")
         if self.drop_features is not None and (not isinstance(self.drop_features, (list, tuple)) or not all(is_int(i) for i in self.drop_features)):
             fail("drop_features", self.drop_features, "must be a list of feature indices or None")
+        self._check_unobserved(fail)
         if not isinstance(self.normalize_states, bool):
             fail("normalize_states", self.normalize_states, "must be True or False")
         for key in ("similarity_lr", "intrinsic_lr"):
@@ -333,6 +342,38 @@ class MoEGuideSection:
             raise ValueError(f"{type(self).__name__}.moe_guide(): {err}") from None
         self._check_thresholds(fail)
         self._check_sources(fail)
+
+    def _check_unobserved(self, fail) -> None:
+        """The shape of ``unobserved_features`` / ``unobserved_fraction``; names and ranges are checked against the env's
+        observation in :meth:`_check_demo_width`."""
+        features, fraction = self.unobserved_features, self.unobserved_fraction
+        if features is not None:
+            if not isinstance(features, (list, tuple)) or not all(isinstance(f, str) or is_int(f) for f in features):
+                fail("unobserved_features", features, "must be a list of feature names (e.g. 'vx', see rllib_moeguide.envs."
+                     "observation_names) or indices, or None")
+            if len({str(f) for f in features}) != len(features):
+                fail("unobserved_features", features, "names a feature twice")
+        if not is_number(fraction) or not 0 <= fraction < 1:
+            fail("unobserved_fraction", fraction, "must be a number in [0, 1) (the share of demonstration states each feature "
+                 "is missing from; 0 = off)")
+        for key, value, off in (("unobserved_features", features, not features), ("unobserved_fraction", fraction, not fraction)):
+            if off:
+                continue
+            if self.demos is None:
+                fail(key, value, "hides features of the demonstrations: give demos")
+            if self.similarity_model_path is not None:
+                fail(key, value, "applies to the demonstrations a model is fitted on; the model of similarity_model_path is "
+                     "fitted already (fit it on hidden demonstrations instead, e.g. Demonstrations.hide)")
+
+    def resolved_unobserved_features(self, dim: int) -> list[int]:
+        """``unobserved_features`` as indices among the demonstrations' ``dim`` features (names resolved for the env)."""
+        from rllib_moeguide.envs.observations import feature_indices
+
+        if not self.unobserved_features:
+            return []
+        env = self._pretrain_base_env or self.env
+        env_id = env if isinstance(env, str) else type(env).__name__
+        return feature_indices(list(self.unobserved_features), env_id, dim, what="unobserved_features")
 
     def _check_thresholds(self, fail) -> None:
         for key in ("l_min", "l_max"):
@@ -410,6 +451,13 @@ class MoEGuideSection:
         if env_width is not None and env_width != width:
             fail("demos", self.demos, f"the demonstrations have {width} features" + (f" after drop_features={self.drop_features}" if self.drop_features else "")
                  + f" but env {env!r} has {env_width} observation features: demonstrations must hold the env's observations")
+        if self.unobserved_features:
+            try:
+                hidden = self.resolved_unobserved_features(width)
+            except ValueError as err:
+                fail("unobserved_features", self.unobserved_features, str(err).removeprefix("unobserved_features: "))
+            if len(hidden) == width:
+                fail("unobserved_features", self.unobserved_features, f"leaves none of the {width} features observed")
 
     # ------------------------------------------------------------------ derived values
     def resolved_thresholds(self) -> tuple:
@@ -475,6 +523,10 @@ class MoEGuideSection:
             parts.append(f"pretraining auto -> {pretrain:,} env steps" + (f" ({reason})" if reason else f" ({self.pretrain_fraction:g} of the plan)"))
         elif pretrain:
             parts.append(f"pretraining {pretrain:,} env steps")
+        if self.unobserved_features:
+            parts.append(f"demonstrations without {len(self.unobserved_features)} feature(s) {list(self.unobserved_features)}")
+        if self.unobserved_fraction:
+            parts.append(f"each demonstration feature missing in {self.unobserved_fraction:.0%} of the states")
         if self.method in _USES_SIMILARITY:
             l_min, l_max = self.resolved_thresholds()
             parts.append(f"thresholds {l_min} / {l_max}, steepness {self.steepness:g}, scale {self.scale:g}")

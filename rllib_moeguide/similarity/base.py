@@ -12,6 +12,11 @@ input and leaves them out of the loss, so the model is never asked to reproduce 
 nobody saw. Scoring full observations (the agent's, during RL) is unaffected; scoring
 states with NaN (e.g. held-out demonstration states) uses the same masking and averages
 the error over the observed features only.
+
+A feature that *no* demonstration state observes (declared with ``fit(...,
+unobserved_features=...)``, e.g. demonstrations recorded without velocity sensors) has
+nothing to be learnt from: the model leaves it out of the loss of every state it scores,
+the agent's included, so a state's loss does not depend on it at all.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ import io
 import os
 import time
 import warnings
-from typing import Any, ClassVar, Optional, Union
+from typing import Any, ClassVar, Optional, Sequence, Union
 
 import numpy as np
 import torch
@@ -130,6 +135,7 @@ class SimilarityModel(nn.Module):
         lr: float = 1e-3,
         seed: int = 0,
         log_every: Optional[int] = None,
+        unobserved_features: Optional[Sequence[int]] = None,
     ) -> "SimilarityModel":
         """Fit on demonstration states with full-batch Adam (the paper: lr 1e-3, 3000 epochs).
 
@@ -143,13 +149,17 @@ class SimilarityModel(nn.Module):
             lr: Adam learning rate.
             seed: Seed of the weight initialisation (and of the VAE's sampling noise).
             log_every: Print the training loss every this many epochs (``None``: quiet).
+            unobserved_features: Feature indices no demonstration state observes (NaN, or
+                blanked here): allowed to be NaN in every state, and left out of the loss of
+                every state this model scores (recorded in ``fit_info``, saved with the model).
 
         Returns:
             ``self``, fitted.
 
         Raises:
             ValueError: wrong shape or width, inf values, a feature that is NaN in every
-                state, fewer than 2 usable states, bad ``epochs``/``lr``/``seed``.
+                state (and not in ``unobserved_features``), fewer than 2 usable states, bad
+                ``epochs``/``lr``/``seed``/``unobserved_features``.
         """
         epochs = _positive_int("epochs", epochs)
         if not is_number(lr, positive=True):
@@ -158,7 +168,11 @@ class SimilarityModel(nn.Module):
             raise ValueError(f"seed must be an integer, got {seed!r}")
         if log_every is not None:
             log_every = _positive_int("log_every", log_every)
+        unobserved = self._check_unobserved(unobserved_features)
         x = self._check_states(states, "fit()")
+        if unobserved:
+            x = x.copy()
+            x[:, list(unobserved)] = np.nan
         observed = ~np.isnan(x)
         empty_rows = ~observed.any(axis=1)
         if empty_rows.any():
@@ -167,11 +181,12 @@ class SimilarityModel(nn.Module):
                 stacklevel=2,
             )
             x, observed = x[~empty_rows], observed[~empty_rows]
-        unobserved = np.flatnonzero(~observed.any(axis=0))
-        if unobserved.size:
+        never = np.setdiff1d(np.flatnonzero(~observed.any(axis=0)), unobserved)
+        if never.size:
             raise ValueError(
-                f"fit(): feature(s) {unobserved.tolist()} are NaN in every state; a similarity model "
-                "cannot learn a feature nobody observed (drop it, e.g. load_demos(..., drop_features=...))"
+                f"fit(): feature(s) {never.tolist()} are NaN in every state; a similarity model cannot learn a "
+                "feature nobody observed (declare it with unobserved_features=..., or drop it with "
+                "load_demos(..., drop_features=...))"
             )
         if len(x) < 2:
             raise ValueError(f"fit() needs at least 2 states with observed features, got {len(x)}")
@@ -209,10 +224,28 @@ class SimilarityModel(nn.Module):
             "seed": int(seed),
             "num_states": int(len(x)),
             "missing_fraction": float(1.0 - observed.mean()),
+            "unobserved_features": list(unobserved),
             "final_loss": float(self.history[-1]),
             "seconds": time.perf_counter() - start,
         }
         return self
+
+    def _check_unobserved(self, features: Optional[Sequence[int]]) -> tuple[int, ...]:
+        if features is None:
+            return ()
+        if isinstance(features, str) or not all(is_int(i) for i in list(features)):
+            raise ValueError(f"unobserved_features must be a list of feature indices, got {features!r}")
+        indices = sorted({int(i) for i in features})
+        if len(indices) != len(list(features)) or any(not 0 <= i < self.obs_dim for i in indices):
+            raise ValueError(f"unobserved_features={list(features)} must name distinct features in 0..{self.obs_dim - 1}")
+        if len(indices) == self.obs_dim:
+            raise ValueError(f"unobserved_features={indices} leaves none of the {self.obs_dim} features observed")
+        return tuple(indices)
+
+    @property
+    def unobserved_features(self) -> tuple[int, ...]:
+        """Features no demonstration state observed (left out of every loss); ``()`` for a model fitted on all of them."""
+        return tuple(self.fit_info.get("unobserved_features") or ())
 
     # ------------------------------------------------------------------ scoring
     def loss(self, states: np.ndarray) -> np.ndarray:
@@ -242,6 +275,9 @@ class SimilarityModel(nn.Module):
         if not self.fitted:
             raise RuntimeError(f"{type(self).__name__}.{where} called before fit() (or load())")
         x = self._check_states(states, where)
+        if self.unobserved_features:  # never learnt: out of every state's loss
+            x = x.copy()
+            x[:, list(self.unobserved_features)] = np.nan
         nan = np.isnan(x)
         has_nan = bool(nan.any())
         if has_nan and (~nan).sum(axis=1).min() == 0:

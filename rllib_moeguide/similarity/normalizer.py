@@ -35,15 +35,19 @@ class Normalizer(nn.Module):
         """Estimate per-feature mean and std, ignoring NaN entries.
 
         Args:
-            states: ``(batch, obs_dim)``; every feature must be observed at least once.
+            states: ``(batch, obs_dim)``; a feature observed in no state keeps mean 0 and std 1.
         """
         if not self.enabled:
             return
         # float64: squares of float32 states above ~1e19 overflow float32 (std = inf would make
         # every standardised state 0, i.e. every state "expert-like").
         x = np.asarray(states, dtype=np.float64)
-        mean = np.nanmean(x, axis=0)
-        std = np.nanstd(x, axis=0)
+        seen = ~np.isnan(x).all(axis=0)
+        if seen.all():
+            mean, std = np.nanmean(x, axis=0), np.nanstd(x, axis=0)
+        else:  # a feature no state observes (declared unobserved) keeps 0 / 1
+            mean, std = np.zeros(x.shape[1]), np.ones(x.shape[1])
+            mean[seen], std[seen] = np.nanmean(x[:, seen], axis=0), np.nanstd(x[:, seen], axis=0)
         std = np.where(std < MIN_STD, 1.0, std)
         limit = float(np.finfo(np.float32).max)
         too_large = np.flatnonzero(~(np.abs(mean) <= limit) | ~(std <= limit))

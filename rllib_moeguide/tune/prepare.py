@@ -84,7 +84,8 @@ def prepare_trials(trials: list[dict[str, Any]], cache_dir: str) -> dict[str, by
         similarity = build_similarity_reward(config, demos) if needs_model else None
         payload = {
             "similarity": None if similarity is None else similarity.get_state(),
-            "demos": None if not needs_demos else {"states": demos.states, "episode_lengths": demos.episode_lengths, "source": demos.source},
+            "demos": None if not needs_demos else {"states": demos.states, "episode_lengths": demos.episode_lengths, "source": demos.source,
+                                                   "unobserved": demos.unobserved},
         }
         payloads[key] = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
         print(f"MoE-GUIDE: [{i + 1}/{len(distinct)}] prepared {key} ({len(payloads[key]) / 1024:.0f} KB, "
@@ -119,4 +120,4 @@ def apply_payload(config, payload: dict[str, Any]) -> None:
         config._similarity_state = payload["similarity"]
     if payload.get("demos") is not None:
         d = payload["demos"]
-        config._given_demos = Demonstrations(d["states"], d["episode_lengths"], source=d["source"])
+        config._given_demos = Demonstrations(d["states"], d["episode_lengths"], source=d["source"], unobserved=d.get("unobserved", ()))

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 from rllib_moeguide.demos import load_demos
 
@@ -54,6 +55,28 @@ def test_search_then_generate_from_its_parameters(tmp_path):
     proc = run("generate", "--env", "Hopper-v5", "--source", f"open-loop:{params}", "--episodes", "1", "--out", str(out))
     assert proc.returncode == 0, proc.stderr
     assert load_demos(out).obs_dim == 11
+
+
+def test_search_for_an_imperfect_expert_of_a_given_return(tmp_path):
+    """--target-return: the candidate closest to the target wins, --generations bounds the search (reproducible)."""
+    from rllib_moeguide.demos.search import search_oscillator
+
+    params = tmp_path / "swimmer.json"
+    argv = ["search", "--env", "Swimmer-v5", "--budget", "60", "--generations", "2", "--episode-steps", "100",
+            "--episodes-per-candidate", "1", "--target-return", "10", "--out", str(params)]
+    proc = run(*argv)
+    assert proc.returncode == 0, proc.stderr
+    assert "closest to a return of 10" in proc.stdout and "(2 generations)" in proc.stdout
+    found = json.loads(params.read_text())
+    assert found["target_return"] == 10 and found["generations"] == 2 and found["evaluations"] == 48
+    assert found["command"].startswith("python -m rllib_moeguide.demos search --env Swimmer-v5") and "--target-return 10" in found["command"]
+    again = search_oscillator("Swimmer-v5", budget_seconds=60, max_generations=2, episode_steps=100, episodes_per_candidate=1,
+                              target_return=10.0)
+    assert again.params == found["params"] and again.best_return == pytest.approx(found["best_return"])
+    best = search_oscillator("Swimmer-v5", budget_seconds=60, max_generations=2, episode_steps=100, episodes_per_candidate=1)
+    assert abs(again.best_return - 10) <= abs(best.best_return - 10)  # the same draws, scored by distance to the target
+    proc = run("search", "--env", "Swimmer-v5", "--generations", "0", "--out", str(params))
+    assert proc.returncode == 2 and "--generations must be >= 1, got 0" in proc.stderr
 
 
 def test_info_and_its_errors(tmp_path):

@@ -129,7 +129,7 @@ SHIPPED = {
     "smoke.yaml": 2, "quickstart.yaml": 6, "maze.yaml": 165, "perfect.yaml": 100, "imperfect.yaml": 60, "sparse.yaml": 90,
     "decay.yaml": 65, "lmin.yaml": 20, "gaps.yaml": 40, "experts.yaml": 20, "rnd_icm.yaml": 75,
     "repro_swimmer.yaml": 24, "repro_sparse.yaml": 9, "repro_maze.yaml": 20, "reduced.yaml": 39, "sparse_reduced.yaml": 27,
-    "ppo.yaml": 12,
+    "ppo.yaml": 12, "ablations.yaml": 54,
 }
 
 

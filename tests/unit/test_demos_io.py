@@ -98,6 +98,49 @@ class TestThinning:
             load_demos(demos, **kwargs)
 
 
+class TestHide:
+    """Demonstrations recorded without some sensors (the paper's missing features)."""
+
+    def test_unobserved_features_are_nan_everywhere_and_recorded(self, demos):
+        hidden = demos.hide([1, 3])
+        assert np.isnan(hidden.states[:, [1, 3]]).all() and hidden.unobserved == (1, 3)
+        np.testing.assert_array_equal(hidden.states[:, [0, 2, 4]], demos.states[:, [0, 2, 4]])
+        assert demos.unobserved == () and not np.isnan(demos.states[:, 1]).all()  # the original is unchanged
+        assert "2 feature(s) unobserved [1, 3]" in hidden.summary()
+
+    def test_fraction_blanks_that_share_of_each_feature_reproducibly(self):
+        full = Demonstrations.from_episodes([np.arange(400, dtype=np.float32).reshape(100, 4)] * 2)
+        hidden = full.hide(fraction=0.3, seed=4)
+        np.testing.assert_array_equal(np.isnan(hidden.states).sum(axis=0), [60, 60, 60, 60])  # round(0.3 x 200) per feature
+        np.testing.assert_array_equal(np.isnan(full.hide(fraction=0.3, seed=4).states), np.isnan(hidden.states))
+        assert not np.array_equal(np.isnan(full.hide(fraction=0.3, seed=5).states), np.isnan(hidden.states))
+        both = full.hide([0], fraction=0.3, seed=4)
+        assert np.isnan(both.states[:, 0]).all() and np.isnan(both.states[:, 1:]).sum(axis=0).tolist() == [60, 60, 60]
+        assert full.hide() is full
+
+    def test_thinning_keeps_the_declaration_and_load_demos_accepts_it(self, demos):
+        hidden = demos.hide([3])
+        thinned = load_demos(hidden, gap=5, drop_features=[0])  # renumbered: feature 3 is now 2
+        assert thinned.unobserved == (2,) and np.isnan(thinned.states[:, 2]).all()
+        assert load_demos(hidden, drop_features=[3]).unobserved == ()  # dropped: nothing left to declare
+        undeclared = Demonstrations(hidden.states, hidden.episode_lengths)  # the same NaN column, not declared
+        with pytest.raises(DemoFormatError, match=r"feature\(s\) \[3\] are NaN \(unobserved\) in every state"):
+            load_demos(undeclared)
+
+    @pytest.mark.parametrize("kwargs, message", [
+        (dict(features=[5]), r"unobserved_features: index 5 out of range for 5 features"),
+        (dict(features=[1, 1]), r"unobserved_features=\[1, 1\] names a feature twice"),
+        (dict(features="vx"), r"unobserved_features must be a list of feature indices, got 'vx'"),
+        (dict(features=[0, 1, 2, 3, 4]), r"would leave none of the 5 features of <array> observed"),
+        (dict(fraction=1.0), r"unobserved_fraction must be a number in \[0, 1\)"),
+        (dict(fraction=-0.1), r"unobserved_fraction must be a number in \[0, 1\)"),
+        (dict(fraction="some"), r"unobserved_fraction must be a number in \[0, 1\)"),
+    ])
+    def test_bad_arguments(self, demos, kwargs, message):
+        with pytest.raises(ValueError, match=message):
+            demos.hide(**kwargs)
+
+
 class TestBadFiles:
     def test_missing_file(self, tmp_path):
         with pytest.raises(FileNotFoundError, match="nope.npz' does not exist"):

@@ -132,5 +132,23 @@ class TestExpertStateReset:
         with pytest.raises(ValueError, match="pretrain_steps must be an integer >= 0"):
             ExpertStateReset(gym.make("Hopper-v5"), np.zeros((3, 11)), -1)
         holed = np.full((3, 11), np.nan)
-        with pytest.raises(ValueError, match="no demonstration state has all joint angles"):
+        with pytest.raises(ValueError, match="no demonstration state observes any joint angle or velocity"):
             ExpertStateReset(gym.make("Hopper-v5"), holed, 5).reset(seed=0)
+
+    def test_unobserved_entries_keep_the_value_of_the_envs_own_reset(self):
+        """Demonstrations recorded without velocities: positions come from the demo, velocities from the env's reset."""
+        states = random_states("Hopper-v5")
+        states[:, 5:] = np.nan  # Hopper's 6 velocities (qvel)
+        env = ExpertStateReset(gym.make("Hopper-v5"), states, pretrain_steps=10, seed=0)
+        fresh = gym.make("Hopper-v5")
+        for seed in range(3):
+            obs, info = env.reset(seed=seed)
+            assert info["expert_reset"] and not np.isnan(obs).any()
+            reset_obs, _ = fresh.reset(seed=seed)
+            np.testing.assert_allclose(obs[5:], reset_obs[5:], atol=1e-12)  # the reset's own velocities
+            assert (np.abs(states[:, :5] - obs[:5]).max(axis=1) < 1e-6).any()  # the positions are a demo state's
+        one = states[:1].copy()
+        one[0, 1] = np.nan  # a state without its torso angle either
+        obs, _ = ExpertStateReset(gym.make("Hopper-v5"), one, pretrain_steps=10, seed=0).reset(seed=7)
+        reset_obs, _ = fresh.reset(seed=7)
+        assert obs[1] == pytest.approx(reset_obs[1], abs=1e-12) and obs[2:5] == pytest.approx(one[0, 2:5], abs=1e-6)

@@ -58,3 +58,22 @@ def test_unknown_envs_and_other_lengths_get_index_names_not_wrong_ones():
     assert observation_names("CartPole-v1", 3) == ["s[0]", "s[1]", "s[2]"]
     assert observation_names("Ant-v5", 27)[13] == "vx"  # Ant without contact forces
     assert observation_names("Hopper-v5", 12) == [f"s[{i}]" for i in range(12)]  # e.g. x included: names would shift
+
+
+def test_feature_indices_take_names_and_indices_and_say_what_exists():
+    from rllib_moeguide.envs.observations import feature_indices
+    from rllib_moeguide.envs.reset import velocity_features
+
+    names = observation_names("HalfCheetah-v5", 17)
+    velocities = velocity_features("HalfCheetah-v5")
+    assert feature_indices(names[velocities], "HalfCheetah-v5", 17) == list(range(17))[velocities]  # the 9 velocities by name
+    assert feature_indices(["vx", 0, -1], "HalfCheetah-v5", 17) == [8, 0, 16]
+    assert feature_indices([2], "CartPole-v1", 4) == [2]
+    with pytest.raises(ValueError, match=r"'speed' is not a feature of Swimmer-v5 \(its 8 features: \['angle', 'joint1'"):
+        feature_indices(["speed"], "Swimmer-v5", 8)
+    with pytest.raises(ValueError, match="index 8 out of range for the 8 features of Swimmer-v5"):
+        feature_indices([8], "Swimmer-v5", 8)
+    with pytest.raises(ValueError, match="names a feature twice"):
+        feature_indices(["vx", 3], "Swimmer-v5", 8)
+    with pytest.raises(ValueError, match="must be a list of feature names or indices"):
+        feature_indices("vx", "Swimmer-v5", 8)

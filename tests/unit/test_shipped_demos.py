@@ -33,11 +33,27 @@ def test_shipped_demo_loads_with_documented_shape_and_provenance(env_id, tier):
     # No machine's absolute paths: the checkpoint, the training log and the command name them relative to the repo.
     text = json.dumps(provenance)
     assert not any(marker in text for marker in ('": "/', ":/", " /")), f"absolute path in {path}.json"
-    assert provenance["source"] == {"sac": "policy", "open-loop": "open-loop", "planner": "planner"}[tier]
+    assert provenance["source"] == {"sac": "policy", "open-loop": "open-loop", "open-loop-half": "open-loop", "planner": "planner"}[tier]
     if tier == "sac":  # how good the expert is, and how long it trained, are part of the provenance
         assert provenance["steps_trained"] > 0 and provenance["training"]["minutes"] > 0
         # Sampled actions are the exception, and then the command says so (it regenerates the file: seeded per episode).
         assert ("--stochastic" in provenance["command"]) == (not provenance["deterministic"])
+
+
+def test_swimmers_imperfect_tier_is_an_oscillator_at_about_half_the_best_return():
+    """The imperfect-expert ablation's Swimmer expert: found by `demos search --target-return`, recorded by `generate`."""
+    tiers = shipped_tiers("Swimmer-v5")
+    assert list(tiers) == ["open-loop", "open-loop-half"]  # the best tier stays the default
+    with open(tiers["open-loop"] + ".json") as handle:
+        best = json.load(handle)
+    with open(tiers["open-loop-half"] + ".json") as handle:
+        half = json.load(handle)
+    assert 0.4 < half["return_mean"] / best["return_mean"] < 0.6
+    params_file = half["parameters_from"]
+    with open(os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), params_file)) as handle:
+        search = json.load(handle)
+    assert search["target_return"] == pytest.approx(best["return_mean"] / 2, abs=1) and "--target-return" in search["command"]
+    assert search["params"] == half["oscillator"] and search["generations"] >= 1
 
 
 def test_sparse_ids_map_to_their_dense_demos():

@@ -176,6 +176,38 @@ class TestMissingFeatures:
         with pytest.raises(ValueError, match=r"feature\(s\) \[6\] are NaN in every state"):
             Autoencoder(8).fit(states, epochs=1)
 
+    def test_declared_unobserved_features_never_enter_a_loss(self, curve, tmp_path):
+        """Demonstrations without features 5 and 6: no state's loss depends on them, the agent's full states included."""
+        states = curve["train"].copy()
+        states[:, [5, 6]] = np.nan
+        model = Autoencoder(8, bottleneck=2).fit(states, epochs=200, unobserved_features=[5, 6])
+        assert model.unobserved_features == (5, 6) and model.fit_info["unobserved_features"] == [5, 6]
+        agent = curve["off"][:50].copy()
+        before = model.loss(agent)
+        agent[:, 5] += 100.0
+        agent[:, 6] = np.nan
+        np.testing.assert_array_equal(model.loss(agent), before)
+        assert np.isnan(model.feature_errors(agent)[:, [5, 6]]).all()
+        # What the model learnt is the other features: a change there still counts.
+        on_curve = curve["test"][:50].copy()
+        near = model.loss(on_curve)
+        on_curve[:, 0] += 10.0
+        assert (model.loss(on_curve) > near).all()
+        # Saved and loaded, it still leaves them out.
+        model.save(tmp_path / "m.pt")
+        np.testing.assert_array_equal(SimilarityModel.load(tmp_path / "m.pt").loss(agent), model.loss(agent))
+        # Declared but observed in the data: blanked, so the same model as with NaN there.
+        blanked = Autoencoder(8, bottleneck=2).fit(curve["train"], epochs=200, unobserved_features=[5, 6])
+        np.testing.assert_array_equal(blanked.loss(agent), model.loss(agent))
+
+    @pytest.mark.parametrize("features, message", [
+        ([8], r"must name distinct features in 0..7"), ([1, 1], "must name distinct features"),
+        ("vx", "must be a list of feature indices"), (list(range(8)), "leaves none of the 8 features observed"),
+    ])
+    def test_bad_unobserved_features(self, curve, features, message):
+        with pytest.raises(ValueError, match=message):
+            Autoencoder(8).fit(curve["train"], epochs=1, unobserved_features=features)
+
     def test_rows_without_any_observation_are_dropped_with_a_warning(self):
         states = curve_in_8d(50)
         states[:3] = np.nan
