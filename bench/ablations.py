@@ -26,8 +26,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from dataclasses import dataclass
-from typing import Optional
+from typing import NamedTuple, Optional
 
 import pandas as pd
 
@@ -43,8 +42,7 @@ SEEDS = 3
 ER, DEFAULT = "ER-only", "MoE-GUIDE"
 
 
-@dataclass(frozen=True)
-class Arm:
+class Arm(NamedTuple):
     label: str  #: as in tune_configs/ablations.yaml
     change: str  #: the one thing changed against the default recipe
     hypothesis: str  #: which pre-registered hypothesis it tests ("" for the references)

@@ -233,3 +233,46 @@ def test_write_table_writes_the_table_figure_section_and_readme_block_and_keeps_
     text = (bench / "RESULTS.md").read_text()
     assert text.count("<!-- bench:t table -->") == 1 and "new body" in text and "body\n\n| a |" not in text
     assert "written to README.md" in capsys.readouterr().out
+
+
+def _ablation_rows(values: dict):
+    """Per-trial rows as bench/ablations.py reads them: arm -> (env, [final extrinsic per seed])."""
+    import pandas as pd
+
+    return pd.DataFrame([{"row": arm, "env": env, "seed": s, "final_extrinsic": v, "final_intrinsic": 100.0 if arm != "ER-only" else None}
+                         for arm, (env, per_seed) in values.items() for s, v in enumerate(per_seed)])
+
+
+def test_ablation_table_gives_both_pre_registered_verdicts_and_waits_for_three_seeds():
+    ablations = _bench_module("ablations")
+    env = "HalfCheetah-v5"
+    rows = _ablation_rows({"ER-only": (env, [4000, 4100, 4200]), "MoE-GUIDE": (env, [5000, 5100, 5200]),
+                           "MoE-GUIDE, 1 demonstration": (env, [4950, 5050, 5150]),  # ahead of ER-only, within the default
+                           "MoE-GUIDE, gap 25": (env, [4000, 4100, 4300]),  # within ER-only, behind the default: lost
+                           "ER+RND": (env, [4000, 4100])})  # two seeds in: no verdict yet
+    lines = {line.split(" | ")[0][2:]: line for line in ablations.table_for(env, rows) if line.startswith("| ")}
+    assert lines["MoE-GUIDE, 1 demonstration"].endswith("| 5050.0 ± 100.0 | 100.0 ± 0.0 | ahead | kept |")
+    assert lines["MoE-GUIDE, gap 25"].endswith("| within | lost |")
+    assert "4050.0 ± 70.7 (n=2)" in lines["ER+RND"] and lines["ER+RND"].endswith("| waits for 3 seeds | waits for 3 seeds |")
+    assert "| not run yet |" in lines["ER+ICM"] and lines["MoE-GUIDE"].endswith("| ahead | — |")
+
+
+def test_ablation_hypotheses_hold_fail_or_wait_by_the_pre_registered_rules():
+    import pandas as pd
+
+    ablations = _bench_module("ablations")
+    hc, sw = "HalfCheetah-v5", "Swimmer-v5"
+    ahead, level = [5000, 5100, 5200], [4000, 4100, 4200]
+    half = {"ER-only": (hc, level), "MoE-GUIDE": (hc, ahead), "MoE-GUIDE, 1 demonstration": (hc, ahead), "MoE-GUIDE, gap 25": (hc, ahead),
+            "ER+RND": (hc, level), "ER+ICM": (hc, [4100, 4200, 4300]), "MoE-GUIDE, paper thresholds": (hc, [5300, 5400, 5500]),
+            "MoE-GUIDE, imperfect expert": (hc, [300, 400, 500])}  # behind ER-only, and below its expert's 489.5
+    swimmer = {"ER-only": (sw, [40, 50, 60]), "MoE-GUIDE": (sw, [320, 330, 340]), "MoE-GUIDE, gap 25": (sw, [300, 310, 320]),
+               "MoE-GUIDE, gap 100": (sw, [50, 60, 70])}  # within ER-only: H1 fails on it
+    lines = ablations.hypotheses({hc: _ablation_rows(half), sw: _ablation_rows(swimmer)})
+    by = {line.split(":")[0].strip("- *"): line for line in lines}
+    assert ": fails (" in by["H1"] and "Swimmer MoE-GUIDE, gap 100 vs ER-only: within" in by["H1"]
+    assert "HalfCheetah MoE-GUIDE, 1 demonstration vs ER-only: ahead" in by["H1"]
+    assert ": waits (" in by["H2"]  # no velocity arm in yet
+    assert ": waits (" in by["H3"] and "HalfCheetah MoE-GUIDE, imperfect expert vs ER-only: behind" in by["H3"]  # Swimmer's not in
+    assert ": holds (" in by["H5"] and "HalfCheetah MoE-GUIDE vs ER+RND: ahead" in by["H5"]
+    assert ": fails (" in by["H6"] and "HalfCheetah MoE-GUIDE vs MoE-GUIDE, paper thresholds: behind" in by["H6"]
