@@ -21,14 +21,20 @@ def machine(threads: int | None = None) -> str:
     (default: this process's count, i.e. torch's own).
     """
     cpu = platform.processor() or "unknown CPU"
+    flags: set[str] = set()
     try:
         with open("/proc/cpuinfo") as handle:
             for line in handle:
-                if line.startswith("model name"):
+                if line.startswith("model name") and cpu == (platform.processor() or "unknown CPU"):
                     cpu = line.split(":", 1)[1].strip()
+                elif line.startswith("flags"):
+                    flags = set(line.split(":", 1)[1].split())
                     break
     except OSError:
         pass
+    isa = ("AVX-512 and AMX" if "amx_tile" in flags else "AVX-512" if "avx512f" in flags else "AVX2, no AVX-512" if "avx2" in flags
+           else None)
+    cpu += f" ({isa})" if isa else ""
     try:
         import torch
 
@@ -72,18 +78,20 @@ def write_section(name: str, body: str, notes: list[str] = (), threads: int | No
         handle.write(text)
 
 
-def run_child(script: str, args: list, what: str, progress: str | None = None):
+def run_child(script: str, args: list, what: str, progress: str | None = None, python: str | None = None):
     """Run ``python script *args`` in a fresh process; return the JSON value on its last stdout line.
 
     The benchmarks measure each run in its own process (several RLlib algorithms in one
     process slow each other down). ``what`` names the run in the error if it fails. Lines
     of the child's stderr that start with ``progress`` are echoed as they come (long runs
-    show where they are); the rest of its stderr is kept for the error message.
+    show where they are); the rest of its stderr is kept for the error message. ``python``: another
+    interpreter than this one (e.g. a bench-only virtualenv's).
     """
     import json
     import threading
 
-    proc = subprocess.Popen([sys.executable, os.path.abspath(script), *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([python or sys.executable, os.path.abspath(script), *map(str, args)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
     tail: list[str] = []
 
     def drain_stderr():

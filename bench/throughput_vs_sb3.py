@@ -1,7 +1,8 @@
-"""Env steps/s of SAC on Hopper-v5 side by side: a bare torch loop, Stable-Baselines3, this package's fast path.
+"""Env steps/s of SAC on Hopper-v5 side by side: a bare torch loop, Stable-Baselines3, SBX (JAX), this package's fast path.
 
     pip install "stable-baselines3>=2.4"      # bench-only (pip install -e .[bench])
-    python bench/throughput_vs_sb3.py [--rounds 4] [--steps 1000] [--no-write] [--note TEXT]
+    python bench/throughput_vs_sb3.py --setup-sbx   # once: the bench-only virtualenv .venv-sbx for SBX (JAX)
+    python bench/throughput_vs_sb3.py [--rounds 4] [--steps 1000] [--no-sbx] [--no-write] [--note TEXT]
     python bench/throughput_vs_sb3.py --ab [--rounds 8] [--steps 300]   # lean EnvRunner / one-batch update A/B, one process
     python bench/throughput_vs_sb3.py --threads 1      # every row with one torch thread (default: torch's, 2 here)
 
@@ -13,11 +14,18 @@ threads (``--threads N``: every row with N intra-op threads, checked after the t
 * ``bare torch SAC``: bench/throughput.py's CleanRL-style loop (numpy ring buffer, uniform);
 * ``SB3 SAC``: ``stable_baselines3.SAC("MlpPolicy", ..., net_arch=[256, 256], buffer_size=100_000,
   train_freq=1, gradient_steps=1, learning_starts=256)`` (uniform replay; SB3's defaults otherwise);
+* ``SBX SAC (JAX)``: ``sbx.SAC`` with the same arguments (bench/sbx_sac.py), run by the interpreter of the
+  bench-only virtualenv ``.venv-sbx`` (``--setup-sbx`` makes it; JAX is never a dependency of the package):
+  the fastest SAC a user can install for a CPU -- the whole update is one XLA executable;
 * ``fast path, uniform``: ``MoEGuideConfig`` (method ``er``: plain SAC) with uniform replay, like
   the two above -- the like-for-like row;
 * ``fast path, prioritized``: the same with RLlib's default prioritized replay;
 * ``fast path, uniform, RLlib EnvRunner``: ``fast_path(env_runner="rllib")`` (RLlib's own
   ``SingleAgentEnvRunner`` in place of the lean one): what the lean runner gives.
+
+Each row also says where its time goes per env step: the update (replay sampling and the gradient step: SB3's and
+SBX's ``train``, the bare loop's ``_update``, the fast path's ``buffer.sample`` + ``learner.update``) and the rest
+(the env loop -- policy forward, ``env.step``, storing the transition -- and bookkeeping).
 
 Each measurement is a fresh process (build, warm-up past learning start, timed steps); rounds
 interleave the rows (order reversed every other round) so drift of this shared box hits all
@@ -38,10 +46,35 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from results import run_child, write_section  # noqa: E402
 from throughput import ENV, LEARNING_STARTS, BareSAC, RLlibRunner, rllib_configs, round_parser  # noqa: E402
 
-GOAL_BARE, GOAL_SB3 = 0.95, 1.2
-BARE, SB3 = "bare torch SAC", "SB3 SAC"
+GOAL_BARE, GOAL_SB3, GOAL_SBX, GOAL_SBX_PRIORITIZED = 0.95, 1.2, 1.0, 0.95
+BARE, SB3, SBX = "bare torch SAC", "SB3 SAC", "SBX SAC (JAX)"
 UNIFORM, PRIORITIZED, RLLIB_RUNNER = "fast path, uniform", "fast path, prioritized", "fast path, uniform, RLlib EnvRunner"
-ROWS = (BARE, SB3, UNIFORM, PRIORITIZED, RLLIB_RUNNER)
+ROWS = (BARE, SB3, SBX, UNIFORM, PRIORITIZED, RLLIB_RUNNER)
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+#: The bench-only virtualenv of the SBX row, and what goes into it (CPU torch first: SB3 asks for torch, and a plain
+#: torch requirement would take a CUDA build of several GB).
+SBX_VENV = os.path.join(ROOT, ".venv-sbx")
+SBX_PACKAGES = (("torch==2.13.0",), ("sbx-rl==0.28.0", "jax[cpu]", "gymnasium[mujoco]>=1.0"))
+
+
+def sbx_python() -> str:
+    return os.path.join(SBX_VENV, "bin", "python")
+
+
+def setup_sbx() -> int:
+    """``--setup-sbx``: make (or complete) .venv-sbx and say what it holds."""
+    import subprocess
+
+    if not os.path.isfile(sbx_python()):
+        print(f"creating {SBX_VENV} ...", flush=True)
+        subprocess.run([sys.executable, "-m", "venv", SBX_VENV], check=True)
+    for packages in SBX_PACKAGES:
+        print(f"installing {' '.join(packages)} into {SBX_VENV} ...", flush=True)
+        subprocess.run([sbx_python(), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", *packages], check=True)
+    versions = subprocess.run([sbx_python(), "-c", "import sbx, jax, stable_baselines3; print(sbx.__version__, jax.__version__, "
+                               "stable_baselines3.__version__)"], check=True, capture_output=True, text=True).stdout.split()
+    print(f"{SBX_VENV}: sbx {versions[0]}, jax {versions[1]}, stable-baselines3 {versions[2]}")
+    return 0
 
 
 class SB3Runner:
@@ -92,17 +125,47 @@ def checked_threads(name: str, threads: int | None) -> int:
     return torch.get_num_threads()
 
 
+def _timed(owner, attribute: str, total: list) -> None:
+    """Wrap ``owner.attribute`` (a bound method) so its wall time adds up in ``total[0]``."""
+    function = getattr(owner, attribute)
+
+    def wrapper(*args, **kwargs):
+        start = time.perf_counter()
+        try:
+            return function(*args, **kwargs)
+        finally:
+            total[0] += time.perf_counter() - start
+
+    setattr(owner, attribute, wrapper)
+
+
+def time_updates(runner, total: list) -> None:
+    """Time each row's update (replay sampling and the gradient step) into ``total[0]``."""
+    if isinstance(runner, BareSAC):
+        _timed(runner, "_update", total)
+    elif isinstance(runner, SB3Runner):
+        _timed(runner.model, "train", total)
+    else:
+        algo = runner.algo
+        _timed(algo.local_replay_buffer, "sample", total)
+        _timed(algo.learner_group._learner, "update", total)
+
+
 def measure(name: str, steps: int, threads: int | None = None) -> dict:
     import torch
 
     if threads:
         torch.set_num_threads(threads)
     runner = make_runner(name)
+    update = [0.0]
+    time_updates(runner, update)
     runner.run(LEARNING_STARTS + 100)  # warm-up: past learning start, first updates
+    update[0] = 0.0
     start = time.perf_counter()
     runner.run(steps)
     elapsed = time.perf_counter() - start
-    return {"steps_per_s": steps / elapsed, "threads": checked_threads(name, threads)}
+    return {"steps_per_s": steps / elapsed, "update_ms": 1e3 * update[0] / steps, "env_loop_ms": 1e3 * (elapsed - update[0]) / steps,
+            "threads": checked_threads(name, threads)}
 
 
 AB_VARIANTS = (("lean", True), ("rllib", True), ("lean", False), ("rllib", False))
@@ -192,8 +255,12 @@ def main() -> int:
     parser.add_argument("--threads", type=int, help="torch intra-op threads in every row (default: torch's own)")
     parser.add_argument("--ab", action="store_true",
                         help="the lean EnvRunner and one-batch update vs RLlib's, switched inside one process (own section)")
+    parser.add_argument("--setup-sbx", action="store_true", help=f"make the bench-only virtualenv of the SBX row ({SBX_VENV}) and exit")
+    parser.add_argument("--no-sbx", action="store_true", help="leave the SBX row out (no .venv-sbx needed)")
     parser.add_argument("--row", choices=ROWS, help=argparse.SUPPRESS)  # child mode: one measurement
     args = parser.parse_args()
+    if args.setup_sbx:
+        return setup_sbx()
     if args.rounds < 1 or args.steps < 1:
         parser.error(f"--rounds {args.rounds} / --steps {args.steps}: both must be >= 1")
     if args.threads is not None and args.threads < 1:
@@ -207,38 +274,62 @@ def main() -> int:
         import stable_baselines3  # noqa: F401
     except ImportError:
         parser.error("Stable-Baselines3 is not installed: pip install 'stable-baselines3>=2.4' (a bench-only dependency)")
+    rows = tuple(name for name in ROWS if not (args.no_sbx and name == SBX))
+    if SBX in rows and not os.path.isfile(sbx_python()):
+        parser.error(f"the SBX row runs in {SBX_VENV}, which does not exist: python bench/throughput_vs_sb3.py --setup-sbx "
+                     "(or --no-sbx)")
+    if SBX in rows and args.threads:
+        parser.error("--threads sets torch's threads; SBX's JAX has no such setting here: add --no-sbx")
 
-    rates: dict[str, list[float]] = {name: [] for name in ROWS}
-    threads: dict[str, set[int]] = {name: set() for name in ROWS}  # torch's threads per row, as each child ran
+    rates: dict[str, list[float]] = {name: [] for name in rows}
+    parts: dict[str, list[tuple[float, float]]] = {name: [] for name in rows}  # (env loop ms, update ms) per round
+    threads: dict[str, set[int]] = {name: set() for name in rows if name != SBX}  # torch's threads per row, as each child ran
+    sbx_versions = None
     for round_ in range(args.rounds):
-        for name in (ROWS if round_ % 2 == 0 else tuple(reversed(ROWS))):
-            extra = ["--threads", args.threads] if args.threads else []
-            result = run_child(__file__, ["--row", name, "--steps", args.steps, *extra], f"throughput_vs_sb3: row {name!r}")
-            threads[name].add(result["threads"])
+        for name in (rows if round_ % 2 == 0 else tuple(reversed(rows))):
+            if name == SBX:
+                result = run_child(os.path.join(ROOT, "bench", "sbx_sac.py"), ["--steps", args.steps], f"throughput_vs_sb3: row {name!r}",
+                                   python=sbx_python())
+                sbx_versions = f"sbx {result['sbx']}, jax {result['jax']} ({', '.join(result['devices'])})"
+            else:
+                extra = ["--threads", args.threads] if args.threads else []
+                result = run_child(__file__, ["--row", name, "--steps", args.steps, *extra], f"throughput_vs_sb3: row {name!r}")
+                threads[name].add(result["threads"])
             rates[name].append(result["steps_per_s"])
-            print(f"round {round_ + 1}/{args.rounds}  {name:<38} {rates[name][-1]:6.1f} env steps/s", flush=True)
+            parts[name].append((result["env_loop_ms"], result["update_ms"]))
+            print(f"round {round_ + 1}/{args.rounds}  {name:<38} {rates[name][-1]:6.1f} env steps/s  (env loop {result['env_loop_ms']:.2f} ms, "
+                  f"update {result['update_ms']:.2f} ms per env step)", flush=True)
 
     def ratio(a: str, b: str) -> float:
         return statistics.median(x / y for x, y in zip(rates[a], rates[b]))
 
-    vs_bare, vs_sb3 = ratio(UNIFORM, BARE), ratio(UNIFORM, SB3)
-    verdict = (f"fast path (uniform) / bare torch = {vs_bare:.2f} — goal >= {GOAL_BARE} {'met' if vs_bare >= GOAL_BARE else 'NOT met'}; "
-               f"fast path (uniform) / SB3 = {vs_sb3:.2f} — goal >= {GOAL_SB3} {'met' if vs_sb3 >= GOAL_SB3 else 'NOT met'}")
+    def met(value: float, goal: float) -> str:
+        return f"{value:.2f} — goal >= {goal} {'met' if value >= goal else 'NOT met'}"
+
+    verdict = f"fast path (uniform) / bare torch = {met(ratio(UNIFORM, BARE), GOAL_BARE)}; fast path (uniform) / SB3 = {met(ratio(UNIFORM, SB3), GOAL_SB3)}"
+    if SBX in rows:
+        verdict += (f"; fast path (uniform) / SBX = {met(ratio(UNIFORM, SBX), GOAL_SBX)}; "
+                    f"fast path (prioritized) / SBX = {met(ratio(PRIORITIZED, SBX), GOAL_SBX_PRIORITIZED)}")
     print(verdict)
     import stable_baselines3
 
+    sbx_columns = SBX in rows
     body = [
         f"{ENV}, one env, batch 256, 2 x 256 ReLU nets, one update per env step, learning from step {LEARNING_STARTS}; "
         f"{args.rounds} interleaved rounds of {args.steps} timed env steps per row after a warm-up, each a fresh process; "
-        f"Stable-Baselines3 {stable_baselines3.__version__}; {threads_text(threads)}"
-        f"{' (--threads)' if args.threads else ' (torch default)'}. Ratios are medians of per-round ratios (runs made side by side).",
+        f"Stable-Baselines3 {stable_baselines3.__version__}" + (f", {sbx_versions} from {os.path.relpath(SBX_VENV, ROOT)}" if sbx_versions else "")
+        + f"; {threads_text(threads)}{' (--threads)' if args.threads else ' (torch default)'}"
+        + (" (SBX: XLA's own threads)" if sbx_columns else "") + ". Ratios are medians of per-round ratios (runs made side by side). "
+        "Per env step, median over rounds: the update (replay sampling + gradient step) and the rest (env loop, bookkeeping).",
         "",
         f"**{verdict}.**",
         "",
-        "| row | median env steps/s | vs bare torch | vs SB3 | per round |",
-        "|---|---:|---:|---:|---|",
+        "| row | median env steps/s | vs bare torch | vs SB3 |" + (" vs SBX |" if sbx_columns else "") + " update ms | env loop ms | per round |",
+        "|---|---:|---:|---:|" + ("---:|" if sbx_columns else "") + "---:|---:|---|",
         *[f"| {name} | {statistics.median(rates[name]):.1f} | {ratio(name, BARE):.2f} | {ratio(name, SB3):.2f} | "
-          f"{', '.join(f'{r:.1f}' for r in rates[name])} |" for name in ROWS],
+          + (f"{ratio(name, SBX):.2f} | " if sbx_columns else "")
+          + f"{statistics.median(u for _, u in parts[name]):.2f} | {statistics.median(e for e, _ in parts[name]):.2f} | "
+          f"{', '.join(f'{r:.1f}' for r in rates[name])} |" for name in rows],
         "",
         f"Lean / RLlib EnvRunner (uniform replay), per round: {', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[RLLIB_RUNNER]))} "
         f"(median {ratio(UNIFORM, RLLIB_RUNNER):.3f}). Prioritized / uniform: median {ratio(PRIORITIZED, UNIFORM):.3f}.",

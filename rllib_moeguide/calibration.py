@@ -198,10 +198,14 @@ def dominant_features(model, states: np.ndarray, demo_states: np.ndarray, top: i
         ``[{"index", "share", "demo_std"}]``, largest share first; ``demo_std`` is the
         feature's spread in the demonstrations (raw units).
     """
-    per_feature = np.nanmean(model.feature_errors(states), axis=0).astype(np.float64)
+    scored = np.setdiff1d(np.arange(model.obs_dim), getattr(model, "unobserved_features", ()))  # no share for what no demo observed
+    errors = model.feature_errors(states)[:, scored]
+    with warnings.catch_warnings():  # a feature missing from every one of `states`: no error, share 0
+        warnings.simplefilter("ignore", RuntimeWarning)
+        per_feature = np.nan_to_num(np.nanmean(errors, axis=0).astype(np.float64), nan=0.0)
+        demo_std = np.nanstd(np.asarray(demo_states, dtype=np.float64)[:, scored], axis=0)
     share = per_feature / per_feature.sum()
-    demo_std = np.nanstd(demo_states, axis=0)
-    return [{"index": int(i), "share": float(share[i]), "demo_std": float(demo_std[i])} for i in np.argsort(-share)[:top]]
+    return [{"index": int(scored[i]), "share": float(share[i]), "demo_std": float(demo_std[i])} for i in np.argsort(-share)[:top]]
 
 
 def roc_auc(expert_losses: np.ndarray, other_losses: np.ndarray) -> float:

@@ -38,7 +38,7 @@ from rllib_moeguide.calibration import (
     suggest_thresholds,
 )
 from rllib_moeguide.checks import is_number
-from rllib_moeguide.envs.observations import observation_names
+from rllib_moeguide.envs.observations import feature_indices, observation_names
 from rllib_moeguide.demos import load_demos, read_provenance, rollout
 from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import MixtureOfAutoencoders, SimilarityModel
@@ -82,6 +82,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--policy", default=None, help="also score states of this RLlib checkpoint's policy")
     parser.add_argument("--gap", type=int, default=5, help="fit on every gap-th state; the skipped ones are held out")
     parser.add_argument("--num-demos", type=int, default=None, help="use the first N episodes")
+    parser.add_argument("--unobserved-features", nargs="+", default=None, metavar="FEATURE",
+                        help="features the demonstrations were recorded without (names as rllib_moeguide.envs.observation_names "
+                             "gives them for --env, e.g. vx vz, or indices): left out of every loss, as .moe_guide(unobserved_features=...)")
+    parser.add_argument("--unobserved-fraction", type=float, default=0.0,
+                        help="each other feature also missing from this share of the demonstration states (seeded by --seed)")
     parser.add_argument("--model", default=None, help="a saved SimilarityModel to use instead of fitting")
     parser.add_argument("--num-experts", type=int, default=2)
     parser.add_argument("--bottleneck", type=int, default=4)
@@ -157,15 +162,25 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         for name in ("min_quantile", "max_quantile"):
             if not 0 < getattr(args, name) < 1:
                 raise ValueError(f"--{name.replace('_', '-')} must be in (0, 1), got {getattr(args, name)}")
+        if not 0 <= args.unobserved_fraction < 1:
+            raise ValueError(f"--unobserved-fraction must be in [0, 1), got {args.unobserved_fraction}")
+        if args.model and (args.unobserved_features or args.unobserved_fraction):
+            raise ValueError("--unobserved-features / --unobserved-fraction hide features of the demonstrations a model is fitted "
+                             "on; the --model given is fitted already")
         _check_env(args.env)  # before the minutes of fitting
         demos = load_demos(args.demos, num_demos=args.num_demos)
+        if args.unobserved_features or args.unobserved_fraction:
+            hidden = feature_indices([int(f) if f.lstrip("-").isdigit() else f for f in args.unobserved_features or []], args.env,
+                                     demos.obs_dim, what="--unobserved-features")
+            demos = demos.hide(hidden, args.unobserved_fraction, seed=args.seed)
         train, held_out = split_held_out(demos, args.gap, args.seed)
+        held_out = held_out[~np.isnan(np.delete(held_out, list(demos.unobserved), axis=1)).all(axis=1)]  # rows with something observed
         if args.model:
             model = SimilarityModel.load(args.model)
         else:
             model = MixtureOfAutoencoders(demos.obs_dim, num_experts=args.num_experts, bottleneck=args.bottleneck, hidden=tuple(args.hidden))
             print(f"fitting {model.extra_repr()} on {len(train)} states ({args.epochs} epochs) ...", flush=True)
-            model.fit(train, epochs=args.epochs, seed=args.seed)
+            model.fit(train, epochs=args.epochs, seed=args.seed, unobserved_features=demos.unobserved or None)
         if model.obs_dim != demos.obs_dim:
             raise ValueError(f"--model has {model.obs_dim} features, the demonstrations {demos.obs_dim}")
     except (ValueError, FileNotFoundError) as err:

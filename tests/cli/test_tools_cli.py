@@ -36,6 +36,31 @@ def test_calibrate_writes_histogram_and_suggestion(tmp_path):
     assert probes["zero-action rollout"]["pose_episode_r_sim_novelty"] < probes["zero-action rollout"]["pose_episode_r_sim"] / 10
 
 
+def test_calibrate_on_demonstrations_without_velocities(tmp_path):
+    """--unobserved-features: the thresholds come from such data; no share of the loss is put on a feature nobody observed."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Swimmer-v5", "--env", "Swimmer-v5", "--episodes", "1",
+         "--num-experts", "1", "--bottleneck", "2", "--epochs", "200", "--unobserved-features", "vx", "vy", "vangle", "vjoint1", "4",
+         "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 2 and "--unobserved-features=['vx', 'vy', 'vangle', 'vjoint1', 4] names a feature twice" in proc.stderr
+    proc = subprocess.run(
+        [sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Swimmer-v5", "--env", "Swimmer-v5", "--episodes", "1",
+         "--num-experts", "1", "--bottleneck", "2", "--epochs", "200", "--unobserved-features", "vx", "vy", "vangle", "vjoint1", "7",
+         "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads((tmp_path / "calibration.json").read_text())
+    assert 0 < result["l_min"] < result["l_max"] and result["num_held_out"] == 800
+    assert {d["name"] for d in result["dominant_features"]} == {"angle", "joint1", "joint2"}  # only what was observed
+    assert abs(sum(d["share"] for d in result["dominant_features"]) - 1.0) < 1e-6
+    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Swimmer-v5", "--env", "Swimmer-v5",
+                           "--unobserved-fraction", "1.5"], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "--unobserved-fraction must be in [0, 1), got 1.5" in proc.stderr
+
+
 def test_calibrate_warns_only_about_probes_that_pay_a_material_share_of_the_task(capsys):
     """Hopper's probes once raised two warnings for "up to ~0.0" and "~0.2 R_sim per 1000-step episode" against the
     demonstrations' 3388.7: rewarded, but holding them pays nothing that matters."""

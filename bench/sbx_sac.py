@@ -1,0 +1,80 @@
+"""One measurement of SBX's SAC (Stable-Baselines3 in JAX) for bench/throughput_vs_sb3.py, in SBX's own virtualenv.
+
+    .venv-sbx/bin/python bench/sbx_sac.py --steps 1000        # prints one JSON line
+
+SBX needs JAX, which the package never depends on: ``python bench/throughput_vs_sb3.py --setup-sbx`` makes the
+bench-only virtualenv ``.venv-sbx`` (CPU torch 2.13.0 first -- SB3, which SBX builds on, asks for torch -- then
+``sbx-rl``, ``jax``, ``gymnasium[mujoco]``). This file imports nothing of rllib_moeguide.
+
+Settings: those of every row of bench/throughput_vs_sb3.py -- Hopper-v5, one env, batch 256, 2 x 256 ReLU actor and
+twin critics, Adam lr 3e-4, tau 0.005, gamma 0.99, automatic entropy, one gradient update per env step (train_freq 1,
+gradient_steps 1), uniform replay of 100k, learning from step 256. After a warm-up past learning start, ``--steps``
+env steps are timed; ``collect_rollouts`` (policy forward, env.step, buffer add) and ``train`` (replay sampling and the
+jitted update; JAX dispatches asynchronously, so each call waits for its results before its time is taken) are timed
+apart: where SBX spends each env step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+ENV = "Hopper-v5"
+LEARNING_STARTS = 256  # bench/throughput.py's
+
+
+def _timed(function, total: dict, key: str, sync=None):
+    def wrapper(*args, **kwargs):
+        start = time.perf_counter()
+        result = function(*args, **kwargs)
+        if sync is not None:
+            sync()
+        total[key] += time.perf_counter() - start
+        return result
+
+    return wrapper
+
+
+def measure(steps: int, seed: int = 0) -> dict:
+    import gymnasium as gym
+    import jax
+    import sbx
+    from sbx import SAC
+
+    model = SAC("MlpPolicy", gym.make(ENV), learning_rate=3e-4, buffer_size=100_000, learning_starts=LEARNING_STARTS,
+                batch_size=256, tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1, ent_coef="auto",
+                policy_kwargs=dict(net_arch=[256, 256]), seed=seed, verbose=0)
+    parts = {"collect": 0.0, "train": 0.0}
+    model.collect_rollouts = _timed(model.collect_rollouts, parts, "collect")
+    model.train = _timed(model.train, parts, "train", sync=lambda: jax.block_until_ready(model.policy.qf_state.params))
+    model.learn(total_timesteps=LEARNING_STARTS + 100, progress_bar=False)  # warm-up: past learning start, jit compiled
+    parts.update(collect=0.0, train=0.0)
+    start = time.perf_counter()
+    model.learn(total_timesteps=steps, reset_num_timesteps=False, progress_bar=False)
+    elapsed = time.perf_counter() - start
+    return {"steps_per_s": steps / elapsed, "env_loop_ms": 1e3 * parts["collect"] / steps, "update_ms": 1e3 * parts["train"] / steps,
+            "sbx": sbx.__version__, "jax": jax.__version__, "devices": [str(d) for d in jax.devices()]}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--steps", type=int, default=1000, help="timed env steps after the warm-up")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    if args.steps < 1:
+        parser.error(f"--steps {args.steps}: must be >= 1")
+    try:
+        result = measure(args.steps, args.seed)
+    except ImportError as err:
+        sys.stderr.write(f"bench/sbx_sac.py needs SBX and JAX ({err}); make their virtualenv with "
+                         f"`python bench/throughput_vs_sb3.py --setup-sbx` and run this with {os.path.join('.venv-sbx', 'bin', 'python')}\n")
+        return 2
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
