@@ -32,7 +32,7 @@ import numpy as np
 from rllib_moeguide.demos import Demonstrations, load_demos
 from rllib_moeguide.intrinsic import RegionCounts, SimilarityReward
 from rllib_moeguide.rewards import BetaSchedule, RewardMapping
-from rllib_moeguide.similarity import Autoencoder, MixtureOfAutoencoders, SimilarityModel, VariationalAutoencoder
+from rllib_moeguide.similarity import SimilarityModel
 
 from rllib_moeguide.rllib.section import AUTO
 
@@ -178,13 +178,10 @@ def _held_still_pay(model, calibration, steepness: float, demos: Demonstrations,
 
 
 def make_similarity_model(section, obs_dim: int) -> SimilarityModel:
-    """An unfitted model of the section's kind for ``obs_dim`` features."""
-    common = dict(bottleneck=section.bottleneck, hidden=tuple(section.hidden), normalize=section.normalize_states)
-    if section.similarity_model == "moe":
-        return MixtureOfAutoencoders(obs_dim, num_experts=section.num_experts, **common)
-    if section.similarity_model == "ae":
-        return Autoencoder(obs_dim, **common)
-    return VariationalAutoencoder(obs_dim, **common)
+    """An unfitted model of the section's kind (``similarity_model``, a registered name) for ``obs_dim`` features."""
+    return SimilarityModel.named(section.similarity_model).from_settings(
+        obs_dim, num_experts=section.num_experts, bottleneck=section.bottleneck, hidden=tuple(section.hidden),
+        normalize=section.normalize_states)
 
 
 def fit_similarity_model(model: SimilarityModel, demos: Demonstrations, *, epochs: int, lr: float, seed: int) -> SimilarityModel:

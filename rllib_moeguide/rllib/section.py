@@ -24,6 +24,8 @@ from rllib_moeguide.rewards import MAPPING_KINDS, BetaSchedule, RewardMapping
 __all__ = ["MoEGuideSection", "FIELDS", "Field", "METHODS", "REWARD_OF_METHOD", "SIMILARITY_MODELS", "SAC_NETWORKS", "AUTO",
            "PAPER_ENV_STEPS", "PAPER_DECAY"]
 
+#: The built-in similarity models by name; ``similarity_model`` takes any name registered with
+#: :attr:`rllib_moeguide.similarity.SimilarityModel.registry_name` (``SimilarityModel.names()``).
 SIMILARITY_MODELS = ("moe", "ae", "vae")
 #: Value of l_min / l_max that asks for thresholds suggested from the data (rllib_moeguide.calibration).
 AUTO = "auto"
@@ -76,7 +78,9 @@ FIELDS: dict[str, Field] = {
     "unobserved_fraction": Field(0.0, "in [0, 1): each other feature is also missing from this share of the demonstration "
                                       "states (drawn per feature, seeded by similarity_seed); 0 = off"),
     "similarity_model_path": Field(None, "a saved SimilarityModel to load instead of fitting"),
-    "similarity_model": Field("moe", f"{list(SIMILARITY_MODELS)}: mixture of autoencoders, one autoencoder, a VAE"),
+    "similarity_model": Field("moe", f"{list(SIMILARITY_MODELS)}: mixture of autoencoders, one autoencoder, a VAE -- or the "
+                                     "registry_name of a SimilarityModel subclass of your own (import its module first; in a "
+                                     "sweep file, list it under imports:)"),
     "num_experts": Field(2, "autoencoder experts of the mixture (paper: 1-4)"),
     "bottleneck": Field(4, "code width of each expert (paper: 3-10)"),
     "hidden": Field([32], "hidden layer widths of each encoder (the decoder mirrors them)"),
@@ -285,9 +289,13 @@ class MoEGuideSection:
                 raise ValueError(f"{type(self).__name__}.training: {err}") from None
         if self.is_multi_agent:
             raise ValueError(f"{type(self).__name__}: multi-agent setups are not supported (single-agent only)")
-        for key, allowed in (("sac_networks", SAC_NETWORKS), ("similarity_model", SIMILARITY_MODELS), ("mapping", MAPPING_KINDS)):
+        from rllib_moeguide.similarity import SimilarityModel
+
+        for key, allowed in (("sac_networks", SAC_NETWORKS), ("similarity_model", SimilarityModel.names()), ("mapping", MAPPING_KINDS)):
             if getattr(self, key) not in allowed:
-                fail(key, getattr(self, key), f"must be one of {list(allowed)}")
+                fail(key, getattr(self, key), f"must be one of {list(allowed)}" + (
+                    " (the registered similarity models; a model of your own: subclass SimilarityModel with registry_name = "
+                    "'...' and import its module first -- in a sweep file, list it under imports:)" if key == "similarity_model" else ""))
         for key, minimum in (("gap", 1), ("num_experts", 1), ("bottleneck", 1), ("similarity_epochs", 1),
                              ("intrinsic_feature_dim", 1), ("intrinsic_hidden", 1), ("similarity_seed", None)):
             if not is_int(getattr(self, key), minimum=minimum):

@@ -23,6 +23,8 @@ class Autoencoder(MixtureOfAutoencoders):
         normalize: Standardise inputs on the demonstrations.
     """
 
+    registry_name = "ae"
+
     def __init__(
         self,
         obs_dim: int,

@@ -22,6 +22,7 @@ the agent's included, so a state's loss does not depend on it at all.
 from __future__ import annotations
 
 import contextlib
+import inspect
 import io
 import os
 import time
@@ -85,11 +86,54 @@ class SimilarityModel(nn.Module):
             then in units of standardised squared error.
     """
 
-    _registry: ClassVar[dict[str, type["SimilarityModel"]]] = {}
+    #: The name ``.moe_guide(similarity_model=...)`` and sweep files select this class by (None: not selectable by name;
+    #: the built-ins: ``"moe"``, ``"ae"``, ``"vae"``). A subclass that sets it is registered when its module is imported.
+    registry_name: ClassVar[Optional[str]] = None
+    _registry: ClassVar[dict[str, type["SimilarityModel"]]] = {}  # class name -> class (what a saved model names)
+    _by_name: ClassVar[dict[str, type["SimilarityModel"]]] = {}  # registry_name -> class
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
         SimilarityModel._registry[cls.__name__] = cls
+        name = cls.__dict__.get("registry_name")
+        if name is not None:
+            if not isinstance(name, str) or not name:
+                raise TypeError(f"{cls.__name__}.registry_name must be a non-empty string, got {name!r}")
+            other = SimilarityModel._by_name.get(name)
+            if other is not None and (other.__module__, other.__qualname__) != (cls.__module__, cls.__qualname__):
+                raise TypeError(f"similarity model name {name!r} is taken by {other.__module__}.{other.__qualname__}; "
+                                f"give {cls.__name__} another registry_name")
+            SimilarityModel._by_name[name] = cls
+
+    @classmethod
+    def names(cls) -> list[str]:
+        """The names ``.moe_guide(similarity_model=...)`` accepts now (the built-ins, and every subclass imported that sets
+        :attr:`registry_name`)."""
+        return list(SimilarityModel._by_name)
+
+    @classmethod
+    def named(cls, name: str) -> type["SimilarityModel"]:
+        """The class registered as ``name``.
+
+        Raises:
+            ValueError: no such name (the message lists the registered ones).
+        """
+        found = SimilarityModel._by_name.get(name) if isinstance(name, str) else None
+        if found is None:
+            raise ValueError(f"no similarity model is registered as {name!r}; registered: {cls.names()} (a model of your own: "
+                             "subclass SimilarityModel with registry_name = '...', and import its module first -- in a sweep "
+                             "file, list it under imports:)")
+        return found
+
+    @classmethod
+    def from_settings(cls, obs_dim: int, **settings: Any) -> "SimilarityModel":
+        """An unfitted model for ``obs_dim`` features from the ``.moe_guide(...)`` model settings (``bottleneck``, ``hidden``,
+        ``num_experts``, ``normalize``): those the constructor takes are passed, the others left out (an autoencoder has
+        no experts); a constructor with ``**kwargs`` gets them all."""
+        parameters = inspect.signature(cls.__init__).parameters
+        if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()):
+            return cls(obs_dim, **settings)
+        return cls(obs_dim, **{key: value for key, value in settings.items() if key in parameters})
 
     def __init__(self, obs_dim: int, *, normalize: bool = True) -> None:
         super().__init__()

@@ -63,6 +63,8 @@ class MixtureOfAutoencoders(SimilarityModel):
         (5,)
     """
 
+    registry_name = "moe"
+
     def __init__(
         self,
         obs_dim: int,

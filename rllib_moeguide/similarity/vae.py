@@ -39,6 +39,8 @@ class VariationalAutoencoder(SimilarityModel):
         normalize: Standardise inputs on the demonstrations.
     """
 
+    registry_name = "vae"
+
     def __init__(
         self,
         obs_dim: int,

@@ -12,6 +12,8 @@ A sweep file (see ``tune_configs/``)::
     max_concurrent: 2                 # trials at once (--max-concurrent overrides)
     final_episodes: 100               # final figures: mean over each trial's last N episodes (paper: 100)
     reading: free text                # printed after the run's numbers: what they mean, what to run next
+    imports: [my_models.py]           # optional: modules (names, or .py files beside the sweep file) imported first,
+                                      # in the driver and in every trial -- e.g. a SimilarityModel of your own
     base:                             # builder sections of MoEGuideConfig, one-to-one
       environment: {env: Swimmer-v5}
       env_runners: {num_env_runners: 0}
@@ -69,6 +71,7 @@ TOP_LEVEL = {
     "max_concurrent": int,
     "final_episodes": int,
     "reading": str,
+    "imports": list,
     "base": dict,
     "variants": list,
 }
@@ -164,8 +167,13 @@ def load_sweep(path: str, *, validate_configs: bool = True, seeds: Optional[Sequ
     if seeds is not None:
         raw["seeds"] = list(seeds)
     _check_top_level(path, raw)
+    imports = _resolve_imports(path, raw.get("imports") or [])
+    import_extensions(imports, where=f"{path}: imports")
     spec = SweepSpec(path, raw)
     spec.trials = list(_expand(path, raw))
+    for trial in spec.trials:
+        if imports:
+            trial["imports"] = imports
     if not spec.trials:
         raise SweepError(f"{path}: the sweep expands to no trials")
     _check_unique(path, spec.trials)
@@ -177,6 +185,54 @@ def load_sweep(path: str, *, validate_configs: bool = True, seeds: Optional[Sequ
                 raise SweepError(f"{path}: trial {trial_label(trial)!r}: {err}") from None
         _check_envs_and_demos(path, spec.trials)
     return spec
+
+
+def _resolve_imports(path: str, imports: list) -> list[str]:
+    """``imports:`` entries as the trials import them: a ``.py`` file as an absolute path (relative ones are taken beside the
+    sweep file), anything else as a module name."""
+    resolved = []
+    for entry in imports:
+        if not isinstance(entry, str) or not entry:
+            raise SweepError(f"{path}: imports entries must be module names or .py file paths, got {entry!r}")
+        if entry.endswith(".py"):
+            full = entry if os.path.isabs(entry) else os.path.join(os.path.dirname(os.path.abspath(path)), entry)
+            if not os.path.isfile(full):
+                raise SweepError(f"{path}: imports: file {entry!r} does not exist (looked for {full})")
+            entry = full
+        resolved.append(entry)
+    return resolved
+
+
+_IMPORTED: dict[str, Any] = {}
+
+
+def import_extensions(imports: Sequence[str], where: str = "imports") -> None:
+    """Import each module name or ``.py`` file once per process (what registers a user's similarity model or env).
+
+    Raises:
+        SweepError: an import failed (naming the entry and the error).
+    """
+    import importlib
+    import importlib.util
+    import sys
+
+    for entry in imports:
+        if entry in _IMPORTED:
+            continue
+        try:
+            if entry.endswith(".py"):
+                name = "rllib_moeguide_user_" + re.sub(r"\W", "_", os.path.splitext(os.path.basename(entry))[0])
+                spec = importlib.util.spec_from_file_location(name, entry)
+                module = importlib.util.module_from_spec(spec)
+                sys.modules[name] = module  # classes defined there must be found by name (dataclasses, pickle)
+                spec.loader.exec_module(module)
+            else:
+                module = importlib.import_module(entry)
+        except Exception as err:  # noqa: BLE001 - any error of the user's module, reported with its entry
+            if entry.endswith(".py"):
+                sys.modules.pop(name, None)
+            raise SweepError(f"{where}: {entry!r} failed to import: {type(err).__name__}: {err}") from None
+        _IMPORTED[entry] = module
 
 
 def _check_envs_and_demos(path: str, trials: list[dict]) -> None:
@@ -409,7 +465,8 @@ def validated_config(trial: dict[str, Any]):
     The driver validates every trial when the sweep file is loaded and asks Tune for each
     trial's resources later; both use the one build.
     """
-    key = json.dumps([trial.get("algorithm", DEFAULT_ALGORITHM), trial["sections"]], sort_keys=True, default=repr)  # all build_config reads
+    key = json.dumps([trial.get("algorithm", DEFAULT_ALGORITHM), trial["sections"], trial.get("imports")], sort_keys=True,
+                     default=repr)  # all build_config reads
     if key not in _VALIDATED:
         config = build_config(trial)
         config.validate()
@@ -425,6 +482,7 @@ def build_config(trial: dict[str, Any]):
     or restarted after a failure learns on from the buffer it had; Tune keeps a trial's two
     latest checkpoints only, so at most two copies of a buffer are on disk per trial.
     """
+    import_extensions(trial.get("imports") or [])  # a trial process imports what the sweep file lists before building
     algorithm = trial.get("algorithm", DEFAULT_ALGORITHM)
     config = config_class(algorithm)()
     if algorithm == "sac":  # off-policy: the buffer is what a resumed trial learns on from

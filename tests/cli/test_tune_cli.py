@@ -977,3 +977,52 @@ def test_compiled_trials_share_a_kernel_cache_under_the_output(tmp_path):
     assert "torch.compile failed" not in result.stdout + result.stderr
     cache = out / "torch_compile_cache"
     assert cache.is_dir() and any(path.is_file() for path in cache.rglob("*"))
+
+
+EXTENSION = os.path.join(ROOT, "tests", "data", "extension", "linear_model.py")
+CUSTOM_MODEL_SWEEP = """
+name: custom
+stop_env_steps: 200
+seeds: [0]
+checkpoint_every: 1
+max_failures: 0
+imports: [{imports}]
+base:
+  environment: {{env: Swimmer-v5, env_config: {{max_episode_steps: 100}}}}
+  env_runners: {{num_env_runners: 0}}
+  training: {{num_steps_sampled_before_learning_starts: 100, train_batch_size_per_learner: 32}}
+  rl_module: {{model_config: {{fcnet_hiddens: [32, 32], fcnet_activation: relu, head_fcnet_hiddens: []}}}}
+  reporting: {{min_sample_timesteps_per_iteration: 100, min_time_s_per_iteration: 0}}
+  moe_guide: {{method: moe_guide, demos: "shipped:Swimmer-v5", gap: 5, similarity_model: linear, bottleneck: 2,
+              similarity_epochs: 100, l_min: 0.01, l_max: 0.5, pretrain_steps: 0}}
+"""
+
+
+def test_a_sweep_imports_a_users_similarity_model_and_trains_with_it(tmp_path):
+    """`imports:` in a sweep file: the driver validates and fits the user's model, every trial imports the file too."""
+    shutil.copy(EXTENSION, tmp_path / "my_model.py")
+    path = write(tmp_path, CUSTOM_MODEL_SWEEP.format(imports="my_model.py"))  # beside the sweep file
+    spec = load_sweep(path)
+    assert spec.trials[0]["imports"] == [str(tmp_path / "my_model.py")]
+    proc = run("rllib_moeguide.tune", "--config", path, "--output", str(tmp_path / "out"), timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "fitting LinearAutoencoder on " in proc.stdout
+    results = [json.loads(line) for line in open(next((tmp_path / "out" / "custom").glob("*/result.json")))]
+    assert results[-1]["moe_guide"]["env_steps"] >= 200 and results[-1]["moe_guide"]["num_r_sim_computed_lifetime"] >= 200
+
+
+@pytest.mark.parametrize("imports, message", [
+    ("missing.py", r"imports: file 'missing.py' does not exist \(looked for .*missing.py\)"),
+    ("no_such_module_here", r"imports: 'no_such_module_here' failed to import: ModuleNotFoundError"),
+    ("3", r"imports entries must be module names or .py file paths, got 3"),
+])
+def test_bad_imports_are_refused_before_ray_starts(tmp_path, imports, message):
+    with pytest.raises(SweepError, match=message):
+        load_sweep(write(tmp_path, CUSTOM_MODEL_SWEEP.format(imports=imports)))
+
+
+def test_a_similarity_model_nobody_imported_is_refused_with_the_registered_names(tmp_path):
+    text = CUSTOM_MODEL_SWEEP.format(imports="json").replace("similarity_model: linear", "similarity_model: quadratic")
+    with pytest.raises(SweepError, match=r"similarity_model='quadratic'\): must be one of \['moe', 'ae', 'vae'.*\] \(the registered "
+                                         r"similarity models; a model of your own: subclass SimilarityModel"):
+        load_sweep(write(tmp_path, text))

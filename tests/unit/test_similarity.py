@@ -335,3 +335,50 @@ class TestBadInput:
     def test_bad_fit_arguments(self, kwargs, message):
         with pytest.raises(ValueError, match=message):
             Autoencoder(8).fit(curve_in_8d(10), **kwargs)
+
+
+class TestRegistry:
+    """Similarity models by name: the built-ins, and a model of one's own in one file."""
+
+    @staticmethod
+    def _user_model():
+        import importlib.util
+        import os
+        import sys
+
+        path = os.path.join(os.path.dirname(os.path.dirname(__file__)), "data", "extension", "linear_model.py")
+        spec = importlib.util.spec_from_file_location("linear_model_under_test", path)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module
+        spec.loader.exec_module(module)
+        return module.LinearAutoencoder
+
+    def test_built_in_names_and_what_each_constructor_takes(self):
+        assert {"moe", "ae", "vae"} <= set(SimilarityModel.names())
+        settings = dict(num_experts=3, bottleneck=2, hidden=(16,), normalize=False)
+        moe = SimilarityModel.named("moe").from_settings(8, **settings)
+        assert isinstance(moe, MixtureOfAutoencoders) and moe.hparams()["num_experts"] == 3 and not moe.normalizer.enabled
+        ae = SimilarityModel.named("ae").from_settings(8, **settings)  # no experts: num_experts is not passed
+        assert type(ae) is Autoencoder and ae.hparams()["bottleneck"] == 2 and ae.hparams()["hidden"] == [16]
+        assert type(SimilarityModel.named("vae").from_settings(8, **settings)) is VariationalAutoencoder
+        with pytest.raises(ValueError, match=r"no similarity model is registered as 'pca'; registered: \['moe', 'ae', 'vae'"):
+            SimilarityModel.named("pca")
+
+    def test_a_model_of_ones_own_registers_by_its_name_fits_saves_and_loads(self, curve, tmp_path):
+        LinearAutoencoder = self._user_model()
+        assert SimilarityModel.named("linear") is LinearAutoencoder and "linear" in SimilarityModel.names()
+        model = SimilarityModel.named("linear").from_settings(8, num_experts=4, bottleneck=2, hidden=(32,), normalize=True)
+        model.fit(curve["train"], epochs=300, seed=0)
+        assert model.hparams() == {"obs_dim": 8, "bottleneck": 2, "normalize": True}
+        model.save(tmp_path / "linear.pt")
+        loaded = SimilarityModel.load(tmp_path / "linear.pt")
+        assert type(loaded) is LinearAutoencoder
+        np.testing.assert_array_equal(loaded.loss(curve["off"]), model.loss(curve["off"]))
+        assert np.median(model.loss(curve["off"])) > np.median(model.loss(curve["test"]))  # it learnt something
+        self._user_model()  # the same file imported again: the same class, no clash
+
+    def test_a_name_taken_by_another_class_is_refused(self):
+        with pytest.raises(TypeError, match=r"similarity model name 'ae' is taken by rllib_moeguide.similarity.autoencoder.Autoencoder"):
+            type("Impostor", (Autoencoder,), {"registry_name": "ae", "__module__": "somewhere.else"})
+        with pytest.raises(TypeError, match="registry_name must be a non-empty string"):
+            type("Nameless", (Autoencoder,), {"registry_name": "", "__module__": "somewhere.else"})
