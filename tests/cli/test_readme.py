@@ -4,6 +4,7 @@ import os
 import re
 import subprocess
 import sys
+import textwrap
 
 import pytest
 
@@ -23,6 +24,20 @@ def test_pure_example_runs(tmp_path):
     code = block.replace(".fit(demos.states)", ".fit(demos.states, epochs=200)")  # the rest verbatim
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_own_similarity_model_example_runs_and_is_selectable_by_name(tmp_path):
+    block = next(b for b in BLOCKS if 'registry_name = "linear"' in b)
+    code = block + textwrap.dedent("""
+        import numpy as np
+        from rllib_moeguide.similarity import SimilarityModel
+        states = np.random.default_rng(0).normal(size=(100, 5)).astype("float32")
+        model = SimilarityModel.named("linear").from_settings(5, bottleneck=2, hidden=(32,), num_experts=2, normalize=True)
+        print(type(model).__name__, model.fit(states, epochs=50).loss(states[:2]).shape)
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "LinearAutoencoder (2,)"
 
 
 @pytest.mark.rllib
