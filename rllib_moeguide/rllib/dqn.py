@@ -24,12 +24,14 @@ from typing import Optional
 from ray.rllib.algorithms.dqn.dqn import DQN, DQNConfig
 from ray.rllib.utils.annotations import override
 
+from rllib_moeguide.methods import get_method, method_names
 from rllib_moeguide.rllib.guided import GuidedAlgorithmMixin
 from rllib_moeguide.rllib.section import MoEGuideSection
 
 __all__ = ["MoEGuideDQNConfig", "MoEGuideDQN", "DQN_METHODS"]
 
-DQN_METHODS = ("er", "moe_guide", "ir")
+#: The methods DQN takes (rllib_moeguide.methods: RND/ICM modules take continuous actions; pretraining needs MuJoCo).
+DQN_METHODS = tuple(method_names("dqn"))
 
 
 class MoEGuideDQNConfig(MoEGuideSection, DQNConfig):
@@ -46,8 +48,8 @@ class MoEGuideDQNConfig(MoEGuideSection, DQNConfig):
         self.validate_training_keys()  # before RLlib's: it divides by some of them
         super().validate()
         self.validate_moe_guide()
-        if self.method not in DQN_METHODS:
-            raise ValueError(f"MoEGuideDQNConfig.moe_guide(method={self.method!r}): DQN supports {list(DQN_METHODS)} "
+        if "dqn" not in get_method(self.method).algorithms:
+            raise ValueError(f"MoEGuideDQNConfig.moe_guide(method={self.method!r}): DQN supports {method_names('dqn')} "
                              "(RND/ICM and pretraining need continuous actions / a MuJoCo simulator)")
         if self.sac_networks != "paper":
             raise ValueError(f"MoEGuideDQNConfig.moe_guide(sac_networks={self.sac_networks!r}): a SAC setting; DQN uses RLlib's networks")

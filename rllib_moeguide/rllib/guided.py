@@ -172,7 +172,7 @@ class GuidedAlgorithmMixin:
         needs_demos = config._similarity_state is None and config.similarity_model_path is None and config.uses_similarity
         self.similarity = build_similarity_reward(config, self._demos_of(config) if needs_demos else None)
         self._section_demos = None  # no longer needed: free the memory
-        buffer.configure_guidance(method=config.reward_method, schedule=build_schedule(config), similarity=self.similarity,
+        buffer.configure_guidance(method=config.method_spec, schedule=build_schedule(config), similarity=self.similarity,
                                   novelty=config.resolved_novelty(), regions=build_regions(config, self.similarity),
                                   novelty_window=config.novelty_window)
         return buffer
@@ -187,10 +187,11 @@ class GuidedAlgorithmMixin:
                 f"MoE-GUIDE: the similarity model has {self.similarity.obs_dim} features but the env's observations "
                 f"have shape {obs_shape}; demonstrations must hold the env's observations (drop_features removes extra columns)"
             )
-        if self.config.reward_method in ("er_rnd", "er_icm"):
+        source = self.config.method_spec.intrinsic
+        if source in ("rnd", "icm"):
             if obs_shape is None or len(obs_shape) != 1 or len(getattr(act_space, "shape", ()) or ()) != 1:
                 raise ValueError(f"MoE-GUIDE: {self.config.method} needs flat Box observation and action spaces, got {obs_space}, {act_space}")
-            module_class = RND if self.config.reward_method == "er_rnd" else ICM
+            module_class = {"rnd": RND, "icm": ICM}[source]
             self.local_replay_buffer.online = module_class(
                 obs_shape[0], act_space.shape[0], feature_dim=self.config.intrinsic_feature_dim,
                 hidden=self.config.intrinsic_hidden, lr=self.config.intrinsic_lr, seed=self.config.seed or 0,

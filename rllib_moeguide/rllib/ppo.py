@@ -35,15 +35,16 @@ from ray.rllib.algorithms.ppo.ppo import PPO, PPOConfig
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.metrics import NUM_ENV_STEPS_SAMPLED_LIFETIME
 
+from rllib_moeguide.methods import get_method, method_names
 from rllib_moeguide.rllib.guided import GuidedAlgorithmMixin
-from rllib_moeguide.rllib.onpolicy.guidance import ON_POLICY_COMPOSITIONS, EpisodeGuidance
+from rllib_moeguide.rllib.onpolicy.guidance import EpisodeGuidance
 from rllib_moeguide.rllib.pieces import build_regions, build_schedule, build_similarity_reward
 from rllib_moeguide.rllib.section import MoEGuideSection
 
 __all__ = ["MoEGuidePPOConfig", "MoEGuidePPO", "PPO_METHODS"]
 
-#: The methods PPO takes (RND/ICM need replayed batches to train their online modules).
-PPO_METHODS = ("er", "moe_guide", "ir", "er_pretrain", "ir_pretrain")
+#: The methods PPO takes (rllib_moeguide.methods: RND/ICM need replayed batches to train their online modules).
+PPO_METHODS = tuple(method_names("ppo"))
 
 
 class MoEGuidePPOConfig(MoEGuideSection, PPOConfig):
@@ -68,8 +69,8 @@ class MoEGuidePPOConfig(MoEGuideSection, PPOConfig):
         self.validate_training_keys()  # before RLlib's
         super().validate()
         name = type(self).__name__
-        if self.method not in PPO_METHODS:
-            raise ValueError(f"{name}.moe_guide(method={self.method!r}): PPO supports {list(PPO_METHODS)} "
+        if self.method in method_names() and "ppo" not in get_method(self.method).algorithms:
+            raise ValueError(f"{name}.moe_guide(method={self.method!r}): PPO supports {method_names('ppo')} "
                              "(er_rnd / er_icm train their online modules on replayed batches: use MoEGuideConfig, SAC)")
         self.validate_moe_guide()
         if self.sac_networks != "paper":
@@ -77,7 +78,6 @@ class MoEGuidePPOConfig(MoEGuideSection, PPOConfig):
         if not self.add_default_connectors_to_learner_pipeline:
             raise ValueError(f"{name}.training(add_default_connectors_to_learner_pipeline=False): MoE-GUIDE's bonus goes "
                              "before RLlib's GAE piece, which only the default learner pipeline has")
-        assert self.reward_method in ON_POLICY_COMPOSITIONS
 
 
 class MoEGuidePPO(GuidedAlgorithmMixin, PPO):
@@ -95,7 +95,7 @@ class MoEGuidePPO(GuidedAlgorithmMixin, PPO):
         needs_demos = config._similarity_state is None and config.similarity_model_path is None and config.uses_similarity
         self.similarity = build_similarity_reward(config, self._demos_of(config) if needs_demos else None)
         self._section_demos = None
-        self._guidance = EpisodeGuidance(method=config.reward_method, schedule=build_schedule(config), similarity=self.similarity,
+        self._guidance = EpisodeGuidance(method=config.method_spec, schedule=build_schedule(config), similarity=self.similarity,
                                          novelty=config.resolved_novelty(), regions=build_regions(config, self.similarity),
                                          novelty_window=config.novelty_window)
         return None

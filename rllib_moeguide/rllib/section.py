@@ -19,9 +19,10 @@ from ray.rllib.algorithms.algorithm_config import NotProvided
 from rllib_moeguide.checks import is_int, is_number
 from rllib_moeguide.demos.io import DemoFormatError, resolve_demos
 from rllib_moeguide.intrinsic.novelty import DEFAULT_NOVELTY_WINDOW, NOVELTY_MODES
+from rllib_moeguide.methods import Method, get_method, method_names
 from rllib_moeguide.rewards import MAPPING_KINDS, BetaSchedule, RewardMapping
 
-__all__ = ["MoEGuideSection", "FIELDS", "Field", "METHODS", "REWARD_OF_METHOD", "SIMILARITY_MODELS", "SAC_NETWORKS", "AUTO",
+__all__ = ["MoEGuideSection", "FIELDS", "Field", "METHODS", "SIMILARITY_MODELS", "SAC_NETWORKS", "AUTO",
            "PAPER_ENV_STEPS", "PAPER_DECAY"]
 
 #: The built-in similarity models by name; ``similarity_model`` takes any name registered with
@@ -30,22 +31,13 @@ SIMILARITY_MODELS = ("moe", "ae", "vae")
 #: Value of l_min / l_max that asks for thresholds suggested from the data (rllib_moeguide.calibration).
 AUTO = "auto"
 SAC_NETWORKS = ("paper", "rllib")
-#: The paper's methods, as ``.moe_guide(method=...)`` takes them, and the reward composition
-#: each one trains on (see :mod:`rllib_moeguide.rllib.replay.episode`). ``*_pretrain``
-#: reset episodes to demonstration states for the first ``pretrain_steps`` env steps, then
-#: reward like ``er`` / ``ir``; the others pretrain too when ``pretrain_steps > 0``.
-REWARD_OF_METHOD = {"er": "er", "moe_guide": "moe_guide", "ir": "ir", "er_rnd": "er_rnd", "er_icm": "er_icm",
-                    "er_pretrain": "er", "ir_pretrain": "ir"}
-METHODS = tuple(REWARD_OF_METHOD)
-_USES_SIMILARITY = ("moe_guide", "ir", "ir_pretrain")
-#: The methods ``pretrain_steps="auto"`` pretrains (the default recipe; ER-only and the RND/ICM baselines do not).
-_PRETRAINS_BY_DEFAULT = ("moe_guide", "er_pretrain", "ir_pretrain")
+#: The methods ``.moe_guide(method=...)`` takes, each declared once in :mod:`rllib_moeguide.methods`; ``*_pretrain``
+#: reset episodes to demonstration states for the first ``pretrain_steps`` env steps, then reward like ``er`` / ``ir``;
+#: the others pretrain too when ``pretrain_steps > 0``.
+METHODS = tuple(method_names())
 #: The paper's run length and decay: ``decay="auto"`` ends any planned length at the paper's beta_T / beta0.
 PAPER_ENV_STEPS = 1_000_000
 PAPER_DECAY = 0.999999
-# beta0 when not given: R_sim is in [0, scale], so 1 is the paper's weight; RND/ICM rewards are
-# std-normalised (~1 per step) and the paper sizes their bonus at ~1 % of the extrinsic reward.
-_DEFAULT_BETA0 = {"er_rnd": 0.01, "er_icm": 0.01}
 
 
 #: (demos, num_demos, drop_features, env, env_config) -> (env's observation width, demonstrations' width), per process.
@@ -62,9 +54,9 @@ class Field:
 
 #: Every field of ``.moe_guide(...)``, in the builder's order (names from the paper).
 FIELDS: dict[str, Field] = {
-    "method": Field("moe_guide", f"what is added to the env reward: {list(METHODS)} (moe_guide: r_env + beta_t R_sim; er: plain SAC; "
-                                 "ir: beta0 R_sim only; er_rnd/er_icm: r_env + beta_t x RND/ICM bonus; *_pretrain: er/ir after "
-                                 "pretrain_steps of pretraining). One key, so a Tune grid can sweep methods."),
+    "method": Field("moe_guide", "what is added to the env reward (rllib_moeguide.methods): "
+                                 + "; ".join(f"{name}: {get_method(name).summary}" for name in METHODS)
+                                 + ". One key, so a Tune grid can sweep methods."),
     # Similarity model: fitted on `demos` (or loaded from `similarity_model_path`).
     "demos": Field(None, "demonstrations to fit the similarity model on: a .npz/.csv/.parquet file, 'shipped:<env id>[@<tier>]' "
                          "(the package's own; tiers sac, open-loop) or 'minari:<dataset id>' (local); see load_demos"),
@@ -278,8 +270,8 @@ class MoEGuideSection:
         def fail(key: str, value: Any, allowed: str) -> None:
             raise ValueError(f"{type(self).__name__}.moe_guide({key}={value!r}): {allowed}")
 
-        if self.method not in METHODS:
-            fail("method", self.method, f"must be one of {list(METHODS)}")
+        if self.method not in method_names():
+            fail("method", self.method, f"must be one of {method_names()}")
         if self._uses_replay_buffer:
             if self.n_step != 1:
                 fail("n_step (training)", self.n_step, "MoE-GUIDE supports n_step=1 only (R_sim is a per-step column the buffer would not discount)")
@@ -323,8 +315,9 @@ class MoEGuideSection:
         if self.novelty is not None and self.novelty != AUTO and self.novelty not in NOVELTY_MODES:
             fail("novelty", self.novelty, f"must be None, {AUTO!r} or one of {list(NOVELTY_MODES)}")
         if self.resolved_novelty() is not None:
-            if self.novelty != AUTO and self.method not in _USES_SIMILARITY:
-                fail("novelty", self.novelty, f"decays R_sim: method {self.method!r} pays none (use one of {list(_USES_SIMILARITY)})")
+            if self.novelty != AUTO and not self.method_spec.uses_similarity:
+                paying = [name for name in method_names() if get_method(name).uses_similarity]
+                fail("novelty", self.novelty, f"decays R_sim: method {self.method!r} pays none (use one of {paying})")
             if not is_int(self.novelty_bits, minimum=1) or self.novelty_bits > 62:
                 fail("novelty_bits", self.novelty_bits, "must be an integer in [1, 62]")
             if not is_number(self.novelty_power, positive=True):
@@ -336,7 +329,7 @@ class MoEGuideSection:
         if not self._supports_pretraining and self.pretrain_steps not in (0, AUTO):
             fail("pretrain_steps", self.pretrain_steps, f"pretraining is SAC-only ({type(self).__name__} resets no simulator): use 0 or {AUTO!r}")
         pretrain_steps = self.resolved_pretrain_steps()
-        if self.method in ("er_pretrain", "ir_pretrain") and pretrain_steps == 0:
+        if self.method_spec.must_pretrain and pretrain_steps == 0:
             why = f" (resolved to 0: {self._auto_pretrain_off_reason()})" if self.pretrain_steps == AUTO else ""
             fail("pretrain_steps", self.pretrain_steps, f"method {self.method!r} pretrains: set pretrain_steps > 0{why}")
         if pretrain_steps > 0:
@@ -409,7 +402,7 @@ class MoEGuideSection:
             raise ValueError(f"{type(self).__name__}.moe_guide(): {err}") from None
 
     def _check_sources(self, fail) -> None:
-        needs_model = self.method in _USES_SIMILARITY and self._similarity_state is None
+        needs_model = self.method_spec.uses_similarity and self._similarity_state is None
         if needs_model and self.demos is None and self.similarity_model_path is None:
             fail("demos/similarity_model_path", (self.demos, self.similarity_model_path),
                  f"method {self.method!r} needs one of them (a demonstration file to fit on, or a saved model; "
@@ -470,7 +463,7 @@ class MoEGuideSection:
     # ------------------------------------------------------------------ derived values
     def resolved_thresholds(self) -> tuple:
         """``(l_min, l_max)`` in force: a threshold left None is ``"auto"`` for the methods that pay R_sim (the default recipe)."""
-        if self.method not in _USES_SIMILARITY:
+        if not self.method_spec.uses_similarity:
             return self.l_min, self.l_max
         return (AUTO if self.l_min is None else self.l_min), (AUTO if self.l_max is None else self.l_max)
 
@@ -478,7 +471,7 @@ class MoEGuideSection:
         """The novelty mode in force: ``novelty``, or for ``"auto"`` ``"recent"`` when a threshold is ``"auto"`` and the method pays R_sim, else None."""
         if self.novelty != AUTO:
             return self.novelty
-        return "recent" if AUTO in self.resolved_thresholds() and self.method in _USES_SIMILARITY else None
+        return "recent" if AUTO in self.resolved_thresholds() and self.method_spec.uses_similarity else None
 
     def resolved_planned_env_steps(self) -> int:
         """``planned_env_steps``, or the paper's run length when not given."""
@@ -502,7 +495,7 @@ class MoEGuideSection:
         """Why ``pretrain_steps="auto"`` is 0 here, or None when it pretrains."""
         if not self._supports_pretraining:
             return f"{type(self).__name__} does not pretrain"
-        if self.method not in _PRETRAINS_BY_DEFAULT:
+        if not self.method_spec.pretrains_by_default:
             return f"method {self.method!r} does not pretrain by default"
         if self.demos is None:
             return "no demos to reset episodes to"
@@ -521,7 +514,7 @@ class MoEGuideSection:
         planned = self.resolved_planned_env_steps()
         if self.decay == AUTO or self.pretrain_steps == AUTO:
             parts.append(f"planned {planned:,} env steps" + (" (planned_env_steps not set: the paper's budget)" if self.planned_env_steps is None else ""))
-        if self.reward_method not in ("er", "ir"):
+        if self.method_spec.pays_intrinsic and self.method_spec.decays:
             beta0, decay = self.resolved_beta0(), self.resolved_decay()
             parts.append(f"beta0 {beta0:g}, decay {decay:.9g}" + (" (auto)" if self.decay == AUTO else "")
                          + f": beta {beta0 * decay ** planned:.3g} at {planned:,} env steps")
@@ -535,7 +528,7 @@ class MoEGuideSection:
             parts.append(f"demonstrations without {len(self.unobserved_features)} feature(s) {list(self.unobserved_features)}")
         if self.unobserved_fraction:
             parts.append(f"each demonstration feature missing in {self.unobserved_fraction:.0%} of the states")
-        if self.method in _USES_SIMILARITY:
+        if self.method_spec.uses_similarity:
             l_min, l_max = self.resolved_thresholds()
             parts.append(f"thresholds {l_min} / {l_max}, steepness {self.steepness:g}, scale {self.scale:g}")
             novelty = self.resolved_novelty()
@@ -544,17 +537,17 @@ class MoEGuideSection:
 
     def resolved_beta0(self) -> float:
         """beta0, or its per-method default when not given."""
-        return _DEFAULT_BETA0.get(self.method, 1.0) if self.beta0 is None else self.beta0
+        return self.method_spec.default_beta0 if self.beta0 is None else self.beta0
 
     @property
-    def reward_method(self) -> str:
-        """The reward composition of ``method`` (``er_pretrain`` -> ``er``, ``ir_pretrain`` -> ``ir``)."""
-        return REWARD_OF_METHOD[self.method]
+    def method_spec(self) -> Method:
+        """The declaration of ``method`` (:mod:`rllib_moeguide.methods`): what it composes and needs."""
+        return get_method(self.method)
 
     @property
     def uses_similarity(self) -> bool:
         """Whether the method (or a given model/threshold pair, for logging under ``er``) needs a similarity model."""
-        if self._similarity_state is not None or self.method in _USES_SIMILARITY:
+        if self._similarity_state is not None or self.method_spec.uses_similarity:
             return True
         return (self.demos is not None or self.similarity_model_path is not None) and self.l_min is not None
 

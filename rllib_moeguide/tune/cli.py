@@ -175,7 +175,7 @@ def _resolved_defaults(trial) -> str:
 
     config = validated_config(trial)
     parts = []
-    if config.decay == AUTO and config.reward_method not in ("er", "ir"):
+    if config.decay == AUTO and config.method_spec.pays_intrinsic and config.method_spec.decays:
         parts.append(f"decay auto={config.resolved_decay():.9g}")
     if config.pretrain_steps == AUTO and config.resolved_pretrain_steps():
         parts.append(f"pretrain auto={config.resolved_pretrain_steps()}")

@@ -655,3 +655,25 @@ class TestDQN:
             self.dqn_config(grid_demos, method="er_rnd").validate()
         with pytest.raises(ValueError, match="sac_networks='rllib'\\): a SAC setting"):
             self.dqn_config(grid_demos, sac_networks="rllib").validate()
+
+
+def test_a_method_of_ones_own_trains_end_to_end(ray_session, pendulum_demos):
+    """Adding a method is one declaration (rllib_moeguide.methods): here half the env reward plus beta_t R_sim, on the
+    default fast path; the sampled training rewards are that composition of what the buffer stored."""
+    from rllib_moeguide.methods import METHODS, Method, register_method
+
+    register_method(Method("moe_guide_half_env", "0.5 r_env + beta_t R_sim", intrinsic="similarity", env_weight=0.5))
+    try:
+        algo = tiny_config(pendulum_demos, method="moe_guide_half_env").build_algo()
+        try:
+            results = [algo.train() for _ in range(2)]
+            buffer = algo.local_replay_buffer
+            batch = buffer.sample(64)
+            stored = {key: buffer._data[key][buffer.last_sampled] for key in ("rewards", "r_sim")}
+            beta = np.float32(buffer.current_beta())
+            np.testing.assert_array_equal(batch["rewards"], (0.5 * stored["rewards"] + beta * stored["r_sim"]).astype(np.float32))
+            assert results[-1]["moe_guide"]["num_r_sim_computed_lifetime"] >= 200 and results[-1]["moe_guide"]["sampled_bonus_mean"] > 0
+        finally:
+            algo.stop()
+    finally:
+        METHODS.pop("moe_guide_half_env", None)

@@ -96,7 +96,7 @@ class TestAddGuidanceBonus:
         torch.testing.assert_close(out["p"][Columns.REWARDS], torch.tensor([1.5, 2.25, 0.0, 4.0, 0.0]))
         assert BONUS not in out["p"]
         batch = {"p": {Columns.REWARDS: torch.tensor([1.0, 0.0]), BONUS: torch.tensor([0.5, 0.5]), Columns.LOSS_MASK: torch.tensor([True, False])}}
-        out = AddGuidanceBonus(keep_env=False)(rl_module=None, batch=batch, episodes=[])
+        out = AddGuidanceBonus(method="ir")(rl_module=None, batch=batch, episodes=[])
         torch.testing.assert_close(out["p"][Columns.REWARDS], torch.tensor([0.5, 0.0]))  # ir: the intrinsic reward alone
         untouched = {"p": {Columns.REWARDS: torch.tensor([1.0])}}
         assert AddGuidanceBonus()(rl_module=None, batch=untouched, episodes=[])["p"][Columns.REWARDS].item() == 1.0

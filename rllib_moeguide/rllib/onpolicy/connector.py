@@ -7,10 +7,10 @@ arrives as one), appends one artificial step to each chunk for value bootstrappi
 outputs repeated) and ends with ``GeneralAdvantageEstimation``, which reads
 ``rewards``. :class:`AddGuidanceBonus` goes just before it and sets
 
-    rewards <- keep_env * rewards + loss_mask * bonus
+    rewards <- method.compose(rewards, loss_mask * bonus, 1)
 
-(``keep_env``: False for ``ir``, which trains on the intrinsic reward alone), so the
-artificial steps get no bonus and advantages and value targets see the guided reward. The
+(the method's one composition, :mod:`rllib_moeguide.methods`: ``rewards + bonus``, or the bonus
+alone for ``ir``, which trains on the intrinsic reward alone), so the artificial steps get no bonus and advantages and value targets see the guided reward. The
 column is removed from the batch afterwards. Elementwise, so it works on flat and
 time-padded (recurrent) batches alike. Batches without the column (``er``) pass unchanged.
 """
@@ -24,17 +24,19 @@ import torch
 from ray.rllib.connectors.connector_v2 import ConnectorV2
 from ray.rllib.core.columns import Columns
 
+from rllib_moeguide.methods import get_method
 from rllib_moeguide.rllib.onpolicy.guidance import BONUS
 
 __all__ = ["AddGuidanceBonus"]
 
 
 class AddGuidanceBonus(ConnectorV2):
-    """``rewards <- keep_env * rewards + loss_mask * bonus`` per module batch (module docstring)."""
+    """``rewards <- method.compose(rewards, loss_mask * bonus, 1)`` per module batch (module docstring): the bonus is
+    already ``beta_t * R_sim``."""
 
-    def __init__(self, input_observation_space=None, input_action_space=None, *, keep_env: bool = True, **kwargs) -> None:
+    def __init__(self, input_observation_space=None, input_action_space=None, *, method: str = "moe_guide", **kwargs) -> None:
         super().__init__(input_observation_space, input_action_space, **kwargs)
-        self.keep_env = bool(keep_env)
+        self.method = get_method(method)
 
     def __call__(self, *, rl_module, batch: dict, episodes, explore=None, shared_data: Optional[dict] = None, **kwargs) -> Any:
         for module_batch in batch.values():
@@ -46,6 +48,6 @@ class AddGuidanceBonus(ConnectorV2):
             mask = module_batch.get(Columns.LOSS_MASK)
             if mask is not None:  # the artificial bootstrap steps get no bonus
                 bonus = bonus * torch.as_tensor(mask, device=as_tensor.device).to(as_tensor.dtype)
-            guided = as_tensor + bonus if self.keep_env else bonus
+            guided = self.method.compose(as_tensor, bonus, 1.0)
             module_batch[Columns.REWARDS] = guided if torch.is_tensor(rewards) else guided.cpu().numpy()
         return batch

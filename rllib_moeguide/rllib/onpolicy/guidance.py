@@ -20,7 +20,7 @@ episode in arrival order (Learners get shards), and the episode records
 (``moe_guide/episodes``: intrinsic return per episode) are made here too. The similarity
 model therefore never travels to a Learner. Reward compositions (see
 :mod:`rllib_moeguide.rllib.replay.guidance`): ``moe_guide`` r_env + bonus (beta decays),
-``ir`` bonus only (beta0), ``er`` r_env (no column).
+``ir`` bonus only (beta0), ``er`` r_env (no column) -- each method's ``compose`` (:mod:`rllib_moeguide.methods`).
 """
 
 from __future__ import annotations
@@ -29,14 +29,16 @@ from typing import Sequence
 
 import numpy as np
 
+from rllib_moeguide.methods import get_method, method_names
 from rllib_moeguide.rllib.replay.guidance import GuidanceMixin
 
 __all__ = ["EpisodeGuidance", "BONUS", "ON_POLICY_COMPOSITIONS"]
 
 #: The episode column (``extra_model_outputs`` key, then a train-batch column) holding beta_t * R_sim per step.
 BONUS = "moe_guide_bonus"
-#: The reward compositions an on-policy learner can take (RND/ICM train online modules on replayed batches).
-ON_POLICY_COMPOSITIONS = ("er", "moe_guide", "ir")
+#: The reward compositions an on-policy learner can take: a method's intrinsic reward must be R_sim (RND/ICM train online
+#: modules on replayed batches; rllib_moeguide.methods declares which methods PPO supports).
+ON_POLICY_COMPOSITIONS = tuple(name for name in method_names("ppo") if not get_method(name).must_pretrain)
 
 
 class EpisodeGuidance(GuidanceMixin):
@@ -44,8 +46,8 @@ class EpisodeGuidance(GuidanceMixin):
 
     def __init__(self, **guidance) -> None:
         self.configure_guidance(**guidance)
-        if self.method not in ON_POLICY_COMPOSITIONS:
-            raise ValueError(f"on-policy guidance: method {self.method!r} is not supported, only {list(ON_POLICY_COMPOSITIONS)}")
+        if "ppo" not in self.method_spec.algorithms:
+            raise ValueError(f"on-policy guidance: method {self.method!r} is not supported, only {method_names('ppo')}")
 
     def score(self, episodes: Sequence, env_steps_before: int) -> int:
         """Score the chunks of one sample (in arrival order) and attach their bonus column; returns the transitions scored.
@@ -65,13 +67,10 @@ class EpisodeGuidance(GuidanceMixin):
             next_obs = np.concatenate([np.asarray(e.get_observations(slice(1, n + 1)), dtype=np.float32).reshape(n, -1)
                                        for e, n in zip(episodes, lengths)])
             intrinsic = self._score_episodes(episodes, next_obs)  # R_sim once per transition (+ novelty), counted
-        if self.method != "er" and intrinsic is not None:
+        if self.method_spec.pays_intrinsic and intrinsic is not None:
             r_sim = np.concatenate(intrinsic).astype(np.float64)
-            if self.method == "ir":
-                beta = np.full(total, self.schedule.beta0)
-            else:
-                beta = np.asarray(self.schedule(self.env_steps + np.arange(total)), dtype=np.float64)
-            bonus = (beta * r_sim).astype(np.float32)
+            beta = np.broadcast_to(np.asarray(self.method_spec.beta(self.schedule, self.env_steps + np.arange(total)), dtype=np.float64), total)
+            bonus = (beta * r_sim).astype(np.float32)  # beta_t * R_sim; the learner connector composes it with r_env
             self._iter["sampled"] += total
             self._iter["sampled_r_int_sum"] += float(r_sim.sum())
             self._iter["sampled_bonus_sum"] += float(bonus.sum())

@@ -21,5 +21,4 @@ class MoEGuidePPOTorchLearner(PPOTorchLearner):
         if pipeline is None or not any(isinstance(piece, GeneralAdvantageEstimation) for piece in pipeline.connectors):
             raise ValueError("MoEGuidePPOTorchLearner: the learner pipeline has no GeneralAdvantageEstimation piece to put "
                              "MoE-GUIDE's bonus before (keep training(add_default_connectors_to_learner_pipeline=True))")
-        keep_env = getattr(self.config, "reward_method", "moe_guide") != "ir"
-        pipeline.insert_before(GeneralAdvantageEstimation, AddGuidanceBonus(keep_env=keep_env))
+        pipeline.insert_before(GeneralAdvantageEstimation, AddGuidanceBonus(method=getattr(self.config, "method", "moe_guide")))

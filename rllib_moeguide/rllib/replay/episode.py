@@ -85,8 +85,8 @@ class EpisodeGuidanceMixin(GuidanceMixin):
 
         bonus = self._sampled_bonus(r_sim, transitions)
         if bonus is not None:
-            intrinsic, beta, keep_env = bonus
-            self._shape_rewards(sampled, intrinsic, beta, keep_env=keep_env)
+            intrinsic, beta = bonus
+            self._shape_rewards(sampled, intrinsic, beta)
         if not wants_extras and kwargs.get("include_extra_model_outputs"):
             for eps in sampled:
                 for key in [k for k in eps.extra_model_outputs if k not in _BUFFER_COLUMNS]:
@@ -102,15 +102,14 @@ class EpisodeGuidanceMixin(GuidanceMixin):
             values[i] = column.data[column.lookback + ts]
         return values
 
-    @staticmethod
-    def _shape_rewards(sampled: list, intrinsic: np.ndarray, beta: float, *, keep_env: bool) -> None:
+    def _shape_rewards(self, sampled: list, intrinsic: np.ndarray, beta: float) -> None:
         # Each sampled episode is one transition with one reward. Written into its reward
         # buffer directly: set_rewards() validates indices per call, ~4 us x 256 per update.
+        compose = self.method_spec.compose
         for eps, r_int in zip(sampled, intrinsic):
             rewards = eps.rewards
             i = rewards.lookback
-            r_env = float(rewards.data[i]) if keep_env else 0.0
-            rewards.data[i] = r_env + beta * float(r_int)
+            rewards.data[i] = compose(float(rewards.data[i]), float(r_int), beta)
 
 class MoEGuideEpisodeReplayBuffer(EpisodeGuidanceMixin, EpisodeReplayBuffer):
     """RLlib's uniform :class:`EpisodeReplayBuffer` with MoE-GUIDE's intrinsic reward."""

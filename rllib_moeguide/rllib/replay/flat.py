@@ -181,10 +181,10 @@ class FlatReplayBuffer(GuidanceMixin):
         bonus = self._sampled_bonus(lambda: r_sim, lambda: (batch[OBS], batch[ACTIONS], batch[NEXT_OBS]))
         if bonus is None:
             return r_env
-        intrinsic, beta, keep_env = bonus
+        intrinsic, beta = bonus
         if intrinsic.dtype == np.float32:  # stored R_sim: float32 arithmetic
             beta = np.float32(beta)
-        return ((r_env if keep_env else 0.0) + beta * intrinsic).astype(np.float32)
+        return np.asarray(self.method_spec.compose(r_env, intrinsic, beta)).astype(np.float32)
 
     def update_priorities(self, td_errors: np.ndarray, indices: Optional[np.ndarray] = None) -> None:
         """Set priorities ``max(|td|, 1e-12)`` of the last sampled batch (or of ``indices``)."""

@@ -11,7 +11,8 @@ usual convention for state-based exploration bonuses such as RND). The first sta
 an episode is never rewarded, which is harmless: no action led there.
 
 The weight ``beta_t`` is applied at **sample time**, with ``t`` = the global number of
-env steps at that moment, so old transitions follow the schedule too::
+env steps at that moment, so old transitions follow the schedule too, composed by the
+method's one declaration (:meth:`rllib_moeguide.methods.Method.compose`)::
 
     "moe_guide":  r = r_env + beta0 * decay**t * R_sim(s_{t+1})
     "ir":         r = beta0 * R_sim(s_{t+1})       (intrinsic only, no decay)
@@ -30,18 +31,19 @@ them; the config's validation rejects ``n_step > 1``.
 
 from __future__ import annotations
 
-from typing import Any, Optional
+from typing import Any, Optional, Union
 
 import numpy as np
 
 from rllib_moeguide.intrinsic import NOVELTY_MODES, OnlineIntrinsicReward, RecentVisits, RegionCounts, SimilarityReward
 from rllib_moeguide.intrinsic.novelty import DEFAULT_NOVELTY_WINDOW, check_window
+from rllib_moeguide.methods import Method, get_method, method_names
 from rllib_moeguide.rewards import BetaSchedule
 
 __all__ = ["GuidanceMixin", "REWARD_COMPOSITIONS"]
 
-#: The reward compositions a buffer can apply (see the module docstring).
-REWARD_COMPOSITIONS = ("er", "moe_guide", "ir", "er_rnd", "er_icm")
+#: The methods whose reward compositions differ (``*_pretrain`` compose like ``er`` / ``ir``), for tests that try each.
+REWARD_COMPOSITIONS = tuple(name for name in method_names() if not get_method(name).must_pretrain)
 
 
 class GuidanceMixin:
@@ -56,7 +58,7 @@ class GuidanceMixin:
     def configure_guidance(
         self,
         *,
-        method: str,
+        method: Union[str, Method],
         schedule: BetaSchedule,
         similarity: Optional[SimilarityReward] = None,
         online: Optional[OnlineIntrinsicReward] = None,
@@ -64,20 +66,21 @@ class GuidanceMixin:
         regions: Optional[RegionCounts] = None,
         novelty_window: int = DEFAULT_NOVELTY_WINDOW,
     ) -> None:
-        """Set what the buffer adds to rewards. ``online`` (RND/ICM) may be attached later, as ``buffer.online``.
+        """Set what the buffer adds to rewards: ``method``'s composition (a :class:`~rllib_moeguide.methods.Method` or its
+        name). ``online`` (RND/ICM) may be attached later, as ``buffer.online``.
 
         ``novelty`` (``"episodic"`` / ``"lifetime"`` / ``"recent"``) multiplies each transition's
         R_sim, as it enters, by its region's decay factor from ``regions``
         (:mod:`rllib_moeguide.intrinsic.novelty`), with visit counts per episode (continuing
         across its chunks), over the whole run, or over the episode's last ``novelty_window`` steps.
         """
-        if method not in REWARD_COMPOSITIONS:
-            raise ValueError(f"method must be one of {list(REWARD_COMPOSITIONS)}, got {method!r}")
-        if method in ("moe_guide", "ir") and similarity is None:
-            raise ValueError(f"method {method!r} needs a similarity model")
+        spec = method if isinstance(method, Method) else get_method(method)
+        if spec.uses_similarity and similarity is None:
+            raise ValueError(f"method {spec.name!r} needs a similarity model")
         if novelty is not None and (novelty not in NOVELTY_MODES or regions is None or similarity is None):
             raise ValueError(f"novelty must be one of {list(NOVELTY_MODES)} with regions and a similarity model, got {novelty!r}")
-        self.method = method
+        self.method_spec = spec
+        self.method = spec.name
         self.schedule = schedule
         self.similarity = similarity
         self.online = online
@@ -175,27 +178,26 @@ class GuidanceMixin:
 
         ``r_sim()`` returns the batch's stored R_sim, ``transitions()`` its
         ``(obs, actions, next_obs)`` (for RND/ICM); each is called only if the method needs it.
-        Returns ``(intrinsic, beta, keep_env)`` -- the reward becomes
-        ``keep_env * r_env + beta * intrinsic`` -- or None if it stays ``r_env``.
+        Returns ``(intrinsic, beta)`` -- the reward becomes ``method_spec.compose(r_env, intrinsic, beta)`` --
+        or None if it stays ``r_env`` (an ER method; a similarity model given to it only logs R_sim).
         """
+        spec = self.method_spec
         beta = self.current_beta()
-        if self.method in ("moe_guide", "ir", "er") and self.similarity is not None:
-            values = np.asarray(r_sim())
-            self._record_sample(values.astype(np.float64), beta if self.method != "er" else 0.0)
-            return None if self.method == "er" else (values, beta, self.method == "moe_guide")
-        if self.method in ("er_rnd", "er_icm"):
+        if spec.intrinsic in ("rnd", "icm"):
             if self.online is None:
                 raise RuntimeError(f"method {self.method!r}: no RND/ICM module attached to the buffer (set buffer.online)")
             values = self.online.reward_and_update(*transitions()).astype(np.float64)
             self._record_sample(values, beta)
-            return values, beta, True
+            return values, beta
+        if self.similarity is not None:
+            values = np.asarray(r_sim())
+            self._record_sample(values.astype(np.float64), beta if spec.pays_intrinsic else 0.0)
+            return (values, beta) if spec.pays_intrinsic else None
         return None
 
     def current_beta(self) -> float:
-        """beta at the current global env step (``ir``: beta0, it does not decay)."""
-        if self.method == "ir":
-            return self.schedule.beta0
-        return self.schedule(self.env_steps)
+        """beta at the current global env step (a method that does not decay, ``ir``: beta0)."""
+        return self.method_spec.beta(self.schedule, self.env_steps)
 
     def _record_sample(self, intrinsic: np.ndarray, beta: float) -> None:
         self._iter["sampled"] += len(intrinsic)
