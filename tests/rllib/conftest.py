@@ -56,6 +56,25 @@ def tiny_config(demos=None, **moe_guide):
     )
 
 
+def tiny_swimmer_config(**moe_guide):
+    """The default recipe on Swimmer-v5 (episodes cut at 100 steps), small enough to train a few iterations in seconds:
+    the shipped demonstrations, a 1-expert model fitted briefly, one random-policy episode for 'auto' thresholds."""
+    from rllib_moeguide import MoEGuideConfig
+
+    settings = dict(demos="shipped:Swimmer-v5", gap=5, num_experts=1, bottleneck=3, similarity_epochs=100, calibration_episodes=1)
+    settings.update(moe_guide)
+    return (
+        MoEGuideConfig()
+        .environment("Swimmer-v5", env_config={"max_episode_steps": 100})
+        .env_runners(num_env_runners=0)
+        .training(num_steps_sampled_before_learning_starts=64, train_batch_size_per_learner=32)
+        .rl_module(model_config={"fcnet_hiddens": [32, 32], "fcnet_activation": "relu", "head_fcnet_hiddens": []})
+        .reporting(min_sample_timesteps_per_iteration=100, min_time_s_per_iteration=0)
+        .debugging(seed=0)
+        .moe_guide(**settings)
+    )
+
+
 def flat_results(results, prefix=()):
     """A nested RLlib result dict as ``{key path: value}`` (Stats objects peeked)."""
     out = {}

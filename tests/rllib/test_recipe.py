@@ -12,6 +12,8 @@ import pytest
 
 from rllib_moeguide.rllib.section import AUTO, PAPER_DECAY, PAPER_ENV_STEPS
 
+from .conftest import tiny_swimmer_config
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 #: The sweep files generated from the paper's tables (ci/make_tune_configs.py).
 PAPER_FILES = ("perfect", "imperfect", "sparse", "decay", "lmin", "gaps", "experts", "rnd_icm")
@@ -159,20 +161,7 @@ def test_sweeps_plan_the_run_from_stop_env_steps_and_budget_rescales_it(tmp_path
 def test_the_default_recipe_trains_on_swimmer(ray_session, capsys):
     """A real build with nothing but the demos (and a short plan): pretraining runs for a tenth of the plan, beta
     follows the auto decay, R_sim is paid, and the resolved values are printed where the run starts."""
-    from rllib_moeguide import MoEGuideConfig
-
-    config = (
-        MoEGuideConfig()
-        .environment("Swimmer-v5", env_config={"max_episode_steps": 100})
-        .env_runners(num_env_runners=0)
-        .training(num_steps_sampled_before_learning_starts=64, train_batch_size_per_learner=32)
-        .rl_module(model_config={"fcnet_hiddens": [32, 32], "fcnet_activation": "relu", "head_fcnet_hiddens": []})
-        .reporting(min_sample_timesteps_per_iteration=100, min_time_s_per_iteration=0)
-        .debugging(seed=0)
-        .moe_guide(demos="shipped:Swimmer-v5", gap=5, num_experts=1, bottleneck=3, similarity_epochs=100, calibration_episodes=1,
-                   planned_env_steps=2000)
-    )
-    algo = config.build_algo()
+    algo = tiny_swimmer_config(planned_env_steps=2000).build_algo()
     try:
         said = capsys.readouterr().out
         assert "MoE-GUIDE: method moe_guide; planned 2,000 env steps; beta0 1, decay" in said

@@ -9,6 +9,8 @@ import pickle
 import numpy as np
 import pytest
 
+from .conftest import tiny_swimmer_config
+
 SWIMMER_VELOCITIES = ["vx", "vy", "vangle", "vjoint1", "vjoint2"]
 
 
@@ -112,20 +114,7 @@ def test_a_sweep_trial_receives_the_declaration_with_its_demonstrations():
 def test_guided_sac_trains_with_velocity_less_demonstrations(ray_session, capsys):
     """A real build: pretraining starts episodes from demonstrated poses with the env's own reset velocities (no NaN
     reaches the simulator or the agent), and every transition gets its R_sim."""
-    from rllib_moeguide import MoEGuideConfig
-
-    config = (
-        MoEGuideConfig()
-        .environment("Swimmer-v5", env_config={"max_episode_steps": 100})
-        .env_runners(num_env_runners=0)
-        .training(num_steps_sampled_before_learning_starts=64, train_batch_size_per_learner=32)
-        .rl_module(model_config={"fcnet_hiddens": [32, 32], "fcnet_activation": "relu", "head_fcnet_hiddens": []})
-        .reporting(min_sample_timesteps_per_iteration=100, min_time_s_per_iteration=0)
-        .debugging(seed=0)
-        .moe_guide(demos="shipped:Swimmer-v5", gap=5, num_experts=1, bottleneck=3, similarity_epochs=100, calibration_episodes=1,
-                   planned_env_steps=2000, unobserved_features=SWIMMER_VELOCITIES)
-    )
-    algo = config.build_algo()
+    algo = tiny_swimmer_config(planned_env_steps=2000, unobserved_features=SWIMMER_VELOCITIES).build_algo()
     try:
         assert "demonstrations without 5 feature(s)" in capsys.readouterr().out
         assert algo.similarity.model.unobserved_features == (3, 4, 5, 6, 7)
