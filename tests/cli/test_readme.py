@@ -40,6 +40,19 @@ def test_own_similarity_model_example_runs_and_is_selectable_by_name(tmp_path):
     assert proc.stdout.strip() == "LinearAutoencoder (2,)"
 
 
+def test_own_method_example_registers_a_method_the_section_takes(tmp_path):
+    block = next(b for b in BLOCKS if "register_method(Method(" in b)
+    code = block + textwrap.dedent("""
+        from rllib_moeguide import MoEGuideConfig
+        config = MoEGuideConfig().environment("Swimmer-v5").moe_guide(method="moe_guide_half_env", demos="shipped:Swimmer-v5")
+        config.validate()
+        print(config.method_spec.compose(2.0, 1.0, 0.5), config.resolved_thresholds(), config.resolved_pretrain_steps())
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "1.5 ('auto', 'auto') 0"  # R_sim-paying: auto thresholds; not declared to pretrain
+
+
 @pytest.mark.rllib
 def test_rllib_example_runs(tmp_path):
     block = next(b for b in BLOCKS if "MoEGuideConfig()" in b and "build_algo" in b)
