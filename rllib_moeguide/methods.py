@@ -105,7 +105,7 @@ class Method:
         return weighted + beta * r_int
 
 
-#: Every method ``.moe_guide(method=...)`` takes, by name, in the paper's order.
+#: Every method ``.moe_guide(method=...)`` takes, by name, in the order they were declared.
 METHODS: dict[str, Method] = {}
 
 
@@ -140,14 +140,14 @@ for _method in (
     Method("er", "plain SAC: the env reward alone (ER-only)"),
     Method("moe_guide", "r_env + beta_t R_sim (MoE-GUIDE)", intrinsic="similarity", pretrains_by_default=True),
     Method("ir", "beta0 R_sim alone, no decay (IR)", intrinsic="similarity", env_weight=0.0, decays=False),
+    # RND/ICM rewards are std-normalised (~1 per step); the paper sizes their bonus at ~1 % of MuJoCo's reward.
+    Method("er_rnd", "r_env + beta_t x an online RND bonus (ER+RND)", intrinsic="rnd", default_beta0=0.01, algorithms=("sac",)),
+    Method("er_icm", "r_env + beta_t x an online ICM bonus (ER+ICM)", intrinsic="icm", default_beta0=0.01, algorithms=("sac",)),
     # Pretraining resets a MuJoCo simulator to demonstration states: not for DQN's discrete worlds.
     Method("er_pretrain", "er after pretrain_steps of pretraining (ER+pretraining)", pretrains_by_default=True, must_pretrain=True,
            algorithms=("sac", "ppo")),
     Method("ir_pretrain", "ir after pretrain_steps of pretraining (IR+pretraining)", intrinsic="similarity", env_weight=0.0,
            decays=False, pretrains_by_default=True, must_pretrain=True, algorithms=("sac", "ppo")),
-    # RND/ICM rewards are std-normalised (~1 per step); the paper sizes their bonus at ~1 % of MuJoCo's reward.
-    Method("er_rnd", "r_env + beta_t x an online RND bonus (ER+RND)", intrinsic="rnd", default_beta0=0.01, algorithms=("sac",)),
-    Method("er_icm", "r_env + beta_t x an online ICM bonus (ER+ICM)", intrinsic="icm", default_beta0=0.01, algorithms=("sac",)),
 ):
     register_method(_method)
 del _method

@@ -100,7 +100,7 @@ class SimilarityModel(nn.Module):
             if not isinstance(name, str) or not name:
                 raise TypeError(f"{cls.__name__}.registry_name must be a non-empty string, got {name!r}")
             other = SimilarityModel._by_name.get(name)
-            if other is not None and (other.__module__, other.__qualname__) != (cls.__module__, cls.__qualname__):
+            if other is not None and _origin(other) != _origin(cls):  # the same file imported again (another module name) is fine
                 raise TypeError(f"similarity model name {name!r} is taken by {other.__module__}.{other.__qualname__}; "
                                 f"give {cls.__name__} another registry_name")
             SimilarityModel._by_name[name] = cls
@@ -433,6 +433,15 @@ class SimilarityModel(nn.Module):
 
     def extra_repr(self) -> str:
         return ", ".join(f"{k}={v!r}" for k, v in self.hparams().items())
+
+
+def _origin(cls: type) -> tuple:
+    """Where a class is defined: its source file (or module, when it has none) and qualified name."""
+    try:
+        where = os.path.realpath(inspect.getfile(cls))
+    except (TypeError, OSError):
+        where = cls.__module__
+    return where, cls.__qualname__
 
 
 def _masked_mse(xhat: torch.Tensor, x: torch.Tensor, mask: Optional[torch.Tensor]) -> torch.Tensor:

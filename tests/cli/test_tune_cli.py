@@ -998,7 +998,7 @@ base:
 """
 
 
-def test_a_sweep_imports_a_users_similarity_model_and_trains_with_it(tmp_path):
+def test_a_sweep_imports_a_users_similarity_model_and_trains_with_it(tmp_path, similarity_registry):
     """`imports:` in a sweep file: the driver validates and fits the user's model, every trial imports the file too."""
     shutil.copy(EXTENSION, tmp_path / "my_model.py")
     path = write(tmp_path, CUSTOM_MODEL_SWEEP.format(imports="my_model.py"))  # beside the sweep file
@@ -1016,12 +1016,12 @@ def test_a_sweep_imports_a_users_similarity_model_and_trains_with_it(tmp_path):
     ("no_such_module_here", r"imports: 'no_such_module_here' failed to import: ModuleNotFoundError"),
     ("3", r"imports entries must be module names or .py file paths, got 3"),
 ])
-def test_bad_imports_are_refused_before_ray_starts(tmp_path, imports, message):
+def test_bad_imports_are_refused_before_ray_starts(tmp_path, imports, message, similarity_registry):
     with pytest.raises(SweepError, match=message):
         load_sweep(write(tmp_path, CUSTOM_MODEL_SWEEP.format(imports=imports)))
 
 
-def test_a_similarity_model_nobody_imported_is_refused_with_the_registered_names(tmp_path):
+def test_a_similarity_model_nobody_imported_is_refused_with_the_registered_names(tmp_path, similarity_registry):
     text = CUSTOM_MODEL_SWEEP.format(imports="json").replace("similarity_model: linear", "similarity_model: quadratic")
     with pytest.raises(SweepError, match=r"similarity_model='quadratic'\): must be one of \['moe', 'ae', 'vae'.*\] \(the registered "
                                          r"similarity models; a model of your own: subclass SimilarityModel"):

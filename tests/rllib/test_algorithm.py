@@ -57,7 +57,7 @@ class TestConfig:
             (dict(gap=0), r"gap=0\): must be an integer >= 1"),
             (dict(num_demos=0), r"num_demos=0\): must be an integer >= 1 or None"),
             (dict(hidden=[0]), r"hidden=\[0\]\): must be a list of layer widths"),
-            (dict(similarity_model="gmm"), r"similarity_model='gmm'\): must be one of \['moe', 'ae', 'vae'\]"),
+            (dict(similarity_model="gmm"), r"similarity_model='gmm'\): must be one of \['moe', 'ae', 'vae'"),  # + any registered later
             (dict(mapping="cubic"), r"mapping='cubic'\): must be one of"),
             (dict(sac_networks="big"), r"sac_networks='big'\): must be one of \['paper', 'rllib'\]"),
             (dict(similarity_lr=0), r"similarity_lr=0\): must be a finite number > 0"),

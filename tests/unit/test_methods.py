@@ -19,7 +19,7 @@ def test_the_papers_methods_and_what_each_declares():
         "er_rnd": ("rnd", 1.0, True, False, False, 0.01, ("sac",)),
         "er_icm": ("icm", 1.0, True, False, False, 0.01, ("sac",)),
     }
-    assert method_names()[:7] == ["er", "moe_guide", "ir", "er_pretrain", "ir_pretrain", "er_rnd", "er_icm"]
+    assert method_names()[:7] == ["er", "moe_guide", "ir", "er_rnd", "er_icm", "er_pretrain", "ir_pretrain"]
     assert method_names("dqn") == ["er", "moe_guide", "ir"] and "er_rnd" not in method_names("ppo")
 
 

@@ -1,5 +1,8 @@
 """Similarity models: separation, mixtures, missing features, persistence, errors."""
 
+import importlib.util
+import sys
+
 import numpy as np
 import pytest
 import torch
@@ -364,7 +367,7 @@ class TestRegistry:
         with pytest.raises(ValueError, match=r"no similarity model is registered as 'pca'; registered: \['moe', 'ae', 'vae'"):
             SimilarityModel.named("pca")
 
-    def test_a_model_of_ones_own_registers_by_its_name_fits_saves_and_loads(self, curve, tmp_path):
+    def test_a_model_of_ones_own_registers_by_its_name_fits_saves_and_loads(self, curve, tmp_path, similarity_registry):
         LinearAutoencoder = self._user_model()
         assert SimilarityModel.named("linear") is LinearAutoencoder and "linear" in SimilarityModel.names()
         model = SimilarityModel.named("linear").from_settings(8, num_experts=4, bottleneck=2, hidden=(32,), normalize=True)
@@ -376,8 +379,13 @@ class TestRegistry:
         np.testing.assert_array_equal(loaded.loss(curve["off"]), model.loss(curve["off"]))
         assert np.median(model.loss(curve["off"])) > np.median(model.loss(curve["test"]))  # it learnt something
         self._user_model()  # the same file imported again: the same class, no clash
+        copy = tmp_path / "copy_of_linear_model.py"
+        copy.write_text(open(sys.modules[LinearAutoencoder.__module__].__file__).read())
+        spec = importlib.util.spec_from_file_location("another_linear_model", copy)
+        with pytest.raises(TypeError, match=r"similarity model name 'linear' is taken by linear_model_under_test.LinearAutoencoder"):
+            spec.loader.exec_module(importlib.util.module_from_spec(spec))  # another file claiming the name
 
-    def test_a_name_taken_by_another_class_is_refused(self):
+    def test_a_name_taken_by_another_class_is_refused(self, similarity_registry):
         with pytest.raises(TypeError, match=r"similarity model name 'ae' is taken by rllib_moeguide.similarity.autoencoder.Autoencoder"):
             type("Impostor", (Autoencoder,), {"registry_name": "ae", "__module__": "somewhere.else"})
         with pytest.raises(TypeError, match="registry_name must be a non-empty string"):
