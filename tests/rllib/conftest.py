@@ -36,17 +36,13 @@ def pendulum_demos(tmp_path_factory):
     return str(path)
 
 
-def tiny_config(demos=None, **moe_guide):
-    """MoEGuideConfig on Pendulum-v1 that trains in about a second per iteration."""
+def _tiny_sac(env: str, env_config: dict, settings: dict):
+    """MoEGuideConfig with small networks and batches, no remote workers, seed 0: what every tiny config shares."""
     from rllib_moeguide import MoEGuideConfig
 
-    settings = dict(num_experts=2, bottleneck=2, hidden=[16], similarity_epochs=100, l_min=0.01, l_max=0.5, steepness=5.0, decay=0.999)
-    settings.update(moe_guide)
-    if demos is not None:
-        settings.setdefault("demos", demos)
     return (
         MoEGuideConfig()
-        .environment("Pendulum-v1")
+        .environment(env, env_config=env_config)
         .env_runners(num_env_runners=0)
         .training(num_steps_sampled_before_learning_starts=64, train_batch_size_per_learner=32)
         .rl_module(model_config={"fcnet_hiddens": [32, 32], "fcnet_activation": "relu", "head_fcnet_hiddens": []})
@@ -54,25 +50,23 @@ def tiny_config(demos=None, **moe_guide):
         .debugging(seed=0)
         .moe_guide(**settings)
     )
+
+
+def tiny_config(demos=None, **moe_guide):
+    """MoEGuideConfig on Pendulum-v1 that trains in about a second per iteration."""
+    settings = dict(num_experts=2, bottleneck=2, hidden=[16], similarity_epochs=100, l_min=0.01, l_max=0.5, steepness=5.0, decay=0.999)
+    settings.update(moe_guide)
+    if demos is not None:
+        settings.setdefault("demos", demos)
+    return _tiny_sac("Pendulum-v1", {}, settings)
 
 
 def tiny_swimmer_config(**moe_guide):
     """The default recipe on Swimmer-v5 (episodes cut at 100 steps), small enough to train a few iterations in seconds:
     the shipped demonstrations, a 1-expert model fitted briefly, one random-policy episode for 'auto' thresholds."""
-    from rllib_moeguide import MoEGuideConfig
-
     settings = dict(demos="shipped:Swimmer-v5", gap=5, num_experts=1, bottleneck=3, similarity_epochs=100, calibration_episodes=1)
     settings.update(moe_guide)
-    return (
-        MoEGuideConfig()
-        .environment("Swimmer-v5", env_config={"max_episode_steps": 100})
-        .env_runners(num_env_runners=0)
-        .training(num_steps_sampled_before_learning_starts=64, train_batch_size_per_learner=32)
-        .rl_module(model_config={"fcnet_hiddens": [32, 32], "fcnet_activation": "relu", "head_fcnet_hiddens": []})
-        .reporting(min_sample_timesteps_per_iteration=100, min_time_s_per_iteration=0)
-        .debugging(seed=0)
-        .moe_guide(**settings)
-    )
+    return _tiny_sac("Swimmer-v5", {"max_episode_steps": 100}, settings)
 
 
 def flat_results(results, prefix=()):
