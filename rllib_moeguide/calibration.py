@@ -31,7 +31,7 @@ import numpy as np
 from rllib_moeguide.demos import Demonstrations
 from rllib_moeguide.rewards import RewardMapping
 
-__all__ = ["Calibration", "suggest_thresholds", "split_held_out", "RandomPolicy", "ZeroPolicy", "dominant_features", "roc_auc", "quantiles",
+__all__ = ["Calibration", "suggest_thresholds", "split_held_out", "RandomPolicy", "ZeroPolicy", "dominant_features", "roc_auc", "quantiles", "with_observed_features",
            "probe_states", "score_probes", "REWARDED_SHARE", "OVERLAP_FACTOR"]
 
 #: When the sets overlap (the random-state quantile at or below l_min), l_max becomes this multiple of l_min.
@@ -138,6 +138,14 @@ class ZeroPolicy:
 
     def act(self, obs=None) -> np.ndarray:
         return self._zero
+
+
+def with_observed_features(states: np.ndarray, unobserved=()) -> np.ndarray:
+    """``states`` without the rows that observe none of the features outside ``unobserved`` (partly hidden demonstrations:
+    a model can score no such row)."""
+    states = np.asarray(states)
+    seen = np.setdiff1d(np.arange(states.shape[1]), list(unobserved))
+    return states[~np.isnan(states[:, seen]).all(axis=1)]
 
 
 def probe_states(demo_states: np.ndarray, velocities: Optional[slice] = None) -> dict[str, np.ndarray]:

@@ -120,12 +120,12 @@ def build_mapping(section, model: SimilarityModel, demos: Optional[Demonstration
     """The mapping g; ``"auto"`` thresholds are suggested by the calibration rule for ``model``."""
     l_min, l_max = section.resolved_thresholds()
     if AUTO in (l_min, l_max):
-        from rllib_moeguide.calibration import RandomPolicy, split_held_out, suggest_thresholds
+        from rllib_moeguide.calibration import RandomPolicy, split_held_out, suggest_thresholds, with_observed_features
         from rllib_moeguide.demos import rollout
 
         demos = demos if demos is not None else load_section_demos(section)
         _, held_out = split_held_out(demos, section.gap, seed=section.similarity_seed)
-        held_out = _with_observed_features(model, held_out)
+        held_out = with_observed_features(held_out, model.unobserved_features)
         env_id = section._pretrain_base_env or section.env
         others = rollout(env_id, RandomPolicy(section.similarity_seed), episodes=section.calibration_episodes, seed=section.similarity_seed + 1)
         calibration = suggest_thresholds(model.loss(held_out), model.loss(others.demos.states), min_quantile=section.auto_min_quantile,
@@ -144,12 +144,6 @@ def build_mapping(section, model: SimilarityModel, demos: Optional[Demonstration
         return RewardMapping(l_min, l_max, section.steepness, section.scale, section.mapping)
     except ValueError as err:
         raise ValueError(f"{type(section).__name__}.moe_guide(): {err}") from None
-
-
-def _with_observed_features(model: SimilarityModel, states: np.ndarray) -> np.ndarray:
-    """``states`` without the rows that observe none of the features ``model`` scores (partly hidden demonstrations)."""
-    seen = np.setdiff1d(np.arange(model.obs_dim), model.unobserved_features)
-    return states[~np.isnan(states[:, seen]).all(axis=1)]
 
 
 def _held_still_pay(model, calibration, steepness: float, demos: Demonstrations, held_out, random_states, env_id: str) -> Optional[str]:

@@ -36,6 +36,7 @@ from rllib_moeguide.calibration import (
     score_probes,
     split_held_out,
     suggest_thresholds,
+    with_observed_features,
 )
 from rllib_moeguide.checks import is_number
 from rllib_moeguide.envs.observations import feature_indices, observation_names
@@ -174,7 +175,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                                      demos.obs_dim, what="--unobserved-features")
             demos = demos.hide(hidden, args.unobserved_fraction, seed=args.seed)
         train, held_out = split_held_out(demos, args.gap, args.seed)
-        held_out = held_out[~np.isnan(np.delete(held_out, list(demos.unobserved), axis=1)).all(axis=1)]  # rows with something observed
+        held_out = with_observed_features(held_out, demos.unobserved)
         if args.model:
             model = SimilarityModel.load(args.model)
         else:
