@@ -129,28 +129,32 @@ def checkpoint_config_state(checkpoint: str) -> dict:
 def write_table(out: str, table: str, section: str, body: str, plot=None, readme: str | None = None,
                 readme_table: str | None = None) -> None:
     """Write a results table everywhere it goes: ``out``/table.md, ``plot(path)`` to ``out``/learning_curves.png,
-    the RESULTS.md section ``section`` (``body``), and with ``readme`` the README block of that name
+    the RESULTS.md section ``section`` (``body``), and with ``readme`` the docs' block of that name
     (``readme_table``, default ``table``; see :func:`write_readme_block`)."""
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, "table.md"), "w") as handle:
         handle.write(table + "\n")
     if plot is not None:
         plot(os.path.join(out, "learning_curves.png"))
-    write_section(section, body)
+    write_section(section, _doc_blocks().relink(body, os.path.join(os.path.dirname(RESULTS), "table"), os.path.dirname(RESULTS)))
     print("written to bench/RESULTS.md and", out)
     if readme:
         write_readme_block(readme, table if readme_table is None else readme_table)
 
 
+def _doc_blocks():
+    """ci/doc_blocks.py (the docs' generated blocks and their links), imported from the repository's ci/."""
+    ci = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "ci")
+    if ci not in sys.path:
+        sys.path.insert(0, ci)
+    import doc_blocks
+
+    return doc_blocks
+
+
 def write_readme_block(name: str, table: str) -> None:
-    """Put ``table`` (written for bench/<dir>/, links ``../x``) into README.md between ``<!-- name -->`` and ``<!-- /name -->``."""
-    readme = os.path.join(os.path.dirname(os.path.dirname(RESULTS)), "README.md")
-    text = open(readme).read()
-    start, end = f"<!-- {name} -->", f"<!-- /{name} -->"
-    if start not in text or end not in text:
-        raise SystemExit(f"README.md has no {start} ... {end} block")
-    links = table.replace("](../", "](bench/")
-    text = text[: text.index(start) + len(start)] + "\n" + links + "\n" + text[text.index(end):]
-    with open(readme, "w") as handle:
-        handle.write(text)
-    print("written to README.md")
+    """Put ``table`` (written for bench/<dir>/, links ``../x``) between ``<!-- name -->`` and ``<!-- /name -->`` in every
+    page holding that block (README.md, docs/*.md), with its links made relative to each page."""
+    root = os.path.dirname(os.path.dirname(RESULTS))
+    for page in _doc_blocks().write(name, table.splitlines(), root=root, links_from="bench/table"):
+        print("written to", os.path.relpath(page, root))

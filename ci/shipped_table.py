@@ -1,7 +1,7 @@
-"""The README's table of shipped demonstrations (every env and tier), from their provenance files.
+"""The docs' table of shipped demonstrations (every env and tier), from their provenance files.
 
     python ci/shipped_table.py            # print it
-    python ci/shipped_table.py --write    # replace the table between README's <!-- shipped-table --> markers
+    python ci/shipped_table.py --write    # replace the table between the <!-- shipped-table --> markers (README.md, docs/)
 """
 
 import json
@@ -11,10 +11,10 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "ci"))
-from readme_block import README, block_lines, main  # noqa: E402
+import doc_blocks  # noqa: E402
 from rllib_moeguide.demos.shipped import shipped_tiers  # noqa: E402
 
-BEGIN, END = "<!-- shipped-table -->", "<!-- /shipped-table -->"
+NAME = "shipped-table"
 PAPER = {"Swimmer-v5": 359.51, "Hopper-v5": 3760.69, "Walker2d-v5": 5413.74, "HalfCheetah-v5": 13550.97, "Ant-v5": 5514.02}
 PAPER_COUNT = {"Swimmer-v5": 1, "Hopper-v5": 4, "Walker2d-v5": 10, "HalfCheetah-v5": 10, "Ant-v5": 10}
 #: Envs the paper did not use (no count or expert of its own to compare with).
@@ -46,10 +46,10 @@ def table_lines() -> list[str]:
     return lines
 
 
-def readme_table(text: str) -> list[str]:
-    """The lines between the markers in README text."""
-    return block_lines(text, BEGIN, END)
+def written() -> dict[str, list[str]]:
+    """The table as each page holding it has it (path -> lines)."""
+    return doc_blocks.read_all(NAME)
 
 
 if __name__ == "__main__":
-    sys.exit(main(__doc__.split("\n\n")[0], BEGIN, END, table_lines))
+    sys.exit(doc_blocks.main(__doc__.split("\n\n")[0], NAME, table_lines))

@@ -1,7 +1,7 @@
-"""The README's table of shipped sweep files: trials, env steps and what they cost on the kind of machine we measured.
+"""The docs' table of shipped sweep files: trials, env steps and what they cost on the kind of machine we measured.
 
     python ci/sweep_table.py            # print it
-    python ci/sweep_table.py --write    # replace the table between README's <!-- sweep-table --> markers
+    python ci/sweep_table.py --write    # replace the table between the <!-- sweep-table --> markers (README.md, docs/)
 
 Cost = trials x stop_env_steps at the Tune CLI's measured rate per algorithm (``RATES``: ``STEPS_PER_CORE_SECOND`` env
 steps/s per core for fast-path SAC with 2x256 nets, ``PPO_STEPS_PER_CORE_SECOND`` for PPO), the figure ``--dry-run`` prints.
@@ -14,14 +14,14 @@ import sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "ci"))
-from readme_block import README, block_lines, main  # noqa: E402
+import doc_blocks  # noqa: E402
 from rllib_moeguide.rllib.quiet import quiet_libraries  # noqa: E402
 from rllib_moeguide.tune.cli import PPO_STEPS_PER_CORE_SECOND, RATES, STEPS_PER_CORE_SECOND  # noqa: E402
 from rllib_moeguide.tune.sweep import load_sweep  # noqa: E402
 
 quiet_libraries()  # building each trial's config for validation logs RLlib's new-API-stack notice per trial
 
-BEGIN, END = "<!-- sweep-table -->", "<!-- /sweep-table -->"
+NAME = "sweep-table"
 
 
 def _duration(core_hours: float, cores: int) -> str:
@@ -42,10 +42,10 @@ def table_lines() -> list[str]:
     return lines
 
 
-def readme_table(text: str) -> list[str]:
-    """The lines between the markers in README text."""
-    return block_lines(text, BEGIN, END)
+def written() -> dict[str, list[str]]:
+    """The table as each page holding it has it (path -> lines)."""
+    return doc_blocks.read_all(NAME)
 
 
 if __name__ == "__main__":
-    sys.exit(main(__doc__.split("\n\n")[0], BEGIN, END, table_lines))
+    sys.exit(doc_blocks.main(__doc__.split("\n\n")[0], NAME, table_lines))

@@ -227,12 +227,18 @@ def test_write_table_writes_the_table_figure_section_and_readme_block_and_keeps_
     assert "## other\n\nkept" in text  # the other section is left as it was
     assert "old" in (tmp_path / "README.md").read_text()  # no readme= : README untouched
 
-    results.write_table(str(bench / "t"), "| b |\n| [x](../t/x.csv) |", "t table", "new body", readme="t-table")
+    results.write_table(str(bench / "t"), "| b |\n| [x](../t/x.csv) |", "t table", "new body [x](../t/x.csv)", readme="t-table")
     readme = (tmp_path / "README.md").read_text()
     assert readme == "intro\n<!-- t-table -->\n| b |\n| [x](bench/t/x.csv) |\n<!-- /t-table -->\nrest\n"  # links from README
     text = (bench / "RESULTS.md").read_text()
     assert text.count("<!-- bench:t table -->") == 1 and "new body" in text and "body\n\n| a |" not in text
+    assert "new body [x](t/x.csv)" in text  # links written for bench/<dir>/ made relative to bench/RESULTS.md
     assert "written to README.md" in capsys.readouterr().out
+    (tmp_path / "docs").mkdir()
+    (tmp_path / "docs" / "results.md").write_text("<!-- t-table -->\n<!-- /t-table -->\n")
+    results.write_table(str(bench / "t"), "| c |\n| [x](../t/x.csv#top) [y](https://e.org/a) |", "t table", "b", readme="t-table")
+    assert "| [x](bench/t/x.csv#top) [y](https://e.org/a) |" in (tmp_path / "README.md").read_text()  # every page holding it,
+    assert "| [x](../bench/t/x.csv#top) [y](https://e.org/a) |" in (tmp_path / "docs" / "results.md").read_text()  # relinked
 
 
 def _ablation_rows(values: dict):

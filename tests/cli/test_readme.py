@@ -1,5 +1,7 @@
-"""The README's first lines and its Python examples stay true."""
+"""The README's first lines and the docs' Python examples stay true (the examples these tests extend with checks of
+their own; tests/cli/test_docs.py runs the others verbatim)."""
 
+import glob
 import os
 import re
 import subprocess
@@ -10,20 +12,14 @@ import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 README = open(os.path.join(ROOT, "README.md")).read()
-BLOCKS = re.findall(r"```python\n(.*?)```", README, re.S)
+PAGES = [README] + [open(path).read() for path in sorted(glob.glob(os.path.join(ROOT, "docs", "*.md")))]
+BLOCKS = [block for page in PAGES for block in re.findall(r"```python\n(.*?)```", page, re.S)]
 
 
 def test_readme_starts_with_the_two_commands():
     first = README.split("```")[1].strip().splitlines()
     assert first[0] == "bash"
     assert [line.split("#")[0].strip() for line in first[1:]] == ["make run", "make test"]
-
-
-def test_pure_example_runs(tmp_path):
-    block = next(b for b in BLOCKS if "MixtureOfAutoencoders" in b and "ray" not in b)
-    code = block.replace(".fit(demos.states)", ".fit(demos.states, epochs=200)")  # the rest verbatim
-    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
 
 
 def test_own_similarity_model_example_runs_and_is_selectable_by_name(tmp_path):

@@ -237,7 +237,7 @@ def test_every_shipped_config_is_listed_in_this_test():
     assert sorted(f for f in os.listdir(CONFIGS) if f.endswith(".yaml")) == sorted(SHIPPED)
 
 
-def test_readme_sweep_table_matches_the_shipped_files():
+def test_docs_sweep_table_matches_the_shipped_files():
     import importlib.util
 
     root = os.path.dirname(CONFIGS)
@@ -247,8 +247,10 @@ def test_readme_sweep_table_matches_the_shipped_files():
     lines = table.table_lines()
     assert len(lines) == 2 + len(SHIPPED)
     assert "| `perfect.yaml` | 100 | 1,000,000 | 100,000,000 | 617.3 | 13 days | 19.3 h |" in lines
-    with open(table.README) as handle:
-        assert table.readme_table(handle.read()) == lines, "README is stale: run python ci/sweep_table.py --write"
+    written = table.written()
+    assert written, "no page holds the sweep-table block"
+    for page, page_lines in written.items():
+        assert page_lines == lines, f"{page} is stale: run python ci/sweep_table.py --write"
 
 
 def test_report_from_a_recorded_run(tmp_path):

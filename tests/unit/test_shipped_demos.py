@@ -117,12 +117,14 @@ def test_shipped_prefix_in_load_demos():
     assert load_demos("shipped:Hopper-v5@open-loop").source == shipped_demo_path("Hopper-v5@open-loop")
 
 
-def test_readme_table_matches_the_provenance_files():
+def test_docs_table_matches_the_provenance_files():
     import importlib.util
 
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     spec = importlib.util.spec_from_file_location("shipped_table", os.path.join(root, "ci", "shipped_table.py"))
     table = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(table)
-    with open(table.README) as handle:
-        assert table.readme_table(handle.read()) == table.table_lines(), "README is stale: run python ci/shipped_table.py --write"
+    written = table.written()
+    assert written, "no page holds the shipped-table block"
+    for page, lines in written.items():
+        assert lines == table.table_lines(), f"{page} is stale: run python ci/shipped_table.py --write"
