@@ -7,7 +7,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 PIP    := $(PY) -m pip --disable-pip-version-check --quiet
 
-.PHONY: run test bench venv clean
+.PHONY: run test test-fast lint format bench venv clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,19 @@ run: venv
 
 test: venv
 	bash ci/pytest.sh $(PY)
+
+# The edit loop's tier: the unit tests (no Ray, no subprocess sweeps), in under a minute.
+test-fast: venv
+	bash ci/pytest.sh $(PY) tests/unit
+
+# ruff (settings in pyproject.toml): what CI checks before the tests; `make format` rewrites the files.
+lint: venv
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: venv
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
 
 bench: venv
 	$(PY) bench/similarity.py

@@ -11,7 +11,8 @@ ends (the keep refuses a trial short of 100k). This script
 * takes the reference arms the pre-registration reuses from their own reports (HalfCheetah's ER-only and MoE-GUIDE:
   ``bench/reduced_halfcheetah``; Swimmer's MoE-GUIDE: ``bench/reduced_swimmer``; Swimmer's ER-only is rerun, so it is
   among the kept trials);
-* writes ``bench/ablations/table.md``: per arm the one change, the hypothesis it tests, the paper's figure at 1M where it
+* writes ``bench/ablations/table.md``: per arm the one change, the hypothesis it tests, the paper's figure at 1M
+  where it
   has one, ours (mean ± std over seeds of each trial's last 20 episodes, Σ R_sim per episode beside it) and the two
   pre-registered verdicts -- against ER-only (ahead / within / behind by more than the larger std over seeds) and
   against the env's default MoE-GUIDE arm (kept / lost) -- then one line per hypothesis; an arm without its 3 seeds
@@ -26,13 +27,14 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from typing import NamedTuple, Optional
+from typing import NamedTuple
 
 import pandas as pd
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from reduced_table import cell, plot_arms, verdict  # noqa: E402
+
 from results import write_section  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -49,17 +51,32 @@ class Arm(NamedTuple):
     paper: str = "—"  #: the paper's figure at 1M, where it has one
 
 
-#: The arms of each env, in the file's order (references first). Paper figures: its appendix tables (mean ± std, 5 seeds).
+#: The arms of each env, in the file's order (references first). Paper figures: its appendix tables (mean ± std,
+#: 5 seeds).
 ARMS = {
     "HalfCheetah-v5": (
         Arm(ER, "reference (reduced table)", "", "11217.0 ± 508.1"),
-        Arm(DEFAULT, "reference (reduced table): 10 episodes, gap 5, auto thresholds", "", "9867.4 ± 907.5 (its Table 8 mapping)"),
+        Arm(
+            DEFAULT,
+            "reference (reduced table): 10 episodes, gap 5, auto thresholds",
+            "",
+            "9867.4 ± 907.5 (its Table 8 mapping)",
+        ),
         Arm("MoE-GUIDE, 1 demonstration", "1 episode (200 states)", "H1", "— (Ant: l1_g9 4199.4 ± 338.7)"),
         Arm("MoE-GUIDE, gap 25", "every 25th state (400 states)", "H1", "— (Ant: l10_g24 5050.7 ± 225.3)"),
         Arm("MoE-GUIDE, velocities unobserved", "the 9 velocity features never observed", "H2"),
-        Arm("MoE-GUIDE, imperfect expert", "open-loop tier (return 489.5, 8 % of the sac tier)", "H3",
-            "10829.2 ± 565.0 (expert 7581.6)"),
-        Arm("MoE-GUIDE, decay to 0.05 beta0", "β 0.05·β0 at 100k (decay 0.999970043126)", "H4", "— (0.999996, β_T 0.018: 9377.7 ± 1383.3)"),
+        Arm(
+            "MoE-GUIDE, imperfect expert",
+            "open-loop tier (return 489.5, 8 % of the sac tier)",
+            "H3",
+            "10829.2 ± 565.0 (expert 7581.6)",
+        ),
+        Arm(
+            "MoE-GUIDE, decay to 0.05 beta0",
+            "β 0.05·β0 at 100k (decay 0.999970043126)",
+            "H4",
+            "— (0.999996, β_T 0.018: 9377.7 ± 1383.3)",
+        ),
         Arm("MoE-GUIDE, decay to 0.9 beta0", "β 0.9·β0 at 100k (decay 0.999998946395)", "H4"),
         Arm("MoE-GUIDE, paper thresholds", "Table 8 l_min 0.1, l_max 0.9, s 100", "H6", "9867.4 ± 907.5"),
         Arm("ER+RND", "the paper's RND baseline (β0 0.01)", "H5", "— (figure only: below ER-only)"),
@@ -76,7 +93,10 @@ ARMS = {
     ),
 }
 #: Where each env's reused reference arms come from: arm -> report directory under bench/.
-REFERENCES = {"HalfCheetah-v5": {ER: "reduced_halfcheetah", DEFAULT: "reduced_halfcheetah"}, "Swimmer-v5": {DEFAULT: "reduced_swimmer"}}
+REFERENCES = {
+    "HalfCheetah-v5": {ER: "reduced_halfcheetah", DEFAULT: "reduced_halfcheetah"},
+    "Swimmer-v5": {DEFAULT: "reduced_swimmer"},
+}
 
 
 def _tier_return(spec: str) -> float:
@@ -87,7 +107,10 @@ def _tier_return(spec: str) -> float:
 
 
 #: The imperfect tiers' own returns (their provenance files), for H3's "above that expert's own return".
-EXPERT_RETURN = {"HalfCheetah-v5": _tier_return("HalfCheetah-v5@open-loop"), "Swimmer-v5": _tier_return("Swimmer-v5@open-loop-half")}
+EXPERT_RETURN = {
+    "HalfCheetah-v5": _tier_return("HalfCheetah-v5@open-loop"),
+    "Swimmer-v5": _tier_return("Swimmer-v5@open-loop-half"),
+}
 
 
 def key(env: str) -> str:
@@ -124,7 +147,7 @@ def episodes_of(env: str) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
-def judge(rows: pd.DataFrame, arm: str, other: str) -> Optional[str]:
+def judge(rows: pd.DataFrame, arm: str, other: str) -> str | None:
     """The pre-registered rule between two arms with all their seeds in (None otherwise)."""
     a, b = rows[rows["row"] == arm]["final_extrinsic"], rows[rows["row"] == other]["final_extrinsic"]
     if len(a) < SEEDS or len(b) < SEEDS:
@@ -133,8 +156,12 @@ def judge(rows: pd.DataFrame, arm: str, other: str) -> Optional[str]:
 
 
 def table_for(env: str, rows: pd.DataFrame) -> list[str]:
-    lines = [f"**{env}**", "", "| arm | one change | tests | paper at 1M | ours at 100k | Σ R_sim per episode | vs ER-only | vs default |",
-             "|---|---|---|---|---:|---:|---|---|"]
+    lines = [
+        f"**{env}**",
+        "",
+        "| arm | one change | tests | paper at 1M | ours at 100k | Σ R_sim per episode | vs ER-only | vs default |",
+        "|---|---|---|---|---:|---:|---|---|",
+    ]
     for arm in ARMS[env]:
         mine = rows[rows["row"] == arm.label] if len(rows) else rows
         n = len(mine)
@@ -143,14 +170,17 @@ def table_for(env: str, rows: pd.DataFrame) -> list[str]:
         against_er = judge(rows, arm.label, ER) if arm.label != ER else None
         against_default = judge(rows, arm.label, DEFAULT) if arm.label not in (ER, DEFAULT) else None
         kept = None if against_default is None else ("lost" if against_default == "behind" else "kept")
-        lines.append(f"| {arm.label} | {arm.change} | {arm.hypothesis or '—'} | {arm.paper} | {ours} | {r_sim} | "
-                     f"{against_er or ('—' if arm.label == ER else 'waits for 3 seeds')} | "
-                     f"{kept or ('—' if arm.label in (ER, DEFAULT) else 'waits for 3 seeds')} |")
+        lines.append(
+            f"| {arm.label} | {arm.change} | {arm.hypothesis or '—'} | {arm.paper} | {ours} | {r_sim} | "
+            f"{against_er or ('—' if arm.label == ER else 'waits for 3 seeds')} | "
+            f"{kept or ('—' if arm.label in (ER, DEFAULT) else 'waits for 3 seeds')} |"
+        )
     return lines
 
 
 def hypotheses(rows: dict) -> list[str]:
-    """One line per pre-registered hypothesis: holds / fails / waits (an arm without its 3 seeds), with what it rests on."""
+    """One line per pre-registered hypothesis: holds / fails / waits (an arm without its 3 seeds), with what it
+    rests on."""
     hc, sw = "HalfCheetah-v5", "Swimmer-v5"
 
     def vs(env, arm, other):  # (what is compared, the verdict or None)
@@ -167,26 +197,59 @@ def hypotheses(rows: dict) -> list[str]:
     ahead = lambda v: v == "ahead"  # noqa: E731
     h = {
         "H1: fewer and gappier demonstrations still beat ER-only": checks(
-            *((vs(env, arm, ER), ahead) for env, arm in ((hc, "MoE-GUIDE, 1 demonstration"), (hc, "MoE-GUIDE, gap 25"),
-                                                          (sw, "MoE-GUIDE, gap 25"), (sw, "MoE-GUIDE, gap 100")))),
+            *(
+                (vs(env, arm, ER), ahead)
+                for env, arm in (
+                    (hc, "MoE-GUIDE, 1 demonstration"),
+                    (hc, "MoE-GUIDE, gap 25"),
+                    (sw, "MoE-GUIDE, gap 25"),
+                    (sw, "MoE-GUIDE, gap 100"),
+                )
+            )
+        ),
         "H2: demonstrations without velocities still beat ER-only": checks(
-            *((vs(env, arm, ER), ahead) for env, arm in ((hc, "MoE-GUIDE, velocities unobserved"), (sw, "MoE-GUIDE, velocities unobserved"),
-                                                          (sw, "MoE-GUIDE, 30 % of features unobserved")))),
+            *(
+                (vs(env, arm, ER), ahead)
+                for env, arm in (
+                    (hc, "MoE-GUIDE, velocities unobserved"),
+                    (sw, "MoE-GUIDE, velocities unobserved"),
+                    (sw, "MoE-GUIDE, 30 % of features unobserved"),
+                )
+            )
+        ),
         "H3: an imperfect expert's guidance ends above that expert's return and not behind ER-only": checks(
-            *((pair, test) for env in (hc, sw) for pair, test in ((vs(env, "MoE-GUIDE, imperfect expert", ER), lambda v: v != "behind"),
-                                                                   (above_expert(env, "MoE-GUIDE, imperfect expert"), bool)))),
+            *(
+                (pair, test)
+                for env in (hc, sw)
+                for pair, test in (
+                    (vs(env, "MoE-GUIDE, imperfect expert", ER), lambda v: v != "behind"),
+                    (above_expert(env, "MoE-GUIDE, imperfect expert"), bool),
+                )
+            )
+        ),
         "H4: beta decaying too fast loses the lead, too slowly costs extrinsic return": checks(
             (vs(hc, "MoE-GUIDE, decay to 0.05 beta0", ER), lambda v: v != "ahead"),
-            (vs(hc, "MoE-GUIDE, decay to 0.9 beta0", DEFAULT), lambda v: v == "behind")),
+            (vs(hc, "MoE-GUIDE, decay to 0.9 beta0", DEFAULT), lambda v: v == "behind"),
+        ),
         "H5: ER+RND and ER+ICM not ahead of ER-only on HalfCheetah, MoE-GUIDE ahead of both": checks(
-            (vs(hc, "ER+RND", ER), lambda v: v != "ahead"), (vs(hc, "ER+ICM", ER), lambda v: v != "ahead"),
-            (vs(hc, DEFAULT, "ER+RND"), ahead), (vs(hc, DEFAULT, "ER+ICM"), ahead)),
+            (vs(hc, "ER+RND", ER), lambda v: v != "ahead"),
+            (vs(hc, "ER+ICM", ER), lambda v: v != "ahead"),
+            (vs(hc, DEFAULT, "ER+RND"), ahead),
+            (vs(hc, DEFAULT, "ER+ICM"), ahead),
+        ),
         "H6: 'auto' thresholds not behind the paper's hand-set ones": checks(
-            (vs(hc, DEFAULT, "MoE-GUIDE, paper thresholds"), lambda v: v != "behind")),
+            (vs(hc, DEFAULT, "MoE-GUIDE, paper thresholds"), lambda v: v != "behind")
+        ),
     }
     lines = []
     for name, results in h.items():
-        state = "waits" if any(ok is None for _, _, ok in results) else "holds" if all(ok for _, _, ok in results) else "fails"
+        state = (
+            "waits"
+            if any(ok is None for _, _, ok in results)
+            else "holds"
+            if all(ok for _, _, ok in results)
+            else "fails"
+        )
         detail = "; ".join(f"{text}: {'…' if value is None else value}" for text, value, _ in results)
         lines.append(f"- **{name}**: {state} ({detail})")
     return lines
@@ -194,8 +257,14 @@ def hypotheses(rows: dict) -> list[str]:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--no-write", action="store_true", help="print only (no report, table, figure or RESULTS section)")
-    parser.add_argument("--readme", action="store_true", help="also put the table into README.md between <!-- ablations-table --> markers")
+    parser.add_argument(
+        "--no-write", action="store_true", help="print only (no report, table, figure or RESULTS section)"
+    )
+    parser.add_argument(
+        "--readme",
+        action="store_true",
+        help="also put the table into README.md between <!-- ablations-table --> markers",
+    )
     args = parser.parse_args()
 
     lines, rows, figures = [], {}, {}
@@ -213,15 +282,25 @@ def main() -> int:
         handle.write(table + "\n")
     for env, episodes in figures.items():
         if len(episodes):
-            plot_arms({env: episodes}, "return", os.path.join(OUT, f"learning_curves_{key(env)}.png"), envs=[env],
-                      arms=[arm.label for arm in ARMS[env]], ylabel="extrinsic return (last 10 episodes)", panel_width=7.5,
-                      title=f"{env}: ablations at 100k env steps, seeds 0-2 (mean ± std)")
-    body = ("Each 100k figure: mean ± std over seeds 0–2 of each trial's mean extrinsic return over its last 20 episodes "
-            "(episode records); Σ R_sim over the same episodes. Verdicts (pre-registered, 'Ablations: pre-registration'): "
-            "against ER-only ahead / behind when the means differ by more than the larger std over seeds; against the "
-            "default arm kept unless behind by that much. Paper: last 100 episodes at 1M, 5 seeds, its own experts. "
-            "Per-trial figures: `bench/ablations_<env>/final_per_trial.csv`; curves: `bench/ablations/learning_curves_<env>.png`."
-            "\n\n" + table)
+            plot_arms(
+                {env: episodes},
+                "return",
+                os.path.join(OUT, f"learning_curves_{key(env)}.png"),
+                envs=[env],
+                arms=[arm.label for arm in ARMS[env]],
+                ylabel="extrinsic return (last 10 episodes)",
+                panel_width=7.5,
+                title=f"{env}: ablations at 100k env steps, seeds 0-2 (mean ± std)",
+            )
+    body = (
+        "Each 100k figure: mean ± std over seeds 0–2 of each trial's mean extrinsic return over its last 20 episodes "
+        "(episode records); Σ R_sim over the same episodes. Verdicts (pre-registered, 'Ablations: pre-registration'): "
+        "against ER-only ahead / behind when the means differ by more than the larger std over seeds; against the "
+        "default arm kept unless behind by that much. Paper: last 100 episodes at 1M, 5 seeds, its own experts. "
+        "Per-trial figures: `bench/ablations_<env>/final_per_trial.csv`; curves: "
+        "`bench/ablations/learning_curves_<env>.png`."
+        "\n\n" + table
+    )
     write_section("ablations", body)
     if args.readme:
         from results import write_readme_block

@@ -12,7 +12,8 @@ the sweep's MoE-GUIDE trials trained with (restored from their checkpoints; a tr
 has one, else the one all the env's MoE-GUIDE trials share -- the model is fitted with
 ``similarity_seed`` 0, so it is the same for every seed; the script checks that and says so when it
 is not). ``--also DIR`` adds the trials of another sweep (or one trial directory) -- e.g. the ER-only arm
-that ran in another sweep file -- scored with the same reward. Reference rows score the demonstrations themselves (the states the model was fitted on, the
+that ran in another sweep file -- scored with the same reward. Reference rows score the demonstrations
+themselves (the states the model was fitted on, the
 ones the gap held out), the demonstrations' postures with their velocity features set to 0 (held still)
 or negated (run backwards) -- what the band pays for standing in a demonstrated pose, or moving
 through it the wrong way, which a locomotion task's guidance should not reward as highly as the gait
@@ -51,6 +52,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from results import add_note_option, checkpoint_config_state, newest_checkpoint, write_section  # noqa: E402
 
+
 def _env_id(state: dict) -> str:
     return state.get("_pretrain_base_env") or state["env"]
 
@@ -75,35 +77,51 @@ def score(similarity, states: np.ndarray, names: list[str]) -> dict:
 
 
 def _row(name: str, ret: str, length: str, s: dict) -> str:
-    return (f"| {name} | {ret} | {length} | {s['r_sim']:.3f} | {s['rewarded']:.0%} | {s['full']:.0%} | "
-            f"{s['p50']:.2f} | {s['p95']:.2f} | {s['carried_by']} |")
+    return (
+        f"| {name} | {ret} | {length} | {s['r_sim']:.3f} | {s['rewarded']:.0%} | {s['full']:.0%} | "
+        f"{s['p50']:.2f} | {s['p95']:.2f} | {s['carried_by']} |"
+    )
 
 
-HEADER = ("| states | return | length | R_sim / step | rewarded | <= l_min | L / l_max p50 | L / l_max p95 | loss carried by |\n"
-          "|---|---:|---:|---:|---:|---:|---:|---:|---|")
+HEADER = (
+    "| states | return | length | R_sim / step | rewarded | <= l_min | L / l_max p50 | L / l_max p95 | loss "
+    "carried by |\n"
+    "|---|---:|---:|---:|---:|---:|---:|---:|---|"
+)
 
 
 def reference_rows(env_id: str, shared, demos, gap: int, names: list[str], random_episodes: int) -> list[str]:
-    """The rows that need no trained agent: the demonstrations (fitted, held out, held still, run backwards), a random policy."""
+    """The rows that need no trained agent: the demonstrations (fitted, held out, held still, run backwards), a
+    random policy."""
     from rllib_moeguide.calibration import RandomPolicy, probe_states, split_held_out
     from rllib_moeguide.demos import rollout
     from rllib_moeguide.envs.reset import velocity_features
 
     fitted, held_out = split_held_out(demos, gap)
-    rows = [_row(f"demonstration: fitted states ({len(fitted)})", "", "", score(shared, fitted, names)),
-            _row(f"demonstration: held-out states ({len(held_out)})", "", "", score(shared, held_out, names))]
+    rows = [
+        _row(f"demonstration: fitted states ({len(fitted)})", "", "", score(shared, fitted, names)),
+        _row(f"demonstration: held-out states ({len(held_out)})", "", "", score(shared, held_out, names)),
+    ]
     velocities = velocity_features(env_id)
     if velocities is not None:
         still = probe_states(demos.states, velocities)["demo poses, velocities zeroed"]
         backwards = np.array(demos.states, np.float32)
         backwards[:, velocities] *= -1.0
-        for name, states in (("demonstration postures held still (velocities 0)", still),
-                             ("demonstration postures run backwards (velocities negated)", backwards)):
+        for name, states in (
+            ("demonstration postures held still (velocities 0)", still),
+            ("demonstration postures run backwards (velocities negated)", backwards),
+        ):
             rows.append(_row(f"{name} ({len(states)})", "", "", score(shared, states, names)))
     print("\n".join(rows), flush=True)
     random = rollout(env_id, RandomPolicy(0), episodes=random_episodes, seed=1000)
-    rows.append(_row("uniform-random policy", f"{random.returns.mean():.1f}",
-                     f"{np.mean(random.demos.episode_lengths):.0f}", score(shared, random.demos.states, names)))
+    rows.append(
+        _row(
+            "uniform-random policy",
+            f"{random.returns.mean():.1f}",
+            f"{np.mean(random.demos.episode_lengths):.0f}",
+            score(shared, random.demos.states, names),
+        )
+    )
     print(rows[-1], flush=True)
     return rows
 
@@ -124,8 +142,11 @@ def bands_of_sweep_file(path: str, envs: list[str]) -> list[tuple]:
     known = sorted({str(validated_config(t).env) for t in guided})
     unknown = [env for env in envs if env not in known]
     if not guided or unknown:
-        raise SweepError(f"{path}: " + (f"--env {unknown[0]!r}: no MoE-GUIDE trial runs on this env; " if unknown else
-                                        "no MoE-GUIDE trial; ") + f"the MoE-GUIDE trials' envs: {known or 'none'}")
+        raise SweepError(
+            f"{path}: "
+            + (f"--env {unknown[0]!r}: no MoE-GUIDE trial runs on this env; " if unknown else "no MoE-GUIDE trial; ")
+            + f"the MoE-GUIDE trials' envs: {known or 'none'}"
+        )
     guided = [t for t in guided if not envs or validated_config(t).env in envs]
     cache = model_cache_dir()
     bands = []
@@ -134,23 +155,38 @@ def bands_of_sweep_file(path: str, envs: list[str]) -> list[tuple]:
         payloads = prepare_trials(env_trials, cache)
         config = validated_config(env_trials[0])
         shared = SimilarityReward.from_state(pickle.loads(payloads[env_trials[0]["prepared"]])["similarity"])
-        same = ("one similarity model for all of them" if len(payloads) == 1
-                else f"{len(payloads)} different sections: scored with the first's")
+        same = (
+            "one similarity model for all of them"
+            if len(payloads) == 1
+            else f"{len(payloads)} different sections: scored with the first's"
+        )
         bands.append((env_id, shared, load_section_demos(config), int(config.gap or 1), len(env_trials), same))
     return bands
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("sweep", nargs="?", help="a sweep's directory (OUTPUT/NAME), with MoE-GUIDE trials that have checkpoints")
-    parser.add_argument("--config", metavar="FILE",
-                        help="a sweep file instead of a run: only the reference rows, with the bands its MoE-GUIDE trials "
-                             "would train with (prepared as its driver would) -- before spending a run on them")
+    parser.add_argument(
+        "sweep", nargs="?", help="a sweep's directory (OUTPUT/NAME), with MoE-GUIDE trials that have checkpoints"
+    )
+    parser.add_argument(
+        "--config",
+        metavar="FILE",
+        help="a sweep file instead of a run: only the reference rows, with the bands its MoE-GUIDE trials "
+        "would train with (prepared as its driver would) -- before spending a run on them",
+    )
     parser.add_argument("--env", action="append", default=[], help="with --config: only this env's trials; repeatable")
-    parser.add_argument("--also", action="append", default=[], metavar="DIR",
-                        help="another sweep's directory or one trial's, scored with SWEEP_DIR's similarity reward; repeatable")
+    parser.add_argument(
+        "--also",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="another sweep's directory or one trial's, scored with SWEEP_DIR's similarity reward; repeatable",
+    )
     parser.add_argument("--episodes", type=int, default=3, help="mean-action episodes per trial (env seeds 1000+)")
-    parser.add_argument("--random-episodes", type=int, default=3, help="episodes of the uniform-random reference policy")
+    parser.add_argument(
+        "--random-episodes", type=int, default=3, help="episodes of the uniform-random reference policy"
+    )
     parser.add_argument("--no-write", action="store_true", help="print only; leave bench/RESULTS.md alone")
     add_note_option(parser)
     args = parser.parse_args()
@@ -175,12 +211,18 @@ def main() -> int:
     from rllib_moeguide.rllib.quiet import quiet_libraries
 
     def trials_of(path: str) -> list:  # (name, checkpoint, config state) of a sweep's trials, or of one trial
-        dirs = [path] if newest_checkpoint(path) else sorted(d for d in glob.glob(os.path.join(path, "*")) if os.path.isdir(d))
+        dirs = (
+            [path]
+            if newest_checkpoint(path)
+            else sorted(d for d in glob.glob(os.path.join(path, "*")) if os.path.isdir(d))
+        )
         found = []
         for trial_dir in dirs:
             checkpoint = newest_checkpoint(trial_dir)
             if checkpoint is not None:
-                found.append((os.path.basename(trial_dir).split("_", 2)[-1], checkpoint, checkpoint_config_state(checkpoint)))
+                found.append(
+                    (os.path.basename(trial_dir).split("_", 2)[-1], checkpoint, checkpoint_config_state(checkpoint))
+                )
         if not found:
             parser.error(f"no trial of {path!r} has a checkpoint")
         return found
@@ -207,40 +249,71 @@ def main() -> int:
                 continue
             models = {pickle.dumps(t[2]["_similarity_state"]) for t in guided}
             state0 = guided[0][2]
-            same = ("one similarity model shared by all of them (fitted with similarity_seed 0)" if len(models) == 1
-                    else f"{len(models)} different similarity models: each MoE-GUIDE trial is scored with its own, the others with the first's")
-            bands.append((env_id, SimilarityReward.from_state(state0["_similarity_state"]), state0["_given_demos"],
-                          int(state0.get("gap") or 1), len(guided), same))
+            same = (
+                "one similarity model shared by all of them (fitted with similarity_seed 0)"
+                if len(models) == 1
+                else f"{len(models)} different similarity models: each MoE-GUIDE trial is scored with its own, "
+                "the others with the first's"
+            )
+            bands.append(
+                (
+                    env_id,
+                    SimilarityReward.from_state(state0["_similarity_state"]),
+                    state0["_given_demos"],
+                    int(state0.get("gap") or 1),
+                    len(guided),
+                    same,
+                )
+            )
 
     sections, envs_done = [], []
     for env_id, shared, demos, gap, num_guided, same in bands:
         names = observation_names(env_id, demos.obs_dim)
         m = shared.mapping
-        print(f"{env_id}: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, scale {m.scale:g}; "
-              f"{num_guided} MoE-GUIDE trial(s), {same}", flush=True)
+        print(
+            f"{env_id}: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, scale {m.scale:g}; "
+            f"{num_guided} MoE-GUIDE trial(s), {same}",
+            flush=True,
+        )
         lines = [HEADER] + reference_rows(env_id, shared, demos, gap, names, args.random_episodes)
         for name, checkpoint, state in [t for t in trials + also if _env_id(t[2]) == env_id]:
-            similarity = SimilarityReward.from_state(state["_similarity_state"]) if state.get("_similarity_state") else shared
+            similarity = (
+                SimilarityReward.from_state(state["_similarity_state"]) if state.get("_similarity_state") else shared
+            )
             run = rollout(env_id, CheckpointPolicy(checkpoint), episodes=args.episodes, seed=1000)
-            lines.append(_row(f"{name} ({os.path.basename(checkpoint)})", f"{run.returns.mean():.1f}",
-                              f"{np.mean(run.demos.episode_lengths):.0f}", score(similarity, run.demos.states, names)))
+            lines.append(
+                _row(
+                    f"{name} ({os.path.basename(checkpoint)})",
+                    f"{run.returns.mean():.1f}",
+                    f"{np.mean(run.demos.episode_lengths):.0f}",
+                    score(similarity, run.demos.states, names),
+                )
+            )
             print(lines[-1], flush=True)
         envs_done.append(env_id)
         sections.append(
             f"### {env_id}\n\nMapping: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, "
-            f"scale {m.scale:g}; {num_guided} MoE-GUIDE trial(s), {same}.\n\n" + "\n".join(lines))
+            f"scale {m.scale:g}; {num_guided} MoE-GUIDE trial(s), {same}.\n\n" + "\n".join(lines)
+        )
     if not sections:
         parser.error(f"no env of {args.sweep!r} has a MoE-GUIDE trial with a similarity model")
     if not args.no_write:
         extra = f" (and the trials of {', '.join(f'`{d}`' for d in args.also)})" if args.also else ""
-        what = (f"Sweep file `{args.config}`, before a run: its MoE-GUIDE trials' similarity reward, prepared as its driver "
-                f"would (fit or model cache, `auto` thresholds), scored on reference states only" if args.config else
-                f"Sweep `{sweep_name}`{extra}: each trial's newest checkpoint, its policy's mean action, {args.episodes} episode(s) "
-                f"(env seeds 1000+), states scored by the similarity reward the env's MoE-GUIDE trials trained with")
-        body = (f"{what} (R_sim before novelty and beta); reference rows: the demonstrations' states (fitted / held out by "
-                f"the gap; all of them with the velocity features set to 0 or negated, where the layout is known) and "
-                f"{args.random_episodes} uniform-random episodes. rewarded = R_sim >= 1 % of the scale; L / l_max > 1 = "
-                "beyond the band, nothing paid.\n\n" + "\n\n".join(sections))
+        what = (
+            f"Sweep file `{args.config}`, before a run: its MoE-GUIDE trials' similarity reward, prepared as "
+            "its driver "
+            f"would (fit or model cache, `auto` thresholds), scored on reference states only"
+            if args.config
+            else f"Sweep `{sweep_name}`{extra}: each trial's newest checkpoint, its policy's mean action, "
+            f"{args.episodes} episode(s) "
+            f"(env seeds 1000+), states scored by the similarity reward the env's MoE-GUIDE trials trained with"
+        )
+        body = (
+            f"{what} (R_sim before novelty and beta); reference rows: the demonstrations' states (fitted / held out by "
+            f"the gap; all of them with the velocity features set to 0 or negated, where the layout is known) and "
+            f"{args.random_episodes} uniform-random episodes. rewarded = R_sim >= 1 % of the scale; L / l_max > 1 = "
+            "beyond the band, nothing paid.\n\n" + "\n\n".join(sections)
+        )
         write_section(f"guidance ({sweep_name}: {', '.join(envs_done)})", body, notes=args.note)
         print("written to bench/RESULTS.md")
     return 0

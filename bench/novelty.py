@@ -52,8 +52,10 @@ def main() -> int:
         "jitter at the demo mean (0.05 std)": mean + 0.05 * std * rng.normal(size=(len(expert), demos.obs_dim)),
         "jitter at the demo mean (0.1 std)": mean + 0.1 * std * rng.normal(size=(len(expert), demos.obs_dim)),
     }
-    lines = ["| states | steps | " + " | ".join(f"regions / R_sim kept, {b} bits" for b in args.bits) + " |",
-             "|---|---:|" + "---:|" * len(args.bits)]
+    lines = [
+        "| states | steps | " + " | ".join(f"regions / R_sim kept, {b} bits" for b in args.bits) + " |",
+        "|---|---:|" + "---:|" * len(args.bits),
+    ]
     for name, states in sets.items():
         cells = []
         for bits in args.bits:
@@ -61,32 +63,47 @@ def main() -> int:
             factors = regions.visit(regions.keys(states), {})
             cells.append(f"{regions.num_regions} / {factors.mean():.2f}")
         lines.append(f"| {name} | {len(states)} | " + " | ".join(cells) + " |")
-    lines += ["", "| states (16 bits) | steps | " + " | ".join(f"R_sim kept, recent W = {w}" for w in args.windows) + " |",
-              "|---|---:|" + "---:|" * len(args.windows)]
+    lines += [
+        "",
+        "| states (16 bits) | steps | " + " | ".join(f"R_sim kept, recent W = {w}" for w in args.windows) + " |",
+        "|---|---:|" + "---:|" * len(args.windows),
+    ]
     for name, states in sets.items():
         cells = []
         for window in args.windows:
             regions = RegionCounts(demos.obs_dim, bits=16, power=args.power, mean=mean, std=std, seed=0)
             cells.append(f"{regions.visit(regions.keys(states), RecentVisits(window)).mean():.2f}")
         lines.append(f"| {name} | {len(states)} | " + " | ".join(cells) + " |")
-    lines += ["", "| states (16 bits, W = 25) | episodic, planes through the mean (spread 0) | episodic, offset planes | "
-              "recent, planes through the mean | recent, offset planes |", "|---|---:|---:|---:|---:|"]
+    lines += [
+        "",
+        "| states (16 bits, W = 25) | episodic, planes through the mean (spread 0) | episodic, offset planes | "
+        "recent, planes through the mean | recent, offset planes |",
+        "|---|---:|---:|---:|---:|",
+    ]
     for name, states in sets.items():
         cells = []
         for mode in ("episodic", "recent"):
             for spread in (0.0, None):
                 extra = {} if spread is None else {"spread": spread}
                 regions = RegionCounts(demos.obs_dim, bits=16, power=args.power, mean=mean, std=std, seed=0, **extra)
-                cells.append(f"{regions.visit(regions.keys(states), {} if mode == 'episodic' else RecentVisits(25)).mean():.2f}")
+                cells.append(
+                    f"{regions.visit(regions.keys(states), {} if mode == 'episodic' else RecentVisits(25)).mean():.2f}"
+                )
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
     print(table)
     if not args.no_write:
-        body = (f"{args.env}, one episode of each, states standardised with the shipped demonstrations' mean/std; SimHash seed 0; "
-                f"'R_sim kept' = mean over the episode's steps of n**-{args.power} (episodic counts), the share of a uniform "
-                f"R_sim that episodic novelty leaves (first table) and that recent novelty leaves, n counted over the episode's "
-                f"last W steps (second table), both with the default offset hyperplanes (+-2 std); the third table compares them "
-                f"with plain SimHash, every plane through the demonstrations' mean (the first version).\n\n{table}")
+        body = (
+            f"{args.env}, one episode of each, states standardised with the shipped demonstrations' mean/std; "
+            "SimHash seed 0; "
+            f"'R_sim kept' = mean over the episode's steps of n**-{args.power} (episodic counts), the share of "
+            "a uniform "
+            "R_sim that episodic novelty leaves (first table) and that recent novelty leaves, n counted over "
+            "the episode's "
+            "last W steps (second table), both with the default offset hyperplanes (+-2 std); the third table "
+            "compares them "
+            f"with plain SimHash, every plane through the demonstrations' mean (the first version).\n\n{table}"
+        )
         write_section(f"novelty ({args.env})", body, notes=args.note)
         print("written to bench/RESULTS.md")
     return 0

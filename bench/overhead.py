@@ -51,18 +51,24 @@ def hopper_states(path: str, steps: int = 2000, seed: int = 0) -> None:
 
 def configs(demos: str, steps: int):
     from ray.rllib.algorithms.sac import SACConfig
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
     from rllib_moeguide import MoEGuideConfig
     from rllib_moeguide.rllib.fast.catalog import PaperSACCatalog
-    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
     def common(config):
         return (
             config.environment("Hopper-v5")
             .env_runners(num_env_runners=0)
             .training(
-                gamma=0.99, actor_lr=3e-4, critic_lr=3e-4, alpha_lr=3e-4, tau=5e-3, train_batch_size_per_learner=256,
-                n_step=1, num_steps_sampled_before_learning_starts=256,
+                gamma=0.99,
+                actor_lr=3e-4,
+                critic_lr=3e-4,
+                alpha_lr=3e-4,
+                tau=5e-3,
+                train_batch_size_per_learner=256,
+                n_step=1,
+                num_steps_sampled_before_learning_starts=256,
             )
             .reporting(min_sample_timesteps_per_iteration=steps, min_time_s_per_iteration=0)
             .debugging(seed=0)
@@ -72,10 +78,23 @@ def configs(demos: str, steps: int):
     plain = common(SACConfig()).rl_module(
         rl_module_spec=RLModuleSpec(catalog_class=PaperSACCatalog), model_config=paper_model
     )
-    guided = common(MoEGuideConfig()).moe_guide(
-        method="moe_guide", demos=demos, gap=5, num_experts=2, bottleneck=4, l_min=0.03, l_max=0.05, steepness=100, scale=2,
-        beta0=1.0, decay=0.999999,
-    ).fast_path(replay="episode", learner="rllib")  # RLlib's own loop, as plain SAC (bench/throughput.py: the fast path)
+    guided = (
+        common(MoEGuideConfig())
+        .moe_guide(
+            method="moe_guide",
+            demos=demos,
+            gap=5,
+            num_experts=2,
+            bottleneck=4,
+            l_min=0.03,
+            l_max=0.05,
+            steepness=100,
+            scale=2,
+            beta0=1.0,
+            decay=0.999999,
+        )
+        .fast_path(replay="episode", learner="rllib")
+    )  # RLlib's own loop, as plain SAC (bench/throughput.py: the fast path)
     return {"plain RLlib SAC": plain, "MoE-GUIDE SAC": guided}
 
 
@@ -93,7 +112,7 @@ def main() -> int:
     hopper_states(demos)
     algos = {name: config.build_algo() for name, config in configs(demos, args.steps).items()}
     rates: dict[str, list[float]] = {name: [] for name in algos}
-    for name, algo in algos.items():  # warm-up: fills past learning start
+    for algo in algos.values():  # warm-up: fills past learning start
         algo.train()
     for round_ in range(args.rounds):
         # ABBA order: speed drifts within a round too, so neither always goes first.
@@ -105,17 +124,26 @@ def main() -> int:
             seconds = time.perf_counter() - start
             steps = algo.metrics.peek(("env_runners", "num_env_steps_sampled_lifetime")) - before
             rates[name].append(steps / seconds)
-            print(f"round {round_ + 1}/{args.rounds}  {name:<16} {steps:.0f} steps in {seconds:5.1f} s = {steps / seconds:6.2f} steps/s", flush=True)
+            print(
+                f"round {round_ + 1}/{args.rounds}  {name:<16} {steps:.0f} steps in {seconds:5.1f} s = "
+                f"{steps / seconds:6.2f} steps/s",
+                flush=True,
+            )
     for algo in algos.values():
         algo.stop()
     ray.shutdown()
 
     medians = {name: statistics.median(r) for name, r in rates.items()}
     ratio = medians["MoE-GUIDE SAC"] / medians["plain RLlib SAC"]
-    print("median steps/s: " + ", ".join(f"{n} {v:.2f}" for n, v in medians.items()) + f"; ratio {ratio:.3f} (goal >= {GOAL})")
+    print(
+        "median steps/s: "
+        + ", ".join(f"{n} {v:.2f}" for n, v in medians.items())
+        + f"; ratio {ratio:.3f} (goal >= {GOAL})"
+    )
     body = [
         f"Hopper-v5, batch 256, 2 x 256 ReLU (classic critic in both), one update per env step, "
-        f"{args.rounds} iterations each in ABBA order, {args.steps} env steps per iteration, after one warm-up iteration.",
+        f"{args.rounds} iterations each in ABBA order, {args.steps} env steps per iteration, after one warm-up "
+        "iteration.",
         "",
         f"**MoE-GUIDE / plain = {ratio:.3f} — goal >= {GOAL} {'met' if ratio >= GOAL else 'NOT met'}.**",
         "",

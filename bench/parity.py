@@ -2,7 +2,8 @@
 
     python bench/parity.py [--env Pendulum-v1] [--steps 4000] [--seeds 0 1 2] [--paths stock fast] [--no-write]
     python bench/parity.py --env Hopper-v5 --steps 20000 --paths fast compiled   # fast_path(compile=True) vs eager
-    python bench/parity.py --env Hopper-v5 --steps 20000 --paths fast-rllib fast # issue 31's lean runner + one-batch update
+    python bench/parity.py --env Hopper-v5 --steps 20000 --paths fast-rllib fast # issue 31's lean runner +
+      one-batch update
 
 Same hyperparameters for both (the paper's SAC: batch 256, 2 x 256 ReLU, lr 3e-4, tau
 0.005, gamma 0.99, automatic entropy, prioritized replay, one update per env step), no
@@ -11,7 +12,8 @@ learner connector, stock learner); "fast" is ``MoEGuideConfig`` on its default f
 "compiled" the same with ``fast_path(compile=True)``; "fast-rllib" the fast path as it was before
 issue 31 (RLlib's own ``SingleAgentEnvRunner``, ``fast_path(env_runner="rllib")``, and the learner's
 update through RLlib's ``Learner.update``, ``one_batch_update = False``).
-Each run is a fresh process with one torch thread; two run at once, the stock runs first. The learning curve (return of the last 5
+Each run is a fresh process with one torch thread; two run at once, the stock runs first. The learning curve
+(return of the last 5
 episodes every 500 env steps) goes to ``bench/parity_<env>.csv`` (``parity_<env>_<paths>.csv`` for
 other pairs); the table (final return per seed, mean +- std) to ``bench/RESULTS.md``. The
 fast and compiled paths' figures are exact (each iteration's finished episodes, recorded
@@ -41,29 +43,44 @@ LAST = 5  # episodes in the final figure and in each curve point
 def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float]]:
     """Train one seed in this process; return [(env steps, mean return of the last 5 episodes)]."""
     import ray
+    import torch
     from ray.rllib.algorithms.sac import SACConfig
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
     from rllib_moeguide import MoEGuideConfig
     from rllib_moeguide.rllib.fast.catalog import PaperSACCatalog
 
-    import torch
-
     torch.set_num_threads(1)  # two runs share the two cores
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
-    config = SACConfig() if path == "stock" else MoEGuideConfig().moe_guide(method="er").fast_path(compile=path == "compiled")
+    config = (
+        SACConfig()
+        if path == "stock"
+        else MoEGuideConfig().moe_guide(method="er").fast_path(compile=path == "compiled")
+    )
     if path == "fast-rllib":
         config = config.fast_path(env_runner="rllib")
     config = (
         config.environment(env)
         .env_runners(num_env_runners=0)
-        .training(gamma=0.99, actor_lr=3e-4, critic_lr=3e-4, alpha_lr=3e-4, tau=5e-3, train_batch_size_per_learner=256, n_step=1)
-        .reporting(min_sample_timesteps_per_iteration=500, min_time_s_per_iteration=0, metrics_num_episodes_for_smoothing=5)
+        .training(
+            gamma=0.99,
+            actor_lr=3e-4,
+            critic_lr=3e-4,
+            alpha_lr=3e-4,
+            tau=5e-3,
+            train_batch_size_per_learner=256,
+            n_step=1,
+        )
+        .reporting(
+            min_sample_timesteps_per_iteration=500, min_time_s_per_iteration=0, metrics_num_episodes_for_smoothing=5
+        )
         .debugging(seed=seed)
     )
     if path == "stock":
-        config = config.rl_module(rl_module_spec=RLModuleSpec(catalog_class=PaperSACCatalog),
-                                  model_config={"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "head_fcnet_hiddens": []})
+        config = config.rl_module(
+            rl_module_spec=RLModuleSpec(catalog_class=PaperSACCatalog),
+            model_config={"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "head_fcnet_hiddens": []},
+        )
     algo = config.build_algo()
     if path == "fast-rllib":
         algo.learner_group._learner.one_batch_update = False  # RLlib's Learner.update, as before issue 31
@@ -87,8 +104,14 @@ def main() -> int:
     parser.add_argument("--env", default="Pendulum-v1")
     parser.add_argument("--steps", type=int, default=4000, help="env steps per run")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--paths", nargs=2, choices=PATHS, default=["stock", "fast"], metavar="PATH",
-                        help=f"the two paths compared, the reference first (of {', '.join(PATHS)}; default: stock fast)")
+    parser.add_argument(
+        "--paths",
+        nargs=2,
+        choices=PATHS,
+        default=["stock", "fast"],
+        metavar="PATH",
+        help=f"the two paths compared, the reference first (of {', '.join(PATHS)}; default: stock fast)",
+    )
     parser.add_argument("--no-write", action="store_true", help="print only")
     parser.add_argument("--child", nargs=2, metavar=("PATH", "SEED"), help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -98,7 +121,12 @@ def main() -> int:
 
     def child(job):
         path, seed = job
-        curve = run_child(__file__, ["--env", args.env, "--steps", args.steps, "--child", path, seed], f"parity: {path} seed {seed}", progress=f"{path} seed {seed}:")
+        curve = run_child(
+            __file__,
+            ["--env", args.env, "--steps", args.steps, "--child", path, seed],
+            f"parity: {path} seed {seed}",
+            progress=f"{path} seed {seed}:",
+        )
         print(f"done: {path} seed {seed}", flush=True)
         return path, seed, curve
 
@@ -110,7 +138,9 @@ def main() -> int:
     with ThreadPoolExecutor(max_workers=2) as pool:
         runs = list(pool.map(child, jobs))
 
-    csv_path = os.path.join(HERE, f"parity_{args.env}.csv" if paths == ("stock", "fast") else f"parity_{args.env}_{ref}_{new}.csv")
+    csv_path = os.path.join(
+        HERE, f"parity_{args.env}.csv" if paths == ("stock", "fast") else f"parity_{args.env}_{ref}_{new}.csv"
+    )
     with open(csv_path, "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["path", "seed", "env_steps", "episode_return_mean"])
@@ -123,15 +153,24 @@ def main() -> int:
     span = max(seen) - min(seen)
     diff = abs(mean[new] - mean[ref])
     ok = diff <= max(std.values()) or diff <= 0.1 * span
-    print(f"final return: {ref} {mean[ref]:.1f} +- {std[ref]:.1f}, {new} {mean[new]:.1f} +- {std[new]:.1f}; parity {'yes' if ok else 'NO'}")
-    window = (f"Final = mean return of each run's last {LAST} episodes" if "stock" not in paths else
-              f"Final = the last iteration's mean return (stock: RLlib's `episode_return_mean`, the episodes that finished "
-              f"in that iteration, at most {LAST}; fast/compiled: the mean of the last {LAST} episodes)")
+    print(
+        f"final return: {ref} {mean[ref]:.1f} +- {std[ref]:.1f}, {new} {mean[new]:.1f} +- {std[new]:.1f}; "
+        f"parity {'yes' if ok else 'NO'}"
+    )
+    window = (
+        f"Final = mean return of each run's last {LAST} episodes"
+        if "stock" not in paths
+        else "Final = the last iteration's mean return (stock: RLlib's `episode_return_mean`, the episodes "
+        "that finished "
+        f"in that iteration, at most {LAST}; fast/compiled: the mean of the last {LAST} episodes)"
+    )
     body = [
-        f"{args.env}, {args.steps} env steps per run, seeds {args.seeds}, the paper's SAC for both, method er (no intrinsic reward). "
+        f"{args.env}, {args.steps} env steps per run, seeds {args.seeds}, the paper's SAC for both, method er "
+        "(no intrinsic reward). "
         f"{window}. Curves: `bench/{os.path.basename(csv_path)}`.",
         "",
-        f"**|{new} - {ref}| = {diff:.1f}; parity (within the larger std {max(std.values()):.1f}, or 10 % of the range {span:.0f}): "
+        f"**|{new} - {ref}| = {diff:.1f}; parity (within the larger std {max(std.values()):.1f}, or 10 % of "
+        f"the range {span:.0f}): "
         f"{'yes' if ok else 'NO'}.**",
         "",
         "| path | final return per seed | mean +- std |",
@@ -139,7 +178,10 @@ def main() -> int:
         *[f"| {p} | {', '.join(f'{v:.1f}' for v in final[p])} | {mean[p]:.1f} +- {std[p]:.1f} |" for p in paths],
     ]
     if not args.no_write:
-        write_section(f"parity ({args.env})" if paths == ("stock", "fast") else f"parity ({args.env}, {ref} vs {new})", "\n".join(body))
+        write_section(
+            f"parity ({args.env})" if paths == ("stock", "fast") else f"parity ({args.env}, {ref} vs {new})",
+            "\n".join(body),
+        )
         print("written to bench/RESULTS.md and", csv_path)
     return 0
 

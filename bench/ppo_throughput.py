@@ -45,8 +45,16 @@ def config_for(name: str):
         MoEGuidePPOConfig()
         .environment(ENV)
         .env_runners(num_env_runners=0)
-        .training(train_batch_size_per_learner=BATCH, minibatch_size=64, num_epochs=10, lr=3e-4, gamma=0.99, lambda_=0.95,
-                  clip_param=0.2, entropy_coeff=0.0)
+        .training(
+            train_batch_size_per_learner=BATCH,
+            minibatch_size=64,
+            num_epochs=10,
+            lr=3e-4,
+            gamma=0.99,
+            lambda_=0.95,
+            clip_param=0.2,
+            entropy_coeff=0.0,
+        )
         .rl_module(model_config={"fcnet_hiddens": [64, 64], "fcnet_activation": "tanh"})
         .reporting(min_sample_timesteps_per_iteration=BATCH, min_time_s_per_iteration=0)
         .debugging(seed=0)
@@ -71,14 +79,19 @@ def measure(name: str, iterations: int) -> dict:
         result = algo.train()
     elapsed = time.perf_counter() - start
     # The return of the last episodes: equal for PPO and "R_sim = 0" when their trajectories are the same.
-    return {"steps_per_s": iterations * BATCH / elapsed, "episodes": round(float(result["env_runners"]["episode_return_mean"]), 6),
-            "r_sim_computed": int(result["moe_guide"]["num_r_sim_computed_lifetime"])}
+    return {
+        "steps_per_s": iterations * BATCH / elapsed,
+        "episodes": round(float(result["env_runners"]["episode_return_mean"]), 6),
+        "r_sim_computed": int(result["moe_guide"]["num_r_sim_computed_lifetime"]),
+    }
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rounds", type=int, default=4, help="timed rounds per row (interleaved)")
-    parser.add_argument("--iterations", type=int, default=5, help=f"timed PPO iterations ({BATCH} env steps each) per row per round")
+    parser.add_argument(
+        "--iterations", type=int, default=5, help=f"timed PPO iterations ({BATCH} env steps each) per row per round"
+    )
     add_note_option(parser)
     parser.add_argument("--no-write", action="store_true", help="print only")
     parser.add_argument("--row", choices=ROWS, help=argparse.SUPPRESS)  # child mode
@@ -91,31 +104,47 @@ def main() -> int:
     rates: dict[str, list[float]] = {name: [] for name in ROWS}
     counts: dict[str, set] = {name: set() for name in ROWS}
     for round_ in range(args.rounds):
-        for name in (ROWS if round_ % 2 == 0 else tuple(reversed(ROWS))):
-            result = run_child(__file__, ["--row", name, "--iterations", args.iterations], f"ppo_throughput: row {name!r}")
+        for name in ROWS if round_ % 2 == 0 else tuple(reversed(ROWS)):
+            result = run_child(
+                __file__, ["--row", name, "--iterations", args.iterations], f"ppo_throughput: row {name!r}"
+            )
             rates[name].append(result["steps_per_s"])
             counts[name].add((result["episodes"], result["r_sim_computed"]))
-            print(f"round {round_ + 1}/{args.rounds}  {name:<28} {rates[name][-1]:7.1f} env steps/s  (last return mean, R_sim computed: "
-                  f"{result['episodes']}, {result['r_sim_computed']})", flush=True)
+            print(
+                f"round {round_ + 1}/{args.rounds}  {name:<28} {rates[name][-1]:7.1f} env steps/s  (last "
+                "return mean, R_sim computed: "
+                f"{result['episodes']}, {result['r_sim_computed']})",
+                flush=True,
+            )
 
     def ratio(a: str, b: str) -> float:
         return statistics.median(x / y for x, y in zip(rates[a], rates[b]))
 
     cost = ratio(ZERO, PLAIN)
     same_path = {episodes for episodes, _ in counts[ZERO]} == {episodes for episodes, _ in counts[PLAIN]}
-    verdict = (f"PPO + MoE-GUIDE (R_sim = 0, plain PPO's trajectory{'' if same_path else ' -- NOT the same returns'}) / PPO = "
-               f"{cost:.3f} -- goal >= {GOAL} {'met' if cost >= GOAL else 'NOT met'}; the default recipe / PPO = {ratio(GUIDED, PLAIN):.3f}")
+    verdict = (
+        f"PPO + MoE-GUIDE (R_sim = 0, plain PPO's trajectory{'' if same_path else ' -- NOT the same returns'}) / PPO = "
+        f"{cost:.3f} -- goal >= {GOAL} {'met' if cost >= GOAL else 'NOT met'}; the default recipe / PPO = "
+        f"{ratio(GUIDED, PLAIN):.3f}"
+    )
     print(verdict)
     body = [
-        f"{ENV}, PPO as tune_configs/ppo.yaml ({BATCH}-step batches, 10 epochs of 64, 2 x 64 tanh nets, one torch thread); "
-        f"{args.rounds} interleaved rounds, each row a fresh process timing {args.iterations} iterations after a warm-up one.",
+        f"{ENV}, PPO as tune_configs/ppo.yaml ({BATCH}-step batches, 10 epochs of 64, 2 x 64 tanh nets, one "
+        "torch thread); "
+        f"{args.rounds} interleaved rounds, each row a fresh process timing {args.iterations} iterations after "
+        "a warm-up one.",
         "",
         f"**{verdict}.**",
         "",
-        "| row | median env steps/s | vs PPO (median per round) | per round | (last return mean, R_sim computed) at the end |",
+        "| row | median env steps/s | vs PPO (median per round) | per round | (last return mean, R_sim "
+        "computed) at the end |",
         "|---|---:|---:|---|---|",
-        *[f"| {name} | {statistics.median(rates[name]):.1f} | {ratio(name, PLAIN):.3f} | {', '.join(f'{r:.1f}' for r in rates[name])} | "
-          f"{sorted(counts[name])} |" for name in ROWS],
+        *[
+            f"| {name} | {statistics.median(rates[name]):.1f} | {ratio(name, PLAIN):.3f} | "
+            f"{', '.join(f'{r:.1f}' for r in rates[name])} | "
+            f"{sorted(counts[name])} |"
+            for name in ROWS
+        ],
     ]
     if not args.no_write:
         write_section("PPO: guidance's cost", "\n".join(body), notes=args.note)

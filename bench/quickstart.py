@@ -2,7 +2,8 @@
 
     python bench/quickstart.py --candidates umaze-r5,medium-r5 [--seeds 0 1] [--out /tmp/qs] [--note TEXT]
     python bench/quickstart.py --list
-    python bench/quickstart.py --out /tmp/qs --rewrite --note TEXT   # the RESULTS.md section again, from OUT/candidates.csv
+    python bench/quickstart.py --out /tmp/qs --rewrite --note TEXT   # the RESULTS.md section again, from
+      OUT/candidates.csv
 
 Each candidate is a small Tune sweep (written as ``OUT/<candidate>.yaml``, run with
 ``python -m rllib_moeguide.tune``): a point maze (``rllib_moeguide/PointMaze_*-v0``), an
@@ -46,13 +47,27 @@ BASE = {
         "env_runners": {"num_env_runners": 0},
         "resources": {"num_cpus_for_main_process": 0.2},
         "learners": {"num_cpus_per_learner": 0.2},
-        "training": {"num_steps_sampled_before_learning_starts": 500,
-                     "replay_buffer_config": {"type": "PrioritizedEpisodeReplayBuffer", "capacity": 100000}},
-        "rl_module": {"model_config": {"fcnet_hiddens": [64, 64], "fcnet_activation": "relu", "head_fcnet_hiddens": []}},
+        "training": {
+            "num_steps_sampled_before_learning_starts": 500,
+            "replay_buffer_config": {"type": "PrioritizedEpisodeReplayBuffer", "capacity": 100000},
+        },
+        "rl_module": {
+            "model_config": {"fcnet_hiddens": [64, 64], "fcnet_activation": "relu", "head_fcnet_hiddens": []}
+        },
         "reporting": {"min_sample_timesteps_per_iteration": 300, "min_time_s_per_iteration": 0},
         "fast_path": {"replay_ratio": 0.5},
-        "moe_guide": {"gap": 5, "num_experts": 3, "bottleneck": 2, "similarity_epochs": 1000, "l_min": "auto", "l_max": "auto",
-                      "steepness": 5, "scale": 1, "beta0": 1.0, "decay": 0.9998},
+        "moe_guide": {
+            "gap": 5,
+            "num_experts": 3,
+            "bottleneck": 2,
+            "similarity_epochs": 1000,
+            "l_min": "auto",
+            "l_max": "auto",
+            "steepness": 5,
+            "scale": 1,
+            "beta0": 1.0,
+            "decay": 0.9998,
+        },
     },
 }
 FAST_SAC = {"initial_alpha": 0.1, "actor_lr": 1e-3, "critic_lr": 1e-3, "alpha_lr": 1e-3}
@@ -62,31 +77,70 @@ MOE_RECENT = {"label": "MoE-GUIDE (recent novelty)", "moe_guide": {"method": "mo
 
 
 def _maze(maze: str, repeat: int, steps: int, demo: str) -> dict:
-    return {"environment": {"env": f"rllib_moeguide/PointMaze_{maze}-v0", "env_config": {"action_repeat": repeat, "max_episode_steps": steps}},
-            "moe_guide": {"demos": demo}}
+    return {
+        "environment": {
+            "env": f"rllib_moeguide/PointMaze_{maze}-v0",
+            "env_config": {"action_repeat": repeat, "max_episode_steps": steps},
+        },
+        "moe_guide": {"demos": demo},
+    }
 
 
 #: name -> (what it is, budget in env steps, base overrides, variants).
 CANDIDATES = {
-    "umaze-r5": ("UMaze, action repeat 5, 60-step episodes", 6000, _maze("UMaze", 5, 60, "shipped:rllib_moeguide/PointMaze_UMaze-v0"), [ER, MOE]),
-    "medium-r5": ("Medium, action repeat 5, 120-step episodes", 6000, _maze("Medium", 5, 120, "shipped:rllib_moeguide/PointMaze_Medium-v0"), [ER, MOE_RECENT]),
-    "medium-r5-fast": ("Medium, action repeat 5, 120-step episodes, SAC alpha0 0.1, lr 1e-3", 6000,
-                       {**_maze("Medium", 5, 120, "shipped:rllib_moeguide/PointMaze_Medium-v0"), "training": FAST_SAC}, [ER, MOE, MOE_RECENT]),
-    "umaze-r5-fast": ("UMaze, action repeat 5, 60-step episodes, SAC alpha0 0.1, lr 1e-3", 6000,
-                      {**_maze("UMaze", 5, 60, "shipped:rllib_moeguide/PointMaze_UMaze-v0"), "training": FAST_SAC}, [ER, MOE]),
+    "umaze-r5": (
+        "UMaze, action repeat 5, 60-step episodes",
+        6000,
+        _maze("UMaze", 5, 60, "shipped:rllib_moeguide/PointMaze_UMaze-v0"),
+        [ER, MOE],
+    ),
+    "medium-r5": (
+        "Medium, action repeat 5, 120-step episodes",
+        6000,
+        _maze("Medium", 5, 120, "shipped:rllib_moeguide/PointMaze_Medium-v0"),
+        [ER, MOE_RECENT],
+    ),
+    "medium-r5-fast": (
+        "Medium, action repeat 5, 120-step episodes, SAC alpha0 0.1, lr 1e-3",
+        6000,
+        {**_maze("Medium", 5, 120, "shipped:rllib_moeguide/PointMaze_Medium-v0"), "training": FAST_SAC},
+        [ER, MOE, MOE_RECENT],
+    ),
+    "umaze-r5-fast": (
+        "UMaze, action repeat 5, 60-step episodes, SAC alpha0 0.1, lr 1e-3",
+        6000,
+        {**_maze("UMaze", 5, 60, "shipped:rllib_moeguide/PointMaze_UMaze-v0"), "training": FAST_SAC},
+        [ER, MOE],
+    ),
     # Issue 20's sparse-env check, beyond the quick start: the large maze (random policy: goal in ~0.5 % of episodes).
-    "large-r5-fast": ("Large, action repeat 5, 160-step episodes, SAC alpha0 0.1, lr 1e-3", 20000,
-                      {**_maze("Large", 5, 160, "shipped:rllib_moeguide/PointMaze_Large-v0"), "training": FAST_SAC,
-                       "moe_guide": {"demos": "shipped:rllib_moeguide/PointMaze_Large-v0", "decay": 0.99995}}, [ER, MOE]),
+    "large-r5-fast": (
+        "Large, action repeat 5, 160-step episodes, SAC alpha0 0.1, lr 1e-3",
+        20000,
+        {
+            **_maze("Large", 5, 160, "shipped:rllib_moeguide/PointMaze_Large-v0"),
+            "training": FAST_SAC,
+            "moe_guide": {"demos": "shipped:rllib_moeguide/PointMaze_Large-v0", "decay": 0.99995},
+        },
+        [ER, MOE],
+    ),
     # The shipped quick start, exactly as `make run` runs it (its own seeds, budget and settings; --seeds is ignored).
-    "quickstart": ("tune_configs/quickstart.yaml as shipped", None, os.path.join(REPO, "tune_configs", "quickstart.yaml"), None),
+    "quickstart": (
+        "tune_configs/quickstart.yaml as shipped",
+        None,
+        os.path.join(REPO, "tune_configs", "quickstart.yaml"),
+        None,
+    ),
 }
 
 
 def _merge(base: dict, extra: dict) -> dict:
     out = copy.deepcopy(base)
     for key, value in extra.items():
-        out[key] = _merge(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else copy.deepcopy(value)
+        out[key] = (
+            _merge(out[key], value)
+            if isinstance(value, dict) and isinstance(out.get(key), dict)
+            else copy.deepcopy(value)
+        )
     return out
 
 
@@ -98,8 +152,14 @@ def sweep_for(name: str, seeds: list[int]) -> dict:
             sweep = yaml.safe_load(handle)
         return dict(sweep, name=name.replace("-", "_"), description=what)
     sweep = _merge(BASE, {"base": overrides})
-    sweep.update(name=name.replace("-", "_"), description=what, stop_env_steps=budget, seeds=list(seeds),
-                 max_concurrent=len(seeds) * len(variants), variants=variants)
+    sweep.update(
+        name=name.replace("-", "_"),
+        description=what,
+        stop_env_steps=budget,
+        seeds=list(seeds),
+        max_concurrent=len(seeds) * len(variants),
+        variants=variants,
+    )
     return sweep
 
 
@@ -110,11 +170,18 @@ def run_candidate(name: str, seeds: list[int], out: str) -> list[dict]:
     with open(path, "w") as handle:
         yaml.safe_dump(sweep, handle, sort_keys=False)
     output = os.path.join(out, name)
-    print(f"== {name}: {sweep['description']}, {sweep['stop_env_steps']} env steps, seeds {sweep['seeds']} ...", flush=True)
+    print(
+        f"== {name}: {sweep['description']}, {sweep['stop_env_steps']} env steps, seeds {sweep['seeds']} ...",
+        flush=True,
+    )
     start = time.monotonic()
     log = open(os.path.join(out, f"{name}.log"), "w")
-    rc = subprocess.run([sys.executable, "-m", "rllib_moeguide.tune", "--config", path, "--output", output], cwd=REPO,
-                        stdout=log, stderr=subprocess.STDOUT).returncode
+    rc = subprocess.run(
+        [sys.executable, "-m", "rllib_moeguide.tune", "--config", path, "--output", output],
+        cwd=REPO,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    ).returncode
     return rows_of(name, sweep, os.path.join(output, sweep["name"]), round(time.monotonic() - start), rc)
 
 
@@ -133,7 +200,9 @@ def random_success(sweep: dict, episodes: int = 100) -> float:
         env.reset(seed=episode)
         done, info = False, {}
         while not done:
-            _, _, terminated, truncated, info = env.step(rng.uniform(-1.0, 1.0, size=env.action_space.shape).astype(np.float32))
+            _, _, terminated, truncated, info = env.step(
+                rng.uniform(-1.0, 1.0, size=env.action_space.shape).astype(np.float32)
+            )
             done = terminated or truncated
         reached += int(info.get("checkpoints_reached", 0) > 0)
     env.close()
@@ -148,13 +217,23 @@ def rows_of(name: str, sweep: dict, experiment: str, wall, rc) -> list[dict]:
     chance = random_success(sweep)
     rows = []
     for row, group in per_trial.groupby("row", sort=False):
-        rows.append({
-            "candidate": name, "what": sweep["description"], "env_steps": sweep["stop_env_steps"], "seeds": len(group),
-            "arm": row, "final_extrinsic_mean": group["final_extrinsic"].mean(), "final_extrinsic_std": group["final_extrinsic"].std(ddof=1),
-            "per_seed": " / ".join(f"{v:.1f}" for v in group.sort_values("seed")["final_extrinsic"]),
-            "goal_reached_share": group["final_checkpoints"].mean(), "final_episodes": sweep["final_episodes"],
-            "random_policy_goal": chance, "wall_s": wall, "exit": rc,
-        })
+        rows.append(
+            {
+                "candidate": name,
+                "what": sweep["description"],
+                "env_steps": sweep["stop_env_steps"],
+                "seeds": len(group),
+                "arm": row,
+                "final_extrinsic_mean": group["final_extrinsic"].mean(),
+                "final_extrinsic_std": group["final_extrinsic"].std(ddof=1),
+                "per_seed": " / ".join(f"{v:.1f}" for v in group.sort_values("seed")["final_extrinsic"]),
+                "goal_reached_share": group["final_checkpoints"].mean(),
+                "final_episodes": sweep["final_episodes"],
+                "random_policy_goal": chance,
+                "wall_s": wall,
+                "exit": rc,
+            }
+        )
     return rows
 
 
@@ -169,26 +248,54 @@ def _verdict(rows: list[dict]) -> str:
     return f"{best['arm']} - ER-only = {diff:+.1f} ({diff / spread:+.1f} std)" if spread > 0 else f"{diff:+.1f}"
 
 
-FIELDS = ["candidate", "what", "env_steps", "seeds", "arm", "final_extrinsic_mean", "final_extrinsic_std", "per_seed",
-          "goal_reached_share", "random_policy_goal", "final_episodes", "wall_s", "exit"]
+FIELDS = [
+    "candidate",
+    "what",
+    "env_steps",
+    "seeds",
+    "arm",
+    "final_extrinsic_mean",
+    "final_extrinsic_std",
+    "per_seed",
+    "goal_reached_share",
+    "random_policy_goal",
+    "final_episodes",
+    "wall_s",
+    "exit",
+]
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--candidates", help="comma-separated candidate names (see --list)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1], help="seeds of every arm")
-    parser.add_argument("--out", default=os.path.join(REPO, "results", "quickstart_candidates"), help="sweeps, logs and candidates.csv")
+    parser.add_argument(
+        "--out", default=os.path.join(REPO, "results", "quickstart_candidates"), help="sweeps, logs and candidates.csv"
+    )
     parser.add_argument("--list", action="store_true", help="list the candidates and exit")
-    parser.add_argument("--rewrite", action="store_true", help="run nothing: rewrite the RESULTS.md section from OUT/candidates.csv (e.g. with new notes)")
-    parser.add_argument("--tabulate", metavar="NAME=DIR", action="append", default=[],
-                        help="add the rows of candidate NAME's sweep already run at DIR (Tune experiment dir; same file, run by hand: no wall time)")
+    parser.add_argument(
+        "--rewrite",
+        action="store_true",
+        help="run nothing: rewrite the RESULTS.md section from OUT/candidates.csv (e.g. with new notes)",
+    )
+    parser.add_argument(
+        "--tabulate",
+        metavar="NAME=DIR",
+        action="append",
+        default=[],
+        help="add the rows of candidate NAME's sweep already run at DIR (Tune experiment dir; same file, run "
+        "by hand: no wall time)",
+    )
     add_note_option(parser)
     parser.add_argument("--no-write", action="store_true", help="do not touch bench/RESULTS.md")
     args = parser.parse_args()
     if args.list or not (args.candidates or args.tabulate or args.rewrite):
         for name in CANDIDATES:
             sweep = sweep_for(name, args.seeds)
-            print(f"{name:16s} {sweep['stop_env_steps']:6d} env steps  {sweep['description']}; arms: {', '.join(v['label'] for v in sweep['variants'])}")
+            print(
+                f"{name:16s} {sweep['stop_env_steps']:6d} env steps  {sweep['description']}; arms: "
+                f"{', '.join(v['label'] for v in sweep['variants'])}"
+            )
         return 0
     names = args.candidates.split(",") if args.candidates else []
     given = dict(item.split("=", 1) for item in args.tabulate if "=" in item)
@@ -218,26 +325,47 @@ def main() -> int:
                 writer.writeheader()
             writer.writerows(rows)
         for r in rows:
-            print(f"  {r['arm']:28s} {r['final_extrinsic_mean']:7.2f} ± {r['final_extrinsic_std']:6.2f} ({r['per_seed']})  "
-                  f"goal reached {r['goal_reached_share']:.2f}  [{r['wall_s'] or '-'} s]")
+            print(
+                f"  {r['arm']:28s} {r['final_extrinsic_mean']:7.2f} ± {r['final_extrinsic_std']:6.2f} "
+                f"({r['per_seed']})  "
+                f"goal reached {r['goal_reached_share']:.2f}  [{r['wall_s'] or '-'} s]"
+            )
         print("  " + _verdict(rows), flush=True)
     with open(table) as handle:
         every = list(csv.DictReader(handle))
-    lines = ["| candidate | env steps | random policy reaches goal | arm | final extrinsic, mean ± std (per seed) | goal reached | wall | verdict |",
-             "|---|---:|---:|---|---|---:|---:|---|"]
+    lines = [
+        "| candidate | env steps | random policy reaches goal | arm | final extrinsic, mean ± std (per seed) | "
+        "goal reached | wall | verdict |",
+        "|---|---:|---:|---|---|---:|---:|---|",
+    ]
     for name in dict.fromkeys(r["candidate"] for r in every):
-        rows = [dict(r, final_extrinsic_mean=float(r["final_extrinsic_mean"]), final_extrinsic_std=float(r["final_extrinsic_std"] or 0))
-                for r in every if r["candidate"] == name]
+        rows = [
+            dict(
+                r,
+                final_extrinsic_mean=float(r["final_extrinsic_mean"]),
+                final_extrinsic_std=float(r["final_extrinsic_std"] or 0),
+            )
+            for r in every
+            if r["candidate"] == name
+        ]
         verdict = _verdict(rows)
         for i, r in enumerate(rows):
             chance = f"{float(r['random_policy_goal']):.0%} of 100 episodes" if i == 0 else ""
-            lines.append(f"| {name if i == 0 else ''} | {r['env_steps']} | {chance} | {r['arm']} | {r['final_extrinsic_mean']:.2f} ± {r['final_extrinsic_std']:.2f} "
-                         f"({r['per_seed']}) | {float(r['goal_reached_share']):.2f} | {(r['wall_s'] + ' s') if r['wall_s'] else 'not timed'} | {verdict if i == 0 else ''} |")
-    body = ("Candidates for the quick start (issue 17), each a Tune sweep of ER-only vs MoE-GUIDE on a sparse point maze with "
-            "the shipped planner demonstration (every 5th state). Final extrinsic return = each trial's mean over its last "
-            f"`final_episodes` episodes (steps at the goal per episode), mean ± std over seeds; goal reached = share of those "
-            f"episodes. Wall = the whole sweep, Ray start and model fit included. Definitions: bench/quickstart.py (CANDIDATES).\n\n"
-            + "\n".join(lines))
+            lines.append(
+                f"| {name if i == 0 else ''} | {r['env_steps']} | {chance} | {r['arm']} | "
+                f"{r['final_extrinsic_mean']:.2f} ± {r['final_extrinsic_std']:.2f} "
+                f"({r['per_seed']}) | {float(r['goal_reached_share']):.2f} | "
+                f"{(r['wall_s'] + ' s') if r['wall_s'] else 'not timed'} | {verdict if i == 0 else ''} |"
+            )
+    body = (
+        "Candidates for the quick start (issue 17), each a Tune sweep of ER-only vs MoE-GUIDE on a sparse "
+        "point maze with "
+        "the shipped planner demonstration (every 5th state). Final extrinsic return = each trial's mean over its last "
+        "`final_episodes` episodes (steps at the goal per episode), mean ± std over seeds; goal reached = "
+        "share of those "
+        "episodes. Wall = the whole sweep, Ray start and model fit included. Definitions: bench/quickstart.py "
+        "(CANDIDATES).\n\n" + "\n".join(lines)
+    )
     print("\n".join(lines))
     if not args.no_write:
         write_section("quickstart candidates", body, args.note)

@@ -40,7 +40,11 @@ PAPER = {
     "Swimmer-v5": {"ER-only": (100.66, 38.36), "MoE-GUIDE": (329.50, 1.70), "ER+pretraining": (86.59, 15.25)},
     "Hopper-v5": {"ER-only": (2946.26, 672.87), "MoE-GUIDE": (3642.78, 196.37), "ER+pretraining": (2556.55, 551.80)},
     "Walker2d-v5": {"ER-only": (4201.02, 646.91), "MoE-GUIDE": (4776.34, 168.72), "ER+pretraining": (3746.44, 1953.40)},
-    "HalfCheetah-v5": {"ER-only": (11216.96, 508.09), "MoE-GUIDE": (9867.41, 907.54), "ER+pretraining": (2112.67, 2250.98)},
+    "HalfCheetah-v5": {
+        "ER-only": (11216.96, 508.09),
+        "MoE-GUIDE": (9867.41, 907.54),
+        "ER+pretraining": (2112.67, 2250.98),
+    },
     "Ant-v5": {"ER-only": (3603.56, 1704.07), "MoE-GUIDE": (5282.29, 222.13), "ER+pretraining": (4815.93, 324.09)},
 }
 #: Swimmer's ER-only and ER+pretraining at 100k are not in this sweep: repro_swimmer.yaml's (same budget, SAC and
@@ -49,7 +53,8 @@ SWIMMER_CONTROLS = {"ER-only": "repro_swimmer", "ER+pretraining": "repro_swimmer
 
 
 def verdict(moe: pd.Series, er: pd.Series) -> str:
-    """The pre-registered rule: ahead / behind if the means differ by more than the larger std over seeds, else within."""
+    """The pre-registered rule: ahead / behind if the means differ by more than the larger std over seeds, else
+    within."""
     margin = max(moe.std(ddof=1), er.std(ddof=1))
     diff = moe.mean() - er.mean()
     return "ahead" if diff > margin else "behind" if diff < -margin else "within"
@@ -64,7 +69,7 @@ def load(env: str) -> tuple[pd.DataFrame, pd.DataFrame]:
             trials.append(pd.read_csv(os.path.join(directory, "final_per_trial.csv")))
         if os.path.isfile(os.path.join(directory, "episodes.csv")):
             episodes.append(pd.read_csv(os.path.join(directory, "episodes.csv")))
-    for arm, name in (SWIMMER_CONTROLS.items() if env == "Swimmer-v5" else ()):
+    for arm, name in SWIMMER_CONTROLS.items() if env == "Swimmer-v5" else ():
         per_trial = os.path.join(HERE, name, "final_per_trial.csv")
         if not os.path.isfile(per_trial):
             continue
@@ -82,18 +87,29 @@ def cell(values: pd.Series, digits: int = 1) -> str:
     """``mean ± std`` over seeds (sample std), ``digits`` decimals; one value alone, or "–" for none."""
     if not len(values):
         return "–"
-    return f"{values.mean():.{digits}f} ± {values.std(ddof=1):.{digits}f}" if len(values) > 1 else f"{values.mean():.{digits}f}"
+    return (
+        f"{values.mean():.{digits}f} ± {values.std(ddof=1):.{digits}f}"
+        if len(values) > 1
+        else f"{values.mean():.{digits}f}"
+    )
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--no-write", action="store_true", help="print only")
-    parser.add_argument("--readme", action="store_true", help="also put the table into README.md between its <!-- reduced-table --> markers")
+    parser.add_argument(
+        "--readme",
+        action="store_true",
+        help="also put the table into README.md between its <!-- reduced-table --> markers",
+    )
     args = parser.parse_args()
 
-    lines = ["| env | paper 1M: ER-only | paper 1M: MoE-GUIDE | ER-only (100k) | MoE-GUIDE (100k) | Σ R_sim per episode (MoE-GUIDE) | "
-             "ER+pretraining (100k) | verdict | per trial |",
-             "|---|---:|---:|---:|---:|---:|---:|---|---|"]
+    lines = [
+        "| env | paper 1M: ER-only | paper 1M: MoE-GUIDE | ER-only (100k) | MoE-GUIDE (100k) | Σ R_sim per "
+        "episode (MoE-GUIDE) | "
+        "ER+pretraining (100k) | verdict | per trial |",
+        "|---|---:|---:|---:|---:|---:|---:|---|---|",
+    ]
     curves = {}
     for env in ENVS:
         trials, episodes = load(env)
@@ -103,10 +119,18 @@ def main() -> int:
             continue
         rows = {arm: trials[trials["row"] == arm] for arm in ARMS}
         # Env steps each trial reached: its last iteration (curves.csv), not its last finished episode.
-        curves_of = [pd.read_csv(os.path.join(d, "curves.csv")) for d in glob.glob(os.path.join(HERE, f"reduced_{env.split('-')[0].lower()}*"))
-                     if os.path.isfile(os.path.join(d, "curves.csv"))]
-        reached = (pd.concat(curves_of).groupby("trial")["env_steps"].max() if curves_of else
-                   episodes.groupby("trial")["env_steps"].max() if len(episodes) else pd.Series(dtype=float))
+        curves_of = [
+            pd.read_csv(os.path.join(d, "curves.csv"))
+            for d in glob.glob(os.path.join(HERE, f"reduced_{env.split('-')[0].lower()}*"))
+            if os.path.isfile(os.path.join(d, "curves.csv"))
+        ]
+        reached = (
+            pd.concat(curves_of).groupby("trial")["env_steps"].max()
+            if curves_of
+            else episodes.groupby("trial")["env_steps"].max()
+            if len(episodes)
+            else pd.Series(dtype=float)
+        )
         finished = len(reached) > 0 and reached.min() >= BUDGET
         er, moe = rows["ER-only"]["final_extrinsic"], rows["MoE-GUIDE"]["final_extrinsic"]
         if moe.empty:
@@ -115,30 +139,57 @@ def main() -> int:
             judged = verdict(moe, er)
         else:
             judged = "–" if finished else f"running ({int(reached.min()):,}–{int(reached.max()):,} env steps)"
-        links = ", ".join(f"[{os.path.basename(d)}]({os.path.relpath(d, OUT)}/final_per_trial.csv)"
-                          for d in sorted(glob.glob(os.path.join(HERE, f"reduced_{env.split('-')[0].lower()}*"))))
+        links = ", ".join(
+            f"[{os.path.basename(d)}]({os.path.relpath(d, OUT)}/final_per_trial.csv)"
+            for d in sorted(glob.glob(os.path.join(HERE, f"reduced_{env.split('-')[0].lower()}*")))
+        )
         if env == "Swimmer-v5":
-            links = ", ".join(filter(None, [links, *(f"{arm}: [{name}](../{name}/final_per_trial.csv)" for arm, name in SWIMMER_CONTROLS.items()
-                                                     if os.path.isfile(os.path.join(HERE, name, "final_per_trial.csv")))]))
-        lines.append(f"| {env} | {paper['ER-only'][0]:.1f} ± {paper['ER-only'][1]:.1f} | {paper['MoE-GUIDE'][0]:.1f} ± {paper['MoE-GUIDE'][1]:.1f} | "
-                     f"{cell(er)} | {cell(moe)} | {cell(rows['MoE-GUIDE']['final_intrinsic'].dropna())} | "
-                     f"{cell(rows['ER+pretraining']['final_extrinsic']) if len(rows['ER+pretraining']) else 'not run'} | {judged} | {links} |")
+            links = ", ".join(
+                filter(
+                    None,
+                    [
+                        links,
+                        *(
+                            f"{arm}: [{name}](../{name}/final_per_trial.csv)"
+                            for arm, name in SWIMMER_CONTROLS.items()
+                            if os.path.isfile(os.path.join(HERE, name, "final_per_trial.csv"))
+                        ),
+                    ],
+                )
+            )
+        lines.append(
+            f"| {env} | {paper['ER-only'][0]:.1f} ± {paper['ER-only'][1]:.1f} | {paper['MoE-GUIDE'][0]:.1f} ± "
+            f"{paper['MoE-GUIDE'][1]:.1f} | "
+            f"{cell(er)} | {cell(moe)} | {cell(rows['MoE-GUIDE']['final_intrinsic'].dropna())} | "
+            f"{cell(rows['ER+pretraining']['final_extrinsic']) if len(rows['ER+pretraining']) else 'not run'} "
+            f"| {judged} | {links} |"
+        )
         curves[env] = episodes
     table = "\n".join(lines)
     print(table)
     if args.no_write:
         return 0
-    body = ("Each 100k figure: mean ± std over seeds 0–2 of each trial's mean extrinsic return over its last 20 episodes "
-            "(episode records); Σ R_sim over the same episodes. Paper: last 100 episodes at 1M, 5 seeds, its own experts. "
-            "Verdict (pre-registered): ahead / behind when the means differ by more than the larger std over seeds. "
-            "Recipe, budget and decay: the pre-registration above. Figure: `bench/reduced/learning_curves.png`.\n\n" + table)
-    write_table(OUT, table, "reduced table", body, plot=lambda path: plot(curves, path),
-                readme="reduced-table" if args.readme else None, readme_table=table.replace("](reduced_", "](../reduced_"))
+    body = (
+        "Each 100k figure: mean ± std over seeds 0–2 of each trial's mean extrinsic return over its last 20 episodes "
+        "(episode records); Σ R_sim over the same episodes. Paper: last 100 episodes at 1M, 5 seeds, its own experts. "
+        "Verdict (pre-registered): ahead / behind when the means differ by more than the larger std over seeds. "
+        "Recipe, budget and decay: the pre-registration above. Figure: `bench/reduced/learning_curves.png`.\n\n" + table
+    )
+    write_table(
+        OUT,
+        table,
+        "reduced table",
+        body,
+        plot=lambda path: plot(curves, path),
+        readme="reduced-table" if args.readme else None,
+        readme_table=table.replace("](reduced_", "](../reduced_"),
+    )
     return 0
 
 
 def rolling_on_grid(episodes: pd.DataFrame, column: str, grid: np.ndarray, window: int = 10) -> np.ndarray:
-    """Per trial (a row each): the rolling mean of ``column`` over its last ``window`` episodes at each env step of ``grid``
+    """Per trial (a row each): the rolling mean of ``column`` over its last ``window`` episodes at each env step
+    of ``grid``
     (NaN before its first episode ended)."""
     rows = []
     for _, group in episodes.groupby("trial"):
@@ -153,13 +204,33 @@ def plot(curves: dict, path: str) -> None:
     def paper(env, arm):  # the paper's 1M mean, dashed (ER+pretraining is ours, not the paper's)
         return PAPER[env][arm][0] if arm in PAPER[env] and arm != "ER+pretraining" else None
 
-    plot_arms(curves, "return", path, envs=ENVS, arms=ARMS, ylabel="extrinsic return (last 10 episodes)",
-              title="100k env steps, seeds 0-2 (mean ± std); dashed: the paper at 1M", reference=paper)
+    plot_arms(
+        curves,
+        "return",
+        path,
+        envs=ENVS,
+        arms=ARMS,
+        ylabel="extrinsic return (last 10 episodes)",
+        title="100k env steps, seeds 0-2 (mean ± std); dashed: the paper at 1M",
+        reference=paper,
+    )
 
 
-def plot_arms(curves: dict, column: str, path: str, *, envs, arms, ylabel: str, title: str, reference=None,
-              panel_width: float = 4.2, budget: int = BUDGET) -> None:
-    """One panel per env of ``curves`` (env -> episode records): each arm's per-trial rolling mean of ``column`` over its
+def plot_arms(
+    curves: dict,
+    column: str,
+    path: str,
+    *,
+    envs,
+    arms,
+    ylabel: str,
+    title: str,
+    reference=None,
+    panel_width: float = 4.2,
+    budget: int = BUDGET,
+) -> None:
+    """One panel per env of ``curves`` (env -> episode records): each arm's per-trial rolling mean of ``column``
+    over its
     last 10 episodes, mean ± std over trials; ``reference(env, arm)`` gives an optional dashed level."""
     import matplotlib
 

@@ -7,7 +7,8 @@
 report (``curves.csv``, ``final_*.md``, ``learning_curves.png``) to ``bench/<name>/`` and a
 section of ``bench/RESULTS.md``: env steps reached per trial, mean +- std over seeds of the
 extrinsic and intrinsic return, the episode length and (sparse envs) the checkpoints
-reached, every ``--every`` env steps (the learning curves as a table), and the final tables. A partial sweep is reported as such: the steps reached are
+reached, every ``--every`` env steps (the learning curves as a table), and the final tables. A partial sweep is
+reported as such: the steps reached are
 stated next to the planned budget. Trials with episode records (``episodes.csv``) are tabulated from them: at each
 point, the mean over the last ``--window`` episodes that ended by then; older runs from RLlib's per-iteration means.
 """
@@ -31,13 +32,31 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("sweep_dir", help="Tune experiment directory (OUTPUT/NAME)")
     parser.add_argument("--every", type=int, default=5000, help="curve table resolution in env steps")
-    parser.add_argument("--planned", type=int, help="the sweep file's stop_env_steps (stated next to the steps reached)")
-    parser.add_argument("--final-episodes", type=int, default=None, help="final tables over each trial's last N episodes (default: the sweep's)")
-    parser.add_argument("--window", type=int, default=10, help="episodes averaged at each point of the curve table (runs with episode records)")
+    parser.add_argument(
+        "--planned", type=int, help="the sweep file's stop_env_steps (stated next to the steps reached)"
+    )
+    parser.add_argument(
+        "--final-episodes",
+        type=int,
+        default=None,
+        help="final tables over each trial's last N episodes (default: the sweep's)",
+    )
+    parser.add_argument(
+        "--window",
+        type=int,
+        default=10,
+        help="episodes averaged at each point of the curve table (runs with episode records)",
+    )
     add_note_option(parser)
-    parser.add_argument("--name", default=None, help="bench/NAME/ and the RESULTS section's name (default: the sweep's directory name), "
-                                                      "e.g. one per env of a sweep run env by env")
-    parser.add_argument("--no-write", action="store_true", help="print only: neither bench/NAME/ nor bench/RESULTS.md is written")
+    parser.add_argument(
+        "--name",
+        default=None,
+        help="bench/NAME/ and the RESULTS section's name (default: the sweep's directory name), "
+        "e.g. one per env of a sweep run env by env",
+    )
+    parser.add_argument(
+        "--no-write", action="store_true", help="print only: neither bench/NAME/ nor bench/RESULTS.md is written"
+    )
     args = parser.parse_args()
 
     from rllib_moeguide.tune.report import _row_name, _smoothing_text, collect_curves, collect_episodes, write_report
@@ -59,8 +78,16 @@ def main() -> int:
         reached = curves.groupby("trial")["env_steps"].max()
         planned = args.planned
         grid = np.arange(args.every, int(reached.min()) + 1, args.every)
-        lines = ["| method / setting | " + " | ".join(f"{s // 1000}k" for s in grid) + " |", "|---|" + "---:|" * len(grid)]
-        for value, label, digits in (("extrinsic_return", "extrinsic", 1), ("intrinsic_return", "intrinsic", 1), ("episode_length", "episode length", 0), ("checkpoints_reached", "checkpoints", 1)):
+        lines = [
+            "| method / setting | " + " | ".join(f"{s // 1000}k" for s in grid) + " |",
+            "|---|" + "---:|" * len(grid),
+        ]
+        for value, label, digits in (
+            ("extrinsic_return", "extrinsic", 1),
+            ("intrinsic_return", "intrinsic", 1),
+            ("episode_length", "episode length", 0),
+            ("checkpoints_reached", "checkpoints", 1),
+        ):
             if value not in curves or curves[value].dropna().empty:
                 continue
             for row, group in curves.groupby("row"):
@@ -69,35 +96,72 @@ def main() -> int:
                 cells = []
                 for steps in grid:
                     # each trial's last value at or before `steps`, then mean +- std over seeds
-                    at = group[group["env_steps"] <= steps].dropna(subset=[value]).sort_values("env_steps").groupby("trial").tail(1)[value]
-                    cells.append(f"{at.mean():.{digits}f} ± {at.std(ddof=1):.{digits}f}" if len(at) > 1 else (f"{at.mean():.{digits}f}" if len(at) else "–"))
+                    at = (
+                        group[group["env_steps"] <= steps]
+                        .dropna(subset=[value])
+                        .sort_values("env_steps")
+                        .groupby("trial")
+                        .tail(1)[value]
+                    )
+                    cells.append(
+                        f"{at.mean():.{digits}f} ± {at.std(ddof=1):.{digits}f}"
+                        if len(at) > 1
+                        else (f"{at.mean():.{digits}f}" if len(at) else "–")
+                    )
                 lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
         episodes = collect_episodes(args.sweep_dir)
         if len(episodes):  # exact: episode records, not RLlib's per-iteration means
             episodes = episodes.assign(row=rows(episodes))
             lines = lines[:2]
-            for value, label, digits in (("return", "extrinsic", 1), ("intrinsic_return", "intrinsic", 1), ("length", "episode length", 0), ("checkpoints", "checkpoints", 1)):
+            for value, label, digits in (
+                ("return", "extrinsic", 1),
+                ("intrinsic_return", "intrinsic", 1),
+                ("length", "episode length", 0),
+                ("checkpoints", "checkpoints", 1),
+            ):
                 if episodes[value].dropna().empty:
                     continue
                 for row, group in episodes.groupby("row"):
                     cells = []
                     for steps in grid:
-                        at = group[group["env_steps"] <= steps].dropna(subset=[value]).groupby("trial")[value].apply(lambda v: v.iloc[-args.window:].mean())
-                        cells.append(f"{at.mean():.{digits}f} ± {at.std(ddof=1):.{digits}f}" if len(at) > 1 else (f"{at.mean():.{digits}f}" if len(at) else "–"))
+                        at = (
+                            group[group["env_steps"] <= steps]
+                            .dropna(subset=[value])
+                            .groupby("trial")[value]
+                            .apply(lambda v: v.iloc[-args.window :].mean())
+                        )
+                        cells.append(
+                            f"{at.mean():.{digits}f} ± {at.std(ddof=1):.{digits}f}"
+                            if len(at) > 1
+                            else (f"{at.mean():.{digits}f}" if len(at) else "–")
+                        )
                     lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
-            what = (f"Mean ± std over seeds of each trial's mean over its last {args.window} episodes that ended by then (from its"
-                    f" episode records: extrinsic return, Σ R_sim per episode, episode length and, in sparse envs, checkpoints reached),"
-                    f" every {args.every} env steps:")
+            what = (
+                f"Mean ± std over seeds of each trial's mean over its last {args.window} episodes that ended "
+                "by then (from its"
+                " episode records: extrinsic return, Σ R_sim per episode, episode length and, in sparse envs, "
+                "checkpoints reached),"
+                f" every {args.every} env steps:"
+            )
         else:
-            what = (f"Mean ± std over seeds of RLlib's `episode_return_mean` (extrinsic), of Σ R_sim per episode (intrinsic), of"
-                    f" `episode_len_mean` and, where logged (sparse envs), of the checkpoints reached per episode -- each RLlib's mean over"
-                    f" the episodes that ended in one iteration (at most {_smoothing_text(curves)}; this run has no episode records) --"
-                    f" every {args.every} env steps:")
+            what = (
+                "Mean ± std over seeds of RLlib's `episode_return_mean` (extrinsic), of Σ R_sim per episode "
+                "(intrinsic), of"
+                " `episode_len_mean` and, where logged (sparse envs), of the checkpoints reached per episode "
+                "-- each RLlib's mean over"
+                f" the episodes that ended in one iteration (at most {_smoothing_text(curves)}; this run has "
+                "no episode records) --"
+                f" every {args.every} env steps:"
+            )
         table = "\n".join(lines)
         print(table)
         body = [
-            f"Sweep `{name}` ({report.num_trials} trials): env steps reached per trial {int(reached.min())}–{int(reached.max())}"
-            + (f" of the planned {planned}" if planned else "") + ". Files: `bench/" + name + "/` (curves.csv, final tables, learning_curves.png).",
+            f"Sweep `{name}` ({report.num_trials} trials): env steps reached per trial "
+            f"{int(reached.min())}–{int(reached.max())}"
+            + (f" of the planned {planned}" if planned else "")
+            + ". Files: `bench/"
+            + name
+            + "/` (curves.csv, final tables, learning_curves.png).",
             "",
             what,
             "",

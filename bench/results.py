@@ -32,8 +32,15 @@ def machine(threads: int | None = None) -> str:
                     break
     except OSError:
         pass
-    isa = ("AVX-512 and AMX" if "amx_tile" in flags else "AVX-512" if "avx512f" in flags else "AVX2, no AVX-512" if "avx2" in flags
-           else None)
+    isa = (
+        "AVX-512 and AMX"
+        if "amx_tile" in flags
+        else "AVX-512"
+        if "avx512f" in flags
+        else "AVX2, no AVX-512"
+        if "avx2" in flags
+        else None
+    )
     cpu += f" ({isa})" if isa else ""
     try:
         import torch
@@ -46,7 +53,9 @@ def machine(threads: int | None = None) -> str:
 
 def git_commit() -> str:
     try:
-        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=os.path.dirname(RESULTS))
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=os.path.dirname(RESULTS)
+        )
         return out.stdout.strip() or "uncommitted"
     except OSError:
         return "unknown"
@@ -54,7 +63,12 @@ def git_commit() -> str:
 
 def add_note_option(parser) -> None:
     """A bench's repeatable ``--note TEXT`` (see :func:`write_section`)."""
-    parser.add_argument("--note", action="append", default=[], help="a line about how the run went (load on the box, resumes); repeatable")
+    parser.add_argument(
+        "--note",
+        action="append",
+        default=[],
+        help="a line about how the run went (load on the box, resumes); repeatable",
+    )
 
 
 def write_section(name: str, body: str, notes: list[str] = (), threads: int | None = None) -> None:
@@ -90,8 +104,12 @@ def run_child(script: str, args: list, what: str, progress: str | None = None, p
     import json
     import threading
 
-    proc = subprocess.Popen([python or sys.executable, os.path.abspath(script), *map(str, args)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [python or sys.executable, os.path.abspath(script), *map(str, args)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     tail: list[str] = []
 
     def drain_stderr():
@@ -126,8 +144,9 @@ def checkpoint_config_state(checkpoint: str) -> dict:
         return pickle.load(handle)["ctor_args_and_kwargs"][0][0]
 
 
-def write_table(out: str, table: str, section: str, body: str, plot=None, readme: str | None = None,
-                readme_table: str | None = None) -> None:
+def write_table(
+    out: str, table: str, section: str, body: str, plot=None, readme: str | None = None, readme_table: str | None = None
+) -> None:
     """Write a results table everywhere it goes: ``out``/table.md, ``plot(path)`` to ``out``/learning_curves.png,
     the RESULTS.md section ``section`` (``body``), and with ``readme`` the docs' block of that name
     (``readme_table``, default ``table``; see :func:`write_readme_block`)."""
@@ -136,7 +155,9 @@ def write_table(out: str, table: str, section: str, body: str, plot=None, readme
         handle.write(table + "\n")
     if plot is not None:
         plot(os.path.join(out, "learning_curves.png"))
-    write_section(section, _doc_blocks().relink(body, os.path.join(os.path.dirname(RESULTS), "table"), os.path.dirname(RESULTS)))
+    write_section(
+        section, _doc_blocks().relink(body, os.path.join(os.path.dirname(RESULTS), "table"), os.path.dirname(RESULTS))
+    )
     print("written to bench/RESULTS.md and", out)
     if readme:
         write_readme_block(readme, table if readme_table is None else readme_table)
@@ -153,7 +174,8 @@ def _doc_blocks():
 
 
 def write_readme_block(name: str, table: str) -> None:
-    """Put ``table`` (written for bench/<dir>/, links ``../x``) between ``<!-- name -->`` and ``<!-- /name -->`` in every
+    """Put ``table`` (written for bench/<dir>/, links ``../x``) between ``<!-- name -->`` and ``<!-- /name -->``
+    in every
     page holding that block (README.md, docs/*.md), with its links made relative to each page."""
     root = os.path.dirname(os.path.dirname(RESULTS))
     for page in _doc_blocks().write(name, table.splitlines(), root=root, links_from="bench/table"):

@@ -44,9 +44,22 @@ def measure(steps: int, seed: int = 0) -> dict:
     import sbx
     from sbx import SAC
 
-    model = SAC("MlpPolicy", gym.make(ENV), learning_rate=3e-4, buffer_size=100_000, learning_starts=LEARNING_STARTS,
-                batch_size=256, tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1, ent_coef="auto",
-                policy_kwargs=dict(net_arch=[256, 256]), seed=seed, verbose=0)
+    model = SAC(
+        "MlpPolicy",
+        gym.make(ENV),
+        learning_rate=3e-4,
+        buffer_size=100_000,
+        learning_starts=LEARNING_STARTS,
+        batch_size=256,
+        tau=0.005,
+        gamma=0.99,
+        train_freq=1,
+        gradient_steps=1,
+        ent_coef="auto",
+        policy_kwargs=dict(net_arch=[256, 256]),
+        seed=seed,
+        verbose=0,
+    )
     parts = {"collect": 0.0, "train": 0.0}
     model.collect_rollouts = _timed(model.collect_rollouts, parts, "collect")
     model.train = _timed(model.train, parts, "train", sync=lambda: jax.block_until_ready(model.policy.qf_state.params))
@@ -55,8 +68,14 @@ def measure(steps: int, seed: int = 0) -> dict:
     start = time.perf_counter()
     model.learn(total_timesteps=steps, reset_num_timesteps=False, progress_bar=False)
     elapsed = time.perf_counter() - start
-    return {"steps_per_s": steps / elapsed, "env_loop_ms": 1e3 * parts["collect"] / steps, "update_ms": 1e3 * parts["train"] / steps,
-            "sbx": sbx.__version__, "jax": jax.__version__, "devices": [str(d) for d in jax.devices()]}
+    return {
+        "steps_per_s": steps / elapsed,
+        "env_loop_ms": 1e3 * parts["collect"] / steps,
+        "update_ms": 1e3 * parts["train"] / steps,
+        "sbx": sbx.__version__,
+        "jax": jax.__version__,
+        "devices": [str(d) for d in jax.devices()],
+    }
 
 
 def main() -> int:
@@ -69,8 +88,11 @@ def main() -> int:
     try:
         result = measure(args.steps, args.seed)
     except ImportError as err:
-        sys.stderr.write(f"bench/sbx_sac.py needs SBX and JAX ({err}); make their virtualenv with "
-                         f"`python bench/throughput_vs_sb3.py --setup-sbx` and run this with {os.path.join('.venv-sbx', 'bin', 'python')}\n")
+        sys.stderr.write(
+            f"bench/sbx_sac.py needs SBX and JAX ({err}); make their virtualenv with "
+            "`python bench/throughput_vs_sb3.py --setup-sbx` and run this with "
+            f"{os.path.join('.venv-sbx', 'bin', 'python')}\n"
+        )
         return 2
     print(json.dumps(result))
     return 0

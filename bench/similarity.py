@@ -21,7 +21,6 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from results import write_section  # noqa: E402
-
 from rllib_moeguide.rewards import RewardMapping  # noqa: E402
 from rllib_moeguide.similarity import MixtureOfAutoencoders, VariationalAutoencoder  # noqa: E402
 
@@ -89,7 +88,9 @@ def allocator_effect() -> list[tuple[str, float, float]]:
     rows = []
     for label, value in (("glibc defaults (RLLIB_MOEGUIDE_MALLOPT=0)", "0"), ("keep_freed_memory (default)", "1")):
         env = dict(os.environ, RLLIB_MOEGUIDE_MALLOPT=value)
-        out = subprocess.run([sys.executable, "-c", ALLOCATOR_PROBE], env=env, capture_output=True, text=True, check=True).stdout
+        out = subprocess.run(
+            [sys.executable, "-c", ALLOCATOR_PROBE], env=env, capture_output=True, text=True, check=True
+        ).stdout
         ms, faults = (float(v) for v in out.split())
         rows.append((label, ms, faults))
         print(f"  {label:<45} {ms:6.2f} ms/epoch  {faults:8.0f} page faults/epoch", flush=True)
@@ -105,8 +106,14 @@ def main() -> int:
     x = states(2000, 17)
     fit_rows = []
     configs = [
-        ("MoE 4 experts, bottleneck 7, hidden (32,) [defaults]", lambda: MixtureOfAutoencoders(17, num_experts=4, bottleneck=7)),
-        ("MoE 4 experts, bottleneck 7, hidden (64,)", lambda: MixtureOfAutoencoders(17, num_experts=4, bottleneck=7, hidden=(64,), gate_hidden=(64,))),
+        (
+            "MoE 4 experts, bottleneck 7, hidden (32,) [defaults]",
+            lambda: MixtureOfAutoencoders(17, num_experts=4, bottleneck=7),
+        ),
+        (
+            "MoE 4 experts, bottleneck 7, hidden (64,)",
+            lambda: MixtureOfAutoencoders(17, num_experts=4, bottleneck=7, hidden=(64,), gate_hidden=(64,)),
+        ),
         ("MoE 2 experts, bottleneck 7, hidden (32,)", lambda: MixtureOfAutoencoders(17, num_experts=2, bottleneck=7)),
         ("Autoencoder, bottleneck 7, hidden (32,)", lambda: MixtureOfAutoencoders(17, num_experts=1, bottleneck=7)),
         ("VAE, bottleneck 7, hidden (32,)", lambda: VariationalAutoencoder(17, bottleneck=7)),
@@ -134,7 +141,8 @@ def main() -> int:
         "Goals: 3000-epoch fit on 2,000 x 17 states with 4 experts <= 10 s; loss+reward <= 2 us/state at batch >= 256.",
         "",
         f"**Default MoE (4 experts) fit: {goal_fit:.2f} s — goal {'met' if goal_fit <= FIT_GOAL_S else 'NOT met'}. "
-        f"Scoring at batch 256: {score_rows[1][1]:.2f} us/state — goal {'met' if score_rows[1][1] <= SCORE_GOAL_US else 'NOT met'}.**",
+        f"Scoring at batch 256: {score_rows[1][1]:.2f} us/state — goal "
+        f"{'met' if score_rows[1][1] <= SCORE_GOAL_US else 'NOT met'}.**",
         "",
         f"| fit: 3000 epochs, 2000 x 17 states (best of {args.repeats}) | seconds |",
         "|---|---:|",

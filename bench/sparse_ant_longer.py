@@ -37,11 +37,17 @@ import pandas as pd
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from reduced_table import cell, plot_arms, verdict  # noqa: E402
-from results import write_table  # noqa: E402
 from sparse_table import PAPER  # noqa: E402
 
-from rllib_moeguide.tune.report import (RESULT_FILE, env_steps_reached, result_lines, training_seconds, trial_dirs,  # noqa: E402
-                                         trial_meta)
+from results import write_table  # noqa: E402
+from rllib_moeguide.tune.report import (
+    RESULT_FILE,
+    env_steps_reached,
+    result_lines,
+    training_seconds,
+    trial_dirs,  # noqa: E402
+    trial_meta,
+)
 from rllib_moeguide.tune.summary import format_duration  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -78,8 +84,10 @@ def kept_trials(trials_dir: str) -> dict[tuple[str, int], tuple[str, float, floa
             continue
         key = (meta["method"], meta["seed"])
         if meta["env"] != ENV or key not in PLAN:
-            raise PlanError(f"{trial_dir}: {meta['method']} seed {meta['seed']} on {meta['env']} is not one of the "
-                            f"pre-registered trials ({', '.join(f'{a} seed {s}' for a, s in PLAN)} on {ENV})")
+            raise PlanError(
+                f"{trial_dir}: {meta['method']} seed {meta['seed']} on {meta['env']} is not one of the "
+                f"pre-registered trials ({', '.join(f'{a} seed {s}' for a, s in PLAN)} on {ENV})"
+            )
         if key in kept:
             raise PlanError(f"{trial_dir}: {key[0]} seed {key[1]} is kept twice (also {kept[key][0]}); remove one")
         results = list(result_lines(os.path.join(trial_dir, RESULT_FILE)))
@@ -90,14 +98,19 @@ def kept_trials(trials_dir: str) -> dict[tuple[str, int], tuple[str, float, floa
 def next_commands(arm: str, seed: int, trials_dir: str) -> list[str]:
     """The run and keep commands of the pre-registered trial ``arm`` / ``seed`` (from the repository's root)."""
     output = f"results/sparse-ant-300k-{'moe' if arm == 'MoE-GUIDE' else 'er'}-s{seed}"
-    return [f"python -m rllib_moeguide.tune --config tune_configs/sparse_reduced.yaml --env {ENV} --only {arm} --seeds {seed} "
-            f"--budget 3 --cpus-per-trial 2 --output {output}",
-            f"python -m rllib_moeguide.tune.keep {output}/sparse_reduced {os.path.relpath(trials_dir, os.path.dirname(HERE))} "
-            f"--planned {PLANNED}"]
+    return [
+        f"python -m rllib_moeguide.tune --config tune_configs/sparse_reduced.yaml --env {ENV} --only {arm} "
+        f"--seeds {seed} "
+        f"--budget 3 --cpus-per-trial 2 --output {output}",
+        f"python -m rllib_moeguide.tune.keep {output}/sparse_reduced "
+        f"{os.path.relpath(trials_dir, os.path.dirname(HERE))} "
+        f"--planned {PLANNED}",
+    ]
 
 
 def progress(kept: dict, trials_dir: str) -> tuple[str, bool]:
-    """What is kept in ``trials_dir`` and what runs next (no figure); and whether all of :data:`PLAN` is in at :data:`PLANNED` env steps."""
+    """What is kept in ``trials_dir`` and what runs next (no figure); and whether all of :data:`PLAN` is in at
+    :data:`PLANNED` env steps."""
     done = [key for key in PLAN if key in kept and kept[key][1] >= PLANNED]
     lines = [f"{len(done)} of {len(PLAN)} pre-registered trials kept at {PLANNED:,} env steps:"]
     for arm, seed in PLAN:
@@ -111,15 +124,19 @@ def progress(kept: dict, trials_dir: str) -> tuple[str, bool]:
     complete = len(done) == len(PLAN)
     if not complete:
         arm, seed = next(key for key in PLAN if key not in done)
-        lines += [f"next: {arm} seed {seed}, alone on the box from a session's first minute (~2 h):",
-                  *(f"  {c}" for c in next_commands(arm, seed, trials_dir)),
-                  "No figure is printed before all six are in (the pre-registration)."]
+        lines += [
+            f"next: {arm} seed {seed}, alone on the box from a session's first minute (~2 h):",
+            *(f"  {c}" for c in next_commands(arm, seed, trials_dir)),
+            "No figure is printed before all six are in (the pre-registration).",
+        ]
     return "\n".join(lines), complete
 
 
 def reproduction_command(trials_dir: str) -> str:
-    return (f"python bench/reproduction.py {os.path.relpath(trials_dir, os.path.dirname(HERE))} --name sparse_ant_300k "
-            f"--planned {PLANNED} --final-episodes {FINAL_EPISODES} --every 30000")
+    return (
+        f"python bench/reproduction.py {os.path.relpath(trials_dir, os.path.dirname(HERE))} --name sparse_ant_300k "
+        f"--planned {PLANNED} --final-episodes {FINAL_EPISODES} --every 30000"
+    )
 
 
 def load_report(report_dir: str, kept: dict, trials_dir: str) -> tuple[pd.DataFrame, pd.DataFrame]:
@@ -134,24 +151,31 @@ def load_report(report_dir: str, kept: dict, trials_dir: str) -> tuple[pd.DataFr
     per_trial = pd.read_csv(path)
     names = {name for name, *_ in kept.values()}
     if set(per_trial["trial"]) != names:
-        raise FileNotFoundError(f"{path} is the report of other trials ({len(per_trial)} rows; the kept trials are "
-                                f"{sorted(names)}); write it again: {reproduction_command(trials_dir)}")
+        raise FileNotFoundError(
+            f"{path} is the report of other trials ({len(per_trial)} rows; the kept trials are "
+            f"{sorted(names)}); write it again: {reproduction_command(trials_dir)}"
+        )
     windows = set(per_trial["window"].dropna().astype(str)) if "window" in per_trial else set()
     if not windows or not all(w.startswith(f"last {FINAL_EPISODES} ") for w in windows):
-        raise FileNotFoundError(f"{path}: final window {sorted(windows)}, the pre-registration's is the last "
-                                f"{FINAL_EPISODES} episodes; write it again: {reproduction_command(trials_dir)}")
+        raise FileNotFoundError(
+            f"{path}: final window {sorted(windows)}, the pre-registration's is the last "
+            f"{FINAL_EPISODES} episodes; write it again: {reproduction_command(trials_dir)}"
+        )
     episodes_path = os.path.join(report_dir, "episodes.csv")
     episodes = pd.read_csv(episodes_path) if os.path.isfile(episodes_path) else pd.DataFrame()
     return per_trial, episodes
 
 
 def table(longer: pd.DataFrame, baseline: pd.DataFrame) -> tuple[str, str, str]:
-    """The markdown table, the 300k verdict and the 100k verdict (MoE-GUIDE against ER-only) of the two runs' per-trial rows."""
-    lines = ["| arm | paper 1M (return) | checkpoints per episode, 100k (the sparse table's run) | checkpoints per episode, "
-             "300k (the longer run) | Σ R_sim per episode (300k) | fell (last 20, 300k) | episode length (last 20, 300k) | "
-             "x at an episode's end (last 20, 300k) | furthest x at an episode's end (300k; first checkpoint at 5) | "
-             "seeds that reached a checkpoint (300k) |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    """The markdown table, the 300k verdict and the 100k verdict (MoE-GUIDE against ER-only) of the two runs'
+    per-trial rows."""
+    lines = [
+        "| arm | paper 1M (return) | checkpoints per episode, 100k (the sparse table's run) | checkpoints per episode, "
+        "300k (the longer run) | Σ R_sim per episode (300k) | fell (last 20, 300k) | episode length (last 20, 300k) | "
+        "x at an episode's end (last 20, 300k) | furthest x at an episode's end (300k; first checkpoint at 5) | "
+        "seeds that reached a checkpoint (300k) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for arm in ARMS:
         long_rows, base_rows = longer[longer["row"] == arm], baseline[baseline["row"] == arm]
         mean, std = PAPER[ENV][arm]
@@ -159,14 +183,18 @@ def table(longer: pd.DataFrame, baseline: pd.DataFrame) -> tuple[str, str, str]:
         hits = int((long_rows["episodes_with_checkpoints"].fillna(0) > 0).sum())
         intrinsic = cell(long_rows["final_intrinsic"].dropna()) if arm != "ER-only" else "–"
 
-        def described(column: str, digits: int = 1) -> str:  # descriptive columns; absent from older reports
-            return cell(long_rows[column].dropna(), digits=digits) if column in long_rows else "–"
+        def described(
+            column: str, digits: int = 1, rows=long_rows
+        ) -> str:  # descriptive columns; absent from older reports
+            return cell(rows[column].dropna(), digits=digits) if column in rows else "–"
 
-        lines.append(f"| {arm} | {mean:.1f} ± {std:.1f} | {cell(base_rows['final_checkpoints'].dropna(), digits=2)} | "
-                     f"**{cell(long_rows['final_checkpoints'].dropna(), digits=2)}** | {intrinsic} | "
-                     f"{cell(long_rows['final_falls'].dropna() * 100)} % | {described('final_length', 0)} | "
-                     f"{described('final_x_progress', 2)} | {f'{furthest.max():.1f}' if len(furthest) else '–'} | "
-                     f"{hits} of {len(long_rows)} |")
+        lines.append(
+            f"| {arm} | {mean:.1f} ± {std:.1f} | {cell(base_rows['final_checkpoints'].dropna(), digits=2)} | "
+            f"**{cell(long_rows['final_checkpoints'].dropna(), digits=2)}** | {intrinsic} | "
+            f"{cell(long_rows['final_falls'].dropna() * 100)} % | {described('final_length', 0)} | "
+            f"{described('final_x_progress', 2)} | {f'{furthest.max():.1f}' if len(furthest) else '–'} | "
+            f"{hits} of {len(long_rows)} |"
+        )
 
     def judged(rows: pd.DataFrame) -> str:
         moe = rows[rows["row"] == "MoE-GUIDE"]["final_checkpoints"].dropna()
@@ -179,11 +207,18 @@ def table(longer: pd.DataFrame, baseline: pd.DataFrame) -> tuple[str, str, str]:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", default=TRIALS, help="the kept trials (python -m rllib_moeguide.tune.keep's DEST)")
-    parser.add_argument("--report", default=REPORT, help="where bench/reproduction.py wrote their report; table.md and the figure go here")
+    parser.add_argument(
+        "--report",
+        default=REPORT,
+        help="where bench/reproduction.py wrote their report; table.md and the figure go here",
+    )
     parser.add_argument("--baseline", default=BASELINE, help="the same arms' report at 100k (final_per_trial.csv)")
     parser.add_argument("--no-write", action="store_true", help="print only")
-    parser.add_argument("--readme", action="store_true",
-                        help="also put the table into README.md between its <!-- sparse-ant-300k-table --> markers")
+    parser.add_argument(
+        "--readme",
+        action="store_true",
+        help="also put the table into README.md between its <!-- sparse-ant-300k-table --> markers",
+    )
     args = parser.parse_args(argv)
     try:
         kept = kept_trials(args.trials)
@@ -203,26 +238,40 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     markdown, at_300k, at_100k = table(longer, pd.read_csv(baseline_path))
-    result = (f"{markdown}\n\nVerdict (pre-registered; the longer run, {PLANNED:,} env steps, seeds 0-2), MoE-GUIDE against "
-              f"ER-only: **{at_300k}** in checkpoints reached per episode over each trial's last {FINAL_EPISODES} episodes "
-              f"(at 100k, the sparse table's run: {at_100k}).")
+    result = (
+        f"{markdown}\n\nVerdict (pre-registered; the longer run, {PLANNED:,} env steps, seeds 0-2), MoE-GUIDE against "
+        f"ER-only: **{at_300k}** in checkpoints reached per episode over each trial's last {FINAL_EPISODES} episodes "
+        f"(at 100k, the sparse table's run: {at_100k})."
+    )
     print("\n" + result)
     if args.no_write:
         return 0
-    body = (f"The longer run, labelled as such (pre-registration above): {ENV}, ER-only and MoE-GUIDE with the sparse "
-            f"table's recipe at `--budget 3` ({PLANNED:,} env steps per trial; decay `auto` 0.999996667, β 0.72 at 100k and "
-            f"0.37 at 300k; pretraining `auto` 30k env steps; buffer 100k), seeds 0-2, each trial run whole in its own "
-            f"session. Each figure: mean ± std over seeds of each trial's mean over its last {FINAL_EPISODES} episodes "
-            f"(episode records; an episode that fell counts the checkpoints it crossed before the fall, while its return is "
-            f"−1); the 100k column is the sparse table's run of the same arms and "
-            f"seeds. Paper: final mean return of its checkpoint reward at 1M, 5 seeds (compare directions, not sizes). "
-            f"Figure: `bench/sparse_ant_300k/learning_curves.png`; per trial: `bench/sparse_ant_300k/final_per_trial.csv`."
-            f"\n\n{result}")
+    body = (
+        f"The longer run, labelled as such (pre-registration above): {ENV}, ER-only and MoE-GUIDE with the sparse "
+        f"table's recipe at `--budget 3` ({PLANNED:,} env steps per trial; decay `auto` 0.999996667, β 0.72 at "
+        "100k and "
+        f"0.37 at 300k; pretraining `auto` 30k env steps; buffer 100k), seeds 0-2, each trial run whole in its own "
+        f"session. Each figure: mean ± std over seeds of each trial's mean over its last {FINAL_EPISODES} episodes "
+        "(episode records; an episode that fell counts the checkpoints it crossed before the fall, while its "
+        "return is "
+        f"−1); the 100k column is the sparse table's run of the same arms and "
+        f"seeds. Paper: final mean return of its checkpoint reward at 1M, 5 seeds (compare directions, not sizes). "
+        f"Figure: `bench/sparse_ant_300k/learning_curves.png`; per trial: `bench/sparse_ant_300k/final_per_trial.csv`."
+        f"\n\n{result}"
+    )
 
     def plot(path):
-        plot_arms({ENV: episodes}, "checkpoints", path, envs=(ENV,), arms=ARMS,
-                  panel_width=6.0, ylabel="checkpoints reached per episode\n(last 10 episodes; mean ± std over seeds)",
-                  title="SparseAnt-v5, the longer run: 300k env steps, seeds 0-2", budget=PLANNED)
+        plot_arms(
+            {ENV: episodes},
+            "checkpoints",
+            path,
+            envs=(ENV,),
+            arms=ARMS,
+            panel_width=6.0,
+            ylabel="checkpoints reached per episode\n(last 10 episodes; mean ± std over seeds)",
+            title="SparseAnt-v5, the longer run: 300k env steps, seeds 0-2",
+            budget=PLANNED,
+        )
 
     write_table(args.report, result, SECTION, body, plot=plot, readme="sparse-ant-300k-table" if args.readme else None)
     return 0

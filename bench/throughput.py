@@ -78,8 +78,13 @@ class BareSAC:
         self.pi_opt = torch.optim.Adam(self.actor.parameters(), lr=3e-4)
         self.a_opt = torch.optim.Adam([self.log_alpha], lr=3e-4)
         cap = 100_000
-        self.buf = {"o": np.zeros((cap, obs_dim), np.float32), "a": np.zeros((cap, act_dim), np.float32),
-                    "r": np.zeros(cap, np.float32), "o2": np.zeros((cap, obs_dim), np.float32), "d": np.zeros(cap, np.float32)}
+        self.buf = {
+            "o": np.zeros((cap, obs_dim), np.float32),
+            "a": np.zeros((cap, act_dim), np.float32),
+            "r": np.zeros(cap, np.float32),
+            "o2": np.zeros((cap, obs_dim), np.float32),
+            "d": np.zeros(cap, np.float32),
+        }
         self.cap, self.n, self.ptr = cap, 0, 0
         self.obs, _ = self.env.reset(seed=seed)
         self.steps = 0
@@ -120,14 +125,22 @@ class BareSAC:
             oa2 = torch.cat([o2, a2], -1)
             target = r + 0.99 * (1 - d) * (torch.min(self.q1_t(oa2), self.q2_t(oa2)).squeeze(-1) - alpha * logp2)
         oa = torch.cat([o, a], -1)
-        q_loss = torch.nn.functional.huber_loss(self.q1(oa).squeeze(-1), target) + torch.nn.functional.huber_loss(self.q2(oa).squeeze(-1), target)
-        self.q_opt.zero_grad(); q_loss.backward(); self.q_opt.step()
+        q_loss = torch.nn.functional.huber_loss(self.q1(oa).squeeze(-1), target) + torch.nn.functional.huber_loss(
+            self.q2(oa).squeeze(-1), target
+        )
+        self.q_opt.zero_grad()
+        q_loss.backward()
+        self.q_opt.step()
         pi, logp = self._policy(o)
         opi = torch.cat([o, pi], -1)
         pi_loss = (alpha * logp - torch.min(self.q1(opi), self.q2(opi)).squeeze(-1)).mean()
-        self.pi_opt.zero_grad(); pi_loss.backward(); self.pi_opt.step()
+        self.pi_opt.zero_grad()
+        pi_loss.backward()
+        self.pi_opt.step()
         a_loss = -(self.log_alpha * (logp.detach() + self.target_entropy)).mean()
-        self.a_opt.zero_grad(); a_loss.backward(); self.a_opt.step()
+        self.a_opt.zero_grad()
+        a_loss.backward()
+        self.a_opt.step()
         with torch.no_grad():
             for net, tgt in ((self.q1, self.q1_t), (self.q2, self.q2_t)):
                 for p, tp in zip(net.parameters(), tgt.parameters()):
@@ -166,7 +179,11 @@ def time_phases(runner, name: str) -> PhaseTimer:
     algo = runner.algo
     timer.wrap(algo.env_runner_group.local_env_runner, "sample", "EnvRunner.sample (act + env step)")
     buffer = algo.local_replay_buffer
-    for method, label in (("add", "replay add"), ("sample", "replay sample"), ("update_priorities", "priority write-back")):
+    for method, label in (
+        ("add", "replay add"),
+        ("sample", "replay sample"),
+        ("update_priorities", "priority write-back"),
+    ):
         timer.wrap(buffer, method, label)
     timer.wrap(algo.learner_group, "update", "LearnerGroup.update")
     return timer
@@ -196,16 +213,35 @@ def rllib_configs() -> dict:
         return (
             config.environment(ENV)
             .env_runners(num_env_runners=0)
-            .training(gamma=0.99, actor_lr=3e-4, critic_lr=3e-4, alpha_lr=3e-4, tau=5e-3, train_batch_size_per_learner=256,
-                      n_step=1, num_steps_sampled_before_learning_starts=LEARNING_STARTS)
+            .training(
+                gamma=0.99,
+                actor_lr=3e-4,
+                critic_lr=3e-4,
+                alpha_lr=3e-4,
+                tau=5e-3,
+                train_batch_size_per_learner=256,
+                n_step=1,
+                num_steps_sampled_before_learning_starts=LEARNING_STARTS,
+            )
             .reporting(min_sample_timesteps_per_iteration=100, min_time_s_per_iteration=0)
             .debugging(seed=0)
         )
 
     paper_model = {"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "head_fcnet_hiddens": []}
-    stock = common(SACConfig()).rl_module(rl_module_spec=RLModuleSpec(catalog_class=PaperSACCatalog), model_config=paper_model)
-    moe = dict(method="moe_guide", demos="shipped:Hopper-v5", num_experts=2, bottleneck=4, l_min=0.03, l_max=0.05,
-               steepness=100, scale=2, similarity_epochs=300)
+    stock = common(SACConfig()).rl_module(
+        rl_module_spec=RLModuleSpec(catalog_class=PaperSACCatalog), model_config=paper_model
+    )
+    moe = dict(
+        method="moe_guide",
+        demos="shipped:Hopper-v5",
+        num_experts=2,
+        bottleneck=4,
+        l_min=0.03,
+        l_max=0.05,
+        steepness=100,
+        scale=2,
+        similarity_epochs=300,
+    )
     uniform = {"type": "EpisodeReplayBuffer", "capacity": 1_000_000}
     return {
         "stock RLlib SAC": stock,
@@ -214,23 +250,47 @@ def rllib_configs() -> dict:
         # Thresholds below any state's loss: R_sim = 0 everywhere, so the run follows er's trajectory exactly (same
         # seed, same rewards) while doing all of guidance's work -- the difference is guidance's cost alone.
         ZERO: common(MoEGuideConfig()).moe_guide(**{**moe, "l_min": 1e-9, "l_max": 2e-9}),
-        "fast path, er, uniform replay": common(MoEGuideConfig()).training(replay_buffer_config=uniform).moe_guide(method="er"),
+        "fast path, er, uniform replay": common(MoEGuideConfig())
+        .training(replay_buffer_config=uniform)
+        .moe_guide(method="er"),
         "fast path, er, stock learner": common(MoEGuideConfig()).moe_guide(method="er").fast_path(learner="rllib"),
-        "fast path, er, 4 env steps per training step": common(MoEGuideConfig()).env_runners(rollout_fragment_length=4).moe_guide(method="er"),
+        "fast path, er, 4 env steps per training step": common(MoEGuideConfig())
+        .env_runners(rollout_fragment_length=4)
+        .moe_guide(method="er"),
         RLLIB_SAMPLER: common(MoEGuideConfig()).moe_guide(method="er").fast_path(sampler="rllib"),
         COMPILED: common(MoEGuideConfig()).moe_guide(method="er").fast_path(compile=True),
-        COMPILED_UNIFORM: common(MoEGuideConfig()).training(replay_buffer_config=uniform).moe_guide(method="er").fast_path(compile=True),
+        COMPILED_UNIFORM: common(MoEGuideConfig())
+        .training(replay_buffer_config=uniform)
+        .moe_guide(method="er")
+        .fast_path(compile=True),
     }
 
 
 COMPILED, COMPILED_UNIFORM = "fast path, er, compiled", "fast path, er, uniform replay, compiled"
 #: The fast path with RLlib's connector pipelines piece by piece (fast_path(sampler="rllib"); the others: "lean").
 RLLIB_SAMPLER = "fast path, er, RLlib sampler"
-VARIANTS = ("bare torch SAC", "stock RLlib SAC", "fast path, er", "fast path, moe_guide", ZERO,
-            "fast path, er, uniform replay",
-            "fast path, er, stock learner", "fast path, er, 4 env steps per training step", RLLIB_SAMPLER, COMPILED, COMPILED_UNIFORM)
+VARIANTS = (
+    "bare torch SAC",
+    "stock RLlib SAC",
+    "fast path, er",
+    "fast path, moe_guide",
+    ZERO,
+    "fast path, er, uniform replay",
+    "fast path, er, stock learner",
+    "fast path, er, 4 env steps per training step",
+    RLLIB_SAMPLER,
+    COMPILED,
+    COMPILED_UNIFORM,
+)
 #: --learner-set (the compiled-learner issue): the bare loop and the fast path eager/compiled x prioritized/uniform.
-LEARNER_SET = ("bare torch SAC", "fast path, er", "fast path, er, uniform replay", RLLIB_SAMPLER, COMPILED, COMPILED_UNIFORM)
+LEARNER_SET = (
+    "bare torch SAC",
+    "fast path, er",
+    "fast path, er, uniform replay",
+    RLLIB_SAMPLER,
+    COMPILED,
+    COMPILED_UNIFORM,
+)
 GOAL_COMPILED, GOAL_EAGER_PER = 1.0, 0.9
 
 
@@ -261,9 +321,15 @@ def measure(name: str, steps: int) -> dict:
     if name != "bare torch SAC":  # equal counts for er and "R_sim = 0": the same trajectory
         result["episodes"] = int(runner.algo.metrics.peek(("env_runners", "num_episodes_lifetime"), default=0))
     if name in (COMPILED, COMPILED_UNIFORM):  # compiled indeed, and what the first update's compile cost
-        functions = [f for f in runner.algo.learner_group._learner.__dict__.get("_moe_guide_compiled", {}).values() if f is not None]
+        functions = [
+            f
+            for f in runner.algo.learner_group._learner.__dict__.get("_moe_guide_compiled", {}).values()
+            if f is not None
+        ]
         if not functions or not functions[0].active:
-            raise RuntimeError(f"{name}: the update did not run compiled ({functions[0].failure if functions else 'no compiled loss'})")
+            raise RuntimeError(
+                f"{name}: the update did not run compiled ({functions[0].failure if functions else 'no compiled loss'})"
+            )
         result["compile_s"] = functions[0].compile_seconds
     if name.startswith("fast path, moe_guide"):
         similarity = runner.algo.local_replay_buffer.similarity
@@ -293,8 +359,13 @@ def run_rounds(variants: tuple, args) -> dict:
     if any(name in (COMPILED, COMPILED_UNIFORM) for name in variants) and "TORCHINDUCTOR_CACHE_DIR" not in os.environ:
         # A fresh inductor cache: the first compiled process compiles cold (its time is reported), later ones from it.
         os.environ["TORCHINDUCTOR_CACHE_DIR"] = tempfile.mkdtemp(prefix="bench_throughput_inductor_")
-    out = {"rates": {name: [] for name in variants}, "compile_s": {name: [] for name in variants},
-           "phases": {name: [] for name in variants}, "r_sim_us": [], "episodes": {name: set() for name in variants}}
+    out = {
+        "rates": {name: [] for name in variants},
+        "compile_s": {name: [] for name in variants},
+        "phases": {name: [] for name in variants},
+        "r_sim_us": [],
+        "episodes": {name: set() for name in variants},
+    }
     for round_ in range(args.rounds):
         order = variants if round_ % 2 == 0 else tuple(reversed(variants))
         for name in order:
@@ -310,7 +381,11 @@ def run_rounds(variants: tuple, args) -> dict:
                 out["compile_s"][name].append(result["compile_s"])
             if "phases_ms" in result:
                 out["phases"][name].append(result["phases_ms"])
-            print(f"round {round_ + 1}/{args.rounds}  {name:<30} {steps} steps: {rate:6.1f} steps/s  ({result.get('episodes', '-')} episodes)", flush=True)
+            print(
+                f"round {round_ + 1}/{args.rounds}  {name:<30} {steps} steps: {rate:6.1f} steps/s  "
+                f"({result.get('episodes', '-')} episodes)",
+                flush=True,
+            )
     return out
 
 
@@ -325,7 +400,11 @@ def round_parser(description: str, *, rounds: int, steps: int) -> argparse.Argum
 
 
 #: Modes that were flags of this script and are scripts of their own now.
-MOVED = {"--guided-only": "bench/throughput_guided.py", "--learner-set": "bench/throughput_learners.py", "--sampler-ab": "bench/throughput_sampler.py"}
+MOVED = {
+    "--guided-only": "bench/throughput_guided.py",
+    "--learner-set": "bench/throughput_learners.py",
+    "--sampler-ab": "bench/throughput_sampler.py",
+}
 
 
 def main() -> int:
@@ -353,25 +432,38 @@ def main() -> int:
     # agent's episodes, hence resets and per-step work, which is behaviour rather than cost).
     guided_ratio = med[ZERO] / med["fast path, er"]
     per_round, r_sim_share = guidance_cost(rates, r_sim_us)
-    print(f"fast path (er) / bare = {fast_ratio:.2f} (goal >= {GOAL_BARE}); moe_guide / er = {guided_ratio:.3f} (goal >= {GOAL_GUIDED}); "
-          f"per round {', '.join(f'{r:.3f}' for r in per_round)}; R_sim per added transition {statistics.median(r_sim_us):.0f} us "
-          f"= {100 * r_sim_share:.1f} % of an er env step")
+    print(
+        f"fast path (er) / bare = {fast_ratio:.2f} (goal >= {GOAL_BARE}); moe_guide / er = {guided_ratio:.3f} "
+        f"(goal >= {GOAL_GUIDED}); "
+        f"per round {', '.join(f'{r:.3f}' for r in per_round)}; R_sim per added transition "
+        f"{statistics.median(r_sim_us):.0f} us "
+        f"= {100 * r_sim_share:.1f} % of an er env step"
+    )
     body = [
         f"{ENV}, batch 256, 2 x 256 ReLU actor and twin critics (concat critic), one update per env step, one env, "
-        f"no remote workers; {args.rounds} interleaved rounds of {args.steps} env steps ({args.stock_steps} for stock RLlib) "
+        f"no remote workers; {args.rounds} interleaved rounds of {args.steps} env steps ({args.stock_steps} "
+        "for stock RLlib) "
         f"after a warm-up past learning start ({LEARNING_STARTS}), each measurement in a fresh process. "
         "Steps/s include env stepping, acting, replay and updates.",
         "",
-        f"**fast path (er) / bare torch = {fast_ratio:.2f} — goal >= {GOAL_BARE} {'met' if fast_ratio >= GOAL_BARE else 'NOT met'}. "
-        f"fast path moe_guide (R_sim = 0, er's trajectory) / er = {guided_ratio:.3f} — goal >= {GOAL_GUIDED} {'met' if guided_ratio >= GOAL_GUIDED else 'NOT met'}.**",
+        f"**fast path (er) / bare torch = {fast_ratio:.2f} — goal >= {GOAL_BARE} "
+        f"{'met' if fast_ratio >= GOAL_BARE else 'NOT met'}. "
+        f"fast path moe_guide (R_sim = 0, er's trajectory) / er = {guided_ratio:.3f} — goal >= {GOAL_GUIDED} "
+        f"{'met' if guided_ratio >= GOAL_GUIDED else 'NOT met'}.**",
         "",
         "| variant | median env steps/s | vs bare torch | per round |",
         "|---|---:|---:|---|",
-        *[f"| {name} | {med[name]:.1f} | {med[name] / bare:.2f} | {', '.join(f'{r:.1f}' for r in rates[name])} |" for name in rates],
+        *[
+            f"| {name} | {med[name]:.1f} | {med[name] / bare:.2f} | {', '.join(f'{r:.1f}' for r in rates[name])} |"
+            for name in rates
+        ],
         "",
-        f"moe_guide (R_sim = 0) / er per round (side-by-side runs): {', '.join(f'{r:.3f}' for r in per_round)} (median {statistics.median(per_round):.3f}). "
-        f"What guidance adds per env step, timed on its own: R_sim of the incoming transition, {statistics.median(r_sim_us):.0f} us "
-        f"(median over rounds) = {100 * r_sim_share:.1f} % of a fast-path er env step -- a ratio of {1 / (1 + r_sim_share):.3f} "
+        f"moe_guide (R_sim = 0) / er per round (side-by-side runs): {', '.join(f'{r:.3f}' for r in per_round)} "
+        f"(median {statistics.median(per_round):.3f}). "
+        "What guidance adds per env step, timed on its own: R_sim of the incoming transition, "
+        f"{statistics.median(r_sim_us):.0f} us "
+        f"(median over rounds) = {100 * r_sim_share:.1f} % of a fast-path er env step -- a ratio of "
+        f"{1 / (1 + r_sim_share):.3f} "
         "if nothing else differed (the sampled bonus, beta_t * R_sim[idx], is one vector operation per batch).",
     ]
     if not args.no_write:

@@ -15,8 +15,20 @@ import statistics
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from throughput import (
+    COMPILED,
+    COMPILED_UNIFORM,
+    ENV,
+    GOAL_COMPILED,
+    GOAL_EAGER_PER,
+    LEARNER_SET,
+    LEARNING_STARTS,
+    RLLIB_SAMPLER,
+    round_parser,
+    run_rounds,
+)  # noqa: E402,E501
+
 from results import write_section  # noqa: E402
-from throughput import COMPILED, COMPILED_UNIFORM, ENV, GOAL_COMPILED, GOAL_EAGER_PER, LEARNER_SET, LEARNING_STARTS, RLLIB_SAMPLER, run_rounds, round_parser  # noqa: E402,E501
 
 
 def parse(description: str):
@@ -25,6 +37,7 @@ def parse(description: str):
 
 def learner_set_report(args, rates: dict, compile_s: dict, phases: dict) -> int:
     """The compiled-learner comparison (this script): each fast-path variant against the bare loop of the same round."""
+
     def per_round(name, against):
         return [a / b for a, b in zip(rates[name], rates[against])]
 
@@ -36,30 +49,44 @@ def learner_set_report(args, rates: dict, compile_s: dict, phases: dict) -> int:
     lean_vs_rllib = statistics.median(per_round("fast path, er", RLLIB_SAMPLER))
     lines = [f"{name:<42} {med[name]:6.1f} steps/s  {ratio[name]:.2f} x bare" for name in rates]
     print("\n".join(lines))
-    verdict = (f"compiled fast path, prioritized / bare = {ratio[COMPILED]:.2f} — goal >= {GOAL_COMPILED} "
-               f"{'met' if ratio[COMPILED] >= GOAL_COMPILED else 'NOT met'}; eager fast path, prioritized / bare = "
-               f"{ratio['fast path, er']:.2f} — goal >= {GOAL_EAGER_PER} {'met' if ratio['fast path, er'] >= GOAL_EAGER_PER else 'NOT met'}")
+    verdict = (
+        f"compiled fast path, prioritized / bare = {ratio[COMPILED]:.2f} — goal >= {GOAL_COMPILED} "
+        f"{'met' if ratio[COMPILED] >= GOAL_COMPILED else 'NOT met'}; eager fast path, prioritized / bare = "
+        f"{ratio['fast path, er']:.2f} — goal >= {GOAL_EAGER_PER} "
+        f"{'met' if ratio['fast path, er'] >= GOAL_EAGER_PER else 'NOT met'}"
+    )
     print(verdict)
     cold = [f"{v:.1f}" for v in compile_s[COMPILED] + compile_s[COMPILED_UNIFORM]]
     print("\n".join(phase_table(phases)))
     body = [
-        f"{ENV}, as in the throughput section (batch 256, 2 x 256 nets, one update per env step, one env, learning from "
-        f"step {LEARNING_STARTS}); {args.rounds} interleaved rounds of {args.steps} env steps, each measurement a fresh process. "
-        "Ratios are medians of per-round ratios (runs made side by side), so drift of this shared box cancels. `compiled`: "
-        "`fast_path(compile=True)` (torch.compile, inductor's C++ backend); its processes share one inductor cache made "
-        "fresh for this run, so the first compiled process compiles cold and the others load from the cache. Every fast-path "
-        "row samples with `fast_path(sampler=\"lean\")` (the default) except `RLlib sampler` (RLlib's connector pipelines piece by piece).",
+        f"{ENV}, as in the throughput section (batch 256, 2 x 256 nets, one update per env step, one env, "
+        "learning from "
+        f"step {LEARNING_STARTS}); {args.rounds} interleaved rounds of {args.steps} env steps, each "
+        "measurement a fresh process. "
+        "Ratios are medians of per-round ratios (runs made side by side), so drift of this shared box cancels. "
+        "`compiled`: "
+        "`fast_path(compile=True)` (torch.compile, inductor's C++ backend); its processes share one inductor "
+        "cache made "
+        "fresh for this run, so the first compiled process compiles cold and the others load from the cache. "
+        "Every fast-path "
+        'row samples with `fast_path(sampler="lean")` (the default) except `RLlib sampler` (RLlib\'s connector '
+        "pipelines piece by piece).",
         "",
         f"**{verdict}.**",
         "",
         "| variant | median env steps/s | vs bare torch (median per round) | per round |",
         "|---|---:|---:|---|",
-        *[f"| {name} | {med[name]:.1f} | {ratio[name]:.2f} | {', '.join(f'{r:.1f}' for r in rates[name])} |" for name in rates],
+        *[
+            f"| {name} | {med[name]:.1f} | {ratio[name]:.2f} | {', '.join(f'{r:.1f}' for r in rates[name])} |"
+            for name in rates
+        ],
         "",
-        f"Prioritized / uniform replay (eager), per round: {', '.join(f'{r:.3f}' for r in per_round('fast path, er', 'fast path, er, uniform replay'))} "
+        "Prioritized / uniform replay (eager), per round: "
+        f"{', '.join(f'{r:.3f}' for r in per_round('fast path, er', 'fast path, er, uniform replay'))} "
         f"(median {per_vs_uniform:.3f}). Compiled / eager (prioritized), per round: "
         f"{', '.join(f'{r:.3f}' for r in per_round(COMPILED, 'fast path, er'))} (median {compiled_vs_eager:.3f}). "
-        f"Lean / RLlib sampler (eager, prioritized), per round: {', '.join(f'{r:.3f}' for r in per_round('fast path, er', RLLIB_SAMPLER))} "
+        "Lean / RLlib sampler (eager, prioritized), per round: "
+        f"{', '.join(f'{r:.3f}' for r in per_round('fast path, er', RLLIB_SAMPLER))} "
         f"(median {lean_vs_rllib:.3f}). "
         f"Compile time of the first update per compiled process, in run order by variant (s): {', '.join(cold)}.",
         "",
@@ -87,7 +114,6 @@ def phase_table(phases: dict) -> list[str]:
     totals = [statistics.median([sum(run.values()) for run in phases[name]]) for name in names]
     rows.append("| **total** | " + " | ".join(f"**{t:.2f}**" for t in totals) + " |")
     return rows
-
 
 
 def main() -> int:

@@ -1,9 +1,11 @@
-"""Env steps/s of SAC on Hopper-v5 side by side: a bare torch loop, Stable-Baselines3, SBX (JAX), this package's fast path.
+"""Env steps/s of SAC on Hopper-v5 side by side: a bare torch loop, Stable-Baselines3, SBX (JAX), this package's
+fast path.
 
     pip install "stable-baselines3>=2.4"      # bench-only (pip install -e .[bench])
     python bench/throughput_vs_sb3.py --setup-sbx   # once: the bench-only virtualenv .venv-sbx for SBX (JAX)
     python bench/throughput_vs_sb3.py [--rounds 4] [--steps 1000] [--no-sbx] [--no-write] [--note TEXT]
-    python bench/throughput_vs_sb3.py --ab [--rounds 8] [--steps 300]   # lean EnvRunner / one-batch update A/B, one process
+    python bench/throughput_vs_sb3.py --ab [--rounds 8] [--steps 300]   # lean EnvRunner / one-batch update A/B,
+      one process
     python bench/throughput_vs_sb3.py --threads 1      # every row with one torch thread (default: torch's, 2 here)
 
 The same settings everywhere (as in bench/throughput.py): Hopper-v5, one env, batch 256,
@@ -43,12 +45,17 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results import run_child, write_section  # noqa: E402
 from throughput import ENV, LEARNING_STARTS, BareSAC, RLlibRunner, rllib_configs, round_parser  # noqa: E402
+
+from results import run_child, write_section  # noqa: E402
 
 GOAL_BARE, GOAL_SB3, GOAL_SBX, GOAL_SBX_PRIORITIZED = 0.95, 1.2, 1.0, 0.95
 BARE, SB3, SBX = "bare torch SAC", "SB3 SAC", "SBX SAC (JAX)"
-UNIFORM, PRIORITIZED, RLLIB_RUNNER = "fast path, uniform", "fast path, prioritized", "fast path, uniform, RLlib EnvRunner"
+UNIFORM, PRIORITIZED, RLLIB_RUNNER = (
+    "fast path, uniform",
+    "fast path, prioritized",
+    "fast path, uniform, RLlib EnvRunner",
+)
 ROWS = (BARE, SB3, SBX, UNIFORM, PRIORITIZED, RLLIB_RUNNER)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: The bench-only virtualenv of the SBX row, and what goes into it (CPU torch first: SB3 asks for torch, and a plain
@@ -70,9 +77,20 @@ def setup_sbx() -> int:
         subprocess.run([sys.executable, "-m", "venv", SBX_VENV], check=True)
     for packages in SBX_PACKAGES:
         print(f"installing {' '.join(packages)} into {SBX_VENV} ...", flush=True)
-        subprocess.run([sbx_python(), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", *packages], check=True)
-    versions = subprocess.run([sbx_python(), "-c", "import sbx, jax, stable_baselines3; print(sbx.__version__, jax.__version__, "
-                               "stable_baselines3.__version__)"], check=True, capture_output=True, text=True).stdout.split()
+        subprocess.run(
+            [sbx_python(), "-m", "pip", "install", "--quiet", "--disable-pip-version-check", *packages], check=True
+        )
+    versions = subprocess.run(
+        [
+            sbx_python(),
+            "-c",
+            "import sbx, jax, stable_baselines3; print(sbx.__version__, jax.__version__, "
+            "stable_baselines3.__version__)",
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.split()
     print(f"{SBX_VENV}: sbx {versions[0]}, jax {versions[1]}, stable-baselines3 {versions[2]}")
     return 0
 
@@ -85,10 +103,26 @@ class SB3Runner:
             import gymnasium as gym
             from stable_baselines3 import SAC
         except ImportError as err:
-            raise SystemExit(f"bench/throughput_vs_sb3.py needs Stable-Baselines3 ({err}): pip install 'stable-baselines3>=2.4'") from err
-        self.model = SAC("MlpPolicy", gym.make(ENV), learning_rate=3e-4, buffer_size=100_000, learning_starts=LEARNING_STARTS,
-                         batch_size=256, tau=0.005, gamma=0.99, train_freq=1, gradient_steps=1, ent_coef="auto",
-                         policy_kwargs=dict(net_arch=[256, 256]), device="cpu", seed=seed, verbose=0)
+            raise SystemExit(
+                f"bench/throughput_vs_sb3.py needs Stable-Baselines3 ({err}): pip install 'stable-baselines3>=2.4'"
+            ) from err
+        self.model = SAC(
+            "MlpPolicy",
+            gym.make(ENV),
+            learning_rate=3e-4,
+            buffer_size=100_000,
+            learning_starts=LEARNING_STARTS,
+            batch_size=256,
+            tau=0.005,
+            gamma=0.99,
+            train_freq=1,
+            gradient_steps=1,
+            ent_coef="auto",
+            policy_kwargs=dict(net_arch=[256, 256]),
+            device="cpu",
+            seed=seed,
+            verbose=0,
+        )
         self.started = False
 
     def run(self, steps: int) -> None:
@@ -117,7 +151,8 @@ def make_runner(name: str):
 
 
 def checked_threads(name: str, threads: int | None) -> int:
-    """torch's intra-op threads now; with ``--threads``, an error if a library reset them (the row would not be what it says)."""
+    """torch's intra-op threads now; with ``--threads``, an error if a library reset them (the row would not be
+    what it says)."""
     import torch
 
     if threads and torch.get_num_threads() != threads:
@@ -164,8 +199,12 @@ def measure(name: str, steps: int, threads: int | None = None) -> dict:
     start = time.perf_counter()
     runner.run(steps)
     elapsed = time.perf_counter() - start
-    return {"steps_per_s": steps / elapsed, "update_ms": 1e3 * update[0] / steps, "env_loop_ms": 1e3 * (elapsed - update[0]) / steps,
-            "threads": checked_threads(name, threads)}
+    return {
+        "steps_per_s": steps / elapsed,
+        "update_ms": 1e3 * update[0] / steps,
+        "env_loop_ms": 1e3 * (elapsed - update[0]) / steps,
+        "threads": checked_threads(name, threads),
+    }
 
 
 AB_VARIANTS = (("lean", True), ("rllib", True), ("lean", False), ("rllib", False))
@@ -185,11 +224,10 @@ def in_process_ab(args) -> int:
     round -- the trajectory and the box's drift are shared, so small differences show.
     """
     import ray
+    import torch
     from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
 
     from rllib_moeguide.rllib.fast.env_runner import LeanSingleAgentEnvRunner
-
-    import torch
 
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -202,7 +240,7 @@ def in_process_ab(args) -> int:
         raise RuntimeError(f"--ab: the fast path built a {type(env_runner).__name__}")
     rates = {variant: [] for variant in AB_VARIANTS}
     for round_ in range(args.rounds):
-        for variant in (AB_VARIANTS if round_ % 2 == 0 else tuple(reversed(AB_VARIANTS))):
+        for variant in AB_VARIANTS if round_ % 2 == 0 else tuple(reversed(AB_VARIANTS)):
             kind, one_batch = variant
             if isinstance(env_runner, LeanSingleAgentEnvRunner):
                 env_runner.flush_metrics()
@@ -211,7 +249,10 @@ def in_process_ab(args) -> int:
             start = time.perf_counter()
             runner.run(args.steps)
             rates[variant].append(args.steps / (time.perf_counter() - start))
-            print(f"round {round_ + 1}/{args.rounds}  {ab_label(*variant):<36} {rates[variant][-1]:6.1f} env steps/s", flush=True)
+            print(
+                f"round {round_ + 1}/{args.rounds}  {ab_label(*variant):<36} {rates[variant][-1]:6.1f} env steps/s",
+                flush=True,
+            )
     env_runner.__class__ = LeanSingleAgentEnvRunner
     checked_threads("--ab", args.threads)
     base = ("rllib", False)
@@ -219,43 +260,61 @@ def in_process_ab(args) -> int:
     def vs_base(variant):
         return statistics.median(a / b for a, b in zip(rates[variant], rates[base]))
 
-    verdict = (f"lean EnvRunner + one-batch update / RLlib's EnvRunner + update = {vs_base(('lean', True)):.3f} env steps/s "
-               f"(median of {args.rounds} per-round ratios); the EnvRunner alone {vs_base(('lean', False)):.3f}, "
-               f"the update alone {vs_base(('rllib', True)):.3f}")
+    verdict = (
+        f"lean EnvRunner + one-batch update / RLlib's EnvRunner + update = {vs_base(('lean', True)):.3f} env steps/s "
+        f"(median of {args.rounds} per-round ratios); the EnvRunner alone {vs_base(('lean', False)):.3f}, "
+        f"the update alone {vs_base(('rllib', True)):.3f}"
+    )
     print(verdict)
     body = [
-        f"{ENV}, the fast path (er, uniform replay, eager) as in the throughput rows; one algorithm whose local EnvRunner class "
-        f"and learner update switch every {args.steps} env steps over the four combinations, {args.rounds} rounds (order "
+        f"{ENV}, the fast path (er, uniform replay, eager) as in the throughput rows; one algorithm whose "
+        "local EnvRunner class "
+        f"and learner update switch every {args.steps} env steps over the four combinations, {args.rounds} "
+        "rounds (order "
         "reversed every other round): all share the trajectory and the box's drift.",
         "",
         f"**{verdict}.**",
         "",
         "| variant | median env steps/s | vs RLlib's both (median per round) | per round |",
         "|---|---:|---:|---|",
-        *[f"| {ab_label(*v)} | {statistics.median(rates[v]):.1f} | {vs_base(v):.3f} | {', '.join(f'{r:.1f}' for r in rates[v])} |"
-          for v in AB_VARIANTS],
+        *[
+            f"| {ab_label(*v)} | {statistics.median(rates[v]):.1f} | {vs_base(v):.3f} | "
+            f"{', '.join(f'{r:.1f}' for r in rates[v])} |"
+            for v in AB_VARIANTS
+        ],
     ]
     if not args.no_write:
-        write_section("throughput: lean EnvRunner and one-batch update, in one process", "\n".join(body),
-                      notes=args.note, threads=args.threads)
+        write_section(
+            "throughput: lean EnvRunner and one-batch update, in one process",
+            "\n".join(body),
+            notes=args.note,
+            threads=args.threads,
+        )
         print("written to bench/RESULTS.md")
     return 0
 
 
 def threads_text(threads: dict[str, set[int]]) -> str:
-    """"N torch thread(s) in every row" when all rows ran alike, else each row's counts."""
+    """ "N torch thread(s) in every row" when all rows ran alike, else each row's counts."""
     seen = set().union(*threads.values())
     if len(seen) == 1:
         return f"{seen.pop()} torch thread(s) in every row"
-    return "torch threads per row: " + ", ".join(f"{name} {'/'.join(map(str, sorted(n)))}" for name, n in threads.items())
+    return "torch threads per row: " + ", ".join(
+        f"{name} {'/'.join(map(str, sorted(n)))}" for name, n in threads.items()
+    )
 
 
 def main() -> int:
     parser = round_parser(__doc__.split("\n\n")[0], rounds=4, steps=1000)
     parser.add_argument("--threads", type=int, help="torch intra-op threads in every row (default: torch's own)")
-    parser.add_argument("--ab", action="store_true",
-                        help="the lean EnvRunner and one-batch update vs RLlib's, switched inside one process (own section)")
-    parser.add_argument("--setup-sbx", action="store_true", help=f"make the bench-only virtualenv of the SBX row ({SBX_VENV}) and exit")
+    parser.add_argument(
+        "--ab",
+        action="store_true",
+        help="the lean EnvRunner and one-batch update vs RLlib's, switched inside one process (own section)",
+    )
+    parser.add_argument(
+        "--setup-sbx", action="store_true", help=f"make the bench-only virtualenv of the SBX row ({SBX_VENV}) and exit"
+    )
     parser.add_argument("--no-sbx", action="store_true", help="leave the SBX row out (no .venv-sbx needed)")
     parser.add_argument("--row", choices=ROWS, help=argparse.SUPPRESS)  # child mode: one measurement
     args = parser.parse_args()
@@ -273,32 +332,48 @@ def main() -> int:
     try:
         import stable_baselines3  # noqa: F401
     except ImportError:
-        parser.error("Stable-Baselines3 is not installed: pip install 'stable-baselines3>=2.4' (a bench-only dependency)")
+        parser.error(
+            "Stable-Baselines3 is not installed: pip install 'stable-baselines3>=2.4' (a bench-only dependency)"
+        )
     rows = tuple(name for name in ROWS if not (args.no_sbx and name == SBX))
     if SBX in rows and not os.path.isfile(sbx_python()):
-        parser.error(f"the SBX row runs in {SBX_VENV}, which does not exist: python bench/throughput_vs_sb3.py --setup-sbx "
-                     "(or --no-sbx)")
+        parser.error(
+            f"the SBX row runs in {SBX_VENV}, which does not exist: python bench/throughput_vs_sb3.py --setup-sbx "
+            "(or --no-sbx)"
+        )
     if SBX in rows and args.threads:
         parser.error("--threads sets torch's threads; SBX's JAX has no such setting here: add --no-sbx")
 
     rates: dict[str, list[float]] = {name: [] for name in rows}
     parts: dict[str, list[tuple[float, float]]] = {name: [] for name in rows}  # (env loop ms, update ms) per round
-    threads: dict[str, set[int]] = {name: set() for name in rows if name != SBX}  # torch's threads per row, as each child ran
+    threads: dict[str, set[int]] = {
+        name: set() for name in rows if name != SBX
+    }  # torch's threads per row, as each child ran
     sbx_versions = None
     for round_ in range(args.rounds):
-        for name in (rows if round_ % 2 == 0 else tuple(reversed(rows))):
+        for name in rows if round_ % 2 == 0 else tuple(reversed(rows)):
             if name == SBX:
-                result = run_child(os.path.join(ROOT, "bench", "sbx_sac.py"), ["--steps", args.steps], f"throughput_vs_sb3: row {name!r}",
-                                   python=sbx_python())
+                result = run_child(
+                    os.path.join(ROOT, "bench", "sbx_sac.py"),
+                    ["--steps", args.steps],
+                    f"throughput_vs_sb3: row {name!r}",
+                    python=sbx_python(),
+                )
                 sbx_versions = f"sbx {result['sbx']}, jax {result['jax']} ({', '.join(result['devices'])})"
             else:
                 extra = ["--threads", args.threads] if args.threads else []
-                result = run_child(__file__, ["--row", name, "--steps", args.steps, *extra], f"throughput_vs_sb3: row {name!r}")
+                result = run_child(
+                    __file__, ["--row", name, "--steps", args.steps, *extra], f"throughput_vs_sb3: row {name!r}"
+                )
                 threads[name].add(result["threads"])
             rates[name].append(result["steps_per_s"])
             parts[name].append((result["env_loop_ms"], result["update_ms"]))
-            print(f"round {round_ + 1}/{args.rounds}  {name:<38} {rates[name][-1]:6.1f} env steps/s  (env loop {result['env_loop_ms']:.2f} ms, "
-                  f"update {result['update_ms']:.2f} ms per env step)", flush=True)
+            print(
+                f"round {round_ + 1}/{args.rounds}  {name:<38} {rates[name][-1]:6.1f} env steps/s  (env loop "
+                f"{result['env_loop_ms']:.2f} ms, "
+                f"update {result['update_ms']:.2f} ms per env step)",
+                flush=True,
+            )
 
     def ratio(a: str, b: str) -> float:
         return statistics.median(x / y for x, y in zip(rates[a], rates[b]))
@@ -306,37 +381,58 @@ def main() -> int:
     def met(value: float, goal: float) -> str:
         return f"{value:.2f} — goal >= {goal} {'met' if value >= goal else 'NOT met'}"
 
-    verdict = f"fast path (uniform) / bare torch = {met(ratio(UNIFORM, BARE), GOAL_BARE)}; fast path (uniform) / SB3 = {met(ratio(UNIFORM, SB3), GOAL_SB3)}"
+    verdict = (
+        f"fast path (uniform) / bare torch = {met(ratio(UNIFORM, BARE), GOAL_BARE)}; "
+        f"fast path (uniform) / SB3 = {met(ratio(UNIFORM, SB3), GOAL_SB3)}"
+    )
     if SBX in rows:
-        verdict += (f"; fast path (uniform) / SBX = {met(ratio(UNIFORM, SBX), GOAL_SBX)}; "
-                    f"fast path (prioritized) / SBX = {met(ratio(PRIORITIZED, SBX), GOAL_SBX_PRIORITIZED)}")
+        verdict += (
+            f"; fast path (uniform) / SBX = {met(ratio(UNIFORM, SBX), GOAL_SBX)}; "
+            f"fast path (prioritized) / SBX = {met(ratio(PRIORITIZED, SBX), GOAL_SBX_PRIORITIZED)}"
+        )
     print(verdict)
     import stable_baselines3
 
     sbx_columns = SBX in rows
     body = [
         f"{ENV}, one env, batch 256, 2 x 256 ReLU nets, one update per env step, learning from step {LEARNING_STARTS}; "
-        f"{args.rounds} interleaved rounds of {args.steps} timed env steps per row after a warm-up, each a fresh process; "
-        f"Stable-Baselines3 {stable_baselines3.__version__}" + (f", {sbx_versions} from {os.path.relpath(SBX_VENV, ROOT)}" if sbx_versions else "")
+        f"{args.rounds} interleaved rounds of {args.steps} timed env steps per row after a warm-up, each a "
+        "fresh process; "
+        f"Stable-Baselines3 {stable_baselines3.__version__}"
+        + (f", {sbx_versions} from {os.path.relpath(SBX_VENV, ROOT)}" if sbx_versions else "")
         + f"; {threads_text(threads)}{' (--threads)' if args.threads else ' (torch default)'}"
-        + (" (SBX: XLA's own threads)" if sbx_columns else "") + ". Ratios are medians of per-round ratios (runs made side by side). "
-        "Per env step, median over rounds: the update (replay sampling + gradient step) and the rest (env loop, bookkeeping).",
+        + (" (SBX: XLA's own threads)" if sbx_columns else "")
+        + ". Ratios are medians of per-round ratios (runs made side by side). "
+        "Per env step, median over rounds: the update (replay sampling + gradient step) and the rest (env "
+        "loop, bookkeeping).",
         "",
         f"**{verdict}.**",
         "",
-        "| row | median env steps/s | vs bare torch | vs SB3 |" + (" vs SBX |" if sbx_columns else "") + " update ms | env loop ms | per round |",
+        "| row | median env steps/s | vs bare torch | vs SB3 |"
+        + (" vs SBX |" if sbx_columns else "")
+        + " update ms | env loop ms | per round |",
         "|---|---:|---:|---:|" + ("---:|" if sbx_columns else "") + "---:|---:|---|",
-        *[f"| {name} | {statistics.median(rates[name]):.1f} | {ratio(name, BARE):.2f} | {ratio(name, SB3):.2f} | "
-          + (f"{ratio(name, SBX):.2f} | " if sbx_columns else "")
-          + f"{statistics.median(u for _, u in parts[name]):.2f} | {statistics.median(e for e, _ in parts[name]):.2f} | "
-          f"{', '.join(f'{r:.1f}' for r in rates[name])} |" for name in rows],
+        *[
+            f"| {name} | {statistics.median(rates[name]):.1f} | {ratio(name, BARE):.2f} | {ratio(name, SB3):.2f} | "
+            + (f"{ratio(name, SBX):.2f} | " if sbx_columns else "")
+            + f"{statistics.median(u for _, u in parts[name]):.2f} | "
+            f"{statistics.median(e for e, _ in parts[name]):.2f} | "
+            f"{', '.join(f'{r:.1f}' for r in rates[name])} |"
+            for name in rows
+        ],
         "",
-        f"Lean / RLlib EnvRunner (uniform replay), per round: {', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[RLLIB_RUNNER]))} "
-        f"(median {ratio(UNIFORM, RLLIB_RUNNER):.3f}). Prioritized / uniform: median {ratio(PRIORITIZED, UNIFORM):.3f}.",
+        "Lean / RLlib EnvRunner (uniform replay), per round: "
+        f"{', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[RLLIB_RUNNER]))} "
+        f"(median {ratio(UNIFORM, RLLIB_RUNNER):.3f}). Prioritized / uniform: median "
+        f"{ratio(PRIORITIZED, UNIFORM):.3f}.",
     ]
     if not args.no_write:
-        write_section("throughput vs Stable-Baselines3" + (f", {args.threads} thread(s)" if args.threads else ""), "\n".join(body),
-                      notes=args.note, threads=args.threads)
+        write_section(
+            "throughput vs Stable-Baselines3" + (f", {args.threads} thread(s)" if args.threads else ""),
+            "\n".join(body),
+            notes=args.note,
+            threads=args.threads,
+        )
         print("written to bench/RESULTS.md")
     return 0
 

@@ -23,8 +23,21 @@ ROOT = os.path.dirname(HERE)
 
 
 def trained(config: str, output: str, only: str, seed: int, env: str | None = None) -> str:
-    """The trial directory of ``only`` in ``config`` at ``seed``, trained (or resumed) into ``output`` if it has not finished."""
-    command = [sys.executable, "-m", "rllib_moeguide.tune", "--config", config, "--only", only, "--seeds", str(seed), "--output", output]
+    """The trial directory of ``only`` in ``config`` at ``seed``, trained (or resumed) into ``output`` if it has
+    not finished."""
+    command = [
+        sys.executable,
+        "-m",
+        "rllib_moeguide.tune",
+        "--config",
+        config,
+        "--only",
+        only,
+        "--seeds",
+        str(seed),
+        "--output",
+        output,
+    ]
     if env:
         command += ["--env", env]
     if not _finished(output):
@@ -51,16 +64,42 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--er", help="an ER-only Swimmer trial directory (default: train one)")
     parser.add_argument("--moe", help="a MoE-GUIDE Swimmer trial directory (default: train one)")
-    parser.add_argument("--seed", type=int, default=0, help="training seed of the trials trained here; also the render's episode seed")
+    parser.add_argument(
+        "--seed", type=int, default=0, help="training seed of the trials trained here; also the render's episode seed"
+    )
     parser.add_argument("--steps", type=int, default=250, help="steps shown of each episode")
     parser.add_argument("--out", default=os.path.join(HERE, "watch", "swimmer.gif"))
     args = parser.parse_args()
-    er = args.er or trained("tune_configs/repro_swimmer.yaml", os.path.join(ROOT, "results", "watch-swimmer-er"), "ER-only", args.seed)
-    moe = args.moe or trained("tune_configs/reduced.yaml", os.path.join(ROOT, "results", "watch-swimmer-moe"), "MoE-GUIDE", args.seed,
-                              env="Swimmer-v5")
-    command = [sys.executable, "-m", "rllib_moeguide.render", "--compare", f"ER-only={er}", f"MoE-GUIDE={moe}",
-               "demonstration=shipped:Swimmer-v5", "--steps", str(args.steps), "--size", "240", "180", "--fps", "25",
-               "--seed", str(args.seed), "--out", args.out]
+    er = args.er or trained(
+        "tune_configs/repro_swimmer.yaml", os.path.join(ROOT, "results", "watch-swimmer-er"), "ER-only", args.seed
+    )
+    moe = args.moe or trained(
+        "tune_configs/reduced.yaml",
+        os.path.join(ROOT, "results", "watch-swimmer-moe"),
+        "MoE-GUIDE",
+        args.seed,
+        env="Swimmer-v5",
+    )
+    command = [
+        sys.executable,
+        "-m",
+        "rllib_moeguide.render",
+        "--compare",
+        f"ER-only={er}",
+        f"MoE-GUIDE={moe}",
+        "demonstration=shipped:Swimmer-v5",
+        "--steps",
+        str(args.steps),
+        "--size",
+        "240",
+        "180",
+        "--fps",
+        "25",
+        "--seed",
+        str(args.seed),
+        "--out",
+        args.out,
+    ]
     print(" ".join(command), flush=True)
     return subprocess.run(command, cwd=ROOT).returncode
 

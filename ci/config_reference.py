@@ -37,14 +37,21 @@ def moe_guide_rows() -> list[str]:
 def method_rows() -> list[str]:
     from rllib_moeguide.methods import get_method, method_names
 
-    lines = ["### Methods (`method=`)", "",
-             "| method | reward | intrinsic reward | env reward's weight | β decays | `pretrain_steps=\"auto\"` pretrains | default β₀ | algorithms |",
-             "|---|---|---|---:|---|---|---:|---|"]
+    lines = [
+        "### Methods (`method=`)",
+        "",
+        '| method | reward | intrinsic reward | env reward\'s weight | β decays | `pretrain_steps="auto"` '
+        "pretrains | default β₀ | algorithms |",
+        "|---|---|---|---:|---|---|---:|---|",
+    ]
     for name in method_names():
         m = get_method(name)
         pretrains = "always (it is its pretraining)" if m.must_pretrain else "yes" if m.pretrains_by_default else "no"
-        lines.append(f"| `{m.name}` | {_cell(m.summary)} | {m.intrinsic or '–'} | {m.env_weight:g} | {'yes' if m.decays else 'no'} "
-                     f"| {pretrains} | {m.default_beta0:g} | {', '.join(m.algorithms)} |")
+        lines.append(
+            f"| `{m.name}` | {_cell(m.summary)} | {m.intrinsic or '–'} | {m.env_weight:g} | "
+            f"{'yes' if m.decays else 'no'} "
+            f"| {pretrains} | {m.default_beta0:g} | {', '.join(m.algorithms)} |"
+        )
     return lines
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import glob
 import os
-from typing import Callable
+from collections.abc import Callable
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 README = os.path.join(ROOT, "README.md")
@@ -69,7 +69,9 @@ def write(name: str, lines: list[str], root: str = ROOT, links_from: str | None 
     """
     found = pages_with(name, root)
     if not found:
-        raise SystemExit(f"no page of {root} (README.md, docs/*.md) has a {' ... '.join(markers(name))} block to replace")
+        raise SystemExit(
+            f"no page of {root} (README.md, docs/*.md) has a {' ... '.join(markers(name))} block to replace"
+        )
     begin, end = markers(name)
     for path in found:
         body = "\n".join(lines)

@@ -62,21 +62,40 @@ def make_checkpoint(out: str) -> None:
         MoEGuideConfig()
         .environment("Swimmer-v5", env_config={"max_episode_steps": 100})
         .env_runners(num_env_runners=0)
-        .training(num_steps_sampled_before_learning_starts=100, train_batch_size_per_learner=16, store_buffer_in_checkpoints=True,
-                  replay_buffer_config={"type": "PrioritizedEpisodeReplayBuffer", "capacity": 1000})
+        .training(
+            num_steps_sampled_before_learning_starts=100,
+            train_batch_size_per_learner=16,
+            store_buffer_in_checkpoints=True,
+            replay_buffer_config={"type": "PrioritizedEpisodeReplayBuffer", "capacity": 1000},
+        )
         .rl_module(model_config={"fcnet_hiddens": [16, 16], "fcnet_activation": "relu", "head_fcnet_hiddens": []})
         .reporting(min_sample_timesteps_per_iteration=100, min_time_s_per_iteration=0)
         .debugging(seed=0)
-        .moe_guide(method="moe_guide", demos="shipped:Swimmer-v5", gap=5, num_experts=1, bottleneck=3, similarity_epochs=50,
-                   l_min=0.01, l_max=0.1, steepness=20, decay=0.999)
+        .moe_guide(
+            method="moe_guide",
+            demos="shipped:Swimmer-v5",
+            gap=5,
+            num_experts=1,
+            bottleneck=3,
+            similarity_epochs=50,
+            l_min=0.01,
+            l_max=0.1,
+            steepness=20,
+            decay=0.999,
+        )
     )
     algo = config.build_algo()
     for _ in range(2):
         algo.train()
     algo.save_to_path(os.path.join(out, "checkpoint"))
     buffer = algo.local_replay_buffer
-    facts = {"env_steps": buffer.env_steps, "beta": buffer.current_beta(), "num_r_sim_computed": buffer.num_r_sim_computed,
-             "buffer_size": len(buffer), "class": f"{type(algo).__module__}.{type(algo).__qualname__}"}
+    facts = {
+        "env_steps": buffer.env_steps,
+        "beta": buffer.current_beta(),
+        "num_r_sim_computed": buffer.num_r_sim_computed,
+        "buffer_size": len(buffer),
+        "class": f"{type(algo).__module__}.{type(algo).__qualname__}",
+    }
     with open(os.path.join(out, "checkpoint.json"), "w") as handle:
         json.dump(facts, handle, indent=1)
     algo.stop()
@@ -88,17 +107,27 @@ def make_sweep(out: str) -> None:
     with open(config, "w") as handle:
         handle.write(SWEEP)
     with tempfile.TemporaryDirectory() as tmp:
-        proc = subprocess.Popen([sys.executable, "-m", "rllib_moeguide.tune", "--config", config, "--output", tmp], cwd=ROOT)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "rllib_moeguide.tune", "--config", config, "--output", tmp], cwd=ROOT
+        )
         deadline = time.time() + 600
         while time.time() < deadline and proc.poll() is None:
-            trials = [d for d in os.listdir(os.path.join(tmp, "legacy"))] if os.path.isdir(os.path.join(tmp, "legacy")) else []
+            trials = (
+                [d for d in os.listdir(os.path.join(tmp, "legacy"))]
+                if os.path.isdir(os.path.join(tmp, "legacy"))
+                else []
+            )
             if any(os.path.isdir(os.path.join(tmp, "legacy", d, "checkpoint_000001")) for d in trials):
                 break
             time.sleep(0.5)
         time.sleep(1.0)
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=300)
-        shutil.copytree(os.path.join(tmp, "legacy"), os.path.join(out, "sweep"), ignore=shutil.ignore_patterns("events.out.*", "report"))
+        shutil.copytree(
+            os.path.join(tmp, "legacy"),
+            os.path.join(out, "sweep"),
+            ignore=shutil.ignore_patterns("events.out.*", "report"),
+        )
 
 
 def main() -> int:

@@ -53,9 +53,18 @@ def sac_base(env: str) -> dict:
 def guide(env: str, table: dict, *, ir: bool) -> dict:
     bottleneck, experts, l_min, l_max, s_moe, s_ir, scale = table[env]
     return {
-        "demos": f"shipped:{env}", "gap": 5, "num_demos": NUM_DEMOS[env], "num_experts": experts, "bottleneck": bottleneck,
-        "l_min": l_min, "l_max": l_max, "steepness": s_ir if ir else s_moe, "scale": scale, "mapping": "exponential",
-        "beta0": 1.0, "decay": 0.999999,
+        "demos": f"shipped:{env}",
+        "gap": 5,
+        "num_demos": NUM_DEMOS[env],
+        "num_experts": experts,
+        "bottleneck": bottleneck,
+        "l_min": l_min,
+        "l_max": l_max,
+        "steepness": s_ir if ir else s_moe,
+        "scale": scale,
+        "mapping": "exponential",
+        "beta0": 1.0,
+        "decay": 0.999999,
     }
 
 
@@ -63,18 +72,29 @@ def perfect() -> dict:
     variants = []
     for env in PERFECT:
         single_demo = NUM_DEMOS[env] == 1
-        for label, method, pretrain in (("ER-only", "er", 0), ("ER+pretraining", "er_pretrain", PRETRAIN_STEPS),
-                                        ("IR+pretraining", "ir_pretrain", PRETRAIN_STEPS), ("MoE-GUIDE", "moe_guide", 0 if single_demo else PRETRAIN_STEPS)):
+        for label, method, pretrain in (
+            ("ER-only", "er", 0),
+            ("ER+pretraining", "er_pretrain", PRETRAIN_STEPS),
+            ("IR+pretraining", "ir_pretrain", PRETRAIN_STEPS),
+            ("MoE-GUIDE", "moe_guide", 0 if single_demo else PRETRAIN_STEPS),
+        ):
             section = guide(env, PERFECT, ir=method == "ir_pretrain")
             section.update(method=method, pretrain_steps=pretrain)
             if method == "er":
                 section = {"method": "er"}
             elif method == "er_pretrain":
-                section = {"method": "er_pretrain", "pretrain_steps": pretrain, "demos": f"shipped:{env}", "gap": 5, "num_demos": NUM_DEMOS[env]}
+                section = {
+                    "method": "er_pretrain",
+                    "pretrain_steps": pretrain,
+                    "demos": f"shipped:{env}",
+                    "gap": 5,
+                    "num_demos": NUM_DEMOS[env],
+                }
             variants.append({"label": label, **sac_base(env), "moe_guide": section})
     return {
         "name": "perfect",
-        "description": "Perfect-expert experiment (paper Fig. 2, Table 2): ER-only, ER+pretraining, IR+pretraining, MoE-GUIDE on five MuJoCo envs",
+        "description": "Perfect-expert experiment (paper Fig. 2, Table 2): ER-only, ER+pretraining, "
+        "IR+pretraining, MoE-GUIDE on five MuJoCo envs",
         "stop_env_steps": 1_000_000,
         "seeds": [0, 1, 2, 3, 4],
         "checkpoint_every": 50,
@@ -111,26 +131,66 @@ GAPS = {
     "l1_s10": [("moe_guide", 10, 10, 1e-4, 0.08, 100, 1)],
     "l1_s20": [("ir_pretrain", 10, 5, 0.01, 0.05, 200, 1)],
 }
-LABELS = {"er": "ER-only", "er_pretrain": "ER+pretraining", "ir_pretrain": "IR+pretraining", "moe_guide": "MoE-GUIDE",
-          "er_rnd": "ER+RND", "er_icm": "ER+ICM"}
+LABELS = {
+    "er": "ER-only",
+    "er_pretrain": "ER+pretraining",
+    "ir_pretrain": "IR+pretraining",
+    "moe_guide": "MoE-GUIDE",
+    "er_rnd": "ER+RND",
+    "er_icm": "ER+ICM",
+}
 
 
-def section(env_demos: str, num_demos: int, method: str, bottleneck, experts, l_min, l_max, steepness, scale, *,
-            gap: int = 5, pretrain: int = 0, decay: float = 0.999999) -> dict:
+def section(
+    env_demos: str,
+    num_demos: int,
+    method: str,
+    bottleneck,
+    experts,
+    l_min,
+    l_max,
+    steepness,
+    scale,
+    *,
+    gap: int = 5,
+    pretrain: int = 0,
+    decay: float = 0.999999,
+) -> dict:
     if method == "er":
         return {"method": method}
     if method in ("er_rnd", "er_icm"):  # the decay written out: the package's default ('auto') is not the paper's
         return {"method": method, "decay": decay}
     if method == "er_pretrain":
         return {"method": method, "pretrain_steps": pretrain, "demos": env_demos, "gap": gap, "num_demos": num_demos}
-    return {"method": method, "demos": env_demos, "gap": gap, "num_demos": num_demos, "num_experts": experts,
-            "bottleneck": bottleneck, "l_min": l_min, "l_max": l_max, "steepness": steepness, "scale": scale,
-            "mapping": "exponential", "beta0": 1.0, "decay": decay, "pretrain_steps": pretrain}
+    return {
+        "method": method,
+        "demos": env_demos,
+        "gap": gap,
+        "num_demos": num_demos,
+        "num_experts": experts,
+        "bottleneck": bottleneck,
+        "l_min": l_min,
+        "l_max": l_max,
+        "steepness": steepness,
+        "scale": scale,
+        "mapping": "exponential",
+        "beta0": 1.0,
+        "decay": decay,
+        "pretrain_steps": pretrain,
+    }
 
 
 def sweep(name: str, description: str, variants: list) -> dict:
-    return {"name": name, "description": description, "stop_env_steps": 1_000_000, "seeds": [0, 1, 2, 3, 4],
-            "checkpoint_every": 50, "max_failures": 3, "base": {}, "variants": variants}
+    return {
+        "name": name,
+        "description": description,
+        "stop_env_steps": 1_000_000,
+        "seeds": [0, 1, 2, 3, 4],
+        "checkpoint_every": 50,
+        "max_failures": 3,
+        "base": {},
+        "variants": variants,
+    }
 
 
 def imperfect() -> dict:
@@ -140,8 +200,15 @@ def imperfect() -> dict:
         for method in ("er", "er_pretrain", "ir_pretrain", "moe_guide"):
             pre = 0 if method == "er" else PRETRAIN_STEPS
             steep = s_ir if method == "ir_pretrain" else s_moe
-            variants.append({"label": LABELS[method], **sac_base(env),
-                             "moe_guide": section(f"shipped:{env}@open-loop", NUM_DEMOS[env], method, b, e, lo, hi, steep, k, pretrain=pre)})
+            variants.append(
+                {
+                    "label": LABELS[method],
+                    **sac_base(env),
+                    "moe_guide": section(
+                        f"shipped:{env}@open-loop", NUM_DEMOS[env], method, b, e, lo, hi, steep, k, pretrain=pre
+                    ),
+                }
+            )
     return sweep("imperfect", "Imperfect-expert experiment (paper Fig. 3, Table 3), Table 11 hyperparameters", variants)
 
 
@@ -153,9 +220,18 @@ def sparse() -> dict:
         for method in ("er", "er_pretrain", "ir_pretrain", "moe_guide", "er_rnd", "er_icm"):
             b, e, lo, hi, steep, k = rows.get(method, rows["moe_guide"])
             pre = PRETRAIN_STEPS if method in ("er_pretrain", "ir_pretrain", "moe_guide") else 0
-            variants.append({"label": LABELS[method], **sac_base(env),
-                             "moe_guide": section(f"shipped:{dense}", NUM_DEMOS[dense], method, b, e, lo, hi, steep, k, pretrain=pre)})
-    return sweep("sparse", "Sparse checkpoint envs (paper Fig. 4, Table 6), Table 9 hyperparameters; x not observed", variants)
+            variants.append(
+                {
+                    "label": LABELS[method],
+                    **sac_base(env),
+                    "moe_guide": section(
+                        f"shipped:{dense}", NUM_DEMOS[dense], method, b, e, lo, hi, steep, k, pretrain=pre
+                    ),
+                }
+            )
+    return sweep(
+        "sparse", "Sparse checkpoint envs (paper Fig. 4, Table 6), Table 9 hyperparameters; x not observed", variants
+    )
 
 
 def decay() -> dict:
@@ -171,8 +247,11 @@ def decay() -> dict:
 def lmin() -> dict:
     ir = section("shipped:Ant-v5", 10, "ir_pretrain", 6, 2, 0.01, 0.1, 100, 1, pretrain=PRETRAIN_STEPS)
     ir["l_min"] = {"grid_search": [0.006, 0.008, 0.01, 0.03]}
-    return sweep("lmin", "L_min sensitivity on Ant, IR+pretraining (paper Fig. 8, Tables 5 and 12)",
-                 [{"label": "IR+pretraining", **sac_base("Ant-v5"), "moe_guide": ir}])
+    return sweep(
+        "lmin",
+        "L_min sensitivity on Ant, IR+pretraining (paper Fig. 8, Tables 5 and 12)",
+        [{"label": "IR+pretraining", **sac_base("Ant-v5"), "moe_guide": ir}],
+    )
 
 
 def gaps() -> dict:
@@ -182,25 +261,52 @@ def gaps() -> dict:
         for method, b, e, lo, hi, steep, k in rows:
             # "the agents using a single demonstration did not employ pretraining"
             pre = 0 if num_demos == 1 and method == "moe_guide" else PRETRAIN_STEPS
-            variants.append({"label": f"{LABELS[method]} {name}", **sac_base("Ant-v5"),
-                             "moe_guide": section("shipped:Ant-v5", num_demos, method, b, e, lo, hi, steep, k, gap=gap, pretrain=pre)})
-    return sweep("gaps", "Demonstration count and gap ablation on Ant (paper Fig. 6, Tables 7 and 13); l = episodes, s = every s-th state", variants)
+            variants.append(
+                {
+                    "label": f"{LABELS[method]} {name}",
+                    **sac_base("Ant-v5"),
+                    "moe_guide": section(
+                        "shipped:Ant-v5", num_demos, method, b, e, lo, hi, steep, k, gap=gap, pretrain=pre
+                    ),
+                }
+            )
+    return sweep(
+        "gaps",
+        "Demonstration count and gap ablation on Ant (paper Fig. 6, Tables 7 and 13); l = episodes, s = every "
+        "s-th state",
+        variants,
+    )
 
 
 def experts() -> dict:
     b, _, lo, hi, s_moe, _, k = PERFECT["Ant-v5"]
     moe = section("shipped:Ant-v5", 10, "moe_guide", b, 2, lo, hi, s_moe, k, pretrain=PRETRAIN_STEPS)
     moe["num_experts"] = {"grid_search": [1, 2, 3, 5]}
-    return sweep("experts", "Number of experts on Ant (the paper ablates it on a 3D gridworld; this is the RL counterpart)",
-                 [{"label": "MoE-GUIDE", **sac_base("Ant-v5"), "moe_guide": moe}])
+    return sweep(
+        "experts",
+        "Number of experts on Ant (the paper ablates it on a 3D gridworld; this is the RL counterpart)",
+        [{"label": "MoE-GUIDE", **sac_base("Ant-v5"), "moe_guide": moe}],
+    )
 
 
 def rnd_icm() -> dict:
     variants = []
     for env in PERFECT:
         for method in ("er", "er_rnd", "er_icm"):
-            variants.append({"label": LABELS[method], **sac_base(env), "moe_guide": {"method": method, "beta0": 0.01, "decay": 0.999999} if method != "er" else {"method": "er"}})
-    return sweep("rnd_icm", "RND and ICM baselines in the dense envs (paper appendix, Fig. 9); beta about 1 % of the extrinsic reward", variants)
+            variants.append(
+                {
+                    "label": LABELS[method],
+                    **sac_base(env),
+                    "moe_guide": {"method": method, "beta0": 0.01, "decay": 0.999999}
+                    if method != "er"
+                    else {"method": "er"},
+                }
+            )
+    return sweep(
+        "rnd_icm",
+        "RND and ICM baselines in the dense envs (paper appendix, Fig. 9); beta about 1 % of the extrinsic reward",
+        variants,
+    )
 
 
 FILES = {

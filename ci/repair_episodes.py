@@ -57,8 +57,11 @@ def repair(trial_out: str, trial_staging: str, dry_run: bool = False) -> str:
             writer.writerows(earlier + rows)
         os.replace(tmp, out)
     iterations = sorted({int(float(row[0])) for row in earlier})
-    return (f"{'would put' if dry_run else 'put'} back {len(earlier)} record(s) of iterations {iterations[0]}-{iterations[-1]} "
-            f"before the output's {len(rows)} (from iteration {first})")
+    return (
+        f"{'would put' if dry_run else 'put'} back {len(earlier)} record(s) of iterations "
+        f"{iterations[0]}-{iterations[-1]} "
+        f"before the output's {len(rows)} (from iteration {first})"
+    )
 
 
 def main(argv=None) -> int:

@@ -4,7 +4,8 @@
     python ci/sweep_table.py --write    # replace the table between the <!-- sweep-table --> markers (README.md, docs/)
 
 Cost = trials x stop_env_steps at the Tune CLI's measured rate per algorithm (``RATES``: ``STEPS_PER_CORE_SECOND`` env
-steps/s per core for fast-path SAC with 2x256 nets, ``PPO_STEPS_PER_CORE_SECOND`` for PPO), the figure ``--dry-run`` prints.
+steps/s per core for fast-path SAC with 2x256 nets, ``PPO_STEPS_PER_CORE_SECOND`` for PPO), the figure
+``--dry-run`` prints.
 """
 
 import glob
@@ -15,6 +16,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "ci"))
 import doc_blocks  # noqa: E402
+
 from rllib_moeguide.rllib.quiet import quiet_libraries  # noqa: E402
 from rllib_moeguide.tune.cli import PPO_STEPS_PER_CORE_SECOND, RATES, STEPS_PER_CORE_SECOND  # noqa: E402
 from rllib_moeguide.tune.sweep import load_sweep  # noqa: E402
@@ -30,15 +32,21 @@ def _duration(core_hours: float, cores: int) -> str:
 
 
 def table_lines() -> list[str]:
-    lines = [f"| file | trials | env steps per trial | env steps in all | core-hours (SAC ~{STEPS_PER_CORE_SECOND}, PPO ~{PPO_STEPS_PER_CORE_SECOND} steps/s/core) "
-             "| on 2 cores | on 32 cores |",
-             "|---|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        f"| file | trials | env steps per trial | env steps in all | core-hours (SAC ~{STEPS_PER_CORE_SECOND}, "
+        f"PPO ~{PPO_STEPS_PER_CORE_SECOND} steps/s/core) "
+        "| on 2 cores | on 32 cores |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
     for path in sorted(glob.glob(os.path.join(ROOT, "tune_configs", "*.yaml"))):
         spec = load_sweep(path)
         total = len(spec.trials) * spec.stop_env_steps
         core_hours = total / RATES[spec.algorithm][0] / 3600
-        lines.append(f"| `{os.path.basename(path)}` | {len(spec.trials)} | {spec.stop_env_steps:,} | {total:,} | {core_hours:,.1f} "
-                     f"| {_duration(core_hours, 2)} | {_duration(core_hours, 32)} |")
+        lines.append(
+            f"| `{os.path.basename(path)}` | {len(spec.trials)} | {spec.stop_env_steps:,} | {total:,} | "
+            f"{core_hours:,.1f} "
+            f"| {_duration(core_hours, 2)} | {_duration(core_hours, 32)} |"
+        )
     return lines
 
 

@@ -5,7 +5,8 @@
 Prints progress and writes OUT/progress.csv (env steps, return) and OUT/checkpoint (the latest,
 replay buffer included). Every --eval-every minutes the current policy plays --eval-episodes
 deterministic episodes (OUT/eval.csv); the best so far is kept as an RLModule snapshot in OUT/best
-(with OUT/best/snapshot.json: env steps, returns), since SAC's latest policy is often not its best. ``--resume`` continues from OUT/checkpoint for another --minutes (training
+(with OUT/best/snapshot.json: env steps, returns), since SAC's latest policy is often not its best. ``--resume``
+continues from OUT/checkpoint for another --minutes (training
 an expert can span sessions: the step count, buffer, temperature and schedule all carry over).
 Ctrl-C, SIGINT or SIGTERM (``kill PID``, also for a job started in the background) stops after the current
 iteration and still saves the checkpoint (a second signal stops at once, without saving).
@@ -31,15 +32,21 @@ def main() -> int:
     parser.add_argument("--out", required=True, help="output directory")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--checkpoint-every", type=float, default=5.0, help="minutes between checkpoints")
-    parser.add_argument("--eval-every", type=float, default=5.0, help="minutes between deterministic evaluations (0: never)")
+    parser.add_argument(
+        "--eval-every", type=float, default=5.0, help="minutes between deterministic evaluations (0: never)"
+    )
     parser.add_argument("--eval-episodes", type=int, default=3, help="deterministic episodes per evaluation")
-    parser.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint (appends to OUT/progress.csv)")
+    parser.add_argument(
+        "--resume", action="store_true", help="continue from OUT/checkpoint (appends to OUT/progress.csv)"
+    )
     args = parser.parse_args()
     checkpoint = os.path.join(os.path.abspath(args.out), "checkpoint")
     if args.resume and not os.path.isdir(checkpoint):
         parser.error(f"--resume: no checkpoint at {checkpoint}")
     if args.eval_every < 0 or args.eval_episodes < 1:
-        parser.error(f"--eval-every must be >= 0 (got {args.eval_every}) and --eval-episodes >= 1 (got {args.eval_episodes})")
+        parser.error(
+            f"--eval-every must be >= 0 (got {args.eval_every}) and --eval-episodes >= 1 (got {args.eval_episodes})"
+        )
     if not args.resume and os.path.isdir(checkpoint):
         parser.error(f"--out {args.out}: {checkpoint} exists; pass --resume to continue it, or choose another --out")
 
@@ -56,7 +63,10 @@ def main() -> int:
         if stop:
             raise KeyboardInterrupt
         stop.append(signum)
-        print(f"{signal.Signals(signum).name}: stopping after this iteration, then saving (again: stop now, unsaved)", flush=True)
+        print(
+            f"{signal.Signals(signum).name}: stopping after this iteration, then saving (again: stop now, unsaved)",
+            flush=True,
+        )
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
@@ -170,12 +180,25 @@ def _evaluate(algo, args, steps: int, minutes: float, best: float) -> float:
         snapshot = os.path.join(args.out, "best")
         module.save_to_path(snapshot)
         with open(os.path.join(snapshot, SNAPSHOT_INFO), "w") as handle:
-            json.dump({"env": args.env, "env_steps": steps, "minutes": round(minutes, 2), "eval_return_mean": round(mean, 2),
-                       "eval_return_std": round(std, 2), "eval_returns": [round(float(r), 2) for r in returns],
-                       "eval_lengths": [int(n) for n in lengths]}, handle, indent=2)
+            json.dump(
+                {
+                    "env": args.env,
+                    "env_steps": steps,
+                    "minutes": round(minutes, 2),
+                    "eval_return_mean": round(mean, 2),
+                    "eval_return_std": round(std, 2),
+                    "eval_returns": [round(float(r), 2) for r in returns],
+                    "eval_lengths": [int(n) for n in lengths],
+                },
+                handle,
+                indent=2,
+            )
         best, note = mean, f"  -> new best, saved {snapshot}"
-    print(f"  eval ({args.eval_episodes} deterministic episodes): return {mean:.1f} +- {std:.1f}, "
-          f"length {length:.0f}{note}", flush=True)
+    print(
+        f"  eval ({args.eval_episodes} deterministic episodes): return {mean:.1f} +- {std:.1f}, "
+        f"length {length:.0f}{note}",
+        flush=True,
+    )
     return best
 
 

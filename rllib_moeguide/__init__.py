@@ -32,8 +32,20 @@ from rllib_moeguide.rewards import BetaSchedule, RewardMapping
 
 __version__ = "0.1.0"
 
-__all__ = ["MoEGuideConfig", "MoEGuide", "MoEGuideDQNConfig", "MoEGuideDQN", "MoEGuidePPOConfig", "MoEGuidePPO", "load_demos", "Demonstrations", "RewardMapping",
-           "BetaSchedule", "register_envs", "__version__"]
+__all__ = [
+    "MoEGuideConfig",
+    "MoEGuide",
+    "MoEGuideDQNConfig",
+    "MoEGuideDQN",
+    "MoEGuidePPOConfig",
+    "MoEGuidePPO",
+    "load_demos",
+    "Demonstrations",
+    "RewardMapping",
+    "BetaSchedule",
+    "register_envs",
+    "__version__",
+]
 
 _compat.install()  # the first layout's module names (old checkpoints, `python -m rllib_moeguide.calibrate`)
 

@@ -19,7 +19,6 @@ import importlib.machinery
 import importlib.util
 import sys
 import types
-from typing import Optional
 
 __all__ = ["OLD_MODULES", "install"]
 
@@ -90,7 +89,7 @@ class _ForwardingLoader(importlib.abc.Loader):
 
 
 class _OldNameFinder(importlib.abc.MetaPathFinder):
-    def find_spec(self, fullname: str, path=None, target=None) -> Optional[importlib.machinery.ModuleSpec]:
+    def find_spec(self, fullname: str, path=None, target=None) -> importlib.machinery.ModuleSpec | None:
         if fullname in OLD_MODULES:
             new = OLD_MODULES[fullname]
             loader = _ForwardingLoader(new)

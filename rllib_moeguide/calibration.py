@@ -24,15 +24,27 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
 from rllib_moeguide.demos import Demonstrations
 from rllib_moeguide.rewards import RewardMapping
 
-__all__ = ["Calibration", "suggest_thresholds", "split_held_out", "RandomPolicy", "ZeroPolicy", "dominant_features", "roc_auc", "quantiles", "with_observed_features",
-           "probe_states", "score_probes", "REWARDED_SHARE", "OVERLAP_FACTOR"]
+__all__ = [
+    "Calibration",
+    "suggest_thresholds",
+    "split_held_out",
+    "RandomPolicy",
+    "ZeroPolicy",
+    "dominant_features",
+    "roc_auc",
+    "quantiles",
+    "with_observed_features",
+    "probe_states",
+    "score_probes",
+    "REWARDED_SHARE",
+    "OVERLAP_FACTOR",
+]
 
 #: When the sets overlap (the random-state quantile at or below l_min), l_max becomes this multiple of l_min.
 OVERLAP_FACTOR = 1.5
@@ -56,14 +68,20 @@ class Calibration:
     #: The random-state quantile before it was raised (equals ``l_max`` unless ``overlapping``).
     other_quantile_loss: float
 
-    def warning(self) -> Optional[str]:
+    def warning(self) -> str | None:
         """A sentence for the user when the rule had to fall back (the sets overlap), else None."""
         if not self.overlapping:
             return None
-        return (f"the held-out demo and random-policy losses overlap: the random-state quantile ({self.other_quantile_loss:.4g}) is at "
-                f"or below l_min ({self.l_min:.4g}), so l_max was raised to {OVERLAP_FACTOR:g} x l_min ({self.l_max:.4g}) and the band pays "
-                f"{self.other_rewarded:.0%} of random-policy states -- more a bonus for such states than a direction. A narrower "
-                "bottleneck, more experts, other quantiles (auto_min_quantile, auto_max_quantile) or explicit l_min / l_max change that.")
+        return (
+            "the held-out demo and random-policy losses overlap: the random-state quantile "
+            f"({self.other_quantile_loss:.4g}) is at "
+            f"or below l_min ({self.l_min:.4g}), so l_max was raised to {OVERLAP_FACTOR:g} x l_min "
+            f"({self.l_max:.4g}) and the band pays "
+            f"{self.other_rewarded:.0%} of random-policy states -- more a bonus for such states than a "
+            "direction. A narrower "
+            "bottleneck, more experts, other quantiles (auto_min_quantile, auto_max_quantile) or explicit "
+            "l_min / l_max change that."
+        )
 
 
 def _quantiles(values: np.ndarray) -> dict:
@@ -72,7 +90,11 @@ def _quantiles(values: np.ndarray) -> dict:
 
 
 def suggest_thresholds(
-    held_out_losses: np.ndarray, other_losses: np.ndarray, *, min_quantile: float = 0.95, max_quantile: float = 0.5,
+    held_out_losses: np.ndarray,
+    other_losses: np.ndarray,
+    *,
+    min_quantile: float = 0.95,
+    max_quantile: float = 0.5,
     steepness: float = 100.0,
 ) -> Calibration:
     """Thresholds from loss samples by the quantile rule of the module docstring.
@@ -98,10 +120,16 @@ def suggest_thresholds(
         l_max = l_min * OVERLAP_FACTOR + 1e-12
     mapping = RewardMapping(l_min, l_max, steepness=steepness, scale=1.0)
     return Calibration(
-        l_min=l_min, l_max=l_max, auc=roc_auc(held_out, other),
-        held_out_quantiles=_quantiles(held_out), other_quantiles=_quantiles(other),
-        held_out_rewarded=float((mapping(held_out) >= REWARDED_SHARE).mean()), other_rewarded=float((mapping(other) >= REWARDED_SHARE).mean()),
-        num_held_out=int(held_out.size), num_other=int(other.size), overlapping=overlapping,
+        l_min=l_min,
+        l_max=l_max,
+        auc=roc_auc(held_out, other),
+        held_out_quantiles=_quantiles(held_out),
+        other_quantiles=_quantiles(other),
+        held_out_rewarded=float((mapping(held_out) >= REWARDED_SHARE).mean()),
+        other_rewarded=float((mapping(other) >= REWARDED_SHARE).mean()),
+        num_held_out=int(held_out.size),
+        num_other=int(other.size),
+        overlapping=overlapping,
         other_quantile_loss=other_quantile_loss,
     )
 
@@ -141,14 +169,15 @@ class ZeroPolicy:
 
 
 def with_observed_features(states: np.ndarray, unobserved=()) -> np.ndarray:
-    """``states`` without the rows that observe none of the features outside ``unobserved`` (partly hidden demonstrations:
+    """``states`` without the rows that observe none of the features outside ``unobserved`` (partly hidden
+    demonstrations:
     a model can score no such row)."""
     states = np.asarray(states)
     seen = np.setdiff1d(np.arange(states.shape[1]), list(unobserved))
     return states[~np.isnan(states[:, seen]).all(axis=1)]
 
 
-def probe_states(demo_states: np.ndarray, velocities: Optional[slice] = None) -> dict[str, np.ndarray]:
+def probe_states(demo_states: np.ndarray, velocities: slice | None = None) -> dict[str, np.ndarray]:
     """Degenerate states a guided agent could settle in instead of doing the task, built from the demonstrations.
 
     * ``"demo mean state"`` -- the average demonstration state (the centre of an oscillation: a mid-pose);
@@ -169,7 +198,9 @@ def probe_states(demo_states: np.ndarray, velocities: Optional[slice] = None) ->
     return probes
 
 
-def score_probes(model, mapping: RewardMapping, probes: dict[str, np.ndarray], episode_length: Optional[int] = None) -> list[dict]:
+def score_probes(
+    model, mapping: RewardMapping, probes: dict[str, np.ndarray], episode_length: int | None = None
+) -> list[dict]:
     """Loss and reward of each probe set under ``mapping``.
 
     Returns:
@@ -184,17 +215,24 @@ def score_probes(model, mapping: RewardMapping, probes: dict[str, np.ndarray], e
     for name, states in probes.items():
         losses = model.loss(states)
         rewards = np.asarray(mapping(losses), dtype=np.float64)
-        row = {"name": name, "n": int(len(states)), "loss_p50": float(np.median(losses)), "reward_mean": float(rewards.mean()),
-               "rewarded": float((rewards >= REWARDED_SHARE * mapping.scale).mean()) if mapping.scale > 0 else 0.0}
+        row = {
+            "name": name,
+            "n": int(len(states)),
+            "loss_p50": float(np.median(losses)),
+            "reward_mean": float(rewards.mean()),
+            "rewarded": float((rewards >= REWARDED_SHARE * mapping.scale).mean()) if mapping.scale > 0 else 0.0,
+        }
         if episode_length is not None:
             row["pose_episode_r_sim"] = float(episode_length * np.median(rewards))
             # ... and with novelty="episodic" (power 0.5): the pose is one region, its n-th step pays n**-0.5.
-            row["pose_episode_r_sim_novelty"] = float(np.median(rewards) * np.sum(np.arange(1, episode_length + 1) ** -0.5))
+            row["pose_episode_r_sim_novelty"] = float(
+                np.median(rewards) * np.sum(np.arange(1, episode_length + 1) ** -0.5)
+            )
             # ... and with novelty="recent": the n-th step pays min(n, window)**-0.5.
             from rllib_moeguide.intrinsic.novelty import DEFAULT_NOVELTY_WINDOW
 
             steps = np.minimum(np.arange(1, episode_length + 1), DEFAULT_NOVELTY_WINDOW)
-            row["pose_episode_r_sim_recent"] = float(np.median(rewards) * np.sum(steps ** -0.5))
+            row["pose_episode_r_sim_recent"] = float(np.median(rewards) * np.sum(steps**-0.5))
         rows.append(row)
     return rows
 
@@ -206,14 +244,19 @@ def dominant_features(model, states: np.ndarray, demo_states: np.ndarray, top: i
         ``[{"index", "share", "demo_std"}]``, largest share first; ``demo_std`` is the
         feature's spread in the demonstrations (raw units).
     """
-    scored = np.setdiff1d(np.arange(model.obs_dim), getattr(model, "unobserved_features", ()))  # no share for what no demo observed
+    scored = np.setdiff1d(
+        np.arange(model.obs_dim), getattr(model, "unobserved_features", ())
+    )  # no share for what no demo observed
     errors = model.feature_errors(states)[:, scored]
     with warnings.catch_warnings():  # a feature missing from every one of `states`: no error, share 0
         warnings.simplefilter("ignore", RuntimeWarning)
         per_feature = np.nan_to_num(np.nanmean(errors, axis=0).astype(np.float64), nan=0.0)
         demo_std = np.nanstd(np.asarray(demo_states, dtype=np.float64)[:, scored], axis=0)
     share = per_feature / per_feature.sum()
-    return [{"index": int(scored[i]), "share": float(share[i]), "demo_std": float(demo_std[i])} for i in np.argsort(-share)[:top]]
+    return [
+        {"index": int(scored[i]), "share": float(share[i]), "demo_std": float(demo_std[i])}
+        for i in np.argsort(-share)[:top]
+    ]
 
 
 def roc_auc(expert_losses: np.ndarray, other_losses: np.ndarray) -> float:

@@ -12,22 +12,28 @@ error to the caller, which knows the option's name::
 from __future__ import annotations
 
 import math
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
 __all__ = ["is_int", "is_number", "float32_overflow"]
 
 
-def is_int(value: Any, *, minimum: Optional[int] = None) -> bool:
+def is_int(value: Any, *, minimum: int | None = None) -> bool:
     """``value`` is an integer (Python or numpy, not a bool), ``>= minimum`` if given."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         return False
     return minimum is None or value >= minimum
 
 
-def is_number(value: Any, *, finite: bool = True, positive: bool = False, low: Optional[float] = None,
-              high: Optional[float] = None) -> bool:
+def is_number(
+    value: Any,
+    *,
+    finite: bool = True,
+    positive: bool = False,
+    low: float | None = None,
+    high: float | None = None,
+) -> bool:
     """``value`` is a real number (int or float, Python or numpy, not a bool).
 
     Args:
@@ -46,8 +52,9 @@ def is_number(value: Any, *, finite: bool = True, positive: bool = False, low: O
     return (low is None or value > low) and (high is None or value < high)
 
 
-def float32_overflow(values: np.ndarray) -> Optional[tuple[int, int, float]]:
-    """``(row, column, value)`` of the first finite entry of a 2-D array too large for float32; None if every entry fits.
+def float32_overflow(values: np.ndarray) -> tuple[int, int, float] | None:
+    """``(row, column, value)`` of the first finite entry of a 2-D array too large for float32; None if every
+    entry fits.
 
     Casting such a value to float32 gives inf, which would then be reported as an inf in the data.
     """

@@ -26,7 +26,7 @@ MoE-GUIDE at half the weight of the env reward::
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any
 
 __all__ = ["Method", "METHODS", "INTRINSIC_SOURCES", "ALGORITHMS", "get_method", "register_method", "method_names"]
 
@@ -55,7 +55,7 @@ class Method:
 
     name: str
     summary: str
-    intrinsic: Optional[str] = None
+    intrinsic: str | None = None
     env_weight: float = 1.0
     decays: bool = True
     pretrains_by_default: bool = False
@@ -67,14 +67,22 @@ class Method:
         if not isinstance(self.name, str) or not self.name:
             raise ValueError(f"Method.name must be a non-empty string, got {self.name!r}")
         if self.intrinsic is not None and self.intrinsic not in INTRINSIC_SOURCES:
-            raise ValueError(f"Method {self.name!r}: intrinsic must be None or one of {list(INTRINSIC_SOURCES)}, got {self.intrinsic!r}")
+            raise ValueError(
+                f"Method {self.name!r}: intrinsic must be None or one of {list(INTRINSIC_SOURCES)}, got "
+                f"{self.intrinsic!r}"
+            )
         unknown = [a for a in self.algorithms if a not in ALGORITHMS]
         if unknown or not self.algorithms:
-            raise ValueError(f"Method {self.name!r}: algorithms must be a non-empty subset of {list(ALGORITHMS)}, got {list(self.algorithms)}")
+            raise ValueError(
+                f"Method {self.name!r}: algorithms must be a non-empty subset of {list(ALGORITHMS)}, got "
+                f"{list(self.algorithms)}"
+            )
         if self.intrinsic in ("rnd", "icm") and "ppo" in self.algorithms:
             raise ValueError(f"Method {self.name!r}: RND/ICM modules train on replayed batches; PPO cannot run them")
         if not self.decays and self.intrinsic is None:
-            raise ValueError(f"Method {self.name!r}: decays=False is about the intrinsic reward's weight; this method pays none")
+            raise ValueError(
+                f"Method {self.name!r}: decays=False is about the intrinsic reward's weight; this method pays none"
+            )
 
     @property
     def uses_similarity(self) -> bool:
@@ -90,11 +98,13 @@ class Method:
         return self.env_weight != 0
 
     def beta(self, schedule: Any, env_steps: Any) -> Any:
-        """beta at ``env_steps`` (a number or an array) under ``schedule`` (:class:`~rllib_moeguide.rewards.BetaSchedule`)."""
+        """beta at ``env_steps`` (a number or an array) under ``schedule``
+        (:class:`~rllib_moeguide.rewards.BetaSchedule`)."""
         return schedule(env_steps) if self.decays else schedule.beta0
 
     def compose(self, r_env: Any, r_int: Any, beta: Any) -> Any:
-        """The reward a learner trains on: ``env_weight * r_env + beta * r_int`` (numbers, numpy arrays or tensors alike).
+        """The reward a learner trains on: ``env_weight * r_env + beta * r_int`` (numbers, numpy arrays or
+        tensors alike).
 
         A weight of 1 leaves ``r_env`` as it is and 0 drops it, so the arithmetic is exactly ``r_env + beta * r_int``
         and ``beta * r_int`` for the paper's methods; an ER method (no intrinsic reward) returns ``r_env``.
@@ -114,7 +124,9 @@ def register_method(method: Method) -> Method:
     if not isinstance(method, Method):
         raise TypeError(f"register_method() takes a Method, got {type(method).__name__}")
     if METHODS.get(method.name, method) != method:
-        raise ValueError(f"a method named {method.name!r} is registered already, declared otherwise: {METHODS[method.name]}")
+        raise ValueError(
+            f"a method named {method.name!r} is registered already, declared otherwise: {METHODS[method.name]}"
+        )
     METHODS[method.name] = method
     return method
 
@@ -131,7 +143,7 @@ def get_method(name: str) -> Method:
     return method
 
 
-def method_names(algorithm: Optional[str] = None) -> list[str]:
+def method_names(algorithm: str | None = None) -> list[str]:
     """The registered methods' names (only those ``algorithm`` supports, when given)."""
     return [name for name, method in METHODS.items() if algorithm is None or algorithm in method.algorithms]
 
@@ -141,13 +153,38 @@ for _method in (
     Method("moe_guide", "r_env + beta_t R_sim (MoE-GUIDE)", intrinsic="similarity", pretrains_by_default=True),
     Method("ir", "beta0 R_sim alone, no decay (IR)", intrinsic="similarity", env_weight=0.0, decays=False),
     # RND/ICM rewards are std-normalised (~1 per step); the paper sizes their bonus at ~1 % of MuJoCo's reward.
-    Method("er_rnd", "r_env + beta_t x an online RND bonus (ER+RND)", intrinsic="rnd", default_beta0=0.01, algorithms=("sac",)),
-    Method("er_icm", "r_env + beta_t x an online ICM bonus (ER+ICM)", intrinsic="icm", default_beta0=0.01, algorithms=("sac",)),
+    Method(
+        "er_rnd",
+        "r_env + beta_t x an online RND bonus (ER+RND)",
+        intrinsic="rnd",
+        default_beta0=0.01,
+        algorithms=("sac",),
+    ),
+    Method(
+        "er_icm",
+        "r_env + beta_t x an online ICM bonus (ER+ICM)",
+        intrinsic="icm",
+        default_beta0=0.01,
+        algorithms=("sac",),
+    ),
     # Pretraining resets a MuJoCo simulator to demonstration states: not for DQN's discrete worlds.
-    Method("er_pretrain", "er after pretrain_steps of pretraining (ER+pretraining)", pretrains_by_default=True, must_pretrain=True,
-           algorithms=("sac", "ppo")),
-    Method("ir_pretrain", "ir after pretrain_steps of pretraining (IR+pretraining)", intrinsic="similarity", env_weight=0.0,
-           decays=False, pretrains_by_default=True, must_pretrain=True, algorithms=("sac", "ppo")),
+    Method(
+        "er_pretrain",
+        "er after pretrain_steps of pretraining (ER+pretraining)",
+        pretrains_by_default=True,
+        must_pretrain=True,
+        algorithms=("sac", "ppo"),
+    ),
+    Method(
+        "ir_pretrain",
+        "ir after pretrain_steps of pretraining (IR+pretraining)",
+        intrinsic="similarity",
+        env_weight=0.0,
+        decays=False,
+        pretrains_by_default=True,
+        must_pretrain=True,
+        algorithms=("sac", "ppo"),
+    ),
 ):
     register_method(_method)
 del _method

@@ -27,7 +27,7 @@ Both are plain numpy, vectorised, and know nothing of torch or Ray.
 from __future__ import annotations
 
 import math
-from typing import Literal, Union
+from typing import Literal
 
 import numpy as np
 
@@ -35,7 +35,7 @@ __all__ = ["RewardMapping", "BetaSchedule", "MAPPING_KINDS"]
 
 MAPPING_KINDS = ("exponential", "linear")
 
-ArrayLike = Union[float, int, np.ndarray]
+ArrayLike = float | int | np.ndarray
 
 
 def _finite_number(name: str, value: float) -> float:
@@ -165,7 +165,7 @@ class BetaSchedule:
         self.beta0 = beta0
         self.decay = decay
 
-    def __call__(self, t: ArrayLike) -> Union[float, np.ndarray]:
+    def __call__(self, t: ArrayLike) -> float | np.ndarray:
         """``beta0 * decay**t`` for env step(s) ``t >= 0`` (a float for scalar ``t``)."""
         t_arr = np.asarray(t)
         if t_arr.dtype.kind not in "iuf":

@@ -3,9 +3,12 @@
 Examples::
 
     python -m rllib_moeguide.demos generate --env Swimmer-v5 --source open-loop --episodes 1 --out swimmer.npz
-    python -m rllib_moeguide.demos generate --env Hopper-v5 --source open-loop:hopper_params.json --episodes 4 --out hopper.npz
-    python -m rllib_moeguide.demos generate --env Hopper-v5 --source policy:/path/to/checkpoint --episodes 4 --out hopper.npz
-    python -m rllib_moeguide.demos generate --env rllib_moeguide/PointMaze_UMaze-v0 --source planner --episodes 10 --out umaze.npz
+    python -m rllib_moeguide.demos generate --env Hopper-v5 --source open-loop:hopper_params.json --episodes 4
+      --out hopper.npz
+    python -m rllib_moeguide.demos generate --env Hopper-v5 --source policy:/path/to/checkpoint --episodes 4
+      --out hopper.npz
+    python -m rllib_moeguide.demos generate --env rllib_moeguide/PointMaze_UMaze-v0 --source planner --episodes
+      10 --out umaze.npz
     python -m rllib_moeguide.demos search --env Hopper-v5 --budget 180 --out hopper_params.json
     python -m rllib_moeguide.demos info swimmer.npz
 
@@ -20,8 +23,8 @@ import json
 import os
 import shlex
 import sys
+from collections.abc import Sequence
 from datetime import datetime, timezone
-from typing import Optional, Sequence
 
 import numpy as np
 
@@ -41,7 +44,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.demos", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
-    gen = sub.add_parser("generate", help="roll out an expert and write its states", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    gen = sub.add_parser(
+        "generate",
+        help="roll out an expert and write its states",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     gen.add_argument("--env", required=True, help="Gymnasium env id, e.g. Hopper-v5")
     gen.add_argument("--source", required=True, help=SOURCES_HELP)
     gen.add_argument("--episodes", type=int, required=True, help="number of episodes to record")
@@ -49,21 +56,41 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--seed", type=int, default=0, help="seed of the first episode (episode i uses seed+i)")
     gen.add_argument("--stochastic", action="store_true", help="policy source: sample actions instead of the mean")
     gen.add_argument("--noise", type=float, default=0.0, help="planner source: std of Gaussian action noise")
-    gen.add_argument("--max-steps", type=int, default=None, help="cut each episode after this many steps (default: the env's limit)")
+    gen.add_argument(
+        "--max-steps", type=int, default=None, help="cut each episode after this many steps (default: the env's limit)"
+    )
     gen.add_argument("--force", action="store_true", help="overwrite an existing output file")
 
-    search = sub.add_parser("search", help="black-box search of open-loop oscillator parameters", formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    search = sub.add_parser(
+        "search",
+        help="black-box search of open-loop oscillator parameters",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     search.add_argument("--env", required=True, help="Gymnasium MuJoCo env id")
     search.add_argument("--budget", type=float, default=180.0, help="seconds of search")
     search.add_argument("--episode-steps", type=int, default=1000, help="steps per evaluation episode")
     search.add_argument("--episodes-per-candidate", type=int, default=2, help="episodes averaged per candidate")
-    search.add_argument("--objective", choices=["return", "forward"], default="return",
-                        help="return: the env's return; forward: x progress of episodes that do not terminate early (Ant)")
-    search.add_argument("--target-return", type=float, default=None, metavar="R",
-                        help="search for an imperfect expert instead: the oscillator whose mean return (or forward progress, "
-                             "per --objective) is closest to R")
-    search.add_argument("--generations", type=int, default=None, metavar="N",
-                        help="also stop after N generations (reproducible whatever the machine's load; --budget is wall time)")
+    search.add_argument(
+        "--objective",
+        choices=["return", "forward"],
+        default="return",
+        help="return: the env's return; forward: x progress of episodes that do not terminate early (Ant)",
+    )
+    search.add_argument(
+        "--target-return",
+        type=float,
+        default=None,
+        metavar="R",
+        help="search for an imperfect expert instead: the oscillator whose mean return (or forward progress, "
+        "per --objective) is closest to R",
+    )
+    search.add_argument(
+        "--generations",
+        type=int,
+        default=None,
+        metavar="N",
+        help="also stop after N generations (reproducible whatever the machine's load; --budget is wall time)",
+    )
     search.add_argument("--seed", type=int, default=0, help="search seed")
     search.add_argument("--out", required=True, help="JSON file for the best parameters")
 
@@ -77,7 +104,7 @@ def _error(message: str) -> int:
     return 2
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == "generate":
@@ -93,14 +120,33 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 
 #: Provenance fields ``info`` prints, in this order (any others follow).
-_PROVENANCE_ORDER = ("env", "source", "parameters_from", "planner", "max_steps", "checkpoint", "deterministic", "steps_trained", "episodes", "seed",
-                     "states", "obs_dim", "return_mean", "return_std", "returns", "command", "date")
+_PROVENANCE_ORDER = (
+    "env",
+    "source",
+    "parameters_from",
+    "planner",
+    "max_steps",
+    "checkpoint",
+    "deterministic",
+    "steps_trained",
+    "episodes",
+    "seed",
+    "states",
+    "obs_dim",
+    "return_mean",
+    "return_std",
+    "returns",
+    "command",
+    "date",
+)
 
 
 def _print_provenance(spec: str) -> None:
     record = read_provenance(spec)
     if record is None:
-        print("provenance: none (no readable <file>.json beside it; `python -m rllib_moeguide.demos generate` writes one)")
+        print(
+            "provenance: none (no readable <file>.json beside it; `python -m rllib_moeguide.demos generate` writes one)"
+        )
         return
     print("provenance:")
     keys = [k for k in _PROVENANCE_ORDER if k in record] + sorted(k for k in record if k not in _PROVENANCE_ORDER)
@@ -120,7 +166,8 @@ def _portable(path: str) -> str:
 
 
 def _portable_arg(arg: str) -> str:
-    """A command-line argument with an absolute path (``/x/y`` or ``policy:/x/y``) made relative, as :func:`_portable`."""
+    """A command-line argument with an absolute path (``/x/y`` or ``policy:/x/y``) made relative, as
+    :func:`_portable`."""
     prefix, _, rest = arg.rpartition(":") if arg.startswith("policy:") else ("", "", arg)
     return (prefix + ":" if prefix else "") + (_portable(rest) if os.path.isabs(rest) else rest)
 
@@ -145,7 +192,11 @@ def _controller(args):
             if not isinstance(params, dict):
                 raise ValueError(f"--source {source!r}: {path} has no 'params' object (write it with `search`)")
             origin = path
-        return OpenLoopOscillator(**params), {"source": "open-loop", "oscillator": dict(params), "parameters_from": origin}
+        return OpenLoopOscillator(**params), {
+            "source": "open-loop",
+            "oscillator": dict(params),
+            "parameters_from": origin,
+        }
     if source.startswith("policy:"):
         from rllib_moeguide.demos.policy import CheckpointPolicy
 
@@ -153,16 +204,27 @@ def _controller(args):
         training = dict(policy.training) if isinstance(policy.training, dict) else policy.training
         if isinstance(training, dict) and isinstance(training.get("log"), str):
             training["log"] = _portable(training["log"])
-        return policy, {"source": "policy", "checkpoint": _portable(policy.path), "deterministic": not args.stochastic,
-                        "steps_trained": policy.steps_trained, "training": training, **({"snapshot": policy.snapshot} if policy.snapshot else {})}
+        return policy, {
+            "source": "policy",
+            "checkpoint": _portable(policy.path),
+            "deterministic": not args.stochastic,
+            "steps_trained": policy.steps_trained,
+            "training": training,
+            **({"snapshot": policy.snapshot} if policy.snapshot else {}),
+        }
     if source == "planner":
         from rllib_moeguide.demos.planner import WaypointPlanner
         from rllib_moeguide.envs.maze import MAZE_ENVS
 
         if args.env not in MAZE_ENVS:
-            raise ValueError(f"--source planner plans in the point mazes only ({sorted(MAZE_ENVS)}), not --env {args.env!r}")
+            raise ValueError(
+                f"--source planner plans in the point mazes only ({sorted(MAZE_ENVS)}), not --env {args.env!r}"
+            )
         planner = WaypointPlanner(noise=args.noise)
-        return planner, {"source": "planner", "planner": {"kp": planner.kp, "kd": planner.kd, "reach": planner.reach, "noise": planner.noise}}
+        return planner, {
+            "source": "planner",
+            "planner": {"kp": planner.kp, "kd": planner.kd, "reach": planner.reach, "noise": planner.noise},
+        }
     raise ValueError(f"--source {source!r} is not one of: {SOURCES_HELP}")
 
 
@@ -178,7 +240,11 @@ def _generate(args, argv) -> int:
     controller, provenance = _controller(args)
     print(f"recording {args.episodes} episode(s) of {args.env} from {args.source} ...", flush=True)
     result = rollout(
-        args.env, controller, episodes=args.episodes, seed=args.seed, max_steps=args.max_steps,
+        args.env,
+        controller,
+        episodes=args.episodes,
+        seed=args.seed,
+        max_steps=args.max_steps,
         progress=lambda i, ret: print(f"  episode {i + 1}/{args.episodes}: return {ret:.1f}", flush=True),
     )
     result.demos.save(args.out)
@@ -192,12 +258,16 @@ def _generate(args, argv) -> int:
         return_mean=float(np.mean(result.returns)),
         return_std=float(np.std(result.returns)),
         returns=[round(float(r), 2) for r in result.returns],
-        command="python -m rllib_moeguide.demos " + " ".join(shlex.quote(_portable_arg(a)) for a in (argv if argv is not None else sys.argv[1:])),
+        command="python -m rllib_moeguide.demos "
+        + " ".join(shlex.quote(_portable_arg(a)) for a in (argv if argv is not None else sys.argv[1:])),
         date=datetime.now(timezone.utc).isoformat(timespec="seconds"),
     )
     with open(args.out + ".json", "w") as handle:
         json.dump(provenance, handle, indent=2)
-    print(f"wrote {args.out} ({len(result.demos)} states) and {args.out}.json: return {provenance['return_mean']:.1f} +- {provenance['return_std']:.1f}")
+    print(
+        f"wrote {args.out} ({len(result.demos)} states) and {args.out}.json: return "
+        f"{provenance['return_mean']:.1f} +- {provenance['return_std']:.1f}"
+    )
     return 0
 
 
@@ -215,9 +285,14 @@ def _search(args, argv) -> int:
     score = "score" if args.target_return is not None else "best"
     print(f"searching oscillator parameters for {args.env}{goal} for {args.budget:.0f} s{limit} ...", flush=True)
     result = search_oscillator(
-        args.env, budget_seconds=args.budget, episode_steps=args.episode_steps,
-        episodes_per_candidate=args.episodes_per_candidate, objective=args.objective, seed=args.seed,
-        target_return=args.target_return, max_generations=args.generations,
+        args.env,
+        budget_seconds=args.budget,
+        episode_steps=args.episode_steps,
+        episodes_per_candidate=args.episodes_per_candidate,
+        objective=args.objective,
+        seed=args.seed,
+        target_return=args.target_return,
+        max_generations=args.generations,
         progress=lambda g, best, mean: print(f"  generation {g:3d}: {score} {best:9.1f}  mean {mean:9.1f}", flush=True),
     )
     payload = {
@@ -232,14 +307,18 @@ def _search(args, argv) -> int:
         "evaluations": result.evaluations,
         "seconds": round(result.seconds, 1),
         "seed": args.seed,
-        "command": "python -m rllib_moeguide.demos " + " ".join(shlex.quote(_portable_arg(a)) for a in (argv if argv is not None else sys.argv[1:])),
+        "command": "python -m rllib_moeguide.demos "
+        + " ".join(shlex.quote(_portable_arg(a)) for a in (argv if argv is not None else sys.argv[1:])),
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
     with open(args.out, "w") as handle:
         json.dump(payload, handle, indent=2)
     which = "best" if args.target_return is None else f"closest to {args.target_return:g}:"
-    print(f"{which} return {result.best_return:.1f} over {args.episode_steps} steps after {result.evaluations} evaluations "
-          f"({result.generations} generations); wrote {args.out}")
+    print(
+        f"{which} return {result.best_return:.1f} over {args.episode_steps} steps after {result.evaluations} "
+        "evaluations "
+        f"({result.generations} generations); wrote {args.out}"
+    )
     return 0
 
 

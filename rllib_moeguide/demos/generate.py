@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from typing import Callable, Optional
+from collections.abc import Callable
 
 import numpy as np
 
@@ -35,8 +35,8 @@ def rollout(
     *,
     episodes: int = 1,
     seed: int = 0,
-    max_steps: Optional[int] = None,
-    progress: Optional[Callable[[int, float], None]] = None,
+    max_steps: int | None = None,
+    progress: Callable[[int, float], None] | None = None,
 ) -> Rollouts:
     """Run ``controller`` for ``episodes`` episodes and record every observation.
 

@@ -32,15 +32,24 @@ import json
 import os
 import re
 import zipfile
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Iterable, Optional, Sequence, Union
+from typing import Union
 
 import numpy as np
 
 from rllib_moeguide.checks import float32_overflow, is_int, is_number
 
-__all__ = ["Demonstrations", "DemoFormatError", "DemoSource", "resolve_demos", "load_demos", "read_provenance", "DEMO_EXTENSIONS",
-           "gap_from_paper_name"]
+__all__ = [
+    "Demonstrations",
+    "DemoFormatError",
+    "DemoSource",
+    "resolve_demos",
+    "load_demos",
+    "read_provenance",
+    "DEMO_EXTENSIONS",
+    "gap_from_paper_name",
+]
 
 DEMO_EXTENSIONS = (".npz", ".csv", ".parquet")
 MINARI_PREFIX = "minari:"
@@ -87,7 +96,9 @@ class Demonstrations:
             )
         unobserved = tuple(sorted({int(i) for i in self.unobserved}))
         if unobserved and not 0 <= unobserved[0] <= unobserved[-1] < states.shape[1]:
-            raise DemoFormatError(f"{self.source}: unobserved features {list(unobserved)} out of range for {states.shape[1]} features")
+            raise DemoFormatError(
+                f"{self.source}: unobserved features {list(unobserved)} out of range for {states.shape[1]} features"
+            )
         object.__setattr__(self, "states", states)
         object.__setattr__(self, "episode_lengths", lengths)
         object.__setattr__(self, "unobserved", unobserved)
@@ -95,7 +106,7 @@ class Demonstrations:
 
     # ---------------------------------------------------------------- construction
     @classmethod
-    def from_episodes(cls, episodes: Sequence[np.ndarray], source: str = "<array>") -> "Demonstrations":
+    def from_episodes(cls, episodes: Sequence[np.ndarray], source: str = "<array>") -> Demonstrations:
         """Build from a list of ``(T_i, obs_dim)`` arrays, checking them like a file."""
         return cls(*_stack_episodes([(f"episode {i}", ep) for i, ep in enumerate(episodes)], source), source=source)
 
@@ -148,7 +159,9 @@ class Demonstrations:
         return text
 
     # ---------------------------------------------------------------- transforms
-    def thin(self, gap: int = 1, num_demos: Optional[int] = None, drop_features: Optional[Iterable[int]] = None) -> "Demonstrations":
+    def thin(
+        self, gap: int = 1, num_demos: int | None = None, drop_features: Iterable[int] | None = None
+    ) -> Demonstrations:
         """Keep the first ``num_demos`` episodes, every ``gap``-th state, minus ``drop_features``.
 
         See the module docstring for how ``gap`` relates to the paper's ``G``.
@@ -168,15 +181,19 @@ class Demonstrations:
             drop = _feature_indices(drop_features, self.obs_dim, self.source)
             keep = np.setdiff1d(np.arange(self.obs_dim), drop)
             if keep.size == 0:
-                raise ValueError(f"drop_features={list(drop_features)} would drop all {self.obs_dim} features of {self.source}")
+                raise ValueError(
+                    f"drop_features={list(drop_features)} would drop all {self.obs_dim} features of {self.source}"
+                )
             episodes = [ep[:, keep] for ep in episodes]
-            unobserved = tuple(int(np.searchsorted(keep, i)) for i in unobserved if i in keep)  # renumbered, dropped ones gone
+            unobserved = tuple(
+                int(np.searchsorted(keep, i)) for i in unobserved if i in keep
+            )  # renumbered, dropped ones gone
         width = self.obs_dim if drop_features is None else int(keep.size)
         lengths = np.array([len(ep) for ep in episodes], dtype=np.int64)
         states = np.concatenate(episodes) if episodes else np.zeros((0, width), np.float32)
         return Demonstrations(states, lengths, source=self.source, unobserved=unobserved)
 
-    def hide(self, features: Iterable[int] = (), fraction: float = 0.0, seed: int = 0) -> "Demonstrations":
+    def hide(self, features: Iterable[int] = (), fraction: float = 0.0, seed: int = 0) -> Demonstrations:
         """The same demonstrations as if recorded without some sensors: NaN where a feature was not observed.
 
         Args:
@@ -191,13 +208,17 @@ class Demonstrations:
         """
         hidden = _feature_indices(features, self.obs_dim, self.source, what="unobserved_features")
         if not is_number(fraction) or not 0.0 <= float(fraction) < 1.0:
-            raise ValueError(f"unobserved_fraction must be a number in [0, 1) (the share of states each feature is missing "
-                             f"from), got {fraction!r}")
+            raise ValueError(
+                f"unobserved_fraction must be a number in [0, 1) (the share of states each feature is missing "
+                f"from), got {fraction!r}"
+            )
         if not is_int(seed):
             raise ValueError(f"seed must be an integer, got {seed!r}")
         if hidden.size == self.obs_dim:
-            raise ValueError(f"unobserved_features={hidden.tolist()} would leave none of the {self.obs_dim} features of "
-                             f"{self.source} observed")
+            raise ValueError(
+                f"unobserved_features={hidden.tolist()} would leave none of the {self.obs_dim} features of "
+                f"{self.source} observed"
+            )
         if hidden.size == 0 and fraction == 0:
             return self
         states = self.states.copy()
@@ -207,7 +228,9 @@ class Demonstrations:
             rng = np.random.default_rng(int(seed))
             for feature in np.setdiff1d(np.arange(self.obs_dim), hidden):
                 states[rng.choice(len(states), size=count, replace=False), feature] = np.nan
-        return Demonstrations(states, self.episode_lengths, source=self.source, unobserved=tuple(self.unobserved) + tuple(hidden.tolist()))
+        return Demonstrations(
+            states, self.episode_lengths, source=self.source, unobserved=tuple(self.unobserved) + tuple(hidden.tolist())
+        )
 
     # ---------------------------------------------------------------- output
     def save(self, path: PathLike) -> None:
@@ -280,7 +303,7 @@ def resolve_demos(spec: PathLike) -> DemoSource:
     return DemoSource(str(spec), "file", path)
 
 
-def read_provenance(spec: PathLike) -> Optional[dict]:
+def read_provenance(spec: PathLike) -> dict | None:
     """The provenance written beside a demonstration file (``<file>.json``: how, when and by which command it was made).
 
     ``python -m rllib_moeguide.demos generate`` writes it (env, source, seed, returns,
@@ -298,11 +321,11 @@ def read_provenance(spec: PathLike) -> Optional[dict]:
 
 
 def load_demos(
-    path: Union[PathLike, Demonstrations],
+    path: PathLike | Demonstrations,
     *,
     gap: int = 1,
-    num_demos: Optional[int] = None,
-    drop_features: Optional[Iterable[int]] = None,
+    num_demos: int | None = None,
+    drop_features: Iterable[int] | None = None,
 ) -> Demonstrations:
     """Load demonstrations, check them, and thin them.
 
@@ -311,7 +334,8 @@ def load_demos(
             Minari dataset as ``"minari:<dataset_id>"`` (needs the ``minari`` extra; never
             downloads), the package's own demonstrations as ``"shipped:<env id>"``
             (e.g. ``"shipped:Hopper-v5"``, its best tier) or ``"shipped:<env id>@<tier>"``
-            (e.g. ``"shipped:Hopper-v5@open-loop"``; see :mod:`rllib_moeguide.demos.shipped`), or a :class:`Demonstrations` to thin.
+            (e.g. ``"shipped:Hopper-v5@open-loop"``; see :mod:`rllib_moeguide.demos.shipped`), or a
+            :class:`Demonstrations` to thin.
         gap: Keep every ``gap``-th state of each episode (1: all). The paper's main
             experiments use 5 (G = 4 skipped states).
         num_demos: Keep the first ``num_demos`` episodes (``None``: all). Paper: ``l``.
@@ -350,15 +374,22 @@ def _read_minari(dataset_id: str) -> Demonstrations:
     try:
         import minari
     except ImportError:
-        raise DemoFormatError(f"{source}: the minari package is not installed (pip install 'rllib-moeguide[minari]')") from None
+        raise DemoFormatError(
+            f"{source}: the minari package is not installed (pip install 'rllib-moeguide[minari]')"
+        ) from None
     try:
         dataset = minari.load_dataset(dataset_id, download=False)
     except Exception as err:  # minari raises FileNotFoundError / ValueError / its own errors
-        raise DemoFormatError(f"{source}: cannot open the local Minari dataset ({type(err).__name__}: {err}); nothing is downloaded") from None
+        raise DemoFormatError(
+            f"{source}: cannot open the local Minari dataset ({type(err).__name__}: {err}); nothing is downloaded"
+        ) from None
     named = []
     for episode in dataset.iterate_episodes():
         if not isinstance(episode.observations, np.ndarray):
-            raise DemoFormatError(f"{source}: episode {episode.id} has {type(episode.observations).__name__} observations; only flat Box observations are supported")
+            raise DemoFormatError(
+                f"{source}: episode {episode.id} has {type(episode.observations).__name__} observations; only "
+                "flat Box observations are supported"
+            )
         named.append((f"episode {episode.id}", episode.observations))
     return Demonstrations(*_stack_episodes(named, source), source=source)
 
@@ -366,7 +397,9 @@ def _read_minari(dataset_id: str) -> Demonstrations:
 def _extension(path: str) -> str:
     ext = os.path.splitext(path)[1].lower()
     if ext not in DEMO_EXTENSIONS:
-        raise DemoFormatError(f"{path}: unknown demonstration file extension {ext or '(none)'!r}; allowed: {list(DEMO_EXTENSIONS)}")
+        raise DemoFormatError(
+            f"{path}: unknown demonstration file extension {ext or '(none)'!r}; allowed: {list(DEMO_EXTENSIONS)}"
+        )
     return ext
 
 
@@ -406,19 +439,26 @@ def _stack_episodes(named: Sequence[tuple[str, np.ndarray]], source: str) -> tup
         if array.dtype.kind not in "biuf":
             raise DemoFormatError(f"{source}: {name} has non-numeric dtype {array.dtype}; states must be numbers")
         if array.ndim != 2:
-            raise DemoFormatError(f"{source}: {name} has shape {array.shape}; each episode must be 2-D (steps, obs_dim)")
+            raise DemoFormatError(
+                f"{source}: {name} has shape {array.shape}; each episode must be 2-D (steps, obs_dim)"
+            )
         if array.shape[1] == 0:
-            raise DemoFormatError(f"{source}: {name} has shape {array.shape}: no features; each state needs at least one")
+            raise DemoFormatError(
+                f"{source}: {name} has shape {array.shape}: no features; each state needs at least one"
+            )
         overflow = float32_overflow(array)
         if overflow is not None:
             row, col, value = overflow
-            raise DemoFormatError(f"{source}: {name}, state {row}, feature {col} is {value:.3g}, which overflows "
-                                  f"float32 (largest {float(np.finfo(np.float32).max):.3g}); rescale that feature")
+            raise DemoFormatError(
+                f"{source}: {name}, state {row}, feature {col} is {value:.3g}, which overflows "
+                f"float32 (largest {float(np.finfo(np.float32).max):.3g}); rescale that feature"
+            )
         if width is None:
             width = array.shape[1]
         elif array.shape[1] != width:
             raise DemoFormatError(
-                f"{source}: inconsistent widths across episodes: {named[0][0]} has {width} features, {name} has {array.shape[1]}"
+                f"{source}: inconsistent widths across episodes: {named[0][0]} has {width} features, {name} "
+                f"has {array.shape[1]}"
             )
         arrays.append(array.astype(np.float32))
     states = np.concatenate(arrays)
@@ -478,7 +518,9 @@ def _frame_to_arrays(frame, path: str) -> tuple[np.ndarray, np.ndarray]:
     columns = [str(c) for c in frame.columns]
     for required in ("episode", "step"):
         if required not in columns:
-            raise DemoFormatError(f"{path}: missing column {required!r}; expected columns episode, step, obs_0, obs_1, ...")
+            raise DemoFormatError(
+                f"{path}: missing column {required!r}; expected columns episode, step, obs_0, obs_1, ..."
+            )
     obs_columns = [c for c in columns if c not in ("episode", "step")]
     expected = [f"obs_{j}" for j in range(len(obs_columns))]
     if sorted(obs_columns, key=_natural_key) != expected:
@@ -505,15 +547,19 @@ def _frame_to_arrays(frame, path: str) -> tuple[np.ndarray, np.ndarray]:
         values = frame[column].to_numpy(dtype=np.float64)
         fractional = values != np.round(values)
         if fractional.any():
-            raise DemoFormatError(f"{path}: column {column!r} must hold integers, got {float(values[fractional][0])!r} in row "
-                                  f"{int(np.flatnonzero(fractional)[0])}")
+            raise DemoFormatError(
+                f"{path}: column {column!r} must hold integers, got {float(values[fractional][0])!r} in row "
+                f"{int(np.flatnonzero(fractional)[0])}"
+            )
     frame = frame.sort_values(["episode", "step"], kind="stable")
     wide = frame[expected].to_numpy(dtype=np.float64)
     overflow = float32_overflow(wide)
     if overflow is not None:
         row, col, value = overflow
-        raise DemoFormatError(f"{path}: state {row}, feature {col} (column obs_{col}) is {value:.3g}, which overflows "
-                              f"float32 (largest {float(np.finfo(np.float32).max):.3g}); rescale that feature")
+        raise DemoFormatError(
+            f"{path}: state {row}, feature {col} (column obs_{col}) is {value:.3g}, which overflows "
+            f"float32 (largest {float(np.finfo(np.float32).max):.3g}); rescale that feature"
+        )
     states = wide.astype(np.float32)
     _check_values(states, path)
     _, lengths = np.unique(frame["episode"].to_numpy(), return_counts=True)
@@ -548,7 +594,9 @@ def gap_from_paper_name(name: str) -> tuple[int, int]:
     """
     match = re.fullmatch(r"l(\d+)_([gs])(\d+)", name)
     if match is None:
-        raise ValueError(f"setting name {name!r} must look like 'l10_g4' (G skipped states) or 'l10_s5' (every 5th state)")
+        raise ValueError(
+            f"setting name {name!r} must look like 'l10_g4' (G skipped states) or 'l10_s5' (every 5th state)"
+        )
     num_demos, kind, value = int(match[1]), match[2], int(match[3])
     gap = value + 1 if kind == "g" else value
     if num_demos < 1 or gap < 1:

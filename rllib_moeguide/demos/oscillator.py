@@ -14,8 +14,8 @@ about 351 in 1000 steps, close to the paper's Swimmer expert (359.5).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Optional, Sequence
 
 import numpy as np
 
@@ -62,7 +62,7 @@ class OpenLoopOscillator:
             raise ValueError(f"phase has {self._phi.size} value(s); the env has {n} actuated joints")
         self.theta = 0.0
 
-    def act(self, obs: Optional[np.ndarray] = None) -> np.ndarray:
+    def act(self, obs: np.ndarray | None = None) -> np.ndarray:
         """The action for the current simulator state (``obs`` is ignored: open loop); advances the phase."""
         q = self._data.qpos[self._qpos]
         qdot = self._data.qvel[self._qvel]

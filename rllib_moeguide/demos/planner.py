@@ -15,8 +15,8 @@ position and velocity from the observation (``x, y, vx, vy, ...``).
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Optional, Sequence
 
 import numpy as np
 
@@ -41,7 +41,7 @@ def shortest_path(layout: Sequence[Sequence], start: tuple[int, int], goal: tupl
         if not open_cell(tuple(cell)):
             raise ValueError(f"{name} cell {tuple(cell)} is a wall or outside the {rows}x{cols} layout")
     start, goal = tuple(start), tuple(goal)
-    previous: dict[tuple[int, int], Optional[tuple[int, int]]] = {start: None}
+    previous: dict[tuple[int, int], tuple[int, int] | None] = {start: None}
     queue = deque([start])
     while queue:
         cell = queue.popleft()
@@ -91,16 +91,21 @@ class WaypointPlanner:
         self._rng = np.random.default_rng(seed)
 
     def reset(self, env) -> None:
-        """Plan from the ball's current cell to the goal of ``env`` (a PointMaze, possibly wrapped; call after its reset)."""
+        """Plan from the ball's current cell to the goal of ``env`` (a PointMaze, possibly wrapped; call after
+        its reset)."""
         sim = env.unwrapped
         if not hasattr(sim, "maze") or not hasattr(sim, "goal"):
             raise ValueError(f"WaypointPlanner needs a Gymnasium-Robotics maze env (with .maze and .goal), got {sim!r}")
         maze = sim.maze
         position = np.asarray(sim.data.qpos[:2], dtype=np.float64)
         goal = np.asarray(sim.goal, dtype=np.float64)
-        cells = shortest_path(maze.maze_map, tuple(maze.cell_xy_to_rowcol(position)), tuple(maze.cell_xy_to_rowcol(goal)))
+        cells = shortest_path(
+            maze.maze_map, tuple(maze.cell_xy_to_rowcol(position)), tuple(maze.cell_xy_to_rowcol(goal))
+        )
         # Cell centres after the ball's own cell; the goal (not its cell's centre) last.
-        self.waypoints = [np.asarray(maze.cell_rowcol_to_xy(np.array(cell)), dtype=np.float64) for cell in cells[1:-1]] + [goal]
+        self.waypoints = [
+            np.asarray(maze.cell_rowcol_to_xy(np.array(cell)), dtype=np.float64) for cell in cells[1:-1]
+        ] + [goal]
         self._next = 0
 
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -109,7 +114,9 @@ class WaypointPlanner:
             raise RuntimeError("WaypointPlanner.act called before reset(env)")
         obs = np.asarray(obs, dtype=np.float64)
         position, velocity = obs[:2], obs[2:4]
-        while self._next < len(self.waypoints) - 1 and np.linalg.norm(self.waypoints[self._next] - position) <= self.reach:
+        while (
+            self._next < len(self.waypoints) - 1 and np.linalg.norm(self.waypoints[self._next] - position) <= self.reach
+        ):
             self._next += 1
         u = self.kp * (self.waypoints[self._next] - position) - self.kd * velocity
         if self.noise > 0:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import pickle
-from typing import Optional
 
 import numpy as np
 
@@ -45,7 +44,8 @@ class ModulePolicy:
             where = f"policy checkpoint {self.path!r}" if self.path else "the policy"
             raise ValueError(
                 f"{where} was trained on observations of shape {tuple(space.shape)}, "
-                f"{env.spec.id if env.spec else 'this env'} has {tuple(env.observation_space.shape)} (--env does not match the checkpoint)"
+                f"{env.spec.id if env.spec else 'this env'} has {tuple(env.observation_space.shape)} (--env "
+                "does not match the checkpoint)"
             )
         self._low, self._high = env.action_space.low, env.action_space.high
 
@@ -77,7 +77,8 @@ class CheckpointPolicy(ModulePolicy):
         if not os.path.isdir(module_path):
             if not os.path.isfile(os.path.join(path, "module_state.pkl")):
                 raise FileNotFoundError(
-                    f"policy checkpoint {path!r}: no RLModule at {module_path!r} nor an RLModule checkpoint at {path!r} "
+                    f"policy checkpoint {path!r}: no RLModule at {module_path!r} nor an RLModule checkpoint at "
+                    f"{path!r} "
                     "(expected an algorithm or RLModule checkpoint of this plugin's SAC)"
                 )
             module_path = path
@@ -92,7 +93,7 @@ class CheckpointPolicy(ModulePolicy):
         self.steps_trained = snapshot_steps if isinstance(snapshot_steps, int) else _steps_trained(path)
 
 
-def _training_log(path: str) -> Optional[dict]:
+def _training_log(path: str) -> dict | None:
     """The end of ``ci/train_expert.py``'s progress.csv beside the checkpoint, if there is one."""
     import csv
 
@@ -101,14 +102,18 @@ def _training_log(path: str) -> Optional[dict]:
         with open(log) as handle:
             rows = list(csv.DictReader(handle))
         last = rows[-1]
-        return {"log": log, "minutes": float(last["minutes"]), "env_steps": int(last["env_steps"]),
-                "episode_return_mean": float(last["episode_return_mean"]),
-                "best_episode_return_mean": max(float(r["episode_return_mean"]) for r in rows)}
+        return {
+            "log": log,
+            "minutes": float(last["minutes"]),
+            "env_steps": int(last["env_steps"]),
+            "episode_return_mean": float(last["episode_return_mean"]),
+            "best_episode_return_mean": max(float(r["episode_return_mean"]) for r in rows),
+        }
     except (OSError, IndexError, KeyError, ValueError):  # no log (a checkpoint from elsewhere): nothing to report
         return None
 
 
-def _snapshot_info(path: str) -> Optional[dict]:
+def _snapshot_info(path: str) -> dict | None:
     """What ``ci/train_expert.py`` wrote beside a ``best/`` snapshot (env steps, evaluation returns), if anything."""
     import json
 
@@ -120,7 +125,7 @@ def _snapshot_info(path: str) -> Optional[dict]:
         return None
 
 
-def _steps_trained(path: str) -> Optional[int]:
+def _steps_trained(path: str) -> int | None:
     """Env steps sampled by the checkpointed algorithm, if its state file says so."""
     try:
         with open(os.path.join(path, "algorithm_state.pkl"), "rb") as handle:

@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Optional
 
 import numpy as np
 
@@ -38,7 +38,7 @@ class SearchResult:
     seconds: float
     history: list  #: (generation, best score, mean score) per generation
     generations: int = 0
-    target_return: Optional[float] = None
+    target_return: float | None = None
 
 
 OBJECTIVES = ("return", "forward")
@@ -50,7 +50,14 @@ def _decode(x: np.ndarray, n: int) -> dict:
     offset = x[2 * n : 3 * n]
     frequency = float(np.clip(abs(x[3 * n]), 0.1, 5.0))
     kp = float(np.clip(np.exp(x[3 * n + 1]), 0.1, 50.0))
-    return dict(amplitude=amplitude.round(4).tolist(), phase=phase.round(4).tolist(), offset=offset.round(4).tolist(), frequency=round(frequency, 4), kp=round(kp, 4), kd=0.5)
+    return dict(
+        amplitude=amplitude.round(4).tolist(),
+        phase=phase.round(4).tolist(),
+        offset=offset.round(4).tolist(),
+        frequency=round(frequency, 4),
+        kp=round(kp, 4),
+        kd=0.5,
+    )
 
 
 def evaluate(env, params: dict, *, seed: int, max_steps: int, objective: str = "return") -> float:
@@ -85,9 +92,9 @@ def search_oscillator(
     episodes_per_candidate: int = 2,
     objective: str = "return",
     seed: int = 0,
-    target_return: Optional[float] = None,
-    max_generations: Optional[int] = None,
-    progress: Optional[Callable[[int, float, float], None]] = None,
+    target_return: float | None = None,
+    max_generations: int | None = None,
+    progress: Callable[[int, float, float], None] | None = None,
 ) -> SearchResult:
     """Search oscillator parameters for ``env_id`` within ``budget_seconds`` of CPU time.
 
@@ -125,16 +132,32 @@ def search_oscillator(
     generation = 0
     while time.perf_counter() - start < budget_seconds and (max_generations is None or generation < max_generations):
         candidates = mean + std * rng.normal(size=(population, len(mean)))
-        returns = np.array([
-            np.mean([evaluate(env, _decode(c, n), seed=seed + 1000 * generation + e, max_steps=episode_steps, objective=objective)
-                     for e in range(episodes_per_candidate)])
-            for c in candidates
-        ])
+        returns = np.array(
+            [
+                np.mean(
+                    [
+                        evaluate(
+                            env,
+                            _decode(c, n),
+                            seed=seed + 1000 * generation + e,
+                            max_steps=episode_steps,
+                            objective=objective,
+                        )
+                        for e in range(episodes_per_candidate)
+                    ]
+                )
+                for c in candidates
+            ]
+        )
         scores = returns if target_return is None else -np.abs(returns - target_return)
         evaluations += population * episodes_per_candidate
         order = np.argsort(scores)[::-1]
         if scores[order[0]] > best_score:
-            best_score, best_return, best_params = float(scores[order[0]]), float(returns[order[0]]), _decode(candidates[order[0]], n)
+            best_score, best_return, best_params = (
+                float(scores[order[0]]),
+                float(returns[order[0]]),
+                _decode(candidates[order[0]], n),
+            )
         elite = candidates[order[:n_elite]]
         mean = elite.mean(axis=0)
         std = np.maximum(elite.std(axis=0), 0.02)
@@ -143,4 +166,6 @@ def search_oscillator(
             progress(generation, best_score, float(scores.mean()))
         generation += 1
     env.close()
-    return SearchResult(best_params, best_return, evaluations, time.perf_counter() - start, history, generation, target_return)
+    return SearchResult(
+        best_params, best_return, evaluations, time.perf_counter() - start, history, generation, target_return
+    )

@@ -37,7 +37,8 @@ MAZE_VERSION = "v0"
 
 
 def _env_stem(env_id: str) -> str:
-    """File stem of an env id: ``Hopper-v5`` -> ``hopper``, ``rllib_moeguide/PointMaze_UMaze-v0`` -> ``pointmaze_umaze``."""
+    """File stem of an env id: ``Hopper-v5`` -> ``hopper``, ``rllib_moeguide/PointMaze_UMaze-v0`` ->
+    ``pointmaze_umaze``."""
     return env_id.split("/")[-1].rpartition("-")[0].lower()
 
 
@@ -69,7 +70,8 @@ def shipped_demos() -> dict[str, dict[str, str]]:
 
 
 def shipped_tiers(env_id: str) -> dict[str, str]:
-    """{tier: path} of ``env_id``'s shipped demonstrations, best first (sparse ids: their dense env's); empty if none."""
+    """{tier: path} of ``env_id``'s shipped demonstrations, best first (sparse ids: their dense env's); empty if
+    none."""
     return shipped_demos().get(_env_stem(env_id).removeprefix("sparse"), {})
 
 
@@ -86,11 +88,16 @@ def shipped_demo_path(spec: str) -> str:
     version = env_id.rpartition("-")[2]
     expected = MAZE_VERSION if _env_stem(env_id).startswith("pointmaze") else SHIPPED_VERSION
     if version != expected:  # the files hold that version's observations: another version's may differ
-        raise ValueError(f"shipped demonstrations are of the {expected} envs, not {env_id!r} (use '{env_id.rpartition('-')[0]}-{expected}')")
+        raise ValueError(
+            f"shipped demonstrations are of the {expected} envs, not {env_id!r} (use "
+            f"'{env_id.rpartition('-')[0]}-{expected}')"
+        )
     if not tier:
         return next(iter(tiers.values()))
     if tier not in tiers:
-        raise ValueError(f"no shipped {tier!r} demonstrations for {env_id!r}; its tiers: {list(tiers)} (known tiers: {list(TIERS)})")
+        raise ValueError(
+            f"no shipped {tier!r} demonstrations for {env_id!r}; its tiers: {list(tiers)} (known tiers: {list(TIERS)})"
+        )
     return tiers[tier]
 
 
@@ -98,6 +105,9 @@ def shipped_oscillator_params(env_id: str) -> dict:
     """Oscillator parameters found by ``python -m rllib_moeguide.demos search`` for ``env_id``."""
     path = os.path.join(DATA_DIR, "oscillators", f"{_env_stem(env_id)}.json")
     if not os.path.isfile(path):
-        raise ValueError(f"no shipped oscillator parameters for {env_id!r} (looked for {path}); run `python -m rllib_moeguide.demos search`")
+        raise ValueError(
+            f"no shipped oscillator parameters for {env_id!r} (looked for {path}); run `python -m "
+            "rllib_moeguide.demos search`"
+        )
     with open(path) as handle:
         return json.load(handle)["params"]

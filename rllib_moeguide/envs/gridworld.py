@@ -11,7 +11,7 @@ continuous 2-D state.
 from __future__ import annotations
 
 from collections import deque
-from typing import Any, Optional
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -37,7 +37,14 @@ class GridWorld(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, size: int = 20, wall_density: float = 0.25, seed: int = 0, diagonal: bool = False, max_steps: Optional[int] = None) -> None:
+    def __init__(
+        self,
+        size: int = 20,
+        wall_density: float = 0.25,
+        seed: int = 0,
+        diagonal: bool = False,
+        max_steps: int | None = None,
+    ) -> None:
         if not is_int(size, minimum=4):
             raise ValueError(f"size must be an integer >= 4, got {size!r}")
         if not 0 <= wall_density < 0.6:
@@ -63,7 +70,7 @@ class GridWorld(gym.Env):
                 return walls
         raise ValueError(f"no connected layout found for size={self.size}, wall_density={self.wall_density}")
 
-    def _bfs_path(self, walls: np.ndarray, start: tuple, goal: tuple) -> Optional[list]:
+    def _bfs_path(self, walls: np.ndarray, start: tuple, goal: tuple) -> list | None:
         parent = {start: None}
         queue = deque([start])
         while queue:
@@ -97,7 +104,7 @@ class GridWorld(gym.Env):
         """Cells ``(n, 2)`` (or one cell) -> observations in ``[0, 1]^2``."""
         return (np.asarray(cells, dtype=np.float32) / (self.size - 1)).astype(np.float32)
 
-    def reset(self, *, seed: Optional[int] = None, options: Optional[dict] = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         self.cell, self._steps = self.start, 0
         return self.to_obs(self.cell), {"cell": self.cell}
@@ -106,4 +113,10 @@ class GridWorld(gym.Env):
         self.cell = self.next_cell(self.cell, action)
         self._steps += 1
         reached = self.cell == self.goal
-        return self.to_obs(self.cell), float(reached), reached, self._steps >= self.max_steps and not reached, {"cell": self.cell}
+        return (
+            self.to_obs(self.cell),
+            float(reached),
+            reached,
+            self._steps >= self.max_steps and not reached,
+            {"cell": self.cell},
+        )

@@ -37,12 +37,21 @@ not on ``import rllib_moeguide.envs``.
 
 from __future__ import annotations
 
-from typing import Any, Optional
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["MAZES", "MAZE_ENVS", "GOAL_RADIUS", "VELOCITY_FEATURES", "FlatGoalObservation", "make_maze", "make_flat_maze", "maze_spec"]
+__all__ = [
+    "MAZES",
+    "MAZE_ENVS",
+    "GOAL_RADIUS",
+    "VELOCITY_FEATURES",
+    "FlatGoalObservation",
+    "make_maze",
+    "make_flat_maze",
+    "maze_spec",
+]
 
 #: Within this distance of the goal the ball is "at the goal" (Gymnasium-Robotics' threshold).
 GOAL_RADIUS = 0.45
@@ -155,7 +164,7 @@ def _marked_layout(maze: str) -> list[list[Any]]:
     return marked
 
 
-def make_maze(maze: str = "umaze", max_episode_steps: Optional[int] = None, **kwargs) -> gym.Env:
+def make_maze(maze: str = "umaze", max_episode_steps: int | None = None, **kwargs) -> gym.Env:
     """Build a fixed-start, fixed-goal sparse PointMaze with a flat observation and its time limit.
 
     ``gym.make("rllib_moeguide/PointMaze_UMaze-v0")`` builds the same env (Gymnasium adds the
@@ -180,7 +189,9 @@ def make_flat_maze(maze: str = "umaze", action_repeat: int = 1, **kwargs) -> gym
     maze_spec(maze)
     fixed = sorted(set(kwargs) & {"maze_map", "reward_type", "continuing_task", "reset_target"})
     if fixed:
-        raise ValueError(f"{fixed} are fixed by the rllib_moeguide maze envs (sparse, continuing, goal kept); got them as env kwargs")
+        raise ValueError(
+            f"{fixed} are fixed by the rllib_moeguide maze envs (sparse, continuing, goal kept); got them as env kwargs"
+        )
     try:
         try:  # gymnasium-robotics prints a notice about its Adroit envs on import (not used here): skip it
             import farama_notifications
@@ -191,5 +202,7 @@ def make_flat_maze(maze: str = "umaze", action_repeat: int = 1, **kwargs) -> gym
         from gymnasium_robotics.envs.maze.point_maze import PointMazeEnv
     except ImportError as err:  # pragma: no cover - a dependency of the package
         raise ImportError("the maze envs need gymnasium-robotics: pip install 'gymnasium-robotics>=1.4'") from err
-    env = PointMazeEnv(maze_map=_marked_layout(maze), reward_type="sparse", continuing_task=True, reset_target=False, **kwargs)
+    env = PointMazeEnv(
+        maze_map=_marked_layout(maze), reward_type="sparse", continuing_task=True, reset_target=False, **kwargs
+    )
     return FlatGoalObservation(env, action_repeat=action_repeat)

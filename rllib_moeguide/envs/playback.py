@@ -12,7 +12,7 @@ not have that layout (the point mazes, the gridworld) cannot be played back: a c
 
 from __future__ import annotations
 
-from typing import Iterator
+from collections.abc import Iterator
 
 import gymnasium as gym
 import numpy as np
@@ -48,7 +48,9 @@ class DemoPlayback:
         """
         states = np.asarray(states, dtype=np.float64)
         if states.ndim != 2 or states.shape[1] != self.obs_dim:
-            raise ValueError(f"DemoPlayback: states of shape {states.shape} are not observations of this env (width {self.obs_dim})")
+            raise ValueError(
+                f"DemoPlayback: states of shape {states.shape} are not observations of this env (width {self.obs_dim})"
+            )
         sim = self.env.unwrapped
         self.env.reset(seed=0)
         root = np.array(sim.init_qpos[: self.k], dtype=np.float64)

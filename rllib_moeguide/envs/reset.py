@@ -19,7 +19,7 @@ observations do not have that layout (it cannot reset those). Features after ``q
 
 from __future__ import annotations
 
-from typing import Any, Optional
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -32,7 +32,8 @@ _CAN_RESET: dict = {}
 
 
 def can_reset_to_states(env_id: str, **env_kwargs) -> bool:
-    """Whether :class:`ExpertStateReset` can write demonstration states into ``env_id``'s simulator (a MuJoCo env with ``set_state``).
+    """Whether :class:`ExpertStateReset` can write demonstration states into ``env_id``'s simulator (a MuJoCo
+    env with ``set_state``).
 
     Builds the env once per (id, kwargs) and process; an id Gymnasium does not know is False.
     """
@@ -61,7 +62,11 @@ def observation_layout(env: gym.Env, obs: np.ndarray) -> int:
     obs = np.asarray(obs, dtype=np.float64).ravel()
     for k in range(0, min(4, len(qpos)) + 1):
         n = len(qpos) - k
-        if len(obs) >= n + len(qvel) and np.allclose(obs[:n], qpos[k:], atol=1e-6) and np.allclose(obs[n : n + len(qvel)], qvel, atol=1e-6):
+        if (
+            len(obs) >= n + len(qvel)
+            and np.allclose(obs[:n], qpos[k:], atol=1e-6)
+            and np.allclose(obs[n : n + len(qvel)], qvel, atol=1e-6)
+        ):
             return k
     raise ValueError(
         f"cannot reset {sim.spec.id if sim.spec else type(sim).__name__} to demonstration states: its observations "
@@ -69,7 +74,7 @@ def observation_layout(env: gym.Env, obs: np.ndarray) -> int:
     )
 
 
-def velocity_features(env_id: str, **env_kwargs) -> Optional[slice]:
+def velocity_features(env_id: str, **env_kwargs) -> slice | None:
     """The observation features of a MuJoCo env that are joint velocities (``qvel``), or None for other envs.
 
     The point mazes (``rllib_moeguide/PointMaze_*-v0``): the ball's ``vx, vy``.
@@ -104,14 +109,16 @@ class ExpertStateReset(gym.Wrapper):
         seed: Seed of the choice of demonstration states.
     """
 
-    def __init__(self, env: gym.Env, states: np.ndarray, pretrain_steps: int, *, seed: Optional[int] = None) -> None:
+    def __init__(self, env: gym.Env, states: np.ndarray, pretrain_steps: int, *, seed: int | None = None) -> None:
         super().__init__(env)
         states = np.asarray(states, dtype=np.float64)
         if states.ndim != 2 or states.shape[0] == 0:
             raise ValueError(f"states must be a non-empty (num_states, obs_dim) array, got shape {states.shape}")
         obs_shape = env.observation_space.shape
         if obs_shape != (states.shape[1],):
-            raise ValueError(f"demonstration states have {states.shape[1]} features, the env's observations have shape {obs_shape}")
+            raise ValueError(
+                f"demonstration states have {states.shape[1]} features, the env's observations have shape {obs_shape}"
+            )
         if not is_int(pretrain_steps, minimum=0):
             raise ValueError(f"pretrain_steps must be an integer >= 0, got {pretrain_steps!r}")
         self.states = states
@@ -119,8 +126,8 @@ class ExpertStateReset(gym.Wrapper):
         self.steps = 0
         self.expert_resets = 0
         self._rng = np.random.default_rng(seed)
-        self._k: Optional[int] = None
-        self._usable: Optional[np.ndarray] = None
+        self._k: int | None = None
+        self._usable: np.ndarray | None = None
 
     @property
     def pretraining(self) -> bool:
@@ -134,8 +141,10 @@ class ExpertStateReset(gym.Wrapper):
             width = len(sim.data.qpos) - self._k + len(sim.data.qvel)
             self._usable = np.flatnonzero(~np.isnan(self.states[:, :width]).all(axis=1))
             if self._usable.size == 0:
-                raise ValueError("no demonstration state observes any joint angle or velocity (all NaN): none can be "
-                                 "written into the simulator")
+                raise ValueError(
+                    "no demonstration state observes any joint angle or velocity (all NaN): none can be "
+                    "written into the simulator"
+                )
         info["expert_reset"] = False
         if self.pretraining:
             obs = self._set_expert_state(self.states[self._rng.choice(self._usable)])

@@ -49,7 +49,15 @@ class SparseCheckpointReward(gym.Wrapper):
         termination: ``"total"`` (episode total -1 on early termination) or ``"step"``.
     """
 
-    def __init__(self, env: gym.Env, interval: float, *, checkpoint_reward: float = 1.0, progressive: bool = False, termination: str = "total") -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        interval: float,
+        *,
+        checkpoint_reward: float = 1.0,
+        progressive: bool = False,
+        termination: str = "total",
+    ) -> None:
         super().__init__(env)
         if not (isinstance(interval, (int, float)) and math.isfinite(interval) and interval > 0):
             raise ValueError(f"interval must be a number > 0, got {interval!r}")
@@ -99,5 +107,7 @@ def make_sparse(env_id: str, **kwargs) -> gym.Env:
     wrapper_kwargs = {k: kwargs.pop(k) for k in wrapper_keys if k in kwargs}
     wrapper_kwargs.setdefault("interval", interval)
     if kwargs.get("exclude_current_positions_from_observation") is False:
-        raise ValueError("sparse envs keep x out of the observation (exclude_current_positions_from_observation must stay True)")
+        raise ValueError(
+            "sparse envs keep x out of the observation (exclude_current_positions_from_observation must stay True)"
+        )
     return SparseCheckpointReward(gym.make(dense_id, **kwargs), **wrapper_kwargs)

@@ -21,7 +21,9 @@ class ICM(OnlineIntrinsicReward):
     def __init__(self, obs_dim: int, action_dim: int, **kwargs) -> None:
         super().__init__(obs_dim, action_dim, **kwargs)
         self.encoder = mlp([self.obs_dim, self.hidden, self.feature_dim], self.generator).requires_grad_(False)
-        self.forward_model = mlp([self.feature_dim + self.action_dim, self.hidden, self.hidden, self.feature_dim], self.generator)
+        self.forward_model = mlp(
+            [self.feature_dim + self.action_dim, self.hidden, self.hidden, self.feature_dim], self.generator
+        )
         self._make_optimizer()
 
     def raw_reward_and_loss(self, obs, actions, next_obs):

@@ -39,7 +39,7 @@ Pure numpy.
 from __future__ import annotations
 
 from collections import deque
-from typing import Any, Optional, Union
+from typing import Any
 
 import numpy as np
 
@@ -73,7 +73,8 @@ class RecentVisits:
         self.counts: dict[int, int] = {}
 
     def add(self, key: int) -> int:
-        """Enter ``key`` (the oldest step leaves a full window); returns its count among the last ``window`` steps, this one included."""
+        """Enter ``key`` (the oldest step leaves a full window); returns its count among the last ``window``
+        steps, this one included."""
         if len(self.keys) == self.window:
             old = self.keys.popleft()
             left = self.counts[old] - 1
@@ -100,14 +101,25 @@ class RegionCounts:
             units); 0 gives plain SimHash (every plane through the mean).
     """
 
-    def __init__(self, obs_dim: int, *, bits: int = 16, power: float = 0.5, mean: Optional[np.ndarray] = None,
-                 std: Optional[np.ndarray] = None, seed: int = 0, spread: float = DEFAULT_SPREAD) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        *,
+        bits: int = 16,
+        power: float = 0.5,
+        mean: np.ndarray | None = None,
+        std: np.ndarray | None = None,
+        seed: int = 0,
+        spread: float = DEFAULT_SPREAD,
+    ) -> None:
         if not is_int(obs_dim, minimum=1):
             raise ValueError(f"RegionCounts: obs_dim must be an integer >= 1, got {obs_dim!r}")
         if not is_int(bits, minimum=1) or bits > 62:
             raise ValueError(f"novelty_bits must be an integer in [1, 62] (at most 2**bits regions), got {bits!r}")
         if not is_number(power, positive=True):
-            raise ValueError(f"novelty_power must be a finite number > 0 (a visit's factor is n**-power), got {power!r}")
+            raise ValueError(
+                f"novelty_power must be a finite number > 0 (a visit's factor is n**-power), got {power!r}"
+            )
         self.obs_dim, self.bits, self.power = int(obs_dim), int(bits), float(power)
         self.mean = np.zeros(self.obs_dim) if mean is None else np.asarray(mean, dtype=np.float64).reshape(self.obs_dim)
         self.std = np.ones(self.obs_dim) if std is None else np.asarray(std, dtype=np.float64).reshape(self.obs_dim)
@@ -117,7 +129,7 @@ class RegionCounts:
         projection = rng.normal(size=(self.obs_dim, self.bits))
         self.projection = projection / np.linalg.norm(projection, axis=0)  # unit normals: offsets in standardised units
         self.offsets = rng.uniform(-spread, spread, size=self.bits) if spread > 0 else np.zeros(self.bits)
-        self._weights = (1 << np.arange(self.bits, dtype=np.int64))
+        self._weights = 1 << np.arange(self.bits, dtype=np.int64)
         #: Visits per region over the whole run (kept in both modes: the regions seen are a metric).
         self.lifetime: dict[int, int] = {}
 
@@ -127,8 +139,9 @@ class RegionCounts:
         z = np.nan_to_num(z, nan=0.0)
         return ((z @ self.projection - self.offsets) > 0).astype(np.int64) @ self._weights
 
-    def visit(self, keys: np.ndarray, counts: Union[dict[int, int], RecentVisits]) -> np.ndarray:
-        """Count visits of ``keys`` in order into ``counts`` (and the lifetime table); returns their factors ``n ** -power``.
+    def visit(self, keys: np.ndarray, counts: dict[int, int] | RecentVisits) -> np.ndarray:
+        """Count visits of ``keys`` in order into ``counts`` (and the lifetime table); returns their factors ``n
+        ** -power``.
 
         ``counts``: a dict of visit counts (an episode's, or :attr:`lifetime` itself), or a
         :class:`RecentVisits` window.
@@ -144,7 +157,7 @@ class RegionCounts:
                 counts[key] = n
             if counts is not lifetime:
                 lifetime[key] = lifetime.get(key, 0) + 1
-            factors[i] = n ** -self.power
+            factors[i] = n**-self.power
         return factors
 
     @property

@@ -55,7 +55,16 @@ class OnlineIntrinsicReward(nn.Module):
         seed: Seed of the initialisation.
     """
 
-    def __init__(self, obs_dim: int, action_dim: int, *, feature_dim: int = 128, hidden: int = 256, lr: float = 3e-4, seed: int = 0) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        action_dim: int,
+        *,
+        feature_dim: int = 128,
+        hidden: int = 256,
+        lr: float = 3e-4,
+        seed: int = 0,
+    ) -> None:
         super().__init__()
         self.obs_dim, self.action_dim = int(obs_dim), int(action_dim)
         self.feature_dim, self.hidden, self.lr = int(feature_dim), int(hidden), float(lr)
@@ -70,7 +79,9 @@ class OnlineIntrinsicReward(nn.Module):
     def _normalise(self, obs: np.ndarray) -> torch.Tensor:
         return torch.as_tensor(np.clip((obs - self.obs_rms.mean) / self.obs_rms.std, -5.0, 5.0), dtype=torch.float32)
 
-    def raw_reward_and_loss(self, obs: torch.Tensor, actions: torch.Tensor, next_obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def raw_reward_and_loss(
+        self, obs: torch.Tensor, actions: torch.Tensor, next_obs: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-transition raw reward ``(B,)`` (no grad needed) and the training loss (scalar)."""
         raise NotImplementedError
 
@@ -106,7 +117,12 @@ class OnlineIntrinsicReward(nn.Module):
     def get_state(self) -> dict[str, Any]:
         buffer = io.BytesIO()
         torch.save({"module": self.state_dict(), "optimizer": self.optimizer.state_dict()}, buffer)
-        return {"torch": buffer.getvalue(), "obs_rms": self.obs_rms.get_state(), "reward_rms": self.reward_rms.get_state(), "num_updates": self.num_updates}
+        return {
+            "torch": buffer.getvalue(),
+            "obs_rms": self.obs_rms.get_state(),
+            "reward_rms": self.reward_rms.get_state(),
+            "num_updates": self.num_updates,
+        }
 
     def set_state(self, state: dict[str, Any]) -> None:
         payload = torch.load(io.BytesIO(state["torch"]), map_location="cpu", weights_only=True)

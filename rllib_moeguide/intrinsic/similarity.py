@@ -39,5 +39,8 @@ class SimilarityReward:
         return {"model": self.model.to_bytes(), "mapping": self.mapping.to_dict()}
 
     @classmethod
-    def from_state(cls, state: dict[str, Any]) -> "SimilarityReward":
-        return cls(SimilarityModel.from_bytes(state["model"], source="checkpointed similarity model"), RewardMapping(**state["mapping"]))
+    def from_state(cls, state: dict[str, Any]) -> SimilarityReward:
+        return cls(
+            SimilarityModel.from_bytes(state["model"], source="checkpointed similarity model"),
+            RewardMapping(**state["mapping"]),
+        )

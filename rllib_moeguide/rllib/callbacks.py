@@ -49,7 +49,8 @@ def log_sparse_episode_metrics(*, episode, metrics_logger=None, env_runner=None,
 
 
 def with_sparse_metrics(config):
-    """``config`` (an RLlib ``AlgorithmConfig``) with :func:`log_sparse_episode_metrics` among its ``on_episode_end`` callables.
+    """``config`` (an RLlib ``AlgorithmConfig``) with :func:`log_sparse_episode_metrics` among its
+    ``on_episode_end`` callables.
 
     The user's callables are kept, in their order, ours after them; a config that has it
     already is returned unchanged (not copied).

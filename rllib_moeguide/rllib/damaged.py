@@ -15,7 +15,7 @@ import contextlib
 import json
 import os
 import pickle
-from typing import Iterator, Optional
+from collections.abc import Iterator
 
 __all__ = ["DamagedCheckpointError", "damaged_file", "explain_damage"]
 
@@ -24,7 +24,7 @@ class DamagedCheckpointError(ValueError):
     """A checkpoint file that can't be read back."""
 
 
-def damaged_file(checkpoint: str) -> Optional[tuple[str, str]]:
+def damaged_file(checkpoint: str) -> tuple[str, str] | None:
     """The first file under ``checkpoint`` that does not load, as ``(relative path, reason)``; None if all do."""
     for root, dirs, files in os.walk(checkpoint):
         dirs.sort()

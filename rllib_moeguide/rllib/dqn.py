@@ -19,8 +19,6 @@ RLlib's.
 
 from __future__ import annotations
 
-from typing import Optional
-
 from ray.rllib.algorithms.dqn.dqn import DQN, DQNConfig
 from ray.rllib.utils.annotations import override
 
@@ -39,7 +37,7 @@ class MoEGuideDQNConfig(MoEGuideSection, DQNConfig):
 
     _supports_pretraining = False  # pretrain_steps 'auto' is 0; a number > 0 is refused by the section's validation
 
-    def __init__(self, algo_class: Optional[type] = None) -> None:
+    def __init__(self, algo_class: type | None = None) -> None:
         super().__init__(algo_class=algo_class or MoEGuideDQN)
         self._init_moe_guide()
 
@@ -49,10 +47,15 @@ class MoEGuideDQNConfig(MoEGuideSection, DQNConfig):
         super().validate()
         self.validate_moe_guide()
         if "dqn" not in get_method(self.method).algorithms:
-            raise ValueError(f"MoEGuideDQNConfig.moe_guide(method={self.method!r}): DQN supports {method_names('dqn')} "
-                             "(RND/ICM and pretraining need continuous actions / a MuJoCo simulator)")
+            raise ValueError(
+                f"MoEGuideDQNConfig.moe_guide(method={self.method!r}): DQN supports {method_names('dqn')} "
+                "(RND/ICM and pretraining need continuous actions / a MuJoCo simulator)"
+            )
         if self.sac_networks != "paper":
-            raise ValueError(f"MoEGuideDQNConfig.moe_guide(sac_networks={self.sac_networks!r}): a SAC setting; DQN uses RLlib's networks")
+            raise ValueError(
+                f"MoEGuideDQNConfig.moe_guide(sac_networks={self.sac_networks!r}): a SAC setting; DQN uses "
+                "RLlib's networks"
+            )
 
 
 class MoEGuideDQN(GuidedAlgorithmMixin, DQN):

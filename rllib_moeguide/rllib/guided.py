@@ -18,10 +18,8 @@
 from __future__ import annotations
 
 import hashlib
-from typing import Optional
 
 import numpy as np
-
 from ray.rllib.algorithms.algorithm import Algorithm
 from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
 from ray.rllib.core import DEFAULT_MODULE_ID
@@ -32,6 +30,7 @@ from rllib_moeguide.demos import Demonstrations, load_demos
 from rllib_moeguide.envs import GRIDWORLD_ID, SPARSE_ENVS, ExpertStateReset, make_sparse
 from rllib_moeguide.envs.gridworld import GridWorld
 from rllib_moeguide.intrinsic import ICM, RND, SimilarityReward
+from rllib_moeguide.log import get_logger
 from rllib_moeguide.rllib.callbacks import with_sparse_metrics
 from rllib_moeguide.rllib.damaged import explain_damage
 from rllib_moeguide.rllib.fast.training import FastTrainingStep, IterationClock
@@ -40,7 +39,17 @@ from rllib_moeguide.rllib.replay import FlatReplayBuffer, GuidanceMixin
 from rllib_moeguide.rllib.replay.episode import MoEGuidePrioritizedEpisodeReplayBuffer, guided_buffer_class
 from rllib_moeguide.rllib.section import MoEGuideSection
 
-__all__ = ["GuidedAlgorithmMixin", "PretrainEnvCreator", "register_envs_with_tune", "MOE_GUIDE", "BETA", "ENV_STEPS", "EPISODES"]
+__all__ = [
+    "GuidedAlgorithmMixin",
+    "PretrainEnvCreator",
+    "register_envs_with_tune",
+    "MOE_GUIDE",
+    "BETA",
+    "ENV_STEPS",
+    "EPISODES",
+]
+
+logger = get_logger(__name__)
 
 # Metric keys (under the "moe_guide" group of every training result).
 MOE_GUIDE = "moe_guide"
@@ -106,14 +115,14 @@ class PretrainEnvCreator:
 class GuidedAlgorithmMixin:
     """Everything a guided RLlib algorithm adds; put it before the RLlib algorithm class in the bases."""
 
-    def __init__(self, config: Optional[AlgorithmConfig] = None, *args, **kwargs) -> None:
+    def __init__(self, config: AlgorithmConfig | None = None, *args, **kwargs) -> None:
         # The section's demonstrations, read once for pretraining, the fit and "auto" thresholds.
-        self._section_demos: Optional[Demonstrations] = None
+        self._section_demos: Demonstrations | None = None
         if isinstance(config, AlgorithmConfig):
             # Sparse envs' checkpoints reached / x progress per episode (no-op for other envs).
             config = self._with_pretraining_env(with_sparse_metrics(config))
         self._clock = IterationClock(self)
-        self._fast_step: Optional[FastTrainingStep] = None
+        self._fast_step: FastTrainingStep | None = None
         self._guidance_metrics_pending = False
         super().__init__(config, *args, **kwargs)
 
@@ -139,8 +148,12 @@ class GuidedAlgorithmMixin:
         config.validate_moe_guide()  # clear errors before the demonstrations are read
         states = load_demos(self._demos_of(config), gap=config.gap).states
         copies = max(1, config.num_env_runners) * config.num_envs_per_env_runner
-        creator = PretrainEnvCreator(base_env, states, -(-config.resolved_pretrain_steps() // copies), seed=config.seed or 0)
-        digest = hashlib.sha1(states.tobytes() + str((base_env, creator.pretrain_steps, creator.seed)).encode()).hexdigest()[:12]
+        creator = PretrainEnvCreator(
+            base_env, states, -(-config.resolved_pretrain_steps() // copies), seed=config.seed or 0
+        )
+        digest = hashlib.sha1(
+            states.tobytes() + str((base_env, creator.pretrain_steps, creator.seed)).encode()
+        ).hexdigest()[:12]
         name = f"rllib_moeguide-pretrain:{base_env}:{digest}"
         from ray.tune.registry import register_env
 
@@ -167,14 +180,21 @@ class GuidedAlgorithmMixin:
             buffer_config["metrics_num_episodes_for_smoothing"] = config.metrics_num_episodes_for_smoothing
             buffer = buffer_class(**buffer_config)
         # What the defaults resolved to (planned length, decay, pretraining, thresholds, novelty), where the run starts.
-        print(config.recipe_summary(), flush=True)
+        logger.info(config.recipe_summary())
         # Fitted here, on the driver, before any EnvRunner exists.
-        needs_demos = config._similarity_state is None and config.similarity_model_path is None and config.uses_similarity
+        needs_demos = (
+            config._similarity_state is None and config.similarity_model_path is None and config.uses_similarity
+        )
         self.similarity = build_similarity_reward(config, self._demos_of(config) if needs_demos else None)
         self._section_demos = None  # no longer needed: free the memory
-        buffer.configure_guidance(method=config.method_spec, schedule=build_schedule(config), similarity=self.similarity,
-                                  novelty=config.resolved_novelty(), regions=build_regions(config, self.similarity),
-                                  novelty_window=config.novelty_window)
+        buffer.configure_guidance(
+            method=config.method_spec,
+            schedule=build_schedule(config),
+            similarity=self.similarity,
+            novelty=config.resolved_novelty(),
+            regions=build_regions(config, self.similarity),
+            novelty_window=config.novelty_window,
+        )
         return buffer
 
     @override(Algorithm)
@@ -185,16 +205,24 @@ class GuidedAlgorithmMixin:
         if self.similarity is not None and obs_shape != (self.similarity.obs_dim,):
             raise ValueError(
                 f"MoE-GUIDE: the similarity model has {self.similarity.obs_dim} features but the env's observations "
-                f"have shape {obs_shape}; demonstrations must hold the env's observations (drop_features removes extra columns)"
+                f"have shape {obs_shape}; demonstrations must hold the env's observations (drop_features "
+                "removes extra columns)"
             )
         source = self.config.method_spec.intrinsic
         if source in ("rnd", "icm"):
             if obs_shape is None or len(obs_shape) != 1 or len(getattr(act_space, "shape", ()) or ()) != 1:
-                raise ValueError(f"MoE-GUIDE: {self.config.method} needs flat Box observation and action spaces, got {obs_space}, {act_space}")
+                raise ValueError(
+                    f"MoE-GUIDE: {self.config.method} needs flat Box observation and action spaces, got "
+                    f"{obs_space}, {act_space}"
+                )
             module_class = {"rnd": RND, "icm": ICM}[source]
             self.local_replay_buffer.online = module_class(
-                obs_shape[0], act_space.shape[0], feature_dim=self.config.intrinsic_feature_dim,
-                hidden=self.config.intrinsic_hidden, lr=self.config.intrinsic_lr, seed=self.config.seed or 0,
+                obs_shape[0],
+                act_space.shape[0],
+                feature_dim=self.config.intrinsic_feature_dim,
+                hidden=self.config.intrinsic_hidden,
+                lr=self.config.intrinsic_lr,
+                seed=self.config.seed or 0,
             )
 
     @property
@@ -250,7 +278,9 @@ class GuidedAlgorithmMixin:
         if stats["added"]:
             log((MOE_GUIDE, ADDED_R_SIM_MEAN), stats["added_r_sim_sum"] / stats["added"], window=1)
             if buffer.regions is not None:
-                log((MOE_GUIDE, ADDED_NOVELTY_FACTOR_MEAN), stats["added_novelty_factor_sum"] / stats["added"], window=1)
+                log(
+                    (MOE_GUIDE, ADDED_NOVELTY_FACTOR_MEAN), stats["added_novelty_factor_sum"] / stats["added"], window=1
+                )
         if buffer.regions is not None:
             log((MOE_GUIDE, NOVELTY_REGIONS), buffer.regions.num_regions, reduce="item")
         for value in stats["episode_r_sim_returns"]:
@@ -269,8 +299,14 @@ class GuidedAlgorithmMixin:
         filled = super().get_auto_filled_metrics(*args, **kwargs)
         config = filled.get("config")
         if isinstance(config, dict) and any(config.get(key) is not None for key in self._CONFIG_DATA):
-            filled["config"] = {**config, **{key: f"<{type(config[key]).__name__}: in the checkpoints, not repeated in results>"
-                                             for key in self._CONFIG_DATA if config.get(key) is not None}}
+            filled["config"] = {
+                **config,
+                **{
+                    key: f"<{type(config[key]).__name__}: in the checkpoints, not repeated in results>"
+                    for key in self._CONFIG_DATA
+                    if config.get(key) is not None
+                },
+            }
         return filled
 
     # ------------------------------------------------------------------ checkpoints

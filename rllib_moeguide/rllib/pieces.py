@@ -22,21 +22,20 @@ from __future__ import annotations
 import fcntl
 import hashlib
 import json
-import logging
 import os
 import time
-from typing import Callable, Optional
+from collections.abc import Callable
 
 import numpy as np
 
 from rllib_moeguide.demos import Demonstrations, load_demos
 from rllib_moeguide.intrinsic import RegionCounts, SimilarityReward
+from rllib_moeguide.log import get_logger
 from rllib_moeguide.rewards import BetaSchedule, RewardMapping
+from rllib_moeguide.rllib.section import AUTO
 from rllib_moeguide.similarity import SimilarityModel
 
-from rllib_moeguide.rllib.section import AUTO
-
-logger = logging.getLogger(__name__)
+logger = get_logger(__name__)
 
 __all__ = [
     "load_section_demos",
@@ -52,7 +51,7 @@ __all__ = [
 ]
 
 
-def load_section_demos(section) -> Optional[Demonstrations]:
+def load_section_demos(section) -> Demonstrations | None:
     """The section's demonstrations at full rate (``gap`` not applied), or None without ``demos``.
 
     Demonstrations given by value (a sweep's trial, see :mod:`rllib_moeguide.tune.prepare`) are
@@ -79,18 +78,26 @@ def build_schedule(section) -> BetaSchedule:
     return BetaSchedule(section.resolved_beta0(), section.resolved_decay())
 
 
-def build_regions(section, similarity: Optional[SimilarityReward]) -> Optional[RegionCounts]:
+def build_regions(section, similarity: SimilarityReward | None) -> RegionCounts | None:
     """The regions of ``novelty`` decay, standardised like the similarity model's input; None without ``novelty``."""
     if section.resolved_novelty() is None or similarity is None:
         return None
     normalizer = similarity.model.normalizer
     std = normalizer.std.numpy().astype(np.float64)
-    std[list(similarity.model.unobserved_features)] = np.inf  # no scale known: a feature nobody observed shapes no region
-    return RegionCounts(similarity.obs_dim, bits=section.novelty_bits, power=section.novelty_power, seed=section.similarity_seed,
-                        mean=normalizer.mean.numpy(), std=std)
+    std[list(similarity.model.unobserved_features)] = (
+        np.inf
+    )  # no scale known: a feature nobody observed shapes no region
+    return RegionCounts(
+        similarity.obs_dim,
+        bits=section.novelty_bits,
+        power=section.novelty_power,
+        seed=section.similarity_seed,
+        mean=normalizer.mean.numpy(),
+        std=std,
+    )
 
 
-def build_similarity_reward(section, demos: Optional[Demonstrations] = None) -> Optional[SimilarityReward]:
+def build_similarity_reward(section, demos: Demonstrations | None = None) -> SimilarityReward | None:
     """Fit (or load) the similarity model and compose it with the mapping; ``None`` if the method needs none.
 
     Args:
@@ -103,7 +110,9 @@ def build_similarity_reward(section, demos: Optional[Demonstrations] = None) -> 
         return None
     if section.similarity_model_path is not None:
         model = SimilarityModel.load(section.similarity_model_path)
-        logger.info("MoE-GUIDE: loaded similarity model %s from %s", type(model).__name__, section.similarity_model_path)
+        logger.info(
+            "MoE-GUIDE: loaded similarity model %s from %s", type(model).__name__, section.similarity_model_path
+        )
     else:
         demos = demos if demos is not None else load_section_demos(section)
         kept = load_demos(demos, gap=section.gap)
@@ -116,7 +125,7 @@ def build_similarity_reward(section, demos: Optional[Demonstrations] = None) -> 
     return SimilarityReward(model, build_mapping(section, model, demos))
 
 
-def build_mapping(section, model: SimilarityModel, demos: Optional[Demonstrations] = None) -> RewardMapping:
+def build_mapping(section, model: SimilarityModel, demos: Demonstrations | None = None) -> RewardMapping:
     """The mapping g; ``"auto"`` thresholds are suggested by the calibration rule for ``model``."""
     l_min, l_max = section.resolved_thresholds()
     if AUTO in (l_min, l_max):
@@ -127,26 +136,43 @@ def build_mapping(section, model: SimilarityModel, demos: Optional[Demonstration
         _, held_out = split_held_out(demos, section.gap, seed=section.similarity_seed)
         held_out = with_observed_features(held_out, model.unobserved_features)
         env_id = section._pretrain_base_env or section.env
-        others = rollout(env_id, RandomPolicy(section.similarity_seed), episodes=section.calibration_episodes, seed=section.similarity_seed + 1)
-        calibration = suggest_thresholds(model.loss(held_out), model.loss(others.demos.states), min_quantile=section.auto_min_quantile,
-                                         max_quantile=section.auto_max_quantile, steepness=section.steepness)
+        others = rollout(
+            env_id,
+            RandomPolicy(section.similarity_seed),
+            episodes=section.calibration_episodes,
+            seed=section.similarity_seed + 1,
+        )
+        calibration = suggest_thresholds(
+            model.loss(held_out),
+            model.loss(others.demos.states),
+            min_quantile=section.auto_min_quantile,
+            max_quantile=section.auto_max_quantile,
+            steepness=section.steepness,
+        )
         l_min = calibration.l_min if l_min == AUTO else l_min
         l_max = calibration.l_max if l_max == AUTO else l_max
-        print(f"MoE-GUIDE: auto thresholds l_min={l_min:.6g}, l_max={l_max:.6g} (held-out demo vs random-policy states of "
-              f"{env_id}: ROC AUC {calibration.auc:.3f}; rewarded at steepness {section.steepness:g}: "
-              f"{calibration.held_out_rewarded:.0%} of held-out demo states, {calibration.other_rewarded:.0%} of random-policy states)",
-              flush=True)
+        logger.info(
+            f"MoE-GUIDE: auto thresholds l_min={l_min:.6g}, l_max={l_max:.6g} (held-out demo vs random-policy "
+            "states of "
+            f"{env_id}: ROC AUC {calibration.auc:.3f}; rewarded at steepness {section.steepness:g}: "
+            f"{calibration.held_out_rewarded:.0%} of held-out demo states, {calibration.other_rewarded:.0%} of "
+            "random-policy states)"
+        )
         if (warning := calibration.warning()) is not None:
-            print(f"MoE-GUIDE: warning: {warning}", flush=True)
-        if (pays := _held_still_pay(model, calibration, section.steepness, demos, held_out, others.demos.states, env_id)) is not None:
-            print(f"MoE-GUIDE: {pays}", flush=True)
+            logger.warning(f"MoE-GUIDE: warning: {warning}")
+        if (
+            pays := _held_still_pay(model, calibration, section.steepness, demos, held_out, others.demos.states, env_id)
+        ) is not None:
+            logger.info(f"MoE-GUIDE: {pays}")
     try:
         return RewardMapping(l_min, l_max, section.steepness, section.scale, section.mapping)
     except ValueError as err:
         raise ValueError(f"{type(section).__name__}.moe_guide(): {err}") from None
 
 
-def _held_still_pay(model, calibration, steepness: float, demos: Demonstrations, held_out, random_states, env_id: str) -> Optional[str]:
+def _held_still_pay(
+    model, calibration, steepness: float, demos: Demonstrations, held_out, random_states, env_id: str
+) -> str | None:
     """What the calibrated band pays per state (mean R_sim / scale) for held-out demo states, random-policy states and
     the demonstrated poses held still (velocity features zeroed); None where the env's velocity features are unknown.
 
@@ -163,27 +189,40 @@ def _held_still_pay(model, calibration, steepness: float, demos: Demonstrations,
     pay = lambda states: float(np.mean(band(model.loss(states))))  # noqa: E731
     still = probe_states(demos.states, velocities)["demo poses, velocities zeroed"]
     held_out_pay, still_pay = pay(held_out), pay(still)
-    said = (f"the band pays per state (mean R_sim / scale): held-out demo {held_out_pay:.2f}, random-policy {pay(random_states):.2f}, "
-            f"demonstrated poses held still (velocities zeroed) {still_pay:.2f}")
+    said = (
+        f"the band pays per state (mean R_sim / scale): held-out demo {held_out_pay:.2f}, random-policy "
+        f"{pay(random_states):.2f}, "
+        f"demonstrated poses held still (velocities zeroed) {still_pay:.2f}"
+    )
     if still_pay >= held_out_pay:
-        said += (" -- a held pose earns as much as the demonstrations: R_sim alone does not ask for motion here (novelty "
-                 "'recent', the default, stops one pose paying for long)")
+        said += (
+            " -- a held pose earns as much as the demonstrations: R_sim alone does not ask for motion here (novelty "
+            "'recent', the default, stops one pose paying for long)"
+        )
     return said
 
 
 def make_similarity_model(section, obs_dim: int) -> SimilarityModel:
     """An unfitted model of the section's kind (``similarity_model``, a registered name) for ``obs_dim`` features."""
     return SimilarityModel.named(section.similarity_model).from_settings(
-        obs_dim, num_experts=section.num_experts, bottleneck=section.bottleneck, hidden=tuple(section.hidden),
-        normalize=section.normalize_states)
+        obs_dim,
+        num_experts=section.num_experts,
+        bottleneck=section.bottleneck,
+        hidden=tuple(section.hidden),
+        normalize=section.normalize_states,
+    )
 
 
-def fit_similarity_model(model: SimilarityModel, demos: Demonstrations, *, epochs: int, lr: float, seed: int) -> SimilarityModel:
+def fit_similarity_model(
+    model: SimilarityModel, demos: Demonstrations, *, epochs: int, lr: float, seed: int
+) -> SimilarityModel:
     """Fit ``model`` on ``demos`` with progress lines (the fit is the one expensive step of setup)."""
     start = time.perf_counter()
-    print(f"MoE-GUIDE: fitting {type(model).__name__} on {demos.summary()} ({epochs} epochs) ...", flush=True)
+    logger.info(f"MoE-GUIDE: fitting {type(model).__name__} on {demos.summary()} ({epochs} epochs) ...")
     model.fit(demos.states, epochs=epochs, lr=lr, seed=seed, unobserved_features=demos.unobserved or None)
-    print(f"MoE-GUIDE: fitted in {time.perf_counter() - start:.1f} s, final loss {model.fit_info['final_loss']:.6g}", flush=True)
+    logger.info(
+        f"MoE-GUIDE: fitted in {time.perf_counter() - start:.1f} s, final loss {model.fit_info['final_loss']:.6g}"
+    )
     return model
 
 
@@ -192,13 +231,19 @@ def cache_key(demos: Demonstrations, model: SimilarityModel, settings: dict) -> 
     digest = hashlib.sha256()
     digest.update(demos.states.tobytes())
     digest.update(demos.episode_lengths.tobytes())
-    digest.update(json.dumps({"class": type(model).__name__, "hparams": model.hparams(), "fit": settings}, sort_keys=True).encode())
+    digest.update(
+        json.dumps(
+            {"class": type(model).__name__, "hparams": model.hparams(), "fit": settings}, sort_keys=True
+        ).encode()
+    )
     if demos.unobserved:  # (absent otherwise: the keys of fully observed demonstrations stay what they were)
         digest.update(json.dumps({"unobserved_features": list(demos.unobserved)}).encode())
     return digest.hexdigest()[:24]
 
 
-def cached_fit(cache_dir: str, demos: Demonstrations, make_model: Callable[[int], SimilarityModel], settings: dict) -> SimilarityModel:
+def cached_fit(
+    cache_dir: str, demos: Demonstrations, make_model: Callable[[int], SimilarityModel], settings: dict
+) -> SimilarityModel:
     """Load the model for this (demos, model, settings) from ``cache_dir``, fitting it once if absent.
 
     A cached file that can't be read back as the expected model (truncated, overwritten, of
@@ -218,9 +263,11 @@ def cached_fit(cache_dir: str, demos: Demonstrations, make_model: Callable[[int]
                 if cached.obs_dim != model.obs_dim:
                     raise ValueError(f"it holds a model of {cached.obs_dim} features, not {model.obs_dim}")
             except ValueError as err:
-                logger.warning("MoE-GUIDE: the cached similarity model %s is damaged (%s); refitting and replacing it", path, err)
+                logger.warning(
+                    "MoE-GUIDE: the cached similarity model %s is damaged (%s); refitting and replacing it", path, err
+                )
             else:
-                print(f"MoE-GUIDE: using cached similarity model {path}", flush=True)
+                logger.info(f"MoE-GUIDE: using cached similarity model {path}")
                 return cached
         fit_similarity_model(model, demos, **settings)
         model.save(path)

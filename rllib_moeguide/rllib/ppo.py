@@ -29,12 +29,11 @@ restored env-step count). PPO's own hyperparameters are RLlib's defaults.
 
 from __future__ import annotations
 
-from typing import Optional
-
 from ray.rllib.algorithms.ppo.ppo import PPO, PPOConfig
 from ray.rllib.utils.annotations import override
 from ray.rllib.utils.metrics import NUM_ENV_STEPS_SAMPLED_LIFETIME
 
+from rllib_moeguide.log import get_logger
 from rllib_moeguide.methods import get_method, method_names
 from rllib_moeguide.rllib.guided import GuidedAlgorithmMixin
 from rllib_moeguide.rllib.onpolicy.guidance import EpisodeGuidance
@@ -42,6 +41,8 @@ from rllib_moeguide.rllib.pieces import build_regions, build_schedule, build_sim
 from rllib_moeguide.rllib.section import MoEGuideSection
 
 __all__ = ["MoEGuidePPOConfig", "MoEGuidePPO", "PPO_METHODS"]
+
+logger = get_logger(__name__)
 
 #: The methods PPO takes (rllib_moeguide.methods: RND/ICM need replayed batches to train their online modules).
 PPO_METHODS = tuple(method_names("ppo"))
@@ -52,7 +53,7 @@ class MoEGuidePPOConfig(MoEGuideSection, PPOConfig):
 
     _uses_replay_buffer = False
 
-    def __init__(self, algo_class: Optional[type] = None) -> None:
+    def __init__(self, algo_class: type | None = None) -> None:
         super().__init__(algo_class=algo_class or MoEGuidePPO)
         self._init_moe_guide()
 
@@ -70,14 +71,20 @@ class MoEGuidePPOConfig(MoEGuideSection, PPOConfig):
         super().validate()
         name = type(self).__name__
         if self.method in method_names() and "ppo" not in get_method(self.method).algorithms:
-            raise ValueError(f"{name}.moe_guide(method={self.method!r}): PPO supports {method_names('ppo')} "
-                             "(er_rnd / er_icm train their online modules on replayed batches: use MoEGuideConfig, SAC)")
+            raise ValueError(
+                f"{name}.moe_guide(method={self.method!r}): PPO supports {method_names('ppo')} "
+                "(er_rnd / er_icm train their online modules on replayed batches: use MoEGuideConfig, SAC)"
+            )
         self.validate_moe_guide()
         if self.sac_networks != "paper":
-            raise ValueError(f"{name}.moe_guide(sac_networks={self.sac_networks!r}): a SAC setting; PPO uses RLlib's networks")
+            raise ValueError(
+                f"{name}.moe_guide(sac_networks={self.sac_networks!r}): a SAC setting; PPO uses RLlib's networks"
+            )
         if not self.add_default_connectors_to_learner_pipeline:
-            raise ValueError(f"{name}.training(add_default_connectors_to_learner_pipeline=False): MoE-GUIDE's bonus goes "
-                             "before RLlib's GAE piece, which only the default learner pipeline has")
+            raise ValueError(
+                f"{name}.training(add_default_connectors_to_learner_pipeline=False): MoE-GUIDE's bonus goes "
+                "before RLlib's GAE piece, which only the default learner pipeline has"
+            )
 
 
 class MoEGuidePPO(GuidedAlgorithmMixin, PPO):
@@ -91,13 +98,20 @@ class MoEGuidePPO(GuidedAlgorithmMixin, PPO):
     @override(PPO)
     def _create_local_replay_buffer_if_necessary(self, config):
         # No replay buffer: the guidance scores sampled episodes before each update (training_step).
-        print(config.recipe_summary(), flush=True)
-        needs_demos = config._similarity_state is None and config.similarity_model_path is None and config.uses_similarity
+        logger.info(config.recipe_summary())
+        needs_demos = (
+            config._similarity_state is None and config.similarity_model_path is None and config.uses_similarity
+        )
         self.similarity = build_similarity_reward(config, self._demos_of(config) if needs_demos else None)
         self._section_demos = None
-        self._guidance = EpisodeGuidance(method=config.method_spec, schedule=build_schedule(config), similarity=self.similarity,
-                                         novelty=config.resolved_novelty(), regions=build_regions(config, self.similarity),
-                                         novelty_window=config.novelty_window)
+        self._guidance = EpisodeGuidance(
+            method=config.method_spec,
+            schedule=build_schedule(config),
+            similarity=self.similarity,
+            novelty=config.resolved_novelty(),
+            regions=build_regions(config, self.similarity),
+            novelty_window=config.novelty_window,
+        )
         return None
 
     @property

@@ -60,4 +60,6 @@ def quiet_libraries() -> None:
             logger.addFilter(_DropRoutine(texts))
     # Deprecation notices of libraries (gymnasium, ray.data, setuptools) are for their developers.
     warnings.filterwarnings("ignore", category=DeprecationWarning)
-    os.environ["PYTHONWARNINGS"] = ",".join(filter(None, [os.environ.get("PYTHONWARNINGS"), "ignore::DeprecationWarning"]))
+    os.environ["PYTHONWARNINGS"] = ",".join(
+        filter(None, [os.environ.get("PYTHONWARNINGS"), "ignore::DeprecationWarning"])
+    )

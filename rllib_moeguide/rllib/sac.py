@@ -23,8 +23,6 @@ and critics with the critic on concat(obs, action), automatic entropy, n-step 1.
 
 from __future__ import annotations
 
-from typing import Optional
-
 from ray.rllib.algorithms.algorithm_config import NotProvided
 from ray.rllib.algorithms.sac.sac import SAC, SACConfig
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
@@ -40,16 +38,18 @@ __all__ = ["MoEGuideConfig", "MoEGuide", "FAST_REPLAY", "SAC_LEARNERS", "SAMPLER
 FAST_REPLAY = ("flat", "episode")
 #: ``fast_path(learner=...)``: this package's SAC learner (same updates, cheaper) or RLlib's.
 SAC_LEARNERS = ("fast", "rllib")
-#: ``fast_path(sampler=...)``: RLlib's default EnvRunner connector pipelines run as one function each, or piece by piece.
+#: ``fast_path(sampler=...)``: RLlib's default EnvRunner connector pipelines run as one function each, or piece
+#: by piece.
 SAMPLERS = ("lean", "rllib")
-#: ``fast_path(env_runner=...)``: RLlib's SingleAgentEnvRunner with its metrics buffered per get_metrics(), or RLlib's own.
+#: ``fast_path(env_runner=...)``: RLlib's SingleAgentEnvRunner with its metrics buffered per get_metrics(), or
+#: RLlib's own.
 ENV_RUNNERS = ("lean", "rllib")
 
 
 class MoEGuideConfig(MoEGuideSection, SACConfig):
     """SAC config plus the ``.moe_guide(...)`` section. Defaults follow the paper (Table 7)."""
 
-    def __init__(self, algo_class: Optional[type] = None) -> None:
+    def __init__(self, algo_class: type | None = None) -> None:
         super().__init__(algo_class=algo_class or MoEGuide)
         # The paper's SAC (Table 7): RLlib's defaults except the actor lr (RLlib: 3e-5).
         self.gamma = 0.99
@@ -75,14 +75,14 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
     def fast_path(
         self,
         *,
-        replay: Optional[str] = NotProvided,
-        replay_ratio: Optional[float] = NotProvided,
-        learner: Optional[str] = NotProvided,
-        compile: Optional[bool] = NotProvided,
-        compile_cache_dir: Optional[str] = NotProvided,
-        sampler: Optional[str] = NotProvided,
-        env_runner: Optional[str] = NotProvided,
-    ) -> "MoEGuideConfig":
+        replay: str | None = NotProvided,
+        replay_ratio: float | None = NotProvided,
+        learner: str | None = NotProvided,
+        compile: bool | None = NotProvided,
+        compile_cache_dir: str | None = NotProvided,
+        sampler: str | None = NotProvided,
+        env_runner: str | None = NotProvided,
+    ) -> MoEGuideConfig:
         """How SAC trains (the maths is RLlib's either way).
 
         Args:
@@ -160,7 +160,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         return super().get_default_learner_class()
 
     @override(SACConfig)
-    def training(self, **kwargs) -> "MoEGuideConfig":
+    def training(self, **kwargs) -> MoEGuideConfig:
         super().training(**kwargs)
         return self
 
@@ -174,43 +174,71 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
     def validate_fast_path(self) -> None:
         """Check the ``.fast_path(...)`` settings."""
         if self.fast_replay not in FAST_REPLAY:
-            raise ValueError(f"MoEGuideConfig.fast_path(replay={self.fast_replay!r}): must be one of {list(FAST_REPLAY)}")
+            raise ValueError(
+                f"MoEGuideConfig.fast_path(replay={self.fast_replay!r}): must be one of {list(FAST_REPLAY)}"
+            )
         if self.sac_learner not in SAC_LEARNERS:
-            raise ValueError(f"MoEGuideConfig.fast_path(learner={self.sac_learner!r}): must be one of {list(SAC_LEARNERS)}")
+            raise ValueError(
+                f"MoEGuideConfig.fast_path(learner={self.sac_learner!r}): must be one of {list(SAC_LEARNERS)}"
+            )
         if self.fast_sampler not in SAMPLERS:
-            raise ValueError(f"MoEGuideConfig.fast_path(sampler={self.fast_sampler!r}): must be one of {list(SAMPLERS)}")
+            raise ValueError(
+                f"MoEGuideConfig.fast_path(sampler={self.fast_sampler!r}): must be one of {list(SAMPLERS)}"
+            )
         if self.fast_env_runner not in ENV_RUNNERS:
-            raise ValueError(f"MoEGuideConfig.fast_path(env_runner={self.fast_env_runner!r}): must be one of {list(ENV_RUNNERS)}")
+            raise ValueError(
+                f"MoEGuideConfig.fast_path(env_runner={self.fast_env_runner!r}): must be one of {list(ENV_RUNNERS)}"
+            )
         self._resolve_env_runner_cls()
         if not isinstance(self.fast_compile, bool):
             raise ValueError(f"MoEGuideConfig.fast_path(compile={self.fast_compile!r}): must be True or False")
         if self.fast_compile and self.sac_learner != "fast":
-            raise ValueError(f"MoEGuideConfig.fast_path(compile=True): compiles this package's learner; "
-                             f"learner={self.sac_learner!r} is RLlib's (use learner='fast', or compile=False)")
-        if self.fast_compile_cache_dir is not None and not (isinstance(self.fast_compile_cache_dir, str) and self.fast_compile_cache_dir):
-            raise ValueError(f"MoEGuideConfig.fast_path(compile_cache_dir={self.fast_compile_cache_dir!r}): must be a directory path or None")
+            raise ValueError(
+                f"MoEGuideConfig.fast_path(compile=True): compiles this package's learner; "
+                f"learner={self.sac_learner!r} is RLlib's (use learner='fast', or compile=False)"
+            )
+        if self.fast_compile_cache_dir is not None and not (
+            isinstance(self.fast_compile_cache_dir, str) and self.fast_compile_cache_dir
+        ):
+            raise ValueError(
+                f"MoEGuideConfig.fast_path(compile_cache_dir={self.fast_compile_cache_dir!r}): must be a "
+                "directory path or None"
+            )
         ratio = self.replay_ratio
         if not is_number(ratio, positive=True):
-            raise ValueError(f"MoEGuideConfig.fast_path(replay_ratio={ratio!r}): must be a finite number > 0 (gradient updates per env step)")
+            raise ValueError(
+                f"MoEGuideConfig.fast_path(replay_ratio={ratio!r}): must be a finite number > 0 (gradient "
+                "updates per env step)"
+            )
         if self.fast_replay == "flat":
             if self.training_intensity is not None:
                 raise ValueError(
-                    f"MoEGuideConfig.training(training_intensity={self.training_intensity!r}): RLlib's replay ratio applies to "
+                    f"MoEGuideConfig.training(training_intensity={self.training_intensity!r}): RLlib's replay "
+                    "ratio applies to "
                     "its own training loop; on the fast path (fast_path(replay='flat'), the default) set "
                     "fast_path(replay_ratio=...) (gradient updates per env step), or use fast_path(replay='episode')"
                 )
             capacity = self.replay_buffer_config.get("capacity")
             if not is_int(capacity, minimum=1):
-                raise ValueError(f"MoEGuideConfig.training(replay_buffer_config={{'capacity': {capacity!r}}}): must be an integer >= 1")
+                raise ValueError(
+                    f"MoEGuideConfig.training(replay_buffer_config={{'capacity': {capacity!r}}}): must be an "
+                    "integer >= 1"
+                )
 
     def _resolve_env_runner_cls(self) -> None:
-        """Point ``env_runner_cls`` at the lean runner unless the user named a class (validate() runs before any runner exists)."""
+        """Point ``env_runner_cls`` at the lean runner unless the user named a class (validate() runs before any
+        runner exists)."""
         from rllib_moeguide.rllib.fast.env_runner import LeanSingleAgentEnvRunner
 
         chosen = self.env_runner_cls
         if chosen is not None and chosen is not LeanSingleAgentEnvRunner:
             return  # the user's own class
-        lean = self.fast_env_runner == "lean" and not self.is_multi_agent and not self.output and self.enable_env_runner_and_connector_v2
+        lean = (
+            self.fast_env_runner == "lean"
+            and not self.is_multi_agent
+            and not self.output
+            and self.enable_env_runner_and_connector_v2
+        )
         self.env_runner_cls = LeanSingleAgentEnvRunner if lean else None
 
     # ------------------------------------------------------------------ networks

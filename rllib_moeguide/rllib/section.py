@@ -11,8 +11,9 @@ pass. Building the pieces the section describes (similarity model, mapping, sche
 from __future__ import annotations
 
 import inspect
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Optional, Sequence, Union
+from typing import Any
 
 from ray.rllib.algorithms.algorithm_config import NotProvided
 
@@ -22,8 +23,17 @@ from rllib_moeguide.intrinsic.novelty import DEFAULT_NOVELTY_WINDOW, NOVELTY_MOD
 from rllib_moeguide.methods import Method, get_method, method_names
 from rllib_moeguide.rewards import MAPPING_KINDS, BetaSchedule, RewardMapping
 
-__all__ = ["MoEGuideSection", "FIELDS", "Field", "METHODS", "SIMILARITY_MODELS", "SAC_NETWORKS", "AUTO",
-           "PAPER_ENV_STEPS", "PAPER_DECAY"]
+__all__ = [
+    "MoEGuideSection",
+    "FIELDS",
+    "Field",
+    "METHODS",
+    "SIMILARITY_MODELS",
+    "SAC_NETWORKS",
+    "AUTO",
+    "PAPER_ENV_STEPS",
+    "PAPER_DECAY",
+]
 
 #: The built-in similarity models by name; ``similarity_model`` takes any name registered with
 #: :attr:`rllib_moeguide.similarity.SimilarityModel.registry_name` (``SimilarityModel.names()``).
@@ -54,25 +64,40 @@ class Field:
 
 #: Every field of ``.moe_guide(...)``, in the builder's order (names from the paper).
 FIELDS: dict[str, Field] = {
-    "method": Field("moe_guide", "what is added to the env reward (rllib_moeguide.methods): "
-                                 + "; ".join(f"{name}: {get_method(name).summary}" for name in METHODS)
-                                 + ". One key, so a Tune grid can sweep methods."),
+    "method": Field(
+        "moe_guide",
+        "what is added to the env reward (rllib_moeguide.methods): "
+        + "; ".join(f"{name}: {get_method(name).summary}" for name in METHODS)
+        + ". One key, so a Tune grid can sweep methods.",
+    ),
     # Similarity model: fitted on `demos` (or loaded from `similarity_model_path`).
-    "demos": Field(None, "demonstrations to fit the similarity model on: a .npz/.csv/.parquet file, 'shipped:<env id>[@<tier>]' "
-                         "(the package's own; tiers sac, open-loop) or 'minari:<dataset id>' (local); see load_demos"),
+    "demos": Field(
+        None,
+        "demonstrations to fit the similarity model on: a .npz/.csv/.parquet file, 'shipped:<env id>[@<tier>]' "
+        "(the package's own; tiers sac, open-loop) or 'minari:<dataset id>' (local); see load_demos",
+    ),
     "gap": Field(1, "keep every gap-th demonstration state (paper: 5, i.e. G = 4 states skipped)"),
     "num_demos": Field(None, "use the first num_demos episodes (paper: l); None = all"),
     "drop_features": Field(None, "feature indices to remove from the demonstrations"),
-    "unobserved_features": Field(None, "features the demonstrations were recorded without (names from "
-                                       "rllib_moeguide.envs.observation_names, e.g. 'vx', or indices): NaN in every demo state, "
-                                       "left out of the loss of every scored state (the agent's too); pretraining writes the "
-                                       "env's own reset value for them"),
-    "unobserved_fraction": Field(0.0, "in [0, 1): each other feature is also missing from this share of the demonstration "
-                                      "states (drawn per feature, seeded by similarity_seed); 0 = off"),
+    "unobserved_features": Field(
+        None,
+        "features the demonstrations were recorded without (names from "
+        "rllib_moeguide.envs.observation_names, e.g. 'vx', or indices): NaN in every demo state, "
+        "left out of the loss of every scored state (the agent's too); pretraining writes the "
+        "env's own reset value for them",
+    ),
+    "unobserved_fraction": Field(
+        0.0,
+        "in [0, 1): each other feature is also missing from this share of the demonstration "
+        "states (drawn per feature, seeded by similarity_seed); 0 = off",
+    ),
     "similarity_model_path": Field(None, "a saved SimilarityModel to load instead of fitting"),
-    "similarity_model": Field("moe", f"{list(SIMILARITY_MODELS)}: mixture of autoencoders, one autoencoder, a VAE -- or the "
-                                     "registry_name of a SimilarityModel subclass of your own (import its module first; in a "
-                                     "sweep file, list it under imports:)"),
+    "similarity_model": Field(
+        "moe",
+        f"{list(SIMILARITY_MODELS)}: mixture of autoencoders, one autoencoder, a VAE -- or the "
+        "registry_name of a SimilarityModel subclass of your own (import its module first; in a "
+        "sweep file, list it under imports:)",
+    ),
     "num_experts": Field(2, "autoencoder experts of the mixture (paper: 1-4)"),
     "bottleneck": Field(4, "code width of each expert (paper: 3-10)"),
     "hidden": Field([32], "hidden layer widths of each encoder (the decoder mirrors them)"),
@@ -81,48 +106,83 @@ FIELDS: dict[str, Field] = {
     "similarity_lr": Field(1e-3, "Adam learning rate of the fit (paper: 1e-3)"),
     "similarity_seed": Field(0, "seed of the fit (and of 'auto' thresholds' random episodes)"),
     # Mapping g(L).
-    "l_min": Field(None, f"loss at or below which R_sim = scale: a number (paper Table 8) or {AUTO!r}; None (default): {AUTO!r} for "
-                         "the methods that pay R_sim (moe_guide, ir, ir_pretrain), none for the others (no R_sim logged)"),
-    "l_max": Field(None, f"loss at or above which R_sim = 0; > l_min (a number, {AUTO!r}: the calibration rule, "
-                         "see rllib_moeguide.calibration, applied when the algorithm is built, or None as for l_min)"),
+    "l_min": Field(
+        None,
+        f"loss at or below which R_sim = scale: a number (paper Table 8) or {AUTO!r}; None (default): {AUTO!r} for "
+        "the methods that pay R_sim (moe_guide, ir, ir_pretrain), none for the others (no R_sim logged)",
+    ),
+    "l_max": Field(
+        None,
+        f"loss at or above which R_sim = 0; > l_min (a number, {AUTO!r}: the calibration rule, "
+        "see rllib_moeguide.calibration, applied when the algorithm is built, or None as for l_min)",
+    ),
     "auto_min_quantile": Field(0.95, "'auto' l_min = this quantile of the losses of the demo states the gap skipped"),
     "auto_max_quantile": Field(0.5, "'auto' l_max = this quantile of the losses of random-policy states"),
     "calibration_episodes": Field(10, "random-policy episodes in the env for 'auto' thresholds"),
-    "steepness": Field(5.0, "s in f(x) = exp(-s x) (paper: 20-200 with its hand-set thresholds; 5 with thresholds from the data, "
-                            "bench/RESULTS.md repro_swimmer)"),
+    "steepness": Field(
+        5.0,
+        "s in f(x) = exp(-s x) (paper: 20-200 with its hand-set thresholds; 5 with thresholds from the data, "
+        "bench/RESULTS.md repro_swimmer)",
+    ),
     "scale": Field(1.0, "kappa: R_sim of an expert-like state (paper: 0.01-5)"),
     "mapping": Field("exponential", f"f of g(L): {list(MAPPING_KINDS)} (paper: exponential)"),
     # Schedule beta_t.
-    "beta0": Field(None, "weight of the intrinsic reward at t = 0; None: 1.0, or 0.01 for er_rnd/er_icm (~1 % of MuJoCo's reward)"),
-    "decay": Field(AUTO, f"lambda in (0, 1]: beta_t = beta0 * decay**t per env step (paper: 0.999995-0.999999); ir does not decay. "
-                         f"{AUTO!r} (default): the decay that ends planned_env_steps at the paper's beta_T = beta0 * 0.999999**1e6 "
-                         "(0.368 beta0), i.e. 0.999999**(1e6 / planned_env_steps)"),
-    "planned_env_steps": Field(None, f"the run's length in env steps, which {AUTO!r} decay and pretrain_steps are sized to; None: the "
-                                     "paper's 1,000,000. A sweep sets it to its stop_env_steps (scaled by --budget)"),
+    "beta0": Field(
+        None, "weight of the intrinsic reward at t = 0; None: 1.0, or 0.01 for er_rnd/er_icm (~1 % of MuJoCo's reward)"
+    ),
+    "decay": Field(
+        AUTO,
+        f"lambda in (0, 1]: beta_t = beta0 * decay**t per env step (paper: 0.999995-0.999999); ir does not decay. "
+        f"{AUTO!r} (default): the decay that ends planned_env_steps at the paper's beta_T = beta0 * 0.999999**1e6 "
+        "(0.368 beta0), i.e. 0.999999**(1e6 / planned_env_steps)",
+    ),
+    "planned_env_steps": Field(
+        None,
+        f"the run's length in env steps, which {AUTO!r} decay and pretrain_steps are sized to; None: the "
+        "paper's 1,000,000. A sweep sets it to its stop_env_steps (scaled by --budget)",
+    ),
     # RND / ICM baselines.
     "intrinsic_feature_dim": Field(128, "RND/ICM feature width (paper: 128)"),
     "intrinsic_hidden": Field(256, "RND/ICM hidden width (paper: 256)"),
     "intrinsic_lr": Field(3e-4, "RND/ICM Adam learning rate (paper: 3e-4)"),
     # Region-specific decay of R_sim (the paper's appendix remedy for agents that stay in rewarded states).
-    "novelty": Field(AUTO, "None, 'episodic', 'lifetime' or 'recent': multiply R_sim by n**-novelty_power, n = visits of the state's "
-                           "region (SimHash of the standardised state) in this episode / over the run / in the episode's last "
-                           "novelty_window steps; unvisited regions keep full reward. 'auto' (default): 'recent' when l_min or "
-                           "l_max is 'auto' (calibrated thresholds reward held poses; bench/RESULTS.md, repro_swimmer), "
-                           "else None (the paper's method)"),
+    "novelty": Field(
+        AUTO,
+        "None, 'episodic', 'lifetime' or 'recent': multiply R_sim by n**-novelty_power, n = visits of the state's "
+        "region (SimHash of the standardised state) in this episode / over the run / in the episode's last "
+        "novelty_window steps; unvisited regions keep full reward. 'auto' (default): 'recent' when l_min or "
+        "l_max is 'auto' (calibrated thresholds reward held poses; bench/RESULTS.md, repro_swimmer), "
+        "else None (the paper's method)",
+    ),
     "novelty_bits": Field(16, "SimHash bits of a region (at most 2**bits regions); 1-62"),
     "novelty_power": Field(0.5, "decay exponent: a region's n-th visit pays n**-power of R_sim (0.5: 1/sqrt(n))"),
-    "novelty_window": Field(DEFAULT_NOVELTY_WINDOW, "novelty='recent' only: env steps of the episode's sliding window of visit counts; shorter than a "
-                                "gait's period, so a gait keeps its R_sim and a pose does not (bench/novelty.py)"),
-    "pretrain_steps": Field(AUTO, "env steps (over all env copies) during which episodes start from random demonstration states "
-                                  "(joint angles and velocities written into the simulator); needs demos; 0 = off. "
-                                  f"{AUTO!r} (default): pretrain_fraction x planned_env_steps for moe_guide, er_pretrain and "
-                                  "ir_pretrain when demos are given and the env can be reset to them (a MuJoCo env), else 0"),
-    "pretrain_fraction": Field(0.1, f"pretrain_steps={AUTO!r}: the share of planned_env_steps spent pretraining, in [0, 1] "
-                                    "(0.1: the 10k of 100k that won on Swimmer, bench/RESULTS.md repro_swimmer)"),
-    "similarity_cache_dir": Field(None, "cache fitted similarity models here, keyed by a hash of the demonstrations' content and every "
-                                        "fit setting: trials that differ only in seed, decay, method, ... share one fit"),
-    "sac_networks": Field("paper", f"SAC only, {list(SAC_NETWORKS)}: 2x256 ReLU with the critic on concat(obs, action), or "
-                                   "RLlib 2.61's default multi-stream critic"),
+    "novelty_window": Field(
+        DEFAULT_NOVELTY_WINDOW,
+        "novelty='recent' only: env steps of the episode's sliding window of visit counts; shorter than a "
+        "gait's period, so a gait keeps its R_sim and a pose does not (bench/novelty.py)",
+    ),
+    "pretrain_steps": Field(
+        AUTO,
+        "env steps (over all env copies) during which episodes start from random demonstration states "
+        "(joint angles and velocities written into the simulator); needs demos; 0 = off. "
+        f"{AUTO!r} (default): pretrain_fraction x planned_env_steps for moe_guide, er_pretrain and "
+        "ir_pretrain when demos are given and the env can be reset to them (a MuJoCo env), else 0",
+    ),
+    "pretrain_fraction": Field(
+        0.1,
+        f"pretrain_steps={AUTO!r}: the share of planned_env_steps spent pretraining, in [0, 1] "
+        "(0.1: the 10k of 100k that won on Swimmer, bench/RESULTS.md repro_swimmer)",
+    ),
+    "similarity_cache_dir": Field(
+        None,
+        "cache fitted similarity models here, keyed by a hash of the demonstrations' content and every "
+        "fit setting: trials that differ only in seed, decay, method, ... share one fit",
+    ),
+    "sac_networks": Field(
+        "paper",
+        f"SAC only, {list(SAC_NETWORKS)}: 2x256 ReLU with the critic on concat(obs, action), or "
+        "RLlib 2.61's default multi-stream critic",
+    ),
 }
 _LIST_FIELDS = ("hidden", "drop_features", "unobserved_features")
 
@@ -132,16 +192,17 @@ class MoEGuideSection:
 
     #: Whether the algorithm can pretrain (reset episodes to demonstration states); DQN's configs say no.
     _supports_pretraining = True
-    #: Off-policy configs keep R_sim in a guided replay buffer (n_step and buffer type are checked); on-policy ones (PPO) do not.
+    #: Off-policy configs keep R_sim in a guided replay buffer (n_step and buffer type are checked); on-policy
+    #: ones (PPO) do not.
     _uses_replay_buffer = True
 
     def _init_moe_guide(self) -> None:
         for name, field in FIELDS.items():
             setattr(self, name, list(field.default) if isinstance(field.default, list) else field.default)
         # Set by the algorithm when it checkpoints: the fitted model, so a restore needs no demos.
-        self._similarity_state: Optional[dict] = None
+        self._similarity_state: dict | None = None
         # Set by the algorithm when it wraps the env for pretraining: the user's env name.
-        self._pretrain_base_env: Optional[str] = None
+        self._pretrain_base_env: str | None = None
         # Set by a sweep's trial: the demonstrations (num_demos/drop_features applied), given by value by the
         # driver (rllib_moeguide.tune.prepare), so the trial reads no file that only the driver has.
         self._given_demos = None
@@ -149,54 +210,60 @@ class MoEGuideSection:
     def moe_guide(
         self,
         *,
-        method: Optional[str] = NotProvided,
-        demos: Optional[str] = NotProvided,
-        gap: Optional[int] = NotProvided,
-        num_demos: Optional[int] = NotProvided,
-        drop_features: Optional[Sequence[int]] = NotProvided,
-        unobserved_features: Optional[Sequence[Union[str, int]]] = NotProvided,
-        unobserved_fraction: Optional[float] = NotProvided,
-        similarity_model_path: Optional[str] = NotProvided,
-        similarity_model: Optional[str] = NotProvided,
-        num_experts: Optional[int] = NotProvided,
-        bottleneck: Optional[int] = NotProvided,
-        hidden: Optional[Sequence[int]] = NotProvided,
-        normalize_states: Optional[bool] = NotProvided,
-        similarity_epochs: Optional[int] = NotProvided,
-        similarity_lr: Optional[float] = NotProvided,
-        similarity_seed: Optional[int] = NotProvided,
-        l_min: Optional[float] = NotProvided,
-        l_max: Optional[float] = NotProvided,
-        auto_min_quantile: Optional[float] = NotProvided,
-        auto_max_quantile: Optional[float] = NotProvided,
-        calibration_episodes: Optional[int] = NotProvided,
-        steepness: Optional[float] = NotProvided,
-        scale: Optional[float] = NotProvided,
-        mapping: Optional[str] = NotProvided,
-        beta0: Optional[float] = NotProvided,
-        decay: Optional[float] = NotProvided,
-        planned_env_steps: Optional[int] = NotProvided,
-        intrinsic_feature_dim: Optional[int] = NotProvided,
-        intrinsic_hidden: Optional[int] = NotProvided,
-        intrinsic_lr: Optional[float] = NotProvided,
-        novelty: Optional[str] = NotProvided,
-        novelty_bits: Optional[int] = NotProvided,
-        novelty_power: Optional[float] = NotProvided,
-        novelty_window: Optional[int] = NotProvided,
-        pretrain_steps: Optional[int] = NotProvided,
-        pretrain_fraction: Optional[float] = NotProvided,
-        similarity_cache_dir: Optional[str] = NotProvided,
-        sac_networks: Optional[str] = NotProvided,
-    ) -> "MoEGuideSection":
+        method: str | None = NotProvided,
+        demos: str | None = NotProvided,
+        gap: int | None = NotProvided,
+        num_demos: int | None = NotProvided,
+        drop_features: Sequence[int] | None = NotProvided,
+        unobserved_features: Sequence[str | int] | None = NotProvided,
+        unobserved_fraction: float | None = NotProvided,
+        similarity_model_path: str | None = NotProvided,
+        similarity_model: str | None = NotProvided,
+        num_experts: int | None = NotProvided,
+        bottleneck: int | None = NotProvided,
+        hidden: Sequence[int] | None = NotProvided,
+        normalize_states: bool | None = NotProvided,
+        similarity_epochs: int | None = NotProvided,
+        similarity_lr: float | None = NotProvided,
+        similarity_seed: int | None = NotProvided,
+        l_min: float | None = NotProvided,
+        l_max: float | None = NotProvided,
+        auto_min_quantile: float | None = NotProvided,
+        auto_max_quantile: float | None = NotProvided,
+        calibration_episodes: int | None = NotProvided,
+        steepness: float | None = NotProvided,
+        scale: float | None = NotProvided,
+        mapping: str | None = NotProvided,
+        beta0: float | None = NotProvided,
+        decay: float | None = NotProvided,
+        planned_env_steps: int | None = NotProvided,
+        intrinsic_feature_dim: int | None = NotProvided,
+        intrinsic_hidden: int | None = NotProvided,
+        intrinsic_lr: float | None = NotProvided,
+        novelty: str | None = NotProvided,
+        novelty_bits: int | None = NotProvided,
+        novelty_power: float | None = NotProvided,
+        novelty_window: int | None = NotProvided,
+        pretrain_steps: int | None = NotProvided,
+        pretrain_fraction: float | None = NotProvided,
+        similarity_cache_dir: str | None = NotProvided,
+        sac_networks: str | None = NotProvided,
+    ) -> MoEGuideSection:
         # The docstring is made from FIELDS below (one help line per field, next to its default).
         for key, value in list(locals().items()):
             if key != "self" and value is not NotProvided:
-                setattr(self, key, list(value) if key in _LIST_FIELDS and value is not None and not isinstance(value, str) else value)
+                setattr(
+                    self,
+                    key,
+                    list(value) if key in _LIST_FIELDS and value is not None and not isinstance(value, str) else value,
+                )
         return self
 
-    moe_guide.__doc__ = "MoE-GUIDE settings. Names follow the paper; unset arguments keep their value.\n\nArgs:\n" + "".join(
-        f"    {name}: {field.help} (default {field.default!r}).\n" for name, field in FIELDS.items()
-    ) + "\nReturns:\n    This config.\n"
+    moe_guide.__doc__ = (
+        "MoE-GUIDE settings. Names follow the paper; unset arguments keep their value.\n\nArgs:\n"
+        + "".join(f"    {name}: {field.help} (default {field.default!r}).\n" for name, field in FIELDS.items())
+        + "\nReturns:\n    This config.\n"
+    )
 
     # ------------------------------------------------------------------ validation
     def validate_moe_guide(self) -> None:
@@ -216,7 +283,8 @@ class MoEGuideSection:
     _TRAINING_LEARNING_RATES = ("lr", "actor_lr", "critic_lr", "alpha_lr")
 
     def validate_training_keys(self) -> None:
-        """Refuse impossible values of RLlib's own keys the paper sets: gamma, tau, learning rates, batch, buffer capacity.
+        """Refuse impossible values of RLlib's own keys the paper sets: gamma, tau, learning rates, batch,
+        buffer capacity.
 
         RLlib 2.61 accepts ``gamma=1.5``, ``actor_lr=nan`` or ``train_batch_size_per_learner=0`` and
         fails (or silently diverges) only once training runs. A learning rate may be a number or
@@ -238,12 +306,22 @@ class MoEGuideSection:
             if value is None:  # not used by this algorithm (lr under SAC, actor_lr under DQN)
                 continue
             if isinstance(value, (list, tuple)):
-                ok = bool(value) and all(isinstance(p, (list, tuple)) and len(p) == 2 and is_int(p[0], minimum=0)
-                                         and is_number(p[1], low=0.0) for p in value)
+                ok = bool(value) and all(
+                    isinstance(p, (list, tuple))
+                    and len(p) == 2
+                    and is_int(p[0], minimum=0)
+                    and is_number(p[1], low=0.0)
+                    for p in value
+                )
             else:
                 ok = is_number(value, positive=True)
             if not ok:
-                fail("training", key, value, "must be a finite number > 0, or a schedule [[timestep, value], ...] of them")
+                fail(
+                    "training",
+                    key,
+                    value,
+                    "must be a finite number > 0, or a schedule [[timestep, value], ...] of them",
+                )
         batch = self._train_batch_size_per_learner
         if batch is not None and not is_int(batch, minimum=1):
             fail("training", "train_batch_size_per_learner", batch, "must be an integer >= 1")
@@ -251,7 +329,9 @@ class MoEGuideSection:
             fail("training", "train_batch_size", self.train_batch_size, "must be an integer >= 1")
         buffer = getattr(self, "replay_buffer_config", None) or {}
         if "capacity" in buffer and not is_int(buffer["capacity"], minimum=1):
-            fail("training", "replay_buffer_config", {"capacity": buffer["capacity"]}, "capacity must be an integer >= 1")
+            fail(
+                "training", "replay_buffer_config", {"capacity": buffer["capacity"]}, "capacity must be an integer >= 1"
+            )
         alpha = getattr(self, "initial_alpha", None)
         if alpha is not None and not is_number(alpha, positive=True):
             fail("training", "initial_alpha", alpha, "must be a finite number > 0 (SAC's initial entropy weight)")
@@ -259,9 +339,16 @@ class MoEGuideSection:
     def _moe_guide_fingerprint(self) -> str:
         rb = getattr(self, "replay_buffer_config", None) or {}
         values = {name: getattr(self, name) for name in FIELDS}
-        values.update(n_step=getattr(self, "n_step", 1), rb_type=rb.get("type"), multi=self.is_multi_agent, env=self.env, env_config=repr(self.env_config),
-                      base=self._pretrain_base_env, has_state=self._similarity_state is not None,
-                      has_demos=getattr(self, "_given_demos", None) is not None)
+        values.update(
+            n_step=getattr(self, "n_step", 1),
+            rb_type=rb.get("type"),
+            multi=self.is_multi_agent,
+            env=self.env,
+            env_config=repr(self.env_config),
+            base=self._pretrain_base_env,
+            has_state=self._similarity_state is not None,
+            has_demos=getattr(self, "_given_demos", None) is not None,
+        )
         return repr(sorted(values.items(), key=lambda item: item[0]))
 
     def _check_moe_guide(self) -> None:
@@ -274,7 +361,11 @@ class MoEGuideSection:
             fail("method", self.method, f"must be one of {method_names()}")
         if self._uses_replay_buffer:
             if self.n_step != 1:
-                fail("n_step (training)", self.n_step, "MoE-GUIDE supports n_step=1 only (R_sim is a per-step column the buffer would not discount)")
+                fail(
+                    "n_step (training)",
+                    self.n_step,
+                    "MoE-GUIDE supports n_step=1 only (R_sim is a per-step column the buffer would not discount)",
+                )
             try:
                 guided_buffer_class(self.replay_buffer_config.get("type"))
             except ValueError as err:
@@ -283,28 +374,62 @@ class MoEGuideSection:
             raise ValueError(f"{type(self).__name__}: multi-agent setups are not supported (single-agent only)")
         from rllib_moeguide.similarity import SimilarityModel
 
-        for key, allowed in (("sac_networks", SAC_NETWORKS), ("similarity_model", SimilarityModel.names()), ("mapping", MAPPING_KINDS)):
+        for key, allowed in (
+            ("sac_networks", SAC_NETWORKS),
+            ("similarity_model", SimilarityModel.names()),
+            ("mapping", MAPPING_KINDS),
+        ):
             if getattr(self, key) not in allowed:
-                fail(key, getattr(self, key), f"must be one of {list(allowed)}" + (
-                    " (the registered similarity models; a model of your own: subclass SimilarityModel with registry_name = "
-                    "'...' and import its module first -- in a sweep file, list it under imports:)" if key == "similarity_model" else ""))
-        for key, minimum in (("gap", 1), ("num_experts", 1), ("bottleneck", 1), ("similarity_epochs", 1),
-                             ("intrinsic_feature_dim", 1), ("intrinsic_hidden", 1), ("similarity_seed", None)):
+                fail(
+                    key,
+                    getattr(self, key),
+                    f"must be one of {list(allowed)}"
+                    + (
+                        " (the registered similarity models; a model of your own: subclass SimilarityModel "
+                        "with registry_name = "
+                        "'...' and import its module first -- in a sweep file, list it under imports:)"
+                        if key == "similarity_model"
+                        else ""
+                    ),
+                )
+        for key, minimum in (
+            ("gap", 1),
+            ("num_experts", 1),
+            ("bottleneck", 1),
+            ("similarity_epochs", 1),
+            ("intrinsic_feature_dim", 1),
+            ("intrinsic_hidden", 1),
+            ("similarity_seed", None),
+        ):
             if not is_int(getattr(self, key), minimum=minimum):
                 fail(key, getattr(self, key), "must be an integer" + ("" if minimum is None else f" >= {minimum}"))
         if self.pretrain_steps != AUTO and not is_int(self.pretrain_steps, minimum=0):
             fail("pretrain_steps", self.pretrain_steps, f"must be an integer >= 0 (env steps; 0 = off) or {AUTO!r}")
         if self.planned_env_steps is not None and not is_int(self.planned_env_steps, minimum=1):
-            fail("planned_env_steps", self.planned_env_steps, f"must be an integer >= 1 (env steps of the run) or None (the paper's {PAPER_ENV_STEPS:,})")
+            fail(
+                "planned_env_steps",
+                self.planned_env_steps,
+                f"must be an integer >= 1 (env steps of the run) or None (the paper's {PAPER_ENV_STEPS:,})",
+            )
         if not is_number(self.pretrain_fraction) or not 0 <= self.pretrain_fraction <= 1:
-            fail("pretrain_fraction", self.pretrain_fraction, "must be a number in [0, 1] (the share of planned_env_steps spent pretraining)")
+            fail(
+                "pretrain_fraction",
+                self.pretrain_fraction,
+                "must be a number in [0, 1] (the share of planned_env_steps spent pretraining)",
+            )
         if self.decay != AUTO and not is_number(self.decay):
             fail("decay", self.decay, f"must be a number in (0, 1] or {AUTO!r}")
         if self.num_demos is not None and not is_int(self.num_demos, minimum=1):
             fail("num_demos", self.num_demos, "must be an integer >= 1 or None (all episodes)")
-        if not isinstance(self.hidden, (list, tuple)) or not self.hidden or not all(is_int(h, minimum=1) for h in self.hidden):
+        if (
+            not isinstance(self.hidden, (list, tuple))
+            or not self.hidden
+            or not all(is_int(h, minimum=1) for h in self.hidden)
+        ):
             fail("hidden", self.hidden, "must be a list of layer widths >= 1 (at least one layer)")
-        if self.drop_features is not None and (not isinstance(self.drop_features, (list, tuple)) or not all(is_int(i) for i in self.drop_features)):
+        if self.drop_features is not None and (
+            not isinstance(self.drop_features, (list, tuple)) or not all(is_int(i) for i in self.drop_features)
+        ):
             fail("drop_features", self.drop_features, "must be a list of feature indices or None")
         self._check_unobserved(fail)
         if not isinstance(self.normalize_states, bool):
@@ -327,16 +452,30 @@ class MoEGuideSection:
         if self.similarity_cache_dir is not None and not isinstance(self.similarity_cache_dir, str):
             fail("similarity_cache_dir", self.similarity_cache_dir, "must be a directory path (a string) or None")
         if not self._supports_pretraining and self.pretrain_steps not in (0, AUTO):
-            fail("pretrain_steps", self.pretrain_steps, f"pretraining is SAC-only ({type(self).__name__} resets no simulator): use 0 or {AUTO!r}")
+            fail(
+                "pretrain_steps",
+                self.pretrain_steps,
+                f"pretraining is SAC-only ({type(self).__name__} resets no simulator): use 0 or {AUTO!r}",
+            )
         pretrain_steps = self.resolved_pretrain_steps()
         if self.method_spec.must_pretrain and pretrain_steps == 0:
             why = f" (resolved to 0: {self._auto_pretrain_off_reason()})" if self.pretrain_steps == AUTO else ""
-            fail("pretrain_steps", self.pretrain_steps, f"method {self.method!r} pretrains: set pretrain_steps > 0{why}")
+            fail(
+                "pretrain_steps", self.pretrain_steps, f"method {self.method!r} pretrains: set pretrain_steps > 0{why}"
+            )
         if pretrain_steps > 0:
             if self.demos is None:
-                fail("demos", self.demos, "pretraining (pretrain_steps > 0) resets episodes to demonstration states: give the demo file")
+                fail(
+                    "demos",
+                    self.demos,
+                    "pretraining (pretrain_steps > 0) resets episodes to demonstration states: give the demo file",
+                )
             if not isinstance(self._pretrain_base_env or self.env, str):
-                fail("pretrain_steps", self.pretrain_steps, f"pretraining needs the env given by name (a Gymnasium id or registered name), got {self.env!r}")
+                fail(
+                    "pretrain_steps",
+                    self.pretrain_steps,
+                    f"pretraining needs the env given by name (a Gymnasium id or registered name), got {self.env!r}",
+                )
         try:
             BetaSchedule(self.resolved_beta0(), self.resolved_decay())
         except ValueError as err:
@@ -345,29 +484,45 @@ class MoEGuideSection:
         self._check_sources(fail)
 
     def _check_unobserved(self, fail) -> None:
-        """The shape of ``unobserved_features`` / ``unobserved_fraction``; names and ranges are checked against the env's
+        """The shape of ``unobserved_features`` / ``unobserved_fraction``; names and ranges are checked against
+        the env's
         observation in :meth:`_check_demo_width`."""
         features, fraction = self.unobserved_features, self.unobserved_fraction
         if features is not None:
             if not isinstance(features, (list, tuple)) or not all(isinstance(f, str) or is_int(f) for f in features):
-                fail("unobserved_features", features, "must be a list of feature names (e.g. 'vx', see rllib_moeguide.envs."
-                     "observation_names) or indices, or None")
+                fail(
+                    "unobserved_features",
+                    features,
+                    "must be a list of feature names (e.g. 'vx', see rllib_moeguide.envs."
+                    "observation_names) or indices, or None",
+                )
             if len({str(f) for f in features}) != len(features):
                 fail("unobserved_features", features, "names a feature twice")
         if not is_number(fraction) or not 0 <= fraction < 1:
-            fail("unobserved_fraction", fraction, "must be a number in [0, 1) (the share of demonstration states each feature "
-                 "is missing from; 0 = off)")
-        for key, value, off in (("unobserved_features", features, not features), ("unobserved_fraction", fraction, not fraction)):
+            fail(
+                "unobserved_fraction",
+                fraction,
+                "must be a number in [0, 1) (the share of demonstration states each feature is missing from; 0 = off)",
+            )
+        for key, value, off in (
+            ("unobserved_features", features, not features),
+            ("unobserved_fraction", fraction, not fraction),
+        ):
             if off:
                 continue
             if self.demos is None:
                 fail(key, value, "hides features of the demonstrations: give demos")
             if self.similarity_model_path is not None:
-                fail(key, value, "applies to the demonstrations a model is fitted on; the model of similarity_model_path is "
-                     "fitted already (fit it on hidden demonstrations instead, e.g. Demonstrations.hide)")
+                fail(
+                    key,
+                    value,
+                    "applies to the demonstrations a model is fitted on; the model of similarity_model_path is "
+                    "fitted already (fit it on hidden demonstrations instead, e.g. Demonstrations.hide)",
+                )
 
     def resolved_unobserved_features(self, dim: int) -> list[int]:
-        """``unobserved_features`` as indices among the demonstrations' ``dim`` features (names resolved for the env)."""
+        """``unobserved_features`` as indices among the demonstrations' ``dim`` features (names resolved for the
+        env)."""
         from rllib_moeguide.envs.observations import feature_indices
 
         if not self.unobserved_features:
@@ -380,14 +535,27 @@ class MoEGuideSection:
         for key in ("l_min", "l_max"):
             value = getattr(self, key)
             if isinstance(value, str) and value != AUTO:
-                fail(key, value, f"must be a number or {AUTO!r} (suggested from the data, see `python -m rllib_moeguide.tools.calibrate`)")
+                fail(
+                    key,
+                    value,
+                    f"must be a number or {AUTO!r} (suggested from the data, see `python -m "
+                    "rllib_moeguide.tools.calibrate`)",
+                )
         l_min, l_max = self.resolved_thresholds()
         auto = AUTO in (l_min, l_max)
         if auto:
             if self.demos is None:
-                fail("demos", self.demos, f"{AUTO!r} thresholds compare held-out demonstration states with random-policy states: give demos")
+                fail(
+                    "demos",
+                    self.demos,
+                    f"{AUTO!r} thresholds compare held-out demonstration states with random-policy states: give demos",
+                )
             if not isinstance(self._pretrain_base_env or self.env, str):
-                fail("l_min/l_max", (self.l_min, self.l_max), f"{AUTO!r} thresholds roll out a random policy: the env must be given by name")
+                fail(
+                    "l_min/l_max",
+                    (self.l_min, self.l_max),
+                    f"{AUTO!r} thresholds roll out a random policy: the env must be given by name",
+                )
             if not is_int(self.calibration_episodes, minimum=1):
                 fail("calibration_episodes", self.calibration_episodes, "must be an integer >= 1")
             for key in ("auto_min_quantile", "auto_max_quantile"):
@@ -404,9 +572,12 @@ class MoEGuideSection:
     def _check_sources(self, fail) -> None:
         needs_model = self.method_spec.uses_similarity and self._similarity_state is None
         if needs_model and self.demos is None and self.similarity_model_path is None:
-            fail("demos/similarity_model_path", (self.demos, self.similarity_model_path),
-                 f"method {self.method!r} needs one of them (a demonstration file to fit on, or a saved model; "
-                 "with both, the saved model is used and the demonstrations only for pretraining)")
+            fail(
+                "demos/similarity_model_path",
+                (self.demos, self.similarity_model_path),
+                f"method {self.method!r} needs one of them (a demonstration file to fit on, or a saved model; "
+                "with both, the saved model is used and the demonstrations only for pretraining)",
+            )
         if not (needs_model or self.resolved_pretrain_steps() > 0):
             return
         if getattr(self, "_given_demos", None) is not None:
@@ -429,7 +600,13 @@ class MoEGuideSection:
         env = self._pretrain_base_env or self.env
         if not isinstance(env, str) or str(self.demos).startswith("minari:"):
             return  # an env class or a Ray-registered name: checked when the algorithm is set up
-        key = (str(self.demos), self.num_demos, tuple(self.drop_features or ()), env, repr(sorted(dict(self.env_config or {}).items())))
+        key = (
+            str(self.demos),
+            self.num_demos,
+            tuple(self.drop_features or ()),
+            env,
+            repr(sorted(dict(self.env_config or {}).items())),
+        )
         if key not in _DEMO_WIDTHS:
             import gymnasium as gym
 
@@ -450,8 +627,14 @@ class MoEGuideSection:
             _DEMO_WIDTHS[key] = (shape[0] if shape is not None and len(shape) == 1 else None, width)
         env_width, width = _DEMO_WIDTHS[key]
         if env_width is not None and env_width != width:
-            fail("demos", self.demos, f"the demonstrations have {width} features" + (f" after drop_features={self.drop_features}" if self.drop_features else "")
-                 + f" but env {env!r} has {env_width} observation features: demonstrations must hold the env's observations")
+            fail(
+                "demos",
+                self.demos,
+                f"the demonstrations have {width} features"
+                + (f" after drop_features={self.drop_features}" if self.drop_features else "")
+                + f" but env {env!r} has {env_width} observation features: demonstrations must hold the env's "
+                "observations",
+            )
         if self.unobserved_features:
             try:
                 hidden = self.resolved_unobserved_features(width)
@@ -462,13 +645,15 @@ class MoEGuideSection:
 
     # ------------------------------------------------------------------ derived values
     def resolved_thresholds(self) -> tuple:
-        """``(l_min, l_max)`` in force: a threshold left None is ``"auto"`` for the methods that pay R_sim (the default recipe)."""
+        """``(l_min, l_max)`` in force: a threshold left None is ``"auto"`` for the methods that pay R_sim (the
+        default recipe)."""
         if not self.method_spec.uses_similarity:
             return self.l_min, self.l_max
         return (AUTO if self.l_min is None else self.l_min), (AUTO if self.l_max is None else self.l_max)
 
-    def resolved_novelty(self) -> Optional[str]:
-        """The novelty mode in force: ``novelty``, or for ``"auto"`` ``"recent"`` when a threshold is ``"auto"`` and the method pays R_sim, else None."""
+    def resolved_novelty(self) -> str | None:
+        """The novelty mode in force: ``novelty``, or for ``"auto"`` ``"recent"`` when a threshold is ``"auto"``
+        and the method pays R_sim, else None."""
         if self.novelty != AUTO:
             return self.novelty
         return "recent" if AUTO in self.resolved_thresholds() and self.method_spec.uses_similarity else None
@@ -478,20 +663,22 @@ class MoEGuideSection:
         return PAPER_ENV_STEPS if self.planned_env_steps is None else int(self.planned_env_steps)
 
     def resolved_decay(self) -> float:
-        """lambda in force: ``decay``, or for ``"auto"`` the decay that ends the planned run at the paper's beta_T / beta0."""
+        """lambda in force: ``decay``, or for ``"auto"`` the decay that ends the planned run at the paper's
+        beta_T / beta0."""
         if self.decay != AUTO:
             return self.decay
         return PAPER_DECAY ** (PAPER_ENV_STEPS / self.resolved_planned_env_steps())
 
     def resolved_pretrain_steps(self) -> int:
-        """Env steps of pretraining in force: ``pretrain_steps``, or for ``"auto"`` pretrain_fraction x planned_env_steps (or 0, see ``pretrain_steps``)."""
+        """Env steps of pretraining in force: ``pretrain_steps``, or for ``"auto"`` pretrain_fraction x
+        planned_env_steps (or 0, see ``pretrain_steps``)."""
         if self.pretrain_steps != AUTO:
             return self.pretrain_steps
         if self._auto_pretrain_off_reason() is not None:
             return 0
         return int(round(self.pretrain_fraction * self.resolved_planned_env_steps()))
 
-    def _auto_pretrain_off_reason(self) -> Optional[str]:
+    def _auto_pretrain_off_reason(self) -> str | None:
         """Why ``pretrain_steps="auto"`` is 0 here, or None when it pretrains."""
         if not self._supports_pretraining:
             return f"{type(self).__name__} does not pretrain"
@@ -513,26 +700,41 @@ class MoEGuideSection:
         parts = [f"method {self.method}"]
         planned = self.resolved_planned_env_steps()
         if self.decay == AUTO or self.pretrain_steps == AUTO:
-            parts.append(f"planned {planned:,} env steps" + (" (planned_env_steps not set: the paper's budget)" if self.planned_env_steps is None else ""))
+            parts.append(
+                f"planned {planned:,} env steps"
+                + (" (planned_env_steps not set: the paper's budget)" if self.planned_env_steps is None else "")
+            )
         if self.method_spec.pays_intrinsic and self.method_spec.decays:
             beta0, decay = self.resolved_beta0(), self.resolved_decay()
-            parts.append(f"beta0 {beta0:g}, decay {decay:.9g}" + (" (auto)" if self.decay == AUTO else "")
-                         + f": beta {beta0 * decay ** planned:.3g} at {planned:,} env steps")
+            parts.append(
+                f"beta0 {beta0:g}, decay {decay:.9g}"
+                + (" (auto)" if self.decay == AUTO else "")
+                + f": beta {beta0 * decay**planned:.3g} at {planned:,} env steps"
+            )
         pretrain = self.resolved_pretrain_steps()
         if self.pretrain_steps == AUTO:
             reason = self._auto_pretrain_off_reason()
-            parts.append(f"pretraining auto -> {pretrain:,} env steps" + (f" ({reason})" if reason else f" ({self.pretrain_fraction:g} of the plan)"))
+            parts.append(
+                f"pretraining auto -> {pretrain:,} env steps"
+                + (f" ({reason})" if reason else f" ({self.pretrain_fraction:g} of the plan)")
+            )
         elif pretrain:
             parts.append(f"pretraining {pretrain:,} env steps")
         if self.unobserved_features:
-            parts.append(f"demonstrations without {len(self.unobserved_features)} feature(s) {list(self.unobserved_features)}")
+            parts.append(
+                f"demonstrations without {len(self.unobserved_features)} feature(s) {list(self.unobserved_features)}"
+            )
         if self.unobserved_fraction:
             parts.append(f"each demonstration feature missing in {self.unobserved_fraction:.0%} of the states")
         if self.method_spec.uses_similarity:
             l_min, l_max = self.resolved_thresholds()
             parts.append(f"thresholds {l_min} / {l_max}, steepness {self.steepness:g}, scale {self.scale:g}")
             novelty = self.resolved_novelty()
-            parts.append("novelty off" if novelty is None else f"novelty {novelty}" + (f" (window {self.novelty_window})" if novelty == "recent" else ""))
+            parts.append(
+                "novelty off"
+                if novelty is None
+                else f"novelty {novelty}" + (f" (window {self.novelty_window})" if novelty == "recent" else "")
+            )
         return "MoE-GUIDE: " + "; ".join(parts)
 
     def resolved_beta0(self) -> float:
@@ -552,4 +754,6 @@ class MoEGuideSection:
         return (self.demos is not None or self.similarity_model_path is not None) and self.l_min is not None
 
 
-assert list(inspect.signature(MoEGuideSection.moe_guide).parameters)[1:] == list(FIELDS), "moe_guide()'s arguments must be FIELDS"
+assert list(inspect.signature(MoEGuideSection.moe_guide).parameters)[1:] == list(FIELDS), (
+    "moe_guide()'s arguments must be FIELDS"
+)

@@ -27,17 +27,21 @@ import io
 import os
 import time
 import warnings
-from typing import Any, ClassVar, Optional, Sequence, Union
+from collections.abc import Sequence
+from typing import Any, ClassVar, Union
 
 import numpy as np
 import torch
 from torch import nn
 
 from rllib_moeguide.checks import is_int, is_number
+from rllib_moeguide.log import get_logger
 from rllib_moeguide.similarity.memory import keep_freed_memory
 from rllib_moeguide.similarity.normalizer import Normalizer
 
 __all__ = ["SimilarityModel", "FILE_FORMAT"]
+
+logger = get_logger(__name__)
 
 FILE_FORMAT = "rllib_moeguide.similarity/1"
 
@@ -61,6 +65,7 @@ def _threads_for(num_values: int):
         yield
     finally:
         torch.set_num_threads(previous)
+
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -87,10 +92,11 @@ class SimilarityModel(nn.Module):
     """
 
     #: The name ``.moe_guide(similarity_model=...)`` and sweep files select this class by (None: not selectable by name;
-    #: the built-ins: ``"moe"``, ``"ae"``, ``"vae"``). A subclass that sets it is registered when its module is imported.
-    registry_name: ClassVar[Optional[str]] = None
-    _registry: ClassVar[dict[str, type["SimilarityModel"]]] = {}  # class name -> class (what a saved model names)
-    _by_name: ClassVar[dict[str, type["SimilarityModel"]]] = {}  # registry_name -> class
+    #: the built-ins: ``"moe"``, ``"ae"``, ``"vae"``). A subclass that sets it is registered when its module is
+    #: imported.
+    registry_name: ClassVar[str | None] = None
+    _registry: ClassVar[dict[str, type[SimilarityModel]]] = {}  # class name -> class (what a saved model names)
+    _by_name: ClassVar[dict[str, type[SimilarityModel]]] = {}  # registry_name -> class
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -100,19 +106,24 @@ class SimilarityModel(nn.Module):
             if not isinstance(name, str) or not name:
                 raise TypeError(f"{cls.__name__}.registry_name must be a non-empty string, got {name!r}")
             other = SimilarityModel._by_name.get(name)
-            if other is not None and _origin(other) != _origin(cls):  # the same file imported again (another module name) is fine
-                raise TypeError(f"similarity model name {name!r} is taken by {other.__module__}.{other.__qualname__}; "
-                                f"give {cls.__name__} another registry_name")
+            if other is not None and _origin(other) != _origin(
+                cls
+            ):  # the same file imported again (another module name) is fine
+                raise TypeError(
+                    f"similarity model name {name!r} is taken by {other.__module__}.{other.__qualname__}; "
+                    f"give {cls.__name__} another registry_name"
+                )
             SimilarityModel._by_name[name] = cls
 
     @classmethod
     def names(cls) -> list[str]:
-        """The names ``.moe_guide(similarity_model=...)`` accepts now (the built-ins, and every subclass imported that sets
+        """The names ``.moe_guide(similarity_model=...)`` accepts now (the built-ins, and every subclass
+        imported that sets
         :attr:`registry_name`)."""
         return list(SimilarityModel._by_name)
 
     @classmethod
-    def named(cls, name: str) -> type["SimilarityModel"]:
+    def named(cls, name: str) -> type[SimilarityModel]:
         """The class registered as ``name``.
 
         Raises:
@@ -120,14 +131,17 @@ class SimilarityModel(nn.Module):
         """
         found = SimilarityModel._by_name.get(name) if isinstance(name, str) else None
         if found is None:
-            raise ValueError(f"no similarity model is registered as {name!r}; registered: {cls.names()} (a model of your own: "
-                             "subclass SimilarityModel with registry_name = '...', and import its module first -- in a sweep "
-                             "file, list it under imports:)")
+            raise ValueError(
+                f"no similarity model is registered as {name!r}; registered: {cls.names()} (a model of your own: "
+                "subclass SimilarityModel with registry_name = '...', and import its module first -- in a sweep "
+                "file, list it under imports:)"
+            )
         return found
 
     @classmethod
-    def from_settings(cls, obs_dim: int, **settings: Any) -> "SimilarityModel":
-        """An unfitted model for ``obs_dim`` features from the ``.moe_guide(...)`` model settings (``bottleneck``, ``hidden``,
+    def from_settings(cls, obs_dim: int, **settings: Any) -> SimilarityModel:
+        """An unfitted model for ``obs_dim`` features from the ``.moe_guide(...)`` model settings
+        (``bottleneck``, ``hidden``,
         ``num_experts``, ``normalize``): those the constructor takes are passed, the others left out (an autoencoder has
         no experts); a constructor with ``**kwargs`` gets them all."""
         parameters = inspect.signature(cls.__init__).parameters
@@ -143,7 +157,7 @@ class SimilarityModel(nn.Module):
         self.normalizer = Normalizer(self.obs_dim, enabled=normalize)
         self.fitted = False
         #: Training loss after each epoch of the last :meth:`fit`, ``(epochs,)``.
-        self.history: Optional[np.ndarray] = None
+        self.history: np.ndarray | None = None
         #: What the last :meth:`fit` was run with (epochs, lr, seed, states, seconds).
         self.fit_info: dict[str, Any] = {}
 
@@ -152,7 +166,7 @@ class SimilarityModel(nn.Module):
         """Constructor keyword arguments that rebuild this model (saved in its file)."""
         raise NotImplementedError
 
-    def reset_parameters(self, generator: Optional[torch.Generator] = None) -> None:
+    def reset_parameters(self, generator: torch.Generator | None = None) -> None:
         """Re-initialise all weights from ``generator`` (``fit`` calls this with its seed)."""
         raise NotImplementedError
 
@@ -160,9 +174,7 @@ class SimilarityModel(nn.Module):
         """Reconstruction of standardised states: ``(batch, obs_dim) -> (batch, obs_dim)``."""
         raise NotImplementedError
 
-    def training_loss(
-        self, x: torch.Tensor, mask: Optional[torch.Tensor], generator: torch.Generator
-    ) -> torch.Tensor:
+    def training_loss(self, x: torch.Tensor, mask: torch.Tensor | None, generator: torch.Generator) -> torch.Tensor:
         """Scalar objective on standardised states ``x`` (batch, obs_dim).
 
         ``mask`` (same shape, float 0/1) marks observed entries, ``None`` if all are.
@@ -178,9 +190,9 @@ class SimilarityModel(nn.Module):
         epochs: int = 3000,
         lr: float = 1e-3,
         seed: int = 0,
-        log_every: Optional[int] = None,
-        unobserved_features: Optional[Sequence[int]] = None,
-    ) -> "SimilarityModel":
+        log_every: int | None = None,
+        unobserved_features: Sequence[int] | None = None,
+    ) -> SimilarityModel:
         """Fit on demonstration states with full-batch Adam (the paper: lr 1e-3, 3000 epochs).
 
         Weights are re-initialised from ``seed`` first, so a fit is reproducible and a
@@ -258,7 +270,7 @@ class SimilarityModel(nn.Module):
                 optimizer.step()
                 history[epoch] = objective.detach()
                 if log_every and ((epoch + 1) % log_every == 0 or epoch + 1 == epochs):
-                    print(f"[{type(self).__name__}] epoch {epoch + 1}/{epochs}  loss {history[epoch].item():.6g}", flush=True)
+                    logger.info(f"[{type(self).__name__}] epoch {epoch + 1}/{epochs}  loss {history[epoch].item():.6g}")
         self.eval()
         self.fitted = True
         self.history = history.numpy()
@@ -274,21 +286,24 @@ class SimilarityModel(nn.Module):
         }
         return self
 
-    def _check_unobserved(self, features: Optional[Sequence[int]]) -> tuple[int, ...]:
+    def _check_unobserved(self, features: Sequence[int] | None) -> tuple[int, ...]:
         if features is None:
             return ()
         if isinstance(features, str) or not all(is_int(i) for i in list(features)):
             raise ValueError(f"unobserved_features must be a list of feature indices, got {features!r}")
         indices = sorted({int(i) for i in features})
         if len(indices) != len(list(features)) or any(not 0 <= i < self.obs_dim for i in indices):
-            raise ValueError(f"unobserved_features={list(features)} must name distinct features in 0..{self.obs_dim - 1}")
+            raise ValueError(
+                f"unobserved_features={list(features)} must name distinct features in 0..{self.obs_dim - 1}"
+            )
         if len(indices) == self.obs_dim:
             raise ValueError(f"unobserved_features={indices} leaves none of the {self.obs_dim} features observed")
         return tuple(indices)
 
     @property
     def unobserved_features(self) -> tuple[int, ...]:
-        """Features no demonstration state observed (left out of every loss); ``()`` for a model fitted on all of them."""
+        """Features no demonstration state observed (left out of every loss); ``()`` for a model fitted on all
+        of them."""
         return tuple(self.fit_info.get("unobserved_features") or ())
 
     # ------------------------------------------------------------------ scoring
@@ -335,7 +350,11 @@ class SimilarityModel(nn.Module):
                     mask = torch.from_numpy(~nan[lo : lo + _SCORE_CHUNK])
                     xt = torch.where(mask, xt, torch.zeros(()))
                     err = (self.reconstruct(xt) - xt).square_().mul_(mask)
-                    result = torch.where(mask, err, torch.tensor(float("nan"))) if per_feature else err.sum(dim=1) / mask.sum(dim=1)
+                    result = (
+                        torch.where(mask, err, torch.tensor(float("nan")))
+                        if per_feature
+                        else err.sum(dim=1) / mask.sum(dim=1)
+                    )
                 else:
                     err = (self.reconstruct(xt) - xt).square_()
                     result = err if per_feature else err.mean(dim=1)
@@ -355,14 +374,21 @@ class SimilarityModel(nn.Module):
                 + (" (use states[None] for a single state)" if x.ndim == 1 else "")
             )
         if x.shape[1] != self.obs_dim:
-            raise ValueError(f"{where}: states have {x.shape[1]} features, the model was built for obs_dim={self.obs_dim}")
+            raise ValueError(
+                f"{where}: states have {x.shape[1]} features, the model was built for obs_dim={self.obs_dim}"
+            )
         if np.isinf(x).any():
             rows, cols = np.nonzero(np.isinf(x))
             original = np.asarray(states)[rows[0], cols[0]]
             if np.isfinite(original):
-                raise ValueError(f"{where}: state {rows[0]}, feature {cols[0]} is {float(original):.3g}, which overflows float32 "
-                                 f"(largest {float(np.finfo(np.float32).max):.3g}); rescale that feature")
-            raise ValueError(f"{where}: states contain inf (e.g. state {rows[0]}, feature {cols[0]}); only finite values or NaN (missing) are allowed")
+                raise ValueError(
+                    f"{where}: state {rows[0]}, feature {cols[0]} is {float(original):.3g}, which overflows float32 "
+                    f"(largest {float(np.finfo(np.float32).max):.3g}); rescale that feature"
+                )
+            raise ValueError(
+                f"{where}: states contain inf (e.g. state {rows[0]}, feature {cols[0]}); only finite values or "
+                "NaN (missing) are allowed"
+            )
         return np.ascontiguousarray(x)
 
     # ------------------------------------------------------------------ persistence
@@ -394,7 +420,7 @@ class SimilarityModel(nn.Module):
         return buffer.getvalue()
 
     @classmethod
-    def load(cls, path: PathLike) -> "SimilarityModel":
+    def load(cls, path: PathLike) -> SimilarityModel:
         """Rebuild a model written by :meth:`save`; its losses are bit-identical.
 
         ``SimilarityModel.load`` returns whichever class the file holds; a subclass's
@@ -407,19 +433,23 @@ class SimilarityModel(nn.Module):
             return cls.from_bytes(handle.read(), source=repr(path))
 
     @classmethod
-    def from_bytes(cls, data: bytes, source: str = "similarity model bytes") -> "SimilarityModel":
+    def from_bytes(cls, data: bytes, source: str = "similarity model bytes") -> SimilarityModel:
         """Inverse of :meth:`to_bytes` (``source`` names the origin in error messages)."""
         try:
             payload = torch.load(io.BytesIO(data), map_location="cpu", weights_only=True)
         except Exception as err:  # torch raises many types for truncated/foreign files
-            raise ValueError(f"{source} is not a readable similarity model file ({type(err).__name__}: {err})") from None
+            raise ValueError(
+                f"{source} is not a readable similarity model file ({type(err).__name__}: {err})"
+            ) from None
         if not isinstance(payload, dict) or payload.get("format") != FILE_FORMAT:
             found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
             raise ValueError(f"{source} is not a similarity model file of format {FILE_FORMAT!r} (found {found!r})")
         name = payload["class"]
         model_cls = SimilarityModel._registry.get(name)
         if model_cls is None:
-            raise ValueError(f"{source} holds an unknown model class {name!r}; known: {sorted(SimilarityModel._registry)}")
+            raise ValueError(
+                f"{source} holds an unknown model class {name!r}; known: {sorted(SimilarityModel._registry)}"
+            )
         if not issubclass(model_cls, cls):
             raise ValueError(f"{source} holds a {name}, not a {cls.__name__}")
         model = model_cls(**payload["hparams"])
@@ -444,7 +474,7 @@ def _origin(cls: type) -> tuple:
     return where, cls.__qualname__
 
 
-def _masked_mse(xhat: torch.Tensor, x: torch.Tensor, mask: Optional[torch.Tensor]) -> torch.Tensor:
+def _masked_mse(xhat: torch.Tensor, x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
     err = (xhat - x).square()
     if mask is None:
         return err.mean()

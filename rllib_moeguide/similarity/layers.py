@@ -9,7 +9,7 @@ what makes 3000 full-batch epochs take seconds on a CPU.
 from __future__ import annotations
 
 import math
-from typing import Callable, Optional, Sequence
+from collections.abc import Callable, Sequence
 
 import torch
 from torch import nn
@@ -25,9 +25,7 @@ ACTIVATIONS: dict[str, Callable[[torch.Tensor], torch.Tensor]] = {
 }
 
 
-def init_linear(
-    weight: torch.Tensor, bias: torch.Tensor, fan_in: int, generator: Optional[torch.Generator]
-) -> None:
+def init_linear(weight: torch.Tensor, bias: torch.Tensor, fan_in: int, generator: torch.Generator | None) -> None:
     """torch's default ``nn.Linear`` initialisation, U(-1/sqrt(fan_in), 1/sqrt(fan_in)), seeded."""
     bound = 1.0 / math.sqrt(fan_in)
     with torch.no_grad():
@@ -49,7 +47,7 @@ class BatchedLinear(nn.Module):
         self.bias = nn.Parameter(torch.empty(num_members, 1, out_features))
         self.reset_parameters()
 
-    def reset_parameters(self, generator: Optional[torch.Generator] = None) -> None:
+    def reset_parameters(self, generator: torch.Generator | None = None) -> None:
         init_linear(self.weight, self.bias, self.in_features, generator)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -73,7 +71,7 @@ class BatchedMLP(nn.Module):
         )
         self.activation = ACTIVATIONS[activation]
 
-    def reset_parameters(self, generator: Optional[torch.Generator] = None) -> None:
+    def reset_parameters(self, generator: torch.Generator | None = None) -> None:
         for layer in self.layers:
             layer.reset_parameters(generator)
 

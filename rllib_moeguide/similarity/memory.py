@@ -26,7 +26,7 @@ _M_MMAP_THRESHOLD = -3
 TRIM_THRESHOLD_BYTES = 256 << 20
 MMAP_THRESHOLD_BYTES = 32 << 20
 
-_applied: "bool | None" = None  # None: not tried yet
+_applied: bool | None = None  # None: not tried yet
 
 
 def keep_freed_memory() -> bool:
@@ -46,4 +46,6 @@ def _apply() -> bool:
     except (OSError, AttributeError):  # not glibc (e.g. musl): nothing to tune
         return False
     mallopt.argtypes = [ctypes.c_int, ctypes.c_int]
-    return bool(mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES)) and bool(mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES))
+    return bool(mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES)) and bool(
+        mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES)
+    )

@@ -11,7 +11,8 @@ The experts run as one batched network (see :mod:`.layers`).
 
 from __future__ import annotations
 
-from typing import Any, Optional, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -98,7 +99,7 @@ class MixtureOfAutoencoders(SimilarityModel):
             "normalize": self.normalizer.enabled,
         }
 
-    def reset_parameters(self, generator: Optional[torch.Generator] = None) -> None:
+    def reset_parameters(self, generator: torch.Generator | None = None) -> None:
         self.encoder.reset_parameters(generator)
         self.decoder.reset_parameters(generator)
         if self.gate is not None:

@@ -52,8 +52,10 @@ class Normalizer(nn.Module):
         limit = float(np.finfo(np.float32).max)
         too_large = np.flatnonzero(~(np.abs(mean) <= limit) | ~(std <= limit))
         if too_large.size:
-            raise ValueError(f"fit(): feature(s) {too_large.tolist()} have a mean or spread beyond float32's range "
-                             f"({limit:.3g}); rescale them before fitting")
+            raise ValueError(
+                f"fit(): feature(s) {too_large.tolist()} have a mean or spread beyond float32's range "
+                f"({limit:.3g}); rescale them before fitting"
+            )
         self.mean.copy_(torch.as_tensor(mean, dtype=torch.float32))
         self.std.copy_(torch.as_tensor(std, dtype=torch.float32))
 

@@ -15,7 +15,8 @@ the mean code, deterministic like the autoencoders' losses and on the same scale
 
 from __future__ import annotations
 
-from typing import Any, Optional, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import torch
 
@@ -71,7 +72,7 @@ class VariationalAutoencoder(SimilarityModel):
             "normalize": self.normalizer.enabled,
         }
 
-    def reset_parameters(self, generator: Optional[torch.Generator] = None) -> None:
+    def reset_parameters(self, generator: torch.Generator | None = None) -> None:
         self.encoder.reset_parameters(generator)
         self.decoder.reset_parameters(generator)
 
@@ -84,9 +85,7 @@ class VariationalAutoencoder(SimilarityModel):
         mu, _ = self.encode(x)
         return self.decoder(mu)[0]
 
-    def training_loss(
-        self, x: torch.Tensor, mask: Optional[torch.Tensor], generator: torch.Generator
-    ) -> torch.Tensor:
+    def training_loss(self, x: torch.Tensor, mask: torch.Tensor | None, generator: torch.Generator) -> torch.Tensor:
         mu, log_var = self.encode(x)
         eps = torch.randn(mu.shape, generator=generator, dtype=mu.dtype)
         z = mu + torch.exp(0.5 * log_var) * eps

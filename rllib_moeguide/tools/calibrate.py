@@ -21,8 +21,8 @@ import argparse
 import json
 import os
 import sys
+from collections.abc import Sequence
 from dataclasses import asdict
-from typing import Optional, Sequence
 
 import numpy as np
 
@@ -39,8 +39,8 @@ from rllib_moeguide.calibration import (
     with_observed_features,
 )
 from rllib_moeguide.checks import is_number
-from rllib_moeguide.envs.observations import feature_indices, observation_names
 from rllib_moeguide.demos import load_demos, read_provenance, rollout
+from rllib_moeguide.envs.observations import feature_indices, observation_names
 from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import MixtureOfAutoencoders, SimilarityModel
 
@@ -58,10 +58,21 @@ def _histogram(path: str, held_out: np.ndarray, other: dict, calibration: Calibr
     bins = np.logspace(np.log10(low), np.log10(high), 60)
     fig, ax = plt.subplots(figsize=(7, 3.8))
     # Share of each set per (log-spaced) bin: comparable across sets of any size.
-    ax.hist(held_out, bins=bins, alpha=0.6, weights=np.full(len(held_out), 1 / len(held_out)),
-            label=f"held-out demonstration states (n={len(held_out)})")
+    ax.hist(
+        held_out,
+        bins=bins,
+        alpha=0.6,
+        weights=np.full(len(held_out), 1 / len(held_out)),
+        label=f"held-out demonstration states (n={len(held_out)})",
+    )
     for name, values in other.items():
-        ax.hist(values, bins=bins, alpha=0.5, weights=np.full(len(values), 1 / len(values)), label=f"{name} (n={len(values)})")
+        ax.hist(
+            values,
+            bins=bins,
+            alpha=0.5,
+            weights=np.full(len(values), 1 / len(values)),
+            label=f"{name} (n={len(values)})",
+        )
     ax.axvline(calibration.l_min, color="green", linestyle="--", label=f"suggested l_min {calibration.l_min:.3g}")
     ax.axvline(calibration.l_max, color="red", linestyle="--", label=f"suggested l_max {calibration.l_max:.3g}")
     ax.set_xscale("log")
@@ -75,30 +86,48 @@ def _histogram(path: str, held_out: np.ndarray, other: dict, calibration: Calibr
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tools.calibrate", description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m rllib_moeguide.tools.calibrate",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     parser.add_argument("--demos", required=True, help="demonstrations (file, shipped:<env>, minari:<id>) at full rate")
     parser.add_argument("--env", required=True, help="env whose random-policy states are the non-expert set")
     parser.add_argument("--episodes", type=int, default=10, help="random-policy episodes")
     parser.add_argument("--policy", default=None, help="also score states of this RLlib checkpoint's policy")
     parser.add_argument("--gap", type=int, default=5, help="fit on every gap-th state; the skipped ones are held out")
     parser.add_argument("--num-demos", type=int, default=None, help="use the first N episodes")
-    parser.add_argument("--unobserved-features", nargs="+", default=None, metavar="FEATURE",
-                        help="features the demonstrations were recorded without (names as rllib_moeguide.envs.observation_names "
-                             "gives them for --env, e.g. vx vz, or indices): left out of every loss, as .moe_guide(unobserved_features=...)")
-    parser.add_argument("--unobserved-fraction", type=float, default=0.0,
-                        help="each other feature also missing from this share of the demonstration states (seeded by --seed)")
+    parser.add_argument(
+        "--unobserved-features",
+        nargs="+",
+        default=None,
+        metavar="FEATURE",
+        help="features the demonstrations were recorded without (names as rllib_moeguide.envs.observation_names "
+        "gives them for --env, e.g. vx vz, or indices): left out of every loss, as .moe_guide(unobserved_features=...)",
+    )
+    parser.add_argument(
+        "--unobserved-fraction",
+        type=float,
+        default=0.0,
+        help="each other feature also missing from this share of the demonstration states (seeded by --seed)",
+    )
     parser.add_argument("--model", default=None, help="a saved SimilarityModel to use instead of fitting")
     parser.add_argument("--num-experts", type=int, default=2)
     parser.add_argument("--bottleneck", type=int, default=4)
     parser.add_argument("--hidden", type=int, nargs="+", default=[32])
     parser.add_argument("--epochs", type=int, default=3000)
-    parser.add_argument("--min-quantile", type=float, default=0.95, help="l_min = this quantile of held-out demo losses")
+    parser.add_argument(
+        "--min-quantile", type=float, default=0.95, help="l_min = this quantile of held-out demo losses"
+    )
     parser.add_argument("--max-quantile", type=float, default=0.5, help="l_max = this quantile of random-state losses")
     parser.add_argument("--steepness", type=float, default=100.0, help="s used to report the rewarded shares")
-    parser.add_argument("--scale", type=float, default=1.0, help="kappa used to report rewards and what a pose earns per episode")
+    parser.add_argument(
+        "--scale", type=float, default=1.0, help="kappa used to report rewards and what a pose earns per episode"
+    )
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default=os.path.join("results", "calibration"), help="directory for histogram.png and calibration.json")
+    parser.add_argument(
+        "--out", default=os.path.join("results", "calibration"), help="directory for histogram.png and calibration.json"
+    )
     return parser
 
 
@@ -113,8 +142,9 @@ def _check_env(env_id: str) -> None:
         raise ValueError(f"--env {env_id!r}: not a registered Gymnasium env ({err})") from None
 
 
-def _probes(args, demos) -> tuple[dict, Optional[int], Optional[float]]:
-    """Probe states (demo mean, demo poses held still, a zero-action rollout), the env's episode length, the demos' return."""
+def _probes(args, demos) -> tuple[dict, int | None, float | None]:
+    """Probe states (demo mean, demo poses held still, a zero-action rollout), the env's episode length, the
+    demos' return."""
     import gymnasium as gym
 
     from rllib_moeguide.envs.reset import velocity_features
@@ -123,7 +153,9 @@ def _probes(args, demos) -> tuple[dict, Optional[int], Optional[float]]:
     probes["zero-action rollout"] = rollout(args.env, ZeroPolicy(), episodes=1, seed=args.seed + 2).demos.states
     episode_length = gym.spec(args.env).max_episode_steps
     record = read_provenance(args.demos) or {}
-    demo_return = float(record["return_mean"]) if is_number(record.get("return_mean")) else None  # None: the comparison is left out
+    demo_return = (
+        float(record["return_mean"]) if is_number(record.get("return_mean")) else None
+    )  # None: the comparison is left out
     return probes, episode_length, demo_return
 
 
@@ -132,13 +164,22 @@ def _probes(args, demos) -> tuple[dict, Optional[int], Optional[float]]:
 MATERIAL_SHARE = 0.05
 
 
-def _print_probes(rows: list, mapping: RewardMapping, episode_length: Optional[int], demo_return: Optional[float]) -> None:
-    print(f"\n{'probe (degenerate states)':<32} {'n':>6} {'loss p50':>10} {'R_sim mean':>11} {'rewarded':>9}"
-          + ("  R_sim per episode held (novelty episodic / recent)" if episode_length else ""))
+def _print_probes(rows: list, mapping: RewardMapping, episode_length: int | None, demo_return: float | None) -> None:
+    print(
+        f"\n{'probe (degenerate states)':<32} {'n':>6} {'loss p50':>10} {'R_sim mean':>11} {'rewarded':>9}"
+        + ("  R_sim per episode held (novelty episodic / recent)" if episode_length else "")
+    )
     for row in rows:
-        held = (f"  {row['pose_episode_r_sim']:.1f} ({row['pose_episode_r_sim_novelty']:.1f} / {row['pose_episode_r_sim_recent']:.1f})"
-                if "pose_episode_r_sim" in row else "")
-        print(f"{row['name']:<32} {row['n']:>6} {row['loss_p50']:>10.4g} {row['reward_mean']:>11.4g} {row['rewarded']:>9.1%}{held}")
+        held = (
+            f"  {row['pose_episode_r_sim']:.1f} ({row['pose_episode_r_sim_novelty']:.1f} / "
+            f"{row['pose_episode_r_sim_recent']:.1f})"
+            if "pose_episode_r_sim" in row
+            else ""
+        )
+        print(
+            f"{row['name']:<32} {row['n']:>6} {row['loss_p50']:>10.4g} {row['reward_mean']:>11.4g} "
+            f"{row['rewarded']:>9.1%}{held}"
+        )
     for row in rows:
         if row["rewarded"] <= 0:
             continue
@@ -146,14 +187,26 @@ def _print_probes(rows: list, mapping: RewardMapping, episode_length: Optional[i
         comparable = held is not None and demo_return is not None and demo_return > 0
         if comparable and held < MATERIAL_SHARE * demo_return:
             continue  # rewarded, but holding it pays a negligible share of what the task pays: no warning
-        share = f", {held / demo_return:.0%} of the demonstrations' return of {demo_return:.1f} per episode" if comparable else ""
-        earns = f": holding it earns up to ~{held:.1f} R_sim per {episode_length}-step episode{share}" if held is not None else ""
-        print(f"warning: {row['name']} is rewarded ({row['rewarded']:.0%} of them get >= {REWARDED_SHARE:.0%} of scale {mapping.scale:g}){earns}. "
-              "An agent may hold such a pose instead of doing the task: lower l_max below its loss, or decay R_sim per region "
-              "(.moe_guide(novelty='episodic' or 'recent'); the columns in brackets).")
+        share = (
+            f", {held / demo_return:.0%} of the demonstrations' return of {demo_return:.1f} per episode"
+            if comparable
+            else ""
+        )
+        earns = (
+            f": holding it earns up to ~{held:.1f} R_sim per {episode_length}-step episode{share}"
+            if held is not None
+            else ""
+        )
+        print(
+            f"warning: {row['name']} is rewarded ({row['rewarded']:.0%} of them get >= {REWARDED_SHARE:.0%} of "
+            f"scale {mapping.scale:g}){earns}. "
+            "An agent may hold such a pose instead of doing the task: lower l_max below its loss, or decay "
+            "R_sim per region "
+            "(.moe_guide(novelty='episodic' or 'recent'); the columns in brackets)."
+        )
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.episodes < 1:
@@ -166,20 +219,28 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         if not 0 <= args.unobserved_fraction < 1:
             raise ValueError(f"--unobserved-fraction must be in [0, 1), got {args.unobserved_fraction}")
         if args.model and (args.unobserved_features or args.unobserved_fraction):
-            raise ValueError("--unobserved-features / --unobserved-fraction hide features of the demonstrations a model is fitted "
-                             "on; the --model given is fitted already")
+            raise ValueError(
+                "--unobserved-features / --unobserved-fraction hide features of the demonstrations a model is fitted "
+                "on; the --model given is fitted already"
+            )
         _check_env(args.env)  # before the minutes of fitting
         demos = load_demos(args.demos, num_demos=args.num_demos)
         if args.unobserved_features or args.unobserved_fraction:
-            hidden = feature_indices([int(f) if f.lstrip("-").isdigit() else f for f in args.unobserved_features or []], args.env,
-                                     demos.obs_dim, what="--unobserved-features")
+            hidden = feature_indices(
+                [int(f) if f.lstrip("-").isdigit() else f for f in args.unobserved_features or []],
+                args.env,
+                demos.obs_dim,
+                what="--unobserved-features",
+            )
             demos = demos.hide(hidden, args.unobserved_fraction, seed=args.seed)
         train, held_out = split_held_out(demos, args.gap, args.seed)
         held_out = with_observed_features(held_out, demos.unobserved)
         if args.model:
             model = SimilarityModel.load(args.model)
         else:
-            model = MixtureOfAutoencoders(demos.obs_dim, num_experts=args.num_experts, bottleneck=args.bottleneck, hidden=tuple(args.hidden))
+            model = MixtureOfAutoencoders(
+                demos.obs_dim, num_experts=args.num_experts, bottleneck=args.bottleneck, hidden=tuple(args.hidden)
+            )
             print(f"fitting {model.extra_repr()} on {len(train)} states ({args.epochs} epochs) ...", flush=True)
             model.fit(train, epochs=args.epochs, seed=args.seed, unobserved_features=demos.unobserved or None)
         if model.obs_dim != demos.obs_dim:
@@ -188,15 +249,26 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(f"rolling out {args.episodes} random-policy episode(s) of {args.env} ...", flush=True)
-    others = {"random policy": rollout(args.env, RandomPolicy(args.seed), episodes=args.episodes, seed=args.seed + 1).demos.states}
+    others = {
+        "random policy": rollout(
+            args.env, RandomPolicy(args.seed), episodes=args.episodes, seed=args.seed + 1
+        ).demos.states
+    }
     if args.policy:
         from rllib_moeguide.demos.policy import CheckpointPolicy
 
-        others["policy"] = rollout(args.env, CheckpointPolicy(args.policy), episodes=args.episodes, seed=args.seed + 1).demos.states
+        others["policy"] = rollout(
+            args.env, CheckpointPolicy(args.policy), episodes=args.episodes, seed=args.seed + 1
+        ).demos.states
     held_out_losses = model.loss(held_out)
     other_losses = {name: model.loss(states) for name, states in others.items()}
-    calibration = suggest_thresholds(held_out_losses, other_losses["random policy"], min_quantile=args.min_quantile,
-                                     max_quantile=args.max_quantile, steepness=args.steepness)
+    calibration = suggest_thresholds(
+        held_out_losses,
+        other_losses["random policy"],
+        min_quantile=args.min_quantile,
+        max_quantile=args.max_quantile,
+        steepness=args.steepness,
+    )
     dominant = dominant_features(model, others["random policy"], demos.states)
     names = observation_names(args.env, demos.obs_dim)
     for feature in dominant:
@@ -207,8 +279,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     os.makedirs(args.out, exist_ok=True)
     _histogram(os.path.join(args.out, "histogram.png"), held_out_losses, other_losses, calibration)
     with open(os.path.join(args.out, "calibration.json"), "w") as handle:
-        json.dump({**asdict(calibration), "demos": args.demos, "env": args.env, "gap": args.gap, "dominant_features": dominant,
-                   "probes": probe_rows, "episode_length": episode_length, "demo_return_mean": demo_return}, handle, indent=2)
+        json.dump(
+            {
+                **asdict(calibration),
+                "demos": args.demos,
+                "env": args.env,
+                "gap": args.gap,
+                "dominant_features": dominant,
+                "probes": probe_rows,
+                "episode_length": episode_length,
+                "demo_return_mean": demo_return,
+            },
+            handle,
+            indent=2,
+        )
 
     print(f"\n{'states':<28} {'n':>7} {'p5':>10} {'p50':>10} {'p95':>10}")
     rows = {"held-out demonstration": held_out_losses, **other_losses}
@@ -218,13 +302,21 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     print(f"\nseparation (ROC AUC, held-out demo vs random): {calibration.auc:.3f}")
     if (warning := calibration.warning()) is not None:
         print(f"warning: {warning}")
-    print(f"rewarded (R_sim >= {REWARDED_SHARE:.0%} of scale): held-out demo {calibration.held_out_rewarded:.1%}, random {calibration.other_rewarded:.1%}")
-    print("random-policy states' loss by feature (share of the squared error; demo std in the feature's units): "
-          + ", ".join(f"[{d['index']}] {d['name']} {d['share']:.1%} (std {d['demo_std']:.3g})" for d in dominant))
+    print(
+        f"rewarded (R_sim >= {REWARDED_SHARE:.0%} of scale): held-out demo "
+        f"{calibration.held_out_rewarded:.1%}, random {calibration.other_rewarded:.1%}"
+    )
+    print(
+        "random-policy states' loss by feature (share of the squared error; demo std in the feature's units): "
+        + ", ".join(f"[{d['index']}] {d['name']} {d['share']:.1%} (std {d['demo_std']:.3g})" for d in dominant)
+    )
     if sum(d["share"] for d in dominant[:3]) > 0.5:
-        print(f"note: {len(dominant[:3])} features carry most of the loss: states count as dissimilar mainly through them. If the "
-              "demonstrations barely vary there (small std), any deviation dominates and the reward asks above all for "
-              "matching those features; demonstrations that vary there (another expert, more episodes) change that.")
+        print(
+            f"note: {len(dominant[:3])} features carry most of the loss: states count as dissimilar mainly "
+            "through them. If the "
+            "demonstrations barely vary there (small std), any deviation dominates and the reward asks above all for "
+            "matching those features; demonstrations that vary there (another expert, more episodes) change that."
+        )
     _print_probes(probe_rows, mapping, episode_length, demo_return)
     print("\nsuggested mapping (.moe_guide(...) / sweep file):")
     print(f"  l_min: {calibration.l_min:.6g}\n  l_max: {calibration.l_max:.6g}")

@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from typing import Optional, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -45,9 +45,14 @@ def project(model: SimilarityModel, demos: np.ndarray, *others: np.ndarray) -> l
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tools.landscape", description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("--model", required=True, help="a saved SimilarityModel (e.g. quickstart --save-model, or a model cache file)")
+    parser = argparse.ArgumentParser(
+        prog="python -m rllib_moeguide.tools.landscape",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    parser.add_argument(
+        "--model", required=True, help="a saved SimilarityModel (e.g. quickstart --save-model, or a model cache file)"
+    )
     parser.add_argument("--demos", required=True, help="demonstrations (file, shipped:<env>, minari:<id>)")
     parser.add_argument("--env", required=True, help="env to roll out a random policy in")
     parser.add_argument("--policy", default=None, help="also show the states of this RLlib checkpoint's policy")
@@ -58,11 +63,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--scale", type=float, default=1.0)
     parser.add_argument("--mapping", choices=MAPPING_KINDS, default="exponential")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default=os.path.join("results", "inspect", "landscape.png"), help="PNG to write (its directory is created)")
+    parser.add_argument(
+        "--out",
+        default=os.path.join("results", "inspect", "landscape.png"),
+        help="PNG to write (its directory is created)",
+    )
     return parser
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.episodes < 1:
@@ -75,11 +84,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except (ValueError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    sets = {"random policy": rollout(args.env, RandomPolicy(args.seed), episodes=args.episodes, seed=args.seed).demos.states}
+    sets = {
+        "random policy": rollout(args.env, RandomPolicy(args.seed), episodes=args.episodes, seed=args.seed).demos.states
+    }
     if args.policy:
         from rllib_moeguide.demos.policy import CheckpointPolicy
 
-        sets["policy"] = rollout(args.env, CheckpointPolicy(args.policy), episodes=args.episodes, seed=args.seed).demos.states
+        sets["policy"] = rollout(
+            args.env, CheckpointPolicy(args.policy), episodes=args.episodes, seed=args.seed
+        ).demos.states
     coordinates = project(model, demos, *sets.values())
     losses = [model.loss(x) for x in (demos, *sets.values())]
 
@@ -97,10 +110,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     for ax, what in zip(axes, ("loss", "reward")):
         for xy, loss, name, marker in zip(coordinates, losses, names, markers):
             colour = loss if what == "loss" else mapping(loss)
-            scatter = ax.scatter(xy[:, 0], xy[:, 1], c=colour, s=14 if name == "demonstrations" else 6, marker=marker,
-                                 cmap="viridis_r" if what == "loss" else "viridis", norm=norm if what == "loss" else None,
-                                 vmin=None if what == "loss" else 0.0, vmax=None if what == "loss" else args.scale,
-                                 label=name, alpha=0.8, edgecolors="none")
+            scatter = ax.scatter(
+                xy[:, 0],
+                xy[:, 1],
+                c=colour,
+                s=14 if name == "demonstrations" else 6,
+                marker=marker,
+                cmap="viridis_r" if what == "loss" else "viridis",
+                norm=norm if what == "loss" else None,
+                vmin=None if what == "loss" else 0.0,
+                vmax=None if what == "loss" else args.scale,
+                label=name,
+                alpha=0.8,
+                edgecolors="none",
+            )
         fig.colorbar(scatter, ax=ax, label="L(s)" if what == "loss" else "g(L(s))")
         ax.set_title(f"{what} over states (PCA of standardised demonstrations)")
         ax.set_xlabel("PC 1")
@@ -112,7 +135,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     plt.close(fig)
     for name, loss in zip(names, losses):
         rewarded = (mapping(loss) >= REWARDED_SHARE * mapping.scale).mean() if mapping.scale > 0 else 0.0
-        print(f"{name:<16} {len(loss):>6} states  rewarded (R_sim >= {REWARDED_SHARE:.0%} of scale) {rewarded:6.1%}  median loss {np.median(loss):.4g}")
+        print(
+            f"{name:<16} {len(loss):>6} states  rewarded (R_sim >= {REWARDED_SHARE:.0%} of scale) "
+            f"{rewarded:6.1%}  median loss {np.median(loss):.4g}"
+        )
     print(f"wrote {args.out}")
     return 0
 

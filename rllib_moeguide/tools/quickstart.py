@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from typing import Optional, Sequence
+from collections.abc import Sequence
 
 from rllib_moeguide.calibration import REWARDED_SHARE, RandomPolicy, quantiles, roc_auc, split_held_out
 from rllib_moeguide.demos import SWIMMER_OSCILLATOR, OpenLoopOscillator, rollout
@@ -44,12 +44,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--scale", type=float, default=1.0, help="scale kappa (paper's Swimmer: 1)")
     parser.add_argument("--random-episodes", type=int, default=3, help="episodes of a random policy to score")
     parser.add_argument("--seed", type=int, default=0, help="seed of rollouts and model initialisation")
-    parser.add_argument("--save-model", metavar="FILE", help="write the fitted model here (load with SimilarityModel.load)")
-    parser.add_argument("--save-demos", metavar="FILE", help="write the full-rate demonstration here (.npz/.csv/.parquet)")
+    parser.add_argument(
+        "--save-model", metavar="FILE", help="write the fitted model here (load with SimilarityModel.load)"
+    )
+    parser.add_argument(
+        "--save-demos", metavar="FILE", help="write the full-rate demonstration here (.npz/.csv/.parquet)"
+    )
     return parser
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     # Fail on bad settings before any rollout or fit starts.
     try:
@@ -71,7 +75,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     train, held_out = split_held_out(expert.demos, args.gap, seed=args.seed)
     print(f"2) gap={args.gap}: {len(train)} training states, {len(held_out)} held-out expert states")
 
-    print(f"3) fitting MixtureOfAutoencoders(num_experts={args.num_experts}, bottleneck={args.bottleneck}), {args.epochs} epochs ...", flush=True)
+    print(
+        f"3) fitting MixtureOfAutoencoders(num_experts={args.num_experts}, bottleneck={args.bottleneck}), "
+        f"{args.epochs} epochs ...",
+        flush=True,
+    )
     model = MixtureOfAutoencoders(train.shape[1], num_experts=args.num_experts, bottleneck=args.bottleneck)
     model.fit(train, epochs=args.epochs, seed=args.seed, log_every=max(1, args.epochs // 4))
     print(f"   fitted in {model.fit_info['seconds']:.1f} s, final training loss {model.fit_info['final_loss']:.5f}")
@@ -81,18 +89,25 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     print(f"4) scoring against {args.random_episodes} random-policy episode(s) with {mapping}")
     start = time.perf_counter()
-    random_states = rollout(args.env, RandomPolicy(args.seed + 1), episodes=args.random_episodes, seed=args.seed + 1000).demos.states
+    random_states = rollout(
+        args.env, RandomPolicy(args.seed + 1), episodes=args.random_episodes, seed=args.seed + 1000
+    ).demos.states
     sets = {"expert (train)": train, "expert (held out)": held_out, "random policy": random_states}
     print(f"\n   {'states':<18} {'n':>6} {'loss p5':>9} {'p50':>9} {'p95':>9} {'reward':>8} {'rewarded':>9}")
     for name, states in sets.items():
         losses = model.loss(states)
         rewards = mapping(losses)
         p5, p50, p95 = quantiles(losses)
-        print(f"   {name:<18} {len(states):>6} {p5:>9.4f} {p50:>9.4f} {p95:>9.4f} {rewards.mean():>8.3f} {(rewards >= REWARDED_SHARE * mapping.scale).mean():>8.1%}")
+        print(
+            f"   {name:<18} {len(states):>6} {p5:>9.4f} {p50:>9.4f} {p95:>9.4f} {rewards.mean():>8.3f} "
+            f"{(rewards >= REWARDED_SHARE * mapping.scale).mean():>8.1%}"
+        )
     auc = roc_auc(model.loss(held_out), model.loss(random_states))
     print(f"   (rewarded: R_sim >= {REWARDED_SHARE:.0%} of the scale)")
     print(f"\n   separation of held-out expert vs random states: ROC AUC {auc:.3f} (1 = perfect, 0.5 = none)")
-    print(f"   scored {sum(len(s) for s in sets.values())} states in {time.perf_counter() - start:.1f} s (incl. rollouts)")
+    print(
+        f"   scored {sum(len(s) for s in sets.values())} states in {time.perf_counter() - start:.1f} s (incl. rollouts)"
+    )
     return 0
 
 

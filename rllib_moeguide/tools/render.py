@@ -34,8 +34,8 @@ import os
 import pickle
 import subprocess
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Optional, Sequence
 
 import numpy as np
 
@@ -43,8 +43,10 @@ __all__ = ["main", "Source", "resolve_source", "render_source", "choose_gl_backe
 
 #: Off-screen MuJoCo backends, in the order tried when ``MUJOCO_GL`` is unset.
 GL_BACKENDS = ("egl", "osmesa")
-_PROBE = ("import mujoco; m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\"1\"/></worldbody></mujoco>'); "
-          "r = mujoco.Renderer(m, 16, 16); r.update_scene(mujoco.MjData(m)); r.render()")
+_PROBE = (
+    "import mujoco; m = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\"1\"/></worldbody></mujoco>'); "
+    "r = mujoco.Renderer(m, 16, 16); r.update_scene(mujoco.MjData(m)); r.render()"
+)
 
 
 class RenderError(ValueError):
@@ -62,16 +64,23 @@ def choose_gl_backend() -> str:
         return os.environ["MUJOCO_GL"]
     tried = []
     for backend in GL_BACKENDS:
-        proc = subprocess.run([sys.executable, "-c", _PROBE], env={**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend},
-                              capture_output=True, text=True, timeout=120)
+        proc = subprocess.run(
+            [sys.executable, "-c", _PROBE],
+            env={**os.environ, "MUJOCO_GL": backend, "PYOPENGL_PLATFORM": backend},
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         if proc.returncode == 0:
             os.environ["MUJOCO_GL"] = backend
             os.environ.setdefault("PYOPENGL_PLATFORM", backend)
             return backend
         last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
         tried.append(f"{backend} ({last})")
-    raise RenderError(f"no off-screen OpenGL backend works for MuJoCo here: tried {'; '.join(tried)}. Install EGL (libegl1, "
-                      "Mesa) or OSMesa, or set MUJOCO_GL to a backend that works (e.g. glfw with a display)")
+    raise RenderError(
+        f"no off-screen OpenGL backend works for MuJoCo here: tried {'; '.join(tried)}. Install EGL (libegl1, "
+        "Mesa) or OSMesa, or set MUJOCO_GL to a backend that works (e.g. glfw with a display)"
+    )
 
 
 @dataclass
@@ -81,23 +90,28 @@ class Source:
     spec: str
     label: str
     kind: str  # "policy" or "demo"
-    env: Optional[str] = None
+    env: str | None = None
     env_config: dict = field(default_factory=dict)
-    checkpoint: Optional[str] = None  # policy: the checkpoint directory
+    checkpoint: str | None = None  # policy: the checkpoint directory
     similarity: object = None  # policy: SimilarityReward of the checkpoint, if it carries one
     demos: object = None  # demo: Demonstrations
-    demo_returns: Optional[list] = None  # demo: the recorded returns (provenance), if known
+    demo_returns: list | None = None  # demo: the recorded returns (provenance), if known
 
 
 def _last_checkpoint(trial_dir: str) -> str:
-    found = sorted(glob.glob(os.path.join(trial_dir, "checkpoint_*")), key=lambda p: int(p.rsplit("_", 1)[1]) if p.rsplit("_", 1)[1].isdigit() else -1)
+    found = sorted(
+        glob.glob(os.path.join(trial_dir, "checkpoint_*")),
+        key=lambda p: int(p.rsplit("_", 1)[1]) if p.rsplit("_", 1)[1].isdigit() else -1,
+    )
     if not found:
-        raise RenderError(f"{trial_dir!r}: a trial directory without checkpoints (checkpoint_*): nothing trained to render; "
-                          "sweeps checkpoint every checkpoint_every iterations and at the end")
+        raise RenderError(
+            f"{trial_dir!r}: a trial directory without checkpoints (checkpoint_*): nothing trained to render; "
+            "sweeps checkpoint every checkpoint_every iterations and at the end"
+        )
     return found[-1]
 
 
-def _env_of_checkpoint(checkpoint: str) -> tuple[Optional[str], dict]:
+def _env_of_checkpoint(checkpoint: str) -> tuple[str | None, dict]:
     """The env and env_config the algorithm of ``checkpoint`` trained on (its pickled config), or (None, {})."""
     path = os.path.join(checkpoint, "class_and_ctor_args.pkl")
     if not os.path.isfile(path):
@@ -124,7 +138,7 @@ def _similarity_of_checkpoint(checkpoint: str):
     return SimilarityReward.from_state(saved)
 
 
-def resolve_source(spec: str, label: Optional[str] = None, env: Optional[str] = None) -> Source:
+def resolve_source(spec: str, label: str | None = None, env: str | None = None) -> Source:
     """A :class:`Source` for a trial directory, a checkpoint or a demonstration spec (see the module docs).
 
     Raises:
@@ -139,17 +153,33 @@ def resolve_source(spec: str, label: Optional[str] = None, env: Optional[str] = 
             if os.path.isfile(params):
                 with open(params) as handle:
                     environment = (json.load(handle).get("trial") or {}).get("sections", {}).get("environment", {})
-                trial_env, env_config = environment.get("env", trial_env), dict(environment.get("env_config") or env_config)
-        elif os.path.isdir(os.path.join(spec, "learner_group")) or os.path.isfile(os.path.join(spec, "module_state.pkl")):
+                trial_env, env_config = (
+                    environment.get("env", trial_env),
+                    dict(environment.get("env_config") or env_config),
+                )
+        elif os.path.isdir(os.path.join(spec, "learner_group")) or os.path.isfile(
+            os.path.join(spec, "module_state.pkl")
+        ):
             checkpoint = spec
             trial_env, env_config = _env_of_checkpoint(spec)
         else:
-            raise RenderError(f"{spec!r}: not a trial directory (params.json, checkpoint_*), an algorithm checkpoint (learner_group/) "
-                              "or an RLModule checkpoint (module_state.pkl)")
+            raise RenderError(
+                f"{spec!r}: not a trial directory (params.json, checkpoint_*), an algorithm checkpoint "
+                "(learner_group/) "
+                "or an RLModule checkpoint (module_state.pkl)"
+            )
         env = env or trial_env
         if env is None:
             raise RenderError(f"{spec!r}: the checkpoint does not say which env it trained on: give --env")
-        return Source(spec, label, "policy", env, env_config, checkpoint=checkpoint, similarity=_similarity_of_checkpoint(checkpoint))
+        return Source(
+            spec,
+            label,
+            "policy",
+            env,
+            env_config,
+            checkpoint=checkpoint,
+            similarity=_similarity_of_checkpoint(checkpoint),
+        )
     from rllib_moeguide.demos import load_demos
     from rllib_moeguide.demos.io import DemoFormatError, read_provenance
 
@@ -174,14 +204,17 @@ def resolve_source(spec: str, label: Optional[str] = None, env: Optional[str] = 
 @dataclass
 class Episode:
     frames: list
-    ret: Optional[float]
+    ret: float | None
     length: int  # env steps of the episode (all of them, not only those shown)
-    r_sim: Optional[float]
+    r_sim: float | None
     whole: bool = True  # ret and r_sim are the whole episode's (False: cut at the frames shown, no time limit)
 
 
-def render_source(source: Source, *, episodes: int, steps: Optional[int], seed: int, size: tuple[int, int], deterministic: bool) -> list[Episode]:
-    """Roll out (or play back) ``episodes`` episodes of ``source``, rendering at most ``steps`` steps of each (the episode runs to its end).
+def render_source(
+    source: Source, *, episodes: int, steps: int | None, seed: int, size: tuple[int, int], deterministic: bool
+) -> list[Episode]:
+    """Roll out (or play back) ``episodes`` episodes of ``source``, rendering at most ``steps`` steps of each
+    (the episode runs to its end).
 
     Raises:
         RenderError: the env cannot render, or the demonstration cannot be played back.
@@ -197,13 +230,17 @@ def render_source(source: Source, *, episodes: int, steps: Optional[int], seed: 
         except TypeError:  # an env that takes no width/height (not a MuJoCo env)
             env = gym.make(source.env, render_mode="rgb_array", **source.env_config)
     except Exception as err:  # noqa: BLE001 - the env's own constructor: named, with what was asked of it
-        raise RenderError(f"{source.spec!r}: env {source.env!r} cannot be made with render_mode='rgb_array' "
-                          f"({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}): it cannot render RGB frames") from None
+        raise RenderError(
+            f"{source.spec!r}: env {source.env!r} cannot be made with render_mode='rgb_array' "
+            f"({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}): it cannot render RGB frames"
+        ) from None
     modes = list(env.metadata.get("render_modes") or [])
     if "rgb_array" not in modes:
         env.close()
-        raise RenderError(f"{source.spec!r}: env {source.env!r} cannot render RGB frames (its render modes: {modes}); "
-                          "the MuJoCo envs and the point mazes can")
+        raise RenderError(
+            f"{source.spec!r}: env {source.env!r} cannot render RGB frames (its render modes: {modes}); "
+            "the MuJoCo envs and the point mazes can"
+        )
     try:
         if source.kind == "demo":
             return _play_demo(env, source, episodes, steps)
@@ -216,21 +253,28 @@ def _frame(env, source: Source):
     try:
         frame = env.render()
     except Exception as err:  # noqa: BLE001 - the renderer's own error, named
-        raise RenderError(f"{source.spec!r}: env {source.env!r} failed to render a frame ({type(err).__name__}: {err}); "
-                          f"MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}") from None
+        raise RenderError(
+            f"{source.spec!r}: env {source.env!r} failed to render a frame ({type(err).__name__}: {err}); "
+            f"MUJOCO_GL={os.environ.get('MUJOCO_GL')!r}"
+        ) from None
     if frame is None or np.asarray(frame).ndim != 3:
-        raise RenderError(f"{source.spec!r}: env {source.env!r} cannot render RGB frames (render_mode='rgb_array' gave {type(frame).__name__})")
+        raise RenderError(
+            f"{source.spec!r}: env {source.env!r} cannot render RGB frames (render_mode='rgb_array' gave "
+            f"{type(frame).__name__})"
+        )
     return np.asarray(frame, dtype=np.uint8)
 
 
-def _play_demo(env, source: Source, episodes: int, steps: Optional[int]) -> list[Episode]:
+def _play_demo(env, source: Source, episodes: int, steps: int | None) -> list[Episode]:
     from rllib_moeguide.envs.playback import DemoPlayback
 
     try:
         playback = DemoPlayback(env)
     except ValueError as err:
-        raise RenderError(f"{source.spec!r}: this demonstration cannot be played back in {source.env!r}: {err} "
-                          "(playback writes recorded states into a MuJoCo simulator)") from None
+        raise RenderError(
+            f"{source.spec!r}: this demonstration cannot be played back in {source.env!r}: {err} "
+            "(playback writes recorded states into a MuJoCo simulator)"
+        ) from None
     out = []
     for i in range(min(episodes, source.demos.num_episodes)):
         states = source.demos.episode(i)
@@ -240,7 +284,7 @@ def _play_demo(env, source: Source, episodes: int, steps: Optional[int]) -> list
     return out
 
 
-def _roll_out(env, source: Source, episodes: int, steps: Optional[int], seed: int, deterministic: bool) -> list[Episode]:
+def _roll_out(env, source: Source, episodes: int, steps: int | None, seed: int, deterministic: bool) -> list[Episode]:
     from rllib_moeguide.demos.policy import CheckpointPolicy
 
     try:
@@ -273,7 +317,7 @@ def _roll_out(env, source: Source, episodes: int, steps: Optional[int], seed: in
     return out
 
 
-def _time_limit(env) -> Optional[int]:
+def _time_limit(env) -> int | None:
     """The env's episode step limit (its TimeLimit wrapper), or None if it has none."""
     spec = getattr(env, "spec", None)
     return getattr(spec, "max_episode_steps", None)
@@ -312,7 +356,10 @@ def write_video(frames: list[np.ndarray], path: str, fps: int) -> str:
             import imageio_ffmpeg  # noqa: F401
         except ImportError:
             gif = path[:-4] + ".gif"
-            print(f"note: writing MP4 needs imageio's ffmpeg plugin (pip install imageio-ffmpeg); wrote a GIF instead: {gif}")
+            print(
+                "note: writing MP4 needs imageio's ffmpeg plugin (pip install imageio-ffmpeg); wrote a GIF "
+                f"instead: {gif}"
+            )
             path = gif
         else:
             imageio.mimsave(path, frames, fps=fps, macro_block_size=1)
@@ -322,25 +369,51 @@ def write_video(frames: list[np.ndarray], path: str, fps: int) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tools.render", description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
-    parser.add_argument("source", nargs="?", help="a trial directory, a checkpoint, or a demonstration (shipped:<env>, a demo file)")
-    parser.add_argument("--compare", nargs="+", metavar="[LABEL=]SOURCE", help="two or three sources side by side (instead of SOURCE)")
+    parser = argparse.ArgumentParser(
+        prog="python -m rllib_moeguide.tools.render",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=__doc__.split("\n\n", 1)[1],
+    )
+    parser.add_argument(
+        "source", nargs="?", help="a trial directory, a checkpoint, or a demonstration (shipped:<env>, a demo file)"
+    )
+    parser.add_argument(
+        "--compare", nargs="+", metavar="[LABEL=]SOURCE", help="two or three sources side by side (instead of SOURCE)"
+    )
     parser.add_argument("--out", required=True, help="output file: .gif, or .mp4 (needs imageio-ffmpeg)")
-    parser.add_argument("--env", default=None, help="the env id, where the source does not say (RLModule checkpoints, demo files without provenance)")
+    parser.add_argument(
+        "--env",
+        default=None,
+        help="the env id, where the source does not say (RLModule checkpoints, demo files without provenance)",
+    )
     parser.add_argument("--episodes", type=int, default=1, help="episodes per source")
-    parser.add_argument("--steps", type=int, default=None,
-                        help="show at most this many steps of each episode (default: all); the episode runs to its end for its return")
-    parser.add_argument("--seed", type=int, default=0, help="episode i is reset with seed + i (the same for every source)")
+    parser.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help="show at most this many steps of each episode (default: all); the episode runs to its end for its return",
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="episode i is reset with seed + i (the same for every source)"
+    )
     parser.add_argument("--fps", type=int, default=30, help="frames per second of the video")
-    parser.add_argument("--size", type=int, nargs=2, default=(320, 240), metavar=("WIDTH", "HEIGHT"), help="frame size per source")
+    parser.add_argument(
+        "--size", type=int, nargs=2, default=(320, 240), metavar=("WIDTH", "HEIGHT"), help="frame size per source"
+    )
     act = parser.add_mutually_exclusive_group()
-    act.add_argument("--deterministic", dest="deterministic", action="store_true", default=True, help="act with the policy's mean action (default)")
+    act.add_argument(
+        "--deterministic",
+        dest="deterministic",
+        action="store_true",
+        default=True,
+        help="act with the policy's mean action (default)",
+    )
     act.add_argument("--sample", dest="deterministic", action="store_false", help="sample actions from the policy")
     return parser
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
 
     def fail(message: str) -> int:
@@ -366,28 +439,55 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     try:
         sources = []
         for spec in specs:
-            label, _, path = spec.rpartition("=") if args.compare and "=" in spec and not os.path.exists(spec) else ("", "", spec)
+            label, _, path = (
+                spec.rpartition("=") if args.compare and "=" in spec and not os.path.exists(spec) else ("", "", spec)
+            )
             sources.append(resolve_source(path, label or None, env=args.env))
         backend = choose_gl_backend()
         columns = []
         for source in sources:
-            what = "playing back" if source.kind == "demo" else ("rolling out (mean action)" if args.deterministic else "rolling out (sampled actions)")
+            what = (
+                "playing back"
+                if source.kind == "demo"
+                else ("rolling out (mean action)" if args.deterministic else "rolling out (sampled actions)")
+            )
             print(f"{source.label}: {what} {source.spec} on {source.env} (MUJOCO_GL={backend}) ...", flush=True)
-            eps = render_source(source, episodes=args.episodes, steps=args.steps, seed=args.seed, size=tuple(args.size),
-                                deterministic=args.deterministic)
+            eps = render_source(
+                source,
+                episodes=args.episodes,
+                steps=args.steps,
+                seed=args.seed,
+                size=tuple(args.size),
+                deterministic=args.deterministic,
+            )
             for j, ep in enumerate(eps):
-                ret = "n/a" if ep.ret is None else f"{ep.ret:.1f}" + (" (recorded)" if source.kind == "demo" else
-                                                                    "" if ep.whole else f" over the {ep.length} steps shown (the env has no time limit)")
+                ret = (
+                    "n/a"
+                    if ep.ret is None
+                    else f"{ep.ret:.1f}"
+                    + (
+                        " (recorded)"
+                        if source.kind == "demo"
+                        else ""
+                        if ep.whole
+                        else f" over the {ep.length} steps shown (the env has no time limit)"
+                    )
+                )
                 r_sim = "" if ep.r_sim is None else f", R_sim collected {ep.r_sim:.1f}"
-                print(f"  episode {j + 1} (seed {args.seed + j}): return {ret}, length {ep.length}{r_sim}, {len(ep.frames)} frames")
+                print(
+                    f"  episode {j + 1} (seed {args.seed + j}): return {ret}, length {ep.length}{r_sim}, "
+                    f"{len(ep.frames)} frames"
+                )
             columns.append((source.label, eps))
     except RenderError as err:
         return fail(str(err))
     frames = compose(columns)
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     written = write_video(frames, args.out, args.fps)
-    print(f"wrote {written}: {len(frames)} frames of {frames[0].shape[1]}x{frames[0].shape[0]} at {args.fps} fps "
-          f"({os.path.getsize(written) / 1e6:.1f} MB)")
+    print(
+        f"wrote {written}: {len(frames)} frames of {frames[0].shape[1]}x{frames[0].shape[0]} at {args.fps} fps "
+        f"({os.path.getsize(written) / 1e6:.1f} MB)"
+    )
     return 0
 
 

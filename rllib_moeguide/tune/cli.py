@@ -23,7 +23,7 @@ import logging
 import os
 import sys
 import time
-from typing import Optional, Sequence
+from collections.abc import Sequence
 
 from rllib_moeguide.rllib.quiet import QUIET_ENV, quiet_libraries, quiet_requested
 from rllib_moeguide.tune.storage import is_uri, join, read_text, write_text
@@ -39,50 +39,109 @@ COMPILE_CACHE_ENV = "TORCHINDUCTOR_CACHE_DIR"
 STEPS = "env_runners/num_env_steps_sampled_lifetime"
 #: Env steps per second and CPU core of the fast path, for --dry-run's cost estimate (bench/RESULTS.md, 2026-12-15).
 STEPS_PER_CORE_SECOND = 45
-#: PPO's (``algorithm: ppo`` files), measured 2026-12-18: tune_configs/ppo.yaml's 12 trials (2048-step batches, 10 epochs
+#: PPO's (``algorithm: ppo`` files), measured 2026-12-18: tune_configs/ppo.yaml's 12 trials (2048-step batches,
+#: 10 epochs
 #: of 64-sample minibatches, 2 x 64 nets, one torch thread, 6 at once on 2 cores) made 3.61M env steps in 1 h 36 min,
-#: ~310 per core-second (the maze's ~280, Swimmer's ~370); one trial alone makes ~500 per CPU-second (bench/ppo_throughput.py).
+#: ~310 per core-second (the maze's ~280, Swimmer's ~370); one trial alone makes ~500 per CPU-second
+#: (bench/ppo_throughput.py).
 PPO_STEPS_PER_CORE_SECOND = 310
 #: Env steps per core-second by a sweep file's ``algorithm:``, and what the figure is.
 RATES = {
-    "sac": (STEPS_PER_CORE_SECOND, "measured: 9 fast-path SAC trials together made ~90 env steps/s on a 2-core box, 2x256 nets, "
-                                   "one update per env step; more cores or smaller nets go faster"),
-    "ppo": (PPO_STEPS_PER_CORE_SECOND, "measured: tune_configs/ppo.yaml's 12 PPO trials, 6 at once on a 2-core box, made ~620 env "
-                                       "steps/s together (2048-step batches, 10 epochs of 64, 2x64 nets)"),
+    "sac": (
+        STEPS_PER_CORE_SECOND,
+        "measured: 9 fast-path SAC trials together made ~90 env steps/s on a 2-core box, 2x256 nets, "
+        "one update per env step; more cores or smaller nets go faster",
+    ),
+    "ppo": (
+        PPO_STEPS_PER_CORE_SECOND,
+        "measured: tune_configs/ppo.yaml's 12 PPO trials, 6 at once on a 2-core box, made ~620 env "
+        "steps/s together (2048-step batches, 10 epochs of 64, 2x64 nets)",
+    ),
 }
 RETURN = "env_runners/episode_return_mean"
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tune", description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m rllib_moeguide.tune",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     parser.add_argument("--config", required=True, help="sweep YAML file (see tune_configs/)")
-    parser.add_argument("--output", default="results",
-                        help="output directory (Tune storage, tables, figures, model cache), or a filesystem URI Tune accepts "
-                             "(s3://, gs://, hdfs://, file://; the model cache is then ~/.cache/rllib_moeguide/model_cache)")
-    parser.add_argument("--address", default=None, help="connect to an existing Ray cluster (e.g. 'auto' or host:port); default: start a local Ray")
-    parser.add_argument("--resume", action="store_true", help="continue an interrupted sweep in OUTPUT/NAME (finished trials are kept)")
-    parser.add_argument("--budget", type=float, default=1.0,
-                        help="fraction F of the file's stop_env_steps per trial (e.g. 0.05 on one machine); the step-based schedules "
-                             "follow, so the run ends where the full one would: decay -> decay**(1/F), pretrain_steps -> pretrain_steps*F")
-    parser.add_argument("--budget-steps-only", action="store_true",
-                        help="with --budget, scale stop_env_steps only and keep decay and pretrain_steps as the file gives them")
-    parser.add_argument("--max-concurrent", type=int, default=None, help="trials at once (default: the file's max_concurrent, else Tune's)")
-    parser.add_argument("--cpus-per-trial", type=float, default=None, metavar="N",
-                        help="CPUs per trial instead of the file's request; torch uses floor(N) threads in it (e.g. 2 for one long "
-                             "trial alone on a 2-core machine; only resources change, not the run)")
-    parser.add_argument("--seeds", type=int, nargs="+", metavar="SEED", default=None,
-                        help="run these seeds instead of the file's seeds (e.g. fresh ones, to confirm a result on seeds it was not tuned on)")
-    parser.add_argument("--only", action="append", metavar="LABEL", default=None,
-                        help="run only the variants with this label (repeat for several; labels as --dry-run lists them)")
-    parser.add_argument("--env", action="append", metavar="ID", default=None, dest="envs",
-                        help="run only the trials on this env (repeat for several; env ids as --dry-run lists them)")
+    parser.add_argument(
+        "--output",
+        default="results",
+        help="output directory (Tune storage, tables, figures, model cache), or a filesystem URI Tune accepts "
+        "(s3://, gs://, hdfs://, file://; the model cache is then ~/.cache/rllib_moeguide/model_cache)",
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="connect to an existing Ray cluster (e.g. 'auto' or host:port); default: start a local Ray",
+    )
+    parser.add_argument(
+        "--resume", action="store_true", help="continue an interrupted sweep in OUTPUT/NAME (finished trials are kept)"
+    )
+    parser.add_argument(
+        "--budget",
+        type=float,
+        default=1.0,
+        help="fraction F of the file's stop_env_steps per trial (e.g. 0.05 on one machine); the step-based schedules "
+        "follow, so the run ends where the full one would: decay -> decay**(1/F), pretrain_steps -> pretrain_steps*F",
+    )
+    parser.add_argument(
+        "--budget-steps-only",
+        action="store_true",
+        help="with --budget, scale stop_env_steps only and keep decay and pretrain_steps as the file gives them",
+    )
+    parser.add_argument(
+        "--max-concurrent",
+        type=int,
+        default=None,
+        help="trials at once (default: the file's max_concurrent, else Tune's)",
+    )
+    parser.add_argument(
+        "--cpus-per-trial",
+        type=float,
+        default=None,
+        metavar="N",
+        help="CPUs per trial instead of the file's request; torch uses floor(N) threads in it (e.g. 2 for one long "
+        "trial alone on a 2-core machine; only resources change, not the run)",
+    )
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        metavar="SEED",
+        default=None,
+        help="run these seeds instead of the file's seeds (e.g. fresh ones, to confirm a result on seeds it "
+        "was not tuned on)",
+    )
+    parser.add_argument(
+        "--only",
+        action="append",
+        metavar="LABEL",
+        default=None,
+        help="run only the variants with this label (repeat for several; labels as --dry-run lists them)",
+    )
+    parser.add_argument(
+        "--env",
+        action="append",
+        metavar="ID",
+        default=None,
+        dest="envs",
+        help="run only the trials on this env (repeat for several; env ids as --dry-run lists them)",
+    )
     parser.add_argument("--dry-run", action="store_true", help="print the expanded trial list and exit")
-    parser.add_argument("--verbose", action="store_true", help="also show Ray's, Tune's and RLlib's routine log lines and deprecation warnings")
+    parser.add_argument(
+        "--verbose",
+        action="store_true",
+        help="also show Ray's, Tune's and RLlib's routine log lines and deprecation warnings",
+    )
     return parser
 
 
-def select_variants(spec, labels: Optional[Sequence[str]]) -> None:
+def select_variants(spec, labels: Sequence[str] | None) -> None:
     """Keep only ``spec``'s trials whose variant label is in ``labels`` (``None``: all).
 
     Raises:
@@ -97,7 +156,7 @@ def select_variants(spec, labels: Optional[Sequence[str]]) -> None:
     spec.trials = [trial for trial in spec.trials if trial["label"] in labels]
 
 
-def select_envs(spec, envs: Optional[Sequence[str]]) -> None:
+def select_envs(spec, envs: Sequence[str] | None) -> None:
     """Keep only ``spec``'s trials on an env in ``envs`` (``None``: all).
 
     Raises:
@@ -112,7 +171,7 @@ def select_envs(spec, envs: Optional[Sequence[str]]) -> None:
     spec.trials = [trial for trial in spec.trials if str(trial["sections"].get("environment", {}).get("env")) in envs]
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if not args.verbose:
         quiet_libraries()  # before the sweep file's configs are validated (RLlib warns on each)
@@ -127,7 +186,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         return 2
     if args.seeds is not None:
         if len(set(args.seeds)) != len(args.seeds) or min(args.seeds) < 0:
-            print(f"error: --seeds must be distinct integers >= 0, got {' '.join(map(str, args.seeds))}", file=sys.stderr)
+            print(
+                f"error: --seeds must be distinct integers >= 0, got {' '.join(map(str, args.seeds))}", file=sys.stderr
+            )
             return 2
     try:
         spec = load_sweep(args.config, seeds=args.seeds)
@@ -143,17 +204,33 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"error: --output {args.output!r} is a file; give a directory (created if missing)", file=sys.stderr)
         return 2
     stop = spec.scaled_stop(args.budget)
-    print(f"{spec.name}: {len(spec.trials)} trial(s), {stop} env steps each" + (f" -- {spec.description}" if spec.description else ""))
+    print(
+        f"{spec.name}: {len(spec.trials)} trial(s), {stop} env steps each"
+        + (f" -- {spec.description}" if spec.description else "")
+    )
     if args.seeds is not None:
         print(f"--seeds {' '.join(map(str, args.seeds))}: these seeds instead of the file's")
     if args.envs is not None:
-        print(f"--env {' --env '.join(args.envs)}: only the trials on {'these envs' if len(args.envs) > 1 else 'this env'}")
+        print(
+            f"--env {' --env '.join(args.envs)}: only the trials on "
+            f"{'these envs' if len(args.envs) > 1 else 'this env'}"
+        )
     if args.budget != 1:
-        print(f"--budget {args.budget:g}: " + ("decay and pretrain_steps as the file gives them (--budget-steps-only)" if args.budget_steps_only
-              else "decay -> decay**(1/F) and pretrain_steps -> pretrain_steps*F, so the schedules end where the full run's would"))
+        print(
+            f"--budget {args.budget:g}: "
+            + (
+                "decay and pretrain_steps as the file gives them (--budget-steps-only)"
+                if args.budget_steps_only
+                else "decay -> decay**(1/F) and pretrain_steps -> pretrain_steps*F, so the schedules end where "
+                "the full run's would"
+            )
+        )
     if cpus_before is not None:
-        print(f"--cpus-per-trial {args.cpus_per_trial:g}: each trial asks {args.cpus_per_trial:g} CPUs (the file: "
-              f"{', '.join(f'{c:g}' for c in sorted(set(cpus_before)))}) and runs torch with {max(1, int(args.cpus_per_trial))} thread(s)")
+        print(
+            f"--cpus-per-trial {args.cpus_per_trial:g}: each trial asks {args.cpus_per_trial:g} CPUs (the file: "
+            f"{', '.join(f'{c:g}' for c in sorted(set(cpus_before)))}) and runs torch with "
+            f"{max(1, int(args.cpus_per_trial))} thread(s)"
+        )
     for i, (trial, changed) in enumerate(zip(spec.trials, rescaled)):
         env = trial["sections"].get("environment", {}).get("env")
         seed = trial["sections"].get("debugging", {}).get("seed")
@@ -161,11 +238,20 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"  [{i:3d}] env={env}  {trial_label(trial)}  seed={seed}{schedule}{_resolved_defaults(trial)}")
     total = stop * len(spec.trials)
     rate, measured = RATES[spec.algorithm]
-    print(f"cost: {len(spec.trials)} trial(s) x {stop} env steps = {total:,} env steps, about {total / rate / 3600:,.1f} "
-          f"core-hours at ~{rate} env steps/s per core ({measured})")
+    print(
+        f"cost: {len(spec.trials)} trial(s) x {stop} env steps = {total:,} env steps, about {total / rate / 3600:,.1f} "
+        f"core-hours at ~{rate} env steps/s per core ({measured})"
+    )
     if args.dry_run:
         return 0
-    return run(spec, output=output, stop=stop, address=args.address, resume=args.resume, max_concurrent=args.max_concurrent or spec.max_concurrent)
+    return run(
+        spec,
+        output=output,
+        stop=stop,
+        address=args.address,
+        resume=args.resume,
+        max_concurrent=args.max_concurrent or spec.max_concurrent,
+    )
 
 
 def _resolved_defaults(trial) -> str:
@@ -187,15 +273,22 @@ PLAN_FILE = "sweep_plan.json"
 
 
 def _plan(spec, stop: int) -> dict:
-    plan = {"stop_env_steps": stop, "trials": {f"{trial_label(t)} | env={t['sections'].get('environment', {}).get('env')} | "
-                                                f"seed={t['sections'].get('debugging', {}).get('seed')}": t["sections"] for t in spec.trials}}
+    plan = {
+        "stop_env_steps": stop,
+        "trials": {
+            f"{trial_label(t)} | env={t['sections'].get('environment', {}).get('env')} | "
+            f"seed={t['sections'].get('debugging', {}).get('seed')}": t["sections"]
+            for t in spec.trials
+        },
+    }
     if spec.algorithm != "sac":  # SAC plans stay as they were before the key existed
         plan["algorithm"] = spec.algorithm
     return plan
 
 
 def _plan_changes(experiment: str, plan: dict) -> list[str]:
-    """What differs between the plan stored with the run and ``plan`` (empty: the same; or a run of an older version without one)."""
+    """What differs between the plan stored with the run and ``plan`` (empty: the same; or a run of an older
+    version without one)."""
     text = read_text(join(experiment, PLAN_FILE))
     if text is None:
         return []
@@ -247,14 +340,18 @@ def _nodes_missing(directory: str) -> list[str]:
 
     try:
         nodes = [n for n in ray.nodes() if n.get("Alive")]
-        seen = ray.get([sees.options(scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False)).remote(marker)
-                        for n in nodes])
+        seen = ray.get(
+            [
+                sees.options(scheduling_strategy=NodeAffinitySchedulingStrategy(n["NodeID"], soft=False)).remote(marker)
+                for n in nodes
+            ]
+        )
     finally:
         os.remove(marker)
     return [f"{n['NodeManagerAddress']} ({n['NodeID'][:8]})" for n, ok in zip(nodes, seen) if not ok]
 
 
-def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, max_concurrent: Optional[int]) -> int:
+def run(spec, *, output: str, stop: int, address: str | None, resume: bool, max_concurrent: int | None) -> int:
     # Tune's newer console output ignores custom reporters; ours shows env, method, steps, return, beta.
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
     import ray
@@ -270,14 +367,21 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
         print(f"error: --resume: no restorable sweep at {experiment} (run without --resume first)", file=sys.stderr)
         return 2
     if not resume and tune.Tuner.can_restore(experiment):  # Tune would add the new trials to the old run's directory
-        print(f"error: {experiment} holds a sweep already: continue it with --resume, or give another --output (or name)", file=sys.stderr)
+        print(
+            f"error: {experiment} holds a sweep already: continue it with --resume, or give another --output (or name)",
+            file=sys.stderr,
+        )
         return 2
     plan = _plan(spec, stop)
     if resume:
         changed = _plan_changes(experiment, plan)
         if changed:
-            print(f"error: --resume: the sweep at {experiment} was started with another plan: {'; '.join(changed)}. Tune would "
-                  "run the old plan; restore the file as it was, or start the new plan in another --output", file=sys.stderr)
+            print(
+                f"error: --resume: the sweep at {experiment} was started with another plan: "
+                f"{'; '.join(changed)}. Tune would "
+                "run the old plan; restore the file as it was, or start the new plan in another --output",
+                file=sys.stderr,
+            )
             return 2
     # Fitted models are cached on the driver only (trials get theirs by value): beside a local --output, else locally.
     cache = model_cache_dir(output)
@@ -294,8 +398,14 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
         env_vars[COMPILE_CACHE_ENV] = os.path.abspath(os.path.join(output, "torch_compile_cache"))
     quiet = quiet_requested()
     if quiet:  # the trial processes quiet themselves (rllib_moeguide.tune.trial)
-        env_vars.update({QUIET_ENV: "1", "PYTHONWARNINGS": os.environ.get("PYTHONWARNINGS", "ignore::DeprecationWarning")})
-    init = dict(runtime_env={"env_vars": env_vars}, include_dashboard=False, logging_level=logging.WARNING if quiet else logging.INFO)
+        env_vars.update(
+            {QUIET_ENV: "1", "PYTHONWARNINGS": os.environ.get("PYTHONWARNINGS", "ignore::DeprecationWarning")}
+        )
+    init = dict(
+        runtime_env={"env_vars": env_vars},
+        include_dashboard=False,
+        logging_level=logging.WARNING if quiet else logging.INFO,
+    )
     if address:
         ray.init(address=address, **init)
     else:
@@ -307,15 +417,30 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
         unseen = _nodes_missing(experiment)
         if unseen:
             ray.shutdown()
-            print(f"error: --output {output!r} is not visible on {len(unseen)} of {nodes} Ray node(s) ({', '.join(unseen)}): Tune writes "
-                  "checkpoints and results there from every node. On a cluster whose nodes share no filesystem, give --output "
-                  "a directory on a mount every node shares (NFS, a cloud filestore, ...) at the same path; trials need nothing "
-                  "else from the driver's disk (their models and demonstrations come from the driver)", file=sys.stderr)
+            print(
+                f"error: --output {output!r} is not visible on {len(unseen)} of {nodes} Ray node(s) "
+                f"({', '.join(unseen)}): Tune writes "
+                "checkpoints and results there from every node. On a cluster whose nodes share no filesystem, "
+                "give --output "
+                "a directory on a mount every node shares (NFS, a cloud filestore, ...) at the same path; "
+                "trials need nothing "
+                "else from the driver's disk (their models and demonstrations come from the driver)",
+                file=sys.stderr,
+            )
             return 2
     publish(payloads)
     reporter = tune.CLIReporter(
-        metric_columns={STEPS: "env steps", RETURN: "extrinsic return", "moe_guide/beta": "beta", "training_iteration": "iter"},
-        parameter_columns={"trial/sections/environment/env": "env", "trial/name": "method / setting", "trial/sections/debugging/seed": "seed"},
+        metric_columns={
+            STEPS: "env steps",
+            RETURN: "extrinsic return",
+            "moe_guide/beta": "beta",
+            "training_iteration": "iter",
+        },
+        parameter_columns={
+            "trial/sections/environment/env": "env",
+            "trial/name": "method / setting",
+            "trial/sections/debugging/seed": "seed",
+        },
         max_report_frequency=30,
         max_column_length=36,  # env ids such as rllib_moeguide/PointMaze_Medium-v0 whole, not "rllib_moeguide/_37b0"
         sort_by_metric=False,
@@ -327,14 +452,18 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
             trainable_for(spec.algorithm),
             param_space={"trial": tune.grid_search(trials), MODEL_CACHE: cache, FINAL_EPISODES: spec.final_episodes},
             tune_config=tune.TuneConfig(
-                max_concurrent_trials=max_concurrent, reuse_actors=False,
-                trial_name_creator=_trial_name, trial_dirname_creator=_trial_name,
+                max_concurrent_trials=max_concurrent,
+                reuse_actors=False,
+                trial_name_creator=_trial_name,
+                trial_dirname_creator=_trial_name,
             ),
             run_config=tune.RunConfig(
                 name=spec.name,
                 storage_path=output,
                 stop={STEPS: stop},
-                checkpoint_config=tune.CheckpointConfig(checkpoint_frequency=spec.checkpoint_every, checkpoint_at_end=True, num_to_keep=2),
+                checkpoint_config=tune.CheckpointConfig(
+                    checkpoint_frequency=spec.checkpoint_every, checkpoint_at_end=True, num_to_keep=2
+                ),
                 failure_config=tune.FailureConfig(max_failures=spec.max_failures),
                 progress_reporter=reporter,
                 callbacks=[EpisodeRecorder()],  # every trial's episodes.csv
@@ -346,19 +475,37 @@ def run(spec, *, output: str, stop: int, address: Optional[str], resume: bool, m
     started = time.monotonic()
     results = tuner.fit()
     errors = [r for r in results if r.error is not None]
-    finished = sum(1 for r in results if r.error is None and (r.metrics or {}).get("env_runners", {}).get("num_env_steps_sampled_lifetime", 0) >= stop)
+    finished = sum(
+        1
+        for r in results
+        if r.error is None and (r.metrics or {}).get("env_runners", {}).get("num_env_steps_sampled_lifetime", 0) >= stop
+    )
     ray.shutdown()  # flushes the trials' last log lines now, not after our summary
     # Against the planned trials, not Tune's results: with max_concurrent, Tune creates trials as slots free up, so
     # an interrupt before the last ones started leaves them out of `results` altogether.
     planned = len(trials)
-    status = None if finished >= planned else (
-        f"partial: {finished} of {planned} trials finished ({stop} env steps each); continue with `--resume`")
+    status = (
+        None
+        if finished >= planned
+        else (f"partial: {finished} of {planned} trials finished ({stop} env steps each); continue with `--resume`")
+    )
     report, written_to = write_report_at(experiment, status=status)
     print(report.summary_markdown)
     print(f"\ntables and figures: {written_to}\n")
-    print(closing_summary(spec.name, report.per_trial, experiment=experiment, report_dir=written_to, seconds=time.monotonic() - started,
-                          stop_env_steps=stop, reading=spec.reading, status=status,
-                          file_stop_env_steps=spec.stop_env_steps), flush=True)
+    print(
+        closing_summary(
+            spec.name,
+            report.per_trial,
+            experiment=experiment,
+            report_dir=written_to,
+            seconds=time.monotonic() - started,
+            stop_env_steps=stop,
+            reading=spec.reading,
+            status=status,
+            file_stop_env_steps=spec.stop_env_steps,
+        ),
+        flush=True,
+    )
     if errors:
         print(f"{len(errors)} trial(s) failed; see {experiment}", file=sys.stderr)
     if status:

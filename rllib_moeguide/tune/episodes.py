@@ -31,12 +31,22 @@ import math
 import numbers
 import os
 import warnings
-from typing import Any, Iterable, Optional
+from collections.abc import Iterable
+from typing import Any
 
 __all__ = ["EPISODES_FILE", "COLUMNS", "append_episodes", "read_episodes", "records_from_results"]
 
 EPISODES_FILE = "episodes.csv"
-COLUMNS = ("training_iteration", "time_total_s", "env_steps", "return", "length", "intrinsic_return", "checkpoints", "x_progress")
+COLUMNS = (
+    "training_iteration",
+    "time_total_s",
+    "env_steps",
+    "return",
+    "length",
+    "intrinsic_return",
+    "checkpoints",
+    "x_progress",
+)
 
 
 def _cell(value: Any) -> str:
@@ -50,7 +60,8 @@ def _cell(value: Any) -> str:
 
 
 def append_episodes(trial_dir: str, iteration: int, time_total_s: float, records: Iterable[dict]) -> int:
-    """Append one result's episode records to ``trial_dir/episodes.csv`` (header on creation); returns the rows written."""
+    """Append one result's episode records to ``trial_dir/episodes.csv`` (header on creation); returns the rows
+    written."""
     records = list(records)
     path = os.path.join(trial_dir, EPISODES_FILE)
     new = not os.path.isfile(path) or os.path.getsize(path) == 0
@@ -69,7 +80,7 @@ def append_episodes(trial_dir: str, iteration: int, time_total_s: float, records
     return len(records)
 
 
-def _header(path: str) -> Optional[tuple]:
+def _header(path: str) -> tuple | None:
     with open(path, newline="") as handle:
         header = next(csv.reader(handle), None)
     return tuple(header) if header else None
@@ -81,12 +92,13 @@ def _ends_without_newline(path: str) -> bool:
         return handle.read(1) != b"\n"
 
 
-def _number(text: str) -> Optional[float]:
+def _number(text: str) -> float | None:
     return None if text in ("", None) else float(text)
 
 
 def _latest_run(rows: list[dict]) -> list[dict]:
-    """Rows of each iteration's last occurrence: a result whose iteration is not past the previous one's starts a resumed run."""
+    """Rows of each iteration's last occurrence: a result whose iteration is not past the previous one's starts
+    a resumed run."""
     kept: list[dict] = []
     block, last_iteration = None, None
     for row in rows:
@@ -99,7 +111,7 @@ def _latest_run(rows: list[dict]) -> list[dict]:
     return kept
 
 
-def read_episodes(trial_dir: str) -> Optional[list[dict]]:
+def read_episodes(trial_dir: str) -> list[dict] | None:
     """The trial's episode records (numbers as floats, missing as None), or None if it has no ``episodes.csv``.
 
     A line cut by a crash is skipped; a complete row with a value that is not a number is skipped too,
@@ -129,12 +141,15 @@ def read_episodes(trial_dir: str) -> Optional[list[dict]]:
         last_line = reader.line_num
     unreadable = [(line, cells) for line, cells in unreadable if line != last_line]  # the last one may be a crash's cut
     if unreadable:
-        warnings.warn(f"{path}: skipped {len(unreadable)} row(s) with values that are not numbers (first, line "
-                      f"{unreadable[0][0]}: {','.join(unreadable[0][1])})", stacklevel=2)
+        warnings.warn(
+            f"{path}: skipped {len(unreadable)} row(s) with values that are not numbers (first, line "
+            f"{unreadable[0][0]}: {','.join(unreadable[0][1])})",
+            stacklevel=2,
+        )
     return [{k: v for k, v in row.items() if k != "_block"} for row in _latest_run(rows)]
 
 
-def records_from_results(result_lines: Iterable[str]) -> Optional[list[dict]]:
+def records_from_results(result_lines: Iterable[str]) -> list[dict] | None:
     """Episode records carried in Tune ``result.json`` lines (runs without the recorder), latest run kept.
 
     None if no result carries records (a run of an older version: only RLlib's per-iteration means).
@@ -150,8 +165,14 @@ def records_from_results(result_lines: Iterable[str]) -> Optional[list[dict]]:
             continue
         carried = True
         for record in records:
-            rows.append({**{c: record.get(c) for c in COLUMNS}, "training_iteration": result.get("training_iteration"),
-                         "time_total_s": result.get("time_total_s"), "_block": block})
+            rows.append(
+                {
+                    **{c: record.get(c) for c in COLUMNS},
+                    "training_iteration": result.get("training_iteration"),
+                    "time_total_s": result.get("time_total_s"),
+                    "_block": block,
+                }
+            )
     if not carried:
         return None
     return [{k: v for k, v in row.items() if k != "_block"} for row in _latest_run(rows)]

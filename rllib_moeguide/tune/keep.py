@@ -33,12 +33,22 @@ import json
 import os
 import shutil
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Optional, Sequence
 
 from rllib_moeguide.tune.episodes import EPISODES_FILE
-from rllib_moeguide.tune.report import (COLUMNS, PARAMS_FILE, RESULT_FILE, TIMING_KEYS, env_steps_reached, result_lines,
-                                         result_value, training_seconds, trial_dirs, trial_meta)
+from rllib_moeguide.tune.report import (
+    COLUMNS,
+    PARAMS_FILE,
+    RESULT_FILE,
+    TIMING_KEYS,
+    env_steps_reached,
+    result_lines,
+    result_value,
+    training_seconds,
+    trial_dirs,
+    trial_meta,
+)
 from rllib_moeguide.tune.summary import format_duration
 
 __all__ = ["KeepError", "KeptTrial", "keep_records"]
@@ -54,9 +64,9 @@ class KeepError(ValueError):
 @dataclass(frozen=True)
 class KeptTrial:
     trial: str  #: the trial directory's name (also its name under DEST)
-    env_steps: Optional[float]  #: lifetime env steps at its last result
+    env_steps: float | None  #: lifetime env steps at its last result
     iterations: int  #: result lines kept
-    seconds: Optional[float]  #: in its training iterations (report.training_seconds); None if its results carry no timing
+    seconds: float | None  #: in its training iterations (report.training_seconds); None if its results carry no timing
     bytes_kept: int
     bytes_left_out: int  #: checkpoints and the rest of Tune's files
 
@@ -80,8 +90,9 @@ def _dir_bytes(path: str) -> int:
     return sum(os.path.getsize(os.path.join(root, name)) for root, _, names in os.walk(path) for name in names)
 
 
-def keep_records(sweep_dir: str, dest: str, *, planned: Optional[int] = None, partial: bool = False,
-                 replace: bool = False) -> list[KeptTrial]:
+def keep_records(
+    sweep_dir: str, dest: str, *, planned: int | None = None, partial: bool = False, replace: bool = False
+) -> list[KeptTrial]:
     """Copy every sweep trial's records (not its checkpoints) from ``sweep_dir`` into ``dest/<trial>/``.
 
     Every trial is checked before anything is written, so a refusal leaves ``dest`` as it was.
@@ -93,8 +104,10 @@ def keep_records(sweep_dir: str, dest: str, *, planned: Optional[int] = None, pa
     """
     trials = [t for t in trial_dirs(sweep_dir) if trial_meta(t) is not None]
     if not trials:
-        raise FileNotFoundError(f"{sweep_dir}: no sweep trial here (a trial directory has a params.json written by "
-                                f"python -m rllib_moeguide.tune); give OUTPUT/NAME, e.g. results/run/sparse_reduced")
+        raise FileNotFoundError(
+            f"{sweep_dir}: no sweep trial here (a trial directory has a params.json written by "
+            f"python -m rllib_moeguide.tune); give OUTPUT/NAME, e.g. results/run/sparse_reduced"
+        )
     plans = []
     for trial_dir in trials:
         name = os.path.basename(trial_dir)
@@ -105,8 +118,10 @@ def keep_records(sweep_dir: str, dest: str, *, planned: Optional[int] = None, pa
         slim = [_slim(result, keys) for result in result_lines(os.path.join(trial_dir, RESULT_FILE))]
         steps = env_steps_reached(slim)
         if planned is not None and not partial and (steps is None or steps < planned):
-            raise KeepError(f"{trial_dir}: reached {0 if steps is None else int(steps):,} of the planned {planned:,} env steps; "
-                            f"finish it (python -m rllib_moeguide.tune ... --resume) or keep it anyway with --partial")
+            raise KeepError(
+                f"{trial_dir}: reached {0 if steps is None else int(steps):,} of the planned {planned:,} env steps; "
+                f"finish it (python -m rllib_moeguide.tune ... --resume) or keep it anyway with --partial"
+            )
         target = os.path.join(dest, name)
         if os.path.exists(target) and not replace:
             raise KeepError(f"{target} exists (kept before); --replace overwrites it")
@@ -123,19 +138,34 @@ def keep_records(sweep_dir: str, dest: str, *, planned: Optional[int] = None, pa
             with open(os.path.join(target, RESULT_FILE), "w") as out:
                 out.writelines(json.dumps(result) + "\n" for result in slim)
         kept_bytes = _dir_bytes(target)
-        kept.append(KeptTrial(os.path.basename(target), steps, len(slim), training_seconds(slim), kept_bytes,
-                              max(_dir_bytes(trial_dir) - kept_bytes, 0)))
+        kept.append(
+            KeptTrial(
+                os.path.basename(target),
+                steps,
+                len(slim),
+                training_seconds(slim),
+                kept_bytes,
+                max(_dir_bytes(trial_dir) - kept_bytes, 0),
+            )
+        )
     return kept
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tune.keep",
-                                     description="Copy a sweep's records (params.json, episodes.csv, the curve columns of "
-                                                 "result.json) without its checkpoints, to report or commit them.")
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m rllib_moeguide.tune.keep",
+        description="Copy a sweep's records (params.json, episodes.csv, the curve columns of "
+        "result.json) without its checkpoints, to report or commit them.",
+    )
     parser.add_argument("sweep_dir", help="sweep directory (OUTPUT/NAME of python -m rllib_moeguide.tune)")
     parser.add_argument("dest", help="where the trials go (DEST/<trial>/); may already hold trials of other runs")
-    parser.add_argument("--planned", type=int, default=None, metavar="STEPS",
-                        help="refuse trials that stopped short of STEPS env steps (the sweep's stop_env_steps)")
+    parser.add_argument(
+        "--planned",
+        type=int,
+        default=None,
+        metavar="STEPS",
+        help="refuse trials that stopped short of STEPS env steps (the sweep's stop_env_steps)",
+    )
     parser.add_argument("--partial", action="store_true", help="with --planned: keep short trials anyway")
     parser.add_argument("--replace", action="store_true", help="overwrite trials already in DEST")
     args = parser.parse_args(argv)
@@ -150,11 +180,15 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     for trial in kept:
         steps = "no result" if trial.env_steps is None else f"{int(trial.env_steps):,} env steps"
         took = "" if trial.seconds is None else f" in {format_duration(trial.seconds)} of training iterations"
-        print(f"kept {trial.trial}: {steps}, {trial.iterations} iterations{took}, {trial.bytes_kept / 1e3:,.0f} kB "
-              f"({trial.bytes_left_out / 1e6:,.1f} MB of checkpoints and Tune files left out)")
+        print(
+            f"kept {trial.trial}: {steps}, {trial.iterations} iterations{took}, {trial.bytes_kept / 1e3:,.0f} kB "
+            f"({trial.bytes_left_out / 1e6:,.1f} MB of checkpoints and Tune files left out)"
+        )
     held = len(trial_dirs(args.dest))
-    print(f"{len(kept)} trial(s) kept; {args.dest} holds {held} -- report them with "
-          f"python -m rllib_moeguide.tune.report {args.dest}")
+    print(
+        f"{len(kept)} trial(s) kept; {args.dest} holds {held} -- report them with "
+        f"python -m rllib_moeguide.tune.report {args.dest}"
+    )
     return 0
 
 

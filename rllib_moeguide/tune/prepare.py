@@ -24,24 +24,31 @@ import json
 import os
 import pickle
 import time
-from typing import Any, Optional
+from typing import Any
+
+from rllib_moeguide.log import get_logger
 
 __all__ = ["PREPARED", "model_cache_dir", "prepare_trials", "publish", "fetch", "apply_payload"]
+
+logger = get_logger(__name__)
 
 #: Key of the trial spec that names its payload in the cluster's key-value store.
 PREPARED = "prepared"
 _NAMESPACE = "rllib_moeguide"
 
 
-def model_cache_dir(output: Optional[str] = None) -> str:
+def model_cache_dir(output: str | None = None) -> str:
     """Where fitted similarity models are cached (not created here): ``OUTPUT/model_cache`` beside a local ``--output``,
-    else -- no output, or a URI (``s3://``, ``gs://``, ``file://`` ...) -- ``$XDG_CACHE_HOME/rllib_moeguide/model_cache``
+    else -- no output, or a URI (``s3://``, ``gs://``, ``file://`` ...) --
+    ``$XDG_CACHE_HOME/rllib_moeguide/model_cache``
     (``~/.cache`` when unset): the cache lives on the driver only, trials get their models by value."""
     from rllib_moeguide.tune.storage import is_uri
 
     if output is not None and not is_uri(output):
         return os.path.join(output, "model_cache")
-    return os.path.join(os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "rllib_moeguide", "model_cache")
+    return os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "rllib_moeguide", "model_cache"
+    )
 
 
 def _key(trial: dict[str, Any]) -> str:
@@ -51,7 +58,8 @@ def _key(trial: dict[str, Any]) -> str:
 
 
 def prepare_trials(trials: list[dict[str, Any]], cache_dir: str) -> dict[str, bytes]:
-    """Fit/load what every trial needs (once per distinct section); sets ``trial[PREPARED]`` where a trial needs anything.
+    """Fit/load what every trial needs (once per distinct section); sets ``trial[PREPARED]`` where a trial needs
+    anything.
 
     Returns:
         ``{key: payload}``: pickled ``{"similarity": SimilarityReward state or None,
@@ -73,8 +81,10 @@ def prepare_trials(trials: list[dict[str, Any]], cache_dir: str) -> dict[str, by
         trial[PREPARED] = key
         distinct.setdefault(key, (config, needs_model, needs_demos))
     if distinct:
-        print(f"MoE-GUIDE: preparing {len(distinct)} distinct similarity model(s) / demonstration set(s) on the driver "
-              "(trials receive them by value and read no file)", flush=True)
+        logger.info(
+            f"MoE-GUIDE: preparing {len(distinct)} distinct similarity model(s) / demonstration set(s) on the driver "
+            "(trials receive them by value and read no file)"
+        )
     for i, (key, (config, needs_model, needs_demos)) in enumerate(distinct.items()):
         start = time.perf_counter()
         if config.similarity_cache_dir is None:
@@ -84,17 +94,26 @@ def prepare_trials(trials: list[dict[str, Any]], cache_dir: str) -> dict[str, by
         similarity = build_similarity_reward(config, demos) if needs_model else None
         payload = {
             "similarity": None if similarity is None else similarity.get_state(),
-            "demos": None if not needs_demos else {"states": demos.states, "episode_lengths": demos.episode_lengths, "source": demos.source,
-                                                   "unobserved": demos.unobserved},
+            "demos": None
+            if not needs_demos
+            else {
+                "states": demos.states,
+                "episode_lengths": demos.episode_lengths,
+                "source": demos.source,
+                "unobserved": demos.unobserved,
+            },
         }
         payloads[key] = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
-        print(f"MoE-GUIDE: [{i + 1}/{len(distinct)}] prepared {key} ({len(payloads[key]) / 1024:.0f} KB, "
-              f"{time.perf_counter() - start:.1f} s)", flush=True)
+        logger.info(
+            f"MoE-GUIDE: [{i + 1}/{len(distinct)}] prepared {key} ({len(payloads[key]) / 1024:.0f} KB, "
+            f"{time.perf_counter() - start:.1f} s)"
+        )
     return payloads
 
 
 def publish(payloads: dict[str, bytes]) -> None:
-    """Put the payloads into the connected Ray cluster's key-value store (overwriting: the same key is the same spec)."""
+    """Put the payloads into the connected Ray cluster's key-value store (overwriting: the same key is the same
+    spec)."""
     from ray.experimental import internal_kv
 
     for key, payload in payloads.items():
@@ -105,10 +124,12 @@ def fetch(key: str) -> dict[str, Any]:
     """A trial's payload from the cluster's key-value store (the trial runs in a Ray worker)."""
     from ray.experimental import internal_kv
 
-    payload: Optional[bytes] = internal_kv._internal_kv_get(key, namespace=_NAMESPACE)
+    payload: bytes | None = internal_kv._internal_kv_get(key, namespace=_NAMESPACE)
     if payload is None:
-        raise RuntimeError(f"MoE-GUIDE: the driver published no payload {key!r} in this Ray cluster (a trial started by "
-                           "another driver, or a cluster restarted since?): resume the sweep with the CLI, which publishes it")
+        raise RuntimeError(
+            f"MoE-GUIDE: the driver published no payload {key!r} in this Ray cluster (a trial started by "
+            "another driver, or a cluster restarted since?): resume the sweep with the CLI, which publishes it"
+        )
     return pickle.loads(payload)
 
 
@@ -120,4 +141,6 @@ def apply_payload(config, payload: dict[str, Any]) -> None:
         config._similarity_state = payload["similarity"]
     if payload.get("demos") is not None:
         d = payload["demos"]
-        config._given_demos = Demonstrations(d["states"], d["episode_lengths"], source=d["source"], unobserved=d.get("unobserved", ()))
+        config._given_demos = Demonstrations(
+            d["states"], d["episode_lengths"], source=d["source"], unobserved=d.get("unobserved", ())
+        )

@@ -45,8 +45,8 @@ import json
 import logging
 import os
 import sys
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Iterable, Iterator, Optional, Sequence
 
 import numpy as np
 
@@ -54,9 +54,26 @@ from rllib_moeguide.tune.episodes import read_episodes, records_from_results
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["collect_curves", "collect_episodes", "final_per_trial", "final_table", "write_report", "Report", "main", "FINAL_TABLES",
-           "env_steps_reached", "read_results", "result_lines", "result_value", "training_seconds", "trial_dirs", "trial_meta",
-           "PARAMS_FILE", "RESULT_FILE", "TIMING_KEYS"]
+__all__ = [
+    "collect_curves",
+    "collect_episodes",
+    "final_per_trial",
+    "final_table",
+    "write_report",
+    "Report",
+    "main",
+    "FINAL_TABLES",
+    "env_steps_reached",
+    "read_results",
+    "result_lines",
+    "result_value",
+    "training_seconds",
+    "trial_dirs",
+    "trial_meta",
+    "PARAMS_FILE",
+    "RESULT_FILE",
+    "TIMING_KEYS",
+]
 
 #: Tune's files in every trial directory (its names): the trial's config, and one JSON line per training iteration.
 PARAMS_FILE = "params.json"
@@ -90,7 +107,8 @@ COLUMNS = {
     "env_runners/checkpoints_reached_mean": "checkpoints_reached",
     "env_runners/x_progress_mean": "x_progress",
     "moe_guide/beta": "beta",
-    "moe_guide/pretraining": "pretraining",  # 1.0 while episodes still start from demonstration states (at the iteration's end)
+    # 1.0 while episodes still start from demonstration states (at the iteration's end)
+    "moe_guide/pretraining": "pretraining",
     "training_iteration": "iteration",
 }
 #: The result key of a trial's lifetime env steps (the ``env_steps`` column).
@@ -101,9 +119,17 @@ FINAL_TABLES = (
     ("extrinsic_return", "final_extrinsic", "Final mean extrinsic return"),
     ("intrinsic_return", "final_intrinsic", "Final mean intrinsic return (sum of R_sim per episode)"),
     ("episode_length", "final_length", "Final mean episode length"),
-    ("checkpoints_reached", "final_checkpoints", "Final mean checkpoints reached per episode (sparse envs, falls included)"),
+    (
+        "checkpoints_reached",
+        "final_checkpoints",
+        "Final mean checkpoints reached per episode (sparse envs, falls included)",
+    ),
     ("falls", "final_falls", "Final share of episodes that fell (sparse locomotion envs: ended before the time limit)"),
-    ("x_progress", "final_x_progress", "Final mean x progress per episode (sparse locomotion envs: x at the end minus x at the start)"),
+    (
+        "x_progress",
+        "final_x_progress",
+        "Final mean x progress per episode (sparse locomotion envs: x at the end minus x at the start)",
+    ),
 )
 
 
@@ -116,17 +142,20 @@ class Report:
 
 
 def trial_dirs(experiment_dir: str) -> list[str]:
-    """The directories under ``experiment_dir`` with a ``params.json`` (sorted); see :func:`trial_meta` for which are sweep trials."""
+    """The directories under ``experiment_dir`` with a ``params.json`` (sorted); see :func:`trial_meta` for
+    which are sweep trials."""
     if not os.path.isdir(experiment_dir):
         raise FileNotFoundError(f"sweep directory {experiment_dir!r} does not exist")
     return sorted(
-        os.path.join(experiment_dir, d) for d in os.listdir(experiment_dir)
+        os.path.join(experiment_dir, d)
+        for d in os.listdir(experiment_dir)
         if os.path.isfile(os.path.join(experiment_dir, d, PARAMS_FILE))
     )
 
 
-def trial_meta(trial_dir: str) -> Optional[dict]:
-    """trial, env, method, setting, seed, smoothing, final_episodes of a sweep trial's directory (None: not a sweep trial)."""
+def trial_meta(trial_dir: str) -> dict | None:
+    """trial, env, method, setting, seed, smoothing, final_episodes of a sweep trial's directory (None: not a
+    sweep trial)."""
     with open(os.path.join(trial_dir, PARAMS_FILE)) as handle:
         params = json.load(handle)
     trial = params.get("trial")
@@ -137,15 +166,20 @@ def trial_meta(trial_dir: str) -> Optional[dict]:
         "trial": os.path.basename(trial_dir),
         "env": sections.get("environment", {}).get("env"),
         "method": trial["label"],
-        "setting": ", ".join(f"{k.split('.')[-1]}={v}" for k, v in trial.get("setting", {}).items() if k not in ("debugging.seed", "environment.env")),
+        "setting": ", ".join(
+            f"{k.split('.')[-1]}={v}"
+            for k, v in trial.get("setting", {}).items()
+            if k not in ("debugging.seed", "environment.env")
+        ),
         "seed": sections.get("debugging", {}).get("seed"),
         "smoothing": int(sections.get("reporting", {}).get("metrics_num_episodes_for_smoothing", DEFAULT_SMOOTHING)),
         "final_episodes": int(params.get(FINAL_EPISODES, DEFAULT_FINAL_EPISODES)),
     }
 
 
-def _trial_records(trial_dir: str) -> Optional[list[dict]]:
-    """The trial's episode records: its episodes.csv, else those carried in result.json; None for runs without records."""
+def _trial_records(trial_dir: str) -> list[dict] | None:
+    """The trial's episode records: its episodes.csv, else those carried in result.json; None for runs without
+    records."""
     records = read_episodes(trial_dir)
     if records is not None:
         return records
@@ -156,12 +190,12 @@ def _trial_records(trial_dir: str) -> Optional[list[dict]]:
         return records_from_results(handle)
 
 
-def all_records(experiment_dir: str) -> dict[str, Optional[list[dict]]]:
+def all_records(experiment_dir: str) -> dict[str, list[dict] | None]:
     """Every sweep trial's episode records (see :func:`_trial_records`), read once, by trial directory."""
     return {trial_dir: _trial_records(trial_dir) for trial_dir in trial_dirs(experiment_dir) if trial_meta(trial_dir)}
 
 
-def collect_episodes(experiment_dir: str, records: Optional[dict] = None):
+def collect_episodes(experiment_dir: str, records: dict | None = None):
     """One row per recorded episode of every sweep trial (trial metadata + the record's columns), in each trial's order.
 
     ``records``: :func:`all_records` of the sweep, if already read.
@@ -179,12 +213,26 @@ def collect_episodes(experiment_dir: str, records: Optional[dict] = None):
                 frame.insert(i, key, value)
             frame.insert(5, "episode", np.arange(1, len(frame) + 1))
             frames.append(frame)
-    columns = ["trial", "env", "method", "setting", "seed", "episode", "training_iteration", "time_total_s", "env_steps", "return",
-               "length", "intrinsic_return", "checkpoints", "x_progress"]
+    columns = [
+        "trial",
+        "env",
+        "method",
+        "setting",
+        "seed",
+        "episode",
+        "training_iteration",
+        "time_total_s",
+        "env_steps",
+        "return",
+        "length",
+        "intrinsic_return",
+        "checkpoints",
+        "x_progress",
+    ]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=columns)
 
 
-def final_per_trial(experiment_dir: str, final_episodes: Optional[int] = None, curves=None, records: Optional[dict] = None):
+def final_per_trial(experiment_dir: str, final_episodes: int | None = None, curves=None, records: dict | None = None):
     """One row per trial: its final figures and the episodes they average (see the module docstring).
 
     Args:
@@ -229,19 +277,41 @@ def final_per_trial(experiment_dir: str, final_episodes: Optional[int] = None, c
         else:
             continue  # recorded, but no episode finished yet
         rows.append(row)
-    columns = ["trial", "row", "env", "seed", "final_extrinsic", "final_intrinsic", "final_length", "final_checkpoints", "final_falls",
-               "final_x_progress", "episodes", "window", *WHOLE_RUN_COLUMNS, "furthest_x_progress"]
+    columns = [
+        "trial",
+        "row",
+        "env",
+        "seed",
+        "final_extrinsic",
+        "final_intrinsic",
+        "final_length",
+        "final_checkpoints",
+        "final_falls",
+        "final_x_progress",
+        "episodes",
+        "window",
+        *WHOLE_RUN_COLUMNS,
+        "furthest_x_progress",
+    ]
     frame = pd.DataFrame(rows, columns=columns)
-    return frame.astype({column: "Int64" for column in WHOLE_RUN_COLUMNS})  # counts stay integers where some are missing
+    return frame.astype(
+        {column: "Int64" for column in WHOLE_RUN_COLUMNS}
+    )  # counts stay integers where some are missing
 
 
 #: final_per_trial's whole-run columns (trials with episode records; falls: sparse locomotion envs only;
 #: pretraining_*: trials whose results log the pretraining phase).
-WHOLE_RUN_COLUMNS = ("recorded_episodes", "episodes_with_checkpoints", "first_checkpoint_env_steps", "falls",
-                     "pretraining_episodes", "pretraining_episodes_with_checkpoints")
+WHOLE_RUN_COLUMNS = (
+    "recorded_episodes",
+    "episodes_with_checkpoints",
+    "first_checkpoint_env_steps",
+    "falls",
+    "pretraining_episodes",
+    "pretraining_episodes_with_checkpoints",
+)
 
 
-def _pretraining_iterations(curves, trial: str) -> Optional[set]:
+def _pretraining_iterations(curves, trial: str) -> set | None:
     """The trial's training iterations at whose end it was still pretraining (episodes starting from demonstration
     states); None where its results do not log the phase (runs before the metric, other algorithms)."""
     if curves is None or not len(curves) or "pretraining" not in curves:
@@ -252,8 +322,9 @@ def _pretraining_iterations(curves, trial: str) -> Optional[set]:
     return set(logged.loc[logged["pretraining"] > 0, "iteration"].astype(int))
 
 
-def _fall_limit(trial_dir: str, env: Optional[str]) -> Optional[int]:
-    """The time limit of a sparse locomotion trial's episodes (its env_config's max_episode_steps, else the env's); None for other envs."""
+def _fall_limit(trial_dir: str, env: str | None) -> int | None:
+    """The time limit of a sparse locomotion trial's episodes (its env_config's max_episode_steps, else the
+    env's); None for other envs."""
     from rllib_moeguide.envs import SPARSE_ENVS
 
     if env not in SPARSE_ENVS:
@@ -270,7 +341,7 @@ def _fall_limit(trial_dir: str, env: Optional[str]) -> Optional[int]:
     return gym.spec(env).max_episode_steps or gym.spec(SPARSE_ENVS[env][0]).max_episode_steps
 
 
-def _whole_run_checkpoints(records: list[dict], pretraining_iterations: Optional[set] = None) -> dict:
+def _whole_run_checkpoints(records: list[dict], pretraining_iterations: set | None = None) -> dict:
     """Over all of a trial's episode records: how many, how many reached a checkpoint, when the first of those ended,
     the furthest an episode's body ended up in x, and of the pretraining episodes (those that ended in an iteration
     at whose end the trial was still pretraining, so they started from a demonstration state) how many there were and
@@ -291,7 +362,11 @@ def _whole_run_checkpoints(records: list[dict], pretraining_iterations: Optional
         "pretraining_episodes_with_checkpoints": None,
     }
     if pretraining_iterations is not None:
-        during = [r for r in records if r.get("training_iteration") is not None and int(r["training_iteration"]) in pretraining_iterations]
+        during = [
+            r
+            for r in records
+            if r.get("training_iteration") is not None and int(r["training_iteration"]) in pretraining_iterations
+        ]
         row["pretraining_episodes"] = len(during)
         if logged:
             reached_ids = {id(r) for r in reached}
@@ -299,33 +374,50 @@ def _whole_run_checkpoints(records: list[dict], pretraining_iterations: Optional
     return row
 
 
-def checkpoints_markdown(per_trial) -> Optional[str]:
+def checkpoints_markdown(per_trial) -> str | None:
     """The whole-run checkpoint table of ``checkpoints_reached.md`` (None: no trial logs checkpoints)."""
     import pandas as pd
 
     known = per_trial.dropna(subset=["episodes_with_checkpoints"])
     if known.empty:
         return None
-    lines = ["| method / setting | env | seeds that reached one | per seed: episodes with a checkpoint / recorded (first at env step; falls; furthest x at an episode's end; "
-             "in pretraining: episodes with one / pretraining episodes) |",
-             "|---|---|---:|---|"]
+    lines = [
+        "| method / setting | env | seeds that reached one | per seed: episodes with a checkpoint / recorded "
+        "(first at env step; falls; furthest x at an episode's end; "
+        "in pretraining: episodes with one / pretraining episodes) |",
+        "|---|---|---:|---|",
+    ]
     for (row, env), group in known.groupby(["row", "env"], sort=True):
         group = group.sort_values("seed")
         cells = []
         for _, trial in group.iterrows():
-            first = f", first at {int(trial['first_checkpoint_env_steps']):,}" if trial["episodes_with_checkpoints"] > 0 else ""
+            first = (
+                f", first at {int(trial['first_checkpoint_env_steps']):,}"
+                if trial["episodes_with_checkpoints"] > 0
+                else ""
+            )
             falls = f"; {int(trial['falls'])} fell" if "falls" in trial and not pd.isna(trial["falls"]) else ""
             furthest = trial.get("furthest_x_progress")
             x = f"; furthest x {furthest:.1f}" if furthest is not None and not pd.isna(furthest) else ""
             during, hit = trial.get("pretraining_episodes"), trial.get("pretraining_episodes_with_checkpoints")
-            pretraining = f"; in pretraining {int(hit)} / {int(during)}" if not pd.isna(during) and during > 0 and not pd.isna(hit) else ""
-            cells.append(f"seed {trial['seed']}: {int(trial['episodes_with_checkpoints'])} / {int(trial['recorded_episodes'])}{first}{falls}{x}{pretraining}")
+            pretraining = (
+                f"; in pretraining {int(hit)} / {int(during)}"
+                if not pd.isna(during) and during > 0 and not pd.isna(hit)
+                else ""
+            )
+            cells.append(
+                f"seed {trial['seed']}: {int(trial['episodes_with_checkpoints'])} / "
+                f"{int(trial['recorded_episodes'])}{first}{falls}{x}{pretraining}"
+            )
         hits = int((group["episodes_with_checkpoints"] > 0).sum())
         lines.append(f"| {row} | {env} | {hits} of {len(group)} | " + "; ".join(cells) + " |")
-    return ("## Checkpoints reached over the whole run (sparse envs)\n\n"
-            "Every recorded episode of each trial, not only the final window: an episode counts if it reached at least one checkpoint "
-            "(in the point mazes: the goal); \"first at\" is the trial's lifetime env steps when the first such episode ended.\n\n"
-            + "\n".join(lines) + "\n")
+    return (
+        "## Checkpoints reached over the whole run (sparse envs)\n\n"
+        "Every recorded episode of each trial, not only the final window: an episode counts if it reached at "
+        "least one checkpoint "
+        '(in the point mazes: the goal); "first at" is the trial\'s lifetime env steps when the first such '
+        "episode ended.\n\n" + "\n".join(lines) + "\n"
+    )
 
 
 def collect_curves(experiment_dir: str):
@@ -354,7 +446,8 @@ def collect_curves(experiment_dir: str):
 
 
 def result_value(result: dict, key: str):
-    """A Tune result's value at ``key``, a ``/`` path into its nested dicts (``env_runners/episode_return_mean``); None if absent."""
+    """A Tune result's value at ``key``, a ``/`` path into its nested dicts
+    (``env_runners/episode_return_mean``); None if absent."""
     value = result
     for part in key.split("/"):
         value = value.get(part) if isinstance(value, dict) else None
@@ -395,9 +488,10 @@ def read_results(path: str) -> list[dict]:
     return [latest[i] for i in sorted(latest)]
 
 
-def training_seconds(results: Iterable[dict]) -> Optional[float]:
+def training_seconds(results: Iterable[dict]) -> float | None:
     """Seconds a trial spent in its training iterations: Tune's ``time_this_iter_s`` summed over the last line of each
-    iteration (:func:`result_lines`; a resumed trial's repeated iterations count once, as the run that continued); None if
+    iteration (:func:`result_lines`; a resumed trial's repeated iterations count once, as the run that
+    continued); None if
     its lines carry no timing (e.g. trials kept before ``tune.keep`` kept :data:`TIMING_KEYS`).
 
     Ray's start, the similarity fit and the model's load before the first iteration are not in it.
@@ -410,8 +504,9 @@ def training_seconds(results: Iterable[dict]) -> Optional[float]:
     return sum(latest.values()) if latest else None
 
 
-def env_steps_reached(results: Iterable[dict]) -> Optional[float]:
-    """How far a trial got: the largest lifetime env steps among its Tune results (:func:`result_lines`); None before any.
+def env_steps_reached(results: Iterable[dict]) -> float | None:
+    """How far a trial got: the largest lifetime env steps among its Tune results (:func:`result_lines`); None
+    before any.
 
     The one measure for ``tune.keep``'s check against ``--planned`` and the longer run's progress
     (the tables take it from :func:`collect_curves`, the same column). The largest, not the last:
@@ -433,7 +528,9 @@ def final_table(per_trial, value: str = "extrinsic_return"):
         return None, None
     stats = known.groupby(["row", "env"])[column].agg(["mean", "std", "count"]).reset_index()
     stats["std"] = stats["std"].fillna(0.0)
-    display = stats.assign(cell=[f"{m:.2f} ± {s:.2f} (n={int(n)})" for m, s, n in zip(stats["mean"], stats["std"], stats["count"])])
+    display = stats.assign(
+        cell=[f"{m:.2f} ± {s:.2f} (n={int(n)})" for m, s, n in zip(stats["mean"], stats["std"], stats["count"])]
+    )
     display = display.pivot(index="row", columns="env", values="cell").fillna("—")
     display.index.name = "method / setting"
     return stats, display
@@ -446,13 +543,20 @@ def _window_text(per_trial) -> str:
     if len(recorded):
         windows = sorted(set(recorded["window"]))
         counts = recorded["episodes"].astype(int)
-        here = f"{counts.min()}–{counts.max()} here, see `episodes` in final_per_trial.csv" if counts.min() != counts.max() else f"{counts.min()} each here"
+        here = (
+            f"{counts.min()}–{counts.max()} here, see `episodes` in final_per_trial.csv"
+            if counts.min() != counts.max()
+            else f"{counts.min()} each here"
+        )
         parts.append(f"the mean over its {' or '.join(windows)} (fewer if it finished fewer: {here})")
     unrecorded = per_trial[per_trial["episodes"].isna()]
     if len(unrecorded):
         windows = " or ".join(sorted(set(unrecorded["window"])))
-        parts.append(f"for {len(unrecorded)} trial(s) without episode records, RLlib's `episode_return_mean` (and kin) at its last "
-                     f"iteration: the mean over the episodes that finished in that iteration only ({windows})")
+        parts.append(
+            f"for {len(unrecorded)} trial(s) without episode records, RLlib's `episode_return_mean` (and kin) "
+            "at its last "
+            f"iteration: the mean over the episodes that finished in that iteration only ({windows})"
+        )
     return "; ".join(parts)
 
 
@@ -471,17 +575,37 @@ def _plot(curves, episodes, path: str, curve_episodes: int) -> None:
 
     recorded = set(episodes["trial"]) if len(episodes) else set()
     series = []  # (env, method, setting, trial, env_steps, values)
-    for trial, group in (episodes.groupby("trial") if len(episodes) else []):
+    for trial, group in episodes.groupby("trial") if len(episodes) else []:
         group = group.dropna(subset=["return"])
         if len(group):
             first = group.iloc[0]
             rolling = group["return"].rolling(curve_episodes, min_periods=1).mean()
-            series.append((first["env"], first["method"], first["setting"], trial, group["env_steps"].to_numpy(float), rolling.to_numpy(float)))
+            series.append(
+                (
+                    first["env"],
+                    first["method"],
+                    first["setting"],
+                    trial,
+                    group["env_steps"].to_numpy(float),
+                    rolling.to_numpy(float),
+                )
+            )
     if "extrinsic_return" in curves.columns:
-        for trial, group in curves[~curves["trial"].isin(recorded)].dropna(subset=["extrinsic_return"]).groupby("trial"):
+        for trial, group in (
+            curves[~curves["trial"].isin(recorded)].dropna(subset=["extrinsic_return"]).groupby("trial")
+        ):
             group = group.sort_values("env_steps")
             first = group.iloc[0]
-            series.append((first["env"], first["method"], first["setting"], trial, group["env_steps"].to_numpy(float), group["extrinsic_return"].to_numpy(float)))
+            series.append(
+                (
+                    first["env"],
+                    first["method"],
+                    first["setting"],
+                    trial,
+                    group["env_steps"].to_numpy(float),
+                    group["extrinsic_return"].to_numpy(float),
+                )
+            )
     envs = sorted({s[0] for s in series if s[0] is not None})
     if not envs:
         return  # no episode finished yet
@@ -500,7 +624,11 @@ def _plot(curves, episodes, path: str, curve_episodes: int) -> None:
             ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
         ax.set_title(env)
         ax.set_xlabel("env steps")
-        what = f"rolling mean of its last {curve_episodes} episodes" if recorded else f"RLlib per-iteration mean (window {_smoothing_text(curves)})"
+        what = (
+            f"rolling mean of its last {curve_episodes} episodes"
+            if recorded
+            else f"RLlib per-iteration mean (window {_smoothing_text(curves)})"
+        )
         ax.set_ylabel(f"extrinsic return\n({what}; mean ± std over seeds)", fontsize=8)
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
@@ -516,9 +644,16 @@ def _smoothing_text(curves) -> str:
     return " or ".join(map(str, windows)) + (" episode" if windows == [1] else " episodes")
 
 
-def write_report(experiment_dir: str, out_dir: Optional[str] = None, *, final_episodes: Optional[int] = None,
-                 curve_episodes: int = DEFAULT_CURVE_EPISODES, status: Optional[str] = None) -> Report:
-    """Write tables, curves and figure for ``experiment_dir``; works on partial sweeps and on trials with no finished episode.
+def write_report(
+    experiment_dir: str,
+    out_dir: str | None = None,
+    *,
+    final_episodes: int | None = None,
+    curve_episodes: int = DEFAULT_CURVE_EPISODES,
+    status: str | None = None,
+) -> Report:
+    """Write tables, curves and figure for ``experiment_dir``; works on partial sweeps and on trials with no
+    finished episode.
 
     Args:
         final_episodes: Override every trial's final window (episodes); None: the sweep file's.
@@ -533,10 +668,17 @@ def write_report(experiment_dir: str, out_dir: Optional[str] = None, *, final_ep
     os.makedirs(out_dir, exist_ok=True)
     curves.to_csv(os.path.join(out_dir, "curves.csv"), index=False)
     if len(episodes):
-        rolling = episodes.groupby("trial")["return"].transform(lambda r: r.rolling(curve_episodes, min_periods=1).mean())
-        episodes.assign(**{f"return_rolling_{curve_episodes}": rolling}).to_csv(os.path.join(out_dir, "episodes.csv"), index=False)
+        rolling = episodes.groupby("trial")["return"].transform(
+            lambda r: r.rolling(curve_episodes, min_periods=1).mean()
+        )
+        episodes.assign(**{f"return_rolling_{curve_episodes}": rolling}).to_csv(
+            os.path.join(out_dir, "episodes.csv"), index=False
+        )
     per_trial.to_csv(os.path.join(out_dir, "final_per_trial.csv"), index=False)
-    parts = [f"# {os.path.basename(os.path.normpath(experiment_dir))}: {len(per_trial)} trial(s) with results" + (f" -- {status}" if status else "")]
+    parts = [
+        f"# {os.path.basename(os.path.normpath(experiment_dir))}: {len(per_trial)} trial(s) with results"
+        + (f" -- {status}" if status else "")
+    ]
     window = _window_text(per_trial) if len(per_trial) else ""
     for value, name, title in FINAL_TABLES:
         stats, display = final_table(per_trial, value)
@@ -544,7 +686,10 @@ def write_report(experiment_dir: str, out_dir: Optional[str] = None, *, final_ep
             continue
         stats.to_csv(os.path.join(out_dir, f"{name}.csv"), index=False)
         warning = f"**{status}**\n\n" if status else ""
-        markdown = f"## {title}\n\n{warning}mean ± std over seeds (n = seeds); each trial's value is {window}.\n\n{_markdown(display)}\n"
+        markdown = (
+            f"## {title}\n\n{warning}mean ± std over seeds (n = seeds); each trial's value is {window}.\n\n"
+            f"{_markdown(display)}\n"
+        )
         with open(os.path.join(out_dir, f"{name}.md"), "w") as handle:
             handle.write(markdown)
         parts.append(markdown)
@@ -566,7 +711,7 @@ def write_report(experiment_dir: str, out_dir: Optional[str] = None, *, final_ep
     return Report(out_dir, "\n\n".join(parts), len(per_trial), per_trial)
 
 
-def write_report_at(experiment: str, out: Optional[str] = None, **options) -> tuple[Report, str]:
+def write_report_at(experiment: str, out: str | None = None, **options) -> tuple[Report, str]:
     """:func:`write_report` for a sweep at a local path or a filesystem URI (s3://, gs://, file://, ...).
 
     A URI sweep is read from a local copy without its checkpoints; the report goes to ``out``
@@ -579,25 +724,45 @@ def write_report_at(experiment: str, out: Optional[str] = None, **options) -> tu
 
     with local_copy(experiment) as local:  # the experiment itself when it is local
         report = write_report(local, out if out is not None and not is_uri(out) else None, **options)
-        target = out if out is not None and is_uri(out) else (join(experiment, "report") if out is None and is_uri(experiment) else None)
+        target = (
+            out
+            if out is not None and is_uri(out)
+            else (join(experiment, "report") if out is None and is_uri(experiment) else None)
+        )
         if target is not None:
             upload_dir(report.out_dir, target)
     return report, target or report.out_dir
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tune.report", description="Rebuild tables and figures of a sweep.")
-    parser.add_argument("dir", help="sweep directory (OUTPUT/NAME of python -m rllib_moeguide.tune; a local path or a filesystem URI)")
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m rllib_moeguide.tune.report", description="Rebuild tables and figures of a sweep."
+    )
+    parser.add_argument(
+        "dir", help="sweep directory (OUTPUT/NAME of python -m rllib_moeguide.tune; a local path or a filesystem URI)"
+    )
     parser.add_argument("--out", default=None, help="where to write (default: DIR/report; a local path or a URI)")
-    parser.add_argument("--final-episodes", type=int, default=None, help="final figures over each trial's last N episodes (default: the sweep file's final_episodes, else 100)")
-    parser.add_argument("--curve-episodes", type=int, default=DEFAULT_CURVE_EPISODES, help="episodes of the rolling mean in learning_curves.png")
+    parser.add_argument(
+        "--final-episodes",
+        type=int,
+        default=None,
+        help="final figures over each trial's last N episodes (default: the sweep file's final_episodes, else 100)",
+    )
+    parser.add_argument(
+        "--curve-episodes",
+        type=int,
+        default=DEFAULT_CURVE_EPISODES,
+        help="episodes of the rolling mean in learning_curves.png",
+    )
     args = parser.parse_args(argv)
     for flag, value in (("--final-episodes", args.final_episodes), ("--curve-episodes", args.curve_episodes)):
         if value is not None and value < 1:
             print(f"error: {flag} must be >= 1, got {value}", file=sys.stderr)
             return 2
     try:
-        report, written_to = write_report_at(args.dir, args.out, final_episodes=args.final_episodes, curve_episodes=args.curve_episodes)
+        report, written_to = write_report_at(
+            args.dir, args.out, final_episodes=args.final_episodes, curve_episodes=args.curve_episodes
+        )
     except FileNotFoundError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -14,7 +14,7 @@ import os
 import posixpath
 import shutil
 import tempfile
-from typing import Iterator, Optional
+from collections.abc import Iterator
 
 __all__ = ["is_uri", "join", "read_text", "write_text", "local_copy", "upload_dir"]
 
@@ -38,7 +38,7 @@ def _fs(location: str):
     return pyarrow.fs.FileSystem.from_uri(location)
 
 
-def read_text(location: str) -> Optional[str]:
+def read_text(location: str) -> str | None:
     """The file's text, or None if there is none."""
     if not is_uri(location):
         if not os.path.isfile(location):

@@ -3,7 +3,8 @@
 The tune CLI prints them after the report's tables (``make run`` ends with them)::
 
     == quickstart: 6 trial(s) finished in 2 min 5 s: 2 method(s)/setting(s) x 3 seed(s), 4,800 env steps each ==
-    rllib_moeguide/PointMaze_Medium-v0 -- final extrinsic return (each trial: mean of its last 10 episodes; mean ± std over seeds)
+    rllib_moeguide/PointMaze_Medium-v0 -- final extrinsic return (each trial: mean of its last 10 episodes; mean
+    ± std over seeds)
       ER-only         0.00 ± 0.00    (n=3)  goal/checkpoints reached per episode 0.00
       MoE-GUIDE      55.10 ± 5.71    (n=3)  goal/checkpoints reached per episode 1.00   vs ER-only: +55.10 = +9.6 std
 
@@ -23,7 +24,6 @@ The sweep file's ``reading:`` text follows, then the paths of the tables, curves
 from __future__ import annotations
 
 import os
-from typing import Optional
 
 __all__ = ["closing_summary", "format_duration", "compare_rows"]
 
@@ -53,8 +53,15 @@ def compare_rows(per_trial):
         for row in dict.fromkeys(group["row"]):
             values = group.loc[group["row"] == row, "final_extrinsic"].astype(float).to_numpy()
             checkpoints = group.loc[group["row"] == row, "final_checkpoints"].dropna()
-            rows.append((row, float(values.mean()), float(values.std(ddof=1)) if len(values) > 1 else 0.0, len(values),
-                         float(checkpoints.astype(float).mean()) if len(checkpoints) else None))
+            rows.append(
+                (
+                    row,
+                    float(values.mean()),
+                    float(values.std(ddof=1)) if len(values) > 1 else 0.0,
+                    len(values),
+                    float(checkpoints.astype(float).mean()) if len(checkpoints) else None,
+                )
+            )
         table[env] = rows
     return table
 
@@ -69,8 +76,18 @@ def _vs(base: tuple, row: tuple) -> str:
     return f"vs {base[0]}: {diff:+.2f} = {diff / spread:+.1f} std"
 
 
-def closing_summary(name: str, per_trial, *, experiment: str, report_dir: str, seconds: float, stop_env_steps: int,
-                    reading: str = "", status: Optional[str] = None, file_stop_env_steps: Optional[int] = None) -> str:
+def closing_summary(
+    name: str,
+    per_trial,
+    *,
+    experiment: str,
+    report_dir: str,
+    seconds: float,
+    stop_env_steps: int,
+    reading: str = "",
+    status: str | None = None,
+    file_stop_env_steps: int | None = None,
+) -> str:
     """The closing lines of a sweep (see the module docstring).
 
     Args:
@@ -87,8 +104,12 @@ def closing_summary(name: str, per_trial, *, experiment: str, report_dir: str, s
     """
     rows = per_trial["row"].nunique() if len(per_trial) else 0
     seeds = per_trial["seed"].nunique() if len(per_trial) else 0
-    head = (f"== {name}: {len(per_trial)} trial(s) " + ("ran" if status else "finished") + f" in {format_duration(seconds)}: "
-            f"{rows} method(s)/setting(s) x {seeds} seed(s), {stop_env_steps:,} env steps each ==")
+    head = (
+        f"== {name}: {len(per_trial)} trial(s) "
+        + ("ran" if status else "finished")
+        + f" in {format_duration(seconds)}: "
+        f"{rows} method(s)/setting(s) x {seeds} seed(s), {stop_env_steps:,} env steps each =="
+    )
     lines = [head]
     if status:
         lines.append(f"PARTIAL: {status}")
@@ -107,16 +128,25 @@ def closing_summary(name: str, per_trial, *, experiment: str, report_dir: str, s
     if reading.strip():
         lines += ["", "What it means:"]
         if file_stop_env_steps is not None and file_stop_env_steps != stop_env_steps:
-            lines.append(f"  (the sweep file's text, written for its {file_stop_env_steps:,} env steps per trial; "
-                         f"this run: {stop_env_steps:,}, with --budget)")
+            lines.append(
+                f"  (the sweep file's text, written for its {file_stop_env_steps:,} env steps per trial; "
+                f"this run: {stop_env_steps:,}, with --budget)"
+            )
         lines += ["  " + line for line in reading.strip().splitlines()]
     lines += [
         "",
         "Files:",
         f"  table       {os.path.join(report_dir, 'final_extrinsic.md')} (.csv; per trial: final_per_trial.csv)",
         f"  curves      {os.path.join(report_dir, 'learning_curves.png')}",
-        *([f"  paths       {os.path.join(report_dir, 'trajectories.png')} (the maze: each trial's final policy, from the start)"]
-          if os.path.isfile(os.path.join(report_dir, "trajectories.png")) else []),
-        f"  trial logs  {experiment}/<trial>/ (episodes.csv: every episode; result.json: every iteration; error.txt if it failed)",
+        *(
+            [
+                f"  paths       {os.path.join(report_dir, 'trajectories.png')} (the maze: each trial's final "
+                "policy, from the start)"
+            ]
+            if os.path.isfile(os.path.join(report_dir, "trajectories.png"))
+            else []
+        ),
+        f"  trial logs  {experiment}/<trial>/ (episodes.csv: every episode; result.json: every iteration; "
+        "error.txt if it failed)",
     ]
     return "\n".join(lines)

@@ -40,13 +40,28 @@ import itertools
 import json
 import os
 import re
-from typing import Any, Iterable, Optional, Sequence
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 import yaml
 
 from rllib_moeguide.checks import is_int
 
-__all__ = ["SweepError", "SweepSpec", "load_sweep", "build_config", "validated_config", "config_class", "ALGORITHMS", "rescale_schedules", "set_cpus_per_trial", "main_bundle_cpus", "SCHEDULE_KEYS", "SECTIONS", "trial_label"]
+__all__ = [
+    "SweepError",
+    "SweepSpec",
+    "load_sweep",
+    "build_config",
+    "validated_config",
+    "config_class",
+    "ALGORITHMS",
+    "rescale_schedules",
+    "set_cpus_per_trial",
+    "main_bundle_cpus",
+    "SCHEDULE_KEYS",
+    "SECTIONS",
+    "trial_label",
+]
 
 #: ``.moe_guide(...)`` keys that are step-based schedules tied to the run's length, which
 #: ``--budget F`` rescales so a shortened run ends where the paper's would: the decay
@@ -56,9 +71,25 @@ __all__ = ["SweepError", "SweepSpec", "load_sweep", "build_config", "validated_c
 SCHEDULE_KEYS = ("decay", "pretrain_steps", "planned_env_steps")
 
 #: YAML section -> MoEGuideConfig builder method.
-SECTIONS = ("environment", "env_runners", "training", "learners", "resources", "reporting", "debugging", "fault_tolerance", "rl_module", "moe_guide", "fast_path")
-#: ``algorithm:`` -> the config class its trials build (module, class name); sections a class has no builder for are refused.
-ALGORITHMS = {"sac": ("rllib_moeguide.rllib.sac", "MoEGuideConfig"), "ppo": ("rllib_moeguide.rllib.ppo", "MoEGuidePPOConfig")}
+SECTIONS = (
+    "environment",
+    "env_runners",
+    "training",
+    "learners",
+    "resources",
+    "reporting",
+    "debugging",
+    "fault_tolerance",
+    "rl_module",
+    "moe_guide",
+    "fast_path",
+)
+#: ``algorithm:`` -> the config class its trials build (module, class name); sections a class has no builder for
+#: are refused.
+ALGORITHMS = {
+    "sac": ("rllib_moeguide.rllib.sac", "MoEGuideConfig"),
+    "ppo": ("rllib_moeguide.rllib.ppo", "MoEGuidePPOConfig"),
+}
 DEFAULT_ALGORITHM = "sac"
 TOP_LEVEL = {
     "name": str,
@@ -98,15 +129,17 @@ class _UniqueKeyLoader(yaml.SafeLoader):
 
 
 def config_class(algorithm: str = DEFAULT_ALGORITHM):
-    """The config class of a sweep's ``algorithm:`` (``sac`` -> ``MoEGuideConfig``, ``ppo`` -> ``MoEGuidePPOConfig``)."""
+    """The config class of a sweep's ``algorithm:`` (``sac`` -> ``MoEGuideConfig``, ``ppo`` ->
+    ``MoEGuidePPOConfig``)."""
     import importlib
 
     module, name = ALGORITHMS[algorithm]
     return getattr(importlib.import_module(module), name)
 
 
-def _builder_keys(section: str, algorithm: str = DEFAULT_ALGORITHM) -> Optional[set[str]]:
-    """Keyword arguments accepted by ``<config class>.<section>`` (over the whole MRO); None if it has no such builder."""
+def _builder_keys(section: str, algorithm: str = DEFAULT_ALGORITHM) -> set[str] | None:
+    """Keyword arguments accepted by ``<config class>.<section>`` (over the whole MRO); None if it has no such
+    builder."""
     keys: set[str] = set()
     cls_with = [cls for cls in config_class(algorithm).__mro__ if section in cls.__dict__]
     if not cls_with:
@@ -134,7 +167,7 @@ class SweepSpec:
         self.stop_env_steps: int = raw["stop_env_steps"]
         self.checkpoint_every: int = raw.get("checkpoint_every", 5)
         self.max_failures: int = raw.get("max_failures", 2)
-        self.max_concurrent: Optional[int] = raw.get("max_concurrent")
+        self.max_concurrent: int | None = raw.get("max_concurrent")
         #: Each trial's final figures = the mean over its last this many episodes (the paper: 100).
         self.final_episodes: int = raw.get("final_episodes", 100)
         #: Printed after the run's numbers (rllib_moeguide.tune.summary): what they mean, what to run next.
@@ -146,7 +179,7 @@ class SweepSpec:
         return max(1, int(round(self.stop_env_steps * budget)))
 
 
-def load_sweep(path: str, *, validate_configs: bool = True, seeds: Optional[Sequence[int]] = None) -> SweepSpec:
+def load_sweep(path: str, *, validate_configs: bool = True, seeds: Sequence[int] | None = None) -> SweepSpec:
     """Read, check and expand a sweep file (no Ray needed; no worker starts).
 
     ``seeds``: run these seeds instead of the file's ``seeds`` (the CLI's ``--seeds``; the
@@ -188,7 +221,8 @@ def load_sweep(path: str, *, validate_configs: bool = True, seeds: Optional[Sequ
 
 
 def _resolve_imports(path: str, imports: list) -> list[str]:
-    """``imports:`` entries as the trials import them: a ``.py`` file as an absolute path (relative ones are taken beside the
+    """``imports:`` entries as the trials import them: a ``.py`` file as an absolute path (relative ones are
+    taken beside the
     sweep file), anything else as a module name."""
     resolved = []
     for entry in imports:
@@ -236,7 +270,8 @@ def import_extensions(imports: Sequence[str], where: str = "imports") -> None:
 
 
 def _check_envs_and_demos(path: str, trials: list[dict]) -> None:
-    """Every trial's env exists and its demonstrations have the env's observation width: seconds now, not after Ray started.
+    """Every trial's env exists and its demonstrations have the env's observation width: seconds now, not after
+    Ray started.
 
     Env names are looked up in Gymnasium's registry (which ``import rllib_moeguide`` extends by
     the package's own envs); an unknown name gets the closest registered ids suggested.
@@ -245,7 +280,7 @@ def _check_envs_and_demos(path: str, trials: list[dict]) -> None:
 
     import gymnasium as gym
 
-    widths: dict[str, Optional[int]] = {}
+    widths: dict[str, int | None] = {}
     resettable: dict[str, bool] = {}  # pretraining writes demonstration states into a MuJoCo simulator
     demo_widths: dict[tuple, int] = {}
     for trial in trials:
@@ -259,11 +294,15 @@ def _check_envs_and_demos(path: str, trials: list[dict]) -> None:
         if made_key not in widths:
             if env not in gym.registry:
                 close = difflib.get_close_matches(env, list(gym.registry), n=3, cutoff=0.6)
-                raise SweepError(f"{where} is not a registered Gymnasium env" + (f"; did you mean {close}?" if close else ""))
+                raise SweepError(
+                    f"{where} is not a registered Gymnasium env" + (f"; did you mean {close}?" if close else "")
+                )
             try:  # built as RLlib will build it, with the env_config as keyword arguments
                 made = gym.make(env, **env_config) if isinstance(env_config, dict) else None
             except Exception as err:  # noqa: BLE001 - any failure of the env's own constructor
-                raise SweepError(f"{where} with env_config={env_config!r} cannot be built: {type(err).__name__}: {err}") from None
+                raise SweepError(
+                    f"{where} with env_config={env_config!r} cannot be built: {type(err).__name__}: {err}"
+                ) from None
             if made is None:
                 raise SweepError(f"{where}: env_config must be a mapping of keyword arguments, got {env_config!r}")
             shape = getattr(made.observation_space, "shape", None)
@@ -272,27 +311,43 @@ def _check_envs_and_demos(path: str, trials: list[dict]) -> None:
             widths[made_key] = shape[0] if shape is not None and len(shape) == 1 else None
         config = validated_config(trial)
         if config.resolved_pretrain_steps() > 0 and not resettable[made_key]:
-            raise SweepError(f"{where}: moe_guide pretrain_steps={config.pretrain_steps} resets episodes to demonstration states, "
-                             "which needs a Gymnasium MuJoCo env (one with set_state); use pretrain_steps: 0 here")
-        if widths[made_key] is None or config.demos is None or config.similarity_model_path is not None or not (config.uses_similarity or config.resolved_pretrain_steps()):
+            raise SweepError(
+                f"{where}: moe_guide pretrain_steps={config.pretrain_steps} resets episodes to demonstration states, "
+                "which needs a Gymnasium MuJoCo env (one with set_state); use pretrain_steps: 0 here"
+            )
+        if (
+            widths[made_key] is None
+            or config.demos is None
+            or config.similarity_model_path is not None
+            or not (config.uses_similarity or config.resolved_pretrain_steps())
+        ):
             continue
         key = (str(config.demos), config.num_demos, tuple(config.drop_features or ()), config.gap)
         if key not in demo_widths:
             from rllib_moeguide.demos import load_demos
 
             try:  # what the trial will fit on: the options' data-dependent limits show here
-                kept = load_demos(config.demos, gap=config.gap, num_demos=config.num_demos, drop_features=config.drop_features)
+                kept = load_demos(
+                    config.demos, gap=config.gap, num_demos=config.num_demos, drop_features=config.drop_features
+                )
             except (ValueError, OSError) as err:
-                raise SweepError(f"{path}: trial {trial_label(trial)!r}: moe_guide demos={config.demos!r} with gap={config.gap}, "
-                                 f"num_demos={config.num_demos}, drop_features={config.drop_features}: {err}") from None
+                raise SweepError(
+                    f"{path}: trial {trial_label(trial)!r}: moe_guide demos={config.demos!r} with gap={config.gap}, "
+                    f"num_demos={config.num_demos}, drop_features={config.drop_features}: {err}"
+                ) from None
             if len(kept) < 2:
-                raise SweepError(f"{path}: trial {trial_label(trial)!r}: moe_guide gap={config.gap} leaves {len(kept)} state(s) of "
-                                 f"{config.demos!r}; the similarity model needs at least 2 (a smaller gap, or more episodes)")
+                raise SweepError(
+                    f"{path}: trial {trial_label(trial)!r}: moe_guide gap={config.gap} leaves {len(kept)} state(s) of "
+                    f"{config.demos!r}; the similarity model needs at least 2 (a smaller gap, or more episodes)"
+                )
             demo_widths[key] = kept.obs_dim
         if demo_widths[key] != widths[made_key]:
-            raise SweepError(f"{where} has {widths[made_key]} observation features but demos {config.demos!r} have {demo_widths[key]}"
-                             + (f" after drop_features={config.drop_features}" if config.drop_features else "")
-                             + ": demonstrations must hold the env's observations")
+            raise SweepError(
+                f"{where} has {widths[made_key]} observation features but demos {config.demos!r} have "
+                f"{demo_widths[key]}"
+                + (f" after drop_features={config.drop_features}" if config.drop_features else "")
+                + ": demonstrations must hold the env's observations"
+            )
 
 
 def _check_top_level(path: str, raw: dict) -> None:
@@ -307,8 +362,10 @@ def _check_top_level(path: str, raw: dict) -> None:
         if key not in raw:
             raise SweepError(f"{path}: missing required key {key!r}")
     if not _SAFE_NAME.fullmatch(raw["name"]) or raw["name"] in (".", ".."):
-        raise SweepError(f"{path}: name must be one safe path component (letters, digits, '.', '_', '-'; not '.' or '..'), "
-                         f"got {raw['name']!r}")
+        raise SweepError(
+            f"{path}: name must be one safe path component (letters, digits, '.', '_', '-'; not '.' or '..'), "
+            f"got {raw['name']!r}"
+        )
     for key in ("stop_env_steps", "checkpoint_every", "final_episodes"):
         if key in raw and raw[key] < 1:
             raise SweepError(f"{path}: {key} must be >= 1, got {raw[key]}")
@@ -319,7 +376,10 @@ def _check_top_level(path: str, raw: dict) -> None:
     if "seeds" in raw and (not raw["seeds"] or not all(is_int(s) for s in raw["seeds"])):
         raise SweepError(f"{path}: seeds must be a non-empty list of integers, got {raw['seeds']!r}")
     if "seeds" in raw and len(set(raw["seeds"])) != len(raw["seeds"]):
-        raise SweepError(f"{path}: seeds lists {sorted({s for s in raw['seeds'] if raw['seeds'].count(s) > 1})} more than once (duplicate trials)")
+        raise SweepError(
+            f"{path}: seeds lists {sorted({s for s in raw['seeds'] if raw['seeds'].count(s) > 1})} more than "
+            "once (duplicate trials)"
+        )
     algorithm = raw.get("algorithm", DEFAULT_ALGORITHM)
     if algorithm not in ALGORITHMS:
         raise SweepError(f"{path}: algorithm must be one of {sorted(ALGORITHMS)}, got {algorithm!r}")
@@ -337,23 +397,33 @@ def _check_unique(path: str, trials: list[dict]) -> None:
     seen: dict[tuple, int] = {}
     for trial in trials:
         sections = trial["sections"]
-        key = (trial_label(trial), str(sections.get("environment", {}).get("env")), str(sections.get("debugging", {}).get("seed")))
+        key = (
+            trial_label(trial),
+            str(sections.get("environment", {}).get("env")),
+            str(sections.get("debugging", {}).get("seed")),
+        )
         if key in seen:
-            raise SweepError(f"{path}: two trials are both {key[0]!r} on env {key[1]} with seed {key[2]} (variants {seen[key]} and "
-                             f"{trial['variant']}): the report would merge them into one row; give the variants distinct labels")
+            raise SweepError(
+                f"{path}: two trials are both {key[0]!r} on env {key[1]} with seed {key[2]} (variants {seen[key]} and "
+                f"{trial['variant']}): the report would merge them into one row; give the variants distinct labels"
+            )
         seen[key] = trial["variant"]
 
 
 def _check_sections(path: str, where: str, sections: dict, algorithm: str = DEFAULT_ALGORITHM) -> None:
     for section, settings in sections.items():
         if section not in SECTIONS:
-            raise SweepError(f"{path}: {where}: unknown section {section!r}; allowed: {list(SECTIONS)} (and 'label' in variants)")
+            raise SweepError(
+                f"{path}: {where}: unknown section {section!r}; allowed: {list(SECTIONS)} (and 'label' in variants)"
+            )
         if not isinstance(settings, dict):
             raise SweepError(f"{path}: {where}.{section} must be a mapping of builder arguments, got {settings!r}")
         allowed = _builder_keys(section, algorithm)
         if allowed is None:
-            raise SweepError(f"{path}: {where}: section {section!r} does not apply to algorithm {algorithm!r} "
-                             f"({config_class(algorithm).__name__} has no .{section}())")
+            raise SweepError(
+                f"{path}: {where}: section {section!r} does not apply to algorithm {algorithm!r} "
+                f"({config_class(algorithm).__name__} has no .{section}())"
+            )
         for key, value in settings.items():
             if key not in allowed:
                 raise SweepError(f"{path}: {where}.{section}: unknown key {key!r}; allowed: {sorted(allowed)}")
@@ -366,7 +436,10 @@ def _check_grids(path: str, where: str, value: Any) -> None:
         return
     if "grid_search" in value:
         if set(value) != {"grid_search"} or not isinstance(value["grid_search"], list) or not value["grid_search"]:
-            raise SweepError(f"{path}: {where}: grid_search must be the only key and a non-empty list (an empty grid would drop the trials)")
+            raise SweepError(
+                f"{path}: {where}: grid_search must be the only key and a non-empty list (an empty grid would "
+                "drop the trials)"
+            )
         return
     for key, inner in value.items():
         _check_grids(path, f"{where}.{key}", inner)
@@ -412,11 +485,18 @@ def _expand(path: str, raw: dict) -> Iterable[dict[str, Any]]:
             label = variant.get("label") or str(trial.get("moe_guide", {}).get("method", "moe_guide"))
             if "label" not in variant:
                 setting.pop("moe_guide.method", None)  # already the label
-            yield {"label": label, "variant": i, "setting": setting, "sections": trial, "algorithm": raw.get("algorithm", DEFAULT_ALGORITHM)}
+            yield {
+                "label": label,
+                "variant": i,
+                "setting": setting,
+                "sections": trial,
+                "algorithm": raw.get("algorithm", DEFAULT_ALGORITHM),
+            }
 
 
 def rescale_schedules(spec: SweepSpec, budget: float) -> list[dict[str, tuple]]:
-    """Rescale every trial's :data:`SCHEDULE_KEYS` for ``--budget budget`` (in place); returns per trial ``{key: (old, new)}``.
+    """Rescale every trial's :data:`SCHEDULE_KEYS` for ``--budget budget`` (in place); returns per trial ``{key:
+    (old, new)}``.
 
     Keys a trial does not set are rescaled from their defaults (the section's ``FIELDS``);
     ``pretrain_steps`` 0 (off) stays 0, and a phase that would round to 0 steps keeps 1;
@@ -452,7 +532,9 @@ def rescale_schedules(spec: SweepSpec, budget: float) -> list[dict[str, tuple]]:
 def trial_label(trial: dict[str, Any]) -> str:
     """Readable trial name: label plus the grid values that are not the seed or the env."""
     parts = [trial["label"]]
-    parts += [f"{k.split('.')[-1]}={v}" for k, v in trial["setting"].items() if k not in ("debugging.seed", "environment.env")]
+    parts += [
+        f"{k.split('.')[-1]}={v}" for k, v in trial["setting"].items() if k not in ("debugging.seed", "environment.env")
+    ]
     return " ".join(parts)
 
 
@@ -465,8 +547,11 @@ def validated_config(trial: dict[str, Any]):
     The driver validates every trial when the sweep file is loaded and asks Tune for each
     trial's resources later; both use the one build.
     """
-    key = json.dumps([trial.get("algorithm", DEFAULT_ALGORITHM), trial["sections"], trial.get("imports")], sort_keys=True,
-                     default=repr)  # all build_config reads
+    key = json.dumps(
+        [trial.get("algorithm", DEFAULT_ALGORITHM), trial["sections"], trial.get("imports")],
+        sort_keys=True,
+        default=repr,
+    )  # all build_config reads
     if key not in _VALIDATED:
         config = build_config(trial)
         config.validate()
@@ -500,10 +585,12 @@ def main_bundle_cpus(config) -> float:
 
 
 def set_cpus_per_trial(spec: SweepSpec, cpus: float) -> list[float]:
-    """Give every trial ``cpus`` CPUs (in place): its main-process bundle, where the local Learner runs, becomes ``cpus``.
+    """Give every trial ``cpus`` CPUs (in place): its main-process bundle, where the local Learner runs, becomes
+    ``cpus``.
 
     A trial runs torch with as many intra-op threads as whole CPUs in that bundle (see
-    :func:`rllib_moeguide.tune.trial._limit_torch_threads`, which reads it through :func:`main_bundle_cpus`), so one long trial alone on a small machine
+    :func:`rllib_moeguide.tune.trial._limit_torch_threads`, which reads it through :func:`main_bundle_cpus`), so
+    one long trial alone on a small machine
     can use all of it (``--cpus-per-trial 2`` on 2 cores), where the files' small requests (0.2, so that
     many trials share the machine) give it one thread. RLlib counts that bundle as the larger of
     ``num_cpus_for_main_process`` and, with a local Learner (``num_learners: 0``), ``num_cpus_per_learner``:
@@ -520,5 +607,7 @@ def set_cpus_per_trial(spec: SweepSpec, cpus: float) -> list[float]:
             sections.setdefault("learners", {})["num_cpus_per_learner"] = cpus
         after = main_bundle_cpus(validated_config(trial))
         if after != cpus:  # an RLlib that counts the bundle otherwise
-            raise SweepError(f"{spec.path}: --cpus-per-trial {cpus:g}: trial {trial_label(trial)!r} would still ask {after:g} CPUs")
+            raise SweepError(
+                f"{spec.path}: --cpus-per-trial {cpus:g}: trial {trial_label(trial)!r} would still ask {after:g} CPUs"
+            )
     return before

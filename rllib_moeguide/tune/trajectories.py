@@ -14,7 +14,6 @@ from __future__ import annotations
 import glob
 import json
 import os
-from typing import Optional
 
 import numpy as np
 
@@ -29,8 +28,9 @@ def maze_cell_xy(layout: list[list[int]], row: int, col: int) -> tuple[float, fl
     return (col + 0.5) - width / 2, height / 2 - (row + 0.5)
 
 
-def _final_path(trial_dir: str, env_id: str, env_config: dict) -> Optional[np.ndarray]:
-    """(steps, 2) ball positions of one mean-action episode of the trial's last checkpoint; None without a checkpoint."""
+def _final_path(trial_dir: str, env_id: str, env_config: dict) -> np.ndarray | None:
+    """(steps, 2) ball positions of one mean-action episode of the trial's last checkpoint; None without a
+    checkpoint."""
     import gymnasium as gym
 
     from rllib_moeguide.demos.policy import CheckpointPolicy
@@ -54,7 +54,8 @@ def _final_path(trial_dir: str, env_id: str, env_config: dict) -> Optional[np.nd
 
 
 def final_paths(experiment_dir: str, per_trial) -> dict[str, np.ndarray]:
-    """``{trial: (steps + 1, 2) ball positions}`` of the final policy of every maze trial among ``per_trial`` that has a checkpoint."""
+    """``{trial: (steps + 1, 2) ball positions}`` of the final policy of every maze trial among ``per_trial``
+    that has a checkpoint."""
     from rllib_moeguide.envs.maze import MAZE_ENVS
 
     paths = {}
@@ -68,7 +69,7 @@ def final_paths(experiment_dir: str, per_trial) -> dict[str, np.ndarray]:
     return paths
 
 
-def maze_trajectories(experiment_dir: str, per_trial, out_path: str) -> Optional[str]:
+def maze_trajectories(experiment_dir: str, per_trial, out_path: str) -> str | None:
     """Draw the figure for the maze trials among ``per_trial`` (the report's per-trial rows); returns the path, or None.
 
     Args:
@@ -120,8 +121,15 @@ def maze_trajectories(experiment_dir: str, per_trial, out_path: str) -> Optional
             demos = load_demos(demos_spec)
             for i in range(min(3, demos.num_episodes)):
                 episode = demos.episode(i)
-                ax.plot(episode[:, 0], episode[:, 1], color="0.6", linewidth=3, alpha=0.5, zorder=2,
-                        label="demonstration" if i == 0 else None)
+                ax.plot(
+                    episode[:, 0],
+                    episode[:, 1],
+                    color="0.6",
+                    linewidth=3,
+                    alpha=0.5,
+                    zorder=2,
+                    label="demonstration" if i == 0 else None,
+                )
         for row in dict.fromkeys(trials["row"]):
             n = int((trials["row"] == row).sum())
             ax.plot([], [], color=colours[row], label=f"{row} (final policy, {n} seed{'s' if n > 1 else ''})")
@@ -133,7 +141,10 @@ def maze_trajectories(experiment_dir: str, per_trial, out_path: str) -> Optional
         ax.set_yticks([])
         ax.set_title(env_id.split("/")[-1], fontsize=9)
         ax.legend(fontsize=7, loc="lower left", framealpha=0.8)
-    fig.suptitle("each trial's final policy: last checkpoint, mean action,\none episode from the start; gold: the goal", fontsize=8)
+    fig.suptitle(
+        "each trial's final policy: last checkpoint, mean action,\none episode from the start; gold: the goal",
+        fontsize=8,
+    )
     fig.tight_layout()
     fig.savefig(out_path, dpi=110)
     plt.close(fig)

@@ -12,8 +12,8 @@ import json
 import math
 from typing import Any
 
-from rllib_moeguide.rllib.quiet import quiet_libraries, quiet_requested
 from rllib_moeguide.rllib.ppo import MoEGuidePPO
+from rllib_moeguide.rllib.quiet import quiet_libraries, quiet_requested
 from rllib_moeguide.rllib.sac import MoEGuide
 from rllib_moeguide.tune.prepare import PREPARED, apply_payload, fetch
 from rllib_moeguide.tune.sweep import build_config, main_bundle_cpus, validated_config

@@ -23,8 +23,22 @@ def test_reproduction_no_write_writes_neither_the_report_directory_nor_results(t
     name = f"no_write_probe_{os.getpid()}"
     before = _digest(RESULTS)
     try:
-        proc = subprocess.run([sys.executable, os.path.join(ROOT, "bench", "reproduction.py"), str(experiment), "--name", name,
-                               "--every", "1000", "--no-write"], capture_output=True, text=True, timeout=300, cwd=ROOT)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                os.path.join(ROOT, "bench", "reproduction.py"),
+                str(experiment),
+                "--name",
+                name,
+                "--every",
+                "1000",
+                "--no-write",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            cwd=ROOT,
+        )
         created = os.path.exists(os.path.join(ROOT, "bench", name))
     finally:
         shutil.rmtree(os.path.join(ROOT, "bench", name), ignore_errors=True)  # a failing run must not leave it behind
@@ -56,8 +70,14 @@ def _sparse_table():
 
 def test_sparse_goal_is_met_not_met_or_open_by_the_envs_still_to_finish():
     goal = _sparse_table().goal
-    walker, cheetah, ant = "rllib_moeguide/SparseWalker2d-v5", "rllib_moeguide/SparseHalfCheetah-v5", "rllib_moeguide/SparseAnt-v5"
-    assert "not decided yet (SparseHalfCheetah-v5 to finish)" in goal({walker: ["ahead", "ahead"], cheetah: None, ant: ["within", "within"]})
+    walker, cheetah, ant = (
+        "rllib_moeguide/SparseWalker2d-v5",
+        "rllib_moeguide/SparseHalfCheetah-v5",
+        "rllib_moeguide/SparseAnt-v5",
+    )
+    assert "not decided yet (SparseHalfCheetah-v5 to finish)" in goal(
+        {walker: ["ahead", "ahead"], cheetah: None, ant: ["within", "within"]}
+    )
     assert "**met**" in goal({walker: ["ahead", "within"], cheetah: ["within", "ahead"], ant: ["within", "within"]})
     # one ahead, the others finished without: cannot be met any more
     assert "**not met**" in goal({walker: ["ahead", "ahead"], cheetah: ["within", "behind"], ant: ["within", "within"]})
@@ -67,21 +87,39 @@ def test_sparse_goal_is_met_not_met_or_open_by_the_envs_still_to_finish():
 
 
 def _guidance(*args, env=None):
-    return subprocess.run([sys.executable, os.path.join(ROOT, "bench", "guidance.py"), *args], capture_output=True, text=True,
-                          timeout=600, cwd=ROOT, env=env)
+    return subprocess.run(
+        [sys.executable, os.path.join(ROOT, "bench", "guidance.py"), *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=ROOT,
+        env=env,
+    )
 
 
 def test_guidance_before_a_run_scores_a_sweep_files_band_on_reference_states(tmp_path):
     """--config: the band prepared as the sweep's driver would (here smoke.yaml's fixed thresholds), the reference rows
     only -- the demonstrations held still and run backwards among them -- and bench/RESULTS.md left alone."""
     before = _digest(RESULTS)
-    proc = _guidance("--config", os.path.join(ROOT, "tune_configs", "smoke.yaml"), "--random-episodes", "1", "--no-write",
-                     env={**os.environ, "XDG_CACHE_HOME": str(tmp_path)})  # the fit goes to a fresh model cache
+    proc = _guidance(
+        "--config",
+        os.path.join(ROOT, "tune_configs", "smoke.yaml"),
+        "--random-episodes",
+        "1",
+        "--no-write",
+        env={**os.environ, "XDG_CACHE_HOME": str(tmp_path)},
+    )  # the fit goes to a fresh model cache
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "Swimmer-v5: l_min 0.01, l_max 0.1, steepness 20, scale 1; 1 MoE-GUIDE trial(s)" in proc.stdout
-    rows = {line.split(" | ")[0].lstrip("| "): line.split(" | ") for line in proc.stdout.splitlines() if line.startswith("| ")}
+    rows = {
+        line.split(" | ")[0].lstrip("| "): line.split(" | ")
+        for line in proc.stdout.splitlines()
+        if line.startswith("| ")
+    }
     held_still = next(v for k, v in rows.items() if k.startswith("demonstration postures held still (velocities 0)"))
-    backwards = next(v for k, v in rows.items() if k.startswith("demonstration postures run backwards (velocities negated)"))
+    backwards = next(
+        v for k, v in rows.items() if k.startswith("demonstration postures run backwards (velocities negated)")
+    )
     assert 0.0 <= float(held_still[3]) <= 1.0 and 0.0 <= float(backwards[3]) <= 1.0  # R_sim / step, scale 1
     assert any(k == "uniform-random policy" for k in rows)
     assert not any("_seed" in k for k in rows)  # no trained agent was rolled out
@@ -109,7 +147,10 @@ def test_guidance_takes_a_sweep_directory_or_a_sweep_file_and_says_which_options
 def test_guidance_before_a_run_names_the_envs_it_could_score():
     proc = _guidance("--config", os.path.join(ROOT, "tune_configs", "smoke.yaml"), "--env", "Hopper-v5", "--no-write")
     assert proc.returncode == 2
-    assert "--env 'Hopper-v5': no MoE-GUIDE trial runs on this env; the MoE-GUIDE trials' envs: ['Swimmer-v5']" in proc.stderr
+    assert (
+        "--env 'Hopper-v5': no MoE-GUIDE trial runs on this env; the MoE-GUIDE trials' envs: ['Swimmer-v5']"
+        in proc.stderr
+    )
 
 
 def test_trial_threads_times_each_iteration_per_thousand_env_steps_it_sampled():
@@ -117,29 +158,52 @@ def test_trial_threads_times_each_iteration_per_thousand_env_steps_it_sampled():
     trial_threads = _bench_module("trial_threads")
     lifetime = [1000, 2000, 3000, 4000, 6000, 6000, 7000]  # iteration 6 sampled nothing (skipped)
     seconds = [5.0, 9.0, 9.0, 21.0, 40.0, 3.0, 19.0]
-    results = [{"training_iteration": i + 1, "time_this_iter_s": t, "env_runners": {"num_env_steps_sampled_lifetime": n}}
-               for i, (t, n) in enumerate(zip(seconds, lifetime))]
+    results = [
+        {"training_iteration": i + 1, "time_this_iter_s": t, "env_runners": {"num_env_steps_sampled_lifetime": n}}
+        for i, (t, n) in enumerate(zip(seconds, lifetime))
+    ]
     assert trial_threads.seconds_per_1k(results) == [21.0, 20.0, 19.0]
 
 
 def test_trial_threads_refuses_a_budget_outside_the_sweep_files_range_before_running_anything():
-    proc = subprocess.run([sys.executable, os.path.join(ROOT, "bench", "trial_threads.py"), "--budget", "0.01", "--no-write"],
-                          capture_output=True, text=True, timeout=120, cwd=ROOT, env=dict(os.environ, PYTHONPATH=ROOT))
+    proc = subprocess.run(
+        [sys.executable, os.path.join(ROOT, "bench", "trial_threads.py"), "--budget", "0.01", "--no-write"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+        env=dict(os.environ, PYTHONPATH=ROOT),
+    )
     assert proc.returncode == 2
     assert "--budget 0.01 gives 1,000 env steps per run (100,000 in" in proc.stderr
     assert "allowed: 4,000 (at least 4 iterations of 1,000) to 300,000" in proc.stderr
 
 
-def _kept_trial(trials, arm, seed, steps, env="rllib_moeguide/SparseAnt-v5", prefix="aaaaa", seconds_per_iteration=None):
+def _kept_trial(
+    trials, arm, seed, steps, env="rllib_moeguide/SparseAnt-v5", prefix="aaaaa", seconds_per_iteration=None
+):
     """A trial as tune.keep leaves it: params.json (the sweep's trial) and result.json (the curve columns, and Tune's
     timing if ``seconds_per_iteration``)."""
     timing = {} if seconds_per_iteration is None else {"time_this_iter_s": seconds_per_iteration}
     trial = trials / f"{prefix}_00000_{env.split('/')[-1]}_{arm}_seed{seed}"
     trial.mkdir(parents=True)
-    (trial / "params.json").write_text(json.dumps({"final_episodes": 20, "trial": {
-        "label": arm, "sections": {"environment": {"env": env}, "debugging": {"seed": seed}}}}))
-    (trial / "result.json").write_text("".join(json.dumps({"training_iteration": i, **timing, "env_runners": {
-        "num_env_steps_sampled_lifetime": steps * i // 3}}) + "\n" for i in (1, 2, 3)))
+    (trial / "params.json").write_text(
+        json.dumps(
+            {
+                "final_episodes": 20,
+                "trial": {"label": arm, "sections": {"environment": {"env": env}, "debugging": {"seed": seed}}},
+            }
+        )
+    )
+    (trial / "result.json").write_text(
+        "".join(
+            json.dumps(
+                {"training_iteration": i, **timing, "env_runners": {"num_env_steps_sampled_lifetime": steps * i // 3}}
+            )
+            + "\n"
+            for i in (1, 2, 3)
+        )
+    )
     return trial
 
 
@@ -159,8 +223,11 @@ def test_longer_run_before_all_six_says_what_is_kept_and_the_next_command_and_pr
     assert "ER-only seed 2: not run yet" in out
     assert "next: MoE-GUIDE seed 1" in out
     assert "--only MoE-GUIDE --seeds 1 --budget 3 --cpus-per-trial 2 --output results/sparse-ant-300k-moe-s1" in out
-    assert (f"python -m rllib_moeguide.tune.keep results/sparse-ant-300k-moe-s1/sparse_reduced {os.path.relpath(trials, ROOT)} "
-            "--planned 300000") in out  # keeps into the --trials given
+    assert (
+        "python -m rllib_moeguide.tune.keep results/sparse-ant-300k-moe-s1/sparse_reduced "
+        f"{os.path.relpath(trials, ROOT)} "
+        "--planned 300000"
+    ) in out  # keeps into the --trials given
     assert "Verdict" not in out and "|" not in out  # no table, no figure
     assert not report.exists() and _digest(RESULTS) == before
 
@@ -170,7 +237,10 @@ def test_longer_run_refuses_trials_outside_the_plan_and_a_missing_report(tmp_pat
     trials = tmp_path / "trials"
     _kept_trial(trials, "MoE-GUIDE", 3, 300_000)
     assert longer.main(["--trials", str(trials)]) == 2
-    assert "MoE-GUIDE seed 3 on rllib_moeguide/SparseAnt-v5 is not one of the pre-registered trials" in capsys.readouterr().err
+    assert (
+        "MoE-GUIDE seed 3 on rllib_moeguide/SparseAnt-v5 is not one of the pre-registered trials"
+        in capsys.readouterr().err
+    )
     shutil.rmtree(trials)
     _kept_trial(trials, "ER-only", 0, 300_000, prefix="aaaaa")
     _kept_trial(trials, "ER-only", 0, 300_000, prefix="bbbbb")
@@ -192,17 +262,37 @@ def test_longer_run_table_gives_the_pre_registered_verdict_at_300k_and_at_100k()
     longer = _bench_module("sparse_ant_longer")
 
     def rows(er, moe):
-        return pd.DataFrame([{"row": arm, "seed": s, "final_checkpoints": v, "final_intrinsic": 10.0, "final_falls": 0.5,
-                              "furthest_x_progress": 4.0 + s, "episodes_with_checkpoints": int(v > 0)}
-                             for arm, values in (("ER-only", er), ("MoE-GUIDE", moe)) for s, v in enumerate(values)])
+        return pd.DataFrame(
+            [
+                {
+                    "row": arm,
+                    "seed": s,
+                    "final_checkpoints": v,
+                    "final_intrinsic": 10.0,
+                    "final_falls": 0.5,
+                    "furthest_x_progress": 4.0 + s,
+                    "episodes_with_checkpoints": int(v > 0),
+                }
+                for arm, values in (("ER-only", er), ("MoE-GUIDE", moe))
+                for s, v in enumerate(values)
+            ]
+        )
 
-    markdown, at_300k, at_100k = longer.table(rows([0.0, 0.1, 0.2], [1.0, 1.2, 1.4]), rows([0.0, 0.0, 0.3], [0.1, 0.0, 0.2]))
+    markdown, at_300k, at_100k = longer.table(
+        rows([0.0, 0.1, 0.2], [1.0, 1.2, 1.4]), rows([0.0, 0.0, 0.3], [0.1, 0.0, 0.2])
+    )
     assert (at_300k, at_100k) == ("ahead", "within")
     moe_line = next(line for line in markdown.splitlines() if line.startswith("| MoE-GUIDE |"))
     assert "**1.20 ± 0.20**" in moe_line and "| 0.10 ± 0.10 |" in moe_line and "| 3 of 3 |" in moe_line
     assert "| 50.0 ± 0.0 % | – | – | 6.0 |" in moe_line  # no length / x columns in these rows: dashes, not an error
-    with_x = rows([0.0, 0.1, 0.2], [1.0, 1.2, 1.4]).assign(final_x_progress=[1.0, 2.0, 3.0] * 2, final_length=[400.0] * 6)
-    moe_line = next(line for line in longer.table(with_x, rows([0.0] * 3, [0.0] * 3))[0].splitlines() if line.startswith("| MoE-GUIDE |"))
+    with_x = rows([0.0, 0.1, 0.2], [1.0, 1.2, 1.4]).assign(
+        final_x_progress=[1.0, 2.0, 3.0] * 2, final_length=[400.0] * 6
+    )
+    moe_line = next(
+        line
+        for line in longer.table(with_x, rows([0.0] * 3, [0.0] * 3))[0].splitlines()
+        if line.startswith("| MoE-GUIDE |")
+    )
     assert "| 50.0 ± 0.0 % | 400 ± 0 | 2.00 ± 1.00 | 6.0 |" in moe_line
     er_line = next(line for line in markdown.splitlines() if line.startswith("| ER-only |"))
     assert "| – |" in er_line and "| 2 of 3 |" in er_line  # no Σ R_sim for ER-only; seed 0 never reached one
@@ -215,7 +305,9 @@ def test_write_table_writes_the_table_figure_section_and_readme_block_and_keeps_
     bench = tmp_path / "bench"
     bench.mkdir()
     results.RESULTS = str(bench / "RESULTS.md")
-    (bench / "RESULTS.md").write_text(results.HEADER + "\n<!-- bench:other -->\n## other\n\nkept\n<!-- /bench:other -->\n")
+    (bench / "RESULTS.md").write_text(
+        results.HEADER + "\n<!-- bench:other -->\n## other\n\nkept\n<!-- /bench:other -->\n"
+    )
     (tmp_path / "README.md").write_text("intro\n<!-- t-table -->\nold\n<!-- /t-table -->\nrest\n")
     plotted = []
 
@@ -227,58 +319,98 @@ def test_write_table_writes_the_table_figure_section_and_readme_block_and_keeps_
     assert "## other\n\nkept" in text  # the other section is left as it was
     assert "old" in (tmp_path / "README.md").read_text()  # no readme= : README untouched
 
-    results.write_table(str(bench / "t"), "| b |\n| [x](../t/x.csv) |", "t table", "new body [x](../t/x.csv)", readme="t-table")
+    results.write_table(
+        str(bench / "t"), "| b |\n| [x](../t/x.csv) |", "t table", "new body [x](../t/x.csv)", readme="t-table"
+    )
     readme = (tmp_path / "README.md").read_text()
-    assert readme == "intro\n<!-- t-table -->\n| b |\n| [x](bench/t/x.csv) |\n<!-- /t-table -->\nrest\n"  # links from README
+    assert (
+        readme == "intro\n<!-- t-table -->\n| b |\n| [x](bench/t/x.csv) |\n<!-- /t-table -->\nrest\n"
+    )  # links from README
     text = (bench / "RESULTS.md").read_text()
     assert text.count("<!-- bench:t table -->") == 1 and "new body" in text and "body\n\n| a |" not in text
     assert "new body [x](t/x.csv)" in text  # links written for bench/<dir>/ made relative to bench/RESULTS.md
     assert "written to README.md" in capsys.readouterr().out
     (tmp_path / "docs").mkdir()
     (tmp_path / "docs" / "results.md").write_text("<!-- t-table -->\n<!-- /t-table -->\n")
-    results.write_table(str(bench / "t"), "| c |\n| [x](../t/x.csv#top) [y](https://e.org/a) |", "t table", "b", readme="t-table")
-    assert "| [x](bench/t/x.csv#top) [y](https://e.org/a) |" in (tmp_path / "README.md").read_text()  # every page holding it,
-    assert "| [x](../bench/t/x.csv#top) [y](https://e.org/a) |" in (tmp_path / "docs" / "results.md").read_text()  # relinked
+    results.write_table(
+        str(bench / "t"), "| c |\n| [x](../t/x.csv#top) [y](https://e.org/a) |", "t table", "b", readme="t-table"
+    )
+    assert (
+        "| [x](bench/t/x.csv#top) [y](https://e.org/a) |" in (tmp_path / "README.md").read_text()
+    )  # every page holding it,
+    assert (
+        "| [x](../bench/t/x.csv#top) [y](https://e.org/a) |" in (tmp_path / "docs" / "results.md").read_text()
+    )  # relinked
 
 
 def _ablation_rows(values: dict):
     """Per-trial rows as bench/ablations.py reads them: arm -> (env, [final extrinsic per seed])."""
     import pandas as pd
 
-    return pd.DataFrame([{"row": arm, "env": env, "seed": s, "final_extrinsic": v, "final_intrinsic": 100.0 if arm != "ER-only" else None}
-                         for arm, (env, per_seed) in values.items() for s, v in enumerate(per_seed)])
+    return pd.DataFrame(
+        [
+            {
+                "row": arm,
+                "env": env,
+                "seed": s,
+                "final_extrinsic": v,
+                "final_intrinsic": 100.0 if arm != "ER-only" else None,
+            }
+            for arm, (env, per_seed) in values.items()
+            for s, v in enumerate(per_seed)
+        ]
+    )
 
 
 def test_ablation_table_gives_both_pre_registered_verdicts_and_waits_for_three_seeds():
     ablations = _bench_module("ablations")
     env = "HalfCheetah-v5"
-    rows = _ablation_rows({"ER-only": (env, [4000, 4100, 4200]), "MoE-GUIDE": (env, [5000, 5100, 5200]),
-                           "MoE-GUIDE, 1 demonstration": (env, [4950, 5050, 5150]),  # ahead of ER-only, within the default
-                           "MoE-GUIDE, gap 25": (env, [4000, 4100, 4300]),  # within ER-only, behind the default: lost
-                           "ER+RND": (env, [4000, 4100])})  # two seeds in: no verdict yet
+    rows = _ablation_rows(
+        {
+            "ER-only": (env, [4000, 4100, 4200]),
+            "MoE-GUIDE": (env, [5000, 5100, 5200]),
+            "MoE-GUIDE, 1 demonstration": (env, [4950, 5050, 5150]),  # ahead of ER-only, within the default
+            "MoE-GUIDE, gap 25": (env, [4000, 4100, 4300]),  # within ER-only, behind the default: lost
+            "ER+RND": (env, [4000, 4100]),
+        }
+    )  # two seeds in: no verdict yet
     lines = {line.split(" | ")[0][2:]: line for line in ablations.table_for(env, rows) if line.startswith("| ")}
     assert lines["MoE-GUIDE, 1 demonstration"].endswith("| 5050.0 ± 100.0 | 100.0 ± 0.0 | ahead | kept |")
     assert lines["MoE-GUIDE, gap 25"].endswith("| within | lost |")
-    assert "4050.0 ± 70.7 (n=2)" in lines["ER+RND"] and lines["ER+RND"].endswith("| waits for 3 seeds | waits for 3 seeds |")
+    assert "4050.0 ± 70.7 (n=2)" in lines["ER+RND"] and lines["ER+RND"].endswith(
+        "| waits for 3 seeds | waits for 3 seeds |"
+    )
     assert "| not run yet |" in lines["ER+ICM"] and lines["MoE-GUIDE"].endswith("| ahead | — |")
 
 
 def test_ablation_hypotheses_hold_fail_or_wait_by_the_pre_registered_rules():
-    import pandas as pd
 
     ablations = _bench_module("ablations")
     hc, sw = "HalfCheetah-v5", "Swimmer-v5"
     ahead, level = [5000, 5100, 5200], [4000, 4100, 4200]
-    half = {"ER-only": (hc, level), "MoE-GUIDE": (hc, ahead), "MoE-GUIDE, 1 demonstration": (hc, ahead), "MoE-GUIDE, gap 25": (hc, ahead),
-            "ER+RND": (hc, level), "ER+ICM": (hc, [4100, 4200, 4300]), "MoE-GUIDE, paper thresholds": (hc, [5300, 5400, 5500]),
-            "MoE-GUIDE, imperfect expert": (hc, [300, 400, 500])}  # behind ER-only, and below its expert's 489.5
-    swimmer = {"ER-only": (sw, [40, 50, 60]), "MoE-GUIDE": (sw, [320, 330, 340]), "MoE-GUIDE, gap 25": (sw, [300, 310, 320]),
-               "MoE-GUIDE, gap 100": (sw, [50, 60, 70])}  # within ER-only: H1 fails on it
+    half = {
+        "ER-only": (hc, level),
+        "MoE-GUIDE": (hc, ahead),
+        "MoE-GUIDE, 1 demonstration": (hc, ahead),
+        "MoE-GUIDE, gap 25": (hc, ahead),
+        "ER+RND": (hc, level),
+        "ER+ICM": (hc, [4100, 4200, 4300]),
+        "MoE-GUIDE, paper thresholds": (hc, [5300, 5400, 5500]),
+        "MoE-GUIDE, imperfect expert": (hc, [300, 400, 500]),
+    }  # behind ER-only, and below its expert's 489.5
+    swimmer = {
+        "ER-only": (sw, [40, 50, 60]),
+        "MoE-GUIDE": (sw, [320, 330, 340]),
+        "MoE-GUIDE, gap 25": (sw, [300, 310, 320]),
+        "MoE-GUIDE, gap 100": (sw, [50, 60, 70]),
+    }  # within ER-only: H1 fails on it
     lines = ablations.hypotheses({hc: _ablation_rows(half), sw: _ablation_rows(swimmer)})
     by = {line.split(":")[0].strip("- *"): line for line in lines}
     assert ": fails (" in by["H1"] and "Swimmer MoE-GUIDE, gap 100 vs ER-only: within" in by["H1"]
     assert "HalfCheetah MoE-GUIDE, 1 demonstration vs ER-only: ahead" in by["H1"]
     assert ": waits (" in by["H2"]  # no velocity arm in yet
-    assert ": waits (" in by["H3"] and "HalfCheetah MoE-GUIDE, imperfect expert vs ER-only: behind" in by["H3"]  # Swimmer's not in
+    assert (
+        ": waits (" in by["H3"] and "HalfCheetah MoE-GUIDE, imperfect expert vs ER-only: behind" in by["H3"]
+    )  # Swimmer's not in
     assert ": holds (" in by["H5"] and "HalfCheetah MoE-GUIDE vs ER+RND: ahead" in by["H5"]
     assert ": fails (" in by["H6"] and "HalfCheetah MoE-GUIDE vs MoE-GUIDE, paper thresholds: behind" in by["H6"]

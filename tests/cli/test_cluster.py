@@ -20,7 +20,9 @@ import pytest
 
 from .test_tune_cli import ROOT, _can_hide_files, _free_port
 
-pytestmark = pytest.mark.skipif(not _can_hide_files(), reason="needs unshare -m (a private mount namespace) to hide files from the worker node")
+pytestmark = pytest.mark.skipif(
+    not _can_hide_files(), reason="needs unshare -m (a private mount namespace) to hide files from the worker node"
+)
 
 SWEEP = """
 name: cluster
@@ -73,25 +75,75 @@ def test_a_sweep_runs_on_a_node_that_sees_none_of_the_drivers_files(tmp_path):
     ray_tmp = tempfile.mkdtemp(prefix="rc", dir="/tmp")  # short: Ray's Unix sockets live under it
     address = f"127.0.0.1:{port}"
     common = ["--block", "--node-ip-address=127.0.0.1", "--disable-usage-stats"]
-    head = subprocess.Popen([ray_cli, "start", "--head", f"--port={port}", "--num-cpus=0", "--include-dashboard=false",
-                             f"--temp-dir={ray_tmp}", *common], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    head = subprocess.Popen(
+        [
+            ray_cli,
+            "start",
+            "--head",
+            f"--port={port}",
+            "--num-cpus=0",
+            "--include-dashboard=false",
+            f"--temp-dir={ray_tmp}",
+            *common,
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     worker = None
     try:
         _wait_for_cpus(ray_cli, address, 0)
-        hide = f"mount -t tmpfs tmpfs {private} && exec {ray_cli} start --address={address} --num-cpus=2 {' '.join(common)}"
-        worker = subprocess.Popen(["unshare", "-m", "--propagation", "private", "sh", "-c", hide],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        start = f"{ray_cli} start --address={address} --num-cpus=2 {' '.join(common)}"
+        hide = f"mount -t tmpfs tmpfs {private} && exec {start}"
+        worker = subprocess.Popen(
+            ["unshare", "-m", "--propagation", "private", "sh", "-c", hide],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         _wait_for_cpus(ray_cli, address, 2)
         env = dict(os.environ, RAY_TMPDIR=ray_tmp)
 
         # An output the worker node can't see is refused before any trial starts.
-        refused = subprocess.run([sys.executable, "-m", "rllib_moeguide.tune", "--config", str(sweep), "--address", address,
-                                  "--output", str(private / "out")], capture_output=True, text=True, timeout=600, cwd=ROOT, env=env)
+        refused = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "rllib_moeguide.tune",
+                "--config",
+                str(sweep),
+                "--address",
+                address,
+                "--output",
+                str(private / "out"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=600,
+            cwd=ROOT,
+            env=env,
+        )
         assert refused.returncode == 2, refused.stdout[-2000:] + refused.stderr[-2000:]
-        assert "is not visible on 1 of 2 Ray node(s)" in refused.stderr and "a mount every node shares" in refused.stderr
+        assert (
+            "is not visible on 1 of 2 Ray node(s)" in refused.stderr and "a mount every node shares" in refused.stderr
+        )
 
-        proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.tune", "--config", str(sweep), "--address", address,
-                               "--output", str(shared)], capture_output=True, text=True, timeout=900, cwd=ROOT, env=env)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "rllib_moeguide.tune",
+                "--config",
+                str(sweep),
+                "--address",
+                address,
+                "--output",
+                str(shared),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=900,
+            cwd=ROOT,
+            env=env,
+        )
         out = proc.stdout + proc.stderr
         assert proc.returncode == 0, out[-4000:]
         assert f"joined the Ray cluster at {address}: 2 node(s), 2 CPUs" in proc.stdout

@@ -1,7 +1,8 @@
 """The docs stay true: every relative link resolves, every generated table is current, and every page's examples marked
 ``<!-- test -->`` run as written.
 
-A code block right after a ``<!-- test -->`` line runs verbatim in a fresh directory that has the repository's ``tune_configs/``, ``tests/`` and
+A code block right after a ``<!-- test -->`` line runs verbatim in a fresh directory that has the repository's
+``tune_configs/``, ``tests/`` and
 ``bench/`` in it (as a clone's root has): ```` ```python ```` with this interpreter, ```` ```bash ```` with ``bash -e``
 and this virtualenv's ``bin/`` first on PATH. ``<!-- test: rllib -->`` marks one that trains an
 RLlib algorithm (the ``rllib`` marker, like the other tests that do).
@@ -30,7 +31,9 @@ def _examples():
             text = handle.read()
         for number, match in enumerate(BLOCK.finditer(text)):
             marks = [pytest.mark.rllib] if match["mark"] == "rllib" else []
-            yield pytest.param(page, match["lang"], match["code"], id=f"{os.path.relpath(page, ROOT)}#{number}", marks=marks)
+            yield pytest.param(
+                page, match["lang"], match["code"], id=f"{os.path.relpath(page, ROOT)}#{number}", marks=marks
+            )
 
 
 EXAMPLES = list(_examples())
@@ -100,4 +103,6 @@ def test_example_runs(page, lang, code, tmp_path):
     command = [sys.executable, "-c", code] if lang == "python" else ["bash", "-e", "-c", code]
     env = dict(os.environ, PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", ""))
     proc = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
-    assert proc.returncode == 0, f"{os.path.relpath(page, ROOT)} example failed:\n{code}\n{proc.stdout[-2000:]}\n{proc.stderr[-3000:]}"
+    assert proc.returncode == 0, (
+        f"{os.path.relpath(page, ROOT)} example failed:\n{code}\n{proc.stdout[-2000:]}\n{proc.stderr[-3000:]}"
+    )

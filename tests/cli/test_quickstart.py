@@ -10,11 +10,22 @@ from rllib_moeguide.similarity import SimilarityModel
 
 
 def run(*args):
-    return subprocess.run([sys.executable, "-m", "rllib_moeguide.tools.quickstart", *args], capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "rllib_moeguide.tools.quickstart", *args], capture_output=True, text=True, timeout=300
+    )
 
 
 def test_quickstart_fits_scores_and_saves(tmp_path):
-    proc = run("--epochs", "300", "--random-episodes", "1", "--save-model", str(tmp_path / "m.pt"), "--save-demos", str(tmp_path / "d.npz"))
+    proc = run(
+        "--epochs",
+        "300",
+        "--random-episodes",
+        "1",
+        "--save-model",
+        str(tmp_path / "m.pt"),
+        "--save-demos",
+        str(tmp_path / "d.npz"),
+    )
     assert proc.returncode == 0, proc.stderr
     out = proc.stdout
     assert "200 training states, 800 held-out expert states" in out

@@ -1,20 +1,27 @@
-"""`python -m rllib_moeguide.tools.render`: videos of demonstrations and trained checkpoints (real MuJoCo rendering, off-screen)."""
+"""`python -m rllib_moeguide.tools.render`: videos of demonstrations and trained checkpoints (real MuJoCo
+rendering, off-screen)."""
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-LEGACY = os.path.join(ROOT, "tests", "data", "legacy", "checkpoint")  # a tiny trained Swimmer checkpoint (100-step episodes)
+LEGACY = os.path.join(
+    ROOT, "tests", "data", "legacy", "checkpoint"
+)  # a tiny trained Swimmer checkpoint (100-step episodes)
 
 
 def render(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "rllib_moeguide.tools.render", *args], capture_output=True, text=True,
-                          timeout=timeout, cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, "-m", "rllib_moeguide.tools.render", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+    )
 
 
 def frames_of(path):
@@ -49,8 +56,18 @@ def test_a_trained_checkpoint_renders_with_its_return(tmp_path):
 
 def test_compare_puts_sources_side_by_side_with_labels(tmp_path):
     out = tmp_path / "compare.gif"
-    proc = render("--compare", f"policy={LEGACY}", "demonstration=shipped:Swimmer-v5", "--out", str(out), "--steps", "3",
-                  "--size", "64", "48")
+    proc = render(
+        "--compare",
+        f"policy={LEGACY}",
+        "demonstration=shipped:Swimmer-v5",
+        "--out",
+        str(out),
+        "--steps",
+        "3",
+        "--size",
+        "64",
+        "48",
+    )
     assert proc.returncode == 0, proc.stderr
     frames = frames_of(out)
     assert len(frames) == 4 and frames[0].shape == (48, 128, 3)  # the longer column (4 frames); two 64-wide columns
@@ -61,6 +78,7 @@ def test_mp4_without_the_ffmpeg_plugin_writes_a_gif_and_says_so(tmp_path):
     pytest.importorskip("imageio")
     try:
         import imageio_ffmpeg  # noqa: F401
+
         pytest.skip("imageio-ffmpeg is installed: MP4 is written")
     except ImportError:
         pass
@@ -74,12 +92,21 @@ def test_clear_errors(tmp_path):
     trial.mkdir()
     (trial / "params.json").write_text(json.dumps({"trial": {"sections": {"environment": {"env": "Swimmer-v5"}}}}))
     proc = render(str(trial), "--out", str(tmp_path / "x.gif"))
-    assert proc.returncode == 2 and "a trial directory without checkpoints (checkpoint_*): nothing trained to render" in proc.stderr
+    assert (
+        proc.returncode == 2
+        and "a trial directory without checkpoints (checkpoint_*): nothing trained to render" in proc.stderr
+    )
     proc = render(LEGACY, "--env", "rllib_moeguide/GridWorld-v0", "--out", str(tmp_path / "x.gif"))
-    assert proc.returncode == 2 and "env 'rllib_moeguide/GridWorld-v0' cannot be made with render_mode='rgb_array'" in proc.stderr
+    assert (
+        proc.returncode == 2
+        and "env 'rllib_moeguide/GridWorld-v0' cannot be made with render_mode='rgb_array'" in proc.stderr
+    )
     assert "it cannot render RGB frames" in proc.stderr
     proc = render("shipped:rllib_moeguide/PointMaze_UMaze-v0", "--out", str(tmp_path / "x.gif"))
-    assert proc.returncode == 2 and "this demonstration cannot be played back in 'rllib_moeguide/PointMaze_UMaze-v0'" in proc.stderr
+    assert (
+        proc.returncode == 2
+        and "this demonstration cannot be played back in 'rllib_moeguide/PointMaze_UMaze-v0'" in proc.stderr
+    )
     proc = render("/no/such/thing", "--out", str(tmp_path / "x.gif"))
     assert proc.returncode == 2 and "no such trial directory, checkpoint or demonstration file" in proc.stderr
     proc = render("shipped:Swimmer-v5", "--out", str(tmp_path / "x.avi"))
@@ -94,5 +121,7 @@ def test_no_working_gl_backend_is_a_clear_error(tmp_path, monkeypatch):
 
     monkeypatch.delenv("MUJOCO_GL", raising=False)
     monkeypatch.setattr(tool, "GL_BACKENDS", ("nonexistent-backend",))
-    with pytest.raises(tool.RenderError, match=r"no off-screen OpenGL backend works for MuJoCo here: tried nonexistent-backend \("):
+    with pytest.raises(
+        tool.RenderError, match=r"no off-screen OpenGL backend works for MuJoCo here: tried nonexistent-backend \("
+    ):
         tool.choose_gl_backend()

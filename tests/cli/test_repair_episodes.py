@@ -10,8 +10,12 @@ REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 def _repair(*args):
-    return subprocess.run([sys.executable, os.path.join(REPO, "ci", "repair_episodes.py"), *map(str, args)],
-                          capture_output=True, text=True, timeout=60)
+    return subprocess.run(
+        [sys.executable, os.path.join(REPO, "ci", "repair_episodes.py"), *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
 
 
 def _record(steps):
@@ -33,7 +37,9 @@ def test_first_leg_records_are_put_back_before_the_resumed_runs(tmp_path):
 
     proc = _repair(out, staging, "--dry-run")
     assert proc.returncode == 0, proc.stderr
-    assert "t_lost: would put back 2 record(s) of iterations 1-2 before the output's 2 (from iteration 3)" in proc.stdout
+    assert (
+        "t_lost: would put back 2 record(s) of iterations 1-2 before the output's 2 (from iteration 3)" in proc.stdout
+    )
     assert [r["env_steps"] for r in read_episodes(str(out / "t_lost"))] == [3000, 4000]  # dry run: unchanged
 
     proc = _repair(out, staging)

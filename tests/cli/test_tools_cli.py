@@ -11,9 +11,28 @@ import sys
 
 def test_calibrate_writes_histogram_and_suggestion(tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Swimmer-v5", "--env", "Swimmer-v5", "--episodes", "2",
-         "--num-experts", "1", "--bottleneck", "3", "--epochs", "300", "--out", str(tmp_path)],
-        capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "rllib_moeguide.calibrate",
+            "--demos",
+            "shipped:Swimmer-v5",
+            "--env",
+            "Swimmer-v5",
+            "--episodes",
+            "2",
+            "--num-experts",
+            "1",
+            "--bottleneck",
+            "3",
+            "--epochs",
+            "300",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
     assert "suggested mapping" in proc.stdout and "l_min:" in proc.stdout
@@ -33,31 +52,100 @@ def test_calibrate_writes_histogram_and_suggestion(tmp_path):
     assert result["demo_return_mean"] > 300  # from the shipped file's provenance
     assert probes["zero-action rollout"]["rewarded"] > 0.5 and "warning: zero-action rollout is rewarded" in proc.stdout
     assert "of the demonstrations' return of 346.2 per episode" in proc.stdout  # the share it pays, said
-    assert probes["zero-action rollout"]["pose_episode_r_sim_novelty"] < probes["zero-action rollout"]["pose_episode_r_sim"] / 10
+    assert (
+        probes["zero-action rollout"]["pose_episode_r_sim_novelty"]
+        < probes["zero-action rollout"]["pose_episode_r_sim"] / 10
+    )
 
 
 def test_calibrate_on_demonstrations_without_velocities(tmp_path):
-    """--unobserved-features: the thresholds come from such data; no share of the loss is put on a feature nobody observed."""
+    """--unobserved-features: the thresholds come from such data; no share of the loss is put on a feature
+    nobody observed."""
     proc = subprocess.run(
-        [sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Swimmer-v5", "--env", "Swimmer-v5", "--episodes", "1",
-         "--num-experts", "1", "--bottleneck", "2", "--epochs", "200", "--unobserved-features", "vx", "vy", "vangle", "vjoint1", "4",
-         "--out", str(tmp_path)],
-        capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "rllib_moeguide.calibrate",
+            "--demos",
+            "shipped:Swimmer-v5",
+            "--env",
+            "Swimmer-v5",
+            "--episodes",
+            "1",
+            "--num-experts",
+            "1",
+            "--bottleneck",
+            "2",
+            "--epochs",
+            "200",
+            "--unobserved-features",
+            "vx",
+            "vy",
+            "vangle",
+            "vjoint1",
+            "4",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
-    assert proc.returncode == 2 and "--unobserved-features=['vx', 'vy', 'vangle', 'vjoint1', 4] names a feature twice" in proc.stderr
+    assert (
+        proc.returncode == 2
+        and "--unobserved-features=['vx', 'vy', 'vangle', 'vjoint1', 4] names a feature twice" in proc.stderr
+    )
     proc = subprocess.run(
-        [sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Swimmer-v5", "--env", "Swimmer-v5", "--episodes", "1",
-         "--num-experts", "1", "--bottleneck", "2", "--epochs", "200", "--unobserved-features", "vx", "vy", "vangle", "vjoint1", "7",
-         "--out", str(tmp_path)],
-        capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "rllib_moeguide.calibrate",
+            "--demos",
+            "shipped:Swimmer-v5",
+            "--env",
+            "Swimmer-v5",
+            "--episodes",
+            "1",
+            "--num-experts",
+            "1",
+            "--bottleneck",
+            "2",
+            "--epochs",
+            "200",
+            "--unobserved-features",
+            "vx",
+            "vy",
+            "vangle",
+            "vjoint1",
+            "7",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
     result = json.loads((tmp_path / "calibration.json").read_text())
     assert 0 < result["l_min"] < result["l_max"] and result["num_held_out"] == 800
     assert {d["name"] for d in result["dominant_features"]} == {"angle", "joint1", "joint2"}  # only what was observed
     assert abs(sum(d["share"] for d in result["dominant_features"]) - 1.0) < 1e-6
-    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Swimmer-v5", "--env", "Swimmer-v5",
-                           "--unobserved-fraction", "1.5"], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rllib_moeguide.calibrate",
+            "--demos",
+            "shipped:Swimmer-v5",
+            "--env",
+            "Swimmer-v5",
+            "--unobserved-fraction",
+            "1.5",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2 and "--unobserved-fraction must be in [0, 1), got 1.5" in proc.stderr
 
 
@@ -68,8 +156,16 @@ def test_calibrate_warns_only_about_probes_that_pay_a_material_share_of_the_task
     from rllib_moeguide.tools.calibrate import MATERIAL_SHARE, _print_probes
 
     def row(name, held):
-        return {"name": name, "n": 100, "loss_p50": 0.5, "reward_mean": 0.01, "rewarded": 0.02, "pose_episode_r_sim": held,
-                "pose_episode_r_sim_novelty": held / 10, "pose_episode_r_sim_recent": held / 5}
+        return {
+            "name": name,
+            "n": 100,
+            "loss_p50": 0.5,
+            "reward_mean": 0.01,
+            "rewarded": 0.02,
+            "pose_episode_r_sim": held,
+            "pose_episode_r_sim_novelty": held / 10,
+            "pose_episode_r_sim_recent": held / 5,
+        }
 
     rows = [row("demo mean state", 0.0), row("zero-action rollout", 0.2), row("held pose", 500.0)]
     _print_probes(rows, RewardMapping(0.01, 0.1, 5.0, 1.0), 1000, 3388.7)
@@ -84,40 +180,164 @@ def test_calibrate_warns_only_about_probes_that_pay_a_material_share_of_the_task
 
 
 def test_calibrate_rejects_bad_arguments(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Swimmer-v5", "--env", "Swimmer-v5",
-                           "--episodes", "0", "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rllib_moeguide.calibrate",
+            "--demos",
+            "shipped:Swimmer-v5",
+            "--env",
+            "Swimmer-v5",
+            "--episodes",
+            "0",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2 and "--episodes must be >= 1" in proc.stderr
 
 
 def test_calibrate_takes_sparse_env_ids_and_rejects_unknown_envs_before_fitting(tmp_path):
     # The rllib_moeguide/Sparse* ids are registered by the package, not by Gymnasium.
-    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Ant-v5", "--num-demos", "1",
-                           "--env", "rllib_moeguide/SparseAnt-v5", "--episodes", "1", "--epochs", "5", "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rllib_moeguide.calibrate",
+            "--demos",
+            "shipped:Ant-v5",
+            "--num-demos",
+            "1",
+            "--env",
+            "rllib_moeguide/SparseAnt-v5",
+            "--episodes",
+            "1",
+            "--epochs",
+            "5",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     assert json.loads((tmp_path / "calibration.json").read_text())["num_other"] > 0
-    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.calibrate", "--demos", "shipped:Swimmer-v5", "--env", "Nope-v9",
-                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rllib_moeguide.calibrate",
+            "--demos",
+            "shipped:Swimmer-v5",
+            "--env",
+            "Nope-v9",
+            "--out",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2 and "--env 'Nope-v9': not a registered Gymnasium env" in proc.stderr
     assert "fitting" not in proc.stdout
 
 
 def test_inspect_writes_the_figure(tmp_path):
     model = tmp_path / "m.pt"
-    subprocess.run([sys.executable, "-m", "rllib_moeguide.quickstart", "--epochs", "100", "--random-episodes", "1",
-                    "--save-model", str(model)], check=True, capture_output=True, timeout=300)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rllib_moeguide.quickstart",
+            "--epochs",
+            "100",
+            "--random-episodes",
+            "1",
+            "--save-model",
+            str(model),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
     out = tmp_path / "inspect.png"
-    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.inspect", "--model", str(model), "--demos", "shipped:Swimmer-v5",
-                           "--env", "Swimmer-v5", "--l-min", "0.01", "--l-max", "0.5", "--episodes", "1", "--out", str(out)],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rllib_moeguide.inspect",
+            "--model",
+            str(model),
+            "--demos",
+            "shipped:Swimmer-v5",
+            "--env",
+            "Swimmer-v5",
+            "--l-min",
+            "0.01",
+            "--l-max",
+            "0.5",
+            "--episodes",
+            "1",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     assert out.stat().st_size > 20_000 and "rewarded" in proc.stdout
-    bad = subprocess.run([sys.executable, "-m", "rllib_moeguide.inspect", "--model", str(model), "--demos", "shipped:Hopper-v5",
-                          "--env", "Hopper-v5", "--l-min", "0.01", "--l-max", "0.5"], capture_output=True, text=True, timeout=300)
+    bad = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rllib_moeguide.inspect",
+            "--model",
+            str(model),
+            "--demos",
+            "shipped:Hopper-v5",
+            "--env",
+            "Hopper-v5",
+            "--l-min",
+            "0.01",
+            "--l-max",
+            "0.5",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert bad.returncode == 2 and "--demos have 11 features, --model 8" in bad.stderr
+
+
 def test_gridworld_gaps_writes_figure_and_table(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.gridworld", "gaps", "--out", str(tmp_path), "--seeds", "1",
-                           "--size", "12", "--steps", "100", "--gaps", "0", "4"], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rllib_moeguide.gridworld",
+            "gaps",
+            "--out",
+            str(tmp_path),
+            "--seeds",
+            "1",
+            "--size",
+            "12",
+            "--steps",
+            "100",
+            "--gaps",
+            "0",
+            "4",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "gaps.png").stat().st_size > 5_000
     table = (tmp_path / "gaps.md").read_text()
@@ -125,7 +345,25 @@ def test_gridworld_gaps_writes_figure_and_table(tmp_path):
 
 
 def test_gridworld_landscape_writes_the_figure(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.gridworld", "landscape", "--out", str(tmp_path), "--size", "8",
-                           "--experts", "1", "2", "--epochs", "200"], capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rllib_moeguide.gridworld",
+            "landscape",
+            "--out",
+            str(tmp_path),
+            "--size",
+            "8",
+            "--experts",
+            "1",
+            "2",
+            "--epochs",
+            "200",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "landscape.png").stat().st_size > 10_000

@@ -13,7 +13,12 @@ REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 
 
 def _train(*args):
-    return subprocess.run([sys.executable, os.path.join(REPO, "ci", "train_expert.py"), *args], capture_output=True, text=True, timeout=600)
+    return subprocess.run(
+        [sys.executable, os.path.join(REPO, "ci", "train_expert.py"), *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 def test_train_expert_keeps_the_best_evaluated_policy_and_resumes(tmp_path):
@@ -21,7 +26,9 @@ def test_train_expert_keeps_the_best_evaluated_policy_and_resumes(tmp_path):
     from rllib_moeguide.demos.policy import CheckpointPolicy
 
     out = tmp_path / "pendulum_sac"
-    proc = _train("--env", "Pendulum-v1", "--minutes", "0.02", "--out", str(out), "--eval-every", "0.01", "--eval-episodes", "2")
+    proc = _train(
+        "--env", "Pendulum-v1", "--minutes", "0.02", "--out", str(out), "--eval-every", "0.01", "--eval-episodes", "2"
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "eval (2 deterministic episodes)" in proc.stdout and "new best" in proc.stdout
     with open(out / "eval.csv") as handle:
@@ -36,8 +43,23 @@ def test_train_expert_keeps_the_best_evaluated_policy_and_resumes(tmp_path):
     again = rollout("Pendulum-v1", best, episodes=2, seed=10_000 + info["env_steps"])
     np.testing.assert_allclose(again.returns, info["eval_returns"], atol=0.01)
     proc = subprocess.run(
-        [sys.executable, "-m", "rllib_moeguide.demos", "generate", "--env", "Pendulum-v1", "--source", f"policy:{out / 'best'}",
-         "--episodes", "1", "--out", str(tmp_path / "best.npz")], capture_output=True, text=True, timeout=300,
+        [
+            sys.executable,
+            "-m",
+            "rllib_moeguide.demos",
+            "generate",
+            "--env",
+            "Pendulum-v1",
+            "--source",
+            f"policy:{out / 'best'}",
+            "--episodes",
+            "1",
+            "--out",
+            str(tmp_path / "best.npz"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
     assert load_demos(tmp_path / "best.npz").episode_lengths.tolist() == [200]
@@ -50,8 +72,24 @@ def test_train_expert_keeps_the_best_evaluated_policy_and_resumes(tmp_path):
     with open(out / "progress.csv") as handle:
         logged = len(list(csv.DictReader(handle)))
     job = subprocess.Popen(
-        [sys.executable, os.path.join(REPO, "ci", "train_expert.py"), "--env", "Pendulum-v1", "--minutes", "10", "--out", str(out),
-         "--resume", "--eval-every", "0.01", "--eval-episodes", "1"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+        [
+            sys.executable,
+            os.path.join(REPO, "ci", "train_expert.py"),
+            "--env",
+            "Pendulum-v1",
+            "--minutes",
+            "10",
+            "--out",
+            str(out),
+            "--resume",
+            "--eval-every",
+            "0.01",
+            "--eval-episodes",
+            "1",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
     )
     try:
         lines = []

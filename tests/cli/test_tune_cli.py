@@ -1,4 +1,5 @@
-"""`python -m rllib_moeguide.tune` and `python -m rllib_moeguide.report` (the tune.report command by its short name): schema errors, dry-run counts, real sweeps."""
+"""`python -m rllib_moeguide.tune` and `python -m rllib_moeguide.report` (the tune.report command by its short
+name): schema errors, dry-run counts, real sweeps."""
 
 import functools
 import json
@@ -19,7 +20,9 @@ RECORDED = os.path.join(ROOT, "tests", "data", "recorded_sweep")
 
 
 def run(module, *args, timeout=600):
-    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, "-m", module, *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT
+    )
 
 
 def write(tmp_path, text):
@@ -42,53 +45,126 @@ class TestSchema:
         "text, message",
         [
             (MINIMAL + "colour: blue\n", r"unknown top-level key 'colour'; allowed"),
-            (MINIMAL.replace("stop_env_steps: 100", "stop_env_steps: many"), r"stop_env_steps must be a int, got 'many'"),
+            (
+                MINIMAL.replace("stop_env_steps: 100", "stop_env_steps: many"),
+                r"stop_env_steps must be a int, got 'many'",
+            ),
             (MINIMAL.replace("stop_env_steps: 100", "stop_env_steps: 0"), r"stop_env_steps must be >= 1, got 0"),
             (MINIMAL.replace("name: t\n", ""), r"missing required key 'name'"),
             (MINIMAL + "seeds: [1, two]\n", r"seeds must be a non-empty list of integers"),
-            (MINIMAL.replace("  moe_guide: {method: er}", "  curiosity: {beta: 1}"), r"base: unknown section 'curiosity'; allowed"),
-            (MINIMAL.replace("{method: er}", "{method: er, num_expert: 3}"), r"base.moe_guide: unknown key 'num_expert'; allowed: \[.*'num_experts'"),
-            (MINIMAL.replace("{method: er}", "{method: {grid_search: []}}"), r"base.moe_guide.method: grid_search must be the only key and a non-empty list"),
-            (MINIMAL.replace("{method: er}", "{method: {grid_search: [er, best]}}"), r"trial 'best': MoEGuideConfig.moe_guide\(method='best'\): must be one of"),
-            (MINIMAL.replace("{method: er}", "{method: moe_guide, l_min: 0.5, l_max: 0.1, demos: x.npz}"), r"l_min \(0.5\) must be < l_max \(0.1\)"),
+            (
+                MINIMAL.replace("  moe_guide: {method: er}", "  curiosity: {beta: 1}"),
+                r"base: unknown section 'curiosity'; allowed",
+            ),
+            (
+                MINIMAL.replace("{method: er}", "{method: er, num_expert: 3}"),
+                r"base.moe_guide: unknown key 'num_expert'; allowed: \[.*'num_experts'",
+            ),
+            (
+                MINIMAL.replace("{method: er}", "{method: {grid_search: []}}"),
+                r"base.moe_guide.method: grid_search must be the only key and a non-empty list",
+            ),
+            (
+                MINIMAL.replace("{method: er}", "{method: {grid_search: [er, best]}}"),
+                r"trial 'best': MoEGuideConfig.moe_guide\(method='best'\): must be one of",
+            ),
+            (
+                MINIMAL.replace("{method: er}", "{method: moe_guide, l_min: 0.5, l_max: 0.1, demos: x.npz}"),
+                r"l_min \(0.5\) must be < l_max \(0.1\)",
+            ),
             (MINIMAL + "variants: [{label: 3}]\n", r"variants\[0\].label must be a string"),
             (MINIMAL + "name: again\n", r"not valid YAML .*duplicate key 'name'"),
             (MINIMAL.replace("name: t", "name: '..'"), r"name must be one safe path component"),
             (MINIMAL.replace("name: t", "name: a/b"), r"name must be one safe path component"),
             (MINIMAL + "seeds: [0, 1, 0]\n", r"seeds lists \[0\] more than once"),
             (MINIMAL + "algorithm: td3\n", r"algorithm must be one of \['ppo', 'sac'\], got 'td3'"),
-            (MINIMAL + "  fast_path: {replay_ratio: 2}\n" + "algorithm: ppo\n",
-             r"base: section 'fast_path' does not apply to algorithm 'ppo' \(MoEGuidePPOConfig has no .fast_path\(\)\)"),
-            (MINIMAL.replace("{method: er}", "{method: er_rnd}") + "algorithm: ppo\n", r"MoEGuidePPOConfig.moe_guide\(method='er_rnd'\): PPO supports"),
-            (MINIMAL + "variants: [{label: A, moe_guide: {method: er}}, {label: A, moe_guide: {method: er_rnd}}]\n",
-             r"two trials are both 'A' on env Pendulum-v1 with seed None \(variants 0 and 1\)"),
-            (MINIMAL + "variants: [{label: A, training: {replay_buffer_config: {capacity: {grid_search: []}}}}]\n",
-             r"variants\[0\].training.replay_buffer_config.capacity: grid_search must be the only key and a non-empty list"),
-            (MINIMAL + "variants: [{label: A, training: {gamma: 1.5}}]\n",
-             r"trial 'A': MoEGuideConfig.training\(gamma=1.5\): must be a number in \(0, 1\]"),
-            (MINIMAL + "variants: [{label: A, training: {actor_lr: .nan}}]\n", r"training\(actor_lr=nan\): must be a finite number > 0"),
-            (MINIMAL + "variants: [{label: A, training: {train_batch_size_per_learner: 0}}]\n",
-             r"training\(train_batch_size_per_learner=0\): must be an integer >= 1"),
-            (MINIMAL.replace("{env: Pendulum-v1}", "{env: rllib_moeguide/PointMaze_UMaze-v0}").replace(
-                "{method: er}", "{method: er_pretrain, pretrain_steps: 100, demos: 'shipped:rllib_moeguide/PointMaze_UMaze-v0'}"),
-             r"trial 'er_pretrain': env 'rllib_moeguide/PointMaze_UMaze-v0': moe_guide pretrain_steps=100 resets episodes to demonstration "
-             r"states, which needs a Gymnasium MuJoCo env"),
+            (
+                MINIMAL + "  fast_path: {replay_ratio: 2}\n" + "algorithm: ppo\n",
+                r"base: section 'fast_path' does not apply to algorithm 'ppo' \(MoEGuidePPOConfig has no "
+                r".fast_path\(\)\)",
+            ),
+            (
+                MINIMAL.replace("{method: er}", "{method: er_rnd}") + "algorithm: ppo\n",
+                r"MoEGuidePPOConfig.moe_guide\(method='er_rnd'\): PPO supports",
+            ),
+            (
+                MINIMAL + "variants: [{label: A, moe_guide: {method: er}}, {label: A, moe_guide: {method: er_rnd}}]\n",
+                r"two trials are both 'A' on env Pendulum-v1 with seed None \(variants 0 and 1\)",
+            ),
+            (
+                MINIMAL + "variants: [{label: A, training: {replay_buffer_config: {capacity: {grid_search: []}}}}]\n",
+                r"variants\[0\].training.replay_buffer_config.capacity: grid_search must be the only key and a "
+                r"non-empty list",
+            ),
+            (
+                MINIMAL + "variants: [{label: A, training: {gamma: 1.5}}]\n",
+                r"trial 'A': MoEGuideConfig.training\(gamma=1.5\): must be a number in \(0, 1\]",
+            ),
+            (
+                MINIMAL + "variants: [{label: A, training: {actor_lr: .nan}}]\n",
+                r"training\(actor_lr=nan\): must be a finite number > 0",
+            ),
+            (
+                MINIMAL + "variants: [{label: A, training: {train_batch_size_per_learner: 0}}]\n",
+                r"training\(train_batch_size_per_learner=0\): must be an integer >= 1",
+            ),
+            (
+                MINIMAL.replace("{env: Pendulum-v1}", "{env: rllib_moeguide/PointMaze_UMaze-v0}").replace(
+                    "{method: er}",
+                    "{method: er_pretrain, pretrain_steps: 100, demos: 'shipped:rllib_moeguide/PointMaze_UMaze-v0'}",
+                ),
+                r"trial 'er_pretrain': env 'rllib_moeguide/PointMaze_UMaze-v0': moe_guide pretrain_steps=100 "
+                r"resets episodes to demonstration "
+                r"states, which needs a Gymnasium MuJoCo env",
+            ),
             (MINIMAL + "cpus_per_trial: 2\n", r"unknown top-level key 'cpus_per_trial'"),
             (MINIMAL + "final_episodes: 0\n", r"final_episodes must be >= 1, got 0"),
             (MINIMAL + "reading: [a, b]\n", r"reading must be a str, got \['a', 'b'\]"),
-            (MINIMAL.replace("{env: Pendulum-v1}", "{env: rllib_moeguide/PointMaze_UMaze-v0, env_config: {action_repeat: 0}}"),
-             r"action_repeat must be an integer >= 1, got 0"),
-            (MINIMAL.replace("Pendulum-v1", "Swimer-v5"), r"trial 'er': env 'Swimer-v5' is not a registered Gymnasium env; did you mean \['Swimmer-v5'"),
-            (MINIMAL.replace("Pendulum-v1", "Swimmer-v5").replace("{method: er}", "{method: moe_guide, demos: 'shipped:Hopper-v5', l_min: 0.01, l_max: 0.1}"),
-             r"moe_guide\(demos='shipped:Hopper-v5'\): the demonstrations have 11 features but env 'Swimmer-v5' has 8 observation features"),
-            (MINIMAL.replace("Pendulum-v1", "Swimmer-v5").replace("{method: er}", "{method: moe_guide, demos: 'shipped:Swimmer-v5', gap: 1000, l_min: 0.01, l_max: 0.1}"),
-             r"moe_guide gap=1000 leaves 1 state\(s\) of 'shipped:Swimmer-v5'; the similarity model needs at least 2"),
-            (MINIMAL.replace("Pendulum-v1", "Swimmer-v5").replace("{method: er}", "{method: moe_guide, demos: 'shipped:Swimmer-v5', num_demos: 3, l_min: 0.01, l_max: 0.1}"),
-             r"num_demos=3.*holds only 1 episode"),
-            (MINIMAL.replace("Pendulum-v1", "Swimmer-v5").replace("{method: er}", "{method: moe_guide, demos: 'shipped:Swimmer-v5', drop_features: [9], l_min: 0.01, l_max: 0.1}"),
-             r"drop_features=\[9\]: drop_features: index 9 out of range for 8 features"),
-            (MINIMAL.replace("{method: er}", "{method: moe_guide, demos: 'shipped:Swimmer-v4', l_min: 0.01, l_max: 0.1}"),
-             r"shipped demonstrations are of the v5 envs, not 'Swimmer-v4'"),
+            (
+                MINIMAL.replace(
+                    "{env: Pendulum-v1}", "{env: rllib_moeguide/PointMaze_UMaze-v0, env_config: {action_repeat: 0}}"
+                ),
+                r"action_repeat must be an integer >= 1, got 0",
+            ),
+            (
+                MINIMAL.replace("Pendulum-v1", "Swimer-v5"),
+                r"trial 'er': env 'Swimer-v5' is not a registered Gymnasium env; did you mean \['Swimmer-v5'",
+            ),
+            (
+                MINIMAL.replace("Pendulum-v1", "Swimmer-v5").replace(
+                    "{method: er}", "{method: moe_guide, demos: 'shipped:Hopper-v5', l_min: 0.01, l_max: 0.1}"
+                ),
+                r"moe_guide\(demos='shipped:Hopper-v5'\): the demonstrations have 11 features but env "
+                r"'Swimmer-v5' has 8 observation features",
+            ),
+            (
+                MINIMAL.replace("Pendulum-v1", "Swimmer-v5").replace(
+                    "{method: er}",
+                    "{method: moe_guide, demos: 'shipped:Swimmer-v5', gap: 1000, l_min: 0.01, l_max: 0.1}",
+                ),
+                r"moe_guide gap=1000 leaves 1 state\(s\) of 'shipped:Swimmer-v5'; the similarity model needs "
+                r"at least 2",
+            ),
+            (
+                MINIMAL.replace("Pendulum-v1", "Swimmer-v5").replace(
+                    "{method: er}",
+                    "{method: moe_guide, demos: 'shipped:Swimmer-v5', num_demos: 3, l_min: 0.01, l_max: 0.1}",
+                ),
+                r"num_demos=3.*holds only 1 episode",
+            ),
+            (
+                MINIMAL.replace("Pendulum-v1", "Swimmer-v5").replace(
+                    "{method: er}",
+                    "{method: moe_guide, demos: 'shipped:Swimmer-v5', drop_features: [9], l_min: 0.01, l_max: 0.1}",
+                ),
+                r"drop_features=\[9\]: drop_features: index 9 out of range for 8 features",
+            ),
+            (
+                MINIMAL.replace(
+                    "{method: er}", "{method: moe_guide, demos: 'shipped:Swimmer-v4', l_min: 0.01, l_max: 0.1}"
+                ),
+                r"shipped demonstrations are of the v5 envs, not 'Swimmer-v4'",
+            ),
             ("just a string\n", r"the top level must be a mapping"),
             ("name: [unclosed\n", r"not valid YAML"),
         ],
@@ -102,7 +178,10 @@ class TestSchema:
             load_sweep("nope.yaml")
 
     def test_grid_expansion_over_variants_and_seeds(self, tmp_path):
-        path = write(tmp_path, MINIMAL + textwrap.dedent("""
+        path = write(
+            tmp_path,
+            MINIMAL
+            + textwrap.dedent("""
             seeds: [0, 1, 2]
             variants:
               - label: A
@@ -110,7 +189,8 @@ class TestSchema:
               - label: B
                 training: {tau: {grid_search: [0.005, 0.01]}}
                 moe_guide: {method: er_rnd}
-        """))
+        """),
+        )
         spec = load_sweep(path)
         assert len(spec.trials) == 2 * 2 * 3
         assert {t["label"] for t in spec.trials} == {"A", "B"}
@@ -126,10 +206,24 @@ class TestSchema:
 
 
 SHIPPED = {
-    "smoke.yaml": 2, "quickstart.yaml": 6, "maze.yaml": 165, "perfect.yaml": 100, "imperfect.yaml": 60, "sparse.yaml": 90,
-    "decay.yaml": 65, "lmin.yaml": 20, "gaps.yaml": 40, "experts.yaml": 20, "rnd_icm.yaml": 75,
-    "repro_swimmer.yaml": 24, "repro_sparse.yaml": 9, "repro_maze.yaml": 20, "reduced.yaml": 39, "sparse_reduced.yaml": 27,
-    "ppo.yaml": 12, "ablations.yaml": 54,
+    "smoke.yaml": 2,
+    "quickstart.yaml": 6,
+    "maze.yaml": 165,
+    "perfect.yaml": 100,
+    "imperfect.yaml": 60,
+    "sparse.yaml": 90,
+    "decay.yaml": 65,
+    "lmin.yaml": 20,
+    "gaps.yaml": 40,
+    "experts.yaml": 20,
+    "rnd_icm.yaml": 75,
+    "repro_swimmer.yaml": 24,
+    "repro_sparse.yaml": 9,
+    "repro_maze.yaml": 20,
+    "reduced.yaml": 39,
+    "sparse_reduced.yaml": 27,
+    "ppo.yaml": 12,
+    "ablations.yaml": 54,
 }
 
 
@@ -145,7 +239,9 @@ def shipped_dry_runs():
             rc = main(["--config", os.path.join(sys.argv[1], name), "--dry-run", "--budget", "0.5"])
             print("=== exit %d" % rc, flush=True)
     """)
-    proc = subprocess.run([sys.executable, "-c", code, CONFIGS, *sorted(SHIPPED)], capture_output=True, text=True, timeout=900, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-c", code, CONFIGS, *sorted(SHIPPED)], capture_output=True, text=True, timeout=900, cwd=ROOT
+    )
     runs = {}
     for chunk in proc.stdout.split("=== dry run of ")[1:]:
         name, _, rest = chunk.partition("\n")
@@ -165,7 +261,10 @@ def test_dry_run_counts_for_shipped_configs(shipped_dry_runs, name, trials):
     spec = load_sweep(os.path.join(CONFIGS, name))
     total = trials * spec.scaled_stop(0.5)
     rate = 310 if spec.algorithm == "ppo" else 45
-    assert f"cost: {trials} trial(s) x {spec.scaled_stop(0.5)} env steps = {total:,} env steps, about {total / rate / 3600:,.1f} core-hours" in stdout
+    assert (
+        f"cost: {trials} trial(s) x {spec.scaled_stop(0.5)} env steps = {total:,} env steps, about "
+        f"{total / rate / 3600:,.1f} core-hours" in stdout
+    )
 
 
 def test_a_ppo_sweep_builds_ppo_configs_and_plans_say_so(tmp_path):
@@ -196,11 +295,15 @@ def test_resume_refuses_another_algorithm(tmp_path):
 
 def test_only_selects_variants_by_label():
     config = os.path.join(CONFIGS, "repro_sparse.yaml")
-    proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--only", "ER-only", "--only", "MoE-GUIDE (calibrated)")
+    proc = run(
+        "rllib_moeguide.tune", "--config", config, "--dry-run", "--only", "ER-only", "--only", "MoE-GUIDE (calibrated)"
+    )
     assert proc.returncode == 0, proc.stderr
     listed = [line for line in proc.stdout.splitlines() if line.strip().startswith("[")]
     assert ": 6 trial(s)," in proc.stdout and len(listed) == 6
-    assert sum("ER-only" in line for line in listed) == 3 and sum("MoE-GUIDE (calibrated)" in line for line in listed) == 3
+    assert (
+        sum("ER-only" in line for line in listed) == 3 and sum("MoE-GUIDE (calibrated)" in line for line in listed) == 3
+    )
     assert not any("paper settings" in line for line in listed)
     proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--only", "MoE-GUIDE")
     assert proc.returncode == 2 and "--only 'MoE-GUIDE': no variant has this label" in proc.stderr
@@ -209,7 +312,18 @@ def test_only_selects_variants_by_label():
 
 def test_env_selects_the_trials_of_one_env():
     config = os.path.join(CONFIGS, "reduced.yaml")
-    proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--env", "Ant-v5", "--env", "Swimmer-v5", "--only", "MoE-GUIDE")
+    proc = run(
+        "rllib_moeguide.tune",
+        "--config",
+        config,
+        "--dry-run",
+        "--env",
+        "Ant-v5",
+        "--env",
+        "Swimmer-v5",
+        "--only",
+        "MoE-GUIDE",
+    )
     assert proc.returncode == 0, proc.stderr
     listed = [line for line in proc.stdout.splitlines() if line.strip().startswith("[")]
     assert len(listed) == 6 and ": 6 trial(s)," in proc.stdout
@@ -217,7 +331,10 @@ def test_env_selects_the_trials_of_one_env():
     assert all("  decay auto=0.99999  pretrain auto=10000" in line for line in listed)  # what the defaults resolve to
     assert "--env Ant-v5 --env Swimmer-v5: only the trials on these envs" in proc.stdout
     proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--env", "Hopper-v4")
-    assert proc.returncode == 2 and "--env 'Hopper-v4': no trial runs on this env; the trials' envs: ['Hopper-v5'" in proc.stderr
+    assert (
+        proc.returncode == 2
+        and "--env 'Hopper-v4': no trial runs on this env; the trials' envs: ['Hopper-v5'" in proc.stderr
+    )
 
 
 def test_seeds_replace_the_files_seeds():
@@ -229,7 +346,10 @@ def test_seeds_replace_the_files_seeds():
     assert "--seeds 3 4: these seeds instead of the file's" in proc.stdout
     for bad in (["3", "3"], ["-1"]):
         proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--seeds", *bad)
-        assert proc.returncode == 2 and f"error: --seeds must be distinct integers >= 0, got {' '.join(bad)}" in proc.stderr
+        assert (
+            proc.returncode == 2
+            and f"error: --seeds must be distinct integers >= 0, got {' '.join(bad)}" in proc.stderr
+        )
     assert load_sweep(config, seeds=[7]).trials[0]["sections"]["debugging"]["seed"] == 7
 
 
@@ -324,7 +444,13 @@ def test_report_counts_checkpoint_episodes_over_the_whole_run(tmp_path):
 
     experiment = tmp_path / "smoke"
     shutil.copytree(RECORDED, experiment)
-    record = lambda steps, cps: {"env_steps": steps, "return": float(cps), "length": 100, "intrinsic_return": None, "checkpoints": cps}  # noqa: E731
+    record = lambda steps, cps: {
+        "env_steps": steps,
+        "return": float(cps),
+        "length": 100,
+        "intrinsic_return": None,
+        "checkpoints": cps,
+    }  # noqa: E731
     trials = {p.name: p for p in experiment.iterdir() if (p / "params.json").is_file()}
     er = next(p for n, p in trials.items() if "ER-only" in n)
     moe = next(p for n, p in trials.items() if "MoE-GUIDE" in n)
@@ -335,7 +461,9 @@ def test_report_counts_checkpoint_episodes_over_the_whole_run(tmp_path):
     assert proc.returncode == 0, proc.stderr
     per_trial = pd.read_csv(experiment / "report" / "final_per_trial.csv").set_index("row")
     assert per_trial.loc["MoE-GUIDE", "final_checkpoints"] == 0.0
-    assert per_trial.loc["MoE-GUIDE", ["recorded_episodes", "episodes_with_checkpoints", "first_checkpoint_env_steps"]].tolist() == [4, 2, 200]
+    assert per_trial.loc[
+        "MoE-GUIDE", ["recorded_episodes", "episodes_with_checkpoints", "first_checkpoint_env_steps"]
+    ].tolist() == [4, 2, 200]
     assert per_trial.loc["ER-only", ["recorded_episodes", "episodes_with_checkpoints"]].tolist() == [3, 0]
     assert pd.isna(per_trial.loc["ER-only", "first_checkpoint_env_steps"])
     table = (experiment / "report" / "checkpoints_reached.md").read_text()
@@ -371,15 +499,29 @@ def test_report_counts_the_pretraining_episodes_that_reached_a_checkpoint(tmp_pa
     for result, pretraining in zip(results, (1.0, 1.0, 0.0, 0.0)):  # pretraining until the end of iteration 2
         result["moe_guide"]["pretraining"] = pretraining
     (moe / "result.json").write_text("\n".join(json.dumps(r) for r in results) + "\n")
-    record = lambda steps, cps: {"env_steps": steps, "return": float(cps), "length": 100, "intrinsic_return": 1.0, "checkpoints": cps}  # noqa: E731
-    for iteration, episodes in ((1, [record(100, 0), record(200, 1)]), (2, [record(300, 0)]), (3, [record(400, 2), record(500, 1)])):
+    record = lambda steps, cps: {
+        "env_steps": steps,
+        "return": float(cps),
+        "length": 100,
+        "intrinsic_return": 1.0,
+        "checkpoints": cps,
+    }  # noqa: E731
+    for iteration, episodes in (
+        (1, [record(100, 0), record(200, 1)]),
+        (2, [record(300, 0)]),
+        (3, [record(400, 2), record(500, 1)]),
+    ):
         append_episodes(str(moe), iteration, float(iteration), episodes)
         append_episodes(str(er), iteration, float(iteration), [record(100 * iteration, 1)])
     proc = run("rllib_moeguide.report", str(experiment))
     assert proc.returncode == 0, proc.stderr
     per_trial = pd.read_csv(experiment / "report" / "final_per_trial.csv").set_index("row")
-    assert per_trial.loc["MoE-GUIDE", ["pretraining_episodes", "pretraining_episodes_with_checkpoints", "episodes_with_checkpoints"]].tolist() == [3, 1, 3]
-    assert per_trial.loc["ER-only", ["pretraining_episodes", "pretraining_episodes_with_checkpoints"]].isna().all()  # not logged
+    assert per_trial.loc[
+        "MoE-GUIDE", ["pretraining_episodes", "pretraining_episodes_with_checkpoints", "episodes_with_checkpoints"]
+    ].tolist() == [3, 1, 3]
+    assert (
+        per_trial.loc["ER-only", ["pretraining_episodes", "pretraining_episodes_with_checkpoints"]].isna().all()
+    )  # not logged
     table = (experiment / "report" / "checkpoints_reached.md").read_text()
     assert "| MoE-GUIDE | Swimmer-v5 | 1 of 1 | seed 0: 3 / 5, first at 200; in pretraining 1 / 3 |" in table
     assert "| ER-only | Swimmer-v5 | 1 of 1 | seed 0: 3 / 3, first at 100 |" in table
@@ -397,11 +539,25 @@ def test_report_counts_falls_in_sparse_locomotion_envs(tmp_path):
     trials = sorted(p for p in experiment.iterdir() if (p / "params.json").is_file())
     for trial in trials:  # the recorded Swimmer trials, relabelled as SparseAnt with 100-step episodes
         params = json.loads((trial / "params.json").read_text())
-        params["trial"]["sections"]["environment"] = {"env": "rllib_moeguide/SparseAnt-v5", "env_config": {"max_episode_steps": 100}}
+        params["trial"]["sections"]["environment"] = {
+            "env": "rllib_moeguide/SparseAnt-v5",
+            "env_config": {"max_episode_steps": 100},
+        }
         (trial / "params.json").write_text(json.dumps(params))
-    record = lambda steps, length, x=0.0: {"env_steps": steps, "return": 0.0, "length": length, "intrinsic_return": None,  # noqa: E731
-                                            "checkpoints": 0, "x_progress": x}
-    append_episodes(str(trials[0]), 1, 1.0, [record(40, 40, 0.5), record(140, 100, 4.25), record(160, 20, -1.0), record(260, 100, 2.0)])
+    record = lambda steps, length, x=0.0: {
+        "env_steps": steps,
+        "return": 0.0,
+        "length": length,
+        "intrinsic_return": None,  # noqa: E731
+        "checkpoints": 0,
+        "x_progress": x,
+    }
+    append_episodes(
+        str(trials[0]),
+        1,
+        1.0,
+        [record(40, 40, 0.5), record(140, 100, 4.25), record(160, 20, -1.0), record(260, 100, 2.0)],
+    )
     append_episodes(str(trials[1]), 1, 1.0, [record(100, 100), record(200, 100)])
     proc = run("rllib_moeguide.report", str(experiment), "--final-episodes", "2")
     assert proc.returncode == 0, proc.stderr
@@ -411,9 +567,13 @@ def test_report_counts_falls_in_sparse_locomotion_envs(tmp_path):
     assert "2 fell; furthest x 4.2" in (experiment / "report" / "checkpoints_reached.md").read_text()
     assert (experiment / "report" / "final_falls.md").is_file()
     # where the bodies ended up: the final window's mean and the run's furthest episode end
-    assert per_trial.loc[trials[0].name, "final_x_progress"] == 0.5 and per_trial.loc[trials[0].name, "furthest_x_progress"] == 4.25
+    assert (
+        per_trial.loc[trials[0].name, "final_x_progress"] == 0.5
+        and per_trial.loc[trials[0].name, "furthest_x_progress"] == 4.25
+    )
     assert "Final mean x progress" in (experiment / "report" / "final_x_progress.md").read_text()
-    # Without an env_config limit (as the sweep files run them) the wrapped dense env's 1000 steps is the limit: all fell.
+    # Without an env_config limit (as the sweep files run them) the wrapped dense env's 1000 steps is the limit:
+    # all fell.
     for trial in trials:
         params = json.loads((trial / "params.json").read_text())
         params["trial"]["sections"]["environment"] = {"env": "rllib_moeguide/SparseAnt-v5"}
@@ -437,29 +597,51 @@ def test_report_on_a_missing_dir():
 
 
 def test_quickstart_smoke_run_ends_with_a_summary_a_newcomer_can_read(tmp_path):
-    """`make run`'s sweep at 15 % of its budget (720 env steps a trial, past the learning start): all 6 trials, the summary."""
-    proc = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "quickstart.yaml"), "--output", str(tmp_path), "--budget", "0.15",
-               timeout=900)
+    """`make run`'s sweep at 15 % of its budget (720 env steps a trial, past the learning start): all 6 trials,
+    the summary."""
+    proc = run(
+        "rllib_moeguide.tune",
+        "--config",
+        os.path.join(CONFIGS, "quickstart.yaml"),
+        "--output",
+        str(tmp_path),
+        "--budget",
+        "0.15",
+        timeout=900,
+    )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     per_trial = (tmp_path / "quickstart" / "report" / "final_per_trial.csv").read_text().splitlines()
     assert len(per_trial) == 1 + 6 and all("rllib_moeguide/PointMaze_Medium-v0" in line for line in per_trial[1:])
-    closing = proc.stdout[proc.stdout.index("== quickstart: "):]
+    closing = proc.stdout[proc.stdout.index("== quickstart: ") :]
     lines = closing.splitlines()
-    assert lines[0].startswith("== quickstart: 6 trial(s) finished in ") and "2 method(s)/setting(s) x 3 seed(s), 720 env steps each" in lines[0]
-    assert lines[1] == ("rllib_moeguide/PointMaze_Medium-v0 -- final extrinsic return (each trial: mean of its last 10 episodes; "
-                        "mean ± std over seeds)")
-    assert lines[2].lstrip().startswith("ER-only") and lines[3].lstrip().startswith("MoE-GUIDE") and "vs ER-only: " in lines[3]
+    assert (
+        lines[0].startswith("== quickstart: 6 trial(s) finished in ")
+        and "2 method(s)/setting(s) x 3 seed(s), 720 env steps each" in lines[0]
+    )
+    assert lines[1] == (
+        "rllib_moeguide/PointMaze_Medium-v0 -- final extrinsic return (each trial: mean of its last 10 episodes; "
+        "mean ± std over seeds)"
+    )
+    assert (
+        lines[2].lstrip().startswith("ER-only")
+        and lines[3].lstrip().startswith("MoE-GUIDE")
+        and "vs ER-only: " in lines[3]
+    )
     assert "goal/checkpoints reached per episode" in lines[2]
     assert "What it means:" in closing and "Next: " in closing  # the sweep file's reading: text
     for name in ("final_extrinsic.md", "learning_curves.png", "trajectories.png"):
-        assert f"{tmp_path}/quickstart/report/{name}" in closing and (tmp_path / "quickstart" / "report" / name).is_file()
+        assert (
+            f"{tmp_path}/quickstart/report/{name}" in closing and (tmp_path / "quickstart" / "report" / name).is_file()
+        )
     # The maze picture draws each trial's final policy: a whole episode from the maze's start cell.
     import pandas as pd
 
     from rllib_moeguide.envs.maze import MAZES
     from rllib_moeguide.tune.trajectories import final_paths, maze_cell_xy
 
-    paths = final_paths(str(tmp_path / "quickstart"), pd.read_csv(tmp_path / "quickstart" / "report" / "final_per_trial.csv"))
+    paths = final_paths(
+        str(tmp_path / "quickstart"), pd.read_csv(tmp_path / "quickstart" / "report" / "final_per_trial.csv")
+    )
     layout, start, _, _ = MAZES["medium"]
     assert len(paths) == 6 and all(len(p) == 121 for p in paths.values())  # 120 agent steps + the reset
     assert all(abs(p[0] - maze_cell_xy(layout, *start)).max() < 0.5 for p in paths.values())
@@ -485,8 +667,12 @@ def _interrupted_sweep(tmp_path, text, name, ready):
     config.write_text(text)
     out = tmp_path / "out"
     with open(tmp_path / "interrupted.log", "w") as log:
-        proc = subprocess.Popen([sys.executable, "-m", "rllib_moeguide.tune", "--config", str(config), "--output", str(out)],
-                                cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "rllib_moeguide.tune", "--config", str(config), "--output", str(out)],
+            cwd=ROOT,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
         deadline = time.time() + 600
         while not ready(out) and time.time() < deadline and proc.poll() is None:
             time.sleep(1)
@@ -522,11 +708,22 @@ def test_resume_continues_an_interrupted_sweep_without_losing_finished_trials(tm
     assert len(done) == 1, "the sweep was expected to be interrupted after its first trial"
     # The interrupted run says it is partial, in its last lines and in the report, and does not exit 0.
     assert returncode == 1, said[-3000:]
-    assert said.strip().splitlines()[-1] == "partial: 1 of 2 trials finished (400 env steps each); continue with `--resume`"
+    assert (
+        said.strip().splitlines()[-1]
+        == "partial: 1 of 2 trials finished (400 env steps each); continue with `--resume`"
+    )
     assert "**partial: 1 of 2 trials finished" in (out / "smoke" / "report" / "final_extrinsic.md").read_text()
     first_lines = (done[0] / "result.json").read_text()
 
-    resumed = run("rllib_moeguide.tune", "--config", str(tmp_path / "sequential.yaml"), "--output", str(out), "--resume", timeout=900)
+    resumed = run(
+        "rllib_moeguide.tune",
+        "--config",
+        str(tmp_path / "sequential.yaml"),
+        "--output",
+        str(out),
+        "--resume",
+        timeout=900,
+    )
     assert resumed.returncode == 0, resumed.stdout[-3000:] + resumed.stderr[-3000:]
     assert len(finished_trials(out)) == 2
     assert (done[0] / "result.json").read_text() == first_lines  # the finished trial was not rerun
@@ -547,7 +744,9 @@ def test_a_resumed_trial_keeps_its_replay_buffer(tmp_path):
     text = open(os.path.join(CONFIGS, "smoke.yaml")).read()
     # 30 iterations of 100 env steps, a checkpoint after each: the interrupt lands mid-run on a fast box too (a minimum
     # time per iteration would not do: the fast path fills it with more steps, and the trial ends in two iterations).
-    text = text.replace("stop_env_steps: 400", "stop_env_steps: 3000").replace("checkpoint_every: 2", "checkpoint_every: 1")
+    text = text.replace("stop_env_steps: 400", "stop_env_steps: 3000").replace(
+        "checkpoint_every: 2", "checkpoint_every: 1"
+    )
     text = text.replace("  - label: ER-only\n    moe_guide: {method: er}\n", "")
     text = text.replace("{method: moe_guide, decay: 0.999999}", "{method: moe_guide, decay: 0.999, novelty: recent}")
     assert "stop_env_steps: 3000" in text and "label: ER-only" not in text and "novelty: recent" in text
@@ -564,13 +763,16 @@ def test_a_resumed_trial_keeps_its_replay_buffer(tmp_path):
         size = state["replay_buffer"]["size"]
         assert 0 < size < 3000 and size == state["guidance"]["env_steps"] == state["guidance"]["num_r_sim_computed"]
 
-    resumed = run("rllib_moeguide.tune", "--config", str(tmp_path / "one.yaml"), "--output", str(out), "--resume", timeout=900)
+    resumed = run(
+        "rllib_moeguide.tune", "--config", str(tmp_path / "one.yaml"), "--output", str(out), "--resume", timeout=900
+    )
     assert resumed.returncode == 0, resumed.stdout[-3000:] + resumed.stderr[-3000:]
     trial = checkpoints(out)[-1].parent
     after = _checkpoint_state(checkpoints(out)[-1])
     buffer = after["replay_buffer"]
     # Every env step of the whole run is in the buffer, the checkpoint's first and unchanged.
     assert buffer["size"] == buffer["num_added"] == after["guidance"]["env_steps"] >= 3000
+
     # The buffer the trial was restored with is one of the saved ones, unchanged at the front of the final buffer.
     def kept_in_place(state):
         kept = state["replay_buffer"]
@@ -583,7 +785,9 @@ def test_a_resumed_trial_keeps_its_replay_buffer(tmp_path):
     assert after["guidance"]["num_r_sim_computed"] == buffer["num_added"]
     # beta continued: the first result after the restore is beta0 * decay**(env steps of the whole run).
     rows = [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
-    restored = next(r for r in rows if r.get("iterations_since_restore") == 1 and r["moe_guide"]["env_steps"] > kept["size"])
+    restored = next(
+        r for r in rows if r.get("iterations_since_restore") == 1 and r["moe_guide"]["env_steps"] > kept["size"]
+    )
     assert restored["moe_guide"]["beta"] == pytest.approx(0.999 ** restored["moe_guide"]["env_steps"], rel=1e-9)
     # The episode records span the whole run, the episodes before the checkpoint included (a resumed sweep once
     # replaced the output's episodes.csv with a file begun at the restored iteration): 100-step episodes end every
@@ -601,19 +805,27 @@ def test_an_interrupt_before_later_trials_exist_still_counts_them(tmp_path):
     the run is partial with 0 of 2 trials finished (it once counted only the trials Tune had created: "0 of 1",
     and "1 of 1" -- exit 0 -- when the interrupt fell between the two)."""
     text = open(os.path.join(CONFIGS, "smoke.yaml")).read().replace("max_concurrent: 2", "max_concurrent: 1")
-    # 30 iterations of 100 env steps: the interrupt lands inside the first trial on a fast or a loaded box (a minimum time
+    # 30 iterations of 100 env steps: the interrupt lands inside the first trial on a fast or a loaded box (a
+    # minimum time
     # per iteration would not do: the fast path fills it with more steps, and a loaded driver may handle the interrupt
     # after the trial has already reached its stop -- "1 of 2").
     text = text.replace("stop_env_steps: 400", "stop_env_steps: 3000")
     assert "stop_env_steps: 3000" in text
     # Interrupted during the first trial, after its first result: the second does not exist yet.
-    returncode, _, said = _interrupted_sweep(tmp_path, text, "slow.yaml", lambda out: bool(list((out / "smoke").glob("*/result.json"))))
+    returncode, _, said = _interrupted_sweep(
+        tmp_path, text, "slow.yaml", lambda out: bool(list((out / "smoke").glob("*/result.json")))
+    )
     assert returncode == 1, said[-3000:]
-    assert said.strip().splitlines()[-1] == "partial: 0 of 2 trials finished (3000 env steps each); continue with `--resume`"
+    assert (
+        said.strip().splitlines()[-1]
+        == "partial: 0 of 2 trials finished (3000 env steps each); continue with `--resume`"
+    )
 
 
 def test_resume_without_a_previous_sweep(tmp_path):
-    proc = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", str(tmp_path), "--resume")
+    proc = run(
+        "rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", str(tmp_path), "--resume"
+    )
     assert proc.returncode == 2 and "no restorable sweep" in proc.stderr
 
 
@@ -625,28 +837,42 @@ def _free_port():
         return sock.getsockname()[1]
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _can_hide_files():
     """What tests/cli/test_cluster.py needs (a private mount namespace): where it runs, it covers --address."""
-    return shutil.which("unshare") is not None and subprocess.run(["unshare", "-m", "true"], capture_output=True).returncode == 0
+    return (
+        shutil.which("unshare") is not None
+        and subprocess.run(["unshare", "-m", "true"], capture_output=True).returncode == 0
+    )
 
 
 @pytest.mark.rllib
-@pytest.mark.skipif(_can_hide_files(), reason="tests/cli/test_cluster.py runs a sweep with --address on a two-node cluster here")
+@pytest.mark.skipif(
+    _can_hide_files(), reason="tests/cli/test_cluster.py runs a sweep with --address on a two-node cluster here"
+)
 def test_address_joins_a_running_ray_cluster(tmp_path):
     """A real single-node cluster started with `ray start --head`; the sweep runs its trials there (where the two-node
     test of tests/cli/test_cluster.py cannot run: it is the only test of --address then)."""
-    import time
-
     import tempfile
+    import time
 
     ray_cli = os.path.join(os.path.dirname(sys.executable), "ray")
     port = _free_port()
     ray_tmp = tempfile.mkdtemp(prefix="rt", dir="/tmp")  # short: Ray's Unix sockets live under it (107-char limit)
     head = subprocess.Popen(
-        [ray_cli, "start", "--head", "--block", f"--port={port}", "--node-ip-address=127.0.0.1", "--num-cpus=2",
-         "--include-dashboard=false", f"--temp-dir={ray_tmp}"],
-        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        [
+            ray_cli,
+            "start",
+            "--head",
+            "--block",
+            f"--port={port}",
+            "--node-ip-address=127.0.0.1",
+            "--num-cpus=2",
+            "--include-dashboard=false",
+            f"--temp-dir={ray_tmp}",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
     )
     try:
         address = f"127.0.0.1:{port}"
@@ -658,8 +884,16 @@ def test_address_joins_a_running_ray_cluster(tmp_path):
             time.sleep(2)
         else:
             pytest.fail("the Ray head node did not come up")
-        proc = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", str(tmp_path / "out"),
-                   "--address", address, timeout=900)
+        proc = run(
+            "rllib_moeguide.tune",
+            "--config",
+            os.path.join(CONFIGS, "smoke.yaml"),
+            "--output",
+            str(tmp_path / "out"),
+            "--address",
+            address,
+            timeout=900,
+        )
         assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
         assert "started a local Ray instance" not in proc.stdout
         assert f"joined the Ray cluster at {address}: 1 node(s), 2 CPUs" in proc.stdout
@@ -672,11 +906,14 @@ def test_address_joins_a_running_ray_cluster(tmp_path):
         shutil.rmtree(ray_tmp, ignore_errors=True)
 
 
-@pytest.mark.parametrize("resources, threads", [
-    ({"resources": {"num_cpus_for_main_process": 0.2}, "learners": {"num_cpus_per_learner": 0.2}}, 1),
-    ({}, 1),  # RLlib's default request: one CPU
-    ({"resources": {"num_cpus_for_main_process": 2}}, 2),
-])
+@pytest.mark.parametrize(
+    "resources, threads",
+    [
+        ({"resources": {"num_cpus_for_main_process": 0.2}, "learners": {"num_cpus_per_learner": 0.2}}, 1),
+        ({}, 1),  # RLlib's default request: one CPU
+        ({"resources": {"num_cpus_for_main_process": 2}}, 2),
+    ],
+)
 def test_trials_use_as_many_torch_threads_as_they_have_cpus(tmp_path, resources, threads):
     import torch
 
@@ -734,7 +971,9 @@ def test_a_sweep_of_the_first_layout_resumes_with_todays_code(tmp_path):
     shutil.copy(os.path.join(legacy, "sweep.yaml"), tmp_path / "sweep.yaml")
     (trial_dir,) = [d for d in (out / "legacy").iterdir() if d.is_dir()]
     before = (trial_dir / "result.json").read_text().splitlines()
-    proc = run("rllib_moeguide.tune", "--config", str(tmp_path / "sweep.yaml"), "--output", str(out), "--resume", timeout=900)
+    proc = run(
+        "rllib_moeguide.tune", "--config", str(tmp_path / "sweep.yaml"), "--output", str(out), "--resume", timeout=900
+    )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     after = (trial_dir / "result.json").read_text().splitlines()
     assert after[: len(before)] == before and len(after) > len(before)  # continued, not restarted
@@ -771,15 +1010,23 @@ def test_final_figures_are_the_mean_of_the_last_recorded_episodes(tmp_path):
     (trial_dir,) = [d for d in (out / "episodes").iterdir() if (d / "params.json").is_file()]
     episodes = pd.read_csv(trial_dir / "episodes.csv")
     assert list(episodes["length"]) == [200] * 6 and list(episodes["env_steps"]) == [200, 400, 600, 800, 1000, 1200]
-    assert episodes["intrinsic_return"].isna().all() and episodes["checkpoints"].isna().all()  # er without a model; not a sparse env
+    assert (
+        episodes["intrinsic_return"].isna().all() and episodes["checkpoints"].isna().all()
+    )  # er without a model; not a sparse env
     # The recorded returns are the env's own episode sums: where exactly one episode ended in an
     # iteration, RLlib's episode_return_mean of that iteration is that episode's return.
     results = [json.loads(line) for line in (trial_dir / "result.json").read_text().splitlines()]
-    single = {r["training_iteration"]: r["env_runners"]["episode_return_mean"] for r in results if r["env_runners"].get("num_episodes") == 1}
+    single = {
+        r["training_iteration"]: r["env_runners"]["episode_return_mean"]
+        for r in results
+        if r["env_runners"].get("num_episodes") == 1
+    }
     assert len(single) == 6
     for _, episode in episodes.iterrows():
         assert episode["return"] == pytest.approx(single[episode["training_iteration"]], rel=1e-9)
-    assert "episodes" not in results[-1]["moe_guide"]  # taken out of the result by the recorder (progress.csv stays flat)
+    assert (
+        "episodes" not in results[-1]["moe_guide"]
+    )  # taken out of the result by the recorder (progress.csv stays flat)
     per_trial = pd.read_csv(out / "episodes" / "report" / "final_per_trial.csv")
     assert per_trial.loc[0, "final_extrinsic"] == pytest.approx(episodes["return"].iloc[-4:].mean())
     assert per_trial.loc[0, "episodes"] == 4 and per_trial.loc[0, "final_length"] == 200
@@ -788,13 +1035,21 @@ def test_final_figures_are_the_mean_of_the_last_recorded_episodes(tmp_path):
     # The report CLI can take another window.
     again = run("rllib_moeguide.report", str(out / "episodes"), "--final-episodes", "2")
     assert again.returncode == 0 and "last 2 episodes" in again.stdout
-    assert pd.read_csv(out / "episodes" / "report" / "final_per_trial.csv").loc[0, "final_extrinsic"] == pytest.approx(episodes["return"].iloc[-2:].mean())
+    assert pd.read_csv(out / "episodes" / "report" / "final_per_trial.csv").loc[0, "final_extrinsic"] == pytest.approx(
+        episodes["return"].iloc[-2:].mean()
+    )
 
 
 def test_episode_records_of_a_resumed_trial_keep_the_continuing_run(tmp_path):
     from rllib_moeguide.tune.episodes import append_episodes, read_episodes
 
-    record = lambda steps, ret: {"env_steps": steps, "return": ret, "length": 100, "intrinsic_return": None, "checkpoints": None}  # noqa: E731
+    record = lambda steps, ret: {
+        "env_steps": steps,
+        "return": ret,
+        "length": 100,
+        "intrinsic_return": None,
+        "checkpoints": None,
+    }  # noqa: E731
     append_episodes(str(tmp_path), 1, 1.0, [record(100, 1.0)])
     append_episodes(str(tmp_path), 2, 2.0, [record(200, 2.0), record(250, 2.5)])
     append_episodes(str(tmp_path), 3, 3.0, [record(300, 3.0)])
@@ -815,44 +1070,81 @@ def test_a_file_begun_before_a_new_column_grows_on_in_its_own_columns(tmp_path):
 
     old = [c for c in COLUMNS if c != "x_progress"]
     (tmp_path / "episodes.csv").write_text(",".join(old) + "\n" + "1,1.0,100,5.0,100,,\n")
-    append_episodes(str(tmp_path), 2, 2.0, [{"env_steps": 200, "return": 6.0, "length": 100, "intrinsic_return": None,
-                                             "checkpoints": 1, "x_progress": 3.5}])
+    append_episodes(
+        str(tmp_path),
+        2,
+        2.0,
+        [
+            {
+                "env_steps": 200,
+                "return": 6.0,
+                "length": 100,
+                "intrinsic_return": None,
+                "checkpoints": 1,
+                "x_progress": 3.5,
+            }
+        ],
+    )
     assert (tmp_path / "episodes.csv").read_text().splitlines()[0] == ",".join(old)
     rows = read_episodes(str(tmp_path))
     assert [(r["env_steps"], r["return"], r["checkpoints"]) for r in rows] == [(100, 5.0, None), (200, 6.0, 1)]
     assert "x_progress" not in rows[1]
     # a new file has every column; numpy numbers (what MuJoCo's infos hold) are written as plain numbers and read back
-    append_episodes(str(tmp_path / "new"), 1, 1.0, [{"env_steps": np.int64(100), "return": np.float32(1.5), "length": 100,
-                                                     "checkpoints": np.int64(2), "x_progress": np.float64(2.25)}])
+    append_episodes(
+        str(tmp_path / "new"),
+        1,
+        1.0,
+        [
+            {
+                "env_steps": np.int64(100),
+                "return": np.float32(1.5),
+                "length": 100,
+                "checkpoints": np.int64(2),
+                "x_progress": np.float64(2.25),
+            }
+        ],
+    )
     assert "np." not in (tmp_path / "new" / "episodes.csv").read_text()
     # such a row written by an older version is not lost silently
     bad = tmp_path / "bad"
     bad.mkdir()
-    (bad / "episodes.csv").write_text(",".join(COLUMNS) + "\n1,1.0,100,5.0,100,,0,np.float64(1.5)\n2,2.0,200,6.0,100,,0,0.5\n")
-    with pytest.warns(UserWarning, match=r"episodes.csv: skipped 1 row\(s\) with values that are not numbers \(first, line 2"):
+    (bad / "episodes.csv").write_text(
+        ",".join(COLUMNS) + "\n1,1.0,100,5.0,100,,0,np.float64(1.5)\n2,2.0,200,6.0,100,,0,0.5\n"
+    )
+    with pytest.warns(
+        UserWarning, match=r"episodes.csv: skipped 1 row\(s\) with values that are not numbers \(first, line 2"
+    ):
         assert [r["env_steps"] for r in read_episodes(str(bad))] == [200]
     row = read_episodes(str(tmp_path / "new"))[0]
     assert (row["env_steps"], row["return"], row["checkpoints"], row["x_progress"]) == (100, 1.5, 2, 2.25)
 
 
 def test_budget_rescales_the_schedules_unless_asked_not_to(tmp_path):
-    text = MINIMAL.replace("{method: er}", "{method: er, decay: 0.99, pretrain_steps: 1000, demos: x.npz}") + textwrap.dedent("""
+    text = MINIMAL.replace(
+        "{method: er}", "{method: er, decay: 0.99, pretrain_steps: 1000, demos: x.npz}"
+    ) + textwrap.dedent("""
         variants:
           - label: A
             moe_guide: {method: er}
           - label: B
             moe_guide: {method: er, pretrain_steps: 0}
     """)
-    path = write(tmp_path, text.replace("demos: x.npz", "demos: 'shipped:Swimmer-v5'").replace("Pendulum-v1", "Swimmer-v5"))
+    path = write(
+        tmp_path, text.replace("demos: x.npz", "demos: 'shipped:Swimmer-v5'").replace("Pendulum-v1", "Swimmer-v5")
+    )
     from rllib_moeguide.tune.sweep import rescale_schedules
 
     spec = load_sweep(path)
     changes = rescale_schedules(spec, 0.1)
     a, b = (trial["sections"]["moe_guide"] for trial in spec.trials)
-    assert a["decay"] == pytest.approx(0.99**10) and a["pretrain_steps"] == 100 and changes[0]["pretrain_steps"] == (1000, 100)
+    assert (
+        a["decay"] == pytest.approx(0.99**10)
+        and a["pretrain_steps"] == 100
+        and changes[0]["pretrain_steps"] == (1000, 100)
+    )
     assert b["pretrain_steps"] == 0 and "pretrain_steps" not in changes[1]  # off stays off
     # beta at the reduced run's last step equals the full run's: 0.99**100 == (0.99**10)**10
-    assert a["decay"] ** spec.scaled_stop(0.1) == pytest.approx(0.99 ** spec.stop_env_steps)
+    assert a["decay"] ** spec.scaled_stop(0.1) == pytest.approx(0.99**spec.stop_env_steps)
     proc = run("rllib_moeguide.tune", "--config", path, "--budget", "0.1", "--dry-run")
     assert proc.returncode == 0, proc.stderr
     assert "decay 0.99->0.904382075" in proc.stdout and "pretrain_steps 1000->100" in proc.stdout
@@ -868,14 +1160,16 @@ def test_budget_rescales_the_schedules_unless_asked_not_to(tmp_path):
     from rllib_moeguide.tune.sweep import validated_config
 
     config = validated_config(spec_default.trials[0])
-    assert config.decay == "auto" and config.resolved_decay() ** 50 == pytest.approx(0.999999 ** 1_000_000)
+    assert config.decay == "auto" and config.resolved_decay() ** 50 == pytest.approx(0.999999**1_000_000)
 
 
 def test_output_that_is_a_file_is_a_one_line_error(tmp_path):
     target = tmp_path / "taken"
     target.write_text("not a directory")
     proc = run("rllib_moeguide.tune", "--config", write(tmp_path, MINIMAL), "--output", str(target))
-    assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [f"error: --output {str(target)!r} is a file; give a directory (created if missing)"]
+    assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [
+        f"error: --output {str(target)!r} is a file; give a directory (created if missing)"
+    ]
 
 
 def test_a_second_run_into_the_same_output_is_refused(tmp_path):
@@ -923,43 +1217,76 @@ def test_a_plan_stored_before_planned_env_steps_existed_is_not_a_change(tmp_path
 
 @pytest.mark.rllib
 def test_smoke_sweep_end_to_end_into_a_filesystem_uri(tmp_path):
-    """The CI smoke sweep with --output as a URI (here file://, through pyarrow like s3:// or gs://): Tune's storage, our
+    """The CI smoke sweep with --output as a URI (here file://, through pyarrow like s3:// or gs://): Tune's
+    storage, our
     plan, records and report go there; fitted models are cached locally. (Local --output: the quickstart smoke run.)"""
     store = f"file://{tmp_path}/store"
     env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"))
-    proc = subprocess.run([sys.executable, "-m", "rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", store],
-                          capture_output=True, text=True, timeout=900, cwd=ROOT, env=env)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rllib_moeguide.tune",
+            "--config",
+            os.path.join(CONFIGS, "smoke.yaml"),
+            "--output",
+            store,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=ROOT,
+        env=env,
+    )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert "2 TERMINATED" in proc.stdout or proc.stdout.count("TERMINATED") >= 2
     assert f"tables and figures: {store}/smoke/report" in proc.stdout
     experiment = tmp_path / "store" / "smoke"
     assert (experiment / "sweep_plan.json").is_file() and (experiment / "report" / "final_per_trial.csv").is_file()
-    assert (experiment / "report" / "final_extrinsic.md").is_file() and (experiment / "report" / "learning_curves.png").is_file()
+    assert (experiment / "report" / "final_extrinsic.md").is_file() and (
+        experiment / "report" / "learning_curves.png"
+    ).is_file()
     assert len(list(experiment.glob("*_seed0/episodes.csv"))) == 2  # each trial's records, through the storage
     # The MoE-GUIDE trial's config carries its fitted model; Tune's result lines name it instead of repeating it.
-    moe_results = [json.loads(line) for line in next(experiment.glob("*MoE-GUIDE*/result.json")).read_text().splitlines()]
-    assert moe_results and all(r["config"]["_similarity_state"].endswith("not repeated in results>") for r in moe_results)
-    # Both trials (ER-only and MoE-GUIDE share the fit settings) used one model, fitted on the driver and cached locally.
+    moe_results = [
+        json.loads(line) for line in next(experiment.glob("*MoE-GUIDE*/result.json")).read_text().splitlines()
+    ]
+    assert moe_results and all(
+        r["config"]["_similarity_state"].endswith("not repeated in results>") for r in moe_results
+    )
+    # Both trials (ER-only and MoE-GUIDE share the fit settings) used one model, fitted on the driver and cached
+    # locally.
     assert len(list((tmp_path / "cache" / "rllib_moeguide" / "model_cache").glob("*.pt"))) == 1
     # Quiet by default: no library routine lines, and our summary is the last thing printed.
     both = proc.stdout + proc.stderr
-    assert "on the new API stack" not in both and "Install gputil" not in both and "Checkpoint successfully created" not in both
-    closing = proc.stdout[proc.stdout.index("tables and figures: "):]  # then the closing summary, last
-    assert "== smoke: 2 trial(s) finished in " in closing and closing.strip().splitlines()[-1].startswith("  trial logs  ")
+    assert (
+        "on the new API stack" not in both
+        and "Install gputil" not in both
+        and "Checkpoint successfully created" not in both
+    )
+    closing = proc.stdout[proc.stdout.index("tables and figures: ") :]  # then the closing summary, last
+    assert "== smoke: 2 trial(s) finished in " in closing and closing.strip().splitlines()[-1].startswith(
+        "  trial logs  "
+    )
     assert "MoE-GUIDE: fitting" in proc.stdout  # our own progress lines stay
     again = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", store)
     assert again.returncode == 2 and f"{store}/smoke holds a sweep already" in again.stderr
     (experiment / "report" / "final_per_trial.csv").unlink()
     report = run("rllib_moeguide.report", f"{store}/smoke", "--final-episodes", "2")
     assert report.returncode == 0, report.stderr
-    assert f"written to {store}/smoke/report" in report.stdout and (experiment / "report" / "final_per_trial.csv").is_file()
+    assert (
+        f"written to {store}/smoke/report" in report.stdout
+        and (experiment / "report" / "final_per_trial.csv").is_file()
+    )
 
 
 @pytest.mark.rllib
 def test_compiled_trials_share_a_kernel_cache_under_the_output(tmp_path):
     if shutil.which("g++") is None and shutil.which("c++") is None:
         pytest.skip("torch.compile's CPU backend (inductor) needs a C++ compiler; none on PATH")
-    sweep = write(tmp_path, """
+    sweep = write(
+        tmp_path,
+        """
         name: compiled
         stop_env_steps: 200
         base:
@@ -970,11 +1297,20 @@ def test_compiled_trials_share_a_kernel_cache_under_the_output(tmp_path):
           reporting: {min_sample_timesteps_per_iteration: 100}
           fast_path: {compile: true}
           moe_guide: {method: er}
-    """)
+    """,
+    )
     out = tmp_path / "out"
-    env = {k: v for k, v in os.environ.items() if k != "TORCHINDUCTOR_CACHE_DIR"}  # the CLI's choice, not an inherited one
-    result = subprocess.run([sys.executable, "-m", "rllib_moeguide.tune", "--config", sweep, "--output", str(out)],
-                            capture_output=True, text=True, timeout=600, cwd=ROOT, env=env)
+    env = {
+        k: v for k, v in os.environ.items() if k != "TORCHINDUCTOR_CACHE_DIR"
+    }  # the CLI's choice, not an inherited one
+    result = subprocess.run(
+        [sys.executable, "-m", "rllib_moeguide.tune", "--config", sweep, "--output", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=ROOT,
+        env=env,
+    )
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     assert "torch.compile failed" not in result.stdout + result.stderr
     cache = out / "torch_compile_cache"
@@ -1010,14 +1346,19 @@ def test_a_sweep_imports_a_users_similarity_model_and_trains_with_it(tmp_path, s
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     assert "fitting LinearAutoencoder on " in proc.stdout
     results = [json.loads(line) for line in open(next((tmp_path / "out" / "custom").glob("*/result.json")))]
-    assert results[-1]["moe_guide"]["env_steps"] >= 200 and results[-1]["moe_guide"]["num_r_sim_computed_lifetime"] >= 200
+    assert (
+        results[-1]["moe_guide"]["env_steps"] >= 200 and results[-1]["moe_guide"]["num_r_sim_computed_lifetime"] >= 200
+    )
 
 
-@pytest.mark.parametrize("imports, message", [
-    ("missing.py", r"imports: file 'missing.py' does not exist \(looked for .*missing.py\)"),
-    ("no_such_module_here", r"imports: 'no_such_module_here' failed to import: ModuleNotFoundError"),
-    ("3", r"imports entries must be module names or .py file paths, got 3"),
-])
+@pytest.mark.parametrize(
+    "imports, message",
+    [
+        ("missing.py", r"imports: file 'missing.py' does not exist \(looked for .*missing.py\)"),
+        ("no_such_module_here", r"imports: 'no_such_module_here' failed to import: ModuleNotFoundError"),
+        ("3", r"imports entries must be module names or .py file paths, got 3"),
+    ],
+)
 def test_bad_imports_are_refused_before_ray_starts(tmp_path, imports, message, similarity_registry):
     with pytest.raises(SweepError, match=message):
         load_sweep(write(tmp_path, CUSTOM_MODEL_SWEEP.format(imports=imports)))
@@ -1025,6 +1366,9 @@ def test_bad_imports_are_refused_before_ray_starts(tmp_path, imports, message, s
 
 def test_a_similarity_model_nobody_imported_is_refused_with_the_registered_names(tmp_path, similarity_registry):
     text = CUSTOM_MODEL_SWEEP.format(imports="json").replace("similarity_model: linear", "similarity_model: quadratic")
-    with pytest.raises(SweepError, match=r"similarity_model='quadratic'\): must be one of \['moe', 'ae', 'vae'.*\] \(the registered "
-                                         r"similarity models; a model of your own: subclass SimilarityModel"):
+    with pytest.raises(
+        SweepError,
+        match=r"similarity_model='quadratic'\): must be one of \['moe', 'ae', 'vae'.*\] \(the registered "
+        r"similarity models; a model of your own: subclass SimilarityModel",
+    ):
         load_sweep(write(tmp_path, text))

@@ -54,7 +54,16 @@ def _tiny_sac(env: str, env_config: dict, settings: dict):
 
 def tiny_config(demos=None, **moe_guide):
     """MoEGuideConfig on Pendulum-v1 that trains in about a second per iteration."""
-    settings = dict(num_experts=2, bottleneck=2, hidden=[16], similarity_epochs=100, l_min=0.01, l_max=0.5, steepness=5.0, decay=0.999)
+    settings = dict(
+        num_experts=2,
+        bottleneck=2,
+        hidden=[16],
+        similarity_epochs=100,
+        l_min=0.01,
+        l_max=0.5,
+        steepness=5.0,
+        decay=0.999,
+    )
     settings.update(moe_guide)
     if demos is not None:
         settings.setdefault("demos", demos)
@@ -64,7 +73,9 @@ def tiny_config(demos=None, **moe_guide):
 def tiny_swimmer_config(**moe_guide):
     """The default recipe on Swimmer-v5 (episodes cut at 100 steps), small enough to train a few iterations in seconds:
     the shipped demonstrations, a 1-expert model fitted briefly, one random-policy episode for 'auto' thresholds."""
-    settings = dict(demos="shipped:Swimmer-v5", gap=5, num_experts=1, bottleneck=3, similarity_epochs=100, calibration_episodes=1)
+    settings = dict(
+        demos="shipped:Swimmer-v5", gap=5, num_experts=1, bottleneck=3, similarity_epochs=100, calibration_episodes=1
+    )
     settings.update(moe_guide)
     return _tiny_sac("Swimmer-v5", {"max_episode_steps": 100}, settings)
 
@@ -81,7 +92,8 @@ def flat_results(results, prefix=()):
 
 
 def train_twice_alike(configs, iterations=4):
-    """Train each config (same seed) ``iterations`` times; assert equal replay contents and weights; return the last results."""
+    """Train each config (same seed) ``iterations`` times; assert equal replay contents and weights; return the
+    last results."""
     import torch
 
     runs = []

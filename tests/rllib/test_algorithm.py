@@ -5,11 +5,15 @@ import shutil
 
 import numpy as np
 import pytest
-
 from ray.rllib.algorithms.sac import SACConfig
+
 from rllib_moeguide import MoEGuide, MoEGuideConfig
 from rllib_moeguide.rllib.replay import REWARD_COMPOSITIONS
-from rllib_moeguide.rllib.replay.episode import R_SIM, MoEGuideEpisodeReplayBuffer, MoEGuidePrioritizedEpisodeReplayBuffer
+from rllib_moeguide.rllib.replay.episode import (
+    R_SIM,
+    MoEGuideEpisodeReplayBuffer,
+    MoEGuidePrioritizedEpisodeReplayBuffer,
+)
 
 from .conftest import tiny_config
 
@@ -20,11 +24,19 @@ class TestConfig:
     def test_is_a_sac_config_with_the_papers_defaults(self):
         config = MoEGuideConfig()
         assert isinstance(config, SACConfig) and config.algo_class is MoEGuide
-        assert (config.gamma, config.actor_lr, config.critic_lr, config.alpha_lr, config.tau) == (0.99, 3e-4, 3e-4, 3e-4, 5e-3)
+        assert (config.gamma, config.actor_lr, config.critic_lr, config.alpha_lr, config.tau) == (
+            0.99,
+            3e-4,
+            3e-4,
+            3e-4,
+            5e-3,
+        )
         assert (config.train_batch_size_per_learner, config.n_step, config.target_entropy) == (256, 1, "auto")
         model = config.model_config
         assert (model["fcnet_hiddens"], model["fcnet_activation"]) == ([256, 256], "relu")
-        assert config.method == "moe_guide" and config.decay == "auto" and config.resolved_decay() == 0.999999  # no plan: the paper's 1M
+        assert (
+            config.method == "moe_guide" and config.decay == "auto" and config.resolved_decay() == 0.999999
+        )  # no plan: the paper's 1M
 
     def test_builder_returns_self_and_sets_values(self):
         config = MoEGuideConfig()
@@ -44,8 +56,15 @@ class TestConfig:
     @pytest.mark.parametrize(
         "settings, message",
         [
-            (dict(method="curious"), r"method='curious'\): must be one of \['er', 'moe_guide', 'ir', 'er_rnd', 'er_icm', 'er_pretrain', 'ir_pretrain'\]"),
-            (dict(l_min=None, demos=None, similarity_model_path="m.pt"), r"'auto' thresholds compare held-out demonstration states"),
+            (
+                dict(method="curious"),
+                r"method='curious'\): must be one of \['er', 'moe_guide', 'ir', 'er_rnd', 'er_icm', "
+                r"'er_pretrain', 'ir_pretrain'\]",
+            ),
+            (
+                dict(l_min=None, demos=None, similarity_model_path="m.pt"),
+                r"'auto' thresholds compare held-out demonstration states",
+            ),
             (dict(l_min="low"), r"l_min='low'\): must be a number or 'auto'"),
             (dict(l_min=0.5, l_max=0.1), r"l_min \(0.5\) must be < l_max \(0.1\)"),
             (dict(steepness=0), r"steepness \(0.0\) must be > 0"),
@@ -57,11 +76,17 @@ class TestConfig:
             (dict(gap=0), r"gap=0\): must be an integer >= 1"),
             (dict(num_demos=0), r"num_demos=0\): must be an integer >= 1 or None"),
             (dict(hidden=[0]), r"hidden=\[0\]\): must be a list of layer widths"),
-            (dict(similarity_model="gmm"), r"similarity_model='gmm'\): must be one of \['moe', 'ae', 'vae'"),  # + any registered later
+            (
+                dict(similarity_model="gmm"),
+                r"similarity_model='gmm'\): must be one of \['moe', 'ae', 'vae'",
+            ),  # + any registered later
             (dict(mapping="cubic"), r"mapping='cubic'\): must be one of"),
             (dict(sac_networks="big"), r"sac_networks='big'\): must be one of \['paper', 'rllib'\]"),
             (dict(similarity_lr=0), r"similarity_lr=0\): must be a finite number > 0"),
-            (dict(novelty="sometimes"), r"novelty='sometimes'\): must be None, 'auto' or one of \['episodic', 'lifetime', 'recent'\]"),
+            (
+                dict(novelty="sometimes"),
+                r"novelty='sometimes'\): must be None, 'auto' or one of \['episodic', 'lifetime', 'recent'\]",
+            ),
             (dict(novelty="recent", novelty_window=0), r"novelty_window=0\): must be an integer >= 1 \(env steps\)"),
             (dict(novelty="episodic", novelty_bits=63), r"novelty_bits=63\): must be an integer in \[1, 62\]"),
             (dict(novelty="episodic", novelty_power=-1), r"novelty_power=-1\): must be a finite number > 0"),
@@ -69,7 +94,10 @@ class TestConfig:
             (dict(demos="missing.npz"), r"demos='missing.npz'\): file does not exist"),
             (dict(demos="demo.json"), r"demos='demo.json'\): unknown demonstration file extension '.json'; allowed"),
             (dict(demos=None), r"needs one of them"),
-            (dict(similarity_model_path="nope.pt", demos=None), r"similarity_model_path='nope.pt'\): file does not exist"),
+            (
+                dict(similarity_model_path="nope.pt", demos=None),
+                r"similarity_model_path='nope.pt'\): file does not exist",
+            ),
         ],
     )
     def test_bad_values_fail_in_validate(self, pendulum_demos, settings, message):
@@ -87,7 +115,10 @@ class TestConfig:
             (dict(actor_lr=float("nan")), r"training\(actor_lr=nan\): must be a finite number > 0, or a schedule"),
             (dict(critic_lr=-1e-3), r"training\(critic_lr=-0.001\): must be a finite number > 0"),
             (dict(alpha_lr=[[0, 1e-3], [100, 0.0]]), r"training\(alpha_lr=\[\[0, 0.001\], \[100, 0.0\]\]\): must be"),
-            (dict(train_batch_size_per_learner=0), r"training\(train_batch_size_per_learner=0\): must be an integer >= 1"),
+            (
+                dict(train_batch_size_per_learner=0),
+                r"training\(train_batch_size_per_learner=0\): must be an integer >= 1",
+            ),
             (dict(initial_alpha=-1.0), r"training\(initial_alpha=-1.0\): must be a finite number > 0"),
         ],
     )
@@ -99,7 +130,9 @@ class TestConfig:
     def test_learning_rate_schedules_and_dqn_defaults_pass(self):
         from rllib_moeguide import MoEGuideDQNConfig
 
-        MoEGuideConfig().environment("Pendulum-v1").moe_guide(method="er").training(critic_lr=[[0, 1e-3], [1000, 1e-4]]).validate()
+        MoEGuideConfig().environment("Pendulum-v1").moe_guide(method="er").training(
+            critic_lr=[[0, 1e-3], [1000, 1e-4]]
+        ).validate()
         MoEGuideDQNConfig().environment("CartPole-v1").moe_guide(method="er").validate()
         with pytest.raises(ValueError, match=r"MoEGuideDQNConfig.training\(lr=0\)"):
             MoEGuideDQNConfig().environment("CartPole-v1").moe_guide(method="er").training(lr=0).validate()
@@ -108,7 +141,9 @@ class TestConfig:
         with pytest.raises(ValueError, match="supports n_step=1 only"):
             tiny_config(pendulum_demos).training(n_step=3).validate()
         with pytest.raises(ValueError, match="is not supported by MoE-GUIDE"):
-            tiny_config(pendulum_demos).training(replay_buffer_config={"type": "MultiAgentEpisodeReplayBuffer"}).validate()
+            tiny_config(pendulum_demos).training(
+                replay_buffer_config={"type": "MultiAgentEpisodeReplayBuffer"}
+            ).validate()
 
     def test_bad_values_raise_before_anything_is_built(self, ray_session, pendulum_demos, monkeypatch):
         built = []
@@ -129,9 +164,13 @@ def trained(ray_session, pendulum_demos):
     algo = tiny_config(pendulum_demos).fast_path(replay="episode").build_algo()
     calls = []
     original = algo.similarity.__call__
-    algo.similarity.__class__ = type("CountingSimilarityReward", (type(algo.similarity),), {
-        "__call__": lambda self, states: (calls.append(len(states)), original(states))[1],
-    })
+    algo.similarity.__class__ = type(
+        "CountingSimilarityReward",
+        (type(algo.similarity),),
+        {
+            "__call__": lambda self, states: (calls.append(len(states)), original(states))[1],
+        },
+    )
     results = [algo.train() for _ in range(2)]
     yield algo, results, calls
     algo.stop()
@@ -170,8 +209,12 @@ class TestGuidance:
         for result in results:
             mine = result["moe_guide"]["episodes"]
             if mine:  # RLlib's own per-iteration means of the episodes that ended in it, and ours
-                assert np.mean([r["return"] for r in mine]) == pytest.approx(result["env_runners"]["episode_return_mean"], rel=1e-6)
-                assert np.mean([r["intrinsic_return"] for r in mine]) == pytest.approx(result["moe_guide"]["episode_intrinsic_return_mean"], rel=1e-6)
+                assert np.mean([r["return"] for r in mine]) == pytest.approx(
+                    result["env_runners"]["episode_return_mean"], rel=1e-6
+                )
+                assert np.mean([r["intrinsic_return"] for r in mine]) == pytest.approx(
+                    result["moe_guide"]["episode_intrinsic_return_mean"], rel=1e-6
+                )
                 assert all(0 <= r["intrinsic_return"] <= 200 for r in mine)  # R_sim in [0, scale=1] per step
 
     def test_results_name_the_fitted_model_in_the_config_without_repeating_it(self, trained):
@@ -196,7 +239,12 @@ class TestGuidance:
     def test_metrics_are_reported(self, trained):
         _, results, _ = trained
         metrics = results[-1]["moe_guide"]
-        for key in ("sampled_intrinsic_mean", "sampled_bonus_mean", "added_r_sim_mean", "episode_intrinsic_return_mean"):
+        for key in (
+            "sampled_intrinsic_mean",
+            "sampled_bonus_mean",
+            "added_r_sim_mean",
+            "episode_intrinsic_return_mean",
+        ):
             assert np.isfinite(metrics[key]), key
         assert 0 <= metrics["sampled_intrinsic_mean"] <= 1.0
         # Means over the iteration's sampled batches: the bonus is R_sim times the beta of the
@@ -225,14 +273,18 @@ class TestGuidance:
         stored = algo.local_replay_buffer.episodes[0]
         next_obs = np.asarray(stored.get_observations(slice(1, 11)), np.float32)
         # (float32 GEMMs round differently for other batch sizes: equal up to float precision)
-        np.testing.assert_allclose(stored.get_extra_model_outputs(R_SIM)[:10], algo.similarity(next_obs), rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(
+            stored.get_extra_model_outputs(R_SIM)[:10], algo.similarity(next_obs), rtol=1e-5, atol=1e-7
+        )
 
     def test_paper_critic_is_the_classic_concat_mlp(self, trained):
         algo, _, _ = trained
         module = algo.learner_group._learner.module["default_policy"]
         assert type(module.qf_encoder).__name__ == "ConcatObsActionEncoder"
         # Pendulum: obs 3 + action 1 -> 32 -> 32 -> 1 (tiny_config's widths).
-        assert sum(p.numel() for p in module.qf_encoder.parameters()) + sum(p.numel() for p in module.qf.parameters()) == (4 * 32 + 32) + (32 * 32 + 32) + (32 + 1)
+        assert sum(p.numel() for p in module.qf_encoder.parameters()) + sum(
+            p.numel() for p in module.qf.parameters()
+        ) == (4 * 32 + 32) + (32 * 32 + 32) + (32 + 1)
 
 
 class TestMethods:
@@ -257,7 +309,9 @@ class TestMethods:
             assert metrics["num_r_sim_computed_lifetime"] == 0
             assert metrics["sampled_intrinsic_mean"] > 0
         records = [r for result in results for r in result["moe_guide"]["episodes"]]
-        assert records and all(r["intrinsic_return"] is not None and r["intrinsic_return"] >= 0 for r in records)  # R_sim, or RND/ICM at entry
+        assert records and all(
+            r["intrinsic_return"] is not None and r["intrinsic_return"] >= 0 for r in records
+        )  # R_sim, or RND/ICM at entry
 
     def test_er_trains_on_the_environments_rewards(self, ray_session):
         algo = tiny_config(None, method="er", l_min=None, l_max=None).fast_path(replay="episode").build_algo()
@@ -273,11 +327,19 @@ class TestMethods:
             algo.stop()
 
     def test_uniform_buffer_is_supported(self, ray_session, pendulum_demos):
-        algo = tiny_config(pendulum_demos).training(replay_buffer_config={"type": "EpisodeReplayBuffer"}).fast_path(replay="episode").build_algo()
+        algo = (
+            tiny_config(pendulum_demos)
+            .training(replay_buffer_config={"type": "EpisodeReplayBuffer"})
+            .fast_path(replay="episode")
+            .build_algo()
+        )
         try:
             result = algo.train()
             assert isinstance(algo.local_replay_buffer, MoEGuideEpisodeReplayBuffer)
-            assert result["moe_guide"]["num_r_sim_computed_lifetime"] == result["env_runners"]["num_env_steps_sampled_lifetime"]
+            assert (
+                result["moe_guide"]["num_r_sim_computed_lifetime"]
+                == result["env_runners"]["num_env_steps_sampled_lifetime"]
+            )
         finally:
             algo.stop()
 
@@ -286,13 +348,17 @@ class TestMethods:
 
         Demonstrations.from_episodes([np.random.default_rng(0).normal(size=(50, 5))]).save(tmp_path / "wide.npz")
         # Refused by validate(), before any fit ...
-        with pytest.raises(ValueError, match=r"the demonstrations have 5 features but env 'Pendulum-v1' has 3 observation features"):
+        with pytest.raises(
+            ValueError, match=r"the demonstrations have 5 features but env 'Pendulum-v1' has 3 observation features"
+        ):
             tiny_config(str(tmp_path / "wide.npz")).validate()
         # ... and, where validate() cannot tell (an env class, not a name), when the algorithm is set up.
         import gymnasium as gym
 
         pendulum = type(gym.make("Pendulum-v1").unwrapped)
-        with pytest.raises(ValueError, match=r"similarity model has 5 features but the env's observations have shape \(3,\)"):
+        with pytest.raises(
+            ValueError, match=r"similarity model has 5 features but the env's observations have shape \(3,\)"
+        ):
             tiny_config(str(tmp_path / "wide.npz")).environment(pendulum).build_algo()
 
 
@@ -319,12 +385,16 @@ class TestCheckpoints:
             assert restored.guidance.current_beta() == beta  # not beta0 again
             np.testing.assert_array_equal(restored.similarity(probe), r_sim)  # ... nor a refit
             result = restored.train()
-            assert result["moe_guide"]["beta"] == pytest.approx(0.999 ** result["env_runners"]["num_env_steps_sampled_lifetime"])
+            assert result["moe_guide"]["beta"] == pytest.approx(
+                0.999 ** result["env_runners"]["num_env_steps_sampled_lifetime"]
+            )
             assert result["moe_guide"]["beta"] < beta
         finally:
             restored.stop()
 
-    def test_lifetime_novelty_trains_reports_and_keeps_its_counts_in_checkpoints(self, ray_session, pendulum_demos, tmp_path):
+    def test_lifetime_novelty_trains_reports_and_keeps_its_counts_in_checkpoints(
+        self, ray_session, pendulum_demos, tmp_path
+    ):
         from ray.rllib.algorithms.algorithm import Algorithm
 
         algo = tiny_config(pendulum_demos, novelty="lifetime", novelty_bits=6).build_algo()
@@ -354,11 +424,16 @@ class TestCheckpoints:
             checkpoint = algo.save_to_path(str(tmp_path / "ckpt"))
             state = tmp_path / "ckpt" / "learner_group" / "learner" / "state.pkl"
             state.write_bytes(state.read_bytes()[:100])  # a killed copy
-            message = r"checkpoint '.*ckpt': learner_group/learner/state.pkl is damaged or truncated \((UnpicklingError|EOFError)"
+            message = (
+                r"checkpoint '.*ckpt': learner_group/learner/state.pkl is damaged or truncated "
+                r"\((UnpicklingError|EOFError)"
+            )
             with pytest.raises(DamagedCheckpointError, match=message):
                 algo.restore_from_path(checkpoint)
             (tmp_path / "ckpt" / "class_and_ctor_args.pkl").write_bytes(b"")
-            with pytest.raises(DamagedCheckpointError, match=r"class_and_ctor_args.pkl is damaged or truncated \(EOFError"):
+            with pytest.raises(
+                DamagedCheckpointError, match=r"class_and_ctor_args.pkl is damaged or truncated \(EOFError"
+            ):
                 MoEGuide.from_checkpoint(checkpoint)
         finally:
             algo.stop()
@@ -429,10 +504,15 @@ class TestEnvironments:
             algo.stop()
 
     def test_pretrain_methods_need_steps_and_demos(self, pendulum_demos):
-        with pytest.raises(ValueError, match=r"pretrain_steps=0\): method 'er_pretrain' pretrains: set pretrain_steps > 0$"):
+        with pytest.raises(
+            ValueError, match=r"pretrain_steps=0\): method 'er_pretrain' pretrains: set pretrain_steps > 0$"
+        ):
             tiny_config(pendulum_demos, method="er_pretrain", pretrain_steps=0, l_min=None, l_max=None).validate()
-        with pytest.raises(ValueError, match=r"pretrain_steps='auto'\): method 'er_pretrain' pretrains: .* \(resolved to 0: env 'Pendulum-v1' "
-                                             r"cannot be reset to demonstration states"):
+        with pytest.raises(
+            ValueError,
+            match=r"pretrain_steps='auto'\): method 'er_pretrain' pretrains: .* \(resolved to 0: env 'Pendulum-v1' "
+            r"cannot be reset to demonstration states",
+        ):
             tiny_config(pendulum_demos, method="er_pretrain", l_min=None, l_max=None).validate()
         with pytest.raises(ValueError, match=r"moe_guide\(demos=None\): pretraining"):
             tiny_config(None, method="er", pretrain_steps=10, l_min=None, l_max=None).validate()
@@ -440,7 +520,9 @@ class TestEnvironments:
             tiny_config(pendulum_demos, pretrain_steps=-1).validate()
 
     def test_sparse_env_by_name(self, ray_session):
-        config = tiny_config(None, method="er", l_min=None, l_max=None).environment("rllib_moeguide/SparseHalfCheetah-v5")
+        config = tiny_config(None, method="er", l_min=None, l_max=None).environment(
+            "rllib_moeguide/SparseHalfCheetah-v5"
+        )
         algo = config.build_algo()
         try:
             result = algo.train()
@@ -476,18 +558,42 @@ class TestPolicyDemos:
         np.testing.assert_array_equal(a.demos.states, b.demos.states)  # deterministic actor
         # A path relative to the working directory loads too (RLlib would take it for a URI without a scheme).
         monkeypatch.chdir(tmp_path)
-        c = rollout("Pendulum-v1", CheckpointPolicy(os.path.relpath(checkpoint, tmp_path)), episodes=1, seed=0, max_steps=50)
+        c = rollout(
+            "Pendulum-v1", CheckpointPolicy(os.path.relpath(checkpoint, tmp_path)), episodes=1, seed=0, max_steps=50
+        )
         np.testing.assert_array_equal(a.demos.states, c.demos.states)
         # Sampled actions are seeded per episode: the same seed repeats an episode, another seed does not.
-        sampled = [rollout("Pendulum-v1", CheckpointPolicy(checkpoint, deterministic=False), episodes=2, seed=s, max_steps=50) for s in (0, 0, 1)]
+        sampled = [
+            rollout("Pendulum-v1", CheckpointPolicy(checkpoint, deterministic=False), episodes=2, seed=s, max_steps=50)
+            for s in (0, 0, 1)
+        ]
         np.testing.assert_array_equal(sampled[0].demos.states, sampled[1].demos.states)
-        np.testing.assert_array_equal(sampled[0].demos.states[50:], sampled[2].demos.states[:50])  # episode 1 of seed 0 = episode 0 of seed 1
+        np.testing.assert_array_equal(
+            sampled[0].demos.states[50:], sampled[2].demos.states[:50]
+        )  # episode 1 of seed 0 = episode 0 of seed 1
         assert not np.array_equal(sampled[0].demos.states[:50], a.demos.states)
-        (tmp_path / "progress.csv").write_text("minutes,env_steps,episode_return_mean\n1.00,100,-900.50\n2.00,200,-700.25\n")
+        (tmp_path / "progress.csv").write_text(
+            "minutes,env_steps,episode_return_mean\n1.00,100,-900.50\n2.00,200,-700.25\n"
+        )
         out = tmp_path / "pendulum.npz"
         proc = subprocess.run(
-            [sys.executable, "-m", "rllib_moeguide.demos", "generate", "--env", "Pendulum-v1", "--source", f"policy:{checkpoint}",
-             "--episodes", "1", "--out", str(out)], capture_output=True, text=True, timeout=300,
+            [
+                sys.executable,
+                "-m",
+                "rllib_moeguide.demos",
+                "generate",
+                "--env",
+                "Pendulum-v1",
+                "--source",
+                f"policy:{checkpoint}",
+                "--episodes",
+                "1",
+                "--out",
+                str(out),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
         )
         assert proc.returncode == 0, proc.stderr
         assert load_demos(out).episode_lengths.tolist() == [200]
@@ -497,20 +603,45 @@ class TestPolicyDemos:
         # Paths relative to where the command ran (the subprocess's cwd is this process's): no machine's absolute paths.
         assert not provenance["checkpoint"].startswith("/") and "policy:/" not in provenance["command"]
         assert os.path.abspath(provenance["checkpoint"]) == os.path.abspath(checkpoint)
-        assert provenance["training"] == {"log": os.path.relpath(tmp_path / "progress.csv"), "minutes": 2.0, "env_steps": 200,
-                                          "episode_return_mean": -700.25, "best_episode_return_mean": -700.25}
+        assert provenance["training"] == {
+            "log": os.path.relpath(tmp_path / "progress.csv"),
+            "minutes": 2.0,
+            "env_steps": 200,
+            "episode_return_mean": -700.25,
+            "best_episode_return_mean": -700.25,
+        }
         proc = subprocess.run(
-            [sys.executable, "-m", "rllib_moeguide.demos", "generate", "--env", "MountainCarContinuous-v0", "--source",
-             f"policy:{checkpoint}", "--episodes", "1", "--out", str(tmp_path / "car.npz")], capture_output=True, text=True, timeout=300,
+            [
+                sys.executable,
+                "-m",
+                "rllib_moeguide.demos",
+                "generate",
+                "--env",
+                "MountainCarContinuous-v0",
+                "--source",
+                f"policy:{checkpoint}",
+                "--episodes",
+                "1",
+                "--out",
+                str(tmp_path / "car.npz"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
         )
-        assert proc.returncode == 2 and "trained on observations of shape (3,), MountainCarContinuous-v0 has (2,)" in proc.stderr
+        assert (
+            proc.returncode == 2
+            and "trained on observations of shape (3,), MountainCarContinuous-v0 has (2,)" in proc.stderr
+        )
         assert not (tmp_path / "car.npz").exists()
 
 
 def test_shipped_demos_by_name_are_validated():
     from rllib_moeguide import MoEGuideConfig
 
-    MoEGuideConfig().environment("Hopper-v5").moe_guide(demos="shipped:Hopper-v5", l_min=0.03, l_max=0.05).validate_moe_guide()
+    MoEGuideConfig().environment("Hopper-v5").moe_guide(
+        demos="shipped:Hopper-v5", l_min=0.03, l_max=0.05
+    ).validate_moe_guide()
     with pytest.raises(ValueError, match=r"demos='shipped:Humanoid-v5'\): no shipped demonstrations"):
         MoEGuideConfig().moe_guide(demos="shipped:Humanoid-v5", l_min=0.03, l_max=0.05).validate_moe_guide()
 
@@ -537,7 +668,10 @@ def test_remote_env_runner_with_sparse_env_and_pretraining(ray_session, tmp_path
     try:
         result = algo.train()
         assert result["env_runners"]["num_env_steps_sampled_lifetime"] >= 100
-        assert result["moe_guide"]["num_r_sim_computed_lifetime"] == result["env_runners"]["num_env_steps_sampled_lifetime"]
+        assert (
+            result["moe_guide"]["num_r_sim_computed_lifetime"]
+            == result["env_runners"]["num_env_steps_sampled_lifetime"]
+        )
         resets = algo.env_runner_group.foreach_env_runner(
             lambda runner: sum(getattr(e, "expert_resets", 0) for e in _wrappers(runner.env.unwrapped.envs[0])),
             local_env_runner=False,
@@ -568,7 +702,8 @@ class TestAutoThresholds:
             assert (mapping.l_min, mapping.l_max) == (expected.l_min, expected.l_max)
             result = algo.train()["moe_guide"]
             assert result["num_r_sim_computed_lifetime"] > 0
-            # Calibrated thresholds bring novelty="recent" by default (novelty="auto"): the buffer decays R_sim per region.
+            # Calibrated thresholds bring novelty="recent" by default (novelty="auto"): the buffer decays R_sim
+            # per region.
             assert algo.local_replay_buffer.novelty == "recent" and 0 < result["added_novelty_factor_mean"] <= 1
         finally:
             algo.stop()
@@ -584,11 +719,11 @@ class TestAutoThresholds:
     @pytest.mark.parametrize(
         "settings, novelty",
         [
-            (dict(l_min="auto", l_max="auto"), "recent"),        # the default "auto": recent with calibrated thresholds
-            (dict(l_min=0.01, l_max=0.1), None),                 # ... none with the paper's fixed ones
+            (dict(l_min="auto", l_max="auto"), "recent"),  # the default "auto": recent with calibrated thresholds
+            (dict(l_min=0.01, l_max=0.1), None),  # ... none with the paper's fixed ones
             (dict(l_min="auto", l_max="auto", novelty=None), None),  # an explicit None stays None
             (dict(l_min="auto", l_max="auto", novelty="episodic"), "episodic"),
-            (dict(method="er", l_min="auto", l_max="auto"), None),   # ER pays no R_sim: nothing to decay, no error
+            (dict(method="er", l_min="auto", l_max="auto"), None),  # ER pays no R_sim: nothing to decay, no error
         ],
     )
     def test_novelty_default_follows_the_thresholds(self, pendulum_demos, settings, novelty):
@@ -600,7 +735,10 @@ class TestAutoThresholds:
         "settings, message",
         [
             (dict(l_min="automatic"), r"l_min='automatic'\): must be a number or 'auto'"),
-            (dict(l_min="auto", demos=None, similarity_model_path="m.pt"), r"'auto' thresholds compare held-out demonstration states"),
+            (
+                dict(l_min="auto", demos=None, similarity_model_path="m.pt"),
+                r"'auto' thresholds compare held-out demonstration states",
+            ),
             (dict(l_max="auto", auto_max_quantile=1.5), r"auto_max_quantile=1.5\): must be a number in \(0, 1\)"),
             (dict(l_max="auto", calibration_episodes=0), r"calibration_episodes=0\): must be an integer >= 1"),
         ],
@@ -626,12 +764,24 @@ class TestDQN:
     def dqn_config(self, demos, **moe_guide):
         from rllib_moeguide.rllib import MoEGuideDQNConfig
 
-        settings = dict(demos=demos, num_experts=2, bottleneck=1, hidden=[16], normalize_states=False, similarity_epochs=200,
-                        l_min=5e-4, l_max=0.01, steepness=5.0, decay=0.999)
+        settings = dict(
+            demos=demos,
+            num_experts=2,
+            bottleneck=1,
+            hidden=[16],
+            normalize_states=False,
+            similarity_epochs=200,
+            l_min=5e-4,
+            l_max=0.01,
+            steepness=5.0,
+            decay=0.999,
+        )
         settings.update(moe_guide)
         return (
             MoEGuideDQNConfig()
-            .environment("rllib_moeguide/GridWorld-v0", env_config={"size": 8, "wall_density": 0.15, "seed": 0, "max_steps": 50})
+            .environment(
+                "rllib_moeguide/GridWorld-v0", env_config={"size": 8, "wall_density": 0.15, "seed": 0, "max_steps": 50}
+            )
             .env_runners(num_env_runners=0)
             .training(num_steps_sampled_before_learning_starts=64, train_batch_size_per_learner=32)
             .reporting(min_sample_timesteps_per_iteration=100, min_time_s_per_iteration=0)
@@ -644,7 +794,9 @@ class TestDQN:
         try:
             results = [algo.train() for _ in range(2)]
             metrics = results[-1]["moe_guide"]
-            assert metrics["num_r_sim_computed_lifetime"] == results[-1]["env_runners"]["num_env_steps_sampled_lifetime"]
+            assert (
+                metrics["num_r_sim_computed_lifetime"] == results[-1]["env_runners"]["num_env_steps_sampled_lifetime"]
+            )
             assert metrics["beta"] == pytest.approx(1.0 if method == "ir" else 0.999 ** metrics["env_steps"])
             assert isinstance(algo.local_replay_buffer, MoEGuidePrioritizedEpisodeReplayBuffer)
         finally:
@@ -671,8 +823,13 @@ def test_a_method_of_ones_own_trains_end_to_end(ray_session, pendulum_demos):
             batch = buffer.sample(64)
             stored = {key: buffer._data[key][buffer.last_sampled] for key in ("rewards", "r_sim")}
             beta = np.float32(buffer.current_beta())
-            np.testing.assert_array_equal(batch["rewards"], (0.5 * stored["rewards"] + beta * stored["r_sim"]).astype(np.float32))
-            assert results[-1]["moe_guide"]["num_r_sim_computed_lifetime"] >= 200 and results[-1]["moe_guide"]["sampled_bonus_mean"] > 0
+            np.testing.assert_array_equal(
+                batch["rewards"], (0.5 * stored["rewards"] + beta * stored["r_sim"]).astype(np.float32)
+            )
+            assert (
+                results[-1]["moe_guide"]["num_r_sim_computed_lifetime"] >= 200
+                and results[-1]["moe_guide"]["sampled_bonus_mean"] > 0
+            )
         finally:
             algo.stop()
     finally:

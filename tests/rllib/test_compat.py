@@ -1,4 +1,5 @@
-"""Runs written by the package's first layout restore with today's code (tests/data/legacy, made by ci/make_legacy_fixture.py).
+"""Runs written by the package's first layout restore with today's code (tests/data/legacy, made by
+ci/make_legacy_fixture.py).
 
 The fixture's pickles name the old module paths (``rllib_moeguide.algorithm.MoEGuide``,
 ``rllib_moeguide.catalog.PaperSACCatalog``, ``rllib_moeguide.envs.metrics...``); the sweep
@@ -29,7 +30,7 @@ def test_every_old_module_name_forwards_to_the_same_objects(old, new):
     for name in names:
         assert getattr(old_module, name) is getattr(new_module, name), f"{old}.{name}"
     with pytest.raises(AttributeError):
-        getattr(old_module, "no_such_name")
+        old_module.no_such_name
 
 
 def test_old_pickled_names_load_the_new_classes():
@@ -39,9 +40,12 @@ def test_old_pickled_names_load_the_new_classes():
     from rllib_moeguide.tune.trial import MoEGuideTrial
 
     # What the first layout's pickles hold: a global by (module, qualified name).
-    for module, name, obj in [("rllib_moeguide.algorithm", "MoEGuide", MoEGuide), ("rllib_moeguide.catalog", "PaperSACCatalog", PaperSACCatalog),
-                              ("rllib_moeguide.envs.metrics", "log_sparse_episode_metrics", log_sparse_episode_metrics),
-                              ("rllib_moeguide.tune_trial", "MoEGuideTrial", MoEGuideTrial)]:
+    for module, name, obj in [
+        ("rllib_moeguide.algorithm", "MoEGuide", MoEGuide),
+        ("rllib_moeguide.catalog", "PaperSACCatalog", PaperSACCatalog),
+        ("rllib_moeguide.envs.metrics", "log_sparse_episode_metrics", log_sparse_episode_metrics),
+        ("rllib_moeguide.tune_trial", "MoEGuideTrial", MoEGuideTrial),
+    ]:
         data = b"\x80\x04c" + module.encode() + b"\n" + name.encode() + b"\n."  # protocol-4 GLOBAL opcode
         assert pickle.loads(data) is obj
 

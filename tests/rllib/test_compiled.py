@@ -1,4 +1,5 @@
-"""``fast_path(compile=True)``: the SAC update as one torch.compile-d function, inside real RLlib (Pendulum-v1, tiny nets).
+"""``fast_path(compile=True)``: the SAC update as one torch.compile-d function, inside real RLlib (Pendulum-v1,
+tiny nets).
 
 torch.compile needs inductor's C++ toolchain; where it is missing, the update must run eagerly with one warning
 (``test_a_failed_compile_runs_eagerly_with_one_warning`` makes it fail for real by pointing inductor at a compiler
@@ -14,7 +15,6 @@ import sys
 
 import pytest
 import torch
-
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 
 from rllib_moeguide.rllib.fast.compiled import make_sac_loss
@@ -24,8 +24,10 @@ from .conftest import tiny_config
 BATCH = 32  # tiny_config's train batch
 MID = "default_policy"
 
-pytestmark = pytest.mark.skipif(shutil.which("g++") is None and shutil.which("c++") is None,
-                                reason="torch.compile's CPU backend (inductor) needs a C++ compiler; none on PATH")
+pytestmark = pytest.mark.skipif(
+    shutil.which("g++") is None and shutil.which("c++") is None,
+    reason="torch.compile's CPU backend (inductor) needs a C++ compiler; none on PATH",
+)
 
 
 def learner_of(algo):
@@ -44,8 +46,10 @@ def compiled_config(cache, **fast_path):
 
 def update(algo, batch, step):
     torch.manual_seed(step)  # SAC's update draws the current and the next actions
-    learner_of(algo).update(batch=MultiAgentBatch({MID: SampleBatch(dict(batch))}, env_steps=BATCH),
-                            timesteps={"num_env_steps_sampled_lifetime": 1000 + step})
+    learner_of(algo).update(
+        batch=MultiAgentBatch({MID: SampleBatch(dict(batch))}, env_steps=BATCH),
+        timesteps={"num_env_steps_sampled_lifetime": 1000 + step},
+    )
 
 
 class TestCompiledUpdate:
@@ -60,14 +64,21 @@ class TestCompiledUpdate:
                 for algo in (eager, compiled):
                     update(algo, batch, step)
                 # The TD errors (replay priorities) of the same update agree.
-                torch.testing.assert_close(learner_of(compiled).last_td_errors[MID], learner_of(eager).last_td_errors[MID], rtol=1e-4, atol=1e-5)
+                torch.testing.assert_close(
+                    learner_of(compiled).last_td_errors[MID],
+                    learner_of(eager).last_td_errors[MID],
+                    rtol=1e-4,
+                    atol=1e-5,
+                )
             (function,) = [f for f in learner_of(compiled).__dict__["_moe_guide_compiled"].values() if f is not None]
             assert function.active and function.failure is None and function.compile_seconds > 0  # it did run compiled
             a, b = learner_of(compiled).module[MID].state_dict(), learner_of(eager).module[MID].state_dict()
             assert a.keys() == b.keys() and any("target" in k for k in a)
             for key in a:  # actor, critics, target critics after three updates
                 torch.testing.assert_close(a[key], b[key], rtol=1e-4, atol=1e-5, msg=key)
-            torch.testing.assert_close(learner_of(compiled).curr_log_alpha[MID], learner_of(eager).curr_log_alpha[MID], rtol=1e-5, atol=1e-6)
+            torch.testing.assert_close(
+                learner_of(compiled).curr_log_alpha[MID], learner_of(eager).curr_log_alpha[MID], rtol=1e-5, atol=1e-6
+            )
             # And its loss stats reach the results like the eager learner's.
             result = compiled.train()["learners"][MID]
             for key in ("qf_loss", "policy_loss", "alpha_loss", "td_error_mean"):
@@ -86,14 +97,26 @@ class TestCompiledUpdate:
             batch = {k: torch.as_tensor(v) for k, v in algo.local_replay_buffer.sample(BATCH).items()}
             torch.manual_seed(0)
             fwd_out = module._forward_train_continuous(batch)
-            total_eager = learner._twin_q_continuous_loss(MID, learner.config.get_config_for_module(MID), batch, fwd_out)
+            total_eager = learner._twin_q_continuous_loss(
+                MID, learner.config.get_config_for_module(MID), batch, fwd_out
+            )
             eager_stats = learner._loss_stats[MID]
             torch.manual_seed(0)
             shape = (BATCH, batch["actions"].shape[-1])
             eps, eps_next = torch.empty(shape).normal_(), torch.empty(shape).normal_()
             loss = make_sac_loss(module, gamma=0.99, target_entropy=float(learner.target_entropy[MID]))
-            total, stats = loss(learner.curr_log_alpha[MID], batch["obs"], batch["actions"], batch["rewards"], batch["new_obs"],
-                                batch["terminateds"], batch["weights"], batch["n_step"], eps, eps_next)
+            total, stats = loss(
+                learner.curr_log_alpha[MID],
+                batch["obs"],
+                batch["actions"],
+                batch["rewards"],
+                batch["new_obs"],
+                batch["terminateds"],
+                batch["weights"],
+                batch["n_step"],
+                eps,
+                eps_next,
+            )
             torch.testing.assert_close(total, total_eager, rtol=1e-5, atol=1e-6)
             torch.testing.assert_close(stats[-1], learner.last_td_errors[MID], rtol=1e-5, atol=1e-6)  # TD errors
             for ours, theirs in zip(stats, eager_stats):  # actor, critic, twin, alpha losses, alpha, logp, q_curr, TD
@@ -104,7 +127,9 @@ class TestCompiledUpdate:
     def test_a_failed_compile_runs_eagerly_with_one_warning(self, tmp_path):
         # A real failure, in a fresh process (inductor remembers its compiler): no cached kernels to fall back on,
         # and a C++ compiler that does not exist.
-        result = subprocess.run([sys.executable, "-c", FAILING_COMPILE, str(tmp_path)], capture_output=True, text=True, timeout=300)
+        result = subprocess.run(
+            [sys.executable, "-c", FAILING_COMPILE, str(tmp_path)], capture_output=True, text=True, timeout=300
+        )
         assert result.returncode == 0, result.stderr[-3000:]
         report = json.loads(result.stdout.strip().splitlines()[-1])
         assert report["warnings"] == 1, report  # one warning, on the first call only
@@ -113,7 +138,8 @@ class TestCompiledUpdate:
         assert report["same_as_eager"] is True
 
 
-#: Builds the fast SAC module for Pendulum-v1 (no Ray needed), breaks inductor's compiler, calls CompiledSACLoss 3 times.
+#: Builds the fast SAC module for Pendulum-v1 (no Ray needed), breaks inductor's compiler, calls CompiledSACLoss
+#: 3 times.
 FAILING_COMPILE = """
 import json, sys, warnings
 import gymnasium as gym, torch
@@ -128,15 +154,17 @@ module = config.get_rl_module_spec(env=gym.make("Pendulum-v1")).build()
 module.make_target_networks()
 function = CompiledSACLoss(module, gamma=0.99, target_entropy=-1.0, cache_dir=sys.argv[1] + "/cache")
 b = 8
-args = (torch.zeros(1, requires_grad=True), torch.randn(b, 3), torch.rand(b, 1) * 2 - 1, torch.randn(b), torch.randn(b, 3),
-        torch.zeros(b, dtype=torch.bool), torch.ones(b), torch.ones(b, dtype=torch.int64), torch.randn(b, 1), torch.randn(b, 1))
+args = (torch.zeros(1, requires_grad=True), torch.randn(b, 3), torch.rand(b, 1) * 2 - 1, torch.randn(b),
+        torch.randn(b, 3), torch.zeros(b, dtype=torch.bool), torch.ones(b), torch.ones(b, dtype=torch.int64),
+        torch.randn(b, 1), torch.randn(b, 1))
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
     totals = [function(*args)[0] for _ in range(3)]
 caught = [w for w in caught if issubclass(w.category, RuntimeWarning) and "fast_path(compile=True)" in str(w.message)]
 eager = function.eager(*args)[0]
-print(json.dumps({"warnings": len(caught), "message": str(caught[0].message) if caught else "", "active": function.active,
-                  "failure": function.failure, "same_as_eager": all(bool(torch.equal(t, eager)) for t in totals)}))
+print(json.dumps({"warnings": len(caught), "message": str(caught[0].message) if caught else "",
+                  "active": function.active, "failure": function.failure,
+                  "same_as_eager": all(bool(torch.equal(t, eager)) for t in totals)}))
 """
 
 
@@ -177,15 +205,22 @@ class TestCompiledTraining:
         finally:
             algo.stop()
         cache = pathlib.Path(compile_cache)
-        assert any(path.suffix in (".py", ".so", ".cpp") or "fxgraph" in str(path) for path in cache.rglob("*") if path.is_file())
+        assert any(
+            path.suffix in (".py", ".so", ".cpp") or "fxgraph" in str(path)
+            for path in cache.rglob("*")
+            if path.is_file()
+        )
 
 
 class TestConfig:
-    @pytest.mark.parametrize("settings, message", [
-        ({"compile": "yes"}, r"compile='yes'.*True or False"),
-        ({"compile": True, "learner": "rllib"}, r"compile=True.*learner='rllib'"),
-        ({"compile_cache_dir": ""}, r"compile_cache_dir=''"),
-    ])
+    @pytest.mark.parametrize(
+        "settings, message",
+        [
+            ({"compile": "yes"}, r"compile='yes'.*True or False"),
+            ({"compile": True, "learner": "rllib"}, r"compile=True.*learner='rllib'"),
+            ({"compile_cache_dir": ""}, r"compile_cache_dir=''"),
+        ],
+    )
     def test_bad_settings_are_refused_in_validate(self, settings, message):
         config = tiny_config(None, method="er").fast_path(**settings)
         with pytest.raises(ValueError, match=message):

@@ -3,11 +3,10 @@
 import numpy as np
 import pytest
 import torch
-
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 
-from rllib_moeguide.rllib.replay.flat import FlatReplayBuffer
 from rllib_moeguide.rllib.fast.learner import MoEGuideSACTorchLearner
+from rllib_moeguide.rllib.replay.flat import FlatReplayBuffer
 
 from .conftest import flat_results, tiny_config
 
@@ -41,12 +40,15 @@ class TestDefaults:
         finally:
             algo.stop()
 
-    @pytest.mark.parametrize("settings, message", [
-        (dict(replay="fast"), "replay='fast'"),
-        (dict(replay_ratio=0), "replay_ratio=0"),
-        (dict(replay_ratio=float("nan")), "replay_ratio=nan"),
-        (dict(learner="torch"), "learner='torch'"),
-    ])
+    @pytest.mark.parametrize(
+        "settings, message",
+        [
+            (dict(replay="fast"), "replay='fast'"),
+            (dict(replay_ratio=0), "replay_ratio=0"),
+            (dict(replay_ratio=float("nan")), "replay_ratio=nan"),
+            (dict(learner="torch"), "learner='torch'"),
+        ],
+    )
     def test_bad_settings_are_refused_in_validate(self, settings, message):
         with pytest.raises(ValueError, match=message):
             tiny_config(None, method="er").fast_path(**settings).validate()
@@ -69,26 +71,33 @@ class TestLearner:
             fast.train()
             learner_of(stock).set_state(learner_of(fast).get_state())
             with torch.no_grad():  # the stock learner's state has no log_alpha (see test below)
-                learner_of(stock).curr_log_alpha["default_policy"].copy_(learner_of(fast).curr_log_alpha["default_policy"])
+                learner_of(stock).curr_log_alpha["default_policy"].copy_(
+                    learner_of(fast).curr_log_alpha["default_policy"]
+                )
             for step in range(3):
                 batch = fast.local_replay_buffer.sample(BATCH)
                 for algo in (fast, stock):
                     torch.manual_seed(step)  # SAC's forward pass samples actions
-                    learner_of(algo).update(batch=MultiAgentBatch({"default_policy": SampleBatch(dict(batch))}, env_steps=BATCH),
-                                            timesteps={"num_env_steps_sampled_lifetime": 1000 + step})
+                    learner_of(algo).update(
+                        batch=MultiAgentBatch({"default_policy": SampleBatch(dict(batch))}, env_steps=BATCH),
+                        timesteps={"num_env_steps_sampled_lifetime": 1000 + step},
+                    )
             a = learner_of(fast).module["default_policy"].state_dict()
             b = learner_of(stock).module["default_policy"].state_dict()
             assert a.keys() == b.keys() and any("target" in k for k in a)
             for key in a:  # actor, critics, target critics (fused Adam: equal up to rounding)
                 torch.testing.assert_close(a[key], b[key], rtol=1e-5, atol=1e-6, msg=key)
-            torch.testing.assert_close(learner_of(fast).curr_log_alpha["default_policy"], learner_of(stock).curr_log_alpha["default_policy"])
+            torch.testing.assert_close(
+                learner_of(fast).curr_log_alpha["default_policy"], learner_of(stock).curr_log_alpha["default_policy"]
+            )
         finally:
             fast.stop()
             stock.stop()
 
     @pytest.mark.parametrize("deferred", [False, True])
     def test_one_batch_update_is_rllibs_update(self, ray_session, deferred):
-        """The learner's own update() for one ready batch = RLlib's Learner.update on the same learner class, metrics included."""
+        """The learner's own update() for one ready batch = RLlib's Learner.update on the same learner class,
+        metrics included."""
         from ray.rllib.core.learner.learner import Learner
 
         from rllib_moeguide.rllib.fast.learner import MoEGuideSACTorchLearner
@@ -109,7 +118,12 @@ class TestLearner:
                     batch = MultiAgentBatch({"default_policy": SampleBatch(dict(batches[step]))}, env_steps=BATCH)
                     assert learner._is_one_ready_batch(batch)  # the lean path is what runs for `lean`
                     torch.manual_seed(step)
-                    update(learner, batch=batch, timesteps={"num_env_steps_sampled_lifetime": 1000 + step}, _no_metrics_reduce=True)
+                    update(
+                        learner,
+                        batch=batch,
+                        timesteps={"num_env_steps_sampled_lifetime": 1000 + step},
+                        _no_metrics_reduce=True,
+                    )
                 if deferred:
                     learner.log_deferred_loss_stats()
                 results.append(learner.metrics.reduce(compile=True))
@@ -122,7 +136,9 @@ class TestLearner:
             assert flat_a[("default_policy", "num_module_steps_trained")] == 3 * BATCH
             for key, value in flat_a.items():
                 if not any("timer" in part or "throughput" in part for part in key):
-                    np.testing.assert_allclose(np.asarray(value, dtype=float), np.asarray(flat_b[key], dtype=float), err_msg=str(key))
+                    np.testing.assert_allclose(
+                        np.asarray(value, dtype=float), np.asarray(flat_b[key], dtype=float), err_msg=str(key)
+                    )
         finally:
             lean.stop()
             stock.stop()
@@ -139,7 +155,10 @@ class TestLearner:
             algo.train()
             batch = {k: torch.as_tensor(v) for k, v in algo.local_replay_buffer.sample(BATCH).items()}
             outs = []
-            for forward in (module._forward_train_continuous, lambda b: DefaultSACTorchRLModule._forward_train_continuous(module, b)):
+            for forward in (
+                module._forward_train_continuous,
+                lambda b: DefaultSACTorchRLModule._forward_train_continuous(module, b),
+            ):
                 torch.manual_seed(0)
                 outs.append(forward(batch))
             assert outs[0].keys() == outs[1].keys()
@@ -157,7 +176,10 @@ class TestLearner:
             module = learner_of(algo).module["default_policy"]
             batch = {k: torch.as_tensor(v) for k, v in algo.local_replay_buffer.sample(BATCH).items()}
             outs, grads = [], []
-            for forward in (module._forward_train_continuous, lambda b: DefaultSACTorchRLModule._forward_train_continuous(module, b)):
+            for forward in (
+                module._forward_train_continuous,
+                lambda b: DefaultSACTorchRLModule._forward_train_continuous(module, b),
+            ):
                 torch.manual_seed(0)
                 out = forward(batch)
                 module.zero_grad(set_to_none=True)
@@ -203,7 +225,7 @@ class TestLearner:
             before = [p.detach().clone() for p in params]
             grads = {pid: torch.full_like(p, float("nan")) for pid, p in learner._params.items()}
             learner.apply_gradients(grads)  # RLlib's default: NaN gradients are zeroed, then stepped
-            for p, b in zip(params, before):
+            for p, _ in zip(params, before):
                 assert torch.isfinite(p).all()
         finally:
             algo.stop()
@@ -223,7 +245,9 @@ class TestTrainingStep:
     def test_target_update_frequency_counts_every_update_of_a_step(self, ray_session):
         # 4 env steps and 4 updates per training step: their timesteps are interpolated, so
         # target_network_update_freq=2 updates the target on every 2nd update (not once per step).
-        config = tiny_config(None, method="er").env_runners(rollout_fragment_length=4).training(target_network_update_freq=2)
+        config = (
+            tiny_config(None, method="er").env_runners(rollout_fragment_length=4).training(target_network_update_freq=2)
+        )
         algo = config.build_algo()
         try:
             result = algo.train()
@@ -256,11 +280,24 @@ class TestTrainingStep:
                 assert runners["num_env_steps_sampled_lifetime"] == 100 * i  # min_sample_timesteps_per_iteration
                 assert runners["num_env_steps_sampled"] == 100
                 stats = result["learners"]["default_policy"]
-                for key in ("qf_loss", "qf_twin_loss", "policy_loss", "alpha_loss", "alpha_value", "logps", "qf_mean", "td_error_mean"):
+                for key in (
+                    "qf_loss",
+                    "qf_twin_loss",
+                    "policy_loss",
+                    "alpha_loss",
+                    "alpha_value",
+                    "logps",
+                    "qf_mean",
+                    "td_error_mean",
+                ):
                     assert np.isfinite(stats[key]), key
-            assert second["learners"]["default_policy"]["num_module_steps_trained_lifetime"] == (200 - START + 1) * BATCH
+            assert (
+                second["learners"]["default_policy"]["num_module_steps_trained_lifetime"] == (200 - START + 1) * BATCH
+            )
             # Pendulum's episodes are 200 steps: the first ends in the second iteration.
-            assert "episode_return_mean" in second["env_runners"] and second["env_runners"]["num_episodes_lifetime"] == 1
+            assert (
+                "episode_return_mean" in second["env_runners"] and second["env_runners"]["num_episodes_lifetime"] == 1
+            )
             log_alpha = float(learner_of(algo).curr_log_alpha["default_policy"].detach()[0])
             # The reported temperature is the last update's (before its own alpha step).
             assert second["learners"]["default_policy"]["alpha_value"] == pytest.approx(np.exp(log_alpha), rel=1e-3)
@@ -354,11 +391,15 @@ class TestCheckpoints:
             for key, value in expected["tree"].items():
                 np.testing.assert_array_equal(np.asarray(got["tree"][key]), np.asarray(value), err_msg=f"tree {key}")
             restored_guidance = restored.guidance.get_guidance_state()
-            assert {k: restored_guidance[k] for k in ("env_steps", "num_r_sim_computed")} == {k: guidance[k] for k in ("env_steps", "num_r_sim_computed")}
+            assert {k: restored_guidance[k] for k in ("env_steps", "num_r_sim_computed")} == {
+                k: guidance[k] for k in ("env_steps", "num_r_sim_computed")
+            }
             assert repr(restored_guidance["regions"]) == repr(guidance["regions"])
             assert restored.guidance.current_beta() == beta
             after = restored.train()
-            assert after["moe_guide"]["num_r_sim_computed_lifetime"] == after["moe_guide"]["env_steps"] > expected["size"]
+            assert (
+                after["moe_guide"]["num_r_sim_computed_lifetime"] == after["moe_guide"]["env_steps"] > expected["size"]
+            )
         finally:
             restored.stop()
 
@@ -382,4 +423,3 @@ class TestCheckpoints:
             np.testing.assert_array_equal(got["tree"]["sum"], expected["tree"]["sum"])
         finally:
             restored.stop()
-

@@ -2,12 +2,11 @@
 
 import numpy as np
 import pytest
-
 from ray.rllib.env.single_agent_episode import SingleAgentEpisode
 
-from rllib_moeguide.rllib.replay.flat import ACTIONS, NEXT_OBS, OBS, REWARDS, TERMINATEDS, WEIGHTS, FlatReplayBuffer
 from rllib_moeguide.intrinsic import SimilarityReward
 from rllib_moeguide.rewards import BetaSchedule, RewardMapping
+from rllib_moeguide.rllib.replay.flat import ACTIONS, NEXT_OBS, OBS, REWARDS, TERMINATEDS, WEIGHTS, FlatReplayBuffer
 from rllib_moeguide.similarity import Autoencoder
 
 OBS_DIM = 3
@@ -23,8 +22,13 @@ def episode(start: float, steps: int, *, terminated: bool = False, truncated: bo
         first = start
     for t in range(steps):
         last = t == steps - 1
-        eps.add_env_step(np.full(OBS_DIM, first + t + 1, np.float32), np.array([t], np.float32), first + t,
-                         terminated=terminated and last, truncated=truncated and last)
+        eps.add_env_step(
+            np.full(OBS_DIM, first + t + 1, np.float32),
+            np.array([t], np.float32),
+            first + t,
+            terminated=terminated and last,
+            truncated=truncated and last,
+        )
     eps.to_numpy()
     return eps
 
@@ -32,7 +36,9 @@ def episode(start: float, steps: int, *, terminated: bool = False, truncated: bo
 @pytest.fixture(scope="module")
 def similarity():
     states = np.random.default_rng(0).normal(size=(200, OBS_DIM)).astype(np.float32)
-    return SimilarityReward(Autoencoder(OBS_DIM, bottleneck=2).fit(states, epochs=20), RewardMapping(0.0, 5.0, steepness=1.0))
+    return SimilarityReward(
+        Autoencoder(OBS_DIM, bottleneck=2).fit(states, epochs=20), RewardMapping(0.0, 5.0, steepness=1.0)
+    )
 
 
 def buffer_with(method="er", similarity=None, capacity=100, **kwargs):
@@ -165,23 +171,34 @@ def _pose_episode(steps, *, terminated=False, chunk_of=None):
     else:
         eps = SingleAgentEpisode(observations=[np.full(OBS_DIM, 0.5, np.float32)])
     for t in range(steps):
-        eps.add_env_step(np.full(OBS_DIM, 0.5, np.float32), np.array([t], np.float32), 0.0, terminated=terminated and t == steps - 1)
+        eps.add_env_step(
+            np.full(OBS_DIM, 0.5, np.float32), np.array([t], np.float32), 0.0, terminated=terminated and t == steps - 1
+        )
     eps.to_numpy()
     return eps
 
 
-@pytest.mark.parametrize("novelty, counts", [
-    ("episodic", [1, 2, 3, 4, 1, 2]),
-    ("lifetime", [1, 2, 3, 4, 5, 6]),
-    ("recent", [1, 2, 3, 3, 1, 2]),  # window 3: the episode's 4th step counts the last 3 only
-])
+@pytest.mark.parametrize(
+    "novelty, counts",
+    [
+        ("episodic", [1, 2, 3, 4, 1, 2]),
+        ("lifetime", [1, 2, 3, 4, 5, 6]),
+        ("recent", [1, 2, 3, 3, 1, 2]),  # window 3: the episode's 4th step counts the last 3 only
+    ],
+)
 def test_novelty_decays_r_sim_per_region_at_entry(similarity, novelty, counts):
     from rllib_moeguide.intrinsic import RegionCounts
 
     buffer = FlatReplayBuffer(100, seed=0)
     regions = RegionCounts(OBS_DIM, bits=8, seed=0)
-    buffer.configure_guidance(method="moe_guide", schedule=BetaSchedule(1.0, 1.0), similarity=similarity, novelty=novelty, regions=regions,
-                              novelty_window=3)
+    buffer.configure_guidance(
+        method="moe_guide",
+        schedule=BetaSchedule(1.0, 1.0),
+        similarity=similarity,
+        novelty=novelty,
+        regions=regions,
+        novelty_window=3,
+    )
     raw = float(similarity(np.full((1, OBS_DIM), 0.5, np.float32))[0])
     first = _pose_episode(2)
     buffer.add(first)
@@ -192,7 +209,9 @@ def test_novelty_decays_r_sim_per_region_at_entry(similarity, novelty, counts):
     assert regions.num_regions == 1 and regions.lifetime == {int(regions.keys(np.full((1, OBS_DIM), 0.5))[0]): 6}
     stats = buffer.pop_iteration_stats()
     assert stats["added_novelty_factor_sum"] == pytest.approx(float((n**-0.5).sum()))
-    assert buffer.pop_episode_records()[0]["intrinsic_return"] == pytest.approx(raw * float((n[:4] ** -0.5).sum()), rel=1e-5)
+    assert buffer.pop_episode_records()[0]["intrinsic_return"] == pytest.approx(
+        raw * float((n[:4] ** -0.5).sum()), rel=1e-5
+    )
     # The lifetime counts travel in the guidance state (checkpoints).
     assert buffer.get_guidance_state()["regions"] == regions.get_state()
 
@@ -201,7 +220,15 @@ def test_novelty_needs_regions_and_a_model(similarity):
     from rllib_moeguide.intrinsic import RegionCounts
 
     with pytest.raises(ValueError, match="novelty must be one of"):
-        FlatReplayBuffer(10).configure_guidance(method="moe_guide", schedule=BetaSchedule(1.0, 1.0), similarity=similarity, novelty="episodic")
+        FlatReplayBuffer(10).configure_guidance(
+            method="moe_guide", schedule=BetaSchedule(1.0, 1.0), similarity=similarity, novelty="episodic"
+        )
     with pytest.raises(ValueError, match="novelty_window must be an integer >= 1"):
-        FlatReplayBuffer(10).configure_guidance(method="moe_guide", schedule=BetaSchedule(1.0, 1.0), similarity=similarity, novelty="recent",
-                                                regions=RegionCounts(OBS_DIM), novelty_window=0)
+        FlatReplayBuffer(10).configure_guidance(
+            method="moe_guide",
+            schedule=BetaSchedule(1.0, 1.0),
+            similarity=similarity,
+            novelty="recent",
+            regions=RegionCounts(OBS_DIM),
+            novelty_window=0,
+        )

@@ -6,7 +6,6 @@ Real RLlib on Pendulum-v1, the lean runner side by side with RLlib's own from th
 import numpy as np
 import pytest
 import torch
-
 from ray.rllib.callbacks.callbacks import RLlibCallback
 from ray.rllib.env.single_agent_env_runner import SingleAgentEnvRunner
 from ray.rllib.utils.metrics.metrics_logger import MetricsLogger
@@ -14,7 +13,8 @@ from ray.rllib.utils.metrics.metrics_logger import MetricsLogger
 from rllib_moeguide.rllib.fast.deferred_metrics import DeferredMetrics
 from rllib_moeguide.rllib.fast.env_runner import LeanSingleAgentEnvRunner
 
-from .conftest import flat_results as flat, tiny_config, train_twice_alike
+from .conftest import flat_results as flat
+from .conftest import tiny_config, train_twice_alike
 
 TIMERS = ("timer", "time_between_sampling", "duration_sec", "throughput")
 SAMPLE_TIMER = "sample"  # RLlib's key of the sample() timer
@@ -29,7 +29,12 @@ def is_timer(key) -> bool:
 
 
 def assert_same_episode(a, b):
-    assert (len(a), a.t_started, a.is_terminated, a.is_truncated) == (len(b), b.t_started, b.is_terminated, b.is_truncated)
+    assert (len(a), a.t_started, a.is_terminated, a.is_truncated) == (
+        len(b),
+        b.t_started,
+        b.is_terminated,
+        b.is_truncated,
+    )
     for getter in ("get_observations", "get_actions", "get_rewards"):
         x, y = getattr(a, getter)(), getattr(b, getter)()
         assert np.asarray(x).dtype == np.asarray(y).dtype, getter
@@ -96,7 +101,12 @@ def test_lean_runner_samples_rllibs_episodes(ray_session):
     """Two envs per runner (episode order matters), chunks across episode ends, and the whole-episode fallback."""
     samples = {}
     for kind in ("rllib", "lean"):
-        algo = tiny_config(None, method="er").env_runners(num_envs_per_env_runner=2).fast_path(env_runner=kind).build_algo()
+        algo = (
+            tiny_config(None, method="er")
+            .env_runners(num_envs_per_env_runner=2)
+            .fast_path(env_runner=kind)
+            .build_algo()
+        )
         try:
             runner = runner_of(algo)
             assert type(runner) is (LeanSingleAgentEnvRunner if kind == "lean" else SingleAgentEnvRunner)
@@ -116,7 +126,9 @@ def test_lean_runner_samples_rllibs_episodes(ray_session):
     for stock_chunk, lean_chunk in zip(stock, lean):
         for a, b in zip(stock_chunk, lean_chunk):
             assert_same_episode(a, b)
-    assert any(episode.is_done for episode in stock[3])  # Pendulum ends episodes at 200 steps: both envs end inside the 4th call
+    assert any(
+        episode.is_done for episode in stock[3]
+    )  # Pendulum ends episodes at 200 steps: both envs end inside the 4th call
     a, b = flat(stock_metrics), flat(lean_metrics)
     assert sorted(a) == sorted(b)
     compared = [key for key in a if not is_timer(key)]
@@ -127,7 +139,9 @@ def test_lean_runner_samples_rllibs_episodes(ray_session):
 
 def test_lean_and_rllib_runners_train_alike(ray_session):
     """Same seed, 400 env steps, learning from step 64: the same replay contents, weights and reported metrics."""
-    result_stock, result_lean = train_twice_alike([tiny_config(None, method="er").fast_path(env_runner=kind) for kind in ("rllib", "lean")])
+    result_stock, result_lean = train_twice_alike(
+        [tiny_config(None, method="er").fast_path(env_runner=kind) for kind in ("rllib", "lean")]
+    )
     a, b = flat(result_stock["env_runners"]), flat(result_lean["env_runners"])
     assert sorted(a) == sorted(b)
     for key in a:
@@ -139,7 +153,12 @@ def test_lean_and_rllib_runners_train_alike(ray_session):
 
 def test_checkpoints_restore_across_the_two_runners(ray_session, tmp_path):
     lean = tiny_config(None, method="er").training(store_buffer_in_checkpoints=True).build_algo()
-    stock = tiny_config(None, method="er").training(store_buffer_in_checkpoints=True).fast_path(env_runner="rllib").build_algo()
+    stock = (
+        tiny_config(None, method="er")
+        .training(store_buffer_in_checkpoints=True)
+        .fast_path(env_runner="rllib")
+        .build_algo()
+    )
     try:
         for _ in range(2):
             lean.train()
@@ -185,7 +204,11 @@ def test_hooks_nobody_listens_to_are_skipped(ray_session):
     mine = tiny_config(None, method="er").callbacks(CountSteps).build_algo()
     try:
         hooks = runner_of(plain)._hooks
-        assert hooks["on_episode_step"] is False and hooks["on_episode_created"] is False and hooks["on_sample_end"] is False
+        assert (
+            hooks["on_episode_step"] is False
+            and hooks["on_episode_created"] is False
+            and hooks["on_sample_end"] is False
+        )
         assert hooks["on_episode_end"] is True  # the guided algorithms log the sparse envs' metrics there
         assert runner_of(mine)._hooks["on_episode_step"] is True
     finally:
@@ -198,7 +221,9 @@ def test_remote_env_runners_are_lean_and_train(ray_session):
     try:
         kinds = algo.env_runner_group.foreach_env_runner(lambda runner: type(runner).__name__, local_env_runner=False)
         assert kinds == ["LeanSingleAgentEnvRunner"]
-        for _ in range(4):  # Pendulum's first episode ends at step 200: reported by the iteration it ends in (as RLlib does)
+        for _ in range(
+            4
+        ):  # Pendulum's first episode ends at step 200: reported by the iteration it ends in (as RLlib does)
             result = algo.train()["env_runners"]
             if result["num_episodes"]:
                 break

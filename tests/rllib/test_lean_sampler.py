@@ -7,7 +7,6 @@ order of episodes matters.
 import numpy as np
 import pytest
 import torch
-
 from ray.rllib.connectors.env_to_module import EnvToModulePipeline, MeanStdFilter
 from ray.rllib.connectors.module_to_env import ModuleToEnvPipeline
 
@@ -30,7 +29,9 @@ def assert_same_output(stock, lean):
         elif isinstance(value, list):
             assert len(value) == len(other), column
             for a, b in zip(value, other):
-                assert np.array_equal(np.asarray(a), np.asarray(b)) and np.asarray(a).dtype == np.asarray(b).dtype, column
+                assert np.array_equal(np.asarray(a), np.asarray(b)) and np.asarray(a).dtype == np.asarray(b).dtype, (
+                    column
+                )
         else:
             assert np.array_equal(value, other) and value.dtype == other.dtype and value.shape == other.shape, column
 
@@ -48,16 +49,33 @@ def test_lean_pipelines_give_rllibs_outputs_and_draws(ray_session):
         episodes = runner._ongoing_episodes
         assert len(episodes) == 2
         shared_stock, shared_lean = {}, {}
-        to_module = stock_in(rl_module=runner.module, batch={}, episodes=episodes, explore=True, shared_data=shared_stock)
-        assert_same_output(to_module, lean_in(rl_module=runner.module, batch={}, episodes=episodes, explore=True, shared_data=shared_lean))
+        to_module = stock_in(
+            rl_module=runner.module, batch={}, episodes=episodes, explore=True, shared_data=shared_stock
+        )
+        assert_same_output(
+            to_module,
+            lean_in(rl_module=runner.module, batch={}, episodes=episodes, explore=True, shared_data=shared_lean),
+        )
         assert shared_stock == shared_lean  # the episodes' order, which RLlib's module-to-env side reads
         forward = runner.module.forward_exploration(to_module, t=0)
         for explore in (True, False):
             torch.manual_seed(3)
-            stock = stock_out(rl_module=runner.module, batch=dict(forward), episodes=episodes, explore=explore, shared_data=dict(shared_stock))
+            stock = stock_out(
+                rl_module=runner.module,
+                batch=dict(forward),
+                episodes=episodes,
+                explore=explore,
+                shared_data=dict(shared_stock),
+            )
             after_stock = torch.rand(1)
             torch.manual_seed(3)
-            lean = lean_out(rl_module=runner.module, batch=dict(forward), episodes=episodes, explore=explore, shared_data=dict(shared_lean))
+            lean = lean_out(
+                rl_module=runner.module,
+                batch=dict(forward),
+                episodes=episodes,
+                explore=explore,
+                shared_data=dict(shared_lean),
+            )
             assert torch.equal(torch.rand(1), after_stock)  # the generator was drawn from alike
             assert_same_output(stock, lean)
             assert np.abs(lean["actions_for_env"]).max() > 1.0 or not explore  # unsquashed to [-2, 2]
@@ -69,7 +87,11 @@ def test_the_sampler_option_picks_the_pipelines(ray_session):
     lean = tiny_config(None, method="er").build_algo()
     stock = tiny_config(None, method="er").fast_path(sampler="rllib").build_algo()
     # A custom piece: its pipeline stays RLlib's, the other side is lean, and sampling works with both.
-    custom = tiny_config(None, method="er").env_runners(env_to_module_connector=lambda env, spaces, device: MeanStdFilter()).build_algo()
+    custom = (
+        tiny_config(None, method="er")
+        .env_runners(env_to_module_connector=lambda env, spaces, device: MeanStdFilter())
+        .build_algo()
+    )
     try:
         assert type(runner_of(lean)._env_to_module) is LeanEnvToModulePipeline
         assert type(runner_of(lean)._module_to_env) is LeanModuleToEnvPipeline
@@ -87,7 +109,10 @@ def test_the_sampler_option_picks_the_pipelines(ray_session):
 
 
 def test_lean_and_rllib_samplers_train_alike(ray_session):
-    """Same seed, 400 env steps (learning from step 64; episodes end at 200 and 400): the same transitions, weights, returns."""
-    result_stock, result_lean = train_twice_alike([tiny_config(None, method="er").fast_path(sampler=sampler) for sampler in ("rllib", "lean")])
+    """Same seed, 400 env steps (learning from step 64; episodes end at 200 and 400): the same transitions,
+    weights, returns."""
+    result_stock, result_lean = train_twice_alike(
+        [tiny_config(None, method="er").fast_path(sampler=sampler) for sampler in ("rllib", "lean")]
+    )
     returns = [result["env_runners"]["episode_return_mean"] for result in (result_stock, result_lean)]
     assert np.isfinite(returns[0]) and returns[0] == returns[1]

@@ -11,7 +11,9 @@ from rllib_moeguide.similarity import MixtureOfAutoencoders
 def test_second_request_loads_instead_of_fitting(tmp_path, monkeypatch):
     fits = []
     real_fit = pieces.fit_similarity_model
-    monkeypatch.setattr(pieces, "fit_similarity_model", lambda model, demos, **kw: (fits.append(1), real_fit(model, demos, **kw))[1])
+    monkeypatch.setattr(
+        pieces, "fit_similarity_model", lambda model, demos, **kw: (fits.append(1), real_fit(model, demos, **kw))[1]
+    )
     demos = Demonstrations.from_episodes([np.random.default_rng(0).normal(size=(60, 4)).astype(np.float32)])
     make = lambda d: MixtureOfAutoencoders(d, num_experts=2, bottleneck=2)  # noqa: E731
     first = cached_fit(str(tmp_path), demos, make, {"epochs": 20, "lr": 1e-3, "seed": 0})
@@ -61,7 +63,9 @@ def test_the_band_says_what_a_held_pose_earns_against_the_demonstrations():
     from rllib_moeguide.calibration import suggest_thresholds
 
     rng = np.random.default_rng(0)
-    moving = np.concatenate([rng.uniform(-1, 1, (200, 2)), np.tile([0.6, 0.8], (200, 1))], axis=1).astype(np.float32)  # speed 1
+    moving = np.concatenate([rng.uniform(-1, 1, (200, 2)), np.tile([0.6, 0.8], (200, 1))], axis=1).astype(
+        np.float32
+    )  # speed 1
     demos = Demonstrations.from_episodes([moving])
     random_states = rng.uniform(-3, 3, (200, 4)).astype(np.float32)
     env = "rllib_moeguide/PointMaze_UMaze-v0"
@@ -71,8 +75,17 @@ def test_the_band_says_what_a_held_pose_earns_against_the_demonstrations():
         assert said.startswith("the band pays per state (mean R_sim / scale): held-out demo ")
         assert ("a held pose earns as much as the demonstrations" in said) is held_pose_pays_as_much
     # A speed-seeking band pays the held poses (speed 0) nothing; held-out demo states in full.
-    said = pieces._held_still_pay(_SpeedLoss(1.0), suggest_thresholds(np.zeros(10), np.ones(10), steepness=5), 5.0, demos, moving,
-                                  random_states, env)
+    said = pieces._held_still_pay(
+        _SpeedLoss(1.0),
+        suggest_thresholds(np.zeros(10), np.ones(10), steepness=5),
+        5.0,
+        demos,
+        moving,
+        random_states,
+        env,
+    )
     assert "held-out demo 1.00" in said and "held still (velocities zeroed) 0.00" in said
     # An env whose velocity features we cannot tell: nothing to say.
-    assert pieces._held_still_pay(_SpeedLoss(1.0), calibration, 5.0, demos, moving, random_states, "CartPole-v1") is None
+    assert (
+        pieces._held_still_pay(_SpeedLoss(1.0), calibration, 5.0, demos, moving, random_states, "CartPole-v1") is None
+    )

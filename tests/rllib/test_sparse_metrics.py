@@ -5,7 +5,12 @@ import math
 import numpy as np
 import pytest
 
-from rllib_moeguide.rllib.callbacks import CHECKPOINTS_REACHED_MEAN, X_PROGRESS_MEAN, log_sparse_episode_metrics, with_sparse_metrics
+from rllib_moeguide.rllib.callbacks import (
+    CHECKPOINTS_REACHED_MEAN,
+    X_PROGRESS_MEAN,
+    log_sparse_episode_metrics,
+    with_sparse_metrics,
+)
 
 from .conftest import tiny_config
 
@@ -13,8 +18,12 @@ from .conftest import tiny_config
 def _episode(final_info):
     from ray.rllib.env.single_agent_episode import SingleAgentEpisode
 
-    episode = SingleAgentEpisode(observations=[np.zeros(2, np.float32)], infos=[{"checkpoints_reached": 0, "x_progress": 0.0}])
-    episode.add_env_step(np.ones(2, np.float32), np.zeros(1, np.float32), 0.0, infos={"checkpoints_reached": 0, "x_progress": 1.0})
+    episode = SingleAgentEpisode(
+        observations=[np.zeros(2, np.float32)], infos=[{"checkpoints_reached": 0, "x_progress": 0.0}]
+    )
+    episode.add_env_step(
+        np.ones(2, np.float32), np.zeros(1, np.float32), 0.0, infos={"checkpoints_reached": 0, "x_progress": 1.0}
+    )
     episode.add_env_step(np.ones(2, np.float32), np.zeros(1, np.float32), -1.0, infos=final_info, terminated=True)
     return episode
 
@@ -23,7 +32,11 @@ class _Runner:  # what the callback reads of an EnvRunner: its config
     def __init__(self, smoothing, runners):
         from rllib_moeguide import MoEGuideConfig
 
-        self.config = MoEGuideConfig().reporting(metrics_num_episodes_for_smoothing=smoothing).env_runners(num_env_runners=runners)
+        self.config = (
+            MoEGuideConfig()
+            .reporting(metrics_num_episodes_for_smoothing=smoothing)
+            .env_runners(num_env_runners=runners)
+        )
 
 
 def test_logs_the_final_info_over_the_smoothing_window():
@@ -32,7 +45,11 @@ def test_logs_the_final_info_over_the_smoothing_window():
     logger = MetricsLogger()
     runner = _Runner(smoothing=2, runners=0)
     for reached, progress in ((3, 16.0), (1, 7.5), (5, 26.0)):  # a fall after 3 checkpoints still counts 3
-        log_sparse_episode_metrics(episode=_episode({"checkpoints_reached": reached, "x_progress": progress}), metrics_logger=logger, env_runner=runner)
+        log_sparse_episode_metrics(
+            episode=_episode({"checkpoints_reached": reached, "x_progress": progress}),
+            metrics_logger=logger,
+            env_runner=runner,
+        )
     results = logger.reduce()
     assert results[CHECKPOINTS_REACHED_MEAN].peek() == pytest.approx(3.0)  # the last 2 episodes: (1 + 5) / 2
     assert results[X_PROGRESS_MEAN].peek() == pytest.approx(16.75)
@@ -75,12 +92,16 @@ def test_a_guided_algorithm_reports_them_on_a_sparse_env(ray_session, tmp_path):
         records = result["moe_guide"]["episodes"]  # the episode records carry the checkpoints too
         assert len(records) == runners["num_episodes"] and all(r["length"] == 30 for r in records)
         assert np.mean([r["checkpoints"] for r in records]) == pytest.approx(runners[CHECKPOINTS_REACHED_MEAN])
-        assert np.mean([r["x_progress"] for r in records]) == pytest.approx(runners[X_PROGRESS_MEAN])  # and where each ended
+        assert np.mean([r["x_progress"] for r in records]) == pytest.approx(
+            runners[X_PROGRESS_MEAN]
+        )  # and where each ended
         # ... and they survive the sweep's episodes.csv as numbers (MuJoCo's infos hold numpy scalars)
         from rllib_moeguide.tune.episodes import append_episodes, read_episodes
 
         append_episodes(str(tmp_path), 1, 1.0, records)
         back = read_episodes(str(tmp_path))
-        assert [(r["checkpoints"], r["x_progress"]) for r in back] == [(r["checkpoints"], pytest.approx(r["x_progress"])) for r in records]
+        assert [(r["checkpoints"], r["x_progress"]) for r in back] == [
+            (r["checkpoints"], pytest.approx(r["x_progress"])) for r in records
+        ]
     finally:
         algo.stop()

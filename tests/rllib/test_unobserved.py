@@ -17,24 +17,46 @@ SWIMMER_VELOCITIES = ["vx", "vy", "vangle", "vjoint1", "vjoint2"]
 def swimmer(**moe_guide):
     from rllib_moeguide import MoEGuideConfig
 
-    settings = {"demos": "shipped:Swimmer-v5", "gap": 5, "num_experts": 1, "bottleneck": 3, "similarity_epochs": 100,
-                "calibration_episodes": 1, **moe_guide}
+    settings = {
+        "demos": "shipped:Swimmer-v5",
+        "gap": 5,
+        "num_experts": 1,
+        "bottleneck": 3,
+        "similarity_epochs": 100,
+        "calibration_episodes": 1,
+        **moe_guide,
+    }
     return MoEGuideConfig().environment("Swimmer-v5").moe_guide(**settings)
 
 
-@pytest.mark.parametrize("settings, message", [
-    (dict(unobserved_features=["speed"]), r"unobserved_features=\['speed'\]\): 'speed' is not a feature of Swimmer-v5 "
-                                          r"\(its 8 features: \['angle', 'joint1'"),
-    (dict(unobserved_features=[8]), r"unobserved_features=\[8\]\): index 8 out of range for the 8 features of Swimmer-v5"),
-    (dict(unobserved_features="vx"), r"unobserved_features='vx'\): must be a list of feature names"),
-    (dict(unobserved_features=["vx", "vx"]), r"unobserved_features=\['vx', 'vx'\]\): names a feature twice"),
-    (dict(unobserved_features=list(range(8))), r"leaves none of the 8 features observed"),
-    (dict(unobserved_fraction=1.0), r"unobserved_fraction=1.0\): must be a number in \[0, 1\)"),
-    (dict(unobserved_fraction=-0.2), r"unobserved_fraction=-0.2\): must be a number in \[0, 1\)"),
-    (dict(unobserved_fraction="half"), r"unobserved_fraction='half'\): must be a number in \[0, 1\)"),
-    (dict(demos=None, method="er", unobserved_fraction=0.3), r"unobserved_fraction=0.3\): hides features of the demonstrations: give demos"),
-    (dict(similarity_model_path="model.pt", unobserved_features=["vx"]), r"the model of similarity_model_path is fitted already"),
-])
+@pytest.mark.parametrize(
+    "settings, message",
+    [
+        (
+            dict(unobserved_features=["speed"]),
+            r"unobserved_features=\['speed'\]\): 'speed' is not a feature of Swimmer-v5 "
+            r"\(its 8 features: \['angle', 'joint1'",
+        ),
+        (
+            dict(unobserved_features=[8]),
+            r"unobserved_features=\[8\]\): index 8 out of range for the 8 features of Swimmer-v5",
+        ),
+        (dict(unobserved_features="vx"), r"unobserved_features='vx'\): must be a list of feature names"),
+        (dict(unobserved_features=["vx", "vx"]), r"unobserved_features=\['vx', 'vx'\]\): names a feature twice"),
+        (dict(unobserved_features=list(range(8))), r"leaves none of the 8 features observed"),
+        (dict(unobserved_fraction=1.0), r"unobserved_fraction=1.0\): must be a number in \[0, 1\)"),
+        (dict(unobserved_fraction=-0.2), r"unobserved_fraction=-0.2\): must be a number in \[0, 1\)"),
+        (dict(unobserved_fraction="half"), r"unobserved_fraction='half'\): must be a number in \[0, 1\)"),
+        (
+            dict(demos=None, method="er", unobserved_fraction=0.3),
+            r"unobserved_fraction=0.3\): hides features of the demonstrations: give demos",
+        ),
+        (
+            dict(similarity_model_path="model.pt", unobserved_features=["vx"]),
+            r"the model of similarity_model_path is fitted already",
+        ),
+    ],
+)
 def test_bad_settings_are_refused_by_validate_with_the_key_the_value_and_what_is_allowed(settings, message, capsys):
     with pytest.raises(ValueError, match=message):
         swimmer(**settings).validate()
@@ -43,7 +65,9 @@ def test_bad_settings_are_refused_by_validate_with_the_key_the_value_and_what_is
 
 def test_the_recipe_line_says_what_the_demonstrations_miss():
     line = swimmer(unobserved_features=["vx", 4], unobserved_fraction=0.3, planned_env_steps=100_000).recipe_summary()
-    assert "demonstrations without 2 feature(s) ['vx', 4]; each demonstration feature missing in 30% of the states" in line
+    assert (
+        "demonstrations without 2 feature(s) ['vx', 4]; each demonstration feature missing in 30% of the states" in line
+    )
     assert "demonstrations without" not in swimmer().recipe_summary()
 
 
@@ -95,17 +119,30 @@ def test_a_fraction_of_missing_entries_is_seeded_and_fits(tmp_path):
     other = load_section_demos(swimmer(unobserved_fraction=0.3, similarity_seed=1))
     assert not np.array_equal(np.isnan(other.states), np.isnan(demos.states))
     similarity = build_similarity_reward(config, demos)
-    assert similarity.model.unobserved_features == () and similarity.model.fit_info["missing_fraction"] == pytest.approx(0.3, abs=0.01)
+    assert similarity.model.unobserved_features == () and similarity.model.fit_info[
+        "missing_fraction"
+    ] == pytest.approx(0.3, abs=0.01)
 
 
 def test_a_sweep_trial_receives_the_declaration_with_its_demonstrations():
-    """The driver hands demonstrations over by value (rllib_moeguide.tune.prepare): the declaration travels with them."""
+    """The driver hands demonstrations over by value (rllib_moeguide.tune.prepare): the declaration travels with
+    them."""
     from rllib_moeguide.rllib.pieces import load_section_demos
     from rllib_moeguide.tune.prepare import apply_payload
 
     demos = load_section_demos(swimmer(unobserved_features=SWIMMER_VELOCITIES))
-    payload = pickle.loads(pickle.dumps({"demos": {"states": demos.states, "episode_lengths": demos.episode_lengths,
-                                                   "source": demos.source, "unobserved": demos.unobserved}}))
+    payload = pickle.loads(
+        pickle.dumps(
+            {
+                "demos": {
+                    "states": demos.states,
+                    "episode_lengths": demos.episode_lengths,
+                    "source": demos.source,
+                    "unobserved": demos.unobserved,
+                }
+            }
+        )
+    )
     config = swimmer()
     apply_payload(config, payload)
     assert load_section_demos(config).unobserved == (3, 4, 5, 6, 7)
@@ -125,7 +162,9 @@ def test_guided_sac_trains_with_velocity_less_demonstrations(ray_session, capsys
         assert result["moe_guide"]["num_r_sim_computed_lifetime"] == steps
         stored = algo.local_replay_buffer._data  # the fast path's flat buffer
         size = algo.local_replay_buffer._size
-        assert size == steps and np.isfinite(stored["obs"][:size]).all() and np.isfinite(stored["next_obs"][:size]).all()
+        assert (
+            size == steps and np.isfinite(stored["obs"][:size]).all() and np.isfinite(stored["next_obs"][:size]).all()
+        )
         r_sim = stored["r_sim"][:size]
         assert np.isfinite(r_sim).all() and 0 <= r_sim.min() and r_sim.max() <= 1 and r_sim.max() > 0
     finally:

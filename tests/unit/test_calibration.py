@@ -22,7 +22,10 @@ def test_separable_sets_give_auc_near_one_and_the_quantile_rule():
 
     mapping = RewardMapping(calibration.l_min, calibration.l_max, steepness=100.0)
     assert 0.45 < (mapping(other) > 0).mean() < 0.55
-    assert calibration.other_rewarded == pytest.approx((mapping(other) >= 0.01).mean()) and calibration.other_rewarded < 0.05
+    assert (
+        calibration.other_rewarded == pytest.approx((mapping(other) >= 0.01).mean())
+        and calibration.other_rewarded < 0.05
+    )
     assert calibration.held_out_rewarded > 0.99
 
 
@@ -33,9 +36,14 @@ def test_inseparable_sets_give_auc_near_half_and_a_warning_flag():
     assert calibration.overlapping and calibration.l_max > calibration.l_min
     # the user is told, with the numbers: the unraised random quantile, l_min, the raised l_max, what the band pays
     said = calibration.warning()
-    assert calibration.other_quantile_loss <= calibration.l_min and calibration.l_max == pytest.approx(1.5 * calibration.l_min, rel=1e-9)
+    assert calibration.other_quantile_loss <= calibration.l_min and calibration.l_max == pytest.approx(
+        1.5 * calibration.l_min, rel=1e-9
+    )
     assert f"({calibration.other_quantile_loss:.4g}) is at or below l_min ({calibration.l_min:.4g})" in said
-    assert f"raised to 1.5 x l_min ({calibration.l_max:.4g})" in said and f"pays {calibration.other_rewarded:.0%} of random-policy" in said
+    assert (
+        f"raised to 1.5 x l_min ({calibration.l_max:.4g})" in said
+        and f"pays {calibration.other_rewarded:.0%} of random-policy" in said
+    )
 
 
 def test_separable_sets_give_no_warning():
@@ -70,6 +78,8 @@ def test_dominant_features_name_the_feature_that_carries_the_loss():
     assert found[0]["index"] == 2 and found[0]["share"] > 2 * found[1]["share"]  # its error also spreads to the others
     assert found[0]["demo_std"] == pytest.approx(0.01, rel=0.2)
     assert found[0]["share"] >= found[1]["share"] >= found[2]["share"]
+
+
 def test_perfect_none_and_reversed_separation():
     assert roc_auc([0.1, 0.2], [0.5, 0.9]) == 1.0
     assert roc_auc([0.5, 0.9], [0.1, 0.2]) == 0.0
@@ -114,5 +124,7 @@ def test_scored_probes_say_what_holding_them_earns():
     assert rows["centre"]["pose_episode_r_sim"] == pytest.approx(50.0)  # 100 steps x kappa
     assert rows["centre"]["pose_episode_r_sim_novelty"] == pytest.approx(0.5 * np.sum(np.arange(1, 101) ** -0.5))
     # recent (window 25): 1, 2**-0.5, ..., 25**-0.5, then 25**-0.5 = 0.2 for the other 75 steps.
-    assert rows["centre"]["pose_episode_r_sim_recent"] == pytest.approx(0.5 * (np.sum(np.arange(1, 26) ** -0.5) + 75 * 0.2))
+    assert rows["centre"]["pose_episode_r_sim_recent"] == pytest.approx(
+        0.5 * (np.sum(np.arange(1, 26) ** -0.5) + 75 * 0.2)
+    )
     assert rows["far"]["rewarded"] == 0.0 and rows["far"]["n"] == 5 and REWARDED_SHARE == 0.01

@@ -111,7 +111,9 @@ class TestHide:
     def test_fraction_blanks_that_share_of_each_feature_reproducibly(self):
         full = Demonstrations.from_episodes([np.arange(400, dtype=np.float32).reshape(100, 4)] * 2)
         hidden = full.hide(fraction=0.3, seed=4)
-        np.testing.assert_array_equal(np.isnan(hidden.states).sum(axis=0), [60, 60, 60, 60])  # round(0.3 x 200) per feature
+        np.testing.assert_array_equal(
+            np.isnan(hidden.states).sum(axis=0), [60, 60, 60, 60]
+        )  # round(0.3 x 200) per feature
         np.testing.assert_array_equal(np.isnan(full.hide(fraction=0.3, seed=4).states), np.isnan(hidden.states))
         assert not np.array_equal(np.isnan(full.hide(fraction=0.3, seed=5).states), np.isnan(hidden.states))
         both = full.hide([0], fraction=0.3, seed=4)
@@ -127,15 +129,18 @@ class TestHide:
         with pytest.raises(DemoFormatError, match=r"feature\(s\) \[3\] are NaN \(unobserved\) in every state"):
             load_demos(undeclared)
 
-    @pytest.mark.parametrize("kwargs, message", [
-        (dict(features=[5]), r"unobserved_features: index 5 out of range for 5 features"),
-        (dict(features=[1, 1]), r"unobserved_features=\[1, 1\] names a feature twice"),
-        (dict(features="vx"), r"unobserved_features must be a list of feature indices, got 'vx'"),
-        (dict(features=[0, 1, 2, 3, 4]), r"would leave none of the 5 features of <array> observed"),
-        (dict(fraction=1.0), r"unobserved_fraction must be a number in \[0, 1\)"),
-        (dict(fraction=-0.1), r"unobserved_fraction must be a number in \[0, 1\)"),
-        (dict(fraction="some"), r"unobserved_fraction must be a number in \[0, 1\)"),
-    ])
+    @pytest.mark.parametrize(
+        "kwargs, message",
+        [
+            (dict(features=[5]), r"unobserved_features: index 5 out of range for 5 features"),
+            (dict(features=[1, 1]), r"unobserved_features=\[1, 1\] names a feature twice"),
+            (dict(features="vx"), r"unobserved_features must be a list of feature indices, got 'vx'"),
+            (dict(features=[0, 1, 2, 3, 4]), r"would leave none of the 5 features of <array> observed"),
+            (dict(fraction=1.0), r"unobserved_fraction must be a number in \[0, 1\)"),
+            (dict(fraction=-0.1), r"unobserved_fraction must be a number in \[0, 1\)"),
+            (dict(fraction="some"), r"unobserved_fraction must be a number in \[0, 1\)"),
+        ],
+    )
     def test_bad_arguments(self, demos, kwargs, message):
         with pytest.raises(ValueError, match=message):
             demos.hide(**kwargs)
@@ -148,7 +153,10 @@ class TestBadFiles:
 
     def test_unknown_extension(self, tmp_path):
         (tmp_path / "d.json").write_text("[]")
-        with pytest.raises(DemoFormatError, match=r"d.json: unknown demonstration file extension '.json'; allowed: \['.npz', '.csv', '.parquet'\]"):
+        with pytest.raises(
+            DemoFormatError,
+            match=r"d.json: unknown demonstration file extension '.json'; allowed: \['.npz', '.csv', '.parquet'\]",
+        ):
             load_demos(tmp_path / "d.json")
 
     @pytest.mark.parametrize("ext", FORMATS)
@@ -184,7 +192,9 @@ class TestBadFiles:
         pd.DataFrame({"step": [0], "obs_0": [1.0]}).to_parquet(tmp_path / "a.parquet")
         with pytest.raises(DemoFormatError, match="missing column 'episode'"):
             load_demos(tmp_path / "a.parquet")
-        pd.DataFrame({"episode": [0], "step": [0], "obs_0": [1.0], "obs_2": [1.0]}).to_csv(tmp_path / "b.csv", index=False)
+        pd.DataFrame({"episode": [0], "step": [0], "obs_0": [1.0], "obs_2": [1.0]}).to_csv(
+            tmp_path / "b.csv", index=False
+        )
         with pytest.raises(DemoFormatError, match=r"unexpected column\(s\) \['obs_2'\]"):
             load_demos(tmp_path / "b.csv")
 
@@ -195,7 +205,9 @@ class TestBadFiles:
 
     def test_inconsistent_widths_across_episodes(self, tmp_path):
         np.savez(tmp_path / "d.npz", episode_0=np.zeros((3, 4)), episode_1=np.zeros((3, 5)))
-        with pytest.raises(DemoFormatError, match="inconsistent widths.*'episode_0' has 4 features, array 'episode_1' has 5"):
+        with pytest.raises(
+            DemoFormatError, match="inconsistent widths.*'episode_0' has 4 features, array 'episode_1' has 5"
+        ):
             load_demos(tmp_path / "d.npz")
 
     def test_wrong_rank_and_dtype_in_npz(self, tmp_path):
@@ -222,11 +234,15 @@ class TestBadFiles:
         states = demos.states.astype(np.float64)
         states[5, 1] = 1e39  # finite, but not in float32
         np.savez(tmp_path / "d.npz", episode_0=states)
-        with pytest.raises(DemoFormatError, match=r"array 'episode_0', state 5, feature 1 is 1e\+39, which overflows float32"):
+        with pytest.raises(
+            DemoFormatError, match=r"array 'episode_0', state 5, feature 1 is 1e\+39, which overflows float32"
+        ):
             load_demos(tmp_path / "d.npz")
         frame = pd.DataFrame({"episode": 0, "step": range(len(states)), **{f"obs_{j}": states[:, j] for j in range(5)}})
         frame.to_csv(tmp_path / "d.csv", index=False)
-        with pytest.raises(DemoFormatError, match=r"state 5, feature 1 \(column obs_1\) is 1e\+39, which overflows float32"):
+        with pytest.raises(
+            DemoFormatError, match=r"state 5, feature 1 \(column obs_1\) is 1e\+39, which overflows float32"
+        ):
             load_demos(tmp_path / "d.csv")
 
     def test_states_without_features(self, tmp_path):
@@ -273,6 +289,7 @@ class TestMinari:
     def local_dataset(self, tmp_path, monkeypatch):
         """A real local Minari dataset (HDF5), written with Minari's own storage API."""
         import gymnasium as gym
+
         minari = pytest.importorskip("minari")
         from minari.data_collector.episode_buffer import EpisodeBuffer
         from minari.dataset.minari_storage import MinariStorage
@@ -281,16 +298,28 @@ class TestMinari:
         env = gym.make("Pendulum-v1")
         root = tmp_path / "test" / "pendulum-v0" / "data"
         root.mkdir(parents=True)
-        storage = MinariStorage.new(str(root), observation_space=env.observation_space, action_space=env.action_space, env_spec=env.spec)
+        storage = MinariStorage.new(
+            str(root), observation_space=env.observation_space, action_space=env.action_space, env_spec=env.spec
+        )
         rng = np.random.default_rng(0)
         episodes = [rng.normal(size=(t + 1, 3)).astype(np.float32) for t in (20, 10)]
-        storage.update_episodes([
-            EpisodeBuffer(id=i, observations=obs, actions=rng.normal(size=(len(obs) - 1, 1)).astype(np.float32),
-                          rewards=[0.0] * (len(obs) - 1), terminations=[False] * (len(obs) - 1),
-                          truncations=[False] * (len(obs) - 2) + [True], infos={})
-            for i, obs in enumerate(episodes)
-        ])
-        storage.update_metadata({"dataset_id": "test/pendulum-v0", "minari_version": minari.__version__, "algorithm_name": "random"})
+        storage.update_episodes(
+            [
+                EpisodeBuffer(
+                    id=i,
+                    observations=obs,
+                    actions=rng.normal(size=(len(obs) - 1, 1)).astype(np.float32),
+                    rewards=[0.0] * (len(obs) - 1),
+                    terminations=[False] * (len(obs) - 1),
+                    truncations=[False] * (len(obs) - 2) + [True],
+                    infos={},
+                )
+                for i, obs in enumerate(episodes)
+            ]
+        )
+        storage.update_metadata(
+            {"dataset_id": "test/pendulum-v0", "minari_version": minari.__version__, "algorithm_name": "random"}
+        )
         return episodes
 
     def test_loads_a_local_dataset(self, local_dataset):

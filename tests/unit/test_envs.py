@@ -123,11 +123,15 @@ class TestExpertStateReset:
         env = ExpertStateReset(gym.make("CartPole-v1"), np.zeros((3, 4)), pretrain_steps=5)
         with pytest.raises(ValueError, match="needs a Gymnasium MuJoCo env"):
             env.reset(seed=0)
-        env = ExpertStateReset(gym.make("Hopper-v5", exclude_current_positions_from_observation=True), np.zeros((3, 11)), 5)
+        env = ExpertStateReset(
+            gym.make("Hopper-v5", exclude_current_positions_from_observation=True), np.zeros((3, 11)), 5
+        )
         env.reset(seed=0)  # the standard layout works
 
     def test_bad_states(self):
-        with pytest.raises(ValueError, match=r"demonstration states have 5 features, the env's observations have shape \(11,\)"):
+        with pytest.raises(
+            ValueError, match=r"demonstration states have 5 features, the env's observations have shape \(11,\)"
+        ):
             ExpertStateReset(gym.make("Hopper-v5"), np.zeros((3, 5)), 5)
         with pytest.raises(ValueError, match="pretrain_steps must be an integer >= 0"):
             ExpertStateReset(gym.make("Hopper-v5"), np.zeros((3, 11)), -1)

@@ -75,13 +75,21 @@ def test_study_figure_has_a_colour_bar_and_a_legend_of_its_cells():
 
     world = GridWorld(10, 0.2, seed=0)
     demo = demonstration_cells(world, 2)
-    runs = [(world, explore(world, method, steps=50, demo_cells=demo, seed=0), method) for method in ("random", "count")]
+    runs = [
+        (world, explore(world, method, steps=50, demo_cells=demo, seed=0), method) for method in ("random", "count")
+    ]
     fig = panels_figure(runs, steps=50)
     colour_bars = [ax for ax in fig.axes if ax.get_label() == "<colorbar>"]
     assert len(fig.axes) == 3 and len(colour_bars) == 1  # one shared bar for both panels
     assert colour_bars[0].get_ylabel() == "visits of a cell, log(1 + n)"
     assert [t.get_text() for t in colour_bars[0].get_yticklabels()] == ["0", "1", "10"]  # up to --steps visits
     (legend,) = fig.legends
-    assert [t.get_text() for t in legend.get_texts()] == ["wall", "free, never visited", "demonstration state", "start", "goal"]
+    assert [t.get_text() for t in legend.get_texts()] == [
+        "wall",
+        "free, never visited",
+        "demonstration state",
+        "start",
+        "goal",
+    ]
     # Both panels share the scale 0 .. log(1 + steps).
     assert {im.get_clim() for ax in fig.axes[:2] for im in ax.get_images()[:1]} == {(0.0, float(np.log1p(50)))}

@@ -92,7 +92,9 @@ class TestOnlineIntrinsicReward:
         module.reward_and_update(obs, actions, obs)
         copy = module_class(5, 2, feature_dim=16, hidden=32, seed=99)  # other weights until restored
         copy.set_state(module.get_state())
-        np.testing.assert_array_equal(copy.reward_and_update(obs, actions, obs), module.reward_and_update(obs, actions, obs))
+        np.testing.assert_array_equal(
+            copy.reward_and_update(obs, actions, obs), module.reward_and_update(obs, actions, obs)
+        )
 
 
 class TestRegionCounts:

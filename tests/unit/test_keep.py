@@ -15,7 +15,8 @@ RECORDED = os.path.join(ROOT, "tests", "data", "recorded_sweep")
 
 
 def _sweep(tmp_path, name="sweep"):
-    """The recorded sweep made to look like a real one: a checkpoint, bulky result lines, episode records in one trial."""
+    """The recorded sweep made to look like a real one: a checkpoint, bulky result lines, episode records in one
+    trial."""
     sweep = tmp_path / name
     shutil.copytree(RECORDED, sweep)
     trials = sorted(p for p in sweep.iterdir() if p.is_dir())
@@ -26,13 +27,28 @@ def _sweep(tmp_path, name="sweep"):
             result["learners"] = {"default_policy": {"qf_loss": 1.5, "weights": list(range(200))}}
             result["config"] = {"lr": 3e-4, "train_batch_size": 256}
             result.update(time_this_iter_s=2.5, time_total_s=2.5 * (i + 1), timestamp=1_766_300_000 + 3 * i)
-        path.write_text("".join(json.dumps(r) + "\n" for r in lines) + '{"training_iteration": 9, "env_ru')  # a crash's cut
+        path.write_text(
+            "".join(json.dumps(r) + "\n" for r in lines) + '{"training_iteration": 9, "env_ru'
+        )  # a crash's cut
         checkpoint = trial / "checkpoint_000001"
         checkpoint.mkdir()
         (checkpoint / "replay_buffer.pkl").write_bytes(b"\0" * 100_000)
     for i in range(1, 4):
-        append_episodes(str(trials[1]), i, float(i), [{"env_steps": 100 * i, "return": float(i), "length": 100,
-                                                        "intrinsic_return": 2.0 * i, "checkpoints": i % 2, "x_progress": 0.5}])
+        append_episodes(
+            str(trials[1]),
+            i,
+            float(i),
+            [
+                {
+                    "env_steps": 100 * i,
+                    "return": float(i),
+                    "length": 100,
+                    "intrinsic_return": 2.0 * i,
+                    "checkpoints": i % 2,
+                    "x_progress": 0.5,
+                }
+            ],
+        )
     return sweep, trials
 
 
@@ -118,14 +134,17 @@ def test_a_resumed_trials_repeated_iterations_are_kept_as_written_and_reported_a
 
 
 def test_env_steps_reached_is_a_trials_furthest_result_or_none_before_its_first(tmp_path):
-    """The one measure keep's --planned check and the longer run's progress take (not the last line: a resumed trial's repeat)."""
+    """The one measure keep's --planned check and the longer run's progress take (not the last line: a resumed
+    trial's repeat)."""
     from rllib_moeguide.tune.report import env_steps_reached, result_lines
 
     sweep, trials = _sweep(tmp_path)
     path = trials[0] / "result.json"
     assert env_steps_reached(result_lines(str(path))) == 400.0
     first = json.loads(path.read_text().splitlines()[0])
-    path.write_text(path.read_text() + "\n" + json.dumps(first) + "\n")  # --resume from the first checkpoint, one line so far
+    path.write_text(
+        path.read_text() + "\n" + json.dumps(first) + "\n"
+    )  # --resume from the first checkpoint, one line so far
     assert env_steps_reached(result_lines(str(path))) == 400.0
     (trials[1] / "result.json").unlink()  # started, no result yet
     assert env_steps_reached(result_lines(str(trials[1] / "result.json"))) is None
@@ -138,7 +157,9 @@ def test_a_kept_trial_keeps_tunes_timing_so_its_run_time_can_be_checked(tmp_path
     sweep, trials = _sweep(tmp_path)
     path = trials[0] / "result.json"
     whole = [json.loads(line) for line in path.read_text().splitlines()[:-1]]
-    path.write_text(path.read_text() + "\n" + json.dumps(dict(whole[-1], time_this_iter_s=4.5)) + "\n")  # resumed: last wins
+    path.write_text(
+        path.read_text() + "\n" + json.dumps(dict(whole[-1], time_this_iter_s=4.5)) + "\n"
+    )  # resumed: last wins
     assert main([str(sweep), str(tmp_path / "kept")]) == 0
     assert len(whole) == 4 and "5 iterations in 12 s of training iterations" in capsys.readouterr().out  # 3 x 2.5 + 4.5
     lines = list(result_lines(str(tmp_path / "kept" / trials[0].name / "result.json")))

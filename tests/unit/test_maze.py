@@ -66,7 +66,7 @@ def test_planner_reaches_and_holds_the_goal(maze):
         done = terminated or truncated
     first = rewards.index(1.0)  # reached ...
     assert first < 0.5 * len(rewards)
-    assert all(r == 1.0 for r in rewards[first + 5:])  # ... and held: the return counts the steps at the goal
+    assert all(r == 1.0 for r in rewards[first + 5 :])  # ... and held: the return counts the steps at the goal
     assert infos[-1]["checkpoints_reached"] == 1
 
 
@@ -131,4 +131,6 @@ def test_calibration_knows_the_mazes_velocity_features():
     obs, _ = env.reset(seed=0)
     for _ in range(20):
         obs, *_ = env.step(np.array([1.0, 0.5], dtype=np.float32))
-    np.testing.assert_allclose(obs[velocity_features("rllib_moeguide/PointMaze_Medium-v0")], env.unwrapped.data.qvel, rtol=1e-5)
+    np.testing.assert_allclose(
+        obs[velocity_features("rllib_moeguide/PointMaze_Medium-v0")], env.unwrapped.data.qvel, rtol=1e-5
+    )

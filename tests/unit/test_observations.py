@@ -47,8 +47,11 @@ def test_each_name_is_the_feature_the_env_observes_there(env_id):
 
 
 def test_sparse_variants_share_their_dense_bodys_names():
-    for env_id, dense in [("rllib_moeguide/SparseAnt-v5", "Ant-v5"), ("rllib_moeguide/SparseWalker2d-v5", "Walker2d-v5"),
-                          ("rllib_moeguide/SparseHalfCheetah-v5", "HalfCheetah-v5")]:
+    for env_id, dense in [
+        ("rllib_moeguide/SparseAnt-v5", "Ant-v5"),
+        ("rllib_moeguide/SparseWalker2d-v5", "Walker2d-v5"),
+        ("rllib_moeguide/SparseHalfCheetah-v5", "HalfCheetah-v5"),
+    ]:
         dim = gym.make(env_id).observation_space.shape[0]
         assert observation_names(env_id, dim) == observation_names(dense, dim)
         assert not observation_names(env_id, dim)[0].startswith("s[")
@@ -66,10 +69,14 @@ def test_feature_indices_take_names_and_indices_and_say_what_exists():
 
     names = observation_names("HalfCheetah-v5", 17)
     velocities = velocity_features("HalfCheetah-v5")
-    assert feature_indices(names[velocities], "HalfCheetah-v5", 17) == list(range(17))[velocities]  # the 9 velocities by name
+    assert (
+        feature_indices(names[velocities], "HalfCheetah-v5", 17) == list(range(17))[velocities]
+    )  # the 9 velocities by name
     assert feature_indices(["vx", 0, -1], "HalfCheetah-v5", 17) == [8, 0, 16]
     assert feature_indices([2], "CartPole-v1", 4) == [2]
-    with pytest.raises(ValueError, match=r"'speed' is not a feature of Swimmer-v5 \(its 8 features: \['angle', 'joint1'"):
+    with pytest.raises(
+        ValueError, match=r"'speed' is not a feature of Swimmer-v5 \(its 8 features: \['angle', 'joint1'"
+    ):
         feature_indices(["speed"], "Swimmer-v5", 8)
     with pytest.raises(ValueError, match="index 8 out of range for the 8 features of Swimmer-v5"):
         feature_indices([8], "Swimmer-v5", 8)

@@ -16,8 +16,14 @@ def test_swimmer_oscillator_is_an_expert():
 
 def test_rollout_is_reproducible_and_reports_progress():
     seen = []
-    a = rollout("Swimmer-v5", OpenLoopOscillator(**SWIMMER_OSCILLATOR), episodes=2, seed=3, max_steps=50,
-                progress=lambda i, ret: seen.append(i))
+    a = rollout(
+        "Swimmer-v5",
+        OpenLoopOscillator(**SWIMMER_OSCILLATOR),
+        episodes=2,
+        seed=3,
+        max_steps=50,
+        progress=lambda i, ret: seen.append(i),
+    )
     b = rollout("Swimmer-v5", OpenLoopOscillator(**SWIMMER_OSCILLATOR), episodes=2, seed=3, max_steps=50)
     np.testing.assert_array_equal(a.demos.states, b.demos.states)
     assert seen == [0, 1] and a.demos.episode_lengths.tolist() == [50, 50]

@@ -16,7 +16,8 @@ PACKAGE = os.path.join(ROOT, "rllib_moeguide")
 def test_import_registers_the_envs_without_ray():
     code = (
         "import sys, gymnasium as gym, rllib_moeguide\n"
-        "assert 'ray' not in sys.modules and 'torch' not in sys.modules, sorted(m for m in sys.modules if m.split('.')[0] in ('ray', 'torch'))\n"
+        "assert 'ray' not in sys.modules and 'torch' not in sys.modules, sorted(m for m in sys.modules if "
+        "m.split('.')[0] in ('ray', 'torch'))\n"
         "assert 'gymnasium_robotics' not in sys.modules  # the mazes import it on gym.make only\n"
         "assert gym.make('rllib_moeguide/PointMaze_UMaze-v0').reset(seed=0)[0].shape == (6,)\n"
         "env = gym.make('rllib_moeguide/SparseAnt-v5')\n"
@@ -42,23 +43,41 @@ def _module_level_imports(path):
     return names
 
 
-@pytest.mark.parametrize("layer", ["similarity", "rewards.py", "demos", "envs", "intrinsic", "calibration.py", "checks.py"])
+@pytest.mark.parametrize(
+    "layer", ["similarity", "rewards.py", "demos", "envs", "intrinsic", "calibration.py", "checks.py"]
+)
 def test_the_core_imports_no_ray_at_module_level(layer):
     where = os.path.join(PACKAGE, layer)
-    files = [where] if where.endswith(".py") else [os.path.join(d, f) for d, _, fs in os.walk(where) for f in fs if f.endswith(".py")]
+    files = (
+        [where]
+        if where.endswith(".py")
+        else [os.path.join(d, f) for d, _, fs in os.walk(where) for f in fs if f.endswith(".py")]
+    )
     offenders = [f for f in files if "ray" in _module_level_imports(f)]
     assert files and not offenders
 
 
 def _package_imports(path):
     tree = ast.parse(open(path).read())
-    return {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("rllib_moeguide")} | {
-        alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names if alias.name.startswith("rllib_moeguide")}
+    return {
+        node.module
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("rllib_moeguide")
+    } | {
+        alias.name
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Import)
+        for alias in node.names
+        if alias.name.startswith("rllib_moeguide")
+    }
 
 
 def test_arrows_point_down():
     """The core never imports rllib/, tune/ or tools/; rllib/ never imports tune/ or tools/."""
-    above = {"core": ("rllib_moeguide.rllib", "rllib_moeguide.tune", "rllib_moeguide.tools"), "rllib": ("rllib_moeguide.tune", "rllib_moeguide.tools")}
+    above = {
+        "core": ("rllib_moeguide.rllib", "rllib_moeguide.tune", "rllib_moeguide.tools"),
+        "rllib": ("rllib_moeguide.tune", "rllib_moeguide.tools"),
+    }
     wrong = []
     for directory, _, files in os.walk(PACKAGE):
         for name in files:
@@ -76,7 +95,9 @@ def test_arrows_point_down():
     assert not wrong
 
 
-@pytest.mark.parametrize("value, expected", [(3, True), (0, True), (True, False), (3.0, False), ("3", False), (None, False)])
+@pytest.mark.parametrize(
+    "value, expected", [(3, True), (0, True), (True, False), (3.0, False), ("3", False), (None, False)]
+)
 def test_is_int_refuses_bools_and_floats(value, expected):
     import numpy as np
 
@@ -101,9 +122,25 @@ def test_the_test_command_fails_when_no_test_ran_and_on_a_bad_worker_count(tmp_p
     (tmp_path / "test_nothing.py").write_text("def helper():\n    pass\n")
     script = os.path.join(ROOT, "ci", "pytest.sh")
     for workers in ("0", "2"):
-        proc = subprocess.run(["bash", script, sys.executable, str(tmp_path), "-p", "no:cacheprovider"], capture_output=True,
-                              text=True, timeout=120, env=dict(os.environ, PYTEST_WORKERS=workers), cwd=tmp_path)
-        assert proc.returncode == 1 and "collected no tests (exit 5) -- failing" in proc.stderr, (workers, proc.stdout, proc.stderr)
-    bad = subprocess.run(["bash", script, sys.executable], capture_output=True, text=True, timeout=60,
-                         env=dict(os.environ, PYTEST_WORKERS="two"), cwd=tmp_path)
+        proc = subprocess.run(
+            ["bash", script, sys.executable, str(tmp_path), "-p", "no:cacheprovider"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            env=dict(os.environ, PYTEST_WORKERS=workers),
+            cwd=tmp_path,
+        )
+        assert proc.returncode == 1 and "collected no tests (exit 5) -- failing" in proc.stderr, (
+            workers,
+            proc.stdout,
+            proc.stderr,
+        )
+    bad = subprocess.run(
+        ["bash", script, sys.executable],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=dict(os.environ, PYTEST_WORKERS="two"),
+        cwd=tmp_path,
+    )
     assert bad.returncode == 2 and "PYTEST_WORKERS=two" in bad.stderr

@@ -9,10 +9,17 @@ from rllib_moeguide.demos import load_demos
 from rllib_moeguide.demos.shipped import shipped_demo_path, shipped_demos, shipped_oscillator_params, shipped_tiers
 
 # env -> (obs_dim, episodes): the paper's demonstration counts.
-EXPECTED = {"Swimmer-v5": (8, 1), "Hopper-v5": (11, 4), "Walker2d-v5": (17, 10), "HalfCheetah-v5": (17, 10), "Ant-v5": (105, 10),
-            # the point mazes: 10 episodes of the waypoint planner, x, y, vx, vy, goal x, goal y
-            "rllib_moeguide/PointMaze_UMaze-v0": (6, 10), "rllib_moeguide/PointMaze_Medium-v0": (6, 10),
-            "rllib_moeguide/PointMaze_Large-v0": (6, 10)}
+EXPECTED = {
+    "Swimmer-v5": (8, 1),
+    "Hopper-v5": (11, 4),
+    "Walker2d-v5": (17, 10),
+    "HalfCheetah-v5": (17, 10),
+    "Ant-v5": (105, 10),
+    # the point mazes: 10 episodes of the waypoint planner, x, y, vx, vy, goal x, goal y
+    "rllib_moeguide/PointMaze_UMaze-v0": (6, 10),
+    "rllib_moeguide/PointMaze_Medium-v0": (6, 10),
+    "rllib_moeguide/PointMaze_Large-v0": (6, 10),
+}
 
 
 SHIPPED = [(env_id, tier) for env_id in sorted(EXPECTED) for tier in shipped_tiers(env_id) or {"open-loop": None}]
@@ -33,7 +40,10 @@ def test_shipped_demo_loads_with_documented_shape_and_provenance(env_id, tier):
     # No machine's absolute paths: the checkpoint, the training log and the command name them relative to the repo.
     text = json.dumps(provenance)
     assert not any(marker in text for marker in ('": "/', ":/", " /")), f"absolute path in {path}.json"
-    assert provenance["source"] == {"sac": "policy", "open-loop": "open-loop", "open-loop-half": "open-loop", "planner": "planner"}[tier]
+    assert (
+        provenance["source"]
+        == {"sac": "policy", "open-loop": "open-loop", "open-loop-half": "open-loop", "planner": "planner"}[tier]
+    )
     if tier == "sac":  # how good the expert is, and how long it trained, are part of the provenance
         assert provenance["steps_trained"] > 0 and provenance["training"]["minutes"] > 0
         # Sampled actions are the exception, and then the command says so (it regenerates the file: seeded per episode).
@@ -41,7 +51,8 @@ def test_shipped_demo_loads_with_documented_shape_and_provenance(env_id, tier):
 
 
 def test_swimmers_imperfect_tier_is_an_oscillator_at_about_half_the_best_return():
-    """The imperfect-expert ablation's Swimmer expert: found by `demos search --target-return`, recorded by `generate`."""
+    """The imperfect-expert ablation's Swimmer expert: found by `demos search --target-return`, recorded by
+    `generate`."""
     tiers = shipped_tiers("Swimmer-v5")
     assert list(tiers) == ["open-loop", "open-loop-half"]  # the best tier stays the default
     with open(tiers["open-loop"] + ".json") as handle:
@@ -50,15 +61,29 @@ def test_swimmers_imperfect_tier_is_an_oscillator_at_about_half_the_best_return(
         half = json.load(handle)
     assert 0.4 < half["return_mean"] / best["return_mean"] < 0.6
     params_file = half["parameters_from"]
-    with open(os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), params_file)) as handle:
+    with open(
+        os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))), params_file)
+    ) as handle:
         search = json.load(handle)
-    assert search["target_return"] == pytest.approx(best["return_mean"] / 2, abs=1) and "--target-return" in search["command"]
+    assert (
+        search["target_return"] == pytest.approx(best["return_mean"] / 2, abs=1)
+        and "--target-return" in search["command"]
+    )
     assert search["params"] == half["oscillator"] and search["generations"] >= 1
 
 
 def test_sparse_ids_map_to_their_dense_demos():
     assert shipped_demo_path("rllib_moeguide/SparseAnt-v5") == shipped_demo_path("Ant-v5")
-    assert set(shipped_demos()) == {"swimmer", "hopper", "walker2d", "halfcheetah", "ant", "pointmaze_umaze", "pointmaze_medium", "pointmaze_large"}
+    assert set(shipped_demos()) == {
+        "swimmer",
+        "hopper",
+        "walker2d",
+        "halfcheetah",
+        "ant",
+        "pointmaze_umaze",
+        "pointmaze_medium",
+        "pointmaze_large",
+    }
     assert all("open-loop" in tiers for stem, tiers in shipped_demos().items() if not stem.startswith("pointmaze"))
 
 
@@ -68,15 +93,24 @@ def test_maze_demos_reach_the_goal_and_name_their_version():
         assert path.endswith(f"pointmaze_{maze.lower()}_planner.npz")
         with open(path + ".json") as handle:
             assert min(json.load(handle)["returns"]) > 100  # steps at the goal: every episode got there and stayed
-    with pytest.raises(ValueError, match=r"shipped demonstrations are of the v0 envs, not 'rllib_moeguide/PointMaze_UMaze-v3'"):
+    with pytest.raises(
+        ValueError, match=r"shipped demonstrations are of the v0 envs, not 'rllib_moeguide/PointMaze_UMaze-v3'"
+    ):
         shipped_demo_path("rllib_moeguide/PointMaze_UMaze-v3")
 
 
 def test_tiers_by_name_best_first(tmp_path, monkeypatch):
     from rllib_moeguide.demos import shipped
 
-    returns = {"hopper_open_loop.npz": 356.0, "hopper_sac.npz": 2900.0, "swimmer_open_loop.npz": 346.0, "hopper_other.npz": 1e9,
-               "ant_sac.npz": -50.0, "ant_open_loop.npz": 20.0, "pointmaze_umaze_planner.npz": 170.0}
+    returns = {
+        "hopper_open_loop.npz": 356.0,
+        "hopper_sac.npz": 2900.0,
+        "swimmer_open_loop.npz": 346.0,
+        "hopper_other.npz": 1e9,
+        "ant_sac.npz": -50.0,
+        "ant_open_loop.npz": 20.0,
+        "pointmaze_umaze_planner.npz": 170.0,
+    }
     for name, ret in returns.items():
         (tmp_path / name).write_bytes(b"")
         (tmp_path / (name + ".json")).write_text(json.dumps({"return_mean": ret}))
@@ -95,7 +129,9 @@ def test_tiers_by_name_best_first(tmp_path, monkeypatch):
     assert shipped.shipped_demo_path("Ant-v5") == str(tmp_path / "ant_open_loop.npz")
     assert shipped.shipped_demo_path("Hopper-v5@open-loop") == str(tmp_path / "hopper_open_loop.npz")
     assert shipped.shipped_demo_path("rllib_moeguide/SparseSwimmer-v5") == str(tmp_path / "swimmer_open_loop.npz")
-    with pytest.raises(ValueError, match=r"no shipped 'sac' demonstrations for 'Swimmer-v5'; its tiers: \['open-loop'\]"):
+    with pytest.raises(
+        ValueError, match=r"no shipped 'sac' demonstrations for 'Swimmer-v5'; its tiers: \['open-loop'\]"
+    ):
         shipped.shipped_demo_path("Swimmer-v5@sac")
 
 

@@ -90,7 +90,9 @@ class TestFitting:
         scale = np.array([1000, 1, 1, 1, 0.001, 1, 1, 1], np.float32)
         raw = Autoencoder(8, bottleneck=2).fit(curve["train"], epochs=200)
         scaled = Autoencoder(8, bottleneck=2).fit(curve["train"] * scale + 5, epochs=200)
-        np.testing.assert_allclose(scaled.loss(curve["test"] * scale + 5), raw.loss(curve["test"]), rtol=0.05, atol=1e-5)
+        np.testing.assert_allclose(
+            scaled.loss(curve["test"] * scale + 5), raw.loss(curve["test"]), rtol=0.05, atol=1e-5
+        )
 
     def test_normalisation_is_fitted_and_switchable(self, curve):
         on = Autoencoder(8, bottleneck=2).fit(curve["train"], epochs=5)
@@ -156,7 +158,9 @@ class TestMissingFeatures:
         state = curve["test"][:1].copy()
         state[0, 5] = np.nan
         # Reference: impute at the mean (0 after standardisation) and average the 7 observed errors.
-        xn = (np.nan_to_num(state, nan=model.normalizer.mean[5].item()) - model.normalizer.mean.numpy()) / model.normalizer.std.numpy()
+        xn = (
+            np.nan_to_num(state, nan=model.normalizer.mean[5].item()) - model.normalizer.mean.numpy()
+        ) / model.normalizer.std.numpy()
         with torch.no_grad():
             err = (model.reconstruct(torch.from_numpy(xn.astype(np.float32))).numpy() - xn) ** 2
         expected = np.delete(err[0], 5).mean()
@@ -180,7 +184,8 @@ class TestMissingFeatures:
             Autoencoder(8).fit(states, epochs=1)
 
     def test_declared_unobserved_features_never_enter_a_loss(self, curve, tmp_path):
-        """Demonstrations without features 5 and 6: no state's loss depends on them, the agent's full states included."""
+        """Demonstrations without features 5 and 6: no state's loss depends on them, the agent's full states
+        included."""
         states = curve["train"].copy()
         states[:, [5, 6]] = np.nan
         model = Autoencoder(8, bottleneck=2).fit(states, epochs=200, unobserved_features=[5, 6])
@@ -203,10 +208,15 @@ class TestMissingFeatures:
         blanked = Autoencoder(8, bottleneck=2).fit(curve["train"], epochs=200, unobserved_features=[5, 6])
         np.testing.assert_array_equal(blanked.loss(agent), model.loss(agent))
 
-    @pytest.mark.parametrize("features, message", [
-        ([8], r"must name distinct features in 0..7"), ([1, 1], "must name distinct features"),
-        ("vx", "must be a list of feature indices"), (list(range(8)), "leaves none of the 8 features observed"),
-    ])
+    @pytest.mark.parametrize(
+        "features, message",
+        [
+            ([8], r"must name distinct features in 0..7"),
+            ([1, 1], "must name distinct features"),
+            ("vx", "must be a list of feature indices"),
+            (list(range(8)), "leaves none of the 8 features observed"),
+        ],
+    )
     def test_bad_unobserved_features(self, curve, features, message):
         with pytest.raises(ValueError, match=message):
             Autoencoder(8).fit(curve["train"], epochs=1, unobserved_features=features)
@@ -316,7 +326,10 @@ class TestBadInput:
             (lambda: MixtureOfAutoencoders(8, num_experts=2.5), r"num_experts must be an integer >= 1, got 2.5"),
             (lambda: MixtureOfAutoencoders(8, bottleneck=0), r"bottleneck must be an integer >= 1, got 0"),
             (lambda: MixtureOfAutoencoders(8, hidden=(64, 0)), r"hidden entries must be an integer >= 1, got 0"),
-            (lambda: MixtureOfAutoencoders(8, activation="gelu"), r"activation must be one of \['elu', 'relu', 'tanh'\], got 'gelu'"),
+            (
+                lambda: MixtureOfAutoencoders(8, activation="gelu"),
+                r"activation must be one of \['elu', 'relu', 'tanh'\], got 'gelu'",
+            ),
             (lambda: MixtureOfAutoencoders(8, normalize="yes"), r"normalize must be True or False"),
             (lambda: VariationalAutoencoder(8, kl_weight=-1), r"kl_weight must be a finite number >= 0, got -1"),
         ],
@@ -360,17 +373,23 @@ class TestRegistry:
         assert {"moe", "ae", "vae"} <= set(SimilarityModel.names())
         settings = dict(num_experts=3, bottleneck=2, hidden=(16,), normalize=False)
         moe = SimilarityModel.named("moe").from_settings(8, **settings)
-        assert isinstance(moe, MixtureOfAutoencoders) and moe.hparams()["num_experts"] == 3 and not moe.normalizer.enabled
+        assert (
+            isinstance(moe, MixtureOfAutoencoders) and moe.hparams()["num_experts"] == 3 and not moe.normalizer.enabled
+        )
         ae = SimilarityModel.named("ae").from_settings(8, **settings)  # no experts: num_experts is not passed
         assert type(ae) is Autoencoder and ae.hparams()["bottleneck"] == 2 and ae.hparams()["hidden"] == [16]
         assert type(SimilarityModel.named("vae").from_settings(8, **settings)) is VariationalAutoencoder
-        with pytest.raises(ValueError, match=r"no similarity model is registered as 'pca'; registered: \['moe', 'ae', 'vae'"):
+        with pytest.raises(
+            ValueError, match=r"no similarity model is registered as 'pca'; registered: \['moe', 'ae', 'vae'"
+        ):
             SimilarityModel.named("pca")
 
     def test_a_model_of_ones_own_registers_by_its_name_fits_saves_and_loads(self, curve, tmp_path, similarity_registry):
         LinearAutoencoder = self._user_model()
         assert SimilarityModel.named("linear") is LinearAutoencoder and "linear" in SimilarityModel.names()
-        model = SimilarityModel.named("linear").from_settings(8, num_experts=4, bottleneck=2, hidden=(32,), normalize=True)
+        model = SimilarityModel.named("linear").from_settings(
+            8, num_experts=4, bottleneck=2, hidden=(32,), normalize=True
+        )
         model.fit(curve["train"], epochs=300, seed=0)
         assert model.hparams() == {"obs_dim": 8, "bottleneck": 2, "normalize": True}
         model.save(tmp_path / "linear.pt")
@@ -382,11 +401,15 @@ class TestRegistry:
         copy = tmp_path / "copy_of_linear_model.py"
         copy.write_text(open(sys.modules[LinearAutoencoder.__module__].__file__).read())
         spec = importlib.util.spec_from_file_location("another_linear_model", copy)
-        with pytest.raises(TypeError, match=r"similarity model name 'linear' is taken by linear_model_under_test.LinearAutoencoder"):
+        with pytest.raises(
+            TypeError, match=r"similarity model name 'linear' is taken by linear_model_under_test.LinearAutoencoder"
+        ):
             spec.loader.exec_module(importlib.util.module_from_spec(spec))  # another file claiming the name
 
     def test_a_name_taken_by_another_class_is_refused(self, similarity_registry):
-        with pytest.raises(TypeError, match=r"similarity model name 'ae' is taken by rllib_moeguide.similarity.autoencoder.Autoencoder"):
+        with pytest.raises(
+            TypeError, match=r"similarity model name 'ae' is taken by rllib_moeguide.similarity.autoencoder.Autoencoder"
+        ):
             type("Impostor", (Autoencoder,), {"registry_name": "ae", "__module__": "somewhere.else"})
         with pytest.raises(TypeError, match="registry_name must be a non-empty string"):
             type("Nameless", (Autoencoder,), {"registry_name": "", "__module__": "somewhere.else"})

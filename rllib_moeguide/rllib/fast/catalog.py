@@ -18,7 +18,6 @@ from dataclasses import dataclass
 
 import gymnasium as gym
 import torch
-
 from ray.rllib.algorithms.sac.sac_catalog import SACCatalog
 from ray.rllib.core.columns import Columns
 from ray.rllib.core.models.base import ENCODER_OUT, Encoder

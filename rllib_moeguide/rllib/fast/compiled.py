@@ -38,7 +38,7 @@ import math
 import os
 import time
 import warnings
-from typing import Callable, Optional
+from collections.abc import Callable
 
 import torch
 import torch.nn.functional as F
@@ -79,7 +79,9 @@ def make_sac_loss(module, *, gamma: float, target_entropy: float) -> Callable:
     """
     q_plans = module._q_plans
     if module._pi_plan is None or q_plans is None:
-        raise ValueError("make_sac_loss: the module's networks are not plain MLPs (no flat plans); use the eager learner")
+        raise ValueError(
+            "make_sac_loss: the module's networks are not plain MLPs (no flat plans); use the eager learner"
+        )
     pi_logits = module.policy_logits
 
     def sac_loss(log_alpha, obs, actions, rewards, next_obs, terminateds, weights, n_step, eps, eps_next):
@@ -90,12 +92,29 @@ def make_sac_loss(module, *, gamma: float, target_entropy: float) -> Callable:
         with torch.no_grad():
             actions_next, logp_next = _squashed_gaussian(pi_logits(next_obs), eps_next)
             next_obs_actions = torch.cat([next_obs, actions_next], dim=-1)
-            q_target_next = torch.min(run_plan(q_plans["target_qf"], next_obs_actions), run_plan(q_plans["target_qf_twin"], next_obs_actions)).squeeze(-1)
+            q_target_next = torch.min(
+                run_plan(q_plans["target_qf"], next_obs_actions), run_plan(q_plans["target_qf_twin"], next_obs_actions)
+            ).squeeze(-1)
         obs_pi = torch.cat([obs, actions_resampled], dim=-1)
-        q_curr = torch.min(run_plan(q_plans["qf"], obs_pi, detach_weights=True), run_plan(q_plans["qf_twin"], obs_pi, detach_weights=True)).squeeze(-1)
-        total_loss, _, stats = twin_q_loss(log_alpha=log_alpha, q_selected=q_selected, q_twin_selected=q_twin_selected, logp=logp, q_curr=q_curr,
-                                           q_target_next=q_target_next, logp_next=logp_next, rewards=rewards, terminateds=terminateds,
-                                           n_step=n_step, weights=weights, gamma=gamma, target_entropy=target_entropy)
+        q_curr = torch.min(
+            run_plan(q_plans["qf"], obs_pi, detach_weights=True),
+            run_plan(q_plans["qf_twin"], obs_pi, detach_weights=True),
+        ).squeeze(-1)
+        total_loss, _, stats = twin_q_loss(
+            log_alpha=log_alpha,
+            q_selected=q_selected,
+            q_twin_selected=q_twin_selected,
+            logp=logp,
+            q_curr=q_curr,
+            q_target_next=q_target_next,
+            logp_next=logp_next,
+            rewards=rewards,
+            terminateds=terminateds,
+            n_step=n_step,
+            weights=weights,
+            gamma=gamma,
+            target_entropy=target_entropy,
+        )
         return total_loss, stats
 
     return sac_loss
@@ -117,16 +136,16 @@ class CompiledSACLoss:
             torch's default (``/tmp/torchinductor_<user>``) or the variable already set.
     """
 
-    def __init__(self, module, *, gamma: float, target_entropy: float, cache_dir: Optional[str] = None) -> None:
+    def __init__(self, module, *, gamma: float, target_entropy: float, cache_dir: str | None = None) -> None:
         self.eager = make_sac_loss(module, gamma=gamma, target_entropy=target_entropy)
         if cache_dir:
             os.makedirs(cache_dir, exist_ok=True)
             os.environ[COMPILE_CACHE_ENV] = cache_dir
-        self.compiled: Optional[Callable] = torch.compile(self.eager, dynamic=False, fullgraph=True)
+        self.compiled: Callable | None = torch.compile(self.eager, dynamic=False, fullgraph=True)
         #: Wall time of the calls that compiled (first call, and each new batch shape).
         self.compile_seconds = 0.0
         #: Why compiling failed (None: it did not).
-        self.failure: Optional[str] = None
+        self.failure: str | None = None
         self._shapes: set = set()
 
     @property

@@ -40,11 +40,10 @@ episodes).
 from __future__ import annotations
 
 import copy
-from typing import Any, Optional
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
-
 from ray.rllib.connectors.common import (
     AddObservationsFromEpisodesToBatch,
     AddStatesFromEpisodesToBatch,
@@ -66,16 +65,35 @@ from ray.rllib.core.columns import Columns
 from ray.rllib.env.single_agent_episode import SingleAgentEpisode
 from ray.rllib.utils.metrics import CONNECTOR_PIPELINE_TIMER
 from ray.rllib.utils.numpy import convert_to_numpy
-from ray.rllib.utils.spaces.space_utils import batch as batch_fn, clip_action, unbatch as unbatch_fn, unsquash_action
+from ray.rllib.utils.spaces.space_utils import batch as batch_fn
+from ray.rllib.utils.spaces.space_utils import clip_action, unsquash_action
+from ray.rllib.utils.spaces.space_utils import unbatch as unbatch_fn
 from ray.rllib.utils.torch_utils import convert_to_torch_tensor
 
-__all__ = ["LeanEnvToModulePipeline", "LeanModuleToEnvPipeline", "lean_pipeline", "ENV_TO_MODULE_PIECES", "MODULE_TO_ENV_PIECES"]
+__all__ = [
+    "LeanEnvToModulePipeline",
+    "LeanModuleToEnvPipeline",
+    "lean_pipeline",
+    "ENV_TO_MODULE_PIECES",
+    "MODULE_TO_ENV_PIECES",
+]
 
 #: RLlib 2.61's default single-agent pipelines, piece by piece (``AlgorithmConfig.build_*_connector``).
-ENV_TO_MODULE_PIECES = (AddObservationsFromEpisodesToBatch, AddTimeDimToBatchAndZeroPad, AddStatesFromEpisodesToBatch,
-                        BatchIndividualItems, NumpyToTensor)
-MODULE_TO_ENV_PIECES = (GetActions, TensorToNumpy, UnBatchToIndividualItems, RemoveSingleTsTimeRankFromBatch,
-                        NormalizeAndClipActions, ListifyDataForVectorEnv)
+ENV_TO_MODULE_PIECES = (
+    AddObservationsFromEpisodesToBatch,
+    AddTimeDimToBatchAndZeroPad,
+    AddStatesFromEpisodesToBatch,
+    BatchIndividualItems,
+    NumpyToTensor,
+)
+MODULE_TO_ENV_PIECES = (
+    GetActions,
+    TensorToNumpy,
+    UnBatchToIndividualItems,
+    RemoveSingleTsTimeRankFromBatch,
+    NormalizeAndClipActions,
+    ListifyDataForVectorEnv,
+)
 
 
 def _single_agent(episodes) -> bool:
@@ -94,16 +112,39 @@ def _timed(metrics, kwargs):
 class LeanEnvToModulePipeline(EnvToModulePipeline):
     """RLlib's default env-to-module pipeline, run as one function where it can be (module docstring)."""
 
-    def __call__(self, *, rl_module, batch: Optional[dict] = None, episodes, explore=None, shared_data=None, metrics=None, **kwargs) -> Any:
+    def __call__(
+        self,
+        *,
+        rl_module,
+        batch: dict | None = None,
+        episodes,
+        explore=None,
+        shared_data=None,
+        metrics=None,
+        **kwargs,
+    ) -> Any:
         if batch or rl_module is None or rl_module.is_stateful() or not _single_agent(episodes):
-            return super().__call__(rl_module=rl_module, batch=batch if batch is not None else {}, episodes=episodes, explore=explore,
-                                    shared_data=shared_data, metrics=metrics, **kwargs)
+            return super().__call__(
+                rl_module=rl_module,
+                batch=batch if batch is not None else {},
+                episodes=episodes,
+                explore=explore,
+                shared_data=shared_data,
+                metrics=metrics,
+                **kwargs,
+            )
         timer = _timed(metrics, kwargs)
         to_tensor = self.connectors[-1]
-        observations = batch_fn([episode.get_observations(-1) for episode in episodes], individual_items_already_have_batch_dim="auto")
+        observations = batch_fn(
+            [episode.get_observations(-1) for episode in episodes], individual_items_already_have_batch_dim="auto"
+        )
         if shared_data is not None:
             shared_data["memorized_map_structure"] = [episode.id_ for episode in episodes]
-        out = {Columns.OBS: convert_to_torch_tensor(observations, pin_memory=to_tensor._pin_memory, device=to_tensor._device)}
+        out = {
+            Columns.OBS: convert_to_torch_tensor(
+                observations, pin_memory=to_tensor._pin_memory, device=to_tensor._device
+            )
+        }
         if timer is not None:
             timer.__exit__(None, None, None)
         return out
@@ -113,21 +154,40 @@ class LeanModuleToEnvPipeline(ModuleToEnvPipeline):
     """RLlib's default module-to-env pipeline, run as one function where it can be (module docstring)."""
 
     def __call__(self, *, rl_module, batch, episodes, explore=None, shared_data=None, metrics=None, **kwargs) -> Any:
-        if (rl_module is None or rl_module.is_stateful() or not _single_agent(episodes) or set(batch) != {Columns.ACTION_DIST_INPUTS}
-                or (shared_data or {}).get("_added_single_ts_time_rank")):
-            return super().__call__(rl_module=rl_module, batch=batch, episodes=episodes, explore=explore, shared_data=shared_data,
-                                    metrics=metrics, **kwargs)
+        if (
+            rl_module is None
+            or rl_module.is_stateful()
+            or not _single_agent(episodes)
+            or set(batch) != {Columns.ACTION_DIST_INPUTS}
+            or (shared_data or {}).get("_added_single_ts_time_rank")
+        ):
+            return super().__call__(
+                rl_module=rl_module,
+                batch=batch,
+                episodes=episodes,
+                explore=explore,
+                shared_data=shared_data,
+                metrics=metrics,
+                **kwargs,
+            )
         timer = _timed(metrics, kwargs)
         # GetActions
-        dist_class = rl_module.get_exploration_action_dist_cls() if explore else rl_module.get_inference_action_dist_cls()
+        dist_class = (
+            rl_module.get_exploration_action_dist_cls() if explore else rl_module.get_inference_action_dist_cls()
+        )
         dist = dist_class.from_logits(batch[Columns.ACTION_DIST_INPUTS])
         if not explore:
             dist = dist.to_deterministic()
         actions = dist.sample()
-        batch = {Columns.ACTION_DIST_INPUTS: batch[Columns.ACTION_DIST_INPUTS], Columns.ACTIONS: actions,
-                 Columns.ACTION_LOGP: dist.logp(actions)}
+        batch = {
+            Columns.ACTION_DIST_INPUTS: batch[Columns.ACTION_DIST_INPUTS],
+            Columns.ACTIONS: actions,
+            Columns.ACTION_LOGP: dist.logp(actions),
+        }
         normalize = self.connectors[4]
-        if isinstance(normalize._action_space_struct, gym.spaces.Box) and all(t.device.type == "cpu" for t in batch.values()):
+        if isinstance(normalize._action_space_struct, gym.spaces.Box) and all(
+            t.device.type == "cpu" for t in batch.values()
+        ):
             out = _box_batch(batch, normalize)
             if timer is not None:
                 timer.__exit__(None, None, None)
@@ -137,7 +197,9 @@ class LeanModuleToEnvPipeline(ModuleToEnvPipeline):
         # NormalizeAndClipActions: on a copy, the sampled actions stay as they are
         if normalize.normalize_actions or normalize.clip_actions:
             adjust = unsquash_action if normalize.normalize_actions else clip_action
-            batch[Columns.ACTIONS_FOR_ENV] = [adjust(copy.deepcopy(action), normalize._action_space_struct) for action in batch[Columns.ACTIONS]]
+            batch[Columns.ACTIONS_FOR_ENV] = [
+                adjust(copy.deepcopy(action), normalize._action_space_struct) for action in batch[Columns.ACTIONS]
+            ]
         # ListifyDataForVectorEnv: lists per column, the actions batched for the vector env
         for column in (Columns.ACTIONS_FOR_ENV, Columns.ACTIONS):
             if column in batch:
@@ -173,9 +235,16 @@ def _box_batch(batch: dict, normalize) -> dict:
 
 
 def lean_pipeline(pipeline):
-    """``pipeline`` as its lean class if it is exactly RLlib's default single-agent pipeline, else ``pipeline`` itself."""
-    for pieces, lean in ((ENV_TO_MODULE_PIECES, LeanEnvToModulePipeline), (MODULE_TO_ENV_PIECES, LeanModuleToEnvPipeline)):
+    """``pipeline`` as its lean class if it is exactly RLlib's default single-agent pipeline, else ``pipeline``
+    itself."""
+    for pieces, lean in (
+        (ENV_TO_MODULE_PIECES, LeanEnvToModulePipeline),
+        (MODULE_TO_ENV_PIECES, LeanModuleToEnvPipeline),
+    ):
         if isinstance(pipeline, lean.__bases__[0]) and tuple(type(piece) for piece in pipeline.connectors) == pieces:
-            return lean(input_observation_space=pipeline.input_observation_space, input_action_space=pipeline.input_action_space,
-                        connectors=list(pipeline.connectors))
+            return lean(
+                input_observation_space=pipeline.input_observation_space,
+                input_action_space=pipeline.input_action_space,
+                connectors=list(pipeline.connectors),
+            )
     return pipeline

@@ -1,4 +1,5 @@
-"""Metrics for an RLlib ``MetricsLogger`` kept aside and logged in one go, reducing to what logging them one by one gives.
+"""Metrics for an RLlib ``MetricsLogger`` kept aside and logged in one go, reducing to what logging them one by
+one gives.
 
 The fast path reduces a local EnvRunner's and a local Learner's metrics once per training
 iteration, but RLlib's code logs a dozen values per env step and per update
@@ -12,11 +13,9 @@ runs (the keys and options stay RLlib's).
 
 from __future__ import annotations
 
-from typing import Dict, Tuple, Union
-
 __all__ = ["DeferredMetrics", "MetricsRecorder"]
 
-Key = Union[str, Tuple[str, ...]]
+Key = str | tuple[str, ...]
 
 
 class DeferredMetrics:
@@ -29,9 +28,9 @@ class DeferredMetrics:
     """
 
     def __init__(self) -> None:
-        self._sums: Dict[Key, list] = {}
-        self._lasts: Dict[Key, list] = {}
-        self._pushes: Dict[Key, list] = {}
+        self._sums: dict[Key, list] = {}
+        self._lasts: dict[Key, list] = {}
+        self._pushes: dict[Key, list] = {}
 
     def add(self, key: Key, value, **kwargs) -> None:
         entry = self._sums.get(key)
@@ -71,13 +70,16 @@ class DeferredMetrics:
 
 
 class MetricsRecorder:
-    """A ``MetricsLogger`` stand-in whose ``log_value`` goes to a :class:`DeferredMetrics` (see the module docstring)."""
+    """A ``MetricsLogger`` stand-in whose ``log_value`` goes to a :class:`DeferredMetrics` (see the module
+    docstring)."""
 
     def __init__(self, deferred: DeferredMetrics) -> None:
         self.deferred = deferred
 
     def log_value(self, key: Key, value, *, reduce=None, window=None, **kwargs) -> None:
-        options = {name: option for name, option in dict(reduce=reduce, window=window, **kwargs).items() if option is not None}
+        options = {
+            name: option for name, option in dict(reduce=reduce, window=window, **kwargs).items() if option is not None
+        }
         if reduce in ("sum", "lifetime_sum") and window is None:
             self.deferred.add(key, value, **options)
         elif window == 1 and reduce in (None, "mean"):

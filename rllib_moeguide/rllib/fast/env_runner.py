@@ -1,4 +1,5 @@
-"""A ``SingleAgentEnvRunner`` whose ``sample()`` logs its metrics once per ``get_metrics()`` (``fast_path(env_runner="lean")``).
+"""A ``SingleAgentEnvRunner`` whose ``sample()`` logs its metrics once per ``get_metrics()``
+(``fast_path(env_runner="lean")``).
 
 RLlib's ``SingleAgentEnvRunner.sample`` makes ~12 ``MetricsLogger`` calls per call (time
 between samples, weights seq no, the sample timer, the module's inference timer per env
@@ -12,7 +13,8 @@ for the raw ``env.step``).
 ``SingleAgentEpisode`` chunks exactly as RLlib does (the same calls, in the same order: the
 same episodes, random draws and replay contents), and changes only the bookkeeping:
 
-* **metrics are buffered** (:class:`~rllib_moeguide.rllib.fast.deferred_metrics.DeferredMetrics`) and handed to the ``MetricsLogger``
+* **metrics are buffered** (:class:`~rllib_moeguide.rllib.fast.deferred_metrics.DeferredMetrics`) and handed to
+  the ``MetricsLogger``
   in :meth:`get_metrics`, just before RLlib's reduce: counters (``reduce="sum"`` /
   ``"lifetime_sum"``) as one summed value, ``window=1`` values as their last value, timers
   (EMA) every value in order -- so the reduced results are the ones RLlib reports (same
@@ -45,7 +47,7 @@ checkpoints across the two).
 from __future__ import annotations
 
 import time
-from typing import Any, Dict, List, Optional
+from typing import Any
 
 from ray.rllib.callbacks.callbacks import RLlibCallback
 from ray.rllib.callbacks.utils import make_callback
@@ -82,7 +84,8 @@ __all__ = ["LeanSingleAgentEnvRunner", "EPISODE_HOOKS"]
 #: The per-episode callback hooks an EnvRunner makes (RLlibCallback method = config attribute ``callbacks_<name>``).
 EPISODE_HOOKS = ("on_episode_created", "on_episode_start", "on_episode_step", "on_episode_end", "on_sample_end")
 
-def _hooks_in_use(runner) -> Dict[str, bool]:
+
+def _hooks_in_use(runner) -> dict[str, bool]:
     """Which episode hooks anything listens to: an overriding callbacks class or a configured callable."""
     used = {}
     for name in EPISODE_HOOKS:
@@ -134,7 +137,8 @@ class LeanSingleAgentEnvRunner(SingleAgentEnvRunner):
 
     # ------------------------------------------------------------------ sampling
     def _connector(self, pipeline, prefix: str, **kwargs):
-        """Run a connector pipeline; this package's lean pipelines are timed here (buffered), RLlib's time themselves."""
+        """Run a connector pipeline; this package's lean pipelines are timed here (buffered), RLlib's time
+        themselves."""
         if not isinstance(pipeline, LEAN_PIPELINES):
             return pipeline(metrics=self.metrics, metrics_prefix_key=(prefix,), **kwargs)
         tick = time.perf_counter()
@@ -145,12 +149,12 @@ class LeanSingleAgentEnvRunner(SingleAgentEnvRunner):
     def sample(
         self,
         *,
-        num_timesteps: Optional[int] = None,
-        num_episodes: Optional[int] = None,
-        explore: Optional[bool] = None,
+        num_timesteps: int | None = None,
+        num_episodes: int | None = None,
+        explore: bool | None = None,
         random_actions: bool = False,
         force_reset: bool = False,
-    ) -> List[Any]:
+    ) -> list[Any]:
         """RLlib's ``sample()`` (same arguments and episodes); metrics buffered until :meth:`get_metrics`."""
         if self.env is None:
             raise ValueError(f"{self} doesn't have an env! Can't call `sample()` on it.")
@@ -159,8 +163,13 @@ class LeanSingleAgentEnvRunner(SingleAgentEnvRunner):
             num_timesteps = self.config.get_rollout_fragment_length(self.worker_index) * self.num_envs
         if num_timesteps is None or random_actions or self._env_runner_state_server is not None or self.module is None:
             self.flush_metrics()  # RLlib's path logs directly: keep the order of values
-            return super().sample(num_timesteps=num_timesteps, num_episodes=num_episodes, explore=explore,
-                                  random_actions=random_actions, force_reset=force_reset)
+            return super().sample(
+                num_timesteps=num_timesteps,
+                num_episodes=num_episodes,
+                explore=explore,
+                random_actions=random_actions,
+                force_reset=force_reset,
+            )
         assert num_timesteps >= 0
         deferred = self._deferred
         start = time.perf_counter()
@@ -171,13 +180,17 @@ class LeanSingleAgentEnvRunner(SingleAgentEnvRunner):
             explore = self.config.explore
         samples = self._sample_timesteps(num_timesteps, explore, force_reset)
         if self._hooks["on_sample_end"]:
-            make_callback("on_sample_end", callbacks_objects=self._callbacks, callbacks_functions=self.config.callbacks_on_sample_end,
-                          kwargs=dict(env_runner=self, metrics_logger=self.metrics, samples=samples))
+            make_callback(
+                "on_sample_end",
+                callbacks_objects=self._callbacks,
+                callbacks_functions=self.config.callbacks_on_sample_end,
+                kwargs=dict(env_runner=self, metrics_logger=self.metrics, samples=samples),
+            )
         self._time_after_sampling = time.perf_counter()
         deferred.push(SAMPLE_TIMER, self._time_after_sampling - start)
         return samples
 
-    def _sample_timesteps(self, num_timesteps: int, explore: bool, force_reset: bool) -> List[Any]:
+    def _sample_timesteps(self, num_timesteps: int, explore: bool, force_reset: bool) -> list[Any]:
         """RLlib's ``_sample(num_timesteps=...)``, step for step, with the inference timer buffered."""
         ts = 0
         done_episodes_to_return = []
@@ -197,8 +210,15 @@ class LeanSingleAgentEnvRunner(SingleAgentEnvRunner):
             else:
                 to_env = self.module.forward_inference(to_module)
             push(RLMODULE_INFERENCE_TIMER, time.perf_counter() - tick)
-            to_env = self._connector(self._module_to_env, MODULE_TO_ENV_CONNECTOR, rl_module=self.module, batch=to_env,
-                                     episodes=self._ongoing_episodes, explore=explore, shared_data=self._shared_data)
+            to_env = self._connector(
+                self._module_to_env,
+                MODULE_TO_ENV_CONNECTOR,
+                rl_module=self.module,
+                batch=to_env,
+                episodes=self._ongoing_episodes,
+                explore=explore,
+                shared_data=self._shared_data,
+            )
             actions = to_env.pop(Columns.ACTIONS)
             actions_for_env = to_env.pop(Columns.ACTIONS_FOR_ENV, actions)
             results = self._try_env_step(actions_for_env)
@@ -220,15 +240,30 @@ class LeanSingleAgentEnvRunner(SingleAgentEnvRunner):
                 else:
                     ts += 1
                     episodes[env_index].add_env_step(
-                        observation=observations[env_index], action=actions[env_index], reward=rewards[env_index],
-                        infos=infos[env_index], terminated=terminateds[env_index], truncated=truncateds[env_index],
+                        observation=observations[env_index],
+                        action=actions[env_index],
+                        reward=rewards[env_index],
+                        infos=infos[env_index],
+                        terminated=terminateds[env_index],
+                        truncated=truncateds[env_index],
                         extra_model_outputs=extra_model_output,
                     )
             self._cached_to_module = self._connector(
-                self._env_to_module, ENV_TO_MODULE_CONNECTOR, episodes=episodes, batch={}, explore=explore, rl_module=self.module,
+                self._env_to_module,
+                ENV_TO_MODULE_CONNECTOR,
+                episodes=episodes,
+                batch={},
+                explore=explore,
+                rl_module=self.module,
                 shared_data=self._shared_data,
-                **{Columns.OBS: observations, Columns.ACTIONS: actions, Columns.REWARDS: rewards, Columns.INFOS: infos,
-                   Columns.TERMINATEDS: terminateds, Columns.TRUNCATEDS: truncateds},
+                **{
+                    Columns.OBS: observations,
+                    Columns.ACTIONS: actions,
+                    Columns.REWARDS: rewards,
+                    Columns.INFOS: infos,
+                    Columns.TERMINATEDS: terminateds,
+                    Columns.TRUNCATEDS: truncateds,
+                },
             )
             for env_index in range(self.num_envs):
                 if env_index in call_on_episode_start:
@@ -239,12 +274,16 @@ class LeanSingleAgentEnvRunner(SingleAgentEnvRunner):
                 if episodes[env_index].is_done:
                     if hooks["on_episode_end"]:
                         self._make_on_episode_callback("on_episode_end", env_index, episodes)
-                    done_episodes_to_return.append(episodes[env_index].to_numpy() if self.episodes_to_numpy else episodes[env_index])
+                    done_episodes_to_return.append(
+                        episodes[env_index].to_numpy() if self.episodes_to_numpy else episodes[env_index]
+                    )
                     self._new_episode(env_index, episodes)
 
         self._done_episodes_for_metrics.extend(done_episodes_to_return)
         ongoing_episodes_to_return = []
-        continuations = [eps.cut(len_lookback_buffer=self.config.episode_lookback_horizon) for eps in self._ongoing_episodes]
+        continuations = [
+            eps.cut(len_lookback_buffer=self.config.episode_lookback_horizon) for eps in self._ongoing_episodes
+        ]
         for eps in self._ongoing_episodes:
             if eps.t == 0:
                 continue

@@ -2,7 +2,8 @@
 
 :class:`MoEGuideSACTorchLearner` is :class:`SACTorchLearner` (Huber critic loss, twin Q,
 automatic entropy, Polyak target update) with six of its per-update costs removed;
-each change leaves every parameter update unchanged (up to rounding) (``TestLearner`` in ``tests/rllib/test_fast_path.py``
+each change leaves every parameter update unchanged (up to rounding) (``TestLearner`` in
+``tests/rllib/test_fast_path.py``
 compares it with the stock learner, update by update):
 
 * **one backward pass instead of four.** The stock learner back-propagates the actor,
@@ -41,11 +42,10 @@ The default learner of :class:`~rllib_moeguide.rllib.sac.MoEGuideConfig` for tor
 
 from __future__ import annotations
 
-from typing import Any, Dict, Optional
+from typing import Any
 
 import gymnasium as gym
 import torch
-
 from ray.rllib.algorithms.dqn.dqn_learner import LAST_TARGET_UPDATE_TS, NUM_TARGET_UPDATES, DQNLearner
 from ray.rllib.algorithms.sac.sac_learner import (
     LOGPS_KEY,
@@ -83,7 +83,7 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
     """SAC's torch learner: one backward pass, one finiteness check, fused Adam and target update."""
 
     #: TD errors |Q - target| (twin-averaged) of the last update, per module (a detached tensor).
-    last_td_errors: Dict[ModuleID, TensorType]
+    last_td_errors: dict[ModuleID, TensorType]
 
     #: Keep each update's loss stats as tensors and log only the last update's, before the
     #: metrics reduce (:meth:`log_deferred_loss_stats`); set by the fast replay path for a
@@ -99,7 +99,7 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
     def build(self) -> None:
         super().build()
         self.last_td_errors = {}
-        self._loss_stats: Dict[ModuleID, tuple] = {}
+        self._loss_stats: dict[ModuleID, tuple] = {}
         self._deferred_metrics = DeferredMetrics()
         self._metrics_recorder = MetricsRecorder(self._deferred_metrics)
 
@@ -111,11 +111,16 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         for _, optim in self.get_optimizers_for_module(module_id):
             if isinstance(optim, torch.optim.Adam):
                 for group in optim.param_groups:
-                    if all(p.device.type in ("cpu", "cuda") and p.dtype in (torch.float32, torch.float64) for p in group["params"]):
+                    if all(
+                        p.device.type in ("cpu", "cuda") and p.dtype in (torch.float32, torch.float64)
+                        for p in group["params"]
+                    ):
                         group["fused"], group["foreach"] = True, False
 
     @override(SACTorchLearner)
-    def compute_loss_for_module(self, *, module_id: ModuleID, config, batch: Dict[str, Any], fwd_out: Dict[str, TensorType]) -> TensorType:
+    def compute_loss_for_module(
+        self, *, module_id: ModuleID, config, batch: dict[str, Any], fwd_out: dict[str, TensorType]
+    ) -> TensorType:
         module = self._module[module_id]
         if isinstance(module.action_space, gym.spaces.Box) and config.twin_q:
             return self._twin_q_continuous_loss(module_id, config, batch, fwd_out)
@@ -131,7 +136,9 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
                 self.metrics.delete(module_id, TD_ERROR_KEY)
         return loss
 
-    def _twin_q_continuous_loss(self, module_id: ModuleID, config, batch: Dict[str, Any], fwd_out: Dict[str, TensorType]) -> TensorType:
+    def _twin_q_continuous_loss(
+        self, module_id: ModuleID, config, batch: dict[str, Any], fwd_out: dict[str, TensorType]
+    ) -> TensorType:
         """``SACTorchLearner._compute_loss_for_module_continuous`` (twin Q), the same terms in the same order.
 
         Only the logging differs: the stats RLlib logs on every update (window 1, i.e. the
@@ -139,11 +146,23 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         metrics reduce, when ``defer_loss_stats`` is set (see :meth:`log_deferred_loss_stats`).
         """
         total_loss, losses, stats = twin_q_loss(
-            log_alpha=self.curr_log_alpha[module_id], q_selected=fwd_out[QF_PREDS], q_twin_selected=fwd_out[QF_TWIN_PREDS],
-            logp=fwd_out["logp_resampled"], q_curr=fwd_out["q_curr"], q_target_next=fwd_out["q_target_next"],
-            logp_next=fwd_out["logp_next_resampled"], rewards=batch[Columns.REWARDS], terminateds=batch[Columns.TERMINATEDS],
-            n_step=batch["n_step"], weights=batch["weights"], gamma=config.gamma, target_entropy=self.target_entropy[module_id])
-        actor_loss, critic_loss, critic_twin_loss, alpha_loss = losses  # RLlib's per-optimizer backward passes (mixed precision)
+            log_alpha=self.curr_log_alpha[module_id],
+            q_selected=fwd_out[QF_PREDS],
+            q_twin_selected=fwd_out[QF_TWIN_PREDS],
+            logp=fwd_out["logp_resampled"],
+            q_curr=fwd_out["q_curr"],
+            q_target_next=fwd_out["q_target_next"],
+            logp_next=fwd_out["logp_next_resampled"],
+            rewards=batch[Columns.REWARDS],
+            terminateds=batch[Columns.TERMINATEDS],
+            n_step=batch["n_step"],
+            weights=batch["weights"],
+            gamma=config.gamma,
+            target_entropy=self.target_entropy[module_id],
+        )
+        actor_loss, critic_loss, critic_twin_loss, alpha_loss = (
+            losses  # RLlib's per-optimizer backward passes (mixed precision)
+        )
         self._temp_losses[(module_id, POLICY_LOSS_KEY)] = actor_loss
         self._temp_losses[(module_id, QF_LOSS_KEY)] = critic_loss
         self._temp_losses[(module_id, "alpha_loss")] = alpha_loss
@@ -164,7 +183,8 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
     # ------------------------------------------------------------------ one ready batch
     @override(SACTorchLearner)
     def update(self, batch=None, *, timesteps=None, _no_metrics_reduce: bool = False, **kwargs):
-        """``Learner.update`` for one ready ``MultiAgentBatch`` of a single Learner: the same steps, without the iterator.
+        """``Learner.update`` for one ready ``MultiAgentBatch`` of a single Learner: the same steps, without the
+        iterator.
 
         For that case RLlib's ``update`` wraps the batch in a ``TrainingData`` (validated,
         refs resolved), scans every column twice for numpy arrays, negotiates an update
@@ -177,7 +197,8 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         unless ``_no_metrics_reduce`` -- so weights, optimizer state and metrics come out
         the same. With ``defer_loss_stats`` the steps-trained metrics and total loss are kept
         (:class:`~rllib_moeguide.rllib.fast.deferred_metrics.DeferredMetrics`) and logged by
-        :meth:`log_deferred_loss_stats`, before the fast path's reduce. Anything else (episodes, several batches, epochs or minibatches, Learner
+        :meth:`log_deferred_loss_stats`, before the fast path's reduce. Anything else (episodes, several
+        batches, epochs or minibatches, Learner
         groups, ``policies_to_train``, modules missing or empty, sequences) goes to RLlib's.
         """
         if kwargs or not self.one_batch_update or not self._is_one_ready_batch(batch):
@@ -211,7 +232,11 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         if not isinstance(batch, MultiAgentBatch) or not batch.policy_batches:
             return False
         config = self.config
-        if config.num_learners > 1 or config.policies_to_train is not None or getattr(config, "never_skip_update", False):
+        if (
+            config.num_learners > 1
+            or config.policies_to_train is not None
+            or getattr(config, "never_skip_update", False)
+        ):
             return False
         for module_id, module_batch in batch.policy_batches.items():
             if module_id not in self.module or not len(module_batch) or self.module[module_id].is_stateful():
@@ -222,7 +247,7 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
 
     # ------------------------------------------------------------------ compiled update
     @override(SACTorchLearner)
-    def _uncompiled_update(self, batch: Dict, **kwargs):
+    def _uncompiled_update(self, batch: dict, **kwargs):
         """RLlib's update, or with ``fast_path(compile=True)`` forward pass and loss as one compiled function.
 
         The compiled path (:mod:`rllib_moeguide.rllib.fast.compiled`) covers what the eager
@@ -237,7 +262,7 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         self.apply_gradients(self.postprocess_gradients(gradients))
         return {}, losses, {}
 
-    def _compiled_losses(self, batch: Dict) -> Optional[Dict[ModuleID, TensorType]]:
+    def _compiled_losses(self, batch: dict) -> dict[ModuleID, TensorType] | None:
         """Each module's total loss from its compiled SAC loss (None if some module can't take it)."""
         if self._grad_scalers is not None:
             return None
@@ -257,31 +282,48 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
             eps = torch.empty(shape, dtype=obs.dtype, device=obs.device).normal_()
             eps_next = torch.empty(shape, dtype=obs.dtype, device=obs.device).normal_()
             total, stats = function(
-                self.curr_log_alpha[module_id], obs, b[Columns.ACTIONS], b[Columns.REWARDS], b[Columns.NEXT_OBS],
-                b[Columns.TERMINATEDS], b["weights"], b["n_step"], eps, eps_next,
+                self.curr_log_alpha[module_id],
+                obs,
+                b[Columns.ACTIONS],
+                b[Columns.REWARDS],
+                b[Columns.NEXT_OBS],
+                b[Columns.TERMINATEDS],
+                b["weights"],
+                b["n_step"],
+                eps,
+                eps_next,
             )
             self._record_loss_stats(module_id, stats)
             losses[module_id] = total
         return losses
 
-    def _compiled_loss_for(self, module_id: ModuleID) -> Optional[CompiledSACLoss]:
+    def _compiled_loss_for(self, module_id: ModuleID) -> CompiledSACLoss | None:
         cache = self.__dict__.setdefault("_moe_guide_compiled", {})
         module = self._module[module_id].unwrapped()
         key = (module_id, id(module))
         if key not in cache:
             config = self.config.get_config_for_module(module_id)
             planned = (
-                isinstance(module.action_space, gym.spaces.Box) and config.twin_q
-                and getattr(module, "_pi_plan", None) is not None and getattr(module, "_q_plans", None) is not None
+                isinstance(module.action_space, gym.spaces.Box)
+                and config.twin_q
+                and getattr(module, "_pi_plan", None) is not None
+                and getattr(module, "_q_plans", None) is not None
             )
-            cache[key] = CompiledSACLoss(
-                module, gamma=config.gamma, target_entropy=float(self.target_entropy[module_id]),
-                cache_dir=getattr(self.config, "fast_compile_cache_dir", None),
-            ) if planned else None
+            cache[key] = (
+                CompiledSACLoss(
+                    module,
+                    gamma=config.gamma,
+                    target_entropy=float(self.target_entropy[module_id]),
+                    cache_dir=getattr(self.config, "fast_compile_cache_dir", None),
+                )
+                if planned
+                else None
+            )
         return cache[key]
 
     def log_deferred_loss_stats(self) -> None:
-        """Log the last update's loss stats, as RLlib's SAC learner does after every update (and the kept steps-trained metrics)."""
+        """Log the last update's loss stats, as RLlib's SAC learner does after every update (and the kept
+        steps-trained metrics)."""
         if self._deferred_metrics:
             self._deferred_metrics.flush_into(self.metrics)
         for module_id, stats in self._loss_stats.items():
@@ -307,7 +349,7 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         self._loss_stats.clear()
 
     @override(SACTorchLearner)
-    def compute_gradients(self, loss_per_module: Dict[ModuleID, TensorType], **kwargs) -> ParamDict:
+    def compute_gradients(self, loss_per_module: dict[ModuleID, TensorType], **kwargs) -> ParamDict:
         if self._grad_scalers is not None:  # mixed precision: keep RLlib's handling
             return super().compute_gradients(loss_per_module, **kwargs)
         # The per-optimizer losses are not needed: the total's gradient is the same.
@@ -329,7 +371,7 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
                 self.get_optimizer(module_id, optimizer_name).step()
 
     @override(SACTorchLearner)
-    def after_gradient_based_update(self, *, timesteps: Dict[str, Any]) -> None:
+    def after_gradient_based_update(self, *, timesteps: dict[str, Any]) -> None:
         # What DQNLearner.after_gradient_based_update does, with the fused Polyak step.
         super(DQNLearner, self).after_gradient_based_update(timesteps=timesteps)
         timestep = timesteps.get(NUM_ENV_STEPS_SAMPLED_LIFETIME, 0)

@@ -25,10 +25,22 @@ import torch.nn.functional as F
 __all__ = ["twin_q_loss"]
 
 
-def twin_q_loss(*, log_alpha: torch.Tensor, q_selected: torch.Tensor, q_twin_selected: torch.Tensor, logp: torch.Tensor,
-                q_curr: torch.Tensor, q_target_next: torch.Tensor, logp_next: torch.Tensor, rewards: torch.Tensor,
-                terminateds: torch.Tensor, n_step: torch.Tensor, weights: torch.Tensor, gamma: float,
-                target_entropy) -> tuple[torch.Tensor, tuple, tuple]:
+def twin_q_loss(
+    *,
+    log_alpha: torch.Tensor,
+    q_selected: torch.Tensor,
+    q_twin_selected: torch.Tensor,
+    logp: torch.Tensor,
+    q_curr: torch.Tensor,
+    q_target_next: torch.Tensor,
+    logp_next: torch.Tensor,
+    rewards: torch.Tensor,
+    terminateds: torch.Tensor,
+    n_step: torch.Tensor,
+    weights: torch.Tensor,
+    gamma: float,
+    target_entropy,
+) -> tuple[torch.Tensor, tuple, tuple]:
     """SAC's total twin-Q loss and its parts.
 
     Args:
@@ -54,11 +66,21 @@ def twin_q_loss(*, log_alpha: torch.Tensor, q_selected: torch.Tensor, q_twin_sel
     q_selected_target = (rewards + (gamma**n_step) * q_next_masked).detach()
     td_error = (torch.abs(q_selected - q_selected_target) + torch.abs(q_twin_selected - q_selected_target)) * 0.5
     critic_loss = torch.mean(weights * F.huber_loss(q_selected, q_selected_target, reduction="none", delta=1.0))
-    critic_twin_loss = torch.mean(weights * F.huber_loss(q_twin_selected, q_selected_target, reduction="none", delta=1.0))
+    critic_twin_loss = torch.mean(
+        weights * F.huber_loss(q_twin_selected, q_selected_target, reduction="none", delta=1.0)
+    )
     actor_loss = torch.mean(alpha_detached * logp - q_curr)
     alpha_loss = -torch.mean(log_alpha * (logp.detach() + target_entropy))
     total_loss = actor_loss + critic_loss + alpha_loss
     total_loss = total_loss + critic_twin_loss
-    stats = (actor_loss.detach(), critic_loss.detach(), critic_twin_loss.detach(), alpha_loss.detach(),
-             alpha_detached, logp.detach(), q_curr.detach(), td_error.detach())
+    stats = (
+        actor_loss.detach(),
+        critic_loss.detach(),
+        critic_twin_loss.detach(),
+        alpha_loss.detach(),
+        alpha_detached,
+        logp.detach(),
+        q_curr.detach(),
+        td_error.detach(),
+    )
     return total_loss, (actor_loss, critic_loss, critic_twin_loss, alpha_loss), stats

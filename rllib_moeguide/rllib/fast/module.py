@@ -34,34 +34,38 @@ the RLModule (``module.eval()``) instead, as RLlib itself does.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Dict, List, Optional, Union
+from collections.abc import Callable
+from typing import Any
 
 import gymnasium as gym
 import torch
 import torch.nn.functional as F
-from torch import nn
-
 from ray.rllib.algorithms.sac.sac_learner import ACTION_DIST_INPUTS_NEXT, QF_PREDS, QF_TWIN_PREDS
 from ray.rllib.algorithms.sac.torch.default_sac_torch_rl_module import DefaultSACTorchRLModule
 from ray.rllib.core.columns import Columns
 from ray.rllib.core.models.torch.encoder import TorchMLPEncoder
 from ray.rllib.core.models.torch.heads import TorchMLPHead
 from ray.rllib.core.models.torch.primitives import TorchMLP
+from torch import nn
 
 from rllib_moeguide.rllib.fast.catalog import ConcatObsActionEncoder
 
 __all__ = ["MoEGuideSACTorchRLModule", "run_plan"]
 
 #: Elementwise activation modules run as plain functions (same results).
-_ACTIVATIONS: Dict[type, Callable] = {
-    nn.ReLU: torch.relu, nn.Tanh: torch.tanh, nn.Sigmoid: torch.sigmoid, nn.SiLU: F.silu, nn.ELU: F.elu,
+_ACTIVATIONS: dict[type, Callable] = {
+    nn.ReLU: torch.relu,
+    nn.Tanh: torch.tanh,
+    nn.Sigmoid: torch.sigmoid,
+    nn.SiLU: F.silu,
+    nn.ELU: F.elu,
 }
 
 #: One network as a flat sequence: linear layers (run as F.linear on their own parameters) and activations.
-_Plan = List[Union[nn.Linear, Callable]]
+_Plan = list[nn.Linear | Callable]
 
 
-def _plan(encoder: nn.Module, head: nn.Module, encoder_type: type) -> Optional[_Plan]:
+def _plan(encoder: nn.Module, head: nn.Module, encoder_type: type) -> _Plan | None:
     """``encoder -> head`` as a flat layer sequence, or None if either is not a plain RLlib MLP.
 
     The head's log-std clipping (RLlib's diagonal-Gaussian policy head) is not part of
@@ -117,9 +121,9 @@ class MoEGuideSACTorchRLModule(DefaultSACTorchRLModule):
     # ------------------------------------------------------------------ forward passes
     def _build_plans(self) -> None:
         """Flat layer sequences of the policy and (learner copy) the four critics, where RLlib's nets are plain MLPs."""
-        self._pi_plan: Optional[_Plan] = None
-        self._pi_log_std_clip: Optional[float] = None
-        self._q_plans: Optional[Dict[str, _Plan]] = None
+        self._pi_plan: _Plan | None = None
+        self._pi_log_std_clip: float | None = None
+        self._q_plans: dict[str, _Plan] | None = None
         if not isinstance(self.action_space, gym.spaces.Box):
             return
         self._pi_plan = _plan(self.pi_encoder, self.pi, TorchMLPEncoder)
@@ -127,8 +131,12 @@ class MoEGuideSACTorchRLModule(DefaultSACTorchRLModule):
             self._pi_log_std_clip = float(self.pi.log_std_clip_param_const)
         if self.inference_only or not self.twin_q or self._pi_plan is None:
             return
-        names = {"qf": ("qf_encoder", "qf"), "qf_twin": ("qf_twin_encoder", "qf_twin"),
-                 "target_qf": ("target_qf_encoder", "target_qf"), "target_qf_twin": ("target_qf_twin_encoder", "target_qf_twin")}
+        names = {
+            "qf": ("qf_encoder", "qf"),
+            "qf_twin": ("qf_twin_encoder", "qf_twin"),
+            "target_qf": ("target_qf_encoder", "target_qf"),
+            "target_qf_twin": ("target_qf_twin_encoder", "target_qf_twin"),
+        }
         plans = {}
         for key, (encoder, head) in names.items():
             if not (hasattr(self, encoder) and hasattr(self, head)):
@@ -143,14 +151,15 @@ class MoEGuideSACTorchRLModule(DefaultSACTorchRLModule):
         self._build_plans()
 
     def policy_logits(self, obs: torch.Tensor) -> torch.Tensor:
-        """The actor's distribution inputs (mean, clipped log-std) at ``obs: (batch, obs_dim)`` (flat plan; needs ``_pi_plan``)."""
+        """The actor's distribution inputs (mean, clipped log-std) at ``obs: (batch, obs_dim)`` (flat plan;
+        needs ``_pi_plan``)."""
         logits = run_plan(self._pi_plan, obs)
         if self._pi_log_std_clip is not None:
             mean, log_std = torch.chunk(logits, 2, dim=-1)
             logits = torch.cat((mean, torch.clamp(log_std, -self._pi_log_std_clip, self._pi_log_std_clip)), dim=-1)
         return logits
 
-    def _forward_inference(self, batch: Dict) -> Dict[str, Any]:
+    def _forward_inference(self, batch: dict) -> dict[str, Any]:
         if self._pi_plan is None or not isinstance(batch.get(Columns.OBS), torch.Tensor):
             return super()._forward_inference(batch)
         # Without autograd, as TorchRLModule's default (RLlib's SAC module and its EnvRunner
@@ -158,12 +167,12 @@ class MoEGuideSACTorchRLModule(DefaultSACTorchRLModule):
         with torch.no_grad():
             return {Columns.ACTION_DIST_INPUTS: self.policy_logits(batch[Columns.OBS])}
 
-    def _forward_train_continuous(self, batch: Dict[str, Any]) -> Dict[str, Any]:
+    def _forward_train_continuous(self, batch: dict[str, Any]) -> dict[str, Any]:
         plans = self._q_plans
         if plans is None:
             return super()._forward_train_continuous(batch)
         obs, next_obs = batch[Columns.OBS], batch[Columns.NEXT_OBS]
-        output: Dict[str, Any] = {}
+        output: dict[str, Any] = {}
         # Critics on the stored actions (the critic loss's predictions).
         obs_actions = torch.cat([obs, batch[Columns.ACTIONS]], dim=-1)
         output[QF_PREDS] = run_plan(plans["qf"], obs_actions).squeeze(-1)

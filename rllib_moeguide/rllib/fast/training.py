@@ -47,11 +47,9 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
-from typing import Optional
 
 import numpy as np
 import torch
-
 from ray.rllib.core import DEFAULT_AGENT_ID, DEFAULT_MODULE_ID
 from ray.rllib.execution.rollout_ops import synchronous_parallel_sample
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
@@ -127,7 +125,7 @@ class FastTrainingStep:
         self.update_credit = 0.0
         self._env_steps_pending = 0
         self._learner_metrics_pending = False
-        self._weight_sync: Optional[LocalWeightSync] = None
+        self._weight_sync: LocalWeightSync | None = None
 
     def __call__(self) -> bool:
         """One training step; returns whether RLlib's loop may end the iteration after it (then all is flushed)."""
@@ -194,7 +192,11 @@ class FastTrainingStep:
         batch_size = config.total_train_batch_size
         agent_ts = dict(metrics.peek((ENV_RUNNER_RESULTS, NUM_AGENT_STEPS_SAMPLED_LIFETIME), default={}))
         if pending:  # single-agent: agent steps are env steps
-            agent_ts = {agent: count + pending for agent, count in agent_ts.items()} if agent_ts else {DEFAULT_AGENT_ID: current_ts}
+            agent_ts = (
+                {agent: count + pending for agent, count in agent_ts.items()}
+                if agent_ts
+                else {DEFAULT_AGENT_ID: current_ts}
+            )
         learner = algo.learner_group._learner if algo.learner_group.is_local else None
         # A local MoEGuideSACTorchLearner hands over each update's TD errors directly, so its
         # metrics are reduced once per training iteration (flush), not per update.
@@ -209,9 +211,11 @@ class FastTrainingStep:
             timestep = current_ts - added + round((k + 1) * added / num_updates)
             skip_reduce = deferred or (learner is not None and k < num_updates - 1)
             with metrics.log_time((TIMERS, LEARNER_UPDATE_TIMER)):
-                update = dict(batch=MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(batch)}, env_steps=batch_size),
-                              timesteps={NUM_ENV_STEPS_SAMPLED_LIFETIME: timestep, NUM_AGENT_STEPS_SAMPLED_LIFETIME: agent_ts},
-                              **({"_no_metrics_reduce": True} if skip_reduce else {}))
+                update = dict(
+                    batch=MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(batch)}, env_steps=batch_size),
+                    timesteps={NUM_ENV_STEPS_SAMPLED_LIFETIME: timestep, NUM_AGENT_STEPS_SAMPLED_LIFETIME: agent_ts},
+                    **({"_no_metrics_reduce": True} if skip_reduce else {}),
+                )
                 # A local Learner is called directly: LearnerGroup.update would only wrap the batch in a TrainingData
                 # (validated and resolved twice) and time the call for Ray's Prometheus metrics -- the same update and
                 # result, ~0.5-1 ms less per env step (bench/RESULTS.md, issue 18's breakdown).
@@ -234,7 +238,9 @@ class FastTrainingStep:
                     errors = np.concatenate(td_errors[DEFAULT_MODULE_ID])
                     indices = np.concatenate(sampled)
                     if len(errors) != len(indices):
-                        raise RuntimeError(f"fast replay: {len(errors)} TD errors came back for {len(indices)} sampled transitions")
+                        raise RuntimeError(
+                            f"fast replay: {len(errors)} TD errors came back for {len(indices)} sampled transitions"
+                        )
                     # These updates were drawn before any of their priorities changed; set in order.
                     for chunk_idx, chunk_err in zip(np.split(indices, num_updates), np.split(errors, num_updates)):
                         buffer.update_priorities(chunk_err, chunk_idx)
@@ -248,7 +254,12 @@ class FastTrainingStep:
                 self._weight_sync = LocalWeightSync(self.algo)
             self._weight_sync()
         else:
-            group.sync_weights(from_worker_or_learner_group=self.algo.learner_group, policies={DEFAULT_MODULE_ID}, global_vars=None, inference_only=True)
+            group.sync_weights(
+                from_worker_or_learner_group=self.algo.learner_group,
+                policies={DEFAULT_MODULE_ID},
+                global_vars=None,
+                inference_only=True,
+            )
 
     # ------------------------------------------------------------------ deferred metrics
     def _flush_env_runner_metrics(self) -> None:
@@ -280,7 +291,9 @@ def _pop_td_errors(results: list) -> dict:
     for res in results:
         for module_id, module_results in res.items():
             if TD_ERROR_KEY in module_results:
-                td_errors[module_id].append(np.asarray(convert_to_numpy(module_results.pop(TD_ERROR_KEY).peek())).reshape(-1))
+                td_errors[module_id].append(
+                    np.asarray(convert_to_numpy(module_results.pop(TD_ERROR_KEY).peek())).reshape(-1)
+                )
     return td_errors
 
 
@@ -296,15 +309,17 @@ class LocalWeightSync:
             if name not in source:
                 raise KeyError(f"weight sync: the EnvRunner's module has {name!r}, the Learner's does not")
             if source[name].shape != tensor.shape:
-                raise ValueError(f"weight sync: {name!r} has shape {tuple(tensor.shape)} on the EnvRunner, {tuple(source[name].shape)} on the Learner")
+                raise ValueError(
+                    f"weight sync: {name!r} has shape {tuple(tensor.shape)} on the EnvRunner, "
+                    f"{tuple(source[name].shape)} on the Learner"
+                )
             self.dst.append(tensor.data)
             self.src.append(source[name].data)
 
     def valid_for(self, algo) -> bool:
-        return (
-            self._learner_module is algo.learner_group._learner.module[DEFAULT_MODULE_ID]
-            and self._runner_module is _single_module(algo.env_runner_group.local_env_runner.module)
-        )
+        return self._learner_module is algo.learner_group._learner.module[
+            DEFAULT_MODULE_ID
+        ] and self._runner_module is _single_module(algo.env_runner_group.local_env_runner.module)
 
     def __call__(self) -> None:
         with torch.no_grad():

@@ -10,17 +10,17 @@ outputs repeated) and ends with ``GeneralAdvantageEstimation``, which reads
     rewards <- method.compose(rewards, loss_mask * bonus, 1)
 
 (the method's one composition, :mod:`rllib_moeguide.methods`: ``rewards + bonus``, or the bonus
-alone for ``ir``, which trains on the intrinsic reward alone), so the artificial steps get no bonus and advantages and value targets see the guided reward. The
+alone for ``ir``, which trains on the intrinsic reward alone), so the artificial steps get no bonus and
+advantages and value targets see the guided reward. The
 column is removed from the batch afterwards. Elementwise, so it works on flat and
 time-padded (recurrent) batches alike. Batches without the column (``er``) pass unchanged.
 """
 
 from __future__ import annotations
 
-from typing import Any, Optional
+from typing import Any
 
 import torch
-
 from ray.rllib.connectors.connector_v2 import ConnectorV2
 from ray.rllib.core.columns import Columns
 
@@ -34,11 +34,15 @@ class AddGuidanceBonus(ConnectorV2):
     """``rewards <- method.compose(rewards, loss_mask * bonus, 1)`` per module batch (module docstring): the bonus is
     already ``beta_t * R_sim``."""
 
-    def __init__(self, input_observation_space=None, input_action_space=None, *, method: str = "moe_guide", **kwargs) -> None:
+    def __init__(
+        self, input_observation_space=None, input_action_space=None, *, method: str = "moe_guide", **kwargs
+    ) -> None:
         super().__init__(input_observation_space, input_action_space, **kwargs)
         self.method = get_method(method)
 
-    def __call__(self, *, rl_module, batch: dict, episodes, explore=None, shared_data: Optional[dict] = None, **kwargs) -> Any:
+    def __call__(
+        self, *, rl_module, batch: dict, episodes, explore=None, shared_data: dict | None = None, **kwargs
+    ) -> Any:
         for module_batch in batch.values():
             if not isinstance(module_batch, dict) or BONUS not in module_batch:
                 continue

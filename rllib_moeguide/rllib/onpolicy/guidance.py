@@ -25,7 +25,7 @@ model therefore never travels to a Learner. Reward compositions (see
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -36,13 +36,15 @@ __all__ = ["EpisodeGuidance", "BONUS", "ON_POLICY_COMPOSITIONS"]
 
 #: The episode column (``extra_model_outputs`` key, then a train-batch column) holding beta_t * R_sim per step.
 BONUS = "moe_guide_bonus"
-#: The reward compositions an on-policy learner can take: a method's intrinsic reward must be R_sim (RND/ICM train online
+#: The reward compositions an on-policy learner can take: a method's intrinsic reward must be R_sim (RND/ICM
+#: train online
 #: modules on replayed batches; rllib_moeguide.methods declares which methods PPO supports).
 ON_POLICY_COMPOSITIONS = tuple(name for name in method_names("ppo") if not get_method(name).must_pretrain)
 
 
 class EpisodeGuidance(GuidanceMixin):
-    """The replay buffers' guidance (R_sim once per transition, novelty, records, metrics) for sampled episode chunks."""
+    """The replay buffers' guidance (R_sim once per transition, novelty, records, metrics) for sampled episode
+    chunks."""
 
     def __init__(self, **guidance) -> None:
         self.configure_guidance(**guidance)
@@ -50,7 +52,8 @@ class EpisodeGuidance(GuidanceMixin):
             raise ValueError(f"on-policy guidance: method {self.method!r} is not supported, only {method_names('ppo')}")
 
     def score(self, episodes: Sequence, env_steps_before: int) -> int:
-        """Score the chunks of one sample (in arrival order) and attach their bonus column; returns the transitions scored.
+        """Score the chunks of one sample (in arrival order) and attach their bonus column; returns the
+        transitions scored.
 
         Args:
             episodes: RLlib ``SingleAgentEpisode`` chunks, as the EnvRunners returned them.
@@ -64,12 +67,19 @@ class EpisodeGuidance(GuidanceMixin):
         total = sum(lengths)
         intrinsic = None
         if self.similarity is not None:
-            next_obs = np.concatenate([np.asarray(e.get_observations(slice(1, n + 1)), dtype=np.float32).reshape(n, -1)
-                                       for e, n in zip(episodes, lengths)])
+            next_obs = np.concatenate(
+                [
+                    np.asarray(e.get_observations(slice(1, n + 1)), dtype=np.float32).reshape(n, -1)
+                    for e, n in zip(episodes, lengths)
+                ]
+            )
             intrinsic = self._score_episodes(episodes, next_obs)  # R_sim once per transition (+ novelty), counted
         if self.method_spec.pays_intrinsic and intrinsic is not None:
             r_sim = np.concatenate(intrinsic).astype(np.float64)
-            beta = np.broadcast_to(np.asarray(self.method_spec.beta(self.schedule, self.env_steps + np.arange(total)), dtype=np.float64), total)
+            beta = np.broadcast_to(
+                np.asarray(self.method_spec.beta(self.schedule, self.env_steps + np.arange(total)), dtype=np.float64),
+                total,
+            )
             bonus = (beta * r_sim).astype(np.float32)  # beta_t * R_sim; the learner connector composes it with r_env
             self._iter["sampled"] += total
             self._iter["sampled_r_int_sum"] += float(r_sim.sum())
@@ -94,4 +104,6 @@ def attach_column(episode, key: str, values: np.ndarray) -> None:
         raise ValueError(f"attach_column({key!r}): {len(values)} values for an episode chunk of {len(episode)} steps")
     lookback = episode.actions.lookback
     data = np.concatenate([np.zeros(lookback, dtype=values.dtype), values])
-    episode.extra_model_outputs[key] = InfiniteLookbackBuffer(data=data if episode.is_numpy else list(data), lookback=lookback)
+    episode.extra_model_outputs[key] = InfiniteLookbackBuffer(
+        data=data if episode.is_numpy else list(data), lookback=lookback
+    )

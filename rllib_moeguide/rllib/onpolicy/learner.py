@@ -19,6 +19,10 @@ class MoEGuidePPOTorchLearner(PPOTorchLearner):
         super().build()
         pipeline = self._learner_connector
         if pipeline is None or not any(isinstance(piece, GeneralAdvantageEstimation) for piece in pipeline.connectors):
-            raise ValueError("MoEGuidePPOTorchLearner: the learner pipeline has no GeneralAdvantageEstimation piece to put "
-                             "MoE-GUIDE's bonus before (keep training(add_default_connectors_to_learner_pipeline=True))")
-        pipeline.insert_before(GeneralAdvantageEstimation, AddGuidanceBonus(method=getattr(self.config, "method", "moe_guide")))
+            raise ValueError(
+                "MoEGuidePPOTorchLearner: the learner pipeline has no GeneralAdvantageEstimation piece to put "
+                "MoE-GUIDE's bonus before (keep training(add_default_connectors_to_learner_pipeline=True))"
+            )
+        pipeline.insert_before(
+            GeneralAdvantageEstimation, AddGuidanceBonus(method=getattr(self.config, "method", "moe_guide"))
+        )

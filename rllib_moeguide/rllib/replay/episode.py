@@ -9,7 +9,6 @@ their reward. SAC's and DQN's own training loop (RLlib's) uses these buffers.
 from __future__ import annotations
 
 import numpy as np
-
 from ray.rllib.env.utils.infinite_lookback_buffer import InfiniteLookbackBuffer
 from ray.rllib.utils.replay_buffers.episode_replay_buffer import EpisodeReplayBuffer
 from ray.rllib.utils.replay_buffers.prioritized_episode_buffer import PrioritizedEpisodeReplayBuffer
@@ -42,8 +41,12 @@ class EpisodeGuidanceMixin(GuidanceMixin):
             if self.similarity is not None:
                 intrinsic = self._attach_r_sim(live)
             elif self.online is not None:
-                obs = np.concatenate([np.asarray(eps.get_observations(slice(0, len(eps))), dtype=np.float32) for eps in live])
-                next_obs = np.concatenate([np.asarray(eps.get_observations(slice(1, len(eps) + 1)), dtype=np.float32) for eps in live])
+                obs = np.concatenate(
+                    [np.asarray(eps.get_observations(slice(0, len(eps))), dtype=np.float32) for eps in live]
+                )
+                next_obs = np.concatenate(
+                    [np.asarray(eps.get_observations(slice(1, len(eps) + 1)), dtype=np.float32) for eps in live]
+                )
                 actions = np.concatenate([np.asarray(eps.get_actions(slice(0, len(eps)))) for eps in live])
                 intrinsic = self._score_online(live, obs, actions, next_obs)
             self._track_episodes(live, intrinsic)
@@ -58,7 +61,9 @@ class EpisodeGuidanceMixin(GuidanceMixin):
             # concatenate (concat_episode extends every extra_model_outputs key).
             lookback = next(iter(eps.extra_model_outputs.values())).lookback if eps.extra_model_outputs else 0
             data = np.concatenate([np.zeros(lookback, np.float32), values])
-            eps.extra_model_outputs[R_SIM] = InfiniteLookbackBuffer(data=data if eps.is_numpy else list(data), lookback=lookback)
+            eps.extra_model_outputs[R_SIM] = InfiniteLookbackBuffer(
+                data=data if eps.is_numpy else list(data), lookback=lookback
+            )
         return per_episode
 
     # ------------------------------------------------------------------ sampling
@@ -73,6 +78,7 @@ class EpisodeGuidanceMixin(GuidanceMixin):
         sampled = super().sample(*args, **kwargs)
         if not sampled:
             return sampled
+
         def r_sim():
             if direct:
                 return self._stored_r_sim()
@@ -110,6 +116,7 @@ class EpisodeGuidanceMixin(GuidanceMixin):
             rewards = eps.rewards
             i = rewards.lookback
             rewards.data[i] = compose(float(rewards.data[i]), float(r_int), beta)
+
 
 class MoEGuideEpisodeReplayBuffer(EpisodeGuidanceMixin, EpisodeReplayBuffer):
     """RLlib's uniform :class:`EpisodeReplayBuffer` with MoE-GUIDE's intrinsic reward."""

@@ -28,7 +28,7 @@ after an update the priority becomes ``max(|td_error|, 1e-12)``. The sum-tree is
 
 from __future__ import annotations
 
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
@@ -59,24 +59,34 @@ class FlatReplayBuffer(GuidanceMixin):
     Call :meth:`configure_guidance` (from the mixin) before adding.
     """
 
-    def __init__(self, capacity: int, *, prioritized: bool = False, alpha: float = 0.6, priority_beta: float = 0.4, seed: Optional[int] = None) -> None:
+    def __init__(
+        self,
+        capacity: int,
+        *,
+        prioritized: bool = False,
+        alpha: float = 0.6,
+        priority_beta: float = 0.4,
+        seed: int | None = None,
+    ) -> None:
         if not is_int(capacity, minimum=1):
             raise ValueError(f"FlatReplayBuffer: capacity must be an integer >= 1, got {capacity!r}")
         if not alpha >= 0:
             raise ValueError(f"FlatReplayBuffer: alpha must be >= 0, got {alpha!r}")
         if not priority_beta >= 0:
-            raise ValueError(f"FlatReplayBuffer: priority_beta (replay_buffer_config['beta']) must be >= 0, got {priority_beta!r}")
+            raise ValueError(
+                f"FlatReplayBuffer: priority_beta (replay_buffer_config['beta']) must be >= 0, got {priority_beta!r}"
+            )
         self.capacity = int(capacity)
         self.prioritized = bool(prioritized)
         self.alpha, self.priority_beta = float(alpha), float(priority_beta)
         self.rng = np.random.default_rng(seed)
-        self._data: Optional[dict[str, np.ndarray]] = None
+        self._data: dict[str, np.ndarray] | None = None
         self._size = 0
         self._pos = 0
         self._tree = SumTree(self.capacity) if self.prioritized else None
         self._max_priority = 1.0
         #: Slots of the last sampled batch (what update_priorities sets by default).
-        self.last_sampled: Optional[np.ndarray] = None
+        self.last_sampled: np.ndarray | None = None
         #: Transitions ever added and drawn (lifetime counters).
         self.num_added = 0
         self.num_sampled = 0
@@ -126,12 +136,17 @@ class FlatReplayBuffer(GuidanceMixin):
             return
         for key, value in columns.items():
             if value.shape[1:] != self._data[key].shape[1:]:
-                raise ValueError(f"FlatReplayBuffer.add: {key} has shape {value.shape[1:]} per step, the buffer holds {self._data[key].shape[1:]}")
+                raise ValueError(
+                    f"FlatReplayBuffer.add: {key} has shape {value.shape[1:]} per step, the buffer holds "
+                    f"{self._data[key].shape[1:]}"
+                )
 
     def _write(self, columns: dict[str, np.ndarray]) -> None:
         n = len(columns["rewards"])
         if self._data is None:
-            self._data = {key: np.zeros((self.capacity, *value.shape[1:]), dtype=value.dtype) for key, value in columns.items()}
+            self._data = {
+                key: np.zeros((self.capacity, *value.shape[1:]), dtype=value.dtype) for key, value in columns.items()
+            }
         if n > self.capacity:  # only the newest `capacity` survive
             columns = {key: value[-self.capacity :] for key, value in columns.items()}
             n = self.capacity
@@ -186,7 +201,7 @@ class FlatReplayBuffer(GuidanceMixin):
             beta = np.float32(beta)
         return np.asarray(self.method_spec.compose(r_env, intrinsic, beta)).astype(np.float32)
 
-    def update_priorities(self, td_errors: np.ndarray, indices: Optional[np.ndarray] = None) -> None:
+    def update_priorities(self, td_errors: np.ndarray, indices: np.ndarray | None = None) -> None:
         """Set priorities ``max(|td|, 1e-12)`` of the last sampled batch (or of ``indices``)."""
         if self._tree is None:
             return
@@ -195,20 +210,35 @@ class FlatReplayBuffer(GuidanceMixin):
             raise ValueError("FlatReplayBuffer.update_priorities: nothing sampled yet")
         priorities = np.maximum(np.abs(np.asarray(td_errors, dtype=np.float64)), 1e-12)
         if priorities.shape != indices.shape:
-            raise ValueError(f"FlatReplayBuffer.update_priorities: {priorities.shape[0]} TD errors for {indices.shape[0]} sampled transitions")
+            raise ValueError(
+                f"FlatReplayBuffer.update_priorities: {priorities.shape[0]} TD errors for {indices.shape[0]} "
+                "sampled transitions"
+            )
         self._tree.set(indices, priorities**self.alpha)
         self._max_priority = max(self._max_priority, float(priorities.max()))
 
     # ------------------------------------------------------------------ metrics and state
     def get_metrics(self) -> dict[str, Any]:
-        return {"num_transitions_stored": self._size, "num_transitions_added_lifetime": self.num_added, "num_transitions_sampled_lifetime": self.num_sampled}
+        return {
+            "num_transitions_stored": self._size,
+            "num_transitions_added_lifetime": self.num_added,
+            "num_transitions_sampled_lifetime": self.num_sampled,
+        }
 
     def get_state(self) -> dict[str, Any]:
-        """The stored transitions (only if ``store_buffer_in_checkpoints``; the algorithm saves the schedule state anyway)."""
+        """The stored transitions (only if ``store_buffer_in_checkpoints``; the algorithm saves the schedule
+        state anyway)."""
         state: dict[str, Any] = {
-            "capacity": self.capacity, "size": self._size, "pos": self._pos, "max_priority": self._max_priority,
-            "num_added": self.num_added, "num_sampled": self.num_sampled, "rng": self.rng.bit_generator.state,
-            "data": None if self._data is None else {key: value[: self._size].copy() for key, value in self._data.items()},
+            "capacity": self.capacity,
+            "size": self._size,
+            "pos": self._pos,
+            "max_priority": self._max_priority,
+            "num_added": self.num_added,
+            "num_sampled": self.num_sampled,
+            "rng": self.rng.bit_generator.state,
+            "data": None
+            if self._data is None
+            else {key: value[: self._size].copy() for key, value in self._data.items()},
         }
         if self._tree is not None:
             state["tree"] = self._tree.get_state()
@@ -216,7 +246,10 @@ class FlatReplayBuffer(GuidanceMixin):
 
     def set_state(self, state: dict[str, Any]) -> None:
         if int(state["capacity"]) != self.capacity:
-            raise ValueError(f"FlatReplayBuffer.set_state: the checkpointed buffer has capacity {state['capacity']}, this one {self.capacity} (replay_buffer_config['capacity'])")
+            raise ValueError(
+                f"FlatReplayBuffer.set_state: the checkpointed buffer has capacity {state['capacity']}, this "
+                f"one {self.capacity} (replay_buffer_config['capacity'])"
+            )
         self._size, self._pos = int(state["size"]), int(state["pos"])
         self._max_priority = float(state["max_priority"])
         self.num_added, self.num_sampled = int(state["num_added"]), int(state["num_sampled"])
@@ -224,7 +257,10 @@ class FlatReplayBuffer(GuidanceMixin):
         if state["data"] is None:
             self._data = None
         else:
-            self._data = {key: np.zeros((self.capacity, *value.shape[1:]), dtype=value.dtype) for key, value in state["data"].items()}
+            self._data = {
+                key: np.zeros((self.capacity, *value.shape[1:]), dtype=value.dtype)
+                for key, value in state["data"].items()
+            }
             for key, value in state["data"].items():
                 self._data[key][: self._size] = value
         if self._tree is not None and "tree" in state:

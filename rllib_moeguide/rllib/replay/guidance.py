@@ -31,7 +31,7 @@ them; the config's validation rejects ``n_step > 1``.
 
 from __future__ import annotations
 
-from typing import Any, Optional, Union
+from typing import Any
 
 import numpy as np
 
@@ -58,15 +58,16 @@ class GuidanceMixin:
     def configure_guidance(
         self,
         *,
-        method: Union[str, Method],
+        method: str | Method,
         schedule: BetaSchedule,
-        similarity: Optional[SimilarityReward] = None,
-        online: Optional[OnlineIntrinsicReward] = None,
-        novelty: Optional[str] = None,
-        regions: Optional[RegionCounts] = None,
+        similarity: SimilarityReward | None = None,
+        online: OnlineIntrinsicReward | None = None,
+        novelty: str | None = None,
+        regions: RegionCounts | None = None,
         novelty_window: int = DEFAULT_NOVELTY_WINDOW,
     ) -> None:
-        """Set what the buffer adds to rewards: ``method``'s composition (a :class:`~rllib_moeguide.methods.Method` or its
+        """Set what the buffer adds to rewards: ``method``'s composition (a
+        :class:`~rllib_moeguide.methods.Method` or its
         name). ``online`` (RND/ICM) may be attached later, as ``buffer.online``.
 
         ``novelty`` (``"episodic"`` / ``"lifetime"`` / ``"recent"``) multiplies each transition's
@@ -78,7 +79,9 @@ class GuidanceMixin:
         if spec.uses_similarity and similarity is None:
             raise ValueError(f"method {spec.name!r} needs a similarity model")
         if novelty is not None and (novelty not in NOVELTY_MODES or regions is None or similarity is None):
-            raise ValueError(f"novelty must be one of {list(NOVELTY_MODES)} with regions and a similarity model, got {novelty!r}")
+            raise ValueError(
+                f"novelty must be one of {list(NOVELTY_MODES)} with regions and a similarity model, got {novelty!r}"
+            )
         self.method_spec = spec
         self.method = spec.name
         self.schedule = schedule
@@ -105,13 +108,19 @@ class GuidanceMixin:
         self.num_r_sim_computed += len(r_sim)
         per_episode = np.split(r_sim, np.cumsum([len(eps) for eps in episodes])[:-1])
         if self.novelty is not None:
-            per_episode = self._decay_by_region(episodes, per_episode, np.split(self.regions.keys(next_obs), np.cumsum([len(eps) for eps in episodes])[:-1]))
+            per_episode = self._decay_by_region(
+                episodes,
+                per_episode,
+                np.split(self.regions.keys(next_obs), np.cumsum([len(eps) for eps in episodes])[:-1]),
+            )
             r_sim = np.concatenate(per_episode)
         self._iter["added_r_sim_sum"] += float(r_sim.sum())
         self._iter["added"] += len(r_sim)
         return per_episode
 
-    def _decay_by_region(self, episodes: list, per_episode: list[np.ndarray], keys: list[np.ndarray]) -> list[np.ndarray]:
+    def _decay_by_region(
+        self, episodes: list, per_episode: list[np.ndarray], keys: list[np.ndarray]
+    ) -> list[np.ndarray]:
         """R_sim times its region's decay factor, chunk by chunk in arrival order."""
         decayed = []
         for eps, values, chunk_keys in zip(episodes, per_episode, keys):
@@ -130,12 +139,14 @@ class GuidanceMixin:
             decayed.append((values * factors).astype(values.dtype))
         return decayed
 
-    def _score_online(self, episodes: list, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray) -> list[np.ndarray]:
+    def _score_online(
+        self, episodes: list, obs: np.ndarray, actions: np.ndarray, next_obs: np.ndarray
+    ) -> list[np.ndarray]:
         """RND/ICM's reward of every incoming transition as the module scores it now (for the episode records only)."""
         r_int = self.online.score(obs, actions, next_obs)
         return np.split(r_int, np.cumsum([len(eps) for eps in episodes])[:-1])
 
-    def _track_episodes(self, episodes: list, intrinsic: Optional[list[np.ndarray]]) -> None:
+    def _track_episodes(self, episodes: list, intrinsic: list[np.ndarray] | None) -> None:
         """Fold incoming chunks (before ``env_steps`` counts them) into their episodes; finished ones become records.
 
         A record (see :meth:`pop_episode_records`) holds the episode's extrinsic return (the
@@ -164,11 +175,18 @@ class GuidanceMixin:
             info = eps.get_infos(-1)
             info = info if isinstance(info, dict) else {}
             checkpoints, x_progress = info.get("checkpoints_reached"), info.get("x_progress")
-            self._finished.append({"env_steps": steps, **total, "checkpoints": None if checkpoints is None else int(checkpoints),
-                                   "x_progress": None if x_progress is None else float(x_progress)})
+            self._finished.append(
+                {
+                    "env_steps": steps,
+                    **total,
+                    "checkpoints": None if checkpoints is None else int(checkpoints),
+                    "x_progress": None if x_progress is None else float(x_progress),
+                }
+            )
 
     def pop_episode_records(self) -> list[dict[str, Any]]:
-        """The episodes finished since the last call, oldest first: ``env_steps``, ``return``, ``length``, ``intrinsic_return``, ``checkpoints``, ``x_progress``."""
+        """The episodes finished since the last call, oldest first: ``env_steps``, ``return``, ``length``,
+        ``intrinsic_return``, ``checkpoints``, ``x_progress``."""
         records, self._finished = self._finished, []
         return records
 
@@ -185,7 +203,9 @@ class GuidanceMixin:
         beta = self.current_beta()
         if spec.intrinsic in ("rnd", "icm"):
             if self.online is None:
-                raise RuntimeError(f"method {self.method!r}: no RND/ICM module attached to the buffer (set buffer.online)")
+                raise RuntimeError(
+                    f"method {self.method!r}: no RND/ICM module attached to the buffer (set buffer.online)"
+                )
             values = self.online.reward_and_update(*transitions()).astype(np.float64)
             self._record_sample(values, beta)
             return values, beta

@@ -39,7 +39,9 @@ class SumTree:
         if indices.size == 0:
             return
         if indices.min() < 0 or indices.max() >= self.capacity:
-            raise IndexError(f"SumTree.set: indices must be in [0, {self.capacity}), got [{indices.min()}, {indices.max()}]")
+            raise IndexError(
+                f"SumTree.set: indices must be in [0, {self.capacity}), got [{indices.min()}, {indices.max()}]"
+            )
         priorities = np.broadcast_to(np.asarray(priorities, dtype=np.float64), indices.shape)
         if not np.all(np.isfinite(priorities)) or np.any(priorities < 0):
             raise ValueError("SumTree.set: priorities must be finite and >= 0")

@@ -1,11 +1,14 @@
-"""``python -m rllib_moeguide.tools.gridworld methods|gaps|landscape [--out DIR]``: the paper's gridworld exploration figures.
+"""``python -m rllib_moeguide.tools.gridworld methods|gaps|landscape [--out DIR]``: the paper's gridworld
+exploration figures.
 
-    python -m rllib_moeguide.tools.gridworld methods --out results/gridworld/   # random, count, ICM, RND, MoE-GUIDE side by side
+    python -m rllib_moeguide.tools.gridworld methods --out results/gridworld/   # random, count, ICM, RND,
+      MoE-GUIDE side by side
     python -m rllib_moeguide.tools.gridworld gaps --out results/gridworld/ --gaps 0 2 5 10
     python -m rllib_moeguide.tools.gridworld landscape --out results/gridworld/   # 3-D loss landscape, 1/2/5/11 experts
 
 Each writes a PNG (visit heatmap per panel on one colour scale with its colour bar; a
-legend for walls, never-visited cells, demonstration states, start and goal; seed 0) and a table over ``--seeds`` layouts+agents
+legend for walls, never-visited cells, demonstration states, start and goal; seed 0) and a table over
+``--seeds`` layouts+agents
 (coverage of free cells, steps to reach the goal, share of steps within one cell of a
 demonstration state) as CSV and Markdown, and prints it.
 """
@@ -15,13 +18,12 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from typing import Optional, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
 from rllib_moeguide.envs.gridworld import GridWorld
 from rllib_moeguide.tools.gridworld.exploration import EXPLORERS, demonstration_cells, explore, fit_similarity
-
 
 #: Colours of the panels' fixed cells (walls; unvisited free cells are the colour map's lowest value).
 WALL_COLOUR = "0.6"
@@ -54,7 +56,9 @@ def panels_figure(panels: list, steps: int):
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.2 * len(panels) + 1.2, 4.2), squeeze=False, layout="constrained")
+    fig, axes = plt.subplots(
+        1, len(panels), figsize=(3.2 * len(panels) + 1.2, 4.2), squeeze=False, layout="constrained"
+    )
     vmax = float(np.log1p(steps))
     for ax, (world, run, title) in zip(axes[0], panels):
         image = _panel(ax, world, run, title, vmax)
@@ -77,12 +81,18 @@ def _table(rows: list[dict], key: str):
     import pandas as pd
 
     frame = pd.DataFrame(rows)
-    stats = frame.groupby(key).agg(
-        coverage_mean=("coverage", "mean"), coverage_std=("coverage", "std"),
-        reached_goal=("steps_to_goal", lambda s: float(s.notna().mean())),
-        steps_to_goal_median=("steps_to_goal", "median"),
-        near_demo_mean=("near_demo", "mean"), near_demo_std=("near_demo", "std"),
-    ).reset_index()
+    stats = (
+        frame.groupby(key)
+        .agg(
+            coverage_mean=("coverage", "mean"),
+            coverage_std=("coverage", "std"),
+            reached_goal=("steps_to_goal", lambda s: float(s.notna().mean())),
+            steps_to_goal_median=("steps_to_goal", "median"),
+            near_demo_mean=("near_demo", "mean"),
+            near_demo_std=("near_demo", "std"),
+        )
+        .reset_index()
+    )
     return frame, stats.fillna({"coverage_std": 0.0, "near_demo_std": 0.0})
 
 
@@ -90,19 +100,27 @@ def _write(out: str, name: str, fig, stats, key: str) -> str:
     os.makedirs(out, exist_ok=True)
     fig.savefig(os.path.join(out, f"{name}.png"), dpi=110)
     stats.to_csv(os.path.join(out, f"{name}.csv"), index=False)
-    lines = [f"| {key} | coverage | reached goal | steps to goal (median) | steps near demo |", "|---|---:|---:|---:|---:|"]
+    lines = [
+        f"| {key} | coverage | reached goal | steps to goal (median) | steps near demo |",
+        "|---|---:|---:|---:|---:|",
+    ]
     for _, r in stats.iterrows():
-        lines.append(f"| {r[key]} | {r.coverage_mean:.2f} ± {r.coverage_std:.2f} | {r.reached_goal:.0%} | "
-                     f"{r.steps_to_goal_median:.0f} | {r.near_demo_mean:.2f} ± {r.near_demo_std:.2f} |")
+        lines.append(
+            f"| {r[key]} | {r.coverage_mean:.2f} ± {r.coverage_std:.2f} | {r.reached_goal:.0%} | "
+            f"{r.steps_to_goal_median:.0f} | {r.near_demo_mean:.2f} ± {r.near_demo_std:.2f} |"
+        )
     table = "\n".join(lines)
     with open(os.path.join(out, f"{name}.md"), "w") as handle:
         handle.write(table + "\n")
     return table
 
 
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m rllib_moeguide.tools.gridworld", description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m rllib_moeguide.tools.gridworld",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     parser.add_argument("study", choices=["methods", "gaps", "landscape"])
     parser.add_argument("--out", default=os.path.join("results", "gridworld"), help="output directory (created)")
     parser.add_argument("--size", type=int, default=20, help="grid side")
@@ -144,11 +162,22 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             demo = demonstration_cells(world, gap)
             model = fit_similarity(world, demo, seed=seed) if method == "moe_guide" else None
             run = explore(world, method, steps=args.steps, demo_cells=demo, seed=seed, model=model)
-            rows.append({"variant": variant, "seed": seed, "coverage": run.coverage(world), "steps_to_goal": run.steps_to_goal,
-                         "near_demo": run.near_demo_share()})
+            rows.append(
+                {
+                    "variant": variant,
+                    "seed": seed,
+                    "coverage": run.coverage(world),
+                    "steps_to_goal": run.steps_to_goal,
+                    "near_demo": run.near_demo_share(),
+                }
+            )
             if seed == 0:
                 panels.append((world, run, f"{variant}" + (f" (G={gap})" if args.study == "methods" else "")))
-            print(f"seed {seed} {variant:<10} coverage {rows[-1]['coverage']:.2f}  goal {run.steps_to_goal}  near demo {rows[-1]['near_demo']:.2f}", flush=True)
+            print(
+                f"seed {seed} {variant:<10} coverage {rows[-1]['coverage']:.2f}  goal {run.steps_to_goal}  "
+                f"near demo {rows[-1]['near_demo']:.2f}",
+                flush=True,
+            )
     fig = panels_figure(panels, args.steps)
     _, stats = _table(rows, "variant")
     stats["variant"] = pd_categorical(stats["variant"], variants)
@@ -164,7 +193,10 @@ def _landscape(args) -> int:
     from rllib_moeguide.tools.gridworld.landscape import expert_path_3d, landscape, plot_landscape
 
     if args.size < 4 or min(args.experts) < 1 or args.l_max <= 0:
-        print(f"error: need --size >= 4, --experts >= 1, --l-max > 0; got {args.size}, {args.experts}, {args.l_max}", file=sys.stderr)
+        print(
+            f"error: need --size >= 4, --experts >= 1, --l-max > 0; got {args.size}, {args.experts}, {args.l_max}",
+            file=sys.stderr,
+        )
         return 2
     size = min(args.size, 16)  # size^3 cells are scored per expert count
     cells = expert_path_3d(size, seed=0)
@@ -172,8 +204,11 @@ def _landscape(args) -> int:
     for experts in args.experts:
         losses[experts] = landscape(cells, size, experts, epochs=args.epochs)
         near = losses[experts] <= args.l_max
-        print(f"{experts:>3} expert(s): {near.mean():.1%} of cells below L_max, path cells below: "
-              f"{near[tuple(cells.T)].mean():.1%}", flush=True)
+        print(
+            f"{experts:>3} expert(s): {near.mean():.1%} of cells below L_max, path cells below: "
+            f"{near[tuple(cells.T)].mean():.1%}",
+            flush=True,
+        )
     slices = sorted({int(z) for z in np.linspace(0, size - 1, 5)})
     os.makedirs(args.out, exist_ok=True)
     target = os.path.join(args.out, "landscape.png")

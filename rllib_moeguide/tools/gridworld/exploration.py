@@ -17,7 +17,6 @@ reward." Each method scores the cell every action leads to:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -35,7 +34,7 @@ EXPLORERS = ("random", "count", "icm", "rnd", "moe_guide")
 class Exploration:
     method: str
     visits: np.ndarray  # (size, size) visit counts
-    steps_to_goal: Optional[int]
+    steps_to_goal: int | None
     path: list
     demo_cells: list
 
@@ -63,8 +62,16 @@ def fit_similarity(world: GridWorld, demo_cells: list, *, seed: int = 0, num_exp
     return model.fit(world.to_obs(demo_cells), epochs=epochs, seed=seed)
 
 
-def explore(world: GridWorld, method: str, *, steps: int = 400, demo_cells: Optional[list] = None, seed: int = 0,
-            model=None, mapping: Optional[RewardMapping] = None) -> Exploration:
+def explore(
+    world: GridWorld,
+    method: str,
+    *,
+    steps: int = 400,
+    demo_cells: list | None = None,
+    seed: int = 0,
+    model=None,
+    mapping: RewardMapping | None = None,
+) -> Exploration:
     """Run ``steps`` greedy exploration steps of ``method`` from the start (stops at the goal)."""
     if method not in EXPLORERS:
         raise ValueError(f"method must be one of {list(EXPLORERS)}, got {method!r}")
