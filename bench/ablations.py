@@ -9,8 +9,8 @@ ends (the keep refuses a trial short of 100k). This script
 * reports each env's kept trials into ``bench/ablations_<env>/`` (``final_per_trial.csv``, ``episodes.csv``, curves,
   the package's final tables: :func:`rllib_moeguide.tune.report.write_report`);
 * takes the reference arms the pre-registration reuses from their own reports (HalfCheetah's ER-only and MoE-GUIDE:
-  ``bench/reduced_halfcheetah``; Swimmer's MoE-GUIDE: ``bench/reduced_swimmer``; Swimmer's ER-only is rerun, so it is
-  among the kept trials);
+  ``bench/reduced_halfcheetah``; Swimmer's MoE-GUIDE: ``bench/reduced_swimmer``; Swimmer's ER-only is rerun, so it
+  is among the kept trials);
 * writes ``bench/ablations/table.md``: per arm the one change, the hypothesis it tests, the paper's figure at 1M
   where it
   has one, ours (mean ± std over seeds of each trial's last 20 episodes, Σ R_sim per episode beside it) and the two
@@ -18,8 +18,8 @@ ends (the keep refuses a trial short of 100k). This script
   against the env's default MoE-GUIDE arm (kept / lost) -- then one line per hypothesis; an arm without its 3 seeds
   says how many are in and gets no verdict;
 * ``bench/ablations/learning_curves_<env>.png`` (each arm's rolling mean over its last 10 episodes, mean ± std over
-  seeds), the section "ablations" of ``bench/RESULTS.md`` and, with ``--readme``, README.md's block between
-  ``<!-- ablations-table -->`` markers.
+  seeds), the section "ablations" of ``bench/RESULTS.md`` and, with ``--readme``, README.md's block
+  between ``<!-- ablations-table -->`` markers.
 """
 
 from __future__ import annotations
@@ -51,8 +51,8 @@ class Arm(NamedTuple):
     paper: str = "—"  #: the paper's figure at 1M, where it has one
 
 
-#: The arms of each env, in the file's order (references first). Paper figures: its appendix tables (mean ± std,
-#: 5 seeds).
+#: The arms of each env, in the file's order (references first). Paper figures: its appendix tables (mean ± std, 5
+#: seeds).
 ARMS = {
     "HalfCheetah-v5": (
         Arm(ER, "reference (reduced table)", "", "11217.0 ± 508.1"),
@@ -306,7 +306,7 @@ def main() -> int:
         from results import write_readme_block
 
         write_readme_block("ablations-table", table)
-    print("written to bench/RESULTS.md and", OUT)
+    print("written to", OUT)
     return 0
 
 

@@ -1,4 +1,4 @@
-"""What a trained Swimmer policy does: swim, hold a pose, or wiggle in place (issue 20's diagnosis of 'posing').
+"""What a trained Swimmer policy does: swim, hold a pose, or wiggle in place (the diagnosis of 'posing').
 
     python bench/behaviour.py SWEEP_DIR [--episodes 1] [--spread 2.0] [--no-write] [--note TEXT]
 
@@ -140,7 +140,6 @@ def main() -> int:
             "demonstration's), poses = joint swing < 0.05 rad, else wiggles.\n\n" + table
         )
         write_section(f"behaviour ({os.path.basename(os.path.normpath(args.sweep))})", body, notes=args.note)
-        print("written to bench/RESULTS.md")
     return 0
 
 

@@ -3,7 +3,7 @@
     python bench/guidance.py SWEEP_DIR [--also DIR ...] [--episodes 3] [--random-episodes 3] [--no-write] [--note TEXT]
     python bench/guidance.py --config SWEEP_FILE [--env ENV ...] [--random-episodes 3] [--no-write]   # before a run
 
-The diagnosis of a reduced-table env whose verdict is "within" (issue 27): does the guided agent
+The diagnosis of a reduced-table env whose verdict is "within": does the guided agent
 still visit states the similarity model calls expert-like, or has it left the band [l_min, l_max]
 where R_sim is paid? For every trial of the sweep (every arm, so ER-only agents are measured with
 the same yardstick), the newest checkpoint's policy is rolled out with its mean action for
@@ -315,7 +315,6 @@ def main() -> int:
             "beyond the band, nothing paid.\n\n" + "\n\n".join(sections)
         )
         write_section(f"guidance ({sweep_name}: {', '.join(envs_done)})", body, notes=args.note)
-        print("written to bench/RESULTS.md")
     return 0
 
 

@@ -105,7 +105,6 @@ def main() -> int:
             f"with plain SimHash, every plane through the demonstrations' mean (the first version).\n\n{table}"
         )
         write_section(f"novelty ({args.env})", body, notes=args.note)
-        print("written to bench/RESULTS.md")
     return 0
 
 

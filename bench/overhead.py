@@ -153,7 +153,6 @@ def main() -> int:
     ]
     if not args.no_write:
         write_section("overhead", "\n".join(body))
-        print("written to bench/RESULTS.md")
     return 0
 
 

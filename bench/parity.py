@@ -2,24 +2,21 @@
 
     python bench/parity.py [--env Pendulum-v1] [--steps 4000] [--seeds 0 1 2] [--paths stock fast] [--no-write]
     python bench/parity.py --env Hopper-v5 --steps 20000 --paths fast compiled   # fast_path(compile=True) vs eager
-    python bench/parity.py --env Hopper-v5 --steps 20000 --paths fast-rllib fast # issue 31's lean runner +
+    python bench/parity.py --env Hopper-v5 --steps 20000 --paths fast-rllib fast # the lean runner +
       one-batch update
 
-Same hyperparameters for both (the paper's SAC: batch 256, 2 x 256 ReLU, lr 3e-4, tau
-0.005, gamma 0.99, automatic entropy, prioritized replay, one update per env step), no
-intrinsic reward (``method="er"``), one env. "stock" is ``SACConfig`` (episode replay,
-learner connector, stock learner); "fast" is ``MoEGuideConfig`` on its default fast path;
-"compiled" the same with ``fast_path(compile=True)``; "fast-rllib" the fast path as it was before
-issue 31 (RLlib's own ``SingleAgentEnvRunner``, ``fast_path(env_runner="rllib")``, and the learner's
-update through RLlib's ``Learner.update``, ``one_batch_update = False``).
-Each run is a fresh process with one torch thread; two run at once, the stock runs first. The learning curve
-(return of the last 5
-episodes every 500 env steps) goes to ``bench/parity_<env>.csv`` (``parity_<env>_<paths>.csv`` for
-other pairs); the table (final return per seed, mean +- std) to ``bench/RESULTS.md``. The
-fast and compiled paths' figures are exact (each iteration's finished episodes, recorded
-by the algorithm); the stock path has only RLlib's ``episode_return_mean``, the mean over
-the episodes that finished in the iteration (at most 5). Parity: the two means within
-seed noise (|difference| <= the larger std, or <= 10 % of the return range seen).
+Same hyperparameters for both (the paper's SAC: batch 256, 2 x 256 ReLU, lr 3e-4, tau 0.005, gamma 0.99, automatic
+entropy, prioritized replay, one update per env step), no intrinsic reward (``method="er"``), one env. "stock" is
+``SACConfig`` (episode replay, learner connector, stock learner); "fast" is ``MoEGuideConfig`` on its default fast
+path; "compiled" the same with ``fast_path(compile=True)``; "fast-rllib" the fast path as it was before the lean
+EnvRunner (RLlib's own ``SingleAgentEnvRunner``, ``fast_path(env_runner="rllib")``, and the learner's update through
+RLlib's ``Learner.update``, ``one_batch_update = False``). Each run is a fresh process with one torch thread; two
+run at once, the stock runs first. The learning curve (return of the last 5 episodes every 500 env steps) goes to
+``bench/parity_<env>.csv`` (``parity_<env>_<paths>.csv`` for other pairs); the table (final return per seed, mean +-
+std) to ``bench/RESULTS.md``. The fast and compiled paths' figures are exact (each iteration's finished episodes,
+recorded by the algorithm); the stock path has only RLlib's ``episode_return_mean``, the mean over the episodes that
+finished in the iteration (at most 5). Parity: the two means within seed noise (|difference| <= the larger std, or
+<= 10 % of the return range seen).
 """
 
 from __future__ import annotations
@@ -83,7 +80,7 @@ def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float
         )
     algo = config.build_algo()
     if path == "fast-rllib":
-        algo.learner_group._learner.one_batch_update = False  # RLlib's Learner.update, as before issue 31
+        algo.learner_group._learner.one_batch_update = False  # RLlib's Learner.update, as before the one-batch update
     curve, returns = [], []
     while not curve or curve[-1][0] < steps:
         result = algo.train()
@@ -182,7 +179,7 @@ def main() -> int:
             f"parity ({args.env})" if paths == ("stock", "fast") else f"parity ({args.env}, {ref} vs {new})",
             "\n".join(body),
         )
-        print("written to bench/RESULTS.md and", csv_path)
+        print("written to", csv_path)
     return 0
 
 

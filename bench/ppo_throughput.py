@@ -1,4 +1,4 @@
-"""Guidance's cost on PPO's env steps/s: plain PPO against PPO + MoE-GUIDE on Swimmer-v5 (issue 30's goal: >= 0.95x).
+"""Guidance's cost on PPO's env steps/s: plain PPO against PPO + MoE-GUIDE on Swimmer-v5 (goal: >= 0.95x).
 
     python bench/ppo_throughput.py [--rounds 4] [--iterations 5] [--no-write] [--note TEXT]
 
@@ -13,9 +13,8 @@ lr 3e-4, one env, no remote workers, one torch thread as in a sweep's trial). Ro
 * ``PPO + MoE-GUIDE``: the default recipe (auto thresholds, novelty ``recent``, pretraining for a tenth of a
   300k-step plan), whose trajectory differs (behaviour, not only cost).
 
-Each measurement is a fresh process (build, one warm-up iteration, ``--iterations`` timed ones); rounds
-interleave the rows (order reversed every other round); ratios are medians of per-round ratios. Run it on an
-idle box.
+Each measurement is a fresh process (build, one warm-up iteration, ``--iterations`` timed ones); rounds interleave
+the rows (order reversed every other round); ratios are medians of per-round ratios. Run it on an idle box.
 """
 
 from __future__ import annotations
@@ -148,7 +147,6 @@ def main() -> int:
     ]
     if not args.no_write:
         write_section("PPO: guidance's cost", "\n".join(body), notes=args.note)
-        print("written to bench/RESULTS.md")
     return 0
 
 

@@ -12,7 +12,7 @@ compare, all with the same seeds. Per arm it reports the final extrinsic return 
 trial's mean over its last ``final_episodes`` episodes: the number of agent steps at the
 goal), the share of those episodes that reached the goal, mean ± std over seeds, and
 whether the best MoE-GUIDE arm beats ER-only by more than one standard deviation (the
-larger of the two) -- issue 17's test of "beyond seed noise" -- together with the sweep's
+larger of the two) -- the test of "beyond seed noise" -- together with the sweep's
 wall time. Rows accumulate in ``OUT/candidates.csv`` across invocations, and the section
 ``quickstart candidates`` of bench/RESULTS.md lists every row of it.
 
@@ -112,7 +112,7 @@ CANDIDATES = {
         {**_maze("UMaze", 5, 60, "shipped:rllib_moeguide/PointMaze_UMaze-v0"), "training": FAST_SAC},
         [ER, MOE],
     ),
-    # Issue 20's sparse-env check, beyond the quick start: the large maze (random policy: goal in ~0.5 % of episodes).
+    # The sparse-env check, beyond the quick start: the large maze (random policy: goal in ~0.5 % of episodes).
     "large-r5-fast": (
         "Large, action repeat 5, 160-step episodes, SAC alpha0 0.1, lr 1e-3",
         20000,
@@ -358,7 +358,7 @@ def main() -> int:
                 f"{(r['wall_s'] + ' s') if r['wall_s'] else 'not timed'} | {verdict if i == 0 else ''} |"
             )
     body = (
-        "Candidates for the quick start (issue 17), each a Tune sweep of ER-only vs MoE-GUIDE on a sparse "
+        "Candidates for the quick start, each a Tune sweep of ER-only vs MoE-GUIDE on a sparse "
         "point maze with "
         "the shipped planner demonstration (every 5th state). Final extrinsic return = each trial's mean over its last "
         "`final_episodes` episodes (steps at the goal per episode), mean ± std over seeds; goal reached = "

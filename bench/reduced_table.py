@@ -1,4 +1,4 @@
-"""The reduced table (issue 27): the paper at 1M env steps against this project at 100k, env by env.
+"""The reduced table: the paper at 1M env steps against this project at 100k, env by env.
 
     python bench/reduced_table.py [--no-write]
 

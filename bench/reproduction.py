@@ -2,15 +2,14 @@
 
     python bench/reproduction.py SWEEP_DIR [--every 5000] [--planned STEPS] [--name NAME] [--note TEXT] [--no-write]
 
-``SWEEP_DIR`` is a Tune experiment written by ``python -m rllib_moeguide.tune`` (e.g.
-``results/repro_swimmer`` from ``tune_configs/repro_swimmer.yaml``). Writes the package's
-report (``curves.csv``, ``final_*.md``, ``learning_curves.png``) to ``bench/<name>/`` and a
-section of ``bench/RESULTS.md``: env steps reached per trial, mean +- std over seeds of the
-extrinsic and intrinsic return, the episode length and (sparse envs) the checkpoints
+``SWEEP_DIR`` is a Tune experiment written by ``python -m rllib_moeguide.tune`` (e.g. ``results/repro_swimmer`` from
+``tune_configs/repro_swimmer.yaml``). Writes the package's report (``curves.csv``, ``final_*.md``,
+``learning_curves.png``) to ``bench/<name>/`` and a section of ``bench/RESULTS.md``: env steps reached per trial,
+mean +- std over seeds of the extrinsic and intrinsic return, the episode length and (sparse envs) the checkpoints
 reached, every ``--every`` env steps (the learning curves as a table), and the final tables. A partial sweep is
-reported as such: the steps reached are
-stated next to the planned budget. Trials with episode records (``episodes.csv``) are tabulated from them: at each
-point, the mean over the last ``--window`` episodes that ended by then; older runs from RLlib's per-iteration means.
+reported as such: the steps reached are stated next to the planned budget. Trials with episode records
+(``episodes.csv``) are tabulated from them: at each point, the mean over the last ``--window`` episodes that ended
+by then; older runs from RLlib's per-iteration means.
 """
 
 from __future__ import annotations
@@ -171,7 +170,7 @@ def main() -> int:
         ]
         if not args.no_write:
             write_section(f"reproduction ({name})", "\n".join(body), notes=args.note)
-            print("written to bench/RESULTS.md and", out_dir)
+            print("written to", out_dir)
     finally:  # also on an error: the scratch directory goes at once, not with the interpreter
         if scratch:
             scratch.cleanup()

@@ -1,4 +1,11 @@
-"""Write one benchmark's section of bench/RESULTS.md, keeping the other sections."""
+"""Write one benchmark's section into its experiment's page (bench/<experiment>/README.md), keeping the rest, and
+rebuild the index of every page (bench/RESULTS.md).
+
+A page holds what was written by hand about an experiment (pre-registrations, readings) and the sections the bench
+scripts generate, each between ``<!-- bench:NAME -->`` and ``<!-- /bench:NAME -->`` and stamped with its command,
+date, commit and machine. A script that writes section ``NAME`` rewrites only that block; a new section goes to the
+page :func:`section_page` names.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +18,57 @@ import sys
 from datetime import datetime, timezone
 
 RESULTS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "RESULTS.md")
-HEADER = "# Benchmark results\n\nEach section is rewritten by the script named in it; the others are kept.\n"
+
+#: Each experiment page's title (its directory under bench/); a page not listed is titled by its directory.
+PAGE_TITLES = {
+    "speed": "Speed: throughput, overhead and learning parity of the SAC paths",
+    "experts": "Shipped SAC experts",
+    "quickstart_run": "The quick start (`make run`) and the candidates that chose its task",
+    "novelty": "Region-specific decay, measured without RL",
+    "repro_swimmer": "Swimmer-v5 reproductions at reduced budgets (`repro_swimmer`)",
+    "repro_swimmer_fresh_seeds": "Swimmer-v5: the best arm on fresh seeds",
+    "repro_maze": "The large point maze, a confirmatory run (`repro_maze`)",
+    "reduced": "The paper's table at a tenth of its budget (the reduced table)",
+    "sparse_reduced": "Sparse locomotion at a tenth of the budget (the sparse reduced table)",
+    "sparse_ant_300k": "SparseAnt-v5, the longer run (300k env steps)",
+    "ablations": "Ablations: incomplete and imperfect demonstrations, decay, thresholds, RND/ICM",
+    "ppo": "PPO with and without MoE-GUIDE",
+    "test_suite": "The test suite's wall time",
+}
+
+
+def page_title(page: str) -> str:
+    """A page's title: :data:`PAGE_TITLES`, else the run directory's name."""
+    return PAGE_TITLES.get(page, f"Run `{page}`")
+
+
+PAGE_INTRO = (
+    "Index of every experiment: [bench/RESULTS.md](../RESULTS.md). Sections between `<!-- bench:... -->` markers are "
+    "written by the script their command names (rerunning it rewrites them); the rest was written by hand: "
+    "pre-registrations, readings."
+)
+INDEX_HEADER = (
+    "# Benchmark results\n\n"
+    "One page per experiment, each with its figures and CSVs beside it: what was pre-registered, what ran (command, "
+    "date, commit, machine with every generated section) and what it showed. The pages' generated sections are "
+    "rewritten by the bench scripts (`bench/results.py`); this index is rebuilt with them.\n"
+)
+#: Generated sections without a run directory of their own, by name (prefix) -> page.
+_SECTION_PAGES = (
+    ("reduced table", "reduced"),
+    ("sparse reduced table", "sparse_reduced"),
+    ("SparseAnt 300k", "sparse_ant_300k"),
+    ("ablations", "ablations"),
+    ("PPO", "ppo"),
+    ("quickstart candidates", "quickstart_run"),
+    ("novelty", "novelty"),
+    ("guidance (sparse_reduced before a run", "sparse_reduced"),
+    ("similarity", "speed"),
+    ("overhead", "speed"),
+    ("throughput", "speed"),
+    ("parity", "speed"),
+    ("trial threads", "speed"),
+)
 
 
 def machine(threads: int | None = None) -> str:
@@ -71,25 +128,88 @@ def add_note_option(parser) -> None:
     )
 
 
-def write_section(name: str, body: str, notes: list[str] = (), threads: int | None = None) -> None:
-    """Replace (or append) the section ``name`` of RESULTS.md with ``body``, stamped with command, date, machine.
+def section_page(name: str) -> str:
+    """The experiment page (a directory under bench/) a new section ``name`` goes to.
 
+    ``reproduction (X)`` and ``behaviour (X)`` go to run X's directory, ``guidance (SWEEP: ENV)`` to that env's run
+    (``reduced_hopper``, ``sparse_reduced_ant``, ...), the others as :data:`_SECTION_PAGES` says; anything else to a
+    directory named after the section.
+    """
+    run = re.fullmatch(r"(?:reproduction|behaviour) \((\w+)\)", name)
+    if run:
+        return run.group(1)
+    guided = re.fullmatch(r"guidance \((\w+): (?:rllib_moeguide/)?(?:Sparse)?(\w+?)-v\d+\)", name)
+    if guided:
+        return f"{guided.group(1)}_{guided.group(2).lower()}"
+    for prefix, page in _SECTION_PAGES:
+        if name.startswith(prefix):
+            return page
+    return re.sub(r"[^\w]+", "_", name).strip("_").lower()
+
+
+def pages(bench_dir: str | None = None) -> list[str]:
+    """Every experiment page (bench/*/README.md), sorted."""
+    return sorted(glob.glob(os.path.join(bench_dir or os.path.dirname(RESULTS), "*", "README.md")))
+
+
+def _page_holding(name: str, bench_dir: str) -> str | None:
+    for path in pages(bench_dir):
+        with open(path) as handle:
+            if f"<!-- bench:{name} -->" in handle.read():
+                return path
+    return None
+
+
+def write_section(name: str, body: str, notes: list[str] = (), threads: int | None = None) -> str:
+    """Replace (or append) section ``name`` of its experiment's page with ``body``, stamped with command, date,
+    machine; rebuild the index. Returns the page's path.
+
+    ``body``'s relative links are written for bench/ (``reduced_hopper/x.csv``); they are made relative to the page.
     ``notes``: lines about how the run went (from a bench's ``--note``), appended as "Note: ...".
     ``threads``: the torch threads the measurements ran with, for the machine line (see :func:`machine`).
     """
+    bench_dir = os.path.dirname(RESULTS)
+    path = _page_holding(name, bench_dir) or os.path.join(bench_dir, section_page(name), "README.md")
     if notes:
         body = body + "\n\n" + "\n".join(f"Note: {note}" for note in notes)
+    body = _doc_blocks().relink(body, bench_dir, os.path.dirname(path))
     stamp = (
         f"- command: `{' '.join(['python', *sys.argv])}`\n"
         f"- date: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}, commit {git_commit()}\n"
         f"- machine: {machine(threads)}\n\n"
     )
     section = f"<!-- bench:{name} -->\n## {name}\n\n{stamp}{body.strip()}\n<!-- /bench:{name} -->\n"
-    text = open(RESULTS).read() if os.path.exists(RESULTS) else HEADER
+    page = os.path.basename(os.path.dirname(path))
+    if os.path.exists(path):
+        text = open(path).read()
+    else:
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        text = f"# {page_title(page)}\n\n{PAGE_INTRO}\n"
     pattern = re.compile(rf"<!-- bench:{re.escape(name)} -->.*?<!-- /bench:{re.escape(name)} -->\n", re.S)
     text = pattern.sub(lambda _: section, text) if pattern.search(text) else text.rstrip("\n") + "\n\n" + section
-    with open(RESULTS, "w") as handle:
+    with open(path, "w") as handle:
         handle.write(text)
+    write_index()
+    print("written to", os.path.relpath(path, os.path.dirname(bench_dir)), "(index: bench/RESULTS.md)")
+    return path
+
+
+def write_index() -> None:
+    """bench/RESULTS.md: every experiment page with its title, its generated sections and when each was written."""
+    bench_dir = os.path.dirname(RESULTS)
+    lines = [INDEX_HEADER, "| experiment | generated sections (last written) |", "|---|---|"]
+    for path in pages(bench_dir):
+        text = open(path).read()
+        page = os.path.basename(os.path.dirname(path))
+        title = text.split("\n", 1)[0].lstrip("# ").strip() if text.startswith("# ") else page
+        sections = []
+        for match in re.finditer(
+            r"^<!-- bench:([^\n]+?) -->\n## [^\n]*\n\n(?:- command: [^\n]*\n)?- date: (\d{4}-\d\d-\d\d)", text, re.M
+        ):
+            sections.append(f"{match.group(1)} ({match.group(2)})")
+        lines.append(f"| [{title}]({page}/README.md) | {'; '.join(sections) or '–'} |")
+    with open(RESULTS, "w") as handle:
+        handle.write("\n".join(lines) + "\n")
 
 
 def run_child(script: str, args: list, what: str, progress: str | None = None, python: str | None = None):
@@ -148,7 +268,7 @@ def write_table(
     out: str, table: str, section: str, body: str, plot=None, readme: str | None = None, readme_table: str | None = None
 ) -> None:
     """Write a results table everywhere it goes: ``out``/table.md, ``plot(path)`` to ``out``/learning_curves.png,
-    the RESULTS.md section ``section`` (``body``), and with ``readme`` the docs' block of that name
+    the section ``section`` of its experiment page (``body``), and with ``readme`` the docs' block of that name
     (``readme_table``, default ``table``; see :func:`write_readme_block`)."""
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, "table.md"), "w") as handle:
@@ -158,7 +278,7 @@ def write_table(
     write_section(
         section, _doc_blocks().relink(body, os.path.join(os.path.dirname(RESULTS), "table"), os.path.dirname(RESULTS))
     )
-    print("written to bench/RESULTS.md and", out)
+    print("written to", out)
     if readme:
         write_readme_block(readme, table if readme_table is None else readme_table)
 

@@ -7,11 +7,11 @@ bench-only virtualenv ``.venv-sbx`` (CPU torch 2.13.0 first -- SB3, which SBX bu
 ``sbx-rl``, ``jax``, ``gymnasium[mujoco]``). This file imports nothing of rllib_moeguide.
 
 Settings: those of every row of bench/throughput_vs_sb3.py -- Hopper-v5, one env, batch 256, 2 x 256 ReLU actor and
-twin critics, Adam lr 3e-4, tau 0.005, gamma 0.99, automatic entropy, one gradient update per env step (train_freq 1,
-gradient_steps 1), uniform replay of 100k, learning from step 256. After a warm-up past learning start, ``--steps``
-env steps are timed; ``collect_rollouts`` (policy forward, env.step, buffer add) and ``train`` (replay sampling and the
-jitted update; JAX dispatches asynchronously, so each call waits for its results before its time is taken) are timed
-apart: where SBX spends each env step.
+twin critics, Adam lr 3e-4, tau 0.005, gamma 0.99, automatic entropy, one gradient update per env step (train_freq
+1, gradient_steps 1), uniform replay of 100k, learning from step 256. After a warm-up past learning start,
+``--steps`` env steps are timed; ``collect_rollouts`` (policy forward, env.step, buffer add) and ``train`` (replay
+sampling and the jitted update; JAX dispatches asynchronously, so each call waits for its results before its time is
+taken) are timed apart: where SBX spends each env step.
 """
 
 from __future__ import annotations

@@ -161,7 +161,6 @@ def main() -> int:
     ]
     if not args.no_write:
         write_section("similarity", "\n".join(body))
-        print("written to bench/RESULTS.md")
     return 0
 
 

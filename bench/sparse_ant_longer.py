@@ -1,4 +1,4 @@
-"""The longer SparseAnt run (issue 28): MoE-GUIDE against ER-only at 300k env steps, seeds 0-2, one trial per session.
+"""The longer SparseAnt run: MoE-GUIDE against ER-only at 300k env steps, seeds 0-2, one trial per session.
 
     python bench/sparse_ant_longer.py [--no-write] [--readme]
 
@@ -56,7 +56,7 @@ PLANNED = 300_000
 #: The sparse table's window (tune_configs/sparse_reduced.yaml's final_episodes), which the pre-registration keeps.
 FINAL_EPISODES = 20
 ARMS = ("ER-only", "MoE-GUIDE")
-#: The pre-registered order, one trial per session (amendment of 2026-12-20, session 22).
+#: The pre-registered order, one trial per session (the amendment of 2026-12-20).
 PLAN = (("MoE-GUIDE", 0), ("ER-only", 0), ("MoE-GUIDE", 1), ("ER-only", 1), ("MoE-GUIDE", 2), ("ER-only", 2))
 TRIALS = os.path.join(HERE, "sparse_ant_300k", "trials")
 REPORT = os.path.join(HERE, "sparse_ant_300k")

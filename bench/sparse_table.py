@@ -1,4 +1,4 @@
-"""The sparse reduced table (issue 28): the paper's sparse envs at 1M against this project at 100k, env by env.
+"""The sparse reduced table: the paper's sparse envs at 1M against this project at 100k, env by env.
 
     python bench/sparse_table.py [--no-write] [--readme]
 
@@ -7,16 +7,15 @@ sparse_reduced_<env>`` wrote (``bench/sparse_reduced_<env>/final_per_trial.csv``
 ``walker2d``, ``halfcheetah`` or ``ant``), and writes
 
 * ``bench/sparse_reduced/table.md``: two tables. The first, per env, the paper's final return at 1M (Table 10 of its
-  appendix) beside ours at 100k -- checkpoints reached per episode over each trial's last 20 episodes (two
-  decimals; mean ± std over
-  seeds; an episode that fell keeps the checkpoints it crossed before the fall, its return is -1) for ER-only,
-  IR+pretraining and MoE-GUIDE, MoE-GUIDE's Σ R_sim per episode, and
-  the pre-registered verdict of each guided arm against ER-only (ahead / within / behind by more than the larger std
-  over seeds), and under it where the issue's goal stands (:func:`goal`). The second, over the whole run: seeds
-  that ever reached a checkpoint, the first env step that did,
-  the share of the last 20 episodes that fell, the furthest x an episode ended at (the first checkpoint is at
-  2.5 / 11 / 5 units for Walker2d / HalfCheetah / Ant), and per seed how many of the pretraining episodes (started
-  from demonstration states) reached a checkpoint -- the paper says pretraining never crossed one;
+  appendix) beside ours at 100k -- checkpoints reached per episode over each trial's last 20 episodes (two decimals;
+  mean ± std over seeds; an episode that fell keeps the checkpoints it crossed before the fall, its return is -1)
+  for ER-only, IR+pretraining and MoE-GUIDE, MoE-GUIDE's Σ R_sim per episode, and the pre-registered verdict of each
+  guided arm against ER-only (ahead / within / behind by more than the larger std over seeds), and under it where
+  the issue's goal stands (:func:`goal`). The second, over the whole run: seeds that ever reached a checkpoint, the
+  first env step that did, the share of the last 20 episodes that fell, the furthest x an episode ended at (the
+  first checkpoint is at 2.5 / 11 / 5 units for Walker2d / HalfCheetah / Ant), and per seed how many of the
+  pretraining episodes (started from demonstration states) reached a checkpoint -- the paper says pretraining never
+  crossed one;
 * ``bench/sparse_reduced/learning_curves.png``: a panel per env, mean ± std over seeds of each trial's rolling mean
   of checkpoints reached per episode over its last 10 episodes, against env steps;
 * the section "sparse reduced table" of ``bench/RESULTS.md`` (and, with ``--readme``, README.md's block between

@@ -468,7 +468,6 @@ def main() -> int:
     ]
     if not args.no_write:
         write_section("throughput", "\n".join(body), notes=args.note)
-        print("written to bench/RESULTS.md")
     return 0
 
 

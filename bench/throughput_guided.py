@@ -61,7 +61,6 @@ def guided_only_report(args, rates: dict, r_sim_us: list, episodes: dict) -> int
     ]
     if not args.no_write:
         write_section("throughput (moe_guide vs er)", "\n".join(body), notes=args.note)
-        print("written to bench/RESULTS.md")
     return 0
 
 

@@ -97,7 +97,6 @@ def learner_set_report(args, rates: dict, compile_s: dict, phases: dict) -> int:
     ]
     if not args.no_write:
         write_section("throughput (compiled learner)", "\n".join(body), notes=args.note)
-        print("written to bench/RESULTS.md")
     return 0
 
 

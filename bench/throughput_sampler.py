@@ -91,7 +91,6 @@ def sampler_ab(args) -> int:
     ]
     if not args.no_write:
         write_section("throughput (lean sampler, in one process)", "\n".join(body), notes=args.note)
-        print("written to bench/RESULTS.md")
     return 0
 
 

@@ -31,7 +31,7 @@ SBX's ``train``, the bare loop's ``_update``, the fast path's ``buffer.sample`` 
 
 Each measurement is a fresh process (build, warm-up past learning start, timed steps); rounds
 interleave the rows (order reversed every other round) so drift of this shared box hits all
-alike; ratios are medians of per-round ratios. Run it on an idle box. Goals (issue 31): fast
+alike; ratios are medians of per-round ratios. Run it on an idle box. Goals: fast
 path >= 0.95 x the bare loop and >= 1.2 x SB3, like for like (uniform replay).
 """
 
@@ -290,7 +290,6 @@ def in_process_ab(args) -> int:
             notes=args.note,
             threads=args.threads,
         )
-        print("written to bench/RESULTS.md")
     return 0
 
 
@@ -433,7 +432,6 @@ def main() -> int:
             notes=args.note,
             threads=args.threads,
         )
-        print("written to bench/RESULTS.md")
     return 0
 
 

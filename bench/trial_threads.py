@@ -37,7 +37,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIG = os.path.join(ROOT, "tune_configs", "sparse_reduced.yaml")
 ENV = "rllib_moeguide/SparseAnt-v5"
 FIRST_MEASURED = 4  # iterations before this one are not timed
-#: The longer SparseAnt run these figures plan (issue 28's pre-registration: 300k env steps per trial).
+#: The longer SparseAnt run these figures plan (its pre-registration: 300k env steps per trial).
 LONG_RUN_STEPS = 300_000
 #: The session a long trial must fit in, with time to keep and commit it.
 SESSION_HOURS = 2.5
@@ -173,7 +173,6 @@ def main() -> int:
     )
     if not args.no_write:
         write_section("trial threads (--cpus-per-trial)", body, notes=args.note)
-        print("written to bench/RESULTS.md")
     return 0
 
 

@@ -1,4 +1,4 @@
-"""Swimmer side by side: ER-only vs MoE-GUIDE at 100k env steps vs the demonstration, as one GIF (issue 29).
+"""Swimmer side by side: ER-only vs MoE-GUIDE at 100k env steps vs the demonstration, as one GIF.
 
     python bench/watch_swimmer.py [--er TRIAL_DIR] [--moe TRIAL_DIR] [--seed 0] [--out bench/watch/swimmer.gif]
 

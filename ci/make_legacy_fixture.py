@@ -1,6 +1,6 @@
 """Write the old-layout artefacts that tests/compat/ restores with today's code.
 
-Run once, with the package as it was before the layout of issue 15 (commit 6276421, where
+Run once, with the package as it was before the package's current layout (commit 6276421, where
 ``MoEGuide`` lived in ``rllib_moeguide.algorithm`` and the Tune trainable in
 ``rllib_moeguide.tune_trial``)::
 

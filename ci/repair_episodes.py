@@ -1,4 +1,4 @@
-"""Put back the episode records a resumed sweep lost before 2026-12-18 (the recorder bug of issue 27).
+"""Put back the episode records a resumed sweep lost before 2026-12-18 (the recorder bug fixed that day).
 
     python ci/repair_episodes.py SWEEP_DIR STAGING_DIR [--dry-run]
 

@@ -3,8 +3,8 @@
     python ci/sweep_table.py            # print it
     python ci/sweep_table.py --write    # replace the table between the <!-- sweep-table --> markers (README.md, docs/)
 
-Cost = trials x stop_env_steps at the Tune CLI's measured rate per algorithm (``RATES``: ``STEPS_PER_CORE_SECOND`` env
-steps/s per core for fast-path SAC with 2x256 nets, ``PPO_STEPS_PER_CORE_SECOND`` for PPO), the figure
+Cost = trials x stop_env_steps at the Tune CLI's measured rate per algorithm (``RATES``: ``STEPS_PER_CORE_SECOND``
+env steps/s per core for fast-path SAC with 2x256 nets, ``PPO_STEPS_PER_CORE_SECOND`` for PPO), the figure
 ``--dry-run`` prints.
 """
 

@@ -299,14 +299,15 @@ def test_longer_run_table_gives_the_pre_registered_verdict_at_300k_and_at_100k()
 
 
 def test_write_table_writes_the_table_figure_section_and_readme_block_and_keeps_the_other_sections(tmp_path, capsys):
-    """bench/results.py's write_table, which the three table scripts end with: table.md, the figure, the RESULTS.md
-    section (others kept) and, only when asked, the README block (the rest of README kept)."""
+    """bench/results.py's write_table, which the three table scripts end with: table.md, the figure, the section in its
+    experiment's page (the rest of the page kept; a new page made for a new section) and the index, and, only when
+    asked, the docs' block (the rest of README kept), with links made relative to each page."""
     results = _bench_module("results")
     bench = tmp_path / "bench"
-    bench.mkdir()
+    (bench / "other").mkdir(parents=True)
     results.RESULTS = str(bench / "RESULTS.md")
-    (bench / "RESULTS.md").write_text(
-        results.HEADER + "\n<!-- bench:other -->\n## other\n\nkept\n<!-- /bench:other -->\n"
+    (bench / "other" / "README.md").write_text(
+        "# Other\n\nby hand\n\n<!-- bench:other -->\n## other\n\nkept\n<!-- /bench:other -->\n"
     )
     (tmp_path / "README.md").write_text("intro\n<!-- t-table -->\nold\n<!-- /t-table -->\nrest\n")
     plotted = []
@@ -314,11 +315,20 @@ def test_write_table_writes_the_table_figure_section_and_readme_block_and_keeps_
     results.write_table(str(bench / "t"), "| a |\n| [x](../t/x.csv) |", "t table", "body\n\n| a |", plot=plotted.append)
     assert (bench / "t" / "table.md").read_text() == "| a |\n| [x](../t/x.csv) |\n"
     assert plotted == [str(bench / "t" / "learning_curves.png")]
-    text = (bench / "RESULTS.md").read_text()
-    assert "<!-- bench:t table -->\n## t table\n" in text and "body\n\n| a |\n<!-- /bench:t table -->" in text
-    assert "## other\n\nkept" in text  # the other section is left as it was
+    page = (bench / "t_table" / "README.md").read_text()  # a new section: a new page, named after it
+    assert page.startswith("# Run `t_table`\n") and "<!-- bench:t table -->\n## t table\n" in page
+    assert "body\n\n| a |\n<!-- /bench:t table -->" in page
+    assert "## other\n\nkept" in (bench / "other" / "README.md").read_text()  # the other page is left as it was
     assert "old" in (tmp_path / "README.md").read_text()  # no readme= : README untouched
+    index = (bench / "RESULTS.md").read_text()
+    assert "| [Other](other/README.md) | other (" not in index  # its section has no date stamp: listed without it
+    assert "| [Other](other/README.md) | – |" in index and "| [Run `t_table`](t_table/README.md) | t table (" in index
 
+    # By hand, the section is moved into the page of its experiment: it is rewritten there from now on.
+    (bench / "other" / "README.md").write_text(
+        (bench / "other" / "README.md").read_text() + "\n" + page.split("\n", 4)[4]
+    )
+    (bench / "t_table" / "README.md").unlink()
     results.write_table(
         str(bench / "t"), "| b |\n| [x](../t/x.csv) |", "t table", "new body [x](../t/x.csv)", readme="t-table"
     )
@@ -326,9 +336,11 @@ def test_write_table_writes_the_table_figure_section_and_readme_block_and_keeps_
     assert (
         readme == "intro\n<!-- t-table -->\n| b |\n| [x](bench/t/x.csv) |\n<!-- /t-table -->\nrest\n"
     )  # links from README
-    text = (bench / "RESULTS.md").read_text()
+    text = (bench / "other" / "README.md").read_text()
+    assert not (bench / "t_table" / "README.md").exists()
     assert text.count("<!-- bench:t table -->") == 1 and "new body" in text and "body\n\n| a |" not in text
-    assert "new body [x](t/x.csv)" in text  # links written for bench/<dir>/ made relative to bench/RESULTS.md
+    assert "new body [x](../t/x.csv)" in text  # links written for bench/<dir>/ made relative to the page
+    assert "by hand" in text and "## other\n\nkept" in text
     assert "written to README.md" in capsys.readouterr().out
     (tmp_path / "docs").mkdir()
     (tmp_path / "docs" / "results.md").write_text("<!-- t-table -->\n<!-- /t-table -->\n")
@@ -341,6 +353,17 @@ def test_write_table_writes_the_table_figure_section_and_readme_block_and_keeps_
     assert (
         "| [x](../bench/t/x.csv#top) [y](https://e.org/a) |" in (tmp_path / "docs" / "results.md").read_text()
     )  # relinked
+
+
+def test_sections_go_to_their_experiments_page():
+    results = _bench_module("results")
+    assert results.section_page("reproduction (reduced_hopper)") == "reduced_hopper"
+    assert results.section_page("behaviour (repro_swimmer)") == "repro_swimmer"
+    assert results.section_page("guidance (reduced: Walker2d-v5)") == "reduced_walker2d"
+    assert results.section_page("guidance (sparse_reduced: rllib_moeguide/SparseAnt-v5)") == "sparse_reduced_ant"
+    assert results.section_page("throughput vs Stable-Baselines3, 1 thread(s)") == "speed"
+    assert results.section_page("ablations") == "ablations"
+    assert results.section_page("something new") == "something_new"
 
 
 def _ablation_rows(values: dict):

@@ -2,10 +2,10 @@
 ``<!-- test -->`` run as written.
 
 A code block right after a ``<!-- test -->`` line runs verbatim in a fresh directory that has the repository's
-``tune_configs/``, ``tests/`` and
-``bench/`` in it (as a clone's root has): ```` ```python ```` with this interpreter, ```` ```bash ```` with ``bash -e``
-and this virtualenv's ``bin/`` first on PATH. ``<!-- test: rllib -->`` marks one that trains an
-RLlib algorithm (the ``rllib`` marker, like the other tests that do).
+``tune_configs/``, ``tests/`` and ``bench/`` in it (as a clone's root has): ```` ```python ```` with this
+interpreter, ```` ```bash ```` with ``bash -e`` and this virtualenv's ``bin/`` first on PATH.
+``<!-- test: rllib -->`` marks one that trains an RLlib algorithm (the ``rllib`` marker, like the other tests that
+do).
 """
 
 from __future__ import annotations
@@ -57,8 +57,14 @@ def test_every_docs_page_has_an_example_a_test_runs():
 
 def test_every_relative_link_resolves():
     """Files and directories exist; a #fragment names a heading of the linked Markdown page."""
+
     broken = []
-    for page in PAGES + [os.path.join(ROOT, "bench", "RESULTS.md")]:
+    # The docs, bench/RESULTS.md (the index) and every experiment page it lists.
+    for page in (
+        PAGES
+        + [os.path.join(ROOT, "bench", "RESULTS.md")]
+        + sorted(glob.glob(os.path.join(ROOT, "bench", "*", "README.md")))
+    ):
         with open(page) as handle:
             text = handle.read()
         text = re.sub(r"```.*?```", "", text, flags=re.S)  # links inside code blocks are code
