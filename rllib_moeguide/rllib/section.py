@@ -5,7 +5,9 @@
 fields, each with its default and one line of help (:data:`FIELDS`, the single source of
 the builder's docstring and of the sweep files' keys), the builder, and **one** validation
 pass. Building the pieces the section describes (similarity model, mapping, schedule) is
-:mod:`rllib_moeguide.rllib.pieces`; nothing here reads data or depends on the algorithm.
+:mod:`rllib_moeguide.rllib.pieces`. Validation reads one thing besides the settings: the width of the demonstration
+states, checked against the env's observations before any fit (:meth:`MoEGuideSection._check_demo_width`, once per
+demonstration source and env in a process); it depends on no algorithm.
 """
 
 from __future__ import annotations
@@ -192,8 +194,8 @@ class MoEGuideSection:
 
     #: Whether the algorithm can pretrain (reset episodes to demonstration states); DQN's configs say no.
     _supports_pretraining = True
-    #: Off-policy configs keep R_sim in a guided replay buffer (n_step and buffer type are checked); on-policy
-    #: ones (PPO) do not.
+    #: Off-policy configs keep R_sim in a guided replay buffer (n_step and buffer type are checked); on-policy ones
+    #: (PPO) do not.
     _uses_replay_buffer = True
 
     def _init_moe_guide(self) -> None:
@@ -267,7 +269,8 @@ class MoEGuideSection:
 
     # ------------------------------------------------------------------ validation
     def validate_moe_guide(self) -> None:
-        """Check the ``.moe_guide(...)`` settings, once per distinct section (cheap: no data is read).
+        """Check the ``.moe_guide(...)`` settings, once per distinct section (cheap: of the data, only the
+        demonstrations' width is read, once per source and env).
 
         RLlib validates a config several times on its way to a running algorithm (``build_algo``,
         ``Algorithm.__init__``, copies); the section's values are fingerprinted and a section
@@ -352,10 +355,26 @@ class MoEGuideSection:
         return repr(sorted(values.items(), key=lambda item: item[0]))
 
     def _check_moe_guide(self) -> None:
-        from rllib_moeguide.rllib.replay.episode import guided_buffer_class
+        """Every value of the section, in one pass, before anything is built; the first bad one raises, naming it."""
 
         def fail(key: str, value: Any, allowed: str) -> None:
             raise ValueError(f"{type(self).__name__}.moe_guide({key}={value!r}): {allowed}")
+
+        self._check_method_and_buffer(fail)
+        self._check_choices_and_numbers(fail)
+        self._check_unobserved(fail)
+        self._check_model_and_novelty(fail)
+        self._check_pretraining(fail)
+        try:
+            BetaSchedule(self.resolved_beta0(), self.resolved_decay())
+        except ValueError as err:
+            raise ValueError(f"{type(self).__name__}.moe_guide(): {err}") from None
+        self._check_thresholds(fail)
+        self._check_sources(fail)
+
+    def _check_method_and_buffer(self, fail) -> None:
+        """The method exists; an off-policy config's replay buffer can hold R_sim; single-agent."""
+        from rllib_moeguide.rllib.replay.episode import guided_buffer_class
 
         if self.method not in method_names():
             fail("method", self.method, f"must be one of {method_names()}")
@@ -372,6 +391,9 @@ class MoEGuideSection:
                 raise ValueError(f"{type(self).__name__}.training: {err}") from None
         if self.is_multi_agent:
             raise ValueError(f"{type(self).__name__}: multi-agent setups are not supported (single-agent only)")
+
+    def _check_choices_and_numbers(self, fail) -> None:
+        """Named choices (networks, similarity model, mapping) and the integer / numeric settings' types and ranges."""
         from rllib_moeguide.similarity import SimilarityModel
 
         for key, allowed in (
@@ -431,7 +453,9 @@ class MoEGuideSection:
             not isinstance(self.drop_features, (list, tuple)) or not all(is_int(i) for i in self.drop_features)
         ):
             fail("drop_features", self.drop_features, "must be a list of feature indices or None")
-        self._check_unobserved(fail)
+
+    def _check_model_and_novelty(self, fail) -> None:
+        """The fit's flags and learning rates, and region-specific decay's settings where it is on."""
         if not isinstance(self.normalize_states, bool):
             fail("normalize_states", self.normalize_states, "must be True or False")
         for key in ("similarity_lr", "intrinsic_lr"):
@@ -451,6 +475,9 @@ class MoEGuideSection:
                 fail("novelty_window", self.novelty_window, "must be an integer >= 1 (env steps)")
         if self.similarity_cache_dir is not None and not isinstance(self.similarity_cache_dir, str):
             fail("similarity_cache_dir", self.similarity_cache_dir, "must be a directory path (a string) or None")
+
+    def _check_pretraining(self, fail) -> None:
+        """Pretraining: supported by the algorithm, required by the method, and what it needs (demos, an env name)."""
         if not self._supports_pretraining and self.pretrain_steps not in (0, AUTO):
             fail(
                 "pretrain_steps",
@@ -476,12 +503,6 @@ class MoEGuideSection:
                     self.pretrain_steps,
                     f"pretraining needs the env given by name (a Gymnasium id or registered name), got {self.env!r}",
                 )
-        try:
-            BetaSchedule(self.resolved_beta0(), self.resolved_decay())
-        except ValueError as err:
-            raise ValueError(f"{type(self).__name__}.moe_guide(): {err}") from None
-        self._check_thresholds(fail)
-        self._check_sources(fail)
 
     def _check_unobserved(self, fail) -> None:
         """The shape of ``unobserved_features`` / ``unobserved_fraction``; names and ranges are checked against

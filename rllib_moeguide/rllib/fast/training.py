@@ -149,11 +149,24 @@ class FastTrainingStep:
         return group.local_env_runner
 
     def _sample_store_update(self) -> None:
-        algo = self.algo
-        config = algo.config
-        buffer = algo.local_replay_buffer
-        metrics = algo.metrics
+        """One round of the loop: sample, store (R_sim is scored as transitions enter), update as the ratio allows."""
+        added = self._sample_and_store()
+        due = self._updates_due(added)
+        if due is not None:
+            learner = self.algo.learner_group._learner if self.algo.learner_group.is_local else None
+            # A local MoEGuideSACTorchLearner hands over each update's TD errors directly, so its
+            # metrics are reduced once per training iteration (flush), not per update.
+            if learner is not None and hasattr(learner, "last_td_errors"):
+                self._deferred_updates(learner, *due)
+            else:
+                self._reduced_updates(learner, *due)
+            with self.algo.metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
+                self._sync_weights(learner)
 
+    def _sample_and_store(self) -> int:
+        """Sample from the EnvRunners and add the episodes to the buffer; returns the transitions added."""
+        algo = self.algo
+        metrics = algo.metrics
         runner = self._local_env_runner()
         with metrics.log_time((TIMERS, ENV_RUNNER_SAMPLING_TIMER)):
             if runner is not None:
@@ -168,28 +181,30 @@ class FastTrainingStep:
                 episodes, env_runner_results = synchronous_parallel_sample(
                     worker_set=algo.env_runner_group,
                     concat=True,
-                    sample_timeout_s=config.sample_timeout_s,
+                    sample_timeout_s=algo.config.sample_timeout_s,
                     _uses_new_env_runners=True,
                     _return_metrics=True,
                 )
                 metrics.aggregate(env_runner_results, key=ENV_RUNNER_RESULTS)
         with metrics.log_time((TIMERS, REPLAY_BUFFER_ADD_DATA_TIMER)):
+            buffer = algo.local_replay_buffer
             before = buffer.num_added
             buffer.add(episodes)
-            added = buffer.num_added - before
+            return buffer.num_added - before
 
+    def _updates_due(self, added: int):
+        """``(num_updates, added, current_ts, agent_ts)`` for the updates ``added`` transitions earn, or None."""
+        config, metrics, buffer = self.algo.config, self.algo.metrics, self.algo.local_replay_buffer
         pending = self._env_steps_pending
         current_ts = int(metrics.peek((ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME), default=0)) + pending
         start = config.num_steps_sampled_before_learning_starts
         if current_ts < start or len(buffer) < max(1, min(start, buffer.capacity)):
-            return
+            return None
         self.update_credit += added * config.replay_ratio
         num_updates = int(self.update_credit)
         self.update_credit -= num_updates
         if num_updates == 0:
-            return
-
-        batch_size = config.total_train_batch_size
+            return None
         agent_ts = dict(metrics.peek((ENV_RUNNER_RESULTS, NUM_AGENT_STEPS_SAMPLED_LIFETIME), default={}))
         if pending:  # single-agent: agent steps are env steps
             agent_ts = (
@@ -197,55 +212,64 @@ class FastTrainingStep:
                 if agent_ts
                 else {DEFAULT_AGENT_ID: current_ts}
             )
-        learner = algo.learner_group._learner if algo.learner_group.is_local else None
-        # A local MoEGuideSACTorchLearner hands over each update's TD errors directly, so its
-        # metrics are reduced once per training iteration (flush), not per update.
-        deferred = learner is not None and hasattr(learner, "last_td_errors")
-        if deferred:
-            learner.defer_loss_stats = True
+        return num_updates, added, current_ts, agent_ts
+
+    def _update(
+        self, learner, k: int, num_updates: int, added: int, current_ts: int, agent_ts: dict, skip_reduce: bool
+    ):
+        """Update ``k`` of ``num_updates``: sample a batch, one learner update; returns (results, sampled indices)."""
+        metrics, buffer = self.algo.metrics, self.algo.local_replay_buffer
+        batch_size = self.algo.config.total_train_batch_size
+        with metrics.log_time((TIMERS, REPLAY_BUFFER_SAMPLE_TIMER)):
+            batch = buffer.sample(batch_size)
+            indices = buffer.last_sampled
+        timestep = current_ts - added + round((k + 1) * added / num_updates)
+        with metrics.log_time((TIMERS, LEARNER_UPDATE_TIMER)):
+            update = dict(
+                batch=MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(batch)}, env_steps=batch_size),
+                timesteps={NUM_ENV_STEPS_SAMPLED_LIFETIME: timestep, NUM_AGENT_STEPS_SAMPLED_LIFETIME: agent_ts},
+                **({"_no_metrics_reduce": True} if skip_reduce else {}),
+            )
+            # A local Learner is called directly: LearnerGroup.update would only wrap the batch in a TrainingData
+            # (validated and resolved twice) and time the call for Ray's Prometheus metrics -- the same update and
+            # result, ~0.5-1 ms less per env step (bench/RESULTS.md, the EnvRunner's per-part breakdown).
+            out = [learner.update(**update)] if learner is not None else self.algo.learner_group.update(**update)
+        return out, indices
+
+    def _deferred_updates(self, learner, num_updates: int, added: int, current_ts: int, agent_ts: dict) -> None:
+        """The fast learner's updates: metrics reduced once per iteration; priorities set after each update."""
+        metrics, buffer = self.algo.metrics, self.algo.local_replay_buffer
+        learner.defer_loss_stats = True
+        for k in range(num_updates):
+            _, indices = self._update(learner, k, num_updates, added, current_ts, agent_ts, skip_reduce=True)
+            self._learner_metrics_pending = True
+            if buffer.prioritized:
+                with metrics.log_time((TIMERS, REPLAY_BUFFER_UPDATE_PRIOS_TIMER)):
+                    buffer.update_priorities(convert_to_numpy(learner.last_td_errors[DEFAULT_MODULE_ID]), indices)
+
+    def _reduced_updates(self, learner, num_updates: int, added: int, current_ts: int, agent_ts: dict) -> None:
+        """Any other learner's updates: results reduced after the last; priorities set then, in sampling order."""
+        metrics, buffer = self.algo.metrics, self.algo.local_replay_buffer
         results, sampled = [], []
         for k in range(num_updates):
-            with metrics.log_time((TIMERS, REPLAY_BUFFER_SAMPLE_TIMER)):
-                batch = buffer.sample(batch_size)
-                indices = buffer.last_sampled
-            timestep = current_ts - added + round((k + 1) * added / num_updates)
-            skip_reduce = deferred or (learner is not None and k < num_updates - 1)
-            with metrics.log_time((TIMERS, LEARNER_UPDATE_TIMER)):
-                update = dict(
-                    batch=MultiAgentBatch({DEFAULT_MODULE_ID: SampleBatch(batch)}, env_steps=batch_size),
-                    timesteps={NUM_ENV_STEPS_SAMPLED_LIFETIME: timestep, NUM_AGENT_STEPS_SAMPLED_LIFETIME: agent_ts},
-                    **({"_no_metrics_reduce": True} if skip_reduce else {}),
-                )
-                # A local Learner is called directly: LearnerGroup.update would only wrap the batch in a TrainingData
-                # (validated and resolved twice) and time the call for Ray's Prometheus metrics -- the same update and
-                # result, ~0.5-1 ms less per env step (bench/RESULTS.md, issue 18's breakdown).
-                out = [learner.update(**update)] if learner is not None else algo.learner_group.update(**update)
-            if deferred:
-                self._learner_metrics_pending = True
-                if buffer.prioritized:
-                    with metrics.log_time((TIMERS, REPLAY_BUFFER_UPDATE_PRIOS_TIMER)):
-                        buffer.update_priorities(convert_to_numpy(learner.last_td_errors[DEFAULT_MODULE_ID]), indices)
-                continue
+            skip_reduce = learner is not None and k < num_updates - 1
+            out, indices = self._update(learner, k, num_updates, added, current_ts, agent_ts, skip_reduce=skip_reduce)
             if out and out[0] is not None:
                 results.extend(out)
             sampled.append(indices)
-
-        if not deferred:
-            td_errors = _pop_td_errors(results)
-            metrics.aggregate(results, key=LEARNER_RESULTS)
-            if buffer.prioritized and td_errors.get(DEFAULT_MODULE_ID):
-                with metrics.log_time((TIMERS, REPLAY_BUFFER_UPDATE_PRIOS_TIMER)):
-                    errors = np.concatenate(td_errors[DEFAULT_MODULE_ID])
-                    indices = np.concatenate(sampled)
-                    if len(errors) != len(indices):
-                        raise RuntimeError(
-                            f"fast replay: {len(errors)} TD errors came back for {len(indices)} sampled transitions"
-                        )
-                    # These updates were drawn before any of their priorities changed; set in order.
-                    for chunk_idx, chunk_err in zip(np.split(indices, num_updates), np.split(errors, num_updates)):
-                        buffer.update_priorities(chunk_err, chunk_idx)
-        with metrics.log_time((TIMERS, SYNCH_WORKER_WEIGHTS_TIMER)):
-            self._sync_weights(learner)
+        td_errors = _pop_td_errors(results)
+        metrics.aggregate(results, key=LEARNER_RESULTS)
+        if buffer.prioritized and td_errors.get(DEFAULT_MODULE_ID):
+            with metrics.log_time((TIMERS, REPLAY_BUFFER_UPDATE_PRIOS_TIMER)):
+                errors = np.concatenate(td_errors[DEFAULT_MODULE_ID])
+                indices = np.concatenate(sampled)
+                if len(errors) != len(indices):
+                    raise RuntimeError(
+                        f"fast replay: {len(errors)} TD errors came back for {len(indices)} sampled transitions"
+                    )
+                # These updates were drawn before any of their priorities changed; set in order.
+                for chunk_idx, chunk_err in zip(np.split(indices, num_updates), np.split(errors, num_updates)):
+                    buffer.update_priorities(chunk_err, chunk_idx)
 
     def _sync_weights(self, learner) -> None:
         group = self.algo.env_runner_group
