@@ -1,0 +1,222 @@
+"""What one SAC update costs on this CPU, written several ways, in one process: where SBX's update lead comes from.
+
+    python bench/update_step.py [--rounds 5] [--updates 200] [--no-write] [--note TEXT]
+
+The maths of every variant is the bare torch loop's update in ``bench/throughput.py`` (Hopper-v5's sizes: 11
+observation and 3 action features, batch 256, 2 x 256 ReLU actor and twin critics on concat(obs, action), Adam lr
+3e-4, tau 0.005, gamma 0.99, automatic entropy): the twin-Q loss and its step, the actor loss and its step, the alpha
+loss and its step, the Polyak update of the target critics. Random batches (the update's cost does not depend on the
+data). Variants:
+
+* ``eager``: torch as the bare loop writes it (Adam's default foreach implementation);
+* ``eager, fused Adam``: the same with ``torch.optim.Adam(fused=True)`` (one kernel per parameter group);
+* ``compiled losses``: the losses and their backward passes in one ``torch.compile``-d function, Adam and the target
+  update eager (what ``fast_path(compile=True)`` compiles today);
+* ``compiled step``: the whole update -- losses, backward, the three Adam steps and the target update -- in one
+  ``torch.compile``-d function;
+* ``compiled step, stacked critics``: the same with both critics (and both targets) as one stacked network
+  (``torch.func.functional_call`` over ``stack_module_state``, ``vmap``-ed), the form SBX's critics take.
+
+Each round times ``--updates`` updates of every variant (after a warm-up that compiles), in turn, the order rotated
+per round; reported: the median ms per update over rounds and each variant's ratio to eager (median of per-round
+ratios). Run it on an idle box; it writes the section "update step variants" of the speed page.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from results import add_note_option, machine, write_section  # noqa: E402
+
+OBS, ACT, BATCH, HIDDEN = 11, 3, 256, 256
+GAMMA, TAU, LR = 0.99, 0.005, 3e-4
+VARIANTS = ("eager", "eager, fused Adam", "compiled losses", "compiled step", "compiled step, stacked critics")
+
+
+def _mlp(nn, inp: int, out: int):
+    return nn.Sequential(
+        nn.Linear(inp, HIDDEN), nn.ReLU(), nn.Linear(HIDDEN, HIDDEN), nn.ReLU(), nn.Linear(HIDDEN, out)
+    )
+
+
+class Update:
+    """SAC's update on fixed-size random batches, in one of :data:`VARIANTS`."""
+
+    def __init__(self, variant: str, seed: int = 0) -> None:
+        import torch
+        from torch import nn
+
+        self.torch, self.variant = torch, variant
+        torch.manual_seed(seed)
+        self.actor = _mlp(nn, OBS, 2 * ACT)
+        self.critics = [_mlp(nn, OBS + ACT, 1) for _ in range(2)]
+        self.targets = [_mlp(nn, OBS + ACT, 1) for _ in range(2)]
+        for critic, target in zip(self.critics, self.targets):
+            target.load_state_dict(critic.state_dict())
+            target.requires_grad_(False)
+        self.log_alpha = torch.zeros(1, requires_grad=True)
+        fused = {"fused": True} if variant == "eager, fused Adam" else {}
+        self.q_opt = torch.optim.Adam([p for c in self.critics for p in c.parameters()], lr=LR, **fused)
+        self.pi_opt = torch.optim.Adam(self.actor.parameters(), lr=LR, **fused)
+        self.a_opt = torch.optim.Adam([self.log_alpha], lr=LR, **fused)
+        self.batch = (
+            torch.randn(BATCH, OBS),
+            torch.rand(BATCH, ACT) * 2 - 1,
+            torch.randn(BATCH),
+            torch.randn(BATCH, OBS),
+            torch.zeros(BATCH),
+        )
+        if variant.startswith("compiled step"):
+            if variant.endswith("stacked critics"):
+                self._stack()
+            self.step = torch.compile(self._step)
+        elif variant == "compiled losses":
+            self.losses = torch.compile(self._losses_backward)
+            self.step = self._eager_optimizers
+        else:
+            self.step = self._step
+
+    # -- the maths
+    def _policy(self, obs):
+        torch = self.torch
+        mean, log_std = self.actor(obs).chunk(2, -1)
+        log_std = log_std.clamp(-20, 2)
+        u = mean + log_std.exp() * torch.randn_like(mean)
+        logp = (-0.5 * ((u - mean) / log_std.exp()) ** 2 - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+        logp = logp - (2 * (math.log(2) - u - torch.nn.functional.softplus(-2 * u))).sum(-1)
+        return torch.tanh(u), logp
+
+    def _q(self, nets, x):
+        if hasattr(self, "stacked"):  # both networks at once, over stacked weights
+            params, buffers, base = self.stacked if nets is self.critics else self.stacked_targets
+            return self.torch.vmap(lambda p, b: self.torch.func.functional_call(base, (p, b), (x,)))(params, buffers)
+        return self.torch.stack([net(x) for net in nets])
+
+    def _losses_backward(self):
+        torch = self.torch
+        o, a, r, o2, d = self.batch
+        alpha = self.log_alpha.exp().detach()
+        with torch.no_grad():
+            a2, logp2 = self._policy(o2)
+            q_next = self._q(self.targets, torch.cat([o2, a2], -1)).min(0).values.squeeze(-1)
+            target = r + GAMMA * (1 - d) * (q_next - alpha * logp2)
+        q = self._q(self.critics, torch.cat([o, a], -1)).squeeze(-1)
+        q_loss = sum(torch.nn.functional.huber_loss(q[i], target) for i in range(2))
+        q_loss.backward()
+        pi, logp = self._policy(o)
+        q_pi = self._q(self.critics, torch.cat([o, pi], -1)).min(0).values.squeeze(-1)
+        pi_loss = (alpha * logp - q_pi).mean()
+        critic_grads = [p.grad.clone() for p in self._critic_params()]  # the actor loss must not step the critics
+        pi_loss.backward()
+        for p, g in zip(self._critic_params(), critic_grads):
+            p.grad.copy_(g)
+        a_loss = -(self.log_alpha * (logp.detach() - float(ACT))).mean()
+        a_loss.backward()
+        return q_loss.detach(), pi_loss.detach()
+
+    def _critic_params(self):
+        if hasattr(self, "stacked"):
+            return list(self.stacked[0].values())
+        return [p for c in self.critics for p in c.parameters()]
+
+    def _eager_optimizers(self):
+        for opt in (self.q_opt, self.pi_opt, self.a_opt):
+            opt.zero_grad(set_to_none=False)
+        out = self.losses()
+        self._apply()
+        return out
+
+    def _apply(self):
+        for opt in (self.q_opt, self.pi_opt, self.a_opt):
+            opt.step()
+        with self.torch.no_grad():
+            sources, dests = self._critic_params(), self._target_params()
+            self.torch._foreach_lerp_(dests, sources, TAU)
+
+    def _target_params(self):
+        if hasattr(self, "stacked"):
+            return list(self.stacked_targets[0].values())
+        return [p for t in self.targets for p in t.parameters()]
+
+    def _step(self):
+        for opt in (self.q_opt, self.pi_opt, self.a_opt):
+            opt.zero_grad(set_to_none=False)
+        out = self._losses_backward()
+        self._apply()
+        return out
+
+    def _stack(self):
+        import copy
+
+        torch = self.torch
+        params, buffers = torch.func.stack_module_state(self.critics)
+        tparams, tbuffers = torch.func.stack_module_state(self.targets)
+        base = copy.deepcopy(self.critics[0]).to("meta")
+        params = {k: v.detach().requires_grad_(True) for k, v in params.items()}
+        tparams = {k: v.detach() for k, v in tparams.items()}
+        self.stacked, self.stacked_targets = (params, buffers, base), (tparams, tbuffers, base)
+        self.q_opt = torch.optim.Adam(list(params.values()), lr=LR)
+
+    def __call__(self, updates: int) -> float:
+        """Seconds for ``updates`` updates."""
+        start = time.perf_counter()
+        for _ in range(updates):
+            self.step()
+        return time.perf_counter() - start
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--rounds", type=int, default=5, help="timed rounds (every variant once per round)")
+    parser.add_argument("--updates", type=int, default=200, help="updates per variant per round")
+    parser.add_argument("--only", action="append", choices=VARIANTS, help="run only these variants (repeatable)")
+    parser.add_argument("--no-write", action="store_true", help="print only")
+    add_note_option(parser)
+    args = parser.parse_args()
+    if args.rounds < 1 or args.updates < 1:
+        parser.error(f"--rounds {args.rounds} / --updates {args.updates}: both must be >= 1")
+    variants = args.only or list(VARIANTS)
+    updates = {}
+    for name in variants:
+        start = time.perf_counter()
+        updates[name] = Update(name)
+        updates[name](20)  # warm-up: compiles the compiled variants
+        print(f"{name}: built and warmed up in {time.perf_counter() - start:.1f} s", flush=True)
+    ms = {name: [] for name in variants}
+    for round_ in range(args.rounds):
+        order = variants[round_ % len(variants) :] + variants[: round_ % len(variants)]
+        for name in order:
+            ms[name].append(1e3 * updates[name](args.updates) / args.updates)
+        print(
+            f"round {round_ + 1}/{args.rounds}: " + ", ".join(f"{n} {ms[n][-1]:.2f} ms" for n in variants), flush=True
+        )
+    base = "eager" if "eager" in variants else variants[0]
+    lines = [
+        f"| variant | median ms per update | vs {base} (median of per-round ratios) | per round (ms) |",
+        "|---|---:|---:|---|",
+    ]
+    for name in variants:
+        ratio = statistics.median(b / m for b, m in zip(ms[base], ms[name]))
+        lines.append(
+            f"| {name} | {statistics.median(ms[name]):.2f} | {ratio:.3f}x | {', '.join(f'{v:.2f}' for v in ms[name])} |"
+        )
+    table = "\n".join(lines)
+    print(table)
+    if not args.no_write:
+        body = (
+            f"SAC's update (bench/throughput.py's bare-loop maths) at Hopper-v5's sizes, batch {BATCH}, 2 x {HIDDEN} "
+            f"nets, {args.rounds} rounds of {args.updates} updates per variant in one process, order rotated per "
+            f"round; machine: {machine()}. A ratio above 1: faster than {base}.\n\n{table}"
+        )
+        write_section("update step variants", body, notes=args.note)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
