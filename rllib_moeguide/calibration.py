@@ -182,8 +182,8 @@ def probe_states(demo_states: np.ndarray, velocities: slice | None = None) -> di
 
     * ``"demo mean state"`` -- the average demonstration state (the centre of an oscillation: a mid-pose);
     * ``"demo poses, velocities zeroed"`` -- every demonstration state with its joint-velocity features
-      (``velocities``, e.g. :func:`rllib_moeguide.envs.reset.velocity_features`) set to 0: the expert's
-      poses, held still.
+      (``velocities``, e.g. :func:`rllib_moeguide.envs.reset.velocity_features`) set to 0: the expert's poses, held
+      still.
 
     A zero-action rollout in the env (:class:`ZeroPolicy`) is the third probe; it needs the env.
     """

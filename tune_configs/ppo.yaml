@@ -1,4 +1,4 @@
-# PPO (RLlib's, on-policy) with and without MoE-GUIDE (issue 30): the medium point maze of `make run` and Swimmer-v5,
+# PPO (RLlib's, on-policy) with and without MoE-GUIDE: the medium point maze of `make run` and Swimmer-v5,
 # 3 seeds, the default recipe (thresholds auto, steepness 5, decay sized to the run, pretraining for a tenth of it
 # where the env can be reset to demonstration states).
 #

@@ -1,4 +1,4 @@
-# The paper's main table at a tenth of its budget (issue 27): Hopper, Walker2d, HalfCheetah and Ant at 100k env steps
+# The paper's main table at a tenth of its budget: Hopper, Walker2d, HalfCheetah and Ant at 100k env steps
 # per trial (the paper: 1M, 5 seeds), seeds 0-2, ER-only vs MoE-GUIDE with the DEFAULT RECIPE -- the same for every
 # env, fixed before running (pre-registered in bench/RESULTS.md, "Reduced table: pre-registration"). Written by hand.
 #

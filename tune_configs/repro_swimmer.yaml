@@ -12,9 +12,9 @@
 #     reward, <= ~0.35 per step); at 0.1 a demo-like pose pays at most 100 per episode against ~350 for swimming.
 #     Run on its own (`--only "MoE-GUIDE (calibrated, scale 0.1)"`) after the first three arms.
 #   * "calibrated, episodic novelty" / "calibrated, recent novelty": the calibrated arm with R_sim decayed per
-#     region (issue 20): 1/sqrt(n) of the region's visits in this episode, or in the episode's last 25 steps.
+#     region: 1/sqrt(n) of the region's visits in this episode, or in the episode's last 25 steps.
 #   * "calibrated, recent novelty, pretraining": the recent-novelty arm whose first 10k env steps start episodes from
-#     random demonstration states (the paper's pretraining, `pretrain_steps`); run on its own (`--only`) in session 10;
+#     random demonstration states (the paper's pretraining, `pretrain_steps`); run on its own (`--only`);
 #   * "ER+pretraining": its control, the same pretraining without any intrinsic reward (the paper's ER+pretraining).
 # Normalisation (both): the similarity model standardises states with the demo states' mean/std before the
 # reconstruction loss (normalize_states: true), so the thresholds are in units of standardised squared error.
@@ -64,7 +64,7 @@ variants:
     moe_guide: {method: moe_guide, l_min: auto, l_max: auto, steepness: 5, novelty: null}
   - label: MoE-GUIDE (calibrated, scale 0.1)
     moe_guide: {method: moe_guide, l_min: auto, l_max: auto, steepness: 5, scale: 0.1, novelty: null}
-  # Issue 20, part 5: the calibrated arm with the paper's appendix remedy for staying in rewarded states,
+  # The calibrated arm with the paper's appendix remedy for staying in rewarded states,
   # region-specific decay within an episode (SimHash regions of the standardised state, 16 bits, 1/sqrt(n)).
   - label: MoE-GUIDE (calibrated, episodic novelty)
     moe_guide: {method: moe_guide, l_min: auto, l_max: auto, steepness: 5, novelty: episodic}
@@ -73,7 +73,7 @@ variants:
   # (bench/novelty.py: the shipped expert keeps 83 %, a zero-action rollout 22 %; episodic counts: 31 % / 11 %).
   - label: MoE-GUIDE (calibrated, recent novelty)
     moe_guide: {method: moe_guide, l_min: auto, l_max: auto, steepness: 5, novelty: recent, novelty_window: 25}
-  # Issue 20, session 10: the best arm (recent novelty) with the paper's other tool, pretraining: for the first 10k
+  # The best arm (recent novelty) with the paper's other tool, pretraining: for the first 10k
   # env steps (a tenth of the run) episodes start from random demonstration states, so the buffer holds the demo
   # gait's region with its full R_sim before the agent starts from the env's own initial state (a near-still pose).
   - label: MoE-GUIDE (calibrated, recent novelty, pretraining)

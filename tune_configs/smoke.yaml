@@ -22,7 +22,7 @@ base:
     l_max: 0.1
     steepness: 20
     scale: 1
-    pretrain_steps: 0   # as before issue 27 (the default 'auto' would pretrain moe_guide for a tenth of the run)
+    pretrain_steps: 0   # as before the default recipe (the default 'auto' would pretrain moe_guide for a tenth of the run)
 variants:
   - label: ER-only
     moe_guide: {method: er}

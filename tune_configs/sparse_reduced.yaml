@@ -1,4 +1,4 @@
-# The paper's sparse, partially observable envs at a tenth of its budget (issue 28): SparseWalker2d, SparseHalfCheetah
+# The paper's sparse, partially observable envs at a tenth of its budget: SparseWalker2d, SparseHalfCheetah
 # and SparseAnt at 100k env steps per trial (the paper: 1M, 5 seeds), seeds 0-2, ER-only vs IR+pretraining vs MoE-GUIDE
 # with the DEFAULT RECIPE (the same as tune_configs/reduced.yaml's), fixed before running (pre-registered in
 # bench/RESULTS.md, "Sparse reduced table: pre-registration"). Written by hand.

@@ -46,10 +46,9 @@ def rollout(
             ``seed(s)`` (called with episode ``i``'s seed before its reset) (e.g.
             :class:`~rllib_moeguide.demos.oscillator.OpenLoopOscillator`, or
             :class:`~rllib_moeguide.demos.policy.CheckpointPolicy`).
-        episodes: Number of episodes; episode ``i`` is reset (env and controller) with seed ``seed + i``.
-        seed: Seed of the first episode.
-        max_steps: Cut episodes at this many steps (``None``: the env's own limit).
-        progress: Called as ``progress(episode_index, episode_return)`` after each episode.
+        episodes: Number of episodes; episode ``i`` is reset (env and controller) with seed ``seed + i``. seed: Seed
+        of the first episode. max_steps: Cut episodes at this many steps (``None``: the env's own limit). progress:
+        Called as ``progress(episode_index, episode_return)`` after each episode.
 
     Returns:
         :class:`Rollouts` whose demonstrations hold the observations ``s_0 ... s_{T-1}``

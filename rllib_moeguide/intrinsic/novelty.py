@@ -12,7 +12,7 @@ The hyperplanes are offset: unit normals with offsets uniform in ``[-spread, spr
 (standardised units, default 2: the demonstrations' +-2 std band). Plain SimHash planes all
 pass through the origin -- the demonstrations' mean -- so a body that jitters around the mean
 state crossed many of them at every step and was a new region almost every step: it kept
-91-100 % of its R_sim under either count, and RL agents found exactly that (issue 20,
+91-100 % of its R_sim under either count, and RL agents found exactly that (
 ``bench/behaviour.py``). With offsets the cells are spread over the demonstrations' range
 and such a jitter stays in one or a few (``bench/novelty.py``).
 

@@ -38,8 +38,8 @@ __all__ = ["MoEGuideConfig", "MoEGuide", "FAST_REPLAY", "SAC_LEARNERS", "SAMPLER
 FAST_REPLAY = ("flat", "episode")
 #: ``fast_path(learner=...)``: this package's SAC learner (same updates, cheaper) or RLlib's.
 SAC_LEARNERS = ("fast", "rllib")
-#: ``fast_path(sampler=...)``: RLlib's default EnvRunner connector pipelines run as one function each, or piece
-#: by piece.
+#: ``fast_path(sampler=...)``: RLlib's default EnvRunner connector pipelines run as one function each, or piece by
+#: piece.
 SAMPLERS = ("lean", "rllib")
 #: ``fast_path(env_runner=...)``: RLlib's SingleAgentEnvRunner with its metrics buffered per get_metrics(), or
 #: RLlib's own.

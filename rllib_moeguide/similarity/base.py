@@ -91,9 +91,9 @@ class SimilarityModel(nn.Module):
             then in units of standardised squared error.
     """
 
-    #: The name ``.moe_guide(similarity_model=...)`` and sweep files select this class by (None: not selectable by name;
-    #: the built-ins: ``"moe"``, ``"ae"``, ``"vae"``). A subclass that sets it is registered when its module is
-    #: imported.
+    #: The name ``.moe_guide(similarity_model=...)`` and sweep files select this class by (None: not selectable by
+    #: name; the built-ins: ``"moe"``, ``"ae"``, ``"vae"``). A subclass that sets it is registered when its module
+    #: is imported.
     registry_name: ClassVar[str | None] = None
     _registry: ClassVar[dict[str, type[SimilarityModel]]] = {}  # class name -> class (what a saved model names)
     _by_name: ClassVar[dict[str, type[SimilarityModel]]] = {}  # registry_name -> class

@@ -37,13 +37,12 @@ __all__ = ["main", "run"]
 COMPILE_CACHE_ENV = "TORCHINDUCTOR_CACHE_DIR"
 
 STEPS = "env_runners/num_env_steps_sampled_lifetime"
-#: Env steps per second and CPU core of the fast path, for --dry-run's cost estimate (bench/RESULTS.md, 2026-12-15).
+#: Planning rates for --dry-run's cost estimate, in env steps per second and CPU core: what the shipped sweeps made on
+#: the 2-core boxes this package is developed on -- fast-path SAC with 2 x 256 nets, one update per env step (the
+#: reduced-budget reproductions of bench/RESULTS.md), and PPO as tune_configs/ppo.yaml runs it (its section "PPO with
+#: and without MoE-GUIDE"; bench/ppo_throughput.py for one trial alone). Estimates for planning, not measurements of
+#: the machine at hand.
 STEPS_PER_CORE_SECOND = 45
-#: PPO's (``algorithm: ppo`` files), measured 2026-12-18: tune_configs/ppo.yaml's 12 trials (2048-step batches,
-#: 10 epochs
-#: of 64-sample minibatches, 2 x 64 nets, one torch thread, 6 at once on 2 cores) made 3.61M env steps in 1 h 36 min,
-#: ~310 per core-second (the maze's ~280, Swimmer's ~370); one trial alone makes ~500 per CPU-second
-#: (bench/ppo_throughput.py).
 PPO_STEPS_PER_CORE_SECOND = 310
 #: Env steps per core-second by a sweep file's ``algorithm:``, and what the figure is.
 RATES = {
@@ -300,8 +299,8 @@ def _plan_changes(experiment: str, plan: dict) -> list[str]:
         changes.append(f"stop_env_steps {old['stop_env_steps']} -> {plan['stop_env_steps']} (with --budget)")
     new_trials = json.loads(json.dumps(plan["trials"], default=repr))
     for name, sections in new_trials.items():
-        # Sweeps started before planned_env_steps existed: the key the CLI now adds from stop_env_steps (compared above)
-        # is not a change of the file.
+        # Sweeps started before planned_env_steps existed: the key the CLI now adds from stop_env_steps (compared
+        # above) is not a change of the file.
         stored = old["trials"].get(name, {}).get("moe_guide", {})
         if "planned_env_steps" not in stored:
             sections.get("moe_guide", {}).pop("planned_env_steps", None)
@@ -352,59 +351,91 @@ def _nodes_missing(directory: str) -> list[str]:
 
 
 def run(spec, *, output: str, stop: int, address: str | None, resume: bool, max_concurrent: int | None) -> int:
+    """Run (or, with ``resume``, continue) a validated sweep: the driver's data work, Ray, Tune, the report."""
     # Tune's newer console output ignores custom reporters; ours shows env, method, steps, return, beta.
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
     import ray
     from ray import tune
 
     from rllib_moeguide.tune.prepare import model_cache_dir, prepare_trials, publish
-    from rllib_moeguide.tune.recorder import EpisodeRecorder
-    from rllib_moeguide.tune.report import FINAL_EPISODES, write_report_at
-    from rllib_moeguide.tune.trial import MODEL_CACHE, trainable_for
 
     experiment = join(output, spec.name)
-    if resume and not tune.Tuner.can_restore(experiment):
-        print(f"error: --resume: no restorable sweep at {experiment} (run without --resume first)", file=sys.stderr)
-        return 2
-    if not resume and tune.Tuner.can_restore(experiment):  # Tune would add the new trials to the old run's directory
-        print(
-            f"error: {experiment} holds a sweep already: continue it with --resume, or give another --output (or name)",
-            file=sys.stderr,
-        )
-        return 2
     plan = _plan(spec, stop)
-    if resume:
-        changed = _plan_changes(experiment, plan)
-        if changed:
-            print(
-                f"error: --resume: the sweep at {experiment} was started with another plan: "
-                f"{'; '.join(changed)}. Tune would "
-                "run the old plan; restore the file as it was, or start the new plan in another --output",
-                file=sys.stderr,
-            )
-            return 2
+    refused = _refusal(tune, experiment, plan, resume)
+    if refused:
+        print(f"error: {refused}", file=sys.stderr)
+        return 2
     # Fitted models are cached on the driver only (trials get theirs by value): beside a local --output, else locally.
     cache = model_cache_dir(output)
     os.makedirs(cache, exist_ok=True)
     trials = [dict(trial, name=trial_label(trial)) for trial in spec.trials]  # name: shown in the progress table
     # The data work, once, on the driver: trials get their models and demonstrations by value (no shared disk needed).
     payloads = prepare_trials(trials, cache)
+    nodes = _start_ray(ray, address, _trial_env_vars(output))
+    if nodes > 1 and not is_uri(output):  # a URI is the cluster's to reach (credentials are the user's)
+        unseen = _nodes_missing(experiment)
+        if unseen:
+            ray.shutdown()
+            print(_unseen_output_error(output, unseen, nodes), file=sys.stderr)
+            return 2
+    publish(payloads)
+    tuner = _tuner(
+        tune,
+        spec,
+        trials,
+        cache=cache,
+        output=output,
+        stop=stop,
+        max_concurrent=max_concurrent,
+        experiment=experiment,
+        resume=resume,
+    )
+    if not resume:
+        write_text(join(experiment, PLAN_FILE), json.dumps(plan, indent=1))
+    started = time.monotonic()
+    results = tuner.fit()
+    ray.shutdown()  # flushes the trials' last log lines now, not after our summary
+    return _report_run(
+        spec, results, experiment=experiment, stop=stop, planned=len(trials), seconds=time.monotonic() - started
+    )
 
+
+def _refusal(tune, experiment: str, plan: dict, resume: bool) -> str | None:
+    """Why the sweep at ``experiment`` may not be started (or resumed) as asked, or None."""
+    if resume and not tune.Tuner.can_restore(experiment):
+        return f"--resume: no restorable sweep at {experiment} (run without --resume first)"
+    if not resume and tune.Tuner.can_restore(experiment):  # Tune would add the new trials to the old run's directory
+        return f"{experiment} holds a sweep already: continue it with --resume, or give another --output (or name)"
+    changed = _plan_changes(experiment, plan) if resume else None
+    if changed:
+        return (
+            f"--resume: the sweep at {experiment} was started with another plan: {'; '.join(changed)}. Tune would "
+            "run the old plan; restore the file as it was, or start the new plan in another --output"
+        )
+    return None
+
+
+def _trial_env_vars(output: str) -> dict:
+    """The environment of the trial processes: this package on their path, the shared compile cache, quiet output."""
     # Trials run in fresh worker processes: they must import this package from the same place.
     package_root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     env_vars = {"PYTHONPATH": os.pathsep.join(filter(None, [package_root, os.environ.get("PYTHONPATH")]))}
     if not is_uri(output) and COMPILE_CACHE_ENV not in os.environ:
         # fast_path(compile=True): trials (and restarts) share compiled kernels through one on-disk cache.
         env_vars[COMPILE_CACHE_ENV] = os.path.abspath(os.path.join(output, "torch_compile_cache"))
-    quiet = quiet_requested()
-    if quiet:  # the trial processes quiet themselves (rllib_moeguide.tune.trial)
+    if quiet_requested():  # the trial processes quiet themselves (rllib_moeguide.tune.trial)
         env_vars.update(
             {QUIET_ENV: "1", "PYTHONWARNINGS": os.environ.get("PYTHONWARNINGS", "ignore::DeprecationWarning")}
         )
+    return env_vars
+
+
+def _start_ray(ray, address: str | None, env_vars: dict) -> int:
+    """Start a local Ray instance or join ``address``; says which, and returns the number of live nodes."""
     init = dict(
         runtime_env={"env_vars": env_vars},
         include_dashboard=False,
-        logging_level=logging.WARNING if quiet else logging.INFO,
+        logging_level=logging.WARNING if quiet_requested() else logging.INFO,
     )
     if address:
         ray.init(address=address, **init)
@@ -413,23 +444,21 @@ def run(spec, *, output: str, stop: int, address: str | None, resume: bool, max_
     nodes = sum(1 for node in ray.nodes() if node.get("Alive"))
     where = f"joined the Ray cluster at {address}" if address else "started a local Ray instance"
     print(f"{where}: {nodes} node(s), {ray.cluster_resources().get('CPU', 0):g} CPUs", flush=True)
-    if nodes > 1 and not is_uri(output):  # a URI is the cluster's to reach (credentials are the user's)
-        unseen = _nodes_missing(experiment)
-        if unseen:
-            ray.shutdown()
-            print(
-                f"error: --output {output!r} is not visible on {len(unseen)} of {nodes} Ray node(s) "
-                f"({', '.join(unseen)}): Tune writes "
-                "checkpoints and results there from every node. On a cluster whose nodes share no filesystem, "
-                "give --output "
-                "a directory on a mount every node shares (NFS, a cloud filestore, ...) at the same path; "
-                "trials need nothing "
-                "else from the driver's disk (their models and demonstrations come from the driver)",
-                file=sys.stderr,
-            )
-            return 2
-    publish(payloads)
-    reporter = tune.CLIReporter(
+    return nodes
+
+
+def _unseen_output_error(output: str, unseen: list, nodes: int) -> str:
+    return (
+        f"error: --output {output!r} is not visible on {len(unseen)} of {nodes} Ray node(s) ({', '.join(unseen)}): "
+        "Tune writes checkpoints and results there from every node. On a cluster whose nodes share no filesystem, "
+        "give --output a directory on a mount every node shares (NFS, a cloud filestore, ...) at the same path; "
+        "trials need nothing else from the driver's disk (their models and demonstrations come from the driver)"
+    )
+
+
+def _reporter(tune):
+    """The console table: env, method / setting, seed, env steps, extrinsic return, beta, iteration."""
+    return tune.CLIReporter(
         metric_columns={
             STEPS: "env steps",
             RETURN: "extrinsic return",
@@ -445,45 +474,63 @@ def run(spec, *, output: str, stop: int, address: str | None, resume: bool, max_
         max_column_length=36,  # env ids such as rllib_moeguide/PointMaze_Medium-v0 whole, not "rllib_moeguide/_37b0"
         sort_by_metric=False,
     )
+
+
+def _tuner(
+    tune,
+    spec,
+    trials: list,
+    *,
+    cache: str,
+    output: str,
+    stop: int,
+    max_concurrent: int | None,
+    experiment: str,
+    resume: bool,
+):
+    """The Tuner of the sweep: restored from ``experiment`` with ``resume``, else a new grid over ``trials``."""
+    from rllib_moeguide.tune.recorder import EpisodeRecorder
+    from rllib_moeguide.tune.report import FINAL_EPISODES
+    from rllib_moeguide.tune.trial import MODEL_CACHE, trainable_for
+
     if resume:
-        tuner = tune.Tuner.restore(experiment, trainable=trainable_for(spec.algorithm), resume_errored=True)
-    else:
-        tuner = tune.Tuner(
-            trainable_for(spec.algorithm),
-            param_space={"trial": tune.grid_search(trials), MODEL_CACHE: cache, FINAL_EPISODES: spec.final_episodes},
-            tune_config=tune.TuneConfig(
-                max_concurrent_trials=max_concurrent,
-                reuse_actors=False,
-                trial_name_creator=_trial_name,
-                trial_dirname_creator=_trial_name,
+        return tune.Tuner.restore(experiment, trainable=trainable_for(spec.algorithm), resume_errored=True)
+    return tune.Tuner(
+        trainable_for(spec.algorithm),
+        param_space={"trial": tune.grid_search(trials), MODEL_CACHE: cache, FINAL_EPISODES: spec.final_episodes},
+        tune_config=tune.TuneConfig(
+            max_concurrent_trials=max_concurrent,
+            reuse_actors=False,
+            trial_name_creator=_trial_name,
+            trial_dirname_creator=_trial_name,
+        ),
+        run_config=tune.RunConfig(
+            name=spec.name,
+            storage_path=output,
+            stop={STEPS: stop},
+            checkpoint_config=tune.CheckpointConfig(
+                checkpoint_frequency=spec.checkpoint_every, checkpoint_at_end=True, num_to_keep=2
             ),
-            run_config=tune.RunConfig(
-                name=spec.name,
-                storage_path=output,
-                stop={STEPS: stop},
-                checkpoint_config=tune.CheckpointConfig(
-                    checkpoint_frequency=spec.checkpoint_every, checkpoint_at_end=True, num_to_keep=2
-                ),
-                failure_config=tune.FailureConfig(max_failures=spec.max_failures),
-                progress_reporter=reporter,
-                callbacks=[EpisodeRecorder()],  # every trial's episodes.csv
-                verbose=1,
-            ),
-        )
-    if not resume:
-        write_text(join(experiment, PLAN_FILE), json.dumps(plan, indent=1))
-    started = time.monotonic()
-    results = tuner.fit()
+            failure_config=tune.FailureConfig(max_failures=spec.max_failures),
+            progress_reporter=_reporter(tune),
+            callbacks=[EpisodeRecorder()],  # every trial's episodes.csv
+            verbose=1,
+        ),
+    )
+
+
+def _report_run(spec, results, *, experiment: str, stop: int, planned: int, seconds: float) -> int:
+    """Write the sweep's report, print its tables and closing lines; 0 if every planned trial finished, else 1."""
+    from rllib_moeguide.tune.report import write_report_at
+
     errors = [r for r in results if r.error is not None]
     finished = sum(
         1
         for r in results
         if r.error is None and (r.metrics or {}).get("env_runners", {}).get("num_env_steps_sampled_lifetime", 0) >= stop
     )
-    ray.shutdown()  # flushes the trials' last log lines now, not after our summary
     # Against the planned trials, not Tune's results: with max_concurrent, Tune creates trials as slots free up, so
     # an interrupt before the last ones started leaves them out of `results` altogether.
-    planned = len(trials)
     status = (
         None
         if finished >= planned
@@ -498,7 +545,7 @@ def run(spec, *, output: str, stop: int, address: str | None, resume: bool, max_
             report.per_trial,
             experiment=experiment,
             report_dir=written_to,
-            seconds=time.monotonic() - started,
+            seconds=seconds,
             stop_env_steps=stop,
             reading=spec.reading,
             status=status,

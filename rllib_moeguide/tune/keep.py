@@ -12,10 +12,10 @@ those, per trial, into ``DEST/<trial>/``:
   results carry, too) and Tune's timing (:data:`rllib_moeguide.tune.report.TIMING_KEYS`, so the run time
   stays checkable). Tune's full lines are ~10-20 KB each; these are ~0.4 KB.
 
-``DEST`` is then itself a sweep directory the report and ``bench/reproduction.py`` read, with the same
-tables (checkpoint-dependent extras such as the point mazes' ``trajectories.png`` aside). Trials of
-several runs kept into one ``DEST`` -- e.g. a long sweep run one trial per session with ``--seeds`` and
-``--only`` -- are reported together::
+``DEST`` is then itself a sweep directory the report and ``bench/reproduction.py`` read, with the same tables
+(checkpoint-dependent extras such as the point mazes' ``trajectories.png`` aside). Trials of several runs kept into
+one ``DEST`` -- e.g. a long sweep run one trial per session with ``--seeds`` and ``--only`` -- are reported
+together::
 
     python -m rllib_moeguide.tune --config tune_configs/sparse_reduced.yaml --env rllib_moeguide/SparseAnt-v5 \\
         --only MoE-GUIDE --seeds 0 --budget 3 --output results/ant-moe-s0

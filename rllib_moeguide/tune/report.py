@@ -490,9 +490,8 @@ def read_results(path: str) -> list[dict]:
 
 def training_seconds(results: Iterable[dict]) -> float | None:
     """Seconds a trial spent in its training iterations: Tune's ``time_this_iter_s`` summed over the last line of each
-    iteration (:func:`result_lines`; a resumed trial's repeated iterations count once, as the run that
-    continued); None if
-    its lines carry no timing (e.g. trials kept before ``tune.keep`` kept :data:`TIMING_KEYS`).
+    iteration (:func:`result_lines`; a resumed trial's repeated iterations count once, as the run that continued);
+    None if its lines carry no timing (e.g. trials kept before ``tune.keep`` kept :data:`TIMING_KEYS`).
 
     Ray's start, the similarity fit and the model's load before the first iteration are not in it.
     """

@@ -84,8 +84,8 @@ SECTIONS = (
     "moe_guide",
     "fast_path",
 )
-#: ``algorithm:`` -> the config class its trials build (module, class name); sections a class has no builder for
-#: are refused.
+#: ``algorithm:`` -> the config class its trials build (module, class name); sections a class has no builder for are
+#: refused.
 ALGORITHMS = {
     "sac": ("rllib_moeguide.rllib.sac", "MoEGuideConfig"),
     "ppo": ("rllib_moeguide.rllib.ppo", "MoEGuidePPOConfig"),
@@ -589,13 +589,12 @@ def set_cpus_per_trial(spec: SweepSpec, cpus: float) -> list[float]:
     ``cpus``.
 
     A trial runs torch with as many intra-op threads as whole CPUs in that bundle (see
-    :func:`rllib_moeguide.tune.trial._limit_torch_threads`, which reads it through :func:`main_bundle_cpus`), so
-    one long trial alone on a small machine
-    can use all of it (``--cpus-per-trial 2`` on 2 cores), where the files' small requests (0.2, so that
-    many trials share the machine) give it one thread. RLlib counts that bundle as the larger of
-    ``num_cpus_for_main_process`` and, with a local Learner (``num_learners: 0``), ``num_cpus_per_learner``:
-    both are set. Only resources change, not the run's maths; Tune then runs as many trials at once as
-    fit. Returns each trial's bundle before.
+    :func:`rllib_moeguide.tune.trial._limit_torch_threads`, which reads it through :func:`main_bundle_cpus`), so one
+    long trial alone on a small machine can use all of it (``--cpus-per-trial 2`` on 2 cores), where the files'
+    small requests (0.2, so that many trials share the machine) give it one thread. RLlib counts that bundle as the
+    larger of ``num_cpus_for_main_process`` and, with a local Learner (``num_learners: 0``),
+    ``num_cpus_per_learner``: both are set. Only resources change, not the run's maths; Tune then runs as many
+    trials at once as fit. Returns each trial's bundle before.
     """
     before = []
     for trial in spec.trials:

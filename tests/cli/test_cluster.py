@@ -1,4 +1,4 @@
-"""A sweep on a two-node Ray cluster whose worker node does not see the driver's files (issue 19).
+"""A sweep on a two-node Ray cluster whose worker node does not see the driver's files.
 
 Both nodes run on this machine; the worker node is started in a private mount namespace
 (``unshare -m``) with a tmpfs mounted over the directory of the user's demonstration file, so

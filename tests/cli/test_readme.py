@@ -66,8 +66,8 @@ def test_rllib_example_runs(tmp_path):
 def test_ppo_example_runs(tmp_path):
     block = next(b for b in BLOCKS if "MoEGuidePPOConfig()" in b and "build_algo" in b)
     assert '.environment("Swimmer-v5")' in block and "planned_env_steps=300_000)" in block and "algo.train()" in block
-    # Smaller than RLlib's PPO defaults (4000-step batches, 30 epochs) and a shorter fit, to keep the suite
-    # short; the rest verbatim.
+    # Smaller than RLlib's PPO defaults (4000-step batches, 30 epochs) and a shorter fit, to keep the suite short;
+    # the rest verbatim.
     code = (
         block.replace(
             '.environment("Swimmer-v5")',

@@ -482,9 +482,9 @@ def test_report_counts_checkpoint_episodes_over_the_whole_run(tmp_path):
 
 
 def test_report_counts_the_pretraining_episodes_that_reached_a_checkpoint(tmp_path):
-    """Whether pretraining itself crosses a checkpoint (issue 28's first diagnosis; the paper: never): the episodes that
-    ended in an iteration at whose end the trial was still pretraining (result.json's moe_guide/pretraining), and how
-    many of them reached one; no figure where the results do not log the phase."""
+    """Whether pretraining itself crosses a checkpoint (the sparse table's first diagnosis; the paper: never): the
+    episodes that ended in an iteration at whose end the trial was still pretraining (result.json's
+    moe_guide/pretraining), and how many of them reached one; no figure where the results do not log the phase."""
     import pandas as pd
 
     from rllib_moeguide.tune.episodes import append_episodes
@@ -572,8 +572,8 @@ def test_report_counts_falls_in_sparse_locomotion_envs(tmp_path):
         and per_trial.loc[trials[0].name, "furthest_x_progress"] == 4.25
     )
     assert "Final mean x progress" in (experiment / "report" / "final_x_progress.md").read_text()
-    # Without an env_config limit (as the sweep files run them) the wrapped dense env's 1000 steps is the limit:
-    # all fell.
+    # Without an env_config limit (as the sweep files run them) the wrapped dense env's 1000 steps is the limit: all
+    # fell.
     for trial in trials:
         params = json.loads((trial / "params.json").read_text())
         params["trial"]["sections"]["environment"] = {"env": "rllib_moeguide/SparseAnt-v5"}
@@ -597,8 +597,8 @@ def test_report_on_a_missing_dir():
 
 
 def test_quickstart_smoke_run_ends_with_a_summary_a_newcomer_can_read(tmp_path):
-    """`make run`'s sweep at 15 % of its budget (720 env steps a trial, past the learning start): all 6 trials,
-    the summary."""
+    """`make run`'s sweep at 15 % of its budget (720 env steps a trial, past the learning start) on two of its three
+    seeds (both arms, a std over seeds in every row: what the summary needs), the summary."""
     proc = run(
         "rllib_moeguide.tune",
         "--config",
@@ -607,16 +607,19 @@ def test_quickstart_smoke_run_ends_with_a_summary_a_newcomer_can_read(tmp_path):
         str(tmp_path),
         "--budget",
         "0.15",
+        "--seeds",
+        "0",
+        "1",
         timeout=900,
     )
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     per_trial = (tmp_path / "quickstart" / "report" / "final_per_trial.csv").read_text().splitlines()
-    assert len(per_trial) == 1 + 6 and all("rllib_moeguide/PointMaze_Medium-v0" in line for line in per_trial[1:])
+    assert len(per_trial) == 1 + 4 and all("rllib_moeguide/PointMaze_Medium-v0" in line for line in per_trial[1:])
     closing = proc.stdout[proc.stdout.index("== quickstart: ") :]
     lines = closing.splitlines()
     assert (
-        lines[0].startswith("== quickstart: 6 trial(s) finished in ")
-        and "2 method(s)/setting(s) x 3 seed(s), 720 env steps each" in lines[0]
+        lines[0].startswith("== quickstart: 4 trial(s) finished in ")
+        and "2 method(s)/setting(s) x 2 seed(s), 720 env steps each" in lines[0]
     )
     assert lines[1] == (
         "rllib_moeguide/PointMaze_Medium-v0 -- final extrinsic return (each trial: mean of its last 10 episodes; "
@@ -643,7 +646,7 @@ def test_quickstart_smoke_run_ends_with_a_summary_a_newcomer_can_read(tmp_path):
         str(tmp_path / "quickstart"), pd.read_csv(tmp_path / "quickstart" / "report" / "final_per_trial.csv")
     )
     layout, start, _, _ = MAZES["medium"]
-    assert len(paths) == 6 and all(len(p) == 121 for p in paths.values())  # 120 agent steps + the reset
+    assert len(paths) == 4 and all(len(p) == 121 for p in paths.values())  # 120 agent steps + the reset
     assert all(abs(p[0] - maze_cell_xy(layout, *start)).max() < 0.5 for p in paths.values())
 
 
@@ -806,9 +809,8 @@ def test_an_interrupt_before_later_trials_exist_still_counts_them(tmp_path):
     and "1 of 1" -- exit 0 -- when the interrupt fell between the two)."""
     text = open(os.path.join(CONFIGS, "smoke.yaml")).read().replace("max_concurrent: 2", "max_concurrent: 1")
     # 30 iterations of 100 env steps: the interrupt lands inside the first trial on a fast or a loaded box (a
-    # minimum time
-    # per iteration would not do: the fast path fills it with more steps, and a loaded driver may handle the interrupt
-    # after the trial has already reached its stop -- "1 of 2").
+    # minimum time per iteration would not do: the fast path fills it with more steps, and a loaded driver may
+    # handle the interrupt after the trial has already reached its stop -- "1 of 2").
     text = text.replace("stop_env_steps: 400", "stop_env_steps: 3000")
     assert "stop_env_steps: 3000" in text
     # Interrupted during the first trial, after its first result: the second does not exist yet.

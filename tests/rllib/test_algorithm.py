@@ -702,8 +702,8 @@ class TestAutoThresholds:
             assert (mapping.l_min, mapping.l_max) == (expected.l_min, expected.l_max)
             result = algo.train()["moe_guide"]
             assert result["num_r_sim_computed_lifetime"] > 0
-            # Calibrated thresholds bring novelty="recent" by default (novelty="auto"): the buffer decays R_sim
-            # per region.
+            # Calibrated thresholds bring novelty="recent" by default (novelty="auto"): the buffer decays R_sim per
+            # region.
             assert algo.local_replay_buffer.novelty == "recent" and 0 < result["added_novelty_factor_mean"] <= 1
         finally:
             algo.stop()

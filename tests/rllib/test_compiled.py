@@ -138,8 +138,8 @@ class TestCompiledUpdate:
         assert report["same_as_eager"] is True
 
 
-#: Builds the fast SAC module for Pendulum-v1 (no Ray needed), breaks inductor's compiler, calls CompiledSACLoss
-#: 3 times.
+#: Builds the fast SAC module for Pendulum-v1 (no Ray needed), breaks inductor's compiler, calls CompiledSACLoss 3
+#: times.
 FAILING_COMPILE = """
 import json, sys, warnings
 import gymnasium as gym, torch

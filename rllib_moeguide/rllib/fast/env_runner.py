@@ -6,7 +6,7 @@ between samples, weights seq no, the sample timer, the module's inference timer 
 step, eight step and episode counters) and a Prometheus counter increment, and calls every
 episode callback hook per env step whether anything listens or not. On the fast path
 (:mod:`rllib_moeguide.rllib.fast.training`) ``sample()`` runs once per env step, so that is
-paid per env step (issue 18 measured ``sample()`` at ~1.6 ms per env step against 0.08 ms
+paid per env step (measured: ``sample()`` at ~1.6 ms per env step against 0.08 ms
 for the raw ``env.step``).
 
 :class:`LeanSingleAgentEnvRunner` steps the vector env and builds RLlib's own

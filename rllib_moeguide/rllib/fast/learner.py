@@ -186,20 +186,18 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         """``Learner.update`` for one ready ``MultiAgentBatch`` of a single Learner: the same steps, without the
         iterator.
 
-        For that case RLlib's ``update`` wraps the batch in a ``TrainingData`` (validated,
-        refs resolved), scans every column twice for numpy arrays, negotiates an update
-        plan (for Learner groups), builds a one-item minibatch iterator and toggles
-        slicing flags that stateless modules do not use: ~0.4 ms per update here (issue
-        31). This does what remains, in RLlib's order -- tensors from the batch
-        (``_convert_batch_type``), ``_weights_seq_no``, ``before_gradient_based_update``,
-        ``_update`` (timed for Ray's metrics), the Prometheus and steps-trained metrics,
-        each module's total loss (window 1), ``after_gradient_based_update``, the reduce
-        unless ``_no_metrics_reduce`` -- so weights, optimizer state and metrics come out
-        the same. With ``defer_loss_stats`` the steps-trained metrics and total loss are kept
+        For that case RLlib's ``update`` wraps the batch in a ``TrainingData`` (validated, refs resolved), scans
+        every column twice for numpy arrays, negotiates an update plan (for Learner groups), builds a one-item
+        minibatch iterator and toggles slicing flags that stateless modules do not use: ~0.4 ms per update here.
+        This does what remains, in RLlib's order -- tensors from the batch (``_convert_batch_type``),
+        ``_weights_seq_no``, ``before_gradient_based_update``, ``_update`` (timed for Ray's metrics), the Prometheus
+        and steps-trained metrics, each module's total loss (window 1), ``after_gradient_based_update``, the reduce
+        unless ``_no_metrics_reduce`` -- so weights, optimizer state and metrics come out the same. With
+        ``defer_loss_stats`` the steps-trained metrics and total loss are kept
         (:class:`~rllib_moeguide.rllib.fast.deferred_metrics.DeferredMetrics`) and logged by
-        :meth:`log_deferred_loss_stats`, before the fast path's reduce. Anything else (episodes, several
-        batches, epochs or minibatches, Learner
-        groups, ``policies_to_train``, modules missing or empty, sequences) goes to RLlib's.
+        :meth:`log_deferred_loss_stats`, before the fast path's reduce. Anything else (episodes, several batches,
+        epochs or minibatches, Learner groups, ``policies_to_train``, modules missing or empty, sequences) goes to
+        RLlib's.
         """
         if kwargs or not self.one_batch_update or not self._is_one_ready_batch(batch):
             return super().update(batch=batch, timesteps=timesteps, _no_metrics_reduce=_no_metrics_reduce, **kwargs)

@@ -36,9 +36,8 @@ __all__ = ["EpisodeGuidance", "BONUS", "ON_POLICY_COMPOSITIONS"]
 
 #: The episode column (``extra_model_outputs`` key, then a train-batch column) holding beta_t * R_sim per step.
 BONUS = "moe_guide_bonus"
-#: The reward compositions an on-policy learner can take: a method's intrinsic reward must be R_sim (RND/ICM
-#: train online
-#: modules on replayed batches; rllib_moeguide.methods declares which methods PPO supports).
+#: The reward compositions an on-policy learner can take: a method's intrinsic reward must be R_sim (RND/ICM train
+#: online modules on replayed batches; rllib_moeguide.methods declares which methods PPO supports).
 ON_POLICY_COMPOSITIONS = tuple(name for name in method_names("ppo") if not get_method(name).must_pretrain)
 
 

@@ -6,11 +6,10 @@ exploration figures.
     python -m rllib_moeguide.tools.gridworld gaps --out results/gridworld/ --gaps 0 2 5 10
     python -m rllib_moeguide.tools.gridworld landscape --out results/gridworld/   # 3-D loss landscape, 1/2/5/11 experts
 
-Each writes a PNG (visit heatmap per panel on one colour scale with its colour bar; a
-legend for walls, never-visited cells, demonstration states, start and goal; seed 0) and a table over
-``--seeds`` layouts+agents
-(coverage of free cells, steps to reach the goal, share of steps within one cell of a
-demonstration state) as CSV and Markdown, and prints it.
+Each writes a PNG (visit heatmap per panel on one colour scale with its colour bar; a legend for walls,
+never-visited cells, demonstration states, start and goal; seed 0) and a table over ``--seeds`` layouts+agents
+(coverage of free cells, steps to reach the goal, share of steps within one cell of a demonstration state) as CSV
+and Markdown, and prints it.
 """
 
 from __future__ import annotations
