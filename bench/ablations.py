@@ -34,7 +34,6 @@ import pandas as pd
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from reduced_table import cell, plot_arms, verdict  # noqa: E402
-
 from results import write_section  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -37,8 +37,6 @@ import pandas as pd
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from reduced_table import cell, plot_arms, verdict  # noqa: E402
-from sparse_table import PAPER  # noqa: E402
-
 from results import write_table  # noqa: E402
 from rllib_moeguide.tune.report import (
     RESULT_FILE,
@@ -49,6 +47,7 @@ from rllib_moeguide.tune.report import (
     trial_meta,
 )
 from rllib_moeguide.tune.summary import format_duration  # noqa: E402
+from sparse_table import PAPER  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ENV = "rllib_moeguide/SparseAnt-v5"

@@ -37,7 +37,6 @@ import pandas as pd
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from reduced_table import cell, plot_arms, verdict  # noqa: E402
-
 from results import write_table  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))

@@ -14,9 +14,8 @@ import statistics
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from throughput import ENV, GOAL_GUIDED, GUIDED_PAIR, guidance_cost, round_parser, run_rounds  # noqa: E402
-
 from results import write_section  # noqa: E402
+from throughput import ENV, GOAL_GUIDED, GUIDED_PAIR, guidance_cost, round_parser, run_rounds  # noqa: E402
 
 
 def parse(description: str):

@@ -15,6 +15,7 @@ import statistics
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from results import write_section  # noqa: E402
 from throughput import (
     COMPILED,
     COMPILED_UNIFORM,
@@ -27,8 +28,6 @@ from throughput import (
     round_parser,
     run_rounds,
 )  # noqa: E402,E501
-
-from results import write_section  # noqa: E402
 
 
 def parse(description: str):

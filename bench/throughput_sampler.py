@@ -15,9 +15,8 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from throughput import ENV, LEARNING_STARTS, RLlibRunner, rllib_configs, round_parser, time_phases  # noqa: E402
-
 from results import write_section  # noqa: E402
+from throughput import ENV, LEARNING_STARTS, RLlibRunner, rllib_configs, round_parser, time_phases  # noqa: E402
 
 
 def parse(description: str):

@@ -45,9 +45,8 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from throughput import ENV, LEARNING_STARTS, BareSAC, RLlibRunner, rllib_configs, round_parser  # noqa: E402
-
 from results import run_child, write_section  # noqa: E402
+from throughput import ENV, LEARNING_STARTS, BareSAC, RLlibRunner, rllib_configs, round_parser  # noqa: E402
 
 GOAL_BARE, GOAL_SB3, GOAL_SBX, GOAL_SBX_PRIORITIZED = 0.95, 1.2, 1.0, 0.95
 BARE, SB3, SBX = "bare torch SAC", "SB3 SAC", "SBX SAC (JAX)"

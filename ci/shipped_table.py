@@ -12,7 +12,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "ci"))
 import doc_blocks  # noqa: E402
-
 from rllib_moeguide.demos.shipped import shipped_tiers  # noqa: E402
 
 NAME = "shipped-table"

@@ -16,7 +16,6 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 sys.path.insert(0, os.path.join(ROOT, "ci"))
 import doc_blocks  # noqa: E402
-
 from rllib_moeguide.rllib.quiet import quiet_libraries  # noqa: E402
 from rllib_moeguide.tune.cli import PPO_STEPS_PER_CORE_SECOND, RATES, STEPS_PER_CORE_SECOND  # noqa: E402
 from rllib_moeguide.tune.sweep import load_sweep  # noqa: E402
