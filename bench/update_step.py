@@ -61,6 +61,7 @@ class Update:
             target.load_state_dict(critic.state_dict())
             target.requires_grad_(False)
         self.log_alpha = torch.zeros(1, requires_grad=True)
+        self.losses = self._losses_backward  # compiled alone in "compiled losses"
         fused = {"fused": True} if variant == "eager, fused Adam" else {}
         self.q_opt = torch.optim.Adam([p for c in self.critics for p in c.parameters()], lr=LR, **fused)
         self.pi_opt = torch.optim.Adam(self.actor.parameters(), lr=LR, **fused)
@@ -72,15 +73,11 @@ class Update:
             torch.randn(BATCH, OBS),
             torch.zeros(BATCH),
         )
-        if variant.startswith("compiled step"):
-            if variant.endswith("stacked critics"):
-                self._stack()
-            self.step = torch.compile(self._step)
-        elif variant == "compiled losses":
+        if variant == "compiled losses":
             self.losses = torch.compile(self._losses_backward)
-            self.step = self._eager_optimizers
-        else:
-            self.step = self._step
+        if variant.endswith("stacked critics"):
+            self._stack()
+        self.step = torch.compile(self._step) if variant.startswith("compiled step") else self._step
 
     # -- the maths
     def _policy(self, obs):
@@ -125,13 +122,6 @@ class Update:
             return list(self.stacked[0].values())
         return [p for c in self.critics for p in c.parameters()]
 
-    def _eager_optimizers(self):
-        for opt in (self.q_opt, self.pi_opt, self.a_opt):
-            opt.zero_grad(set_to_none=False)
-        out = self.losses()
-        self._apply()
-        return out
-
     def _apply(self):
         for opt in (self.q_opt, self.pi_opt, self.a_opt):
             opt.step()
@@ -147,7 +137,7 @@ class Update:
     def _step(self):
         for opt in (self.q_opt, self.pi_opt, self.a_opt):
             opt.zero_grad(set_to_none=False)
-        out = self._losses_backward()
+        out = self.losses()
         self._apply()
         return out
 
