@@ -1,6 +1,6 @@
 """What one SAC update costs on this CPU, written several ways, in one process: where SBX's update lead comes from.
 
-    python bench/update_step.py [--rounds 5] [--updates 200] [--no-write] [--note TEXT]
+    python bench/update_step.py [--part update|optimizer] [--rounds 5] [--updates 200] [--no-write] [--note TEXT]
 
 The maths of every variant is the bare torch loop's update in ``bench/throughput.py`` (Hopper-v5's sizes: 11
 observation and 3 action features, batch 256, 2 x 256 ReLU actor and twin critics on concat(obs, action), Adam lr
@@ -10,12 +10,17 @@ data). Variants:
 
 * ``eager``: torch as the bare loop writes it (Adam's default foreach implementation);
 * ``eager, fused Adam``: the same with ``torch.optim.Adam(fused=True)`` (one kernel per parameter group);
-* ``compiled losses``: the losses and their backward passes in one ``torch.compile``-d function, Adam and the target
-  update eager (what ``fast_path(compile=True)`` compiles today);
+* ``compiled losses``: the losses and their backward passes in one ``torch.compile``-d function, Adam (fused, as the
+  fast learner's) and the target update eager (what ``fast_path(compile=True)`` compiles today);
 * ``compiled step``: the whole update -- losses, backward, the three Adam steps and the target update -- in one
   ``torch.compile``-d function;
 * ``compiled step, stacked critics``: the same with both critics (and both targets) as one stacked network
   (``torch.func.functional_call`` over ``stack_module_state``, ``vmap``-ed), the form SBX's critics take.
+
+``--part optimizer`` times only what follows the backward pass -- the three Adam steps and the Polyak update, on
+fixed gradients -- as torch's default Adam (``foreach``) eager, fused Adam eager (the fast learner's), and torch's
+default Adam and the Polyak update in one ``torch.compile`` (what the ``compiled step`` variant adds to the compiled
+losses); it writes the section "optimizer step variants".
 
 Each round times ``--updates`` updates of every variant (after a warm-up that compiles), in turn, the order rotated
 per round; reported: the median ms per update over rounds and each variant's ratio to eager (median of per-round
@@ -37,6 +42,7 @@ from results import add_note_option, machine, write_section  # noqa: E402
 OBS, ACT, BATCH, HIDDEN = 11, 3, 256, 256
 GAMMA, TAU, LR = 0.99, 0.005, 3e-4
 VARIANTS = ("eager", "eager, fused Adam", "compiled losses", "compiled step", "compiled step, stacked critics")
+OPTIMIZER_VARIANTS = ("default Adam, eager", "fused Adam, eager", "default Adam, compiled")
 
 
 def _mlp(nn, inp: int, out: int):
@@ -62,7 +68,8 @@ class Update:
             target.requires_grad_(False)
         self.log_alpha = torch.zeros(1, requires_grad=True)
         self.losses = self._losses_backward  # compiled alone in "compiled losses"
-        fused = {"fused": True} if variant == "eager, fused Adam" else {}
+        # The fast learner's Adam is fused (so "compiled losses" is its form); the compiled step compiles the default.
+        fused = {"fused": True} if variant in ("eager, fused Adam", "compiled losses") else {}
         self.q_opt = torch.optim.Adam([p for c in self.critics for p in c.parameters()], lr=LR, **fused)
         self.pi_opt = torch.optim.Adam(self.actor.parameters(), lr=LR, **fused)
         self.a_opt = torch.optim.Adam([self.log_alpha], lr=LR, **fused)
@@ -161,21 +168,72 @@ class Update:
         return time.perf_counter() - start
 
 
+class OptimizerStep:
+    """The three Adam steps and the Polyak update of SAC's update on fixed gradients, in one of
+    :data:`OPTIMIZER_VARIANTS`."""
+
+    def __init__(self, variant: str, seed: int = 0) -> None:
+        import torch
+        from torch import nn
+
+        torch.manual_seed(seed)
+        actor = _mlp(nn, OBS, 2 * ACT)
+        critics, targets = [_mlp(nn, OBS + ACT, 1) for _ in range(2)], [_mlp(nn, OBS + ACT, 1) for _ in range(2)]
+        groups = [list(actor.parameters()), [p for c in critics for p in c.parameters()], [torch.zeros(1)]]
+        kind = {"fused": True} if variant.startswith("fused") else {"foreach": True}
+        for group in groups:
+            for p in group:
+                p.requires_grad_(True)
+                p.grad = torch.randn_like(p) * 1e-3
+        self.optimizers = [torch.optim.Adam(group, lr=LR, **kind) for group in groups]
+        self.targets = [p.data for t in targets for p in t.parameters()]
+        self.mains = [p.data for c in critics for p in c.parameters()]
+        self.torch = torch
+        self.step = torch.compile(self._step) if variant.endswith("compiled") else self._step
+
+    def _step(self) -> None:
+        for optimizer in self.optimizers:
+            optimizer.step()
+        self.torch._foreach_lerp_(self.targets, self.mains, TAU)
+
+    def __call__(self, updates: int) -> float:
+        """Seconds for ``updates`` steps."""
+        start = time.perf_counter()
+        for _ in range(updates):
+            self.step()
+        return time.perf_counter() - start
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument(
+        "--part",
+        choices=("update", "optimizer"),
+        default="update",
+        help="update: the whole update's variants; optimizer: only the Adam steps and the Polyak update",
+    )
     parser.add_argument("--rounds", type=int, default=5, help="timed rounds (every variant once per round)")
     parser.add_argument("--updates", type=int, default=200, help="updates per variant per round")
-    parser.add_argument("--only", action="append", choices=VARIANTS, help="run only these variants (repeatable)")
+    parser.add_argument(
+        "--only",
+        action="append",
+        choices=VARIANTS + OPTIMIZER_VARIANTS,
+        help="run only these variants (repeatable; of the --part chosen)",
+    )
     parser.add_argument("--no-write", action="store_true", help="print only")
     add_note_option(parser)
     args = parser.parse_args()
     if args.rounds < 1 or args.updates < 1:
         parser.error(f"--rounds {args.rounds} / --updates {args.updates}: both must be >= 1")
-    variants = args.only or list(VARIANTS)
+    part_variants, build = (VARIANTS, Update) if args.part == "update" else (OPTIMIZER_VARIANTS, OptimizerStep)
+    wrong = [name for name in args.only or () if name not in part_variants]
+    if wrong:
+        parser.error(f"--only {wrong[0]!r} is not a variant of --part {args.part} (those: {', '.join(part_variants)})")
+    variants = args.only or list(part_variants)
     updates = {}
     for name in variants:
         start = time.perf_counter()
-        updates[name] = Update(name)
+        updates[name] = build(name)
         updates[name](20)  # warm-up: compiles the compiled variants
         print(f"{name}: built and warmed up in {time.perf_counter() - start:.1f} s", flush=True)
     ms = {name: [] for name in variants}
@@ -186,7 +244,7 @@ def main() -> int:
         print(
             f"round {round_ + 1}/{args.rounds}: " + ", ".join(f"{n} {ms[n][-1]:.2f} ms" for n in variants), flush=True
         )
-    base = "eager" if "eager" in variants else variants[0]
+    base = variants[0] if part_variants[0] not in variants else part_variants[0]
     lines = [
         f"| variant | median ms per update | vs {base} (median of per-round ratios) | per round (ms) |",
         "|---|---:|---:|---|",
@@ -199,12 +257,17 @@ def main() -> int:
     table = "\n".join(lines)
     print(table)
     if not args.no_write:
-        body = (
-            f"SAC's update (bench/throughput.py's bare-loop maths) at Hopper-v5's sizes, batch {BATCH}, 2 x {HIDDEN} "
-            f"nets, {args.rounds} rounds of {args.updates} updates per variant in one process, order rotated per "
-            f"round; machine: {machine()}. A ratio above 1: faster than {base}.\n\n{table}"
+        what = (
+            "SAC's update (bench/throughput.py's bare-loop maths)"
+            if args.part == "update"
+            else "The three Adam steps and the Polyak update of SAC's update (fixed gradients)"
         )
-        write_section("update step variants", body, notes=args.note)
+        body = (
+            f"{what} at Hopper-v5's sizes, batch {BATCH}, 2 x {HIDDEN} nets, {args.rounds} rounds of {args.updates} "
+            f"per variant in one process, order rotated per round; machine: {machine()}. A ratio above 1: faster "
+            f"than {base}.\n\n{table}"
+        )
+        write_section(f"{'update' if args.part == 'update' else 'optimizer'} step variants", body, notes=args.note)
     return 0
 
 
