@@ -23,7 +23,9 @@ threads (``--threads N``: every row with N intra-op threads, checked after the t
   the two above -- the like-for-like row;
 * ``fast path, prioritized``: the same with RLlib's default prioritized replay;
 * ``fast path, uniform, RLlib EnvRunner``: ``fast_path(env_runner="rllib")`` (RLlib's own
-  ``SingleAgentEnvRunner`` in place of the lean one): what the lean runner gives.
+  ``SingleAgentEnvRunner`` in place of the lean one): what the lean runner gives;
+* ``fast path, uniform, glibc allocator defaults``: ``fast_path(keep_freed_memory=False)``: what keeping freed
+  memory for reuse gives (the other fast rows keep it, the default; the bare loop and SB3 run on glibc's defaults).
 
 Each row also says where its time goes per env step: the update (replay sampling and the gradient step: SB3's and
 SBX's ``train``, the bare loop's ``_update``, the fast path's ``buffer.sample`` + ``learner.update``) and the rest
@@ -50,12 +52,13 @@ from throughput import ENV, LEARNING_STARTS, BareSAC, RLlibRunner, rllib_configs
 
 GOAL_BARE, GOAL_SB3, GOAL_SBX, GOAL_SBX_PRIORITIZED = 0.95, 1.2, 1.0, 0.95
 BARE, SB3, SBX = "bare torch SAC", "SB3 SAC", "SBX SAC (JAX)"
-UNIFORM, PRIORITIZED, RLLIB_RUNNER = (
+UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC = (
     "fast path, uniform",
     "fast path, prioritized",
     "fast path, uniform, RLlib EnvRunner",
+    "fast path, uniform, glibc allocator defaults",
 )
-ROWS = (BARE, SB3, SBX, UNIFORM, PRIORITIZED, RLLIB_RUNNER)
+ROWS = (BARE, SB3, SBX, UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: The bench-only virtualenv of the SBX row, and what goes into it (CPU torch first: SB3 asks for torch, and a plain
 #: torch requirement would take a CUDA build of several GB).
@@ -141,11 +144,17 @@ def make_runner(name: str):
     config = configs["fast path, er"] if name == PRIORITIZED else configs["fast path, er, uniform replay"]
     if name == RLLIB_RUNNER:
         config.fast_path(env_runner="rllib")
+    if name == GLIBC:
+        config.fast_path(keep_freed_memory=False)
     runner = RLlibRunner(config)
     expected = "SingleAgentEnvRunner" if name == RLLIB_RUNNER else "LeanSingleAgentEnvRunner"
     actual = type(runner.algo.env_runner_group.local_env_runner).__name__
     if actual != expected:
         raise RuntimeError(f"{name}: the EnvRunner is {actual}, expected {expected}")
+    from rllib_moeguide.similarity import memory
+
+    if memory._applied is not (None if name == GLIBC else True):  # None: never applied in this process
+        raise RuntimeError(f"{name}: freed memory kept = {memory._applied}, not what the row says")
     return runner
 
 
@@ -422,7 +431,9 @@ def main() -> int:
         "Lean / RLlib EnvRunner (uniform replay), per round: "
         f"{', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[RLLIB_RUNNER]))} "
         f"(median {ratio(UNIFORM, RLLIB_RUNNER):.3f}). Prioritized / uniform: median "
-        f"{ratio(PRIORITIZED, UNIFORM):.3f}.",
+        f"{ratio(PRIORITIZED, UNIFORM):.3f}. Freed memory kept / glibc allocator defaults (uniform), per round: "
+        f"{', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[GLIBC]))} "
+        f"(median {ratio(UNIFORM, GLIBC):.3f}).",
     ]
     if not args.no_write:
         write_section(

@@ -1,6 +1,6 @@
 """What one SAC update costs on this CPU, written several ways, in one process: where SBX's update lead comes from.
 
-    python bench/update_step.py [--part update|optimizer] [--rounds 5] [--updates 200] [--no-write] [--note TEXT]
+    python bench/update_step.py [--part update|optimizer|memory] [--rounds 5] [--updates 200] [--no-write] [--note TEXT]
 
 The maths of every variant is the bare torch loop's update in ``bench/throughput.py`` (Hopper-v5's sizes: 11
 observation and 3 action features, batch 256, 2 x 256 ReLU actor and twin critics on concat(obs, action), Adam lr
@@ -21,6 +21,11 @@ data). Variants:
 fixed gradients -- as torch's default Adam (``foreach``) eager, fused Adam eager (the fast learner's), and torch's
 default Adam and the Polyak update in one ``torch.compile`` (what the ``compiled step`` variant adds to the compiled
 losses); it writes the section "optimizer step variants".
+
+``--part memory`` times the fast learner's form of the eager update (fused Adam) with glibc's allocator defaults
+and with freed memory kept for reuse (``rllib_moeguide.similarity.memory.keep_freed_memory``, what
+``fast_path(keep_freed_memory=True)`` applies), each in a fresh process per round (the setting is process-wide),
+and counts the minor page faults per update; it writes the section "update step memory".
 
 Each round times ``--updates`` updates of every variant (after a warm-up that compiles), in turn, the order rotated
 per round; reported: the median ms per update over rounds and each variant's ratio to eager (median of per-round
@@ -43,6 +48,7 @@ OBS, ACT, BATCH, HIDDEN = 11, 3, 256, 256
 GAMMA, TAU, LR = 0.99, 0.005, 3e-4
 VARIANTS = ("eager", "eager, fused Adam", "compiled losses", "compiled step", "compiled step, stacked critics")
 OPTIMIZER_VARIANTS = ("default Adam, eager", "fused Adam, eager", "default Adam, compiled")
+MEMORY_VARIANTS = ("glibc defaults", "freed memory kept")
 
 
 def _mlp(nn, inp: int, out: int):
@@ -204,14 +210,56 @@ class OptimizerStep:
         return time.perf_counter() - start
 
 
+def memory_child(variant: str, updates: int) -> int:
+    """One ``--part memory`` measurement in this fresh process: prints ``{"ms": ..., "faults": ...}`` per update."""
+    import json
+    import resource
+
+    if variant == "freed memory kept":
+        sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+        from rllib_moeguide.similarity.memory import keep_freed_memory
+
+        if not keep_freed_memory():
+            raise SystemExit("keep_freed_memory() did not apply here (not glibc, or RLLIB_MOEGUIDE_MALLOPT=0)")
+    update = Update("eager, fused Adam")
+    update(20)  # warm-up
+    faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    seconds = update(updates)
+    faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - faults
+    print(json.dumps({"ms": 1e3 * seconds / updates, "faults": faults / updates}))
+    return 0
+
+
+def memory_rounds(args) -> tuple[dict, dict]:
+    """ms and faults per update of every memory variant, a fresh process each, rounds interleaved."""
+    from results import run_child
+
+    ms, faults = {name: [] for name in MEMORY_VARIANTS}, {name: [] for name in MEMORY_VARIANTS}
+    os.environ.pop("RLLIB_MOEGUIDE_MALLOPT", None)  # the children: glibc defaults only where the variant says so
+    for round_ in range(args.rounds):
+        order = MEMORY_VARIANTS if round_ % 2 == 0 else MEMORY_VARIANTS[::-1]
+        for name in order:
+            out = run_child(__file__, ["--memory-child", name, "--updates", args.updates], name)
+            ms[name].append(out["ms"])
+            faults[name].append(out["faults"])
+        print(
+            f"round {round_ + 1}/{args.rounds}: "
+            + ", ".join(f"{n} {ms[n][-1]:.2f} ms ({faults[n][-1]:.0f} faults)" for n in MEMORY_VARIANTS),
+            flush=True,
+        )
+    return ms, faults
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--part",
-        choices=("update", "optimizer"),
+        choices=("update", "optimizer", "memory"),
         default="update",
-        help="update: the whole update's variants; optimizer: only the Adam steps and the Polyak update",
+        help="update: the whole update's variants; optimizer: only the Adam steps and the Polyak update; memory: the "
+        "update with glibc's defaults vs freed memory kept (fresh processes)",
     )
+    parser.add_argument("--memory-child", choices=MEMORY_VARIANTS, help=argparse.SUPPRESS)
     parser.add_argument("--rounds", type=int, default=5, help="timed rounds (every variant once per round)")
     parser.add_argument("--updates", type=int, default=200, help="updates per variant per round")
     parser.add_argument(
@@ -225,6 +273,10 @@ def main() -> int:
     args = parser.parse_args()
     if args.rounds < 1 or args.updates < 1:
         parser.error(f"--rounds {args.rounds} / --updates {args.updates}: both must be >= 1")
+    if args.memory_child:
+        return memory_child(args.memory_child, args.updates)
+    if args.part == "memory":
+        return memory_main(args)
     part_variants, build = (VARIANTS, Update) if args.part == "update" else (OPTIMIZER_VARIANTS, OptimizerStep)
     wrong = [name for name in args.only or () if name not in part_variants]
     if wrong:
@@ -268,6 +320,34 @@ def main() -> int:
             f"than {base}.\n\n{table}"
         )
         write_section(f"{'update' if args.part == 'update' else 'optimizer'} step variants", body, notes=args.note)
+    return 0
+
+
+def memory_main(args) -> int:
+    ms, faults = memory_rounds(args)
+    base = MEMORY_VARIANTS[0]
+    lines = [
+        f"| allocator | median ms per update | vs {base} (median of per-round ratios) | minor page faults per update "
+        "(median) | per round (ms) |",
+        "|---|---:|---:|---:|---|",
+    ]
+    for name in MEMORY_VARIANTS:
+        ratio = statistics.median(b / m for b, m in zip(ms[base], ms[name]))
+        lines.append(
+            f"| {name} | {statistics.median(ms[name]):.2f} | {ratio:.3f}x | {statistics.median(faults[name]):.0f} | "
+            f"{', '.join(f'{v:.2f}' for v in ms[name])} |"
+        )
+    table = "\n".join(lines)
+    print(table)
+    if not args.no_write:
+        body = (
+            f"SAC's update (eager, fused Adam: the fast learner's form) at Hopper-v5's sizes, batch {BATCH}, 2 x "
+            f"{HIDDEN} nets, {args.updates} updates per process after 20 of warm-up, a fresh process per variant and "
+            f"round ({args.rounds} rounds, order alternated); machine: {machine()}. `freed memory kept`: glibc's trim "
+            "and mmap thresholds raised (`keep_freed_memory()`, what `fast_path(keep_freed_memory=True)` applies). "
+            f"A ratio above 1: faster than {base}.\n\n{table}"
+        )
+        write_section("update step memory", body, notes=args.note)
     return 0
 
 

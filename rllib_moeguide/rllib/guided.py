@@ -38,6 +38,7 @@ from rllib_moeguide.rllib.pieces import build_regions, build_schedule, build_sim
 from rllib_moeguide.rllib.replay import FlatReplayBuffer, GuidanceMixin
 from rllib_moeguide.rllib.replay.episode import MoEGuidePrioritizedEpisodeReplayBuffer, guided_buffer_class
 from rllib_moeguide.rllib.section import MoEGuideSection
+from rllib_moeguide.similarity.memory import keep_freed_memory
 
 __all__ = [
     "GuidedAlgorithmMixin",
@@ -199,6 +200,8 @@ class GuidedAlgorithmMixin:
 
     @override(Algorithm)
     def setup(self, config: AlgorithmConfig) -> None:
+        if getattr(config, "fast_keep_freed_memory", False):  # the local Learner's and EnvRunner's process
+            keep_freed_memory()
         super().setup(config)
         obs_space, act_space = self.env_runner_group.get_spaces()[DEFAULT_MODULE_ID]
         obs_shape = getattr(obs_space, "shape", None)

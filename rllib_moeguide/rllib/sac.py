@@ -71,6 +71,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         self.fast_compile_cache_dir = None
         self.fast_sampler = "lean"
         self.fast_env_runner = "lean"
+        self.fast_keep_freed_memory = True
 
     def fast_path(
         self,
@@ -82,6 +83,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         compile_cache_dir: str | None = NotProvided,
         sampler: str | None = NotProvided,
         env_runner: str | None = NotProvided,
+        keep_freed_memory: bool | None = NotProvided,
     ) -> MoEGuideConfig:
         """How SAC trains (the maths is RLlib's either way).
 
@@ -117,6 +119,13 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
                 skipped; local and remote runners alike. Ignored when ``env_runners(env_runner_cls=...)``
                 names a class, for multi-agent configs and when recording (``offline_data(output=...)``).
                 ``"rllib"``: RLlib's ``SingleAgentEnvRunner``.
+            keep_freed_memory: True (default): the processes that build this config's Learner or EnvRunners keep
+                freed heap memory for reuse (glibc's trim and mmap thresholds raised,
+                :func:`rllib_moeguide.similarity.memory.keep_freed_memory`): with glibc's defaults every SAC update
+                at batch 256 frees its ~256 KB activations back to the OS and faults them in again, ~650-1,100
+                minor page faults per update on Hopper here (``bench/update_step.py --part memory``). Process-wide;
+                changes when memory returns to the OS, not how much is used. False (or the environment variable
+                ``RLLIB_MOEGUIDE_MALLOPT=0``): the allocator's defaults.
         """
         if replay is not NotProvided:
             self.fast_replay = replay
@@ -132,6 +141,8 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             self.fast_sampler = sampler
         if env_runner is not NotProvided:
             self.fast_env_runner = env_runner
+        if keep_freed_memory is not NotProvided:
+            self.fast_keep_freed_memory = keep_freed_memory
         return self
 
     @override(SACConfig)
@@ -192,6 +203,10 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         self._resolve_env_runner_cls()
         if not isinstance(self.fast_compile, bool):
             raise ValueError(f"MoEGuideConfig.fast_path(compile={self.fast_compile!r}): must be True or False")
+        if not isinstance(self.fast_keep_freed_memory, bool):
+            raise ValueError(
+                f"MoEGuideConfig.fast_path(keep_freed_memory={self.fast_keep_freed_memory!r}): must be True or False"
+            )
         if self.fast_compile and self.sac_learner != "fast":
             raise ValueError(
                 f"MoEGuideConfig.fast_path(compile=True): compiles this package's learner; "

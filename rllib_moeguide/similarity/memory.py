@@ -1,4 +1,4 @@
-"""Keep freed heap memory in the process so that full-batch training does not page-fault.
+"""Keep freed heap memory in the process so that full-batch training and SAC's updates do not page-fault.
 
 Every epoch of a full-batch fit allocates and frees the same few-MB activation and
 gradient tensors. With glibc's default thresholds those are returned to the OS at the
@@ -7,6 +7,11 @@ measured on our 2-core VMs, ~1,200 minor page faults per epoch and 30-50 % of th
 time (see bench/RESULTS.md). Raising glibc's trim threshold to 256 MB keeps up to that
 much freed memory for reuse; allocations above 32 MB are still mmapped and returned on
 free, so large one-off arrays (e.g. replay buffers) are unaffected.
+
+SAC's update at batch 256 has the same pattern at a smaller size: ~256 KB activations, each above glibc's
+default mmap threshold (128 KB), so each is mapped, faulted in and unmapped on every update -- ~650-1,100 minor
+faults per update at Hopper-v5's sizes here. ``fast_path(keep_freed_memory=True)`` (the default) applies this in
+the processes of a guided SAC's Learner and EnvRunners.
 
 The setting is process-wide and only changes when memory goes back to the OS, never
 how much is used. Set ``RLLIB_MOEGUIDE_MALLOPT=0`` to leave the allocator alone.

@@ -14,6 +14,8 @@ import pytest
 
 from rllib_moeguide.tune.sweep import SweepError, load_sweep
 
+from .forked import run_forked
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 CONFIGS = os.path.join(ROOT, "tune_configs")
 RECORDED = os.path.join(ROOT, "tests", "data", "recorded_sweep")
@@ -23,6 +25,12 @@ def run(module, *args, timeout=600):
     return subprocess.run(
         [sys.executable, "-m", module, *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT
     )
+
+
+def cli(module, *args, timeout=600):
+    """A command that starts no Ray cluster (a dry run, a report, a refusal), as ``run`` but forked from a process that
+    imported the libraries once (tests/cli/forked.py): the same exit code and output, ~0.5 s instead of ~5 s."""
+    return run_forked("-m", module, *args, cwd=ROOT, timeout=timeout)
 
 
 def write(tmp_path, text):
@@ -198,10 +206,10 @@ class TestSchema:
         assert spec.scaled_stop(0.05) == 5
 
     def test_cli_rejects_bad_files_before_ray_starts(self, tmp_path):
-        proc = run("rllib_moeguide.tune", "--config", write(tmp_path, MINIMAL + "colour: blue\n"))
+        proc = cli("rllib_moeguide.tune", "--config", write(tmp_path, MINIMAL + "colour: blue\n"))
         assert proc.returncode == 2 and "unknown top-level key 'colour'" in proc.stderr
         assert "Started a local Ray instance" not in proc.stderr + proc.stdout
-        proc = run("rllib_moeguide.tune", "--config", write(tmp_path, MINIMAL), "--budget", "0")
+        proc = cli("rllib_moeguide.tune", "--config", write(tmp_path, MINIMAL), "--budget", "0")
         assert proc.returncode == 2 and "--budget must be in (0, 1000]" in proc.stderr
 
 
@@ -295,7 +303,7 @@ def test_resume_refuses_another_algorithm(tmp_path):
 
 def test_only_selects_variants_by_label():
     config = os.path.join(CONFIGS, "repro_sparse.yaml")
-    proc = run(
+    proc = cli(
         "rllib_moeguide.tune", "--config", config, "--dry-run", "--only", "ER-only", "--only", "MoE-GUIDE (calibrated)"
     )
     assert proc.returncode == 0, proc.stderr
@@ -305,14 +313,14 @@ def test_only_selects_variants_by_label():
         sum("ER-only" in line for line in listed) == 3 and sum("MoE-GUIDE (calibrated)" in line for line in listed) == 3
     )
     assert not any("paper settings" in line for line in listed)
-    proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--only", "MoE-GUIDE")
+    proc = cli("rllib_moeguide.tune", "--config", config, "--dry-run", "--only", "MoE-GUIDE")
     assert proc.returncode == 2 and "--only 'MoE-GUIDE': no variant has this label" in proc.stderr
     assert "'MoE-GUIDE (paper settings)'" in proc.stderr  # the allowed labels are listed
 
 
 def test_env_selects_the_trials_of_one_env():
     config = os.path.join(CONFIGS, "reduced.yaml")
-    proc = run(
+    proc = cli(
         "rllib_moeguide.tune",
         "--config",
         config,
@@ -330,7 +338,7 @@ def test_env_selects_the_trials_of_one_env():
     assert [line.split("env=")[1].split()[0] for line in listed] == ["Ant-v5"] * 3 + ["Swimmer-v5"] * 3
     assert all("  decay auto=0.99999  pretrain auto=10000" in line for line in listed)  # what the defaults resolve to
     assert "--env Ant-v5 --env Swimmer-v5: only the trials on these envs" in proc.stdout
-    proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--env", "Hopper-v4")
+    proc = cli("rllib_moeguide.tune", "--config", config, "--dry-run", "--env", "Hopper-v4")
     assert (
         proc.returncode == 2
         and "--env 'Hopper-v4': no trial runs on this env; the trials' envs: ['Hopper-v5'" in proc.stderr
@@ -339,13 +347,13 @@ def test_env_selects_the_trials_of_one_env():
 
 def test_seeds_replace_the_files_seeds():
     config = os.path.join(CONFIGS, "repro_swimmer.yaml")
-    proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--seeds", "3", "4", "--only", "ER-only")
+    proc = cli("rllib_moeguide.tune", "--config", config, "--dry-run", "--seeds", "3", "4", "--only", "ER-only")
     assert proc.returncode == 0, proc.stderr
     listed = [line for line in proc.stdout.splitlines() if line.strip().startswith("[")]
     assert [line.split("seed=")[1].split()[0] for line in listed] == ["3", "4"]
     assert "--seeds 3 4: these seeds instead of the file's" in proc.stdout
     for bad in (["3", "3"], ["-1"]):
-        proc = run("rllib_moeguide.tune", "--config", config, "--dry-run", "--seeds", *bad)
+        proc = cli("rllib_moeguide.tune", "--config", config, "--dry-run", "--seeds", *bad)
         assert (
             proc.returncode == 2
             and f"error: --seeds must be distinct integers >= 0, got {' '.join(bad)}" in proc.stderr
@@ -376,7 +384,7 @@ def test_docs_sweep_table_matches_the_shipped_files():
 def test_report_from_a_recorded_run(tmp_path):
     experiment = tmp_path / "smoke"
     shutil.copytree(RECORDED, experiment)
-    proc = run("rllib_moeguide.report", str(experiment))
+    proc = cli("rllib_moeguide.report", str(experiment))
     assert proc.returncode == 0, proc.stderr
     report = experiment / "report"
     table = (report / "final_extrinsic.md").read_text()
@@ -415,7 +423,7 @@ def test_report_states_episode_length_and_the_smoothing_window(tmp_path):
     # as such -- and as what RLlib's value is: the episodes that finished in the last iteration.
     experiment = tmp_path / "smoke"
     shutil.copytree(RECORDED, experiment)
-    proc = run("rllib_moeguide.report", str(experiment))
+    proc = cli("rllib_moeguide.report", str(experiment))
     assert proc.returncode == 0, proc.stderr
     assert "finished in that iteration only (RLlib per-iteration window (at most 100))" in proc.stdout
     assert "last 100 episodes" not in proc.stdout and "episode length" not in proc.stdout
@@ -429,7 +437,7 @@ def test_report_states_episode_length_and_the_smoothing_window(tmp_path):
         for i, result in enumerate(results):
             result["env_runners"]["episode_len_mean"] = 10.0 * (i + 1)
         (trial / "result.json").write_text("\n".join(json.dumps(r) for r in results) + "\n")
-    proc = run("rllib_moeguide.report", str(experiment))
+    proc = cli("rllib_moeguide.report", str(experiment))
     assert proc.returncode == 0, proc.stderr
     assert "(at most 5)" in proc.stdout and "at most 100" not in proc.stdout
     length = (experiment / "report" / "final_length.md").read_text()
@@ -457,7 +465,7 @@ def test_report_counts_checkpoint_episodes_over_the_whole_run(tmp_path):
     append_episodes(str(er), 1, 1.0, [record(100, 0), record(200, 0), record(300, 0)])
     # reached in episodes 2 and 3 only: the final window of 1 episode (the last, 0) would hide it
     append_episodes(str(moe), 1, 1.0, [record(100, 0), record(200, 2), record(300, 1), record(400, 0)])
-    proc = run("rllib_moeguide.report", str(experiment), "--final-episodes", "1")
+    proc = cli("rllib_moeguide.report", str(experiment), "--final-episodes", "1")
     assert proc.returncode == 0, proc.stderr
     per_trial = pd.read_csv(experiment / "report" / "final_per_trial.csv").set_index("row")
     assert per_trial.loc["MoE-GUIDE", "final_checkpoints"] == 0.0
@@ -474,7 +482,7 @@ def test_report_counts_checkpoint_episodes_over_the_whole_run(tmp_path):
     for trial in (er, moe):
         (trial / "episodes.csv").unlink()
         append_episodes(str(trial), 1, 1.0, [{**record(100, 0), "checkpoints": None}])
-    proc = run("rllib_moeguide.report", str(experiment))
+    proc = cli("rllib_moeguide.report", str(experiment))
     assert proc.returncode == 0, proc.stderr
     per_trial = pd.read_csv(experiment / "report" / "final_per_trial.csv")
     assert per_trial["recorded_episodes"].tolist() == [1, 1] and per_trial["episodes_with_checkpoints"].isna().all()
@@ -513,7 +521,7 @@ def test_report_counts_the_pretraining_episodes_that_reached_a_checkpoint(tmp_pa
     ):
         append_episodes(str(moe), iteration, float(iteration), episodes)
         append_episodes(str(er), iteration, float(iteration), [record(100 * iteration, 1)])
-    proc = run("rllib_moeguide.report", str(experiment))
+    proc = cli("rllib_moeguide.report", str(experiment))
     assert proc.returncode == 0, proc.stderr
     per_trial = pd.read_csv(experiment / "report" / "final_per_trial.csv").set_index("row")
     assert per_trial.loc[
@@ -559,7 +567,7 @@ def test_report_counts_falls_in_sparse_locomotion_envs(tmp_path):
         [record(40, 40, 0.5), record(140, 100, 4.25), record(160, 20, -1.0), record(260, 100, 2.0)],
     )
     append_episodes(str(trials[1]), 1, 1.0, [record(100, 100), record(200, 100)])
-    proc = run("rllib_moeguide.report", str(experiment), "--final-episodes", "2")
+    proc = cli("rllib_moeguide.report", str(experiment), "--final-episodes", "2")
     assert proc.returncode == 0, proc.stderr
     per_trial = pd.read_csv(experiment / "report" / "final_per_trial.csv").set_index("trial")
     assert per_trial.loc[trials[0].name, "falls"] == 2 and per_trial.loc[trials[0].name, "final_falls"] == 0.5
@@ -578,7 +586,7 @@ def test_report_counts_falls_in_sparse_locomotion_envs(tmp_path):
         params = json.loads((trial / "params.json").read_text())
         params["trial"]["sections"]["environment"] = {"env": "rllib_moeguide/SparseAnt-v5"}
         (trial / "params.json").write_text(json.dumps(params))
-    proc = run("rllib_moeguide.report", str(experiment), "--final-episodes", "2")
+    proc = cli("rllib_moeguide.report", str(experiment), "--final-episodes", "2")
     assert proc.returncode == 0, proc.stderr
     per_trial = pd.read_csv(experiment / "report" / "final_per_trial.csv").set_index("trial")
     assert per_trial.loc[trials[0].name, "falls"] == 4 and per_trial.loc[trials[1].name, "final_falls"] == 1.0
@@ -587,12 +595,12 @@ def test_report_counts_falls_in_sparse_locomotion_envs(tmp_path):
 def test_report_refuses_bad_windows(tmp_path):
     shutil.copytree(RECORDED, tmp_path / "smoke")
     for flag in ("--final-episodes", "--curve-episodes"):
-        proc = run("rllib_moeguide.report", str(tmp_path / "smoke"), flag, "0")
+        proc = cli("rllib_moeguide.report", str(tmp_path / "smoke"), flag, "0")
         assert proc.returncode == 2 and f"error: {flag} must be >= 1, got 0" in proc.stderr
 
 
 def test_report_on_a_missing_dir():
-    proc = run("rllib_moeguide.report", "/no/such/sweep")
+    proc = cli("rllib_moeguide.report", "/no/such/sweep")
     assert proc.returncode == 2 and "does not exist" in proc.stderr
 
 
@@ -651,9 +659,9 @@ def test_quickstart_smoke_run_ends_with_a_summary_a_newcomer_can_read(tmp_path):
 
 
 def test_dry_run_is_quiet_unless_verbose():
-    quiet = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--dry-run")
+    quiet = cli("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--dry-run")
     assert quiet.returncode == 0 and "on the new API stack" not in quiet.stdout + quiet.stderr
-    verbose = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--dry-run", "--verbose")
+    verbose = cli("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--dry-run", "--verbose")
     assert verbose.returncode == 0 and "on the new API stack" in verbose.stderr
 
 
@@ -825,7 +833,7 @@ def test_an_interrupt_before_later_trials_exist_still_counts_them(tmp_path):
 
 
 def test_resume_without_a_previous_sweep(tmp_path):
-    proc = run(
+    proc = cli(
         "rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", str(tmp_path), "--resume"
     )
     assert proc.returncode == 2 and "no restorable sweep" in proc.stderr
@@ -956,10 +964,10 @@ def test_cpus_per_trial_sets_the_trials_request_and_its_torch_threads(tmp_path):
     set_cpus_per_trial(smaller, 0.3)  # less than the Learner's 0.5: that request is lowered too
     config = validated_config(smaller.trials[0])
     assert config.algo_class.default_resource_request(config).bundles[0]["CPU"] == 0.3
-    proc = run("rllib_moeguide.tune", "--config", write(tmp_path, text), "--dry-run", "--cpus-per-trial", "2")
+    proc = cli("rllib_moeguide.tune", "--config", write(tmp_path, text), "--dry-run", "--cpus-per-trial", "2")
     assert proc.returncode == 0, proc.stderr
     assert "--cpus-per-trial 2: each trial asks 2 CPUs (the file: 0.5) and runs torch with 2 thread(s)" in proc.stdout
-    proc = run("rllib_moeguide.tune", "--config", write(tmp_path, text), "--dry-run", "--cpus-per-trial", "-1")
+    proc = cli("rllib_moeguide.tune", "--config", write(tmp_path, text), "--dry-run", "--cpus-per-trial", "-1")
     assert proc.returncode == 2 and "error: --cpus-per-trial must be > 0, got -1" in proc.stderr
 
 
@@ -1035,7 +1043,7 @@ def test_final_figures_are_the_mean_of_the_last_recorded_episodes(tmp_path):
     table = (out / "episodes" / "report" / "final_extrinsic.md").read_text()
     assert "the mean over its last 4 episodes" in table and f"{episodes['return'].iloc[-4:].mean():.2f}" in table
     # The report CLI can take another window.
-    again = run("rllib_moeguide.report", str(out / "episodes"), "--final-episodes", "2")
+    again = cli("rllib_moeguide.report", str(out / "episodes"), "--final-episodes", "2")
     assert again.returncode == 0 and "last 2 episodes" in again.stdout
     assert pd.read_csv(out / "episodes" / "report" / "final_per_trial.csv").loc[0, "final_extrinsic"] == pytest.approx(
         episodes["return"].iloc[-2:].mean()
@@ -1147,13 +1155,13 @@ def test_budget_rescales_the_schedules_unless_asked_not_to(tmp_path):
     assert b["pretrain_steps"] == 0 and "pretrain_steps" not in changes[1]  # off stays off
     # beta at the reduced run's last step equals the full run's: 0.99**100 == (0.99**10)**10
     assert a["decay"] ** spec.scaled_stop(0.1) == pytest.approx(0.99**spec.stop_env_steps)
-    proc = run("rllib_moeguide.tune", "--config", path, "--budget", "0.1", "--dry-run")
+    proc = cli("rllib_moeguide.tune", "--config", path, "--budget", "0.1", "--dry-run")
     assert proc.returncode == 0, proc.stderr
     assert "decay 0.99->0.904382075" in proc.stdout and "pretrain_steps 1000->100" in proc.stdout
-    kept = run("rllib_moeguide.tune", "--config", path, "--budget", "0.1", "--budget-steps-only", "--dry-run")
+    kept = cli("rllib_moeguide.tune", "--config", path, "--budget", "0.1", "--budget-steps-only", "--dry-run")
     assert kept.returncode == 0 and "decay 0.99->" not in kept.stdout and "--budget-steps-only" in kept.stdout
     assert ": 2 trial(s), 10 env steps each" in kept.stdout
-    full = run("rllib_moeguide.tune", "--config", path, "--dry-run")
+    full = cli("rllib_moeguide.tune", "--config", path, "--dry-run")
     assert "decay" not in full.stdout  # --budget 1: nothing to rescale
     spec_default = load_sweep(write(tmp_path, MINIMAL))
     (changed,) = rescale_schedules(spec_default, 0.5)
@@ -1168,7 +1176,7 @@ def test_budget_rescales_the_schedules_unless_asked_not_to(tmp_path):
 def test_output_that_is_a_file_is_a_one_line_error(tmp_path):
     target = tmp_path / "taken"
     target.write_text("not a directory")
-    proc = run("rllib_moeguide.tune", "--config", write(tmp_path, MINIMAL), "--output", str(target))
+    proc = cli("rllib_moeguide.tune", "--config", write(tmp_path, MINIMAL), "--output", str(target))
     assert proc.returncode == 2 and proc.stderr.strip().splitlines() == [
         f"error: --output {str(target)!r} is a file; give a directory (created if missing)"
     ]
@@ -1178,7 +1186,7 @@ def test_a_second_run_into_the_same_output_is_refused(tmp_path):
     legacy = os.path.join(ROOT, "tests", "data", "legacy")
     shutil.copytree(os.path.join(legacy, "sweep"), tmp_path / "out" / "legacy")
     before = sorted(os.listdir(tmp_path / "out" / "legacy"))
-    proc = run("rllib_moeguide.tune", "--config", os.path.join(legacy, "sweep.yaml"), "--output", str(tmp_path / "out"))
+    proc = cli("rllib_moeguide.tune", "--config", os.path.join(legacy, "sweep.yaml"), "--output", str(tmp_path / "out"))
     assert proc.returncode == 2 and "holds a sweep already: continue it with --resume" in proc.stderr
     assert sorted(os.listdir(tmp_path / "out" / "legacy")) == before  # nothing added to the old run
 
@@ -1193,7 +1201,7 @@ def test_resume_after_the_sweep_file_changed_is_refused(tmp_path):
     text = open(os.path.join(legacy, "sweep.yaml")).read()
     edited = tmp_path / "sweep.yaml"
     edited.write_text(text.replace("stop_env_steps: 3000", "stop_env_steps: 6000").replace("gap: 5,", "gap: 4,"))
-    proc = run("rllib_moeguide.tune", "--config", str(edited), "--output", str(tmp_path / "out"), "--resume")
+    proc = cli("rllib_moeguide.tune", "--config", str(edited), "--output", str(tmp_path / "out"), "--resume")
     assert proc.returncode == 2, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert "was started with another plan: stop_env_steps 3000 -> 6000" in proc.stderr
     assert "changed: ['moe_guide | env=Swimmer-v5 | seed=0']" in proc.stderr
@@ -1271,10 +1279,10 @@ def test_smoke_sweep_end_to_end_into_a_filesystem_uri(tmp_path):
         "  trial logs  "
     )
     assert "MoE-GUIDE: fitting" in proc.stdout  # our own progress lines stay
-    again = run("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", store)
+    again = cli("rllib_moeguide.tune", "--config", os.path.join(CONFIGS, "smoke.yaml"), "--output", store)
     assert again.returncode == 2 and f"{store}/smoke holds a sweep already" in again.stderr
     (experiment / "report" / "final_per_trial.csv").unlink()
-    report = run("rllib_moeguide.report", f"{store}/smoke", "--final-episodes", "2")
+    report = cli("rllib_moeguide.report", f"{store}/smoke", "--final-episodes", "2")
     assert report.returncode == 0, report.stderr
     assert (
         f"written to {store}/smoke/report" in report.stdout

@@ -26,10 +26,24 @@ def sampled(result) -> float:
     return result["env_runners"]["num_env_steps_sampled_lifetime"]
 
 
+def record_keep_freed_memory(monkeypatch) -> list:
+    """Where the algorithm asks to keep freed memory (its own process, its Learner's): the names of the callers."""
+    import rllib_moeguide.rllib.fast.learner as learner_module
+    import rllib_moeguide.rllib.guided as guided_module
+
+    calls = []
+    for module in (guided_module, learner_module):
+        monkeypatch.setattr(module, "keep_freed_memory", lambda name=module.__name__: calls.append(name))
+    return calls
+
+
 class TestDefaults:
-    def test_flat_replay_and_fast_learner_are_the_default(self, ray_session):
+    def test_flat_replay_and_fast_learner_are_the_default(self, ray_session, monkeypatch):
+        kept = record_keep_freed_memory(monkeypatch)
         algo = tiny_config(None, method="er").build_algo()
         try:
+            # Freed memory is kept for reuse in the algorithm's process and by its Learner (fast_path's default).
+            assert kept == ["rllib_moeguide.rllib.guided", "rllib_moeguide.rllib.fast.learner"]
             assert isinstance(algo.local_replay_buffer, FlatReplayBuffer)
             assert algo.local_replay_buffer.prioritized  # RLlib SAC's default buffer type
             assert isinstance(learner_of(algo), MoEGuideSACTorchLearner)
@@ -47,11 +61,17 @@ class TestDefaults:
             (dict(replay_ratio=0), "replay_ratio=0"),
             (dict(replay_ratio=float("nan")), "replay_ratio=nan"),
             (dict(learner="torch"), "learner='torch'"),
+            (dict(keep_freed_memory="yes"), r"keep_freed_memory='yes'\): must be True or False"),
         ],
     )
     def test_bad_settings_are_refused_in_validate(self, settings, message):
         with pytest.raises(ValueError, match=message):
             tiny_config(None, method="er").fast_path(**settings).validate()
+
+    def test_keep_freed_memory_false_leaves_the_allocator_alone(self, ray_session, monkeypatch):
+        kept = record_keep_freed_memory(monkeypatch)
+        tiny_config(None, method="er").fast_path(keep_freed_memory=False).build_algo().stop()
+        assert kept == []
 
     def test_rllibs_training_intensity_points_to_replay_ratio(self):
         config = tiny_config(None, method="er").training(training_intensity=256)

@@ -29,6 +29,10 @@ compares it with the stock learner, update by update):
   and logged before the reduce. The loss itself (twin-Q, continuous actions) is RLlib's,
   term by term; other cases call RLlib's.
 
+* **freed memory kept for reuse** (``fast_path(keep_freed_memory=True)``, the default; also applied by the
+  algorithm's own process): glibc hands each update's ~256 KB activations back to the OS and faults them in again
+  (~650-1,100 minor page faults per update at Hopper's sizes); with its thresholds raised the update reuses them.
+
 * **one ready batch updates without RLlib's iterator machinery** (:meth:`MoEGuideSACTorchLearner.update`,
   the fast path's case): the same steps as ``Learner.update`` in the same order, ~0.2-0.3 ms
   less per update; anything else goes to RLlib's ``update``.
@@ -72,6 +76,7 @@ from ray.rllib.utils.typing import ModuleID, ParamDict, TensorType
 from rllib_moeguide.rllib.fast.compiled import CompiledSACLoss
 from rllib_moeguide.rllib.fast.deferred_metrics import DeferredMetrics, MetricsRecorder
 from rllib_moeguide.rllib.fast.loss import twin_q_loss
+from rllib_moeguide.similarity.memory import keep_freed_memory
 
 __all__ = ["MoEGuideSACTorchLearner", "LOG_ALPHA_STATE"]
 
@@ -97,6 +102,8 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
 
     @override(SACTorchLearner)
     def build(self) -> None:
+        if getattr(self.config, "fast_keep_freed_memory", False):  # a remote Learner's own process
+            keep_freed_memory()
         super().build()
         self.last_td_errors = {}
         self._loss_stats: dict[ModuleID, tuple] = {}
