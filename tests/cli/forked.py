@@ -125,12 +125,15 @@ class _Server:
 _server: _Server | None = None
 
 
-def run_forked(*argv, cwd: str, timeout: float = 600) -> subprocess.CompletedProcess:
-    """``subprocess.run([sys.executable, *argv], capture_output=True, text=True, cwd=cwd, timeout=timeout)`` --
-    ``argv`` is ``("-m", MODULE, *args)`` or ``(SCRIPT, *args)`` -- forked from the pre-imported server: the same
-    exit code, stdout and stderr."""
+def run_forked(*argv, cwd: str | None = None, timeout: float = 600, check: bool = False) -> subprocess.CompletedProcess:
+    """``subprocess.run([sys.executable, *argv], capture_output=True, text=True, cwd=cwd, timeout=timeout,
+    check=check)`` -- ``argv`` is ``("-m", MODULE, *args)`` or ``(SCRIPT, *args)``; ``cwd`` None: this process's
+    -- forked from the pre-imported server: the same exit code, stdout and stderr."""
     global _server
     if _server is None or _server.proc.poll() is not None:
         _server = _Server()
         atexit.register(_server.close)
-    return _server.run([str(a) for a in argv], cwd, timeout)
+    proc = _server.run([str(a) for a in argv], cwd or os.getcwd(), timeout)
+    if check:
+        proc.check_returncode()
+    return proc

@@ -7,6 +7,8 @@ import shutil
 import subprocess
 import sys
 
+from .forked import run_forked
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 RECORDED = os.path.join(ROOT, "tests", "data", "recorded_sweep")
 RESULTS = os.path.join(ROOT, "bench", "RESULTS.md")
@@ -23,19 +25,14 @@ def test_reproduction_no_write_writes_neither_the_report_directory_nor_results(t
     name = f"no_write_probe_{os.getpid()}"
     before = _digest(RESULTS)
     try:
-        proc = subprocess.run(
-            [
-                sys.executable,
-                os.path.join(ROOT, "bench", "reproduction.py"),
-                str(experiment),
-                "--name",
-                name,
-                "--every",
-                "1000",
-                "--no-write",
-            ],
-            capture_output=True,
-            text=True,
+        proc = run_forked(
+            os.path.join(ROOT, "bench", "reproduction.py"),
+            str(experiment),
+            "--name",
+            name,
+            "--every",
+            "1000",
+            "--no-write",
             timeout=300,
             cwd=ROOT,
         )
@@ -87,6 +84,8 @@ def test_sparse_goal_is_met_not_met_or_open_by_the_envs_still_to_finish():
 
 
 def _guidance(*args, env=None):
+    if env is None:  # forked from a pre-imported process (tests/cli/forked.py); its own environment: a subprocess
+        return run_forked(os.path.join(ROOT, "bench", "guidance.py"), *args, timeout=600, cwd=ROOT)
     return subprocess.run(
         [sys.executable, os.path.join(ROOT, "bench", "guidance.py"), *args],
         capture_output=True,

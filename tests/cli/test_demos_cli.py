@@ -1,19 +1,18 @@
-"""`python -m rllib_moeguide.demos` in a subprocess: generate (with provenance), info, search, errors."""
+"""`python -m rllib_moeguide.demos`, each run a process of its own (tests/cli/forked.py): generate (with provenance),
+info, search, errors."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
 from rllib_moeguide.demos import load_demos
 
+from .forked import run_forked
+
 
 def run(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "rllib_moeguide.demos", *args], capture_output=True, text=True, timeout=300
-    )
+    return run_forked("-m", "rllib_moeguide.demos", *args, timeout=300)
 
 
 def test_generate_open_loop_writes_demos_and_provenance(tmp_path):

@@ -3,10 +3,10 @@ rendering, off-screen)."""
 
 import json
 import os
-import subprocess
-import sys
 
 import pytest
+
+from .forked import run_forked
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 LEGACY = os.path.join(
@@ -15,13 +15,7 @@ LEGACY = os.path.join(
 
 
 def render(*args, timeout=600):
-    return subprocess.run(
-        [sys.executable, "-m", "rllib_moeguide.tools.render", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        cwd=ROOT,
-    )
+    return run_forked("-m", "rllib_moeguide.tools.render", *args, timeout=timeout, cwd=ROOT)
 
 
 def frames_of(path):

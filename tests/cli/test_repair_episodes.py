@@ -1,21 +1,16 @@
 """`ci/repair_episodes.py`: a resumed trial's lost first-leg records come back before the resumed run's, once."""
 
 import os
-import subprocess
-import sys
 
 from rllib_moeguide.tune.episodes import append_episodes, read_episodes
+
+from .forked import run_forked
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def _repair(*args):
-    return subprocess.run(
-        [sys.executable, os.path.join(REPO, "ci", "repair_episodes.py"), *map(str, args)],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    return run_forked(os.path.join(REPO, "ci", "repair_episodes.py"), *args, timeout=60)
 
 
 def _record(steps):

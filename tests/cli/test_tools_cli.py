@@ -1,37 +1,33 @@
-"""The tools' command lines in subprocesses: calibrate, landscape (inspect), gridworld (real rollouts and fits).
+"""The tools' command lines, each in a process of its own (forked from a pre-imported one, tests/cli/forked.py):
+calibrate, landscape (inspect), gridworld (real rollouts and fits).
 
 Each is run by its short name (``python -m rllib_moeguide.calibrate``), which must keep
 working, except where a test names the ``tools.`` module on purpose.
 """
 
 import json
-import subprocess
-import sys
+
+from .forked import run_forked
 
 
 def test_calibrate_writes_histogram_and_suggestion(tmp_path):
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rllib_moeguide.calibrate",
-            "--demos",
-            "shipped:Swimmer-v5",
-            "--env",
-            "Swimmer-v5",
-            "--episodes",
-            "2",
-            "--num-experts",
-            "1",
-            "--bottleneck",
-            "3",
-            "--epochs",
-            "300",
-            "--out",
-            str(tmp_path),
-        ],
-        capture_output=True,
-        text=True,
+    proc = run_forked(
+        "-m",
+        "rllib_moeguide.calibrate",
+        "--demos",
+        "shipped:Swimmer-v5",
+        "--env",
+        "Swimmer-v5",
+        "--episodes",
+        "2",
+        "--num-experts",
+        "1",
+        "--bottleneck",
+        "3",
+        "--epochs",
+        "300",
+        "--out",
+        str(tmp_path),
         timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
@@ -61,68 +57,58 @@ def test_calibrate_writes_histogram_and_suggestion(tmp_path):
 def test_calibrate_on_demonstrations_without_velocities(tmp_path):
     """--unobserved-features: the thresholds come from such data; no share of the loss is put on a feature
     nobody observed."""
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rllib_moeguide.calibrate",
-            "--demos",
-            "shipped:Swimmer-v5",
-            "--env",
-            "Swimmer-v5",
-            "--episodes",
-            "1",
-            "--num-experts",
-            "1",
-            "--bottleneck",
-            "2",
-            "--epochs",
-            "200",
-            "--unobserved-features",
-            "vx",
-            "vy",
-            "vangle",
-            "vjoint1",
-            "4",
-            "--out",
-            str(tmp_path),
-        ],
-        capture_output=True,
-        text=True,
+    proc = run_forked(
+        "-m",
+        "rllib_moeguide.calibrate",
+        "--demos",
+        "shipped:Swimmer-v5",
+        "--env",
+        "Swimmer-v5",
+        "--episodes",
+        "1",
+        "--num-experts",
+        "1",
+        "--bottleneck",
+        "2",
+        "--epochs",
+        "200",
+        "--unobserved-features",
+        "vx",
+        "vy",
+        "vangle",
+        "vjoint1",
+        "4",
+        "--out",
+        str(tmp_path),
         timeout=300,
     )
     assert (
         proc.returncode == 2
         and "--unobserved-features=['vx', 'vy', 'vangle', 'vjoint1', 4] names a feature twice" in proc.stderr
     )
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rllib_moeguide.calibrate",
-            "--demos",
-            "shipped:Swimmer-v5",
-            "--env",
-            "Swimmer-v5",
-            "--episodes",
-            "1",
-            "--num-experts",
-            "1",
-            "--bottleneck",
-            "2",
-            "--epochs",
-            "200",
-            "--unobserved-features",
-            "vx",
-            "vy",
-            "vangle",
-            "vjoint1",
-            "7",
-            "--out",
-            str(tmp_path),
-        ],
-        capture_output=True,
-        text=True,
+    proc = run_forked(
+        "-m",
+        "rllib_moeguide.calibrate",
+        "--demos",
+        "shipped:Swimmer-v5",
+        "--env",
+        "Swimmer-v5",
+        "--episodes",
+        "1",
+        "--num-experts",
+        "1",
+        "--bottleneck",
+        "2",
+        "--epochs",
+        "200",
+        "--unobserved-features",
+        "vx",
+        "vy",
+        "vangle",
+        "vjoint1",
+        "7",
+        "--out",
+        str(tmp_path),
         timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
@@ -130,20 +116,15 @@ def test_calibrate_on_demonstrations_without_velocities(tmp_path):
     assert 0 < result["l_min"] < result["l_max"] and result["num_held_out"] == 800
     assert {d["name"] for d in result["dominant_features"]} == {"angle", "joint1", "joint2"}  # only what was observed
     assert abs(sum(d["share"] for d in result["dominant_features"]) - 1.0) < 1e-6
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rllib_moeguide.calibrate",
-            "--demos",
-            "shipped:Swimmer-v5",
-            "--env",
-            "Swimmer-v5",
-            "--unobserved-fraction",
-            "1.5",
-        ],
-        capture_output=True,
-        text=True,
+    proc = run_forked(
+        "-m",
+        "rllib_moeguide.calibrate",
+        "--demos",
+        "shipped:Swimmer-v5",
+        "--env",
+        "Swimmer-v5",
+        "--unobserved-fraction",
+        "1.5",
         timeout=120,
     )
     assert proc.returncode == 2 and "--unobserved-fraction must be in [0, 1), got 1.5" in proc.stderr
@@ -180,22 +161,17 @@ def test_calibrate_warns_only_about_probes_that_pay_a_material_share_of_the_task
 
 
 def test_calibrate_rejects_bad_arguments(tmp_path):
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rllib_moeguide.calibrate",
-            "--demos",
-            "shipped:Swimmer-v5",
-            "--env",
-            "Swimmer-v5",
-            "--episodes",
-            "0",
-            "--out",
-            str(tmp_path),
-        ],
-        capture_output=True,
-        text=True,
+    proc = run_forked(
+        "-m",
+        "rllib_moeguide.calibrate",
+        "--demos",
+        "shipped:Swimmer-v5",
+        "--env",
+        "Swimmer-v5",
+        "--episodes",
+        "0",
+        "--out",
+        str(tmp_path),
         timeout=120,
     )
     assert proc.returncode == 2 and "--episodes must be >= 1" in proc.stderr
@@ -203,44 +179,34 @@ def test_calibrate_rejects_bad_arguments(tmp_path):
 
 def test_calibrate_takes_sparse_env_ids_and_rejects_unknown_envs_before_fitting(tmp_path):
     # The rllib_moeguide/Sparse* ids are registered by the package, not by Gymnasium.
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rllib_moeguide.calibrate",
-            "--demos",
-            "shipped:Ant-v5",
-            "--num-demos",
-            "1",
-            "--env",
-            "rllib_moeguide/SparseAnt-v5",
-            "--episodes",
-            "1",
-            "--epochs",
-            "5",
-            "--out",
-            str(tmp_path),
-        ],
-        capture_output=True,
-        text=True,
+    proc = run_forked(
+        "-m",
+        "rllib_moeguide.calibrate",
+        "--demos",
+        "shipped:Ant-v5",
+        "--num-demos",
+        "1",
+        "--env",
+        "rllib_moeguide/SparseAnt-v5",
+        "--episodes",
+        "1",
+        "--epochs",
+        "5",
+        "--out",
+        str(tmp_path),
         timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
     assert json.loads((tmp_path / "calibration.json").read_text())["num_other"] > 0
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rllib_moeguide.calibrate",
-            "--demos",
-            "shipped:Swimmer-v5",
-            "--env",
-            "Nope-v9",
-            "--out",
-            str(tmp_path),
-        ],
-        capture_output=True,
-        text=True,
+    proc = run_forked(
+        "-m",
+        "rllib_moeguide.calibrate",
+        "--demos",
+        "shipped:Swimmer-v5",
+        "--env",
+        "Nope-v9",
+        "--out",
+        str(tmp_path),
         timeout=120,
     )
     assert proc.returncode == 2 and "--env 'Nope-v9': not a registered Gymnasium env" in proc.stderr
@@ -249,93 +215,74 @@ def test_calibrate_takes_sparse_env_ids_and_rejects_unknown_envs_before_fitting(
 
 def test_inspect_writes_the_figure(tmp_path):
     model = tmp_path / "m.pt"
-    subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rllib_moeguide.quickstart",
-            "--epochs",
-            "100",
-            "--random-episodes",
-            "1",
-            "--save-model",
-            str(model),
-        ],
+    run_forked(
+        "-m",
+        "rllib_moeguide.quickstart",
+        "--epochs",
+        "100",
+        "--random-episodes",
+        "1",
+        "--save-model",
+        str(model),
         check=True,
-        capture_output=True,
         timeout=300,
     )
     out = tmp_path / "inspect.png"
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rllib_moeguide.inspect",
-            "--model",
-            str(model),
-            "--demos",
-            "shipped:Swimmer-v5",
-            "--env",
-            "Swimmer-v5",
-            "--l-min",
-            "0.01",
-            "--l-max",
-            "0.5",
-            "--episodes",
-            "1",
-            "--out",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
+    proc = run_forked(
+        "-m",
+        "rllib_moeguide.inspect",
+        "--model",
+        str(model),
+        "--demos",
+        "shipped:Swimmer-v5",
+        "--env",
+        "Swimmer-v5",
+        "--l-min",
+        "0.01",
+        "--l-max",
+        "0.5",
+        "--episodes",
+        "1",
+        "--out",
+        str(out),
         timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
     assert out.stat().st_size > 20_000 and "rewarded" in proc.stdout
-    bad = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rllib_moeguide.inspect",
-            "--model",
-            str(model),
-            "--demos",
-            "shipped:Hopper-v5",
-            "--env",
-            "Hopper-v5",
-            "--l-min",
-            "0.01",
-            "--l-max",
-            "0.5",
-        ],
-        capture_output=True,
-        text=True,
+    bad = run_forked(
+        "-m",
+        "rllib_moeguide.inspect",
+        "--model",
+        str(model),
+        "--demos",
+        "shipped:Hopper-v5",
+        "--env",
+        "Hopper-v5",
+        "--l-min",
+        "0.01",
+        "--l-max",
+        "0.5",
         timeout=300,
     )
     assert bad.returncode == 2 and "--demos have 11 features, --model 8" in bad.stderr
 
 
 def test_gridworld_gaps_writes_figure_and_table(tmp_path):
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rllib_moeguide.gridworld",
-            "gaps",
-            "--out",
-            str(tmp_path),
-            "--seeds",
-            "1",
-            "--size",
-            "12",
-            "--steps",
-            "100",
-            "--gaps",
-            "0",
-            "4",
-        ],
-        capture_output=True,
-        text=True,
+    proc = run_forked(
+        "-m",
+        "rllib_moeguide.gridworld",
+        "gaps",
+        "--out",
+        str(tmp_path),
+        "--seeds",
+        "1",
+        "--size",
+        "12",
+        "--steps",
+        "100",
+        "--gaps",
+        "0",
+        "4",
         timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
@@ -345,24 +292,19 @@ def test_gridworld_gaps_writes_figure_and_table(tmp_path):
 
 
 def test_gridworld_landscape_writes_the_figure(tmp_path):
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "rllib_moeguide.gridworld",
-            "landscape",
-            "--out",
-            str(tmp_path),
-            "--size",
-            "8",
-            "--experts",
-            "1",
-            "2",
-            "--epochs",
-            "200",
-        ],
-        capture_output=True,
-        text=True,
+    proc = run_forked(
+        "-m",
+        "rllib_moeguide.gridworld",
+        "landscape",
+        "--out",
+        str(tmp_path),
+        "--size",
+        "8",
+        "--experts",
+        "1",
+        "2",
+        "--epochs",
+        "200",
         timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
