@@ -225,27 +225,7 @@ class SimilarityModel(nn.Module):
         if log_every is not None:
             log_every = _positive_int("log_every", log_every)
         unobserved = self._check_unobserved(unobserved_features)
-        x = self._check_states(states, "fit()")
-        if unobserved:
-            x = x.copy()
-            x[:, list(unobserved)] = np.nan
-        observed = ~np.isnan(x)
-        empty_rows = ~observed.any(axis=1)
-        if empty_rows.any():
-            warnings.warn(
-                f"fit(): dropping {int(empty_rows.sum())} of {len(x)} state(s) with no observed feature",
-                stacklevel=2,
-            )
-            x, observed = x[~empty_rows], observed[~empty_rows]
-        never = np.setdiff1d(np.flatnonzero(~observed.any(axis=0)), unobserved)
-        if never.size:
-            raise ValueError(
-                f"fit(): feature(s) {never.tolist()} are NaN in every state; a similarity model cannot learn a "
-                "feature nobody observed (declare it with unobserved_features=..., or drop it with "
-                "load_demos(..., drop_features=...))"
-            )
-        if len(x) < 2:
-            raise ValueError(f"fit() needs at least 2 states with observed features, got {len(x)}")
+        x, observed = self._fit_states(states, unobserved)
 
         keep_freed_memory()
         start = time.perf_counter()
@@ -256,22 +236,7 @@ class SimilarityModel(nn.Module):
             mask_t = torch.from_numpy(observed)
             xt = torch.where(mask_t, xt, torch.zeros(()))
             mask = mask_t.to(xt.dtype)
-
-        generator = torch.Generator().manual_seed(int(seed))
-        self.reset_parameters(generator)
-        self.train()
-        optimizer = torch.optim.Adam(self.parameters(), lr=lr, foreach=True)
-        history = torch.empty(epochs)
-        with _threads_for(x.size):
-            for epoch in range(epochs):
-                optimizer.zero_grad(set_to_none=True)
-                objective = self.training_loss(xt, mask, generator)
-                objective.backward()
-                optimizer.step()
-                history[epoch] = objective.detach()
-                if log_every and ((epoch + 1) % log_every == 0 or epoch + 1 == epochs):
-                    logger.info(f"[{type(self).__name__}] epoch {epoch + 1}/{epochs}  loss {history[epoch].item():.6g}")
-        self.eval()
+        history = self._train(xt, mask, epochs=epochs, lr=lr, seed=seed, log_every=log_every)
         self.fitted = True
         self.history = history.numpy()
         self.fit_info = {
@@ -285,6 +250,53 @@ class SimilarityModel(nn.Module):
             "seconds": time.perf_counter() - start,
         }
         return self
+
+    def _fit_states(self, states: np.ndarray, unobserved: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """The states a fit trains on and their observed-feature mask: checked, unobserved features blanked, rows
+        with nothing observed dropped (with a warning)."""
+        x = self._check_states(states, "fit()")
+        if unobserved:
+            x = x.copy()
+            x[:, list(unobserved)] = np.nan
+        observed = ~np.isnan(x)
+        empty_rows = ~observed.any(axis=1)
+        if empty_rows.any():
+            warnings.warn(
+                f"fit(): dropping {int(empty_rows.sum())} of {len(x)} state(s) with no observed feature",
+                stacklevel=3,
+            )
+            x, observed = x[~empty_rows], observed[~empty_rows]
+        never = np.setdiff1d(np.flatnonzero(~observed.any(axis=0)), unobserved)
+        if never.size:
+            raise ValueError(
+                f"fit(): feature(s) {never.tolist()} are NaN in every state; a similarity model cannot learn a "
+                "feature nobody observed (declare it with unobserved_features=..., or drop it with "
+                "load_demos(..., drop_features=...))"
+            )
+        if len(x) < 2:
+            raise ValueError(f"fit() needs at least 2 states with observed features, got {len(x)}")
+        return x, observed
+
+    def _train(
+        self, xt: torch.Tensor, mask: torch.Tensor | None, *, epochs: int, lr: float, seed: int, log_every: int | None
+    ) -> torch.Tensor:
+        """Full-batch Adam from weights re-initialised by ``seed``: the training loss of every epoch."""
+        generator = torch.Generator().manual_seed(int(seed))
+        self.reset_parameters(generator)
+        self.train()
+        optimizer = torch.optim.Adam(self.parameters(), lr=lr, foreach=True)
+        history = torch.empty(epochs)
+        with _threads_for(xt.numel()):
+            for epoch in range(epochs):
+                optimizer.zero_grad(set_to_none=True)
+                objective = self.training_loss(xt, mask, generator)
+                objective.backward()
+                optimizer.step()
+                history[epoch] = objective.detach()
+                if log_every and ((epoch + 1) % log_every == 0 or epoch + 1 == epochs):
+                    logger.info(f"[{type(self).__name__}] epoch {epoch + 1}/{epochs}  loss {history[epoch].item():.6g}")
+        self.eval()
+        return history
 
     def _check_unobserved(self, features: Sequence[int] | None) -> tuple[int, ...]:
         if features is None:

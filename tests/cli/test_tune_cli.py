@@ -753,14 +753,15 @@ def test_a_resumed_trial_keeps_its_replay_buffer(tmp_path):
     the transitions of the checkpoint stay in place (not refilled from scratch), R_sim is not computed again for
     them, and beta continues from the checkpoint's env step (sweeps keep buffers in checkpoints by default)."""
     text = open(os.path.join(CONFIGS, "smoke.yaml")).read()
-    # 30 iterations of 100 env steps, a checkpoint after each: the interrupt lands mid-run on a fast box too (a minimum
-    # time per iteration would not do: the fast path fills it with more steps, and the trial ends in two iterations).
-    text = text.replace("stop_env_steps: 400", "stop_env_steps: 3000").replace(
+    # 20 iterations of 100 env steps, a checkpoint after each: the interrupt (after the second) lands mid-run on a fast
+    # box too (a minimum time per iteration would not do: the fast path fills it with more steps, and the trial ends in
+    # two iterations).
+    text = text.replace("stop_env_steps: 400", "stop_env_steps: 2000").replace(
         "checkpoint_every: 2", "checkpoint_every: 1"
     )
     text = text.replace("  - label: ER-only\n    moe_guide: {method: er}\n", "")
     text = text.replace("{method: moe_guide, decay: 0.999999}", "{method: moe_guide, decay: 0.999, novelty: recent}")
-    assert "stop_env_steps: 3000" in text and "label: ER-only" not in text and "novelty: recent" in text
+    assert "stop_env_steps: 2000" in text and "label: ER-only" not in text and "novelty: recent" in text
 
     def checkpoints(out):
         return sorted((out / "smoke").glob("*/checkpoint_*"))
@@ -772,7 +773,7 @@ def test_a_resumed_trial_keeps_its_replay_buffer(tmp_path):
     saved = [_checkpoint_state(c) for c in checkpoints(out)]
     for state in saved:
         size = state["replay_buffer"]["size"]
-        assert 0 < size < 3000 and size == state["guidance"]["env_steps"] == state["guidance"]["num_r_sim_computed"]
+        assert 0 < size < 2000 and size == state["guidance"]["env_steps"] == state["guidance"]["num_r_sim_computed"]
 
     resumed = run(
         "rllib_moeguide.tune", "--config", str(tmp_path / "one.yaml"), "--output", str(out), "--resume", timeout=900
@@ -782,7 +783,7 @@ def test_a_resumed_trial_keeps_its_replay_buffer(tmp_path):
     after = _checkpoint_state(checkpoints(out)[-1])
     buffer = after["replay_buffer"]
     # Every env step of the whole run is in the buffer, the checkpoint's first and unchanged.
-    assert buffer["size"] == buffer["num_added"] == after["guidance"]["env_steps"] >= 3000
+    assert buffer["size"] == buffer["num_added"] == after["guidance"]["env_steps"] >= 2000
 
     # The buffer the trial was restored with is one of the saved ones, unchanged at the front of the final buffer.
     def kept_in_place(state):
@@ -807,7 +808,7 @@ def test_a_resumed_trial_keeps_its_replay_buffer(tmp_path):
 
     episodes = read_episodes(str(trial))
     ends = [int(r["env_steps"]) for r in episodes]
-    assert ends == list(range(100, 100 * len(ends) + 1, 100)) and ends[-1] >= 3000, ends
+    assert ends == list(range(100, 100 * len(ends) + 1, 100)) and ends[-1] >= 2000, ends
     assert min(r["training_iteration"] for r in episodes) == 1
 
 
