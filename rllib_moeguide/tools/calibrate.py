@@ -206,45 +206,79 @@ def _print_probes(rows: list, mapping: RewardMapping, episode_length: int | None
         )
 
 
+def _prepared(args) -> tuple:
+    """Check the arguments, load (and hide features of) the demonstrations, fit or load the model: (demos, held-out
+    states, model). Raises ValueError / FileNotFoundError naming the bad option."""
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.gap < 1:
+        raise ValueError(f"--gap must be >= 1, got {args.gap}")
+    for name in ("min_quantile", "max_quantile"):
+        if not 0 < getattr(args, name) < 1:
+            raise ValueError(f"--{name.replace('_', '-')} must be in (0, 1), got {getattr(args, name)}")
+    if not 0 <= args.unobserved_fraction < 1:
+        raise ValueError(f"--unobserved-fraction must be in [0, 1), got {args.unobserved_fraction}")
+    if args.model and (args.unobserved_features or args.unobserved_fraction):
+        raise ValueError(
+            "--unobserved-features / --unobserved-fraction hide features of the demonstrations a model is fitted "
+            "on; the --model given is fitted already"
+        )
+    _check_env(args.env)  # before the minutes of fitting
+    demos = load_demos(args.demos, num_demos=args.num_demos)
+    if args.unobserved_features or args.unobserved_fraction:
+        hidden = feature_indices(
+            [int(f) if f.lstrip("-").isdigit() else f for f in args.unobserved_features or []],
+            args.env,
+            demos.obs_dim,
+            what="--unobserved-features",
+        )
+        demos = demos.hide(hidden, args.unobserved_fraction, seed=args.seed)
+    train, held_out = split_held_out(demos, args.gap, args.seed)
+    held_out = with_observed_features(held_out, demos.unobserved)
+    if args.model:
+        model = SimilarityModel.load(args.model)
+    else:
+        model = MixtureOfAutoencoders(
+            demos.obs_dim, num_experts=args.num_experts, bottleneck=args.bottleneck, hidden=tuple(args.hidden)
+        )
+        print(f"fitting {model.extra_repr()} on {len(train)} states ({args.epochs} epochs) ...", flush=True)
+        model.fit(train, epochs=args.epochs, seed=args.seed, unobserved_features=demos.unobserved or None)
+    if model.obs_dim != demos.obs_dim:
+        raise ValueError(f"--model has {model.obs_dim} features, the demonstrations {demos.obs_dim}")
+    return demos, held_out, model
+
+
+def _print_separation(held_out_losses, other_losses: dict, calibration, dominant: list) -> None:
+    """The loss quantiles per state set, the separation, what is rewarded and which features carry the loss."""
+    print(f"\n{'states':<28} {'n':>7} {'p5':>10} {'p50':>10} {'p95':>10}")
+    rows = {"held-out demonstration": held_out_losses, **other_losses}
+    for name, losses in rows.items():
+        p5, p50, p95 = np.quantile(losses, (0.05, 0.5, 0.95))
+        print(f"{name:<28} {len(losses):>7} {p5:>10.4g} {p50:>10.4g} {p95:>10.4g}")
+    print(f"\nseparation (ROC AUC, held-out demo vs random): {calibration.auc:.3f}")
+    if (warning := calibration.warning()) is not None:
+        print(f"warning: {warning}")
+    print(
+        f"rewarded (R_sim >= {REWARDED_SHARE:.0%} of scale): held-out demo "
+        f"{calibration.held_out_rewarded:.1%}, random {calibration.other_rewarded:.1%}"
+    )
+    print(
+        "random-policy states' loss by feature (share of the squared error; demo std in the feature's units): "
+        + ", ".join(f"[{d['index']}] {d['name']} {d['share']:.1%} (std {d['demo_std']:.3g})" for d in dominant)
+    )
+    if sum(d["share"] for d in dominant[:3]) > 0.5:
+        print(
+            f"note: {len(dominant[:3])} features carry most of the loss: states count as dissimilar mainly "
+            "through them. If the "
+            "demonstrations barely vary there (small std), any deviation dominates and the reward asks above all for "
+            "matching those features; demonstrations that vary there (another expert, more episodes) change that."
+        )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        if args.episodes < 1:
-            raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
-        if args.gap < 1:
-            raise ValueError(f"--gap must be >= 1, got {args.gap}")
-        for name in ("min_quantile", "max_quantile"):
-            if not 0 < getattr(args, name) < 1:
-                raise ValueError(f"--{name.replace('_', '-')} must be in (0, 1), got {getattr(args, name)}")
-        if not 0 <= args.unobserved_fraction < 1:
-            raise ValueError(f"--unobserved-fraction must be in [0, 1), got {args.unobserved_fraction}")
-        if args.model and (args.unobserved_features or args.unobserved_fraction):
-            raise ValueError(
-                "--unobserved-features / --unobserved-fraction hide features of the demonstrations a model is fitted "
-                "on; the --model given is fitted already"
-            )
-        _check_env(args.env)  # before the minutes of fitting
-        demos = load_demos(args.demos, num_demos=args.num_demos)
-        if args.unobserved_features or args.unobserved_fraction:
-            hidden = feature_indices(
-                [int(f) if f.lstrip("-").isdigit() else f for f in args.unobserved_features or []],
-                args.env,
-                demos.obs_dim,
-                what="--unobserved-features",
-            )
-            demos = demos.hide(hidden, args.unobserved_fraction, seed=args.seed)
-        train, held_out = split_held_out(demos, args.gap, args.seed)
-        held_out = with_observed_features(held_out, demos.unobserved)
-        if args.model:
-            model = SimilarityModel.load(args.model)
-        else:
-            model = MixtureOfAutoencoders(
-                demos.obs_dim, num_experts=args.num_experts, bottleneck=args.bottleneck, hidden=tuple(args.hidden)
-            )
-            print(f"fitting {model.extra_repr()} on {len(train)} states ({args.epochs} epochs) ...", flush=True)
-            model.fit(train, epochs=args.epochs, seed=args.seed, unobserved_features=demos.unobserved or None)
-        if model.obs_dim != demos.obs_dim:
-            raise ValueError(f"--model has {model.obs_dim} features, the demonstrations {demos.obs_dim}")
+        demos, held_out, model = _prepared(args)
     except (ValueError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -294,29 +328,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             indent=2,
         )
 
-    print(f"\n{'states':<28} {'n':>7} {'p5':>10} {'p50':>10} {'p95':>10}")
-    rows = {"held-out demonstration": held_out_losses, **other_losses}
-    for name, losses in rows.items():
-        p5, p50, p95 = np.quantile(losses, (0.05, 0.5, 0.95))
-        print(f"{name:<28} {len(losses):>7} {p5:>10.4g} {p50:>10.4g} {p95:>10.4g}")
-    print(f"\nseparation (ROC AUC, held-out demo vs random): {calibration.auc:.3f}")
-    if (warning := calibration.warning()) is not None:
-        print(f"warning: {warning}")
-    print(
-        f"rewarded (R_sim >= {REWARDED_SHARE:.0%} of scale): held-out demo "
-        f"{calibration.held_out_rewarded:.1%}, random {calibration.other_rewarded:.1%}"
-    )
-    print(
-        "random-policy states' loss by feature (share of the squared error; demo std in the feature's units): "
-        + ", ".join(f"[{d['index']}] {d['name']} {d['share']:.1%} (std {d['demo_std']:.3g})" for d in dominant)
-    )
-    if sum(d["share"] for d in dominant[:3]) > 0.5:
-        print(
-            f"note: {len(dominant[:3])} features carry most of the loss: states count as dissimilar mainly "
-            "through them. If the "
-            "demonstrations barely vary there (small std), any deviation dominates and the reward asks above all for "
-            "matching those features; demonstrations that vary there (another expert, more episodes) change that."
-        )
+    _print_separation(held_out_losses, other_losses, calibration, dominant)
     _print_probes(probe_rows, mapping, episode_length, demo_return)
     print("\nsuggested mapping (.moe_guide(...) / sweep file):")
     print(f"  l_min: {calibration.l_min:.6g}\n  l_max: {calibration.l_max:.6g}")
