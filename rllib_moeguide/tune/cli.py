@@ -174,21 +174,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if not args.verbose:
         quiet_libraries()  # before the sweep file's configs are validated (RLlib warns on each)
-    if not 0 < args.budget <= 1000:
-        print(f"error: --budget must be in (0, 1000], got {args.budget}", file=sys.stderr)
+    if (error := _bad_flag(args)) is not None:
+        print(f"error: {error}", file=sys.stderr)
         return 2
-    if args.max_concurrent is not None and args.max_concurrent < 1:
-        print(f"error: --max-concurrent must be >= 1, got {args.max_concurrent}", file=sys.stderr)
-        return 2
-    if args.cpus_per_trial is not None and not args.cpus_per_trial > 0:
-        print(f"error: --cpus-per-trial must be > 0, got {args.cpus_per_trial:g}", file=sys.stderr)
-        return 2
-    if args.seeds is not None:
-        if len(set(args.seeds)) != len(args.seeds) or min(args.seeds) < 0:
-            print(
-                f"error: --seeds must be distinct integers >= 0, got {' '.join(map(str, args.seeds))}", file=sys.stderr
-            )
-            return 2
     try:
         spec = load_sweep(args.config, seeds=args.seeds)
         select_variants(spec, args.only)
@@ -251,6 +239,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         resume=args.resume,
         max_concurrent=args.max_concurrent or spec.max_concurrent,
     )
+
+
+def _bad_flag(args) -> str | None:
+    """What is wrong with the numeric flags (None: nothing), checked before the sweep file is read."""
+    if not 0 < args.budget <= 1000:
+        return f"--budget must be in (0, 1000], got {args.budget}"
+    if args.max_concurrent is not None and args.max_concurrent < 1:
+        return f"--max-concurrent must be >= 1, got {args.max_concurrent}"
+    if args.cpus_per_trial is not None and not args.cpus_per_trial > 0:
+        return f"--cpus-per-trial must be > 0, got {args.cpus_per_trial:g}"
+    if args.seeds is not None and (len(set(args.seeds)) != len(args.seeds) or min(args.seeds) < 0):
+        return f"--seeds must be distinct integers >= 0, got {' '.join(map(str, args.seeds))}"
+    return None
 
 
 def _resolved_defaults(trial) -> str:
