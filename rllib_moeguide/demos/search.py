@@ -82,6 +82,21 @@ def evaluate(env, params: dict, *, seed: int, max_steps: int, objective: str = "
     return total
 
 
+def _mean_returns(env, candidates: np.ndarray, n: int, *, seed: int, episodes: int, max_steps: int, objective: str):
+    """Each candidate's objective, averaged over ``episodes`` evaluation episodes seeded ``seed``, ``seed + 1``, ..."""
+    return np.array(
+        [
+            np.mean(
+                [
+                    evaluate(env, _decode(c, n), seed=seed + e, max_steps=max_steps, objective=objective)
+                    for e in range(episodes)
+                ]
+            )
+            for c in candidates
+        ]
+    )
+
+
 def search_oscillator(
     env_id: str,
     *,
@@ -132,22 +147,14 @@ def search_oscillator(
     generation = 0
     while time.perf_counter() - start < budget_seconds and (max_generations is None or generation < max_generations):
         candidates = mean + std * rng.normal(size=(population, len(mean)))
-        returns = np.array(
-            [
-                np.mean(
-                    [
-                        evaluate(
-                            env,
-                            _decode(c, n),
-                            seed=seed + 1000 * generation + e,
-                            max_steps=episode_steps,
-                            objective=objective,
-                        )
-                        for e in range(episodes_per_candidate)
-                    ]
-                )
-                for c in candidates
-            ]
+        returns = _mean_returns(
+            env,
+            candidates,
+            n,
+            seed=seed + 1000 * generation,
+            episodes=episodes_per_candidate,
+            max_steps=episode_steps,
+            objective=objective,
         )
         scores = returns if target_return is None else -np.abs(returns - target_return)
         evaluations += population * episodes_per_candidate
