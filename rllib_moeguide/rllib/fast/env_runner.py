@@ -197,28 +197,8 @@ class LeanSingleAgentEnvRunner(SingleAgentEnvRunner):
         if force_reset or self._needs_initial_reset:
             self._reset_envs_and_episodes(explore)
         num_runners = self.config.num_env_runners or 1
-        push = self._deferred.push
-        hooks = self._hooks
         while ts < num_timesteps:
-            to_module = self._cached_to_module
-            assert to_module is not None
-            self._cached_to_module = None
-            tick = time.perf_counter()
-            if explore:
-                global_env_steps_lifetime = (self.num_env_steps_sampled_lifetime // num_runners + ts) * num_runners
-                to_env = self.module.forward_exploration(to_module, t=global_env_steps_lifetime)
-            else:
-                to_env = self.module.forward_inference(to_module)
-            push(RLMODULE_INFERENCE_TIMER, time.perf_counter() - tick)
-            to_env = self._connector(
-                self._module_to_env,
-                MODULE_TO_ENV_CONNECTOR,
-                rl_module=self.module,
-                batch=to_env,
-                episodes=self._ongoing_episodes,
-                explore=explore,
-                shared_data=self._shared_data,
-            )
+            to_env = self._act(explore, (self.num_env_steps_sampled_lifetime // num_runners + ts) * num_runners)
             actions = to_env.pop(Columns.ACTIONS)
             actions_for_env = to_env.pop(Columns.ACTIONS_FOR_ENV, actions)
             results = self._try_env_step(actions_for_env)
@@ -228,30 +208,14 @@ class LeanSingleAgentEnvRunner(SingleAgentEnvRunner):
                 continue
             observations, rewards, terminateds, truncateds, infos = results
             observations, actions = unbatch(observations), unbatch(actions)
-
-            episodes = self._ongoing_episodes
-            call_on_episode_start = set()
-            for env_index in range(self.num_envs):
-                extra_model_output = {k: v[env_index] for k, v in to_env.items()}
-                extra_model_output[WEIGHTS_SEQ_NO] = self._weights_seq_no
-                if not episodes[env_index].is_reset:
-                    episodes[env_index].add_env_reset(observation=observations[env_index], infos=infos[env_index])
-                    call_on_episode_start.add(env_index)
-                else:
-                    ts += 1
-                    episodes[env_index].add_env_step(
-                        observation=observations[env_index],
-                        action=actions[env_index],
-                        reward=rewards[env_index],
-                        infos=infos[env_index],
-                        terminated=terminateds[env_index],
-                        truncated=truncateds[env_index],
-                        extra_model_outputs=extra_model_output,
-                    )
+            steps, call_on_episode_start = self._add_to_episodes(
+                to_env, observations, actions, rewards, terminateds, truncateds, infos
+            )
+            ts += steps
             self._cached_to_module = self._connector(
                 self._env_to_module,
                 ENV_TO_MODULE_CONNECTOR,
-                episodes=episodes,
+                episodes=self._ongoing_episodes,
                 batch={},
                 explore=explore,
                 rl_module=self.module,
@@ -265,21 +229,76 @@ class LeanSingleAgentEnvRunner(SingleAgentEnvRunner):
                     Columns.TRUNCATEDS: truncateds,
                 },
             )
-            for env_index in range(self.num_envs):
-                if env_index in call_on_episode_start:
-                    if hooks["on_episode_start"]:
-                        self._make_on_episode_callback("on_episode_start", env_index, episodes)
-                elif hooks["on_episode_step"]:
-                    self._make_on_episode_callback("on_episode_step", env_index, episodes)
-                if episodes[env_index].is_done:
-                    if hooks["on_episode_end"]:
-                        self._make_on_episode_callback("on_episode_end", env_index, episodes)
-                    done_episodes_to_return.append(
-                        episodes[env_index].to_numpy() if self.episodes_to_numpy else episodes[env_index]
-                    )
-                    self._new_episode(env_index, episodes)
+            done_episodes_to_return.extend(self._after_step(call_on_episode_start))
 
         self._done_episodes_for_metrics.extend(done_episodes_to_return)
+        ongoing_episodes_to_return = self._cut_ongoing_episodes()
+        self._unreported_env_steps += ts
+        self._increase_sampled_metrics(ts, len(done_episodes_to_return))
+        return done_episodes_to_return + ongoing_episodes_to_return
+
+    def _act(self, explore: bool, global_env_steps_lifetime: int) -> dict:
+        """The module's actions for the cached observations, through the module-to-env connector."""
+        to_module = self._cached_to_module
+        assert to_module is not None
+        self._cached_to_module = None
+        tick = time.perf_counter()
+        if explore:
+            to_env = self.module.forward_exploration(to_module, t=global_env_steps_lifetime)
+        else:
+            to_env = self.module.forward_inference(to_module)
+        self._deferred.push(RLMODULE_INFERENCE_TIMER, time.perf_counter() - tick)
+        return self._connector(
+            self._module_to_env,
+            MODULE_TO_ENV_CONNECTOR,
+            rl_module=self.module,
+            batch=to_env,
+            episodes=self._ongoing_episodes,
+            explore=explore,
+            shared_data=self._shared_data,
+        )
+
+    def _add_to_episodes(self, to_env, observations, actions, rewards, terminateds, truncateds, infos):
+        """Each env's reset or step into its ongoing episode: (env steps added, indices of episodes just reset)."""
+        episodes = self._ongoing_episodes
+        steps, call_on_episode_start = 0, set()
+        for env_index in range(self.num_envs):
+            extra_model_output = {k: v[env_index] for k, v in to_env.items()}
+            extra_model_output[WEIGHTS_SEQ_NO] = self._weights_seq_no
+            if not episodes[env_index].is_reset:
+                episodes[env_index].add_env_reset(observation=observations[env_index], infos=infos[env_index])
+                call_on_episode_start.add(env_index)
+            else:
+                steps += 1
+                episodes[env_index].add_env_step(
+                    observation=observations[env_index],
+                    action=actions[env_index],
+                    reward=rewards[env_index],
+                    infos=infos[env_index],
+                    terminated=terminateds[env_index],
+                    truncated=truncateds[env_index],
+                    extra_model_outputs=extra_model_output,
+                )
+        return steps, call_on_episode_start
+
+    def _after_step(self, call_on_episode_start: set) -> list:
+        """The episode callbacks someone listens to; the episodes that ended (replaced by new ones)."""
+        episodes, hooks, done = self._ongoing_episodes, self._hooks, []
+        for env_index in range(self.num_envs):
+            if env_index in call_on_episode_start:
+                if hooks["on_episode_start"]:
+                    self._make_on_episode_callback("on_episode_start", env_index, episodes)
+            elif hooks["on_episode_step"]:
+                self._make_on_episode_callback("on_episode_step", env_index, episodes)
+            if episodes[env_index].is_done:
+                if hooks["on_episode_end"]:
+                    self._make_on_episode_callback("on_episode_end", env_index, episodes)
+                done.append(episodes[env_index].to_numpy() if self.episodes_to_numpy else episodes[env_index])
+                self._new_episode(env_index, episodes)
+        return done
+
+    def _cut_ongoing_episodes(self) -> list:
+        """RLlib's end of ``_sample``: the ongoing episodes' chunks to return, their continuations kept."""
         ongoing_episodes_to_return = []
         continuations = [
             eps.cut(len_lookback_buffer=self.config.episode_lookback_horizon) for eps in self._ongoing_episodes
@@ -291,7 +310,4 @@ class LeanSingleAgentEnvRunner(SingleAgentEnvRunner):
             self._ongoing_episodes_for_metrics[eps.id_].append(eps)
             ongoing_episodes_to_return.append(eps.to_numpy() if self.episodes_to_numpy else eps)
         self._ongoing_episodes = continuations
-
-        self._unreported_env_steps += ts
-        self._increase_sampled_metrics(ts, len(done_episodes_to_return))
-        return done_episodes_to_return + ongoing_episodes_to_return
+        return ongoing_episodes_to_return
