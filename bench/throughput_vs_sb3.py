@@ -6,12 +6,14 @@ fast path.
     python bench/throughput_vs_sb3.py [--rounds 4] [--steps 1000] [--no-sbx] [--no-write] [--note TEXT]
     python bench/throughput_vs_sb3.py --ab [--rounds 8] [--steps 300]   # lean EnvRunner / one-batch update A/B,
       one process
-    python bench/throughput_vs_sb3.py --threads 1      # every row with one torch thread (default: torch's, 2 here)
+    python bench/throughput_vs_sb3.py --threads 1      # every torch row with one thread (default: torch's, 2 here;
+      SBX always runs XLA's own threads)
 
 The same settings everywhere (as in bench/throughput.py): Hopper-v5, one env, batch 256,
 2 x 256 ReLU actor and twin critics, Adam lr 3e-4, tau 0.005, gamma 0.99, automatic
 entropy, one gradient update per env step, learning from step 256, CPU, torch's default
-threads (``--threads N``: every row with N intra-op threads, checked after the timed steps). Rows:
+threads (``--threads N``: every torch row with N intra-op threads, checked after the timed steps; SBX's row runs XLA's
+own thread pool either way, as a user gets it). Rows:
 
 * ``bare torch SAC``: bench/throughput.py's CleanRL-style loop (numpy ring buffer, uniform);
 * ``SB3 SAC``: ``stable_baselines3.SAC("MlpPolicy", ..., net_arch=[256, 256], buffer_size=100_000,
@@ -313,7 +315,7 @@ def threads_text(threads: dict[str, set[int]]) -> str:
 
 def main() -> int:
     parser = round_parser(__doc__.split("\n\n")[0], rounds=4, steps=1000)
-    parser.add_argument("--threads", type=int, help="torch intra-op threads in every row (default: torch's own)")
+    parser.add_argument("--threads", type=int, help="torch intra-op threads in every torch row (default: torch's own; SBX keeps XLA's)")
     parser.add_argument(
         "--ab",
         action="store_true",
@@ -348,8 +350,6 @@ def main() -> int:
             f"the SBX row runs in {SBX_VENV}, which does not exist: python bench/throughput_vs_sb3.py --setup-sbx "
             "(or --no-sbx)"
         )
-    if SBX in rows and args.threads:
-        parser.error("--threads sets torch's threads; SBX's JAX has no such setting here: add --no-sbx")
 
     rates: dict[str, list[float]] = {name: [] for name in rows}
     parts: dict[str, list[tuple[float, float]]] = {name: [] for name in rows}  # (env loop ms, update ms) per round
