@@ -27,7 +27,10 @@ own thread pool either way, as a user gets it). Rows:
 * ``fast path, uniform, RLlib EnvRunner``: ``fast_path(env_runner="rllib")`` (RLlib's own
   ``SingleAgentEnvRunner`` in place of the lean one): what the lean runner gives;
 * ``fast path, uniform, glibc allocator defaults``: ``fast_path(keep_freed_memory=False)``: what keeping freed
-  memory for reuse gives (the other fast rows keep it, the default; the bare loop and SB3 run on glibc's defaults).
+  memory for reuse gives (the other fast rows keep it, the default; the bare loop and SB3 run on glibc's defaults);
+* ``fast path, uniform, torch's BLAS GEMMs``: ``fast_path(gemm="blas")``: the learner's GEMMs by torch's MKL, where
+  the other fast rows take ``gemm="auto"`` (oneDNN on a non-Intel CPU with AVX-512, torch's BLAS elsewhere: the
+  section says which).
 
 Each row also says where its time goes per env step: the update (replay sampling and the gradient step: SB3's and
 SBX's ``train``, the bare loop's ``_update``, the fast path's ``buffer.sample`` + ``learner.update``) and the rest
@@ -54,13 +57,14 @@ from throughput import ENV, LEARNING_STARTS, BareSAC, RLlibRunner, rllib_configs
 
 GOAL_BARE, GOAL_SB3, GOAL_SBX, GOAL_SBX_PRIORITIZED = 0.95, 1.2, 1.0, 0.95
 BARE, SB3, SBX = "bare torch SAC", "SB3 SAC", "SBX SAC (JAX)"
-UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC = (
+UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC, BLAS = (
     "fast path, uniform",
     "fast path, prioritized",
     "fast path, uniform, RLlib EnvRunner",
     "fast path, uniform, glibc allocator defaults",
+    "fast path, uniform, torch's BLAS GEMMs",
 )
-ROWS = (BARE, SB3, SBX, UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC)
+ROWS = (BARE, SB3, SBX, UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC, BLAS)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: The bench-only virtualenv of the SBX row, and what goes into it (CPU torch first: SB3 asks for torch, and a plain
 #: torch requirement would take a CUDA build of several GB).
@@ -148,6 +152,8 @@ def make_runner(name: str):
         config.fast_path(env_runner="rllib")
     if name == GLIBC:
         config.fast_path(keep_freed_memory=False)
+    if name == BLAS:
+        config.fast_path(gemm="blas")
     runner = RLlibRunner(config)
     expected = "SingleAgentEnvRunner" if name == RLLIB_RUNNER else "LeanSingleAgentEnvRunner"
     actual = type(runner.algo.env_runner_group.local_env_runner).__name__
@@ -157,6 +163,13 @@ def make_runner(name: str):
 
     if memory._applied is not (None if name == GLIBC else True):  # None: never applied in this process
         raise RuntimeError(f"{name}: freed memory kept = {memory._applied}, not what the row says")
+    from rllib_moeguide.rllib.fast.gemm import OneDNNLinear, resolve_gemm
+
+    onednn = any(
+        isinstance(m, OneDNNLinear) for m in runner.algo.learner_group._learner.module["default_policy"].modules()
+    )
+    if onednn != (name != BLAS and resolve_gemm("auto") == "onednn"):
+        raise RuntimeError(f"{name}: the learner's GEMMs {'are' if onednn else 'are not'} oneDNN's, not what it says")
     return runner
 
 
@@ -303,6 +316,14 @@ def in_process_ab(args) -> int:
     return 0
 
 
+def auto_gemm_text() -> str:
+    """What ``fast_path(gemm="auto")`` chose on this machine."""
+    sys.path.insert(0, ROOT)
+    from rllib_moeguide.rllib.fast.gemm import resolve_gemm
+
+    return f"here: {resolve_gemm('auto')}"
+
+
 def threads_text(threads: dict[str, set[int]]) -> str:
     """ "N torch thread(s) in every row" when all rows ran alike, else each row's counts."""
     seen = set().union(*threads.values())
@@ -315,7 +336,9 @@ def threads_text(threads: dict[str, set[int]]) -> str:
 
 def main() -> int:
     parser = round_parser(__doc__.split("\n\n")[0], rounds=4, steps=1000)
-    parser.add_argument("--threads", type=int, help="torch intra-op threads in every torch row (default: torch's own; SBX keeps XLA's)")
+    parser.add_argument(
+        "--threads", type=int, help="torch intra-op threads in every torch row (default: torch's own; SBX keeps XLA's)"
+    )
     parser.add_argument(
         "--ab",
         action="store_true",
@@ -433,7 +456,9 @@ def main() -> int:
         f"(median {ratio(UNIFORM, RLLIB_RUNNER):.3f}). Prioritized / uniform: median "
         f"{ratio(PRIORITIZED, UNIFORM):.3f}. Freed memory kept / glibc allocator defaults (uniform), per round: "
         f"{', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[GLIBC]))} "
-        f"(median {ratio(UNIFORM, GLIBC):.3f}).",
+        f"(median {ratio(UNIFORM, GLIBC):.3f}). gemm='auto' ({auto_gemm_text()}) / torch's BLAS GEMMs (uniform), per "
+        f"round: {', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[BLAS]))} "
+        f"(median {ratio(UNIFORM, BLAS):.3f}).",
     ]
     if not args.no_write:
         write_section(

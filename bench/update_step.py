@@ -10,6 +10,9 @@ data). Variants:
 
 * ``eager``: torch as the bare loop writes it (Adam's default foreach implementation);
 * ``eager, fused Adam``: the same with ``torch.optim.Adam(fused=True)`` (one kernel per parameter group);
+* ``eager, fused Adam, oneDNN GEMMs``: the same with the networks' ``nn.Linear`` GEMMs (forward and both backward
+  products) by oneDNN instead of torch's BLAS (``rllib_moeguide.rllib.fast.gemm.use_onednn``, what
+  ``fast_path(gemm="onednn")`` does);
 * ``compiled losses``: the losses and their backward passes in one ``torch.compile``-d function, Adam (fused, as the
   fast learner's) and the target update eager (what ``fast_path(compile=True)`` compiles today);
 * ``compiled step``: the whole update -- losses, backward, the three Adam steps and the target update -- in one
@@ -46,7 +49,14 @@ from results import add_note_option, machine, write_section  # noqa: E402
 
 OBS, ACT, BATCH, HIDDEN = 11, 3, 256, 256
 GAMMA, TAU, LR = 0.99, 0.005, 3e-4
-VARIANTS = ("eager", "eager, fused Adam", "compiled losses", "compiled step", "compiled step, stacked critics")
+VARIANTS = (
+    "eager",
+    "eager, fused Adam",
+    "eager, fused Adam, oneDNN GEMMs",
+    "compiled losses",
+    "compiled step",
+    "compiled step, stacked critics",
+)
 OPTIMIZER_VARIANTS = ("default Adam, eager", "fused Adam, eager", "default Adam, compiled")
 MEMORY_VARIANTS = ("glibc defaults", "freed memory kept")
 
@@ -75,7 +85,13 @@ class Update:
         self.log_alpha = torch.zeros(1, requires_grad=True)
         self.losses = self._losses_backward  # compiled alone in "compiled losses"
         # The fast learner's Adam is fused (so "compiled losses" is its form); the compiled step compiles the default.
-        fused = {"fused": True} if variant in ("eager, fused Adam", "compiled losses") else {}
+        fused = {"fused": True} if variant.startswith("eager, fused Adam") or variant == "compiled losses" else {}
+        if variant.endswith("oneDNN GEMMs"):  # what fast_path(gemm="onednn") does to the learner's networks
+            sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+            from rllib_moeguide.rllib.fast.gemm import use_onednn
+
+            for net in (self.actor, *self.critics, *self.targets):
+                use_onednn(net)
         self.q_opt = torch.optim.Adam([p for c in self.critics for p in c.parameters()], lr=LR, **fused)
         self.pi_opt = torch.optim.Adam(self.actor.parameters(), lr=LR, **fused)
         self.a_opt = torch.optim.Adam([self.log_alpha], lr=LR, **fused)

@@ -29,6 +29,7 @@ from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 from ray.rllib.utils.annotations import override
 
 from rllib_moeguide.checks import is_int, is_number
+from rllib_moeguide.rllib.fast.gemm import GEMMS, resolve_gemm
 from rllib_moeguide.rllib.guided import GuidedAlgorithmMixin, PretrainEnvCreator  # noqa: F401  (PretrainEnvCreator: old pickles)
 from rllib_moeguide.rllib.section import MoEGuideSection
 
@@ -72,6 +73,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         self.fast_sampler = "lean"
         self.fast_env_runner = "lean"
         self.fast_keep_freed_memory = True
+        self.fast_gemm = "auto"
 
     def fast_path(
         self,
@@ -84,6 +86,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         sampler: str | None = NotProvided,
         env_runner: str | None = NotProvided,
         keep_freed_memory: bool | None = NotProvided,
+        gemm: str | None = NotProvided,
     ) -> MoEGuideConfig:
         """How SAC trains (the maths is RLlib's either way).
 
@@ -126,6 +129,14 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
                 minor page faults per update on Hopper here (``bench/update_step.py --part memory``). Process-wide;
                 changes when memory returns to the OS, not how much is used. False (or the environment variable
                 ``RLLIB_MOEGUIDE_MALLOPT=0``): the allocator's defaults.
+            gemm: Which library multiplies the fast learner's matrices (forward and backward, every linear layer with
+                at least 8 input and output features; :mod:`rllib_moeguide.rllib.fast.gemm`). ``"auto"`` (default):
+                ``"onednn"`` on a non-Intel CPU with AVX-512 (there torch's MKL runs a vendor-generic, AVX2-wide path:
+                oneDNN's GEMMs measured ~2x faster, the SAC update 1.5x on one thread of a Zen 5 EPYC), ``"blas"``
+                elsewhere; the environment variable ``RLLIB_MOEGUIDE_GEMM=onednn|blas`` overrides ``"auto"``.
+                ``"onednn"``: oneDNN's matmul (``torch.ops.mkldnn``, in torch's wheel). ``"blas"``: torch's own
+                (MKL). The same maths, equal up to float rounding; the learner's eager update only (``compile=True``
+                leaves the GEMMs to inductor; EnvRunners act with torch's own).
         """
         if replay is not NotProvided:
             self.fast_replay = replay
@@ -143,6 +154,8 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             self.fast_env_runner = env_runner
         if keep_freed_memory is not NotProvided:
             self.fast_keep_freed_memory = keep_freed_memory
+        if gemm is not NotProvided:
+            self.fast_gemm = gemm
         return self
 
     @override(SACConfig)
@@ -207,6 +220,11 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             raise ValueError(
                 f"MoEGuideConfig.fast_path(keep_freed_memory={self.fast_keep_freed_memory!r}): must be True or False"
             )
+        if not (isinstance(self.fast_gemm, str) and self.fast_gemm in GEMMS):
+            raise ValueError(
+                f"MoEGuideConfig.fast_path(gemm={self.fast_gemm!r}): must be one of {', '.join(map(repr, GEMMS))}"
+            )
+        resolve_gemm(self.fast_gemm)  # 'onednn' where this torch has no oneDNN: refused here
         if self.fast_compile and self.sac_learner != "fast":
             raise ValueError(
                 f"MoEGuideConfig.fast_path(compile=True): compiles this package's learner; "

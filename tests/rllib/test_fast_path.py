@@ -5,6 +5,7 @@ import pytest
 import torch
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 
+from rllib_moeguide.rllib.fast.gemm import OneDNNLinear, onednn_available
 from rllib_moeguide.rllib.fast.learner import MoEGuideSACTorchLearner
 from rllib_moeguide.rllib.replay.flat import FlatReplayBuffer
 
@@ -62,6 +63,7 @@ class TestDefaults:
             (dict(replay_ratio=float("nan")), "replay_ratio=nan"),
             (dict(learner="torch"), "learner='torch'"),
             (dict(keep_freed_memory="yes"), r"keep_freed_memory='yes'\): must be True or False"),
+            (dict(gemm="mkl"), r"gemm='mkl'\): must be one of 'auto', 'onednn', 'blas'"),
         ],
     )
     def test_bad_settings_are_refused_in_validate(self, settings, message):
@@ -81,13 +83,26 @@ class TestDefaults:
 
 
 class TestLearner:
-    def test_fast_learner_makes_the_stock_learners_updates(self, ray_session):
-        fast = tiny_config(None, method="er").build_algo()
+    @pytest.mark.parametrize("gemm", ["blas", "onednn"])
+    def test_fast_learner_makes_the_stock_learners_updates(self, ray_session, gemm):
+        if gemm == "onednn" and not onednn_available():
+            pytest.skip("this torch build has no oneDNN linear kernel")
+        fast = tiny_config(None, method="er").fast_path(gemm=gemm).build_algo()
         stock = tiny_config(None, method="er").fast_path(learner="rllib").build_algo()
         try:
             # The fast module's flat forward passes are in use (not RLlib's, as a fallback).
-            assert learner_of(fast).module["default_policy"]._q_plans is not None
+            module = learner_of(fast).module["default_policy"]
+            assert module._q_plans is not None
             assert fast.env_runner.module._pi_plan is not None
+            # gemm='onednn': every hidden layer of the learner's networks multiplies with oneDNN (the 1-wide critic
+            # outputs keep torch's kernel); the EnvRunner's copy acts with torch's own.
+            linears = [m for m in module.modules() if isinstance(m, torch.nn.Linear)]
+            onednn = [m for m in linears if isinstance(m, OneDNNLinear)]
+            assert len(onednn) == (
+                0 if gemm == "blas" else sum(min(m.in_features, m.out_features) >= 8 for m in linears)
+            )
+            assert gemm == "blas" or (onednn and any(isinstance(s, OneDNNLinear) for s in module._q_plans["qf"]))
+            assert not any(isinstance(m, OneDNNLinear) for m in fast.env_runner.module.modules())
             fast.train()
             learner_of(stock).set_state(learner_of(fast).get_state())
             with torch.no_grad():  # the stock learner's state has no log_alpha (see test below)

@@ -10,5 +10,6 @@
 * :mod:`.env_runner` -- ``LeanSingleAgentEnvRunner``: RLlib's EnvRunner, the same episodes, its metrics
   buffered until ``get_metrics()`` (``fast_path(env_runner="lean")``, the default);
 * :mod:`.module` -- the SAC RLModule with constant-time ``train()`` / ``eval()``;
+* :mod:`.gemm` -- the learner's GEMMs by oneDNN where torch's MKL runs a generic path (``fast_path(gemm=...)``);
 * :mod:`.catalog` -- the paper's SAC networks (critic on concat(obs, action)).
 """

@@ -1,7 +1,7 @@
 """RLlib's SAC torch learner with the same maths and fewer per-update costs.
 
 :class:`MoEGuideSACTorchLearner` is :class:`SACTorchLearner` (Huber critic loss, twin Q,
-automatic entropy, Polyak target update) with six of its per-update costs removed;
+automatic entropy, Polyak target update) with eight of its per-update costs removed;
 each change leaves every parameter update unchanged (up to rounding) (``TestLearner`` in
 ``tests/rllib/test_fast_path.py``
 compares it with the stock learner, update by update):
@@ -33,6 +33,10 @@ compares it with the stock learner, update by update):
   algorithm's own process): glibc hands each update's ~256 KB activations back to the OS and faults them in again
   (~650-1,100 minor page faults per update at Hopper's sizes); with its thresholds raised the update reuses them.
 
+* **oneDNN's GEMMs where torch's MKL runs a generic path** (``fast_path(gemm="auto")``, the default: on a non-Intel
+  CPU with AVX-512 MKL multiplies AVX2-wide; oneDNN, in the same wheel, uses AVX-512): the networks' linear layers
+  multiply with oneDNN, forward and backward (:mod:`rllib_moeguide.rllib.fast.gemm`); equal up to rounding.
+
 * **one ready batch updates without RLlib's iterator machinery** (:meth:`MoEGuideSACTorchLearner.update`,
   the fast path's case): the same steps as ``Learner.update`` in the same order, ~0.2-0.3 ms
   less per update; anything else goes to RLlib's ``update``.
@@ -46,6 +50,7 @@ The default learner of :class:`~rllib_moeguide.rllib.sac.MoEGuideConfig` for tor
 
 from __future__ import annotations
 
+import logging
 from typing import Any
 
 import gymnasium as gym
@@ -75,10 +80,14 @@ from ray.rllib.utils.typing import ModuleID, ParamDict, TensorType
 
 from rllib_moeguide.rllib.fast.compiled import CompiledSACLoss
 from rllib_moeguide.rllib.fast.deferred_metrics import DeferredMetrics, MetricsRecorder
+from rllib_moeguide.rllib.fast.gemm import resolve_gemm, use_onednn
 from rllib_moeguide.rllib.fast.loss import twin_q_loss
+from rllib_moeguide.rllib.fast.module import MoEGuideSACTorchRLModule
 from rllib_moeguide.similarity.memory import keep_freed_memory
 
 __all__ = ["MoEGuideSACTorchLearner", "LOG_ALPHA_STATE"]
+
+logger = logging.getLogger(__name__)
 
 #: Learner state key of the learned SAC temperature (per module), see ``get_state``.
 LOG_ALPHA_STATE = "moe_guide_log_alpha"
@@ -105,10 +114,27 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         if getattr(self.config, "fast_keep_freed_memory", False):  # a remote Learner's own process
             keep_freed_memory()
         super().build()
+        self._use_gemm()
         self.last_td_errors = {}
         self._loss_stats: dict[ModuleID, tuple] = {}
         self._deferred_metrics = DeferredMetrics()
         self._metrics_recorder = MetricsRecorder(self._deferred_metrics)
+
+    def _use_gemm(self) -> None:
+        """``fast_path(gemm=...)``: the eager update's GEMMs by oneDNN where that was chosen (see
+        :mod:`rllib_moeguide.rllib.fast.gemm`); the compiled update leaves them to inductor."""
+        gemm = resolve_gemm(getattr(self.config, "fast_gemm", "blas"))
+        if gemm != "onednn" or getattr(self.config, "fast_compile", False):
+            return
+        converted = 0
+        for module in self.module._rl_modules.values():
+            if isinstance(module, MoEGuideSACTorchRLModule):
+                converted += module.use_onednn_gemms()
+            elif isinstance(module, torch.nn.Module):
+                converted += use_onednn(module)
+        logger.info(
+            "fast path: %d linear layers multiply with oneDNN (fast_path(gemm=%r))", converted, self.config.fast_gemm
+        )
 
     @override(SACTorchLearner)
     def configure_optimizers_for_module(self, module_id: ModuleID, config=None) -> None:

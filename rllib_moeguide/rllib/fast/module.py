@@ -49,6 +49,7 @@ from ray.rllib.core.models.torch.primitives import TorchMLP
 from torch import nn
 
 from rllib_moeguide.rllib.fast.catalog import ConcatObsActionEncoder
+from rllib_moeguide.rllib.fast.gemm import OneDNNLinear, onednn_linear, use_onednn
 
 __all__ = ["MoEGuideSACTorchRLModule", "run_plan"]
 
@@ -61,8 +62,10 @@ _ACTIVATIONS: dict[type, Callable] = {
     nn.ELU: F.elu,
 }
 
-#: One network as a flat sequence: linear layers (run as F.linear on their own parameters) and activations.
+#: One network as a flat sequence: linear layers (run as F.linear on their own parameters, or oneDNN's linear for a
+#: :class:`~rllib_moeguide.rllib.fast.gemm.OneDNNLinear`) and activations.
 _Plan = list[nn.Linear | Callable]
+_LINEARS = (nn.Linear, OneDNNLinear)
 
 
 def _plan(encoder: nn.Module, head: nn.Module, encoder_type: type) -> _Plan | None:
@@ -79,7 +82,7 @@ def _plan(encoder: nn.Module, head: nn.Module, encoder_type: type) -> _Plan | No
         if type(net) is not TorchMLP:
             return None
         for layer in net.mlp:
-            if type(layer) is nn.Linear:
+            if type(layer) in _LINEARS:
                 steps.append(layer)
             elif type(layer) in _ACTIVATIONS:
                 steps.append(_ACTIVATIONS[type(layer)])
@@ -90,11 +93,12 @@ def _plan(encoder: nn.Module, head: nn.Module, encoder_type: type) -> _Plan | No
 
 def run_plan(plan: _Plan, x: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
     for step in plan:
-        if type(step) is nn.Linear:
+        kind = type(step)
+        if kind in _LINEARS:
             weight, bias = step.weight, step.bias
             if detach_weights:
                 weight, bias = weight.detach(), None if bias is None else bias.detach()
-            x = F.linear(x, weight, bias)
+            x = onednn_linear(x, weight, bias) if kind is OneDNNLinear else F.linear(x, weight, bias)
         else:
             x = step(x)
     return x
@@ -149,6 +153,13 @@ class MoEGuideSACTorchRLModule(DefaultSACTorchRLModule):
     def make_target_networks(self) -> None:
         super().make_target_networks()
         self._build_plans()
+
+    def use_onednn_gemms(self) -> int:
+        """Run this module's large enough linear layers' GEMMs with oneDNN (:mod:`rllib_moeguide.rllib.fast.gemm`;
+        the same parameters and ``state_dict``) and re-plan the flat forward passes; returns how many layers."""
+        converted = use_onednn(self)
+        self._build_plans()
+        return converted
 
     def policy_logits(self, obs: torch.Tensor) -> torch.Tensor:
         """The actor's distribution inputs (mean, clipped log-std) at ``obs: (batch, obs_dim)`` (flat plan;

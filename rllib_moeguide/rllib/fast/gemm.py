@@ -1,0 +1,143 @@
+"""Which library multiplies the fast learner's matrices: torch's BLAS (MKL) or oneDNN.
+
+torch's CPU wheels do ``nn.Linear``'s GEMMs with Intel's MKL. MKL picks its kernels by CPU *vendor*: on an AMD EPYC
+with AVX-512 it runs its generic "Intel(R) Architecture processors" path (``MKL_VERBOSE=1`` says so), AVX2-wide.
+oneDNN, which the same wheel carries (``torch.ops.mkldnn``), picks by the CPU's *features* and runs AVX-512 there:
+a 256 x 256 x 256 float32 GEMM ran at 249 GFLOP/s with oneDNN against MKL's 117 on one thread of a Zen 5 EPYC
+(401 against 214 on two; ``bench/update_step.py --part gemm``). The maths is the same -- float32 GEMMs, the same
+operands, another summation order: equal up to rounding.
+
+:class:`OneDNNLinear` is ``nn.Linear`` (same parameters, same ``state_dict``, ``isinstance`` holds) whose forward
+pass and both backward GEMMs are oneDNN matmuls (``torch.ops.mkldnn._linear_pointwise``, the kernel inductor uses
+for CPU linears); :func:`use_onednn` turns a module's large enough ``nn.Linear`` layers into it, in place.
+``fast_path(gemm=...)`` chooses: ``"auto"`` (default) is :func:`auto_gemm`'s answer for this CPU.
+"""
+
+from __future__ import annotations
+
+import os
+from functools import lru_cache
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+__all__ = ["GEMMS", "OneDNNLinear", "auto_gemm", "onednn_available", "onednn_linear", "resolve_gemm", "use_onednn"]
+
+#: ``fast_path(gemm=...)``'s values.
+GEMMS = ("auto", "onednn", "blas")
+
+#: Layers with fewer input or output features keep torch's own kernel: oneDNN's fixed cost per call (~10 us here)
+#: exceeds the work of a matrix-vector product such as a critic's 256 -> 1 output layer (4 us with MKL).
+MIN_FEATURES = 8
+
+
+def onednn_available() -> bool:
+    """True when this torch build carries oneDNN's linear kernel (``torch.ops.mkldnn._linear_pointwise``)."""
+    try:
+        return bool(torch.backends.mkldnn.is_available()) and hasattr(torch.ops.mkldnn, "_linear_pointwise")
+    except (AttributeError, RuntimeError):
+        return False
+
+
+def _cpu_flags() -> tuple[str, set[str]]:
+    """This CPU's vendor id and feature flags from /proc/cpuinfo (empty where there is none)."""
+    vendor, flags = "", set()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                key, _, value = line.partition(":")
+                key = key.strip()
+                if key == "vendor_id" and not vendor:
+                    vendor = value.strip()
+                elif key == "flags" and not flags:
+                    flags = set(value.split())
+                if vendor and flags:
+                    break
+    except OSError:
+        pass
+    return vendor, flags
+
+
+@lru_cache(maxsize=1)
+def auto_gemm() -> str:
+    """``"onednn"`` where MKL runs its vendor-generic path although the CPU has AVX-512 (a non-Intel CPU with
+    ``avx512f``: measured 1.9-2.1x faster GEMMs there) and oneDNN is available; ``"blas"`` (torch's own) otherwise,
+    including Intel CPUs (MKL's AVX-512 kernels) and CPUs where it was not measured."""
+    vendor, flags = _cpu_flags()
+    if vendor and vendor != "GenuineIntel" and "avx512f" in flags and torch.backends.mkl.is_available():
+        return "onednn" if onednn_available() else "blas"
+    return "blas"
+
+
+def resolve_gemm(gemm: str) -> str:
+    """``"onednn"`` or ``"blas"`` for a ``fast_path(gemm=...)`` value (``"auto"``: :func:`auto_gemm`; the environment
+    variable ``RLLIB_MOEGUIDE_GEMM`` = ``onednn``/``blas`` overrides ``auto``)."""
+    if gemm not in GEMMS:
+        raise ValueError(f"MoEGuideConfig.fast_path(gemm={gemm!r}): must be one of {', '.join(map(repr, GEMMS))}")
+    if gemm == "auto":
+        forced = os.environ.get("RLLIB_MOEGUIDE_GEMM", "").strip().lower()
+        if forced in ("onednn", "blas"):
+            return forced if forced == "blas" or onednn_available() else "blas"
+        return auto_gemm()
+    if gemm == "onednn" and not onednn_available():
+        raise ValueError(
+            "MoEGuideConfig.fast_path(gemm='onednn'): this torch build has no oneDNN linear kernel "
+            "(torch.ops.mkldnn._linear_pointwise); use 'blas' or 'auto'"
+        )
+    return gemm
+
+
+def _matmul(a: torch.Tensor, b_t: torch.Tensor) -> torch.Tensor:
+    """``a @ b_t.T`` by oneDNN (strided views are fine: no copy)."""
+    return torch.ops.mkldnn._linear_pointwise(a, b_t, None, "none", [], "")
+
+
+class _OneDNNLinearFunction(torch.autograd.Function):
+    """y = x W^T + b with the forward GEMM and both backward GEMMs (dx = dy W, dW = dy^T x) by oneDNN."""
+
+    @staticmethod
+    def forward(ctx, x, weight, bias):
+        ctx.save_for_backward(x, weight)
+        ctx.has_bias = bias is not None
+        return torch.ops.mkldnn._linear_pointwise(x, weight, bias, "none", [], "")
+
+    @staticmethod
+    def backward(ctx, grad_out):
+        x, weight = ctx.saved_tensors
+        grad_x = _matmul(grad_out, weight.t()) if ctx.needs_input_grad[0] else None
+        grad_weight = _matmul(grad_out.t(), x.t()) if ctx.needs_input_grad[1] else None
+        grad_bias = grad_out.sum(0) if ctx.has_bias and ctx.needs_input_grad[2] else None
+        return grad_x, grad_weight, grad_bias
+
+
+def onednn_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
+    """``F.linear(x, weight, bias)`` with oneDNN's GEMMs, forward and backward, for float32 2-D CPU inputs;
+    ``F.linear`` for anything else."""
+    if x.dim() == 2 and x.dtype == torch.float32 and x.device.type == "cpu" and weight.dtype == torch.float32:
+        return _OneDNNLinearFunction.apply(x, weight, bias)
+    return F.linear(x, weight, bias)
+
+
+class OneDNNLinear(nn.Linear):
+    """``nn.Linear`` whose GEMMs are oneDNN's (:func:`onednn_linear`); the same parameters and ``state_dict``."""
+
+    def forward(self, input: torch.Tensor) -> torch.Tensor:
+        return onednn_linear(input, self.weight, self.bias)
+
+
+def use_onednn(module: nn.Module, min_features: int = MIN_FEATURES) -> int:
+    """Turn every float32 CPU ``nn.Linear`` of ``module`` with at least ``min_features`` input and output features
+    into :class:`OneDNNLinear`, in place (parameters, ``state_dict`` and hooks untouched); returns how many."""
+    converted = 0
+    for layer in module.modules():
+        if (
+            type(layer) is nn.Linear
+            and layer.in_features >= min_features
+            and layer.out_features >= min_features
+            and layer.weight.dtype == torch.float32
+            and layer.weight.device.type == "cpu"
+        ):
+            layer.__class__ = OneDNNLinear
+            converted += 1
+    return converted

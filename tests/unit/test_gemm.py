@@ -1,0 +1,109 @@
+"""The fast learner's GEMM choice (rllib_moeguide.rllib.fast.gemm): oneDNN's linear equals nn.Linear up to rounding,
+forward and backward, converts only what it should, and 'auto' follows the CPU."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from torch import nn
+
+from rllib_moeguide.rllib.fast import gemm
+from rllib_moeguide.rllib.fast.gemm import OneDNNLinear, onednn_linear, resolve_gemm, use_onednn
+
+needs_onednn = pytest.mark.skipif(not gemm.onednn_available(), reason="this torch build has no oneDNN linear kernel")
+
+
+def _grads(layer: nn.Module, x: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    x = x.clone().requires_grad_(True)
+    layer.zero_grad(set_to_none=True)
+    y = layer(x)
+    (y * torch.linspace(-1, 1, y.numel()).reshape(y.shape)).sum().backward()
+    return y.detach(), x.grad, layer.weight.grad, layer.bias.grad
+
+
+@needs_onednn
+@pytest.mark.parametrize("shape", [(256, 14, 256), (256, 256, 256), (7, 256, 6), (1, 11, 256)])
+def test_onednn_linear_matches_nn_linear_forward_and_backward(shape):
+    batch, inp, out = shape
+    torch.manual_seed(0)
+    layer = nn.Linear(inp, out)
+    x = torch.randn(batch, inp)
+    expected = _grads(layer, x)
+    layer.__class__ = OneDNNLinear
+    actual = _grads(layer, x)
+    for name, a, b in zip(("output", "grad x", "grad weight", "grad bias"), actual, expected):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5, msg=name)
+
+
+@needs_onednn
+def test_detached_weights_get_no_gradient_and_the_input_gradient_is_right():
+    """The actor's q through the critics with detached weights (the fast module's form): gradient to the input only."""
+    torch.manual_seed(1)
+    layer = nn.Linear(32, 32)
+    x = torch.randn(16, 32, requires_grad=True)
+    onednn_linear(x, layer.weight.detach(), layer.bias.detach()).sum().backward()
+    assert layer.weight.grad is None and layer.bias.grad is None
+    torch.testing.assert_close(x.grad, layer.weight.detach().sum(0).expand(16, 32), rtol=1e-5, atol=1e-5)
+
+
+def test_inputs_onednn_does_not_take_run_torchs_own_linear():
+    torch.manual_seed(2)
+    w, b = torch.randn(8, 16), torch.randn(8)
+    for x in (torch.randn(3, 5, 16), torch.randn(4, 16, dtype=torch.float64)):
+        assert torch.equal(
+            onednn_linear(x, w.to(x.dtype), b.to(x.dtype)), nn.functional.linear(x, w.to(x.dtype), b.to(x.dtype))
+        )
+
+
+def test_use_onednn_converts_the_large_float_layers_and_keeps_parameters_and_state_dict():
+    torch.manual_seed(3)
+    net = nn.Sequential(nn.Linear(14, 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU(), nn.Linear(256, 1))
+    net.append(nn.Linear(1, 4).double())
+    before = {k: v.clone() for k, v in net.state_dict().items()}
+    params = [id(p) for p in net.parameters()]
+    assert use_onednn(net) == 2
+    assert [type(m).__name__ for m in net] == ["OneDNNLinear", "ReLU", "OneDNNLinear", "ReLU", "Linear", "Linear"]
+    assert all(isinstance(m, nn.Linear) for m in net[::2])
+    assert [id(p) for p in net.parameters()] == params  # optimizers built before keep stepping the same tensors
+    after = net.state_dict()
+    assert after.keys() == before.keys() and all(torch.equal(after[k], before[k]) for k in before)
+    assert use_onednn(net) == 0  # already converted
+
+
+@pytest.mark.parametrize(
+    "vendor, flags, expected",
+    [
+        ("AuthenticAMD", {"avx2", "avx512f"}, "onednn"),  # MKL's generic path on an AVX-512 CPU
+        ("AuthenticAMD", {"avx2"}, "blas"),  # not measured: torch's own
+        ("GenuineIntel", {"avx2", "avx512f"}, "blas"),  # MKL's AVX-512 kernels
+        ("", set(), "blas"),  # no /proc/cpuinfo
+    ],
+)
+def test_auto_follows_the_cpu(monkeypatch, vendor, flags, expected):
+    monkeypatch.setattr(gemm, "_cpu_flags", lambda: (vendor, flags))
+    monkeypatch.setattr(gemm, "onednn_available", lambda: True)
+    monkeypatch.delenv("RLLIB_MOEGUIDE_GEMM", raising=False)
+    gemm.auto_gemm.cache_clear()
+    try:
+        assert resolve_gemm("auto") == expected
+        assert resolve_gemm("blas") == "blas" and resolve_gemm("onednn") == "onednn"
+        monkeypatch.setenv("RLLIB_MOEGUIDE_GEMM", "blas")
+        assert resolve_gemm("auto") == "blas"  # the environment variable overrides 'auto' only
+        assert resolve_gemm("onednn") == "onednn"
+    finally:
+        gemm.auto_gemm.cache_clear()
+
+
+def test_cpu_flags_read_this_machine():
+    vendor, flags = gemm._cpu_flags()
+    assert isinstance(vendor, str) and isinstance(flags, set)
+    if vendor:  # Linux: every x86-64 CPU reports these
+        assert "sse2" in flags or "fpu" in flags
+
+
+def test_bad_values_are_refused_with_the_choices(monkeypatch):
+    with pytest.raises(ValueError, match=r"fast_path\(gemm='mkl'\): must be one of 'auto', 'onednn', 'blas'"):
+        resolve_gemm("mkl")
+    monkeypatch.setattr(gemm, "onednn_available", lambda: False)
+    with pytest.raises(ValueError, match=r"gemm='onednn'\): this torch build has no oneDNN"):
+        resolve_gemm("onednn")
