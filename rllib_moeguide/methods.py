@@ -28,7 +28,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Method", "METHODS", "INTRINSIC_SOURCES", "ALGORITHMS", "get_method", "register_method", "method_names"]
+__all__ = [
+    "Method",
+    "METHODS",
+    "DEFAULT_METHOD",
+    "INTRINSIC_SOURCES",
+    "ALGORITHMS",
+    "get_method",
+    "register_method",
+    "method_names",
+]
+
+#: ``.moe_guide(method=...)``'s default: the paper's method.
+DEFAULT_METHOD = "moe_guide"
 
 #: Where a method's intrinsic reward comes from: the fitted similarity model (R_sim), or an online module.
 INTRINSIC_SOURCES = ("similarity", "rnd", "icm")

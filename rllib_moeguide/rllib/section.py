@@ -22,7 +22,7 @@ from ray.rllib.algorithms.algorithm_config import NotProvided
 from rllib_moeguide.checks import is_int, is_number
 from rllib_moeguide.demos.io import DemoFormatError, resolve_demos
 from rllib_moeguide.intrinsic.novelty import DEFAULT_NOVELTY_WINDOW, NOVELTY_MODES
-from rllib_moeguide.methods import Method, get_method, method_names
+from rllib_moeguide.methods import DEFAULT_METHOD, Method, get_method, method_names
 from rllib_moeguide.rewards import MAPPING_KINDS, BetaSchedule, RewardMapping
 
 __all__ = [
@@ -67,7 +67,7 @@ class Field:
 #: Every field of ``.moe_guide(...)``, in the builder's order (names from the paper).
 FIELDS: dict[str, Field] = {
     "method": Field(
-        "moe_guide",
+        DEFAULT_METHOD,
         "what is added to the env reward (rllib_moeguide.methods): "
         + "; ".join(f"{name}: {get_method(name).summary}" for name in METHODS)
         + ". One key, so a Tune grid can sweep methods.",

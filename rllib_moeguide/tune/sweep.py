@@ -46,6 +46,7 @@ from typing import Any
 import yaml
 
 from rllib_moeguide.checks import is_int
+from rllib_moeguide.methods import DEFAULT_METHOD
 
 __all__ = [
     "SweepError",
@@ -482,7 +483,7 @@ def _expand(path: str, raw: dict) -> Iterable[dict[str, Any]]:
             for (keys, _), value in zip(leaves, values):
                 _set(trial, keys, value)
                 setting[".".join(keys)] = value
-            label = variant.get("label") or str(trial.get("moe_guide", {}).get("method", "moe_guide"))
+            label = variant.get("label") or str(trial.get("moe_guide", {}).get("method", DEFAULT_METHOD))
             if "label" not in variant:
                 setting.pop("moe_guide.method", None)  # already the label
             yield {

@@ -24,7 +24,7 @@ import torch
 from ray.rllib.connectors.connector_v2 import ConnectorV2
 from ray.rllib.core.columns import Columns
 
-from rllib_moeguide.methods import get_method
+from rllib_moeguide.methods import DEFAULT_METHOD, get_method
 from rllib_moeguide.rllib.onpolicy.guidance import BONUS
 
 __all__ = ["AddGuidanceBonus"]
@@ -35,7 +35,7 @@ class AddGuidanceBonus(ConnectorV2):
     already ``beta_t * R_sim``."""
 
     def __init__(
-        self, input_observation_space=None, input_action_space=None, *, method: str = "moe_guide", **kwargs
+        self, input_observation_space=None, input_action_space=None, *, method: str = DEFAULT_METHOD, **kwargs
     ) -> None:
         super().__init__(input_observation_space, input_action_space, **kwargs)
         self.method = get_method(method)

@@ -6,6 +6,7 @@ from ray.rllib.algorithms.ppo.torch.ppo_torch_learner import PPOTorchLearner
 from ray.rllib.connectors.learner import GeneralAdvantageEstimation
 from ray.rllib.utils.annotations import override
 
+from rllib_moeguide.methods import DEFAULT_METHOD
 from rllib_moeguide.rllib.onpolicy.connector import AddGuidanceBonus
 
 __all__ = ["MoEGuidePPOTorchLearner"]
@@ -24,5 +25,5 @@ class MoEGuidePPOTorchLearner(PPOTorchLearner):
                 "MoE-GUIDE's bonus before (keep training(add_default_connectors_to_learner_pipeline=True))"
             )
         pipeline.insert_before(
-            GeneralAdvantageEstimation, AddGuidanceBonus(method=getattr(self.config, "method", "moe_guide"))
+            GeneralAdvantageEstimation, AddGuidanceBonus(method=getattr(self.config, "method", DEFAULT_METHOD))
         )
