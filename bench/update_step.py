@@ -1,6 +1,7 @@
 """What one SAC update costs on this CPU, written several ways, in one process: where SBX's update lead comes from.
 
-    python bench/update_step.py [--part update|optimizer|memory] [--rounds 5] [--updates 200] [--no-write] [--note TEXT]
+    python bench/update_step.py [--part update|optimizer|memory|gemm] [--rounds 5] [--updates 200] [--no-write]
+      [--note TEXT]
 
 The maths of every variant is the bare torch loop's update in ``bench/throughput.py`` (Hopper-v5's sizes: 11
 observation and 3 action features, batch 256, 2 x 256 ReLU actor and twin critics on concat(obs, action), Adam lr
@@ -29,6 +30,12 @@ losses); it writes the section "optimizer step variants".
 and with freed memory kept for reuse (``rllib_moeguide.similarity.memory.keep_freed_memory``, what
 ``fast_path(keep_freed_memory=True)`` applies), each in a fresh process per round (the setting is process-wide),
 and counts the minor page faults per update; it writes the section "update step memory".
+
+``--part gemm`` times the matrix products themselves, torch's BLAS (``torch.mm`` / ``F.linear``: MKL in torch's
+wheels) against oneDNN (``rllib_moeguide.rllib.fast.gemm``: what ``fast_path(gemm="onednn")`` uses), on 1 and 2
+threads: a 256 x 256 x 256 float32 product (GFLOP/s) and one linear layer's forward + backward at each of SAC's
+Hopper shapes (batch 256: 14 -> 256, 256 -> 256, 256 -> 6, 256 -> 1); it writes the section "GEMM libraries". The
+CPU's vendor and what ``MKL_VERBOSE`` says MKL dispatches to go with it: MKL picks its kernels by vendor.
 
 Each round times ``--updates`` updates of every variant (after a warm-up that compiles), in turn, the order rotated
 per round; reported: the median ms per update over rounds and each variant's ratio to eager (median of per-round
@@ -59,6 +66,7 @@ VARIANTS = (
 )
 OPTIMIZER_VARIANTS = ("default Adam, eager", "fused Adam, eager", "default Adam, compiled")
 MEMORY_VARIANTS = ("glibc defaults", "freed memory kept")
+GEMM_SHAPES = ((OBS + ACT, HIDDEN), (HIDDEN, HIDDEN), (HIDDEN, 2 * ACT), (HIDDEN, 1))  # (in, out) per layer kind
 
 
 def _mlp(nn, inp: int, out: int):
@@ -266,14 +274,117 @@ def memory_rounds(args) -> tuple[dict, dict]:
     return ms, faults
 
 
+def _per_call_ms(function, calls: int) -> float:
+    for _ in range(max(10, calls // 20)):
+        function()
+    start = time.perf_counter()
+    for _ in range(calls):
+        function()
+    return 1e3 * (time.perf_counter() - start) / calls
+
+
+def gemm_rows(rounds: int, calls: int) -> list[tuple[str, int, str, list[float]]]:
+    """(what, threads, library, ms per call per round) for the 256^3 product and each layer's forward + backward."""
+    import torch
+    import torch.nn.functional as F
+
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from rllib_moeguide.rllib.fast.gemm import onednn_linear
+
+    torch.manual_seed(0)
+    a, b = torch.randn(HIDDEN, HIDDEN), torch.randn(HIDDEN, HIDDEN)
+    cases = {("mm 256 x 256 x 256", "torch's BLAS"): lambda: torch.mm(a, b)}
+    cases[("mm 256 x 256 x 256", "oneDNN")] = lambda: onednn_linear(a, b, None)
+    for inp, out in GEMM_SHAPES:
+        x = torch.randn(BATCH, inp, requires_grad=True)
+        w, bias = torch.randn(out, inp, requires_grad=True), torch.randn(out, requires_grad=True)
+        for library, linear in (("torch's BLAS", F.linear), ("oneDNN", onednn_linear)):
+
+            def step(x=x, w=w, bias=bias, linear=linear):
+                linear(x, w, bias).sum().backward()
+
+            cases[(f"linear {inp} -> {out}, forward + backward", library)] = step
+    previous = torch.get_num_threads()
+    times = {(what, threads, library): [] for (what, library) in cases for threads in (1, 2)}
+    try:
+        for round_ in range(rounds):
+            for threads in (1, 2) if round_ % 2 == 0 else (2, 1):
+                torch.set_num_threads(threads)
+                for (what, library), function in cases.items():
+                    times[(what, threads, library)].append(_per_call_ms(function, calls))
+            print(f"gemm round {round_ + 1}/{rounds} done", flush=True)
+    finally:
+        torch.set_num_threads(previous)
+    return [(what, threads, library, ms) for (what, threads, library), ms in times.items()]
+
+
+def mkl_dispatch() -> str:
+    """What MKL says it dispatches to on this CPU (its ``MKL_VERBOSE`` header), or why that is not known."""
+    import subprocess
+
+    code = "import torch; torch.mm(torch.ones(64, 64), torch.ones(64, 64))"
+    out = subprocess.run(
+        [sys.executable, "-c", code], env={**os.environ, "MKL_VERBOSE": "1"}, capture_output=True, text=True
+    ).stdout
+    header = next((line for line in out.splitlines() if line.startswith("MKL_VERBOSE oneMKL")), "")
+    return header.split(" for ", 1)[-1].split(",")[0].strip() if header else "no MKL_VERBOSE output (not MKL?)"
+
+
+def gemm_main(args) -> int:
+    import torch
+
+    sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from rllib_moeguide.rllib.fast.gemm import _cpu_flags, onednn_available, resolve_gemm
+
+    if not onednn_available():
+        raise SystemExit(
+            "--part gemm: this torch build has no oneDNN linear kernel (torch.ops.mkldnn._linear_pointwise)"
+        )
+    rows = gemm_rows(args.rounds, args.updates)
+    by_key = {(what, threads, library): ms for what, threads, library, ms in rows}
+    lines = [
+        "| product | threads | torch's BLAS ms | oneDNN ms | oneDNN speed-up (median of per-round ratios) |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for what, threads, library, _ in rows:
+        if library != "oneDNN":
+            continue
+        blas, dnn = by_key[(what, threads, "torch's BLAS")], by_key[(what, threads, "oneDNN")]
+        ratio = statistics.median(x / y for x, y in zip(blas, dnn))
+        label = what
+        if what.startswith("mm"):
+            flop = 2 * HIDDEN**3
+            label += (
+                f" ({flop / statistics.median(blas) / 1e6:.0f} vs {flop / statistics.median(dnn) / 1e6:.0f} GFLOP/s)"
+            )
+        lines.append(
+            f"| {label} | {threads} | {statistics.median(blas):.4f} | {statistics.median(dnn):.4f} | {ratio:.2f}x |"
+        )
+    vendor, flags = _cpu_flags()
+    isa = "AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else "neither AVX2 nor AVX-512"
+    table = "\n".join(lines)
+    print(table)
+    if not args.no_write:
+        body = (
+            f"Matrix products at SAC's Hopper-v5 sizes (batch {BATCH}), torch's BLAS (`torch.mm`, `F.linear`) against "
+            "oneDNN (`rllib_moeguide.rllib.fast.gemm.onednn_linear`: forward and both backward products), "
+            f"{args.rounds} rounds of {args.updates} calls each, thread counts alternated per round; torch "
+            f"{torch.__version__}; CPU vendor {vendor or 'unknown'} with {isa}; MKL dispatches to: {mkl_dispatch()}; "
+            f"`fast_path(gemm='auto')` here: {resolve_gemm('auto')}. A speed-up above 1: oneDNN faster.\n\n{table}"
+        )
+        write_section("GEMM libraries", body, notes=args.note)
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--part",
-        choices=("update", "optimizer", "memory"),
+        choices=("update", "optimizer", "memory", "gemm"),
         default="update",
         help="update: the whole update's variants; optimizer: only the Adam steps and the Polyak update; memory: the "
-        "update with glibc's defaults vs freed memory kept (fresh processes)",
+        "update with glibc's defaults vs freed memory kept (fresh processes); gemm: torch's BLAS vs oneDNN products "
+        "(--updates: calls per product per round)",
     )
     parser.add_argument("--memory-child", choices=MEMORY_VARIANTS, help=argparse.SUPPRESS)
     parser.add_argument("--rounds", type=int, default=5, help="timed rounds (every variant once per round)")
@@ -293,6 +404,8 @@ def main() -> int:
         return memory_child(args.memory_child, args.updates)
     if args.part == "memory":
         return memory_main(args)
+    if args.part == "gemm":
+        return gemm_main(args)
     part_variants, build = (VARIANTS, Update) if args.part == "update" else (OPTIMIZER_VARIANTS, OptimizerStep)
     wrong = [name for name in args.only or () if name not in part_variants]
     if wrong:
