@@ -334,6 +334,102 @@ def threads_text(threads: dict[str, set[int]]) -> str:
     )
 
 
+def run_rounds(args, rows: tuple[str, ...]) -> tuple[dict, dict, dict, str | None]:
+    """Every row once per round, a fresh process each, order reversed every other round: env steps/s, (env loop ms,
+    update ms) and torch's threads per row and round, and SBX's versions (None without its row)."""
+    rates: dict[str, list[float]] = {name: [] for name in rows}
+    parts: dict[str, list[tuple[float, float]]] = {name: [] for name in rows}  # (env loop ms, update ms) per round
+    threads: dict[str, set[int]] = {
+        name: set() for name in rows if name != SBX
+    }  # torch's threads per row, as each child ran
+    sbx_versions = None
+    for round_ in range(args.rounds):
+        for name in rows if round_ % 2 == 0 else tuple(reversed(rows)):
+            if name == SBX:
+                result = run_child(
+                    os.path.join(ROOT, "bench", "sbx_sac.py"),
+                    ["--steps", args.steps],
+                    f"throughput_vs_sb3: row {name!r}",
+                    python=sbx_python(),
+                )
+                sbx_versions = f"sbx {result['sbx']}, jax {result['jax']} ({', '.join(result['devices'])})"
+            else:
+                extra = ["--threads", args.threads] if args.threads else []
+                result = run_child(
+                    __file__, ["--row", name, "--steps", args.steps, *extra], f"throughput_vs_sb3: row {name!r}"
+                )
+                threads[name].add(result["threads"])
+            rates[name].append(result["steps_per_s"])
+            parts[name].append((result["env_loop_ms"], result["update_ms"]))
+            print(
+                f"round {round_ + 1}/{args.rounds}  {name:<38} {rates[name][-1]:6.1f} env steps/s  (env loop "
+                f"{result['env_loop_ms']:.2f} ms, "
+                f"update {result['update_ms']:.2f} ms per env step)",
+                flush=True,
+            )
+    return rates, parts, threads, sbx_versions
+
+
+def report(args, rows: tuple[str, ...], rates: dict, parts: dict, threads: dict, sbx_versions: str | None) -> str:
+    """The section's text: settings, the verdict against the goals, the table, the per-round A/B ratios."""
+    import stable_baselines3
+
+    def ratio(a: str, b: str) -> float:
+        return statistics.median(x / y for x, y in zip(rates[a], rates[b]))
+
+    def met(value: float, goal: float) -> str:
+        return f"{value:.2f} — goal >= {goal} {'met' if value >= goal else 'NOT met'}"
+
+    verdict = (
+        f"fast path (uniform) / bare torch = {met(ratio(UNIFORM, BARE), GOAL_BARE)}; "
+        f"fast path (uniform) / SB3 = {met(ratio(UNIFORM, SB3), GOAL_SB3)}"
+    )
+    if SBX in rows:
+        verdict += (
+            f"; fast path (uniform) / SBX = {met(ratio(UNIFORM, SBX), GOAL_SBX)}; "
+            f"fast path (prioritized) / SBX = {met(ratio(PRIORITIZED, SBX), GOAL_SBX_PRIORITIZED)}"
+        )
+    print(verdict)
+    sbx_columns = SBX in rows
+    body = [
+        f"{ENV}, one env, batch 256, 2 x 256 ReLU nets, one update per env step, learning from step {LEARNING_STARTS}; "
+        f"{args.rounds} interleaved rounds of {args.steps} timed env steps per row after a warm-up, each a "
+        "fresh process; "
+        f"Stable-Baselines3 {stable_baselines3.__version__}"
+        + (f", {sbx_versions} from {os.path.relpath(SBX_VENV, ROOT)}" if sbx_versions else "")
+        + f"; {threads_text(threads)}{' (--threads)' if args.threads else ' (torch default)'}"
+        + (" (SBX: XLA's own threads)" if sbx_columns else "")
+        + ". Ratios are medians of per-round ratios (runs made side by side). "
+        "Per env step, median over rounds: the update (replay sampling + gradient step) and the rest (env "
+        "loop, bookkeeping).",
+        "",
+        f"**{verdict}.**",
+        "",
+        "| row | median env steps/s | vs bare torch | vs SB3 |"
+        + (" vs SBX |" if sbx_columns else "")
+        + " update ms | env loop ms | per round |",
+        "|---|---:|---:|---:|" + ("---:|" if sbx_columns else "") + "---:|---:|---|",
+        *[
+            f"| {name} | {statistics.median(rates[name]):.1f} | {ratio(name, BARE):.2f} | {ratio(name, SB3):.2f} | "
+            + (f"{ratio(name, SBX):.2f} | " if sbx_columns else "")
+            + f"{statistics.median(u for _, u in parts[name]):.2f} | "
+            f"{statistics.median(e for e, _ in parts[name]):.2f} | "
+            f"{', '.join(f'{r:.1f}' for r in rates[name])} |"
+            for name in rows
+        ],
+        "",
+        "Lean / RLlib EnvRunner (uniform replay), per round: "
+        f"{', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[RLLIB_RUNNER]))} "
+        f"(median {ratio(UNIFORM, RLLIB_RUNNER):.3f}). Prioritized / uniform: median "
+        f"{ratio(PRIORITIZED, UNIFORM):.3f}. Freed memory kept / glibc allocator defaults (uniform), per round: "
+        f"{', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[GLIBC]))} "
+        f"(median {ratio(UNIFORM, GLIBC):.3f}). gemm='auto' ({auto_gemm_text()}) / torch's BLAS GEMMs (uniform), per "
+        f"round: {', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[BLAS]))} "
+        f"(median {ratio(UNIFORM, BLAS):.3f}).",
+    ]
+    return "\n".join(body)
+
+
 def main() -> int:
     parser = round_parser(__doc__.split("\n\n")[0], rounds=4, steps=1000)
     parser.add_argument(
@@ -374,96 +470,12 @@ def main() -> int:
             "(or --no-sbx)"
         )
 
-    rates: dict[str, list[float]] = {name: [] for name in rows}
-    parts: dict[str, list[tuple[float, float]]] = {name: [] for name in rows}  # (env loop ms, update ms) per round
-    threads: dict[str, set[int]] = {
-        name: set() for name in rows if name != SBX
-    }  # torch's threads per row, as each child ran
-    sbx_versions = None
-    for round_ in range(args.rounds):
-        for name in rows if round_ % 2 == 0 else tuple(reversed(rows)):
-            if name == SBX:
-                result = run_child(
-                    os.path.join(ROOT, "bench", "sbx_sac.py"),
-                    ["--steps", args.steps],
-                    f"throughput_vs_sb3: row {name!r}",
-                    python=sbx_python(),
-                )
-                sbx_versions = f"sbx {result['sbx']}, jax {result['jax']} ({', '.join(result['devices'])})"
-            else:
-                extra = ["--threads", args.threads] if args.threads else []
-                result = run_child(
-                    __file__, ["--row", name, "--steps", args.steps, *extra], f"throughput_vs_sb3: row {name!r}"
-                )
-                threads[name].add(result["threads"])
-            rates[name].append(result["steps_per_s"])
-            parts[name].append((result["env_loop_ms"], result["update_ms"]))
-            print(
-                f"round {round_ + 1}/{args.rounds}  {name:<38} {rates[name][-1]:6.1f} env steps/s  (env loop "
-                f"{result['env_loop_ms']:.2f} ms, "
-                f"update {result['update_ms']:.2f} ms per env step)",
-                flush=True,
-            )
-
-    def ratio(a: str, b: str) -> float:
-        return statistics.median(x / y for x, y in zip(rates[a], rates[b]))
-
-    def met(value: float, goal: float) -> str:
-        return f"{value:.2f} — goal >= {goal} {'met' if value >= goal else 'NOT met'}"
-
-    verdict = (
-        f"fast path (uniform) / bare torch = {met(ratio(UNIFORM, BARE), GOAL_BARE)}; "
-        f"fast path (uniform) / SB3 = {met(ratio(UNIFORM, SB3), GOAL_SB3)}"
-    )
-    if SBX in rows:
-        verdict += (
-            f"; fast path (uniform) / SBX = {met(ratio(UNIFORM, SBX), GOAL_SBX)}; "
-            f"fast path (prioritized) / SBX = {met(ratio(PRIORITIZED, SBX), GOAL_SBX_PRIORITIZED)}"
-        )
-    print(verdict)
-    import stable_baselines3
-
-    sbx_columns = SBX in rows
-    body = [
-        f"{ENV}, one env, batch 256, 2 x 256 ReLU nets, one update per env step, learning from step {LEARNING_STARTS}; "
-        f"{args.rounds} interleaved rounds of {args.steps} timed env steps per row after a warm-up, each a "
-        "fresh process; "
-        f"Stable-Baselines3 {stable_baselines3.__version__}"
-        + (f", {sbx_versions} from {os.path.relpath(SBX_VENV, ROOT)}" if sbx_versions else "")
-        + f"; {threads_text(threads)}{' (--threads)' if args.threads else ' (torch default)'}"
-        + (" (SBX: XLA's own threads)" if sbx_columns else "")
-        + ". Ratios are medians of per-round ratios (runs made side by side). "
-        "Per env step, median over rounds: the update (replay sampling + gradient step) and the rest (env "
-        "loop, bookkeeping).",
-        "",
-        f"**{verdict}.**",
-        "",
-        "| row | median env steps/s | vs bare torch | vs SB3 |"
-        + (" vs SBX |" if sbx_columns else "")
-        + " update ms | env loop ms | per round |",
-        "|---|---:|---:|---:|" + ("---:|" if sbx_columns else "") + "---:|---:|---|",
-        *[
-            f"| {name} | {statistics.median(rates[name]):.1f} | {ratio(name, BARE):.2f} | {ratio(name, SB3):.2f} | "
-            + (f"{ratio(name, SBX):.2f} | " if sbx_columns else "")
-            + f"{statistics.median(u for _, u in parts[name]):.2f} | "
-            f"{statistics.median(e for e, _ in parts[name]):.2f} | "
-            f"{', '.join(f'{r:.1f}' for r in rates[name])} |"
-            for name in rows
-        ],
-        "",
-        "Lean / RLlib EnvRunner (uniform replay), per round: "
-        f"{', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[RLLIB_RUNNER]))} "
-        f"(median {ratio(UNIFORM, RLLIB_RUNNER):.3f}). Prioritized / uniform: median "
-        f"{ratio(PRIORITIZED, UNIFORM):.3f}. Freed memory kept / glibc allocator defaults (uniform), per round: "
-        f"{', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[GLIBC]))} "
-        f"(median {ratio(UNIFORM, GLIBC):.3f}). gemm='auto' ({auto_gemm_text()}) / torch's BLAS GEMMs (uniform), per "
-        f"round: {', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[BLAS]))} "
-        f"(median {ratio(UNIFORM, BLAS):.3f}).",
-    ]
+    rates, parts, threads, sbx_versions = run_rounds(args, rows)
+    body = report(args, rows, rates, parts, threads, sbx_versions)
     if not args.no_write:
         write_section(
             "throughput vs Stable-Baselines3" + (f", {args.threads} thread(s)" if args.threads else ""),
-            "\n".join(body),
+            body,
             notes=args.note,
             threads=args.threads,
         )
