@@ -101,7 +101,15 @@ class TestLearner:
             assert len(onednn) == (
                 0 if gemm == "blas" else sum(min(m.in_features, m.out_features) >= 8 for m in linears)
             )
-            assert gemm == "blas" or (onednn and any(isinstance(s, OneDNNLinear) for s in module._q_plans["qf"]))
+            # ... and the flat forward passes use them: a hidden layer and its ReLU as one oneDNN call (Pendulum's
+            # 4 -> 32 input layer and the 32 -> 1 output keep torch's kernel: fewer than 8 features).
+            plan_kinds = [type(step).__name__ for step in module._q_plans["qf"]]
+            relu = "builtin_function_or_method"
+            assert plan_kinds == (
+                ["Linear", relu, "Linear", relu, "Linear"]
+                if gemm == "blas"
+                else ["Linear", relu, "LinearReLU", "Linear"]
+            )
             assert not any(isinstance(m, OneDNNLinear) for m in fast.env_runner.module.modules())
             fast.train()
             learner_of(stock).set_state(learner_of(fast).get_state())

@@ -8,7 +8,7 @@ import torch
 from torch import nn
 
 from rllib_moeguide.rllib.fast import gemm
-from rllib_moeguide.rllib.fast.gemm import OneDNNLinear, onednn_linear, resolve_gemm, use_onednn
+from rllib_moeguide.rllib.fast.gemm import OneDNNLinear, onednn_linear, onednn_linear_relu, resolve_gemm, use_onednn
 
 needs_onednn = pytest.mark.skipif(not gemm.onednn_available(), reason="this torch build has no oneDNN linear kernel")
 
@@ -107,3 +107,21 @@ def test_bad_values_are_refused_with_the_choices(monkeypatch):
     monkeypatch.setattr(gemm, "onednn_available", lambda: False)
     with pytest.raises(ValueError, match=r"gemm='onednn'\): this torch build has no oneDNN"):
         resolve_gemm("onednn")
+
+
+@needs_onednn
+def test_linear_relu_in_one_call_matches_relu_of_nn_linear_forward_and_backward():
+    torch.manual_seed(4)
+    layer = nn.Linear(64, 48)
+    x = torch.randn(32, 64)
+    results = []
+    for forward in (lambda x: torch.relu(layer(x)), lambda x: onednn_linear_relu(x, layer.weight, layer.bias)):
+        xi = x.clone().requires_grad_(True)
+        layer.zero_grad(set_to_none=True)
+        y = forward(xi)
+        (y * torch.linspace(-1, 1, y.numel()).reshape(y.shape)).sum().backward()
+        results.append((y.detach(), xi.grad, layer.weight.grad, layer.bias.grad))
+    expected, fused = results
+    assert (expected[0] == 0).any() and (expected[0] > 0).any()  # some outputs clipped: the mask matters
+    for name, a, b in zip(("output", "grad x", "grad weight", "grad bias"), fused, expected):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5, msg=name)

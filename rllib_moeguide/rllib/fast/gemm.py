@@ -22,7 +22,16 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["GEMMS", "OneDNNLinear", "auto_gemm", "onednn_available", "onednn_linear", "resolve_gemm", "use_onednn"]
+__all__ = [
+    "GEMMS",
+    "OneDNNLinear",
+    "auto_gemm",
+    "onednn_available",
+    "onednn_linear",
+    "onednn_linear_relu",
+    "resolve_gemm",
+    "use_onednn",
+]
 
 #: ``fast_path(gemm=...)``'s values.
 GEMMS = ("auto", "onednn", "blas")
@@ -117,6 +126,35 @@ def onednn_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | No
     if x.dim() == 2 and x.dtype == torch.float32 and x.device.type == "cpu" and weight.dtype == torch.float32:
         return _OneDNNLinearFunction.apply(x, weight, bias)
     return F.linear(x, weight, bias)
+
+
+class _OneDNNLinearReLUFunction(torch.autograd.Function):
+    """relu(x W^T + b) as one oneDNN call (ReLU as the GEMM's post-op); backward: ReLU's mask from the output, then
+    the linear layer's two products."""
+
+    @staticmethod
+    def forward(ctx, x, weight, bias):
+        y = torch.ops.mkldnn._linear_pointwise(x, weight, bias, "relu", [], "")
+        ctx.save_for_backward(x, weight, y)
+        ctx.has_bias = bias is not None
+        return y
+
+    @staticmethod
+    def backward(ctx, grad_out):
+        x, weight, y = ctx.saved_tensors
+        grad_out = torch.ops.aten.threshold_backward(grad_out, y, 0)  # relu's backward, as torch writes it
+        grad_x = _matmul(grad_out, weight.t()) if ctx.needs_input_grad[0] else None
+        grad_weight = _matmul(grad_out.t(), x.t()) if ctx.needs_input_grad[1] else None
+        grad_bias = grad_out.sum(0) if ctx.has_bias and ctx.needs_input_grad[2] else None
+        return grad_x, grad_weight, grad_bias
+
+
+def onednn_linear_relu(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
+    """``relu(F.linear(x, weight, bias))`` in one oneDNN call (and its backward) where :func:`onednn_linear` would
+    use oneDNN; the two ops otherwise."""
+    if x.dim() == 2 and x.dtype == torch.float32 and x.device.type == "cpu" and weight.dtype == torch.float32:
+        return _OneDNNLinearReLUFunction.apply(x, weight, bias)
+    return torch.relu(F.linear(x, weight, bias))
 
 
 class OneDNNLinear(nn.Linear):

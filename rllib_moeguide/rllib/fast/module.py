@@ -35,7 +35,7 @@ the RLModule (``module.eval()``) instead, as RLlib itself does.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import torch
@@ -49,9 +49,9 @@ from ray.rllib.core.models.torch.primitives import TorchMLP
 from torch import nn
 
 from rllib_moeguide.rllib.fast.catalog import ConcatObsActionEncoder
-from rllib_moeguide.rllib.fast.gemm import OneDNNLinear, onednn_linear, use_onednn
+from rllib_moeguide.rllib.fast.gemm import OneDNNLinear, onednn_linear, onednn_linear_relu, use_onednn
 
-__all__ = ["MoEGuideSACTorchRLModule", "run_plan"]
+__all__ = ["MoEGuideSACTorchRLModule", "LinearReLU", "run_plan"]
 
 #: Elementwise activation modules run as plain functions (same results).
 _ACTIVATIONS: dict[type, Callable] = {
@@ -64,8 +64,15 @@ _ACTIVATIONS: dict[type, Callable] = {
 
 #: One network as a flat sequence: linear layers (run as F.linear on their own parameters, or oneDNN's linear for a
 #: :class:`~rllib_moeguide.rllib.fast.gemm.OneDNNLinear`) and activations.
-_Plan = list[nn.Linear | Callable]
+_Plan = list  # of nn.Linear, LinearReLU and activation functions
 _LINEARS = (nn.Linear, OneDNNLinear)
+
+
+class LinearReLU(NamedTuple):
+    """A plan step: a :class:`~rllib_moeguide.rllib.fast.gemm.OneDNNLinear` and the ReLU after it, run as one oneDNN
+    call with ReLU as the product's post-op (the same outputs and gradients up to rounding)."""
+
+    layer: OneDNNLinear
 
 
 def _plan(encoder: nn.Module, head: nn.Module, encoder_type: type) -> _Plan | None:
@@ -88,19 +95,29 @@ def _plan(encoder: nn.Module, head: nn.Module, encoder_type: type) -> _Plan | No
                 steps.append(_ACTIVATIONS[type(layer)])
             else:  # LayerNorm, dropout, ...: RLlib's forward
                 return None
-    return steps
+    fused: _Plan = []
+    for step in steps:
+        if step is torch.relu and fused and type(fused[-1]) is OneDNNLinear:
+            fused[-1] = LinearReLU(fused[-1])
+        else:
+            fused.append(step)
+    return fused
 
 
 def run_plan(plan: _Plan, x: torch.Tensor, detach_weights: bool = False) -> torch.Tensor:
     for step in plan:
         kind = type(step)
-        if kind in _LINEARS:
-            weight, bias = step.weight, step.bias
-            if detach_weights:
-                weight, bias = weight.detach(), None if bias is None else bias.detach()
-            x = onednn_linear(x, weight, bias) if kind is OneDNNLinear else F.linear(x, weight, bias)
+        if kind is LinearReLU:
+            layer, linear = step.layer, onednn_linear_relu
+        elif kind in _LINEARS:
+            layer, linear = step, onednn_linear if kind is OneDNNLinear else F.linear
         else:
             x = step(x)
+            continue
+        weight, bias = layer.weight, layer.bias
+        if detach_weights:
+            weight, bias = weight.detach(), None if bias is None else bias.detach()
+        x = linear(x, weight, bias)
     return x
 
 
