@@ -25,7 +25,7 @@ import sys
 import time
 
 
-def main() -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--env", required=True)
     parser.add_argument("--minutes", type=float, required=True, help="wall-clock training budget")
@@ -39,6 +39,11 @@ def main() -> int:
     parser.add_argument(
         "--resume", action="store_true", help="continue from OUT/checkpoint (appends to OUT/progress.csv)"
     )
+    return parser
+
+
+def main() -> int:
+    parser = _parser()
     args = parser.parse_args()
     checkpoint = os.path.join(os.path.abspath(args.out), "checkpoint")
     if args.resume and not os.path.isdir(checkpoint):
@@ -52,11 +57,26 @@ def main() -> int:
 
     import ray
 
-    from rllib_moeguide import MoEGuide, MoEGuideConfig
-
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
-    # Ctrl-C, SIGINT or SIGTERM: finish the current iteration, save, exit (a second signal stops at once, unsaved).
-    # Handled here for both, since a shell starts background jobs with SIGINT ignored.
+    stop = _stop_on_signals()
+    algo, earlier = _build_or_resume(parser, args, checkpoint)
+    os.makedirs(args.out, exist_ok=True)
+    start = time.time()
+    _train(algo, args, checkpoint, earlier, stop)
+    if stop:
+        print("interrupted: saving", flush=True)
+    algo.save_to_path(checkpoint)
+    print(f"saved {checkpoint}", flush=True)
+    if args.eval_every:
+        _evaluate(algo, args, _env_steps(algo), earlier + (time.time() - start) / 60, _best_so_far(args.out))
+    algo.stop()
+    return 0
+
+
+def _stop_on_signals() -> list:
+    """Ctrl-C, SIGINT or SIGTERM: finish the current iteration, save, exit (a second signal stops at once, unsaved).
+    Handled here for both, since a shell starts background jobs with SIGINT ignored. The list is non-empty once
+    asked."""
     stop: list = []
 
     def request_stop(signum, frame):
@@ -70,19 +90,15 @@ def main() -> int:
 
     signal.signal(signal.SIGINT, request_stop)
     signal.signal(signal.SIGTERM, request_stop)
-    progress = os.path.join(args.out, "progress.csv")
-    earlier = 0.0  # minutes trained in earlier runs (resume)
-    if args.resume:
-        algo = MoEGuide.from_checkpoint(checkpoint)
-        if algo.config.env != args.env:
-            parser.error(f"--env {args.env}: the checkpoint at {checkpoint} trains {algo.config.env}")
-        resumed_at = _env_steps(algo)
-        # Rows past the checkpoint come from a run that ended without saving (killed): its policy is gone, so are they.
-        rows = _truncate_log(progress, resumed_at)
-        _truncate_log(os.path.join(args.out, "eval.csv"), resumed_at)
-        earlier = float(rows[-1]["minutes"]) if rows else 0.0
-        print(f"resumed {checkpoint} at {resumed_at} env steps", flush=True)
-    else:
+    return stop
+
+
+def _build_or_resume(parser, args, checkpoint: str):
+    """The algorithm (restored with ``--resume``, its logs cut back to the checkpoint) and the minutes trained
+    before."""
+    from rllib_moeguide import MoEGuide, MoEGuideConfig
+
+    if not args.resume:
         config = (
             MoEGuideConfig()
             .environment(args.env)
@@ -92,11 +108,23 @@ def main() -> int:
             .debugging(seed=args.seed)
             .moe_guide(method="er")
         )
-        algo = config.build_algo()
-    os.makedirs(args.out, exist_ok=True)
+        return config.build_algo(), 0.0
+    algo = MoEGuide.from_checkpoint(checkpoint)
+    if algo.config.env != args.env:
+        parser.error(f"--env {args.env}: the checkpoint at {checkpoint} trains {algo.config.env}")
+    resumed_at = _env_steps(algo)
+    # Rows past the checkpoint come from a run that ended without saving (killed): its policy is gone, so are they.
+    rows = _truncate_log(os.path.join(args.out, "progress.csv"), resumed_at)
+    _truncate_log(os.path.join(args.out, "eval.csv"), resumed_at)
+    print(f"resumed {checkpoint} at {resumed_at} env steps", flush=True)
+    return algo, float(rows[-1]["minutes"]) if rows else 0.0
+
+
+def _train(algo, args, checkpoint: str, earlier: float, stop: list) -> None:
+    """Train until ``--minutes`` pass or a stop is asked: progress rows, checkpoints and evaluations on schedule."""
     best = _best_so_far(args.out)
     start = last_save = last_eval = time.time()
-    with open(progress, "a" if args.resume else "w", newline="") as handle:
+    with open(os.path.join(args.out, "progress.csv"), "a" if args.resume else "w", newline="") as handle:
         writer = csv.writer(handle)
         if not args.resume:
             writer.writerow(["minutes", "env_steps", "episode_return_mean"])
@@ -114,14 +142,6 @@ def main() -> int:
             if args.eval_every and time.time() - last_eval > args.eval_every * 60:
                 best = _evaluate(algo, args, int(steps), minutes, best)
                 last_eval = time.time()
-    if stop:
-        print("interrupted: saving", flush=True)
-    algo.save_to_path(checkpoint)
-    print(f"saved {checkpoint}", flush=True)
-    if args.eval_every:
-        _evaluate(algo, args, _env_steps(algo), earlier + (time.time() - start) / 60, best)
-    algo.stop()
-    return 0
 
 
 def _env_steps(algo) -> int:
