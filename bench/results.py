@@ -34,6 +34,7 @@ PAGE_TITLES = {
     "ablations": "Ablations: incomplete and imperfect demonstrations, decay, thresholds, RND/ICM",
     "ppo": "PPO with and without MoE-GUIDE",
     "test_suite": "The test suite's wall time",
+    "gemm": "Which library multiplies the learner's matrices: torch's BLAS (MKL) or oneDNN",
 }
 
 
@@ -68,6 +69,8 @@ _SECTION_PAGES = (
     ("throughput", "speed"),
     ("parity", "speed"),
     ("trial threads", "speed"),
+    ("GEMM libraries", "gemm"),
+    ("update divergence", "gemm"),
 )
 
 
