@@ -16,8 +16,13 @@ data). Variants:
   ``fast_path(gemm="onednn")`` does);
 * ``compiled losses``: the losses and their backward passes in one ``torch.compile``-d function, Adam (fused, as the
   fast learner's) and the target update eager (what ``fast_path(compile=True)`` compiles today);
+* ``compiled losses, oneDNN GEMMs``: the same with the products as oneDNN calls inductor cannot look into (a
+  ``torch.library`` custom op with its backward, :func:`_onednn_linear_op`): whether compiling keeps the oneDNN gain
+  and adds fusion (inductor's own training graphs call torch's BLAS);
 * ``compiled step``: the whole update -- losses, backward, the three Adam steps and the target update -- in one
   ``torch.compile``-d function;
+* ``compiled step, cpp_wrapper``: the same compiled with inductor's C++ wrapper (``torch._inductor.config.cpp_wrapper``:
+  the kernels called from generated C++, not Python);
 * ``compiled step, stacked critics``: the same with both critics (and both targets) as one stacked network
   (``torch.func.functional_call`` over ``stack_module_state``, ``vmap``-ed), the form SBX's critics take.
 
@@ -61,7 +66,9 @@ VARIANTS = (
     "eager, fused Adam",
     "eager, fused Adam, oneDNN GEMMs",
     "compiled losses",
+    "compiled losses, oneDNN GEMMs",
     "compiled step",
+    "compiled step, cpp_wrapper",
     "compiled step, stacked critics",
 )
 OPTIMIZER_VARIANTS = ("default Adam, eager", "fused Adam, eager", "default Adam, compiled")
@@ -73,6 +80,59 @@ def _mlp(nn, inp: int, out: int):
     return nn.Sequential(
         nn.Linear(inp, HIDDEN), nn.ReLU(), nn.Linear(HIDDEN, HIDDEN), nn.ReLU(), nn.Linear(HIDDEN, out)
     )
+
+
+_OPAQUE_LINEAR = None
+
+
+def _opaque_onednn_linear_class():
+    """An ``nn.Linear`` whose products are oneDNN calls inductor treats as opaque: ``torch.library`` custom ops
+    (forward, and the two backward products) registered once per process."""
+    global _OPAQUE_LINEAR
+    if _OPAQUE_LINEAR is not None:
+        return _OPAQUE_LINEAR
+    import torch
+    from torch import nn
+
+    def pointwise(a, b_t, bias):
+        return torch.ops.mkldnn._linear_pointwise(a, b_t, bias, "none", [], "")
+
+    # Explicit schemas: this file's annotations are strings (``from __future__ import annotations``).
+    @torch.library.custom_op("update_step_bench::matmul_t", mutates_args=(), schema="(Tensor a, Tensor b_t) -> Tensor")
+    def matmul_t(a, b_t):
+        return pointwise(a, b_t, None)
+
+    @matmul_t.register_fake
+    def _(a, b_t):
+        return a.new_empty(a.shape[0], b_t.shape[0])
+
+    @torch.library.custom_op(
+        "update_step_bench::linear", mutates_args=(), schema="(Tensor x, Tensor weight, Tensor bias) -> Tensor"
+    )
+    def linear(x, weight, bias):
+        return pointwise(x, weight, bias)
+
+    @linear.register_fake
+    def _(x, weight, bias):
+        return x.new_empty(x.shape[0], weight.shape[0])
+
+    def setup_context(ctx, inputs, output):
+        ctx.save_for_backward(inputs[0], inputs[1])
+
+    def backward(ctx, grad):
+        x, weight = ctx.saved_tensors
+        grad_x = matmul_t(grad, weight.t().contiguous()) if ctx.needs_input_grad[0] else None
+        grad_w = matmul_t(grad.t().contiguous(), x.t().contiguous()) if ctx.needs_input_grad[1] else None
+        return grad_x, grad_w, grad.sum(0) if ctx.needs_input_grad[2] else None
+
+    linear.register_autograd(backward, setup_context=setup_context)
+
+    class OpaqueOneDNNLinear(nn.Linear):
+        def forward(self, x):
+            return linear(x, self.weight, self.bias)
+
+    _OPAQUE_LINEAR = OpaqueOneDNNLinear
+    return _OPAQUE_LINEAR
 
 
 class Update:
@@ -93,8 +153,13 @@ class Update:
         self.log_alpha = torch.zeros(1, requires_grad=True)
         self.losses = self._losses_backward  # compiled alone in "compiled losses"
         # The fast learner's Adam is fused (so "compiled losses" is its form); the compiled step compiles the default.
-        fused = {"fused": True} if variant.startswith("eager, fused Adam") or variant == "compiled losses" else {}
-        if variant.endswith("oneDNN GEMMs"):  # what fast_path(gemm="onednn") does to the learner's networks
+        fused = {"fused": True} if variant.startswith(("eager, fused Adam", "compiled losses")) else {}
+        if variant == "compiled losses, oneDNN GEMMs":
+            for net in (self.actor, *self.critics, *self.targets):
+                for layer in net.modules():
+                    if type(layer) is nn.Linear and min(layer.in_features, layer.out_features) >= 8:
+                        layer.__class__ = _opaque_onednn_linear_class()
+        elif variant.endswith("oneDNN GEMMs"):  # what fast_path(gemm="onednn") does to the learner's networks
             sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
             from rllib_moeguide.rllib.fast.gemm import use_onednn
 
@@ -110,11 +175,18 @@ class Update:
             torch.randn(BATCH, OBS),
             torch.zeros(BATCH),
         )
-        if variant == "compiled losses":
+        if variant.startswith("compiled losses"):
             self.losses = torch.compile(self._losses_backward)
         if variant.endswith("stacked critics"):
             self._stack()
-        self.step = torch.compile(self._step) if variant.startswith("compiled step") else self._step
+        if variant == "compiled step, cpp_wrapper":
+            import torch._inductor.config as inductor_config
+
+            with inductor_config.patch(cpp_wrapper=True):
+                self.step = torch.compile(self._step)
+                self.step()  # compiles now, under the patch (compiling is lazy)
+        else:
+            self.step = torch.compile(self._step) if variant.startswith("compiled step") else self._step
 
     # -- the maths
     def _policy(self, obs):
