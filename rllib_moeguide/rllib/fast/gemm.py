@@ -3,8 +3,8 @@
 torch's CPU wheels do ``nn.Linear``'s GEMMs with Intel's MKL. MKL picks its kernels by CPU *vendor*: on an AMD EPYC
 with AVX-512 it runs its generic "Intel(R) Architecture processors" path (``MKL_VERBOSE=1`` says so), AVX2-wide.
 oneDNN, which the same wheel carries (``torch.ops.mkldnn``), picks by the CPU's *features* and runs AVX-512 there:
-a 256 x 256 x 256 float32 GEMM ran at 249 GFLOP/s with oneDNN against MKL's 117 on one thread of a Zen 5 EPYC
-(401 against 214 on two; ``bench/update_step.py --part gemm``). The maths is the same -- float32 GEMMs, the same
+a 256 x 256 x 256 float32 GEMM ran at 238 GFLOP/s with oneDNN against MKL's 117 on one thread of an idle Zen 5 EPYC
+(390 against 221 on two; ``bench/update_step.py --part gemm``, bench/gemm). The maths is the same -- float32 GEMMs, the same
 operands, another summation order: equal up to rounding.
 
 :class:`OneDNNLinear` is ``nn.Linear`` (same parameters, same ``state_dict``, ``isinstance`` holds) whose forward
@@ -36,8 +36,9 @@ __all__ = [
 #: ``fast_path(gemm=...)``'s values.
 GEMMS = ("auto", "onednn", "blas")
 
-#: Layers with fewer input or output features keep torch's own kernel: oneDNN's fixed cost per call (~10 us here)
-#: exceeds the work of a matrix-vector product such as a critic's 256 -> 1 output layer (4 us with MKL).
+#: Layers with fewer input or output features keep torch's own kernel: oneDNN's fixed cost per call exceeds the work of
+#: a thin product (forward + backward at batch 256 on a Zen 5 EPYC: 256 -> 1 0.09 ms against MKL's 0.04, 256 -> 6
+#: 0.10 against 0.08; 14 -> 256 is 1.30x faster on one thread, level (0.97x) on two; bench/gemm).
 MIN_FEATURES = 8
 
 
@@ -71,7 +72,7 @@ def _cpu_flags() -> tuple[str, set[str]]:
 @lru_cache(maxsize=1)
 def auto_gemm() -> str:
     """``"onednn"`` where MKL runs its vendor-generic path although the CPU has AVX-512 (a non-Intel CPU with
-    ``avx512f``: measured 1.9-2.1x faster GEMMs there) and oneDNN is available; ``"blas"`` (torch's own) otherwise,
+    ``avx512f``: measured 1.8-2.0x faster 256^3 GEMMs there) and oneDNN is available; ``"blas"`` (torch's own) otherwise,
     including Intel CPUs (MKL's AVX-512 kernels) and CPUs where it was not measured."""
     vendor, flags = _cpu_flags()
     if vendor and vendor != "GenuineIntel" and "avx512f" in flags and torch.backends.mkl.is_available():
@@ -102,6 +103,20 @@ def _matmul(a: torch.Tensor, b_t: torch.Tensor) -> torch.Tensor:
     return torch.ops.mkldnn._linear_pointwise(a, b_t, None, "none", [], "")
 
 
+def _linear_backward(ctx, grad_out: torch.Tensor, x: torch.Tensor, weight: torch.Tensor) -> tuple:
+    """The gradients of y = x W^T + b at dy = ``grad_out``: dx = dy W, dW = dy^T x (oneDNN), db = sum over the batch;
+    None for what needs none."""
+    grad_x = _matmul(grad_out, weight.t()) if ctx.needs_input_grad[0] else None
+    grad_weight = _matmul(grad_out.t(), x.t()) if ctx.needs_input_grad[1] else None
+    grad_bias = grad_out.sum(0) if ctx.has_bias and ctx.needs_input_grad[2] else None
+    return grad_x, grad_weight, grad_bias
+
+
+def _takes(x: torch.Tensor, weight: torch.Tensor) -> bool:
+    """Whether oneDNN's path takes these operands: float32 2-D inputs and weights on the CPU."""
+    return x.dim() == 2 and x.dtype == torch.float32 and x.device.type == "cpu" and weight.dtype == torch.float32
+
+
 class _OneDNNLinearFunction(torch.autograd.Function):
     """y = x W^T + b with the forward GEMM and both backward GEMMs (dx = dy W, dW = dy^T x) by oneDNN."""
 
@@ -114,16 +129,13 @@ class _OneDNNLinearFunction(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad_out):
         x, weight = ctx.saved_tensors
-        grad_x = _matmul(grad_out, weight.t()) if ctx.needs_input_grad[0] else None
-        grad_weight = _matmul(grad_out.t(), x.t()) if ctx.needs_input_grad[1] else None
-        grad_bias = grad_out.sum(0) if ctx.has_bias and ctx.needs_input_grad[2] else None
-        return grad_x, grad_weight, grad_bias
+        return _linear_backward(ctx, grad_out, x, weight)
 
 
 def onednn_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
     """``F.linear(x, weight, bias)`` with oneDNN's GEMMs, forward and backward, for float32 2-D CPU inputs;
     ``F.linear`` for anything else."""
-    if x.dim() == 2 and x.dtype == torch.float32 and x.device.type == "cpu" and weight.dtype == torch.float32:
+    if _takes(x, weight):
         return _OneDNNLinearFunction.apply(x, weight, bias)
     return F.linear(x, weight, bias)
 
@@ -143,16 +155,13 @@ class _OneDNNLinearReLUFunction(torch.autograd.Function):
     def backward(ctx, grad_out):
         x, weight, y = ctx.saved_tensors
         grad_out = torch.ops.aten.threshold_backward(grad_out, y, 0)  # relu's backward, as torch writes it
-        grad_x = _matmul(grad_out, weight.t()) if ctx.needs_input_grad[0] else None
-        grad_weight = _matmul(grad_out.t(), x.t()) if ctx.needs_input_grad[1] else None
-        grad_bias = grad_out.sum(0) if ctx.has_bias and ctx.needs_input_grad[2] else None
-        return grad_x, grad_weight, grad_bias
+        return _linear_backward(ctx, grad_out, x, weight)
 
 
 def onednn_linear_relu(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
     """``relu(F.linear(x, weight, bias))`` in one oneDNN call (and its backward) where :func:`onednn_linear` would
     use oneDNN; the two ops otherwise."""
-    if x.dim() == 2 and x.dtype == torch.float32 and x.device.type == "cpu" and weight.dtype == torch.float32:
+    if _takes(x, weight):
         return _OneDNNLinearReLUFunction.apply(x, weight, bias)
     return torch.relu(F.linear(x, weight, bias))
 
