@@ -4,8 +4,8 @@ torch's CPU wheels do ``nn.Linear``'s GEMMs with Intel's MKL. MKL picks its kern
 with AVX-512 it runs its generic "Intel(R) Architecture processors" path (``MKL_VERBOSE=1`` says so), AVX2-wide.
 oneDNN, which the same wheel carries (``torch.ops.mkldnn``), picks by the CPU's *features* and runs AVX-512 there:
 a 256 x 256 x 256 float32 GEMM ran at 238 GFLOP/s with oneDNN against MKL's 117 on one thread of an idle Zen 5 EPYC
-(390 against 221 on two; ``bench/update_step.py --part gemm``, bench/gemm). The maths is the same -- float32 GEMMs, the same
-operands, another summation order: equal up to rounding.
+(390 against 221 on two; ``bench/update_step.py --part gemm``, bench/gemm). The maths is the same -- float32 GEMMs,
+the same operands, another summation order: equal up to rounding.
 
 :class:`OneDNNLinear` is ``nn.Linear`` (same parameters, same ``state_dict``, ``isinstance`` holds) whose forward
 pass and both backward GEMMs are oneDNN matmuls (``torch.ops.mkldnn._linear_pointwise``, the kernel inductor uses
@@ -72,8 +72,8 @@ def _cpu_flags() -> tuple[str, set[str]]:
 @lru_cache(maxsize=1)
 def auto_gemm() -> str:
     """``"onednn"`` where MKL runs its vendor-generic path although the CPU has AVX-512 (a non-Intel CPU with
-    ``avx512f``: measured 1.8-2.0x faster 256^3 GEMMs there) and oneDNN is available; ``"blas"`` (torch's own) otherwise,
-    including Intel CPUs (MKL's AVX-512 kernels) and CPUs where it was not measured."""
+    ``avx512f``: measured 1.8-2.0x faster 256^3 GEMMs there) and oneDNN is available; ``"blas"`` (torch's own)
+    otherwise, including Intel CPUs (MKL's AVX-512 kernels) and CPUs where it was not measured."""
     vendor, flags = _cpu_flags()
     if vendor and vendor != "GenuineIntel" and "avx512f" in flags and torch.backends.mkl.is_available():
         return "onednn" if onednn_available() else "blas"
