@@ -164,7 +164,7 @@ def bands_of_sweep_file(path: str, envs: list[str]) -> list[tuple]:
     return bands
 
 
-def main() -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "sweep", nargs="?", help="a sweep's directory (OUTPUT/NAME), with MoE-GUIDE trials that have checkpoints"
@@ -189,7 +189,11 @@ def main() -> int:
     )
     parser.add_argument("--no-write", action="store_true", help="print only; leave bench/RESULTS.md alone")
     add_note_option(parser)
-    args = parser.parse_args()
+    return parser
+
+
+def _check_args(parser: argparse.ArgumentParser, args) -> None:
+    """Refuse contradictory or missing inputs before anything loads."""
     if args.episodes < 1 or args.random_episodes < 1:
         parser.error(f"--episodes and --random-episodes must be >= 1 (got {args.episodes}, {args.random_episodes})")
     if (args.sweep is None) == (args.config is None):
@@ -204,28 +208,129 @@ def main() -> int:
         if not os.path.isdir(path):
             parser.error(f"{where} {path!r} does not exist")
 
+
+def _trials_of(parser: argparse.ArgumentParser, path: str) -> list:
+    """(name, checkpoint, config state) of a sweep's trials, or of one trial."""
+    dirs = (
+        [path] if newest_checkpoint(path) else sorted(d for d in glob.glob(os.path.join(path, "*")) if os.path.isdir(d))
+    )
+    found = []
+    for trial_dir in dirs:
+        checkpoint = newest_checkpoint(trial_dir)
+        if checkpoint is not None:
+            found.append(
+                (os.path.basename(trial_dir).split("_", 2)[-1], checkpoint, checkpoint_config_state(checkpoint))
+            )
+    if not found:
+        parser.error(f"no trial of {path!r} has a checkpoint")
+    return found
+
+
+def _bands_of_trials(trials: list) -> list:
+    """Per env with MoE-GUIDE trials: (env id, the similarity reward they trained with, demos, gap, how many, how
+    their models relate)."""
+    from rllib_moeguide.intrinsic import SimilarityReward
+
+    bands = []
+    for env_id in sorted({_env_id(state) for _, _, state in trials}):
+        guided = [t for t in trials if _env_id(t[2]) == env_id and t[2].get("_similarity_state")]
+        if not guided:
+            print(f"{env_id}: no trial with a similarity model; skipped", flush=True)
+            continue
+        models = {pickle.dumps(t[2]["_similarity_state"]) for t in guided}
+        state0 = guided[0][2]
+        same = (
+            "one similarity model shared by all of them (fitted with similarity_seed 0)"
+            if len(models) == 1
+            else f"{len(models)} different similarity models: each MoE-GUIDE trial is scored with its own, "
+            "the others with the first's"
+        )
+        bands.append(
+            (
+                env_id,
+                SimilarityReward.from_state(state0["_similarity_state"]),
+                _demos_of(state0),
+                int(state0.get("gap") or 1),
+                len(guided),
+                same,
+            )
+        )
+    return bands
+
+
+def _demos_of(state: dict):
+    """The demonstrations a trial's similarity model was fitted on: given by value (a sweep trial whose driver
+    prepared them), else loaded as its config says (``demos``, ``num_demos``, unobserved features), at full rate."""
+    if state.get("_given_demos") is not None:
+        return state["_given_demos"]
+    from ray.rllib.algorithms.algorithm_config import AlgorithmConfig
+
+    from rllib_moeguide.rllib.pieces import load_section_demos
+
+    return load_section_demos(AlgorithmConfig.from_state(state))
+
+
+def _env_section(band: tuple, scored: list, args) -> str:
+    """One env's section: the mapping, the reference rows, a row per scored trial (each played and printed)."""
     from rllib_moeguide.demos import rollout
     from rllib_moeguide.demos.policy import CheckpointPolicy
     from rllib_moeguide.envs.observations import observation_names
     from rllib_moeguide.intrinsic import SimilarityReward
-    from rllib_moeguide.rllib.quiet import quiet_libraries
 
-    def trials_of(path: str) -> list:  # (name, checkpoint, config state) of a sweep's trials, or of one trial
-        dirs = (
-            [path]
-            if newest_checkpoint(path)
-            else sorted(d for d in glob.glob(os.path.join(path, "*")) if os.path.isdir(d))
+    env_id, shared, demos, gap, num_guided, same = band
+    names = observation_names(env_id, demos.obs_dim)
+    m = shared.mapping
+    print(
+        f"{env_id}: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, scale {m.scale:g}; "
+        f"{num_guided} MoE-GUIDE trial(s), {same}",
+        flush=True,
+    )
+    lines = [HEADER] + reference_rows(env_id, shared, demos, gap, names, args.random_episodes)
+    for name, checkpoint, state in scored:
+        similarity = (
+            SimilarityReward.from_state(state["_similarity_state"]) if state.get("_similarity_state") else shared
         )
-        found = []
-        for trial_dir in dirs:
-            checkpoint = newest_checkpoint(trial_dir)
-            if checkpoint is not None:
-                found.append(
-                    (os.path.basename(trial_dir).split("_", 2)[-1], checkpoint, checkpoint_config_state(checkpoint))
-                )
-        if not found:
-            parser.error(f"no trial of {path!r} has a checkpoint")
-        return found
+        run = rollout(env_id, CheckpointPolicy(checkpoint), episodes=args.episodes, seed=1000)
+        lines.append(
+            _row(
+                f"{name} ({os.path.basename(checkpoint)})",
+                f"{run.returns.mean():.1f}",
+                f"{np.mean(run.demos.episode_lengths):.0f}",
+                score(similarity, run.demos.states, names),
+            )
+        )
+        print(lines[-1], flush=True)
+    return (
+        f"### {env_id}\n\nMapping: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, "
+        f"scale {m.scale:g}; {num_guided} MoE-GUIDE trial(s), {same}.\n\n" + "\n".join(lines)
+    )
+
+
+def _report_body(args, sweep_name: str, sections: list) -> str:
+    extra = f" (and the trials of {', '.join(f'`{d}`' for d in args.also)})" if args.also else ""
+    what = (
+        f"Sweep file `{args.config}`, before a run: its MoE-GUIDE trials' similarity reward, prepared as "
+        "its driver "
+        f"would (fit or model cache, `auto` thresholds), scored on reference states only"
+        if args.config
+        else f"Sweep `{sweep_name}`{extra}: each trial's newest checkpoint, its policy's mean action, "
+        f"{args.episodes} episode(s) "
+        f"(env seeds 1000+), states scored by the similarity reward the env's MoE-GUIDE trials trained with"
+    )
+    return (
+        f"{what} (R_sim before novelty and beta); reference rows: the demonstrations' states (fitted / held out by "
+        f"the gap; all of them with the velocity features set to 0 or negated, where the layout is known) and "
+        f"{args.random_episodes} uniform-random episodes. rewarded = R_sim >= 1 % of the scale; L / l_max > 1 = "
+        "beyond the band, nothing paid.\n\n" + "\n\n".join(sections)
+    )
+
+
+def main() -> int:
+    parser = _parser()
+    args = parser.parse_args()
+    _check_args(parser, args)
+
+    from rllib_moeguide.rllib.quiet import quiet_libraries
 
     quiet_libraries()  # RLlib's routine notices, once per config it validates or module it builds
     if args.config is not None:
@@ -238,82 +343,20 @@ def main() -> int:
             parser.error(str(err))
         sweep_name = os.path.splitext(os.path.basename(args.config))[0] + " before a run"
     else:
-        trials = trials_of(args.sweep)
-        also = [t for path in args.also for t in trials_of(path)]
+        trials = _trials_of(parser, args.sweep)
+        also = [t for path in args.also for t in _trials_of(parser, path)]
         sweep_name = os.path.basename(os.path.normpath(args.sweep))
-        bands = []
-        for env_id in sorted({_env_id(state) for _, _, state in trials}):
-            guided = [t for t in trials if _env_id(t[2]) == env_id and t[2].get("_similarity_state")]
-            if not guided:
-                print(f"{env_id}: no trial with a similarity model; skipped", flush=True)
-                continue
-            models = {pickle.dumps(t[2]["_similarity_state"]) for t in guided}
-            state0 = guided[0][2]
-            same = (
-                "one similarity model shared by all of them (fitted with similarity_seed 0)"
-                if len(models) == 1
-                else f"{len(models)} different similarity models: each MoE-GUIDE trial is scored with its own, "
-                "the others with the first's"
-            )
-            bands.append(
-                (
-                    env_id,
-                    SimilarityReward.from_state(state0["_similarity_state"]),
-                    state0["_given_demos"],
-                    int(state0.get("gap") or 1),
-                    len(guided),
-                    same,
-                )
-            )
+        bands = _bands_of_trials(trials)
 
     sections, envs_done = [], []
-    for env_id, shared, demos, gap, num_guided, same in bands:
-        names = observation_names(env_id, demos.obs_dim)
-        m = shared.mapping
-        print(
-            f"{env_id}: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, scale {m.scale:g}; "
-            f"{num_guided} MoE-GUIDE trial(s), {same}",
-            flush=True,
-        )
-        lines = [HEADER] + reference_rows(env_id, shared, demos, gap, names, args.random_episodes)
-        for name, checkpoint, state in [t for t in trials + also if _env_id(t[2]) == env_id]:
-            similarity = (
-                SimilarityReward.from_state(state["_similarity_state"]) if state.get("_similarity_state") else shared
-            )
-            run = rollout(env_id, CheckpointPolicy(checkpoint), episodes=args.episodes, seed=1000)
-            lines.append(
-                _row(
-                    f"{name} ({os.path.basename(checkpoint)})",
-                    f"{run.returns.mean():.1f}",
-                    f"{np.mean(run.demos.episode_lengths):.0f}",
-                    score(similarity, run.demos.states, names),
-                )
-            )
-            print(lines[-1], flush=True)
-        envs_done.append(env_id)
-        sections.append(
-            f"### {env_id}\n\nMapping: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, "
-            f"scale {m.scale:g}; {num_guided} MoE-GUIDE trial(s), {same}.\n\n" + "\n".join(lines)
-        )
+    for band in bands:
+        scored = [t for t in trials + also if _env_id(t[2]) == band[0]]
+        sections.append(_env_section(band, scored, args))
+        envs_done.append(band[0])
     if not sections:
         parser.error(f"no env of {args.sweep!r} has a MoE-GUIDE trial with a similarity model")
     if not args.no_write:
-        extra = f" (and the trials of {', '.join(f'`{d}`' for d in args.also)})" if args.also else ""
-        what = (
-            f"Sweep file `{args.config}`, before a run: its MoE-GUIDE trials' similarity reward, prepared as "
-            "its driver "
-            f"would (fit or model cache, `auto` thresholds), scored on reference states only"
-            if args.config
-            else f"Sweep `{sweep_name}`{extra}: each trial's newest checkpoint, its policy's mean action, "
-            f"{args.episodes} episode(s) "
-            f"(env seeds 1000+), states scored by the similarity reward the env's MoE-GUIDE trials trained with"
-        )
-        body = (
-            f"{what} (R_sim before novelty and beta); reference rows: the demonstrations' states (fitted / held out by "
-            f"the gap; all of them with the velocity features set to 0 or negated, where the layout is known) and "
-            f"{args.random_episodes} uniform-random episodes. rewarded = R_sim >= 1 % of the scale; L / l_max > 1 = "
-            "beyond the band, nothing paid.\n\n" + "\n\n".join(sections)
-        )
+        body = _report_body(args, sweep_name, sections)
         write_section(f"guidance ({sweep_name}: {', '.join(envs_done)})", body, notes=args.note)
     return 0
 

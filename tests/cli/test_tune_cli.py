@@ -656,6 +656,22 @@ def test_quickstart_smoke_run_ends_with_a_summary_a_newcomer_can_read(tmp_path):
     layout, start, _, _ = MAZES["medium"]
     assert len(paths) == 4 and all(len(p) == 121 for p in paths.values())  # 120 agent steps + the reset
     assert all(abs(p[0] - maze_cell_xy(layout, *start)).max() < 0.5 for p in paths.values())
+    # bench/guidance.py scores a finished sweep's trials (their checkpoints) with the reward they trained with; the
+    # demonstrations come from the trials' config (a spec string here, not given by value).
+    scored = run_forked(
+        os.path.join(ROOT, "bench", "guidance.py"),
+        str(tmp_path / "quickstart"),
+        "--no-write",
+        "--episodes",
+        "1",
+        "--random-episodes",
+        "1",
+        cwd=ROOT,
+        timeout=600,
+    )
+    assert scored.returncode == 0, scored.stdout[-2000:] + scored.stderr[-2000:]
+    rows = [line for line in scored.stdout.splitlines() if line.startswith("| rllib_moeguide_PointMaze_Medium-v0_")]
+    assert len(rows) == 4 and all("(checkpoint_" in row for row in rows), scored.stdout[-2000:]
 
 
 def test_dry_run_is_quiet_unless_verbose():
