@@ -27,7 +27,7 @@ from results import add_note_option, write_section  # noqa: E402
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
-def main() -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("sweep_dir", help="Tune experiment directory (OUTPUT/NAME)")
     parser.add_argument("--every", type=int, default=5000, help="curve table resolution in env steps")
@@ -56,7 +56,71 @@ def main() -> int:
     parser.add_argument(
         "--no-write", action="store_true", help="print only: neither bench/NAME/ nor bench/RESULTS.md is written"
     )
-    args = parser.parse_args()
+    return parser
+
+
+def _cell(at, digits: int) -> str:
+    """Mean ± std over seeds of the trials' values (the mean alone for one trial, – for none)."""
+    if len(at) > 1:
+        return f"{at.mean():.{digits}f} ± {at.std(ddof=1):.{digits}f}"
+    return f"{at.mean():.{digits}f}" if len(at) else "–"
+
+
+def _curve_lines(curves, grid) -> list[str]:
+    """Rows of RLlib's per-iteration means: each trial's last value at or before each grid point."""
+    lines = []
+    for value, label, digits in (
+        ("extrinsic_return", "extrinsic", 1),
+        ("intrinsic_return", "intrinsic", 1),
+        ("episode_length", "episode length", 0),
+        ("checkpoints_reached", "checkpoints", 1),
+    ):
+        if value not in curves or curves[value].dropna().empty:
+            continue
+        for row, group in curves.groupby("row"):
+            if group[value].dropna().empty:
+                continue
+            cells = []
+            for steps in grid:
+                at = (
+                    group[group["env_steps"] <= steps]
+                    .dropna(subset=[value])
+                    .sort_values("env_steps")
+                    .groupby("trial")
+                    .tail(1)[value]
+                )
+                cells.append(_cell(at, digits))
+            lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _episode_lines(episodes, grid, window: int) -> list[str]:
+    """Rows of the episode records: each trial's mean over its last ``window`` episodes ended by each grid point."""
+    lines = []
+    for value, label, digits in (
+        ("return", "extrinsic", 1),
+        ("intrinsic_return", "intrinsic", 1),
+        ("length", "episode length", 0),
+        ("checkpoints", "checkpoints", 1),
+    ):
+        if episodes[value].dropna().empty:
+            continue
+        for row, group in episodes.groupby("row"):
+            cells = []
+            for steps in grid:
+                at = (
+                    group[group["env_steps"] <= steps]
+                    .dropna(subset=[value])
+                    .groupby("trial")[value]
+                    .apply(lambda v: v.iloc[-window:].mean())
+                )
+                cells.append(_cell(at, digits))
+            lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
+    return lines
+
+
+def main() -> int:
+    args = _parser().parse_args()
 
     from rllib_moeguide.tune.report import _row_name, _smoothing_text, collect_curves, collect_episodes, write_report
 
@@ -81,60 +145,9 @@ def main() -> int:
             "| method / setting | " + " | ".join(f"{s // 1000}k" for s in grid) + " |",
             "|---|" + "---:|" * len(grid),
         ]
-        for value, label, digits in (
-            ("extrinsic_return", "extrinsic", 1),
-            ("intrinsic_return", "intrinsic", 1),
-            ("episode_length", "episode length", 0),
-            ("checkpoints_reached", "checkpoints", 1),
-        ):
-            if value not in curves or curves[value].dropna().empty:
-                continue
-            for row, group in curves.groupby("row"):
-                if group[value].dropna().empty:
-                    continue
-                cells = []
-                for steps in grid:
-                    # each trial's last value at or before `steps`, then mean +- std over seeds
-                    at = (
-                        group[group["env_steps"] <= steps]
-                        .dropna(subset=[value])
-                        .sort_values("env_steps")
-                        .groupby("trial")
-                        .tail(1)[value]
-                    )
-                    cells.append(
-                        f"{at.mean():.{digits}f} ± {at.std(ddof=1):.{digits}f}"
-                        if len(at) > 1
-                        else (f"{at.mean():.{digits}f}" if len(at) else "–")
-                    )
-                lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
         episodes = collect_episodes(args.sweep_dir)
         if len(episodes):  # exact: episode records, not RLlib's per-iteration means
-            episodes = episodes.assign(row=rows(episodes))
-            lines = lines[:2]
-            for value, label, digits in (
-                ("return", "extrinsic", 1),
-                ("intrinsic_return", "intrinsic", 1),
-                ("length", "episode length", 0),
-                ("checkpoints", "checkpoints", 1),
-            ):
-                if episodes[value].dropna().empty:
-                    continue
-                for row, group in episodes.groupby("row"):
-                    cells = []
-                    for steps in grid:
-                        at = (
-                            group[group["env_steps"] <= steps]
-                            .dropna(subset=[value])
-                            .groupby("trial")[value]
-                            .apply(lambda v: v.iloc[-args.window :].mean())
-                        )
-                        cells.append(
-                            f"{at.mean():.{digits}f} ± {at.std(ddof=1):.{digits}f}"
-                            if len(at) > 1
-                            else (f"{at.mean():.{digits}f}" if len(at) else "–")
-                        )
-                    lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
+            lines += _episode_lines(episodes.assign(row=rows(episodes)), grid, args.window)
             what = (
                 f"Mean ± std over seeds of each trial's mean over its last {args.window} episodes that ended "
                 "by then (from its"
@@ -143,6 +156,7 @@ def main() -> int:
                 f" every {args.every} env steps:"
             )
         else:
+            lines += _curve_lines(curves, grid)
             what = (
                 "Mean ± std over seeds of RLlib's `episode_return_mean` (extrinsic), of Σ R_sim per episode "
                 "(intrinsic), of"
