@@ -265,7 +265,7 @@ FIELDS = [
 ]
 
 
-def main() -> int:
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--candidates", help="comma-separated candidate names (see --list)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1], help="seeds of every arm")
@@ -288,36 +288,16 @@ def main() -> int:
     )
     add_note_option(parser)
     parser.add_argument("--no-write", action="store_true", help="do not touch bench/RESULTS.md")
-    args = parser.parse_args()
-    if args.list or not (args.candidates or args.tabulate or args.rewrite):
-        for name in CANDIDATES:
-            sweep = sweep_for(name, args.seeds)
-            print(
-                f"{name:16s} {sweep['stop_env_steps']:6d} env steps  {sweep['description']}; arms: "
-                f"{', '.join(v['label'] for v in sweep['variants'])}"
-            )
-        return 0
-    names = args.candidates.split(",") if args.candidates else []
-    given = dict(item.split("=", 1) for item in args.tabulate if "=" in item)
-    if len(given) != len(args.tabulate):
-        print(f"error: --tabulate takes NAME=DIR, got {args.tabulate}", file=sys.stderr)
-        return 2
-    unknown = [n for n in [*names, *given] if n not in CANDIDATES]
-    if unknown:
-        print(f"error: unknown candidate(s) {unknown}; known: {list(CANDIDATES)}", file=sys.stderr)
-        return 2
-    os.makedirs(args.out, exist_ok=True)
-    table = os.path.join(args.out, "candidates.csv")
-    if args.rewrite and not os.path.exists(table):
-        print(f"error: --rewrite: {table} does not exist (run some candidates first)", file=sys.stderr)
-        return 2
-    jobs = [(name, None) for name in names] + list(given.items())
+    return parser
+
+
+def _run_and_append(jobs: list, seeds: list[int], out: str, table: str) -> None:
+    """Run (or tabulate, for a sweep already run) each candidate and append its rows to ``table``."""
     for name, done in jobs:
         if done is None:
-            rows = run_candidate(name, args.seeds, args.out)
+            rows = run_candidate(name, seeds, out)
         else:
-            sweep = sweep_for(name, args.seeds)
-            rows = rows_of(name, sweep, done, "", "")
+            rows = rows_of(name, sweep_for(name, seeds), done, "", "")
         new = not os.path.exists(table)
         with open(table, "a", newline="") as handle:
             writer = csv.DictWriter(handle, fieldnames=FIELDS)
@@ -331,6 +311,10 @@ def main() -> int:
                 f"goal reached {r['goal_reached_share']:.2f}  [{r['wall_s'] or '-'} s]"
             )
         print("  " + _verdict(rows), flush=True)
+
+
+def _table_lines(table: str) -> list[str]:
+    """The section's table, every candidate of ``table`` (candidates.csv) with its verdict."""
     with open(table) as handle:
         every = list(csv.DictReader(handle))
     lines = [
@@ -357,6 +341,35 @@ def main() -> int:
                 f"({r['per_seed']}) | {float(r['goal_reached_share']):.2f} | "
                 f"{(r['wall_s'] + ' s') if r['wall_s'] else 'not timed'} | {verdict if i == 0 else ''} |"
             )
+    return lines
+
+
+def main() -> int:
+    args = _parser().parse_args()
+    if args.list or not (args.candidates or args.tabulate or args.rewrite):
+        for name in CANDIDATES:
+            sweep = sweep_for(name, args.seeds)
+            print(
+                f"{name:16s} {sweep['stop_env_steps']:6d} env steps  {sweep['description']}; arms: "
+                f"{', '.join(v['label'] for v in sweep['variants'])}"
+            )
+        return 0
+    names = args.candidates.split(",") if args.candidates else []
+    given = dict(item.split("=", 1) for item in args.tabulate if "=" in item)
+    if len(given) != len(args.tabulate):
+        print(f"error: --tabulate takes NAME=DIR, got {args.tabulate}", file=sys.stderr)
+        return 2
+    unknown = [n for n in [*names, *given] if n not in CANDIDATES]
+    if unknown:
+        print(f"error: unknown candidate(s) {unknown}; known: {list(CANDIDATES)}", file=sys.stderr)
+        return 2
+    os.makedirs(args.out, exist_ok=True)
+    table = os.path.join(args.out, "candidates.csv")
+    if args.rewrite and not os.path.exists(table):
+        print(f"error: --rewrite: {table} does not exist (run some candidates first)", file=sys.stderr)
+        return 2
+    _run_and_append([(name, None) for name in names] + list(given.items()), args.seeds, args.out, table)
+    lines = _table_lines(table)
     body = (
         "Candidates for the quick start, each a Tune sweep of ER-only vs MoE-GUIDE on a sparse "
         "point maze with "
