@@ -94,6 +94,62 @@ def cell(values: pd.Series, digits: int = 1) -> str:
     )
 
 
+def _env_row(env: str) -> tuple[str, pd.DataFrame | None]:
+    """One env's row of the table and its episode records (None before any trial ran)."""
+    trials, episodes = load(env)
+    paper = PAPER[env]
+    if trials.empty:
+        return f"| {env} | {paper['ER-only'][0]:.1f} | {paper['MoE-GUIDE'][0]:.1f} | not run yet | | | | | |", None
+    rows = {arm: trials[trials["row"] == arm] for arm in ARMS}
+    # Env steps each trial reached: its last iteration (curves.csv), not its last finished episode.
+    curves_of = [
+        pd.read_csv(os.path.join(d, "curves.csv"))
+        for d in glob.glob(os.path.join(HERE, f"reduced_{env.split('-')[0].lower()}*"))
+        if os.path.isfile(os.path.join(d, "curves.csv"))
+    ]
+    reached = (
+        pd.concat(curves_of).groupby("trial")["env_steps"].max()
+        if curves_of
+        else episodes.groupby("trial")["env_steps"].max()
+        if len(episodes)
+        else pd.Series(dtype=float)
+    )
+    finished = len(reached) > 0 and reached.min() >= BUDGET
+    er, moe = rows["ER-only"]["final_extrinsic"], rows["MoE-GUIDE"]["final_extrinsic"]
+    if moe.empty:
+        judged = "MoE-GUIDE not run yet"
+    elif finished and len(er) > 1 and len(moe) > 1:
+        judged = verdict(moe, er)
+    else:
+        judged = "–" if finished else f"running ({int(reached.min()):,}–{int(reached.max()):,} env steps)"
+    links = ", ".join(
+        f"[{os.path.basename(d)}]({os.path.relpath(d, OUT)}/final_per_trial.csv)"
+        for d in sorted(glob.glob(os.path.join(HERE, f"reduced_{env.split('-')[0].lower()}*")))
+    )
+    if env == "Swimmer-v5":
+        links = ", ".join(
+            filter(
+                None,
+                [
+                    links,
+                    *(
+                        f"{arm}: [{name}](../{name}/final_per_trial.csv)"
+                        for arm, name in SWIMMER_CONTROLS.items()
+                        if os.path.isfile(os.path.join(HERE, name, "final_per_trial.csv"))
+                    ),
+                ],
+            )
+        )
+    line = (
+        f"| {env} | {paper['ER-only'][0]:.1f} ± {paper['ER-only'][1]:.1f} | {paper['MoE-GUIDE'][0]:.1f} ± "
+        f"{paper['MoE-GUIDE'][1]:.1f} | "
+        f"{cell(er)} | {cell(moe)} | {cell(rows['MoE-GUIDE']['final_intrinsic'].dropna())} | "
+        f"{cell(rows['ER+pretraining']['final_extrinsic']) if len(rows['ER+pretraining']) else 'not run'} "
+        f"| {judged} | {links} |"
+    )
+    return line, episodes
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--no-write", action="store_true", help="print only")
@@ -112,59 +168,10 @@ def main() -> int:
     ]
     curves = {}
     for env in ENVS:
-        trials, episodes = load(env)
-        paper = PAPER[env]
-        if trials.empty:
-            lines.append(f"| {env} | {paper['ER-only'][0]:.1f} | {paper['MoE-GUIDE'][0]:.1f} | not run yet | | | | | |")
-            continue
-        rows = {arm: trials[trials["row"] == arm] for arm in ARMS}
-        # Env steps each trial reached: its last iteration (curves.csv), not its last finished episode.
-        curves_of = [
-            pd.read_csv(os.path.join(d, "curves.csv"))
-            for d in glob.glob(os.path.join(HERE, f"reduced_{env.split('-')[0].lower()}*"))
-            if os.path.isfile(os.path.join(d, "curves.csv"))
-        ]
-        reached = (
-            pd.concat(curves_of).groupby("trial")["env_steps"].max()
-            if curves_of
-            else episodes.groupby("trial")["env_steps"].max()
-            if len(episodes)
-            else pd.Series(dtype=float)
-        )
-        finished = len(reached) > 0 and reached.min() >= BUDGET
-        er, moe = rows["ER-only"]["final_extrinsic"], rows["MoE-GUIDE"]["final_extrinsic"]
-        if moe.empty:
-            judged = "MoE-GUIDE not run yet"
-        elif finished and len(er) > 1 and len(moe) > 1:
-            judged = verdict(moe, er)
-        else:
-            judged = "–" if finished else f"running ({int(reached.min()):,}–{int(reached.max()):,} env steps)"
-        links = ", ".join(
-            f"[{os.path.basename(d)}]({os.path.relpath(d, OUT)}/final_per_trial.csv)"
-            for d in sorted(glob.glob(os.path.join(HERE, f"reduced_{env.split('-')[0].lower()}*")))
-        )
-        if env == "Swimmer-v5":
-            links = ", ".join(
-                filter(
-                    None,
-                    [
-                        links,
-                        *(
-                            f"{arm}: [{name}](../{name}/final_per_trial.csv)"
-                            for arm, name in SWIMMER_CONTROLS.items()
-                            if os.path.isfile(os.path.join(HERE, name, "final_per_trial.csv"))
-                        ),
-                    ],
-                )
-            )
-        lines.append(
-            f"| {env} | {paper['ER-only'][0]:.1f} ± {paper['ER-only'][1]:.1f} | {paper['MoE-GUIDE'][0]:.1f} ± "
-            f"{paper['MoE-GUIDE'][1]:.1f} | "
-            f"{cell(er)} | {cell(moe)} | {cell(rows['MoE-GUIDE']['final_intrinsic'].dropna())} | "
-            f"{cell(rows['ER+pretraining']['final_extrinsic']) if len(rows['ER+pretraining']) else 'not run'} "
-            f"| {judged} | {links} |"
-        )
-        curves[env] = episodes
+        line, episodes = _env_row(env)
+        lines.append(line)
+        if episodes is not None:
+            curves[env] = episodes
     table = "\n".join(lines)
     print(table)
     if args.no_write:
