@@ -133,6 +133,24 @@ def goal(verdicts: dict) -> str:
     )
 
 
+def _run_lines(env: str, interval: float, rows: dict) -> list[str]:
+    """An env's rows of the whole-run table: per arm, seeds that reached a checkpoint, when, falls, how far."""
+    lines = []
+    for arm in ARMS:
+        r = rows[arm]
+        if r.empty:
+            continue
+        hits = int((r["episodes_with_checkpoints"].fillna(0) > 0).sum())
+        furthest = r["furthest_x_progress"].dropna() if "furthest_x_progress" in r else pd.Series(dtype=float)
+        lines.append(
+            f"| {env} | {arm} | {hits} of {len(r)} | {_first_steps(r)} | "
+            f"{' / '.join(str(int(v)) for v in r.sort_values('seed')['episodes_with_checkpoints'].fillna(0))} | "
+            f"{cell(r['final_falls'].dropna() * 100)} % | "
+            f"{(f'{furthest.max():.1f}' if len(furthest) else '–')} ({interval:g}) | {_pretraining(r)} |"
+        )
+    return lines
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--no-write", action="store_true", help="print only")
@@ -184,18 +202,7 @@ def main() -> int:
             + " | ".join(cell(rows[arm]["final_checkpoints"].dropna(), digits=2) for arm in ARMS)
             + f" | {cell(rows['MoE-GUIDE']['final_intrinsic'].dropna())} | {judged[0]} | {judged[1]} | {link} |"
         )
-        for arm in ARMS:
-            r = rows[arm]
-            if r.empty:
-                continue
-            hits = int((r["episodes_with_checkpoints"].fillna(0) > 0).sum())
-            furthest = r["furthest_x_progress"].dropna() if "furthest_x_progress" in r else pd.Series(dtype=float)
-            run_lines.append(
-                f"| {env} | {arm} | {hits} of {len(r)} | {_first_steps(r)} | "
-                f"{' / '.join(str(int(v)) for v in r.sort_values('seed')['episodes_with_checkpoints'].fillna(0))} | "
-                f"{cell(r['final_falls'].dropna() * 100)} % | "
-                f"{(f'{furthest.max():.1f}' if len(furthest) else '–')} ({interval:g}) | {_pretraining(r)} |"
-            )
+        run_lines += _run_lines(env, interval, rows)
         curves[env] = episodes
     table = "\n".join(main_lines) + "\n\n" + goal(verdicts)
     if len(run_lines) > 2:  # some env has trials
