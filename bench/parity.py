@@ -102,6 +102,43 @@ def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float
     return curve
 
 
+def _report(args, paths: tuple[str, str], runs: list, csv_path: str) -> list[str]:
+    """The section's lines: the parity verdict (pre-set rule) and the final return per seed of each path."""
+    ref, new = paths
+    final = {path: [curve[-1][1] for p, _, curve in runs if p == path] for path in paths}
+    mean = {p: statistics.mean(v) for p, v in final.items()}
+    std = {p: statistics.stdev(v) if len(v) > 1 else 0.0 for p, v in final.items()}
+    seen = [r for _, _, curve in runs for _, r in curve if r == r]
+    span = max(seen) - min(seen)
+    diff = abs(mean[new] - mean[ref])
+    ok = diff <= max(std.values()) or diff <= 0.1 * span
+    print(
+        f"final return: {ref} {mean[ref]:.1f} +- {std[ref]:.1f}, {new} {mean[new]:.1f} +- {std[new]:.1f}; "
+        f"parity {'yes' if ok else 'NO'}"
+    )
+    window = (
+        f"Final = mean return of each run's last {LAST} episodes"
+        if "stock" not in paths
+        else "Final = the last iteration's mean return (stock: RLlib's `episode_return_mean`, the episodes "
+        "that finished "
+        f"in that iteration, at most {LAST}; fast/compiled: the mean of the last {LAST} episodes)"
+    )
+    body = [
+        f"{args.env}, {args.steps} env steps per run, seeds {args.seeds}, the paper's SAC for both, method er "
+        "(no intrinsic reward). "
+        f"{window}. Curves: `bench/{os.path.basename(csv_path)}`.",
+        "",
+        f"**|{new} - {ref}| = {diff:.1f}; parity (within the larger std {max(std.values()):.1f}, or 10 % of "
+        f"the range {span:.0f}): "
+        f"{'yes' if ok else 'NO'}.**",
+        "",
+        "| path | final return per seed | mean +- std |",
+        "|---|---|---:|",
+        *[f"| {p} | {', '.join(f'{v:.1f}' for v in final[p])} | {mean[p]:.1f} +- {std[p]:.1f} |" for p in paths],
+    ]
+    return body
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--env", default="Pendulum-v1")
@@ -149,37 +186,7 @@ def main() -> int:
         writer.writerow(["path", "seed", "env_steps", "episode_return_mean"])
         for path, seed, curve in runs:
             writer.writerows([path, seed, s, r] for s, r in curve)
-    final = {path: [curve[-1][1] for p, _, curve in runs if p == path] for path in paths}
-    mean = {p: statistics.mean(v) for p, v in final.items()}
-    std = {p: statistics.stdev(v) if len(v) > 1 else 0.0 for p, v in final.items()}
-    seen = [r for _, _, curve in runs for _, r in curve if r == r]
-    span = max(seen) - min(seen)
-    diff = abs(mean[new] - mean[ref])
-    ok = diff <= max(std.values()) or diff <= 0.1 * span
-    print(
-        f"final return: {ref} {mean[ref]:.1f} +- {std[ref]:.1f}, {new} {mean[new]:.1f} +- {std[new]:.1f}; "
-        f"parity {'yes' if ok else 'NO'}"
-    )
-    window = (
-        f"Final = mean return of each run's last {LAST} episodes"
-        if "stock" not in paths
-        else "Final = the last iteration's mean return (stock: RLlib's `episode_return_mean`, the episodes "
-        "that finished "
-        f"in that iteration, at most {LAST}; fast/compiled: the mean of the last {LAST} episodes)"
-    )
-    body = [
-        f"{args.env}, {args.steps} env steps per run, seeds {args.seeds}, the paper's SAC for both, method er "
-        "(no intrinsic reward). "
-        f"{window}. Curves: `bench/{os.path.basename(csv_path)}`.",
-        "",
-        f"**|{new} - {ref}| = {diff:.1f}; parity (within the larger std {max(std.values()):.1f}, or 10 % of "
-        f"the range {span:.0f}): "
-        f"{'yes' if ok else 'NO'}.**",
-        "",
-        "| path | final return per seed | mean +- std |",
-        "|---|---|---:|",
-        *[f"| {p} | {', '.join(f'{v:.1f}' for v in final[p])} | {mean[p]:.1f} +- {std[p]:.1f} |" for p in paths],
-    ]
+    body = _report(args, paths, runs, csv_path)
     if not args.no_write:
         write_section(
             f"parity ({args.env})" if paths == ("stock", "fast") else f"parity ({args.env}, {ref} vs {new})",
