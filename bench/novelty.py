@@ -25,6 +25,28 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from results import add_note_option, write_section  # noqa: E402
 
 
+def _state_sets(env: str) -> tuple:
+    """The shipped demonstrations, their mean and std (the regions' standardisation), and the episodes scored:
+    the expert's, a random policy's, zero actions, jitter around the demonstrations' mean."""
+    from rllib_moeguide.calibration import RandomPolicy, ZeroPolicy
+    from rllib_moeguide.demos import load_demos, rollout
+
+    demos = load_demos(f"shipped:{env}")
+    expert = demos.episode(0)
+    mean, std = np.nanmean(demos.states, axis=0), np.nanstd(demos.states, axis=0)
+    std = np.where(std < 1e-6, 1.0, std)
+    rng = np.random.default_rng(0)
+    sets = {
+        "expert (shipped demo, episode 0)": expert,
+        "random policy": rollout(env, RandomPolicy(0), episodes=1, seed=1).demos.states,
+        "zero actions": rollout(env, ZeroPolicy(), episodes=1, seed=2).demos.states,
+        # What RL agents found with planes through the mean: a small jitter around the demonstrations' mean state.
+        "jitter at the demo mean (0.05 std)": mean + 0.05 * std * rng.normal(size=(len(expert), demos.obs_dim)),
+        "jitter at the demo mean (0.1 std)": mean + 0.1 * std * rng.normal(size=(len(expert), demos.obs_dim)),
+    }
+    return demos, mean, std, sets
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--env", default="Swimmer-v5")
@@ -35,23 +57,9 @@ def main() -> int:
     add_note_option(parser)
     args = parser.parse_args()
 
-    from rllib_moeguide.calibration import RandomPolicy, ZeroPolicy
-    from rllib_moeguide.demos import load_demos, rollout
     from rllib_moeguide.intrinsic import RecentVisits, RegionCounts
 
-    demos = load_demos(f"shipped:{args.env}")
-    expert = demos.episode(0)
-    mean, std = np.nanmean(demos.states, axis=0), np.nanstd(demos.states, axis=0)
-    std = np.where(std < 1e-6, 1.0, std)
-    rng = np.random.default_rng(0)
-    sets = {
-        "expert (shipped demo, episode 0)": expert,
-        "random policy": rollout(args.env, RandomPolicy(0), episodes=1, seed=1).demos.states,
-        "zero actions": rollout(args.env, ZeroPolicy(), episodes=1, seed=2).demos.states,
-        # What RL agents found with planes through the mean: a small jitter around the demonstrations' mean state.
-        "jitter at the demo mean (0.05 std)": mean + 0.05 * std * rng.normal(size=(len(expert), demos.obs_dim)),
-        "jitter at the demo mean (0.1 std)": mean + 0.1 * std * rng.normal(size=(len(expert), demos.obs_dim)),
-    }
+    demos, mean, std, sets = _state_sets(args.env)
     lines = [
         "| states | steps | " + " | ".join(f"regions / R_sim kept, {b} bits" for b in args.bits) + " |",
         "|---|---:|" + "---:|" * len(args.bits),
