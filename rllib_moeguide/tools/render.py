@@ -39,6 +39,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rllib_moeguide.rllib.damaged import DamagedCheckpointError, newest_usable_checkpoint
+
 __all__ = ["main", "Source", "resolve_source", "render_source", "choose_gl_backend", "RenderError"]
 
 #: Off-screen MuJoCo backends, in the order tried when ``MUJOCO_GL`` is unset.
@@ -99,16 +101,17 @@ class Source:
 
 
 def _last_checkpoint(trial_dir: str) -> str:
-    found = sorted(
-        glob.glob(os.path.join(trial_dir, "checkpoint_*")),
-        key=lambda p: int(p.rsplit("_", 1)[1]) if p.rsplit("_", 1)[1].isdigit() else -1,
-    )
-    if not found:
+    """The trial's newest checkpoint that reads back (a damaged newer one is skipped, with a warning)."""
+    try:
+        found = newest_usable_checkpoint(trial_dir)
+    except DamagedCheckpointError as err:
+        raise RenderError(str(err)) from None
+    if found is None:
         raise RenderError(
             f"{trial_dir!r}: a trial directory without checkpoints (checkpoint_*): nothing trained to render; "
             "sweeps checkpoint every checkpoint_every iterations and at the end"
         )
-    return found[-1]
+    return found
 
 
 def _env_of_checkpoint(checkpoint: str) -> tuple[str | None, dict]:

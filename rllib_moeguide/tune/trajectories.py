@@ -11,7 +11,6 @@ Sweeps without maze trials draw nothing.
 
 from __future__ import annotations
 
-import glob
 import json
 import os
 
@@ -34,11 +33,12 @@ def _final_path(trial_dir: str, env_id: str, env_config: dict) -> np.ndarray | N
     import gymnasium as gym
 
     from rllib_moeguide.demos.policy import CheckpointPolicy
+    from rllib_moeguide.rllib.damaged import newest_usable_checkpoint
 
-    checkpoints = sorted(glob.glob(os.path.join(trial_dir, "checkpoint_*")))
-    if not checkpoints:
+    checkpoint = newest_usable_checkpoint(trial_dir)  # a damaged newer one: skipped, with a warning
+    if checkpoint is None:
         return None
-    policy = CheckpointPolicy(checkpoints[-1], deterministic=True)
+    policy = CheckpointPolicy(checkpoint, deterministic=True)
     env = gym.make(env_id, **env_config)
     try:
         obs, _ = env.reset(seed=0)
