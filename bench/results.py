@@ -254,9 +254,11 @@ def run_child(script: str, args: list, what: str, progress: str | None = None, p
 
 
 def newest_checkpoint(trial_dir: str):
-    """A trial directory's newest ``checkpoint_*`` (Tune numbers them in order), or None."""
-    found = sorted(glob.glob(os.path.join(trial_dir, "checkpoint_*")))
-    return found[-1] if found else None
+    """A trial directory's newest ``checkpoint_*`` that reads back (a damaged newer one is skipped with a warning:
+    ``rllib_moeguide.rllib.damaged.newest_usable_checkpoint``), or None."""
+    from rllib_moeguide.rllib.damaged import newest_usable_checkpoint
+
+    return newest_usable_checkpoint(trial_dir)
 
 
 def checkpoint_config_state(checkpoint: str) -> dict:
