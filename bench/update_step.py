@@ -155,9 +155,12 @@ class Update:
         # The fast learner's Adam is fused (so "compiled losses" is its form); the compiled step compiles the default.
         fused = {"fused": True} if variant.startswith(("eager, fused Adam", "compiled losses")) else {}
         if variant == "compiled losses, oneDNN GEMMs":
+            sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+            from rllib_moeguide.rllib.fast.gemm import MIN_FEATURES  # the layers fast_path(gemm="onednn") converts
+
             for net in (self.actor, *self.critics, *self.targets):
                 for layer in net.modules():
-                    if type(layer) is nn.Linear and min(layer.in_features, layer.out_features) >= 8:
+                    if type(layer) is nn.Linear and min(layer.in_features, layer.out_features) >= MIN_FEATURES:
                         layer.__class__ = _opaque_onednn_linear_class()
         elif variant.endswith("oneDNN GEMMs"):  # what fast_path(gemm="onednn") does to the learner's networks
             sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))

@@ -29,7 +29,7 @@ from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 from ray.rllib.utils.annotations import override
 
 from rllib_moeguide.checks import is_int, is_number
-from rllib_moeguide.rllib.fast.gemm import GEMMS, resolve_gemm
+from rllib_moeguide.rllib.fast.gemm import resolve_gemm
 from rllib_moeguide.rllib.guided import GuidedAlgorithmMixin, PretrainEnvCreator  # noqa: F401  (PretrainEnvCreator: old pickles)
 from rllib_moeguide.rllib.section import MoEGuideSection
 
@@ -220,11 +220,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             raise ValueError(
                 f"MoEGuideConfig.fast_path(keep_freed_memory={self.fast_keep_freed_memory!r}): must be True or False"
             )
-        if not (isinstance(self.fast_gemm, str) and self.fast_gemm in GEMMS):
-            raise ValueError(
-                f"MoEGuideConfig.fast_path(gemm={self.fast_gemm!r}): must be one of {', '.join(map(repr, GEMMS))}"
-            )
-        resolve_gemm(self.fast_gemm)  # 'onednn' where this torch has no oneDNN: refused here
+        resolve_gemm(self.fast_gemm)  # a value not in GEMMS, or 'onednn' where this torch has no oneDNN: refused
         if self.fast_compile and self.sac_learner != "fast":
             raise ValueError(
                 f"MoEGuideConfig.fast_path(compile=True): compiles this package's learner; "
