@@ -30,7 +30,10 @@ own thread pool either way, as a user gets it). Rows:
   memory for reuse gives (the other fast rows keep it, the default; the bare loop and SB3 run on glibc's defaults);
 * ``fast path, uniform, torch's BLAS GEMMs``: ``fast_path(gemm="blas")``: the learner's GEMMs by torch's MKL, where
   the other fast rows take ``gemm="auto"`` (oneDNN on a non-Intel CPU with AVX-512, torch's BLAS elsewhere: the
-  section says which).
+  section says which);
+* ``fast path, uniform, compiled update``: ``fast_path(compile=True)``: the update's forward pass, loss and
+  backward as one ``torch.compile``-d function (with ``gemm="auto"``'s products as custom ops), compiled during the
+  warm-up (inductor's on-disk cache shortens that in later rounds; never timed).
 
 Each row also says where its time goes per env step: the update (replay sampling and the gradient step: SB3's and
 SBX's ``train``, the bare loop's ``_update``, the fast path's ``buffer.sample`` + ``learner.update``) and the rest
@@ -57,14 +60,15 @@ from throughput import ENV, LEARNING_STARTS, BareSAC, RLlibRunner, rllib_configs
 
 GOAL_BARE, GOAL_SB3, GOAL_SBX, GOAL_SBX_PRIORITIZED = 0.95, 1.2, 1.0, 0.95
 BARE, SB3, SBX = "bare torch SAC", "SB3 SAC", "SBX SAC (JAX)"
-UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC, BLAS = (
+UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC, BLAS, COMPILED = (
     "fast path, uniform",
     "fast path, prioritized",
     "fast path, uniform, RLlib EnvRunner",
     "fast path, uniform, glibc allocator defaults",
     "fast path, uniform, torch's BLAS GEMMs",
+    "fast path, uniform, compiled update",
 )
-ROWS = (BARE, SB3, SBX, UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC, BLAS)
+ROWS = (BARE, SB3, SBX, UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC, BLAS, COMPILED)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: The bench-only virtualenv of the SBX row, and what goes into it (CPU torch first: SB3 asks for torch, and a plain
 #: torch requirement would take a CUDA build of several GB).
@@ -154,6 +158,8 @@ def make_runner(name: str):
         config.fast_path(keep_freed_memory=False)
     if name == BLAS:
         config.fast_path(gemm="blas")
+    if name == COMPILED:  # compiles in the warm-up's first update (inductor's cache makes later rounds quicker)
+        config.fast_path(compile=True)
     runner = RLlibRunner(config)
     expected = "SingleAgentEnvRunner" if name == RLLIB_RUNNER else "LeanSingleAgentEnvRunner"
     actual = type(runner.algo.env_runner_group.local_env_runner).__name__
@@ -170,6 +176,11 @@ def make_runner(name: str):
     )
     if onednn != (name != BLAS and resolve_gemm("auto") == "onednn"):
         raise RuntimeError(f"{name}: the learner's GEMMs {'are' if onednn else 'are not'} oneDNN's, not what it says")
+    if name == COMPILED:
+        runner.run(LEARNING_STARTS + 1)  # the first update compiles: check it did
+        functions = runner.algo.learner_group._learner.__dict__.get("_moe_guide_compiled", {}).values()
+        if not any(f is not None and f.active for f in functions):
+            raise RuntimeError(f"{name}: the update did not run compiled")
     return runner
 
 
@@ -425,7 +436,9 @@ def report(args, rows: tuple[str, ...], rates: dict, parts: dict, threads: dict,
         f"{', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[GLIBC]))} "
         f"(median {ratio(UNIFORM, GLIBC):.3f}). gemm='auto' ({auto_gemm_text()}) / torch's BLAS GEMMs (uniform), per "
         f"round: {', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[BLAS]))} "
-        f"(median {ratio(UNIFORM, BLAS):.3f}).",
+        f"(median {ratio(UNIFORM, BLAS):.3f}). Compiled / eager update (uniform), per round: "
+        f"{', '.join(f'{a / b:.3f}' for a, b in zip(rates[COMPILED], rates[UNIFORM]))} "
+        f"(median {ratio(COMPILED, UNIFORM):.3f}).",
     ]
     return "\n".join(body)
 

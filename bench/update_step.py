@@ -16,9 +16,10 @@ data). Variants:
   ``fast_path(gemm="onednn")`` does);
 * ``compiled losses``: the losses and their backward passes in one ``torch.compile``-d function, Adam (fused, as the
   fast learner's) and the target update eager (what ``fast_path(compile=True)`` compiles today);
-* ``compiled losses, oneDNN GEMMs``: the same with the products as oneDNN calls inductor cannot look into (a
-  ``torch.library`` custom op with its backward, :func:`_onednn_linear_op`): whether compiling keeps the oneDNN gain
-  and adds fusion (inductor's own training graphs call torch's BLAS);
+* ``compiled losses, oneDNN GEMMs``: the same with the products as oneDNN calls inductor cannot look into (the
+  package's ``torch.library`` custom ops with their backward, what ``fast_path(compile=True, gemm="onednn")``
+  compiles): whether compiling keeps the oneDNN gain and adds fusion (inductor's own training graphs call torch's
+  BLAS);
 * ``compiled step``: the whole update -- losses, backward, the three Adam steps and the target update -- in one
   ``torch.compile``-d function;
 * ``compiled step, cpp_wrapper``: the same compiled with inductor's C++ wrapper (``torch._inductor.config.cpp_wrapper``:
@@ -82,59 +83,6 @@ def _mlp(nn, inp: int, out: int):
     )
 
 
-_OPAQUE_LINEAR = None
-
-
-def _opaque_onednn_linear_class():
-    """An ``nn.Linear`` whose products are oneDNN calls inductor treats as opaque: ``torch.library`` custom ops
-    (forward, and the two backward products) registered once per process."""
-    global _OPAQUE_LINEAR
-    if _OPAQUE_LINEAR is not None:
-        return _OPAQUE_LINEAR
-    import torch
-    from torch import nn
-
-    def pointwise(a, b_t, bias):
-        return torch.ops.mkldnn._linear_pointwise(a, b_t, bias, "none", [], "")
-
-    # Explicit schemas: this file's annotations are strings (``from __future__ import annotations``).
-    @torch.library.custom_op("update_step_bench::matmul_t", mutates_args=(), schema="(Tensor a, Tensor b_t) -> Tensor")
-    def matmul_t(a, b_t):
-        return pointwise(a, b_t, None)
-
-    @matmul_t.register_fake
-    def _(a, b_t):
-        return a.new_empty(a.shape[0], b_t.shape[0])
-
-    @torch.library.custom_op(
-        "update_step_bench::linear", mutates_args=(), schema="(Tensor x, Tensor weight, Tensor bias) -> Tensor"
-    )
-    def linear(x, weight, bias):
-        return pointwise(x, weight, bias)
-
-    @linear.register_fake
-    def _(x, weight, bias):
-        return x.new_empty(x.shape[0], weight.shape[0])
-
-    def setup_context(ctx, inputs, output):
-        ctx.save_for_backward(inputs[0], inputs[1])
-
-    def backward(ctx, grad):
-        x, weight = ctx.saved_tensors
-        grad_x = matmul_t(grad, weight.t().contiguous()) if ctx.needs_input_grad[0] else None
-        grad_w = matmul_t(grad.t().contiguous(), x.t().contiguous()) if ctx.needs_input_grad[1] else None
-        return grad_x, grad_w, grad.sum(0) if ctx.needs_input_grad[2] else None
-
-    linear.register_autograd(backward, setup_context=setup_context)
-
-    class OpaqueOneDNNLinear(nn.Linear):
-        def forward(self, x):
-            return linear(x, self.weight, self.bias)
-
-    _OPAQUE_LINEAR = OpaqueOneDNNLinear
-    return _OPAQUE_LINEAR
-
-
 class Update:
     """SAC's update on fixed-size random batches, in one of :data:`VARIANTS`."""
 
@@ -154,15 +102,8 @@ class Update:
         self.losses = self._losses_backward  # compiled alone in "compiled losses"
         # The fast learner's Adam is fused (so "compiled losses" is its form); the compiled step compiles the default.
         fused = {"fused": True} if variant.startswith(("eager, fused Adam", "compiled losses")) else {}
-        if variant == "compiled losses, oneDNN GEMMs":
-            sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-            from rllib_moeguide.rllib.fast.gemm import MIN_FEATURES  # the layers fast_path(gemm="onednn") converts
-
-            for net in (self.actor, *self.critics, *self.targets):
-                for layer in net.modules():
-                    if type(layer) is nn.Linear and min(layer.in_features, layer.out_features) >= MIN_FEATURES:
-                        layer.__class__ = _opaque_onednn_linear_class()
-        elif variant.endswith("oneDNN GEMMs"):  # what fast_path(gemm="onednn") does to the learner's networks
+        if variant.endswith("oneDNN GEMMs"):  # what fast_path(gemm="onednn") does to the learner's networks
+            # (compiled: its products are the package's custom ops, which inductor keeps as oneDNN calls)
             sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
             from rllib_moeguide.rllib.fast.gemm import use_onednn
 

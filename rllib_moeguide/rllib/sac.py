@@ -135,8 +135,9 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
                 oneDNN's GEMMs measured ~2x faster, the SAC update 1.5x on one thread of a Zen 5 EPYC), ``"blas"``
                 elsewhere; the environment variable ``RLLIB_MOEGUIDE_GEMM=onednn|blas`` overrides ``"auto"``.
                 ``"onednn"``: oneDNN's matmul (``torch.ops.mkldnn``, in torch's wheel). ``"blas"``: torch's own
-                (MKL). The same maths, equal up to float rounding; the learner's eager update only (``compile=True``
-                leaves the GEMMs to inductor; EnvRunners act with torch's own).
+                (MKL). The same maths, equal up to float rounding; the learner's update only, eager or compiled
+                (under ``compile=True`` the products are custom ops inductor keeps as oneDNN calls; EnvRunners act
+                with torch's own).
         """
         if replay is not NotProvided:
             self.fast_replay = replay

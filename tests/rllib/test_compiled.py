@@ -18,6 +18,7 @@ import torch
 from ray.rllib.policy.sample_batch import MultiAgentBatch, SampleBatch
 
 from rllib_moeguide.rllib.fast.compiled import make_sac_loss
+from rllib_moeguide.rllib.fast.gemm import onednn_available
 
 from .conftest import tiny_config
 
@@ -52,17 +53,33 @@ def update(algo, batch, step):
     )
 
 
+def profiled_op_names(algo, batch, step) -> set[str]:
+    """The names of the ops one update of ``algo`` ran (torch's profiler)."""
+    with torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU]) as prof:
+        update(algo, batch, step)
+    return {event.key for event in prof.key_averages()}
+
+
 class TestCompiledUpdate:
-    def test_compiled_update_makes_the_eager_update(self, ray_session, compile_cache):
-        eager = tiny_config(None, method="er").build_algo()
-        compiled = compiled_config(compile_cache).build_algo()
+    @pytest.mark.parametrize("gemm", ["blas", "onednn"])
+    def test_compiled_update_makes_the_eager_update(self, ray_session, compile_cache, gemm):
+        if gemm == "onednn" and not onednn_available():
+            pytest.skip("this torch build has no oneDNN linear kernel")
+        eager = tiny_config(None, method="er").fast_path(gemm=gemm).build_algo()
+        compiled = compiled_config(compile_cache, gemm=gemm).build_algo()
         try:
             eager.train()
             learner_of(compiled).set_state(learner_of(eager).get_state())
             for step in range(3):
                 batch = eager.local_replay_buffer.sample(BATCH)
-                for algo in (eager, compiled):
-                    update(algo, batch, step)
+                update(eager, batch, step)
+                names = profiled_op_names(compiled, batch, step)
+                # gemm='onednn': the compiled graph multiplies with oneDNN, forward and backward (the custom ops
+                # inductor keeps opaque); 'blas': inductor's own products, no custom op.
+                ours = {n for n in names if n.startswith("rllib_moeguide::")}
+                assert ours == (
+                    {"rllib_moeguide::onednn_linear", "rllib_moeguide::onednn_mm_t"} if gemm == "onednn" else set()
+                ), sorted(names)
                 # The TD errors (replay priorities) of the same update agree.
                 torch.testing.assert_close(
                     learner_of(compiled).last_td_errors[MID],

@@ -3,6 +3,8 @@ forward and backward, converts only what it should, and 'auto' follows the CPU."
 
 from __future__ import annotations
 
+import shutil
+
 import pytest
 import torch
 from torch import nn
@@ -125,3 +127,54 @@ def test_linear_relu_in_one_call_matches_relu_of_nn_linear_forward_and_backward(
     assert (expected[0] == 0).any() and (expected[0] > 0).any()  # some outputs clipped: the mask matters
     for name, a, b in zip(("output", "grad x", "grad weight", "grad bias"), fused, expected):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5, msg=name)
+
+
+@needs_onednn
+@pytest.mark.parametrize("relu", [False, True])
+def test_the_custom_ops_pass_torchs_operator_checks(relu):
+    """Schema, fake (meta) kernel and autograd registration of the form ``torch.compile`` sees (``torch.library``)."""
+    torch.manual_seed(5)
+    x, weight, bias = torch.randn(16, 24), torch.randn(32, 24), torch.randn(32)
+    torch.library.opcheck(gemm._linear_op, (x.requires_grad_(True), weight.requires_grad_(True), bias, relu))
+    torch.library.opcheck(gemm._mm_t_op, (torch.randn(16, 24), torch.randn(8, 24)))
+
+
+@needs_onednn
+@pytest.mark.skipif(
+    shutil.which("g++") is None and shutil.which("c++") is None, reason="torch.compile's CPU backend needs a C++ compiler"
+)
+def test_compiled_linears_match_nn_linear_and_run_as_the_custom_ops():
+    """Inside ``torch.compile`` the oneDNN products are the custom ops (opaque to inductor), with the same outputs and
+    gradients as torch's own layers -- including the fast module's detached-weights pass."""
+    torch.manual_seed(6)
+    hidden, out = nn.Linear(14, 64), nn.Linear(64, 64)
+
+    def net(x, linear_relu, linear, detach):
+        w1, b1, w2, b2 = hidden.weight, hidden.bias, out.weight, out.bias
+        if detach:
+            w1, b1, w2, b2 = (t.detach() for t in (w1, b1, w2, b2))
+        y = linear(linear_relu(x, w1, b1), w2, b2)
+        return (y * torch.linspace(-1, 1, y.numel()).reshape(y.shape)).sum()
+
+    compiled = torch.compile(net, fullgraph=True, dynamic=False)
+    x = torch.randn(32, 14)
+    for detach in (False, True):
+        results = []
+        for fn, linear_relu, linear in (
+            (net, lambda x, w, b: torch.relu(nn.functional.linear(x, w, b)), nn.functional.linear),
+            (compiled, onednn_linear_relu, onednn_linear),
+        ):
+            xi = x.clone().requires_grad_(True)
+            for p in (*hidden.parameters(), *out.parameters()):
+                p.grad = None
+            with torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU]) as prof:
+                fn(xi, linear_relu, linear, detach).backward()
+            names = {e.key for e in prof.key_averages()}
+            results.append((xi.grad, *(p.grad for p in (*hidden.parameters(), *out.parameters())), names))
+        (*expected, _), (*actual, names) = results
+        assert {"rllib_moeguide::onednn_linear", "rllib_moeguide::onednn_mm_t"} <= names, sorted(names)
+        for name, a, b in zip(("grad x", "grad w1", "grad b1", "grad w2", "grad b2"), actual, expected):
+            if detach and name != "grad x":
+                assert a is None and b is None, name
+            else:
+                torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5, msg=name)

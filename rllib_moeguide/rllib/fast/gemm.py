@@ -11,6 +11,12 @@ the same operands, another summation order: equal up to rounding.
 pass and both backward GEMMs are oneDNN matmuls (``torch.ops.mkldnn._linear_pointwise``, the kernel inductor uses
 for CPU linears); :func:`use_onednn` turns a module's large enough ``nn.Linear`` layers into it, in place.
 ``fast_path(gemm=...)`` chooses: ``"auto"`` (default) is :func:`auto_gemm`'s answer for this CPU.
+
+**Under ``torch.compile``** (``fast_path(compile=True)``) the same products are ``torch.library`` custom ops
+(``torch.ops.rllib_moeguide.onednn_linear``, ``...onednn_mm_t``) with their backward registered: inductor keeps
+them as opaque oneDNN calls and fuses the elementwise work around them, where it would otherwise lower every
+``F.linear`` to torch's BLAS. Eagerly, the ``torch.autograd.Function`` form runs (a custom op costs more to dispatch
+than it saves outside a compiled graph). :func:`onednn_linear` and :func:`onednn_linear_relu` pick the form.
 """
 
 from __future__ import annotations
@@ -132,10 +138,70 @@ class _OneDNNLinearFunction(torch.autograd.Function):
         return _linear_backward(ctx, grad_out, x, weight)
 
 
+# -- the custom-op form, for compiled graphs: inductor treats a custom op as an opaque call (no lowering to BLAS).
+# Explicit schemas: this module's annotations are strings (``from __future__ import annotations``).
+
+
+# oneDNN's linear copies an operand that is not contiguous (``aten::contiguous`` inside the call, unfused): the ops ask
+# inductor for contiguous inputs, so that it writes the backward's transposes as its own (fused) kernels instead.
+_CONTIGUOUS = (torch.Tag.needs_contiguous_strides,)
+
+
+@torch.library.custom_op(
+    "rllib_moeguide::onednn_mm_t", mutates_args=(), schema="(Tensor a, Tensor b_t) -> Tensor", tags=_CONTIGUOUS
+)
+def _mm_t_op(a: torch.Tensor, b_t: torch.Tensor) -> torch.Tensor:
+    """``a @ b_t.T`` by oneDNN (a backward product of :func:`_linear_op`)."""
+    return _matmul(a, b_t)
+
+
+@_mm_t_op.register_fake
+def _(a, b_t):
+    return a.new_empty(a.shape[0], b_t.shape[0])
+
+
+@torch.library.custom_op(
+    "rllib_moeguide::onednn_linear",
+    mutates_args=(),
+    schema="(Tensor x, Tensor weight, Tensor? bias, bool relu) -> Tensor",
+    tags=_CONTIGUOUS,
+)
+def _linear_op(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None, relu: bool) -> torch.Tensor:
+    """``F.linear(x, weight, bias)``, with ReLU as the product's post-op if ``relu``, by oneDNN."""
+    return torch.ops.mkldnn._linear_pointwise(x, weight, bias, "relu" if relu else "none", [], "")
+
+
+@_linear_op.register_fake
+def _(x, weight, bias, relu):
+    return x.new_empty(x.shape[0], weight.shape[0])
+
+
+def _linear_op_setup_context(ctx, inputs, output) -> None:
+    x, weight, bias, relu = inputs
+    ctx.save_for_backward(x, weight, output if relu else None)
+    ctx.relu = relu
+    ctx.has_bias = bias is not None
+
+
+def _linear_op_backward(ctx, grad_out):
+    x, weight, y = ctx.saved_tensors
+    if ctx.relu:
+        grad_out = torch.ops.aten.threshold_backward(grad_out, y, 0)
+    grad_x = _mm_t_op(grad_out, weight.t()) if ctx.needs_input_grad[0] else None
+    grad_weight = _mm_t_op(grad_out.t(), x.t()) if ctx.needs_input_grad[1] else None
+    grad_bias = grad_out.sum(0) if ctx.has_bias and ctx.needs_input_grad[2] else None
+    return grad_x, grad_weight, grad_bias, None
+
+
+_linear_op.register_autograd(_linear_op_backward, setup_context=_linear_op_setup_context)
+
+
 def onednn_linear(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor | None) -> torch.Tensor:
-    """``F.linear(x, weight, bias)`` with oneDNN's GEMMs, forward and backward, for float32 2-D CPU inputs;
-    ``F.linear`` for anything else."""
+    """``F.linear(x, weight, bias)`` with oneDNN's GEMMs, forward and backward, for float32 2-D CPU inputs (the
+    custom op inside ``torch.compile``, the autograd function eagerly); ``F.linear`` for anything else."""
     if _takes(x, weight):
+        if torch.compiler.is_compiling():
+            return _linear_op(x, weight, bias, False)
         return _OneDNNLinearFunction.apply(x, weight, bias)
     return F.linear(x, weight, bias)
 
@@ -162,6 +228,8 @@ def onednn_linear_relu(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor
     """``relu(F.linear(x, weight, bias))`` in one oneDNN call (and its backward) where :func:`onednn_linear` would
     use oneDNN; the two ops otherwise."""
     if _takes(x, weight):
+        if torch.compiler.is_compiling():
+            return _linear_op(x, weight, bias, True)
         return _OneDNNLinearReLUFunction.apply(x, weight, bias)
     return torch.relu(F.linear(x, weight, bias))
 

@@ -35,7 +35,8 @@ compares it with the stock learner, update by update):
 
 * **oneDNN's GEMMs where torch's MKL runs a generic path** (``fast_path(gemm="auto")``, the default: on a non-Intel
   CPU with AVX-512 MKL multiplies AVX2-wide; oneDNN, in the same wheel, uses AVX-512): the networks' linear layers
-  multiply with oneDNN, forward and backward (:mod:`rllib_moeguide.rllib.fast.gemm`); equal up to rounding.
+  multiply with oneDNN, forward and backward, in the eager and the compiled update
+  (:mod:`rllib_moeguide.rllib.fast.gemm`); equal up to rounding.
 
 * **one ready batch updates without RLlib's iterator machinery** (:meth:`MoEGuideSACTorchLearner.update`,
   the fast path's case): the same steps as ``Learner.update`` in the same order, ~0.2-0.3 ms
@@ -121,10 +122,9 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         self._metrics_recorder = MetricsRecorder(self._deferred_metrics)
 
     def _use_gemm(self) -> None:
-        """``fast_path(gemm=...)``: the eager update's GEMMs by oneDNN where that was chosen (see
-        :mod:`rllib_moeguide.rllib.fast.gemm`); the compiled update leaves them to inductor."""
-        gemm = resolve_gemm(getattr(self.config, "fast_gemm", "blas"))
-        if gemm != "onednn" or getattr(self.config, "fast_compile", False):
+        """``fast_path(gemm=...)``: the update's GEMMs by oneDNN where that was chosen (see
+        :mod:`rllib_moeguide.rllib.fast.gemm`; under ``compile=True`` as custom ops inductor keeps)."""
+        if resolve_gemm(getattr(self.config, "fast_gemm", "blas")) != "onednn":
             return
         converted = 0
         for module in self.module._rl_modules.values():
