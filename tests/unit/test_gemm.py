@@ -141,7 +141,8 @@ def test_the_custom_ops_pass_torchs_operator_checks(relu):
 
 @needs_onednn
 @pytest.mark.skipif(
-    shutil.which("g++") is None and shutil.which("c++") is None, reason="torch.compile's CPU backend needs a C++ compiler"
+    shutil.which("g++") is None and shutil.which("c++") is None,
+    reason="torch.compile's CPU backend needs a C++ compiler",
 )
 def test_compiled_linears_match_nn_linear_and_run_as_the_custom_ops():
     """Inside ``torch.compile`` the oneDNN products are the custom ops (opaque to inductor), with the same outputs and
