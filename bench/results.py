@@ -71,6 +71,7 @@ _SECTION_PAGES = (
     ("trial threads", "speed"),
     ("GEMM libraries", "gemm"),
     ("update divergence", "gemm"),
+    ("update step profile", "update_step_variants"),
 )
 
 

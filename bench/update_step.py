@@ -1,6 +1,6 @@
 """What one SAC update costs on this CPU, written several ways, in one process: where SBX's update lead comes from.
 
-    python bench/update_step.py [--part update|optimizer|memory|gemm] [--rounds 5] [--updates 200] [--no-write]
+    python bench/update_step.py [--part update|optimizer|memory|gemm|profile] [--rounds 5] [--updates 200] [--no-write]
       [--note TEXT]
 
 The maths of every variant is the bare torch loop's update in ``bench/throughput.py`` (Hopper-v5's sizes: 11
@@ -42,6 +42,13 @@ wheels) against oneDNN (``rllib_moeguide.rllib.fast.gemm``: what ``fast_path(gem
 threads: a 256 x 256 x 256 float32 product (GFLOP/s) and one linear layer's forward + backward at each of SAC's
 Hopper shapes (batch 256: 14 -> 256, 256 -> 256, 256 -> 6, 256 -> 1); it writes the section "GEMM libraries". The
 CPU's vendor and what ``MKL_VERBOSE`` says MKL dispatches to go with it: MKL picks its kernels by vendor.
+
+``--part profile`` says where the time of an update goes, for each variant given (default: ``eager, fused Adam,
+oneDNN GEMMs`` and ``compiled losses, oneDNN GEMMs``, the fast learner's eager and compiled forms here): the median
+ms per update over ``--rounds`` unprofiled rounds, then one round under torch's profiler split into the matrix
+products' own time (oneDNN's and BLAS's kernels: ``mkldnn::_linear_pointwise``, ``aten::mm``/``addmm``/``bmm``...),
+Adam's fused kernel, and the rest (every other op, inductor's generated kernels, Python and dispatch: the unprofiled
+ms minus the first two); it writes the section "update step profile".
 
 Each round times ``--updates`` updates of every variant (after a warm-up that compiles), in turn, the order rotated
 per round; reported: the median ms per update over rounds and each variant's ratio to eager (median of per-round
@@ -392,15 +399,71 @@ def gemm_main(args) -> int:
     return 0
 
 
+#: Profiler keys of the matrix products' kernels (their self time is the product; a custom op's own is dispatch).
+PRODUCT_KEYS = ("mkldnn::_linear_pointwise", "aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm", "aten::addmm_")
+PROFILE_VARIANTS = ("eager, fused Adam, oneDNN GEMMs", "compiled losses, oneDNN GEMMs")
+
+
+def profile_split(update, updates: int) -> dict[str, float]:
+    """ms per update under torch's profiler: the products' self time, Adam's fused kernel's, all ops' self time."""
+    import torch
+
+    with torch.profiler.profile(activities=[torch.profiler.ProfilerActivity.CPU]) as prof:
+        update(updates)
+    events = prof.key_averages()
+    total = sum(e.self_cpu_time_total for e in events)
+    products = sum(e.self_cpu_time_total for e in events if e.key in PRODUCT_KEYS)
+    adam = sum(e.self_cpu_time_total for e in events if e.key.startswith("aten::_fused_adam"))
+    return {"products": products / 1e3 / updates, "adam": adam / 1e3 / updates, "ops": total / 1e3 / updates}
+
+
+def profile_main(args) -> int:
+    variants = args.only or list(PROFILE_VARIANTS)
+    updates = {}
+    for name in variants:
+        updates[name] = Update(name)
+        updates[name](20)  # warm-up: compiles the compiled variants
+    ms = {name: [] for name in variants}
+    for round_ in range(args.rounds):
+        for name in variants[round_ % len(variants) :] + variants[: round_ % len(variants)]:
+            ms[name].append(1e3 * updates[name](args.updates) / args.updates)
+    lines = [
+        "| variant | ms per update (unprofiled, median) | matrix products ms | Adam (fused kernel) ms | the rest ms "
+        "| products' share |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for name in variants:
+        split, wall = profile_split(updates[name], args.updates), statistics.median(ms[name])
+        rest = wall - split["products"] - split["adam"]
+        lines.append(
+            f"| {name} | {wall:.2f} | {split['products']:.2f} | {split['adam']:.2f} | {rest:.2f} | "
+            f"{split['products'] / wall:.0%} |"
+        )
+        print(f"{name}: profiled op self time {split['ops']:.2f} ms per update (wall {wall:.2f})", flush=True)
+    table = "\n".join(lines)
+    print(table)
+    if not args.no_write:
+        body = (
+            f"Where one SAC update's time goes (bench/throughput.py's bare-loop maths at Hopper-v5's sizes, batch "
+            f"{BATCH}, 2 x {HIDDEN} nets): the median ms per update over {args.rounds} unprofiled rounds of "
+            f"{args.updates}, then {args.updates} updates under torch's profiler for the split -- the matrix "
+            "products' own kernel time, Adam's fused kernel, and the rest (the unprofiled ms minus both: every other "
+            "op, inductor's generated kernels, Python and dispatch). The profiler adds a little to each op, so the "
+            f"products' ms are an upper bound. Machine: {machine()}.\n\n{table}"
+        )
+        write_section("update step profile", body, notes=args.note)
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
         "--part",
-        choices=("update", "optimizer", "memory", "gemm"),
+        choices=("update", "optimizer", "memory", "gemm", "profile"),
         default="update",
         help="update: the whole update's variants; optimizer: only the Adam steps and the Polyak update; memory: the "
         "update with glibc's defaults vs freed memory kept (fresh processes); gemm: torch's BLAS vs oneDNN products "
-        "(--updates: calls per product per round)",
+        "(--updates: calls per product per round); profile: where an update's time goes (products, Adam, the rest)",
     )
     parser.add_argument("--memory-child", choices=MEMORY_VARIANTS, help=argparse.SUPPRESS)
     parser.add_argument("--rounds", type=int, default=5, help="timed rounds (every variant once per round)")
@@ -422,6 +485,8 @@ def main() -> int:
         return memory_main(args)
     if args.part == "gemm":
         return gemm_main(args)
+    if args.part == "profile":
+        return profile_main(args)
     part_variants, build = (VARIANTS, Update) if args.part == "update" else (OPTIMIZER_VARIANTS, OptimizerStep)
     wrong = [name for name in args.only or () if name not in part_variants]
     if wrong:
