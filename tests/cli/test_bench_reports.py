@@ -362,6 +362,7 @@ def test_sections_go_to_their_experiments_page():
     assert results.section_page("guidance (sparse_reduced: rllib_moeguide/SparseAnt-v5)") == "sparse_reduced_ant"
     assert results.section_page("throughput vs Stable-Baselines3, 1 thread(s)") == "speed"
     assert results.section_page("ablations") == "ablations"
+    assert results.section_page("update step profile") == "update_step_variants"
     assert results.section_page("something new") == "something_new"
 
 
