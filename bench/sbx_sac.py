@@ -1,6 +1,7 @@
 """One measurement of SBX's SAC (Stable-Baselines3 in JAX) for bench/throughput_vs_sb3.py, in SBX's own virtualenv.
 
     .venv-sbx/bin/python bench/sbx_sac.py --steps 1000        # prints one JSON line
+    .venv-sbx/bin/python bench/sbx_sac.py --matmul 400        # JAX's 256^3 product (bench/update_step.py --part gemm)
 
 SBX needs JAX, which the package never depends on: ``python bench/throughput_vs_sb3.py --setup-sbx`` makes the
 bench-only virtualenv ``.venv-sbx`` (CPU torch 2.13.0 first -- SB3, which SBX builds on, asks for torch -- then
@@ -78,15 +79,46 @@ def measure(steps: int, seed: int = 0) -> dict:
     }
 
 
+CHAIN = 50  # products per executable in --matmul's chained form
+
+
+def matmul(calls: int, rounds: int = 5) -> dict:
+    """JAX's 256 x 256 x 256 float32 product on this CPU (XLA's own threads): µs per product as one jitted call each,
+    and as ``CHAIN`` products chained inside one executable (no dispatch between them); the median of ``rounds``."""
+    import jax
+    import jax.numpy as jnp
+
+    key = jax.random.PRNGKey(0)
+    a, b = jax.random.normal(key, (256, 256), jnp.float32), jax.random.normal(key, (256, 256), jnp.float32)
+    single = jax.jit(lambda a, b: a @ b)
+    chained = jax.jit(lambda a, b: jax.lax.fori_loop(0, CHAIN, lambda i, x: (x @ b) * 0.01, a))
+    out = {}
+    for name, function, per_call in (("single_us", single, 1), ("chained_us", chained, CHAIN)):
+        function(a, b).block_until_ready()  # compiles
+        n = max(1, calls // per_call)
+        times = []
+        for _ in range(rounds):
+            start = time.perf_counter()
+            for _ in range(n):
+                result = function(a, b)
+            result.block_until_ready()
+            times.append((time.perf_counter() - start) / (n * per_call))
+        out[name] = 1e6 * sorted(times)[rounds // 2]
+    return {**out, "jax": jax.__version__, "devices": [str(d) for d in jax.devices()]}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--steps", type=int, default=1000, help="timed env steps after the warm-up")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--matmul", type=int, metavar="CALLS", help="instead: time JAX's 256^3 float32 product (CALLS products a round)"
+    )
     args = parser.parse_args()
-    if args.steps < 1:
-        parser.error(f"--steps {args.steps}: must be >= 1")
+    if args.steps < 1 or (args.matmul is not None and args.matmul < 1):
+        parser.error(f"--steps {args.steps} / --matmul {args.matmul}: must be >= 1")
     try:
-        result = measure(args.steps, args.seed)
+        result = matmul(args.matmul) if args.matmul else measure(args.steps, args.seed)
     except ImportError as err:
         sys.stderr.write(
             f"bench/sbx_sac.py needs SBX and JAX ({err}); make their virtualenv with "

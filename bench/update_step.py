@@ -353,6 +353,27 @@ def mkl_dispatch() -> str:
     return header.split(" for ", 1)[-1].split(",")[0].strip() if header else "no MKL_VERBOSE output (not MKL?)"
 
 
+def jax_matmul_line(calls: int) -> str:
+    """JAX's 256^3 product on this CPU, measured in the SBX row's virtualenv (bench/sbx_sac.py --matmul), or why not."""
+    python = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), ".venv-sbx", "bin", "python")
+    if not os.path.isfile(python):
+        return "JAX's product: not measured (no .venv-sbx: `python bench/throughput_vs_sb3.py --setup-sbx`)."
+    from results import run_child
+
+    script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "sbx_sac.py")
+    result = run_child(script, ["--matmul", max(calls, 100)], "update_step --part gemm: JAX's product", python=python)
+    flop = 2 * HIDDEN**3
+
+    def rate(us: float) -> str:
+        return f"{us:.1f} µs, {flop / us / 1e3:.0f} GFLOP/s"
+
+    return (
+        f"JAX {result['jax']} (XLA's CPU backend, its own threads; `.venv-sbx`, bench/sbx_sac.py --matmul) on the same "
+        f"256 x 256 x 256 float32 product: {rate(result['single_us'])} as one jitted call, "
+        f"{rate(result['chained_us'])} per product chained inside one executable (no dispatch between them)."
+    )
+
+
 def gemm_main(args) -> int:
     import torch
 
@@ -385,7 +406,7 @@ def gemm_main(args) -> int:
         )
     vendor, flags = _cpu_flags()
     isa = "AVX-512" if "avx512f" in flags else "AVX2" if "avx2" in flags else "neither AVX2 nor AVX-512"
-    table = "\n".join(lines)
+    table = "\n".join(lines) + "\n\n" + jax_matmul_line(args.updates)
     print(table)
     if not args.no_write:
         body = (

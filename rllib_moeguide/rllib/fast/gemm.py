@@ -144,6 +144,8 @@ class _OneDNNLinearFunction(torch.autograd.Function):
 
 # oneDNN's linear copies an operand that is not contiguous (``aten::contiguous`` inside the call, unfused): the ops ask
 # inductor for contiguous inputs, so that it writes the backward's transposes as its own (fused) kernels instead.
+# (inductor's on-disk graph cache does not key on an op's tags: a graph cached before a tag changed keeps the old
+# layouts -- slower, not wrong; a new ``compile_cache_dir`` compiles afresh.)
 _CONTIGUOUS = (torch.Tag.needs_contiguous_strides,)
 
 
