@@ -420,6 +420,24 @@ def gemm_main(args) -> int:
     return 0
 
 
+def timed_rounds(variants: list[str], build, rounds: int, updates: int) -> tuple[dict, dict[str, list[float]]]:
+    """Build and warm up each variant (``build(name)``: a callable timing N updates), then ``rounds`` rounds of
+    ``updates`` updates of every variant, the order rotated per round; returns the built variants and the ms per
+    update of each round, by variant."""
+    built = {}
+    for name in variants:
+        start = time.perf_counter()
+        built[name] = build(name)
+        built[name](20)  # warm-up: compiles the compiled variants
+        print(f"{name}: built and warmed up in {time.perf_counter() - start:.1f} s", flush=True)
+    ms: dict[str, list[float]] = {name: [] for name in variants}
+    for round_ in range(rounds):
+        for name in variants[round_ % len(variants) :] + variants[: round_ % len(variants)]:
+            ms[name].append(1e3 * built[name](updates) / updates)
+        print(f"round {round_ + 1}/{rounds}: " + ", ".join(f"{n} {ms[n][-1]:.2f} ms" for n in variants), flush=True)
+    return built, ms
+
+
 #: Profiler keys of the matrix products' kernels (their self time is the product; a custom op's own is dispatch).
 PRODUCT_KEYS = ("mkldnn::_linear_pointwise", "aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm", "aten::addmm_")
 PROFILE_VARIANTS = ("eager, fused Adam, oneDNN GEMMs", "compiled losses, oneDNN GEMMs")
@@ -440,14 +458,7 @@ def profile_split(update, updates: int) -> dict[str, float]:
 
 def profile_main(args) -> int:
     variants = args.only or list(PROFILE_VARIANTS)
-    updates = {}
-    for name in variants:
-        updates[name] = Update(name)
-        updates[name](20)  # warm-up: compiles the compiled variants
-    ms = {name: [] for name in variants}
-    for round_ in range(args.rounds):
-        for name in variants[round_ % len(variants) :] + variants[: round_ % len(variants)]:
-            ms[name].append(1e3 * updates[name](args.updates) / args.updates)
+    updates, ms = timed_rounds(variants, Update, args.rounds, args.updates)
     lines = [
         "| variant | ms per update (unprofiled, median) | matrix products ms | Adam (fused kernel) ms | the rest ms "
         "| products' share |",
@@ -513,20 +524,7 @@ def main() -> int:
     if wrong:
         parser.error(f"--only {wrong[0]!r} is not a variant of --part {args.part} (those: {', '.join(part_variants)})")
     variants = args.only or list(part_variants)
-    updates = {}
-    for name in variants:
-        start = time.perf_counter()
-        updates[name] = build(name)
-        updates[name](20)  # warm-up: compiles the compiled variants
-        print(f"{name}: built and warmed up in {time.perf_counter() - start:.1f} s", flush=True)
-    ms = {name: [] for name in variants}
-    for round_ in range(args.rounds):
-        order = variants[round_ % len(variants) :] + variants[: round_ % len(variants)]
-        for name in order:
-            ms[name].append(1e3 * updates[name](args.updates) / args.updates)
-        print(
-            f"round {round_ + 1}/{args.rounds}: " + ", ".join(f"{n} {ms[n][-1]:.2f} ms" for n in variants), flush=True
-        )
+    _, ms = timed_rounds(variants, build, args.rounds, args.updates)
     base = variants[0] if part_variants[0] not in variants else part_variants[0]
     lines = [
         f"| variant | median ms per update | vs {base} (median of per-round ratios) | per round (ms) |",
