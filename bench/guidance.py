@@ -1,7 +1,7 @@
 """Where a sweep's trained agents stand against the similarity band: what guidance can still pay them.
 
     python bench/guidance.py SWEEP_DIR [--also DIR ...] [--episodes 3] [--random-episodes 3] [--no-write] [--note TEXT]
-    python bench/guidance.py --config SWEEP_FILE [--env ENV ...] [--random-episodes 3] [--no-write]   # before a run
+    python bench/guidance.py --config SWEEP_FILE [--env ENV ...] [--only LABEL ...] [--random-episodes 3] [--no-write]
 
 The diagnosis of a reduced-table env whose verdict is "within": does the guided agent
 still visit states the similarity model calls expert-like, or has it left the band [l_min, l_max]
@@ -22,7 +22,9 @@ uniform-random policy's states (the calibration's "not expert" set).
 
 ``--config SWEEP_FILE`` asks the same of a sweep file before any run: its MoE-GUIDE trials' similarity reward is
 prepared as the sweep's driver would prepare it (the fit or the model cache, ``"auto"`` thresholds), and only the
-reference rows are scored -- e.g. whether the band pays a demonstrated pose held still as much as the gait.
+reference rows are scored -- e.g. whether the band pays a demonstrated pose held still as much as the gait. Each arm
+whose band differs (other demonstrations, gap, features, thresholds) gets its own section, scored on its own
+demonstrations; ``--only LABEL`` keeps only those arms (before a run: ``--config`` mode only).
 
 Columns:
 
@@ -126,18 +128,22 @@ def reference_rows(env_id: str, shared, demos, gap: int, names: list[str], rando
     return rows
 
 
-def bands_of_sweep_file(path: str, envs: list[str]) -> list[tuple]:
-    """``(env, similarity reward, demos, gap, how many MoE-GUIDE trials, what they share)`` per env of a sweep file.
+def bands_of_sweep_file(path: str, envs: list[str], labels: list[str] | None = None) -> list[tuple]:
+    """``(env, similarity reward, demos, gap, how many MoE-GUIDE trials, what they share, title)`` per band a sweep
+    file's MoE-GUIDE trials train with: one per env and distinct prepared section (the arms that share it named in
+    the title), only the arms ``labels`` names if given.
 
     Prepared as the sweep's driver would (:func:`rllib_moeguide.tune.prepare.prepare_trials`: the fit or the model
     cache, the ``"auto"`` thresholds) -- before any run.
     """
     from rllib_moeguide.intrinsic import SimilarityReward
     from rllib_moeguide.rllib.pieces import load_section_demos
+    from rllib_moeguide.tune.cli import select_variants
     from rllib_moeguide.tune.prepare import model_cache_dir, prepare_trials
     from rllib_moeguide.tune.sweep import SweepError, load_sweep, validated_config
 
     spec = load_sweep(path)
+    select_variants(spec, labels or None)  # an unknown label: SweepError naming the file's labels
     guided = [t for t in spec.trials if validated_config(t).method == "moe_guide"]
     known = sorted({str(validated_config(t).env) for t in guided})
     unknown = [env for env in envs if env not in known]
@@ -153,14 +159,15 @@ def bands_of_sweep_file(path: str, envs: list[str]) -> list[tuple]:
     for env_id in sorted({validated_config(t).env for t in guided}):
         env_trials = [t for t in guided if validated_config(t).env == env_id]
         payloads = prepare_trials(env_trials, cache)
-        config = validated_config(env_trials[0])
-        shared = SimilarityReward.from_state(pickle.loads(payloads[env_trials[0]["prepared"]])["similarity"])
-        same = (
-            "one similarity model for all of them"
-            if len(payloads) == 1
-            else f"{len(payloads)} different sections: scored with the first's"
-        )
-        bands.append((env_id, shared, load_section_demos(config), int(config.gap or 1), len(env_trials), same))
+        for key in dict.fromkeys(t["prepared"] for t in env_trials):  # one band per prepared section, file order
+            trials = [t for t in env_trials if t["prepared"] == key]
+            arms = list(dict.fromkeys(t["label"] for t in trials))
+            config = validated_config(trials[0])
+            shared = SimilarityReward.from_state(pickle.loads(payloads[key])["similarity"])
+            names = ", ".join(f"'{arm}'" for arm in arms)
+            same = f"one similarity model for all of them ({'arm' if len(arms) == 1 else 'arms'} {names})"
+            title = env_id if len(payloads) == 1 else f"{env_id}: {names}"
+            bands.append((env_id, shared, load_section_demos(config), int(config.gap or 1), len(trials), same, title))
     return bands
 
 
@@ -176,6 +183,13 @@ def _parser() -> argparse.ArgumentParser:
         "would train with (prepared as its driver would) -- before spending a run on them",
     )
     parser.add_argument("--env", action="append", default=[], help="with --config: only this env's trials; repeatable")
+    parser.add_argument(
+        "--only",
+        action="append",
+        default=[],
+        metavar="LABEL",
+        help="with --config: only the arm with this label (its band); repeatable",
+    )
     parser.add_argument(
         "--also",
         action="append",
@@ -202,6 +216,8 @@ def _check_args(parser: argparse.ArgumentParser, args) -> None:
         parser.error("--also scores trained agents: it needs a sweep directory, not --config")
     if args.sweep is not None and args.env:
         parser.error("--env goes with --config (a sweep directory is reported env by env already)")
+    if args.sweep is not None and args.only:
+        parser.error("--only goes with --config (a sweep directory's trials are scored with the band they had)")
     if args.config is not None and not os.path.isfile(args.config):
         parser.error(f"--config {args.config!r} does not exist")
     for where, path in ([("sweep directory", args.sweep)] if args.sweep else []) + [("--also", d) for d in args.also]:
@@ -253,6 +269,7 @@ def _bands_of_trials(trials: list) -> list:
                 int(state0.get("gap") or 1),
                 len(guided),
                 same,
+                env_id,
             )
         )
     return bands
@@ -277,11 +294,11 @@ def _env_section(band: tuple, scored: list, args) -> str:
     from rllib_moeguide.envs.observations import observation_names
     from rllib_moeguide.intrinsic import SimilarityReward
 
-    env_id, shared, demos, gap, num_guided, same = band
+    env_id, shared, demos, gap, num_guided, same, title = band
     names = observation_names(env_id, demos.obs_dim)
     m = shared.mapping
     print(
-        f"{env_id}: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, scale {m.scale:g}; "
+        f"{title}: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, scale {m.scale:g}; "
         f"{num_guided} MoE-GUIDE trial(s), {same}",
         flush=True,
     )
@@ -301,7 +318,7 @@ def _env_section(band: tuple, scored: list, args) -> str:
         )
         print(lines[-1], flush=True)
     return (
-        f"### {env_id}\n\nMapping: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, "
+        f"### {title}\n\nMapping: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, "
         f"scale {m.scale:g}; {num_guided} MoE-GUIDE trial(s), {same}.\n\n" + "\n".join(lines)
     )
 
@@ -338,7 +355,7 @@ def main() -> int:
 
         trials, also = [], []
         try:
-            bands = bands_of_sweep_file(args.config, args.env)
+            bands = bands_of_sweep_file(args.config, args.env, args.only)
         except SweepError as err:
             parser.error(str(err))
         sweep_name = os.path.splitext(os.path.basename(args.config))[0] + " before a run"
@@ -357,7 +374,7 @@ def main() -> int:
         parser.error(f"no env of {args.sweep!r} has a MoE-GUIDE trial with a similarity model")
     if not args.no_write:
         body = _report_body(args, sweep_name, sections)
-        write_section(f"guidance ({sweep_name}: {', '.join(envs_done)})", body, notes=args.note)
+        write_section(f"guidance ({sweep_name}: {', '.join(dict.fromkeys(envs_done))})", body, notes=args.note)
     return 0
 
 

@@ -143,6 +143,37 @@ def test_guidance_takes_a_sweep_directory_or_a_sweep_file_and_says_which_options
     assert env_without_config.returncode == 2 and "--env goes with --config" in env_without_config.stderr
 
 
+def test_guidance_before_a_run_scores_each_arms_own_band_and_only_the_arms_asked(tmp_path):
+    """Two MoE-GUIDE arms with different bands (gap 5 / gap 25): a section each, on each arm's own demonstrations;
+    --only keeps one; an unknown label and --only with a sweep directory are refused with what is allowed."""
+    import yaml
+
+    spec = yaml.safe_load(open(os.path.join(ROOT, "tune_configs", "smoke.yaml")))
+    spec["variants"] = [
+        {"label": "MoE-GUIDE", "moe_guide": {"method": "moe_guide"}},
+        {"label": "MoE-GUIDE, gap 25", "moe_guide": {"method": "moe_guide", "gap": 25}},
+    ]
+    path = tmp_path / "two_bands.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path)}
+    both = _guidance("--config", str(path), "--random-episodes", "1", "--no-write", env=env)
+    assert both.returncode == 0, both.stderr[-3000:]
+    headers = [line for line in both.stdout.splitlines() if "MoE-GUIDE trial(s), one similarity model" in line]
+    assert [h.split(": l_min")[0] for h in headers] == ["Swimmer-v5: 'MoE-GUIDE'", "Swimmer-v5: 'MoE-GUIDE, gap 25'"]
+    fitted = [line for line in both.stdout.splitlines() if line.startswith("| demonstration: fitted states")]
+    assert [f.split("(")[1].split(")")[0] for f in fitted] == ["200", "40"]  # each arm's own demonstrations
+    one = _guidance(
+        "--config", str(path), "--only", "MoE-GUIDE, gap 25", "--random-episodes", "1", "--no-write", env=env
+    )
+    assert one.returncode == 0, one.stderr[-3000:]
+    assert "Swimmer-v5: l_min" in one.stdout and "'MoE-GUIDE'" not in one.stdout  # one band: no arm names needed
+    unknown = _guidance("--config", str(path), "--only", "MoE-GUIDE, gap 7", "--no-write", env=env)
+    assert unknown.returncode == 2 and "--only 'MoE-GUIDE, gap 7': no variant has this label" in unknown.stderr
+    assert "'MoE-GUIDE, gap 25'" in unknown.stderr
+    with_dir = _guidance(str(tmp_path), "--only", "MoE-GUIDE")
+    assert with_dir.returncode == 2 and "--only goes with --config" in with_dir.stderr
+
+
 def test_guidance_before_a_run_names_the_envs_it_could_score():
     proc = _guidance("--config", os.path.join(ROOT, "tune_configs", "smoke.yaml"), "--env", "Hopper-v5", "--no-write")
     assert proc.returncode == 2
