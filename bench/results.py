@@ -64,6 +64,7 @@ _SECTION_PAGES = (
     ("quickstart candidates", "quickstart_run"),
     ("novelty", "novelty"),
     ("guidance (sparse_reduced before a run", "sparse_reduced"),
+    ("guidance (ablations before a run", "ablations"),
     ("similarity", "speed"),
     ("overhead", "speed"),
     ("throughput", "speed"),

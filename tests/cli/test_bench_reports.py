@@ -394,6 +394,7 @@ def test_sections_go_to_their_experiments_page():
     assert results.section_page("throughput vs Stable-Baselines3, 1 thread(s)") == "speed"
     assert results.section_page("ablations") == "ablations"
     assert results.section_page("update step profile") == "update_step_variants"
+    assert results.section_page("guidance (ablations before a run: HalfCheetah-v5)") == "ablations"
     assert results.section_page("something new") == "something_new"
 
 
