@@ -6,6 +6,8 @@ fast path.
     python bench/throughput_vs_sb3.py [--rounds 4] [--steps 1000] [--no-sbx] [--no-write] [--note TEXT]
     python bench/throughput_vs_sb3.py --ab [--rounds 8] [--steps 300]   # lean EnvRunner / one-batch update A/B,
       one process
+    python bench/throughput_vs_sb3.py --env-loop [--rounds 4] [--steps 1000]   # the env loop alone: one env step
+      per sample() call (as the training step samples) vs --steps per call
     python bench/throughput_vs_sb3.py --threads 1      # every torch row with one thread (default: torch's, 2 here;
       SBX always runs XLA's own threads)
 
@@ -241,6 +243,47 @@ def measure(name: str, steps: int, threads: int | None = None) -> dict:
     }
 
 
+def env_loop(args) -> int:
+    """``--env-loop``: the fast path's env loop alone (no updates), sampled one env step per ``sample()`` call -- as
+    its training step samples at one update per env step -- and ``--steps`` per call; ms per env step, median of
+    ``--rounds`` rounds, alternated. The difference is the per-call cost (connectors' setup, cutting the ongoing
+    episode into the returned chunk, the call's bookkeeping)."""
+    import ray
+    import torch
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    config = rllib_configs()["fast path, er, uniform replay"]
+    config.training(num_steps_sampled_before_learning_starts=10**9)  # never updates: the env loop alone
+    runner = RLlibRunner(config).algo.env_runner_group.local_env_runner
+    runner.sample(num_timesteps=LEARNING_STARTS, random_actions=False)  # warm-up
+    ms = {"one env step per call": [], f"{args.steps} env steps per call": []}
+    for round_ in range(args.rounds):
+        for name in ms if round_ % 2 == 0 else reversed(list(ms)):
+            start = time.perf_counter()
+            if name.startswith("one"):
+                for _ in range(args.steps):
+                    runner.sample(num_timesteps=1)
+            else:
+                runner.sample(num_timesteps=args.steps)
+            ms[name].append(1e3 * (time.perf_counter() - start) / args.steps)
+    lines = ["| sampling | ms per env step (median) | per round |", "|---|---:|---|"]
+    for name, values in ms.items():
+        lines.append(f"| {name} | {statistics.median(values):.3f} | {', '.join(f'{v:.3f}' for v in values)} |")
+    table = "\n".join(lines)
+    print(table)
+    if not args.no_write:
+        body = (
+            f"The fast path's env loop alone ({ENV}, the lean EnvRunner, its policy forward and connectors, no "
+            "updates), "
+            f"{args.rounds} rounds of {args.steps} env steps per form, alternated, one process. One step per call is "
+            "how the training step samples at one update per env step.\n\n" + table
+        )
+        write_section("throughput env loop", body, notes=args.note, threads=args.threads)
+    return 0
+
+
 AB_VARIANTS = (("lean", True), ("rllib", True), ("lean", False), ("rllib", False))
 
 
@@ -449,6 +492,11 @@ def main() -> int:
         "--threads", type=int, help="torch intra-op threads in every torch row (default: torch's own; SBX keeps XLA's)"
     )
     parser.add_argument(
+        "--env-loop",
+        action="store_true",
+        help="the fast path's env loop alone, one env step per sample() call vs --steps per call (own section)",
+    )
+    parser.add_argument(
         "--ab",
         action="store_true",
         help="the lean EnvRunner and one-batch update vs RLlib's, switched inside one process (own section)",
@@ -467,6 +515,8 @@ def main() -> int:
         parser.error(f"--threads {args.threads}: must be >= 1")
     if args.ab:
         return in_process_ab(args)
+    if args.env_loop:
+        return env_loop(args)
     if args.row:
         print(json.dumps(measure(args.row, args.steps, args.threads)))
         return 0
