@@ -166,6 +166,8 @@ def table_for(env: str, rows: pd.DataFrame) -> list[str]:
         n = len(mine)
         ours = cell(mine["final_extrinsic"]) + ("" if n == SEEDS else f" (n={n})") if n else "not run yet"
         r_sim = cell(mine["final_intrinsic"].dropna()) if n and "final_intrinsic" in mine else "–"
+        if arm.label.startswith("ER+") and r_sim != "–":  # RND's / ICM's own bonus, not a similarity reward
+            r_sim = f"– (its {arm.label[3:]} bonus: {r_sim})"
         against_er = judge(rows, arm.label, ER) if arm.label != ER else None
         against_default = judge(rows, arm.label, DEFAULT) if arm.label not in (ER, DEFAULT) else None
         kept = None if against_default is None else ("lost" if against_default == "behind" else "kept")

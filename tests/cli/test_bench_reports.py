@@ -435,6 +435,7 @@ def test_ablation_table_gives_both_pre_registered_verdicts_and_waits_for_three_s
     assert "4050.0 ± 70.7 (n=2)" in lines["ER+RND"] and lines["ER+RND"].endswith(
         "| waits for 3 seeds | waits for 3 seeds |"
     )
+    assert "| – (its RND bonus: 100.0 ± 0.0) |" in lines["ER+RND"]  # not shown as a similarity reward
     assert "| not run yet |" in lines["ER+ICM"] and lines["MoE-GUIDE"].endswith("| ahead | — |")
 
 
