@@ -140,8 +140,6 @@ class _OneDNNLinearFunction(torch.autograd.Function):
 
 # -- the custom-op form, for compiled graphs: inductor treats a custom op as an opaque call (no lowering to BLAS).
 # Explicit schemas: this module's annotations are strings (``from __future__ import annotations``).
-
-
 # oneDNN's linear copies an operand that is not contiguous (``aten::contiguous`` inside the call, unfused): the ops ask
 # inductor for contiguous inputs, so that it writes the backward's transposes as its own (fused) kernels instead.
 # (inductor's on-disk graph cache does not key on an op's tags: a graph cached before a tag changed keeps the old
