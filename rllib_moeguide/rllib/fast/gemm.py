@@ -109,11 +109,12 @@ def _matmul(a: torch.Tensor, b_t: torch.Tensor) -> torch.Tensor:
     return torch.ops.mkldnn._linear_pointwise(a, b_t, None, "none", [], "")
 
 
-def _linear_backward(ctx, grad_out: torch.Tensor, x: torch.Tensor, weight: torch.Tensor) -> tuple:
-    """The gradients of y = x W^T + b at dy = ``grad_out``: dx = dy W, dW = dy^T x (oneDNN), db = sum over the batch;
-    None for what needs none."""
-    grad_x = _matmul(grad_out, weight.t()) if ctx.needs_input_grad[0] else None
-    grad_weight = _matmul(grad_out.t(), x.t()) if ctx.needs_input_grad[1] else None
+def _linear_backward(ctx, grad_out: torch.Tensor, x: torch.Tensor, weight: torch.Tensor, matmul=None) -> tuple:
+    """The gradients of y = x W^T + b at dy = ``grad_out``: dx = dy W, dW = dy^T x (oneDNN: :func:`_matmul`, or the
+    custom op ``matmul`` in a compiled graph), db = sum over the batch; None for what needs none."""
+    matmul = matmul or _matmul
+    grad_x = matmul(grad_out, weight.t()) if ctx.needs_input_grad[0] else None
+    grad_weight = matmul(grad_out.t(), x.t()) if ctx.needs_input_grad[1] else None
     grad_bias = grad_out.sum(0) if ctx.has_bias and ctx.needs_input_grad[2] else None
     return grad_x, grad_weight, grad_bias
 
@@ -187,10 +188,7 @@ def _linear_op_backward(ctx, grad_out):
     x, weight, y = ctx.saved_tensors
     if ctx.relu:
         grad_out = torch.ops.aten.threshold_backward(grad_out, y, 0)
-    grad_x = _mm_t_op(grad_out, weight.t()) if ctx.needs_input_grad[0] else None
-    grad_weight = _mm_t_op(grad_out.t(), x.t()) if ctx.needs_input_grad[1] else None
-    grad_bias = grad_out.sum(0) if ctx.has_bias and ctx.needs_input_grad[2] else None
-    return grad_x, grad_weight, grad_bias, None
+    return (*_linear_backward(ctx, grad_out, x, weight, _mm_t_op), None)  # no gradient for ``relu``
 
 
 _linear_op.register_autograd(_linear_op_backward, setup_context=_linear_op_setup_context)
