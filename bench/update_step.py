@@ -355,10 +355,12 @@ def mkl_dispatch() -> str:
 
 def jax_matmul_line(calls: int) -> str:
     """JAX's 256^3 product on this CPU, measured in the SBX row's virtualenv (bench/sbx_sac.py --matmul), or why not."""
-    python = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), ".venv-sbx", "bin", "python")
+    from results import run_child
+    from throughput_vs_sb3 import sbx_python
+
+    python = sbx_python()
     if not os.path.isfile(python):
         return "JAX's product: not measured (no .venv-sbx: `python bench/throughput_vs_sb3.py --setup-sbx`)."
-    from results import run_child
 
     script = os.path.join(os.path.dirname(os.path.abspath(__file__)), "sbx_sac.py")
     result = run_child(script, ["--matmul", max(calls, 100)], "update_step --part gemm: JAX's product", python=python)
@@ -517,12 +519,14 @@ def main() -> int:
         return memory_main(args)
     if args.part == "gemm":
         return gemm_main(args)
-    if args.part == "profile":
-        return profile_main(args)
-    part_variants, build = (VARIANTS, Update) if args.part == "update" else (OPTIMIZER_VARIANTS, OptimizerStep)
+    part_variants, build = (
+        (VARIANTS, Update) if args.part in ("update", "profile") else (OPTIMIZER_VARIANTS, OptimizerStep)
+    )
     wrong = [name for name in args.only or () if name not in part_variants]
     if wrong:
         parser.error(f"--only {wrong[0]!r} is not a variant of --part {args.part} (those: {', '.join(part_variants)})")
+    if args.part == "profile":
+        return profile_main(args)
     variants = args.only or list(part_variants)
     _, ms = timed_rounds(variants, build, args.rounds, args.updates)
     base = variants[0] if part_variants[0] not in variants else part_variants[0]
