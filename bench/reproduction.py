@@ -66,57 +66,52 @@ def _cell(at, digits: int) -> str:
     return f"{at.mean():.{digits}f}" if len(at) else "–"
 
 
+def _grid_lines(frame, grid, columns, per_trial, sparse: bool) -> list[str]:
+    """A row per (arm, column): ``_cell`` of ``per_trial(records up to each grid point, column)`` (one value per
+    trial). ``sparse``: columns and arms may lack values (RLlib's per-iteration curves) -- skip those."""
+    lines = []
+    for value, label, digits in columns:
+        if (sparse and value not in frame) or frame[value].dropna().empty:
+            continue
+        for row, group in frame.groupby("row"):
+            if sparse and group[value].dropna().empty:
+                continue
+            cells = [
+                _cell(per_trial(group[group["env_steps"] <= steps].dropna(subset=[value]), value), digits)
+                for steps in grid
+            ]
+            lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
+    return lines
+
+
 def _curve_lines(curves, grid) -> list[str]:
     """Rows of RLlib's per-iteration means: each trial's last value at or before each grid point."""
-    lines = []
-    for value, label, digits in (
+    columns = (
         ("extrinsic_return", "extrinsic", 1),
         ("intrinsic_return", "intrinsic", 1),
         ("episode_length", "episode length", 0),
         ("checkpoints_reached", "checkpoints", 1),
-    ):
-        if value not in curves or curves[value].dropna().empty:
-            continue
-        for row, group in curves.groupby("row"):
-            if group[value].dropna().empty:
-                continue
-            cells = []
-            for steps in grid:
-                at = (
-                    group[group["env_steps"] <= steps]
-                    .dropna(subset=[value])
-                    .sort_values("env_steps")
-                    .groupby("trial")
-                    .tail(1)[value]
-                )
-                cells.append(_cell(at, digits))
-            lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
-    return lines
+    )
+    return _grid_lines(
+        curves, grid, columns, lambda d, v: d.sort_values("env_steps").groupby("trial").tail(1)[v], sparse=True
+    )
 
 
 def _episode_lines(episodes, grid, window: int) -> list[str]:
     """Rows of the episode records: each trial's mean over its last ``window`` episodes ended by each grid point."""
-    lines = []
-    for value, label, digits in (
+    columns = (
         ("return", "extrinsic", 1),
         ("intrinsic_return", "intrinsic", 1),
         ("length", "episode length", 0),
         ("checkpoints", "checkpoints", 1),
-    ):
-        if episodes[value].dropna().empty:
-            continue
-        for row, group in episodes.groupby("row"):
-            cells = []
-            for steps in grid:
-                at = (
-                    group[group["env_steps"] <= steps]
-                    .dropna(subset=[value])
-                    .groupby("trial")[value]
-                    .apply(lambda v: v.iloc[-window:].mean())
-                )
-                cells.append(_cell(at, digits))
-            lines.append(f"| {row} ({label}) | " + " | ".join(cells) + " |")
-    return lines
+    )
+    return _grid_lines(
+        episodes,
+        grid,
+        columns,
+        lambda d, v: d.groupby("trial")[v].apply(lambda s: s.iloc[-window:].mean()),
+        sparse=False,
+    )
 
 
 def main() -> int:
