@@ -180,7 +180,8 @@ def table_for(env: str, rows: pd.DataFrame) -> list[str]:
 
 
 def hypotheses(rows: dict) -> list[str]:
-    """One line per pre-registered hypothesis: holds / fails / waits (an arm without its 3 seeds), with what it
+    """One line per pre-registered hypothesis: holds (every check passed), fails (one decided check failed, even if
+    others wait) or waits (an arm without its 3 seeds), then the same per body where it rests on two, then what it
     rests on."""
     hc, sw = "HalfCheetah-v5", "Swimmer-v5"
 
@@ -242,17 +243,17 @@ def hypotheses(rows: dict) -> list[str]:
             (vs(hc, DEFAULT, "MoE-GUIDE, paper thresholds"), lambda v: v != "behind")
         ),
     }
+    def state(results):  # every check must pass: one decided failure fails it, however many still wait
+        oks = [ok for _, _, ok in results]
+        return "fails" if False in oks else "waits" if None in oks else "holds"
+
     lines = []
     for name, results in h.items():
-        state = (
-            "waits"
-            if any(ok is None for _, _, ok in results)
-            else "holds"
-            if all(ok for _, _, ok in results)
-            else "fails"
-        )
+        bodies = {text.split(" ")[0]: None for text, _, _ in results}  # the bodies it rests on, in order
+        by_body = [state([r for r in results if r[0].split(" ")[0] == body]) for body in bodies]
+        per_body = f"; {', '.join(f'{b} {s}' for b, s in zip(bodies, by_body))}" if len(bodies) > 1 else ""
         detail = "; ".join(f"{text}: {'…' if value is None else value}" for text, value, _ in results)
-        lines.append(f"- **{name}**: {state} ({detail})")
+        lines.append(f"- **{name}**: {state(results)}{per_body} ({detail})")
     return lines
 
 

@@ -462,11 +462,13 @@ def test_ablation_hypotheses_hold_fail_or_wait_by_the_pre_registered_rules():
     }  # within ER-only: H1 fails on it
     lines = ablations.hypotheses({hc: _ablation_rows(half), sw: _ablation_rows(swimmer)})
     by = {line.split(":")[0].strip("- *"): line for line in lines}
-    assert ": fails (" in by["H1"] and "Swimmer MoE-GUIDE, gap 100 vs ER-only: within" in by["H1"]
+    assert "Swimmer MoE-GUIDE, gap 100 vs ER-only: within" in by["H1"]
     assert "HalfCheetah MoE-GUIDE, 1 demonstration vs ER-only: ahead" in by["H1"]
-    assert ": waits (" in by["H2"]  # no velocity arm in yet
+    assert ": waits; HalfCheetah waits, Swimmer waits (" in by["H2"]  # no velocity arm in yet
     assert (
-        ": waits (" in by["H3"] and "HalfCheetah MoE-GUIDE, imperfect expert vs ER-only: behind" in by["H3"]
-    )  # Swimmer's not in
+        ": fails; HalfCheetah fails, Swimmer waits (" in by["H3"]
+        and "HalfCheetah MoE-GUIDE, imperfect expert vs ER-only: behind" in by["H3"]
+    )  # one decided failure fails it although Swimmer's arm is not in
+    assert ": fails; HalfCheetah holds, Swimmer fails (" in by["H1"]
     assert ": holds (" in by["H5"] and "HalfCheetah MoE-GUIDE vs ER+RND: ahead" in by["H5"]
     assert ": fails (" in by["H6"] and "HalfCheetah MoE-GUIDE vs MoE-GUIDE, paper thresholds: behind" in by["H6"]
