@@ -243,6 +243,7 @@ def hypotheses(rows: dict) -> list[str]:
             (vs(hc, DEFAULT, "MoE-GUIDE, paper thresholds"), lambda v: v != "behind")
         ),
     }
+
     def state(results):  # every check must pass: one decided failure fails it, however many still wait
         oks = [ok for _, _, ok in results]
         return "fails" if False in oks else "waits" if None in oks else "holds"

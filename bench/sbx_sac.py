@@ -24,7 +24,20 @@ import sys
 import time
 
 ENV = "Hopper-v5"
-LEARNING_STARTS = 256  # bench/throughput.py's
+LEARNING_STARTS = 256  # bench/throughput.py's (bench/throughput_vs_sb3.py checks ENV and this agree)
+#: the arguments of both SAC rows (this one and bench/throughput_vs_sb3.py's SB3 row), besides env, device and seed
+SAC_KWARGS = dict(
+    learning_rate=3e-4,
+    buffer_size=100_000,
+    learning_starts=LEARNING_STARTS,
+    batch_size=256,
+    tau=0.005,
+    gamma=0.99,
+    train_freq=1,
+    gradient_steps=1,
+    ent_coef="auto",
+    policy_kwargs=dict(net_arch=[256, 256]),
+)
 
 
 def _timed(function, total: dict, key: str, sync=None):
@@ -45,22 +58,7 @@ def measure(steps: int, seed: int = 0) -> dict:
     import sbx
     from sbx import SAC
 
-    model = SAC(
-        "MlpPolicy",
-        gym.make(ENV),
-        learning_rate=3e-4,
-        buffer_size=100_000,
-        learning_starts=LEARNING_STARTS,
-        batch_size=256,
-        tau=0.005,
-        gamma=0.99,
-        train_freq=1,
-        gradient_steps=1,
-        ent_coef="auto",
-        policy_kwargs=dict(net_arch=[256, 256]),
-        seed=seed,
-        verbose=0,
-    )
+    model = SAC("MlpPolicy", gym.make(ENV), **SAC_KWARGS, seed=seed, verbose=0)
     parts = {"collect": 0.0, "train": 0.0}
     model.collect_rollouts = _timed(model.collect_rollouts, parts, "collect")
     model.train = _timed(model.train, parts, "train", sync=lambda: jax.block_until_ready(model.policy.qf_state.params))

@@ -57,8 +57,13 @@ import sys
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import sbx_sac  # noqa: E402  (imports nothing of JAX until it measures)
 from results import run_child, write_section  # noqa: E402
+from sbx_sac import SAC_KWARGS  # noqa: E402
 from throughput import ENV, LEARNING_STARTS, BareSAC, RLlibRunner, rllib_configs, round_parser  # noqa: E402
+
+if (sbx_sac.ENV, sbx_sac.LEARNING_STARTS) != (ENV, LEARNING_STARTS):
+    raise SystemExit("bench/sbx_sac.py and bench/throughput.py disagree on the env or the learning start")
 
 GOAL_BARE, GOAL_SB3, GOAL_SBX, GOAL_SBX_PRIORITIZED = 0.95, 1.2, 1.0, 0.95
 BARE, SB3, SBX = "bare torch SAC", "SB3 SAC", "SBX SAC (JAX)"
@@ -120,23 +125,7 @@ class SB3Runner:
             raise SystemExit(
                 f"bench/throughput_vs_sb3.py needs Stable-Baselines3 ({err}): pip install 'stable-baselines3>=2.4'"
             ) from err
-        self.model = SAC(
-            "MlpPolicy",
-            gym.make(ENV),
-            learning_rate=3e-4,
-            buffer_size=100_000,
-            learning_starts=LEARNING_STARTS,
-            batch_size=256,
-            tau=0.005,
-            gamma=0.99,
-            train_freq=1,
-            gradient_steps=1,
-            ent_coef="auto",
-            policy_kwargs=dict(net_arch=[256, 256]),
-            device="cpu",
-            seed=seed,
-            verbose=0,
-        )
+        self.model = SAC("MlpPolicy", gym.make(ENV), **SAC_KWARGS, device="cpu", seed=seed, verbose=0)
         self.started = False
 
     def run(self, steps: int) -> None:

@@ -50,6 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rllib_moeguide.tune.episodes import COLUMNS as EPISODE_COLUMNS
 from rllib_moeguide.tune.episodes import read_episodes, records_from_results
 
 logger = logging.getLogger(__name__)
@@ -213,22 +214,7 @@ def collect_episodes(experiment_dir: str, records: dict | None = None):
                 frame.insert(i, key, value)
             frame.insert(5, "episode", np.arange(1, len(frame) + 1))
             frames.append(frame)
-    columns = [
-        "trial",
-        "env",
-        "method",
-        "setting",
-        "seed",
-        "episode",
-        "training_iteration",
-        "time_total_s",
-        "env_steps",
-        "return",
-        "length",
-        "intrinsic_return",
-        "checkpoints",
-        "x_progress",
-    ]
+    columns = ["trial", "env", "method", "setting", "seed", "episode", *EPISODE_COLUMNS]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=columns)
 
 

@@ -167,3 +167,16 @@ def test_a_kept_trial_keeps_tunes_timing_so_its_run_time_can_be_checked(tmp_path
     assert [line["timestamp"] for line in lines[:2]] == [w["timestamp"] for w in whole[:2]]
     assert training_seconds(lines) == 12.0
     assert training_seconds([{"training_iteration": 1, "env_runners": {}}]) is None  # kept before timing was kept
+
+
+def test_episode_rows_carry_the_trial_metadata_then_the_record_columns_with_or_without_records(tmp_path):
+    from rllib_moeguide.tune.episodes import COLUMNS
+    from rllib_moeguide.tune.report import collect_episodes
+
+    expected = ["trial", "env", "method", "setting", "seed", "episode", *COLUMNS]
+    sweep, trials = _sweep(tmp_path)
+    rows = collect_episodes(str(sweep))
+    assert list(rows.columns) == expected and list(rows["episode"]) == [1, 2, 3]
+    assert set(rows["trial"]) == {trials[1].name}  # the one trial with records
+    (tmp_path / "empty").mkdir()
+    assert list(collect_episodes(str(tmp_path / "empty")).columns) == expected  # the same columns, no rows
