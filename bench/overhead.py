@@ -55,28 +55,19 @@ def configs(demos: str, steps: int):
 
     from rllib_moeguide import MoEGuideConfig
     from rllib_moeguide.rllib.fast.catalog import PaperSACCatalog
+    from rllib_moeguide.rllib.sac import PAPER_MODEL_CONFIG, PAPER_SAC_TRAINING
 
     def common(config):
         return (
             config.environment("Hopper-v5")
             .env_runners(num_env_runners=0)
-            .training(
-                gamma=0.99,
-                actor_lr=3e-4,
-                critic_lr=3e-4,
-                alpha_lr=3e-4,
-                tau=5e-3,
-                train_batch_size_per_learner=256,
-                n_step=1,
-                num_steps_sampled_before_learning_starts=256,
-            )
+            .training(**PAPER_SAC_TRAINING, num_steps_sampled_before_learning_starts=256)
             .reporting(min_sample_timesteps_per_iteration=steps, min_time_s_per_iteration=0)
             .debugging(seed=0)
         )
 
-    paper_model = {"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "head_fcnet_hiddens": []}
     plain = common(SACConfig()).rl_module(
-        rl_module_spec=RLModuleSpec(catalog_class=PaperSACCatalog), model_config=paper_model
+        rl_module_spec=RLModuleSpec(catalog_class=PaperSACCatalog), model_config=PAPER_MODEL_CONFIG
     )
     guided = (
         common(MoEGuideConfig())

@@ -50,6 +50,7 @@ def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float
 
     from rllib_moeguide import MoEGuideConfig
     from rllib_moeguide.rllib.fast.catalog import PaperSACCatalog
+    from rllib_moeguide.rllib.sac import PAPER_MODEL_CONFIG, PAPER_SAC_TRAINING
 
     torch.set_num_threads(1)  # two runs share the two cores
     ray.init(num_cpus=1, include_dashboard=False, log_to_driver=False)
@@ -65,15 +66,7 @@ def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float
     config = (
         config.environment(env)
         .env_runners(num_env_runners=0)
-        .training(
-            gamma=0.99,
-            actor_lr=3e-4,
-            critic_lr=3e-4,
-            alpha_lr=3e-4,
-            tau=5e-3,
-            train_batch_size_per_learner=256,
-            n_step=1,
-        )
+        .training(**PAPER_SAC_TRAINING)
         .reporting(
             min_sample_timesteps_per_iteration=500, min_time_s_per_iteration=0, metrics_num_episodes_for_smoothing=5
         )
@@ -82,7 +75,7 @@ def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float
     if path == "stock":
         config = config.rl_module(
             rl_module_spec=RLModuleSpec(catalog_class=PaperSACCatalog),
-            model_config={"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "head_fcnet_hiddens": []},
+            model_config=PAPER_MODEL_CONFIG,
         )
     algo = config.build_algo()
     if path == "fast-rllib":

@@ -208,28 +208,19 @@ def rllib_configs() -> dict:
 
     from rllib_moeguide import MoEGuideConfig
     from rllib_moeguide.rllib.fast.catalog import PaperSACCatalog
+    from rllib_moeguide.rllib.sac import PAPER_MODEL_CONFIG, PAPER_SAC_TRAINING
 
     def common(config):
         return (
             config.environment(ENV)
             .env_runners(num_env_runners=0)
-            .training(
-                gamma=0.99,
-                actor_lr=3e-4,
-                critic_lr=3e-4,
-                alpha_lr=3e-4,
-                tau=5e-3,
-                train_batch_size_per_learner=256,
-                n_step=1,
-                num_steps_sampled_before_learning_starts=LEARNING_STARTS,
-            )
+            .training(**PAPER_SAC_TRAINING, num_steps_sampled_before_learning_starts=LEARNING_STARTS)
             .reporting(min_sample_timesteps_per_iteration=100, min_time_s_per_iteration=0)
             .debugging(seed=0)
         )
 
-    paper_model = {"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "head_fcnet_hiddens": []}
     stock = common(SACConfig()).rl_module(
-        rl_module_spec=RLModuleSpec(catalog_class=PaperSACCatalog), model_config=paper_model
+        rl_module_spec=RLModuleSpec(catalog_class=PaperSACCatalog), model_config=PAPER_MODEL_CONFIG
     )
     moe = dict(
         method="moe_guide",

@@ -23,6 +23,8 @@ and critics with the critic on concat(obs, action), automatic entropy, n-step 1.
 
 from __future__ import annotations
 
+import copy
+
 from ray.rllib.algorithms.algorithm_config import NotProvided
 from ray.rllib.algorithms.sac.sac import SAC, SACConfig
 from ray.rllib.core.rl_module.rl_module import RLModuleSpec
@@ -33,7 +35,34 @@ from rllib_moeguide.rllib.fast.gemm import resolve_gemm
 from rllib_moeguide.rllib.guided import GuidedAlgorithmMixin, PretrainEnvCreator  # noqa: F401  (PretrainEnvCreator: old pickles)
 from rllib_moeguide.rllib.section import MoEGuideSection
 
-__all__ = ["MoEGuideConfig", "MoEGuide", "FAST_REPLAY", "SAC_LEARNERS", "SAMPLERS", "ENV_RUNNERS"]
+__all__ = [
+    "MoEGuideConfig",
+    "MoEGuide",
+    "PAPER_SAC_TRAINING",
+    "PAPER_MODEL_CONFIG",
+    "FAST_REPLAY",
+    "SAC_LEARNERS",
+    "SAMPLERS",
+    "ENV_RUNNERS",
+]
+
+#: The paper's SAC (Table 7) as ``.training(...)`` arguments: RLlib's defaults except the actor lr (RLlib: 3e-5).
+#: ``MoEGuideConfig`` starts from these; ``SACConfig().training(**PAPER_SAC_TRAINING)`` sets stock RLlib SAC the same.
+PAPER_SAC_TRAINING = dict(
+    gamma=0.99,
+    actor_lr=3e-4,
+    critic_lr=3e-4,
+    alpha_lr=3e-4,
+    tau=5e-3,
+    target_network_update_freq=0,
+    train_batch_size_per_learner=256,
+    n_step=1,
+    target_entropy="auto",
+)
+#: The paper's networks (Table 7) as ``.rl_module(model_config=...)``: 2 x 256 ReLU actor and critics, no extra head
+#: layers. ``MoEGuideConfig`` fills these in under a user's own ``model_config``; stock SAC needs them with
+#: ``RLModuleSpec(catalog_class=PaperSACCatalog)`` (:mod:`.fast.catalog`) for the same critic on concat(obs, action).
+PAPER_MODEL_CONFIG = {"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "head_fcnet_hiddens": []}
 
 #: ``fast_path(replay=...)``: flat numpy replay + index batches, or RLlib's episode buffers.
 FAST_REPLAY = ("flat", "episode")
@@ -52,16 +81,8 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
 
     def __init__(self, algo_class: type | None = None) -> None:
         super().__init__(algo_class=algo_class or MoEGuide)
-        # The paper's SAC (Table 7): RLlib's defaults except the actor lr (RLlib: 3e-5).
-        self.gamma = 0.99
-        self.actor_lr = 3e-4
-        self.critic_lr = 3e-4
-        self.alpha_lr = 3e-4
-        self.tau = 5e-3
-        self.target_network_update_freq = 0
-        self.train_batch_size_per_learner = 256
-        self.n_step = 1
-        self.target_entropy = "auto"
+        for key, value in PAPER_SAC_TRAINING.items():  # the paper's SAC (Table 7)
+            setattr(self, key, value)
 
         self._init_moe_guide()
         # .fast_path(): see rllib_moeguide.rllib.fast.training.
@@ -291,8 +312,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
     @override(SACConfig)
     def _model_config_auto_includes(self) -> dict:
         # Lowest precedence: a user's rl_module(model_config=...) overrides these.
-        paper = {"fcnet_hiddens": [256, 256], "fcnet_activation": "relu", "head_fcnet_hiddens": []}
-        return paper | super()._model_config_auto_includes
+        return copy.deepcopy(PAPER_MODEL_CONFIG) | super()._model_config_auto_includes
 
 
 class MoEGuide(GuidedAlgorithmMixin, SAC):

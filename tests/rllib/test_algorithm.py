@@ -38,6 +38,16 @@ class TestConfig:
             config.method == "moe_guide" and config.decay == "auto" and config.resolved_decay() == 0.999999
         )  # no plan: the paper's 1M
 
+    def test_stock_sac_takes_the_same_paper_settings(self):
+        from rllib_moeguide.rllib.sac import PAPER_MODEL_CONFIG, PAPER_SAC_TRAINING
+
+        stock, ours = SACConfig().training(**PAPER_SAC_TRAINING), MoEGuideConfig()
+        assert {k: getattr(stock, k) for k in PAPER_SAC_TRAINING} == PAPER_SAC_TRAINING
+        assert {k: getattr(ours, k) for k in PAPER_SAC_TRAINING} == PAPER_SAC_TRAINING
+        assert SACConfig().actor_lr != PAPER_SAC_TRAINING["actor_lr"]  # RLlib's own default differs
+        ours.model_config["fcnet_hiddens"].append(1)  # a config's model_config is its own copy
+        assert PAPER_MODEL_CONFIG["fcnet_hiddens"] == [256, 256] == MoEGuideConfig().model_config["fcnet_hiddens"]
+
     def test_builder_returns_self_and_sets_values(self):
         config = MoEGuideConfig()
         assert config.moe_guide(method="er", num_experts=3, hidden=(8, 4)) is config
