@@ -95,7 +95,7 @@ HEADER = (
 def reference_rows(env_id: str, shared, demos, gap: int, names: list[str], random_episodes: int) -> list[str]:
     """The rows that need no trained agent: the demonstrations (fitted, held out, held still, run backwards), a
     random policy."""
-    from rllib_moeguide.calibration import RandomPolicy, probe_states, split_held_out
+    from rllib_moeguide.calibration import BACKWARDS_PROBE, STILL_PROBE, RandomPolicy, probe_states, split_held_out
     from rllib_moeguide.demos import rollout
     from rllib_moeguide.envs.reset import velocity_features
 
@@ -106,12 +106,10 @@ def reference_rows(env_id: str, shared, demos, gap: int, names: list[str], rando
     ]
     velocities = velocity_features(env_id)
     if velocities is not None:
-        still = probe_states(demos.states, velocities)["demo poses, velocities zeroed"]
-        backwards = np.array(demos.states, np.float32)
-        backwards[:, velocities] *= -1.0
+        probes = probe_states(demos.states, velocities)
         for name, states in (
-            ("demonstration postures held still (velocities 0)", still),
-            ("demonstration postures run backwards (velocities negated)", backwards),
+            ("demonstration postures held still (velocities 0)", probes[STILL_PROBE]),
+            ("demonstration postures run backwards (velocities negated)", probes[BACKWARDS_PROBE]),
         ):
             rows.append(_row(f"{name} ({len(states)})", "", "", score(shared, states, names)))
     print("\n".join(rows), flush=True)

@@ -177,15 +177,29 @@ def with_observed_features(states: np.ndarray, unobserved=()) -> np.ndarray:
     return states[~np.isnan(states[:, seen]).all(axis=1)]
 
 
+#: The band is called blind to the direction of the demonstrated motion when it pays the demonstrations' postures with
+#: their velocities negated (:func:`probe_states`' ``"demo poses, velocities negated"``) at least this share of what
+#: it pays held-out demonstration states, per state. Chosen after seeing HalfCheetah's ablations (bench/ablations):
+#: the two arms whose bands paid that 0.97-1.01 of the demonstrations' pay (one demonstration; velocities unobserved)
+#: lost the default arm's lead, the default's band paid it 0.05; the imperfect expert's (0.39) and the paper
+#: thresholds' (0.48) also lost it, so the rule flags the clear cases only.
+DIRECTION_BLIND_SHARE = 0.5
+#: :func:`probe_states`' names of the demonstrated poses held still and run backwards.
+STILL_PROBE, BACKWARDS_PROBE = "demo poses, velocities zeroed", "demo poses, velocities negated"
+
+
 def probe_states(demo_states: np.ndarray, velocities: slice | None = None) -> dict[str, np.ndarray]:
     """Degenerate states a guided agent could settle in instead of doing the task, built from the demonstrations.
 
     * ``"demo mean state"`` -- the average demonstration state (the centre of an oscillation: a mid-pose);
     * ``"demo poses, velocities zeroed"`` -- every demonstration state with its joint-velocity features
       (``velocities``, e.g. :func:`rllib_moeguide.envs.reset.velocity_features`) set to 0: the expert's poses, held
-      still.
+      still;
+    * ``"demo poses, velocities negated"`` -- the same poses with those features negated: the demonstrated motion run
+      backwards. A band that pays these about as much as the demonstrations cannot tell the motion's direction
+      (:data:`DIRECTION_BLIND_SHARE`), e.g. when the demonstrations never observed their velocities.
 
-    A zero-action rollout in the env (:class:`ZeroPolicy`) is the third probe; it needs the env.
+    A zero-action rollout in the env (:class:`ZeroPolicy`) is the fourth probe; it needs the env.
     """
     states = np.asarray(demo_states, dtype=np.float32)
     with warnings.catch_warnings():  # a feature no demonstration observes has no mean: NaN, as unobserved
@@ -194,7 +208,10 @@ def probe_states(demo_states: np.ndarray, velocities: slice | None = None) -> di
     if velocities is not None:
         still = states.copy()
         still[:, velocities] = 0.0
-        probes["demo poses, velocities zeroed"] = still
+        probes[STILL_PROBE] = still
+        backwards = states.copy()
+        backwards[:, velocities] *= -1.0
+        probes[BACKWARDS_PROBE] = backwards
     return probes
 
 

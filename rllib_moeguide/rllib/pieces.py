@@ -161,7 +161,7 @@ def build_mapping(section, model: SimilarityModel, demos: Demonstrations | None 
         if (warning := calibration.warning()) is not None:
             logger.warning(f"MoE-GUIDE: warning: {warning}")
         if (
-            pays := _held_still_pay(model, calibration, section.steepness, demos, held_out, others.demos.states, env_id)
+            pays := _band_pays(model, calibration, section.steepness, demos, held_out, others.demos.states, env_id)
         ) is not None:
             logger.info(f"MoE-GUIDE: {pays}")
     try:
@@ -170,16 +170,19 @@ def build_mapping(section, model: SimilarityModel, demos: Demonstrations | None 
         raise ValueError(f"{type(section).__name__}.moe_guide(): {err}") from None
 
 
-def _held_still_pay(
+def _band_pays(
     model, calibration, steepness: float, demos: Demonstrations, held_out, random_states, env_id: str
 ) -> str | None:
     """What the calibrated band pays per state (mean R_sim / scale) for held-out demo states, random-policy states and
-    the demonstrated poses held still (velocity features zeroed); None where the env's velocity features are unknown.
+    the demonstrated poses held still (velocity features zeroed) and run backwards (negated); None where the env's
+    velocity features are unknown.
 
     A band that pays a held pose as much as the demonstrations does not, by itself, ask for motion (seen on
-    SparseHalfCheetah-v5, bench/RESULTS.md): the user reads it here, at the start, not after the run.
+    SparseHalfCheetah-v5, bench/RESULTS.md); one that pays the motion run backwards about as much
+    (:data:`~rllib_moeguide.calibration.DIRECTION_BLIND_SHARE`) does not ask for its direction (HalfCheetah's
+    ablations: one demonstration, velocities unobserved). The user reads it here, at the start, not after the run.
     """
-    from rllib_moeguide.calibration import probe_states
+    from rllib_moeguide.calibration import BACKWARDS_PROBE, DIRECTION_BLIND_SHARE, STILL_PROBE, probe_states
     from rllib_moeguide.envs.reset import velocity_features
 
     velocities = velocity_features(env_id)  # the calibration rollout has made this env already
@@ -187,17 +190,25 @@ def _held_still_pay(
         return None
     band = RewardMapping(calibration.l_min, calibration.l_max, steepness=steepness, scale=1.0)
     pay = lambda states: float(np.mean(band(model.loss(states))))  # noqa: E731
-    still = probe_states(demos.states, velocities)["demo poses, velocities zeroed"]
-    held_out_pay, still_pay = pay(held_out), pay(still)
+    probes = probe_states(demos.states, velocities)
+    held_out_pay = pay(held_out)
+    still_pay, backwards_pay = pay(probes[STILL_PROBE]), pay(probes[BACKWARDS_PROBE])
     said = (
         f"the band pays per state (mean R_sim / scale): held-out demo {held_out_pay:.2f}, random-policy "
         f"{pay(random_states):.2f}, "
-        f"demonstrated poses held still (velocities zeroed) {still_pay:.2f}"
+        f"demonstrated poses held still (velocities zeroed) {still_pay:.2f}, "
+        f"run backwards (velocities negated) {backwards_pay:.2f}"
     )
     if still_pay >= held_out_pay:
         said += (
             " -- a held pose earns as much as the demonstrations: R_sim alone does not ask for motion here (novelty "
             "'recent', the default, stops one pose paying for long)"
+        )
+    if held_out_pay > 0 and backwards_pay >= DIRECTION_BLIND_SHARE * held_out_pay:
+        said += (
+            f" -- the motion run backwards earns {backwards_pay / held_out_pay:.0%} of what the demonstrations earn: "
+            "R_sim does not tell the demonstrated direction (no velocities observed, or too few states); the "
+            "extrinsic reward has to (on HalfCheetah such bands lost the default's lead, bench/ablations)"
         )
     return said
 

@@ -12,7 +12,9 @@ It also scores **probe states** an agent could settle in instead of doing the ta
 demonstrations' mean state, their poses with the joint velocities zeroed (MuJoCo envs), a
 zero-action rollout -- and warns when the suggested mapping rewards them, with what holding
 such a pose earns per episode (without novelty, with ``novelty="episodic"`` and ``"recent"``) against the
-demonstrations' own return (from their provenance file).
+demonstrations' own return (from their provenance file); and the demonstrated poses with their velocities negated
+(the motion run backwards), warning when the band pays them about as much as the demonstrations
+(:data:`rllib_moeguide.calibration.DIRECTION_BLIND_SHARE`): then R_sim cannot tell the motion's direction.
 """
 
 from __future__ import annotations
@@ -27,6 +29,8 @@ from dataclasses import asdict
 import numpy as np
 
 from rllib_moeguide.calibration import (
+    BACKWARDS_PROBE,
+    DIRECTION_BLIND_SHARE,
     REWARDED_SHARE,
     Calibration,
     RandomPolicy,
@@ -164,7 +168,15 @@ def _probes(args, demos) -> tuple[dict, int | None, float | None]:
 MATERIAL_SHARE = 0.05
 
 
-def _print_probes(rows: list, mapping: RewardMapping, episode_length: int | None, demo_return: float | None) -> None:
+def _print_probes(
+    rows: list,
+    mapping: RewardMapping,
+    episode_length: int | None,
+    demo_return: float | None,
+    held_out_pay: float,
+) -> None:
+    """The probes' table, then a warning per probe that pays: holding it (the poses) or, for the motion run
+    backwards, paying it about as much as held-out demonstration states (``held_out_pay``: their mean R_sim)."""
     print(
         f"\n{'probe (degenerate states)':<32} {'n':>6} {'loss p50':>10} {'R_sim mean':>11} {'rewarded':>9}"
         + ("  R_sim per episode held (novelty episodic / recent)" if episode_length else "")
@@ -173,7 +185,7 @@ def _print_probes(rows: list, mapping: RewardMapping, episode_length: int | None
         held = (
             f"  {row['pose_episode_r_sim']:.1f} ({row['pose_episode_r_sim_novelty']:.1f} / "
             f"{row['pose_episode_r_sim_recent']:.1f})"
-            if "pose_episode_r_sim" in row
+            if "pose_episode_r_sim" in row and row["name"] != BACKWARDS_PROBE  # a motion, not a pose to hold
             else ""
         )
         print(
@@ -181,6 +193,16 @@ def _print_probes(rows: list, mapping: RewardMapping, episode_length: int | None
             f"{row['rewarded']:>9.1%}{held}"
         )
     for row in rows:
+        if row["name"] == BACKWARDS_PROBE:
+            if held_out_pay > 0 and row["reward_mean"] >= DIRECTION_BLIND_SHARE * held_out_pay:
+                print(
+                    f"warning: {row['name']}: the band pays the demonstrated motion run backwards "
+                    f"{row['reward_mean'] / held_out_pay:.0%} of what it pays held-out demonstration states "
+                    f"(warned from {DIRECTION_BLIND_SHARE:.0%}), so R_sim does not tell the motion's direction -- "
+                    "typical of demonstrations without their velocities or with very few states; the extrinsic "
+                    "reward alone has to (on HalfCheetah such bands lost the default's lead: bench/ablations)."
+                )
+            continue
         if row["rewarded"] <= 0:
             continue
         held = row.get("pose_episode_r_sim") if episode_length else None
@@ -329,7 +351,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
 
     _print_separation(held_out_losses, other_losses, calibration, dominant)
-    _print_probes(probe_rows, mapping, episode_length, demo_return)
+    _print_probes(probe_rows, mapping, episode_length, demo_return, float(np.mean(mapping(held_out_losses))))
     print("\nsuggested mapping (.moe_guide(...) / sweep file):")
     print(f"  l_min: {calibration.l_min:.6g}\n  l_max: {calibration.l_max:.6g}")
     print(f"\nwrote {os.path.join(args.out, 'histogram.png')} and calibration.json")

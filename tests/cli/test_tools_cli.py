@@ -43,7 +43,12 @@ def test_calibrate_writes_histogram_and_suggestion(tmp_path):
     assert f"] {result['dominant_features'][0]['name']} " in proc.stdout
     # Probe states: Swimmer's mean pose and a do-nothing rollout are rewarded by these thresholds, and it says so.
     probes = {p["name"]: p for p in result["probes"]}
-    assert set(probes) == {"demo mean state", "demo poses, velocities zeroed", "zero-action rollout"}
+    assert set(probes) == {
+        "demo mean state",
+        "demo poses, velocities zeroed",
+        "demo poses, velocities negated",
+        "zero-action rollout",
+    }
     assert probes["zero-action rollout"]["n"] == 1000 and result["episode_length"] == 1000
     assert result["demo_return_mean"] > 300  # from the shipped file's provenance
     assert probes["zero-action rollout"]["rewarded"] > 0.5 and "warning: zero-action rollout is rewarded" in proc.stdout
@@ -148,16 +153,35 @@ def test_calibrate_warns_only_about_probes_that_pay_a_material_share_of_the_task
             "pose_episode_r_sim_recent": held / 5,
         }
 
+    band = RewardMapping(0.01, 0.1, 5.0, 1.0)
     rows = [row("demo mean state", 0.0), row("zero-action rollout", 0.2), row("held pose", 500.0)]
-    _print_probes(rows, RewardMapping(0.01, 0.1, 5.0, 1.0), 1000, 3388.7)
+    _print_probes(rows, band, 1000, 3388.7, 0.95)
     said = capsys.readouterr().out
     warnings = [line for line in said.splitlines() if line.startswith("warning:")]
     assert len(warnings) == 1 and warnings[0].startswith("warning: held pose is rewarded")
     assert "~500.0 R_sim per 1000-step episode, 15% of the demonstrations' return of 3388.7 per episode" in warnings[0]
     assert 0.2 < MATERIAL_SHARE * 3388.7 < 500
     # Without the demonstrations' return to compare with, a rewarded probe is warned about as before.
-    _print_probes(rows[:1], RewardMapping(0.01, 0.1, 5.0, 1.0), 1000, None)
+    _print_probes(rows[:1], band, 1000, None, 0.95)
     assert "warning: demo mean state is rewarded" in capsys.readouterr().out
+
+
+def test_calibrate_warns_when_the_band_pays_the_motion_run_backwards_like_the_demonstrations(capsys):
+    from rllib_moeguide.calibration import BACKWARDS_PROBE, DIRECTION_BLIND_SHARE
+    from rllib_moeguide.rewards import RewardMapping
+    from rllib_moeguide.tools.calibrate import _print_probes
+
+    def backwards(pay):  # rewarded, and "holding" it would pay more than enough to warn about a pose
+        return {"name": BACKWARDS_PROBE, "n": 100, "loss_p50": 0.05, "reward_mean": pay, "rewarded": 0.9}
+
+    band, held_out_pay = RewardMapping(0.01, 0.1, 5.0, 1.0), 0.96
+    for row in (backwards(0.95), dict(backwards(0.95), pose_episode_r_sim=950.0)):
+        _print_probes([row], band, 1000, 3388.7, held_out_pay)
+        (warning,) = [line for line in capsys.readouterr().out.splitlines() if line.startswith("warning:")]
+        assert "pays the demonstrated motion run backwards 99% of what it pays held-out demonstration" in warning
+        assert "R_sim does not tell the motion's direction" in warning and "holding it" not in warning
+    _print_probes([backwards(0.9 * DIRECTION_BLIND_SHARE * held_out_pay)], band, 1000, 3388.7, held_out_pay)
+    assert "warning:" not in capsys.readouterr().out  # below the share: a band that knows the direction
 
 
 def test_calibrate_rejects_bad_arguments(tmp_path):

@@ -59,6 +59,16 @@ class _SpeedLoss:
         return np.abs(speed - self.wants_speed)
 
 
+class _VelocityLoss:
+    """The loss a known function of how far the maze ball's velocity (features 2-3) is from a wanted one."""
+
+    def __init__(self, wants):
+        self.wants = np.asarray(wants, np.float64)
+
+    def loss(self, states):
+        return np.linalg.norm(np.asarray(states, np.float64)[:, 2:4] - self.wants, axis=1)
+
+
 def test_the_band_says_what_a_held_pose_earns_against_the_demonstrations():
     from rllib_moeguide.calibration import suggest_thresholds
 
@@ -71,11 +81,11 @@ def test_the_band_says_what_a_held_pose_earns_against_the_demonstrations():
     env = "rllib_moeguide/PointMaze_UMaze-v0"
     for model, held_pose_pays_as_much in ((_SpeedLoss(1.0), False), (_SpeedLoss(0.0), True)):
         calibration = suggest_thresholds(model.loss(moving), model.loss(random_states), steepness=5)
-        said = pieces._held_still_pay(model, calibration, 5.0, demos, moving, random_states, env)
+        said = pieces._band_pays(model, calibration, 5.0, demos, moving, random_states, env)
         assert said.startswith("the band pays per state (mean R_sim / scale): held-out demo ")
         assert ("a held pose earns as much as the demonstrations" in said) is held_pose_pays_as_much
     # A speed-seeking band pays the held poses (speed 0) nothing; held-out demo states in full.
-    said = pieces._held_still_pay(
+    said = pieces._band_pays(
         _SpeedLoss(1.0),
         suggest_thresholds(np.zeros(10), np.ones(10), steepness=5),
         5.0,
@@ -85,7 +95,13 @@ def test_the_band_says_what_a_held_pose_earns_against_the_demonstrations():
         env,
     )
     assert "held-out demo 1.00" in said and "held still (velocities zeroed) 0.00" in said
+    # It asks for speed, not direction: the motion run backwards is paid in full, and the line says so.
+    assert "run backwards (velocities negated) 1.00" in said and "does not tell the demonstrated direction" in said
+    # A band that wants the demonstrated velocity itself pays the motion run backwards nothing: no such warning.
+    wants = _VelocityLoss([0.6, 0.8])
+    calibration = suggest_thresholds(wants.loss(moving), wants.loss(random_states), steepness=5)
+    said = pieces._band_pays(wants, calibration, 5.0, demos, moving, random_states, env)
+    assert "held-out demo 1.00" in said and "run backwards (velocities negated) 0.0" in said
+    assert "direction" not in said
     # An env whose velocity features we cannot tell: nothing to say.
-    assert (
-        pieces._held_still_pay(_SpeedLoss(1.0), calibration, 5.0, demos, moving, random_states, "CartPole-v1") is None
-    )
+    assert pieces._band_pays(_SpeedLoss(1.0), calibration, 5.0, demos, moving, random_states, "CartPole-v1") is None

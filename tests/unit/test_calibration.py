@@ -98,15 +98,18 @@ def test_empty_set_is_an_error():
         roc_auc([], [1.0])
 
 
-def test_probe_states_are_the_demos_mean_and_their_poses_held_still():
-    from rllib_moeguide.calibration import probe_states
+def test_probe_states_are_the_demos_mean_and_their_poses_held_still_and_run_backwards():
+    from rllib_moeguide.calibration import BACKWARDS_PROBE, STILL_PROBE, probe_states
 
     demos = np.arange(24, dtype=np.float32).reshape(6, 4)
     probes = probe_states(demos, velocities=slice(2, 4))
     np.testing.assert_allclose(probes["demo mean state"], demos.mean(axis=0, keepdims=True))
-    still = probes["demo poses, velocities zeroed"]
+    still, backwards = probes[STILL_PROBE], probes[BACKWARDS_PROBE]
     np.testing.assert_array_equal(still[:, :2], demos[:, :2])
     np.testing.assert_array_equal(still[:, 2:], 0.0)
+    np.testing.assert_array_equal(backwards[:, :2], demos[:, :2])
+    np.testing.assert_array_equal(backwards[:, 2:], -demos[:, 2:])
+    assert demos[0, 2] == 2.0  # the demonstrations themselves untouched
     assert list(probe_states(demos)) == ["demo mean state"]  # no velocity features known: no held poses
 
 
