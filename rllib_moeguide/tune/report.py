@@ -204,17 +204,18 @@ def collect_episodes(experiment_dir: str, records: dict | None = None):
     import pandas as pd
 
     records_of = all_records(experiment_dir) if records is None else records
+    meta_keys = ("trial", "env", "method", "setting", "seed")
     frames = []
     for trial_dir in trial_dirs(experiment_dir):
         meta = trial_meta(trial_dir)
         records = records_of.get(trial_dir) if meta else None
         if records:
             frame = pd.DataFrame(records)
-            for i, (key, value) in enumerate((k, meta[k]) for k in ("trial", "env", "method", "setting", "seed")):
-                frame.insert(i, key, value)
-            frame.insert(5, "episode", np.arange(1, len(frame) + 1))
+            for i, key in enumerate(meta_keys):
+                frame.insert(i, key, meta[key])
+            frame.insert(len(meta_keys), "episode", np.arange(1, len(frame) + 1))
             frames.append(frame)
-    columns = ["trial", "env", "method", "setting", "seed", "episode", *EPISODE_COLUMNS]
+    columns = [*meta_keys, "episode", *EPISODE_COLUMNS]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame(columns=columns)
 
 
