@@ -155,11 +155,13 @@ def judge(rows: pd.DataFrame, arm: str, other: str) -> str | None:
 
 
 def table_for(env: str, rows: pd.DataFrame) -> list[str]:
+    """``env``'s table with its per-trial CSVs and learning-curve figure linked as from bench/ablations/."""
     lines = [
         f"**{env}**",
         "",
-        "| arm | one change | tests | paper at 1M | ours at 100k | Σ R_sim per episode | vs ER-only | vs default |",
-        "|---|---|---|---|---:|---:|---|---|",
+        "| arm | one change | tests | paper at 1M | ours at 100k | Σ R_sim per episode | vs ER-only | vs default "
+        "| per trial |",
+        "|---|---|---|---|---:|---:|---|---|---|",
     ]
     for arm in ARMS[env]:
         mine = rows[rows["row"] == arm.label] if len(rows) else rows
@@ -171,11 +173,15 @@ def table_for(env: str, rows: pd.DataFrame) -> list[str]:
         against_er = judge(rows, arm.label, ER) if arm.label != ER else None
         against_default = judge(rows, arm.label, DEFAULT) if arm.label not in (ER, DEFAULT) else None
         kept = None if against_default is None else ("lost" if against_default == "behind" else "kept")
+        sources = sorted(set(mine["source"])) if n else []
+        per_trial = ", ".join(f"[{name}](../{name}/final_per_trial.csv)" for name in sources) or "–"
         lines.append(
             f"| {arm.label} | {arm.change} | {arm.hypothesis or '—'} | {arm.paper} | {ours} | {r_sim} | "
             f"{against_er or ('—' if arm.label == ER else 'waits for 3 seeds')} | "
-            f"{kept or ('—' if arm.label in (ER, DEFAULT) else 'waits for 3 seeds')} |"
+            f"{kept or ('—' if arm.label in (ER, DEFAULT) else 'waits for 3 seeds')} | {per_trial} |"
         )
+    figure = f"learning_curves_{key(env)}.png"
+    lines += ["", f"Learning curves (each arm, mean ± std over seeds 0–2): [{figure}](../ablations/{figure})"]
     return lines
 
 
@@ -302,7 +308,7 @@ def main() -> int:
         "default arm kept unless behind by that much. Paper: last 100 episodes at 1M, 5 seeds, its own experts. "
         "Per-trial figures: `bench/ablations_<env>/final_per_trial.csv`; curves: "
         "`bench/ablations/learning_curves_<env>.png`."
-        "\n\n" + table
+        "\n\n" + table.replace("](../", "](")  # write_section's links are written for bench/
     )
     write_section("ablations", body)
     if args.readme:

@@ -410,6 +410,7 @@ def _ablation_rows(values: dict):
                 "seed": s,
                 "final_extrinsic": v,
                 "final_intrinsic": 100.0 if arm != "ER-only" else None,
+                "source": "reduced_halfcheetah" if arm in ("ER-only", "MoE-GUIDE") else "ablations_halfcheetah",
             }
             for arm, (env, per_seed) in values.items()
             for s, v in enumerate(per_seed)
@@ -429,14 +430,21 @@ def test_ablation_table_gives_both_pre_registered_verdicts_and_waits_for_three_s
             "ER+RND": (env, [4000, 4100]),
         }
     )  # two seeds in: no verdict yet
-    lines = {line.split(" | ")[0][2:]: line for line in ablations.table_for(env, rows) if line.startswith("| ")}
-    assert lines["MoE-GUIDE, 1 demonstration"].endswith("| 5050.0 ± 100.0 | 100.0 ± 0.0 | ahead | kept |")
-    assert lines["MoE-GUIDE, gap 25"].endswith("| within | lost |")
+    table = ablations.table_for(env, rows)
+    lines = {line.split(" | ")[0][2:]: line for line in table if line.startswith("| ")}
+    own, reference = "[ablations_halfcheetah](../ablations_halfcheetah/final_per_trial.csv)", "reduced_halfcheetah"
+    assert lines["MoE-GUIDE, 1 demonstration"].endswith(f"| 5050.0 ± 100.0 | 100.0 ± 0.0 | ahead | kept | {own} |")
+    assert lines["MoE-GUIDE, gap 25"].endswith(f"| within | lost | {own} |")
     assert "4050.0 ± 70.7 (n=2)" in lines["ER+RND"] and lines["ER+RND"].endswith(
-        "| waits for 3 seeds | waits for 3 seeds |"
+        f"| waits for 3 seeds | waits for 3 seeds | {own} |"
     )
     assert "| – (its RND bonus: 100.0 ± 0.0) |" in lines["ER+RND"]  # not shown as a similarity reward
-    assert "| not run yet |" in lines["ER+ICM"] and lines["MoE-GUIDE"].endswith("| ahead | — |")
+    assert "| not run yet |" in lines["ER+ICM"] and lines["ER+ICM"].endswith("| – |")  # no trial, no link
+    assert lines["MoE-GUIDE"].endswith(f"| ahead | — | [{reference}](../{reference}/final_per_trial.csv) |")
+    assert table[-1] == (
+        "Learning curves (each arm, mean ± std over seeds 0–2): "
+        "[learning_curves_halfcheetah.png](../ablations/learning_curves_halfcheetah.png)"
+    )
 
 
 def test_ablation_hypotheses_hold_fail_or_wait_by_the_pre_registered_rules():
