@@ -480,3 +480,41 @@ def test_ablation_hypotheses_hold_fail_or_wait_by_the_pre_registered_rules():
     assert ": fails; HalfCheetah holds, Swimmer fails (" in by["H1"]
     assert ": holds (" in by["H5"] and "HalfCheetah MoE-GUIDE vs ER+RND: ahead" in by["H5"]
     assert ": fails (" in by["H6"] and "HalfCheetah MoE-GUIDE vs MoE-GUIDE, paper thresholds: behind" in by["H6"]
+
+
+def test_learning_curves_draw_every_arm_in_its_own_style_past_ten_arms(tmp_path, monkeypatch):
+    """HalfCheetah's ablation figure has 11 arms: the 11th (ER+ICM) was once drawn in the 1st's (ER-only's) colour."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import pandas as pd
+    from matplotlib.colors import to_hex
+    from matplotlib.figure import Figure
+
+    reduced_table = _bench_module("reduced_table")
+    arms = [f"arm {i}" for i in range(12)]
+    episodes = pd.DataFrame(
+        [
+            {"method": arm, "trial": f"{arm} seed0", "env_steps": step, "return": float(i)}
+            for i, arm in enumerate(arms)
+            for step in range(1000, 10_001, 1000)
+        ]
+    )
+    drawn = []
+    monkeypatch.setattr(Figure, "savefig", lambda fig, *args, **kwargs: drawn.append(fig))
+    reduced_table.plot_arms(
+        {"Swimmer-v5": episodes},
+        "return",
+        str(tmp_path / "curves.png"),
+        envs=["Swimmer-v5"],
+        arms=arms,
+        ylabel="return",
+        title="t",
+        budget=10_000,
+    )
+    (ax,) = drawn[0].axes
+    styles = [(to_hex(line.get_color()), line.get_linestyle()) for line in ax.get_lines()]  # "C10" is "C0"
+    assert len(styles) == 12 and len(set(styles)) == 12, styles
+    legend = ax.get_legend()
+    assert [text.get_text() for text in legend.get_texts()] == arms
+    assert [(to_hex(h.get_color()), h.get_linestyle()) for h in legend.legend_handles] == styles  # which is which
