@@ -223,16 +223,6 @@ def plot(curves: dict, path: str) -> None:
     )
 
 
-#: Line styles past matplotlib's 10 cycle colours (C0-C9), so that an 11th arm is not drawn as the 1st; "--" is the
-#: dashed reference level's.
-ARM_LINESTYLES = ("-", "-.", ":")
-
-
-def arm_style(i: int) -> tuple[str, str]:
-    """The ``i``-th arm's (colour, line style): distinct for the first 30 arms."""
-    return f"C{i % 10}", ARM_LINESTYLES[(i // 10) % len(ARM_LINESTYLES)]
-
-
 def plot_arms(
     curves: dict,
     column: str,
@@ -254,6 +244,8 @@ def plot_arms(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from rllib_moeguide.tune.report import row_style
+
     envs = [env for env in envs if env in curves and len(curves[env])]
     if not envs:
         return
@@ -269,7 +261,7 @@ def plot_arms(
             with warnings.catch_warnings():  # grid points before any trial's first episode: NaN, said once here
                 warnings.simplefilter("ignore", RuntimeWarning)
                 mean, std = np.nanmean(values, axis=0), np.nanstd(values, axis=0)
-            color, linestyle = arm_style(i)
+            color, linestyle = row_style(i)
             ax.plot(grid, mean, color=color, linestyle=linestyle, label=f"{arm} (n={len(values)})")
             ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.2)
             level = reference(env, arm) if reference else None

@@ -56,6 +56,7 @@ from rllib_moeguide.tune.episodes import read_episodes, records_from_results
 logger = logging.getLogger(__name__)
 
 __all__ = [
+    "row_style",
     "collect_curves",
     "collect_episodes",
     "final_per_trial",
@@ -502,6 +503,16 @@ def env_steps_reached(results: Iterable[dict]) -> float | None:
     return max(steps, default=None)
 
 
+#: Line styles past matplotlib's 10 cycle colours (C0-C9), so that an 11th row is not drawn as the 1st ("--" is left
+#: for dashed reference levels).
+ROW_LINESTYLES = ("-", "-.", ":")
+
+
+def row_style(i: int) -> tuple[str, str]:
+    """The ``i``-th row's (colour, line style) in every figure of a report: distinct for the first 30 rows."""
+    return f"C{i % 10}", ROW_LINESTYLES[(i // 10) % len(ROW_LINESTYLES)]
+
+
 def _row_name(method: str, setting: str) -> str:
     return f"{method} ({setting})" if setting else method
 
@@ -601,13 +612,16 @@ def _plot(curves, episodes, path: str, curve_episodes: int) -> None:
         for s in series:
             if s[0] == env:
                 rows.setdefault((s[1], s[2]), []).append(s)
-        for (method, setting), trials in sorted(rows.items()):
+        for i, ((method, setting), trials) in enumerate(sorted(rows.items())):
             horizon = min(t[4].max() for t in trials)
             grid = np.linspace(min(t[4].min() for t in trials), horizon, 50)
             ys = np.array([np.interp(grid, t[4], t[5]) for t in trials])
             mean, std = ys.mean(axis=0), ys.std(axis=0)
-            ax.plot(grid, mean, label=f"{_row_name(method, setting)} (n={len(trials)})")
-            ax.fill_between(grid, mean - std, mean + std, alpha=0.2)
+            color, linestyle = row_style(i)
+            ax.plot(
+                grid, mean, color=color, linestyle=linestyle, label=f"{_row_name(method, setting)} (n={len(trials)})"
+            )
+            ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.2)
         ax.set_title(env)
         ax.set_xlabel("env steps")
         what = (

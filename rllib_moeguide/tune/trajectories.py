@@ -93,9 +93,10 @@ def maze_trajectories(experiment_dir: str, per_trial, out_path: str) -> str | No
     from matplotlib.patches import Circle, Rectangle
 
     from rllib_moeguide.demos import load_demos
+    from rllib_moeguide.tune.report import row_style
 
     rows = list(dict.fromkeys(per_trial["row"]))
-    colours = {row: f"C{i}" for i, row in enumerate(rows)}
+    styles = {row: row_style(i) for i, row in enumerate(rows)}
     fig, axes = plt.subplots(1, len(mazes), figsize=(4.6 * len(mazes), 4.6), squeeze=False)
     for ax, env_id in zip(axes[0], mazes):
         layout, start, goal, _ = maze_spec(MAZE_ENVS[env_id])
@@ -115,8 +116,9 @@ def maze_trajectories(experiment_dir: str, per_trial, out_path: str) -> str | No
             demos_spec = demos_spec or sections.get("moe_guide", {}).get("demos")
             path = paths.get(trial["trial"])
             if path is not None:
-                ax.plot(path[:, 0], path[:, 1], color=colours[trial["row"]], linewidth=1.4, alpha=0.85, zorder=3)
-                ax.plot(path[-1, 0], path[-1, 1], "o", color=colours[trial["row"]], markersize=4, zorder=3)
+                color, linestyle = styles[trial["row"]]
+                ax.plot(path[:, 0], path[:, 1], color=color, linestyle=linestyle, linewidth=1.4, alpha=0.85, zorder=3)
+                ax.plot(path[-1, 0], path[-1, 1], "o", color=color, markersize=4, zorder=3)
         if demos_spec:
             demos = load_demos(demos_spec)
             for i in range(min(3, demos.num_episodes)):
@@ -132,7 +134,9 @@ def maze_trajectories(experiment_dir: str, per_trial, out_path: str) -> str | No
                 )
         for row in dict.fromkeys(trials["row"]):
             n = int((trials["row"] == row).sum())
-            ax.plot([], [], color=colours[row], label=f"{row} (final policy, {n} seed{'s' if n > 1 else ''})")
+            color, linestyle = styles[row]
+            label = f"{row} (final policy, {n} seed{'s' if n > 1 else ''})"
+            ax.plot([], [], color=color, linestyle=linestyle, label=label)
         height, width = len(layout), len(layout[0])
         ax.set_xlim(-width / 2, width / 2)
         ax.set_ylim(-height / 2, height / 2)
