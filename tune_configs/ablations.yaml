@@ -29,7 +29,11 @@
 # Reference arms, NOT rerun unless the training code has changed since they ran: "ER-only" and "MoE-GUIDE" of the
 # reduced table (HalfCheetah: bench/reduced_halfcheetah; Swimmer: MoE-GUIDE bench/reduced_swimmer, ER-only
 # bench/repro_swimmer_100k), same settings and seeds as below. bench/RESULTS.md ("Ablations: pre-registration") says
-# how that was checked.
+# how that was checked: Swimmer's ER-only did differ, so it was rerun with the arms' code (its records are in
+# bench/ablations_swimmer).
+#
+# Results (all 42 trials, 2026-12-21 to 12-24): the README's "Ablations" table, bench/ablations/README.md (the
+# verdicts as each chunk landed and the diagnoses), docs/demonstrations.md ("Will my demonstrations help?").
 #
 # Run env by env and arm by arm, each chunk into its own output (resumable across sessions with --resume):
 #   python -m rllib_moeguide.tune --config tune_configs/ablations.yaml --env HalfCheetah-v5 \
