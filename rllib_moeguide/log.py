@@ -10,6 +10,9 @@ messages on the current ``sys.stdout``, level INFO, not propagated to the root l
     logging.getLogger("rllib_moeguide").handlers.clear()               # and propagate=True: your own handlers
 
 The command-line tools' own output (tables, summaries, "written to ...") stays on stdout through ``print``.
+
+MuJoCo prints its warnings itself and appends them to a MUJOCO_LOG.TXT in the working directory; the tools call
+:func:`quiet_mujoco`, which sends them to the ``mujoco`` logger instead (without those about Gymnasium's model files).
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from __future__ import annotations
 import logging
 import sys
 
-__all__ = ["PACKAGE_LOGGER", "get_logger"]
+__all__ = ["PACKAGE_LOGGER", "get_logger", "quiet_mujoco"]
 
 PACKAGE_LOGGER = "rllib_moeguide"
 
@@ -56,3 +59,26 @@ def get_logger(name: str) -> logging.Logger:
     """The logger of module ``name`` (a child of ``rllib_moeguide``), with the package's handler set up."""
     _configure()
     return logging.getLogger(name if name.startswith(PACKAGE_LOGGER) else f"{PACKAGE_LOGGER}.{name}")
+
+
+#: MuJoCo's warnings about the model files Gymnasium ships (each HalfCheetah-v5 built prints the first and appends it
+#: to a MUJOCO_LOG.TXT in the working directory): about Gymnasium's XML, nothing a user of ours can change.
+_MUJOCO_ROUTINE = ("compiler attribute 'settotalmass' is deprecated",)
+
+
+def _mujoco_warning(message: str) -> None:
+    if not any(text in message for text in _MUJOCO_ROUTINE):
+        logging.getLogger("mujoco").warning("MuJoCo: %s", message)
+
+
+def quiet_mujoco() -> None:
+    """MuJoCo's warnings through Python's logging (logger ``mujoco``, WARNING) instead of its own printing and its
+    MUJOCO_LOG.TXT in the working directory, without those about Gymnasium's model files (idempotent; a no-op
+    without MuJoCo installed). Process-wide: the command-line tools call it, a library import does not."""
+    import importlib.util
+
+    if importlib.util.find_spec("mujoco") is None:
+        return
+    import mujoco
+
+    mujoco.set_mju_user_warning(_mujoco_warning)

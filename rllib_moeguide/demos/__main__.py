@@ -32,6 +32,7 @@ from rllib_moeguide.demos.generate import rollout
 from rllib_moeguide.demos.io import DEMO_EXTENSIONS, load_demos, read_provenance
 from rllib_moeguide.demos.oscillator import SWIMMER_OSCILLATOR, OpenLoopOscillator
 from rllib_moeguide.demos.shipped import shipped_oscillator_params
+from rllib_moeguide.log import quiet_mujoco
 
 SOURCES_HELP = (
     "open-loop (the shipped oscillator parameters for the env), open-loop:PARAMS.json (parameters from `search`), "
@@ -106,6 +107,7 @@ def _error(message: str) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    quiet_mujoco()  # MuJoCo's warnings through logging: no MUJOCO_LOG.TXT in the user's directory
     try:
         if args.command == "generate":
             return _generate(args, argv)

@@ -6,6 +6,10 @@ gputil for GPU system monitoring." and "Checkpoint successfully created at: ..."
 and checkpoint, and RLlib-internal deprecation notices that a user cannot act on. Our own
 progress lines, Tune's status table, warnings about the user's setup and every error stay.
 
+MuJoCo prints its own warnings and appends them to a MUJOCO_LOG.TXT in the working directory:
+each HalfCheetah-v5 built said that Gymnasium's model file uses a deprecated attribute.
+:func:`quiet_mujoco` sends MuJoCo's warnings through Python's logging instead, without that one.
+
 :func:`quiet_libraries` filters those records at the loggers that emit them (so it works
 before or after Ray configures its handlers) and sets :data:`QUIET_ENV`, which the Tune
 trainable reads in each trial process (:mod:`rllib_moeguide.tune.trial`). Nothing here
@@ -18,7 +22,9 @@ import logging
 import os
 import warnings
 
-__all__ = ["quiet_libraries", "QUIET_ENV", "quiet_requested"]
+from rllib_moeguide.log import quiet_mujoco
+
+__all__ = ["quiet_libraries", "quiet_mujoco", "QUIET_ENV", "quiet_requested"]
 
 #: Set to "1" by :func:`quiet_libraries`; trial processes (which inherit it) quiet themselves.
 QUIET_ENV = "RLLIB_MOEGUIDE_QUIET"
@@ -52,8 +58,10 @@ def quiet_requested() -> bool:
 
 
 def quiet_libraries() -> None:
-    """Drop the routine messages of Ray, Tune and RLlib in this process and in the processes it starts (idempotent)."""
+    """Drop the routine messages of Ray, Tune, RLlib and MuJoCo in this process and in the processes it starts
+    (idempotent)."""
     os.environ[QUIET_ENV] = "1"
+    quiet_mujoco()
     for name, texts in _ROUTINE.items():
         logger = logging.getLogger(name)
         if not any(isinstance(f, _DropRoutine) for f in logger.filters):

@@ -45,6 +45,7 @@ from rllib_moeguide.calibration import (
 from rllib_moeguide.checks import is_number
 from rllib_moeguide.demos import load_demos, read_provenance, rollout
 from rllib_moeguide.envs.observations import feature_indices, observation_names
+from rllib_moeguide.log import quiet_mujoco
 from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import MixtureOfAutoencoders, SimilarityModel
 
@@ -299,6 +300,7 @@ def _print_separation(held_out_losses, other_losses: dict, calibration, dominant
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    quiet_mujoco()  # MuJoCo's warnings through logging: no MUJOCO_LOG.TXT in the user's directory
     try:
         demos, held_out, model = _prepared(args)
     except (ValueError, FileNotFoundError) as err:

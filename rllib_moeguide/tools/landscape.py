@@ -22,6 +22,7 @@ import numpy as np
 
 from rllib_moeguide.calibration import REWARDED_SHARE, RandomPolicy
 from rllib_moeguide.demos import load_demos, rollout
+from rllib_moeguide.log import quiet_mujoco
 from rllib_moeguide.rewards import MAPPING_KINDS, RewardMapping
 from rllib_moeguide.similarity import SimilarityModel
 
@@ -73,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    quiet_mujoco()  # MuJoCo's warnings through logging: no MUJOCO_LOG.TXT in the user's directory
     try:
         if args.episodes < 1:
             raise ValueError(f"--episodes must be >= 1, got {args.episodes}")

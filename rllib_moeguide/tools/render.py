@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from rllib_moeguide.log import quiet_mujoco
 from rllib_moeguide.rllib.damaged import DamagedCheckpointError, newest_usable_checkpoint
 
 __all__ = ["main", "Source", "resolve_source", "render_source", "choose_gl_backend", "RenderError"]
@@ -418,6 +419,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    quiet_mujoco()  # MuJoCo's warnings through logging: no MUJOCO_LOG.TXT in the user's directory
 
     def fail(message: str) -> int:
         print(f"error: {message}", file=sys.stderr)
