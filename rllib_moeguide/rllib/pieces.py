@@ -207,8 +207,9 @@ def _band_pays(
     if held_out_pay > 0 and backwards_pay >= DIRECTION_BLIND_SHARE * held_out_pay:
         said += (
             f" -- the motion run backwards earns {backwards_pay / held_out_pay:.0%} of what the demonstrations earn: "
-            "R_sim does not tell the demonstrated direction (no velocities observed, or too few states); the "
-            "extrinsic reward has to (on HalfCheetah such bands lost the default's lead, bench/ablations)"
+            "R_sim does not tell the demonstrated direction (typical when the velocities are unobserved, the states "
+            "few, or the loss carried by positions, as in a maze); the extrinsic reward has to (on HalfCheetah such "
+            "bands lost the default's lead, bench/ablations)"
         )
     return said
 

@@ -200,8 +200,9 @@ def _print_probes(
                     f"warning: {row['name']}: the band pays the demonstrated motion run backwards "
                     f"{row['reward_mean'] / held_out_pay:.0%} of what it pays held-out demonstration states "
                     f"(warned from {DIRECTION_BLIND_SHARE:.0%}), so R_sim does not tell the motion's direction -- "
-                    "typical of demonstrations without their velocities or with very few states; the extrinsic "
-                    "reward alone has to (on HalfCheetah such bands lost the default's lead: bench/ablations)."
+                    "typical of demonstrations without their velocities or with very few states, or of states "
+                    "whose loss the positions carry (a maze); the extrinsic reward alone has to (on HalfCheetah such "
+                    "bands lost the default's lead: bench/ablations)."
                 )
             continue
         if row["rewarded"] <= 0:
