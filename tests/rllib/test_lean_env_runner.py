@@ -231,3 +231,28 @@ def test_remote_env_runners_are_lean_and_train(ray_session):
         assert result["num_episodes_lifetime"] == 1 and np.isfinite(result["episode_return_mean"])
     finally:
         algo.stop()
+
+
+def test_a_sweeps_runner_builds_halfcheetah_without_mujocos_log_file(ray_session, tmp_path, monkeypatch):
+    """In a quiet sweep (rllib_moeguide.rllib.quiet.QUIET_ENV, inherited by every Ray worker) the runner sends MuJoCo's
+    warnings through logging before it builds its env: a remote runner once wrote Gymnasium's half_cheetah.xml
+    deprecation to a MUJOCO_LOG.TXT in its working directory and printed it through the driver's console."""
+    import mujoco
+
+    from rllib_moeguide import log
+    from rllib_moeguide.rllib.quiet import QUIET_ENV
+
+    from .conftest import _tiny_sac
+
+    before = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(None)  # MuJoCo's own printing and log file, as in a fresh worker
+    monkeypatch.setenv(QUIET_ENV, "1")
+    monkeypatch.chdir(tmp_path)
+    algo = _tiny_sac("HalfCheetah-v5", {"max_episode_steps": 10}, {"method": "er"}).build_algo()
+    try:
+        assert type(runner_of(algo)) is LeanSingleAgentEnvRunner
+        assert mujoco.get_mju_user_warning() is log._mujoco_warning
+        assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+    finally:
+        algo.stop()
+        mujoco.set_mju_user_warning(before)

@@ -76,6 +76,7 @@ from ray.rllib.utils.spaces.space_utils import unbatch
 
 from rllib_moeguide.rllib.fast.connectors import LeanEnvToModulePipeline, LeanModuleToEnvPipeline
 from rllib_moeguide.rllib.fast.deferred_metrics import DeferredMetrics
+from rllib_moeguide.rllib.quiet import quiet_mujoco, quiet_requested
 
 LEAN_PIPELINES = (LeanEnvToModulePipeline, LeanModuleToEnvPipeline)
 
@@ -100,6 +101,8 @@ class LeanSingleAgentEnvRunner(SingleAgentEnvRunner):
     """RLlib's ``SingleAgentEnvRunner`` with its per-call metrics buffered until ``get_metrics()`` (same episodes)."""
 
     def __init__(self, *, config, **kwargs) -> None:
+        if quiet_requested():  # a sweep's remote runner, in its own process: MuJoCo's warnings as the trial has them
+            quiet_mujoco()
         super().__init__(config=config, **kwargs)
         self._deferred = DeferredMetrics()
         self._unreported_env_steps = 0
