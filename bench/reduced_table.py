@@ -244,7 +244,7 @@ def plot_arms(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from rllib_moeguide.tune.report import row_style
+    from rllib_moeguide.tune.styles import row_style
 
     envs = [env for env in envs if env in curves and len(curves[env])]
     if not envs:

@@ -52,11 +52,11 @@ import numpy as np
 
 from rllib_moeguide.tune.episodes import COLUMNS as EPISODE_COLUMNS
 from rllib_moeguide.tune.episodes import read_episodes, records_from_results
+from rllib_moeguide.tune.styles import row_style
 
 logger = logging.getLogger(__name__)
 
 __all__ = [
-    "row_style",
     "collect_curves",
     "collect_episodes",
     "final_per_trial",
@@ -501,16 +501,6 @@ def env_steps_reached(results: Iterable[dict]) -> float | None:
     """
     steps = [s for s in (result_value(result, _ENV_STEPS_KEY) for result in results) if s is not None]
     return max(steps, default=None)
-
-
-#: Line styles past matplotlib's 10 cycle colours (C0-C9), so that an 11th row is not drawn as the 1st ("--" is left
-#: for dashed reference levels).
-ROW_LINESTYLES = ("-", "-.", ":")
-
-
-def row_style(i: int) -> tuple[str, str]:
-    """The ``i``-th row's (colour, line style) in every figure of a report: distinct for the first 30 rows."""
-    return f"C{i % 10}", ROW_LINESTYLES[(i // 10) % len(ROW_LINESTYLES)]
 
 
 def _row_name(method: str, setting: str) -> str:

@@ -93,7 +93,7 @@ def maze_trajectories(experiment_dir: str, per_trial, out_path: str) -> str | No
     from matplotlib.patches import Circle, Rectangle
 
     from rllib_moeguide.demos import load_demos
-    from rllib_moeguide.tune.report import row_style
+    from rllib_moeguide.tune.styles import row_style
 
     rows = list(dict.fromkeys(per_trial["row"]))
     styles = {row: row_style(i) for i, row in enumerate(rows)}
