@@ -596,18 +596,20 @@ def _plot(curves, episodes, path: str, curve_episodes: int) -> None:
     envs = sorted({s[0] for s in series if s[0] is not None})
     if not envs:
         return  # no episode finished yet
+    # One style per row over the whole figure: a row that some env lacks does not shift the others' colours.
+    styles = {row: row_style(i) for i, row in enumerate(sorted({(s[1], s[2]) for s in series}))}
     fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.6), squeeze=False)
     for ax, env in zip(axes[0], envs):
         rows = {}
         for s in series:
             if s[0] == env:
                 rows.setdefault((s[1], s[2]), []).append(s)
-        for i, ((method, setting), trials) in enumerate(sorted(rows.items())):
+        for (method, setting), trials in sorted(rows.items()):
             horizon = min(t[4].max() for t in trials)
             grid = np.linspace(min(t[4].min() for t in trials), horizon, 50)
             ys = np.array([np.interp(grid, t[4], t[5]) for t in trials])
             mean, std = ys.mean(axis=0), ys.std(axis=0)
-            color, linestyle = row_style(i)
+            color, linestyle = styles[(method, setting)]
             ax.plot(
                 grid, mean, color=color, linestyle=linestyle, label=f"{_row_name(method, setting)} (n={len(trials)})"
             )
