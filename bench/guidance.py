@@ -96,17 +96,21 @@ def reference_rows(env_id: str, shared, demos, gap: int, names: list[str], rando
     """The rows that need no trained agent: the demonstrations (fitted, held out, held still, run backwards), a
     random policy."""
     from rllib_moeguide.calibration import BACKWARDS_PROBE, STILL_PROBE, RandomPolicy, probe_states, split_held_out
-    from rllib_moeguide.demos import rollout
+    from rllib_moeguide.demos import Demonstrations, rollout
     from rllib_moeguide.envs.reset import velocity_features
 
-    fitted, held_out = split_held_out(demos, gap)
+    # What the model scores: the states, or frame-stacked (each with its change over frame_offset env steps).
+    scored = Demonstrations(shared.episode_features(demos), demos.episode_lengths, source=demos.source)
+    d = demos.obs_dim
+    changes = slice(d, 2 * d) if shared.stacked else None
+    fitted, held_out = split_held_out(scored, gap)
     rows = [
         _row(f"demonstration: fitted states ({len(fitted)})", "", "", score(shared, fitted, names)),
         _row(f"demonstration: held-out states ({len(held_out)})", "", "", score(shared, held_out, names)),
     ]
     velocities = velocity_features(env_id)
-    if velocities is not None:
-        probes = probe_states(demos.states, velocities)
+    if velocities is not None or changes is not None:
+        probes = probe_states(scored.states, velocities, changes=changes)
         for name, states in (
             ("demonstration postures held still (velocities 0)", probes[STILL_PROBE]),
             ("demonstration postures run backwards (velocities negated)", probes[BACKWARDS_PROBE]),
@@ -119,7 +123,7 @@ def reference_rows(env_id: str, shared, demos, gap: int, names: list[str], rando
             "uniform-random policy",
             f"{random.returns.mean():.1f}",
             f"{np.mean(random.demos.episode_lengths):.0f}",
-            score(shared, random.demos.states, names),
+            score(shared, shared.episode_features(random.demos), names),
         )
     )
     print(rows[-1], flush=True)
@@ -289,14 +293,17 @@ def _env_section(band: tuple, scored: list, args) -> str:
     """One env's section: the mapping, the reference rows, a row per scored trial (each played and printed)."""
     from rllib_moeguide.demos import rollout
     from rllib_moeguide.demos.policy import CheckpointPolicy
+    from rllib_moeguide.demos.stacking import stacked_names
     from rllib_moeguide.envs.observations import observation_names
     from rllib_moeguide.intrinsic import SimilarityReward
 
     env_id, shared, demos, gap, num_guided, same, title = band
     names = observation_names(env_id, demos.obs_dim)
+    names = stacked_names(names) if shared.stacked else names
     m = shared.mapping
+    stacked = f", frame-stacked states (offset {shared.frame_offset})" if shared.stacked else ""
     print(
-        f"{title}: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, scale {m.scale:g}; "
+        f"{title}: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, scale {m.scale:g}{stacked}; "
         f"{num_guided} MoE-GUIDE trial(s), {same}",
         flush=True,
     )
@@ -311,13 +318,13 @@ def _env_section(band: tuple, scored: list, args) -> str:
                 f"{name} ({os.path.basename(checkpoint)})",
                 f"{run.returns.mean():.1f}",
                 f"{np.mean(run.demos.episode_lengths):.0f}",
-                score(similarity, run.demos.states, names),
+                score(similarity, similarity.episode_features(run.demos), names),
             )
         )
         print(lines[-1], flush=True)
     return (
         f"### {title}\n\nMapping: l_min {m.l_min:.4g}, l_max {m.l_max:.4g}, steepness {m.steepness:g}, "
-        f"scale {m.scale:g}; {num_guided} MoE-GUIDE trial(s), {same}.\n\n" + "\n".join(lines)
+        f"scale {m.scale:g}{stacked}; {num_guided} MoE-GUIDE trial(s), {same}.\n\n" + "\n".join(lines)
     )
 
 

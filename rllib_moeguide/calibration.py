@@ -188,7 +188,9 @@ DIRECTION_BLIND_SHARE = 0.5
 STILL_PROBE, BACKWARDS_PROBE = "demo poses, velocities zeroed", "demo poses, velocities negated"
 
 
-def probe_states(demo_states: np.ndarray, velocities: slice | None = None) -> dict[str, np.ndarray]:
+def probe_states(
+    demo_states: np.ndarray, velocities: slice | None = None, changes: slice | None = None
+) -> dict[str, np.ndarray]:
     """Degenerate states a guided agent could settle in instead of doing the task, built from the demonstrations.
 
     * ``"demo mean state"`` -- the average demonstration state (the centre of an oscillation: a mid-pose);
@@ -199,18 +201,23 @@ def probe_states(demo_states: np.ndarray, velocities: slice | None = None) -> di
       backwards. A band that pays these about as much as the demonstrations cannot tell the motion's direction
       (:data:`DIRECTION_BLIND_SHARE`), e.g. when the demonstrations never observed their velocities.
 
+    Frame-stacked states (:mod:`rllib_moeguide.demos.stacking`): ``changes`` names their change features
+    ``s_t - s_{t-k}``, zeroed with the velocities when held still and negated with them when run backwards; without
+    ``velocities`` the change features alone make both probes.
+
     A zero-action rollout in the env (:class:`ZeroPolicy`) is the fourth probe; it needs the env.
     """
     states = np.asarray(demo_states, dtype=np.float32)
     with warnings.catch_warnings():  # a feature no demonstration observes has no mean: NaN, as unobserved
         warnings.simplefilter("ignore", RuntimeWarning)
         probes = {"demo mean state": np.nanmean(states, axis=0, keepdims=True).astype(np.float32)}
-    if velocities is not None:
-        still = states.copy()
-        still[:, velocities] = 0.0
+    moving = [part for part in (velocities, changes) if part is not None]
+    if moving:
+        still, backwards = states.copy(), states.copy()
+        for part in moving:
+            still[:, part] = 0.0
+            backwards[:, part] *= -1.0
         probes[STILL_PROBE] = still
-        backwards = states.copy()
-        backwards[:, velocities] *= -1.0
         probes[BACKWARDS_PROBE] = backwards
     return probes
 

@@ -76,12 +76,17 @@ class Demonstrations:
         source: Where the states came from (file path or description), for messages.
         unobserved: Feature indices declared never observed (:meth:`hide`): NaN in every state, and
             allowed to be (an all-NaN feature is otherwise an error of the data).
+        frame_spacing: Env steps between two consecutive states of an episode: 1 for a file of every step (``.npz``,
+            Minari), the common step of a CSV/Parquet file's ``step`` column (a file recorded every 5th step: 5),
+            times the gap after :meth:`thin`; None when a file's step numbers are not evenly spaced. Frame stacking
+            (:mod:`rllib_moeguide.demos.stacking`) pairs states a multiple of it apart.
     """
 
     states: np.ndarray
     episode_lengths: np.ndarray
     source: str = "<array>"
     unobserved: tuple[int, ...] = ()
+    frame_spacing: int | None = 1
     _starts: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -191,7 +196,8 @@ class Demonstrations:
         width = self.obs_dim if drop_features is None else int(keep.size)
         lengths = np.array([len(ep) for ep in episodes], dtype=np.int64)
         states = np.concatenate(episodes) if episodes else np.zeros((0, width), np.float32)
-        return Demonstrations(states, lengths, source=self.source, unobserved=unobserved)
+        spacing = None if self.frame_spacing is None else self.frame_spacing * int(gap)
+        return Demonstrations(states, lengths, source=self.source, unobserved=unobserved, frame_spacing=spacing)
 
     def hide(self, features: Iterable[int] = (), fraction: float = 0.0, seed: int = 0) -> Demonstrations:
         """The same demonstrations as if recorded without some sensors: NaN where a feature was not observed.
@@ -229,7 +235,11 @@ class Demonstrations:
             for feature in np.setdiff1d(np.arange(self.obs_dim), hidden):
                 states[rng.choice(len(states), size=count, replace=False), feature] = np.nan
         return Demonstrations(
-            states, self.episode_lengths, source=self.source, unobserved=tuple(self.unobserved) + tuple(hidden.tolist())
+            states,
+            self.episode_lengths,
+            source=self.source,
+            unobserved=tuple(self.unobserved) + tuple(hidden.tolist()),
+            frame_spacing=self.frame_spacing,
         )
 
     # ---------------------------------------------------------------- output
@@ -409,8 +419,8 @@ def _read(path: str) -> Demonstrations:
     if os.path.getsize(path) == 0:
         raise DemoFormatError(f"{path}: file is empty")
     reader = {".npz": _read_npz, ".csv": _read_csv, ".parquet": _read_parquet}[ext]
-    states, lengths = reader(path)
-    return Demonstrations(states, lengths, source=path)
+    states, lengths, *spacing = reader(path)
+    return Demonstrations(states, lengths, source=path, frame_spacing=spacing[0] if spacing else 1)
 
 
 def _read_npz(path: str) -> tuple[np.ndarray, np.ndarray]:
@@ -563,7 +573,17 @@ def _frame_to_arrays(frame, path: str) -> tuple[np.ndarray, np.ndarray]:
     states = wide.astype(np.float32)
     _check_values(states, path)
     _, lengths = np.unique(frame["episode"].to_numpy(), return_counts=True)
-    return states, lengths.astype(np.int64)
+    return states, lengths.astype(np.int64), _step_spacing(frame["episode"].to_numpy(), frame["step"].to_numpy())
+
+
+def _step_spacing(episodes: np.ndarray, steps: np.ndarray) -> int | None:
+    """The env steps between consecutive rows of an episode, if the same throughout the file (1 for single-state
+    episodes only), else None."""
+    same = episodes[1:] == episodes[:-1]
+    gaps = np.unique(np.diff(steps.astype(np.int64))[same])
+    if gaps.size == 0:
+        return 1
+    return int(gaps[0]) if gaps.size == 1 else None
 
 
 def _feature_indices(features: Iterable[int], obs_dim: int, source: str, what: str = "drop_features") -> np.ndarray:

@@ -29,6 +29,8 @@ from collections.abc import Callable
 import numpy as np
 
 from rllib_moeguide.demos import Demonstrations, load_demos
+from rllib_moeguide.demos.aliasing import gap_aliasing
+from rllib_moeguide.demos.stacking import stack_demos
 from rllib_moeguide.intrinsic import RegionCounts, SimilarityReward
 from rllib_moeguide.log import get_logger
 from rllib_moeguide.rewards import BetaSchedule, RewardMapping
@@ -87,13 +89,14 @@ def build_regions(section, similarity: SimilarityReward | None) -> RegionCounts 
     std[list(similarity.model.unobserved_features)] = (
         np.inf
     )  # no scale known: a feature nobody observed shapes no region
+    d = similarity.obs_dim  # regions are of the state itself; a stacked model's first d inputs are the state
     return RegionCounts(
-        similarity.obs_dim,
+        d,
         bits=section.novelty_bits,
         power=section.novelty_power,
         seed=section.similarity_seed,
-        mean=normalizer.mean.numpy(),
-        std=std,
+        mean=normalizer.mean.numpy()[:d],
+        std=std[:d],
     )
 
 
@@ -115,14 +118,73 @@ def build_similarity_reward(section, demos: Demonstrations | None = None) -> Sim
         )
     else:
         demos = demos if demos is not None else load_section_demos(section)
-        kept = load_demos(demos, gap=section.gap)
+        scored = scored_demos(section, demos)
+        kept = load_demos(scored, gap=section.gap)
         settings = {"epochs": section.similarity_epochs, "lr": section.similarity_lr, "seed": section.similarity_seed}
-        make = lambda obs_dim: make_similarity_model(section, obs_dim)  # noqa: E731
-        if section.similarity_cache_dir is not None:
+        choice = resolved_model_size(section, scored, kept, settings) if section.auto_model_size else None
+        sizes = {} if choice is None else {"num_experts": choice.num_experts, "bottleneck": choice.bottleneck}
+        make = lambda obs_dim: make_similarity_model(section, obs_dim, **sizes)  # noqa: E731
+        if choice is not None and choice.model is not None:
+            model = choice.model  # the chosen candidate was fitted on exactly these states
+        elif section.similarity_cache_dir is not None:
             model = cached_fit(section.similarity_cache_dir, kept, make, settings)
         else:
             model = fit_similarity_model(make(kept.obs_dim), kept, **settings)
-    return SimilarityReward(model, build_mapping(section, model, demos))
+        if choice is not None:
+            model.fit_info["size_choice"] = choice.to_dict()  # the model's provenance, carried by checkpoints
+    try:
+        return SimilarityReward(model, build_mapping(section, model, demos), section.resolved_frame_offset())
+    except ValueError as err:  # a loaded model of plain states under frame_stack
+        raise ValueError(f"{type(section).__name__}.moe_guide(): {err}") from None
+
+
+def scored_demos(section, demos: Demonstrations) -> Demonstrations:
+    """What the model is fitted on and scores, at full rate: ``demos``, or frame-stacked when the section stacks."""
+    offset = section.resolved_frame_offset()
+    return demos if offset is None else stack_demos(demos, offset)
+
+
+def resolved_model_size(section, scored: Demonstrations, kept: Demonstrations, settings: dict):
+    """The :class:`~rllib_moeguide.similarity.sizing.SizeChoice` for ``num_experts`` / ``bottleneck`` ``"auto"``:
+    the smallest model within tolerance of the best loss on the held-out demonstration states (the ones the gap
+    skipped; with gap 1 a seeded 20 %, the candidates then fitted on the other 80 % and the chosen size refitted on
+    all). Each candidate is fitted with the run's fit settings, through the model cache when there is one."""
+    from rllib_moeguide.calibration import split_held_out, with_observed_features
+    from rllib_moeguide.similarity.sizing import choose_size
+
+    train_states, held_out = split_held_out(scored, section.gap, seed=section.similarity_seed)
+    held_out = with_observed_features(held_out, scored.unobserved)
+    if section.gap > 1:
+        train = kept
+    else:
+        train = Demonstrations(
+            train_states,
+            [len(train_states)],
+            source=f"{scored.source} (80 % to size the model)",
+            unobserved=scored.unobserved,
+        )
+
+    def fit(model: SimilarityModel) -> SimilarityModel:
+        if section.similarity_cache_dir is not None:
+            return cached_fit(section.similarity_cache_dir, train, lambda _: model, settings)
+        return fit_similarity_model(model, train, **settings)
+
+    logger.info(
+        f"MoE-GUIDE: sizing the similarity model on {train.summary()} by the loss of {len(held_out)} held-out states "
+        f"(num_experts {section.num_experts!r}, bottleneck {section.bottleneck!r}) ..."
+    )
+    choice = choose_size(
+        lambda n, b: make_similarity_model(section, scored.obs_dim, num_experts=n, bottleneck=b),
+        fit,
+        held_out,
+        num_experts=section.num_experts,
+        bottleneck=section.bottleneck,
+        width=scored.obs_dim,
+    )
+    if section.gap == 1:
+        choice.model = None  # fitted on 80 %: the run's model is fitted on all of them
+    logger.info(f"MoE-GUIDE: {choice.summary()}")
+    return choice
 
 
 def build_mapping(section, model: SimilarityModel, demos: Demonstrations | None = None) -> RewardMapping:
@@ -133,7 +195,8 @@ def build_mapping(section, model: SimilarityModel, demos: Demonstrations | None 
         from rllib_moeguide.demos import rollout
 
         demos = demos if demos is not None else load_section_demos(section)
-        _, held_out = split_held_out(demos, section.gap, seed=section.similarity_seed)
+        scored = scored_demos(section, demos)
+        _, held_out = split_held_out(scored, section.gap, seed=section.similarity_seed)
         held_out = with_observed_features(held_out, model.unobserved_features)
         env_id = section._pretrain_base_env or section.env
         others = rollout(
@@ -142,9 +205,10 @@ def build_mapping(section, model: SimilarityModel, demos: Demonstrations | None 
             episodes=section.calibration_episodes,
             seed=section.similarity_seed + 1,
         )
+        random_states = scored_demos(section, others.demos).states
         calibration = suggest_thresholds(
             model.loss(held_out),
-            model.loss(others.demos.states),
+            model.loss(random_states),
             min_quantile=section.auto_min_quantile,
             max_quantile=section.auto_max_quantile,
             steepness=section.steepness,
@@ -161,17 +225,38 @@ def build_mapping(section, model: SimilarityModel, demos: Demonstrations | None 
         if (warning := calibration.warning()) is not None:
             logger.warning(f"MoE-GUIDE: warning: {warning}")
         if (
-            pays := _band_pays(model, calibration, section.steepness, demos, held_out, others.demos.states, env_id)
+            pays := _band_pays(
+                model, calibration, section.steepness, scored, held_out, random_states, env_id, demos.obs_dim
+            )
         ) is not None:
             logger.info(f"MoE-GUIDE: {pays}")
+        if (
+            aliasing := gap_aliasing(
+                demos, section.gap, section.resolved_frame_offset(), velocities=_velocities(env_id)
+            )
+        ) is not None:
+            logger.warning(f"MoE-GUIDE: warning: {aliasing}")
     try:
         return RewardMapping(l_min, l_max, section.steepness, section.scale, section.mapping)
     except ValueError as err:
         raise ValueError(f"{type(section).__name__}.moe_guide(): {err}") from None
 
 
+def _velocities(env_id: str) -> slice | None:
+    from rllib_moeguide.envs.reset import velocity_features
+
+    return velocity_features(env_id)
+
+
 def _band_pays(
-    model, calibration, steepness: float, demos: Demonstrations, held_out, random_states, env_id: str
+    model,
+    calibration,
+    steepness: float,
+    demos: Demonstrations,
+    held_out,
+    random_states,
+    env_id: str,
+    state_dim: int | None = None,
 ) -> str | None:
     """What the calibrated band pays per state (mean R_sim / scale) for held-out demo states, random-policy states and
     the demonstrated poses held still (velocity features zeroed) and run backwards (negated); None where the env's
@@ -186,11 +271,12 @@ def _band_pays(
     from rllib_moeguide.envs.reset import velocity_features
 
     velocities = velocity_features(env_id)  # the calibration rollout has made this env already
-    if velocities is None:
+    stacked = state_dim is not None and demos.obs_dim == 2 * state_dim
+    if velocities is None and not stacked:
         return None
     band = RewardMapping(calibration.l_min, calibration.l_max, steepness=steepness, scale=1.0)
     pay = lambda states: float(np.mean(band(model.loss(states))))  # noqa: E731
-    probes = probe_states(demos.states, velocities)
+    probes = probe_states(demos.states, velocities, changes=slice(state_dim, 2 * state_dim) if stacked else None)
     held_out_pay = pay(held_out)
     still_pay, backwards_pay = pay(probes[STILL_PROBE]), pay(probes[BACKWARDS_PROBE])
     said = (
@@ -210,19 +296,22 @@ def _band_pays(
             "R_sim does not tell the demonstrated direction (typical when the velocities are unobserved, the states "
             "few, or the loss carried by positions, as in a maze); the extrinsic reward has to (on HalfCheetah such "
             "bands lost the default's lead, bench/ablations)"
+            + ("" if stacked else "; frame_stack=True scores each state with its change over frame_offset env steps")
         )
     return said
 
 
-def make_similarity_model(section, obs_dim: int) -> SimilarityModel:
-    """An unfitted model of the section's kind (``similarity_model``, a registered name) for ``obs_dim`` features."""
-    return SimilarityModel.named(section.similarity_model).from_settings(
-        obs_dim,
-        num_experts=section.num_experts,
-        bottleneck=section.bottleneck,
-        hidden=tuple(section.hidden),
-        normalize=section.normalize_states,
-    )
+def make_similarity_model(section, obs_dim: int, **sizes) -> SimilarityModel:
+    """An unfitted model of the section's kind (``similarity_model``, a registered name) for ``obs_dim`` features;
+    ``sizes`` (``num_experts`` / ``bottleneck``) replace the section's, e.g. its ``"auto"`` resolved."""
+    settings = {
+        "num_experts": section.num_experts,
+        "bottleneck": section.bottleneck,
+        "hidden": tuple(section.hidden),
+        "normalize": section.normalize_states,
+        **sizes,
+    }
+    return SimilarityModel.named(section.similarity_model).from_settings(obs_dim, **settings)
 
 
 def fit_similarity_model(

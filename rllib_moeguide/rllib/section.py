@@ -100,9 +100,27 @@ FIELDS: dict[str, Field] = {
         "registry_name of a SimilarityModel subclass of your own (import its module first; in a "
         "sweep file, list it under imports:)",
     ),
-    "num_experts": Field(2, "autoencoder experts of the mixture (paper: 1-4)"),
-    "bottleneck": Field(4, "code width of each expert (paper: 3-10)"),
+    "num_experts": Field(
+        2,
+        f"autoencoder experts of the mixture (paper: 1-4), or {AUTO!r}: the fewest within 10 % of the best loss on "
+        "the demonstration states the gap held out (rllib_moeguide.similarity.sizing; costs a fit per candidate)",
+    ),
+    "bottleneck": Field(
+        4, f"code width of each expert (paper: 3-10), or {AUTO!r}: the narrowest within 10 % of the best held-out loss"
+    ),
     "hidden": Field([32], "hidden layer widths of each encoder (the decoder mirrors them)"),
+    "frame_stack": Field(
+        False,
+        "score each state with its change over frame_offset env steps, (s_t, s_t - s_{t-k}) (the paper's appendix "
+        "remedy for demonstrations without velocities: a pose held still or run backwards is no longer paid as the "
+        "gait); the demonstrations pair each kept state with the frame k steps before it in its episode, the agent "
+        "with its own state k steps back (its first state while t < k). False: plain states (the paper's method)",
+    ),
+    "frame_offset": Field(
+        1,
+        "k of frame_stack, in env steps, independent of the gap (1: consecutive frames; a file recorded every g-th "
+        "step allows multiples of g)",
+    ),
     "normalize_states": Field(True, "standardise states with the demonstrations' mean/std before the loss"),
     "similarity_epochs": Field(3000, "full-batch Adam epochs of the fit (paper: 3000)"),
     "similarity_lr": Field(1e-3, "Adam learning rate of the fit (paper: 1e-3)"),
@@ -221,9 +239,11 @@ class MoEGuideSection:
         unobserved_fraction: float | None = NotProvided,
         similarity_model_path: str | None = NotProvided,
         similarity_model: str | None = NotProvided,
-        num_experts: int | None = NotProvided,
-        bottleneck: int | None = NotProvided,
+        num_experts: int | str | None = NotProvided,
+        bottleneck: int | str | None = NotProvided,
         hidden: Sequence[int] | None = NotProvided,
+        frame_stack: bool | None = NotProvided,
+        frame_offset: int | None = NotProvided,
         normalize_states: bool | None = NotProvided,
         similarity_epochs: int | None = NotProvided,
         similarity_lr: float | None = NotProvided,
@@ -414,10 +434,25 @@ class MoEGuideSection:
                         else ""
                     ),
                 )
+        for key in ("num_experts", "bottleneck"):
+            if getattr(self, key) != AUTO and not is_int(getattr(self, key), minimum=1):
+                fail(key, getattr(self, key), f"must be an integer >= 1 or {AUTO!r} (sized to the demonstrations)")
+        if not isinstance(self.frame_stack, bool):
+            fail("frame_stack", self.frame_stack, "must be True or False")
+        if not is_int(self.frame_offset, minimum=1):
+            fail(
+                "frame_offset",
+                self.frame_offset,
+                "must be an integer >= 1 (env steps between a state and the frame it is paired with)",
+            )
+        if self.auto_model_size and self.similarity_model_path is not None:
+            fail(
+                "num_experts/bottleneck",
+                (self.num_experts, self.bottleneck),
+                f"{AUTO!r} sizes a model fitted on the demonstrations; the model of similarity_model_path is fitted",
+            )
         for key, minimum in (
             ("gap", 1),
-            ("num_experts", 1),
-            ("bottleneck", 1),
             ("similarity_epochs", 1),
             ("intrinsic_feature_dim", 1),
             ("intrinsic_hidden", 1),
@@ -642,11 +677,18 @@ class MoEGuideSection:
             shape = getattr(made.observation_space, "shape", None)
             made.close()
             try:
-                width = load_demos(self.demos, num_demos=self.num_demos, drop_features=self.drop_features).obs_dim
+                loaded = load_demos(self.demos, num_demos=self.num_demos, drop_features=self.drop_features)
             except (ValueError, OSError) as err:
                 fail("demos", self.demos, f"with num_demos={self.num_demos}, drop_features={self.drop_features}: {err}")
-            _DEMO_WIDTHS[key] = (shape[0] if shape is not None and len(shape) == 1 else None, width)
-        env_width, width = _DEMO_WIDTHS[key]
+            _DEMO_WIDTHS[key] = (shape[0] if shape is not None and len(shape) == 1 else None, loaded.obs_dim, loaded)
+        env_width, width, loaded = _DEMO_WIDTHS[key]
+        if self.frame_stack and self.method_spec.uses_similarity and self.similarity_model_path is None:
+            from rllib_moeguide.demos.stacking import check_frame_offset
+
+            try:
+                check_frame_offset(loaded, self.frame_offset)
+            except ValueError as err:
+                fail("frame_offset", self.frame_offset, str(err).split(": ", 1)[-1])
         if env_width is not None and env_width != width:
             fail(
                 "demos",
@@ -748,6 +790,13 @@ class MoEGuideSection:
         if self.unobserved_fraction:
             parts.append(f"each demonstration feature missing in {self.unobserved_fraction:.0%} of the states")
         if self.method_spec.uses_similarity:
+            if self.frame_stack:
+                parts.append(f"frame-stacked states (s_t, s_t - s_t-{self.frame_offset})")
+            if self.auto_model_size:
+                parts.append(
+                    f"model size num_experts {self.num_experts!r}, bottleneck {self.bottleneck!r} (auto: chosen by the "
+                    "held-out demonstration states' loss at the fit)"
+                )
             l_min, l_max = self.resolved_thresholds()
             parts.append(f"thresholds {l_min} / {l_max}, steepness {self.steepness:g}, scale {self.scale:g}")
             novelty = self.resolved_novelty()
@@ -757,6 +806,15 @@ class MoEGuideSection:
                 else f"novelty {novelty}" + (f" (window {self.novelty_window})" if novelty == "recent" else "")
             )
         return "MoE-GUIDE: " + "; ".join(parts)
+
+    def resolved_frame_offset(self) -> int | None:
+        """``k`` of the stacked states the similarity model scores, or None for plain states."""
+        return int(self.frame_offset) if self.frame_stack else None
+
+    @property
+    def auto_model_size(self) -> bool:
+        """Whether ``num_experts`` or ``bottleneck`` is ``"auto"`` (the model sized to its demonstrations)."""
+        return AUTO in (self.num_experts, self.bottleneck)
 
     def resolved_beta0(self) -> float:
         """beta0, or its per-method default when not given."""

@@ -44,10 +44,13 @@ from rllib_moeguide.calibration import (
 )
 from rllib_moeguide.checks import is_number
 from rllib_moeguide.demos import load_demos, read_provenance, rollout
+from rllib_moeguide.demos.aliasing import gap_aliasing
+from rllib_moeguide.demos.stacking import lookback_indices, stack_demos, stack_frames, stacked_names
 from rllib_moeguide.envs.observations import feature_indices, observation_names
 from rllib_moeguide.log import quiet_mujoco
 from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import MixtureOfAutoencoders, SimilarityModel
+from rllib_moeguide.similarity.sizing import AUTO_SIZE, choose_size
 
 __all__ = ["main", "build_parser"]
 
@@ -117,8 +120,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="each other feature also missing from this share of the demonstration states (seeded by --seed)",
     )
     parser.add_argument("--model", default=None, help="a saved SimilarityModel to use instead of fitting")
-    parser.add_argument("--num-experts", type=int, default=2)
-    parser.add_argument("--bottleneck", type=int, default=4)
+    parser.add_argument(
+        "--frame-stack",
+        action="store_true",
+        help="score each state with its change over --frame-offset env steps, (s_t, s_t - s_t-k), as "
+        ".moe_guide(frame_stack=True): what tells a pose held still or run backwards from the gait when the "
+        "demonstrations lack velocities",
+    )
+    parser.add_argument("--frame-offset", type=int, default=1, help="k of --frame-stack, in env steps")
+    parser.add_argument(
+        "--num-experts", type=_size, default=2, help="experts of the mixture, or 'auto' (sized by held-out loss)"
+    )
+    parser.add_argument("--bottleneck", type=_size, default=4, help="code width, or 'auto' (sized by held-out loss)")
     parser.add_argument("--hidden", type=int, nargs="+", default=[32])
     parser.add_argument("--epochs", type=int, default=3000)
     parser.add_argument(
@@ -134,6 +147,19 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", default=os.path.join("results", "calibration"), help="directory for histogram.png and calibration.json"
     )
     return parser
+
+
+def _size(value: str):
+    """``--num-experts`` / ``--bottleneck``: an integer >= 1 or ``auto``."""
+    if value == AUTO_SIZE:
+        return value
+    try:
+        number = int(value)
+    except ValueError:
+        number = 0
+    if number < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1 or {AUTO_SIZE!r}, got {value!r}")
+    return number
 
 
 def _check_env(env_id: str) -> None:
@@ -154,8 +180,12 @@ def _probes(args, demos) -> tuple[dict, int | None, float | None]:
 
     from rllib_moeguide.envs.reset import velocity_features
 
-    probes = probe_states(demos.states, velocity_features(args.env))
-    probes["zero-action rollout"] = rollout(args.env, ZeroPolicy(), episodes=1, seed=args.seed + 2).demos.states
+    d = demos.obs_dim
+    scored = _features(args, demos)
+    probes = probe_states(scored, velocity_features(args.env), changes=slice(d, 2 * d) if args.frame_stack else None)
+    probes["zero-action rollout"] = _features(
+        args, rollout(args.env, ZeroPolicy(), episodes=1, seed=args.seed + 2).demos
+    )
     episode_length = gym.spec(args.env).max_episode_steps
     record = read_provenance(args.demos) or {}
     demo_return = (
@@ -175,6 +205,7 @@ def _print_probes(
     episode_length: int | None,
     demo_return: float | None,
     held_out_pay: float,
+    stacked: bool = False,
 ) -> None:
     """The probes' table, then a warning per probe that pays: holding it (the poses) or, for the motion run
     backwards, paying it about as much as held-out demonstration states (``held_out_pay``: their mean R_sim)."""
@@ -203,6 +234,12 @@ def _print_probes(
                     "typical of demonstrations without their velocities or with very few states, or of states "
                     "whose loss the positions carry (a maze); the extrinsic reward alone has to (on HalfCheetah such "
                     "bands lost the default's lead: bench/ablations)."
+                    + (
+                        ""
+                        if stacked
+                        else " Try --frame-stack (.moe_guide(frame_stack=True)): each state scored with its change "
+                        "over frame_offset env steps, which a pose run backwards does not share."
+                    )
                 )
             continue
         if row["rewarded"] <= 0:
@@ -257,19 +294,49 @@ def _prepared(args) -> tuple:
             what="--unobserved-features",
         )
         demos = demos.hide(hidden, args.unobserved_fraction, seed=args.seed)
-    train, held_out = split_held_out(demos, args.gap, args.seed)
-    held_out = with_observed_features(held_out, demos.unobserved)
+    if args.model and AUTO_SIZE in (args.num_experts, args.bottleneck):
+        raise ValueError("--num-experts / --bottleneck auto size a model to fit; the --model given is fitted already")
+    scored = stack_demos(demos, args.frame_offset) if args.frame_stack else demos  # ValueError names frame_offset
+    train, held_out = split_held_out(scored, args.gap, args.seed)
+    held_out = with_observed_features(held_out, scored.unobserved)
     if args.model:
         model = SimilarityModel.load(args.model)
     else:
-        model = MixtureOfAutoencoders(
-            demos.obs_dim, num_experts=args.num_experts, bottleneck=args.bottleneck, hidden=tuple(args.hidden)
+
+        def make(num_experts: int, bottleneck: int) -> MixtureOfAutoencoders:
+            return MixtureOfAutoencoders(
+                scored.obs_dim, num_experts=num_experts, bottleneck=bottleneck, hidden=tuple(args.hidden)
+            )
+
+        def fit(model: MixtureOfAutoencoders) -> MixtureOfAutoencoders:
+            print(f"fitting {model.extra_repr()} on {len(train)} states ({args.epochs} epochs) ...", flush=True)
+            return model.fit(train, epochs=args.epochs, seed=args.seed, unobserved_features=scored.unobserved or None)
+
+        if AUTO_SIZE in (args.num_experts, args.bottleneck):
+            choice = choose_size(
+                make, fit, held_out, num_experts=args.num_experts, bottleneck=args.bottleneck, width=scored.obs_dim
+            )
+            print(choice.summary(), flush=True)
+            model = choice.model
+        else:
+            model = fit(make(args.num_experts, args.bottleneck))
+    if model.obs_dim != scored.obs_dim:
+        stacked = " frame-stacked (--frame-stack)" if args.frame_stack else ""
+        hint = (
+            "; it scores frame-stacked states: add --frame-stack"
+            if not args.frame_stack and model.obs_dim == 2 * demos.obs_dim
+            else ""
         )
-        print(f"fitting {model.extra_repr()} on {len(train)} states ({args.epochs} epochs) ...", flush=True)
-        model.fit(train, epochs=args.epochs, seed=args.seed, unobserved_features=demos.unobserved or None)
-    if model.obs_dim != demos.obs_dim:
-        raise ValueError(f"--model has {model.obs_dim} features, the demonstrations {demos.obs_dim}")
+        raise ValueError(f"--model has {model.obs_dim} features, the demonstrations{stacked} {scored.obs_dim}{hint}")
     return demos, held_out, model
+
+
+def _features(args, demos) -> np.ndarray:
+    """What the model scores for every state of ``demos`` (whole episodes): the states, or frame-stacked."""
+    if not args.frame_stack:
+        return demos.states
+    previous = demos.states[lookback_indices(demos.episode_lengths, args.frame_offset // (demos.frame_spacing or 1))]
+    return stack_frames(demos.states, previous)
 
 
 def _print_separation(held_out_losses, other_losses: dict, calibration, dominant: list) -> None:
@@ -309,16 +376,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     print(f"rolling out {args.episodes} random-policy episode(s) of {args.env} ...", flush=True)
     others = {
-        "random policy": rollout(
-            args.env, RandomPolicy(args.seed), episodes=args.episodes, seed=args.seed + 1
-        ).demos.states
+        "random policy": _features(
+            args, rollout(args.env, RandomPolicy(args.seed), episodes=args.episodes, seed=args.seed + 1).demos
+        )
     }
     if args.policy:
         from rllib_moeguide.demos.policy import CheckpointPolicy
 
-        others["policy"] = rollout(
-            args.env, CheckpointPolicy(args.policy), episodes=args.episodes, seed=args.seed + 1
-        ).demos.states
+        others["policy"] = _features(
+            args, rollout(args.env, CheckpointPolicy(args.policy), episodes=args.episodes, seed=args.seed + 1).demos
+        )
     held_out_losses = model.loss(held_out)
     other_losses = {name: model.loss(states) for name, states in others.items()}
     calibration = suggest_thresholds(
@@ -328,8 +395,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         max_quantile=args.max_quantile,
         steepness=args.steepness,
     )
-    dominant = dominant_features(model, others["random policy"], demos.states)
+    dominant = dominant_features(model, others["random policy"], _features(args, demos))
     names = observation_names(args.env, demos.obs_dim)
+    names = stacked_names(names) if args.frame_stack else names
     for feature in dominant:
         feature["name"] = names[feature["index"]]
     probes, episode_length, demo_return = _probes(args, demos)
@@ -344,6 +412,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "demos": args.demos,
                 "env": args.env,
                 "gap": args.gap,
+                "frame_offset": args.frame_offset if args.frame_stack else None,
+                "model": model.hparams(),
                 "dominant_features": dominant,
                 "probes": probe_rows,
                 "episode_length": episode_length,
@@ -354,7 +424,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
 
     _print_separation(held_out_losses, other_losses, calibration, dominant)
-    _print_probes(probe_rows, mapping, episode_length, demo_return, float(np.mean(mapping(held_out_losses))))
+    _print_probes(
+        probe_rows, mapping, episode_length, demo_return, float(np.mean(mapping(held_out_losses))), args.frame_stack
+    )
+    from rllib_moeguide.envs.reset import velocity_features
+
+    aliasing = gap_aliasing(
+        demos, args.gap, args.frame_offset if args.frame_stack else None, velocities=velocity_features(args.env)
+    )
+    if aliasing is not None:
+        print(f"warning: {aliasing}")
     print("\nsuggested mapping (.moe_guide(...) / sweep file):")
     print(f"  l_min: {calibration.l_min:.6g}\n  l_max: {calibration.l_max:.6g}")
     print(f"\nwrote {os.path.join(args.out, 'histogram.png')} and calibration.json")

@@ -9,6 +9,9 @@ demonstrations (standardised with the model's normaliser), and draws two panels:
 similarity loss L(s) (log scale), and colour = reward g(L(s)). Regions where visited
 states get reward far from any demonstration state, or demonstration states get none,
 are the misclassifications the paper suggests inspecting to design better mappings.
+
+A model of frame-stacked states (``frame_stack=True``: twice the demonstrations' width) scores each state with its
+change over ``--frame-offset`` env steps; every set is stacked within its episodes before it is scored and projected.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import numpy as np
 
 from rllib_moeguide.calibration import REWARDED_SHARE, RandomPolicy
 from rllib_moeguide.demos import load_demos, rollout
+from rllib_moeguide.intrinsic import SimilarityReward
 from rllib_moeguide.log import quiet_mujoco
 from rllib_moeguide.rewards import MAPPING_KINDS, RewardMapping
 from rllib_moeguide.similarity import SimilarityModel
@@ -65,6 +69,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--mapping", choices=MAPPING_KINDS, default="exponential")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
+        "--frame-offset",
+        type=int,
+        default=None,
+        help="the model scores frame-stacked states (s_t, s_t - s_t-k) with this k (its frame_offset); needed when "
+        "the model has twice the demonstrations' features",
+    )
+    parser.add_argument(
         "--out",
         default=os.path.join("results", "inspect", "landscape.png"),
         help="PNG to write (its directory is created)",
@@ -80,21 +91,35 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
         mapping = RewardMapping(args.l_min, args.l_max, args.steepness, args.scale, args.mapping)
         model = SimilarityModel.load(args.model)
-        demos = load_demos(args.demos).states
-        if demos.shape[1] != model.obs_dim:
-            raise ValueError(f"--demos have {demos.shape[1]} features, --model {model.obs_dim}")
+        loaded = load_demos(args.demos)
+        width = loaded.obs_dim * (1 if args.frame_offset is None else 2)
+        if width != model.obs_dim:
+            hint = (
+                f"; a model of frame-stacked states has {2 * loaded.obs_dim}: give --frame-offset"
+                if args.frame_offset is None and model.obs_dim == 2 * loaded.obs_dim
+                else ""
+            )
+            raise ValueError(
+                f"--demos give {width} features"
+                + ("" if args.frame_offset is None else f" frame-stacked (--frame-offset {args.frame_offset})")
+                + f", --model scores {model.obs_dim}{hint}"
+            )
+        similarity = SimilarityReward(model, mapping, args.frame_offset)
+        demos = similarity.episode_features(loaded)
     except (ValueError, FileNotFoundError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     sets = {
-        "random policy": rollout(args.env, RandomPolicy(args.seed), episodes=args.episodes, seed=args.seed).demos.states
+        "random policy": similarity.episode_features(
+            rollout(args.env, RandomPolicy(args.seed), episodes=args.episodes, seed=args.seed).demos
+        )
     }
     if args.policy:
         from rllib_moeguide.demos.policy import CheckpointPolicy
 
-        sets["policy"] = rollout(
-            args.env, CheckpointPolicy(args.policy), episodes=args.episodes, seed=args.seed
-        ).demos.states
+        sets["policy"] = similarity.episode_features(
+            rollout(args.env, CheckpointPolicy(args.policy), episodes=args.episodes, seed=args.seed).demos
+        )
     coordinates = project(model, demos, *sets.values())
     losses = [model.loss(x) for x in (demos, *sets.values())]
 

@@ -304,6 +304,7 @@ def _roll_out(env, source: Source, episodes: int, steps: int | None, seed: int, 
         except ValueError as err:
             raise RenderError(str(err)) from None
         frames, ret, r_sim, t = [_frame(env, source)], 0.0, 0.0, 0
+        seen = [np.asarray(obs, np.float32)]  # the episode's states: a frame-stacked model pairs s_t with s_{t-k}
         done = False
         # Past the frames shown, the episode runs on unrendered to its end (a whole episode's return), but only
         # where the env has a time limit; without one it stops with the frames and says so.
@@ -311,8 +312,11 @@ def _roll_out(env, source: Source, episodes: int, steps: int | None, seed: int, 
         while not done and (limit is None or t < limit):
             obs, reward, terminated, truncated, _ = env.step(policy.act(obs))
             ret += float(reward)
-            if source.similarity is not None and np.asarray(obs).shape == (source.similarity.obs_dim,):
-                r_sim += float(source.similarity(np.asarray(obs, np.float32)[None])[0])
+            seen.append(np.asarray(obs, np.float32))
+            similarity = source.similarity
+            if similarity is not None and seen[-1].shape == (similarity.obs_dim,):
+                previous = seen[max(len(seen) - 1 - similarity.frame_offset, 0)][None] if similarity.stacked else None
+                r_sim += float(similarity(seen[-1][None], previous)[0])
             t += 1
             if steps is None or t <= steps:
                 frames.append(_frame(env, source))

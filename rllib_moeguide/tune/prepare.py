@@ -101,6 +101,7 @@ def prepare_trials(trials: list[dict[str, Any]], cache_dir: str) -> dict[str, by
                 "episode_lengths": demos.episode_lengths,
                 "source": demos.source,
                 "unobserved": demos.unobserved,
+                "frame_spacing": demos.frame_spacing,
             },
         }
         payloads[key] = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
@@ -142,5 +143,9 @@ def apply_payload(config, payload: dict[str, Any]) -> None:
     if payload.get("demos") is not None:
         d = payload["demos"]
         config._given_demos = Demonstrations(
-            d["states"], d["episode_lengths"], source=d["source"], unobserved=d.get("unobserved", ())
+            d["states"],
+            d["episode_lengths"],
+            source=d["source"],
+            unobserved=d.get("unobserved", ()),
+            frame_spacing=d.get("frame_spacing", 1),
         )

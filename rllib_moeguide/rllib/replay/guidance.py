@@ -3,7 +3,8 @@
 R_sim is computed **once per transition, when the transition enters the buffer**
 (batched over all incoming episode chunks) and stored with it; it is never recomputed.
 
-Which state: R_sim of transition ``(s_t, a_t, r_t, s_{t+1})`` is taken on ``s_{t+1}``,
+Which state: R_sim of transition ``(s_t, a_t, r_t, s_{t+1})`` is taken on ``s_{t+1}`` (frame-stacked, with
+``s_{t+1-k}`` of the same episode: :class:`~rllib_moeguide.demos.stacking.EpisodeLookback`),
 the state the action led to. A reward on ``s_t`` would be the same for every action
 taken in ``s_t`` and reach the critic only through bootstrapping one step later; on
 ``s_{t+1}`` it credits the action that reached the expert-like state directly (the
@@ -35,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from rllib_moeguide.demos.stacking import EpisodeLookback
 from rllib_moeguide.intrinsic import NOVELTY_MODES, OnlineIntrinsicReward, RecentVisits, RegionCounts, SimilarityReward
 from rllib_moeguide.intrinsic.novelty import DEFAULT_NOVELTY_WINDOW, check_window
 from rllib_moeguide.methods import Method, get_method, method_names
@@ -87,6 +89,10 @@ class GuidanceMixin:
         self.schedule = schedule
         self.similarity = similarity
         self.online = online
+        # Frame stacking: each incoming state's pair, k env steps back in its episode (kept across its chunks).
+        self._lookback = (
+            EpisodeLookback(similarity.frame_offset) if similarity is not None and similarity.stacked else None
+        )
         if novelty == "recent":
             check_window(novelty_window)  # now, not when the first episode arrives
         self.novelty, self.regions, self.novelty_window = novelty, regions, novelty_window
@@ -104,7 +110,20 @@ class GuidanceMixin:
     # ------------------------------------------------------------------ adding
     def _score_episodes(self, episodes: list, next_obs: np.ndarray) -> list[np.ndarray]:
         """R_sim of every incoming transition (one model call), split per episode chunk; records the stats."""
-        r_sim = self.similarity(next_obs)
+        previous = None
+        if self._lookback is not None:  # the episodes' own earlier states, as they arrive: no second pass
+            previous = np.concatenate(
+                [
+                    self._lookback.previous(
+                        eps.id_,
+                        int(getattr(eps, "t_started", 0)),
+                        np.asarray(eps.get_observations(slice(0, len(eps) + 1)), dtype=np.float32),
+                        bool(eps.is_done),
+                    )
+                    for eps in episodes
+                ]
+            )
+        r_sim = self.similarity(next_obs, previous)
         self.num_r_sim_computed += len(r_sim)
         per_episode = np.split(r_sim, np.cumsum([len(eps) for eps in episodes])[:-1])
         if self.novelty is not None:
