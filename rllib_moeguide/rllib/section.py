@@ -13,6 +13,7 @@ demonstration source and env in a process); it depends on no algorithm.
 from __future__ import annotations
 
 import inspect
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -688,7 +689,7 @@ class MoEGuideSection:
             try:
                 check_frame_offset(loaded, self.frame_offset)
             except ValueError as err:
-                fail("frame_offset", self.frame_offset, str(err).split(": ", 1)[-1])
+                fail("frame_offset", self.frame_offset, re.sub(r"^frame_offset( \(\S+\))?:? ?", "", str(err)))
         if env_width is not None and env_width != width:
             fail(
                 "demos",
