@@ -47,6 +47,9 @@ variants:
   - label: MoE-GUIDE, gap 25
     environment: {env: HalfCheetah-v5}
     moe_guide: {method: moe_guide, demos: "shipped:HalfCheetah-v5", gap: 25, num_demos: 10, num_experts: 4, bottleneck: 7}
+  - label: MoE-GUIDE, gap 25, auto size
+    environment: {env: HalfCheetah-v5}
+    moe_guide: {method: moe_guide, demos: "shipped:HalfCheetah-v5", gap: 25, num_demos: 10, num_experts: auto, bottleneck: auto}
   - label: MoE-GUIDE, gap 25, stacked
     environment: {env: HalfCheetah-v5}
     moe_guide: {method: moe_guide, demos: "shipped:HalfCheetah-v5", gap: 25, num_demos: 10, num_experts: 4, bottleneck: 7,
