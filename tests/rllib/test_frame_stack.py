@@ -1,4 +1,4 @@
-"""Frame-stacked similarity in RLlib: pairs at buffer entry (flat, episode, on-policy), validation, the fit, checkpoints.
+"""Frame-stacked similarity in RLlib: pairs at buffer entry (flat, episode, on-policy), validation, fit, checkpoints.
 
 Each incoming transition's ``s_{t+1}`` is scored with ``s_{t+1-k}`` of its own episode, taken from the episode's
 earlier chunks as they arrive (no second pass): one R_sim per transition, the reset state standing in while ``t < k``.
