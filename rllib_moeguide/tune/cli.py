@@ -26,6 +26,8 @@ import time
 from collections.abc import Sequence
 
 from rllib_moeguide.rllib.quiet import QUIET_ENV, quiet_libraries, quiet_requested
+from rllib_moeguide.tune.disk import OVERRIDE_FLAG, check_space, used_bytes
+from rllib_moeguide.tune.disk import estimate as disk_estimate
 from rllib_moeguide.tune.storage import is_uri, join, read_text, write_text
 from rllib_moeguide.tune.summary import closing_summary
 from rllib_moeguide.tune.sweep import SweepError, load_sweep, rescale_schedules, set_cpus_per_trial, trial_label
@@ -133,6 +135,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--dry-run", action="store_true", help="print the expanded trial list and exit")
     parser.add_argument(
+        OVERRIDE_FLAG,
+        action="store_true",
+        help="start even when the output's filesystem has less free space than the sweep is estimated to write "
+        "(the estimate: --dry-run's disk line)",
+    )
+    parser.add_argument(
         "--verbose",
         action="store_true",
         help="also show Ray's, Tune's and RLlib's routine log lines and deprecation warnings",
@@ -229,8 +237,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"cost: {len(spec.trials)} trial(s) x {stop} env steps = {total:,} env steps, about {total / rate / 3600:,.1f} "
         f"core-hours at ~{rate} env steps/s per core ({measured})"
     )
+    needed = disk_estimate(spec, stop)
+    print(f"disk: {needed.line()}")
     if args.dry_run:
         return 0
+    if not is_uri(output):
+        already = used_bytes(os.path.join(output, spec.name)) if args.resume else 0
+        refusal, warning = check_space(output, needed, already)
+        if refusal is not None and not args.ignore_disk_space:
+            print(f"error: {refusal}", file=sys.stderr)
+            return 2
+        if refusal is not None or warning is not None:
+            print(f"warning: {refusal or warning}" + (f" ({OVERRIDE_FLAG})" if refusal else ""), file=sys.stderr)
     return run(
         spec,
         output=output,
@@ -238,6 +256,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         address=args.address,
         resume=args.resume,
         max_concurrent=args.max_concurrent or spec.max_concurrent,
+        checkpoint_bytes=needed.checkpoint_bytes,
     )
 
 
@@ -315,6 +334,9 @@ def _plan_changes(experiment: str, plan: dict) -> list[str]:
 
 
 def _trial_name(trial) -> str:
+    spec = (trial.config or {}).get("trial")
+    if not isinstance(spec, dict):  # not a trial of this CLI's grid (a Tune state restored without its config)
+        return str(trial.trial_id)
     spec = trial.config["trial"]
     sections = spec["sections"]
     env = str(sections.get("environment", {}).get("env", "env")).replace("/", "_")
@@ -351,8 +373,22 @@ def _nodes_missing(directory: str) -> list[str]:
     return [f"{n['NodeManagerAddress']} ({n['NodeID'][:8]})" for n, ok in zip(nodes, seen) if not ok]
 
 
-def run(spec, *, output: str, stop: int, address: str | None, resume: bool, max_concurrent: int | None) -> int:
-    """Run (or, with ``resume``, continue) a validated sweep: the driver's data work, Ray, Tune, the report."""
+def run(
+    spec,
+    *,
+    output: str,
+    stop: int,
+    address: str | None,
+    resume: bool,
+    max_concurrent: int | None,
+    checkpoint_bytes: int = 0,
+) -> int:
+    """Run (or, with ``resume``, continue) a validated sweep: the driver's data work, Ray, Tune, the report.
+
+    ``checkpoint_bytes``: one trial's largest checkpoint (:func:`rllib_moeguide.tune.disk.estimate`); with a local
+    output, the sweep stops at its last checkpoints when less than the running trials' next ones is free
+    (:class:`~rllib_moeguide.tune.guard.DiskGuard`).
+    """
     # Tune's newer console output ignores custom reporters; ours shows env, method, steps, return, beta.
     os.environ.setdefault("RAY_AIR_NEW_OUTPUT", "0")
     import ray
@@ -390,12 +426,17 @@ def run(spec, *, output: str, stop: int, address: str | None, resume: bool, max_
         max_concurrent=max_concurrent,
         experiment=experiment,
         resume=resume,
+        checkpoint_bytes=checkpoint_bytes,
     )
     if not resume:
         write_text(join(experiment, PLAN_FILE), json.dumps(plan, indent=1))
     started = time.monotonic()
     results = tuner.fit()
     ray.shutdown()  # flushes the trials' last log lines now, not after our summary
+    from rllib_moeguide.tune.guard import tripped
+
+    if (stopped := tripped()) is not None:
+        print(f"error: {stopped}", file=sys.stderr, flush=True)
     return _report_run(
         spec, results, experiment=experiment, stop=stop, planned=len(trials), seconds=time.monotonic() - started
     )
@@ -405,6 +446,8 @@ def _refusal(tune, experiment: str, plan: dict, resume: bool) -> str | None:
     """Why the sweep at ``experiment`` may not be started (or resumed) as asked, or None."""
     if resume and not tune.Tuner.can_restore(experiment):
         return f"--resume: no restorable sweep at {experiment} (run without --resume first)"
+    if resume and (damaged := damaged_experiment_state(experiment)) is not None:
+        return damaged
     if not resume and tune.Tuner.can_restore(experiment):  # Tune would add the new trials to the old run's directory
         return f"{experiment} holds a sweep already: continue it with --resume, or give another --output (or name)"
     changed = _plan_changes(experiment, plan) if resume else None
@@ -412,6 +455,31 @@ def _refusal(tune, experiment: str, plan: dict, resume: bool) -> str | None:
         return (
             f"--resume: the sweep at {experiment} was started with another plan: {'; '.join(changed)}. Tune would "
             "run the old plan; restore the file as it was, or start the new plan in another --output"
+        )
+    return None
+
+
+def damaged_experiment_state(experiment: str) -> str | None:
+    """One line saying that Tune's newest ``experiment_state-*.json`` of ``experiment`` cannot be read (a write cut
+    short, e.g. by a full disk), what is intact and what to do; None when it reads (or is not local)."""
+    import glob
+
+    if is_uri(experiment):
+        return None
+    states = sorted(glob.glob(os.path.join(experiment, "experiment_state-*.json")))
+    if not states:
+        return None
+    newest = states[-1]
+    try:
+        with open(newest) as handle:
+            json.load(handle)
+    except (OSError, ValueError) as err:
+        trials = [d for d in glob.glob(os.path.join(experiment, "*")) if os.path.isdir(d)]
+        return (
+            f"--resume: Tune's sweep state {newest} is damaged ({os.path.getsize(newest):,} bytes, "
+            f"{type(err).__name__}: {err}), so Tune cannot restore the sweep; nothing was changed -- the "
+            f"{len(trials)} trial directories under {experiment} keep their checkpoints and episode records, but "
+            "resuming from them without Tune's state is not built yet: start the plan again in another --output"
         )
     return None
 
@@ -488,12 +556,17 @@ def _tuner(
     max_concurrent: int | None,
     experiment: str,
     resume: bool,
+    checkpoint_bytes: int = 0,
 ):
     """The Tuner of the sweep: restored from ``experiment`` with ``resume``, else a new grid over ``trials``."""
+    from rllib_moeguide.tune.guard import DiskGuard
     from rllib_moeguide.tune.recorder import EpisodeRecorder
     from rllib_moeguide.tune.report import FINAL_EPISODES
     from rllib_moeguide.tune.trial import MODEL_CACHE, trainable_for
 
+    callbacks = [EpisodeRecorder()]  # every trial's episodes.csv
+    if not is_uri(output):
+        callbacks.append(DiskGuard(experiment, checkpoint_bytes))
     if resume:
         return tune.Tuner.restore(experiment, trainable=trainable_for(spec.algorithm), resume_errored=True)
     return tune.Tuner(
@@ -514,7 +587,7 @@ def _tuner(
             ),
             failure_config=tune.FailureConfig(max_failures=spec.max_failures),
             progress_reporter=_reporter(tune),
-            callbacks=[EpisodeRecorder()],  # every trial's episodes.csv
+            callbacks=callbacks,
             verbose=1,
         ),
     )
@@ -537,7 +610,15 @@ def _report_run(spec, results, *, experiment: str, stop: int, planned: int, seco
         if finished >= planned
         else (f"partial: {finished} of {planned} trials finished ({stop} env steps each); continue with `--resume`")
     )
-    report, written_to = write_report_at(experiment, status=status)
+    try:
+        report, written_to = write_report_at(experiment, status=status)
+    except OSError as err:
+        from rllib_moeguide.tune.guard import disk_full_line, is_disk_full
+
+        if not is_disk_full(err):
+            raise
+        print(f"error: {disk_full_line(experiment, 'the report could not be written')}", file=sys.stderr)
+        return 1
     print(report.summary_markdown)
     print(f"\ntables and figures: {written_to}\n")
     print(

@@ -68,15 +68,21 @@ def append_episodes(trial_dir: str, iteration: int, time_total_s: float, records
     os.makedirs(trial_dir, exist_ok=True)
     cut = not new and _ends_without_newline(path)  # a crash mid-row: start on a fresh line
     columns = COLUMNS if new else _header(path) or COLUMNS  # an older file keeps its own columns
-    with open(path, "a", newline="") as handle:
-        if new:
-            handle.write(",".join(columns) + "\n")
-        elif cut:
-            handle.write("\n")
-        for record in records:
-            row = {**record, "training_iteration": iteration, "time_total_s": float(time_total_s)}
-            handle.write(",".join(_cell(row.get(column)) for column in columns) + "\n")
-        handle.flush()
+    text = (",".join(columns) + "\n") if new else ("\n" if cut else "")
+    for record in records:
+        row = {**record, "training_iteration": iteration, "time_total_s": float(time_total_s)}
+        text += ",".join(_cell(row.get(column)) for column in columns) + "\n"
+    size = os.path.getsize(path) if not new else 0
+    try:
+        with open(path, "a", newline="") as handle:
+            handle.write(text)
+            handle.flush()
+    except OSError:
+        # A full disk mid-write: cut the file back to its last whole row, so no partial row stays (the iterations
+        # after the newest checkpoint are rerun on --resume and their records written again).
+        with open(path, "r+b") as handle:
+            handle.truncate(size)
+        raise
     return len(records)
 
 

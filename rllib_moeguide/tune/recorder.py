@@ -26,6 +26,7 @@ from ray.tune import Callback
 
 from rllib_moeguide.rllib.guided import EPISODES, MOE_GUIDE
 from rllib_moeguide.tune.episodes import EPISODES_FILE, append_episodes
+from rllib_moeguide.tune.guard import disk_full_line, is_disk_full, stop_sweep
 
 __all__ = ["EpisodeRecorder", "restore_episodes_file"]
 
@@ -62,4 +63,11 @@ class EpisodeRecorder(Callback):
         records = (result.get(MOE_GUIDE) or {}).pop(EPISODES, None)
         if records is None or trial.local_path is None:
             return
-        append_episodes(trial.local_path, result["training_iteration"], result.get("time_total_s", 0.0), records)
+        try:
+            append_episodes(trial.local_path, result["training_iteration"], result.get("time_total_s", 0.0), records)
+        except OSError as err:
+            if not is_disk_full(err):
+                raise
+            stop_sweep(
+                disk_full_line(trial.local_path, f"trial {trial.trial_id}'s episode records could not be written")
+            )

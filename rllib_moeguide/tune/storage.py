@@ -55,11 +55,17 @@ def read_text(location: str) -> str | None:
 
 
 def write_text(location: str, text: str) -> None:
-    """Write ``text`` to the file (parent directories created)."""
+    """Write ``text`` to the file (parent directories created; a local file through a temporary file and a rename)."""
     if not is_uri(location):
         os.makedirs(os.path.dirname(location) or ".", exist_ok=True)
-        with open(location, "w") as handle:
-            handle.write(text)
+        tmp = f"{location}.tmp{os.getpid()}"
+        try:
+            with open(tmp, "w") as handle:
+                handle.write(text)
+            os.replace(tmp, location)  # atomic: a full disk or a crash never leaves half a file in its place
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
         return
     fs, path = _fs(location)
     fs.create_dir(posixpath.dirname(path), recursive=True)

@@ -171,8 +171,11 @@ def test_stacked_band_with_auto_size_is_fitted_calibrated_and_recorded(tmp_path,
     choice = reward.model.fit_info["size_choice"]
     assert len(choice["candidates"]) <= 7 and choice["num_experts"] in (1, 2, 4)
     best = min(c["held_out_loss"] for c in choice["candidates"])
-    chosen = next(c for c in choice["candidates"] if (c["num_experts"], c["bottleneck"]) == (
-        choice["num_experts"], choice["bottleneck"]))
+    chosen = next(
+        c
+        for c in choice["candidates"]
+        if (c["num_experts"], c["bottleneck"]) == (choice["num_experts"], choice["bottleneck"])
+    )
     assert chosen["held_out_loss"] <= best * 1.1 + 1e-12
     assert set(reward.model.unobserved_features) == {3, 4, 5, 6, 7, 11, 12, 13, 14, 15}
     text = caplog.text

@@ -1,0 +1,177 @@
+"""A sweep on a disk too small for it, on a real filesystem of a few MB (a tmpfs mounted for the test).
+
+Refused before Ray starts when the estimate does not fit; stopped at its last checkpoints with one line when the disk
+fills during the run, then finished by ``--resume`` once space is freed, every record whole and none twice; a damaged
+Tune state said in one line instead of a traceback.
+"""
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+import time
+
+import pytest
+
+from .forked import run_forked
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+SWEEP = textwrap.dedent(
+    """
+    name: fill
+    stop_env_steps: 600
+    seeds: [0]
+    checkpoint_every: 2
+    max_failures: 3
+    max_concurrent: 2
+    base:
+      environment: {env: Swimmer-v5, env_config: {max_episode_steps: 100}}
+      env_runners: {num_env_runners: 0}
+      training:
+        num_steps_sampled_before_learning_starts: 100
+        train_batch_size_per_learner: 32
+        replay_buffer_config: {type: PrioritizedEpisodeReplayBuffer, capacity: 2000}
+      rl_module: {model_config: {fcnet_hiddens: [32, 32], fcnet_activation: relu, head_fcnet_hiddens: []}}
+      reporting: {min_sample_timesteps_per_iteration: 100, min_time_s_per_iteration: 3}
+      moe_guide: {demos: "shipped:Swimmer-v5", gap: 5, num_experts: 1, bottleneck: 3, similarity_epochs: 100,
+                  l_min: 0.01, l_max: 0.1, steepness: 20, pretrain_steps: 0}
+    variants:
+      - label: ER-only
+        moe_guide: {method: er}
+      - label: MoE-GUIDE
+        moe_guide: {method: moe_guide, decay: 0.999999}
+    """
+)
+
+
+@pytest.fixture
+def small_filesystem(tmp_path):
+    """A tmpfs mounted at tmp_path/fs whose size the test sets (``resize(megabytes)``); skipped where mounting is not
+    allowed (not root, no tmpfs)."""
+    mount = tmp_path / "fs"
+    mount.mkdir()
+
+    def resize(megabytes: int, *, first: bool = False) -> None:
+        options = f"size={megabytes}m" if first else f"remount,size={megabytes}m"
+        done = subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(mount)], capture_output=True)
+        if done.returncode != 0:
+            if first:
+                pytest.skip(f"cannot mount a tmpfs here ({done.stderr.decode().strip() or done.returncode})")
+            raise RuntimeError(done.stderr.decode())
+
+    if shutil.which("mount") is None or os.geteuid() != 0:
+        pytest.skip("mounting a small filesystem needs root and mount(8)")
+    resize(64, first=True)
+    try:
+        yield mount, resize
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], capture_output=True)
+
+
+def _sweep_file(tmp_path):
+    path = tmp_path / "disk.yaml"
+    path.write_text(SWEEP)
+    return str(path)
+
+
+def _tune(*args, timeout=900):
+    return subprocess.run(
+        [sys.executable, "-m", "rllib_moeguide.tune", *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT
+    )
+
+
+def test_the_dry_run_says_what_the_sweep_writes(tmp_path):
+    done = run_forked("-m", "rllib_moeguide.tune", "--config", _sweep_file(tmp_path), "--dry-run", cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    line = next(line for line in done.stdout.splitlines() if line.startswith("disk: "))
+    assert "on disk at the peak (checkpoints" in line and "records" in line and "report" in line
+
+
+def test_a_sweep_too_big_for_its_disk_is_refused_before_ray_starts(tmp_path, small_filesystem):
+    mount, resize = small_filesystem
+    resize(1)
+    out = mount / "out"
+    done = run_forked("-m", "rllib_moeguide.tune", "--config", _sweep_file(tmp_path), "--output", str(out), cwd=ROOT)
+    assert done.returncode == 2
+    errors = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(errors) == 1, done.stderr
+    assert errors[0].startswith(f"error: {out}: ") and "free, the sweep needs ~" in errors[0]
+    assert "not enough space" in errors[0] and "--ignore-disk-space" in errors[0]
+    assert "started a local Ray" not in done.stdout and not (out / "fill").exists()  # nothing started or written
+
+
+def _checkpoints(experiment):
+    return sorted(experiment.glob("*/checkpoint_*"))
+
+
+def _rows(path):
+    with open(path, newline="") as handle:
+        text = handle.read()
+    assert text.endswith("\n"), f"{path} ends in a partial row"
+    return list(csv.DictReader(text.splitlines()))
+
+
+def test_a_disk_that_fills_during_a_sweep_stops_it_and_resume_finishes_it(tmp_path, small_filesystem):
+    mount, _ = small_filesystem
+    config = _sweep_file(tmp_path)
+    out = mount / "out"
+    experiment = out / "fill"
+    filler = mount / "filler.bin"
+    with open(tmp_path / "run.log", "w") as log:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "rllib_moeguide.tune", "--config", config, "--output", str(out)],
+            cwd=ROOT,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+        )
+        deadline = time.time() + 600
+        while not _checkpoints(experiment) and proc.poll() is None and time.time() < deadline:
+            time.sleep(0.5)
+        assert proc.poll() is None, "the sweep ended before its first checkpoint"
+        # Another program fills the disk: 1 MB stays free, less than the trials' next checkpoints.
+        free = shutil.disk_usage(mount).free
+        with open(filler, "wb") as handle:
+            handle.write(b"\0" * (free - 1_000_000))
+        proc.wait(timeout=300)
+    said = (tmp_path / "run.log").read_text()
+    assert proc.returncode == 1, said[-3000:]
+    stopped = [line for line in said.splitlines() if line.startswith("error: disk nearly full: ")]
+    assert len(stopped) == 1, said[-3000:]
+    assert "then rerun the same command with --resume" in stopped[0]
+    assert "Traceback" not in said and "No space left on device" not in said  # stopped before any write failed
+    for trial in [d for d in experiment.iterdir() if d.is_dir() and (d / "params.json").exists()]:
+        newest = sorted(trial.glob("checkpoint_*"))[-1]
+        assert (newest / "rllib_checkpoint.json").is_file()
+        _rows(trial / "episodes.csv")  # whole rows only
+
+    # A copy of the stopped sweep with Tune's state cut short (what a full disk did to it before this guard).
+    damaged = tmp_path / "damaged"
+    shutil.copytree(out, damaged, ignore=shutil.ignore_patterns("filler.bin"))
+    state = sorted((damaged / "fill").glob("experiment_state-*.json"))[-1]
+    state.write_text(state.read_text()[: len(state.read_text()) // 2])
+    refused = run_forked(
+        "-m", "rllib_moeguide.tune", "--config", config, "--output", str(damaged), "--resume", cwd=ROOT
+    )
+    assert refused.returncode == 2
+    lines = [line for line in refused.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "is damaged" in lines[0] and "Traceback" not in refused.stderr + refused.stdout
+
+    filler.unlink()  # space freed
+    resumed = _tune("--config", config, "--output", str(out), "--resume")
+    assert resumed.returncode == 0, resumed.stdout[-3000:] + resumed.stderr[-3000:]
+    trials = [d for d in experiment.iterdir() if d.is_dir() and (d / "result.json").exists()]
+    assert len(trials) == 2
+    for trial in trials:
+        last = json.loads((trial / "result.json").read_text().splitlines()[-1])
+        steps = last["env_runners"]["num_env_steps_sampled_lifetime"]
+        assert steps >= 600
+        if "MoE-GUIDE" in trial.name:
+            assert last["moe_guide"]["num_r_sim_computed_lifetime"] == steps  # one R_sim per transition
+    report = _rows(experiment / "report" / "episodes.csv")
+    for name in {row["trial"] for row in report}:
+        ends = [float(row["env_steps"]) for row in report if row["trial"] == name]
+        assert ends == sorted(set(ends)) and ends[-1] >= 600  # every episode once, in order, to the end
