@@ -49,7 +49,7 @@ RECORD_BYTES_PER_ITERATION = 25_000
 REPORT_BYTES = 2_000_000
 MODEL_BYTES = 200_000
 #: Checkpoint files besides the learner and the buffer (connectors, class files, metrics, rllib_checkpoint.json).
-CHECKPOINT_OVERHEAD_BYTES = 300_000
+CHECKPOINT_OVERHEAD_BYTES = 150_000
 
 
 @dataclass

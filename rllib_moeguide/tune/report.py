@@ -41,9 +41,11 @@ Written to ``DIR/report/``:
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import logging
 import os
+import shutil
 import sys
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
@@ -656,8 +658,36 @@ def write_report(
     records = all_records(experiment_dir)  # each trial's episodes.csv read once
     episodes = collect_episodes(experiment_dir, records)
     per_trial = final_per_trial(experiment_dir, final_episodes, curves=curves, records=records)
-    out_dir = out_dir or os.path.join(experiment_dir, "report")
-    os.makedirs(out_dir, exist_ok=True)
+    final_dir = out_dir or os.path.join(experiment_dir, "report")
+    # Written into a staging directory and swapped in whole: a full disk or a crash mid-report leaves the previous
+    # report as it was, never a mix of old and half-written files.
+    out_dir = f"{os.path.normpath(final_dir)}.writing-{os.getpid()}"
+    shutil.rmtree(out_dir, ignore_errors=True)
+    os.makedirs(out_dir)
+    try:
+        parts = _write_report_files(
+            experiment_dir, out_dir, curves, episodes, per_trial, curve_episodes=curve_episodes, status=status
+        )
+    except BaseException:
+        shutil.rmtree(out_dir, ignore_errors=True)
+        raise
+    _swap_in(out_dir, final_dir)
+    return Report(final_dir, "\n\n".join(parts), len(per_trial), per_trial)
+
+
+def _swap_in(staged: str, final: str) -> None:
+    """Replace directory ``final`` by ``staged`` (two renames; the old one removed after)."""
+    old = f"{os.path.normpath(final)}.old-{os.getpid()}"
+    if os.path.isdir(final):
+        os.replace(final, old)
+    os.replace(staged, final)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def _write_report_files(
+    experiment_dir: str, out_dir: str, curves, episodes, per_trial, *, curve_episodes: int, status: str | None
+) -> list[str]:
+    """Every file of the report into ``out_dir``; returns the markdown parts of its summary."""
     curves.to_csv(os.path.join(out_dir, "curves.csv"), index=False)
     if len(episodes):
         rolling = episodes.groupby("trial")["return"].transform(
@@ -691,16 +721,16 @@ def write_report(
         with open(reached_path, "w") as handle:
             handle.write(reached)
         parts.append(reached)
-    elif os.path.isfile(reached_path):  # a report of an earlier state of the same directory
-        os.remove(reached_path)
     _plot(curves, episodes, os.path.join(out_dir, "learning_curves.png"), curve_episodes)
     try:  # point mazes: the final policies' paths on the maze (report/trajectories.png)
         from rllib_moeguide.tune.trajectories import TRAJECTORIES, maze_trajectories
 
         maze_trajectories(experiment_dir, per_trial, os.path.join(out_dir, TRAJECTORIES))
     except Exception as err:  # noqa: BLE001 - a figure must not cost the tables
+        if isinstance(err, OSError) and err.errno in (errno.ENOSPC, errno.EDQUOT):
+            raise  # a full disk is the report's failure, not a figure's
         logger.warning("report: could not draw %s (%s: %s)", "trajectories.png", type(err).__name__, err)
-    return Report(out_dir, "\n\n".join(parts), len(per_trial), per_trial)
+    return parts
 
 
 def write_report_at(experiment: str, out: str | None = None, **options) -> tuple[Report, str]:
@@ -758,6 +788,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except FileNotFoundError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except OSError as err:
+        if err.errno not in (errno.ENOSPC, errno.EDQUOT):
+            raise
+        from rllib_moeguide.tune.disk import free_bytes, human
+
+        where = args.out or args.dir
+        print(
+            f"error: the report could not be written: {where} has {human(free_bytes(where))} free ({err.strerror}); "
+            "the previous report, if any, is unchanged -- free space and run the same command again",
+            file=sys.stderr,
+        )
+        return 1
     print(report.summary_markdown)
     print(f"\nwritten to {written_to}")
     return 0

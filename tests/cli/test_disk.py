@@ -175,3 +175,21 @@ def test_a_disk_that_fills_during_a_sweep_stops_it_and_resume_finishes_it(tmp_pa
     for name in {row["trial"] for row in report}:
         ends = [float(row["env_steps"]) for row in report if row["trial"] == name]
         assert ends == sorted(set(ends)) and ends[-1] >= 600  # every episode once, in order, to the end
+
+
+def test_a_report_that_does_not_fit_leaves_the_previous_one_and_says_so(tmp_path, small_filesystem):
+    mount, resize = small_filesystem
+    sweep = mount / "sweep"
+    shutil.copytree(os.path.join(ROOT, "tests", "data", "recorded_sweep"), sweep)
+    first = run_forked("-m", "rllib_moeguide.report", str(sweep), cwd=ROOT)
+    assert first.returncode == 0, first.stderr
+    before = {p.name: p.read_bytes() for p in (sweep / "report").iterdir()}
+    filler = mount / "filler.bin"
+    with open(filler, "wb") as handle:  # the disk fills: 20 KB stay free, less than the report's figure
+        handle.write(b"\0" * (shutil.disk_usage(mount).free - 20_000))
+    again = run_forked("-m", "rllib_moeguide.report", str(sweep), cwd=ROOT)
+    assert again.returncode == 1
+    lines = [line for line in again.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: the report could not be written: ") and "free" in lines[0]
+    assert {p.name: p.read_bytes() for p in (sweep / "report").iterdir()} == before  # the old report, whole
+    assert [p.name for p in sweep.iterdir() if ".writing-" in p.name] == []  # no staging left behind
