@@ -294,6 +294,8 @@ def _prepared(args) -> tuple:
             what="--unobserved-features",
         )
         demos = demos.hide(hidden, args.unobserved_fraction, seed=args.seed)
+    if args.frame_offset != 1 and not args.frame_stack:
+        raise ValueError(f"--frame-offset {args.frame_offset} is the k of --frame-stack: add --frame-stack")
     if args.model and AUTO_SIZE in (args.num_experts, args.bottleneck):
         raise ValueError("--num-experts / --bottleneck auto size a model to fit; the --model given is fitted already")
     scored = stack_demos(demos, args.frame_offset) if args.frame_stack else demos  # ValueError names frame_offset

@@ -100,9 +100,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 else ""
             )
             raise ValueError(
-                f"--demos give {width} features"
+                f"--demos have {width} features"
                 + ("" if args.frame_offset is None else f" frame-stacked (--frame-offset {args.frame_offset})")
-                + f", --model scores {model.obs_dim}{hint}"
+                + f", --model {model.obs_dim}{hint}"
             )
         similarity = SimilarityReward(model, mapping, args.frame_offset)
         demos = similarity.episode_features(loaded)

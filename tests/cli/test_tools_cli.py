@@ -333,3 +333,39 @@ def test_gridworld_landscape_writes_the_figure(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "landscape.png").stat().st_size > 10_000
+
+
+def test_calibrate_and_inspect_score_frame_stacked_states(tmp_path):
+    """--frame-stack with an 'auto' size: the stacked band tells the reversed gait from the demonstrations (no
+    direction warning) where the posture-only band cannot; the landscape of the stacked model needs --frame-offset."""
+    common = ["--demos", "shipped:Swimmer-v5", "--env", "Swimmer-v5", "--episodes", "2", "--epochs", "200"]
+    hidden = ["--unobserved-features", "vx", "vy", "vangle", "vjoint1", "vjoint2"]
+    proc = run_forked(
+        "-m", "rllib_moeguide.calibrate", *common, *hidden, "--frame-stack", "--num-experts", "1",
+        "--bottleneck", "auto", "--out", str(tmp_path / "stacked"), timeout=600,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert "model size auto -> 1 expert(s), bottleneck" in proc.stdout
+    assert "the band pays the demonstrated motion run backwards" not in proc.stdout
+    result = json.loads((tmp_path / "stacked" / "calibration.json").read_text())
+    assert result["frame_offset"] == 1 and result["model"]["obs_dim"] == 16
+    assert any(d["name"].startswith("d(") for d in result["dominant_features"])  # the changes carry loss too
+    bad = run_forked("-m", "rllib_moeguide.calibrate", *common, "--frame-stack", "--frame-offset", "0",
+                     "--out", str(tmp_path / "bad"), timeout=300)  # fmt: skip
+    assert bad.returncode == 2 and "frame_offset (0) must be an integer >= 1" in bad.stderr
+
+    from rllib_moeguide.demos import load_demos
+    from rllib_moeguide.demos.stacking import stack_demos
+    from rllib_moeguide.similarity import Autoencoder
+
+    stacked = load_demos(stack_demos(load_demos("shipped:Swimmer-v5"), 2), gap=5)
+    model = Autoencoder(16, bottleneck=3).fit(stacked.states, epochs=50)
+    model.save(tmp_path / "stacked.pt")
+    inspect = ["-m", "rllib_moeguide.inspect", "--model", str(tmp_path / "stacked.pt"), "--demos",
+               "shipped:Swimmer-v5", "--env", "Swimmer-v5", "--l-min", "0.01", "--l-max", "0.5", "--episodes", "1",
+               "--out", str(tmp_path / "landscape.png")]  # fmt: skip
+    missing = run_forked(*inspect, timeout=300)
+    assert missing.returncode == 2 and "a model of frame-stacked states has 16: give --frame-offset" in missing.stderr
+    drawn = run_forked(*inspect, "--frame-offset", "2", timeout=300)
+    assert drawn.returncode == 0, drawn.stderr
+    assert (tmp_path / "landscape.png").stat().st_size > 20_000
