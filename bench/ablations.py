@@ -80,6 +80,15 @@ ARMS = {
         Arm("MoE-GUIDE, paper thresholds", "Table 8 l_min 0.1, l_max 0.9, s 100", "H6", "9867.4 ± 907.5"),
         Arm("ER+RND", "the paper's RND baseline (β0 0.01)", "H5", "— (figure only: below ER-only)"),
         Arm("ER+ICM", "the paper's ICM baseline (β0 0.01)", "H5", "— (figure only: below ER-only)"),
+        # Issue 59 (tune_configs/ablations_motion.yaml): the failed data arms with the new options, the default stacked.
+        Arm(
+            "MoE-GUIDE, velocities unobserved, stacked, auto size",
+            "velocities unobserved; frame-stacked (k 1, needs full-rate frames), size auto",
+            "M1",
+        ),
+        Arm("MoE-GUIDE, gap 25, stacked, auto size", "gap 25 (pairs of frames 1 step apart); stacked, size auto", "M1"),
+        Arm("MoE-GUIDE, 1 demonstration, auto size", "1 episode; size auto", "M1"),
+        Arm("MoE-GUIDE, stacked", "full data, frame-stacked (k 1)", "M2"),
     ),
     "Swimmer-v5": (
         Arm(ER, "reference, rerun with today's code", "", "100.7 ± 38.4"),
@@ -89,8 +98,16 @@ ARMS = {
         Arm("MoE-GUIDE, velocities unobserved", "the 5 velocity features never observed", "H2"),
         Arm("MoE-GUIDE, 30 % of features unobserved", "each feature missing in 30 % of the states", "H2"),
         Arm("MoE-GUIDE, imperfect expert", "open-loop-half tier (return 171.8, 50 % of the open-loop tier)", "H3"),
+        Arm(
+            "MoE-GUIDE, velocities unobserved, stacked",
+            "velocities unobserved; frame-stacked (k 1, needs full-rate frames)",
+            "M1",
+        ),
+        Arm("MoE-GUIDE, stacked", "full data, frame-stacked (k 1)", "M2"),
     ),
 }
+#: The directories of each env's kept trials under bench/: the ablations' and issue 59's reruns.
+KEPT = ("ablations_{}", "ablations_motion_{}")
 #: Where each env's reused reference arms come from: arm -> report directory under bench/.
 REFERENCES = {
     "HalfCheetah-v5": {ER: "reduced_halfcheetah", DEFAULT: "reduced_halfcheetah"},
@@ -121,13 +138,15 @@ def report_env(env: str, write: bool) -> pd.DataFrame:
     from rllib_moeguide.tune.report import write_report
 
     frames = []
-    trials_dir = os.path.join(HERE, f"ablations_{key(env)}", "trials")
-    if os.path.isdir(trials_dir) and os.listdir(trials_dir):
-        out = os.path.join(HERE, f"ablations_{key(env)}")
+    for name in (pattern.format(key(env)) for pattern in KEPT):
+        trials_dir = os.path.join(HERE, name, "trials")
+        if not (os.path.isdir(trials_dir) and os.listdir(trials_dir)):
+            continue
+        out = os.path.join(HERE, name)
         if write:
             write_report(trials_dir, out_dir=out, final_episodes=20)
         if os.path.isfile(os.path.join(out, "final_per_trial.csv")):
-            frames.append(pd.read_csv(os.path.join(out, "final_per_trial.csv")).assign(source=f"ablations_{key(env)}"))
+            frames.append(pd.read_csv(os.path.join(out, "final_per_trial.csv")).assign(source=name))
     for arm, name in REFERENCES[env].items():
         rows = pd.read_csv(os.path.join(HERE, name, "final_per_trial.csv"))
         frames.append(rows[(rows["row"] == arm) & (rows["env"] == env)].assign(source=name))
@@ -136,11 +155,12 @@ def report_env(env: str, write: bool) -> pd.DataFrame:
 
 def episodes_of(env: str) -> pd.DataFrame:
     frames = []
-    for name in {f"ablations_{key(env)}", *REFERENCES[env].values()}:
+    kept = [pattern.format(key(env)) for pattern in KEPT]
+    for name in {*kept, *REFERENCES[env].values()}:
         path = os.path.join(HERE, name, "episodes.csv")
         if os.path.isfile(path):
             frame = pd.read_csv(path)
-            if name != f"ablations_{key(env)}":  # a reference report may hold other arms (ER+pretraining) too
+            if name not in kept:  # a reference report may hold other arms (ER+pretraining) too
                 frame = frame[frame["method"].isin([arm for arm, source in REFERENCES[env].items() if source == name])]
             frames.append(frame[frame["env"] == env])
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
@@ -248,12 +268,32 @@ def hypotheses(rows: dict) -> list[str]:
         "H6: 'auto' thresholds not behind the paper's hand-set ones": checks(
             (vs(hc, DEFAULT, "MoE-GUIDE, paper thresholds"), lambda v: v != "behind")
         ),
+        "M2 (issue 59): frame stacking costs nothing where the velocities are observed (kept against the default)": (
+            checks(*((vs(env, "MoE-GUIDE, stacked", DEFAULT), lambda v: v != "behind") for env in (hc, sw)))
+        ),
     }
 
     def state(results):  # every check must pass: one decided failure fails it, however many still wait
         oks = [ok for _, _, ok in results]
         return "fails" if False in oks else "waits" if None in oks else "holds"
 
+    # M1 (issue 59): at least 3 of the 4 failed data arms ahead of ER-only with the new options.
+    m1 = [
+        vs(env, arm, ER)
+        for env, arm in (
+            (hc, "MoE-GUIDE, velocities unobserved, stacked, auto size"),
+            (hc, "MoE-GUIDE, gap 25, stacked, auto size"),
+            (hc, "MoE-GUIDE, 1 demonstration, auto size"),
+            (sw, "MoE-GUIDE, velocities unobserved, stacked"),
+        )
+    ]
+    ahead_count = sum(value == "ahead" for _, value in m1)
+    undecided = sum(value is None for _, value in m1)
+    m1_state = "holds" if ahead_count >= 3 else "fails" if ahead_count + undecided < 3 else "waits"
+    m1_line = (
+        f"- **M1 (issue 59): with the new options at least 3 of the 4 failed data arms ahead of ER-only**: {m1_state}, "
+        f"{ahead_count} of 4 ahead ({'; '.join(f'{text}: {chr(8230) if v is None else v}' for text, v in m1)})"
+    )
     lines = []
     for name, results in h.items():
         bodies = {text.split(" ")[0]: None for text, _, _ in results}  # the bodies it rests on, in order
@@ -261,7 +301,7 @@ def hypotheses(rows: dict) -> list[str]:
         per_body = f"; {', '.join(f'{b} {s}' for b, s in zip(bodies, by_body))}" if len(bodies) > 1 else ""
         detail = "; ".join(f"{text}: {'…' if value is None else value}" for text, value, _ in results)
         lines.append(f"- **{name}**: {state(results)}{per_body} ({detail})")
-    return lines
+    return [*lines, m1_line]
 
 
 def main() -> int:
