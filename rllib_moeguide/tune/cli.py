@@ -443,11 +443,19 @@ def run(
 
 
 def _refusal(tune, experiment: str, plan: dict, resume: bool) -> str | None:
-    """Why the sweep at ``experiment`` may not be started (or resumed) as asked, or None."""
+    """Why the sweep at ``experiment`` may not be started (or resumed) as asked, or None. A resume whose Tune state
+    is damaged gets its backup put in place first (:func:`rllib_moeguide.tune.backup.recover_state`, said in one
+    line)."""
     if resume and not tune.Tuner.can_restore(experiment):
         return f"--resume: no restorable sweep at {experiment} (run without --resume first)"
-    if resume and (damaged := damaged_experiment_state(experiment)) is not None:
-        return damaged
+    if resume and not is_uri(experiment):
+        from rllib_moeguide.tune.backup import recover_state
+
+        ok, said = recover_state(experiment)  # a damaged Tune state: replaced by its backup, or refused
+        if not ok:
+            return said
+        if said:
+            print(f"warning: {said}", file=sys.stderr, flush=True)
     if not resume and tune.Tuner.can_restore(experiment):  # Tune would add the new trials to the old run's directory
         return f"{experiment} holds a sweep already: continue it with --resume, or give another --output (or name)"
     changed = _plan_changes(experiment, plan) if resume else None
@@ -455,31 +463,6 @@ def _refusal(tune, experiment: str, plan: dict, resume: bool) -> str | None:
         return (
             f"--resume: the sweep at {experiment} was started with another plan: {'; '.join(changed)}. Tune would "
             "run the old plan; restore the file as it was, or start the new plan in another --output"
-        )
-    return None
-
-
-def damaged_experiment_state(experiment: str) -> str | None:
-    """One line saying that Tune's newest ``experiment_state-*.json`` of ``experiment`` cannot be read (a write cut
-    short, e.g. by a full disk), what is intact and what to do; None when it reads (or is not local)."""
-    import glob
-
-    if is_uri(experiment):
-        return None
-    states = sorted(glob.glob(os.path.join(experiment, "experiment_state-*.json")))
-    if not states:
-        return None
-    newest = states[-1]
-    try:
-        with open(newest) as handle:
-            json.load(handle)
-    except (OSError, ValueError) as err:
-        trials = [d for d in glob.glob(os.path.join(experiment, "*")) if os.path.isdir(d)]
-        return (
-            f"--resume: Tune's sweep state {newest} is damaged ({os.path.getsize(newest):,} bytes, "
-            f"{type(err).__name__}: {err}), so Tune cannot restore the sweep; nothing was changed -- the "
-            f"{len(trials)} trial directories under {experiment} keep their checkpoints and episode records, but "
-            "resuming from them without Tune's state is not built yet: start the plan again in another --output"
         )
     return None
 
@@ -566,7 +549,9 @@ def _tuner(
 
     callbacks = [EpisodeRecorder()]  # every trial's episodes.csv
     if not is_uri(output):
-        callbacks.append(DiskGuard(experiment, checkpoint_bytes))
+        from rllib_moeguide.tune.backup import StateBackup
+
+        callbacks += [DiskGuard(experiment, checkpoint_bytes), StateBackup(experiment)]
     if resume:
         return tune.Tuner.restore(experiment, trainable=trainable_for(spec.algorithm), resume_errored=True)
     return tune.Tuner(

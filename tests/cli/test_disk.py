@@ -1,8 +1,8 @@
 """A sweep on a disk too small for it, on a real filesystem of a few MB (a tmpfs mounted for the test).
 
 Refused before Ray starts when the estimate does not fit; stopped at its last checkpoints with one line when the disk
-fills during the run, then finished by ``--resume`` once space is freed, every record whole and none twice; a damaged
-Tune state said in one line instead of a traceback.
+fills during the run, then finished by ``--resume`` once space is freed, every record whole and none twice -- also
+when Tune's state file was cut short (restored from its backup; without one, refused in one line, no traceback).
 """
 
 import csv
@@ -148,21 +148,23 @@ def test_a_disk_that_fills_during_a_sweep_stops_it_and_resume_finishes_it(tmp_pa
         assert (newest / "rllib_checkpoint.json").is_file()
         _rows(trial / "episodes.csv")  # whole rows only
 
-    # A copy of the stopped sweep with Tune's state cut short (what a full disk did to it before this guard).
-    damaged = tmp_path / "damaged"
-    shutil.copytree(out, damaged, ignore=shutil.ignore_patterns("filler.bin"))
-    state = sorted((damaged / "fill").glob("experiment_state-*.json"))[-1]
+    # Tune's state cut short as a full disk cut it before this guard existed; a copy without the backup is refused.
+    state = sorted(experiment.glob("experiment_state-*.json"))[-1]
+    assert (experiment / "experiment_state.backup.json").is_file()
     state.write_text(state.read_text()[: len(state.read_text()) // 2])
-    refused = run_forked(
-        "-m", "rllib_moeguide.tune", "--config", config, "--output", str(damaged), "--resume", cwd=ROOT
-    )
+    bare = tmp_path / "bare"
+    shutil.copytree(out, bare, ignore=shutil.ignore_patterns("filler.bin", "experiment_state.backup.json"))
+    refused = run_forked("-m", "rllib_moeguide.tune", "--config", config, "--output", str(bare), "--resume", cwd=ROOT)
     assert refused.returncode == 2
     lines = [line for line in refused.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and "is damaged" in lines[0] and "Traceback" not in refused.stderr + refused.stdout
+    assert len(lines) == 1 and "is damaged" in lines[0] and "no readable backup" in lines[0], refused.stderr
+    assert "Traceback" not in refused.stderr + refused.stdout
 
     filler.unlink()  # space freed
     resumed = _tune("--config", config, "--output", str(out), "--resume")
     assert resumed.returncode == 0, resumed.stdout[-3000:] + resumed.stderr[-3000:]
+    assert "was damaged" in resumed.stderr and "replaced by its backup" in resumed.stderr
+    assert (state.parent / (state.name + ".damaged")).is_file()  # kept, beside the restored one
     trials = [d for d in experiment.iterdir() if d.is_dir() and (d / "result.json").exists()]
     assert len(trials) == 2
     for trial in trials:
