@@ -109,13 +109,22 @@ def check_frame_offset(demos: Demonstrations, offset: int, *, key: str = "frame_
     return rows
 
 
-def stack_demos(demos: Demonstrations, offset: int) -> Demonstrations:
+def stack_demos(demos: Demonstrations, offset: int, *, check: bool = True) -> Demonstrations:
     """``demos`` at full rate as frame-stacked states ``(s_t, s_t - s_{t-offset})``, same episodes, width ``2 d``.
 
     Thin the result with the gap afterwards (``load_demos(stacked, gap=...)``): the gap keeps pairs, the pairs are
     made of the frames the file holds. A feature unobserved in ``demos`` is unobserved in its change too.
+    ``check=False`` (an agent's or a random policy's rollouts, whose episodes may all be shorter than the offset)
+    pairs every state as the agent's are paired -- with the episode's first state while fewer precede it -- instead
+    of refusing offsets :func:`check_frame_offset` refuses for demonstrations.
     """
-    rows = check_frame_offset(demos, offset)
+    if check:
+        rows = check_frame_offset(demos, offset)
+    else:
+        spacing = demos.frame_spacing or 1
+        if not is_int(offset, minimum=1) or offset % spacing:
+            raise ValueError(f"frame_offset ({offset!r}) must be an integer >= 1 and a multiple of {spacing}")
+        rows = offset // spacing
     previous = demos.states[lookback_indices(demos.episode_lengths, rows)]
     stacked = stack_frames(demos.states, previous)
     d = demos.obs_dim

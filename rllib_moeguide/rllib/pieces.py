@@ -138,10 +138,11 @@ def build_similarity_reward(section, demos: Demonstrations | None = None) -> Sim
         raise ValueError(f"{type(section).__name__}.moe_guide(): {err}") from None
 
 
-def scored_demos(section, demos: Demonstrations) -> Demonstrations:
-    """What the model is fitted on and scores, at full rate: ``demos``, or frame-stacked when the section stacks."""
+def scored_demos(section, demos: Demonstrations, *, check: bool = True) -> Demonstrations:
+    """What the model is fitted on and scores, at full rate: ``demos``, or frame-stacked when the section stacks
+    (``check=False`` for rollouts: see :func:`~rllib_moeguide.demos.stacking.stack_demos`)."""
     offset = section.resolved_frame_offset()
-    return demos if offset is None else stack_demos(demos, offset)
+    return demos if offset is None else stack_demos(demos, offset, check=check)
 
 
 def resolved_model_size(section, scored: Demonstrations, kept: Demonstrations, settings: dict):
@@ -205,7 +206,7 @@ def build_mapping(section, model: SimilarityModel, demos: Demonstrations | None 
             episodes=section.calibration_episodes,
             seed=section.similarity_seed + 1,
         )
-        random_states = scored_demos(section, others.demos).states
+        random_states = scored_demos(section, others.demos, check=False).states  # short episodes: pairs clamp
         calibration = suggest_thresholds(
             model.loss(held_out),
             model.loss(random_states),

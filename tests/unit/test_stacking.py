@@ -188,3 +188,11 @@ class TestAliasing:
     def test_velocities_are_left_out_of_the_posture(self):
         demos = self.gait(5)  # feature 1 stands for a velocity: only feature 0 is posture
         assert kept_variance_share(demos, 5, velocities=slice(1, 2)) < 0.01
+
+
+def test_rollouts_shorter_than_the_offset_are_paired_with_their_first_state_not_refused():
+    short = counting([2, 3])  # e.g. a random policy's episodes that end (fall) within a few steps
+    with pytest.raises(ValueError, match="longer than every demonstration episode"):
+        stack_demos(short, 5)
+    stacked = stack_demos(short, 5, check=False)
+    np.testing.assert_array_equal(stacked.states[:, 2], [0, 1, 0, 1, 2])
