@@ -232,6 +232,7 @@ SHIPPED = {
     "sparse_reduced.yaml": 27,
     "ppo.yaml": 12,
     "ablations.yaml": 54,
+    "ablations_motion.yaml": 18,
 }
 
 

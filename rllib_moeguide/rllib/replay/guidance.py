@@ -123,7 +123,7 @@ class GuidanceMixin:
                     for eps in episodes
                 ]
             )
-        r_sim = self.similarity(next_obs, previous)
+        r_sim = self.similarity(next_obs) if previous is None else self.similarity(next_obs, previous)
         self.num_r_sim_computed += len(r_sim)
         per_episode = np.split(r_sim, np.cumsum([len(eps) for eps in episodes])[:-1])
         if self.novelty is not None:
