@@ -206,6 +206,12 @@ class GuidedAlgorithmMixin:
         obs_space, act_space = self.env_runner_group.get_spaces()[DEFAULT_MODULE_ID]
         obs_shape = getattr(obs_space, "shape", None)
         if self.similarity is not None and obs_shape != (self.similarity.obs_dim,):
+            if not self.similarity.stacked and obs_shape == (self.similarity.obs_dim // 2,):
+                raise ValueError(
+                    f"MoE-GUIDE: the similarity model has {self.similarity.obs_dim} features, twice the env's "
+                    f"{obs_shape[0]}: a model of frame-stacked states -- set .moe_guide(frame_stack=True, "
+                    "frame_offset=<the k it was fitted with>)"
+                )
             raise ValueError(
                 f"MoE-GUIDE: the similarity model has {self.similarity.obs_dim} features but the env's observations "
                 f"have shape {obs_shape}; demonstrations must hold the env's observations (drop_features "

@@ -205,3 +205,23 @@ def test_build_train_checkpoint_and_restore_carry_the_stacked_model(ray_session,
         assert restored.local_replay_buffer.num_r_sim_computed == restored.local_replay_buffer.env_steps
     finally:
         restored.stop()
+
+
+def test_a_saved_stacked_model_needs_frame_stack_to_be_used(ray_session, tmp_path):
+    from rllib_moeguide.demos import load_demos
+
+    stacked = load_demos(stack_demos(load_demos("shipped:Swimmer-v5"), 1), gap=5)
+    Autoencoder(16, bottleneck=3).fit(stacked.states, epochs=20).save(tmp_path / "stacked.pt")
+    plain = tiny_swimmer_config(demos=None, similarity_model_path=str(tmp_path / "stacked.pt"), l_min=0.01, l_max=1.0)
+    with pytest.raises(
+        ValueError, match=r"twice the env's 8: a model of frame-stacked states -- set .*frame_stack=True"
+    ):
+        plain.build_algo()
+    algo = tiny_swimmer_config(
+        demos=None, similarity_model_path=str(tmp_path / "stacked.pt"), l_min=0.01, l_max=1.0, frame_stack=True
+    ).build_algo()
+    try:
+        algo.train()
+        assert algo.local_replay_buffer.num_r_sim_computed == algo.local_replay_buffer.env_steps > 0
+    finally:
+        algo.stop()
