@@ -211,7 +211,7 @@ def jax_update_fn(*, gamma: float, tau: float, target_entropy: float, lrs: dict,
             new[target] = jax.tree_util.tree_map(lambda tp, mp: tp + tau * (mp - tp), state[target], new[main])
         return new, aux
 
-    return jax.jit(update)
+    return jax.jit(update, donate_argnums=0)  # the old state's buffers are reused for the new one
 
 
 def jax_state(torch_like: dict) -> tuple[dict, dict]:
@@ -359,7 +359,8 @@ def timings(rounds: int, updates: int) -> dict:
     act_dim = algo.local_replay_buffer.sample(1)["actions"].shape[-1]
     key = jax.random.PRNGKey(0)
     runner = algo.env_runner_group.local_env_runner
-    acting = [p for w, b, _ in plan_params(runner.module[MID].unwrapped()._pi_plan) for p in (w, b)]
+    acting_module = runner.module[MID] if hasattr(runner.module, "__getitem__") else runner.module
+    acting = [p for w, b, _ in plan_params(acting_module.unwrapped()._pi_plan) for p in (w, b)]
 
     def torch_round():
         start = time.perf_counter()
@@ -384,7 +385,20 @@ def timings(rounds: int, updates: int) -> dict:
             with torch.no_grad():  # the actor's weights to the module the EnvRunner acts with
                 flat = [x for w, b in state["pi"] for x in (w.T, b)]
                 for p, value in zip(acting, flat):
-                    p.copy_(torch.from_numpy(np.asarray(value)))
+                    p.copy_(torch.from_numpy(np.array(value)))
+        return (time.perf_counter() - start) / updates * 1e3
+
+    fixed = device_batch(algo.local_replay_buffer.sample(BATCH))
+
+    def jax_alone_round():
+        nonlocal state, key
+        start = time.perf_counter()
+        for _ in range(updates):
+            key, k1, k2 = jax.random.split(key, 3)
+            state, aux = update(
+                state, fixed, jax.random.normal(k1, (BATCH, act_dim)), jax.random.normal(k2, (BATCH, act_dim))
+            )
+        jax.block_until_ready(state["log_alpha"])
         return (time.perf_counter() - start) / updates * 1e3
 
     def env_round():
@@ -393,11 +407,16 @@ def timings(rounds: int, updates: int) -> dict:
             runner.sample(num_timesteps=1)
         return (time.perf_counter() - start) / updates * 1e3
 
-    jax_round(), torch_round()  # warm-up: jit compile, caches
-    ms = {"torch eager": [], "JAX": [], "env loop": []}
+    jax_round(), torch_round(), jax_alone_round()  # warm-up: jit compile, caches
+    ms = {"torch eager": [], "JAX": [], "JAX update alone": [], "env loop": []}
     for r in range(rounds):
-        order = [("torch eager", torch_round), ("JAX", jax_round), ("env loop", env_round)]
-        for name, fn in order[r % 3 :] + order[: r % 3]:
+        order = [
+            ("torch eager", torch_round),
+            ("JAX", jax_round),
+            ("JAX update alone", jax_alone_round),
+            ("env loop", env_round),
+        ]
+        for name, fn in order[r % 4 :] + order[: r % 4]:
             ms[name].append(fn())
         print(f"round {r + 1}: " + ", ".join(f"{n} {v[-1]:.3f} ms" for n, v in ms.items()), flush=True)
     algo.stop()
@@ -466,6 +485,12 @@ def main() -> int:
                     f"{sbx_step / step:.2f}x |")  # fmt: skip
     rows.append(
         f"| SBX collect + train | {med['SBX collect']:.3f} + {med['SBX train']:.3f} | {1e3 / sbx_step:.1f} | 1.00x |"
+    )
+    rows.append(
+        "\nParts of the JAX row: the jitted update alone (a batch already on the device) "
+        f"{med['JAX update alone']:.3f} ms; sampling, copies in and out {med['JAX'] - med['JAX update alone']:.3f} "
+        "ms. Our torch eager update "
+        f"{med['torch eager']:.3f} ms, SBX's train {med['SBX train']:.3f} ms."
     )
     table = "\n".join(rows)
     print(table)
