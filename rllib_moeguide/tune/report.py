@@ -364,6 +364,10 @@ def _whole_run_checkpoints(records: list[dict], pretraining_iterations: set | No
     return row
 
 
+#: The heading of ``checkpoints_reached.md`` (a report part only sparse envs have).
+_REACHED_TITLE = "## Checkpoints reached over the whole run (sparse envs)"
+
+
 def checkpoints_markdown(per_trial) -> str | None:
     """The whole-run checkpoint table of ``checkpoints_reached.md`` (None: no trial logs checkpoints)."""
     import pandas as pd
@@ -402,7 +406,7 @@ def checkpoints_markdown(per_trial) -> str | None:
         hits = int((group["episodes_with_checkpoints"] > 0).sum())
         lines.append(f"| {row} | {env} | {hits} of {len(group)} | " + "; ".join(cells) + " |")
     return (
-        "## Checkpoints reached over the whole run (sparse envs)\n\n"
+        f"{_REACHED_TITLE}\n\n"
         "Every recorded episode of each trial, not only the final window: an episode counts if it reached at "
         "least one checkpoint "
         '(in the point mazes: the goal); "first at" is the trial\'s lifetime env steps when the first such '
@@ -659,29 +663,25 @@ def write_report(
     episodes = collect_episodes(experiment_dir, records)
     per_trial = final_per_trial(experiment_dir, final_episodes, curves=curves, records=records)
     final_dir = out_dir or os.path.join(experiment_dir, "report")
-    # Written into a staging directory and swapped in whole: a full disk or a crash mid-report leaves the previous
-    # report as it was, never a mix of old and half-written files.
-    out_dir = f"{os.path.normpath(final_dir)}.writing-{os.getpid()}"
-    shutil.rmtree(out_dir, ignore_errors=True)
-    os.makedirs(out_dir)
+    os.makedirs(final_dir, exist_ok=True)
+    # Every file is written into a staging directory inside the report's and then renamed over its old version: a
+    # full disk or a crash mid-report leaves every previous file whole (nothing is renamed before all are written),
+    # and whatever else the directory holds (a sweep's trials, when the report is written beside them) is untouched.
+    staging = os.path.join(final_dir, f".writing-{os.getpid()}")
+    shutil.rmtree(staging, ignore_errors=True)
+    os.makedirs(staging)
     try:
         parts = _write_report_files(
-            experiment_dir, out_dir, curves, episodes, per_trial, curve_episodes=curve_episodes, status=status
+            experiment_dir, staging, curves, episodes, per_trial, curve_episodes=curve_episodes, status=status
         )
-    except BaseException:
-        shutil.rmtree(out_dir, ignore_errors=True)
-        raise
-    _swap_in(out_dir, final_dir)
+        for name in os.listdir(staging):
+            os.replace(os.path.join(staging, name), os.path.join(final_dir, name))
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    reached = os.path.join(final_dir, "checkpoints_reached.md")
+    if not any(part.startswith(_REACHED_TITLE) for part in parts) and os.path.isfile(reached):
+        os.remove(reached)  # a report of an earlier state of the same directory
     return Report(final_dir, "\n\n".join(parts), len(per_trial), per_trial)
-
-
-def _swap_in(staged: str, final: str) -> None:
-    """Replace directory ``final`` by ``staged`` (two renames; the old one removed after)."""
-    old = f"{os.path.normpath(final)}.old-{os.getpid()}"
-    if os.path.isdir(final):
-        os.replace(final, old)
-    os.replace(staged, final)
-    shutil.rmtree(old, ignore_errors=True)
 
 
 def _write_report_files(

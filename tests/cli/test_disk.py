@@ -194,4 +194,4 @@ def test_a_report_that_does_not_fit_leaves_the_previous_one_and_says_so(tmp_path
     lines = [line for line in again.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("error: the report could not be written: ") and "free" in lines[0]
     assert {p.name: p.read_bytes() for p in (sweep / "report").iterdir()} == before  # the old report, whole
-    assert [p.name for p in sweep.iterdir() if ".writing-" in p.name] == []  # no staging left behind
+    assert [p for p in (sweep / "report").iterdir() if p.name.startswith(".writing-")] == []  # no staging left

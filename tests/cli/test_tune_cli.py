@@ -399,6 +399,19 @@ def test_report_from_a_recorded_run(tmp_path):
     assert len(stats) == 2 and (stats["count"] == 1).all()
 
 
+def test_a_report_written_beside_its_trials_leaves_them_and_other_files_alone(tmp_path):
+    """bench/ablations.py writes each env's report into the directory that holds its kept trials (``trials/``)."""
+    from rllib_moeguide.tune.report import write_report
+
+    shutil.copytree(RECORDED, tmp_path / "trials")
+    (tmp_path / "notes.txt").write_text("mine")
+    for _ in range(2):  # a second report replaces the first one's files, nothing else
+        write_report(str(tmp_path / "trials"), out_dir=str(tmp_path))
+    assert sorted(p.name for p in (tmp_path / "trials").iterdir()) == sorted(os.listdir(RECORDED))
+    assert (tmp_path / "notes.txt").read_text() == "mine" and (tmp_path / "final_per_trial.csv").is_file()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".writing-")]
+
+
 def test_report_keeps_the_resumed_run_of_repeated_iterations(tmp_path):
     # A resumed trial appends the iterations after its checkpoint again (and a kill may
     # leave a partial line): the curve holds each iteration once, the continuing run's.
