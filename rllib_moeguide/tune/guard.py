@@ -22,6 +22,7 @@ from __future__ import annotations
 import errno
 import os
 import signal
+import threading
 
 from ray.tune import Callback
 
@@ -40,10 +41,16 @@ _TRIPPED: list[str] = []
 
 
 def stop_sweep(line: str) -> None:
-    """Stop this driver's sweep as Ctrl-C does, once, remembering ``line`` as the reason (:func:`tripped`)."""
+    """Stop this driver's sweep as Ctrl-C does, once, remembering ``line`` as the reason (:func:`tripped`).
+
+    Tune handles SIGINT only when its loop runs in the main thread (the CLI's case); elsewhere (a Tuner fitted in a
+    thread of a user's program) the callback raises instead, which ends the loop too, with Tune's last saved state.
+    """
     if _TRIPPED:
         return
     _TRIPPED.append(line)
+    if threading.current_thread() is not threading.main_thread():
+        raise RuntimeError(line)
     os.kill(os.getpid(), signal.SIGINT)  # Tune's interrupt: the loop ends, the trials stay resumable
 
 
