@@ -195,3 +195,22 @@ def test_a_report_that_does_not_fit_leaves_the_previous_one_and_says_so(tmp_path
     assert len(lines) == 1 and lines[0].startswith("error: the report could not be written: ") and "free" in lines[0]
     assert {p.name: p.read_bytes() for p in (sweep / "report").iterdir()} == before  # the old report, whole
     assert [p for p in (sweep / "report").iterdir() if p.name.startswith(".writing-")] == []  # no staging left
+
+
+def test_a_full_disk_is_told_from_other_errors():
+    import errno
+
+    from rllib_moeguide.tune.guard import is_disk_full
+
+    assert is_disk_full(OSError(errno.ENOSPC, "No space left on device"))
+    assert is_disk_full(OSError(errno.EDQUOT, "Disk quota exceeded"))
+    try:  # wrapped, as a checkpoint save's error reaches Tune
+        try:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        except OSError as err:
+            raise RuntimeError("save failed") from err
+    except RuntimeError as wrapped:
+        assert is_disk_full(wrapped)
+    assert is_disk_full("ray.exceptions.RayTaskError: OSError: [Errno 28] No space left on device: '/out/x'")
+    assert not is_disk_full(OSError(errno.EACCES, "Permission denied"))
+    assert not is_disk_full("ValueError: bad config") and not is_disk_full(None)
