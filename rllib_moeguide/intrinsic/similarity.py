@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 from rllib_moeguide.demos.io import Demonstrations
-from rllib_moeguide.demos.stacking import lookback_indices, stack_frames
+from rllib_moeguide.demos.stacking import stack_demos, stack_frames
 from rllib_moeguide.rewards import RewardMapping
 from rllib_moeguide.similarity import SimilarityModel
 
@@ -67,14 +67,7 @@ class SimilarityReward:
         its episode (its first state while fewer precede it), ``(len(demos), model.obs_dim)``."""
         if not self.stacked:
             return demos.states
-        spacing = demos.frame_spacing or 1
-        if self.frame_offset % spacing:
-            raise ValueError(
-                f"SimilarityReward: {demos.source} holds every {spacing}-th env step; frame_offset "
-                f"{self.frame_offset} is not a multiple of it"
-            )
-        previous = demos.states[lookback_indices(demos.episode_lengths, self.frame_offset // spacing)]
-        return stack_frames(demos.states, previous)
+        return stack_demos(demos, self.frame_offset, check=False).states
 
     def __call__(self, states: np.ndarray, previous: np.ndarray | None = None) -> np.ndarray:
         """``(batch, obs_dim) [, (batch, obs_dim)] -> (batch,)`` float32 rewards in ``[0, mapping.scale]``."""

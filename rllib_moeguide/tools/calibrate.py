@@ -45,7 +45,7 @@ from rllib_moeguide.calibration import (
 from rllib_moeguide.checks import is_number
 from rllib_moeguide.demos import load_demos, read_provenance, rollout
 from rllib_moeguide.demos.aliasing import gap_aliasing
-from rllib_moeguide.demos.stacking import lookback_indices, stack_demos, stack_frames, stacked_names
+from rllib_moeguide.demos.stacking import stack_demos, stacked_names
 from rllib_moeguide.envs.observations import feature_indices, observation_names
 from rllib_moeguide.log import quiet_mujoco
 from rllib_moeguide.rewards import RewardMapping
@@ -335,10 +335,7 @@ def _prepared(args) -> tuple:
 
 def _features(args, demos) -> np.ndarray:
     """What the model scores for every state of ``demos`` (whole episodes): the states, or frame-stacked."""
-    if not args.frame_stack:
-        return demos.states
-    previous = demos.states[lookback_indices(demos.episode_lengths, args.frame_offset // (demos.frame_spacing or 1))]
-    return stack_frames(demos.states, previous)
+    return stack_demos(demos, args.frame_offset, check=False).states if args.frame_stack else demos.states
 
 
 def _print_separation(held_out_losses, other_losses: dict, calibration, dominant: list) -> None:
