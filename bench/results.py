@@ -70,6 +70,7 @@ _SECTION_PAGES = (
     ("overhead", "speed"),
     ("throughput", "speed"),
     ("parity", "speed"),
+    ("JAX update prototype", "speed"),
     ("trial threads", "speed"),
     ("GEMM libraries", "gemm"),
     ("update divergence", "gemm"),
