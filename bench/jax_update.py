@@ -2,7 +2,7 @@
 
     python bench/jax_update.py --setup                              # make .venv-jax: this package, JAX, SBX
     .venv-jax/bin/python bench/jax_update.py --check                # the same update as the torch learner's
-    .venv-jax/bin/python bench/jax_update.py [--rounds 4] [--updates 300] [--no-write] [--note TEXT]
+    .venv-jax/bin/python bench/jax_update.py [--rounds 10] [--updates 300] [--no-write] [--note TEXT]
 
 The update is the plugin's, term for term (:func:`rllib_moeguide.rllib.fast.compiled.make_sac_loss` and the fast
 learner's step): twin critics on concat(obs, action) and their targets, the squashed-Gaussian actor (log-std clamped to
@@ -18,7 +18,8 @@ Plain JAX (no flax / optax): the weights are the torch module's, exported from i
 standard-normal draws (torch's generator, RLlib's order) and the torch learner makes its own update; printed: the
 largest relative difference of the losses, the TD errors and every updated weight (float32 rounding: ~1e-6).
 
-Timings (``--rounds`` rounds of ``--updates`` updates each, interleaved, one process, the box idle): per update
+Timings (``--rounds`` rounds of ``--updates`` updates each, all parts interleaved -- SBX's too --, one process, the box
+idle): per update
 
 * ``torch eager``: the fast learner's ``update`` on a ready batch (what ``fast_path()`` runs);
 * ``JAX``: the batch put on the device, the jitted update, the |TD| errors back to numpy, the actor's new weights
@@ -372,20 +373,27 @@ def timings(rounds: int, updates: int) -> dict:
             )
         return (time.perf_counter() - start) / updates * 1e3
 
+    @jax.jit
+    def draws(key):  # the next key and the update's two standard-normal draws: one dispatch, not three
+        key, k1, k2 = jax.random.split(key, 3)
+        return key, jax.random.normal(k1, (BATCH, act_dim)), jax.random.normal(k2, (BATCH, act_dim))
+
     def jax_round():
         nonlocal state, key
         start = time.perf_counter()
         for _ in range(updates):
             batch = algo.local_replay_buffer.sample(BATCH)
-            key, k1, k2 = jax.random.split(key, 3)
-            eps = jax.random.normal(k1, (BATCH, act_dim))
-            eps_next = jax.random.normal(k2, (BATCH, act_dim))
+            key, eps, eps_next = draws(key)
             state, aux = update(state, device_batch(batch), eps, eps_next)
             algo.local_replay_buffer.update_priorities(np.asarray(aux[4]))  # |TD| back (a no-op for uniform)
-            with torch.no_grad():  # the actor's weights to the module the EnvRunner acts with
-                flat = [x for w, b in state["pi"] for x in (w.T, b)]
-                for p, value in zip(acting, flat):
-                    p.copy_(torch.from_numpy(np.array(value)))
+            # The actor's weights to the module the EnvRunner acts with: copied to the host as they are and
+            # transposed by torch. (Transposing on the device, ``w.T``, dispatches one JAX op per layer that holds the
+            # state's buffers, and the next update, which donates them, then copies the whole state: +4 ms.)
+            host = [np.asarray(x) for w, b in state["pi"] for x in (w, b)]
+            with torch.no_grad():
+                for p, value in zip(acting, host):
+                    p.copy_(torch.from_numpy(value).T if p.dim() == 2 else torch.from_numpy(value))
+            del host  # zero-copy views of the state's buffers: gone before the next update donates them
         return (time.perf_counter() - start) / updates * 1e3
 
     fixed = device_batch(algo.local_replay_buffer.sample(BATCH))
@@ -394,10 +402,8 @@ def timings(rounds: int, updates: int) -> dict:
         nonlocal state, key
         start = time.perf_counter()
         for _ in range(updates):
-            key, k1, k2 = jax.random.split(key, 3)
-            state, aux = update(
-                state, fixed, jax.random.normal(k1, (BATCH, act_dim)), jax.random.normal(k2, (BATCH, act_dim))
-            )
+            key, eps, eps_next = draws(key)
+            state, aux = update(state, fixed, eps, eps_next)
         jax.block_until_ready(state["log_alpha"])
         return (time.perf_counter() - start) / updates * 1e3
 
@@ -407,25 +413,31 @@ def timings(rounds: int, updates: int) -> dict:
             runner.sample(num_timesteps=1)
         return (time.perf_counter() - start) / updates * 1e3
 
-    jax_round(), torch_round(), jax_alone_round()  # warm-up: jit compile, caches
-    ms = {"torch eager": [], "JAX": [], "JAX update alone": [], "env loop": []}
-    for r in range(rounds):
-        order = [
-            ("torch eager", torch_round),
-            ("JAX", jax_round),
-            ("JAX update alone", jax_alone_round),
-            ("env loop", env_round),
-        ]
-        for name, fn in order[r % 4 :] + order[: r % 4]:
-            ms[name].append(fn())
+    sbx_train_round, sbx_collect_round = sbx_rounds(updates)
+    jax_round(), torch_round(), jax_alone_round(), sbx_train_round()  # warm-up: jit compile, caches
+    ms = {"torch eager": [], "JAX": [], "JAX update alone": [], "env loop": [], "SBX train": [], "SBX collect": []}
+    parts = [
+        ("torch eager", torch_round),
+        ("JAX", jax_round),
+        ("JAX update alone", jax_alone_round),
+        ("env loop", env_round),
+        ("SBX", None),  # SBX's train then its collect (the collect's figure subtracts the train's just before)
+    ]
+    for r in range(rounds):  # each round starts one part later: no part always runs first, or after the same one
+        for name, fn in parts[r % len(parts) :] + parts[: r % len(parts)]:
+            if fn is None:
+                ms["SBX train"].append(sbx_train_round())
+                ms["SBX collect"].append(sbx_collect_round())
+            else:
+                ms[name].append(fn())
         print(f"round {r + 1}: " + ", ".join(f"{n} {v[-1]:.3f} ms" for n, v in ms.items()), flush=True)
     algo.stop()
-    ms.update(sbx_timings(rounds, updates))
     return ms
 
 
-def sbx_timings(rounds: int, updates: int) -> dict:
-    """SBX's own train (gradient_steps=1) and collect_rollouts per env step, in this process."""
+def sbx_rounds(updates: int):
+    """SBX's own ``train`` (gradient_steps=1) and ``collect_rollouts`` per env step, in this process: two round
+    functions for :func:`timings` to interleave with ours (``learn`` of ``updates`` env steps = collect + train)."""
     import gymnasium as gym
     import jax
     from sbx import SAC
@@ -434,26 +446,31 @@ def sbx_timings(rounds: int, updates: int) -> dict:
 
     model = SAC("MlpPolicy", gym.make("Hopper-v5"), **SAC_KWARGS, seed=0, verbose=0)
     model.learn(total_timesteps=2_000, progress_bar=False)  # past learning start, jitted
-    out = {"SBX train": [], "SBX collect": []}
-    for _ in range(rounds):
+    last_train = []
+
+    def train_round():
         start = time.perf_counter()
         for _ in range(updates):
             model.train(gradient_steps=1, batch_size=SAC_KWARGS["batch_size"])
         jax.block_until_ready(model.policy.qf_state.params)
-        out["SBX train"].append((time.perf_counter() - start) / updates * 1e3)
+        last_train.append((time.perf_counter() - start) / updates * 1e3)
+        return last_train[-1]
+
+    def collect_round():
         start = time.perf_counter()
         model.learn(total_timesteps=updates, reset_num_timesteps=False, progress_bar=False)
         jax.block_until_ready(model.policy.qf_state.params)
         total = (time.perf_counter() - start) / updates * 1e3
-        out["SBX collect"].append(max(total - out["SBX train"][-1], 0.0))  # learn = collect + train per env step
-    return out
+        return max(total - last_train[-1], 0.0)  # learn = collect + train per env step
+
+    return train_round, collect_round
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--setup", action="store_true", help="make .venv-jax and exit")
     parser.add_argument("--check", action="store_true", help="compare the JAX update with the torch learner's")
-    parser.add_argument("--rounds", type=int, default=4)
+    parser.add_argument("--rounds", type=int, default=10)
     parser.add_argument("--updates", type=int, default=300)
     parser.add_argument("--no-write", action="store_true", help="print only")
     from results import add_note_option, machine, write_section
@@ -491,6 +508,13 @@ def main() -> int:
         f"{med['JAX update alone']:.3f} ms; sampling, copies in and out {med['JAX'] - med['JAX update alone']:.3f} "
         "ms. Our torch eager update "
         f"{med['torch eager']:.3f} ms, SBX's train {med['SBX train']:.3f} ms."
+    )
+    per_round = sorted(
+        (t + c) / (e + j) for t, c, e, j in zip(ms["SBX train"], ms["SBX collect"], ms["env loop"], ms["JAX"])
+    )
+    rows.append(
+        f"The JAX row's projection vs SBX's round by round (both measured in the same round): {per_round[0]:.2f}x to "
+        f"{per_round[-1]:.2f}x."
     )
     table = "\n".join(rows)
     print(table)
