@@ -95,6 +95,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         self.fast_env_runner = "lean"
         self.fast_keep_freed_memory = True
         self.fast_gemm = "auto"
+        self.fast_update = "torch"
 
     def fast_path(
         self,
@@ -108,6 +109,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         env_runner: str | None = NotProvided,
         keep_freed_memory: bool | None = NotProvided,
         gemm: str | None = NotProvided,
+        update: str | None = NotProvided,
     ) -> MoEGuideConfig:
         """How SAC trains (the maths is RLlib's either way).
 
@@ -159,6 +161,14 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
                 (MKL). The same maths, equal up to float rounding; the learner's update only, eager or compiled
                 (under ``compile=True`` the products are custom ops inductor keeps as oneDNN calls; EnvRunners act
                 with torch's own).
+            update: How the fast learner computes each SAC update. ``"torch"`` (default): eager torch (or
+                ``compile=True``). ``"jax"``: the whole update -- forward passes, losses, gradients, the four Adams,
+                the Polyak step -- as one ``jax.jit`` program (:mod:`rllib_moeguide.rllib.fast.jax_update`; needs
+                ``pip install 'rllib_moeguide[jax]'``): the same maths up to float32 rounding, its random draws from
+                JAX's generator (seeded by ``debugging(seed=...)``); the torch RLModule stays the checkpoint's truth
+                (checkpoints restore into either update and into plain RLlib). Needs ``learner="fast"``,
+                ``compile=False``, twin Q, plain MLP networks on a Box action space, constant learning rates, no
+                ``grad_clip`` and no mixed precision.
         """
         if replay is not NotProvided:
             self.fast_replay = replay
@@ -178,6 +188,8 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             self.fast_keep_freed_memory = keep_freed_memory
         if gemm is not NotProvided:
             self.fast_gemm = gemm
+        if update is not NotProvided:
+            self.fast_update = update
         return self
 
     @override(SACConfig)
@@ -248,6 +260,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
                 f"MoEGuideConfig.fast_path(compile=True): compiles this package's learner; "
                 f"learner={self.sac_learner!r} is RLlib's (use learner='fast', or compile=False)"
             )
+        self._validate_update()
         if self.fast_compile_cache_dir is not None and not (
             isinstance(self.fast_compile_cache_dir, str) and self.fast_compile_cache_dir
         ):
@@ -275,6 +288,39 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
                     f"MoEGuideConfig.training(replay_buffer_config={{'capacity': {capacity!r}}}): must be an "
                     "integer >= 1"
                 )
+
+    def _validate_update(self) -> None:
+        """``fast_path(update=...)``: a known value; for ``"jax"``, JAX installed and a config it ports."""
+        from rllib_moeguide.rllib.fast.jax_update import JAX_INSTALL, UPDATES, jax_available
+
+        if self.fast_update not in UPDATES:
+            raise ValueError(f"MoEGuideConfig.fast_path(update={self.fast_update!r}): must be one of {list(UPDATES)}")
+        if self.fast_update != "jax":
+            return
+        where = "MoEGuideConfig.fast_path(update='jax')"
+        if not jax_available():
+            raise ValueError(f"{where}: JAX is not installed here; install it with: {JAX_INSTALL}")
+        refusals = []
+        if self.sac_learner != "fast":
+            refusals.append(f"fast_path(learner={self.sac_learner!r}) is RLlib's learner (use learner='fast')")
+        if self.fast_compile:
+            refusals.append("fast_path(compile=True) compiles the torch update (use compile=False)")
+        if self.framework_str != "torch":
+            refusals.append(f"framework {self.framework_str!r} (the fast learner is torch's)")
+        if not self.twin_q:
+            refusals.append("training(twin_q=False) (the JAX update ports twin Q)")
+        if self.grad_clip is not None:
+            refusals.append(f"training(grad_clip={self.grad_clip!r}) (not ported: use grad_clip=None)")
+        if self.torch_skip_nan_gradients:
+            refusals.append("learners(torch_skip_nan_gradients=True) (not ported)")
+        if self._torch_grad_scaler_class is not None:
+            refusals.append("mixed precision (_torch_grad_scaler_class) (not ported)")
+        for key in ("actor_lr", "critic_lr", "alpha_lr"):
+            value = getattr(self, key)
+            if not is_number(value, positive=True):
+                refusals.append(f"training({key}={value!r}) (a schedule; the JAX update takes a constant rate)")
+        if refusals:
+            raise ValueError(f"{where}: not with " + "; ".join(refusals) + " -- or use fast_path(update='torch')")
 
     def _resolve_env_runner_cls(self) -> None:
         """Point ``env_runner_cls`` at the lean runner unless the user named a class (validate() runs before any
