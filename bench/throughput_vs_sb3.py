@@ -10,6 +10,8 @@ fast path.
       per sample() call (as the training step samples) vs --steps per call
     python bench/throughput_vs_sb3.py --threads 1      # every torch row with one thread (default: torch's, 2 here;
       SBX always runs XLA's own threads)
+    python bench/throughput_vs_sb3.py --rows "fast path, uniform, JAX update" ...   # only these rows (and the
+      bare loop, SB3, SBX and the uniform fast path, the ratios' denominators)
 
 The same settings everywhere (as in bench/throughput.py): Hopper-v5, one env, batch 256,
 2 x 256 ReLU actor and twin critics, Adam lr 3e-4, tau 0.005, gamma 0.99, automatic
@@ -35,7 +37,10 @@ own thread pool either way, as a user gets it). Rows:
   section says which);
 * ``fast path, uniform, compiled update``: ``fast_path(compile=True)``: the update's forward pass, loss and
   backward as one ``torch.compile``-d function (with ``gemm="auto"``'s products as custom ops), compiled during the
-  warm-up (inductor's on-disk cache shortens that in later rounds; never timed).
+  warm-up (inductor's on-disk cache shortens that in later rounds; never timed);
+* ``fast path, uniform, JAX update`` / ``fast path, prioritized, JAX update``: ``fast_path(update="jax")``: the whole
+  SAC update as one ``jax.jit`` program (:mod:`rllib_moeguide.rllib.fast.jax_update`; JAX from the package's
+  ``jax`` extra, in this interpreter), jit-compiled during the warm-up.
 
 Each row also says where its time goes per env step: the update (replay sampling and the gradient step: SB3's and
 SBX's ``train``, the bare loop's ``_update``, the fast path's ``buffer.sample`` + ``learner.update``) and the rest
@@ -44,7 +49,8 @@ SBX's ``train``, the bare loop's ``_update``, the fast path's ``buffer.sample`` 
 Each measurement is a fresh process (build, warm-up past learning start, timed steps); rounds
 interleave the rows (order reversed every other round) so drift of this shared box hits all
 alike; ratios are medians of per-round ratios. Run it on an idle box. Goals: fast
-path >= 0.95 x the bare loop and >= 1.2 x SB3, like for like (uniform replay).
+path >= 0.95 x the bare loop and >= 1.2 x SB3, like for like (uniform replay); the JAX update >= 1.0 x SBX with uniform
+replay and >= 0.95 x with the prioritized default (issue 61).
 """
 
 from __future__ import annotations
@@ -75,7 +81,10 @@ UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC, BLAS, COMPILED = (
     "fast path, uniform, torch's BLAS GEMMs",
     "fast path, uniform, compiled update",
 )
-ROWS = (BARE, SB3, SBX, UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC, BLAS, COMPILED)
+JAX_UNIFORM, JAX_PRIORITIZED = "fast path, uniform, JAX update", "fast path, prioritized, JAX update"
+ROWS = (BARE, SB3, SBX, UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC, BLAS, COMPILED, JAX_UNIFORM, JAX_PRIORITIZED)
+#: The rows every report needs (the ratios' denominators).
+REQUIRED = (BARE, SB3, UNIFORM)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 #: The bench-only virtualenv of the SBX row, and what goes into it (CPU torch first: SB3 asks for torch, and a plain
 #: torch requirement would take a CUDA build of several GB).
@@ -142,7 +151,8 @@ def make_runner(name: str):
 
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     configs = rllib_configs()
-    config = configs["fast path, er"] if name == PRIORITIZED else configs["fast path, er, uniform replay"]
+    prioritized = name in (PRIORITIZED, JAX_PRIORITIZED)
+    config = configs["fast path, er"] if prioritized else configs["fast path, er, uniform replay"]
     if name == RLLIB_RUNNER:
         config.fast_path(env_runner="rllib")
     if name == GLIBC:
@@ -151,6 +161,9 @@ def make_runner(name: str):
         config.fast_path(gemm="blas")
     if name == COMPILED:  # compiles in the warm-up's first update (inductor's cache makes later rounds quicker)
         config.fast_path(compile=True)
+    jax_row = name in (JAX_UNIFORM, JAX_PRIORITIZED)
+    if jax_row:  # jit-compiles in the warm-up's first update
+        config.fast_path(update="jax")
     runner = RLlibRunner(config)
     expected = "SingleAgentEnvRunner" if name == RLLIB_RUNNER else "LeanSingleAgentEnvRunner"
     actual = type(runner.algo.env_runner_group.local_env_runner).__name__
@@ -165,13 +178,17 @@ def make_runner(name: str):
     onednn = any(
         isinstance(m, OneDNNLinear) for m in runner.algo.learner_group._learner.module["default_policy"].modules()
     )
-    if onednn != (name != BLAS and resolve_gemm("auto") == "onednn"):
+    if onednn != (name != BLAS and not jax_row and resolve_gemm("auto") == "onednn"):  # JAX: no torch products
         raise RuntimeError(f"{name}: the learner's GEMMs {'are' if onednn else 'are not'} oneDNN's, not what it says")
     if name == COMPILED:
         runner.run(LEARNING_STARTS + 1)  # the first update compiles: check it did
         functions = runner.algo.learner_group._learner.__dict__.get("_moe_guide_compiled", {}).values()
         if not any(f is not None and f.active for f in functions):
             raise RuntimeError(f"{name}: the update did not run compiled")
+    if jax_row:
+        runner.run(LEARNING_STARTS + 1)  # the first update jit-compiles: check the JAX update ran
+        if not runner.algo.learner_group._learner.jax_updates:
+            raise RuntimeError(f"{name}: the update did not run in JAX")
     return runner
 
 
@@ -428,10 +445,13 @@ def report(args, rows: tuple[str, ...], rates: dict, parts: dict, threads: dict,
         f"fast path (uniform) / SB3 = {met(ratio(UNIFORM, SB3), GOAL_SB3)}"
     )
     if SBX in rows:
-        verdict += (
-            f"; fast path (uniform) / SBX = {met(ratio(UNIFORM, SBX), GOAL_SBX)}; "
-            f"fast path (prioritized) / SBX = {met(ratio(PRIORITIZED, SBX), GOAL_SBX_PRIORITIZED)}"
-        )
+        verdict += f"; fast path (uniform) / SBX = {met(ratio(UNIFORM, SBX), GOAL_SBX)}"
+        if PRIORITIZED in rows:
+            verdict += f"; fast path (prioritized) / SBX = {met(ratio(PRIORITIZED, SBX), GOAL_SBX_PRIORITIZED)}"
+        if JAX_UNIFORM in rows:
+            verdict += f"; JAX update (uniform) / SBX = {met(ratio(JAX_UNIFORM, SBX), GOAL_SBX)}"
+        if JAX_PRIORITIZED in rows:
+            verdict += f"; JAX update (prioritized) / SBX = {met(ratio(JAX_PRIORITIZED, SBX), GOAL_SBX_PRIORITIZED)}"
     print(verdict)
     sbx_columns = SBX in rows
     body = [
@@ -461,16 +481,20 @@ def report(args, rows: tuple[str, ...], rates: dict, parts: dict, threads: dict,
             for name in rows
         ],
         "",
-        "Lean / RLlib EnvRunner (uniform replay), per round: "
-        f"{', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[RLLIB_RUNNER]))} "
-        f"(median {ratio(UNIFORM, RLLIB_RUNNER):.3f}). Prioritized / uniform: median "
-        f"{ratio(PRIORITIZED, UNIFORM):.3f}. Freed memory kept / glibc allocator defaults (uniform), per round: "
-        f"{', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[GLIBC]))} "
-        f"(median {ratio(UNIFORM, GLIBC):.3f}). gemm='auto' ({auto_gemm_text()}) / torch's BLAS GEMMs (uniform), per "
-        f"round: {', '.join(f'{a / b:.3f}' for a, b in zip(rates[UNIFORM], rates[BLAS]))} "
-        f"(median {ratio(UNIFORM, BLAS):.3f}). Compiled / eager update (uniform), per round: "
-        f"{', '.join(f'{a / b:.3f}' for a, b in zip(rates[COMPILED], rates[UNIFORM]))} "
-        f"(median {ratio(COMPILED, UNIFORM):.3f}).",
+        " ".join(
+            f"{label}, per round: {', '.join(f'{x / y:.3f}' for x, y in zip(rates[a], rates[b]))} (median "
+            f"{ratio(a, b):.3f})."
+            for label, a, b in (
+                ("Lean / RLlib EnvRunner (uniform replay)", UNIFORM, RLLIB_RUNNER),
+                ("Prioritized / uniform", PRIORITIZED, UNIFORM),
+                ("Freed memory kept / glibc allocator defaults (uniform)", UNIFORM, GLIBC),
+                (f"gemm='auto' ({auto_gemm_text()}) / torch's BLAS GEMMs (uniform)", UNIFORM, BLAS),
+                ("Compiled / eager update (uniform)", COMPILED, UNIFORM),
+                ("JAX / torch eager update (uniform)", JAX_UNIFORM, UNIFORM),
+                ("JAX / torch eager update (prioritized)", JAX_PRIORITIZED, PRIORITIZED),
+            )
+            if a in rows and b in rows
+        ),
     ]
     return "\n".join(body)
 
@@ -494,6 +518,14 @@ def main() -> int:
         "--setup-sbx", action="store_true", help=f"make the bench-only virtualenv of the SBX row ({SBX_VENV}) and exit"
     )
     parser.add_argument("--no-sbx", action="store_true", help="leave the SBX row out (no .venv-sbx needed)")
+    parser.add_argument(
+        "--rows",
+        nargs="+",
+        choices=ROWS,
+        metavar="ROW",
+        help=f"measure only these rows (plus {', '.join(REQUIRED)}, every ratio's denominators; SBX unless "
+        f"--no-sbx); default: all of {', '.join(ROWS)}",
+    )
     parser.add_argument("--row", choices=ROWS, help=argparse.SUPPRESS)  # child mode: one measurement
     args = parser.parse_args()
     if args.setup_sbx:
@@ -515,7 +547,8 @@ def main() -> int:
         parser.error(
             "Stable-Baselines3 is not installed: pip install 'stable-baselines3>=2.4' (a bench-only dependency)"
         )
-    rows = tuple(name for name in ROWS if not (args.no_sbx and name == SBX))
+    chosen = set(ROWS if not args.rows else (*args.rows, *REQUIRED, SBX))
+    rows = tuple(name for name in ROWS if name in chosen and not (args.no_sbx and name == SBX))
     if SBX in rows and not os.path.isfile(sbx_python()):
         parser.error(
             f"the SBX row runs in {SBX_VENV}, which does not exist: python bench/throughput_vs_sb3.py --setup-sbx "
