@@ -6,6 +6,8 @@
       one-batch update
     python bench/parity.py --env Hopper-v5 --steps 20000 --paths fast-blas fast-onednn  # the learner's GEMMs by
       torch's BLAS vs oneDNN (fast_path(gemm=...))
+    python bench/parity.py --env Hopper-v5 --steps 20000 --paths fast fast-jax   # the torch update vs the JAX one
+      (fast_path(update="jax"), issue 61)
 
 Same hyperparameters for both (the paper's SAC: batch 256, 2 x 256 ReLU, lr 3e-4, tau 0.005, gamma 0.99, automatic
 entropy, prioritized replay, one update per env step), no intrinsic reward (``method="er"``), one env. "stock" is
@@ -14,7 +16,8 @@ path; "compiled" the same with ``fast_path(compile=True)``; "fast-rllib" the fas
 EnvRunner (RLlib's own ``SingleAgentEnvRunner``, ``fast_path(env_runner="rllib")``, and the learner's update through
 RLlib's ``Learner.update``, ``one_batch_update = False``); "fast-blas" and "fast-onednn" the fast path with
 ``fast_path(gemm="blas")`` (torch's MKL) and ``fast_path(gemm="onednn")`` ("fast" is ``gemm="auto"``: oneDNN on a
-non-Intel CPU with AVX-512). Each run is a fresh process with one torch thread; two
+non-Intel CPU with AVX-512); "fast-jax" the fast path with ``fast_path(update="jax")`` (the SAC update as one XLA
+program, its random draws from JAX's generator). Each run is a fresh process with one torch thread; two
 run at once, the stock runs first. The learning curve (return of the last 5 episodes every 500 env steps) goes to
 ``bench/parity_<env>.csv`` (``parity_<env>_<paths>.csv`` for other pairs); the table (final return per seed, mean +-
 std) to ``bench/RESULTS.md``. The fast and compiled paths' figures are exact (each iteration's finished episodes,
@@ -37,7 +40,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from results import run_child, write_section  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-PATHS = ("stock", "fast", "compiled", "fast-rllib", "fast-blas", "fast-onednn")
+PATHS = ("stock", "fast", "compiled", "fast-rllib", "fast-blas", "fast-onednn", "fast-jax")
 LAST = 5  # episodes in the final figure and in each curve point
 
 
@@ -63,6 +66,8 @@ def run_one(path: str, env: str, steps: int, seed: int) -> list[tuple[int, float
         config = config.fast_path(env_runner="rllib")
     if path in ("fast-blas", "fast-onednn"):
         config = config.fast_path(gemm=path.removeprefix("fast-"))
+    if path == "fast-jax":
+        config = config.fast_path(update="jax")
     config = (
         config.environment(env)
         .env_runners(num_env_runners=0)

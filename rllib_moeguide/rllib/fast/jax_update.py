@@ -212,10 +212,10 @@ class JaxSACUpdate:
                 for p, m, v in zip(self._params_of(name), *leaves):
                     s = optimizer.state[p]
                     s["step"] = torch.tensor(step, dtype=torch.float32)
-                    # C-contiguous like the parameter (a transposed view copied keeps its F order, and the fused
-                    # Adam kernel would read it as C).
-                    s["exp_avg"] = torch.from_numpy(np.ascontiguousarray(m)).reshape(p.shape)
-                    s["exp_avg_sq"] = torch.from_numpy(np.ascontiguousarray(v)).reshape(p.shape)
+                    # Own C-contiguous copies: a transposed view copied keeps its F order (the fused Adam kernel would
+                    # read it as C), and a view would alias JAX's buffers, which the next update reuses.
+                    s["exp_avg"] = torch.from_numpy(np.array(m, order="C")).reshape(p.shape)
+                    s["exp_avg_sq"] = torch.from_numpy(np.array(v, order="C")).reshape(p.shape)
         self.torch_behind = False
 
     def actor_to_torch(self) -> None:
