@@ -37,7 +37,7 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from results import run_child, write_section  # noqa: E402
+from results import add_note_option, run_child, write_section  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 PATHS = ("stock", "fast", "compiled", "fast-rllib", "fast-blas", "fast-onednn", "fast-jax")
@@ -151,6 +151,7 @@ def main() -> int:
         help=f"the two paths compared, the reference first (of {', '.join(PATHS)}; default: stock fast)",
     )
     parser.add_argument("--no-write", action="store_true", help="print only")
+    add_note_option(parser)
     parser.add_argument("--child", nargs=2, metavar=("PATH", "SEED"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
@@ -189,6 +190,7 @@ def main() -> int:
         write_section(
             f"parity ({args.env})" if paths == ("stock", "fast") else f"parity ({args.env}, {ref} vs {new})",
             "\n".join(body),
+            notes=args.note,
         )
         print("written to", csv_path)
     return 0
