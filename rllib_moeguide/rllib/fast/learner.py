@@ -358,6 +358,14 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
             if key is not None:
                 update.set_key(key)
             self.jax_updates[module_id] = update
+            import jax
+
+            logger.info(
+                "fast path: module %r updates as one XLA program (fast_path(update='jax'), JAX %s on %s)",
+                module_id,
+                jax.__version__,
+                jax.default_backend(),
+            )
         return update
 
     def _sac_optimizers(self, module_id: ModuleID, module) -> dict:
