@@ -1,4 +1,4 @@
-# `make run`: MoE-GUIDE against ER-only on a sparse point maze, 3 seeds each, in about 3 minutes on 2 cores.
+# `make run`: MoE-GUIDE against ER-only on a sparse point maze, 3 seeds each, in about 2-3 minutes on 2 cores.
 #
 # Task: rllib_moeguide/PointMaze_Medium-v0 (Gymnasium-Robotics' PointMaze_Medium with a fixed start and goal in
 # opposite corners, cells (1, 1) and (6, 6), around walls): reward 1 for every step within 0.45 of the goal, 0 otherwise; the episode does not
@@ -8,15 +8,19 @@
 # Demonstrations: the shipped waypoint-planner expert (rllib_moeguide/demos/data/pointmaze_medium_planner.npz: 10
 # episodes of a shortest-path planner with a PD controller, recorded at every simulator step, seed 0), state-only,
 # every 5th state kept (gap 5), as in the paper. MoE-GUIDE: 3 autoencoder experts (bottleneck 2), l_min/l_max from
-# the data (auto), exponential mapping s 5, kappa 1, beta0 1 decayed by 0.9998 per env step (beta 0.45 at the end).
+# the data (auto), exponential mapping s 5, kappa 1, beta0 1 decayed by 0.9998 per env step (beta 0.30 at the end).
 # SAC (both arms alike): 2 x 64 networks, learning rates 1e-3, initial alpha 0.1, batch 256, one gradient update per
 # 2 env steps (replay_ratio 0.5), prioritized replay, learning from step 500. Chosen among the candidates of
 # bench/quickstart.py (bench/RESULTS.md, section "quickstart candidates"): with the paper's SAC settings (alpha 1.0,
 # lr 3e-4) neither arm learnt much in 6k steps; with these, the U-maze separates the arms too, but by a few steps
 # at the goal (7.0 vs 0.45 of 60; a random policy finds that goal in 4 % of episodes), the medium maze by ~58 of 120.
+# Budget: 6,000 env steps, the candidates' (2026-12-24, issue 60; chosen after seeing the 4,800-step runs): at 4,800
+# the arms separated beyond seed noise with BLAS's products (+2.4 std) but not with oneDNN's (+1.0 std: the same seeds,
+# float rounding amplified by a sparse task); at 6,000 both do (BLAS +2.5 std, oneDNN +1.8 std; bench/quickstart_run,
+# bench/quickstart_run_onednn).
 name: quickstart
 description: sparse PointMaze Medium (action repeat 5, 120-step episodes), ER-only vs MoE-GUIDE with a state-only planner demonstration, 3 seeds
-stop_env_steps: 4800
+stop_env_steps: 6000
 seeds: [0, 1, 2]
 checkpoint_every: 10
 max_failures: 1

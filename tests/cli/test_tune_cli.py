@@ -619,7 +619,7 @@ def test_report_on_a_missing_dir():
 
 
 def test_quickstart_smoke_run_ends_with_a_summary_a_newcomer_can_read(tmp_path):
-    """`make run`'s sweep at 15 % of its budget (720 env steps a trial, past the learning start) on two of its three
+    """`make run`'s sweep at 15 % of its budget (900 env steps a trial, past the learning start) on two of its three
     seeds (both arms, a std over seeds in every row: what the summary needs), the summary."""
     proc = run(
         "rllib_moeguide.tune",
@@ -641,7 +641,7 @@ def test_quickstart_smoke_run_ends_with_a_summary_a_newcomer_can_read(tmp_path):
     lines = closing.splitlines()
     assert (
         lines[0].startswith("== quickstart: 4 trial(s) finished in ")
-        and "2 method(s)/setting(s) x 2 seed(s), 720 env steps each" in lines[0]
+        and "2 method(s)/setting(s) x 2 seed(s), 900 env steps each" in lines[0]
     )
     assert lines[1] == (
         "rllib_moeguide/PointMaze_Medium-v0 -- final extrinsic return (each trial: mean of its last 10 episodes; "
