@@ -2,7 +2,7 @@
 
 The tune CLI prints them after the report's tables (``make run`` ends with them)::
 
-    == quickstart: 6 trial(s) finished in 2 min 5 s: 2 method(s)/setting(s) x 3 seed(s), 4,800 env steps each ==
+    == quickstart: 6 trial(s) finished in 2 min 12 s: 2 method(s)/setting(s) x 3 seed(s), 6,000 env steps each ==
     rllib_moeguide/PointMaze_Medium-v0 -- final extrinsic return (each trial: mean of its last 10 episodes; mean
     ± std over seeds)
       ER-only         0.00 ± 0.00    (n=3)  goal/checkpoints reached per episode 0.00
