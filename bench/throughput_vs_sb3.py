@@ -558,8 +558,11 @@ def main() -> int:
     rates, parts, threads, sbx_versions = run_rounds(args, rows)
     body = report(args, rows, rates, parts, threads, sbx_versions)
     if not args.no_write:
+        # A subset (--rows) gets a section of its own: it never replaces the full suite's record.
         write_section(
-            "throughput vs Stable-Baselines3" + (f", {args.threads} thread(s)" if args.threads else ""),
+            "throughput vs Stable-Baselines3"
+            + (f", {args.threads} thread(s)" if args.threads else "")
+            + (f": {', '.join(args.rows)}" if args.rows else ""),
             body,
             notes=args.note,
             threads=args.threads,
