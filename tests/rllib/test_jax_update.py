@@ -74,16 +74,8 @@ class TestOneUpdate:
             algo.train()  # past learning start: Adam moments and a moved temperature
             learner = learner_of(algo)
             module = learner.module[MID].unwrapped()
-            config = learner.config.get_config_for_module(MID)
-            update = JaxSACUpdate(
-                module,
-                learner._sac_optimizers(MID, module),
-                learner.curr_log_alpha[MID],
-                gamma=config.gamma,
-                tau=config.tau,
-                target_entropy=float(learner.target_entropy[MID]),
-                seed=0,
-            )
+            update = learner.build_jax_update(MID)  # on the torch update's learner: both share one module
+            assert isinstance(update, JaxSACUpdate) and not learner.jax_updates
             for step in range(3):
                 update.from_torch()
                 batch = algo.local_replay_buffer.sample(32)

@@ -334,27 +334,32 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
             losses[module_id] = stats[0] + stats[1] + stats[2] + stats[3]
         return {}, losses, {}
 
+    def build_jax_update(self, module_id: ModuleID) -> JaxSACUpdate:
+        """A :class:`JaxSACUpdate` of this learner's module ``module_id`` (its networks, optimizers, temperature and
+        SAC settings), not registered: what the learner builds at the module's first JAX update."""
+        module = self._module[module_id].unwrapped()
+        if not isinstance(module, MoEGuideSACTorchRLModule) or not isinstance(module.action_space, gym.spaces.Box):
+            raise ValueError(
+                f"fast_path(update='jax'): module {module_id!r} is {type(module).__name__} on "
+                f"{module.action_space}; the JAX update ports this package's SAC module on a Box action space "
+                "(use fast_path(update='torch'))"
+            )
+        config = self.config.get_config_for_module(module_id)
+        return JaxSACUpdate(
+            module,
+            self._sac_optimizers(module_id, module),
+            self.curr_log_alpha[module_id],
+            gamma=config.gamma,
+            tau=config.tau,
+            target_entropy=float(self.target_entropy[module_id]),
+            seed=self.config.seed if self.config.seed is not None else 0,
+        )
+
     def _jax_update_for(self, module_id: ModuleID) -> JaxSACUpdate:
         update = self.jax_updates.get(module_id)
         if update is None:
-            module = self._module[module_id].unwrapped()
-            if not isinstance(module, MoEGuideSACTorchRLModule) or not isinstance(module.action_space, gym.spaces.Box):
-                raise ValueError(
-                    f"fast_path(update='jax'): module {module_id!r} is {type(module).__name__} on "
-                    f"{module.action_space}; the JAX update ports this package's SAC module on a Box action space "
-                    "(use fast_path(update='torch'))"
-                )
-            config = self.config.get_config_for_module(module_id)
-            update = JaxSACUpdate(
-                module,
-                self._sac_optimizers(module_id, module),
-                self.curr_log_alpha[module_id],
-                gamma=config.gamma,
-                tau=config.tau,
-                target_entropy=float(self.target_entropy[module_id]),
-                seed=self.config.seed if self.config.seed is not None else 0,
-            )
-            key = self.__dict__.pop("_pending_jax_keys", {}).get(module_id)
+            update = self.build_jax_update(module_id)
+            key = self.__dict__.get("_pending_jax_keys", {}).pop(module_id, None)  # restored before the first update
             if key is not None:
                 update.set_key(key)
             self.jax_updates[module_id] = update
