@@ -167,7 +167,7 @@ class JaxSACUpdate:
         self.state: dict | None = None  # read from torch before the first update (from_torch)
         self.torch_behind = False  # the torch critics, targets, temperature, moments lag the JAX state
         self.tau = float(tau)
-        self._actor = [p for pair in self._nets["pi"] for p in pair]
+        self._actor = self._params_of("pi")  # what actor_to_torch writes after every update
 
     # ------------------------------------------------------------------ torch <-> JAX
     def from_torch(self) -> None:
@@ -238,7 +238,7 @@ class JaxSACUpdate:
         ``draws``: the two standard-normal ``(batch, act_dim)`` arrays to use instead of the PRNG's (which is then
         not advanced) -- to compare one update with the torch learner's on its own draws
         (``bench/update_divergence.py``, the tests)."""
-        jax, jnp = _import_jax()
+        _, jnp = _import_jax()
         if self.state is None:
             self.from_torch()
         device_batch = {
