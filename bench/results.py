@@ -86,11 +86,16 @@ def machine(threads: int | None = None) -> str:
     """
     cpu = platform.processor() or "unknown CPU"
     flags: set[str] = set()
+    family = model = None  # x86 family/model: tells CPU generations apart where the model name does not
     try:
         with open("/proc/cpuinfo") as handle:
             for line in handle:
                 if line.startswith("model name") and cpu == (platform.processor() or "unknown CPU"):
                     cpu = line.split(":", 1)[1].strip()
+                elif line.startswith("cpu family") and family is None:
+                    family = line.split(":", 1)[1].strip()
+                elif line.split(":", 1)[0].strip() == "model" and model is None:
+                    model = line.split(":", 1)[1].strip()
                 elif line.startswith("flags"):
                     flags = set(line.split(":", 1)[1].split())
                     break
@@ -106,6 +111,8 @@ def machine(threads: int | None = None) -> str:
         else None
     )
     cpu += f" ({isa})" if isa else ""
+    if family is not None and model is not None:
+        cpu += f", family {family} model {model}" + (" (Zen 5)" if "AMD" in cpu and family == "26" else "")
     try:
         import torch
 
@@ -219,14 +226,17 @@ def write_index() -> None:
         handle.write("\n".join(lines) + "\n")
 
 
-def run_child(script: str, args: list, what: str, progress: str | None = None, python: str | None = None):
+def run_child(
+    script: str, args: list, what: str, progress: str | None = None, python: str | None = None, env: dict | None = None
+):
     """Run ``python script *args`` in a fresh process; return the JSON value on its last stdout line.
 
     The benchmarks measure each run in its own process (several RLlib algorithms in one
     process slow each other down). ``what`` names the run in the error if it fails. Lines
     of the child's stderr that start with ``progress`` are echoed as they come (long runs
     show where they are); the rest of its stderr is kept for the error message. ``python``: another
-    interpreter than this one (e.g. a bench-only virtualenv's).
+    interpreter than this one (e.g. a bench-only virtualenv's). ``env``: variables added to this process's
+    environment for the child.
     """
     import json
     import threading
@@ -236,6 +246,7 @@ def run_child(script: str, args: list, what: str, progress: str | None = None, p
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        env={**os.environ, **env} if env else None,
     )
     tail: list[str] = []
 

@@ -40,7 +40,11 @@ own thread pool either way, as a user gets it). Rows:
   warm-up (inductor's on-disk cache shortens that in later rounds; never timed);
 * ``fast path, uniform, JAX update`` / ``fast path, prioritized, JAX update``: ``fast_path(update="jax")``: the whole
   SAC update as one ``jax.jit`` program (:mod:`rllib_moeguide.rllib.fast.jax_update`; JAX from the package's
-  ``jax`` extra, in this interpreter), jit-compiled during the warm-up.
+  ``jax`` extra, in this interpreter), jit-compiled during the warm-up;
+* ``..., JAX update, 1 torch thread``: the same with torch's intra-op threads at 1 (torch only acts there: a batch-1
+  policy forward), and ``..., JAX update, passive OpenMP``: the same with ``OMP_WAIT_POLICY=PASSIVE`` in the child's
+  environment (torch's OpenMP workers sleep after a parallel region instead of spinning): do torch's idle workers
+  take a core from XLA's thread pool on a 2-core box?
 
 Each row also says where its time goes per env step: the update (replay sampling and the gradient step: SB3's and
 SBX's ``train``, the bare loop's ``_update``, the fast path's ``buffer.sample`` + ``learner.update``) and the rest
@@ -82,7 +86,16 @@ UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC, BLAS, COMPILED = (
     "fast path, uniform, compiled update",
 )
 JAX_UNIFORM, JAX_PRIORITIZED = "fast path, uniform, JAX update", "fast path, prioritized, JAX update"
-ROWS = (BARE, SB3, SBX, UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC, BLAS, COMPILED, JAX_UNIFORM, JAX_PRIORITIZED)
+JAX_ONE_THREAD, JAX_PASSIVE = (
+    "fast path, uniform, JAX update, 1 torch thread",
+    "fast path, uniform, JAX update, passive OpenMP",
+)
+JAX_ROWS = (JAX_UNIFORM, JAX_PRIORITIZED, JAX_ONE_THREAD, JAX_PASSIVE)
+ROWS = (BARE, SB3, SBX, UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC, BLAS, COMPILED, *JAX_ROWS)
+#: Environment variables a row's child process starts with (read by libraries at load, not settable later).
+ROW_ENV = {JAX_PASSIVE: {"OMP_WAIT_POLICY": "PASSIVE"}}
+#: torch intra-op threads a row sets itself, whatever --threads says.
+ROW_THREADS = {JAX_ONE_THREAD: 1}
 #: The rows every report needs (the ratios' denominators).
 REQUIRED = (BARE, SB3, UNIFORM)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -161,7 +174,7 @@ def make_runner(name: str):
         config.fast_path(gemm="blas")
     if name == COMPILED:  # compiles in the warm-up's first update (inductor's cache makes later rounds quicker)
         config.fast_path(compile=True)
-    jax_row = name in (JAX_UNIFORM, JAX_PRIORITIZED)
+    jax_row = name in JAX_ROWS
     if jax_row:  # jit-compiles in the warm-up's first update
         config.fast_path(update="jax")
     runner = RLlibRunner(config)
@@ -231,8 +244,12 @@ def time_updates(runner, total: list) -> None:
 def measure(name: str, steps: int, threads: int | None = None) -> dict:
     import torch
 
+    threads = ROW_THREADS.get(name, threads)
     if threads:
         torch.set_num_threads(threads)
+    for key, value in ROW_ENV.get(name, {}).items():
+        if os.environ.get(key) != value:
+            raise RuntimeError(f"{name}: the child was started without {key}={value}")
     runner = make_runner(name)
     update = [0.0]
     time_updates(runner, update)
@@ -416,7 +433,10 @@ def run_rounds(args, rows: tuple[str, ...]) -> tuple[dict, dict, dict, str | Non
             else:
                 extra = ["--threads", args.threads] if args.threads else []
                 result = run_child(
-                    __file__, ["--row", name, "--steps", args.steps, *extra], f"throughput_vs_sb3: row {name!r}"
+                    __file__,
+                    ["--row", name, "--steps", args.steps, *extra],
+                    f"throughput_vs_sb3: row {name!r}",
+                    env=ROW_ENV.get(name),
                 )
                 threads[name].add(result["threads"])
             rates[name].append(result["steps_per_s"])
@@ -452,6 +472,9 @@ def report(args, rows: tuple[str, ...], rates: dict, parts: dict, threads: dict,
             verdict += f"; JAX update (uniform) / SBX = {met(ratio(JAX_UNIFORM, SBX), GOAL_SBX)}"
         if JAX_PRIORITIZED in rows:
             verdict += f"; JAX update (prioritized) / SBX = {met(ratio(JAX_PRIORITIZED, SBX), GOAL_SBX_PRIORITIZED)}"
+        for name in (JAX_ONE_THREAD, JAX_PASSIVE):
+            if name in rows:
+                verdict += f"; {name.removeprefix('fast path, uniform, ')} / SBX = {met(ratio(name, SBX), GOAL_SBX)}"
     print(verdict)
     sbx_columns = SBX in rows
     body = [
@@ -492,6 +515,8 @@ def report(args, rows: tuple[str, ...], rates: dict, parts: dict, threads: dict,
                 ("Compiled / eager update (uniform)", COMPILED, UNIFORM),
                 ("JAX / torch eager update (uniform)", JAX_UNIFORM, UNIFORM),
                 ("JAX / torch eager update (prioritized)", JAX_PRIORITIZED, PRIORITIZED),
+                ("JAX, 1 torch thread / JAX (uniform)", JAX_ONE_THREAD, JAX_UNIFORM),
+                ("JAX, passive OpenMP / JAX (uniform)", JAX_PASSIVE, JAX_UNIFORM),
             )
             if a in rows and b in rows
         ),

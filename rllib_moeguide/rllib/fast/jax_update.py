@@ -56,6 +56,8 @@ JAX_INSTALL = "pip install 'rllib_moeguide[jax]'  (JAX's CPU wheel)"
 #: The trainable networks, the optimizer each one's parameters belong to, and the frozen targets.
 TRAINABLE = ("pi", "qf", "qf_twin")
 TARGETS = (("target_qf", "qf"), ("target_qf_twin", "qf_twin"))
+#: The batch columns one update reads.
+BATCH_KEYS = ("obs", "actions", "rewards", "new_obs", "terminateds", "weights", "n_step")
 
 
 def jax_available() -> bool:
@@ -218,14 +220,17 @@ class JaxSACUpdate:
                     s["exp_avg_sq"] = torch.from_numpy(np.array(v, order="C")).reshape(p.shape)
         self.torch_behind = False
 
-    def actor_to_torch(self) -> None:
-        """Copy the actor's current weights into the torch module (what the EnvRunner acts with)."""
-        # Copied to the host as they are and transposed by torch there: a device-side ``w.T`` would hold the state's
-        # buffers, and the next update, which donates them, would then copy the whole state (~4 ms).
-        host = [torch.from_numpy(np.array(x)) for pair in self.state["pi"] for x in pair]
-        with torch.no_grad():
-            for p, value in zip(self._actor, host):
-                p.copy_(value.T if p.dim() == 2 else value)
+    def actor_to_torch(self, actor: list[np.ndarray] | None = None) -> None:
+        """Copy the actor's current weights into the torch module (what the EnvRunner acts with).
+
+        ``actor``: the update's own torch-layout copy of them, already on the host (what :meth:`__call__` passes);
+        None: read from the state."""
+        if actor is None:
+            # Copied to the host as they are and transposed there: a device-side ``w.T`` of the state would hold its
+            # buffers, and the next update, which donates them, would then copy the whole state (~4 ms).
+            actor = [np.asarray(x).T if x.ndim == 2 else np.asarray(x) for pair in self.state["pi"] for x in pair]
+        for p, value in zip(self._actor, actor):
+            np.copyto(p.detach().numpy(), value)  # into the parameter's own storage: one copy, no torch dispatch
 
     # ------------------------------------------------------------------ one update
     def __call__(
@@ -238,27 +243,21 @@ class JaxSACUpdate:
         ``draws``: the two standard-normal ``(batch, act_dim)`` arrays to use instead of the PRNG's (which is then
         not advanced) -- to compare one update with the torch learner's on its own draws
         (``bench/update_divergence.py``, the tests)."""
-        _, jnp = _import_jax()
+        jax, _ = _import_jax()
         if self.state is None:
             self.from_torch()
-        device_batch = {
-            "obs": jnp.asarray(batch["obs"], jnp.float32),
-            "actions": jnp.asarray(batch["actions"], jnp.float32),
-            "rewards": jnp.asarray(batch["rewards"], jnp.float32),
-            "new_obs": jnp.asarray(batch["new_obs"], jnp.float32),
-            "terminateds": jnp.asarray(np.asarray(batch["terminateds"], np.float32)),
-            "weights": jnp.asarray(np.asarray(batch["weights"], np.float32)),
-            "n_step": jnp.asarray(np.asarray(batch["n_step"], np.float32)),
-        }
+        # Host arrays straight into the jitted call: its C++ dispatch puts them on the device, cheaper than one
+        # jnp.asarray per column.
+        host = {key: np.asarray(batch[key], np.float32) for key in BATCH_KEYS}
         tau = np.float32(self.tau if target_update else 0.0)  # 0: target + 0 (main - target) = target, exactly
         if draws is None:
-            self.state, self.key, stats = self._update(self.state, self.key, device_batch, tau)
+            self.state, self.key, out = self._update(self.state, self.key, host, tau)
         else:
-            eps, eps_next = (jnp.asarray(np.asarray(d, np.float32)) for d in draws)
-            self.state, stats = self._update_with(self.state, device_batch, tau, eps, eps_next)
+            eps, eps_next = (np.asarray(d, np.float32) for d in draws)
+            self.state, out = self._update_with(self.state, host, tau, eps, eps_next)
         self.torch_behind = True
-        self.actor_to_torch()
-        *stats, finite = stats
+        stats, finite, actor = jax.device_get(out)  # one wait for the update; its outputs (not the state) as numpy
+        self.actor_to_torch(actor)
         if not bool(finite):
             logger.warning(
                 "fast_path(update='jax'): an update's gradients contain nan/inf; set to zero (nan) or the largest "
@@ -266,6 +265,12 @@ class JaxSACUpdate:
             )
         names = ("actor_loss", "critic_loss", "critic_twin_loss", "alpha_loss", "alpha", "logp", "q_curr", "td_error")
         return {name: np.array(value) for name, value in zip(names, stats)}  # writable copies (torch.from_numpy)
+
+    @staticmethod
+    def device_batch(batch: dict[str, np.ndarray]) -> dict:
+        """``batch``'s columns the update reads, as float32 JAX arrays on the default device (one transfer)."""
+        jax, _ = _import_jax()
+        return jax.device_put({key: np.asarray(batch[key], np.float32) for key in BATCH_KEYS})
 
     def get_key(self) -> list[int]:
         return [int(x) for x in np.asarray(self.key).reshape(-1)]
@@ -326,7 +331,8 @@ def _adam_settings(name: str, optimizer) -> dict:
 
 
 def _make_update(*, gamma: float, target_entropy: float, hyper: dict, acts: dict, log_std_clip: float | None):
-    """``update(state, key, batch, tau) -> (state, key, stats)``: the module docstring's maths, to be jitted."""
+    """``update(state, key, batch, tau) -> (state, key, (stats, finite, actor))`` and ``update_with(state, batch, tau,
+    eps, eps_next) -> (state, (stats, finite, actor))``: the module docstring's maths, to be jitted."""
     import jax
     import jax.numpy as jnp
 
@@ -408,12 +414,15 @@ def _make_update(*, gamma: float, target_entropy: float, hyper: dict, acts: dict
             new["step"][name] = t
         for target, main in TARGETS:
             new[target] = jax.tree_util.tree_map(lambda tp, mp: tp + tau * (mp - tp), state[target], new[main])
-        return new, (*stats, finite)
+        # The new actor in torch's layout (weight (out, in)) as outputs of their own: the host reads them without
+        # holding the state's buffers, which the next update donates.
+        actor = [x for w, b in new["pi"] for x in (w.T, b)]
+        return new, (stats, finite, actor)
 
     def update(state, key, batch, tau):
         key, k1, k2 = jax.random.split(key, 3)
         shape = batch["actions"].shape
-        new, stats = update_with(state, batch, tau, jax.random.normal(k1, shape), jax.random.normal(k2, shape))
-        return new, key, stats
+        new, out = update_with(state, batch, tau, jax.random.normal(k1, shape), jax.random.normal(k2, shape))
+        return new, key, out
 
     return update, update_with

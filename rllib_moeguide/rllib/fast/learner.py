@@ -82,6 +82,7 @@ from ray.rllib.utils.typing import ModuleID, ParamDict, TensorType
 from rllib_moeguide.rllib.fast.compiled import CompiledSACLoss
 from rllib_moeguide.rllib.fast.deferred_metrics import DeferredMetrics, MetricsRecorder
 from rllib_moeguide.rllib.fast.gemm import resolve_gemm, use_onednn
+from rllib_moeguide.rllib.fast.jax_update import BATCH_KEYS as _JAX_BATCH_KEYS
 from rllib_moeguide.rllib.fast.jax_update import JaxSACUpdate
 from rllib_moeguide.rllib.fast.loss import twin_q_loss
 from rllib_moeguide.rllib.fast.module import LinearReLU, MoEGuideSACTorchRLModule
@@ -95,9 +96,7 @@ logger = logging.getLogger(__name__)
 LOG_ALPHA_STATE = "moe_guide_log_alpha"
 #: Learner state key of the JAX update's random key (per module), with ``fast_path(update="jax")``.
 JAX_KEY_STATE = "moe_guide_jax_key"
-#: The batch columns the JAX update reads, and the stats it returns (the torch update's order).
-_JAX_BATCH_KEYS = (Columns.OBS, Columns.ACTIONS, Columns.REWARDS, Columns.NEXT_OBS, Columns.TERMINATEDS, "weights",
-                   "n_step")  # fmt: skip
+#: The stats the JAX update returns (the torch update's order).
 _JAX_STATS = ("actor_loss", "critic_loss", "critic_twin_loss", "alpha_loss", "alpha", "logp", "q_curr", "td_error")
 
 
