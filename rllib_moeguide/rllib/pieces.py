@@ -34,7 +34,7 @@ from rllib_moeguide.demos.stacking import stack_demos
 from rllib_moeguide.intrinsic import RegionCounts, SimilarityReward
 from rllib_moeguide.log import get_logger
 from rllib_moeguide.rewards import BetaSchedule, RewardMapping
-from rllib_moeguide.rllib.section import AUTO
+from rllib_moeguide.rllib.fields import AUTO
 from rllib_moeguide.similarity import SimilarityModel
 
 logger = get_logger(__name__)

@@ -275,7 +275,7 @@ def _bad_flag(args) -> str | None:
 
 def _resolved_defaults(trial) -> str:
     """What a trial's ``"auto"`` decay and pretraining resolve to (its planned length), for the trial list."""
-    from rllib_moeguide.rllib.section import AUTO
+    from rllib_moeguide.rllib.fields import AUTO
     from rllib_moeguide.tune.sweep import validated_config
 
     config = validated_config(trial)

@@ -507,7 +507,7 @@ def rescale_schedules(spec: SweepSpec, budget: float) -> list[dict[str, tuple]]:
     Raises:
         SweepError: a rescaled trial is invalid (naming it).
     """
-    from rllib_moeguide.rllib.section import AUTO, FIELDS
+    from rllib_moeguide.rllib.fields import AUTO, FIELDS
 
     changes = []
     for trial in spec.trials:
