@@ -38,7 +38,8 @@ import pandas as pd
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from reduced_table import cell, plot_arms, verdict  # noqa: E402
 from results import write_table  # noqa: E402
-from rllib_moeguide.tune.report import (
+from rllib_moeguide.tune.summary import format_duration  # noqa: E402
+from rllib_moeguide.tune.trial_files import (
     RESULT_FILE,
     env_steps_reached,
     result_lines,
@@ -46,7 +47,6 @@ from rllib_moeguide.tune.report import (
     trial_dirs,  # noqa: E402
     trial_meta,
 )
-from rllib_moeguide.tune.summary import format_duration  # noqa: E402
 from sparse_table import PAPER  # noqa: E402
 
 HERE = os.path.dirname(os.path.abspath(__file__))

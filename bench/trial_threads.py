@@ -30,8 +30,8 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from results import add_note_option, write_section  # noqa: E402
-from rllib_moeguide.tune.report import RESULT_FILE, result_lines  # noqa: E402
 from rllib_moeguide.tune.sweep import load_sweep  # noqa: E402
+from rllib_moeguide.tune.trial_files import RESULT_FILE, result_lines  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CONFIG = os.path.join(ROOT, "tune_configs", "sparse_reduced.yaml")

@@ -544,8 +544,8 @@ def _tuner(
     """The Tuner of the sweep: restored from ``experiment`` with ``resume``, else a new grid over ``trials``."""
     from rllib_moeguide.tune.guard import DiskGuard
     from rllib_moeguide.tune.recorder import EpisodeRecorder
-    from rllib_moeguide.tune.report import FINAL_EPISODES
     from rllib_moeguide.tune.trial import MODEL_CACHE, trainable_for
+    from rllib_moeguide.tune.trial_files import FINAL_EPISODES
 
     callbacks = [EpisodeRecorder()]  # every trial's episodes.csv
     if not is_uri(output):

@@ -37,7 +37,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from rllib_moeguide.tune.episodes import EPISODES_FILE
-from rllib_moeguide.tune.report import (
+from rllib_moeguide.tune.summary import format_duration
+from rllib_moeguide.tune.trial_files import (
     COLUMNS,
     PARAMS_FILE,
     RESULT_FILE,
@@ -49,7 +50,6 @@ from rllib_moeguide.tune.report import (
     trial_dirs,
     trial_meta,
 )
-from rllib_moeguide.tune.summary import format_duration
 
 __all__ = ["KeepError", "KeptTrial", "keep_records"]
 

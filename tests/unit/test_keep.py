@@ -127,7 +127,7 @@ def test_a_resumed_trials_repeated_iterations_are_kept_as_written_and_reported_a
     original = write_report(str(sweep), out_dir=str(tmp_path / "r1"))
     copy = write_report(str(tmp_path / "kept"), out_dir=str(tmp_path / "r2"))
     assert original.per_trial.drop(columns="trial").equals(copy.per_trial.drop(columns="trial"))
-    from rllib_moeguide.tune.report import read_results
+    from rllib_moeguide.tune.trial_files import read_results
 
     rows = read_results(str(tmp_path / "kept" / trials[0].name / "result.json"))
     assert len(rows) == len(whole) and rows[-1]["extrinsic_return"] == 123.0
@@ -136,7 +136,7 @@ def test_a_resumed_trials_repeated_iterations_are_kept_as_written_and_reported_a
 def test_env_steps_reached_is_a_trials_furthest_result_or_none_before_its_first(tmp_path):
     """The one measure keep's --planned check and the longer run's progress take (not the last line: a resumed
     trial's repeat)."""
-    from rllib_moeguide.tune.report import env_steps_reached, result_lines
+    from rllib_moeguide.tune.trial_files import env_steps_reached, result_lines
 
     sweep, trials = _sweep(tmp_path)
     path = trials[0] / "result.json"
@@ -152,7 +152,7 @@ def test_env_steps_reached_is_a_trials_furthest_result_or_none_before_its_first(
 
 def test_a_kept_trial_keeps_tunes_timing_so_its_run_time_can_be_checked(tmp_path, capsys):
     """time_this_iter_s / time_total_s / timestamp survive the slimming; a resumed iteration's time counts once."""
-    from rllib_moeguide.tune.report import TIMING_KEYS, result_lines, training_seconds
+    from rllib_moeguide.tune.trial_files import TIMING_KEYS, result_lines, training_seconds
 
     sweep, trials = _sweep(tmp_path)
     path = trials[0] / "result.json"
