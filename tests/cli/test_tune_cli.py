@@ -279,7 +279,7 @@ def test_dry_run_counts_for_shipped_configs(shipped_dry_runs, name, trials):
 def test_a_ppo_sweep_builds_ppo_configs_and_plans_say_so(tmp_path):
     from rllib_moeguide.rllib.ppo import MoEGuidePPOConfig
     from rllib_moeguide.rllib.sac import MoEGuideConfig
-    from rllib_moeguide.tune.cli import _plan
+    from rllib_moeguide.tune.plan import sweep_plan
     from rllib_moeguide.tune.sweep import build_config
     from rllib_moeguide.tune.trial import MoEGuidePPOTrial, MoEGuideTrial, trainable_for
 
@@ -287,19 +287,19 @@ def test_a_ppo_sweep_builds_ppo_configs_and_plans_say_so(tmp_path):
     assert spec.algorithm == "ppo" and all(trial["algorithm"] == "ppo" for trial in spec.trials)
     config = build_config(spec.trials[0])
     assert type(config) is MoEGuidePPOConfig and not config.get("store_buffer_in_checkpoints")
-    assert _plan(spec, 100)["algorithm"] == "ppo" and trainable_for("ppo") is MoEGuidePPOTrial
+    assert sweep_plan(spec, 100)["algorithm"] == "ppo" and trainable_for("ppo") is MoEGuidePPOTrial
     sac = load_sweep(write(tmp_path, MINIMAL))
     assert sac.algorithm == "sac" and type(build_config(sac.trials[0])) is MoEGuideConfig
-    assert "algorithm" not in _plan(sac, 100) and trainable_for("sac") is MoEGuideTrial  # SAC plans stay as before
+    assert "algorithm" not in sweep_plan(sac, 100) and trainable_for("sac") is MoEGuideTrial  # SAC plans stay as before
 
 
 def test_resume_refuses_another_algorithm(tmp_path):
-    from rllib_moeguide.tune.cli import PLAN_FILE, _plan, _plan_changes
+    from rllib_moeguide.tune.plan import PLAN_FILE, plan_changes, sweep_plan
 
     sac = load_sweep(write(tmp_path, MINIMAL))
-    (tmp_path / PLAN_FILE).write_text(json.dumps(_plan(sac, 100)))
+    (tmp_path / PLAN_FILE).write_text(json.dumps(sweep_plan(sac, 100)))
     ppo = load_sweep(write(tmp_path, MINIMAL + "algorithm: ppo\n"))
-    assert _plan_changes(str(tmp_path), _plan(ppo, 100)) == ["algorithm sac -> ppo"]
+    assert plan_changes(str(tmp_path), sweep_plan(ppo, 100)) == ["algorithm sac -> ppo"]
 
 
 def test_only_selects_variants_by_label():
@@ -1223,12 +1223,12 @@ def test_a_second_run_into_the_same_output_is_refused(tmp_path):
 
 
 def test_resume_after_the_sweep_file_changed_is_refused(tmp_path):
-    from rllib_moeguide.tune.cli import PLAN_FILE, _plan
+    from rllib_moeguide.tune.plan import PLAN_FILE, sweep_plan
 
     legacy = os.path.join(ROOT, "tests", "data", "legacy")
     experiment = tmp_path / "out" / "legacy"
     shutil.copytree(os.path.join(legacy, "sweep"), experiment)
-    (experiment / PLAN_FILE).write_text(json.dumps(_plan(load_sweep(os.path.join(legacy, "sweep.yaml")), 3000)))
+    (experiment / PLAN_FILE).write_text(json.dumps(sweep_plan(load_sweep(os.path.join(legacy, "sweep.yaml")), 3000)))
     text = open(os.path.join(legacy, "sweep.yaml")).read()
     edited = tmp_path / "sweep.yaml"
     edited.write_text(text.replace("stop_env_steps: 3000", "stop_env_steps: 6000").replace("gap: 5,", "gap: 4,"))
@@ -1241,19 +1241,19 @@ def test_resume_after_the_sweep_file_changed_is_refused(tmp_path):
 def test_a_plan_stored_before_planned_env_steps_existed_is_not_a_change(tmp_path):
     """Sweeps started by an earlier version stored trial sections without the planned_env_steps the CLI now adds from
     stop_env_steps: resuming them is not refused for it; any other edit still is."""
-    from rllib_moeguide.tune.cli import PLAN_FILE, _plan, _plan_changes
+    from rllib_moeguide.tune.plan import PLAN_FILE, plan_changes, sweep_plan
 
     spec = load_sweep(os.path.join(CONFIGS, "smoke.yaml"))
-    plan = _plan(spec, 400)
+    plan = sweep_plan(spec, 400)
     old = json.loads(json.dumps(plan, default=repr))
     for sections in old["trials"].values():
         del sections["moe_guide"]["planned_env_steps"]
     (tmp_path / PLAN_FILE).write_text(json.dumps(old))
-    assert _plan_changes(str(tmp_path), plan) == []
+    assert plan_changes(str(tmp_path), plan) == []
     edited = json.loads(json.dumps(old))
     next(iter(edited["trials"].values()))["moe_guide"]["gap"] = 4
     (tmp_path / PLAN_FILE).write_text(json.dumps(edited))
-    assert _plan_changes(str(tmp_path), plan)[0].startswith("changed: ")
+    assert plan_changes(str(tmp_path), plan)[0].startswith("changed: ")
 
 
 @pytest.mark.rllib
