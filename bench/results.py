@@ -14,6 +14,7 @@ import os
 import platform
 import re
 import subprocess
+import shlex
 import sys
 from datetime import datetime, timezone
 
@@ -188,7 +189,7 @@ def write_section(name: str, body: str, notes: list[str] = (), threads: int | No
         body = body + "\n\n" + "\n".join(f"Note: {note}" for note in notes)
     body = _doc_blocks().relink(body, bench_dir, os.path.dirname(path))
     stamp = (
-        f"- command: `{' '.join(['python', *sys.argv])}`\n"
+        f"- command: `{shlex.join(['python', *sys.argv])}`\n"
         f"- date: {datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}, commit {git_commit()}\n"
         f"- machine: {machine(threads)}\n\n"
     )
