@@ -12,6 +12,7 @@ fast path.
       SBX always runs XLA's own threads)
     python bench/throughput_vs_sb3.py --rows "fast path, uniform, JAX update" ...   # only these rows (and the
       bare loop, SB3, SBX and the uniform fast path, the ratios' denominators)
+    python bench/throughput_vs_sb3.py --breakdown ...  # also each part of the fast-path rows' env step (own section)
 
 The same settings everywhere (as in bench/throughput.py): Hopper-v5, one env, batch 256,
 2 x 256 ReLU actor and twin critics, Adam lr 3e-4, tau 0.005, gamma 0.99, automatic
@@ -241,7 +242,52 @@ def time_updates(runner, total: list) -> None:
         _timed(algo.learner_group._learner, "update", total)
 
 
-def measure(name: str, steps: int, threads: int | None = None) -> dict:
+#: ``--breakdown``'s parts of an RLlib row's env step, each the wall time of one call (nested ones inside their
+#: caller's): (label, what is wrapped). The report derives the exclusive times from them.
+BREAKDOWN_PARTS = (
+    ("env runner sample", "the local EnvRunner's sample(): policy forward, env.step, the episode"),
+    ("buffer add", "the replay buffer's add(): R_sim scored as transitions enter"),
+    ("buffer sample", "the replay buffer's sample(): the batch, β's bonus applied"),
+    ("learner.update", "the Learner's update(): batch to tensors, hooks, metrics, the gradient step"),
+    (
+        "gradient step",
+        "the Learner's _possibly_compiled_update: the losses, backward and Adam (torch) or the batch "
+        "conversion and the JAX update",
+    ),
+    ("JAX update call", "JaxSACUpdate.__call__: the jitted program with its host copies in and out"),
+    ("actor to torch", "JaxSACUpdate.actor_to_torch: the actor's new weights into the torch module"),
+    ("priority write-back", "the replay buffer's update_priorities()"),
+    ("weight sync", "the training step's _sync_weights: the Learner's weights to the EnvRunner"),
+)
+
+
+def time_parts(runner, totals: dict[str, list]) -> None:
+    """``--breakdown``: wrap each of :data:`BREAKDOWN_PARTS` that this RLlib row has, its wall time into
+    ``totals[label][0]``."""
+    algo = runner.algo
+    learner = algo.learner_group._learner
+    buffer = algo.local_replay_buffer
+    targets = {
+        "env runner sample": (algo.env_runner_group.local_env_runner, "sample"),
+        "buffer add": (buffer, "add"),
+        "buffer sample": (buffer, "sample"),
+        "learner.update": (learner, "update"),
+        "gradient step": (learner, "_possibly_compiled_update"),
+        "priority write-back": (buffer, "update_priorities"),
+        "weight sync": (algo._fast_step, "_sync_weights"),
+    }
+    for label, (owner, attribute) in targets.items():
+        totals[label] = [0.0]
+        _timed(owner, attribute, totals[label])
+    if learner.jax_updates:  # patched on the class: __call__ is looked up on the type
+        from rllib_moeguide.rllib.fast.jax_update import JaxSACUpdate
+
+        for label, attribute in (("JAX update call", "__call__"), ("actor to torch", "actor_to_torch")):
+            totals[label] = [0.0]
+            _timed(JaxSACUpdate, attribute, totals[label])
+
+
+def measure(name: str, steps: int, threads: int | None = None, breakdown: bool = False) -> dict:
     import torch
 
     threads = ROW_THREADS.get(name, threads)
@@ -254,16 +300,23 @@ def measure(name: str, steps: int, threads: int | None = None) -> dict:
     update = [0.0]
     time_updates(runner, update)
     runner.run(LEARNING_STARTS + 100)  # warm-up: past learning start, first updates
+    totals: dict[str, list] = {}
+    if breakdown and isinstance(runner, RLlibRunner):
+        time_parts(runner, totals)
     update[0] = 0.0
     start = time.perf_counter()
     runner.run(steps)
     elapsed = time.perf_counter() - start
-    return {
+    result = {
         "steps_per_s": steps / elapsed,
         "update_ms": 1e3 * update[0] / steps,
         "env_loop_ms": 1e3 * (elapsed - update[0]) / steps,
         "threads": checked_threads(name, threads),
     }
+    if totals:
+        result["parts_ms"] = {label: 1e3 * total[0] / steps for label, total in totals.items()}
+        result["parts_ms"]["total"] = 1e3 * elapsed / steps
+    return result
 
 
 def env_loop(args) -> int:
@@ -411,11 +464,12 @@ def threads_text(threads: dict[str, set[int]]) -> str:
     )
 
 
-def run_rounds(args, rows: tuple[str, ...]) -> tuple[dict, dict, dict, str | None]:
+def run_rounds(args, rows: tuple[str, ...]) -> tuple[dict, dict, dict, str | None, dict]:
     """Every row once per round, a fresh process each, order reversed every other round: env steps/s, (env loop ms,
     update ms) and torch's threads per row and round, and SBX's versions (None without its row)."""
     rates: dict[str, list[float]] = {name: [] for name in rows}
     parts: dict[str, list[tuple[float, float]]] = {name: [] for name in rows}  # (env loop ms, update ms) per round
+    breakdown: dict[str, list[dict]] = {}  # --breakdown: each RLlib row's parts_ms per round
     threads: dict[str, set[int]] = {
         name: set() for name in rows if name != SBX
     }  # torch's threads per row, as each child ran
@@ -431,7 +485,9 @@ def run_rounds(args, rows: tuple[str, ...]) -> tuple[dict, dict, dict, str | Non
                 )
                 sbx_versions = f"sbx {result['sbx']}, jax {result['jax']} ({', '.join(result['devices'])})"
             else:
-                extra = ["--threads", args.threads] if args.threads else []
+                extra = (["--threads", args.threads] if args.threads else []) + (
+                    ["--breakdown"] if args.breakdown else []
+                )
                 result = run_child(
                     __file__,
                     ["--row", name, "--steps", args.steps, *extra],
@@ -439,6 +495,8 @@ def run_rounds(args, rows: tuple[str, ...]) -> tuple[dict, dict, dict, str | Non
                     env=ROW_ENV.get(name),
                 )
                 threads[name].add(result["threads"])
+                if "parts_ms" in result:
+                    breakdown.setdefault(name, []).append(result["parts_ms"])
             rates[name].append(result["steps_per_s"])
             parts[name].append((result["env_loop_ms"], result["update_ms"]))
             print(
@@ -447,10 +505,91 @@ def run_rounds(args, rows: tuple[str, ...]) -> tuple[dict, dict, dict, str | Non
                 f"update {result['update_ms']:.2f} ms per env step)",
                 flush=True,
             )
-    return rates, parts, threads, sbx_versions
+    return rates, parts, threads, sbx_versions, breakdown
 
 
-def report(args, rows: tuple[str, ...], rates: dict, parts: dict, threads: dict, sbx_versions: str | None) -> str:
+#: ``--breakdown``'s table: (row label, how it is derived from the timed calls) -- exclusive times, so they add up.
+EXCLUSIVE_PARTS = (
+    ("env runner sample", lambda p: p["env runner sample"]),
+    ("buffer add (R_sim at entry)", lambda p: p["buffer add"]),
+    ("buffer sample", lambda p: p["buffer sample"]),
+    ("learner.update around the step (tensors, hooks, metrics)", lambda p: p["learner.update"] - p["gradient step"]),
+    ("gradient step: torch losses, backward, Adam", lambda p: None if "JAX update call" in p else p["gradient step"]),
+    (
+        "gradient step: batch to numpy, stats to torch",
+        lambda p: p["gradient step"] - p["JAX update call"] if "JAX update call" in p else None,
+    ),
+    (
+        "JAX: jitted program, host copies in, device_get out",
+        lambda p: p["JAX update call"] - p["actor to torch"] if "JAX update call" in p else None,
+    ),
+    ("JAX: actor weights into the torch module", lambda p: p.get("actor to torch")),
+    ("priority write-back", lambda p: p["priority write-back"]),
+    ("weight sync to the EnvRunner", lambda p: p["weight sync"]),
+    (
+        "the rest (training loop, metrics, iteration)",
+        lambda p: (
+            p["total"]
+            - sum(
+                p[k]
+                for k in (
+                    "env runner sample",
+                    "buffer add",
+                    "buffer sample",
+                    "learner.update",
+                    "priority write-back",
+                    "weight sync",
+                )
+            )
+        ),
+    ),
+    ("total", lambda p: p["total"]),
+)
+
+
+def breakdown_table(breakdown: dict[str, list[dict]], parts: dict, rows: tuple[str, ...]) -> list[str]:
+    """``--breakdown``'s markdown: ms per env step by part (median over rounds) per RLlib row; SBX's train / rest."""
+    names = [name for name in rows if name in breakdown]
+    lines = [
+        "Where an env step's time goes (ms per env step, median over rounds; each part the wall time of its calls, "
+        "nested calls taken out of their caller's):",
+        "",
+        "| part | " + " | ".join(names) + (" | SBX SAC (JAX) |" if SBX in rows else " |"),
+        "|---|" + "---:|" * (len(names) + (SBX in rows)),
+    ]
+    for label, derive in EXCLUSIVE_PARTS:
+        cells = []
+        for name in names:
+            values = [derive(p) for p in breakdown[name]]
+            cells.append("–" if values[0] is None else f"{statistics.median(values):.2f}")
+        if SBX in rows:
+            update = statistics.median(u for _, u in parts[SBX])
+            loop = statistics.median(e for e, _ in parts[SBX])
+            sbx = {
+                "env runner sample": loop,
+                "JAX: jitted program, host copies in, device_get out": update,
+                "total": update + loop,
+            }
+            cells.append(f"{sbx[label]:.2f}" if label in sbx else "–")
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    if SBX in rows:
+        lines += [
+            "",
+            "SBX's column: its `train` (sampling included) under the JAX line and the rest of its env step "
+            "(policy, env.step, buffer add, bookkeeping) under the EnvRunner's.",
+        ]
+    return lines
+
+
+def report(
+    args,
+    rows: tuple[str, ...],
+    rates: dict,
+    parts: dict,
+    threads: dict,
+    sbx_versions: str | None,
+    breakdown: dict | None = None,
+) -> str:
     """The section's text: settings, the verdict against the goals, the table, the per-round A/B ratios."""
     import stable_baselines3
 
@@ -521,6 +660,10 @@ def report(args, rows: tuple[str, ...], rates: dict, parts: dict, threads: dict,
             if a in rows and b in rows
         ),
     ]
+    if breakdown:
+        table = breakdown_table(breakdown, parts, rows)
+        print("\n".join(table))
+        body += ["", *table]
     return "\n".join(body)
 
 
@@ -551,6 +694,12 @@ def main() -> int:
         help=f"measure only these rows (plus {', '.join(REQUIRED)}, every ratio's denominators; SBX unless "
         f"--no-sbx); default: all of {', '.join(ROWS)}",
     )
+    parser.add_argument(
+        "--breakdown",
+        action="store_true",
+        help="also time each part of the fast-path rows' env step (sampling, buffer, Learner wrapper, the gradient "
+        "step, the JAX call, weight sync) and add that table (own section)",
+    )
     parser.add_argument("--row", choices=ROWS, help=argparse.SUPPRESS)  # child mode: one measurement
     args = parser.parse_args()
     if args.setup_sbx:
@@ -564,7 +713,7 @@ def main() -> int:
     if args.env_loop:
         return env_loop(args)
     if args.row:
-        print(json.dumps(measure(args.row, args.steps, args.threads)))
+        print(json.dumps(measure(args.row, args.steps, args.threads, args.breakdown)))
         return 0
     try:
         import stable_baselines3  # noqa: F401
@@ -580,14 +729,15 @@ def main() -> int:
             "(or --no-sbx)"
         )
 
-    rates, parts, threads, sbx_versions = run_rounds(args, rows)
-    body = report(args, rows, rates, parts, threads, sbx_versions)
+    rates, parts, threads, sbx_versions, breakdown = run_rounds(args, rows)
+    body = report(args, rows, rates, parts, threads, sbx_versions, breakdown)
     if not args.no_write:
         # A subset (--rows) gets a section of its own: it never replaces the full suite's record.
         write_section(
             "throughput vs Stable-Baselines3"
             + (f", {args.threads} thread(s)" if args.threads else "")
-            + (f": {', '.join(args.rows)}" if args.rows else ""),
+            + (f": {', '.join(args.rows)}" if args.rows else "")
+            + (" (per-part breakdown)" if args.breakdown else ""),
             body,
             notes=args.note,
             threads=args.threads,
