@@ -13,8 +13,8 @@ import glob
 import os
 import platform
 import re
-import subprocess
 import shlex
+import subprocess
 import sys
 from datetime import datetime, timezone
 

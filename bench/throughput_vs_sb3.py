@@ -41,11 +41,12 @@ own thread pool either way, as a user gets it). Rows:
   warm-up (inductor's on-disk cache shortens that in later rounds; never timed);
 * ``fast path, uniform, JAX update`` / ``fast path, prioritized, JAX update``: ``fast_path(update="jax")``: the whole
   SAC update as one ``jax.jit`` program (:mod:`rllib_moeguide.rllib.fast.jax_update`; JAX from the package's
-  ``jax`` extra, in this interpreter), jit-compiled during the warm-up;
-* ``..., JAX update, 1 torch thread``: the same with torch's intra-op threads at 1 (torch only acts there: a batch-1
-  policy forward), and ``..., JAX update, passive OpenMP``: the same with ``OMP_WAIT_POLICY=PASSIVE`` in the child's
-  environment (torch's OpenMP workers sleep after a parallel region instead of spinning): do torch's idle workers
-  take a core from XLA's thread pool on a 2-core box?
+  ``jax`` extra, in this interpreter), jit-compiled during the warm-up, with torch's intra-op threads at 1 beside it
+  (``fast_path(jax_torch_threads=1)``, the default: torch only acts there, a batch-1 policy forward);
+* ``..., JAX update, torch's threads``: the same with ``fast_path(jax_torch_threads=None)`` (torch's threads as they
+  are: 2 here), and ``..., torch's threads, passive OpenMP``: that with ``OMP_WAIT_POLICY=PASSIVE`` in the child's
+  environment (torch's OpenMP workers sleep after a parallel region instead of spinning): what torch's idle workers
+  take from XLA's thread pool on a 2-core box;
 
 Each row also says where its time goes per env step: the update (replay sampling and the gradient step: SB3's and
 SBX's ``train``, the bare loop's ``_update``, the fast path's ``buffer.sample`` + ``learner.update``) and the rest
@@ -87,16 +88,16 @@ UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC, BLAS, COMPILED = (
     "fast path, uniform, compiled update",
 )
 JAX_UNIFORM, JAX_PRIORITIZED = "fast path, uniform, JAX update", "fast path, prioritized, JAX update"
-JAX_ONE_THREAD, JAX_PASSIVE = (
-    "fast path, uniform, JAX update, 1 torch thread",
-    "fast path, uniform, JAX update, passive OpenMP",
+JAX_TORCH_THREADS, JAX_PASSIVE = (
+    "fast path, uniform, JAX update, torch's threads",
+    "fast path, uniform, JAX update, torch's threads, passive OpenMP",
 )
-JAX_ROWS = (JAX_UNIFORM, JAX_PRIORITIZED, JAX_ONE_THREAD, JAX_PASSIVE)
+JAX_ROWS = (JAX_UNIFORM, JAX_PRIORITIZED, JAX_TORCH_THREADS, JAX_PASSIVE)
 ROWS = (BARE, SB3, SBX, UNIFORM, PRIORITIZED, RLLIB_RUNNER, GLIBC, BLAS, COMPILED, *JAX_ROWS)
 #: Environment variables a row's child process starts with (read by libraries at load, not settable later).
 ROW_ENV = {JAX_PASSIVE: {"OMP_WAIT_POLICY": "PASSIVE"}}
 #: torch intra-op threads a row sets itself, whatever --threads says.
-ROW_THREADS = {JAX_ONE_THREAD: 1}
+ROW_THREADS = {JAX_UNIFORM: 1, JAX_PRIORITIZED: 1}  # fast_path(jax_torch_threads=1), the JAX update's default
 #: The rows every report needs (the ratios' denominators).
 REQUIRED = (BARE, SB3, UNIFORM)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -178,6 +179,8 @@ def make_runner(name: str):
     jax_row = name in JAX_ROWS
     if jax_row:  # jit-compiles in the warm-up's first update
         config.fast_path(update="jax")
+    if name in (JAX_TORCH_THREADS, JAX_PASSIVE):
+        config.fast_path(jax_torch_threads=None)
     runner = RLlibRunner(config)
     expected = "SingleAgentEnvRunner" if name == RLLIB_RUNNER else "LeanSingleAgentEnvRunner"
     actual = type(runner.algo.env_runner_group.local_env_runner).__name__
@@ -611,7 +614,7 @@ def report(
             verdict += f"; JAX update (uniform) / SBX = {met(ratio(JAX_UNIFORM, SBX), GOAL_SBX)}"
         if JAX_PRIORITIZED in rows:
             verdict += f"; JAX update (prioritized) / SBX = {met(ratio(JAX_PRIORITIZED, SBX), GOAL_SBX_PRIORITIZED)}"
-        for name in (JAX_ONE_THREAD, JAX_PASSIVE):
+        for name in (JAX_TORCH_THREADS, JAX_PASSIVE):
             if name in rows:
                 verdict += f"; {name.removeprefix('fast path, uniform, ')} / SBX = {met(ratio(name, SBX), GOAL_SBX)}"
     print(verdict)
@@ -654,8 +657,12 @@ def report(
                 ("Compiled / eager update (uniform)", COMPILED, UNIFORM),
                 ("JAX / torch eager update (uniform)", JAX_UNIFORM, UNIFORM),
                 ("JAX / torch eager update (prioritized)", JAX_PRIORITIZED, PRIORITIZED),
-                ("JAX, 1 torch thread / JAX (uniform)", JAX_ONE_THREAD, JAX_UNIFORM),
-                ("JAX, passive OpenMP / JAX (uniform)", JAX_PASSIVE, JAX_UNIFORM),
+                (
+                    "JAX (1 torch thread, the default) / JAX with torch's threads (uniform)",
+                    JAX_UNIFORM,
+                    JAX_TORCH_THREADS,
+                ),
+                ("JAX with torch's threads, passive OpenMP / without (uniform)", JAX_PASSIVE, JAX_TORCH_THREADS),
             )
             if a in rows and b in rows
         ),

@@ -96,6 +96,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         self.fast_keep_freed_memory = True
         self.fast_gemm = "auto"
         self.fast_update = "torch"
+        self.fast_jax_torch_threads = 1
 
     def fast_path(
         self,
@@ -110,6 +111,7 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
         keep_freed_memory: bool | None = NotProvided,
         gemm: str | None = NotProvided,
         update: str | None = NotProvided,
+        jax_torch_threads: int | None = NotProvided,
     ) -> MoEGuideConfig:
         """How SAC trains (the maths is RLlib's either way).
 
@@ -169,6 +171,13 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
                 (checkpoints restore into either update and into plain RLlib). Needs ``learner="fast"``,
                 ``compile=False``, twin Q, plain MLP networks on a Box action space, constant learning rates, no
                 ``grad_clip`` and no mixed precision.
+            jax_torch_threads: With ``update="jax"``, torch's intra-op threads in each process that builds the
+                Learner (with ``num_env_runners=0`` also the EnvRunner's): ``1`` (default) -- torch then only acts (a
+                batch-1 policy forward) and copies weights, and XLA's own thread pool has the cores to itself (on a
+                2-core Zen 5 EPYC, Hopper-v5: 0.72x SBX's env steps/s against 0.51x with torch's 2 threads, whose
+                OpenMP workers spin after each forward and take a core from XLA; ``bench/throughput_vs_sb3.py
+                --breakdown``). Process-wide, set when the Learner is built. ``None``: torch's threads left as they
+                are. Ignored with ``update="torch"``.
         """
         if replay is not NotProvided:
             self.fast_replay = replay
@@ -190,6 +199,8 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
             self.fast_gemm = gemm
         if update is not NotProvided:
             self.fast_update = update
+        if jax_torch_threads is not NotProvided:
+            self.fast_jax_torch_threads = jax_torch_threads
         return self
 
     @override(SACConfig)
@@ -295,6 +306,12 @@ class MoEGuideConfig(MoEGuideSection, SACConfig):
 
         if self.fast_update not in UPDATES:
             raise ValueError(f"MoEGuideConfig.fast_path(update={self.fast_update!r}): must be one of {list(UPDATES)}")
+        threads = self.fast_jax_torch_threads
+        if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
+            raise ValueError(
+                f"MoEGuideConfig.fast_path(jax_torch_threads={threads!r}): must be a whole number >= 1 (torch's "
+                "intra-op threads beside the JAX update) or None (torch's threads left alone)"
+            )
         if self.fast_update != "jax":
             return
         where = "MoEGuideConfig.fast_path(update='jax')"

@@ -14,6 +14,15 @@ jax = pytest.importorskip("jax", reason="the dev extra installs JAX (pip install
 MID = "default_policy"
 
 
+@pytest.fixture(autouse=True)
+def torch_threads_restored():
+    """The JAX update sets torch's threads process-wide (fast_path(jax_torch_threads=1)): put them back for the
+    tests after each one."""
+    threads = torch.get_num_threads()
+    yield
+    torch.set_num_threads(threads)
+
+
 def learner_of(algo):
     return algo.learner_group._learner
 
@@ -59,6 +68,33 @@ class TestValidation:
         config = change(tiny_config(None, method="er").fast_path(update="jax"))
         with pytest.raises(ValueError, match=rf"update='jax'\): not with .*{named}"):
             config.validate()
+
+    @pytest.mark.parametrize("threads", [0, -1, 1.5, "one", True])
+    def test_a_bad_torch_thread_count_is_refused(self, threads):
+        config = tiny_config(None, method="er").fast_path(update="jax", jax_torch_threads=threads)
+        with pytest.raises(ValueError, match=rf"jax_torch_threads={threads!r}\): must be a whole number >= 1"):
+            config.validate()
+
+
+class TestTorchThreads:
+    """Beside the JAX update torch only acts and copies: one intra-op thread by default, so XLA has the cores."""
+
+    def test_the_jax_update_takes_torch_to_one_thread(self, ray_session):
+        torch.set_num_threads(2)
+        algo = tiny_config(None, method="er").fast_path(update="jax").build_algo()
+        try:
+            assert torch.get_num_threads() == 1
+        finally:
+            algo.stop()
+
+    def test_none_leaves_torch_threads_and_the_torch_update_ignores_the_key(self, ray_session):
+        torch.set_num_threads(2)
+        for config in (
+            tiny_config(None, method="er").fast_path(update="jax", jax_torch_threads=None),
+            tiny_config(None, method="er").fast_path(update="torch", jax_torch_threads=1),
+        ):
+            config.build_algo().stop()
+            assert torch.get_num_threads() == 2
 
 
 class TestOneUpdate:

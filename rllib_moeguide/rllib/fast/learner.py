@@ -131,10 +131,25 @@ class MoEGuideSACTorchLearner(SACTorchLearner):
         self._jax_timestep = 0
         if not self._jax_enabled:  # the JAX update makes no torch products: nothing to convert
             self._use_gemm()
+        else:
+            self._use_jax_torch_threads()
         self.last_td_errors = {}
         self._loss_stats: dict[ModuleID, tuple] = {}
         self._deferred_metrics = DeferredMetrics()
         self._metrics_recorder = MetricsRecorder(self._deferred_metrics)
+
+    def _use_jax_torch_threads(self) -> None:
+        """``fast_path(jax_torch_threads=N)``: torch's intra-op threads beside the JAX update (process-wide)."""
+        threads = getattr(self.config, "fast_jax_torch_threads", None)
+        if threads is None or torch.get_num_threads() == threads:
+            return
+        logger.info(
+            "fast_path(update='jax'): torch's intra-op threads %d -> %d (fast_path(jax_torch_threads=...); the update "
+            "runs on XLA's own thread pool)",
+            torch.get_num_threads(),
+            threads,
+        )
+        torch.set_num_threads(threads)
 
     def _use_gemm(self) -> None:
         """``fast_path(gemm=...)``: the update's GEMMs by oneDNN where that was chosen (see
