@@ -117,7 +117,9 @@ def _episode_lines(episodes, grid, window: int) -> list[str]:
 def main() -> int:
     args = _parser().parse_args()
 
-    from rllib_moeguide.tune.report import _row_name, _smoothing_text, collect_curves, collect_episodes, write_report
+    from rllib_moeguide.tune.figure import smoothing_text as _smoothing_text
+    from rllib_moeguide.tune.report import collect_curves, collect_episodes, write_report
+    from rllib_moeguide.tune.styles import row_name as _row_name
 
     name = args.name or os.path.basename(os.path.normpath(args.sweep_dir))
     # --no-write: the report's files go to a scratch directory, so bench/ and RESULTS.md stay as they were

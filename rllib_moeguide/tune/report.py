@@ -45,7 +45,6 @@ from __future__ import annotations
 
 import argparse
 import errno
-import json
 import logging
 import os
 import shutil
@@ -57,10 +56,17 @@ import numpy as np
 
 from rllib_moeguide.tune.episodes import COLUMNS as EPISODE_COLUMNS
 from rllib_moeguide.tune.episodes import read_episodes, records_from_results
-from rllib_moeguide.tune.styles import row_style
+from rllib_moeguide.tune.figure import plot_learning_curves
+from rllib_moeguide.tune.reached import (
+    REACHED_TITLE,
+    checkpoints_markdown,
+    fall_limit,
+    pretraining_iterations,
+    whole_run_checkpoints,
+)
+from rllib_moeguide.tune.styles import row_name
 from rllib_moeguide.tune.trial_files import (
     COLUMNS,
-    DEFAULT_SMOOTHING,
     PARAMS_FILE,
     RESULT_FILE,
     TIMING_KEYS,
@@ -195,7 +201,7 @@ def final_per_trial(experiment_dir: str, final_episodes: int | None = None, curv
             continue
         records = records_of.get(trial_dir)
         row = {k: meta[k] for k in ("trial", "env", "seed")}
-        row["row"] = _row_name(meta["method"], meta["setting"])
+        row["row"] = row_name(meta["method"], meta["setting"])
         if records:
             n = final_episodes or meta["final_episodes"]
             last = records[-n:]
@@ -205,8 +211,8 @@ def final_per_trial(experiment_dir: str, final_episodes: int | None = None, curv
                 values = [r[key] for r in last if r.get(key) is not None]
                 row[column] = float(np.mean(values)) if values else None
             row["episodes"], row["window"] = len(last), f"last {n} episodes"
-            row.update(_whole_run_checkpoints(records, _pretraining_iterations(curves, meta["trial"])))
-            limit = _fall_limit(trial_dir, meta["env"])
+            row.update(whole_run_checkpoints(records, pretraining_iterations(curves, meta["trial"])))
+            limit = fall_limit(trial_dir, meta["env"])
             if limit is not None:  # sparse locomotion: an episode that ended before the time limit fell
                 row["falls"] = sum(1 for r in records if r["length"] < limit)
                 row["final_falls"] = float(np.mean([r["length"] < limit for r in last]))
@@ -255,119 +261,6 @@ WHOLE_RUN_COLUMNS = (
 )
 
 
-def _pretraining_iterations(curves, trial: str) -> set | None:
-    """The trial's training iterations at whose end it was still pretraining (episodes starting from demonstration
-    states); None where its results do not log the phase (runs before the metric, other algorithms)."""
-    if curves is None or not len(curves) or "pretraining" not in curves:
-        return None
-    logged = curves[(curves["trial"] == trial)].dropna(subset=["pretraining"])
-    if logged.empty:
-        return None
-    return set(logged.loc[logged["pretraining"] > 0, "iteration"].astype(int))
-
-
-def _fall_limit(trial_dir: str, env: str | None) -> int | None:
-    """The time limit of a sparse locomotion trial's episodes (its env_config's max_episode_steps, else the
-    env's); None for other envs."""
-    from rllib_moeguide.envs import SPARSE_ENVS
-
-    if env not in SPARSE_ENVS:
-        return None
-    with open(os.path.join(trial_dir, PARAMS_FILE)) as handle:
-        env_config = json.load(handle)["trial"]["sections"].get("environment", {}).get("env_config") or {}
-    if env_config.get("max_episode_steps"):
-        return int(env_config["max_episode_steps"])
-    import gymnasium as gym
-
-    import rllib_moeguide.envs  # noqa: F401  (registers the sparse ids)
-
-    # The sparse ids are registered without a limit of their own: the dense env they wrap keeps its TimeLimit.
-    return gym.spec(env).max_episode_steps or gym.spec(SPARSE_ENVS[env][0]).max_episode_steps
-
-
-def _whole_run_checkpoints(records: list[dict], pretraining_iterations: set | None = None) -> dict:
-    """Over all of a trial's episode records: how many, how many reached a checkpoint, when the first of those ended,
-    the furthest an episode's body ended up in x, and of the pretraining episodes (those that ended in an iteration
-    at whose end the trial was still pretraining, so they started from a demonstration state) how many there were and
-    how many reached a checkpoint -- whether pretraining itself ever crosses one (the paper: never).
-
-    Checkpoint and x columns are None where no record logs them (not a sparse env; x: records written before
-    2026-12-18); the pretraining ones where ``pretraining_iterations`` is None (the phase not logged).
-    """
-    logged = [r for r in records if r.get("checkpoints") is not None and not np.isnan(r["checkpoints"])]
-    reached = [r for r in logged if r["checkpoints"] > 0]
-    xs = [r["x_progress"] for r in records if r.get("x_progress") is not None and not np.isnan(r["x_progress"])]
-    row = {
-        "recorded_episodes": len(records),
-        "episodes_with_checkpoints": len(reached) if logged else None,
-        "first_checkpoint_env_steps": int(reached[0]["env_steps"]) if reached else None,
-        "furthest_x_progress": float(max(xs)) if xs else None,
-        "pretraining_episodes": None,
-        "pretraining_episodes_with_checkpoints": None,
-    }
-    if pretraining_iterations is not None:
-        during = [
-            r
-            for r in records
-            if r.get("training_iteration") is not None and int(r["training_iteration"]) in pretraining_iterations
-        ]
-        row["pretraining_episodes"] = len(during)
-        if logged:
-            reached_ids = {id(r) for r in reached}
-            row["pretraining_episodes_with_checkpoints"] = sum(id(r) in reached_ids for r in during)
-    return row
-
-
-#: The heading of ``checkpoints_reached.md`` (a report part only sparse envs have).
-_REACHED_TITLE = "## Checkpoints reached over the whole run (sparse envs)"
-
-
-def checkpoints_markdown(per_trial) -> str | None:
-    """The whole-run checkpoint table of ``checkpoints_reached.md`` (None: no trial logs checkpoints)."""
-    import pandas as pd
-
-    known = per_trial.dropna(subset=["episodes_with_checkpoints"])
-    if known.empty:
-        return None
-    lines = [
-        "| method / setting | env | seeds that reached one | per seed: episodes with a checkpoint / recorded "
-        "(first at env step; falls; furthest x at an episode's end; "
-        "in pretraining: episodes with one / pretraining episodes) |",
-        "|---|---|---:|---|",
-    ]
-    for (row, env), group in known.groupby(["row", "env"], sort=True):
-        group = group.sort_values("seed")
-        cells = []
-        for _, trial in group.iterrows():
-            first = (
-                f", first at {int(trial['first_checkpoint_env_steps']):,}"
-                if trial["episodes_with_checkpoints"] > 0
-                else ""
-            )
-            falls = f"; {int(trial['falls'])} fell" if "falls" in trial and not pd.isna(trial["falls"]) else ""
-            furthest = trial.get("furthest_x_progress")
-            x = f"; furthest x {furthest:.1f}" if furthest is not None and not pd.isna(furthest) else ""
-            during, hit = trial.get("pretraining_episodes"), trial.get("pretraining_episodes_with_checkpoints")
-            pretraining = (
-                f"; in pretraining {int(hit)} / {int(during)}"
-                if not pd.isna(during) and during > 0 and not pd.isna(hit)
-                else ""
-            )
-            cells.append(
-                f"seed {trial['seed']}: {int(trial['episodes_with_checkpoints'])} / "
-                f"{int(trial['recorded_episodes'])}{first}{falls}{x}{pretraining}"
-            )
-        hits = int((group["episodes_with_checkpoints"] > 0).sum())
-        lines.append(f"| {row} | {env} | {hits} of {len(group)} | " + "; ".join(cells) + " |")
-    return (
-        f"{_REACHED_TITLE}\n\n"
-        "Every recorded episode of each trial, not only the final window: an episode counts if it reached at "
-        "least one checkpoint "
-        '(in the point mazes: the goal); "first at" is the trial\'s lifetime env steps when the first such '
-        "episode ended.\n\n" + "\n".join(lines) + "\n"
-    )
-
-
 def collect_curves(experiment_dir: str):
     """One row per (trial, iteration): trial, env, method, setting, seed, smoothing + the curve columns.
 
@@ -391,10 +284,6 @@ def collect_curves(experiment_dir: str):
     if not frames:
         return pd.DataFrame(columns=["trial", "env", "method", "setting", "seed", "smoothing", *COLUMNS.values()])
     return pd.concat(frames, ignore_index=True)
-
-
-def _row_name(method: str, setting: str) -> str:
-    return f"{method} ({setting})" if setting else method
 
 
 def final_table(per_trial, value: str = "extrinsic_return"):
@@ -444,88 +333,6 @@ def _markdown(display) -> str:
     return "\n".join([header, rule, *rows])
 
 
-def _plot(curves, episodes, path: str, curve_episodes: int) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    recorded = set(episodes["trial"]) if len(episodes) else set()
-    series = []  # (env, method, setting, trial, env_steps, values)
-    for trial, group in episodes.groupby("trial") if len(episodes) else []:
-        group = group.dropna(subset=["return"])
-        if len(group):
-            first = group.iloc[0]
-            rolling = group["return"].rolling(curve_episodes, min_periods=1).mean()
-            series.append(
-                (
-                    first["env"],
-                    first["method"],
-                    first["setting"],
-                    trial,
-                    group["env_steps"].to_numpy(float),
-                    rolling.to_numpy(float),
-                )
-            )
-    if "extrinsic_return" in curves.columns:
-        for trial, group in (
-            curves[~curves["trial"].isin(recorded)].dropna(subset=["extrinsic_return"]).groupby("trial")
-        ):
-            group = group.sort_values("env_steps")
-            first = group.iloc[0]
-            series.append(
-                (
-                    first["env"],
-                    first["method"],
-                    first["setting"],
-                    trial,
-                    group["env_steps"].to_numpy(float),
-                    group["extrinsic_return"].to_numpy(float),
-                )
-            )
-    envs = sorted({s[0] for s in series if s[0] is not None})
-    if not envs:
-        return  # no episode finished yet
-    # One style per row over the whole figure: a row that some env lacks does not shift the others' colours.
-    styles = {row: row_style(i) for i, row in enumerate(sorted({(s[1], s[2]) for s in series}))}
-    fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 3.6), squeeze=False)
-    for ax, env in zip(axes[0], envs):
-        rows = {}
-        for s in series:
-            if s[0] == env:
-                rows.setdefault((s[1], s[2]), []).append(s)
-        for (method, setting), trials in sorted(rows.items()):
-            horizon = min(t[4].max() for t in trials)
-            grid = np.linspace(min(t[4].min() for t in trials), horizon, 50)
-            ys = np.array([np.interp(grid, t[4], t[5]) for t in trials])
-            mean, std = ys.mean(axis=0), ys.std(axis=0)
-            color, linestyle = styles[(method, setting)]
-            ax.plot(
-                grid, mean, color=color, linestyle=linestyle, label=f"{_row_name(method, setting)} (n={len(trials)})"
-            )
-            ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.2)
-        ax.set_title(env)
-        ax.set_xlabel("env steps")
-        what = (
-            f"rolling mean of its last {curve_episodes} episodes"
-            if recorded
-            else f"RLlib per-iteration mean (window {_smoothing_text(curves)})"
-        )
-        ax.set_ylabel(f"extrinsic return\n({what}; mean ± std over seeds)", fontsize=8)
-        ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def _smoothing_text(curves) -> str:
-    windows = sorted({int(w) for w in curves["smoothing"].dropna()}) if "smoothing" in curves else []
-    if not windows:
-        return f"{DEFAULT_SMOOTHING} episodes"
-    return " or ".join(map(str, windows)) + (" episode" if windows == [1] else " episodes")
-
-
 def write_report(
     experiment_dir: str,
     out_dir: str | None = None,
@@ -563,7 +370,7 @@ def write_report(
     finally:
         shutil.rmtree(staging, ignore_errors=True)
     reached = os.path.join(final_dir, "checkpoints_reached.md")
-    if not any(part.startswith(_REACHED_TITLE) for part in parts) and os.path.isfile(reached):
+    if not any(part.startswith(REACHED_TITLE) for part in parts) and os.path.isfile(reached):
         os.remove(reached)  # a report of an earlier state of the same directory
     return Report(final_dir, "\n\n".join(parts), len(per_trial), per_trial)
 
@@ -605,7 +412,7 @@ def _write_report_files(
         with open(reached_path, "w") as handle:
             handle.write(reached)
         parts.append(reached)
-    _plot(curves, episodes, os.path.join(out_dir, "learning_curves.png"), curve_episodes)
+    plot_learning_curves(curves, episodes, os.path.join(out_dir, "learning_curves.png"), curve_episodes)
     try:  # point mazes: the final policies' paths on the maze (report/trajectories.png)
         from rllib_moeguide.tune.trajectories import TRAJECTORIES, maze_trajectories
 

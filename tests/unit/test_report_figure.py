@@ -1,4 +1,4 @@
-"""rllib_moeguide.tune.report's learning-curve figure: every row of a sweep told apart."""
+"""rllib_moeguide.tune.figure: the report's learning-curve figure, every row of a sweep told apart."""
 
 import matplotlib
 
@@ -8,7 +8,7 @@ import pandas as pd  # noqa: E402
 from matplotlib.colors import to_hex  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from rllib_moeguide.tune import report  # noqa: E402
+from rllib_moeguide.tune import figure  # noqa: E402
 
 
 def test_a_sweep_of_more_than_ten_rows_draws_each_row_and_its_band_in_its_own_style(tmp_path, monkeypatch):
@@ -30,7 +30,7 @@ def test_a_sweep_of_more_than_ten_rows_draws_each_row_and_its_band_in_its_own_st
     )
     drawn = []
     monkeypatch.setattr(Figure, "savefig", lambda fig, *args, **kwargs: drawn.append(fig))
-    report._plot(pd.DataFrame(), episodes, str(tmp_path / "curves.png"), curve_episodes=10)
+    figure.plot_learning_curves(pd.DataFrame(), episodes, str(tmp_path / "curves.png"), curve_episodes=10)
     (ax,) = drawn[0].axes
     styles = [(to_hex(line.get_color()), line.get_linestyle()) for line in ax.get_lines()]
     assert len(styles) == 12 and len(set(styles)) == 12, styles
@@ -51,7 +51,7 @@ def test_a_row_keeps_its_style_in_every_env_panel(tmp_path, monkeypatch):
     )
     drawn = []
     monkeypatch.setattr(Figure, "savefig", lambda fig, *args, **kwargs: drawn.append(fig))
-    report._plot(pd.DataFrame(), episodes, str(tmp_path / "curves.png"), curve_episodes=10)
+    figure.plot_learning_curves(pd.DataFrame(), episodes, str(tmp_path / "curves.png"), curve_episodes=10)
     first, second = drawn[0].axes
     style = lambda line: (to_hex(line.get_color()), line.get_linestyle())  # noqa: E731
     (b_in_first,) = first.get_lines()
