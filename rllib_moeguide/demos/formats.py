@@ -119,13 +119,7 @@ def stack_episodes(named: Sequence[tuple[str, np.ndarray]], source: str) -> tupl
             raise DemoFormatError(
                 f"{source}: {name} has shape {array.shape}: no features; each state needs at least one"
             )
-        overflow = float32_overflow(array)
-        if overflow is not None:
-            row, col, value = overflow
-            raise DemoFormatError(
-                f"{source}: {name}, state {row}, feature {col} is {value:.3g}, which overflows "
-                f"float32 (largest {float(np.finfo(np.float32).max):.3g}); rescale that feature"
-            )
+        _refuse_float32_overflow(array, f"{source}: {name}, state {{row}}, feature {{col}}")
         if width is None:
             width = array.shape[1]
         elif array.shape[1] != width:
@@ -139,6 +133,17 @@ def stack_episodes(named: Sequence[tuple[str, np.ndarray]], source: str) -> tupl
     if len(states) == 0:
         raise DemoFormatError(f"{source}: all episodes are empty")
     return states, np.array([len(a) for a in arrays], dtype=np.int64)
+
+
+def _refuse_float32_overflow(values: np.ndarray, where: str) -> None:
+    """A DemoFormatError if a value overflows float32; ``where`` names it, with ``{row}`` and ``{col}`` filled in."""
+    overflow = float32_overflow(values)
+    if overflow is not None:
+        row, col, value = overflow
+        raise DemoFormatError(
+            f"{where.format(row=row, col=col)} is {value:.3g}, which overflows float32 (largest "
+            f"{float(np.finfo(np.float32).max):.3g}); rescale that feature"
+        )
 
 
 def _check_values(states: np.ndarray, source: str) -> None:
@@ -226,13 +231,7 @@ def _frame_to_arrays(frame, path: str) -> tuple[np.ndarray, np.ndarray]:
             )
     frame = frame.sort_values(["episode", "step"], kind="stable")
     wide = frame[expected].to_numpy(dtype=np.float64)
-    overflow = float32_overflow(wide)
-    if overflow is not None:
-        row, col, value = overflow
-        raise DemoFormatError(
-            f"{path}: state {row}, feature {col} (column obs_{col}) is {value:.3g}, which overflows "
-            f"float32 (largest {float(np.finfo(np.float32).max):.3g}); rescale that feature"
-        )
+    _refuse_float32_overflow(wide, f"{path}: state {{row}}, feature {{col}} (column obs_{{col}})")
     states = wide.astype(np.float32)
     _check_values(states, path)
     _, lengths = np.unique(frame["episode"].to_numpy(), return_counts=True)

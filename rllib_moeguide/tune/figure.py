@@ -10,6 +10,19 @@ from rllib_moeguide.tune.trial_files import DEFAULT_SMOOTHING
 __all__ = ["plot_learning_curves", "smoothing_text"]
 
 
+def _series(group, trial: str, values) -> tuple:
+    """One trial's curve: (env, method, setting, trial, env steps, values) from its rows ``group``."""
+    first = group.iloc[0]
+    return (
+        first["env"],
+        first["method"],
+        first["setting"],
+        trial,
+        group["env_steps"].to_numpy(float),
+        values.to_numpy(float),
+    )
+
+
 def plot_learning_curves(curves, episodes, path: str, curve_episodes: int) -> None:
     """``learning_curves.png``: per env, each row's mean +- std over seeds of its trials' rolling mean of the last
     ``curve_episodes`` episodes (RLlib's per-iteration means for trials without episode records) against env steps."""
@@ -23,34 +36,14 @@ def plot_learning_curves(curves, episodes, path: str, curve_episodes: int) -> No
     for trial, group in episodes.groupby("trial") if len(episodes) else []:
         group = group.dropna(subset=["return"])
         if len(group):
-            first = group.iloc[0]
             rolling = group["return"].rolling(curve_episodes, min_periods=1).mean()
-            series.append(
-                (
-                    first["env"],
-                    first["method"],
-                    first["setting"],
-                    trial,
-                    group["env_steps"].to_numpy(float),
-                    rolling.to_numpy(float),
-                )
-            )
+            series.append(_series(group, trial, rolling))
     if "extrinsic_return" in curves.columns:
         for trial, group in (
             curves[~curves["trial"].isin(recorded)].dropna(subset=["extrinsic_return"]).groupby("trial")
         ):
             group = group.sort_values("env_steps")
-            first = group.iloc[0]
-            series.append(
-                (
-                    first["env"],
-                    first["method"],
-                    first["setting"],
-                    trial,
-                    group["env_steps"].to_numpy(float),
-                    group["extrinsic_return"].to_numpy(float),
-                )
-            )
+            series.append(_series(group, trial, group["extrinsic_return"]))
     envs = sorted({s[0] for s in series if s[0] is not None})
     if not envs:
         return  # no episode finished yet
