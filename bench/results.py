@@ -67,6 +67,7 @@ _SECTION_PAGES = (
     ("guidance (sparse_reduced before a run", "sparse_reduced"),
     ("guidance (ablations before a run", "ablations"),
     ("guidance (motion_bands before a run", "ablations"),
+    ("guidance (motion_bands_heldpose before a run", "ablations"),
     ("similarity", "speed"),
     ("overhead", "speed"),
     ("throughput", "speed"),
