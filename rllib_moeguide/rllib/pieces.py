@@ -227,7 +227,15 @@ def build_mapping(section, model: SimilarityModel, demos: Demonstrations | None 
             logger.warning(f"MoE-GUIDE: warning: {warning}")
         if (
             pays := _band_pays(
-                model, calibration, section.steepness, scored, held_out, random_states, env_id, demos.obs_dim
+                model,
+                calibration,
+                section.steepness,
+                scored,
+                held_out,
+                random_states,
+                env_id,
+                demos.obs_dim,
+                section.resolved_frame_offset() or 1,
             )
         ) is not None:
             logger.info(f"MoE-GUIDE: {pays}")
@@ -258,6 +266,7 @@ def _band_pays(
     random_states,
     env_id: str,
     state_dim: int | None = None,
+    frame_offset: int = 1,
 ) -> str | None:
     """What the calibrated band pays per state (mean R_sim / scale) for held-out demo states, random-policy states and
     the demonstrated poses held still (velocity features zeroed) and run backwards (negated); None where the env's
@@ -286,7 +295,14 @@ def _band_pays(
         f"demonstrated poses held still (velocities zeroed) {still_pay:.2f}, "
         f"run backwards (velocities negated) {backwards_pay:.2f}"
     )
-    if still_pay >= held_out_pay:
+    if stacked and held_out_pay > 0 and still_pay >= DIRECTION_BLIND_SHARE * held_out_pay:
+        said += (
+            f" -- a held pose earns {still_pay / held_out_pay:.0%} of what the demonstrations earn: the change over "
+            f"{frame_offset} env step(s) is too small to tell it from the gait; try frame_offset={frame_offset + 1} "
+            "(HalfCheetah without velocities: a held pose paid 0.94 per state at 1, 0.25 at 2, the demonstrations "
+            "0.97 at both; bench/ablations)"
+        )
+    elif still_pay >= held_out_pay:
         said += (
             " -- a held pose earns as much as the demonstrations: R_sim alone does not ask for motion here (novelty "
             "'recent', the default, stops one pose paying for long)"

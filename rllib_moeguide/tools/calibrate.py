@@ -32,6 +32,7 @@ from rllib_moeguide.calibration import (
     BACKWARDS_PROBE,
     DIRECTION_BLIND_SHARE,
     REWARDED_SHARE,
+    STILL_PROBE,
     Calibration,
     RandomPolicy,
     ZeroPolicy,
@@ -206,6 +207,7 @@ def _print_probes(
     demo_return: float | None,
     held_out_pay: float,
     stacked: bool = False,
+    frame_offset: int = 1,
 ) -> None:
     """The probes' table, then a warning per probe that pays: holding it (the poses) or, for the motion run
     backwards, paying it about as much as held-out demonstration states (``held_out_pay``: their mean R_sim)."""
@@ -264,6 +266,14 @@ def _print_probes(
             "An agent may hold such a pose instead of doing the task: lower l_max below its loss, or decay "
             "R_sim per region "
             "(.moe_guide(novelty='episodic' or 'recent'); the columns in brackets)."
+            + (
+                f" A stacked band that pays a held pose: a single change over {frame_offset} env step(s) may be too "
+                f"small to tell it from the gait; try --frame-offset {frame_offset + 1} (.moe_guide(frame_offset="
+                f"{frame_offset + 1})) -- HalfCheetah without velocities: a held pose paid 0.94 per state at 1, 0.25 "
+                "at 2, held-out demonstration states 0.97 at both (bench/ablations)."
+                if stacked and row["name"] == STILL_PROBE
+                else ""
+            )
         )
 
 
@@ -424,7 +434,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     _print_separation(held_out_losses, other_losses, calibration, dominant)
     _print_probes(
-        probe_rows, mapping, episode_length, demo_return, float(np.mean(mapping(held_out_losses))), args.frame_stack
+        probe_rows,
+        mapping,
+        episode_length,
+        demo_return,
+        float(np.mean(mapping(held_out_losses))),
+        args.frame_stack,
+        args.frame_offset,
     )
     from rllib_moeguide.envs.reset import velocity_features
 

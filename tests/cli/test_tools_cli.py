@@ -184,6 +184,24 @@ def test_calibrate_warns_when_the_band_pays_the_motion_run_backwards_like_the_de
     assert "warning:" not in capsys.readouterr().out  # below the share: a band that knows the direction
 
 
+def test_a_stacked_band_that_pays_a_held_pose_is_told_to_try_a_longer_frame_offset(capsys):
+    """HalfCheetah without velocities, stacked at k 1, paid a held pose 0.94 per state (k 2: 0.25): the warning about
+    the held pose names the next offset when the band is stacked, and only then."""
+    from rllib_moeguide.calibration import STILL_PROBE
+    from rllib_moeguide.rewards import RewardMapping
+    from rllib_moeguide.tools.calibrate import _print_probes
+
+    held = {"name": STILL_PROBE, "n": 100, "loss_p50": 0.005, "reward_mean": 0.94, "rewarded": 0.99}
+    held.update(pose_episode_r_sim=940.0, pose_episode_r_sim_novelty=94.0, pose_episode_r_sim_recent=188.0)
+    band = RewardMapping(0.01, 0.1, 5.0, 1.0)
+    _print_probes([held], band, 1000, 3388.7, 0.97, True, 2)
+    (warning,) = [line for line in capsys.readouterr().out.splitlines() if line.startswith("warning:")]
+    assert f"warning: {STILL_PROBE} is rewarded" in warning
+    assert "try --frame-offset 3 (.moe_guide(frame_offset=3))" in warning
+    _print_probes([held], band, 1000, 3388.7, 0.97)  # not stacked: a pose is a pose, no offset to change
+    assert "--frame-offset" not in capsys.readouterr().out
+
+
 def test_calibrate_rejects_bad_arguments(tmp_path):
     proc = run_forked(
         "-m",

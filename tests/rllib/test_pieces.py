@@ -105,3 +105,35 @@ def test_the_band_says_what_a_held_pose_earns_against_the_demonstrations():
     assert "direction" not in said
     # An env whose velocity features we cannot tell: nothing to say.
     assert pieces._band_pays(_SpeedLoss(1.0), calibration, 5.0, demos, moving, random_states, "CartPole-v1") is None
+
+
+class _ZeroLoss:
+    """Every state at loss 0: a band that pays anything, a held pose included."""
+
+    def loss(self, states):
+        return np.zeros(len(states))
+
+
+def test_a_stacked_band_that_pays_a_held_pose_names_the_next_frame_offset():
+    """HalfCheetah without velocities, stacked at k 1: a held pose paid 0.94 per state (k 2: 0.25). The band line says
+    so and names k + 1 -- for a stacked band only; one that asks for the change does not get it."""
+    from rllib_moeguide.calibration import suggest_thresholds
+
+    rng = np.random.default_rng(0)
+    moving = np.concatenate([rng.uniform(-1, 1, (200, 2)), np.tile([0.6, 0.8], (200, 1))], axis=1)
+    stacked = np.concatenate([moving, np.tile([0.0, 0.0, 0.5, 0.5], (200, 1))], axis=1).astype(np.float32)
+    demos = Demonstrations.from_episodes([stacked])
+    random_states = rng.uniform(-3, 3, (200, 8)).astype(np.float32)
+    env = "rllib_moeguide/PointMaze_UMaze-v0"
+    calibration = suggest_thresholds(np.zeros(10), np.ones(10), steepness=5)
+    said = pieces._band_pays(_ZeroLoss(), calibration, 5.0, demos, stacked, random_states, env, 4, 2)
+    assert "a held pose earns 100% of what the demonstrations earn" in said and "try frame_offset=3" in said
+    assert "as much as the demonstrations" not in said  # one clause for the held pose, not two
+
+    class _ChangeLoss:  # wants the demonstrated change: a held pose (change 0) is far from it
+        def loss(self, states):
+            return np.linalg.norm(np.asarray(states, np.float64)[:, 6:8] - 0.5, axis=1)
+
+    said = pieces._band_pays(_ChangeLoss(), calibration, 5.0, demos, stacked, random_states, env, 4, 2)
+    assert "held still (velocities zeroed) 0.03" in said  # loss 0.71 of l_max 1: e^(-5 x 0.71)
+    assert "frame_offset" not in said and "held pose earns" not in said
