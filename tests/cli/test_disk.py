@@ -23,7 +23,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 SWEEP = textwrap.dedent(
     """
     name: fill
-    stop_env_steps: 600
+    stop_env_steps: 1500
     seeds: [0]
     checkpoint_every: 2
     max_failures: 3
@@ -36,7 +36,7 @@ SWEEP = textwrap.dedent(
         train_batch_size_per_learner: 32
         replay_buffer_config: {type: PrioritizedEpisodeReplayBuffer, capacity: 2000}
       rl_module: {model_config: {fcnet_hiddens: [32, 32], fcnet_activation: relu, head_fcnet_hiddens: []}}
-      reporting: {min_sample_timesteps_per_iteration: 100, min_time_s_per_iteration: 3}
+      reporting: {min_sample_timesteps_per_iteration: 100, min_time_s_per_iteration: 0}  # 100 steps each, any box
       moe_guide: {demos: "shipped:Swimmer-v5", gap: 5, num_experts: 1, bottleneck: 3, similarity_epochs: 100,
                   l_min: 0.01, l_max: 0.1, steepness: 20, pretrain_steps: 0}
     variants:
@@ -108,6 +108,13 @@ def _checkpoints(experiment):
     return sorted(experiment.glob("*/checkpoint_*"))
 
 
+def _every_trial_checkpointed(experiment, trials: int) -> bool:
+    """Both of the sweep's trials started and wrote a checkpoint (the first one's alone is a race: on an idle box the
+    disk filled before the second had any, and there was nothing of it to check)."""
+    started = [d for d in experiment.glob("*") if d.is_dir() and (d / "params.json").exists()]
+    return len(started) == trials and all(any(d.glob("checkpoint_*")) for d in started)
+
+
 def _rows(path):
     with open(path, newline="") as handle:
         text = handle.read()
@@ -129,9 +136,9 @@ def test_a_disk_that_fills_during_a_sweep_stops_it_and_resume_finishes_it(tmp_pa
             stderr=subprocess.STDOUT,
         )
         deadline = time.time() + 600
-        while not _checkpoints(experiment) and proc.poll() is None and time.time() < deadline:
-            time.sleep(0.5)
-        assert proc.poll() is None, "the sweep ended before its first checkpoint"
+        while not _every_trial_checkpointed(experiment, 2) and proc.poll() is None and time.time() < deadline:
+            time.sleep(0.2)
+        assert proc.poll() is None, "the sweep ended before both trials had a checkpoint"
         # Another program fills the disk: 1 MB stays free, less than the trials' next checkpoints.
         free = shutil.disk_usage(mount).free
         with open(filler, "wb") as handle:
@@ -170,13 +177,13 @@ def test_a_disk_that_fills_during_a_sweep_stops_it_and_resume_finishes_it(tmp_pa
     for trial in trials:
         last = json.loads((trial / "result.json").read_text().splitlines()[-1])
         steps = last["env_runners"]["num_env_steps_sampled_lifetime"]
-        assert steps >= 600
+        assert steps >= 1500
         if "MoE-GUIDE" in trial.name:
             assert last["moe_guide"]["num_r_sim_computed_lifetime"] == steps  # one R_sim per transition
     report = _rows(experiment / "report" / "episodes.csv")
     for name in {row["trial"] for row in report}:
         ends = [float(row["env_steps"]) for row in report if row["trial"] == name]
-        assert ends == sorted(set(ends)) and ends[-1] >= 600  # every episode once, in order, to the end
+        assert ends == sorted(set(ends)) and ends[-1] >= 1500  # every episode once, in order, to the end
 
 
 def test_a_report_that_does_not_fit_leaves_the_previous_one_and_says_so(tmp_path, small_filesystem):
