@@ -184,6 +184,11 @@ def with_observed_features(states: np.ndarray, unobserved=()) -> np.ndarray:
 #: lost the default arm's lead, the default's band paid it 0.05; the imperfect expert's (0.39) and the paper
 #: thresholds' (0.48) also lost it, so the rule flags the clear cases only.
 DIRECTION_BLIND_SHARE = 0.5
+#: The evidence both band checks cite when a stacked band pays a held pose (bench/ablations, motion_bands_heldpose).
+HELD_POSE_EVIDENCE = (
+    "HalfCheetah without velocities: a held pose paid 0.94 per state at frame_offset 1, 0.25 at 2, held-out "
+    "demonstration states 0.97 at both (bench/ablations)"
+)
 #: :func:`probe_states`' names of the demonstrated poses held still and run backwards.
 STILL_PROBE, BACKWARDS_PROBE = "demo poses, velocities zeroed", "demo poses, velocities negated"
 

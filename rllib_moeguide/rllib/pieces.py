@@ -277,7 +277,13 @@ def _band_pays(
     (:data:`~rllib_moeguide.calibration.DIRECTION_BLIND_SHARE`) does not ask for its direction (HalfCheetah's
     ablations: one demonstration, velocities unobserved). The user reads it here, at the start, not after the run.
     """
-    from rllib_moeguide.calibration import BACKWARDS_PROBE, DIRECTION_BLIND_SHARE, STILL_PROBE, probe_states
+    from rllib_moeguide.calibration import (
+        BACKWARDS_PROBE,
+        DIRECTION_BLIND_SHARE,
+        HELD_POSE_EVIDENCE,
+        STILL_PROBE,
+        probe_states,
+    )
     from rllib_moeguide.envs.reset import velocity_features
 
     velocities = velocity_features(env_id)  # the calibration rollout has made this env already
@@ -299,8 +305,7 @@ def _band_pays(
         said += (
             f" -- a held pose earns {still_pay / held_out_pay:.0%} of what the demonstrations earn: the change over "
             f"{frame_offset} env step(s) is too small to tell it from the gait; try frame_offset={frame_offset + 1} "
-            "(HalfCheetah without velocities: a held pose paid 0.94 per state at 1, 0.25 at 2, the demonstrations "
-            "0.97 at both; bench/ablations)"
+            f"({HELD_POSE_EVIDENCE})"
         )
     elif still_pay >= held_out_pay:
         said += (

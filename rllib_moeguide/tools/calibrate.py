@@ -31,6 +31,7 @@ import numpy as np
 from rllib_moeguide.calibration import (
     BACKWARDS_PROBE,
     DIRECTION_BLIND_SHARE,
+    HELD_POSE_EVIDENCE,
     REWARDED_SHARE,
     STILL_PROBE,
     Calibration,
@@ -269,8 +270,7 @@ def _print_probes(
             + (
                 f" A stacked band that pays a held pose: a single change over {frame_offset} env step(s) may be too "
                 f"small to tell it from the gait; try --frame-offset {frame_offset + 1} (.moe_guide(frame_offset="
-                f"{frame_offset + 1})) -- HalfCheetah without velocities: a held pose paid 0.94 per state at 1, 0.25 "
-                "at 2, held-out demonstration states 0.97 at both (bench/ablations)."
+                f"{frame_offset + 1})) -- {HELD_POSE_EVIDENCE}."
                 if stacked and row["name"] == STILL_PROBE
                 else ""
             )
