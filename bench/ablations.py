@@ -89,6 +89,12 @@ ARMS = {
         Arm("MoE-GUIDE, gap 25, stacked, auto size", "gap 25 (pairs of frames 1 step apart); stacked, size auto", "M1"),
         Arm("MoE-GUIDE, 1 demonstration, auto size", "1 episode; size auto", "M1"),
         Arm("MoE-GUIDE, stacked", "full data, frame-stacked (k 1)", "M2"),
+        # Issue 59's follow-up (tune_configs/ablations_motion_k2.yaml), chosen after chunk 3's result: no hypothesis.
+        Arm(
+            "MoE-GUIDE, velocities unobserved, stacked, k 2",
+            "velocities unobserved; frame-stacked over 2 env steps (k 2), 4 x 7",
+            "post hoc",
+        ),
     ),
     "Swimmer-v5": (
         Arm(ER, "reference, rerun with today's code", "", "100.7 ± 38.4"),

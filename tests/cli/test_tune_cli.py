@@ -233,6 +233,7 @@ SHIPPED = {
     "ppo.yaml": 12,
     "ablations.yaml": 54,
     "ablations_motion.yaml": 18,
+    "ablations_motion_k2.yaml": 3,
 }
 
 
