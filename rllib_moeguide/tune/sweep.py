@@ -30,13 +30,12 @@ Every section maps onto the builder of the same name (``config.moe_guide(**kwarg
 may be ``{grid_search: [...]}``; a sweep is the union over variants of the cartesian
 product of its grids (and seeds). Unknown sections or keys, wrong types and impossible
 values are errors here, before Ray starts: each trial's config is built and validated (the file's own checks are
-:mod:`rllib_moeguide.tune.sweep_checks`).
+:mod:`rllib_moeguide.tune.sweep_schema`).
 """
 
 from __future__ import annotations
 
 import copy
-import inspect
 import itertools
 import json
 import os
@@ -47,11 +46,16 @@ from typing import Any
 import yaml
 
 from rllib_moeguide.methods import DEFAULT_METHOD
-from rllib_moeguide.tune.sweep_checks import (
+from rllib_moeguide.tune.sweep_schema import (
+    ALGORITHMS,
+    DEFAULT_ALGORITHM,
+    SECTIONS,
     SweepError,
     check_envs_and_demos,
     check_top_level,
     check_unique,
+    config_class,
+    trial_label,
 )
 
 __all__ = [
@@ -77,30 +81,6 @@ __all__ = [
 #: ``"auto"`` values of both are sized to, ``planned_env_steps -> round(planned_env_steps * F)``.
 SCHEDULE_KEYS = ("decay", "pretrain_steps", "planned_env_steps")
 
-#: YAML section -> MoEGuideConfig builder method.
-SECTIONS = (
-    "environment",
-    "env_runners",
-    "training",
-    "learners",
-    "resources",
-    "reporting",
-    "debugging",
-    "fault_tolerance",
-    "rl_module",
-    "moe_guide",
-    "fast_path",
-)
-#: ``algorithm:`` -> the config class its trials build (module, class name); sections a class has no builder for are
-#: refused.
-ALGORITHMS = {
-    "sac": ("rllib_moeguide.rllib.sac", "MoEGuideConfig"),
-    "ppo": ("rllib_moeguide.rllib.ppo", "MoEGuidePPOConfig"),
-}
-DEFAULT_ALGORITHM = "sac"
-# Builder arguments that cannot be expressed in YAML (objects, callables) or that Tune owns.
-_REFUSED = {"rl_module": {"rl_module_spec", "algorithm_config_overrides_per_module"}}
-
 
 class _UniqueKeyLoader(yaml.SafeLoader):
     """YAML's safe loader, refusing a key given twice in one mapping (plain YAML keeps the last silently)."""
@@ -113,32 +93,6 @@ class _UniqueKeyLoader(yaml.SafeLoader):
                 raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
             seen.add(key)
         return super().construct_mapping(node, deep=deep)
-
-
-def config_class(algorithm: str = DEFAULT_ALGORITHM):
-    """The config class of a sweep's ``algorithm:`` (``sac`` -> ``MoEGuideConfig``, ``ppo`` ->
-    ``MoEGuidePPOConfig``)."""
-    import importlib
-
-    module, name = ALGORITHMS[algorithm]
-    return getattr(importlib.import_module(module), name)
-
-
-def _builder_keys(section: str, algorithm: str = DEFAULT_ALGORITHM) -> set[str] | None:
-    """Keyword arguments accepted by ``<config class>.<section>`` (over the whole MRO); None if it has no such
-    builder."""
-    keys: set[str] = set()
-    cls_with = [cls for cls in config_class(algorithm).__mro__ if section in cls.__dict__]
-    if not cls_with:
-        return None
-    for cls in cls_with:
-        method = cls.__dict__.get(section)
-        if method is None:
-            continue
-        for param in inspect.signature(method).parameters.values():
-            if param.kind == param.KEYWORD_ONLY or (param.kind == param.POSITIONAL_OR_KEYWORD and param.name != "self"):
-                keys.add(param.name)
-    return keys - _REFUSED.get(section, set())
 
 
 class SweepSpec:
@@ -198,12 +152,13 @@ def load_sweep(path: str, *, validate_configs: bool = True, seeds: Sequence[int]
         raise SweepError(f"{path}: the sweep expands to no trials")
     check_unique(path, spec.trials)
     if validate_configs:
+        configs = []
         for trial in spec.trials:
             try:
-                validated_config(trial)
+                configs.append(validated_config(trial))
             except (ValueError, TypeError) as err:
                 raise SweepError(f"{path}: trial {trial_label(trial)!r}: {err}") from None
-        check_envs_and_demos(path, spec.trials)
+        check_envs_and_demos(path, spec.trials, configs)
     return spec
 
 
@@ -338,15 +293,6 @@ def rescale_schedules(spec: SweepSpec, budget: float) -> list[dict[str, tuple]]:
         except (ValueError, TypeError) as err:
             raise SweepError(f"{spec.path}: trial {trial_label(trial)!r} after --budget {budget}: {err}") from None
     return changes
-
-
-def trial_label(trial: dict[str, Any]) -> str:
-    """Readable trial name: label plus the grid values that are not the seed or the env."""
-    parts = [trial["label"]]
-    parts += [
-        f"{k.split('.')[-1]}={v}" for k, v in trial["setting"].items() if k not in ("debugging.seed", "environment.env")
-    ]
-    return " ".join(parts)
 
 
 _VALIDATED: dict[str, Any] = {}

@@ -1,13 +1,16 @@
-"""The checks of a sweep file, before anything is built or Ray starts: its top-level keys, sections and grids, one
-trial per report cell, and every trial's env and demonstrations (the env exists and can be built, the demonstrations
-have its observation width).
+"""What a sweep file may say, and the checks that it says only that -- before anything is built or Ray starts.
 
-Each check raises :class:`SweepError` naming the file, the key, the bad value and what is allowed;
-:func:`rllib_moeguide.tune.sweep.load_sweep` runs them in order.
+The vocabulary: the top-level keys (:data:`TOP_LEVEL`), the builder sections (:data:`SECTIONS`: each maps onto the
+config builder of the same name, whose keyword arguments are the section's keys, :func:`builder_keys`), the
+algorithms (:data:`ALGORITHMS`, :func:`config_class`) and a trial's readable name (:func:`trial_label`). The checks:
+top-level keys, sections and grids, one trial per report cell, and every trial's env and demonstrations (the env
+exists and can be built, the demonstrations have its observation width). Each raises :class:`SweepError` naming the
+file, the key, the bad value and what is allowed; :func:`rllib_moeguide.tune.sweep.load_sweep` runs them in order.
 """
 
 from __future__ import annotations
 
+import inspect
 import json
 import re
 from typing import Any
@@ -17,6 +20,12 @@ from rllib_moeguide.checks import is_int
 __all__ = [
     "SweepError",
     "TOP_LEVEL",
+    "SECTIONS",
+    "ALGORITHMS",
+    "DEFAULT_ALGORITHM",
+    "config_class",
+    "builder_keys",
+    "trial_label",
     "check_top_level",
     "check_sections",
     "check_grids",
@@ -47,8 +56,67 @@ TOP_LEVEL = {
 }
 _SAFE_NAME = re.compile(r"[A-Za-z0-9._-]+")
 
+#: YAML section -> MoEGuideConfig builder method.
+SECTIONS = (
+    "environment",
+    "env_runners",
+    "training",
+    "learners",
+    "resources",
+    "reporting",
+    "debugging",
+    "fault_tolerance",
+    "rl_module",
+    "moe_guide",
+    "fast_path",
+)
+#: ``algorithm:`` -> the config class its trials build (module, class name); sections a class has no builder for are
+#: refused.
+ALGORITHMS = {
+    "sac": ("rllib_moeguide.rllib.sac", "MoEGuideConfig"),
+    "ppo": ("rllib_moeguide.rllib.ppo", "MoEGuidePPOConfig"),
+}
+DEFAULT_ALGORITHM = "sac"
+# Builder arguments that cannot be expressed in YAML (objects, callables) or that Tune owns.
+_REFUSED = {"rl_module": {"rl_module_spec", "algorithm_config_overrides_per_module"}}
 
-def check_envs_and_demos(path: str, trials: list[dict]) -> None:
+
+def config_class(algorithm: str = DEFAULT_ALGORITHM):
+    """The config class of a sweep's ``algorithm:`` (``sac`` -> ``MoEGuideConfig``, ``ppo`` ->
+    ``MoEGuidePPOConfig``)."""
+    import importlib
+
+    module, name = ALGORITHMS[algorithm]
+    return getattr(importlib.import_module(module), name)
+
+
+def builder_keys(section: str, algorithm: str = DEFAULT_ALGORITHM) -> set[str] | None:
+    """Keyword arguments accepted by ``<config class>.<section>`` (over the whole MRO); None if it has no such
+    builder."""
+    keys: set[str] = set()
+    cls_with = [cls for cls in config_class(algorithm).__mro__ if section in cls.__dict__]
+    if not cls_with:
+        return None
+    for cls in cls_with:
+        method = cls.__dict__.get(section)
+        if method is None:
+            continue
+        for param in inspect.signature(method).parameters.values():
+            if param.kind == param.KEYWORD_ONLY or (param.kind == param.POSITIONAL_OR_KEYWORD and param.name != "self"):
+                keys.add(param.name)
+    return keys - _REFUSED.get(section, set())
+
+
+def trial_label(trial: dict[str, Any]) -> str:
+    """Readable trial name: label plus the grid values that are not the seed or the env."""
+    parts = [trial["label"]]
+    parts += [
+        f"{k.split('.')[-1]}={v}" for k, v in trial["setting"].items() if k not in ("debugging.seed", "environment.env")
+    ]
+    return " ".join(parts)
+
+
+def check_envs_and_demos(path: str, trials: list[dict], configs: list) -> None:
     """Every trial's env exists and its demonstrations have the env's observation width: seconds now, not after
     Ray started.
 
@@ -59,18 +127,16 @@ def check_envs_and_demos(path: str, trials: list[dict]) -> None:
 
     import gymnasium as gym
 
-    from rllib_moeguide.tune import sweep  # the sweep module imports this one
-
     widths: dict[str, int | None] = {}
     resettable: dict[str, bool] = {}  # pretraining writes demonstration states into a MuJoCo simulator
     demo_widths: dict[tuple, int] = {}
-    for trial in trials:
+    for trial, config in zip(trials, configs):
         environment = trial["sections"].get("environment", {})
         env = environment.get("env")
         if not isinstance(env, str):
             continue
         env_config = environment.get("env_config") or {}
-        where = f"{path}: trial {sweep.trial_label(trial)!r}: env {env!r}"
+        where = f"{path}: trial {trial_label(trial)!r}: env {env!r}"
         made_key = (env, json.dumps(env_config, sort_keys=True, default=str))
         if made_key not in widths:
             if env not in gym.registry:
@@ -90,7 +156,6 @@ def check_envs_and_demos(path: str, trials: list[dict]) -> None:
             resettable[made_key] = callable(getattr(made.unwrapped, "set_state", None))
             made.close()
             widths[made_key] = shape[0] if shape is not None and len(shape) == 1 else None
-        config = sweep.validated_config(trial)
         if config.resolved_pretrain_steps() > 0 and not resettable[made_key]:
             raise SweepError(
                 f"{where}: moe_guide pretrain_steps={config.pretrain_steps} resets episodes to demonstration states, "
@@ -113,13 +178,13 @@ def check_envs_and_demos(path: str, trials: list[dict]) -> None:
                 )
             except (ValueError, OSError) as err:
                 raise SweepError(
-                    f"{path}: trial {sweep.trial_label(trial)!r}: moe_guide demos={config.demos!r} with "
+                    f"{path}: trial {trial_label(trial)!r}: moe_guide demos={config.demos!r} with "
                     f"gap={config.gap}, "
                     f"num_demos={config.num_demos}, drop_features={config.drop_features}: {err}"
                 ) from None
             if len(kept) < 2:
                 raise SweepError(
-                    f"{path}: trial {sweep.trial_label(trial)!r}: moe_guide gap={config.gap} leaves {len(kept)} "
+                    f"{path}: trial {trial_label(trial)!r}: moe_guide gap={config.gap} leaves {len(kept)} "
                     "state(s) of "
                     f"{config.demos!r}; the similarity model needs at least 2 (a smaller gap, or more episodes)"
                 )
@@ -134,8 +199,6 @@ def check_envs_and_demos(path: str, trials: list[dict]) -> None:
 
 
 def check_top_level(path: str, raw: dict) -> None:
-    from rllib_moeguide.tune import sweep  # the sweep module imports this one
-
     for key, value in raw.items():
         if key not in TOP_LEVEL:
             raise SweepError(f"{path}: unknown top-level key {key!r}; allowed: {sorted(TOP_LEVEL)}")
@@ -165,9 +228,9 @@ def check_top_level(path: str, raw: dict) -> None:
             f"{path}: seeds lists {sorted({s for s in raw['seeds'] if raw['seeds'].count(s) > 1})} more than "
             "once (duplicate trials)"
         )
-    algorithm = raw.get("algorithm", sweep.DEFAULT_ALGORITHM)
-    if algorithm not in sweep.ALGORITHMS:
-        raise SweepError(f"{path}: algorithm must be one of {sorted(sweep.ALGORITHMS)}, got {algorithm!r}")
+    algorithm = raw.get("algorithm", DEFAULT_ALGORITHM)
+    if algorithm not in ALGORITHMS:
+        raise SweepError(f"{path}: algorithm must be one of {sorted(ALGORITHMS)}, got {algorithm!r}")
     check_sections(path, "base", raw["base"], algorithm)
     for i, variant in enumerate(raw.get("variants", [])):
         if not isinstance(variant, dict):
@@ -179,13 +242,11 @@ def check_top_level(path: str, raw: dict) -> None:
 
 def check_unique(path: str, trials: list[dict]) -> None:
     """Each report cell (row = label + grid setting, column = env) holds one trial per seed."""
-    from rllib_moeguide.tune import sweep  # the sweep module imports this one
-
     seen: dict[tuple, int] = {}
     for trial in trials:
         sections = trial["sections"]
         key = (
-            sweep.trial_label(trial),
+            trial_label(trial),
             str(sections.get("environment", {}).get("env")),
             str(sections.get("debugging", {}).get("seed")),
         )
@@ -198,21 +259,18 @@ def check_unique(path: str, trials: list[dict]) -> None:
 
 
 def check_sections(path: str, where: str, sections: dict, algorithm: str) -> None:
-    from rllib_moeguide.tune import sweep  # the sweep module imports this one
-
     for section, settings in sections.items():
-        if section not in sweep.SECTIONS:
+        if section not in SECTIONS:
             raise SweepError(
-                f"{path}: {where}: unknown section {section!r}; allowed: {list(sweep.SECTIONS)} "
-                "(and 'label' in variants)"
+                f"{path}: {where}: unknown section {section!r}; allowed: {list(SECTIONS)} (and 'label' in variants)"
             )
         if not isinstance(settings, dict):
             raise SweepError(f"{path}: {where}.{section} must be a mapping of builder arguments, got {settings!r}")
-        allowed = sweep._builder_keys(section, algorithm)
+        allowed = builder_keys(section, algorithm)
         if allowed is None:
             raise SweepError(
                 f"{path}: {where}: section {section!r} does not apply to algorithm {algorithm!r} "
-                f"({sweep.config_class(algorithm).__name__} has no .{section}())"
+                f"({config_class(algorithm).__name__} has no .{section}())"
             )
         for key, value in settings.items():
             if key not in allowed:
