@@ -91,16 +91,24 @@ def _dir_bytes(path: str) -> int:
 
 
 def keep_records(
-    sweep_dir: str, dest: str, *, planned: int | None = None, partial: bool = False, replace: bool = False
+    sweep_dir: str,
+    dest: str,
+    *,
+    planned: int | None = None,
+    partial: bool = False,
+    replace: bool = False,
+    envs: Sequence[str] | None = None,
 ) -> list[KeptTrial]:
     """Copy every sweep trial's records (not its checkpoints) from ``sweep_dir`` into ``dest/<trial>/``.
 
+    ``envs``: only the trials on these envs (e.g. one env's finished trials of a sweep whose other env still runs,
+    each env into its own ``dest``); the others are neither checked nor copied.
     Every trial is checked before anything is written, so a refusal leaves ``dest`` as it was.
 
     Raises:
         FileNotFoundError: ``sweep_dir`` does not exist or holds no sweep trial.
         KeepError: a trial is already in ``dest`` (without ``replace``), or stopped short of
-            ``planned`` env steps (without ``partial``).
+            ``planned`` env steps (without ``partial``), or no trial is on ``envs``.
     """
     trials = [t for t in trial_dirs(sweep_dir) if trial_meta(t) is not None]
     if not trials:
@@ -108,6 +116,14 @@ def keep_records(
             f"{sweep_dir}: no sweep trial here (a trial directory has a params.json written by "
             f"python -m rllib_moeguide.tune); give OUTPUT/NAME, e.g. results/run/sparse_reduced"
         )
+    if envs is not None:
+        on = {t: trial_meta(t)["env"] for t in trials}
+        if not any(env in envs for env in on.values()):
+            raise KeepError(
+                f"{sweep_dir}: no trial on env {', '.join(map(repr, envs))}; its trials are on "
+                f"{', '.join(sorted(map(repr, set(on.values()))))}"
+            )
+        trials = [t for t in trials if on[t] in envs]
     plans = []
     for trial_dir in trials:
         name = os.path.basename(trial_dir)
@@ -168,12 +184,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--partial", action="store_true", help="with --planned: keep short trials anyway")
     parser.add_argument("--replace", action="store_true", help="overwrite trials already in DEST")
+    parser.add_argument(
+        "--env",
+        action="append",
+        default=None,
+        metavar="ID",
+        help="keep only the trials on this env (repeat for several); the others are neither checked nor copied -- "
+        "e.g. one env's finished trials while the sweep's other env still runs",
+    )
     args = parser.parse_args(argv)
     if args.planned is not None and args.planned < 1:
         print(f"error: --planned must be >= 1 env steps, got {args.planned}", file=sys.stderr)
         return 2
     try:
-        kept = keep_records(args.sweep_dir, args.dest, planned=args.planned, partial=args.partial, replace=args.replace)
+        kept = keep_records(
+            args.sweep_dir, args.dest, planned=args.planned, partial=args.partial, replace=args.replace, envs=args.env
+        )
     except (FileNotFoundError, KeepError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -97,6 +97,27 @@ def test_a_trial_kept_before_or_short_of_the_plan_is_refused_and_nothing_is_writ
     assert (dest / trials[0].name / "params.json").read_bytes() == (trials[0] / "params.json").read_bytes()
 
 
+def test_env_keeps_one_envs_trials_while_another_envs_trial_is_still_short(tmp_path, capsys):
+    sweep, trials = _sweep(tmp_path)
+    params = json.loads((trials[1] / "params.json").read_text())
+    params["trial"]["sections"]["environment"]["env"] = "HalfCheetah-v5"  # a second env, still running
+    (trials[1] / "params.json").write_text(json.dumps(params))
+    dest = tmp_path / "kept"
+    with pytest.raises(KeepError, match="reached 400 of the planned 1,000"):
+        keep_records(str(sweep), str(dest), planned=1000)  # every env: the short trial is refused
+    refusal = "no trial on env 'Hopper-v5'; its trials are on 'HalfCheetah-v5', 'Swimmer-v5'"
+    with pytest.raises(KeepError, match=refusal):
+        keep_records(str(sweep), str(dest), envs=["Hopper-v5"])
+    assert not dest.exists()
+    (trials[1] / "result.json").write_text("")  # the HalfCheetah trial has no result yet
+    kept = keep_records(str(sweep), str(dest), planned=400, envs=["Swimmer-v5"])
+    assert [k.trial for k in kept] == [trials[0].name] and sorted(p.name for p in dest.iterdir()) == [trials[0].name]
+    assert main([str(sweep), str(tmp_path / "hc"), "--env", "HalfCheetah-v5", "--planned", "400"]) == 2
+    assert "reached 0 of the planned 400" in capsys.readouterr().err  # its own env's trials are still checked
+    assert main([str(sweep), str(tmp_path / "sw"), "--env", "Swimmer-v5", "--planned", "400"]) == 0
+    assert "1 trial(s) kept;" in capsys.readouterr().out
+
+
 def test_the_command_names_a_bad_directory_and_a_bad_plan(tmp_path, capsys):
     assert main([str(tmp_path / "nowhere"), str(tmp_path / "kept")]) == 2
     assert "nowhere" in capsys.readouterr().err
