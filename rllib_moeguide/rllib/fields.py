@@ -87,7 +87,9 @@ FIELDS: dict[str, Field] = {
         "score each state with its change over frame_offset env steps, (s_t, s_t - s_{t-k}) (the paper's appendix "
         "remedy for demonstrations without velocities: a pose held still or run backwards is no longer paid as the "
         "gait); the demonstrations pair each kept state with the frame k steps before it in its episode, the agent "
-        "with its own state k steps back (its first state while t < k). False: plain states (the paper's method)",
+        "with its own state k steps back (its first state while t < k). False: plain states (the paper's method); "
+        "stack only demonstrations without velocities (with them, HalfCheetah's stacked band lost a fifth of the "
+        "return)",
     ),
     "frame_offset": Field(
         1,
