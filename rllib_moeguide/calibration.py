@@ -189,6 +189,12 @@ HELD_POSE_EVIDENCE = (
     "HalfCheetah without velocities: a held pose paid 0.94 per state at frame_offset 1, 0.25 at 2, held-out "
     "demonstration states 0.97 at both (bench/ablations)"
 )
+#: The evidence both band checks cite when demonstrations that observe the velocities are stacked (bench/ablations,
+#: issue 59's M2 arm): the change features loosened the band and the agents ran slower.
+STACKED_VELOCITIES_EVIDENCE = (
+    "HalfCheetah's full data stacked ended at 3973 ± 147 against 5210 ± 502 plain, its band paying random-policy "
+    "states 0.49 per state against 0.34 (bench/ablations)"
+)
 #: :func:`probe_states`' names of the demonstrated poses held still and run backwards.
 STILL_PROBE, BACKWARDS_PROBE = "demo poses, velocities zeroed", "demo poses, velocities negated"
 

@@ -281,6 +281,7 @@ def _band_pays(
         BACKWARDS_PROBE,
         DIRECTION_BLIND_SHARE,
         HELD_POSE_EVIDENCE,
+        STACKED_VELOCITIES_EVIDENCE,
         STILL_PROBE,
         probe_states,
     )
@@ -319,6 +320,11 @@ def _band_pays(
             "few, or the loss carried by positions, as in a maze); the extrinsic reward has to (on HalfCheetah such "
             "bands lost the default's lead, bench/ablations)"
             + ("" if stacked else "; frame_stack=True scores each state with its change over frame_offset env steps")
+        )
+    if stacked and velocities is not None and not set(range(velocities.start, velocities.stop)) & set(demos.unobserved):
+        said += (
+            " -- the demonstrations observe the velocities, so stacking adds nothing they do not tell and loosens the "
+            f"band ({STACKED_VELOCITIES_EVIDENCE}); frame_stack=False scores plain states"
         )
     return said
 

@@ -33,6 +33,7 @@ from rllib_moeguide.calibration import (
     DIRECTION_BLIND_SHARE,
     HELD_POSE_EVIDENCE,
     REWARDED_SHARE,
+    STACKED_VELOCITIES_EVIDENCE,
     STILL_PROBE,
     Calibration,
     RandomPolicy,
@@ -277,6 +278,20 @@ def _print_probes(
         )
 
 
+def _warn_stacked_velocities(env_id: str, demos) -> None:
+    """Stacking demonstrations that observe the env's velocity features: said before the fit (issue 59's M2)."""
+    from rllib_moeguide.envs.reset import velocity_features
+
+    velocities = velocity_features(env_id)
+    if velocities is not None and not set(range(velocities.start, velocities.stop)) & set(demos.unobserved):
+        print(
+            "warning: --frame-stack on demonstrations that observe the velocities: the change over frame_offset env "
+            f"steps adds nothing they do not tell, and the stacked band is looser ({STACKED_VELOCITIES_EVIDENCE}); "
+            "without --frame-stack the band scores plain states (the default)",
+            flush=True,
+        )
+
+
 def _prepared(args) -> tuple:
     """Check the arguments, load (and hide features of) the demonstrations, fit or load the model: (demos, held-out
     states, model). Raises ValueError / FileNotFoundError naming the bad option."""
@@ -309,6 +324,8 @@ def _prepared(args) -> tuple:
     if args.model and AUTO_SIZE in (args.num_experts, args.bottleneck):
         raise ValueError("--num-experts / --bottleneck auto size a model to fit; the --model given is fitted already")
     scored = stack_demos(demos, args.frame_offset) if args.frame_stack else demos  # ValueError names frame_offset
+    if args.frame_stack:
+        _warn_stacked_velocities(args.env, demos)
     train, held_out = split_held_out(scored, args.gap, args.seed)
     held_out = with_observed_features(held_out, scored.unobserved)
     if args.model:

@@ -365,9 +365,15 @@ def test_calibrate_and_inspect_score_frame_stacked_states(tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "model size auto -> 1 expert(s), bottleneck" in proc.stdout
     assert "the band pays the demonstrated motion run backwards" not in proc.stdout
+    assert "observe the velocities" not in proc.stdout  # they are unobserved: what stacking is for
     result = json.loads((tmp_path / "stacked" / "calibration.json").read_text())
     assert result["frame_offset"] == 1 and result["model"]["obs_dim"] == 16
     assert any(d["name"].startswith("d(") for d in result["dominant_features"])  # the changes carry loss too
+    observed = run_forked("-m", "rllib_moeguide.calibrate", *common, "--frame-stack", "--epochs", "20",
+                          "--out", str(tmp_path / "observed"), timeout=600)  # fmt: skip
+    assert observed.returncode == 0, observed.stderr
+    assert "warning: --frame-stack on demonstrations that observe the velocities" in observed.stdout
+    assert "5210 ± 502 plain" in observed.stdout
     bad = run_forked("-m", "rllib_moeguide.calibrate", *common, "--frame-stack", "--frame-offset", "0",
                      "--out", str(tmp_path / "bad"), timeout=300)  # fmt: skip
     assert bad.returncode == 2 and "frame_offset (0) must be an integer >= 1" in bad.stderr

@@ -137,3 +137,25 @@ def test_a_stacked_band_that_pays_a_held_pose_names_the_next_frame_offset():
     said = pieces._band_pays(_ChangeLoss(), calibration, 5.0, demos, stacked, random_states, env, 4, 2)
     assert "held still (velocities zeroed) 0.03" in said  # loss 0.71 of l_max 1: e^(-5 x 0.71)
     assert "frame_offset" not in said and "held pose earns" not in said
+
+
+def test_a_stacked_band_of_demonstrations_with_their_velocities_says_plain_states_did_better():
+    """HalfCheetah's full data stacked ended behind the plain default (issue 59's M2): the band line says so when the
+    demonstrations observe the env's velocity features, and not when they are unobserved (what stacking is for)."""
+    from rllib_moeguide.calibration import suggest_thresholds
+
+    rng = np.random.default_rng(0)
+    moving = np.concatenate([rng.uniform(-1, 1, (200, 2)), np.tile([0.6, 0.8], (200, 1))], axis=1)
+    stacked = np.concatenate([moving, np.tile([0.0, 0.0, 0.5, 0.5], (200, 1))], axis=1).astype(np.float32)
+    random_states = rng.uniform(-3, 3, (200, 8)).astype(np.float32)
+    env = "rllib_moeguide/PointMaze_UMaze-v0"  # the ball's vx, vy are features 2 and 3
+    calibration = suggest_thresholds(np.zeros(10), np.ones(10), steepness=5)
+    observed = Demonstrations.from_episodes([stacked])
+    said = pieces._band_pays(_ZeroLoss(), calibration, 5.0, observed, stacked, random_states, env, 4, 1)
+    assert "the demonstrations observe the velocities" in said and "frame_stack=False scores plain states" in said
+    assert "5210 ± 502" in said
+    blind = observed.hide([2, 3, 6, 7])  # the velocities and their changes never recorded
+    said = pieces._band_pays(_ZeroLoss(), calibration, 5.0, blind, blind.states, random_states, env, 4, 1)
+    assert "observe the velocities" not in said
+    said = pieces._band_pays(_ZeroLoss(), calibration, 5.0, observed.hide([2]), stacked, random_states, env, 4, 1)
+    assert "observe the velocities" not in said  # one velocity missing: the change may be what tells it
