@@ -41,6 +41,7 @@ __all__ = [
     "quantiles",
     "with_observed_features",
     "probe_states",
+    "observes_velocities",
     "score_probes",
     "REWARDED_SHARE",
     "OVERLAP_FACTOR",
@@ -195,6 +196,14 @@ STACKED_VELOCITIES_EVIDENCE = (
     "HalfCheetah's full data stacked ended at 3973 ± 147 against 5210 ± 502 plain, its band paying random-policy "
     "states 0.49 per state against 0.34 (bench/ablations)"
 )
+
+
+def observes_velocities(velocities: slice | None, unobserved=()) -> bool:
+    """Whether demonstrations with these ``unobserved`` feature indices observe every velocity feature of the env
+    (``velocities``, :func:`rllib_moeguide.envs.reset.velocity_features`; None: unknown, so False)."""
+    return velocities is not None and not set(range(velocities.start, velocities.stop)) & set(unobserved)
+
+
 #: :func:`probe_states`' names of the demonstrated poses held still and run backwards.
 STILL_PROBE, BACKWARDS_PROBE = "demo poses, velocities zeroed", "demo poses, velocities negated"
 

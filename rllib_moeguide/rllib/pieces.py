@@ -283,6 +283,7 @@ def _band_pays(
         HELD_POSE_EVIDENCE,
         STACKED_VELOCITIES_EVIDENCE,
         STILL_PROBE,
+        observes_velocities,
         probe_states,
     )
     from rllib_moeguide.envs.reset import velocity_features
@@ -321,7 +322,7 @@ def _band_pays(
             "bands lost the default's lead, bench/ablations)"
             + ("" if stacked else "; frame_stack=True scores each state with its change over frame_offset env steps")
         )
-    if stacked and velocities is not None and not set(range(velocities.start, velocities.stop)) & set(demos.unobserved):
+    if stacked and observes_velocities(velocities, demos.unobserved):
         said += (
             " -- the demonstrations observe the velocities, so stacking adds nothing they do not tell and loosens the "
             f"band ({STACKED_VELOCITIES_EVIDENCE}); frame_stack=False scores plain states"

@@ -39,6 +39,7 @@ from rllib_moeguide.calibration import (
     RandomPolicy,
     ZeroPolicy,
     dominant_features,
+    observes_velocities,
     probe_states,
     score_probes,
     split_held_out,
@@ -282,8 +283,7 @@ def _warn_stacked_velocities(env_id: str, demos) -> None:
     """Stacking demonstrations that observe the env's velocity features: said before the fit (issue 59's M2)."""
     from rllib_moeguide.envs.reset import velocity_features
 
-    velocities = velocity_features(env_id)
-    if velocities is not None and not set(range(velocities.start, velocities.stop)) & set(demos.unobserved):
+    if observes_velocities(velocity_features(env_id), demos.unobserved):
         print(
             "warning: --frame-stack on demonstrations that observe the velocities: the change over frame_offset env "
             f"steps adds nothing they do not tell, and the stacked band is looser ({STACKED_VELOCITIES_EVIDENCE}); "

@@ -110,20 +110,20 @@ def keep_records(
         KeepError: a trial is already in ``dest`` (without ``replace``), or stopped short of
             ``planned`` env steps (without ``partial``), or no trial is on ``envs``.
     """
-    trials = [t for t in trial_dirs(sweep_dir) if trial_meta(t) is not None]
+    metas = {t: meta for t in trial_dirs(sweep_dir) if (meta := trial_meta(t)) is not None}
+    trials = list(metas)
     if not trials:
         raise FileNotFoundError(
             f"{sweep_dir}: no sweep trial here (a trial directory has a params.json written by "
             f"python -m rllib_moeguide.tune); give OUTPUT/NAME, e.g. results/run/sparse_reduced"
         )
     if envs is not None:
-        on = {t: trial_meta(t)["env"] for t in trials}
-        if not any(env in envs for env in on.values()):
+        trials = [t for t in trials if metas[t]["env"] in envs]
+        if not trials:
             raise KeepError(
                 f"{sweep_dir}: no trial on env {', '.join(map(repr, envs))}; its trials are on "
-                f"{', '.join(sorted(map(repr, set(on.values()))))}"
+                f"{', '.join(sorted(map(repr, {meta['env'] for meta in metas.values()})))}"
             )
-        trials = [t for t in trials if on[t] in envs]
     plans = []
     for trial_dir in trials:
         name = os.path.basename(trial_dir)
