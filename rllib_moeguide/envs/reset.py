@@ -74,15 +74,33 @@ def observation_layout(env: gym.Env, obs: np.ndarray) -> int:
     )
 
 
+#: ``velocity_features`` answers, per ``(env_id, env kwargs)``: finding them makes (and closes) the MuJoCo env, and one
+#: ``build_algo()`` or ``calibrate`` run asks for the same env's up to three times.
+_VELOCITY_FEATURES: dict[tuple, slice | None] = {}
+
+
 def velocity_features(env_id: str, **env_kwargs) -> slice | None:
     """The observation features of a MuJoCo env that are joint velocities (``qvel``), or None for other envs.
 
-    The point mazes (``rllib_moeguide/PointMaze_*-v0``): the ball's ``vx, vy``.
+    The point mazes (``rllib_moeguide/PointMaze_*-v0``): the ball's ``vx, vy``. The answer is found once per
+    ``(env_id, env_kwargs)`` in a process (the env is made and closed) and remembered; kwargs that cannot be
+    hashed are not remembered.
     """
     from rllib_moeguide.envs.maze import MAZE_ENVS, VELOCITY_FEATURES
 
     if env_id in MAZE_ENVS:
         return VELOCITY_FEATURES
+    try:
+        key = (env_id, tuple(sorted(env_kwargs.items())))
+        hash(key)
+    except TypeError:
+        return _find_velocity_features(env_id, env_kwargs)
+    if key not in _VELOCITY_FEATURES:
+        _VELOCITY_FEATURES[key] = _find_velocity_features(env_id, env_kwargs)
+    return _VELOCITY_FEATURES[key]
+
+
+def _find_velocity_features(env_id: str, env_kwargs: dict[str, Any]) -> slice | None:
     env = gym.make(env_id, **env_kwargs)
     try:
         obs, _ = env.reset(seed=0)

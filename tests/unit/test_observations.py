@@ -84,3 +84,25 @@ def test_feature_indices_take_names_and_indices_and_say_what_exists():
         feature_indices(["vx", 3], "Swimmer-v5", 8)
     with pytest.raises(ValueError, match="must be a list of feature names or indices"):
         feature_indices("vx", "Swimmer-v5", 8)
+
+
+def test_velocity_features_makes_each_env_once_and_keys_on_its_kwargs(monkeypatch):
+    import gymnasium as gym
+
+    from rllib_moeguide.envs import reset
+
+    made = []
+    real_make = gym.make
+
+    def counting_make(env_id, **kwargs):
+        made.append((env_id, kwargs))
+        return real_make(env_id, **kwargs)
+
+    monkeypatch.setattr(reset, "_VELOCITY_FEATURES", {})
+    monkeypatch.setattr(reset.gym, "make", counting_make)
+    assert reset.velocity_features("HalfCheetah-v5") == slice(8, 17)
+    assert reset.velocity_features("HalfCheetah-v5") == slice(8, 17)
+    assert len(made) == 1  # the second answer is remembered
+    # the root's x observed: every velocity one feature later -- a separate answer, not the remembered one
+    assert reset.velocity_features("HalfCheetah-v5", exclude_current_positions_from_observation=False) == slice(9, 18)
+    assert len(made) == 2
