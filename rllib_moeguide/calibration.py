@@ -185,10 +185,13 @@ def with_observed_features(states: np.ndarray, unobserved=()) -> np.ndarray:
 #: lost the default arm's lead, the default's band paid it 0.05; the imperfect expert's (0.39) and the paper
 #: thresholds' (0.48) also lost it, so the rule flags the clear cases only.
 DIRECTION_BLIND_SHARE = 0.5
-#: The evidence both band checks cite when a stacked band pays a held pose (bench/ablations, motion_bands_heldpose).
+#: The evidence both band checks cite when a stacked band pays a held pose (bench/ablations, motion_bands_heldpose,
+#: and the follow-up arm trained with frame_offset 2: it bounds the held pose in the band, not a return gain).
 HELD_POSE_EVIDENCE = (
     "HalfCheetah without velocities: a held pose paid 0.94 per state at frame_offset 1, 0.25 at 2, held-out "
-    "demonstration states 0.97 at both (bench/ablations)"
+    "demonstration states 0.97 at both; trained 100k env steps, both ended level with ER-only (frame_offset 2: "
+    "4507 ± 364, 1: 4658 ± 321, ER-only 4200 ± 541), so a bounded held pose is a tighter band, not a promise of "
+    "return (bench/ablations)"
 )
 #: The evidence both band checks cite when demonstrations that observe the velocities are stacked (bench/ablations,
 #: issue 59's M2 arm): the change features loosened the band and the agents ran slower.
