@@ -40,8 +40,9 @@ and counts the minor page faults per update; it writes the section "update step 
 ``--part gemm`` times the matrix products themselves, torch's BLAS (``torch.mm`` / ``F.linear``: MKL in torch's
 wheels) against oneDNN (``rllib_moeguide.rllib.fast.gemm``: what ``fast_path(gemm="onednn")`` uses), on 1 and 2
 threads: a 256 x 256 x 256 float32 product (GFLOP/s) and one linear layer's forward + backward at each of SAC's
-Hopper shapes (batch 256: 14 -> 256, 256 -> 256, 256 -> 6, 256 -> 1); it writes the section "GEMM libraries". The
-CPU's vendor and what ``MKL_VERBOSE`` says MKL dispatches to go with it: MKL picks its kernels by vendor.
+Hopper shapes (batch 256: 14 -> 256, 256 -> 256, 256 -> 6, 256 -> 1); it writes the section "GEMM libraries
+(VENDOR, ISA)", one per kind of CPU. The CPU's vendor and what ``MKL_VERBOSE`` says MKL dispatches to go with it: MKL
+picks its kernels by vendor.
 
 ``--part profile`` says where the time of an update goes, for each variant given (default: ``eager, fused Adam,
 oneDNN GEMMs`` and ``compiled losses, oneDNN GEMMs``, the fast learner's eager and compiled forms here): the median
@@ -418,7 +419,8 @@ def gemm_main(args) -> int:
             f"{torch.__version__}; CPU vendor {vendor or 'unknown'} with {isa}; MKL dispatches to: {mkl_dispatch()}; "
             f"`fast_path(gemm='auto')` here: {resolve_gemm('auto')}. A speed-up above 1: oneDNN faster.\n\n{table}"
         )
-        write_section("GEMM libraries", body, notes=args.note)
+        # One section per kind of CPU (vendor and vector width), so a run on one kind leaves the others' figures.
+        write_section(f"GEMM libraries ({vendor or 'unknown vendor'}, {isa})", body, notes=args.note)
     return 0
 
 

@@ -394,6 +394,8 @@ def test_sections_go_to_their_experiments_page():
     assert results.section_page("throughput vs Stable-Baselines3, 1 thread(s)") == "speed"
     assert results.section_page("ablations") == "ablations"
     assert results.section_page("update step profile") == "update_step_variants"
+    # one GEMM section per kind of CPU (bench/update_step.py --part gemm), all on the gemm page
+    assert results.section_page("GEMM libraries (AuthenticAMD, AVX2)") == "gemm"
     assert results.section_page("guidance (ablations before a run: HalfCheetah-v5)") == "ablations"
     assert results.section_page("something new") == "something_new"
 

@@ -79,7 +79,8 @@ def _cpu_flags() -> tuple[str, set[str]]:
 def auto_gemm() -> str:
     """``"onednn"`` where MKL runs its vendor-generic path although the CPU has AVX-512 (a non-Intel CPU with
     ``avx512f``: measured 1.8-2.0x faster 256^3 GEMMs there) and oneDNN is available; ``"blas"`` (torch's own)
-    otherwise, including Intel CPUs (MKL's AVX-512 kernels) and CPUs where it was not measured."""
+    otherwise: Intel CPUs (MKL's AVX-512 kernels), AVX2-only AMD CPUs (measured on a Zen 3 EPYC: oneDNN 0.46-0.93x per
+    product, 0.79x per update; bench/gemm) and CPUs where it was not measured."""
     vendor, flags = _cpu_flags()
     if vendor and vendor != "GenuineIntel" and "avx512f" in flags and torch.backends.mkl.is_available():
         return "onednn" if onednn_available() else "blas"
