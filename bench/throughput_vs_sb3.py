@@ -738,7 +738,9 @@ def main() -> int:
 
     rates, parts, threads, sbx_versions, breakdown = run_rounds(args, rows)
     body = report(args, rows, rates, parts, threads, sbx_versions, breakdown)
-    if not args.no_write:
+    if args.no_write:  # "print only": the whole report, as it would have been written
+        print(body)
+    else:
         # A subset (--rows) gets a section of its own: it never replaces the full suite's record.
         write_section(
             "throughput vs Stable-Baselines3"
