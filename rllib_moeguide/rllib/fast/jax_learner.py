@@ -47,6 +47,8 @@ class JaxUpdateMixin:
 
     def _build_jax_updates(self) -> None:
         self.jax_updates = {}
+        #: random keys of a restored state whose modules had no JAX update yet: set at their first update
+        self._pending_jax_keys: dict[ModuleID, object] = {}
         self._jax_enabled = getattr(self.config, "fast_update", "torch") == "jax"
         self._jax_timestep = 0
 
@@ -103,7 +105,7 @@ class JaxUpdateMixin:
         update = self.jax_updates.get(module_id)
         if update is None:
             update = self.build_jax_update(module_id)
-            key = self.__dict__.get("_pending_jax_keys", {}).pop(module_id, None)  # restored before the first update
+            key = self._pending_jax_keys.pop(module_id, None)  # restored before the first update
             if key is not None:
                 update.set_key(key)
             self.jax_updates[module_id] = update
@@ -159,4 +161,4 @@ class JaxUpdateMixin:
             update.state = None
             update.torch_behind = False
             update.reset_key(keys.get(module_id))
-        self.__dict__["_pending_jax_keys"] = {mid: key for mid, key in keys.items() if mid not in self.jax_updates}
+        self._pending_jax_keys = {mid: key for mid, key in keys.items() if mid not in self.jax_updates}
